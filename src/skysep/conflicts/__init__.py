@@ -1,0 +1,1 @@
+"""Conflict detection: separation minima, state-based CPA detection, compound conflicts."""

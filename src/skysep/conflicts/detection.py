@@ -1,0 +1,601 @@
+r"""State-based conflict detection (closest point of approach), exact and fast.
+
+For every pair (i < j) flying straight at constant velocity, with relative position
+:math:`\mathbf d = \mathbf p_j - \mathbf p_i` and relative velocity
+:math:`\mathbf v_r = \mathbf v_j - \mathbf v_i` on the local tangent plane:
+
+.. math::
+
+    t_{cpa} &= -\frac{\mathbf d\cdot\mathbf v_r}{|\mathbf v_r|^2}, \qquad
+    d_{cpa} = \frac{|\mathbf d\times\mathbf v_r|}{|\mathbf v_r|}
+      \;\big(= \sqrt{|\mathbf d|^2 - t_{cpa}^2|\mathbf v_r|^2}\big)\\
+    [t^h_{in}, t^h_{out}] &= t_{cpa} \mp \frac{\sqrt{R^2 - d_{cpa}^2}}{|\mathbf v_r|}
+      \quad (d_{cpa} < R)\\
+    [t^v_{in}, t^v_{out}] &= \text{sorted}\left(\frac{\Delta h \pm H}{-\Delta v_s}\right)
+      \quad(\Delta v_s \ne 0),\ \text{else } (-\infty, \infty) \text{ if } |\Delta h| < H \text{ else } \emptyset\\
+    t_{in} &= \max(t^h_{in}, t^v_{in}),\quad t_{out} = \min(t^h_{out}, t^v_{out})\\
+    \text{conflict} &\iff d_{cpa} < R \wedge t_{in} \le t_{out} \wedge t_{out} > 0 \wedge t_{in} < T_{la}\\
+    \text{LoS} &\iff |\mathbf d| < R \wedge |\Delta h| < H, \qquad
+    \text{NMAC} \iff |\mathbf d| < R_{nmac} \wedge |\Delta h| < H_{nmac}
+
+(the form of BlueSky's ``StateBased`` detector, report §6; d_cpa by the cross product, which
+does not cancel catastrophically at long range). Unlike BlueSky, a zero vertical-speed
+difference is handled exactly (no 1e-6 substitute), so level aircraft on adjacent flight levels
+are separated; vertical comparisons use ``H - 1e-6 m`` so that 1000 ft computed from two
+converted altitudes never flips on rounding. A pair with zero relative velocity has
+``t_cpa = 0`` and ``d_cpa = |d|``.
+
+Geometry. For geodetic states the relative position of a pair is taken on the tangent plane
+at the pair (equirectangular at the pair's mean latitude, as BlueSky):
+``dx = R_E * wrap(lon_j - lon_i) * cos((lat_i + lat_j)/2)``, ``dy = R_E * (lat_j - lat_i)``,
+velocities are each aircraft's (east, north) ground velocity. The result is symmetric by
+construction and has no antimeridian seam. Planar inputs (``detect_enu``) use x/y directly.
+
+Two paths give identical results (tested): ``brute`` evaluates every pair with numpy in
+chunks of bounded memory; ``pruned`` (numba) finds candidate pairs by sweeping latitude rows
+of the midpoints of each aircraft's look-ahead segment. A pair can only be in conflict if
+those midpoints are within ``R + |v_r| T/2`` of each other (``|d + v_r t| < R`` for some
+``t`` in ``[0, T]`` implies ``|d + v_r T/2| < R + |v_r| T/2``), roughly half the naive radius
+``R + 2 v_max T`` (45 NM instead of 88 NM en-route).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Literal
+
+import numba
+import numpy as np
+
+from skysep.conflicts.minima import SeparationMinima
+from skysep.traffic.state import TrafficState
+from skysep.units import EARTH_RADIUS_M
+
+VERTICAL_TOL_M = 1e-6
+"""Vertical comparisons are against ``H - VERTICAL_TOL_M``: altitudes differing by exactly H
+(adjacent flight levels) are separated whatever the rounding of their unit conversion."""
+
+PRUNE_MIN_N = 200
+"""``method="auto"`` uses the pruned path from this many aircraft on (benchmarks/detect.py)."""
+
+_PRUNE_MAX_LAT = math.radians(80.0)
+"""Above this latitude the longitude sweep window degenerates; the brute path is used."""
+
+Method = Literal["auto", "brute", "pruned"]
+
+
+@dataclass(frozen=True, eq=False)
+class Conflicts:
+    """Pairs in conflict (or in loss of separation), as equal-length named arrays.
+
+    Each pair appears once with ``i < j`` (indices into the state's aircraft axis), sorted by
+    ``(batch, i, j)``. Times are seconds from now; ``dcpa`` is metres. ``t_in``/``t_out`` may
+    be ``-inf``/``inf`` when a window is unbounded (zero relative velocity, level pair).
+    """
+
+    batch: np.ndarray
+    """Scenario index (all zeros for an unbatched state), int64."""
+    i: np.ndarray
+    """First aircraft index, int64."""
+    j: np.ndarray
+    """Second aircraft index (> i), int64."""
+    tcpa: np.ndarray
+    """Time to closest point of approach [s] (negative when diverging)."""
+    dcpa: np.ndarray
+    """Horizontal distance at closest approach [m]."""
+    t_in: np.ndarray
+    """Predicted start of the loss of separation [s]."""
+    t_out: np.ndarray
+    """Predicted end of the loss of separation [s]."""
+    los: np.ndarray
+    """Loss of separation now (bool)."""
+    nmac: np.ndarray
+    """Inside the near-mid-air-collision volume now (bool)."""
+
+    def __len__(self) -> int:
+        return int(self.i.shape[0])
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Conflicts):
+            return NotImplemented
+        return all(np.array_equal(getattr(self, f.name), getattr(other, f.name)) for f in fields(self))
+
+    @property
+    def n_los(self) -> int:
+        """Number of pairs in loss of separation now."""
+        return int(self.los.sum())
+
+    def in_conflict(self, n: int) -> np.ndarray:
+        """Per-aircraft bool (length n) for an unbatched state: is the aircraft in any conflict."""
+        mask = np.zeros(n, dtype=bool)
+        mask[self.i] = True
+        mask[self.j] = True
+        return mask
+
+    def adjacency(self, n: int, n_batch: int | None = None) -> np.ndarray:
+        """Conflict-graph adjacency, symmetric bool (n, n), or (B, n, n) with ``n_batch``."""
+        if n_batch is None:
+            a = np.zeros((n, n), dtype=bool)
+            a[self.i, self.j] = a[self.j, self.i] = True
+            return a
+        a = np.zeros((n_batch, n, n), dtype=bool)
+        a[self.batch, self.i, self.j] = a[self.batch, self.j, self.i] = True
+        return a
+
+
+def _empty_conflicts() -> Conflicts:
+    z = np.zeros(0, dtype=np.int64)
+    f = np.zeros(0, dtype=np.float64)
+    b = np.zeros(0, dtype=bool)
+    return Conflicts(z, z, z, f, f, f, f, b, b)
+
+
+# ----------------------------------------------------------------------------------------
+# Per-aircraft arrays shared by both paths (so both see bit-identical inputs)
+# ----------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Prepared:
+    geodetic: bool
+    px: np.ndarray  # lon [rad] or x [m]
+    py: np.ndarray  # lat [rad] or y [m]
+    ch: np.ndarray  # cos(lat/2) (geodetic) -- cos of a pair's mean latitude is ch_i ch_j - sh_i sh_j
+    sh: np.ndarray  # sin(lat/2)
+    vx: np.ndarray  # east velocity [m/s]
+    vy: np.ndarray  # north velocity [m/s]
+    h: np.ndarray  # altitude [m]
+    vz: np.ndarray  # vertical speed [m/s]
+
+
+def _prepare_geodetic(lat, lon, alt, gs, trk, vs) -> _Prepared:
+    half = 0.5 * lat
+    return _Prepared(
+        True,
+        np.ascontiguousarray(lon, dtype=np.float64),
+        np.ascontiguousarray(lat, dtype=np.float64),
+        np.cos(half),
+        np.sin(half),
+        gs * np.sin(trk),
+        gs * np.cos(trk),
+        np.ascontiguousarray(alt, dtype=np.float64),
+        np.ascontiguousarray(vs, dtype=np.float64),
+    )
+
+
+def _check_finite(**arrays: np.ndarray) -> None:
+    for name, a in arrays.items():
+        if not np.all(np.isfinite(a)):
+            bad = np.flatnonzero(~np.isfinite(np.asarray(a).ravel()))[0]
+            raise ValueError(f"detect: field {name!r} has a non-finite value at aircraft index {bad}")
+
+
+# ----------------------------------------------------------------------------------------
+# Brute force: numpy over all pairs, in chunks of bounded memory
+# ----------------------------------------------------------------------------------------
+def _pairs_numpy(p: _Prepared, ia: np.ndarray, ja: np.ndarray, m: SeparationMinima):
+    """Evaluate pairs (ia, ja) elementwise; returns (keep, tcpa, dcpa, t_in, t_out, los, nmac)."""
+    R, T = m.horizontal_m, m.lookahead_s
+    H = m.vertical_m - VERTICAL_TOL_M
+    Hn = m.nmac_vertical_m - VERTICAL_TOL_M
+    if p.geodetic:
+        dlon = p.px[ja] - p.px[ia]
+        dlon = np.where(dlon > math.pi, dlon - 2.0 * math.pi, np.where(dlon < -math.pi, dlon + 2.0 * math.pi, dlon))
+        cosm = p.ch[ia] * p.ch[ja] - p.sh[ia] * p.sh[ja]
+        dx = EARTH_RADIUS_M * dlon * cosm
+        dy = EARTH_RADIUS_M * (p.py[ja] - p.py[ia])
+    else:
+        dx = p.px[ja] - p.px[ia]
+        dy = p.py[ja] - p.py[ia]
+    dvx = p.vx[ja] - p.vx[ia]
+    dvy = p.vy[ja] - p.vy[ia]
+    dh = p.h[ja] - p.h[ia]
+    dvz = p.vz[ja] - p.vz[ia]
+    d2 = dx * dx + dy * dy
+    vr2 = dvx * dvx + dvy * dvy
+    moving = vr2 > 0.0
+    safe_vr2 = np.where(moving, vr2, 1.0)
+    vr = np.sqrt(safe_vr2)
+    tcpa = np.where(moving, -(dx * dvx + dy * dvy) / safe_vr2, 0.0)
+    dcpa = np.where(moving, np.abs(dx * dvy - dy * dvx) / vr, np.sqrt(d2))
+    hor = dcpa < R
+    dth = np.sqrt(np.where(hor, R * R - dcpa * dcpa, 0.0)) / vr
+    h_in = np.where(moving, tcpa - dth, -np.inf)
+    h_out = np.where(moving, tcpa + dth, np.inf)
+    level = dvz == 0.0
+    safe_dvz = np.where(level, 1.0, dvz)
+    t1 = (-H - dh) / safe_dvz
+    t2 = (H - dh) / safe_dvz
+    adh = np.abs(dh)
+    inside_v = adh < H
+    v_in = np.where(level, np.where(inside_v, -np.inf, np.inf), np.minimum(t1, t2))
+    v_out = np.where(level, np.where(inside_v, np.inf, -np.inf), np.maximum(t1, t2))
+    t_in = np.maximum(h_in, v_in)
+    t_out = np.minimum(h_out, v_out)
+    conflict = hor & (t_in <= t_out) & (t_out > 0.0) & (t_in < T)
+    los = (d2 < R * R) & inside_v
+    nmac = (d2 < m.nmac_horizontal_m * m.nmac_horizontal_m) & (adh < Hn)
+    keep = conflict | los
+    return keep, tcpa, dcpa, t_in, t_out, los, nmac
+
+
+def _brute(p: _Prepared, m: SeparationMinima, batch_shape: tuple[int, int] | None, chunk_pairs: int) -> Conflicts:
+    parts = []
+
+    def run(ia, ja, bidx):
+        keep, *vals = _pairs_numpy(p, ia, ja, m)
+        sel = np.flatnonzero(keep)
+        if sel.size:
+            parts.append((bidx[sel] if bidx is not None else np.zeros(sel.size, np.int64), ia[sel], ja[sel], *(v[sel] for v in vals)))
+
+    if batch_shape is None:
+        n = p.px.shape[0]
+        row = 0
+        while row < n - 1:
+            # rows [row, stop) paired with every later aircraft: at most ~chunk_pairs pairs
+            width = n - row - 1
+            stop = min(n - 1, row + max(1, chunk_pairs // max(width, 1)))
+            ii, jj = [], []
+            for r in range(row, stop):  # rows of the block, not pairs: vectorised over j
+                jj.append(np.arange(r + 1, n, dtype=np.int64))
+                ii.append(np.full(n - r - 1, r, dtype=np.int64))
+            run(np.concatenate(ii), np.concatenate(jj), None)
+            row = stop
+    else:
+        nb, n = batch_shape
+        ti, tj = np.triu_indices(n, k=1)
+        per = max(1, chunk_pairs // max(ti.size, 1))
+        for b0 in range(0, nb, per):
+            bs = np.arange(b0, min(nb, b0 + per), dtype=np.int64)
+            bidx = np.repeat(bs, ti.size)
+            ia = (bidx * n + np.tile(ti, bs.size)).astype(np.int64)
+            ja = (bidx * n + np.tile(tj, bs.size)).astype(np.int64)
+            run(ia, ja, bidx)
+    if not parts:
+        return _empty_conflicts()
+    cols = [np.concatenate(c) for c in zip(*parts)]
+    return Conflicts(*cols)
+
+
+# ----------------------------------------------------------------------------------------
+# Pruned: sweep of latitude (or y) rows of look-ahead midpoints, numba
+# ----------------------------------------------------------------------------------------
+@numba.njit(cache=True, nogil=True)
+def _vertical_reject(dh, dvz, H, T):
+    """Exact vertical pre-reject: |dh + dvz t| < H for some t in [0, T] implies
+    |dh + dvz T/2| < H + |dvz| T/2 (1 m slack against rounding)."""
+    return abs(dh + dvz * (0.5 * T)) > H + abs(dvz) * (0.5 * T) + 1.0
+
+
+@numba.njit(cache=True, nogil=True)
+def _pair_scalar(geodetic, px, py, ch, sh, vx, vy, h, vz, i, j, R, H, T, Rn, Hn, out):
+    """Scalar twin of _pairs_numpy (same operations in the same order -> identical floats).
+
+    Writes (tcpa, dcpa, t_in, t_out, los, nmac) into out[0:6]; returns True when kept.
+    """
+    dh = h[j] - h[i]
+    dvz = vz[j] - vz[i]
+    if _vertical_reject(dh, dvz, H, T):
+        return False
+    if geodetic:
+        dlon = px[j] - px[i]
+        if dlon > math.pi:
+            dlon = dlon - 2.0 * math.pi
+        elif dlon < -math.pi:
+            dlon = dlon + 2.0 * math.pi
+        cosm = ch[i] * ch[j] - sh[i] * sh[j]
+        dx = EARTH_RADIUS_M * dlon * cosm
+        dy = EARTH_RADIUS_M * (py[j] - py[i])
+    else:
+        dx = px[j] - px[i]
+        dy = py[j] - py[i]
+    dvx = vx[j] - vx[i]
+    dvy = vy[j] - vy[i]
+    d2 = dx * dx + dy * dy
+    vr2 = dvx * dvx + dvy * dvy
+    adh = abs(dh)
+    inside_v = adh < H
+    los = (d2 < R * R) and inside_v
+    # cheap exact reject (no sqrt): a conflict needs |d + v_r T/2| < R + |v_r| T/2 and the
+    # vertical analogue; both are implied by the conflict condition, so results are unchanged.
+    if not los:
+        mx = dx + dvx * (0.5 * T)
+        my = dy + dvy * (0.5 * T)
+        bound = R + math.sqrt(vr2) * (0.5 * T) + 1.0
+        if mx * mx + my * my > bound * bound:
+            return False
+    moving = vr2 > 0.0
+    if moving:
+        safe_vr2 = vr2
+    else:
+        safe_vr2 = 1.0
+    vr = math.sqrt(safe_vr2)
+    if moving:
+        tcpa = -(dx * dvx + dy * dvy) / safe_vr2
+        dcpa = abs(dx * dvy - dy * dvx) / vr
+    else:
+        tcpa = 0.0
+        dcpa = math.sqrt(d2)
+    hor = dcpa < R
+    if hor:
+        dth = math.sqrt(R * R - dcpa * dcpa) / vr
+    else:
+        dth = 0.0 / vr
+    if moving:
+        h_in = tcpa - dth
+        h_out = tcpa + dth
+    else:
+        h_in = -np.inf
+        h_out = np.inf
+    if dvz == 0.0:
+        if inside_v:
+            v_in = -np.inf
+            v_out = np.inf
+        else:
+            v_in = np.inf
+            v_out = -np.inf
+    else:
+        t1 = (-H - dh) / dvz
+        t2 = (H - dh) / dvz
+        v_in = min(t1, t2)
+        v_out = max(t1, t2)
+    t_in = max(h_in, v_in)
+    t_out = min(h_out, v_out)
+    conflict = hor and (t_in <= t_out) and (t_out > 0.0) and (t_in < T)
+    if not (conflict or los):
+        return False
+    out[0] = tcpa
+    out[1] = dcpa
+    out[2] = t_in
+    out[3] = t_out
+    out[4] = 1.0 if los else 0.0
+    out[5] = 1.0 if ((d2 < Rn * Rn) and (adh < Hn)) else 0.0
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def _lower_bound(a, lo, hi, x):
+    """First index k in [lo, hi) with a[k] >= x (a sorted ascending on that range)."""
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if a[mid] < x:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@numba.njit(cache=True, nogil=True)
+def _sweep_range(k0, k1, geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, row_of, row_start,
+                 row_u_halfwidth, R, H, T, Rn, Hn, wrap, oi, oj, ov, base, cap):
+    """Candidate sweep for sorted aircraft k in [k0, k1), writing kept pairs to
+    oi/oj/ov[base : base + cap]. Returns the number kept, or -1 when cap was too small.
+
+    Every per-aircraft array is in (row, u) order so the inner loop reads contiguous memory;
+    ``orig`` maps back to the caller's indices, which also orient each pair (i < j) so the
+    floats match the brute path bit for bit. Aircraft k (row r) scans its own row (q > k) and
+    row r+1 (all q) over |u_q - u_k| <= halfwidth(r) (u = midpoint longitude or x), and in
+    longitude the window's images across +-pi (disjoint from it while w < pi; a window of
+    w >= pi is the whole row)."""
+    n_rows = row_start.shape[0] - 1
+    buf = np.empty(6, np.float64)
+    count = 0
+    two_pi = 2.0 * math.pi
+    for k in range(k0, k1):
+        r = row_of[k]
+        ui = key_u[k]
+        w = row_u_halfwidth[r]
+        hk = h[k]
+        vzk = vz[k]
+        for rr in range(r, min(r + 2, n_rows)):
+            s0 = row_start[rr]
+            s1 = row_start[rr + 1]
+            if rr == r:
+                s0 = k + 1
+            if s0 >= s1:
+                continue
+            for wi in range(3):
+                if wi == 0:
+                    if wrap and w >= math.pi:
+                        lo = -np.inf
+                        hi = np.inf
+                    else:
+                        lo = ui - w
+                        hi = ui + w
+                elif not wrap or w >= math.pi:
+                    break
+                elif wi == 1:
+                    if ui - w >= -math.pi:
+                        continue
+                    lo = ui - w + two_pi
+                    hi = np.inf
+                else:
+                    if ui + w < math.pi:
+                        continue
+                    lo = -np.inf
+                    hi = ui + w - two_pi
+                a = _lower_bound(key_u, s0, s1, lo)
+                for q in range(a, s1):
+                    if key_u[q] > hi:
+                        break
+                    # the cheapest test inline: a call per candidate costs more than the test
+                    # (it is antisymmetric-exact, so the orientation does not matter here)
+                    if _vertical_reject(h[q] - hk, vz[q] - vzk, H, T):
+                        continue
+                    if orig[k] < orig[q]:
+                        ii = k
+                        jj = q
+                    else:
+                        ii = q
+                        jj = k
+                    if _pair_scalar(geodetic, px, py, ch, sh, vx, vy, h, vz, ii, jj, R, H, T, Rn, Hn, buf):
+                        if count == cap:
+                            return -1
+                        oi[base + count] = orig[ii]
+                        oj[base + count] = orig[jj]
+                        for c in range(6):
+                            ov[base + count, c] = buf[c]
+                        count += 1
+    return count
+
+
+@numba.njit(cache=True, nogil=True, parallel=True)
+def _sweep(geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, row_of, row_start, row_u_halfwidth,
+           R, H, T, Rn, Hn, wrap, n_chunks, cap):
+    """Parallel sweep over ``n_chunks`` chunks of aircraft, each with its own output block of
+    ``cap`` rows. Returns (oi, oj, ov, counts); counts[c] == -1 flags an overflowed chunk."""
+    n = orig.shape[0]
+    oi = np.empty(n_chunks * cap, np.int64)
+    oj = np.empty(n_chunks * cap, np.int64)
+    ov = np.empty((n_chunks * cap, 6), np.float64)
+    counts = np.zeros(n_chunks, np.int64)
+    for c in numba.prange(n_chunks):
+        k0 = (n * c) // n_chunks
+        k1 = (n * (c + 1)) // n_chunks
+        counts[c] = _sweep_range(k0, k1, geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, row_of,
+                                 row_start, row_u_halfwidth, R, H, T, Rn, Hn, wrap, oi, oj, ov, c * cap, cap)
+    return oi, oj, ov, counts
+
+
+def _pruned(p: _Prepared, m: SeparationMinima) -> Conflicts:
+    n = p.px.shape[0]
+    R, T = m.horizontal_m, m.lookahead_s
+    gs = np.hypot(p.vx, p.vy)
+    vmax = float(gs.max()) if n else 0.0
+    # S bounds the midpoint separation of any conflict pair: R + |v_r| T/2 <= R + vmax T (+1 m slack)
+    span = R + vmax * T + 2.0
+    half_t = 0.5 * T
+    if p.geodetic:
+        lat_m = p.py + p.vy * half_t / EARTH_RADIUS_M  # exact in the pair metric (dy = R_E dlat)
+        cos_lat = np.cos(p.py)
+        lon_m = p.px + p.vx * half_t / (EARTH_RADIUS_M * cos_lat)
+        lon_m = np.mod(lon_m + math.pi, 2.0 * math.pi) - math.pi
+        row_h = span / EARTH_RADIUS_M
+        w_key, u_key = lat_m, lon_m
+    else:
+        w_key, u_key = p.py + p.vy * half_t, p.px + p.vx * half_t
+        row_h = span
+    row = np.floor((w_key - w_key.min()) / row_h).astype(np.int64)
+    n_rows = int(row.max()) + 1
+    order = np.lexsort((u_key, row)).astype(np.int64)
+    row_sorted = row[order]
+    row_start = np.searchsorted(row_sorted, np.arange(n_rows + 1)).astype(np.int64)
+    if p.geodetic:
+        # Longitude half-width for rows r and r+1. The pair metric uses cos of the pair's mean
+        # *current* latitude c_ij, the midpoint longitude used each aircraft's own cos(lat_i);
+        # the mismatch moves x by at most (T/2)(g_i+g_j)|c_ij/cos(lat_i) - 1| <= vmax T tan(lat*) dlat,
+        # with dlat the largest latitude gap of a candidate pair. Window: (span + that) / (R_E cos lat*).
+        # lat*: the largest |current latitude| of an aircraft whose midpoint is in rows r..r+1.
+        w0 = w_key.min()
+        dlat = (span + vmax * T) / EARTH_RADIUS_M
+        r = np.arange(n_rows)
+        lat_star = np.maximum(np.abs(w0 + r * row_h), np.abs(w0 + (r + 2) * row_h)) + vmax * half_t / EARTH_RADIUS_M
+        lat_star = np.minimum(lat_star, 0.5 * math.pi)
+        c = np.cos(lat_star)
+        mismatch = vmax * half_t * np.tan(np.minimum(lat_star, math.radians(89.0))) * dlat
+        with np.errstate(divide="ignore"):
+            halfwidth = (span + mismatch) * 1.01 / (EARTH_RADIUS_M * c)
+        halfwidth = np.where(c > 1e-9, halfwidth, 4.0 * math.pi)
+    else:
+        halfwidth = np.full(n_rows, span)
+    srt = [np.ascontiguousarray(a[order]) for a in (p.px, p.py, p.ch, p.sh, p.vx, p.vy, p.h, p.vz)]
+    n_chunks = 4 * numba.get_num_threads()
+    cap = 8 * (n // n_chunks + 1) + 256  # pairs kept per chunk; doubled and retried if exceeded
+    while True:
+        oi, oj, ov, counts = _sweep(
+            p.geodetic, *srt, order, np.ascontiguousarray(u_key[order]), row_sorted, row_start, halfwidth,
+            R, m.vertical_m - VERTICAL_TOL_M, T, m.nmac_horizontal_m, m.nmac_vertical_m - VERTICAL_TOL_M,
+            p.geodetic, n_chunks, cap,
+        )
+        if (counts >= 0).all():
+            break
+        cap *= 4
+    keep = (np.arange(cap)[None, :] < counts[:, None]).ravel()
+    oi, oj, ov = oi[keep], oj[keep], ov[keep]
+    if oi.size == 0:
+        return _empty_conflicts()
+    srt = np.lexsort((oj, oi))
+    oi, oj, ov = oi[srt], oj[srt], ov[srt]
+    return Conflicts(
+        np.zeros(oi.size, np.int64), oi, oj, ov[:, 0].copy(), ov[:, 1].copy(), ov[:, 2].copy(), ov[:, 3].copy(),
+        ov[:, 4] > 0.5, ov[:, 5] > 0.5,
+    )
+
+
+# ----------------------------------------------------------------------------------------
+# Public API
+# ----------------------------------------------------------------------------------------
+def _run(p: _Prepared, active: np.ndarray, minima: SeparationMinima, method: Method, batch_shape, chunk_pairs):
+    if method not in ("auto", "brute", "pruned"):
+        raise ValueError(f"detect: method must be 'auto', 'brute' or 'pruned', got {method!r}")
+    if batch_shape is not None:
+        if method == "pruned":
+            raise ValueError("detect: the pruned path takes one scenario; use method='brute' or 'auto' for a batch")
+        flat = _brute(p, minima, batch_shape, chunk_pairs)
+        n = batch_shape[1]
+        c = Conflicts(flat.batch, flat.i - flat.batch * n, flat.j - flat.batch * n,
+                      flat.tcpa, flat.dcpa, flat.t_in, flat.t_out, flat.los, flat.nmac)
+        keep = active.ravel()[flat.i] & active.ravel()[flat.j]
+        return _select(c, keep)
+    idx = np.flatnonzero(active)
+    if idx.size < active.size:
+        p = _Prepared(p.geodetic, *(a[idx] for a in (p.px, p.py, p.ch, p.sh, p.vx, p.vy, p.h, p.vz)))
+    n = idx.size
+    if method == "auto":
+        polar = p.geodetic and n > 0 and float(np.abs(p.py).max()) > _PRUNE_MAX_LAT
+        method = "pruned" if (n >= PRUNE_MIN_N and not polar) else "brute"
+    if n < 2:
+        c = _empty_conflicts()
+    elif method == "pruned":
+        c = _pruned(p, minima)
+    else:
+        c = _brute(p, minima, None, chunk_pairs)
+    if idx.size < active.size:
+        c = Conflicts(c.batch, idx[c.i], idx[c.j], c.tcpa, c.dcpa, c.t_in, c.t_out, c.los, c.nmac)
+    return c
+
+
+def _select(c: Conflicts, keep: np.ndarray) -> Conflicts:
+    return Conflicts(*(getattr(c, f.name)[keep] for f in fields(c)))
+
+
+def detect(
+    state: TrafficState,
+    minima: SeparationMinima | None = None,
+    method: Method = "auto",
+    chunk_pairs: int = 1 << 20,
+) -> Conflicts:
+    """State-based conflict detection on a (possibly batched) geodetic traffic state.
+
+    ``method``: ``"brute"`` (numpy, all pairs, memory bounded by ``chunk_pairs``), ``"pruned"``
+    (numba sweep, one scenario) or ``"auto"`` (pruned from :data:`PRUNE_MIN_N` aircraft on).
+    Inactive aircraft slots are ignored. Returns :class:`Conflicts`.
+    """
+    minima = minima or SeparationMinima.enroute()
+    _check_finite(lat=state.lat, lon=state.lon, alt=state.alt, gs=state.gs, trk=state.trk, vs=state.vs)
+    if state.batched:
+        p = _prepare_geodetic(*(getattr(state, k).ravel() for k in ("lat", "lon", "alt", "gs", "trk", "vs")))
+        return _run(p, state.active, minima, method, state.shape, chunk_pairs)
+    p = _prepare_geodetic(state.lat, state.lon, state.alt, state.gs, state.trk, state.vs)
+    return _run(p, state.active, minima, method, None, chunk_pairs)
+
+
+def detect_enu(
+    x, y, alt, vx, vy, vs,
+    minima: SeparationMinima | None = None,
+    method: Method = "auto",
+    active=None,
+    chunk_pairs: int = 1 << 20,
+) -> Conflicts:
+    """Conflict detection on planar local coordinates: x/y east/north [m], alt [m],
+    velocities vx/vy/vs [m/s]; arrays (N,) or (B, N). Same formulas and paths as :func:`detect`."""
+    minima = minima or SeparationMinima.enroute()
+    arrs = [np.asarray(a, dtype=np.float64) for a in (x, y, alt, vx, vy, vs)]
+    shape = arrs[0].shape
+    if any(a.shape != shape for a in arrs) or len(shape) not in (1, 2):
+        raise ValueError(f"detect_enu: x, y, alt, vx, vy, vs must share one shape (N,) or (B, N); got {[a.shape for a in arrs]}")
+    _check_finite(**dict(zip(("x", "y", "alt", "vx", "vy", "vs"), arrs)))
+    active = np.ones(shape, bool) if active is None else np.broadcast_to(np.asarray(active, bool), shape)
+    flat = [np.ascontiguousarray(a.ravel()) for a in arrs]
+    zeros = np.zeros_like(flat[0])
+    p = _Prepared(False, flat[0], flat[1], zeros, zeros, flat[3], flat[4], flat[2], flat[5])
+    return _run(p, active, minima, method, shape if len(shape) == 2 else None, chunk_pairs)

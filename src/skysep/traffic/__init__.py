@@ -1,0 +1,1 @@
+"""The traffic state and how it moves."""
