@@ -174,6 +174,11 @@ def _check_finite(**arrays: np.ndarray) -> None:
 # ----------------------------------------------------------------------------------------
 def _pairs_numpy(p: _Prepared, ia: np.ndarray, ja: np.ndarray, m: SeparationMinima):
     """Evaluate pairs (ia, ja) elementwise; returns (keep, tcpa, dcpa, t_in, t_out, los, nmac)."""
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):  # a tiny dvz gives +-inf: meant
+        return _pairs_numpy_body(p, ia, ja, m)
+
+
+def _pairs_numpy_body(p: _Prepared, ia: np.ndarray, ja: np.ndarray, m: SeparationMinima):
     R, T = m.horizontal_m, m.lookahead_s
     H = m.vertical_m - VERTICAL_TOL_M
     Hn = m.nmac_vertical_m - VERTICAL_TOL_M
@@ -599,3 +604,10 @@ def detect_enu(
     zeros = np.zeros_like(flat[0])
     p = _Prepared(False, flat[0], flat[1], zeros, zeros, flat[3], flat[4], flat[2], flat[5])
     return _run(p, active, minima, method, shape if len(shape) == 2 else None, chunk_pairs)
+
+
+def warm_up() -> None:
+    """Load (or compile, the first time) the numba kernels, so a timed call measures detection."""
+    x = np.array([0.0, 1000.0, 2000.0])
+    z = np.zeros(3)
+    _pruned(_Prepared(False, x, z, z, z, z, z, z, z), SeparationMinima())

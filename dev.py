@@ -1,0 +1,72 @@
+#!/usr/bin/env python3
+"""One entry point for a fresh machine with only Python (>= 3.11) and pip.
+
+    python3 dev.py demo [options]   # set up ./.venv if needed, then run `skysep demo`
+    python3 dev.py test [pytest options]   # set up ./.venv with the test extras, then run the tests
+    python3 dev.py skysep ARGS...   # any skysep command inside the environment
+
+The virtual environment is created once and reused; it is reinstalled only when
+pyproject.toml changes. torch is installed first and pinned (torch==2.13.0) so that pip never
+resolves the project's torch range to a multi-GB CUDA build.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+VENV = ROOT / ".venv"
+TORCH = "torch==2.13.0"
+
+
+def _bin(name: str) -> Path:
+    sub = "Scripts" if os.name == "nt" else "bin"
+    exe = name + (".exe" if os.name == "nt" else "")
+    return VENV / sub / exe
+
+
+def _run(cmd: list[str | os.PathLike]) -> None:
+    print("+", " ".join(str(c) for c in cmd), flush=True)
+    subprocess.run([str(c) for c in cmd], check=True, cwd=ROOT)
+
+
+def ensure_env(extras: str) -> None:
+    """Create ./.venv and install skysep[extras] into it, unless that is already done."""
+    if sys.version_info < (3, 11):
+        sys.exit(f"skysep needs Python >= 3.11; this is {sys.version.split()[0]}")
+    stamp = VENV / f".skysep-installed-{extras or 'base'}"
+    digest = hashlib.sha256((ROOT / "pyproject.toml").read_bytes() + TORCH.encode()).hexdigest()
+    if stamp.is_file() and stamp.read_text() == digest and _bin("python").exists():
+        return
+    if not _bin("python").exists():
+        print(f"creating virtual environment {VENV}", flush=True)
+        venv.EnvBuilder(with_pip=True).create(VENV)
+    py = _bin("python")
+    have_torch = subprocess.run([str(py), "-m", "pip", "show", "-q", "torch"], capture_output=True).returncode == 0
+    if not have_torch:
+        _run([py, "-m", "pip", "install", "--disable-pip-version-check", TORCH])
+    spec = f"{ROOT}[{extras}]" if extras else str(ROOT)
+    _run([py, "-m", "pip", "install", "--disable-pip-version-check", "-e", spec])
+    stamp.write_text(digest)
+
+
+def main(argv: list[str]) -> int:
+    if not argv or argv[0] not in ("demo", "test", "skysep"):
+        print(__doc__)
+        return 2
+    cmd, rest = argv[0], argv[1:]
+    if cmd == "test":
+        ensure_env("test")
+        return subprocess.run([str(_bin("python")), "-m", "pytest", *rest], cwd=ROOT).returncode
+    ensure_env("")
+    args = ["demo", *rest] if cmd == "demo" else rest
+    return subprocess.run([str(_bin("skysep")), *args], cwd=ROOT).returncode
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,146 @@
+"""``skysep <command>``: parses options into config dataclasses and calls the layers.
+
+Bad input ends in one line ``error: ...`` naming the file, row or field, exit status 2.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+import time
+from pathlib import Path
+
+import click
+
+from skysep import __version__
+from skysep.errors import InputError
+
+
+def _fail_cleanly(fn):
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except InputError as exc:
+            click.echo(f"error: {exc}", err=True)
+            sys.exit(2)
+    return wrapper
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
+@click.version_option(__version__, prog_name="skysep")
+def main() -> None:
+    """skysep: exact, fast air traffic separation research (detection, complexity, scenarios, MARL)."""
+
+
+def _minima(preset: str, rpz_nm: float | None, hpz_ft: float | None, lookahead_s: float | None):
+    from skysep.conflicts.minima import SeparationMinima
+    from skysep.units import FT, NM
+
+    overrides = {}
+    for name, value, factor, key in (("--rpz-nm", rpz_nm, NM, "horizontal_m"), ("--hpz-ft", hpz_ft, FT, "vertical_m"),
+                                     ("--lookahead-s", lookahead_s, 1.0, "lookahead_s")):
+        if value is not None:
+            if not value > 0:
+                raise InputError(f"{name} must be > 0, got {value:g}")
+            overrides[key] = value * factor
+    return SeparationMinima.preset(preset, **overrides)
+
+
+def _timed_detect(state, minima, method):
+    """Detection with the one-time JIT load kept out of the reported time."""
+    from skysep.conflicts.detection import detect, warm_up
+
+    t0 = time.perf_counter()
+    warm_up()
+    t1 = time.perf_counter()
+    conflicts = detect(state, minima, method=method)
+    t2 = time.perf_counter()
+    return conflicts, (t2 - t1) * 1e3, (t1 - t0) * 1e3
+
+
+def _print_conflicts(df, limit: int) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console()
+    shown = df.sort_values(["t_in_s", "flight_id_1", "flight_id_2"]).head(limit)
+    table = Table(title=f"conflicts (most urgent first, {len(shown)} of {len(df)})", header_style="bold")
+    for col in df.columns:
+        table.add_column(col, justify="left" if col.startswith("flight") else "right")
+    for row in shown.itertuples(index=False):
+        cells = []
+        for col, v in zip(df.columns, row):
+            if isinstance(v, float):
+                cells.append(f"{v:.2f}" if col == "dcpa_nm" else f"{v:.1f}")
+            elif isinstance(v, (bool,)) or type(v).__name__ == "bool_":
+                cells.append("yes" if v else "")
+            else:
+                cells.append(str(v))
+        table.add_row(*cells)
+    console.print(table)
+
+
+@main.command()
+@click.argument("snapshot", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--time", "time_", default=None, help="Instant of a trajectory table (seconds or ISO-8601).")
+@click.option("--preset", type=click.Choice(["enroute", "uav"]), default="enroute", show_default=True,
+              help="Separation minima preset.")
+@click.option("--rpz-nm", type=float, default=None, help="Protected zone radius [NM] (overrides the preset).")
+@click.option("--hpz-ft", type=float, default=None, help="Protected zone half height [ft] (overrides the preset).")
+@click.option("--lookahead-s", type=float, default=None, help="Look-ahead time [s] (overrides the preset).")
+@click.option("--method", type=click.Choice(["auto", "brute", "pruned"]), default="auto", show_default=True)
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the conflicts to FILE (.csv or .parquet) instead of a table on the terminal.")
+@click.option("--limit", type=int, default=30, show_default=True, help="Rows shown on the terminal.")
+@_fail_cleanly
+def detect(snapshot, time_, preset, rpz_nm, hpz_ft, lookahead_s, method, out, limit):
+    """State-based conflict detection on a traffic SNAPSHOT table (CSV or Parquet).
+
+    Columns: flight_id, lat, lon, alt_ft, gs_kt, trk_deg and optionally vs_fpm, type, time.
+    Output: flight_id_1 < flight_id_2, tcpa_s, dcpa_nm, t_in_s, t_out_s, los, nmac.
+    """
+    from skysep.conflicts.report import conflicts_frame
+    from skysep.files import table_format, write_table
+    from skysep.traffic.tables import read_snapshot
+
+    minima = _minima(preset, rpz_nm, hpz_ft, lookahead_s)
+    if out is not None:
+        table_format(out)  # reject a bad extension before any work
+    snap = read_snapshot(snapshot, time_)
+    conflicts, ms, jit_ms = _timed_detect(snap.state, minima, method)
+    df = conflicts_frame(conflicts, snap.state)
+    at = f" at t={snap.time:g}" if snap.time is not None else ""
+    excluded = f" ({snap.n_excluded} flights not airborne then)" if snap.n_excluded else ""
+    summary = (f"{snap.state.n} aircraft{at}{excluded}: {len(df)} conflicts, {int(df['los'].sum())} in LoS, "
+               f"{int(df['nmac'].sum())} NMAC; detection {ms:.1f} ms (+{jit_ms:.0f} ms one-time JIT load)")
+    if out is not None:
+        write_table(df, out)
+        click.echo(f"{summary}\nwrote {out}", err=True)
+    else:
+        click.echo(summary, err=True)
+        if len(df):
+            _print_conflicts(df, limit)
+
+
+@main.command()
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("skysep-demo"),
+              show_default=True, help="Folder for the demo's files.")
+@click.option("--aircraft", "n", type=int, default=5000, show_default=True, help="Aircraft in the dense box.")
+@click.option("--fly-s", type=float, default=120.0, show_default=True, help="Seconds of flight to check predictions.")
+@click.option("--seed", type=int, default=0, show_default=True)
+@_fail_cleanly
+def demo(out, n, fly_s, seed):
+    """End-to-end demo on a fresh machine: synthetic dense traffic, detection on both paths,
+    and the predictions checked by flying the traffic."""
+    from skysep.demo import DemoConfig, run_demo
+
+    if n < 2:
+        raise InputError(f"--aircraft must be >= 2, got {n}")
+    if not fly_s > 0:
+        raise InputError(f"--fly-s must be > 0, got {fly_s:g}")
+    run_demo(DemoConfig(out=out, n_aircraft=n, fly_s=fly_s, seed=seed))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

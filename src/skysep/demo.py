@@ -1,0 +1,155 @@
+"""``skysep demo``: the engine end to end on a fresh machine, with every number checked.
+
+1. Make dense synthetic en-route traffic (``--aircraft`` in a 230 NM x 230 NM box, FL250-FL400)
+   and write it as a snapshot table; read it back through ``skysep detect``'s own reader.
+2. Detect conflicts on the pruned and the brute-force path: same pairs, same numbers, timings.
+3. Fly the traffic straight for ``--fly-s`` seconds with the kinematics (1 s steps), detecting
+   every step, and compare each predicted start of loss of separation with the one flown.
+
+Writes snapshot.csv, conflicts.csv, flight_check.csv, summary.json and config.json.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from skysep.conflicts.detection import detect, warm_up
+from skysep.conflicts.minima import SeparationMinima
+from skysep.conflicts.report import conflicts_frame
+from skysep.files import write_table, write_text
+from skysep.scenarios.synthetic import random_box
+from skysep.traffic.kinematics import step
+from skysep.traffic.tables import read_snapshot, snapshot_frame
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    """Resolved configuration of one demo run (written to config.json)."""
+
+    out: Path = Path("skysep-demo")
+    """Output folder."""
+    n_aircraft: int = 5000
+    """Aircraft in the box."""
+    box_nm: float = 230.0
+    """Side of the square box [NM]."""
+    fl_min: float = 250.0
+    """Lowest flight level of the traffic."""
+    fl_max: float = 400.0
+    """Highest flight level of the traffic."""
+    fly_s: float = 120.0
+    """Seconds of straight flight used to check the predictions."""
+    dt_s: float = 1.0
+    """Time step of the flight check [s]."""
+    seed: int = 0
+    """Seed of the synthetic traffic."""
+
+
+def _best_ms(fn, repeats: int = 3) -> tuple[float, object]:
+    best, result = float("inf"), None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        result = fn()
+        best = min(best, (time.perf_counter() - t0) * 1e3)
+    return best, result
+
+
+def run_demo(cfg: DemoConfig) -> dict:
+    """Run the demo, print a summary, write its files; returns the summary dict."""
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console()
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    minima = SeparationMinima.enroute()
+    console.rule("[bold]skysep demo: exact, fast state-based conflict detection")
+
+    made = random_box(cfg.n_aircraft, cfg.box_nm, fl_min=cfg.fl_min, fl_max=cfg.fl_max, seed=cfg.seed)
+    snap_path = write_table(snapshot_frame(made), out / "snapshot.csv")
+    state = read_snapshot(snap_path).state
+    console.print(f"1. {state.n} aircraft in a {cfg.box_nm:g} NM box, FL{cfg.fl_min:g}-FL{cfg.fl_max:g} -> {snap_path}")
+
+    warm_up()
+    pruned_ms, pruned = _best_ms(lambda: detect(state, minima, method="pruned"))
+    brute_ms, brute = _best_ms(lambda: detect(state, minima, method="brute"), repeats=1)
+    identical = pruned == brute
+    df = conflicts_frame(pruned, state)
+    write_table(df, out / "conflicts.csv")
+    console.print(f"2. {len(pruned)} conflicts ({pruned.n_los} in LoS, {int(pruned.nmac.sum())} NMAC) "
+                  f"-> {out / 'conflicts.csv'}; pruned and brute paths identical: "
+                  f"{'[green]yes' if identical else '[red]NO'}")
+
+    # 3. fly straight and record when each pair is first seen in loss of separation
+    n = state.n
+    steps = int(round(cfg.fly_s / cfg.dt_s))
+    seen = np.zeros(0, np.int64)
+    first_t = np.zeros(0)
+    s = state
+    t0 = time.perf_counter()
+    for k in range(1, steps + 1):
+        s = step(s, None, cfg.dt_s)
+        c = detect(s, minima)
+        keys = c.i[c.los] * n + c.j[c.los]
+        new = keys[~np.isin(keys, seen)]
+        seen = np.concatenate([seen, new])
+        first_t = np.concatenate([first_t, np.full(new.size, k * cfg.dt_s)])
+    fly_ms = (time.perf_counter() - t0) * 1e3 / steps
+    pred = (~pruned.los) & (pruned.t_in > 0) & (pruned.t_in <= steps * cfg.dt_s - cfg.dt_s)
+    pkeys = pruned.i[pred] * n + pruned.j[pred]
+    at0 = pruned.i[pruned.los] * n + pruned.j[pruned.los]
+    order = np.argsort(seen)
+    pos = np.searchsorted(seen[order], pkeys)
+    pos = np.minimum(pos, max(seen.size - 1, 0))
+    found = seen.size > 0
+    hit = (seen[order][pos] == pkeys) if found else np.zeros(pkeys.size, bool)
+    flown = np.where(hit, first_t[order][pos] if found else np.nan, np.nan)
+    err = flown - pruned.t_in[pred]
+    all_pred = pruned.i * n + pruned.j
+    unpredicted = int((~np.isin(seen, all_pred) & ~np.isin(seen, at0)).sum())
+    check = pd.DataFrame({
+        "flight_id_1": state.id[pruned.i[pred]], "flight_id_2": state.id[pruned.j[pred]],
+        "predicted_t_in_s": pruned.t_in[pred], "flown_first_los_s": flown,
+    })
+    n_pred = int(pred.sum())
+    n_hit = int(hit.sum())
+    # Sampled every dt, a LoS predicted over [t_in, t_out] is first seen at ceil(t_in/dt)*dt, unless
+    # it ends before that sample (a short grazing LoS between two steps, not counted).
+    expected = np.ceil(pruned.t_in[pred] / cfg.dt_s - 1e-9) * cfg.dt_s
+    sampled = expected <= pruned.t_out[pred]
+    step_err = np.round((flown - expected) / cfg.dt_s)
+    exact = int((sampled & (step_err == 0)).sum())
+    near = int((sampled & (np.abs(step_err) <= 1)).sum())
+    worst_s = float(np.nanmax(np.abs(flown - pruned.t_in[pred]))) if n_hit else float("nan")
+    check["expected_first_sample_s"] = expected
+    write_table(check, out / "flight_check.csv")
+    console.print(f"3. flew {cfg.fly_s:g} s in {cfg.dt_s:g} s steps ({fly_ms:.1f} ms per step with detection): "
+                  f"of {int(sampled.sum())} predicted losses of separation seen at a sample, {exact} were first "
+                  f"flown at the predicted step and {near} within one step (worst {worst_s:.2f} s: aircraft fly "
+                  f"constant-track lines on the sphere, the prediction is straight on the pair's tangent plane); "
+                  f"{n_pred - int(sampled.sum())} fell between samples; {unpredicted} LoS unpredicted")
+
+    table = Table(title="detection time per call (this machine)", header_style="bold")
+    for col in ("aircraft", "pairs", "pruned [ms]", "brute [ms]", "brute / pruned", "BlueSky numpy (measured)"):
+        table.add_column(col, justify="right")
+    table.add_row(f"{n}", f"{n * (n - 1) // 2:,}", f"{pruned_ms:.1f}", f"{brute_ms:.0f}", f"{brute_ms / pruned_ms:.0f}x",
+                  "9.4-14 s at 5,000" if n == 5000 else "-")
+    console.print(table)
+
+    summary = {
+        "n_aircraft": n, "n_conflicts": len(pruned), "n_los": pruned.n_los, "n_nmac": int(pruned.nmac.sum()),
+        "pruned_ms": pruned_ms, "brute_ms": brute_ms, "paths_identical": bool(identical),
+        "fly_step_ms": fly_ms, "predicted_los": n_pred, "predicted_los_sampled": int(sampled.sum()),
+        "predicted_los_flown": n_hit, "flown_at_predicted_step": exact, "flown_within_one_step": near,
+        "worst_timing_error_s": worst_s, "unpredicted_los": unpredicted,
+    }
+    write_text(json.dumps(summary, indent=2) + "\n", out / "summary.json")
+    write_text(json.dumps({k: str(v) if isinstance(v, Path) else v for k, v in asdict(cfg).items()}, indent=2) + "\n",
+               out / "config.json")
+    console.print(f"wrote {out}/: snapshot.csv, conflicts.csv, flight_check.csv, summary.json, config.json")
+    return summary

@@ -1,0 +1,76 @@
+"""Table files (CSV or Parquet, chosen by extension) with atomic writes.
+
+Writes go to a temporary file in the destination folder, then ``os.replace``: a reader never
+sees a half-written file and an interrupted run leaves the previous file intact.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from pathlib import Path
+
+import pandas as pd
+
+from skysep.errors import InputError
+
+TABLE_SUFFIXES = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}
+
+
+def table_format(path: str | os.PathLike) -> str:
+    """'csv' or 'parquet' from the file extension, else an InputError."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in TABLE_SUFFIXES:
+        raise InputError(f"{path}: unsupported table extension {suffix!r}; expected .csv, .parquet or .pq")
+    return TABLE_SUFFIXES[suffix]
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike):
+    """Yield a temporary path beside ``path``; on success it replaces ``path`` atomically."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def write_table(df: pd.DataFrame, path: str | os.PathLike) -> Path:
+    """Write a DataFrame as CSV or Parquet (by extension), atomically. Returns the path."""
+    fmt = table_format(path)
+    with atomic_path(path) as tmp:
+        if fmt == "csv":
+            df.to_csv(tmp, index=False)
+        else:
+            df.to_parquet(tmp, index=False)
+    return Path(path)
+
+
+def write_text(text: str, path: str | os.PathLike) -> Path:
+    """Write a text file atomically."""
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(text, encoding="utf-8")
+    return Path(path)
+
+
+def read_table(path: str | os.PathLike) -> pd.DataFrame:
+    """Read a CSV or Parquet table; an unreadable file is one InputError naming it."""
+    path = Path(path)
+    fmt = table_format(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such file")
+    try:
+        if fmt == "csv":
+            # everything as text first: numeric validation happens per column with row numbers
+            return pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+        return pd.read_parquet(path)
+    except InputError:
+        raise
+    except Exception as exc:  # pandas/pyarrow raise many types; the user needs one line
+        raise InputError(f"{path}: cannot read as {fmt.upper()}: {exc}".splitlines()[0]) from None

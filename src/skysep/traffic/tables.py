@@ -1,0 +1,201 @@
+"""Traffic tables -> :class:`TrafficState`: the file contract of ``skysep detect``.
+
+Snapshot table (CSV or Parquet), one row per aircraft:
+
+==========  ========  =====================================================
+column      unit      notes
+==========  ========  =====================================================
+flight_id   --        required, unique at the instant
+lat         deg       required, [-90, 90]
+lon         deg       required, [-180, 180]
+alt_ft      ft        required
+gs_kt       kt        required, >= 0
+trk_deg     deg       required, clockwise from true north (any finite value, wrapped)
+vs_fpm      ft/min    optional (0 when absent)
+type        --        optional aircraft type (ICAO designator)
+time        s or ISO  optional; a table with several instants is a trajectory table
+==========  ========  =====================================================
+
+A trajectory table (several ``time`` values) needs an instant (``time=``): each flight whose
+samples bracket it is linearly interpolated there (track the short way round); flights not
+airborne at that instant are left out. Every problem is one :class:`~skysep.errors.InputError`
+that names the file, the row (1-based data row; CSV line = row + 1) and the column.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from skysep.errors import InputError
+from skysep.files import read_table, table_format
+from skysep.traffic.state import TrafficState
+
+REQUIRED = ("flight_id", "lat", "lon", "alt_ft", "gs_kt", "trk_deg")
+NUMERIC = ("lat", "lon", "alt_ft", "gs_kt", "trk_deg", "vs_fpm")
+OPTIONAL = ("vs_fpm", "type", "time")
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """A snapshot read from a table: the state and where it came from."""
+
+    state: TrafficState
+    source: str
+    time: float | None
+    """The instant [s, or s since the Unix epoch for ISO times]; None for a table without time."""
+    n_rows: int
+    """Rows in the file."""
+    n_excluded: int
+    """Flights of a trajectory table not airborne at ``time``."""
+
+
+def _where(source: str, df: pd.DataFrame, pos: int, column: str, csv: bool) -> str:
+    row = pos + 1
+    line = f" (line {row + 1})" if csv else ""
+    return f"{source}: row {row}{line}, column {column!r}"
+
+
+def _numeric(df: pd.DataFrame, column: str, source: str, csv: bool) -> np.ndarray:
+    raw = df[column]
+    if pd.api.types.is_bool_dtype(raw):
+        raise InputError(f"{source}: column {column!r} is boolean; expected numbers")
+    values = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
+    bad = ~np.isfinite(values)
+    if bad.any():
+        pos = int(np.flatnonzero(bad)[0])
+        shown = raw.iloc[pos]
+        what = "an empty value" if (shown is None or (isinstance(shown, str) and not shown.strip()) or (isinstance(shown, float) and np.isnan(shown))) else f"{shown!r}"
+        raise InputError(f"{_where(source, df, pos, column, csv)}: {what} is not a finite number")
+    return values
+
+
+def _times(df: pd.DataFrame, source: str, csv: bool) -> tuple[np.ndarray, str]:
+    raw = df["time"]
+    num = pd.to_numeric(raw, errors="coerce")
+    if num.notna().all():
+        return num.to_numpy(np.float64), "seconds"
+    parsed = pd.to_datetime(raw, errors="coerce", utc=True, format="ISO8601")
+    bad = parsed.isna().to_numpy()
+    if bad.any():
+        pos = int(np.flatnonzero(bad)[0])
+        raise InputError(f"{_where(source, df, pos, 'time', csv)}: {raw.iloc[pos]!r} is neither seconds nor an ISO-8601 time")
+    return (parsed - pd.Timestamp(0, tz="UTC")).dt.total_seconds().to_numpy(np.float64), "iso"
+
+
+def parse_instant(value: str | float, kind: str) -> float:
+    """An instant given by a user (seconds, or ISO-8601 when the table's times are ISO)."""
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        pass
+    try:
+        ts = pd.Timestamp(value)
+    except (TypeError, ValueError):
+        raise InputError(f"--time {value!r}: expected seconds or an ISO-8601 time") from None
+    if ts.tzinfo is None:
+        ts = ts.tz_localize("UTC")
+    if kind == "seconds":
+        raise InputError(f"--time {value!r}: the table's times are seconds; give seconds")
+    return (ts - pd.Timestamp(0, tz="UTC")).total_seconds()
+
+
+def frame_to_snapshot(df: pd.DataFrame, source: str = "<table>", time: str | float | None = None,
+                      csv: bool = False) -> Snapshot:
+    """Validate a snapshot/trajectory DataFrame and build the state (see the module docstring)."""
+    missing = [c for c in REQUIRED if c not in df.columns]
+    if missing:
+        raise InputError(f"{source}: missing column(s) {', '.join(repr(c) for c in missing)}; "
+                         f"required: {', '.join(REQUIRED)} (optional: {', '.join(OPTIONAL)})")
+    df = df.reset_index(drop=True)
+    n_rows = len(df)
+    if n_rows == 0:
+        raise InputError(f"{source}: the table has no rows")
+    ids = df["flight_id"].astype(str).str.strip().to_numpy()
+    empty = ids == ""
+    if empty.any() or df["flight_id"].isna().any():
+        pos = int(np.flatnonzero(empty | df["flight_id"].isna().to_numpy())[0])
+        raise InputError(f"{_where(source, df, pos, 'flight_id', csv)}: empty flight_id")
+    cols = {c: _numeric(df, c, source, csv) for c in NUMERIC if c in df.columns}
+    cols.setdefault("vs_fpm", np.zeros(n_rows))
+    for c, lo, hi in (("lat", -90.0, 90.0), ("lon", -180.0, 180.0), ("gs_kt", 0.0, np.inf)):
+        bad = (cols[c] < lo) | (cols[c] > hi)
+        if bad.any():
+            pos = int(np.flatnonzero(bad)[0])
+            raise InputError(f"{_where(source, df, pos, c, csv)}: {cols[c][pos]:g} is outside [{lo:g}, {hi:g}]")
+    types = df["type"].astype(str).str.strip().to_numpy() if "type" in df.columns else np.full(n_rows, "")
+
+    instant = None
+    n_excluded = 0
+    rows = np.arange(n_rows)
+    if "time" in df.columns:
+        t, kind = _times(df, source, csv)
+        distinct = np.unique(t)
+        if time is None and distinct.size > 1:
+            raise InputError(f"{source}: a trajectory table with {distinct.size} instants "
+                             f"({distinct[0]:g} .. {distinct[-1]:g}); pick one with --time")
+        instant = float(distinct[0]) if time is None else parse_instant(time, kind)
+        order = np.lexsort((t, ids))
+        sid, st = ids[order], t[order]
+        dup = (sid[1:] == sid[:-1]) & (st[1:] == st[:-1])
+        if dup.any():
+            k = int(np.flatnonzero(dup)[0])
+            a, b = sorted((order[k], order[k + 1]))
+            raise InputError(f"{source}: rows {a + 1} and {b + 1}: flight {sid[k]!r} has two samples at time {st[k]:g}")
+        # segment k -> k+1 of the same flight brackets the instant; single exact samples count too
+        same = np.r_[sid[1:] == sid[:-1], False]
+        nxt = np.minimum(np.arange(n_rows) + 1, n_rows - 1)
+        seg = same & (st <= instant) & (st[nxt] >= instant)
+        exact = st == instant
+        pick = seg | exact
+        first = np.r_[True, sid[1:] != sid[:-1]]
+        group = np.cumsum(first) - 1
+        chosen = np.full(group[-1] + 1, -1)
+        idx = np.flatnonzero(pick)
+        # first qualifying row per flight (idx is sorted, so reversed assignment keeps the first)
+        chosen[group[idx[::-1]]] = idx[::-1]
+        a_pos = chosen[chosen >= 0]
+        n_excluded = int((chosen < 0).sum())
+        if a_pos.size == 0:
+            raise InputError(f"{source}: no flight is airborne at time {instant:g} "
+                             f"(the table spans {st.min():g} .. {st.max():g})")
+        b_pos = np.where(same[a_pos] & (st[a_pos] < instant), nxt[a_pos], a_pos)
+        ta, tb = st[a_pos], st[b_pos]
+        w = np.where(tb > ta, (instant - ta) / np.where(tb > ta, tb - ta, 1.0), 0.0)
+        ra, rb = order[a_pos], order[b_pos]
+        lerp = lambda c: cols[c][ra] + w * (cols[c][rb] - cols[c][ra])  # noqa: E731
+        dtrk = np.mod(cols["trk_deg"][rb] - cols["trk_deg"][ra] + 180.0, 360.0) - 180.0
+        dlon = np.mod(cols["lon"][rb] - cols["lon"][ra] + 180.0, 360.0) - 180.0
+        values = {c: lerp(c) for c in ("lat", "alt_ft", "gs_kt", "vs_fpm")}
+        values["trk_deg"] = cols["trk_deg"][ra] + w * dtrk
+        values["lon"] = np.mod(cols["lon"][ra] + w * dlon + 180.0, 360.0) - 180.0
+        cols, ids, types, rows = values, ids[ra], types[ra], ra
+    else:
+        srt = np.argsort(ids, kind="stable")
+        dup = np.flatnonzero(ids[srt][1:] == ids[srt][:-1])
+        if dup.size:
+            a, b = sorted((srt[dup[0]], srt[dup[0] + 1]))
+            raise InputError(f"{source}: rows {a + 1} and {b + 1}: duplicate flight_id {ids[a]!r}")
+    state = TrafficState.from_aviation(ids, cols["lat"], cols["lon"], cols["alt_ft"], cols["gs_kt"],
+                                       cols["trk_deg"], cols["vs_fpm"], types)
+    return Snapshot(state, source, instant, n_rows, n_excluded)
+
+
+def read_snapshot(path: str | Path, time: str | float | None = None) -> Snapshot:
+    """Read a snapshot (or a trajectory table at ``time``) from CSV or Parquet."""
+    df = read_table(path)
+    return frame_to_snapshot(df, str(path), time, csv=table_format(path) == "csv")
+
+
+def snapshot_frame(state: TrafficState, time: float | None = None) -> pd.DataFrame:
+    """The snapshot table of an unbatched state (inverse of :func:`frame_to_snapshot`)."""
+    if state.batched:
+        raise ValueError("snapshot_frame takes an unbatched state")
+    cols = state.to_aviation()
+    df = pd.DataFrame({k: cols[k] for k in ("flight_id", "lat", "lon", "alt_ft", "gs_kt", "trk_deg", "vs_fpm", "type")})
+    if time is not None:
+        df.insert(1, "time", time)
+    return df

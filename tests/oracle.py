@@ -1,0 +1,65 @@
+"""A pairwise Python loop over plain floats: the obvious implementation the fast paths are
+checked against. Written from the formulas of issue #2 (d_cpa^2 = |d|^2 - t_cpa^2 |v_r|^2),
+not from skysep's code."""
+
+import math
+
+R_EARTH = 6371008.8
+
+
+def pair(dx, dy, dvx, dvy, dh, dvz, R, H, T):
+    """(conflict, los, tcpa, dcpa, t_in, t_out) for one pair, relative quantities j - i."""
+    d2 = dx * dx + dy * dy
+    v2 = dvx * dvx + dvy * dvy
+    if v2 > 0:
+        tcpa = -(dx * dvx + dy * dvy) / v2
+        dcpa = math.sqrt(max(0.0, d2 - tcpa * tcpa * v2))
+    else:
+        tcpa, dcpa = 0.0, math.sqrt(d2)
+    if dcpa < R:
+        if v2 > 0:
+            half = math.sqrt(R * R - dcpa * dcpa) / math.sqrt(v2)
+            h_in, h_out = tcpa - half, tcpa + half
+        else:
+            h_in, h_out = -math.inf, math.inf
+    else:
+        h_in, h_out = math.inf, -math.inf
+    if dvz == 0:
+        v_in, v_out = (-math.inf, math.inf) if abs(dh) < H else (math.inf, -math.inf)
+    else:
+        a, b = (dh + H) / -dvz, (dh - H) / -dvz
+        v_in, v_out = min(a, b), max(a, b)
+    t_in, t_out = max(h_in, v_in), min(h_out, v_out)
+    conflict = dcpa < R and t_in <= t_out and t_out > 0 and t_in < T
+    los = math.sqrt(d2) < R and abs(dh) < H
+    return conflict, los, tcpa, dcpa, t_in, t_out
+
+
+def detect_planar(x, y, alt, vx, vy, vs, R, H, T):
+    """{(i, j): (tcpa, dcpa, t_in, t_out, los)} for every pair in conflict or LoS."""
+    out = {}
+    n = len(x)
+    for i in range(n):
+        for j in range(i + 1, n):
+            c, los, *vals = pair(x[j] - x[i], y[j] - y[i], vx[j] - vx[i], vy[j] - vy[i],
+                                 alt[j] - alt[i], vs[j] - vs[i], R, H, T)
+            if c or los:
+                out[(i, j)] = (*vals, los)
+    return out
+
+
+def detect_geodetic(lat, lon, alt, gs, trk, vs, R, H, T):
+    """Same on lat/lon [rad]: pair-local equirectangular at the pair's mean latitude."""
+    out = {}
+    n = len(lat)
+    vx = [g * math.sin(t) for g, t in zip(gs, trk)]
+    vy = [g * math.cos(t) for g, t in zip(gs, trk)]
+    for i in range(n):
+        for j in range(i + 1, n):
+            dlon = (lon[j] - lon[i] + math.pi) % (2 * math.pi) - math.pi
+            dx = R_EARTH * dlon * math.cos(0.5 * (lat[i] + lat[j]))
+            dy = R_EARTH * (lat[j] - lat[i])
+            c, los, *vals = pair(dx, dy, vx[j] - vx[i], vy[j] - vy[i], alt[j] - alt[i], vs[j] - vs[i], R, H, T)
+            if c or los:
+                out[(i, j)] = (*vals, los)
+    return out

@@ -1,0 +1,333 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, given
+from hypothesis import strategies as st
+
+from skysep import SeparationMinima, TrafficState, detect
+from skysep.conflicts.detection import Conflicts, detect_enu
+from skysep.scenarios.synthetic import random_box
+from skysep.units import FPM, FT, KT, NM
+
+import oracle
+
+EN = SeparationMinima.enroute()
+R, H, T = EN.horizontal_m, EN.vertical_m, EN.lookahead_s
+
+
+def planar(x, y, alt, vx, vy, vs, method="auto", minima=EN, **kw):
+    return detect_enu(np.asarray(x, float), np.asarray(y, float), np.asarray(alt, float), np.asarray(vx, float),
+                      np.asarray(vy, float), np.asarray(vs, float), minima, method, **kw)
+
+
+def random_planar(n, side_m, seed, climb=0.3, levels=True):
+    rng = np.random.default_rng(seed)
+    x, y = rng.uniform(0, side_m, (2, n))
+    if levels:
+        alt = np.where(rng.random(n) < climb, rng.uniform(7600, 12200, n), rng.integers(25, 41, n) * 1000 * FT)
+    else:
+        alt = rng.uniform(7600, 12200, n)
+    spd = rng.uniform(180, 260, n)
+    hdg = rng.uniform(0, 2 * math.pi, n)
+    vs = np.where(rng.random(n) < climb, rng.uniform(-12, 12, n), 0.0)
+    return x, y, alt, spd * np.sin(hdg), spd * np.cos(hdg), vs
+
+
+# -- golden values, written out --------------------------------------------------------------
+def test_head_on_golden():
+    # 20 NM apart on the x axis, closing at 2 x 450 kt = 900 kt, same level:
+    # tcpa = 20/900 h = 80 s, dcpa = 0, LoS from (20-5)/900 h = 60 s to (20+5)/900 h = 100 s.
+    v = 450 * KT
+    c = planar([0, 20 * NM], [0, 0], [10000, 10000], [v, -v], [0, 0], [0, 0])
+    assert len(c) == 1 and (c.i[0], c.j[0]) == (0, 1)
+    assert c.tcpa[0] == pytest.approx(80.0, rel=1e-12)
+    assert c.dcpa[0] == pytest.approx(0.0, abs=1e-9)
+    assert c.t_in[0] == pytest.approx(60.0, rel=1e-12)
+    assert c.t_out[0] == pytest.approx(100.0, rel=1e-12)
+    assert not c.los[0] and not c.nmac[0]
+
+
+def test_crossing_golden_offset():
+    # A flies north at 400 kt from (0, -10 NM); B flies west at 400 kt from (10 NM, 3 NM).
+    # Relative motion: d = (10, 13) NM, v_r = (-400, -400) kt -> tcpa = 23/800 h = 103.5 s,
+    # dcpa = |10*(-400) - 13*(-400)| / (400 sqrt 2) NM = 3/sqrt(2) NM = 2.1213 NM.
+    v = 400 * KT
+    c = planar([0, 10 * NM], [-10 * NM, 3 * NM], [9000, 9000], [0, -v], [v, 0], [0, 0])
+    assert len(c) == 1
+    assert c.tcpa[0] == pytest.approx(23 / 800 * 3600, rel=1e-12)
+    assert c.dcpa[0] / NM == pytest.approx(3 / math.sqrt(2), rel=1e-12)
+    half = math.sqrt(25 - 4.5) / (400 * math.sqrt(2)) * 3600
+    assert c.t_in[0] == pytest.approx(103.5 - half, rel=1e-12)
+
+
+def test_beyond_lookahead_is_no_conflict():
+    v = 450 * KT
+    far = 900 * 310 / 3600 + 5  # NM: LoS would start at 310 s > 300 s
+    c = planar([0, (far) * NM], [0, 0], [10000, 10000], [v, -v], [0, 0], [0, 0])
+    assert len(c) == 0
+
+
+def test_diverging_pair_not_in_conflict():
+    v = 450 * KT
+    c = planar([0, 6 * NM], [0, 0], [10000, 10000], [-v, v], [0, 0], [0, 0])
+    assert len(c) == 0
+
+
+def test_los_now_diverging_is_reported_with_los():
+    v = 450 * KT
+    c = planar([0, 3 * NM], [0, 0], [10000, 10000], [-v, v], [0, 0], [0, 0])
+    assert len(c) == 1 and c.los[0] and c.t_in[0] < 0 < c.t_out[0]
+
+
+def test_adjacent_flight_levels_level_are_separated():
+    # FL330 and FL340 converted through feet: |dh| may round to just below 304.8 m.
+    alts = np.array([33000.0, 34000.0]) * FT
+    v = 450 * KT
+    for a, b in [(alts[0], alts[1]), (10058.4, 10363.2), (FT * 33000, FT * 34000)]:
+        c = planar([0, 20 * NM], [0, 0], [a, b], [v, -v], [0, 0], [0, 0])
+        assert len(c) == 0, (a, b, b - a)
+    s = TrafficState.from_aviation(["A", "B"], [52, 52], [4, 4.3], [33000, 34000], [450, 450], [90, 270])
+    assert len(detect(s)) == 0
+    # ...and 999 ft apart they are in conflict
+    s = TrafficState.from_aviation(["A", "B"], [52, 52], [4, 4.3], [33000, 33999], [450, 450], [90, 270])
+    assert len(detect(s)) == 1
+
+
+def test_co_altitude_level_parallel_same_speed():
+    # zero relative velocity: inside R now -> LoS forever, window unbounded
+    v = 450 * KT
+    c = planar([0, 3 * NM], [0, 0], [10000, 10000], [v, v], [0, 0], [0, 0])
+    assert len(c) == 1 and c.los[0] and c.t_in[0] == -np.inf and c.t_out[0] == np.inf and c.tcpa[0] == 0
+    c = planar([0, 6 * NM], [0, 0], [10000, 10000], [v, v], [0, 0], [0, 0])
+    assert len(c) == 0
+
+
+def test_vertical_only_conflict():
+    # same position and velocity, 3000 ft apart, closing vertically at 3000 ft/min:
+    # vertical window [(3000-1000)/3000, (3000+1000)/3000] min = [40 s, 80 s]
+    c = planar([0, 0], [0, 100], [3000 * FT, 0], [200, 200], [0, 0], [-1500 * FPM, 1500 * FPM])
+    assert len(c) == 1
+    # (to within VERTICAL_TOL_M / dvz = 1e-6 m / 15.24 m/s)
+    assert c.t_in[0] == pytest.approx(40.0, abs=1e-6) and c.t_out[0] == pytest.approx(80.0, abs=1e-6)
+    # diverging vertically: no conflict
+    c = planar([0, 0], [0, 100], [3000 * FT, 0], [200, 200], [0, 0], [1500 * FPM, -1500 * FPM])
+    assert len(c) == 0
+
+
+def test_vertical_window_cuts_horizontal_window():
+    # head-on (LoS 60..100 s horizontally) but B climbs through A's level only 90..(later)
+    v = 450 * KT
+    dvz = 10.0
+    dh0 = -(H + 90 * dvz)  # B below by H + 900 m, climbing at 10 m/s: vertically inside from 90 s
+    c = planar([0, 20 * NM], [0, 0], [10000, 10000 + dh0], [v, -v], [0, 0], [0, dvz])
+    assert len(c) == 1
+    assert c.t_in[0] == pytest.approx(90.0, rel=1e-6) and c.t_out[0] == pytest.approx(100.0, rel=1e-9)
+
+
+def test_nmac_flag():
+    c = planar([0, 400 * FT], [0, 0], [10000, 10000 + 50 * FT], [100, -100], [0, 0], [0, 0])
+    assert c.los[0] and c.nmac[0]
+    c = planar([0, 600 * FT], [0, 0], [10000, 10000 + 50 * FT], [100, -100], [0, 0], [0, 0])
+    assert c.los[0] and not c.nmac[0]
+
+
+# -- oracle: pairwise Python loop -------------------------------------------------------------
+def assert_matches_oracle(c: Conflicts, ref: dict, rtol=1e-7, atol=1e-5):
+    got = {(int(a), int(b)): k for k, (a, b) in enumerate(zip(c.i, c.j))}
+    assert set(got) == set(ref)
+    for key, k in got.items():
+        tcpa, dcpa, t_in, t_out, los = ref[key]
+        assert c.los[k] == los
+        np.testing.assert_allclose([c.tcpa[k], c.t_in[k], c.t_out[k]], [tcpa, t_in, t_out], rtol=rtol, atol=atol)
+        assert c.dcpa[k] == pytest.approx(dcpa, rel=1e-6, abs=0.05)  # oracle's sqrt(d^2 - ...) cancels at range
+
+
+@pytest.mark.parametrize("method", ["brute", "pruned"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_planar_against_python_loop(method, seed):
+    x, y, alt, vx, vy, vs = random_planar(400, 150 * NM, seed, levels=False)
+    ref = oracle.detect_planar(x, y, alt, vx, vy, vs, R, H, T)
+    assert len(ref) > 20
+    assert_matches_oracle(planar(x, y, alt, vx, vy, vs, method), ref)
+
+
+@pytest.mark.parametrize("method", ["brute", "pruned"])
+@pytest.mark.parametrize("center", [(52.0, 5.0), (-33.0, 151.0), (0.5, 179.9), (70.0, -20.0)])
+def test_geodetic_against_python_loop(method, center):
+    s = random_box(400, 200, center_lat_deg=center[0], center_lon_deg=center[1], climbing_fraction=1.0, seed=3)
+    ref = oracle.detect_geodetic(list(s.lat), list(s.lon), list(s.alt), list(s.gs), list(s.trk), list(s.vs), R, H, T)
+    assert len(ref) > 5
+    assert_matches_oracle(detect(s, method=method), ref)
+
+
+# -- brute vs pruned: identical, bit for bit ---------------------------------------------------
+@pytest.mark.parametrize("n,side_nm,seed", [(3000, 230, 0), (2000, 800, 1), (5000, 1000, 2), (300, 20, 3)])
+def test_pruned_identical_to_brute_planar(n, side_nm, seed):
+    args = random_planar(n, side_nm * NM, seed)
+    a, b = planar(*args, method="brute"), planar(*args, method="pruned")
+    assert len(a) > 0 and a == b
+
+
+@pytest.mark.parametrize("kw", [
+    dict(n=4000, width_nm=230, center_lat_deg=52, center_lon_deg=5),
+    dict(n=4000, width_nm=1000, center_lat_deg=45, center_lon_deg=10),
+    dict(n=3000, width_nm=600, center_lat_deg=10, center_lon_deg=180),  # across the antimeridian
+    dict(n=2000, width_nm=300, center_lat_deg=76, center_lon_deg=-40),  # high latitude
+    dict(n=1500, width_nm=120, center_lat_deg=-60, center_lon_deg=-179.5),
+])
+def test_pruned_identical_to_brute_geodetic(kw):
+    s = random_box(seed=7, **kw)
+    a, b = detect(s, method="brute"), detect(s, method="pruned")
+    assert len(a) > 0 and a == b
+
+
+def test_chunked_brute_identical_whatever_the_chunk():
+    args = random_planar(700, 100 * NM, 5)
+    ref = planar(*args, method="brute")
+    for chunk in (1, 1000, 77_777):
+        assert planar(*args, method="brute", chunk_pairs=chunk) == ref
+
+
+coord = st.floats(-60_000, 60_000, allow_nan=False)
+speed = st.floats(-300, 300, allow_nan=False)
+alt_s = st.sampled_from([9000.0, 9000.0 + H, 9000.0 + 0.5 * H, 9100.0, 9000.0 + 2 * H]) | st.floats(8000, 11000)
+vz = st.sampled_from([0.0, 0.0, 5.0, -7.5]) | st.floats(-20, 20)
+aircraft = st.tuples(coord, coord, alt_s, speed, speed, vz)
+
+
+@given(st.lists(aircraft, min_size=2, max_size=60))
+def test_property_pruned_equals_brute(acs):
+    x, y, alt, vx, vy, vs = map(np.array, zip(*acs))
+    for minima in (EN, SeparationMinima.uav()):
+        assert planar(x, y, alt, vx, vy, vs, "pruned", minima) == planar(x, y, alt, vx, vy, vs, "brute", minima)
+
+
+# -- geometry properties -----------------------------------------------------------------------
+def near_boundary(c_vals, m=EN):
+    tcpa, dcpa, t_in, t_out = c_vals
+    eps = 1e-5
+    return (abs(dcpa - m.horizontal_m) < eps * m.horizontal_m or abs(t_out) < eps or abs(t_in - m.lookahead_s) < eps
+            or abs(t_in - t_out) < eps)
+
+
+pair_s = st.tuples(coord, coord, speed, speed, speed, speed, st.floats(-2000, 2000), vz, vz)
+
+
+def _one_pair(p):
+    x1, y1, vx1, vy1, vx2, vy2, dh, vz1, vz2 = p
+    return np.array([0.0, x1]), np.array([0.0, y1]), np.array([9000.0, 9000.0 + dh]), \
+        np.array([vx2, vx1]), np.array([vy2, vy1]), np.array([vz1, vz2])
+
+
+def _summary(c):
+    if len(c) == 0:
+        return None
+    return (c.tcpa[0], c.dcpa[0], c.t_in[0], c.t_out[0], bool(c.los[0]))
+
+
+def _oracle_vals(x, y, alt, vx, vy, vs):
+    conflict, los, tcpa, dcpa, t_in, t_out = oracle.pair(x[1] - x[0], y[1] - y[0], vx[1] - vx[0], vy[1] - vy[0],
+                                                        alt[1] - alt[0], vs[1] - vs[0], R, H, T)
+    return conflict, (tcpa, dcpa, t_in, t_out)
+
+
+def _vertical_edge(alt, vs):
+    dh = abs(alt[1] - alt[0])
+    return abs(dh - H) < 1e-3 or (vs[1] != vs[0] and abs(vs[1] - vs[0]) < 1e-9)
+
+
+@given(pair_s, st.floats(-1e6, 1e6), st.floats(-1e6, 1e6), st.floats(0, 2 * math.pi))
+def test_property_translation_rotation_invariance(p, tx, ty, ang):
+    x, y, alt, vx, vy, vs = _one_pair(p)
+    conflict, vals = _oracle_vals(x, y, alt, vx, vy, vs)
+    assume(not near_boundary(vals) and not _vertical_edge(alt, vs))
+    base = _summary(planar(x, y, alt, vx, vy, vs))
+    c, s_ = math.cos(ang), math.sin(ang)
+    rx, ry = c * x - s_ * y + tx, s_ * x + c * y + ty
+    rvx, rvy = c * vx - s_ * vy, s_ * vx + c * vy
+    moved = _summary(planar(rx, ry, alt, rvx, rvy, vs))
+    assert (base is None) == (moved is None)
+    if base is not None:
+        np.testing.assert_allclose(base[:4], moved[:4], rtol=1e-6, atol=1e-4)
+        assert base[4] == moved[4]
+
+
+@given(pair_s)
+def test_property_pair_symmetry(p):
+    x, y, alt, vx, vy, vs = _one_pair(p)
+    a = planar(x, y, alt, vx, vy, vs)
+    b = planar(x[::-1], y[::-1], alt[::-1], vx[::-1], vy[::-1], vs[::-1])
+    # swapping the two aircraft negates d and v_r: every reported quantity is bit-identical
+    assert _summary(a) == _summary(b)
+
+
+@given(pair_s)
+def test_property_matches_oracle_pair(p):
+    x, y, alt, vx, vy, vs = _one_pair(p)
+    conflict, vals = _oracle_vals(x, y, alt, vx, vy, vs)
+    assume(not near_boundary(vals) and not _vertical_edge(alt, vs))
+    got = _summary(planar(x, y, alt, vx, vy, vs))
+    los = math.hypot(x[1] - x[0], y[1] - y[0]) < R and abs(alt[1] - alt[0]) < H
+    assert (got is not None) == (conflict or los)
+
+
+@given(st.floats(0, 2 * math.pi), st.floats(1, 300), st.floats(6 * NM, 80 * NM), st.floats(-500, 500))
+def test_property_diverging_never_in_conflict(direction, rel_speed, dist, dh):
+    # j moves straight away from i: d . v_r > 0 and |d| > R
+    dx, dy = dist * math.sin(direction), dist * math.cos(direction)
+    c = planar([0, dx], [0, dy], [9000, 9000 + dh], [0, rel_speed * math.sin(direction)],
+               [0, rel_speed * math.cos(direction)], [0, 0])
+    assert len(c) == 0
+
+
+# -- batches, masks, API -----------------------------------------------------------------------
+def test_batch_equals_each_scenario():
+    states = [random_box(n, 60, seed=k) for k, n in enumerate([30, 45, 12, 2, 40])]
+    batch = TrafficState.stack(states)
+    c = detect(batch)
+    for b, s in enumerate(states):
+        one = detect(s, method="brute")
+        sel = c.batch == b
+        assert np.array_equal(c.i[sel], one.i) and np.array_equal(c.j[sel], one.j)
+        np.testing.assert_array_equal(c.tcpa[sel], one.tcpa)
+        np.testing.assert_array_equal(c.t_in[sel], one.t_in)
+    adj = c.adjacency(batch.n, len(states))
+    assert adj.shape == (5, 45, 45) and (adj == adj.transpose(0, 2, 1)).all()
+
+
+def test_inactive_aircraft_ignored():
+    s = random_box(600, 100, seed=4)
+    mask = np.random.default_rng(0).random(600) < 0.7
+    full = detect(s.select(mask), method="brute")
+    masked = detect(s.replace(active=mask), method="pruned")
+    idx = np.flatnonzero(mask)
+    assert np.array_equal(idx[full.i], masked.i) and np.array_equal(idx[full.j], masked.j)
+    np.testing.assert_array_equal(full.t_in, masked.t_in)
+
+
+def test_bad_inputs():
+    s = random_box(5, 10, seed=0)
+    with pytest.raises(ValueError, match="method"):
+        detect(s, method="fast")
+    with pytest.raises(ValueError, match="non-finite"):
+        detect(s.replace(alt=np.r_[s.alt[:4], np.nan]))
+    with pytest.raises(ValueError, match="pruned"):
+        detect(TrafficState.stack([s, s]), method="pruned")
+    with pytest.raises(ValueError, match="horizontal_m"):
+        SeparationMinima(horizontal_m=-1)
+    assert len(detect(s.select(np.array([0])))) == 0
+
+
+def test_auto_picks_pruned_and_agrees():
+    s = random_box(2500, 230, seed=11)
+    assert detect(s) == detect(s, method="brute")
+
+
+def test_uav_preset_short_lookahead():
+    m = SeparationMinima.uav()
+    # two UAVs 400 m apart closing at 20 m/s: LoS (240 m) starts at (400-240)/20 = 8 s = lookahead -> none
+    c = planar([0, 400], [0, 0], [45, 45], [10, -10], [0, 0], [0, 0], minima=m)
+    assert len(c) == 0
+    c = planar([0, 390], [0, 0], [45, 45], [10, -10], [0, 0], [0, 0], minima=m)
+    assert len(c) == 1 and c.t_in[0] == pytest.approx(7.5)

@@ -1,0 +1,111 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from skysep import TrafficState, geo
+from skysep.traffic.kinematics import Commands, KinematicLimits, step, turn_rate
+from skysep.units import FPM, FT, KT, G0
+
+
+def one(trk=90.0, gs=450.0, alt=30000.0, vs=0.0, lat=52.0, lon=4.0):
+    return TrafficState.from_aviation(["A"], [lat], [lon], [alt], [gs], [trk], [vs], "A320")
+
+
+def test_state_units_and_contract():
+    s = one()
+    assert s.lat[0] == pytest.approx(math.radians(52)) and s.alt[0] == pytest.approx(30000 * FT)
+    assert s.gs[0] == pytest.approx(450 * KT) and s.trk[0] == pytest.approx(math.pi / 2)
+    assert s.v_east[0] == pytest.approx(450 * KT) and abs(s.v_north[0]) < 1e-9
+    with pytest.raises(ValueError):
+        s.lat[0] = 1.0  # immutable arrays
+    with pytest.raises(ValueError, match="shape"):
+        TrafficState(id=["A"], lat=[0.0, 1.0], lon=[0.0], alt=[0.0], gs=[0.0], trk=[0.0], vs=[0.0], type=[""], active=[True])
+    back = s.to_aviation()
+    assert back["trk_deg"][0] == pytest.approx(90.0) and back["alt_ft"][0] == pytest.approx(30000.0)
+
+
+def test_stack_pads_with_inactive():
+    a, b = one(), TrafficState.from_aviation(["B", "C"], [1, 2], [3, 4], 1000, 100, 0)
+    s = TrafficState.stack([a, b])
+    assert s.shape == (2, 2) and s.active.tolist() == [[True, False], [True, True]]
+    assert s.scenario(0).n == 1 and s.scenario(1).id.tolist() == ["B", "C"]
+
+
+@given(st.floats(0, 360), st.floats(100, 600), st.floats(1, 60))
+def test_straight_flight_constant_track_and_speed(trk, gs, dt):
+    s = one(trk=trk, gs=gs)
+    s2 = step(s, None, dt)
+    assert s2.trk[0] == pytest.approx(s.trk[0], abs=1e-12) and s2.gs[0] == s.gs[0] and s2.alt[0] == s.alt[0]
+    d = geo.distance(s.lat[0], s.lon[0], s2.lat[0], s2.lon[0])
+    assert d == pytest.approx(gs * KT * dt, rel=1e-6)
+
+
+def test_turn_rate_from_bank_angle():
+    v = 230.0
+    assert turn_rate(v) == pytest.approx(G0 * math.tan(math.radians(25)) / v)
+    assert math.degrees(turn_rate(v)) == pytest.approx(1.1, abs=0.05)  # BlueSky's "about 1.1 deg/s"
+    s = TrafficState.from_aviation(["A"], [52], [4], [30000], [v / KT], [0.0])
+    s2 = step(s, Commands(trk=math.radians(90)), 1.0)
+    assert s2.trk[0] == pytest.approx(turn_rate(v) * 1.0, rel=1e-12)
+
+
+def test_turn_no_overshoot_and_shortest_way():
+    s = one(trk=350.0)
+    for _ in range(200):
+        s = step(s, Commands(trk=math.radians(20.0)), 1.0)
+        assert math.degrees(s.trk[0]) <= 20.0 + 1e-9 or math.degrees(s.trk[0]) >= 350.0 - 1e-9
+    assert math.degrees(s.trk[0]) == pytest.approx(20.0)
+
+
+@pytest.mark.parametrize("lat,tol_m", [(0.0, 0.01), (41.4, 6.0)])
+def test_constant_rate_turn_is_a_circle(lat, tol_m):
+    # A 360 deg turn returns to the start point: the chord integration is exact for a constant-rate
+    # turn. At the equator to a centimetre; at 41.4 N the track is measured from a north that
+    # rotates by dlon*sin(lat) across the 6.7 km circle (meridian convergence), a few metres.
+    v = 120.0
+    s = TrafficState.from_aviation(["A"], [lat], [2.15], [150], [v / KT], [0.0])
+    w = turn_rate(v)
+    start = (s.lat[0], s.lon[0])
+    steps = 360
+    dt = 2 * math.pi / w / steps
+    for k in range(steps):
+        target = np.mod(s.trk + w * dt * 1.5, 2 * math.pi)  # always ask for more than one step's turn
+        s = step(s, Commands(trk=target), dt)
+    assert geo.distance(*start, s.lat[0], s.lon[0]) < tol_m
+
+
+def test_speed_and_altitude_limits():
+    lim = KinematicLimits()
+    s = one(gs=400)
+    s2 = step(s, Commands(gs=500 * KT), 10.0)
+    assert s2.gs[0] == pytest.approx(400 * KT + lim.accel_ms2 * 10)
+    s = one(alt=30000)
+    target = 31000 * FT
+    for _ in range(600):
+        s = step(s, Commands(alt=target), 1.0)
+        assert s.alt[0] <= target + 1e-9
+        assert abs(s.vs[0]) <= lim.climb_rate_ms + 1e-12
+    assert s.alt[0] == target and s.vs[0] == 0.0
+    # commanded rate
+    s = one(alt=30000)
+    for _ in range(30):
+        s = step(s, Commands(alt=20000 * FT, vs=3000 * FPM), 1.0)
+    assert s.vs[0] == pytest.approx(-3000 * FPM)
+
+
+def test_batched_step_equals_each_and_padding_frozen():
+    a = TrafficState.from_aviation(["A", "B"], [50, 51], [3, 4], [30000, 31000], [450, 420], [10, 200], [0, 1000])
+    b = TrafficState.from_aviation(["C"], [40], [-3], [20000], [300], [300], [-500])
+    batch = TrafficState.stack([a, b])
+    cmd = Commands(trk=np.radians([[90, np.nan], [0, 0]]), gs=np.array([[np.nan, 200], [250, 250]]))
+    out = step(batch, cmd, 5.0)
+    sa = step(a, Commands(trk=np.radians([90, np.nan]), gs=np.array([np.nan, 200])), 5.0)
+    sb = step(b, Commands(trk=np.radians([0]), gs=np.array([250])), 5.0)
+    np.testing.assert_array_equal(out.lat[0], sa.lat)
+    np.testing.assert_array_equal(out.lat[1, :1], sb.lat)
+    assert out.lat[1, 1] == batch.lat[1, 1]  # padding slot did not move
+    with pytest.raises(ValueError):
+        step(a, None, 0.0)

@@ -1,0 +1,156 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from skysep import detect
+from skysep.cli import main
+from skysep.conflicts.report import COLUMNS, conflicts_frame
+from skysep.errors import InputError
+from skysep.scenarios.synthetic import random_box
+from skysep.traffic.tables import read_snapshot, snapshot_frame
+from skysep.units import EARTH_RADIUS_M, KT, NM
+
+
+def head_on_frame():
+    # A and B head-on 20 NM apart at FL300, 450 kt: LoS from 60 s; C far away
+    return pd.DataFrame({
+        "flight_id": ["B", "A", "C"], "lat": [52.0, 52.0, 55.0], "lon": [4.0 + 20 / 60 / np.cos(np.radians(52)), 4.0, 4.0],
+        "alt_ft": [30000, 30000, 30000], "gs_kt": [450, 450, 450], "trk_deg": [270, 90, 0],
+    })
+
+
+def test_snapshot_round_trip_csv_and_parquet(tmp_path):
+    s = random_box(50, 50, seed=1)
+    for name in ("t.csv", "t.parquet"):
+        p = tmp_path / name
+        if name.endswith("csv"):
+            snapshot_frame(s).to_csv(p, index=False)
+        else:
+            snapshot_frame(s).to_parquet(p, index=False)
+        back = read_snapshot(p).state
+        np.testing.assert_allclose(back.lat, s.lat, rtol=1e-12)
+        np.testing.assert_allclose(back.trk, s.trk, rtol=1e-12, atol=1e-12)
+        assert back.id.tolist() == s.id.tolist() and back.type.tolist() == s.type.tolist()
+        a, b = detect(back), detect(s)
+        assert np.array_equal(a.i, b.i) and np.array_equal(a.j, b.j)
+        np.testing.assert_allclose(a.t_in, b.t_in, rtol=1e-9)
+
+
+@pytest.mark.parametrize("mutate,match", [
+    (lambda d: d.drop(columns=["gs_kt"]), r"missing column\(s\) 'gs_kt'"),
+    (lambda d: d.assign(alt_ft=["30000", "FL300", "1"]), r"row 2 \(line 3\), column 'alt_ft': 'FL300' is not a finite number"),
+    (lambda d: d.assign(lat=["52", "", "1"]), r"row 2 \(line 3\), column 'lat': an empty value"),
+    (lambda d: d.assign(trk_deg=["90", "nan", "1"]), r"row 2 \(line 3\), column 'trk_deg'"),
+    (lambda d: d.assign(flight_id=["A", "B", "A"]), r"rows 1 and 3: duplicate flight_id 'A'"),
+    (lambda d: d.assign(lat=[52, 91, 0]), r"row 2 \(line 3\), column 'lat': 91 is outside \[-90, 90\]"),
+    (lambda d: d.assign(lon=[4, 4, -181]), r"row 3 \(line 4\), column 'lon'"),
+    (lambda d: d.assign(gs_kt=[4, -1, 1]), r"row 2 \(line 3\), column 'gs_kt'"),
+])
+def test_bad_snapshot_one_clear_error(tmp_path, mutate, match):
+    p = tmp_path / "bad.csv"
+    mutate(head_on_frame()).to_csv(p, index=False)
+    with pytest.raises(InputError, match=match) as info:
+        read_snapshot(p)
+    assert str(p) in str(info.value)
+    r = CliRunner().invoke(main, ["detect", str(p)])
+    assert r.exit_code == 2 and r.output.count("\n") == 1 and r.output.startswith("error: ")
+    assert "Traceback" not in r.output
+
+
+def test_bad_files(tmp_path):
+    r = CliRunner().invoke(main, ["detect", str(tmp_path / "none.csv")])
+    assert r.exit_code == 2 and "no such file" in r.output
+    (tmp_path / "x.txt").write_text("a")
+    r = CliRunner().invoke(main, ["detect", str(tmp_path / "x.txt")])
+    assert r.exit_code == 2 and "unsupported table extension" in r.output
+    (tmp_path / "garbage.parquet").write_text("not parquet")
+    r = CliRunner().invoke(main, ["detect", str(tmp_path / "garbage.parquet")])
+    assert r.exit_code == 2 and "cannot read as PARQUET" in r.output
+    ok = tmp_path / "ok.csv"
+    head_on_frame().to_csv(ok, index=False)
+    r = CliRunner().invoke(main, ["detect", str(ok), "--rpz-nm", "-1"])
+    assert r.exit_code == 2 and "--rpz-nm must be > 0" in r.output
+
+
+def test_trajectory_table_time_pick_and_interpolation(tmp_path):
+    # A flies east, two samples 60 s apart; B only exists at t=0..30
+    df = pd.DataFrame({
+        "flight_id": ["A", "A", "B", "B", "C"], "time": [0, 60, 0, 30, 60],
+        "lat": [52, 52, 53, 53.1, 50], "lon": [4.0, 4.2, 5, 5, 6], "alt_ft": [30000, 31000, 20000, 20000, 1000],
+        "gs_kt": [450, 450, 300, 300, 100], "trk_deg": [350, 10, 0, 0, 0],
+    })
+    p = tmp_path / "traj.csv"
+    df.to_csv(p, index=False)
+    with pytest.raises(InputError, match="trajectory table with 3 instants.*--time"):
+        read_snapshot(p)
+    snap = read_snapshot(p, time="15")
+    st = snap.state
+    assert st.id.tolist() == ["A", "B"] and snap.n_excluded == 1
+    a = st.to_aviation()
+    assert a["lon"][0] == pytest.approx(4.05) and a["alt_ft"][0] == pytest.approx(30250)
+    assert a["trk_deg"][0] == pytest.approx(355.0)  # the short way round 350 -> 10
+    assert a["lat"][1] == pytest.approx(53.05)
+    assert read_snapshot(p, time=60).state.id.tolist() == ["A", "C"]
+    with pytest.raises(InputError, match="no flight is airborne at time 100"):
+        read_snapshot(p, time=100)
+    dup = pd.concat([df, df.iloc[[0]]])
+    dup.to_csv(p, index=False)
+    with pytest.raises(InputError, match="flight 'A' has two samples at time 0"):
+        read_snapshot(p, time=0)
+
+
+def test_iso_times(tmp_path):
+    df = head_on_frame().assign(time="2019-02-12T10:00:00Z")
+    df2 = head_on_frame().assign(time="2019-02-12T10:01:00Z", lon=df.lon + 0.1)
+    p = tmp_path / "iso.parquet"
+    pd.concat([df, df2]).to_parquet(p)
+    snap = read_snapshot(p, time="2019-02-12T10:00:30")
+    assert snap.state.n == 3 and snap.time == pytest.approx(pd.Timestamp("2019-02-12T10:00:30Z").timestamp())
+
+
+def test_cli_detect_to_file_and_terminal(tmp_path):
+    p = tmp_path / "snap.csv"
+    head_on_frame().to_csv(p, index=False)
+    out = tmp_path / "conf.parquet"
+    r = CliRunner().invoke(main, ["detect", str(p), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    df = pd.read_parquet(out)
+    assert list(df.columns) == list(COLUMNS)
+    assert df.flight_id_1.tolist() == ["A"] and df.flight_id_2.tolist() == ["B"]
+    # 20 arc-minutes of longitude at 52 N on the mean sphere: R_E * rad(20/60) * cos 52 / cos 52
+    gap = EARTH_RADIUS_M * np.radians(20 / 60)
+    assert df.t_in_s[0] == pytest.approx((gap - 5 * NM) / (900 * KT), rel=1e-9) and df.dcpa_nm[0] < 1e-9
+    r = CliRunner().invoke(main, ["detect", str(p)])
+    assert r.exit_code == 0 and "3 aircraft: 1 conflicts" in r.output and "A" in r.output
+    # smaller zone and look-ahead: no conflict within 50 s
+    r = CliRunner().invoke(main, ["detect", str(p), "--lookahead-s", "50", "--out", str(tmp_path / "c.csv")])
+    assert r.exit_code == 0 and len(pd.read_csv(tmp_path / "c.csv")) == 0
+    r = CliRunner().invoke(main, ["detect", str(p), "--preset", "uav", "--out", str(tmp_path / "u.csv")])
+    assert r.exit_code == 0 and len(pd.read_csv(tmp_path / "u.csv")) == 0
+
+
+def test_conflicts_frame_orders_ids():
+    s = random_box(300, 40, seed=2)
+    s = s.replace(id=s.id[::-1].copy())  # ids descending with index
+    df = conflicts_frame(detect(s), s)
+    assert len(df) and (df.flight_id_1 < df.flight_id_2).all()
+
+
+def test_demo_small(tmp_path):
+    r = CliRunner().invoke(main, ["demo", "--out", str(tmp_path), "--aircraft", "400", "--fly-s", "10"])
+    assert r.exit_code == 0, r.output
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["paths_identical"] is True and summary["n_aircraft"] == 400
+    assert summary["flown_within_one_step"] >= 0.95 * summary["predicted_los_sampled"]
+    for name in ("snapshot.csv", "conflicts.csv", "flight_check.csv", "config.json"):
+        assert (tmp_path / name).is_file()
+
+
+def test_console_script_runs():
+    r = subprocess.run([sys.executable, "-m", "skysep.cli", "--version"], capture_output=True, text=True)
+    assert r.returncode == 0 and "skysep" in r.stdout
