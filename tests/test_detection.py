@@ -242,6 +242,10 @@ def test_property_translation_rotation_invariance(p, tx, ty, ang):
     x, y, alt, vx, vy, vs = _one_pair(p)
     conflict, vals = _oracle_vals(x, y, alt, vx, vy, vs)
     assume(not near_boundary(vals) and not _vertical_edge(alt, vs))
+    # t_cpa = -(d.v_r)/|v_r|^2 amplifies the rounding of a rotation (~1e-16 |p|) by 1/|v_r|:
+    # invariance to 1e-4 s holds only for relative speeds that are zero or not vanishingly small
+    vr = math.hypot(vx[1] - vx[0], vy[1] - vy[0])
+    assume(vr == 0.0 or vr > 1e-3)
     base = _summary(planar(x, y, alt, vx, vy, vs))
     c, s_ = math.cos(ang), math.sin(ang)
     rx, ry = c * x - s_ * y + tx, s_ * x + c * y + ty
