@@ -34,13 +34,18 @@ def test_stack_pads_with_inactive():
     assert s.scenario(0).n == 1 and s.scenario(1).id.tolist() == ["B", "C"]
 
 
-@given(st.floats(0, 360), st.floats(100, 600), st.floats(1, 60))
-def test_straight_flight_constant_track_and_speed(trk, gs, dt):
-    s = one(trk=trk, gs=gs)
-    s2 = step(s, None, dt)
-    assert s2.trk[0] == pytest.approx(s.trk[0], abs=1e-12) and s2.gs[0] == s.gs[0] and s2.alt[0] == s.alt[0]
-    d = geo.distance(s.lat[0], s.lon[0], s2.lat[0], s2.lon[0])
-    assert d == pytest.approx(gs * KT * dt, rel=1e-6)
+@given(st.floats(0, 360), st.floats(100, 600), st.floats(1, 60), st.floats(-70, 70))
+def test_straight_flight_is_a_great_circle(trk, gs, dt, lat):
+    s = one(trk=trk, gs=gs, lat=lat)
+    s2 = s
+    for _ in range(10):
+        s2 = step(s2, None, dt)
+    assert s2.gs[0] == s.gs[0] and s2.alt[0] == s.alt[0]
+    lat_e, lon_e = geo.destination(s.lat[0], s.lon[0], s.trk[0], gs * KT * dt * 10)
+    assert geo.distance(lat_e, lon_e, s2.lat[0], s2.lon[0]) < 1e-6 * gs * KT * dt * 10 + 1e-6
+    # the local track is the great circle's course on arrival
+    final = geo.bearing(s2.lat[0], s2.lon[0], s.lat[0], s.lon[0]) + math.pi
+    assert abs(((s2.trk[0] - final + math.pi) % (2 * math.pi)) - math.pi) < 1e-6
 
 
 def test_turn_rate_from_bank_angle():
@@ -49,22 +54,23 @@ def test_turn_rate_from_bank_angle():
     assert math.degrees(turn_rate(v)) == pytest.approx(1.1, abs=0.05)  # BlueSky's "about 1.1 deg/s"
     s = TrafficState.from_aviation(["A"], [52], [4], [30000], [v / KT], [0.0])
     s2 = step(s, Commands(trk=math.radians(90)), 1.0)
-    assert s2.trk[0] == pytest.approx(turn_rate(v) * 1.0, rel=1e-12)
+    # plus the great circle's drift of course over 230 m at 52 N (~dlon sin(lat) = 3e-5 rad)
+    assert s2.trk[0] == pytest.approx(turn_rate(v) * 1.0, abs=5e-5)
 
 
 def test_turn_no_overshoot_and_shortest_way():
     s = one(trk=350.0)
     for _ in range(200):
         s = step(s, Commands(trk=math.radians(20.0)), 1.0)
-        assert math.degrees(s.trk[0]) <= 20.0 + 1e-9 or math.degrees(s.trk[0]) >= 350.0 - 1e-9
-    assert math.degrees(s.trk[0]) == pytest.approx(20.0)
+        # no overshoot beyond the great circle's drift of course in one step (< 0.01 deg)
+        assert math.degrees(s.trk[0]) <= 20.01 or math.degrees(s.trk[0]) >= 350.0 - 1e-9
+    assert math.degrees(s.trk[0]) == pytest.approx(20.0, abs=0.01)
 
 
-@pytest.mark.parametrize("lat,tol_m", [(0.0, 0.01), (41.4, 6.0)])
+@pytest.mark.parametrize("lat,tol_m", [(0.0, 0.01), (41.4, 0.05)])
 def test_constant_rate_turn_is_a_circle(lat, tol_m):
     # A 360 deg turn returns to the start point: the chord integration is exact for a constant-rate
-    # turn. At the equator to a centimetre; at 41.4 N the track is measured from a north that
-    # rotates by dlon*sin(lat) across the 6.7 km circle (meridian convergence), a few metres.
+    # turn, and flown on great circles the turn is relative to the geodesic, not to a rotating north.
     v = 120.0
     s = TrafficState.from_aviation(["A"], [lat], [2.15], [150], [v / KT], [0.0])
     w = turn_rate(v)

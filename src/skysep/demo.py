@@ -131,7 +131,7 @@ def run_demo(cfg: DemoConfig) -> dict:
     console.print(f"3. flew {cfg.fly_s:g} s in {cfg.dt_s:g} s steps ({fly_ms:.1f} ms per step with detection): "
                   f"of {int(sampled.sum())} predicted losses of separation seen at a sample, {exact} were first "
                   f"flown at the predicted step and {near} within one step (worst {worst_s:.2f} s: aircraft fly "
-                  f"constant-track lines on the sphere, the prediction is straight on the pair's tangent plane); "
+                  f"great circles, the prediction is a straight line on the pair's equirectangular plane); "
                   f"{n_pred - int(sampled.sum())} fell between samples; {unpredicted} LoS unpredicted")
 
     table = Table(title="detection time per call (this machine)", header_style="bold")

@@ -11,8 +11,12 @@ level at constant speed where there is no command:
   m/s²) and the commanded altitude is captured exactly (no overshoot);
 - the horizontal displacement over the step is the chord of the flown arc,
   :math:`\bar V\,dt\,\mathrm{sinc}(\Delta\psi/2)` on the bearing :math:`\psi + \Delta\psi/2` (exact for
-  a constant-rate turn and for straight flight), applied as a rhumb-line (constant-track)
-  step with the mid-latitude cosine, so "straight" means constant track, as the detector assumes.
+  a constant-rate turn), flown along a great circle: with wings level an aircraft follows a
+  geodesic (no lateral acceleration), whose local track drifts by about
+  :math:`\Delta\lambda\sin\phi`. That is the straight line of the tangent plane the detector
+  predicts on, to second order. (BlueSky instead steps at constant track on a flat earth: a
+  rhumb line, which curves away from the great circle by :math:`s^2\tan\phi\sin\psi/2R`,
+  4 NM after 150 NM eastbound at 52 N.)
 """
 
 from __future__ import annotations
@@ -23,7 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from skysep.traffic.state import TrafficState
-from skysep.units import DEG, EARTH_RADIUS_M, FPM, G0
+from skysep.geo import bearing, destination
+from skysep.units import DEG, FPM, G0
 
 
 @dataclass(frozen=True)
@@ -108,17 +113,16 @@ def step(state: TrafficState, commands: Commands | None = None, dt: float = 1.0,
     alt1 = np.where(captured, alt_t, alt0 + climb)
     vs1 = np.where(captured, 0.0, vs1)
 
-    # -- position: chord of the arc, rhumb-line step with the mid-latitude cosine ------------
+    # -- position: chord of the arc along a great circle ------------------------------------
     half = 0.5 * dpsi
     sinc = np.where(np.abs(half) > 1e-12, np.sin(half) / np.where(half == 0, 1.0, half), 1.0)
     dist = 0.5 * (gs0 + gs1) * dt * sinc
-    brg = trk0 + half
-    dlat = dist * np.cos(brg) / EARTH_RADIUS_M
-    lat1 = state.lat + dlat
-    lat_mid = state.lat + 0.5 * dlat
-    dlon = dist * np.sin(brg) / (EARTH_RADIUS_M * np.maximum(np.cos(lat_mid), 1e-12))
-    lon1 = np.mod(state.lon + dlon + math.pi, 2.0 * math.pi) - math.pi
-    trk1 = np.mod(trk0 + dpsi, 2.0 * math.pi)
+    lat1, lon1 = destination(state.lat, state.lon, trk0 + half, dist)
+    # the course at arrival: the great circle's final bearing (its azimuth turns by about
+    # dlon*sin(lat) on the way), plus the second half of the commanded turn
+    moved = dist > 0.0
+    arrive = np.where(moved, bearing(lat1, lon1, state.lat, state.lon) + math.pi, trk0 + half)
+    trk1 = np.mod(arrive + half, 2.0 * math.pi)
 
     act = state.active
     keep = lambda new, old: np.where(act, new, old)  # noqa: E731  (padding slots do not move)
