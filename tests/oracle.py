@@ -49,7 +49,8 @@ def detect_planar(x, y, alt, vx, vy, vs, R, H, T):
 
 
 def detect_geodetic(lat, lon, alt, gs, trk, vs, R, H, T):
-    """Same on lat/lon [rad]: pair-local equirectangular at the pair's mean latitude."""
+    """Same on lat/lon [rad]: the tangent plane at the pair's midpoint (equirectangular position at
+    the mean latitude, velocities rotated by the meridian convergence, exact sin/cos)."""
     out = {}
     n = len(lat)
     vx = [g * math.sin(t) for g, t in zip(gs, trk)]
@@ -57,9 +58,14 @@ def detect_geodetic(lat, lon, alt, gs, trk, vs, R, H, T):
     for i in range(n):
         for j in range(i + 1, n):
             dlon = (lon[j] - lon[i] + math.pi) % (2 * math.pi) - math.pi
-            dx = R_EARTH * dlon * math.cos(0.5 * (lat[i] + lat[j]))
+            lat_m = 0.5 * (lat[i] + lat[j])
+            dx = R_EARTH * dlon * math.cos(lat_m)
             dy = R_EARTH * (lat[j] - lat[i])
-            c, los, *vals = pair(dx, dy, vx[j] - vx[i], vy[j] - vy[i], alt[j] - alt[i], vs[j] - vs[i], R, H, T)
+            # velocities into the midpoint's north: i is turned by +g, j by -g (meridian convergence)
+            g = 0.5 * dlon * math.sin(lat_m)
+            vxi, vyi = vx[i] * math.cos(g) + vy[i] * math.sin(g), vy[i] * math.cos(g) - vx[i] * math.sin(g)
+            vxj, vyj = vx[j] * math.cos(-g) + vy[j] * math.sin(-g), vy[j] * math.cos(-g) - vx[j] * math.sin(-g)
+            c, los, *vals = pair(dx, dy, vxj - vxi, vyj - vyi, alt[j] - alt[i], vs[j] - vs[i], R, H, T)
             if c or los:
                 out[(i, j)] = (*vals, los)
     return out

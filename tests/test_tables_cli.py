@@ -124,7 +124,9 @@ def test_cli_detect_to_file_and_terminal(tmp_path):
     assert df.flight_id_1.tolist() == ["A"] and df.flight_id_2.tolist() == ["B"]
     # 20 arc-minutes of longitude at 52 N on the mean sphere: R_E * rad(20/60) * cos 52 / cos 52
     gap = EARTH_RADIUS_M * np.radians(20 / 60)
-    assert df.t_in_s[0] == pytest.approx((gap - 5 * NM) / (900 * KT), rel=1e-9) and df.dcpa_nm[0] < 1e-9
+    # (closing speed along the joining line is 900 kt * cos(g), g = dlon/2 sin 52 = 0.0037 rad: the
+    # two tracks are great circles that are not parallel in the pair's frame; 7e-6 relative)
+    assert df.t_in_s[0] == pytest.approx((gap - 5 * NM) / (900 * KT), rel=1e-5) and df.dcpa_nm[0] < 1e-9
     r = CliRunner().invoke(main, ["detect", str(p)])
     assert r.exit_code == 0 and "3 aircraft: 1 conflicts" in r.output and "A" in r.output
     # smaller zone and look-ahead: no conflict within 50 s

@@ -25,11 +25,16 @@ are separated; vertical comparisons use ``H - 1e-6 m`` so that 1000 ft computed 
 converted altitudes never flips on rounding. A pair with zero relative velocity has
 ``t_cpa = 0`` and ``d_cpa = |d|``.
 
-Geometry. For geodetic states the relative position of a pair is taken on the tangent plane
-at the pair (equirectangular at the pair's mean latitude, as BlueSky):
-``dx = R_E * wrap(lon_j - lon_i) * cos((lat_i + lat_j)/2)``, ``dy = R_E * (lat_j - lat_i)``,
-velocities are each aircraft's (east, north) ground velocity. The result is symmetric by
-construction and has no antimeridian seam. Planar inputs (``detect_enu``) use x/y directly.
+Geometry. For geodetic states each pair is solved on the tangent plane at its midpoint: the
+relative position is equirectangular at the pair's mean latitude (as BlueSky),
+``dx = R_E * wrap(lon_j - lon_i) * cos(lat_m)``, ``dy = R_E * (lat_j - lat_i)``, and -- unlike
+BlueSky -- each aircraft's (east, north) velocity is rotated into the midpoint's north by the
+meridian convergence ``g = +-(lon_j - lon_i)/2 * sin(lat_m)`` (two aircraft flying north on
+meridians 50 NM apart at 52 N do converge: BlueSky sees them parallel). To first order this is
+the geometry of two great circles, the straight flight of the kinematics; sin/cos of g are
+5th-order Taylor polynomials (error < 1e-9 for pairs within 600 NM), so no transcendental is
+evaluated per pair. The result is symmetric by construction (swapping a pair negates d and
+v_r exactly) and has no antimeridian seam. Planar inputs (``detect_enu``) use x/y directly.
 
 Two paths give identical results (tested): ``brute`` evaluates every pair with numpy in
 chunks of bounded memory; ``pruned`` (numba) finds candidate pairs by sweeping latitude rows
@@ -186,13 +191,20 @@ def _pairs_numpy_body(p: _Prepared, ia: np.ndarray, ja: np.ndarray, m: Separatio
         dlon = p.px[ja] - p.px[ia]
         dlon = np.where(dlon > math.pi, dlon - 2.0 * math.pi, np.where(dlon < -math.pi, dlon + 2.0 * math.pi, dlon))
         cosm = p.ch[ia] * p.ch[ja] - p.sh[ia] * p.sh[ja]
+        sinm = p.sh[ia] * p.ch[ja] + p.ch[ia] * p.sh[ja]
         dx = EARTH_RADIUS_M * dlon * cosm
         dy = EARTH_RADIUS_M * (p.py[ja] - p.py[ia])
+        g = 0.5 * dlon * sinm
+        g2 = g * g
+        sg = g * (1.0 - g2 * (1.0 / 6.0 - g2 * (1.0 / 120.0)))
+        cg = 1.0 - g2 * (0.5 - g2 * (1.0 / 24.0))
+        dvx = cg * (p.vx[ja] - p.vx[ia]) - sg * (p.vy[ja] + p.vy[ia])
+        dvy = cg * (p.vy[ja] - p.vy[ia]) + sg * (p.vx[ja] + p.vx[ia])
     else:
         dx = p.px[ja] - p.px[ia]
         dy = p.py[ja] - p.py[ia]
-    dvx = p.vx[ja] - p.vx[ia]
-    dvy = p.vy[ja] - p.vy[ia]
+        dvx = p.vx[ja] - p.vx[ia]
+        dvy = p.vy[ja] - p.vy[ia]
     dh = p.h[ja] - p.h[ia]
     dvz = p.vz[ja] - p.vz[ia]
     d2 = dx * dx + dy * dy
@@ -288,13 +300,20 @@ def _pair_scalar(geodetic, px, py, ch, sh, vx, vy, h, vz, i, j, R, H, T, Rn, Hn,
         elif dlon < -math.pi:
             dlon = dlon + 2.0 * math.pi
         cosm = ch[i] * ch[j] - sh[i] * sh[j]
+        sinm = sh[i] * ch[j] + ch[i] * sh[j]
         dx = EARTH_RADIUS_M * dlon * cosm
         dy = EARTH_RADIUS_M * (py[j] - py[i])
+        g = 0.5 * dlon * sinm
+        g2 = g * g
+        sg = g * (1.0 - g2 * (1.0 / 6.0 - g2 * (1.0 / 120.0)))
+        cg = 1.0 - g2 * (0.5 - g2 * (1.0 / 24.0))
+        dvx = cg * (vx[j] - vx[i]) - sg * (vy[j] + vy[i])
+        dvy = cg * (vy[j] - vy[i]) + sg * (vx[j] + vx[i])
     else:
         dx = px[j] - px[i]
         dy = py[j] - py[i]
-    dvx = vx[j] - vx[i]
-    dvy = vy[j] - vy[i]
+        dvx = vx[j] - vx[i]
+        dvy = vy[j] - vy[i]
     d2 = dx * dx + dy * dy
     vr2 = dvx * dvx + dvy * dvy
     adh = abs(dh)
@@ -370,7 +389,7 @@ def _lower_bound(a, lo, hi, x):
 
 
 @numba.njit(cache=True, nogil=True)
-def _sweep_range(k0, k1, geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, row_of, row_start,
+def _sweep_range(k0, k1, geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, key_w, row_h, row_of, row_start,
                  row_u_halfwidth, R, H, T, Rn, Hn, wrap, oi, oj, ov, base, cap):
     """Candidate sweep for sorted aircraft k in [k0, k1), writing kept pairs to
     oi/oj/ov[base : base + cap]. Returns the number kept, or -1 when cap was too small.
@@ -391,6 +410,7 @@ def _sweep_range(k0, k1, geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, r
         w = row_u_halfwidth[r]
         hk = h[k]
         vzk = vz[k]
+        wk = key_w[k]
         for rr in range(r, min(r + 2, n_rows)):
             s0 = row_start[rr]
             s1 = row_start[rr + 1]
@@ -426,6 +446,8 @@ def _sweep_range(k0, k1, geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, r
                     # (it is antisymmetric-exact, so the orientation does not matter here)
                     if _vertical_reject(h[q] - hk, vz[q] - vzk, H, T):
                         continue
+                    if abs(key_w[q] - wk) > row_h:  # rows r and r+1 span 2 row heights; a pair needs 1
+                        continue
                     if orig[k] < orig[q]:
                         ii = k
                         jj = q
@@ -444,7 +466,7 @@ def _sweep_range(k0, k1, geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, r
 
 
 @numba.njit(cache=True, nogil=True, parallel=True)
-def _sweep(geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, row_of, row_start, row_u_halfwidth,
+def _sweep(geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, key_w, row_h, row_of, row_start, row_u_halfwidth,
            R, H, T, Rn, Hn, wrap, n_chunks, cap):
     """Parallel sweep over ``n_chunks`` chunks of aircraft, each with its own output block of
     ``cap`` rows. Returns (oi, oj, ov, counts); counts[c] == -1 flags an overflowed chunk."""
@@ -456,7 +478,7 @@ def _sweep(geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, row_of, row_sta
     for c in numba.prange(n_chunks):
         k0 = (n * c) // n_chunks
         k1 = (n * (c + 1)) // n_chunks
-        counts[c] = _sweep_range(k0, k1, geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, row_of,
+        counts[c] = _sweep_range(k0, k1, geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, key_w, row_h, row_of,
                                  row_start, row_u_halfwidth, R, H, T, Rn, Hn, wrap, oi, oj, ov, c * cap, cap)
     return oi, oj, ov, counts
 
@@ -469,6 +491,15 @@ def _pruned(p: _Prepared, m: SeparationMinima) -> Conflicts:
     # S bounds the midpoint separation of any conflict pair: R + |v_r| T/2 <= R + vmax T (+1 m slack)
     span = R + vmax * T + 2.0
     half_t = 0.5 * T
+    if p.geodetic:
+        # The pair frame rotates each velocity by g = dlon/2 sin(lat_m) (meridian convergence), which
+        # moves a midpoint by up to (T/2) v |g| relative to the per-aircraft midpoints indexed here:
+        # widen the span by that for the largest dlon a candidate can have (iterated once: dlon
+        # itself depends on the span).
+        lat_abs = min(float(np.abs(p.py).max()) + (span + vmax * T) / EARTH_RADIUS_M, math.radians(89.0))
+        for _ in range(2):
+            dlon_max = 2.0 * (span + vmax * T) / (EARTH_RADIUS_M * math.cos(lat_abs))
+            span = R + vmax * T + 2.0 + vmax * T * (0.5 * dlon_max * math.sin(lat_abs)) * 1.5
     if p.geodetic:
         lat_m = p.py + p.vy * half_t / EARTH_RADIUS_M  # exact in the pair metric (dy = R_E dlat)
         cos_lat = np.cos(p.py)
@@ -507,7 +538,8 @@ def _pruned(p: _Prepared, m: SeparationMinima) -> Conflicts:
     cap = 8 * (n // n_chunks + 1) + 256  # pairs kept per chunk; doubled and retried if exceeded
     while True:
         oi, oj, ov, counts = _sweep(
-            p.geodetic, *srt, order, np.ascontiguousarray(u_key[order]), row_sorted, row_start, halfwidth,
+            p.geodetic, *srt, order, np.ascontiguousarray(u_key[order]), np.ascontiguousarray(w_key[order]), row_h,
+            row_sorted, row_start, halfwidth,
             R, m.vertical_m - VERTICAL_TOL_M, T, m.nmac_horizontal_m, m.nmac_vertical_m - VERTICAL_TOL_M,
             p.geodetic, n_chunks, cap,
         )
