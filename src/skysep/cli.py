@@ -124,6 +124,39 @@ def detect(snapshot, time_, preset, rpz_nm, hpz_ft, lookahead_s, method, out, li
 
 
 @main.command()
+@click.argument("kind", type=click.Choice(["enroute", "uav"]))
+@click.option("--count", type=int, default=1000, show_default=True, help="Scenarios to generate.")
+@click.option("--agents", type=int, default=3, show_default=True, help="UAVs per scenario (uav).")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--test-fraction", type=float, default=0.2, show_default=True, help="Held-out share (by base scenario).")
+@click.option("--scn", is_flag=True, help="Also write one BlueSky .scn file per scenario.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
+@_fail_cleanly
+def generate(kind, count, agents, seed, test_fraction, scn, out):
+    """Generate conflict scenarios: ``enroute`` (Algorithm 1, pairwise augmentation) or ``uav``
+    (Algorithm 2, compound conflicts). Writes scenarios.jsonl, manifest.json, geometry.csv."""
+    from rich.progress import Progress
+
+    from skysep.scenarios.generate import generate_set
+
+    if count < 1:
+        raise InputError(f"--count must be >= 1, got {count}")
+    if agents < 2:
+        raise InputError(f"--agents must be >= 2, got {agents}")
+    if not 0 <= test_fraction < 1:
+        raise InputError(f"--test-fraction must be in [0, 1), got {test_fraction:g}")
+    total = count if kind == "enroute" else agents - 1
+    with Progress(transient=True) as bar:
+        task = bar.add_task(f"generating {kind}", total=total)
+        manifest = generate_set(kind, out, count, agents, seed, test_fraction, scn,
+                                progress=lambda n: bar.update(task, completed=n))
+    n_test = len(manifest["split"]["test"])
+    click.echo(f"wrote {manifest['count']} {kind} scenarios to {out} ({manifest['count'] - n_test} train, {n_test} test)")
+    for k, v in manifest["stats"].items():
+        click.echo(f"  {k}: {v:.3f}")
+
+
+@main.command()
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("skysep-demo"),
               show_default=True, help="Folder for the demo's files.")
 @click.option("--aircraft", "n", type=int, default=5000, show_default=True, help="Aircraft in the dense box.")

@@ -42,12 +42,14 @@ def creconf(
     hpz_m=None,
     ids=None,
     aircraft_type=None,
+    on_degenerate: str = "raise",
 ) -> TrafficState:
     """Intruders (one per target slot, same shape) in conflict with ``target`` (see module doc).
 
     ``intruder_gs`` [m/s] defaults to the target's ground speed; ``dh_m`` (vertical offset) needs
     ``hpz_m`` and uses ``tlosv_s`` (default ``tlos_s``). Raises ValueError where the geometry is
-    impossible (zero relative velocity: same track and speed).
+    impossible (zero relative velocity: same track and speed), or with ``on_degenerate="nan"``
+    returns NaN positions there (for rejection sampling over many targets).
     """
     shape = target.shape
     b = lambda v: np.broadcast_to(np.asarray(v, dtype=np.float64), shape)  # noqa: E731
@@ -61,7 +63,8 @@ def creconf(
     vre = gs_t * np.sin(trk_t) - gs_i * np.sin(trk_i)
     vrn = gs_t * np.cos(trk_t) - gs_i * np.cos(trk_i)
     vr = np.hypot(vre, vrn)
-    if np.any(vr < 1e-9):
+    degenerate = vr < 1e-9
+    if np.any(degenerate) and on_degenerate != "nan":
         raise ValueError("creconf: zero relative velocity (same track and speed): no conflict geometry exists; "
                          "give the intruder another speed or angle")
     inside = dcpa < R
@@ -69,6 +72,7 @@ def creconf(
     dist = np.hypot(s, dcpa)
     brg = np.arctan2(vre, vrn) - np.arctan2(dcpa, s)
     lat, lon = geo.destination(target.lat, target.lon, brg, dist)
+    lat = np.where(degenerate, np.nan, lat)
     # the intruder's track was constructed in the target's north; at the intruder that direction
     # reads differently by the geodesic's change of azimuth (meridian convergence, ~dlon sin(lat))
     arrive = geo.bearing(lat, lon, target.lat, target.lon) + np.pi

@@ -1,0 +1,177 @@
+"""Algorithm 1 of the report (§6): pairwise en-route conflict augmentation, with an 80/20 split.
+
+Base scenarios are one conflict pair plus surrounding traffic in conflict with nobody: from a
+traffic snapshot (:func:`bases_from_snapshot`, conflicts found by the engine) or synthetic
+(:func:`synthetic_bases`). :func:`augment` then, for each base scenario and each of its two
+conflict aircraft, removes the other one and CRECONFs a new intruder with an intrusion angle
+in [0, 30, 45, 60, 90] deg (random side), CPA in [1, 2, 4] NM and time to LoS in
+[60, 120, 300, 600, 1200] s, keeping the surrounding traffic. Not every permutation: each
+(base, aircraft) gets a few distinct combinations drawn without replacement, ``count`` in all
+(about 1,000 by default). A combination whose intruder conflicts with the surrounding traffic
+is rejected and the next one drawn, so each scenario has exactly one conflict -- the report's
+"only one initial conflict" -- checked with the engine over a look-ahead that covers t_los.
+Angle 0 (same track) needs a speed difference: the intruder then flies 40-80 kt faster or
+slower (random), the target's speed otherwise.
+
+:func:`split` assigns whole base scenarios to train or test (default 80/20), so no test
+scenario shares its surrounding traffic with a training one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from skysep.conflicts.detection import detect
+from skysep.conflicts.minima import SeparationMinima
+from skysep.scenarios.creconf import creconf
+from skysep.scenarios.scenario import IntendedConflict, Scenario
+from skysep.scenarios.synthetic import random_box
+from skysep.traffic.state import TrafficState
+from skysep.units import DEG, FT, KT, NM
+
+ANGLES_DEG = (0.0, 30.0, 45.0, 60.0, 90.0)
+CPAS_NM = (1.0, 2.0, 4.0)
+TLOS_S = (60.0, 120.0, 300.0, 600.0, 1200.0)
+
+
+@dataclass(frozen=True)
+class EnrouteConfig:
+    """Parameters of Algorithm 1 and of the synthetic base scenarios."""
+
+    count: int = 1000
+    """Augmented scenarios to make."""
+    n_base: int = 100
+    """Synthetic base scenarios (ignored when bases are given)."""
+    n_surrounding: int = 30
+    """Surrounding aircraft drawn per synthetic base (those in conflict are dropped)."""
+    box_nm: float = 300.0
+    """Side of the box of a synthetic base [NM]."""
+    test_fraction: float = 0.2
+    """Fraction of base scenarios held out for testing."""
+    rpz_nm: float = 5.0
+    """Protected radius [NM]."""
+    hpz_ft: float = 1000.0
+    """Protected half height [ft]."""
+    lookahead_s: float = 300.0
+    """Detection look-ahead stored with the scenarios [s]."""
+
+
+def _minima(cfg: EnrouteConfig, lookahead_s: float | None = None) -> SeparationMinima:
+    return SeparationMinima.enroute(horizontal_m=cfg.rpz_nm * NM, vertical_m=cfg.hpz_ft * FT,
+                                    lookahead_s=lookahead_s or cfg.lookahead_s)
+
+
+def _concat(*states: TrafficState) -> TrafficState:
+    from dataclasses import fields
+    return TrafficState(**{f.name: np.concatenate([getattr(s, f.name) for s in states]) for f in fields(TrafficState)})
+
+
+def synthetic_bases(cfg: EnrouteConfig, seed=None) -> list[Scenario]:
+    """Synthetic base scenarios: a conflict pair at the box centre plus conflict-free traffic."""
+    rng = np.random.default_rng(seed)
+    check = _minima(cfg, 1500.0)
+    out = []
+    for b in range(cfg.n_base):  # one base scenario per iteration; each is vectorised inside
+        lat0, lon0 = rng.uniform(45.0, 55.0), rng.uniform(-5.0, 15.0)
+        sur = random_box(cfg.n_surrounding, cfg.box_nm, center_lat_deg=lat0, center_lon_deg=lon0,
+                         climbing_fraction=0.0, seed=rng)
+        sur = sur.replace(id=np.char.add(f"B{b:04d}S", np.arange(sur.n).astype(str)))
+        a = TrafficState.from_aviation([f"B{b:04d}A"], [lat0], [lon0], [rng.integers(25, 41) * 1000.0],
+                                       [rng.uniform(420, 480)], [rng.uniform(0, 360)], 0.0, "A320")
+        angle = rng.uniform(20.0, 160.0) * rng.choice([-1.0, 1.0])
+        bb = creconf(a, angle * DEG, rng.uniform(0.0, 4.0) * NM, rng.uniform(60.0, 300.0), cfg.rpz_nm * NM,
+                     ids=[f"B{b:04d}B"])
+        pair = _concat(a, bb)
+        allac = _concat(pair, sur)
+        c = detect(allac, check)
+        busy = c.in_conflict(allac.n)
+        keep = np.r_[True, True, ~busy[2:]]
+        # the pair itself must be in conflict and with nobody else
+        out.append(Scenario(id=f"base-{b:04d}", state=allac.select(keep), generator="enroute-synthetic-base",
+                            params={"pair": [str(a.id[0]), str(bb.id[0])]}, seed=None, minima={}))
+    return out
+
+
+def bases_from_snapshot(state: TrafficState, radius_nm: float = 100.0, cfg: EnrouteConfig | None = None,
+                        name: str = "snap") -> list[Scenario]:
+    """Base scenarios from real traffic: each conflict pair whose two aircraft are in no other
+    conflict, with the conflict-free aircraft within ``radius_nm`` of the pair's first aircraft."""
+    from skysep import geo
+
+    cfg = cfg or EnrouteConfig()
+    c = detect(state, _minima(cfg))
+    busy = c.in_conflict(state.n)
+    degree = np.bincount(np.r_[c.i, c.j], minlength=state.n)
+    clean = np.flatnonzero((degree[c.i] == 1) & (degree[c.j] == 1))
+    out = []
+    for k in clean:  # one base per clean conflict pair
+        i, j = int(c.i[k]), int(c.j[k])
+        near = geo.distance(state.lat[i], state.lon[i], state.lat, state.lon) <= radius_nm * NM
+        sur = np.flatnonzero(near & ~busy)
+        idx = np.r_[i, j, sur]
+        out.append(Scenario(id=f"{name}-{state.id[i]}-{state.id[j]}", state=state.select(idx),
+                            generator="enroute-snapshot-base", params={"pair": [str(state.id[i]), str(state.id[j])]},
+                            minima={}))
+    return out
+
+
+def augment(bases: list[Scenario], cfg: EnrouteConfig | None = None, seed=None, progress=None) -> list[Scenario]:
+    """Algorithm 1 (see module docstring). ``progress(n)`` is called with each new scenario count."""
+    cfg = cfg or EnrouteConfig()
+    if not bases:
+        raise ValueError("augment: no base scenarios (no clean conflict pair found)")
+    rng = np.random.default_rng(seed)
+    combos = [(a, c, t) for a in ANGLES_DEG for c in CPAS_NM for t in TLOS_S]
+    per = math.ceil(cfg.count / (2 * len(bases)))
+    params = {**asdict(cfg), "angles_deg": list(ANGLES_DEG), "cpas_nm": list(CPAS_NM), "tlos_s": list(TLOS_S)}
+    mins = {"rpz_nm": cfg.rpz_nm, "hpz_ft": cfg.hpz_ft, "lookahead_s": cfg.lookahead_s}
+    out: list[Scenario] = []
+    for base in bases:  # per base scenario and conflict aircraft: a few vectorised detections
+        pair = base.params["pair"]
+        for keep_id, drop_id in ((pair[0], pair[1]), (pair[1], pair[0])):
+            s = base.state
+            target = s.select(s.id == keep_id)
+            others = s.select((s.id != keep_id) & (s.id != drop_id))
+            made = 0
+            for ci in rng.permutation(len(combos)):
+                if made == per or len(out) == cfg.count:
+                    break
+                ang, cpa, tl = combos[ci]
+                side = rng.choice([-1.0, 1.0])
+                gs_i = None
+                if ang == 0.0:
+                    gs_i = target.gs + side * rng.uniform(40.0, 80.0) * KT
+                intr = creconf(target, side * ang * DEG, cpa * NM, tl, cfg.rpz_nm * NM, intruder_gs=gs_i,
+                               ids=[f"{keep_id}_X{made + 1}"])
+                scen_state = _concat(target, intr, others)
+                c = detect(scen_state, _minima(cfg, max(cfg.lookahead_s, tl + 120.0)))
+                if not (len(c) == 1 and c.i[0] == 0 and c.j[0] == 1):
+                    continue  # the intruder meets surrounding traffic too: draw another combination
+                made += 1
+                out.append(Scenario(
+                    id=f"enr-{len(out) + 1:05d}", state=scen_state,
+                    conflicts=(IntendedConflict(target=keep_id, intruder=str(intr.id[0]), angle_deg=side * ang if ang else 0.0,
+                                                dcpa_nm=cpa, tlos_s=tl,
+                                                intruder_gs_kt=None if gs_i is None else float(gs_i[0] / KT)),),
+                    generator="enroute-algorithm1", params=params, seed=None if isinstance(seed, np.random.Generator) else seed,
+                    base=base.id, minima=mins))
+                if progress is not None:
+                    progress(len(out))
+    return out
+
+
+def split(scenarios: list[Scenario], test_fraction: float = 0.2, seed=None) -> tuple[list[str], list[str]]:
+    """(train ids, test ids): whole base scenarios go to one side (test ~ ``test_fraction``)."""
+    if not 0.0 <= test_fraction < 1.0:
+        raise ValueError(f"split: test_fraction must be in [0, 1), got {test_fraction}")
+    rng = np.random.default_rng(seed)
+    groups = sorted({s.base or s.id for s in scenarios})
+    order = rng.permutation(len(groups))
+    n_test = int(round(test_fraction * len(groups)))
+    test_groups = {groups[k] for k in order[:n_test]}
+    train = [s.id for s in scenarios if (s.base or s.id) not in test_groups]
+    test = [s.id for s in scenarios if (s.base or s.id) in test_groups]
+    return train, test

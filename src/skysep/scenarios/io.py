@@ -1,0 +1,316 @@
+"""Scenario files: skysep's own JSON format, and BlueSky ``.scn`` export/import.
+
+skysep format (schema ``skysep.scenario``, version 1; units in the field names)::
+
+    {"schema": "skysep.scenario", "version": 1, "id": "uav-0001", "generator": "uav-algorithm2",
+     "seed": 1, "base": null, "params": {...}, "minima": {"rpz_nm": .., "hpz_ft": .., "lookahead_s": ..},
+     "aircraft": [{"flight_id": "UAV1", "type": "M600", "lat_deg": .., "lon_deg": .., "alt_ft": ..,
+                   "gs_kt": .., "trk_deg": .., "vs_fpm": ..}, ...],
+     "conflicts": [{"target": "UAV1", "intruder": "UAV2", "angle_deg": .., "dcpa_nm": .., "tlos_s": ..}]}
+
+A ``.json`` file holds one scenario, a ``.jsonl`` file one per line. Loading validates every
+field; an error names the file, the line and the field (``aircraft[2].alt_ft``).
+
+BlueSky: :func:`to_scn` writes ``00:00:00.00>CRE acid,type,lat,lon,hdg,alt,spd`` lines (speed as
+CAS in kt through the ISA, as BlueSky's CRE expects; heading = track, no wind) and, for an
+intruder made by CRECONF, the ``CRECONFS`` line instead (with its CRE equivalent as a comment:
+BlueSky 1.1.1's CRECONFS crashes with numpy >= 2.4). ``ZONER``/``ZONEDH``/``DTLOOK`` set the
+minima. :func:`from_scn` reads CRE, CRECONFS, HDG, SPD, ALT, VS, DEL and the zone commands at
+t = 0; any other command, or a timed one, is a warning naming the line.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from skysep import atmosphere, units
+from skysep.errors import InputError
+from skysep.files import atomic_path, write_text
+from skysep.scenarios.scenario import IntendedConflict, Scenario
+from skysep.traffic.state import TrafficState
+
+SCHEMA = "skysep.scenario"
+VERSION = 1
+AIRCRAFT_FIELDS = ("flight_id", "type", "lat_deg", "lon_deg", "alt_ft", "gs_kt", "trk_deg", "vs_fpm")
+CONFLICT_FIELDS = ("target", "intruder", "angle_deg", "dcpa_nm", "tlos_s")
+
+
+# -- skysep JSON -----------------------------------------------------------------------------
+def to_dict(s: Scenario) -> dict:
+    """The file record of a scenario (aviation units, see the module docstring)."""
+    if s.state.batched:
+        raise ValueError("to_dict takes a scenario with an unbatched state")
+    a = s.state.to_aviation()
+    aircraft = [
+        {"flight_id": str(a["flight_id"][k]), "type": str(a["type"][k]), "lat_deg": float(a["lat"][k]),
+         "lon_deg": float(a["lon"][k]), "alt_ft": float(a["alt_ft"][k]), "gs_kt": float(a["gs_kt"][k]),
+         "trk_deg": float(a["trk_deg"][k]), "vs_fpm": float(a["vs_fpm"][k])}
+        for k in range(s.state.n)
+    ]
+    conflicts = [{k: v for k, v in vars(c).items() if v is not None} for c in s.conflicts]
+    return {"schema": SCHEMA, "version": VERSION, "id": s.id, "generator": s.generator, "seed": s.seed,
+            "base": s.base, "params": s.params, "minima": s.minima, "aircraft": aircraft, "conflicts": conflicts}
+
+
+def _num(rec: dict, key: str, where: str, lo: float = -math.inf, hi: float = math.inf) -> float:
+    if key not in rec:
+        raise InputError(f"{where}.{key}: missing")
+    v = rec[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise InputError(f"{where}.{key}: expected a finite number, got {v!r}")
+    if not lo <= v <= hi:
+        raise InputError(f"{where}.{key}: {v:g} is outside [{lo:g}, {hi:g}]")
+    return float(v)
+
+
+def from_dict(d: dict, where: str = "<scenario>") -> Scenario:
+    """Validate a file record and build the Scenario; errors name ``where`` and the field."""
+    if not isinstance(d, dict):
+        raise InputError(f"{where}: expected a JSON object")
+    if d.get("schema") != SCHEMA:
+        raise InputError(f"{where}.schema: expected {SCHEMA!r}, got {d.get('schema')!r}")
+    if d.get("version") != VERSION:
+        raise InputError(f"{where}.version: this skysep reads version {VERSION}, got {d.get('version')!r}")
+    if not isinstance(d.get("id"), str) or not d["id"]:
+        raise InputError(f"{where}.id: expected a non-empty string")
+    acs = d.get("aircraft")
+    if not isinstance(acs, list) or not acs:
+        raise InputError(f"{where}.aircraft: expected a non-empty list")
+    cols: dict[str, list] = {k: [] for k in AIRCRAFT_FIELDS}
+    for n, rec in enumerate(acs):
+        w = f"{where}: aircraft[{n}]"
+        if not isinstance(rec, dict):
+            raise InputError(f"{w}: expected an object")
+        fid = rec.get("flight_id")
+        if not isinstance(fid, str) or not fid:
+            raise InputError(f"{w}.flight_id: expected a non-empty string")
+        if fid in cols["flight_id"]:
+            raise InputError(f"{w}.flight_id: duplicate {fid!r}")
+        cols["flight_id"].append(fid)
+        cols["type"].append(str(rec.get("type", "")))
+        cols["lat_deg"].append(_num(rec, "lat_deg", w, -90, 90))
+        cols["lon_deg"].append(_num(rec, "lon_deg", w, -180, 180))
+        cols["alt_ft"].append(_num(rec, "alt_ft", w))
+        cols["gs_kt"].append(_num(rec, "gs_kt", w, 0))
+        cols["trk_deg"].append(_num(rec, "trk_deg", w))
+        cols["vs_fpm"].append(_num(rec, "vs_fpm", w) if "vs_fpm" in rec else 0.0)
+    state = TrafficState.from_aviation(cols["flight_id"], cols["lat_deg"], cols["lon_deg"], cols["alt_ft"],
+                                       cols["gs_kt"], cols["trk_deg"], cols["vs_fpm"], cols["type"])
+    conflicts = []
+    for n, rec in enumerate(d.get("conflicts") or []):
+        w = f"{where}: conflicts[{n}]"
+        for key in ("target", "intruder"):
+            if rec.get(key) not in cols["flight_id"]:
+                raise InputError(f"{w}.{key}: {rec.get(key)!r} is not an aircraft of the scenario")
+        opt = {k: _num(rec, k, w) for k in ("intruder_gs_kt", "dh_ft", "tlosv_s") if rec.get(k) is not None}
+        conflicts.append(IntendedConflict(rec["target"], rec["intruder"], _num(rec, "angle_deg", w),
+                                          _num(rec, "dcpa_nm", w, 0), _num(rec, "tlos_s", w, 0), **opt))
+    return Scenario(id=d["id"], state=state, conflicts=tuple(conflicts), generator=str(d.get("generator", "manual")),
+                    params=d.get("params") or {}, seed=d.get("seed"), base=d.get("base"), minima=d.get("minima") or {})
+
+
+def write_scenarios(scenarios: list[Scenario], path: str | Path) -> Path:
+    """Write one scenario (.json) or many (.jsonl, one per line), atomically."""
+    path = Path(path)
+    if path.suffix == ".json":
+        if len(scenarios) != 1:
+            raise ValueError(f"{path}: a .json file holds one scenario; use .jsonl for {len(scenarios)}")
+        return write_text(json.dumps(to_dict(scenarios[0]), indent=1) + "\n", path)
+    with atomic_path(path) as tmp, open(tmp, "w", encoding="utf-8") as f:
+        for s in scenarios:
+            f.write(json.dumps(to_dict(s), separators=(",", ":")) + "\n")
+    return path
+
+
+def read_scenarios(path: str | Path) -> list[Scenario]:
+    """Read a .json (one scenario) or .jsonl (one per line) file, validating every field."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such file")
+    text = path.read_text(encoding="utf-8")
+    if path.suffix == ".json":
+        try:
+            return [from_dict(json.loads(text), str(path))]
+        except json.JSONDecodeError as e:
+            raise InputError(f"{path}: line {e.lineno}: not valid JSON ({e.msg})") from None
+    out = []
+    for n, line in enumerate(text.splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            d = json.loads(line)
+        except json.JSONDecodeError as e:
+            raise InputError(f"{path}: line {n}: not valid JSON ({e.msg})") from None
+        out.append(from_dict(d, f"{path}: line {n}"))
+    return out
+
+
+# -- BlueSky .scn ---------------------------------------------------------------------------
+def _cas_kt(gs_ms, alt_m):
+    return float(atmosphere.tas_to_cas(gs_ms, alt_m) / units.KT)
+
+
+def to_scn(s: Scenario) -> str:
+    """The scenario as BlueSky .scn text (see the module docstring)."""
+    st = s.state
+    a = st.to_aviation()
+    lines = [f"# skysep scenario {s.id} ({SCHEMA} v{VERSION}, generator {s.generator}, seed {s.seed})"]
+    if s.minima:
+        lines += [f"00:00:00.00>ZONER {s.minima['rpz_nm']:.9f}", f"00:00:00.00>ZONEDH {s.minima['hpz_ft']:.3f}",
+                  f"00:00:00.00>DTLOOK {s.minima['lookahead_s']:g}"]
+    made = {c.intruder: c for c in s.conflicts}
+    for k in range(st.n):
+        fid = str(a["flight_id"][k])
+        cre = (f"00:00:00.00>CRE {fid},{a['type'][k] or 'B744'},{a['lat'][k]:.9f},{a['lon'][k]:.9f},"
+               f"{a['trk_deg'][k]:.6f},{a['alt_ft'][k]:.3f},{_cas_kt(st.gs[k], st.alt[k]):.6f}")
+        c = made.get(fid)
+        if c is not None:
+            args = [fid, a["type"][k] or "B744", c.target, f"{c.angle_deg:.6f}", f"{c.dcpa_nm:.6f}", f"{c.tlos_s:g}"]
+            if c.dh_ft is not None or c.intruder_gs_kt is not None:
+                args += [f"{c.dh_ft:g}" if c.dh_ft is not None else "0",
+                         f"{c.tlosv_s:g}" if c.tlosv_s is not None else f"{c.tlos_s:g}"]
+            if c.intruder_gs_kt is not None:
+                args.append(f"{_cas_kt(c.intruder_gs_kt * units.KT, st.alt[k]):.6f}")
+            lines.append("# CRE equivalent: " + cre.split(">", 1)[1])
+            lines.append("00:00:00.00>CRECONFS " + ",".join(args))
+        else:
+            lines.append(cre)
+        if a["vs_fpm"][k] != 0.0:
+            lines.append(f"00:00:00.00>VS {fid},{a['vs_fpm'][k]:.6f}")
+    return "\n".join(lines) + "\n"
+
+
+def write_scn(s: Scenario, path: str | Path) -> Path:
+    """Write :func:`to_scn` atomically."""
+    return write_text(to_scn(s), path)
+
+
+_TIME = re.compile(r"^\s*(\d+):(\d+):(\d+(?:\.\d*)?)\s*>\s*(.*)$")
+
+
+def _alt_ft(tok: str, where: str) -> float:
+    t = tok.strip().upper()
+    try:
+        return float(t[2:]) * 100.0 if t.startswith("FL") else float(t)
+    except ValueError:
+        raise InputError(f"{where}: altitude {tok!r}: expected feet or FLnnn") from None
+
+
+def _float(tok: str, where: str, what: str) -> float:
+    try:
+        v = float(tok)
+    except ValueError:
+        raise InputError(f"{where}: {what} {tok!r}: expected a number (decimal degrees for positions)") from None
+    if not math.isfinite(v):
+        raise InputError(f"{where}: {what} {tok!r}: expected a finite number")
+    return v
+
+
+def _speed_tas(tok: str, alt_m: float, where: str) -> float:
+    v = _float(tok, where, "speed")
+    if 0 < v < 1:  # BlueSky reads a speed below 1 as a Mach number
+        return float(atmosphere.mach_to_tas(v, alt_m))
+    return float(atmosphere.cas_to_tas(v * units.KT, alt_m))
+
+
+def from_scn(path: str | Path, scenario_id: str | None = None) -> Scenario:
+    """Read a BlueSky .scn file (t = 0 commands) into a Scenario; see the module docstring."""
+    from skysep.scenarios.creconf import creconf
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such file")
+    ac: dict[str, dict] = {}
+    conflicts = []
+    minima = {"rpz_nm": 5.0, "hpz_ft": 1000.0, "lookahead_s": 300.0}
+    for n, raw in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+        where = f"{path}: line {n}"
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        m = _TIME.match(line)
+        t = 0.0
+        if m:
+            t = int(m.group(1)) * 3600 + int(m.group(2)) * 60 + float(m.group(3))
+            line = m.group(4)
+        parts = [p for p in re.split(r"[,\s]+", line.strip()) if p]
+        if not parts:
+            continue
+        cmd, args = parts[0].upper(), parts[1:]
+        if t > 0:
+            warnings.warn(f"{where}: {cmd} at t = {t:g} s ignored (only t = 0 is imported)", stacklevel=2)
+            continue
+
+        def need(k):
+            if len(args) < k:
+                raise InputError(f"{where}: {cmd} needs {k} arguments, got {len(args)}")
+
+        def known(fid):
+            if fid.upper() not in ac:
+                raise InputError(f"{where}: {cmd}: unknown aircraft {fid!r}")
+            return ac[fid.upper()]
+
+        if cmd == "CRE":
+            need(7)
+            alt_m = _alt_ft(args[5], where) * units.FT
+            ac[args[0].upper()] = {"id": args[0].upper(), "type": args[1].upper(),
+                                   "lat": _float(args[2], where, "latitude"), "lon": _float(args[3], where, "longitude"),
+                                   "trk": _float(args[4], where, "heading"), "alt": alt_m,
+                                   "gs": _speed_tas(args[6], alt_m, where), "vs": 0.0}
+        elif cmd == "CRECONFS":
+            need(6)
+            tgt = known(args[2])
+            dpsi, dcpa, tlosh = (_float(args[k], where, w) for k, w in ((3, "dpsi"), (4, "dcpa"), (5, "tlosh")))
+            dh = _float(args[6], where, "dH") if len(args) > 6 else None
+            tlosv = _float(args[7], where, "tlosv") if len(args) > 7 else None
+            tstate = TrafficState.from_aviation([tgt["id"]], [tgt["lat"]], [tgt["lon"]], [tgt["alt"] / units.FT],
+                                                [tgt["gs"] / units.KT], [tgt["trk"]], [tgt["vs"] / units.FPM])
+            gs_i = _speed_tas(args[8], tgt["alt"] + (dh or 0.0) * units.FT, where) if len(args) > 8 else None
+            intr = creconf(tstate, math.radians(dpsi), dcpa * units.NM, tlosh, minima["rpz_nm"] * units.NM,
+                           intruder_gs=gs_i, dh_m=None if not dh else dh * units.FT, tlosv_s=tlosv,
+                           hpz_m=minima["hpz_ft"] * units.FT, ids=[args[0].upper()])
+            ac[args[0].upper()] = {"id": args[0].upper(), "type": args[1].upper(), "lat": float(np.degrees(intr.lat[0])),
+                                   "lon": float(np.degrees(intr.lon[0])), "trk": float(np.degrees(intr.trk[0])),
+                                   "alt": float(intr.alt[0]), "gs": float(intr.gs[0]), "vs": float(intr.vs[0])}
+            conflicts.append(IntendedConflict(tgt["id"], args[0].upper(), dpsi, dcpa, tlosh,
+                                              None if gs_i is None else gs_i / units.KT, dh or None, tlosv))
+        elif cmd == "HDG":
+            need(2)
+            known(args[0])["trk"] = _float(args[1], where, "heading")
+        elif cmd == "SPD":
+            need(2)
+            a = known(args[0])
+            a["gs"] = _speed_tas(args[1], a["alt"], where)
+        elif cmd == "ALT":
+            need(2)
+            a = known(args[0])
+            a["alt"] = _alt_ft(args[1], where) * units.FT
+            if len(args) > 2:
+                a["vs"] = _float(args[2], where, "vertical speed") * units.FPM
+        elif cmd == "VS":
+            need(2)
+            known(args[0])["vs"] = _float(args[1], where, "vertical speed") * units.FPM
+        elif cmd == "DEL":
+            need(1)
+            known(args[0])
+            del ac[args[0].upper()]
+        elif cmd in ("ZONER", "ZONEDH", "DTLOOK"):
+            need(1)
+            key = {"ZONER": "rpz_nm", "ZONEDH": "hpz_ft", "DTLOOK": "lookahead_s"}[cmd]
+            minima[key] = _float(args[0], where, cmd)
+        else:
+            warnings.warn(f"{where}: unsupported command {cmd!r} ignored", stacklevel=2)
+    if not ac:
+        raise InputError(f"{path}: no aircraft created (no CRE or CRECONFS at t = 0)")
+    v = list(ac.values())
+    state = TrafficState.from_aviation([a["id"] for a in v], [a["lat"] for a in v], [a["lon"] for a in v],
+                                       [a["alt"] / units.FT for a in v], [a["gs"] / units.KT for a in v],
+                                       [a["trk"] for a in v], [a["vs"] / units.FPM for a in v], [a["type"] for a in v])
+    return Scenario(id=scenario_id or path.stem, state=state, conflicts=tuple(conflicts), generator="bluesky-scn",
+                    minima=minima)

@@ -1,0 +1,153 @@
+"""Algorithm 2 of the report (§6): multi-UAV compound conflicts, vectorised over scenarios.
+
+For each scenario: a reference UAV at (41.4 N, 2.15 E), speed U(spd_min, spd_max), heading
+U(1, 360); then, while fewer than ``agents`` UAVs exist: pick a created UAV, a conflict angle
+from [0, 45, 90, 135, 180, -45, -135, -90] + U(-10, 10) deg, a severity U(0.1, 1),
+d_cpa = R - R * severity, t_los = 15 s, and CRECONF a new UAV; accept it only if it has no
+conflict with any created UAV inside the 8 s look-ahead (the report's CONFLICT check),
+otherwise sample again. All scenarios grow together: each round proposes one UAV for every
+scenario still short of one and re-samples only the rejected ones.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from skysep.conflicts.detection import detect
+from skysep.conflicts.minima import SeparationMinima
+from skysep.scenarios.creconf import creconf
+from skysep.scenarios.scenario import IntendedConflict, Scenario
+from skysep.traffic.state import TrafficState
+from skysep.units import DEG, FT, KT, NM
+
+ANGLES_DEG = (0.0, 45.0, 90.0, 135.0, 180.0, -45.0, -135.0, -90.0)
+"""Conflict angles of Algorithm 2 (the report's listing)."""
+
+
+@dataclass(frozen=True)
+class UavConfig:
+    """Parameters of Algorithm 2 (defaults: the report's UAV work)."""
+
+    agents: int = 3
+    """UAVs per scenario (the report used 3 and 4); any N >= 2."""
+    lat_deg: float = 41.4
+    """Reference UAV latitude [deg]."""
+    lon_deg: float = 2.15
+    """Reference UAV longitude [deg]."""
+    alt_ft: float = 150.0
+    """Altitude of every UAV [ft]."""
+    spd_min_kt: float = 5.0
+    """Lowest reference speed [kt]."""
+    spd_max_kt: float = 15.0
+    """Highest reference speed [kt]."""
+    angle_jitter_deg: float = 10.0
+    """Uniform jitter added to each listed conflict angle [deg]."""
+    severity_min: float = 0.1
+    """Lowest severity; d_cpa = R - R * severity."""
+    tlos_s: float = 15.0
+    """Time to loss of separation of each created conflict [s]."""
+    rpz_m: float = 240.0
+    """Protected radius R [m]."""
+    lookahead_s: float = 8.0
+    """Look-ahead of the acceptance check [s]."""
+    max_rounds: int = 10_000
+    """Give up (error) after this many rejection rounds for one agent."""
+
+
+def generate_uav(count: int, config: UavConfig | None = None, seed: int | np.random.Generator | None = None,
+                 progress=None) -> list[Scenario]:
+    """``count`` scenarios of ``config.agents`` UAVs in compound conflict (see module docstring).
+
+    ``progress(n_done_agents)`` is called after each agent round when given.
+    """
+    cfg = config or UavConfig()
+    if cfg.agents < 2:
+        raise ValueError(f"generate_uav: agents must be >= 2, got {cfg.agents}")
+    if count < 1:
+        raise ValueError(f"generate_uav: count must be >= 1, got {count}")
+    rng = np.random.default_rng(seed)
+    n, B = cfg.agents, count
+    minima = SeparationMinima.uav(horizontal_m=cfg.rpz_m, lookahead_s=cfg.lookahead_s)
+    lat = np.zeros((B, n))
+    lon = np.zeros((B, n))
+    trk = np.zeros((B, n))
+    gs = np.zeros((B, n))
+    lat[:, 0] = np.radians(cfg.lat_deg)
+    lon[:, 0] = np.radians(cfg.lon_deg)
+    gs[:, 0] = rng.uniform(cfg.spd_min_kt, cfg.spd_max_kt, B) * KT
+    trk[:, 0] = np.radians(rng.uniform(1.0, 360.0, B))
+    alt = np.full((B, n), cfg.alt_ft * FT)
+    chosen_rec = np.zeros((B, n), np.int64)
+    angle_rec = np.zeros((B, n))
+    dcpa_rec = np.zeros((B, n))
+    rounds = np.zeros(n, np.int64)
+    for k in range(1, n):
+        pending = np.arange(B)
+        for rnd in range(cfg.max_rounds):
+            m = pending.size
+            chosen = rng.integers(0, k, m)
+            angle = rng.choice(ANGLES_DEG, m) + rng.uniform(-cfg.angle_jitter_deg, cfg.angle_jitter_deg, m)
+            severity = rng.uniform(cfg.severity_min, 1.0, m)
+            dcpa = cfg.rpz_m - cfg.rpz_m * severity
+            tgt = TrafficState(id=np.full(m, "T"), lat=lat[pending, chosen], lon=lon[pending, chosen],
+                               alt=alt[pending, chosen], gs=gs[pending, chosen], trk=trk[pending, chosen],
+                               vs=np.zeros(m), type=np.full(m, ""), active=np.ones(m, bool))
+            new = creconf(tgt, angle * DEG, dcpa, cfg.tlos_s, cfg.rpz_m, on_degenerate="nan")
+            ok = np.isfinite(new.lat)
+            # CONFLICT check: the proposed UAV against the created ones, look-ahead 8 s
+            sub = pending[ok]
+            cols = lambda a, v: np.concatenate([a[sub, :k], v[ok, None]], axis=1)  # noqa: E731
+            trial = TrafficState(id=np.broadcast_to(np.arange(k + 1).astype(str), (sub.size, k + 1)),
+                                 lat=cols(lat, new.lat), lon=cols(lon, new.lon), alt=cols(alt, new.alt),
+                                 gs=cols(gs, new.gs), trk=cols(trk, new.trk), vs=np.zeros((sub.size, k + 1)),
+                                 type=np.full((sub.size, k + 1), ""), active=np.ones((sub.size, k + 1), bool))
+            c = detect(trial, minima, method="brute")
+            bad = np.zeros(sub.size, bool)
+            bad[c.batch[c.j == k]] = True
+            accept_local = np.flatnonzero(ok)[~bad]
+            acc = pending[accept_local]
+            lat[acc, k], lon[acc, k] = new.lat[accept_local], new.lon[accept_local]
+            gs[acc, k], trk[acc, k] = new.gs[accept_local], new.trk[accept_local]
+            chosen_rec[acc, k], angle_rec[acc, k], dcpa_rec[acc, k] = chosen[accept_local], angle[accept_local], dcpa[accept_local]
+            keep = np.ones(m, bool)
+            keep[accept_local] = False
+            pending = pending[keep]
+            rounds[k] = rnd + 1
+            if pending.size == 0:
+                break
+        else:
+            raise RuntimeError(f"generate_uav: {pending.size} scenarios found no acceptable UAV {k + 1} "
+                               f"in {cfg.max_rounds} rounds")
+        if progress is not None:
+            progress(k)
+    ids = np.char.add("UAV", (np.arange(n) + 1).astype(str))
+    params = {**asdict(cfg), "angles_deg": list(ANGLES_DEG)}
+    mins = {"rpz_nm": cfg.rpz_m / NM, "hpz_ft": minima.vertical_m / FT, "lookahead_s": cfg.lookahead_s}
+    width = len(str(B))
+    out = []
+    for b in range(B):  # packaging one record per scenario (the generation above is vectorised)
+        state = TrafficState(id=ids, lat=lat[b], lon=lon[b], alt=alt[b], gs=gs[b], trk=trk[b], vs=np.zeros(n),
+                             type=np.full(n, "M600"), active=np.ones(n, bool))
+        conf = tuple(IntendedConflict(target=str(ids[chosen_rec[b, k]]), intruder=str(ids[k]),
+                                      angle_deg=float(angle_rec[b, k]), dcpa_nm=float(dcpa_rec[b, k] / NM),
+                                      tlos_s=cfg.tlos_s) for k in range(1, n))
+        out.append(Scenario(id=f"uav-{b + 1:0{width}d}", state=state, conflicts=conf, generator="uav-algorithm2",
+                            params=params, seed=None if isinstance(seed, np.random.Generator) else seed, minima=mins))
+    return out
+
+
+def only_intended_fraction(scenarios: list[Scenario], lookahead_s: float, rpz_m: float = 240.0) -> float:
+    """Fraction of scenarios whose conflicts detected at t = 0 (with ``lookahead_s``) are exactly
+    the intended ones (as unordered pairs)."""
+    if not scenarios:
+        return float("nan")
+    batch = TrafficState.stack([s.state for s in scenarios])
+    c = detect(batch, SeparationMinima.uav(horizontal_m=rpz_m, lookahead_s=lookahead_s), method="brute")
+    found: list[set] = [set() for _ in scenarios]
+    for b, i, j in zip(c.batch.tolist(), c.i.tolist(), c.j.tolist()):
+        ids = scenarios[b].state.id
+        found[b].add(frozenset((ids[i], ids[j])))
+    same = [found[b] == {frozenset((k.target, k.intruder)) for k in s.conflicts} for b, s in enumerate(scenarios)]
+    return float(np.mean(same))
