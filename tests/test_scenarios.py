@@ -1,0 +1,244 @@
+import json
+import math
+from dataclasses import fields
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from skysep import SeparationMinima, TrafficState, atmosphere, detect
+from skysep.cli import main
+from skysep.conflicts.compound import Intervals, compound_conflicts, conflict_intervals
+from skysep.errors import InputError
+from skysep.scenarios.creconf import creconf
+from skysep.scenarios.enroute import EnrouteConfig, augment, bases_from_snapshot, split, synthetic_bases
+from skysep.scenarios.io import from_scn, read_scenarios, to_dict, write_scenarios, write_scn
+from skysep.scenarios.synthetic import random_box
+from skysep.scenarios.uav import UavConfig, generate_uav
+from skysep.traffic.kinematics import step
+from skysep.units import DEG, FT, KT, NM
+
+
+def pairs_state(tgt, intr):
+    return TrafficState(**{f.name: np.stack([getattr(tgt, f.name), getattr(intr, f.name)], axis=1)
+                           for f in fields(TrafficState)})
+
+
+def test_atmosphere():
+    assert atmosphere.pressure(0.0) == pytest.approx(101325.0)
+    assert atmosphere.temperature(11000.0) == pytest.approx(216.65)
+    assert atmosphere.pressure(11000.0) == pytest.approx(22632.0, rel=1e-3)
+    assert atmosphere.tas_to_cas(100.0, 0.0) == pytest.approx(100.0, rel=1e-12)
+    # FL350, M0.78: 449.6 kt TAS, 264 kt CAS (standard conversion tables)
+    tas = atmosphere.mach_to_tas(0.78, 35000 * FT)
+    assert tas / KT == pytest.approx(449.6, abs=0.3) and atmosphere.tas_to_cas(tas, 35000 * FT) / KT == pytest.approx(264, abs=1)
+    for h in (0.0, 5000.0, 12000.0):
+        assert atmosphere.cas_to_tas(atmosphere.tas_to_cas(230.0, h), h) == pytest.approx(230.0, rel=1e-12)
+
+
+def test_creconf_flown_and_detected_1000_geometries():
+    # Random targets over the globe (|lat| <= 60), all conflict angles, CPA 0..4.9 NM, t_los up to
+    # 1200 s, intruder speed +-20 %. Fly the pair straight to 30 s before the LoS and detect.
+    rng = np.random.default_rng(0)
+    n = 1200
+    tgt = TrafficState.from_aviation(np.char.add("T", np.arange(n).astype(str)), rng.uniform(-60, 60, n),
+                                     rng.uniform(-180, 180, n), rng.uniform(25000, 40000, n), rng.uniform(380, 500, n),
+                                     rng.uniform(0, 360, n))
+    ang = rng.uniform(0, 360, n) * DEG
+    dcpa = rng.uniform(0, 4.9, n) * NM
+    tlos = rng.choice([60.0, 120.0, 300.0, 600.0, 1200.0], n)
+    intr = creconf(tgt, ang, dcpa, tlos, 5 * NM, intruder_gs=tgt.gs * rng.uniform(0.8, 1.2, n))
+    # intruder track = target track + angle, read in the intruder's own north: they differ by the
+    # meridian convergence, up to ~8 deg for a 300 NM placement at 57 S
+    assert np.allclose(np.mod(intr.trk - tgt.trk - ang + math.pi, 2 * math.pi) - math.pi, 0, atol=0.2)
+    m = SeparationMinima.enroute(lookahead_s=400)
+    worst_d, worst_t, found = 0.0, 0.0, 0
+    for t in np.unique(tlos):
+        sel = tlos == t
+        flown = step(pairs_state(tgt.select(sel), intr.select(sel)), None, t - 30.0)
+        c = detect(flown, m)
+        found += len(c)
+        worst_d = max(worst_d, float(np.abs(c.dcpa - dcpa[sel][c.batch]).max()))
+        worst_t = max(worst_t, float(np.abs(c.t_in + t - 30.0 - t).max()))
+    assert found == n
+    assert worst_d < 0.05 * NM  # measured 0.025 NM
+    assert worst_t < 3.0        # s, measured 2.4 s (grazing geometries at 1200 s)
+
+
+def test_creconf_short_range_exact_and_vertical():
+    tgt = TrafficState.from_aviation(["A"] * 8, [52] * 8, [4] * 8, [30000] * 8, [450] * 8, [10] * 8)
+    ang = np.radians(np.arange(8) * 45.0 + 1.0)
+    intr = creconf(tgt, ang, 1.0 * NM, 120.0, 5 * NM)
+    c = detect(pairs_state(tgt, intr), SeparationMinima.enroute())
+    assert len(c) == 8
+    np.testing.assert_allclose(c.dcpa / NM, 1.0, atol=2e-3)
+    np.testing.assert_allclose(c.t_in, 120.0, atol=0.2)
+    # vertical: 3000 ft above, vertical LoS after 60 s
+    v = creconf(tgt.select([0]), 1.5, 0.5 * NM, 60.0, 5 * NM, dh_m=3000 * FT, tlosv_s=60.0, hpz_m=1000 * FT)
+    assert v.alt[0] == pytest.approx(tgt.alt[0] + 3000 * FT) and v.vs[0] == pytest.approx(-2000 * FT / 60)
+    with pytest.raises(ValueError, match="zero relative velocity"):
+        creconf(tgt.select([0]), 0.0, 1 * NM, 60.0, 5 * NM)
+
+
+def test_uav_algorithm2_properties_and_determinism():
+    sc = generate_uav(400, UavConfig(agents=4), seed=5)
+    again = generate_uav(400, UavConfig(agents=4), seed=5)
+    assert [to_dict(s) for s in sc] == [to_dict(s) for s in again]
+    m8 = SeparationMinima.uav()
+    batch = TrafficState.stack([s.state for s in sc])
+    assert len(detect(batch, m8)) == 0  # the CONFLICT check: nothing inside 8 s
+    m16 = SeparationMinima.uav(lookahead_s=16)
+    c = detect(batch, m16)
+    for b, s in enumerate(sc):
+        assert s.state.n == 4 and len(s.conflicts) == 3
+        a = s.state.to_aviation()
+        assert np.all((a["gs_kt"] >= 5) & (a["gs_kt"] <= 15)) and np.allclose(a["alt_ft"], 150)
+        sel = c.batch == b
+        found = {frozenset((s.state.id[i], s.state.id[j])) for i, j in zip(c.i[sel], c.j[sel])}
+        for k in s.conflicts:
+            assert frozenset((k.target, k.intruder)) in found  # every intended conflict is there
+            assert 0 <= k.dcpa_nm * NM <= 240 * 0.9 + 1e-9
+    with pytest.raises(ValueError):
+        generate_uav(3, UavConfig(agents=1))
+
+
+def test_enroute_algorithm1_and_split():
+    cfg = EnrouteConfig(count=120, n_base=12)
+    bases = synthetic_bases(cfg, seed=3)
+    sc = augment(bases, cfg, seed=3)
+    assert len(sc) == 120
+    for s in sc[:40]:
+        k = s.conflicts[0]
+        # the generator's horizon: the intended conflict and nothing else up to t_los + 120 s
+        c = detect(s.state, SeparationMinima.enroute(lookahead_s=max(300.0, k.tlos_s + 120.0)))
+        assert len(c) == 1 and {s.state.id[c.i[0]], s.state.id[c.j[0]]} == {k.target, k.intruder}
+        assert abs(k.angle_deg) in (0, 30, 45, 60, 90) and k.dcpa_nm in (1, 2, 4) and k.tlos_s in (60, 120, 300, 600, 1200)
+        assert c.dcpa[0] / NM == pytest.approx(k.dcpa_nm, abs=0.3)
+    # per (base, aircraft) no combination twice
+    keys = [(s.base, s.conflicts[0].target, abs(s.conflicts[0].angle_deg), s.conflicts[0].dcpa_nm, s.conflicts[0].tlos_s) for s in sc]
+    assert len(set(keys)) == len(keys)
+    train, test = split(sc, 0.25, seed=1)
+    assert set(train).isdisjoint(test) and len(train) + len(test) == 120
+    base_of = {s.id: s.base for s in sc}
+    assert {base_of[t] for t in train}.isdisjoint({base_of[t] for t in test})
+    assert split(sc, 0.25, seed=1) == (train, test)
+
+
+def test_bases_from_snapshot():
+    s = random_box(800, 200, seed=4)
+    bases = bases_from_snapshot(s, radius_nm=60)
+    assert bases
+    for b in bases[:10]:
+        c = detect(b.state)
+        assert len(c) == 1 and (c.i[0], c.j[0]) == (0, 1)
+
+
+def test_compound_conflicts_rule():
+    iv = Intervals(np.array([0, 1, 0, 3, 5]), np.array([1, 2, 2, 4, 6]),
+                   np.array([0.0, 5.0, 50.0, 0.0, 0.0]), np.array([10.0, 20.0, 60.0, 100.0, 100.0]))
+    groups = compound_conflicts(iv)
+    assert [g.aircraft for g in groups] == [(0, 1, 2), (3, 4), (5, 6), (0, 2)]
+    # overlap 5 s of a 100 s conflict is below 10 %: not compound
+    iv2 = Intervals(np.array([0, 1]), np.array([1, 2]), np.array([0.0, 95.0]), np.array([100.0, 200.0]))
+    assert len(compound_conflicts(iv2)) == 2
+    iv3 = Intervals(np.array([0, 1]), np.array([1, 2]), np.array([0.0, 85.0]), np.array([100.0, 185.0]))
+    assert len(compound_conflicts(iv3)) == 1
+
+
+def test_conflict_intervals_from_a_run():
+    sc = generate_uav(1, UavConfig(agents=3), seed=2)[0]
+    s, times, dets = sc.state, [], []
+    m = SeparationMinima.uav(lookahead_s=20)
+    for k in range(30):
+        times.append(float(k))
+        dets.append(detect(s, m))
+        s = step(s, None, 1.0)
+    iv = conflict_intervals(times, dets, sc.state.n)
+    assert len(iv) >= 2 and np.all(iv.end >= iv.start)
+    groups = compound_conflicts(iv)
+    assert any(len(g.aircraft) == 3 for g in groups)
+
+
+def test_scenario_file_round_trip_and_errors(tmp_path):
+    sc = generate_uav(5, UavConfig(agents=3), seed=1)
+    p = write_scenarios(sc, tmp_path / "s.jsonl")
+    back = read_scenarios(p)
+
+    def same(x, y):  # deg <-> rad conversions may move the last bit: compare to 1e-12
+        dx, dy = to_dict(x), to_dict(y)
+        ax, ay = dx.pop("aircraft"), dy.pop("aircraft")
+        assert dx == dy and [a["flight_id"] for a in ax] == [a["flight_id"] for a in ay]
+        for k in ("lat_deg", "lon_deg", "alt_ft", "gs_kt", "trk_deg", "vs_fpm"):
+            np.testing.assert_allclose([a[k] for a in ax], [a[k] for a in ay], rtol=1e-12, atol=1e-12)
+
+    for x, y in zip(back, sc):
+        same(x, y)
+    write_scenarios(sc[:1], tmp_path / "one.json")
+    same(read_scenarios(tmp_path / "one.json")[0], sc[0])
+    d = to_dict(sc[0])
+    d["aircraft"][1]["alt_ft"] = "high"
+    lines = p.read_text().splitlines()
+    lines[2] = json.dumps(d)
+    (tmp_path / "bad.jsonl").write_text("\n".join(lines))
+    with pytest.raises(InputError, match=r"bad.jsonl: line 3: aircraft\[1\].alt_ft: expected a finite number, got 'high'"):
+        read_scenarios(tmp_path / "bad.jsonl")
+    d = to_dict(sc[0])
+    d["version"] = 9
+    (tmp_path / "v.json").write_text(json.dumps(d))
+    with pytest.raises(InputError, match="version"):
+        read_scenarios(tmp_path / "v.json")
+    (tmp_path / "x.jsonl").write_text("{not json")
+    with pytest.raises(InputError, match="line 1: not valid JSON"):
+        read_scenarios(tmp_path / "x.jsonl")
+
+
+@pytest.mark.parametrize("kind", ["uav", "enroute"])
+def test_scn_round_trip_same_traffic(tmp_path, kind):
+    if kind == "uav":
+        s = generate_uav(1, UavConfig(agents=4), seed=9)[0]
+    else:
+        cfg = EnrouteConfig(count=2, n_base=1)
+        s = augment(synthetic_bases(cfg, seed=2), cfg, seed=2)[0]
+    p = write_scn(s, tmp_path / "a.scn")
+    text = p.read_text()
+    assert "CRECONFS" in text and text.count(">CRE ") == s.state.n - len(s.conflicts)
+    r = from_scn(p)
+    assert r.state.id.tolist() == s.state.id.tolist()
+    a, b = r.state.to_aviation(), s.state.to_aviation()
+    for k, tol in (("lat", 1e-7), ("lon", 1e-7), ("alt_ft", 1e-3), ("gs_kt", 1e-4), ("trk_deg", 1e-5)):
+        np.testing.assert_allclose(a[k], b[k], atol=tol, err_msg=k)
+
+
+def test_scn_import_commands_and_warnings(tmp_path):
+    p = tmp_path / "b.scn"
+    p.write_text("# demo\n00:00:00.00>CRE KL1,A320,52.0,4.0,90,FL300,250\n00:00:00.00>CRE KL2 A320 52.1 4.0 180 30000 0.78\n"
+                 "00:00:00.00>HDG KL1,100\n00:00:00.00>VS KL2,-1500\n00:00:00.00>TRAIL ON\n00:00:10.00>HDG KL1,120\n"
+                 "00:00:00.00>CRE KL3,A320,50,3,0,20000,250\n00:00:00.00>DEL KL3\n")
+    with pytest.warns(UserWarning) as rec:
+        s = from_scn(p)
+    msgs = [str(w.message) for w in rec]
+    assert any("line 6: unsupported command 'TRAIL'" in m for m in msgs) and any("line 7" in m and "t = 10" in m for m in msgs)
+    a = s.state.to_aviation()
+    assert s.state.id.tolist() == ["KL1", "KL2"] and a["trk_deg"][0] == pytest.approx(100)
+    assert a["vs_fpm"][1] == pytest.approx(-1500) and a["alt_ft"][0] == pytest.approx(30000)
+    assert a["gs_kt"][0] == pytest.approx(atmosphere.cas_to_tas(250 * KT, 30000 * FT) / KT)
+    assert a["gs_kt"][1] == pytest.approx(0.78 * atmosphere.speed_of_sound(30000 * FT) / KT)
+    bad = tmp_path / "c.scn"
+    bad.write_text("00:00:00.00>CRE KL1,A320,N52,4.0,90,FL300,250\n")
+    with pytest.raises(InputError, match=r"c.scn: line 1: latitude 'N52'"):
+        from_scn(bad)
+
+
+def test_cli_generate_same_seed_same_files(tmp_path):
+    r1 = CliRunner().invoke(main, ["generate", "uav", "--count", "50", "--agents", "3", "--seed", "4", "--out", str(tmp_path / "a")])
+    r2 = CliRunner().invoke(main, ["generate", "uav", "--count", "50", "--agents", "3", "--seed", "4", "--out", str(tmp_path / "b")])
+    assert r1.exit_code == 0 and r2.exit_code == 0, r1.output
+    for name in ("scenarios.jsonl", "manifest.json", "geometry.csv"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+    m = json.loads((tmp_path / "a" / "manifest.json").read_text())
+    assert m["count"] == 50 and len(m["split"]["train"]) + len(m["split"]["test"]) == 50
+    r = CliRunner().invoke(main, ["generate", "enroute", "--count", "40", "--seed", "1", "--scn", "--out", str(tmp_path / "e")])
+    assert r.exit_code == 0, r.output
+    assert len(list((tmp_path / "e" / "scn").glob("*.scn"))) == 40
+    r = CliRunner().invoke(main, ["generate", "uav", "--agents", "1", "--out", str(tmp_path / "x")])
+    assert r.exit_code == 2 and r.output.startswith("error: --agents")
