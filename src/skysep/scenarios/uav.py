@@ -145,9 +145,13 @@ def only_intended_fraction(scenarios: list[Scenario], lookahead_s: float, rpz_m:
         return float("nan")
     batch = TrafficState.stack([s.state for s in scenarios])
     c = detect(batch, SeparationMinima.uav(horizontal_m=rpz_m, lookahead_s=lookahead_s), method="brute")
-    found: list[set] = [set() for _ in scenarios]
-    for b, i, j in zip(c.batch.tolist(), c.i.tolist(), c.j.tolist()):
-        ids = scenarios[b].state.id
-        found[b].add(frozenset((ids[i], ids[j])))
-    same = [found[b] == {frozenset((k.target, k.intruder)) for k in s.conflicts} for b, s in enumerate(scenarios)]
-    return float(np.mean(same))
+    n = batch.n
+    found = c.batch * n * n + c.i * n + c.j
+    # intended pairs as the same keys (ids -> slot index per scenario; one record per conflict)
+    rec = [(b, *sorted((int(np.flatnonzero(s.state.id == k.target)[0]), int(np.flatnonzero(s.state.id == k.intruder)[0]))))
+           for b, s in enumerate(scenarios) for k in s.conflicts]
+    want = np.array([b * n * n + i * n + j for b, i, j in rec], dtype=np.int64)
+    n_found = np.bincount(c.batch, minlength=len(scenarios))
+    n_want = np.bincount(np.array([r[0] for r in rec], dtype=np.int64), minlength=len(scenarios))
+    missing = np.bincount(np.array([r[0] for r in rec], dtype=np.int64)[~np.isin(want, found)], minlength=len(scenarios))
+    return float(np.mean((n_found == n_want) & (missing == 0)))
