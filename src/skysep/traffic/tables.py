@@ -130,7 +130,6 @@ def frame_to_snapshot(df: pd.DataFrame, source: str = "<table>", time: str | flo
 
     instant = None
     n_excluded = 0
-    rows = np.arange(n_rows)
     if "time" in df.columns:
         t, kind = _times(df, source, csv)
         distinct = np.unique(t)
@@ -172,7 +171,7 @@ def frame_to_snapshot(df: pd.DataFrame, source: str = "<table>", time: str | flo
         values = {c: lerp(c) for c in ("lat", "alt_ft", "gs_kt", "vs_fpm")}
         values["trk_deg"] = cols["trk_deg"][ra] + w * dtrk
         values["lon"] = np.mod(cols["lon"][ra] + w * dlon + 180.0, 360.0) - 180.0
-        cols, ids, types, rows = values, ids[ra], types[ra], ra
+        cols, ids, types = values, ids[ra], types[ra]
     else:
         srt = np.argsort(ids, kind="stable")
         dup = np.flatnonzero(ids[srt][1:] == ids[srt][:-1])
