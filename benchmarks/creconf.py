@@ -18,10 +18,10 @@ from dataclasses import fields
 import numpy as np
 
 from skysep import SeparationMinima, TrafficState, detect
-from skysep.scenarios.creconf import creconf
+from skysep.scenarios.creconf import random_conflict_pairs
 from skysep.scenarios.uav import UavConfig, generate_uav
 from skysep.traffic.kinematics import step
-from skysep.units import DEG, NM
+from skysep.units import NM
 
 
 def main() -> None:
@@ -29,17 +29,7 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=2000)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
-    rng = np.random.default_rng(args.seed)
-    n = args.n
-    tgt = TrafficState.from_aviation(np.char.add("T", np.arange(n).astype(str)), rng.uniform(-60, 60, n),
-                                     rng.uniform(-180, 180, n), rng.uniform(25000, 40000, n), rng.uniform(380, 500, n),
-                                     rng.uniform(0, 360, n))
-    ang = rng.uniform(0, 360, n) * DEG
-    dcpa = rng.uniform(0, 4.9, n) * NM
-    tlos = rng.choice([60.0, 120.0, 300.0, 600.0, 1200.0], n)
-    intr = creconf(tgt, ang, dcpa, tlos, 5 * NM, intruder_gs=tgt.gs * rng.uniform(0.8, 1.2, n))
-    pairs = TrafficState(**{f.name: np.stack([getattr(tgt, f.name), getattr(intr, f.name)], axis=1)
-                            for f in fields(TrafficState)})
+    pairs, _, dcpa, tlos = random_conflict_pairs(args.n, seed=args.seed)
     print(f"{'t_los s':>8} {'pairs':>6} {'found t=0':>9} {'dcpa err t=0 NM':>16} {'t_los err t=0 s':>16} "
           f"{'found flown':>11} {'dcpa err flown NM':>18} {'t_los err flown s':>18}")
     m = SeparationMinima.enroute(lookahead_s=1500)

@@ -10,7 +10,7 @@ from skysep import SeparationMinima, TrafficState, atmosphere, detect
 from skysep.cli import main
 from skysep.conflicts.compound import Intervals, compound_conflicts, conflict_intervals
 from skysep.errors import InputError
-from skysep.scenarios.creconf import creconf
+from skysep.scenarios.creconf import creconf, random_conflict_pairs
 from skysep.scenarios.enroute import EnrouteConfig, augment, bases_from_snapshot, split, synthetic_bases
 from skysep.scenarios.io import from_scn, read_scenarios, to_dict, write_scenarios, write_scn
 from skysep.scenarios.synthetic import random_box
@@ -39,23 +39,18 @@ def test_atmosphere():
 def test_creconf_flown_and_detected_1000_geometries():
     # Random targets over the globe (|lat| <= 60), all conflict angles, CPA 0..4.9 NM, t_los up to
     # 1200 s, intruder speed +-20 %. Fly the pair straight to 30 s before the LoS and detect.
-    rng = np.random.default_rng(0)
     n = 1200
-    tgt = TrafficState.from_aviation(np.char.add("T", np.arange(n).astype(str)), rng.uniform(-60, 60, n),
-                                     rng.uniform(-180, 180, n), rng.uniform(25000, 40000, n), rng.uniform(380, 500, n),
-                                     rng.uniform(0, 360, n))
-    ang = rng.uniform(0, 360, n) * DEG
-    dcpa = rng.uniform(0, 4.9, n) * NM
-    tlos = rng.choice([60.0, 120.0, 300.0, 600.0, 1200.0], n)
-    intr = creconf(tgt, ang, dcpa, tlos, 5 * NM, intruder_gs=tgt.gs * rng.uniform(0.8, 1.2, n))
+    pairs, ang, dcpa, tlos = random_conflict_pairs(n, seed=0)
     # intruder track = target track + angle, read in the intruder's own north: they differ by the
     # meridian convergence, up to ~8 deg for a 300 NM placement at 57 S
-    assert np.allclose(np.mod(intr.trk - tgt.trk - ang + math.pi, 2 * math.pi) - math.pi, 0, atol=0.2)
+    turn = pairs.trk[:, 1] - pairs.trk[:, 0] - ang
+    assert np.allclose(np.mod(turn + math.pi, 2 * math.pi) - math.pi, 0, atol=0.2)
     m = SeparationMinima.enroute(lookahead_s=400)
     worst_d, worst_t, found = 0.0, 0.0, 0
     for t in np.unique(tlos):
         sel = tlos == t
-        flown = step(pairs_state(tgt.select(sel), intr.select(sel)), None, t - 30.0)
+        sub = TrafficState(**{f.name: getattr(pairs, f.name)[sel] for f in fields(TrafficState)})
+        flown = step(sub, None, t - 30.0)
         c = detect(flown, m)
         found += len(c)
         worst_d = max(worst_d, float(np.abs(c.dcpa - dcpa[sel][c.batch]).max()))

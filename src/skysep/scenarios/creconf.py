@@ -89,3 +89,28 @@ def creconf(
     types = target.type if aircraft_type is None else np.broadcast_to(np.asarray(aircraft_type, str), shape)
     return TrafficState(id=ids, lat=lat, lon=lon, alt=np.broadcast_to(alt, shape), gs=np.broadcast_to(gs_i, shape),
                         trk=trk_i, vs=vs, type=types, active=target.active)
+
+
+def random_conflict_pairs(n: int, seed=None, rpz_m: float = 9260.0, max_lat_deg: float = 60.0):
+    """``n`` random en-route CRECONF geometries as a (n, 2) batch: target and intruder.
+
+    Targets anywhere with |lat| <= ``max_lat_deg`` (FL250-FL400, 380-500 kt, any track); conflict
+    angle 0-360 deg, d_cpa 0-4.9 NM, t_los in {60, 120, 300, 600, 1200} s, intruder speed
+    +-20 % of the target's. Returns (pairs, angle_rad, dcpa_m, tlos_s) -- the accuracy benchmark's and the
+    tests' common input.
+    """
+    from dataclasses import fields
+
+    from skysep.units import DEG, NM
+
+    rng = np.random.default_rng(seed)
+    tgt = TrafficState.from_aviation(np.char.add("T", np.arange(n).astype(str)), rng.uniform(-max_lat_deg, max_lat_deg, n),
+                                     rng.uniform(-180, 180, n), rng.uniform(25000, 40000, n), rng.uniform(380, 500, n),
+                                     rng.uniform(0, 360, n))
+    ang = rng.uniform(0, 360, n) * DEG
+    dcpa = rng.uniform(0, 4.9, n) * NM
+    tlos = rng.choice([60.0, 120.0, 300.0, 600.0, 1200.0], n)
+    intr = creconf(tgt, ang, dcpa, tlos, rpz_m, intruder_gs=tgt.gs * rng.uniform(0.8, 1.2, n))
+    pairs = TrafficState(**{f.name: np.stack([getattr(tgt, f.name), getattr(intr, f.name)], axis=1)
+                            for f in fields(TrafficState)})
+    return pairs, ang, dcpa, tlos
