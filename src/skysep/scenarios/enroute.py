@@ -64,11 +64,6 @@ def _minima(cfg: EnrouteConfig, lookahead_s: float | None = None) -> SeparationM
                                     lookahead_s=lookahead_s or cfg.lookahead_s)
 
 
-def _concat(*states: TrafficState) -> TrafficState:
-    from dataclasses import fields
-    return TrafficState(**{f.name: np.concatenate([getattr(s, f.name) for s in states]) for f in fields(TrafficState)})
-
-
 def synthetic_bases(cfg: EnrouteConfig, seed=None) -> list[Scenario]:
     """Synthetic base scenarios: a conflict pair at the box centre plus conflict-free traffic."""
     rng = np.random.default_rng(seed)
@@ -84,8 +79,8 @@ def synthetic_bases(cfg: EnrouteConfig, seed=None) -> list[Scenario]:
         angle = rng.uniform(20.0, 160.0) * rng.choice([-1.0, 1.0])
         bb = creconf(a, angle * DEG, rng.uniform(0.0, 4.0) * NM, rng.uniform(60.0, 300.0), cfg.rpz_nm * NM,
                      ids=[f"B{b:04d}B"])
-        pair = _concat(a, bb)
-        allac = _concat(pair, sur)
+        pair = TrafficState.concat([a, bb])
+        allac = TrafficState.concat([pair, sur])
         c = detect(allac, check)
         busy = c.in_conflict(allac.n)
         keep = np.r_[True, True, ~busy[2:]]
@@ -146,7 +141,7 @@ def augment(bases: list[Scenario], cfg: EnrouteConfig | None = None, seed=None, 
                     gs_i = target.gs + side * rng.uniform(40.0, 80.0) * KT
                 intr = creconf(target, side * ang * DEG, cpa * NM, tl, cfg.rpz_nm * NM, intruder_gs=gs_i,
                                ids=[f"{keep_id}_X{made + 1}"])
-                scen_state = _concat(target, intr, others)
+                scen_state = TrafficState.concat([target, intr, others])
                 c = detect(scen_state, _minima(cfg, max(cfg.lookahead_s, tl + 120.0)))
                 if not (len(c) == 1 and c.i[0] == 0 and c.j[0] == 1):
                     continue  # the intruder meets surrounding traffic too: draw another combination

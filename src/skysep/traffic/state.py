@@ -97,6 +97,13 @@ class TrafficState:
         )
 
     @classmethod
+    def concat(cls, states: Sequence["TrafficState"]) -> "TrafficState":
+        """Join unbatched states along the aircraft axis (ids should stay unique)."""
+        if not states or any(s.batched for s in states):
+            raise ValueError("TrafficState.concat takes one or more unbatched (N,) states")
+        return cls(**{f.name: np.concatenate([getattr(s, f.name) for s in states]) for f in fields(cls)})
+
+    @classmethod
     def stack(cls, states: Sequence["TrafficState"]) -> "TrafficState":
         """Stack unbatched states into one batched state (B, N_max), padding with inactive slots."""
         if not states:
