@@ -124,6 +124,60 @@ def detect(snapshot, time_, preset, rpz_nm, hpz_ft, lookahead_s, method, out, li
 
 
 @main.command()
+@click.argument("trajectories", required=False, type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("skysep-complexity"), show_default=True)
+@click.option("--sample", type=click.Choice(["switzerland", "quickstart"]), default=None,
+              help="A traffic-library sample instead of a file (needs: pip install 'skysep[traffic]').")
+@click.option("--step-s", type=float, default=10.0, show_default=True, help="Analysis time step [s].")
+@click.option("--h-nm", type=float, default=5.0, show_default=True, help="H: full horizontal weight at or below [NM].")
+@click.option("--v-ft", type=float, default=1000.0, show_default=True, help="V: full vertical weight at or below [ft].")
+@click.option("--thresh-h-nm", type=float, default=30.0, show_default=True, help="No interdependency beyond [NM].")
+@click.option("--thresh-v-ft", type=float, default=3000.0, show_default=True, help="No interdependency beyond [ft].")
+@click.option("--fl-min", type=float, default=250.0, show_default=True, help="Lowest flight level kept (-1: none).")
+@click.option("--fl-max", type=float, default=None, help="Highest flight level kept.")
+@click.option("--sector", type=click.Path(dir_okay=False), default=None, help="GeoJSON sector polygon.")
+@click.option("--floor-ft", type=float, default=None, help="Sector floor [ft].")
+@click.option("--ceiling-ft", type=float, default=None, help="Sector ceiling [ft].")
+@click.option("--max-gap-s", type=float, default=600.0, show_default=True, help="No interpolation across longer gaps [s].")
+@click.option("--communities-every-s", type=float, default=60.0, show_default=True, help="Communities every [s] (0: none).")
+@click.option("--seed", type=int, default=0, show_default=True)
+@_fail_cleanly
+def complexity(trajectories, out, sample, step_s, h_nm, v_ft, thresh_h_nm, thresh_v_ft, fl_min, fl_max, sector,
+               floor_ft, ceiling_ft, max_gap_s, communities_every_s, seed):
+    """Airspace complexity of TRAJECTORIES (CSV/Parquet: flight_id, time, lat, lon, alt_ft, ...):
+    the interdependency graph of every step and its indicators -- edge density, strength,
+    clustering, nearest-neighbour degree -- beside occupancy. Writes tables, figures and
+    index.html to --out. With no input: one hour of synthetic crossing-route sector traffic."""
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    from skysep.analysis import ComplexityConfig, run_complexity
+
+    if trajectories is not None and sample is not None:
+        raise InputError("give TRAJECTORIES or --sample, not both")
+    for name, v in (("--step-s", step_s), ("--max-gap-s", max_gap_s)):
+        if not v > 0:
+            raise InputError(f"{name} must be > 0, got {v:g}")
+    if not (0 < h_nm < thresh_h_nm and 0 < v_ft < thresh_v_ft):
+        raise InputError("need 0 < --h-nm < --thresh-h-nm and 0 < --v-ft < --thresh-v-ft")
+    source = str(trajectories) if trajectories is not None else (f"sample:{sample}" if sample else "synthetic")
+    cfg = ComplexityConfig(source=source, out=str(out), step_s=step_s, h_nm=h_nm, v_ft=v_ft, thresh_h_nm=thresh_h_nm,
+                           thresh_v_ft=thresh_v_ft, fl_min=None if fl_min is not None and fl_min < 0 else fl_min,
+                           fl_max=fl_max, sector=sector, floor_ft=floor_ft, ceiling_ft=ceiling_ft, max_gap_s=max_gap_s,
+                           communities_every_s=communities_every_s, seed=seed)
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), transient=True) as bar:
+        task = bar.add_task("complexity", total=None)
+        res = run_complexity(cfg, progress=lambda stage: bar.update(task, description=stage))
+    click.echo(f"{res['n_flights']} flights, {res['n_steps']} steps of {step_s:g} s, up to {res['max_aircraft']} aircraft, "
+               f"{res['n_edges']} edges; graph + indicators {res['compute_s']:.2f} s, total {res['total_s']:.1f} s")
+    s = res["summary"]
+    for ind in ("edge_density", "strength", "clustering", "nnd"):
+        r = s.loc[ind]
+        click.echo(f"  {ind:<13} mean {r['mean']:.3f}  max {r['max']:.3f} at {r['time_of_max']}  "
+                   f"corr with occupancy {r['corr_with_occupancy']:+.2f}")
+    click.echo(f"wrote {out}/index.html (and sector.csv, aircraft.parquet, communities.csv, figures, config.json)")
+
+
+@main.command()
 @click.argument("kind", type=click.Choice(["enroute", "uav"]))
 @click.option("--count", type=int, default=1000, show_default=True, help="Scenarios to generate.")
 @click.option("--agents", type=int, default=3, show_default=True, help="UAVs per scenario (uav).")

@@ -51,3 +51,63 @@ def random_box(
         ids, np.degrees(lat), np.degrees(lon), alt_ft, rng.uniform(*gs_kt, n), rng.uniform(0.0, 360.0, n), vs,
         aircraft_type,
     )
+
+
+def crossing_routes(
+    duration_s: float = 3600.0,
+    sample_s: float = 10.0,
+    center_lat_deg: float = 47.0,
+    center_lon_deg: float = 8.0,
+    radius_nm: float = 100.0,
+    n_routes: int = 6,
+    flights_per_hour: float = 120.0,
+    fl_range: tuple[float, float] = (250.0, 390.0),
+    gs_kt: tuple[float, float] = (420.0, 480.0),
+    climbing_fraction: float = 0.15,
+    seed: int | np.random.Generator | None = None,
+):
+    """Synthetic sector traffic for an hour: flights on ``n_routes`` crossing straight routes.
+
+    Routes are great circles through the neighbourhood of the centre (random orientation, lateral
+    offset up to radius/4); flights arrive on them as a Poisson stream (``flights_per_hour`` in
+    total), fly a circle of ``radius_nm`` across at a constant speed, level on a flight level or
+    (``climbing_fraction``) climbing/descending 1000-2000 ft/min. Returns a trajectory table
+    (DataFrame: flight_id, time, lat, lon, alt_ft, type) sampled every ``sample_s`` seconds
+    within [0, duration_s], for :mod:`skysep.traffic.trajectories`.
+    """
+    import pandas as pd
+
+    rng = np.random.default_rng(seed)
+    lat0, lon0 = np.radians(center_lat_deg), np.radians(center_lon_deg)
+    r = radius_nm * units.NM
+    route_brg = rng.uniform(0, np.pi, n_routes)
+    route_off = rng.uniform(-0.25, 0.25, n_routes) * r
+    gs_mean = 0.5 * (gs_kt[0] + gs_kt[1]) * units.KT
+    transit = 2.0 * r / gs_mean
+    n = rng.poisson(flights_per_hour * (duration_s + transit) / 3600.0)
+    route = rng.integers(0, n_routes, n)
+    direction = rng.choice([0.0, np.pi], n)
+    brg = route_brg[route] + direction
+    gs = rng.uniform(*gs_kt, n) * units.KT
+    t_entry = rng.uniform(-transit, duration_s, n)
+    # entry point: the route's closest point to the centre, moved back by r along the route
+    lat_c, lon_c = geo.destination(lat0, lon0, route_brg[route] + np.pi / 2, route_off[route])
+    lat_e, lon_e = geo.destination(lat_c, lon_c, brg + np.pi, r)
+    levels = np.arange(fl_range[0], fl_range[1] + 1e-9, 10.0)
+    climbing = rng.random(n) < climbing_fraction
+    alt0 = np.where(climbing, rng.uniform(*fl_range, n), rng.choice(levels, n)) * 100.0 * units.FT
+    vs = np.where(climbing, rng.uniform(1000, 2000, n) * rng.choice([-1.0, 1.0], n) * units.FPM, 0.0)
+    t_exit = t_entry + 2.0 * r / gs
+    k0 = np.ceil(np.maximum(t_entry, 0.0) / sample_s).astype(np.int64)
+    k1 = np.floor(np.minimum(t_exit, duration_s) / sample_s).astype(np.int64)
+    count = np.maximum(k1 - k0 + 1, 0)
+    f = np.repeat(np.arange(n), count)
+    k = np.repeat(k0, count) + (np.arange(f.size) - np.repeat(np.cumsum(count) - count, count))
+    t = k * float(sample_s)
+    dt = t - t_entry[f]
+    lat, lon = geo.destination(lat_e[f], lon_e[f], brg[f], gs[f] * dt)
+    alt = alt0[f] + vs[f] * dt
+    width = max(len(str(n)), 4)
+    ids = np.char.add("SY", np.char.zfill(np.arange(1, n + 1).astype(str), width))
+    return pd.DataFrame({"flight_id": ids[f], "time": t, "lat": np.degrees(lat), "lon": np.degrees(lon),
+                         "alt_ft": alt / units.FT, "type": "A320"})

@@ -75,6 +75,12 @@ def _numeric(df: pd.DataFrame, column: str, source: str, csv: bool) -> np.ndarra
 
 def _times(df: pd.DataFrame, source: str, csv: bool) -> tuple[np.ndarray, str]:
     raw = df["time"]
+    if pd.api.types.is_datetime64_any_dtype(raw):  # Parquet timestamps: not numbers of seconds
+        ts = raw.dt.tz_localize("UTC") if raw.dt.tz is None else raw.dt.tz_convert("UTC")
+        if ts.isna().any():
+            pos = int(np.flatnonzero(ts.isna().to_numpy())[0])
+            raise InputError(f"{_where(source, df, pos, 'time', csv)}: missing time")
+        return (ts - pd.Timestamp(0, tz="UTC")).dt.total_seconds().to_numpy(np.float64), "iso"
     num = pd.to_numeric(raw, errors="coerce")
     if num.notna().all():
         return num.to_numpy(np.float64), "seconds"

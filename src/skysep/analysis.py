@@ -1,0 +1,117 @@
+"""``skysep complexity``: trajectories in, indicator tables, figures and a page out.
+
+Reads a trajectory table (or a traffic-library sample, or makes synthetic sector traffic),
+resamples it (:mod:`skysep.traffic.trajectories`), builds the interdependency graph of every step
+and its indicators (:mod:`skysep.complexity`), finds communities of complexity every
+``communities_every_s``, and writes into the output folder: sector.csv, aircraft.parquet,
+communities.csv, summary.csv, one PNG per indicator, index.html and config.json.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from skysep import units
+from skysep.complexity.communities import communities
+from skysep.complexity.graph import GraphThresholds
+from skysep.complexity.timeseries import complexity_timeseries, summarize
+from skysep.errors import InputError
+from skysep.files import table_format, write_table, write_text
+from skysep.report.complexity import plot_indicators, write_page
+from skysep.traffic.trajectories import Filters, Sector, read_trajectories, resample, samples_from_frame
+
+
+@dataclass(frozen=True)
+class ComplexityConfig:
+    """Resolved configuration of one ``skysep complexity`` run (written to config.json)."""
+
+    source: str = "synthetic"
+    """Trajectory file, ``sample:<name>`` or ``synthetic``."""
+    out: str = "skysep-complexity"
+    """Output folder."""
+    step_s: float = 10.0
+    """Time step of the analysis [s]."""
+    h_nm: float = 5.0
+    """H: horizontal separation minimum [NM]."""
+    v_ft: float = 1000.0
+    """V: vertical separation minimum [ft]."""
+    thresh_h_nm: float = 30.0
+    """Horizontal threshold of interdependency [NM]."""
+    thresh_v_ft: float = 3000.0
+    """Vertical threshold of interdependency [ft]."""
+    fl_min: float | None = 250.0
+    """Lowest flight level kept (None: no floor)."""
+    fl_max: float | None = None
+    """Highest flight level kept (None: no ceiling)."""
+    sector: str | None = None
+    """GeoJSON sector polygon, if any."""
+    floor_ft: float | None = None
+    """Sector floor [ft]."""
+    ceiling_ft: float | None = None
+    """Sector ceiling [ft]."""
+    max_gap_s: float = 600.0
+    """No interpolation across sample gaps longer than this [s]."""
+    communities_every_s: float = 60.0
+    """Community detection every this many seconds (0: none)."""
+    seed: int = 0
+    """Seed of the synthetic traffic and of Louvain."""
+
+
+def _load(cfg: ComplexityConfig):
+    if cfg.source == "synthetic":
+        from skysep.scenarios.synthetic import crossing_routes
+
+        return samples_from_frame(crossing_routes(seed=cfg.seed), "synthetic crossing routes"), 0
+    if cfg.source.startswith("sample:"):
+        from skysep.interop.traffic import load_sample
+
+        df, dropped = load_sample(cfg.source.split(":", 1)[1])
+        return samples_from_frame(df, cfg.source), dropped
+    return read_trajectories(cfg.source), 0
+
+
+def run_complexity(cfg: ComplexityConfig, progress=None) -> dict:
+    """Run the analysis (module docstring); ``progress(stage)`` is told each stage. Returns a summary."""
+    out = Path(cfg.out)
+    th = GraphThresholds(cfg.h_nm * units.NM, cfg.v_ft * units.FT, cfg.thresh_h_nm * units.NM, cfg.thresh_v_ft * units.FT)
+    sector = Sector.from_geojson(cfg.sector, cfg.floor_ft, cfg.ceiling_ft) if cfg.sector else None
+    step = progress or (lambda stage: None)
+    t0 = time.perf_counter()
+    step("reading")
+    samples, dropped = _load(cfg)
+    step("resampling")
+    grid = resample(samples, cfg.step_s, Filters(cfg.fl_min, cfg.fl_max, sector), cfg.max_gap_s)
+    if grid.n_steps == 0:
+        raise InputError(f"{cfg.source}: no traffic left after the filters (FL{cfg.fl_min}-FL{cfg.fl_max}"
+                         f"{', sector ' + cfg.sector if cfg.sector else ''})")
+    step("graph and indicators")
+    t1 = time.perf_counter()
+    res = complexity_timeseries(grid, th)
+    t2 = time.perf_counter()
+    comm = None
+    if cfg.communities_every_s > 0:
+        step("communities")
+        every = max(1, int(round(cfg.communities_every_s / cfg.step_s)))
+        comm = communities(grid, res.graph, res.nodes, range(0, grid.n_steps, every), seed=cfg.seed)
+    step("writing")
+    summary = summarize(res.sector)
+    write_table(res.sector, out / "sector.csv")
+    write_table(res.aircraft, out / "aircraft.parquet")
+    write_table(summary.reset_index(), out / "summary.csv")
+    if comm is not None:
+        write_table(comm, out / "communities.csv")
+    config = {**asdict(cfg), "rows_dropped_for_missing_values": dropped, "n_flights": int(samples.flight_ids.size),
+              "n_steps": grid.n_steps, "n_nodes": int(grid.lat.size), "n_edges": int(res.graph.w.size)}
+    write_text(json.dumps(config, indent=1, default=str) + "\n", out / "config.json")
+    title = f"skysep complexity: {cfg.source}"
+    images = plot_indicators(res.sector, out, title)
+    write_page(out, title, summary, config, images, comm)
+    return {"n_steps": grid.n_steps, "n_flights": int(samples.flight_ids.size), "max_aircraft": int(res.sector.n_aircraft.max()),
+            "n_edges": int(res.graph.w.size), "compute_s": t2 - t1, "total_s": time.perf_counter() - t0,
+            "summary": summary, "out": out}

@@ -1,0 +1,1 @@
+"""Airspace complexity: the interdependency graph of the traffic and its indicators over time (report §7)."""

@@ -1,0 +1,53 @@
+"""Communities of complexity (the report's future work): where the complex areas are.
+
+Per step, the interdependency graph is partitioned by Louvain modularity maximisation
+(``networkx.community.louvain_communities``, weighted, seeded). Each community of two or more
+aircraft gets its members and scores -- size, internal edge density (sum of internal weights over
+size choose 2), total internal weight, mean strength and mean clustering of its members -- and
+communities are ranked within the step by total internal weight (the most interdependent first).
+"""
+
+from __future__ import annotations
+
+import networkx as nx
+import numpy as np
+import pandas as pd
+
+from skysep.complexity.graph import InterdependencyGraph
+from skysep.complexity.indicators import NodeIndicators
+from skysep.traffic.trajectories import TrajectoryGrid
+
+
+def communities(grid: TrajectoryGrid, g: InterdependencyGraph, nodes: NodeIndicators, steps=None,
+                resolution: float = 1.0, seed: int = 0) -> pd.DataFrame:
+    """Communities at the given steps (default: all). Columns: time, rank, size, members,
+    internal_weight, internal_density, mean_strength, mean_clustering."""
+    steps = range(grid.n_steps) if steps is None else steps
+    est = g.edge_step
+    edge_start = np.searchsorted(est, np.arange(grid.n_steps + 1))  # edges are sorted by i, hence by step
+    rows = []
+    for k in steps:  # per time step; networkx does the graph work
+        a, b = edge_start[k], edge_start[k + 1]
+        if b == a:
+            continue
+        G = nx.Graph()
+        G.add_weighted_edges_from(zip(g.i[a:b].tolist(), g.j[a:b].tolist(), g.w[a:b].tolist()))
+        parts = nx.community.louvain_communities(G, weight="weight", resolution=resolution, seed=seed)
+        found = []
+        for members in parts:
+            if len(members) < 2:
+                continue
+            m = np.array(sorted(members))
+            internal = G.subgraph(members).size(weight="weight")
+            found.append((internal, m))
+        found.sort(key=lambda x: (-x[0], x[1][0]))
+        for rank, (internal, m) in enumerate(found, 1):
+            size = m.size
+            rows.append({
+                "time": grid.times[k], "rank": rank, "size": size,
+                "members": " ".join(grid.flight_ids[grid.flight[m]].tolist()),
+                "internal_weight": internal, "internal_density": internal / (size * (size - 1) / 2),
+                "mean_strength": float(nodes.strength[m].mean()), "mean_clustering": float(nodes.clustering[m].mean()),
+            })
+    cols = ["time", "rank", "size", "members", "internal_weight", "internal_density", "mean_strength", "mean_clustering"]
+    return pd.DataFrame(rows, columns=cols)

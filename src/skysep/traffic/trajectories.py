@@ -1,0 +1,269 @@
+"""Trajectory tables resampled onto a regular time grid: the input of complexity analysis.
+
+Trajectory table (CSV or Parquet), one row per flight and sample:
+
+==========  ========  ==============================================================
+column      unit      notes
+==========  ========  ==============================================================
+flight_id   --        required
+time        s or ISO  required: seconds, or ISO-8601 / Parquet timestamps (UTC)
+lat, lon    deg       required
+alt_ft      ft        required
+gs_kt       kt        optional; derived from the positions when absent
+trk_deg     deg       optional; derived from the positions when absent
+vs_fpm      ft/min    optional; derived from the altitudes when absent
+type        --        optional aircraft type
+==========  ========  ==============================================================
+
+:func:`resample` interpolates every flight linearly onto the grid ``k * step_s`` (longitude and
+track the short way round) between its own first and last sample -- never beyond them. Derived
+velocities are those of the great-circle segment between the two samples around each grid
+time. Filters (:class:`Filters`): a flight-level band (default FL250 and up, as the report's
+en-route analysis) and an optional sector polygon with floor and ceiling.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from skysep import geo, units
+from skysep.errors import InputError
+from skysep.files import read_table, table_format
+from skysep.traffic.state import TrafficState
+from skysep.traffic.tables import _numeric, _times, _where
+
+REQUIRED = ("flight_id", "time", "lat", "lon", "alt_ft")
+OPTIONAL = ("gs_kt", "trk_deg", "vs_fpm", "type")
+
+
+@dataclass(frozen=True)
+class Samples:
+    """Validated raw samples, sorted by (flight, time). Angles in degrees as read; SI elsewhere."""
+
+    flight_ids: np.ndarray
+    """Distinct flight ids (sorted); ``flight`` indexes into it."""
+    flight: np.ndarray
+    time: np.ndarray
+    lat: np.ndarray
+    lon: np.ndarray
+    alt: np.ndarray
+    gs: np.ndarray | None
+    trk: np.ndarray | None
+    vs: np.ndarray | None
+    types: np.ndarray
+    """Aircraft type per flight."""
+    time_kind: str
+    """'seconds' or 'iso' (seconds since the Unix epoch)."""
+
+
+def samples_from_frame(df: pd.DataFrame, source: str = "<table>", csv: bool = False) -> Samples:
+    """Validate a trajectory DataFrame (see the module docstring); one InputError per problem."""
+    missing = [c for c in REQUIRED if c not in df.columns]
+    if missing:
+        raise InputError(f"{source}: missing column(s) {', '.join(repr(c) for c in missing)}; "
+                         f"required: {', '.join(REQUIRED)} (optional: {', '.join(OPTIONAL)})")
+    df = df.reset_index(drop=True)
+    if len(df) == 0:
+        raise InputError(f"{source}: the table has no rows")
+    ids = df["flight_id"].astype(str).str.strip().to_numpy()
+    if (ids == "").any() or df["flight_id"].isna().any():
+        pos = int(np.flatnonzero((ids == "") | df["flight_id"].isna().to_numpy())[0])
+        raise InputError(f"{_where(source, df, pos, 'flight_id', csv)}: empty flight_id")
+    t, kind = _times(df, source, csv)
+    cols = {c: _numeric(df, c, source, csv) for c in ("lat", "lon", "alt_ft", "gs_kt", "trk_deg", "vs_fpm") if c in df.columns}
+    for c, lo, hi in (("lat", -90.0, 90.0), ("lon", -180.0, 180.0), ("gs_kt", 0.0, np.inf)):
+        if c in cols:
+            bad = (cols[c] < lo) | (cols[c] > hi)
+            if bad.any():
+                pos = int(np.flatnonzero(bad)[0])
+                raise InputError(f"{_where(source, df, pos, c, csv)}: {cols[c][pos]:g} is outside [{lo:g}, {hi:g}]")
+    flight_ids, flight = np.unique(ids, return_inverse=True)
+    order = np.lexsort((t, flight))
+    f, ts = flight[order], t[order]
+    dup = (f[1:] == f[:-1]) & (ts[1:] == ts[:-1])
+    if dup.any():
+        k = int(np.flatnonzero(dup)[0])
+        a, b = sorted((order[k], order[k + 1]))
+        raise InputError(f"{source}: rows {a + 1} and {b + 1}: flight {flight_ids[f[k]]!r} has two samples at time {ts[k]:g}")
+    types_col = df["type"].astype(str).str.strip().to_numpy() if "type" in df.columns else np.full(len(df), "")
+    types = np.full(flight_ids.size, "", dtype=object)
+    types[flight[::-1]] = types_col[::-1]  # first sample's type per flight
+    get = lambda c, factor: cols[c][order] * factor if c in cols else None  # noqa: E731
+    return Samples(flight_ids, f, ts, cols["lat"][order], cols["lon"][order], cols["alt_ft"][order] * units.FT,
+                   get("gs_kt", units.KT), get("trk_deg", 1.0), get("vs_fpm", units.FPM), types.astype(str), kind)
+
+
+def read_trajectories(path: str | Path) -> Samples:
+    """Read and validate a trajectory table (CSV or Parquet)."""
+    df = read_table(path)
+    return samples_from_frame(df, str(path), csv=table_format(path) == "csv")
+
+
+@dataclass(frozen=True)
+class Sector:
+    """A sector: a lon/lat polygon (shapely geometry) with floor and ceiling [m]."""
+
+    polygon: object
+    floor_m: float = -math.inf
+    ceiling_m: float = math.inf
+    name: str = "sector"
+
+    @classmethod
+    def from_geojson(cls, path: str | Path, floor_ft: float | None = None, ceiling_ft: float | None = None) -> "Sector":
+        """Read a GeoJSON Polygon/MultiPolygon (a geometry, Feature or FeatureCollection: the union)."""
+        import shapely
+        from shapely.geometry import shape
+
+        path = Path(path)
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise InputError(f"{path}: no such file") from None
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise InputError(f"{path}: not valid GeoJSON ({exc})") from None
+        feats = doc.get("features") if isinstance(doc, dict) and doc.get("type") == "FeatureCollection" else [doc]
+        geoms = []
+        for k, feat in enumerate(feats):
+            g = feat.get("geometry", feat) if isinstance(feat, dict) else None
+            if not isinstance(g, dict) or g.get("type") not in ("Polygon", "MultiPolygon"):
+                raise InputError(f"{path}: feature {k}: expected a Polygon or MultiPolygon geometry")
+            try:
+                geoms.append(shape(g))
+            except Exception as exc:  # shapely raises several types for bad coordinates
+                raise InputError(f"{path}: feature {k}: invalid polygon ({exc})") from None
+        poly = shapely.union_all(geoms)
+        return cls(poly, -math.inf if floor_ft is None else floor_ft * units.FT,
+                   math.inf if ceiling_ft is None else ceiling_ft * units.FT, path.stem)
+
+    def contains(self, lat_rad, lon_rad, alt_m) -> np.ndarray:
+        import shapely
+
+        inside = shapely.contains_xy(self.polygon, np.degrees(lon_rad), np.degrees(lat_rad))
+        return inside & (alt_m >= self.floor_m) & (alt_m <= self.ceiling_m)
+
+
+@dataclass(frozen=True)
+class Filters:
+    """Which resampled points count as traffic of the airspace analysed."""
+
+    fl_min: float | None = 250.0
+    """Lowest flight level kept (report: FL250 for en-route); None for no floor."""
+    fl_max: float | None = None
+    """Highest flight level kept; None for no ceiling."""
+    sector: Sector | None = None
+    """Optional sector polygon with floor/ceiling."""
+
+
+@dataclass(frozen=True, eq=False)
+class TrajectoryGrid:
+    """Traffic on a regular time grid, long format sorted by (step, flight): ``offsets[k]:offsets[k+1]``
+    are the aircraft present at ``times[k]``. SI units, angles in radians."""
+
+    times: np.ndarray
+    offsets: np.ndarray
+    flight: np.ndarray
+    flight_ids: np.ndarray
+    types: np.ndarray
+    lat: np.ndarray
+    lon: np.ndarray
+    alt: np.ndarray
+    gs: np.ndarray
+    trk: np.ndarray
+    vs: np.ndarray
+    time_kind: str = "seconds"
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.times.size)
+
+    @property
+    def step(self) -> np.ndarray:
+        """Step index of each row."""
+        return np.repeat(np.arange(self.n_steps), np.diff(self.offsets))
+
+    def state_at(self, k: int) -> TrafficState:
+        """The traffic at step k as a TrafficState."""
+        a, b = self.offsets[k], self.offsets[k + 1]
+        f = self.flight[a:b]
+        return TrafficState(id=self.flight_ids[f], lat=self.lat[a:b], lon=self.lon[a:b], alt=self.alt[a:b],
+                            gs=self.gs[a:b], trk=self.trk[a:b], vs=self.vs[a:b], type=self.types[f],
+                            active=np.ones(b - a, bool))
+
+
+def resample(s: Samples, step_s: float = 10.0, filters: Filters | None = None,
+             max_gap_s: float | None = 600.0) -> TrajectoryGrid:
+    """Resample onto ``k * step_s`` inside each flight's own time span, then filter (module doc).
+
+    No point is made inside a gap of more than ``max_gap_s`` between two samples (a receiver
+    outage or two flights under one id): the flight is absent there rather than invented.
+    """
+    if not step_s > 0:
+        raise InputError(f"--step-s must be > 0, got {step_s:g}")
+    filters = filters or Filters()
+    nf = s.flight_ids.size
+    first = np.r_[0, np.flatnonzero(s.flight[1:] != s.flight[:-1]) + 1]
+    last = np.r_[first[1:] - 1, s.flight.size - 1]
+    k0 = np.ceil(s.time[first] / step_s - 1e-9).astype(np.int64)
+    k1 = np.floor(s.time[last] / step_s + 1e-9).astype(np.int64)
+    count = np.maximum(k1 - k0 + 1, 0)
+    fl = np.repeat(np.arange(nf), count)
+    k = np.repeat(k0, count) + (np.arange(fl.size) - np.repeat(np.cumsum(count) - count, count))
+    tg = k * step_s
+    # segment a -> a+1 of the same flight containing tg: search on (flight, time) made monotonic
+    span = float(s.time.max() - s.time.min()) + 10.0 * step_s + 1.0
+    key = (s.time - s.time.min()) + s.flight * span
+    a = np.searchsorted(key, (tg - s.time.min()) + fl * span, side="right") - 1
+    a = np.clip(a, first[fl], np.maximum(last[fl] - 1, first[fl]))
+    b = np.minimum(a + 1, last[fl])
+    dt = s.time[b] - s.time[a]
+    w = np.where(dt > 0, (tg - s.time[a]) / np.where(dt > 0, dt, 1.0), 0.0)
+    lat1, lat2 = np.radians(s.lat[a]), np.radians(s.lat[b])
+    dlon = np.mod(s.lon[b] - s.lon[a] + 180.0, 360.0) - 180.0
+    lat = lat1 + w * (lat2 - lat1)
+    lon = np.radians(np.mod(s.lon[a] + w * dlon + 180.0, 360.0) - 180.0)
+    alt = s.alt[a] + w * (s.alt[b] - s.alt[a])
+    lon1, lon2 = np.radians(s.lon[a]), np.radians(s.lon[b])
+    safe_dt = np.where(dt > 0, dt, 1.0)
+    if s.gs is not None:
+        gs = s.gs[a] + w * (s.gs[b] - s.gs[a])
+    else:
+        gs = np.where(dt > 0, geo.distance(lat1, lon1, lat2, lon2) / safe_dt, 0.0)
+    if s.trk is not None:
+        dtrk = np.mod(s.trk[b] - s.trk[a] + 180.0, 360.0) - 180.0
+        trk = np.radians(np.mod(s.trk[a] + w * dtrk, 360.0))
+    else:
+        trk = np.where(dt > 0, geo.bearing(lat1, lon1, lat2, lon2), 0.0)
+    if s.vs is not None:
+        vs = s.vs[a] + w * (s.vs[b] - s.vs[a])
+    else:
+        vs = np.where(dt > 0, (s.alt[b] - s.alt[a]) / safe_dt, 0.0)
+    keep = np.ones(fl.size, bool)
+    if max_gap_s is not None:
+        keep &= dt <= max_gap_s
+    if filters.fl_min is not None:
+        keep &= alt >= filters.fl_min * units.FL
+    if filters.fl_max is not None:
+        keep &= alt <= filters.fl_max * units.FL
+    if filters.sector is not None:
+        keep &= filters.sector.contains(lat, lon, alt)
+    if not keep.any():
+        kk = np.zeros(0, np.int64)
+        times = np.zeros(0)
+        offsets = np.zeros(1, np.int64)
+        return TrajectoryGrid(times, offsets, kk, s.flight_ids, s.types, *(np.zeros(0),) * 6, s.time_kind)
+    fl, k = fl[keep], k[keep]
+    cols = [c[keep] for c in (lat, lon, alt, gs, trk, vs)]
+    # the grid spans first to last kept instant; steps with nobody stay (occupancy 0)
+    kmin, kmax = int(k.min()), int(k.max())
+    order = np.lexsort((fl, k))
+    k, fl = k[order], fl[order]
+    cols = [c[order] for c in cols]
+    offsets = np.searchsorted(k, np.arange(kmin, kmax + 2)).astype(np.int64)
+    times = np.arange(kmin, kmax + 1) * float(step_s)
+    return TrajectoryGrid(times, offsets, fl, s.flight_ids, s.types, *cols, s.time_kind)
