@@ -50,4 +50,6 @@ def communities(grid: TrajectoryGrid, g: InterdependencyGraph, nodes: NodeIndica
                 "mean_strength": float(nodes.strength[m].mean()), "mean_clustering": float(nodes.clustering[m].mean()),
             })
     cols = ["time", "rank", "size", "members", "internal_weight", "internal_density", "mean_strength", "mean_clustering"]
-    return pd.DataFrame(rows, columns=cols)
+    df = pd.DataFrame(rows, columns=cols)
+    df["time"] = grid.time_values(df["time"].to_numpy(dtype=float))
+    return df

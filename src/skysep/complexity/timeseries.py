@@ -27,20 +27,14 @@ class ComplexityResult:
     aircraft: pd.DataFrame
 
 
-def _time_column(grid: TrajectoryGrid, t):
-    if grid.time_kind == "iso":
-        return pd.to_datetime(t, unit="s", utc=True)
-    return t
-
-
 def complexity_timeseries(grid: TrajectoryGrid, thresholds: GraphThresholds | None = None) -> ComplexityResult:
     """Build the graph of every step and the sector/aircraft indicator tables."""
     g = build_graph(grid, thresholds)
     nodes = node_indicators(g)
     per_step = step_indicators(g, grid.n_steps, nodes)
-    sector = pd.DataFrame({"time": _time_column(grid, grid.times), **per_step})
+    sector = pd.DataFrame({"time": grid.time_values(grid.times), **per_step})
     aircraft = pd.DataFrame({
-        "time": _time_column(grid, grid.times[grid.step]), "flight_id": grid.flight_ids[grid.flight],
+        "time": grid.time_values(grid.times[grid.step]), "flight_id": grid.flight_ids[grid.flight],
         "degree": nodes.degree.astype("int64"), "strength": nodes.strength, "clustering": nodes.clustering,
         "nnd": nodes.nnd,
     })

@@ -71,7 +71,8 @@ def crossing_routes(
     Routes are great circles through the neighbourhood of the centre (random orientation, lateral
     offset up to radius/4); flights arrive on them as a Poisson stream (``flights_per_hour`` in
     total), fly a circle of ``radius_nm`` across at a constant speed, level on a flight level or
-    (``climbing_fraction``) climbing/descending 1000-2000 ft/min. Returns a trajectory table
+    (``climbing_fraction``) climbing/descending 1000-2000 ft/min and levelling off at the
+    band's edge. Returns a trajectory table
     (DataFrame: flight_id, time, lat, lon, alt_ft, type) sampled every ``sample_s`` seconds
     within [0, duration_s], for :mod:`skysep.traffic.trajectories`.
     """
@@ -106,7 +107,8 @@ def crossing_routes(
     t = k * float(sample_s)
     dt = t - t_entry[f]
     lat, lon = geo.destination(lat_e[f], lon_e[f], brg[f], gs[f] * dt)
-    alt = alt0[f] + vs[f] * dt
+    # climbing/descending flights level off at the band's edge
+    alt = np.clip(alt0[f] + vs[f] * dt, fl_range[0] * 100.0 * units.FT, fl_range[1] * 100.0 * units.FT)
     width = max(len(str(n)), 4)
     ids = np.char.add("SY", np.char.zfill(np.arange(1, n + 1).astype(str), width))
     return pd.DataFrame({"flight_id": ids[f], "time": t, "lat": np.degrees(lat), "lon": np.degrees(lon),

@@ -182,6 +182,12 @@ class TrajectoryGrid:
     def n_steps(self) -> int:
         return int(self.times.size)
 
+    def time_values(self, t):
+        """Times for tables: seconds as they are, or UTC timestamps when the input's were ISO."""
+        if self.time_kind == "iso":
+            return pd.to_datetime(np.asarray(t), unit="s", utc=True)
+        return t
+
     @property
     def step(self) -> np.ndarray:
         """Step index of each row."""
@@ -244,8 +250,8 @@ def resample(s: Samples, step_s: float = 10.0, filters: Filters | None = None,
     else:
         vs = np.where(dt > 0, (s.alt[b] - s.alt[a]) / safe_dt, 0.0)
     keep = np.ones(fl.size, bool)
-    if max_gap_s is not None:
-        keep &= dt <= max_gap_s
+    if max_gap_s is not None:  # points on a sample itself are data, whatever the gap around them
+        keep &= (dt <= max_gap_s) | (tg == s.time[a]) | (tg == s.time[b])
     if filters.fl_min is not None:
         keep &= alt >= filters.fl_min * units.FL
     if filters.fl_max is not None:

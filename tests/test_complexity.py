@@ -1,0 +1,215 @@
+import json
+
+import igraph
+import networkx as nx
+import numpy as np
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from skysep.cli import main
+from skysep.complexity.communities import communities
+from skysep.complexity.graph import GraphThresholds, build_graph, pair_weights
+from skysep.complexity.indicators import node_indicators, step_indicators
+from skysep.complexity.timeseries import complexity_timeseries
+from skysep.errors import InputError
+from skysep.interop.traffic import frame_from_traffic, load_sample
+from skysep.scenarios.synthetic import crossing_routes
+from skysep.traffic.trajectories import Filters, Sector, TrajectoryGrid, resample, samples_from_frame
+from skysep.units import FT, NM
+
+TH = GraphThresholds()
+
+
+def grid_from_edges(n_steps_nodes, edges):
+    """A TrajectoryGrid whose geometry gives exactly the wanted weights is awkward; build the
+    indicator input directly: nodes per step and weighted edges (global node indices)."""
+    from skysep.complexity.graph import InterdependencyGraph
+
+    node_step = np.repeat(np.arange(len(n_steps_nodes)), n_steps_nodes)
+    e = sorted((min(a, b), max(a, b), w) for a, b, w in edges)
+    i = np.array([x[0] for x in e], np.int64)
+    j = np.array([x[1] for x in e], np.int64)
+    w = np.array([x[2] for x in e])
+    return InterdependencyGraph(int(node_step.size), node_step, i, j, w, np.zeros(w.size), np.zeros(w.size))
+
+
+def test_weight_ramps_golden():
+    # H=5 NM, th_h=30 NM: 5 NM -> 1, 17.5 NM -> 0.5, 30 NM -> 0; V=1000 ft, th_v=3000 ft: 2000 ft -> 0.5
+    dh = np.array([0, 5, 17.5, 30, 40, 10]) * NM
+    dv = np.array([0, 1000, 2000, 0, 0, 3000]) * FT
+    wh, wv, w = pair_weights(dh, dv, TH)
+    np.testing.assert_allclose(wh, [1, 1, 0.5, 0, 0, 0.8])
+    np.testing.assert_allclose(wv, [1, 1, 0.5, 1, 1, 0])
+    np.testing.assert_allclose(w, [1, 1, 0.5, 0, 0, 0])  # no edge when either ramp is 0
+
+
+def test_indicators_hand_computed_triangle_plus_pendant():
+    # step 0: triangle a-b-c (w_ab=1, w_bc=0.5, w_ac=0.5) with d hanging on c (w_cd=0.2), e isolated.
+    g = grid_from_edges([5], [(0, 1, 1.0), (1, 2, 0.5), (0, 2, 0.5), (2, 3, 0.2)])
+    nd = node_indicators(g)
+    # degrees 2, 2, 3, 1, 0; strengths 1.5, 1.5, 1.2, 0.2, 0
+    np.testing.assert_allclose(nd.degree, [2, 2, 3, 1, 0])
+    np.testing.assert_allclose(nd.strength, [1.5, 1.5, 1.2, 0.2, 0.0])
+    # Barrat CC: a: ordered pairs (b,c),(c,b): 2 * (1 + 0.5)/2 / (1.5 * 1) = 1
+    #   c: neighbours a,b,d; only (a,b) closed: 2 * (0.5 + 0.5)/2 / (1.2 * 2) = 1/2.4
+    np.testing.assert_allclose(nd.clustering, [1.0, 1.0, 1 / 2.4, 0.0, 0.0])
+    # NND: a: (1*2 + 0.5*3)/1.5 = 7/3; c: (0.5*2 + 0.5*2 + 0.2*1)/1.2 = 11/6; d: 0.2*3/0.2 = 3; e: NaN
+    np.testing.assert_allclose(nd.nnd[:4], [7 / 3, 7 / 3, 11 / 6, 3.0])
+    assert np.isnan(nd.nnd[4])
+    st = step_indicators(g, 1, nd)
+    assert st["n_aircraft"][0] == 5 and st["n_edges"][0] == 4 and st["n_isolated"][0] == 1
+    assert st["edge_density"][0] == pytest.approx(2.2 / 10)
+    assert st["strength"][0] == pytest.approx(4.4 / 5)
+    assert st["nnd"][0] == pytest.approx((7 / 3 + 7 / 3 + 11 / 6 + 3) / 4)  # over the 4 connected aircraft
+    assert st["clustering"][0] == pytest.approx((2 + 1 / 2.4) / 5)
+
+
+def test_indicators_two_steps_independent_and_empty():
+    g = grid_from_edges([2, 3, 1], [(0, 1, 0.7), (2, 3, 0.4), (3, 4, 0.4), (2, 4, 0.4)])
+    st = step_indicators(g, 3)
+    np.testing.assert_allclose(st["edge_density"][:2], [0.7, 1.2 / 3])
+    assert np.isnan(st["edge_density"][2]) and st["n_isolated"][2] == 1  # one aircraft: ED undefined
+    np.testing.assert_allclose(st["clustering"][:2], [0.0, 1.0])  # a lone pair has k < 2
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_indicators_against_networkx_and_igraph(seed):
+    rng = np.random.default_rng(seed)
+    n = 60
+    edges = [(a, b, float(rng.uniform(0.05, 1))) for a in range(n) for b in range(a + 1, n) if rng.random() < 0.12]
+    g = grid_from_edges([n], edges)
+    nd = node_indicators(g)
+    G = nx.Graph()
+    G.add_nodes_from(range(n))
+    G.add_weighted_edges_from(edges)
+    s_nx = np.array([d for _, d in G.degree(weight="weight")])
+    np.testing.assert_allclose(nd.strength, s_nx, rtol=1e-12)
+    ann = nx.average_neighbor_degree(G, weight="weight")  # sum_j w_ij k_j / s_i
+    conn = nd.strength > 0
+    np.testing.assert_allclose(nd.nnd[conn], np.array([ann[v] for v in range(n)])[conn], rtol=1e-12)
+    ig = igraph.Graph(n=n, edges=[(a, b) for a, b, _ in edges])
+    ig.es["weight"] = [w for _, _, w in edges]
+    barrat = np.array(ig.transitivity_local_undirected(weights="weight", mode="zero"))  # Barrat et al. 2004
+    np.testing.assert_allclose(nd.clustering, barrat, rtol=1e-10, atol=1e-12)
+    assert np.all((nd.clustering >= 0) & (nd.clustering <= 1))
+    assert np.all((nd.nnd[conn] >= 1) & (nd.nnd[conn] <= n - 1))
+
+
+def synthetic_grid(step_s=10.0, **kw):
+    return resample(samples_from_frame(crossing_routes(**kw)), step_s, Filters())
+
+
+def test_sparse_graph_identical_to_brute():
+    for kw in (dict(seed=1), dict(seed=2, radius_nm=40, flights_per_hour=200), dict(seed=3, center_lon_deg=179.9)):
+        g = synthetic_grid(30.0, **kw)
+        sparse, brute = build_graph(g), build_graph(g, method="brute")
+        assert sparse.w.size > 50 and sparse == brute
+
+
+def test_trajectory_resampling_and_derived_velocities():
+    # A flies due east along the equator, 1 deg per 100 s; samples at 0, 100, 200
+    df = pd.DataFrame({"flight_id": ["A"] * 3 + ["B"] * 2, "time": [0, 100, 200, 15, 45],
+                       "lat": [0, 0, 0, 1, 1], "lon": [0, 1, 2, 0, 0], "alt_ft": [30000, 31000, 33000, 26000, 26000]})
+    g = resample(samples_from_frame(df, "t"), 10.0, Filters())
+    assert g.times[0] == 0 and g.times[-1] == 200
+    a = g.flight == 0
+    np.testing.assert_allclose(np.degrees(g.lon[a]), np.arange(21) * 0.1, atol=1e-12)
+    b = g.flight == 1
+    np.testing.assert_allclose(g.times[g.step[b]], [20, 30, 40])  # no extrapolation beyond 15..45
+    np.testing.assert_allclose(np.degrees(g.trk[a]), 90.0, atol=1e-9)
+    np.testing.assert_allclose(g.gs[a], 6371008.8 * np.radians(1) / 100, rtol=1e-9)
+    np.testing.assert_allclose(g.vs[a][:10], 1000 * FT / 100)
+    # FL band and gaps
+    g2 = resample(samples_from_frame(df), 10.0, Filters(fl_min=305))
+    assert np.all(g2.alt >= 30500 * FT) and set(g2.flight.tolist()) == {0}
+    g3 = resample(samples_from_frame(df), 10.0, Filters(), max_gap_s=50)
+    assert (g3.flight == 0).sum() == 3  # only the sample instants 0, 100, 200 survive 100 s gaps
+
+
+def test_sector_filter(tmp_path):
+    poly = {"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [[[7, 46], [9, 46], [9, 48], [7, 48], [7, 46]]]}}
+    p = tmp_path / "s.geojson"
+    p.write_text(json.dumps(poly))
+    sec = Sector.from_geojson(p, floor_ft=28000, ceiling_ft=36000)
+    g = resample(samples_from_frame(crossing_routes(seed=4)), 30.0, Filters(sector=sec))
+    assert g.lat.size > 0
+    assert np.all((np.degrees(g.lon) >= 7) & (np.degrees(g.lon) <= 9) & (np.degrees(g.lat) >= 46) & (np.degrees(g.lat) <= 48))
+    assert np.all((g.alt >= 28000 * FT) & (g.alt <= 36000 * FT))
+    (tmp_path / "bad.geojson").write_text(json.dumps({"type": "Point", "coordinates": [1, 2]}))
+    with pytest.raises(InputError, match="expected a Polygon"):
+        Sector.from_geojson(tmp_path / "bad.geojson")
+
+
+def test_trajectory_errors():
+    df = pd.DataFrame({"flight_id": ["A", "A"], "time": [0, 0], "lat": [1, 1], "lon": [2, 2], "alt_ft": [1, 1]})
+    with pytest.raises(InputError, match="flight 'A' has two samples at time 0"):
+        samples_from_frame(df, "f.csv")
+    with pytest.raises(InputError, match=r"missing column\(s\) 'alt_ft'"):
+        samples_from_frame(df.drop(columns="alt_ft"), "f.csv")
+    with pytest.raises(InputError, match=r"f.csv: row 2 \(line 3\), column 'time'"):
+        samples_from_frame(df.assign(time=["2019-02-12T10:00:00", "soon"]), "f.csv", csv=True)
+
+
+def test_traffic_library_frame_mapping():
+    # the traffic library's own column names and units (ft, kt, deg, ft/min), with a gap row
+    t0 = pd.Timestamp("2018-08-01T10:00:00Z")
+    df = pd.DataFrame({
+        "timestamp": [t0, t0 + pd.Timedelta(seconds=10), t0 + pd.Timedelta(seconds=20), t0],
+        "icao24": ["4b1801"] * 3 + ["3c6444"], "callsign": ["SWR123"] * 3 + ["DLH4"],
+        "latitude": [47.0, 47.01, np.nan, 46.5], "longitude": [8.0, 8.01, 8.02, 7.5],
+        "altitude": [35000.0, 35000.0, 35000.0, 36000.0], "groundspeed": [450.0, 451.0, 452.0, 430.0],
+        "track": [30.0, 30.0, 30.0, 200.0], "vertical_rate": [0.0, 0.0, 0.0, np.nan],
+    })
+    out, dropped = frame_from_traffic(df)
+    assert dropped == 1 and "vs_fpm" not in out.columns  # a velocity column with gaps is derived instead
+    assert sorted(out.flight_id.unique()) == ["3c6444-DLH4", "4b1801-SWR123"]
+    s = samples_from_frame(out)
+    assert s.time_kind == "iso" and s.gs is not None
+    grid = resample(s, 10.0, Filters())
+    assert grid.time_values(grid.times)[0] == t0
+
+
+def test_load_sample_without_traffic_gives_clear_error():
+    try:
+        import traffic  # noqa: F401
+        pytest.skip("the traffic library is installed here")
+    except ImportError:
+        with pytest.raises(InputError, match=r"pip install 'skysep\[traffic\]'"):
+            load_sample("switzerland")
+
+
+def test_timeseries_tables_and_communities():
+    g = synthetic_grid(30.0, seed=5)
+    res = complexity_timeseries(g)
+    assert list(res.sector.columns[:7]) == ["time", "n_aircraft", "n_edges", "edge_density", "strength", "clustering", "nnd"]
+    assert len(res.sector) == g.n_steps and len(res.aircraft) == g.lat.size
+    assert res.sector.n_aircraft.sum() == g.lat.size
+    # aircraft table agrees with the sector table
+    agg = res.aircraft.groupby("time").strength.mean().to_numpy()
+    np.testing.assert_allclose(agg, res.sector.strength.to_numpy()[res.sector.n_aircraft.to_numpy() > 0])
+    c = communities(g, res.graph, res.nodes, range(0, g.n_steps, 20), seed=0)
+    assert len(c) and (c["size"] >= 2).all() and (c.internal_density <= 1 + 1e-12).all()
+    first = c[c.time == c.time.iloc[0]]
+    assert first["rank"].tolist() == list(range(1, len(first) + 1))
+    assert first.internal_weight.is_monotonic_decreasing
+
+
+def test_cli_complexity_synthetic_and_file(tmp_path):
+    r = CliRunner().invoke(main, ["complexity", "--out", str(tmp_path / "a"), "--communities-every-s", "600"])
+    assert r.exit_code == 0, r.output
+    for name in ("sector.csv", "aircraft.parquet", "communities.csv", "summary.csv", "index.html", "config.json",
+                 "edge_density.png", "clustering.png", "nnd.png", "strength.png", "occupancy.png"):
+        assert (tmp_path / "a" / name).is_file(), name
+    cfg = json.loads((tmp_path / "a" / "config.json").read_text())
+    assert cfg["source"] == "synthetic" and cfg["thresh_h_nm"] == 30.0
+    p = tmp_path / "traj.csv"
+    crossing_routes(seed=2, duration_s=600).to_csv(p, index=False)
+    r = CliRunner().invoke(main, ["complexity", str(p), "--out", str(tmp_path / "b"), "--step-s", "20", "--fl-min", "300"])
+    assert r.exit_code == 0, r.output
+    sector = pd.read_csv(tmp_path / "b" / "sector.csv")
+    assert (np.diff(sector.time) == 20).all()
+    r = CliRunner().invoke(main, ["complexity", str(p), "--out", str(tmp_path / "c"), "--fl-min", "500"])
+    assert r.exit_code == 2 and "no traffic left after the filters" in r.output
+    r = CliRunner().invoke(main, ["complexity", str(p), "--h-nm", "40"])
+    assert r.exit_code == 2 and r.output.startswith("error:")
