@@ -213,3 +213,13 @@ def test_cli_complexity_synthetic_and_file(tmp_path):
     assert r.exit_code == 2 and "no traffic left after the filters" in r.output
     r = CliRunner().invoke(main, ["complexity", str(p), "--h-nm", "40"])
     assert r.exit_code == 2 and r.output.startswith("error:")
+
+
+def test_switzerland_sample_when_traffic_is_installed():
+    pytest.importorskip("traffic")
+    df, dropped = load_sample("switzerland")
+    s = samples_from_frame(df, "sample:switzerland")
+    g = resample(s, 60.0, Filters())
+    res = complexity_timeseries(g)
+    assert s.flight_ids.size > 1000 and res.sector.n_aircraft.max() > 20
+    assert res.sector.edge_density.max() < 1 and (res.aircraft.clustering <= 1 + 1e-12).all()
