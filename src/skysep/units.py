@@ -1,4 +1,5 @@
-"""Constants and unit conversions between aviation units and SI. Nothing else.
+"""Constants and unit conversions between aviation units and SI, and the one convention for
+comparing a converted distance against a converted threshold.
 
 Every conversion factor is exact by international definition (ICAO Annex 5):
 1 NM = 1852 m, 1 ft = 0.3048 m, 1 kt = 1 NM/h, 1 fpm = 1 ft/min, FL = 100 ft.
@@ -98,3 +99,41 @@ def wrap_angle(x):
 def wrap_heading(x):
     """Wrap a heading/track in radians to [0, 2*pi)."""
     return np.mod(x, 2.0 * math.pi)
+
+
+# -- thresholds ---------------------------------------------------------------------------
+LENGTH_TOL_M = 1e-6
+"""Tolerance [m] of every comparison of a distance against a threshold given in aviation units.
+
+Two altitudes of 37,000 ft and 34,000 ft converted to metres differ by one ulp less than
+3000 ft converted to metres; compared exactly, "3000 ft apart" would be "closer than 3000 ft"
+for some level pairs and not for others. skysep therefore treats a distance within 1 um of a
+threshold as *equal* to it, everywhere (detection, complexity ramps, flight-level and sector
+filters, scenario checks, environments): 1 um is far above the rounding of any conversion of
+values below 1e6 m (ulp ~ 1e-10 m) and far below anything measurable.
+Use :func:`below`, :func:`at_most` and :func:`snap` rather than ``<``/``<=`` on converted values.
+"""
+
+
+def below(d, limit):
+    """``d < limit`` where ``d`` within :data:`LENGTH_TOL_M` of ``limit`` counts as equal (not below)."""
+    return np.less(d, np.subtract(limit, LENGTH_TOL_M))
+
+
+def at_most(d, limit):
+    """``d <= limit`` where ``d`` within :data:`LENGTH_TOL_M` of ``limit`` counts as equal."""
+    return np.less_equal(d, np.add(limit, LENGTH_TOL_M))
+
+
+def at_least(d, limit):
+    """``d >= limit`` where ``d`` within :data:`LENGTH_TOL_M` of ``limit`` counts as equal."""
+    return np.greater_equal(d, np.subtract(limit, LENGTH_TOL_M))
+
+
+def snap(d, *limits):
+    """``d`` with every value within :data:`LENGTH_TOL_M` of one of ``limits`` replaced by that
+    limit exactly, so that a formula evaluated at a threshold gives its exact threshold value."""
+    out = np.asarray(d, dtype=np.float64)
+    for lim in limits:
+        out = np.where(np.abs(out - lim) <= LENGTH_TOL_M, lim, out)
+    return out

@@ -24,14 +24,16 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from skysep import geo
+from skysep import geo, units
 from skysep.traffic.trajectories import TrajectoryGrid
 from skysep.units import EARTH_RADIUS_M, FT, NM
 
 
 @dataclass(frozen=True)
 class GraphThresholds:
-    """Interdependency ramps (SI): weight 1 inside (H, V), falling linearly to 0 at (th_h, th_v)."""
+    """Interdependency ramps (SI): weight 1 inside (H, V), falling linearly to 0 at (th_h, th_v).
+
+    Distances within :data:`skysep.units.LENGTH_TOL_M` of a threshold count as on it."""
 
     h_m: float = 5.0 * NM
     """H: horizontal separation minimum [m], full weight at or below."""
@@ -48,8 +50,11 @@ class GraphThresholds:
 
 
 def ramp(d, full, zero):
-    """1 for d <= full, 0 for d >= zero, linear in between (vectorised)."""
-    return np.clip((zero - np.asarray(d, dtype=np.float64)) / (zero - full), 0.0, 1.0)
+    """1 for d <= full, 0 for d >= zero, linear in between (vectorised). A distance within
+    :data:`skysep.units.LENGTH_TOL_M` of ``full`` or ``zero`` counts as on it: two aircraft exactly
+    3000 ft apart, whatever the rounding of their conversion to metres, have w_v = 0 exactly."""
+    d = units.snap(d, full, zero)
+    return np.clip((zero - d) / (zero - full), 0.0, 1.0)
 
 
 def pair_weights(dh, dv, th: GraphThresholds):
@@ -121,7 +126,7 @@ def build_graph(grid: TrajectoryGrid, thresholds: GraphThresholds | None = None,
         pairs = cKDTree(pts).query_pairs(th.thresh_h_m * (1 + 1e-9) + 1e-3, output_type="ndarray")
         i = np.minimum(pairs[:, 0], pairs[:, 1]).astype(np.int64)
         j = np.maximum(pairs[:, 0], pairs[:, 1]).astype(np.int64)
-        near_v = np.abs(grid.alt[j] - grid.alt[i]) < th.thresh_v_m
+        near_v = units.below(np.abs(grid.alt[j] - grid.alt[i]), th.thresh_v_m)
         return _finish(grid, i[near_v], j[near_v], th)
     if method == "brute":
         ii, jj = [], []

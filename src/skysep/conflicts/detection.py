@@ -21,8 +21,8 @@ For every pair (i < j) flying straight at constant velocity, with relative posit
 (the form of BlueSky's ``StateBased`` detector, report §6; d_cpa by the cross product, which
 does not cancel catastrophically at long range). Unlike BlueSky, a zero vertical-speed
 difference is handled exactly (no 1e-6 substitute), so level aircraft on adjacent flight levels
-are separated; vertical comparisons use ``H - 1e-6 m`` so that 1000 ft computed from two
-converted altitudes never flips on rounding. A pair with zero relative velocity has
+are separated; every threshold is compared as ``R - 1e-6 m``, ``H - 1e-6 m`` (skysep.units.LENGTH_TOL_M)
+so that 1000 ft or 5 NM computed from two converted values never flips on rounding. A pair with zero relative velocity has
 ``t_cpa = 0`` and ``d_cpa = |d|``.
 
 Geometry. For geodetic states each pair is solved on the tangent plane at its midpoint: the
@@ -55,11 +55,13 @@ import numpy as np
 
 from skysep.conflicts.minima import SeparationMinima
 from skysep.traffic.state import TrafficState
-from skysep.units import EARTH_RADIUS_M
+from skysep.units import EARTH_RADIUS_M, LENGTH_TOL_M
 
-VERTICAL_TOL_M = 1e-6
-"""Vertical comparisons are against ``H - VERTICAL_TOL_M``: altitudes differing by exactly H
-(adjacent flight levels) are separated whatever the rounding of their unit conversion."""
+THRESHOLD_TOL_M = LENGTH_TOL_M
+"""Every threshold is compared as ``R - tol``, ``H - tol`` (and the NMAC ones likewise) with
+``tol = skysep.units.LENGTH_TOL_M`` (1 um): altitudes differing by exactly H (adjacent flight
+levels) and positions exactly R apart are separated, whatever the rounding of their unit
+conversion. The protected zone is the open cylinder of radius R and half height H."""
 
 PRUNE_MIN_N = 200
 """``method="auto"`` uses the pruned path from this many aircraft on (benchmarks/detect.py)."""
@@ -185,8 +187,10 @@ def _pairs_numpy(p: _Prepared, ia: np.ndarray, ja: np.ndarray, m: SeparationMini
 
 def _pairs_numpy_body(p: _Prepared, ia: np.ndarray, ja: np.ndarray, m: SeparationMinima):
     R, T = m.horizontal_m, m.lookahead_s
-    H = m.vertical_m - VERTICAL_TOL_M
-    Hn = m.nmac_vertical_m - VERTICAL_TOL_M
+    Rd = R - THRESHOLD_TOL_M  # horizontal decisions; the entry/exit times use the exact R
+    H = m.vertical_m - THRESHOLD_TOL_M
+    Rn = m.nmac_horizontal_m - THRESHOLD_TOL_M
+    Hn = m.nmac_vertical_m - THRESHOLD_TOL_M
     if p.geodetic:
         dlon = p.px[ja] - p.px[ia]
         dlon = np.where(dlon > math.pi, dlon - 2.0 * math.pi, np.where(dlon < -math.pi, dlon + 2.0 * math.pi, dlon))
@@ -214,7 +218,7 @@ def _pairs_numpy_body(p: _Prepared, ia: np.ndarray, ja: np.ndarray, m: Separatio
     vr = np.sqrt(safe_vr2)
     tcpa = np.where(moving, -(dx * dvx + dy * dvy) / safe_vr2, 0.0)
     dcpa = np.where(moving, np.abs(dx * dvy - dy * dvx) / vr, np.sqrt(d2))
-    hor = dcpa < R
+    hor = dcpa < Rd
     dth = np.sqrt(np.where(hor, R * R - dcpa * dcpa, 0.0)) / vr
     h_in = np.where(moving, tcpa - dth, -np.inf)
     h_out = np.where(moving, tcpa + dth, np.inf)
@@ -229,8 +233,8 @@ def _pairs_numpy_body(p: _Prepared, ia: np.ndarray, ja: np.ndarray, m: Separatio
     t_in = np.maximum(h_in, v_in)
     t_out = np.minimum(h_out, v_out)
     conflict = hor & (t_in <= t_out) & (t_out > 0.0) & (t_in < T)
-    los = (d2 < R * R) & inside_v
-    nmac = (d2 < m.nmac_horizontal_m * m.nmac_horizontal_m) & (adh < Hn)
+    los = (d2 < Rd * Rd) & inside_v
+    nmac = (d2 < Rn * Rn) & (adh < Hn)
     keep = conflict | los
     return keep, tcpa, dcpa, t_in, t_out, los, nmac
 
@@ -318,7 +322,8 @@ def _pair_scalar(geodetic, px, py, ch, sh, vx, vy, h, vz, i, j, R, H, T, Rn, Hn,
     vr2 = dvx * dvx + dvy * dvy
     adh = abs(dh)
     inside_v = adh < H
-    los = (d2 < R * R) and inside_v
+    Rd = R - THRESHOLD_TOL_M  # horizontal decisions; the entry/exit times use the exact R
+    los = (d2 < Rd * Rd) and inside_v
     # cheap exact reject (no sqrt): a conflict needs |d + v_r T/2| < R + |v_r| T/2 and the
     # vertical analogue; both are implied by the conflict condition, so results are unchanged.
     if not los:
@@ -339,7 +344,7 @@ def _pair_scalar(geodetic, px, py, ch, sh, vx, vy, h, vz, i, j, R, H, T, Rn, Hn,
     else:
         tcpa = 0.0
         dcpa = math.sqrt(d2)
-    hor = dcpa < R
+    hor = dcpa < Rd
     if hor:
         dth = math.sqrt(R * R - dcpa * dcpa) / vr
     else:
@@ -544,7 +549,8 @@ def _pruned(p: _Prepared, m: SeparationMinima) -> Conflicts:
         oi, oj, ov, counts = _sweep(
             p.geodetic, *srt, order, np.ascontiguousarray(u_key[order]), np.ascontiguousarray(w_key[order]), row_h,
             row_sorted, row_start, halfwidth,
-            R, m.vertical_m - VERTICAL_TOL_M, T, m.nmac_horizontal_m, m.nmac_vertical_m - VERTICAL_TOL_M,
+            R, m.vertical_m - THRESHOLD_TOL_M, T, m.nmac_horizontal_m - THRESHOLD_TOL_M,
+            m.nmac_vertical_m - THRESHOLD_TOL_M,
             p.geodetic, n_chunks, cap,
         )
         if (counts >= 0).all():

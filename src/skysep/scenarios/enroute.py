@@ -94,7 +94,7 @@ def bases_from_snapshot(state: TrafficState, radius_nm: float = 100.0, cfg: Enro
                         name: str = "snap") -> list[Scenario]:
     """Base scenarios from real traffic: each conflict pair whose two aircraft are in no other
     conflict, with the conflict-free aircraft within ``radius_nm`` of the pair's first aircraft."""
-    from skysep import geo
+    from skysep import geo, units
 
     cfg = cfg or EnrouteConfig()
     c = detect(state, _minima(cfg))
@@ -104,7 +104,7 @@ def bases_from_snapshot(state: TrafficState, radius_nm: float = 100.0, cfg: Enro
     out = []
     for k in clean:  # one base per clean conflict pair
         i, j = int(c.i[k]), int(c.j[k])
-        near = geo.distance(state.lat[i], state.lon[i], state.lat, state.lon) <= radius_nm * NM
+        near = units.at_most(geo.distance(state.lat[i], state.lon[i], state.lat, state.lon), radius_nm * NM)
         sur = np.flatnonzero(near & ~busy)
         idx = np.r_[i, j, sur]
         out.append(Scenario(id=f"{name}-{state.id[i]}-{state.id[j]}", state=state.select(idx),

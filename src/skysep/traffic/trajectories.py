@@ -145,7 +145,7 @@ class Sector:
         import shapely
 
         inside = shapely.contains_xy(self.polygon, np.degrees(lon_rad), np.degrees(lat_rad))
-        return inside & (alt_m >= self.floor_m) & (alt_m <= self.ceiling_m)
+        return inside & units.at_least(alt_m, self.floor_m) & units.at_most(alt_m, self.ceiling_m)
 
 
 @dataclass(frozen=True)
@@ -253,9 +253,9 @@ def resample(s: Samples, step_s: float = 10.0, filters: Filters | None = None,
     if max_gap_s is not None:  # points on a sample itself are data, whatever the gap around them
         keep &= (dt <= max_gap_s) | (tg == s.time[a]) | (tg == s.time[b])
     if filters.fl_min is not None:
-        keep &= alt >= filters.fl_min * units.FL
+        keep &= units.at_least(alt, filters.fl_min * units.FL)
     if filters.fl_max is not None:
-        keep &= alt <= filters.fl_max * units.FL
+        keep &= units.at_most(alt, filters.fl_max * units.FL)
     if filters.sector is not None:
         keep &= filters.sector.contains(lat, lon, alt)
     if not keep.any():

@@ -1,0 +1,125 @@
+"""Thresholds given in feet, flight levels or NM never flip on unit-conversion rounding.
+
+Every case is built through the public API from aviation units (feet, FL, NM) -- never from
+pre-converted metres -- and its expected value is computed in feet, independently of the code
+under test (issue #11).
+"""
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from skysep import SeparationMinima, TrafficState, detect
+from skysep.cli import main
+from skysep.complexity.graph import build_graph
+from skysep.complexity.indicators import node_indicators, step_indicators
+from skysep.traffic.trajectories import Filters, resample, samples_from_frame
+
+LEVELS_FT = np.arange(0.0, 60000.0 + 1.0, 25.0)  # FL000..FL600 in 25 ft steps
+
+
+def stacked_frame(alt_ft, lat=47.0, lon=8.0):
+    """One flight per altitude, all at the same point, two samples 10 s apart."""
+    n = len(alt_ft)
+    ids = [f"F{k:05d}" for k in range(n)]
+    return pd.DataFrame({"flight_id": ids * 2, "time": [0.0] * n + [10.0] * n, "lat": lat, "lon": lon,
+                         "alt_ft": list(alt_ft) * 2})
+
+
+def test_rounding_trap_exists():
+    # the reason for this file: in metres, FL370 - FL340 is one ulp below 3000 ft
+    assert 37000 * 0.3048 - 34000 * 0.3048 < 3000 * 0.3048
+    assert 30000 * 0.3048 - 29000 * 0.3048 < 1000 * 0.3048
+
+
+@pytest.mark.parametrize("method", ["sparse", "brute"])
+def test_vertical_ramp_every_level_pair(method):
+    grid = resample(samples_from_frame(stacked_frame(LEVELS_FT)), 10.0, Filters(fl_min=None))
+    g = build_graph(grid, method=method)
+    step0 = g.edge_step == 0
+    i, j, w = g.i[step0], g.j[step0], g.w[step0]
+    dv_ft = np.abs(LEVELS_FT[grid.flight[j]] - LEVELS_FT[grid.flight[i]])
+    # expected edges, in feet: every pair closer than 3000 ft (0 < dv < 3000 in 25 ft steps)
+    n = LEVELS_FT.size
+    expected_edges = sum(n - k for k in range(1, 120))  # dv = 25 k ft for k = 1..119
+    assert i.size == expected_edges
+    assert dv_ft.max() == 2975.0
+    # same point: w_h = 1 exactly, w_v = (3000 - dv)/2000 clipped to [0, 1], computed in feet
+    wv_ft = np.clip((3000.0 - dv_ft) / 2000.0, 0.0, 1.0)
+    np.testing.assert_allclose(w, 0.5 * (1.0 + wv_ft), rtol=0, atol=1e-12)
+    # exactly 1 at or under 1000 ft (not 1 - 1 ulp)
+    assert (w[dv_ft <= 1000.0] == 1.0).all()
+
+
+def test_four_aircraft_fl330_340_360_370_hand_computed():
+    # same point; pairs: 330-340 1000 ft (w = 1), 340-360 2000 ft (w_v = .5, w = .75),
+    # 360-370 1000 ft (w = 1); 330-360, 340-370 3000 ft and 330-370 4000 ft: no edge.
+    # A path A-B-C-D with weights 1, .75, 1.
+    grid = resample(samples_from_frame(stacked_frame([33000, 34000, 36000, 37000])), 10.0, Filters(fl_min=None))
+    g = build_graph(grid)
+    at0 = g.node_step[g.i] == 0
+    assert list(zip(g.i[at0].tolist(), g.j[at0].tolist())) == [(0, 1), (1, 2), (2, 3)]
+    np.testing.assert_allclose(g.w[at0], [1.0, 0.75, 1.0], rtol=0, atol=1e-12)
+    st = step_indicators(g, grid.n_steps, node_indicators(g))
+    assert st["edge_density"][0] == pytest.approx(2.75 / 6, rel=1e-12)
+    assert st["strength"][0] == pytest.approx(2 * 2.75 / 4, rel=1e-12)
+    assert st["clustering"][0] == 0.0  # no triangle
+    # NND: A, D: 2 (their neighbour has degree 2); B, C: (1*1 + .75*2)/1.75 = 10/7
+    assert st["nnd"][0] == pytest.approx((2 + 2 + 20 / 7) / 4, rel=1e-12)
+
+
+def test_flight_level_filters_keep_aircraft_on_the_bound():
+    fls = np.arange(0, 601, 5)
+    s = samples_from_frame(stacked_frame(fls * 100.0))
+    for k, fl in enumerate(fls):  # one filter per level; each run is vectorised
+        grid = resample(s, 10.0, Filters(fl_min=float(fl), fl_max=float(fl)))
+        assert sorted(set(grid.flight.tolist())) == [k], f"FL{fl}"
+
+
+def test_cli_fl_max_keeps_a_flight_on_it(tmp_path):
+    f = tmp_path / "one.csv"
+    stacked_frame([36000.0, 36000.0 + 1]).iloc[[0, 2]].to_csv(f, index=False)
+    r = CliRunner().invoke(main, ["complexity", str(f), "--fl-min", "360", "--fl-max", "360",
+                                  "--out", str(tmp_path / "out")])
+    assert r.exit_code == 0, r.output
+
+
+def _stacked_state(alt_ft):
+    n = len(alt_ft)
+    return TrafficState.from_aviation([f"A{k}" for k in range(n)], np.full(n, 47.0), np.full(n, 8.0),
+                                      np.asarray(alt_ft, float), np.full(n, 20.0), np.zeros(n))
+
+
+@pytest.mark.parametrize("method", ["brute", "pruned"])
+def test_detection_every_level_pair(method):
+    # UAV-like minima so that the pruned path has work: all at one point, level, same velocity:
+    # LoS (and conflict) iff |dv| < H, NMAC iff |dv| < 100 ft; exactly H apart is separated.
+    alts = LEVELS_FT[LEVELS_FT <= 12000]
+    s = _stacked_state(alts)
+    for h_ft in (1000.0, 500.0, 100.0):
+        m = SeparationMinima.enroute(vertical_m=h_ft * 0.3048)
+        c = detect(s, m, method=method)
+        dv = np.abs(alts[c.j] - alts[c.i])
+        n = alts.size
+        k_max = int(math.ceil(h_ft / 25.0)) - 1
+        assert len(c) == sum(n - k for k in range(1, k_max + 1)), h_ft
+        assert dv.max() == 25.0 * k_max and c.los.all()
+        assert (c.nmac == (dv < 100.0)).all()
+
+
+def test_sector_floor_and_ceiling_keep_aircraft_on_them(tmp_path):
+    import json
+
+    from skysep.traffic.trajectories import Sector
+
+    f = tmp_path / "box.geojson"
+    f.write_text(json.dumps({"type": "Polygon", "coordinates": [[[7, 46], [9, 46], [9, 48], [7, 48], [7, 46]]]}))
+    fls = np.arange(0, 601, 5)
+    s = samples_from_frame(stacked_frame(fls * 100.0))
+    for k, fl in enumerate(fls):
+        sec = Sector.from_geojson(f, floor_ft=fl * 100.0, ceiling_ft=fl * 100.0)
+        grid = resample(s, 10.0, Filters(fl_min=None, sector=sec))
+        assert sorted(set(grid.flight.tolist())) == [k], f"FL{fl}"
