@@ -196,9 +196,17 @@ def test_scn_round_trip_same_traffic(tmp_path, kind):
         s = augment(synthetic_bases(cfg, seed=2), cfg, seed=2)[0]
     p = write_scn(s, tmp_path / "a.scn")
     text = p.read_text()
-    assert "CRECONFS" in text and text.count(">CRE ") == s.state.n - len(s.conflicts)
+    # BlueSky's CRECONFS ignores ZONER: every aircraft is a CRE, the intent a comment
+    assert ">CRECONFS" not in text and text.count("# skysep-conflict: CRECONFS ") == len(s.conflicts)
+    assert text.count(">CRE ") == s.state.n
+    # IC switches detection off and ASAS ON resets the zones: ASAS ON first, then the zones
+    cmds = [ln.split(">", 1)[1].split()[0] for ln in text.splitlines() if ">" in ln and not ln.startswith("#")]
+    assert cmds[:4] == ["ASAS", "ZONER", "ZONEDH", "DTLOOK"]
     r = from_scn(p)
     assert r.state.id.tolist() == s.state.id.tolist()
+    assert [(c.target, c.intruder) for c in r.conflicts] == [(c.target, c.intruder) for c in s.conflicts]
+    for c, d in zip(r.conflicts, s.conflicts):
+        assert (c.angle_deg, c.dcpa_nm, c.tlos_s) == pytest.approx((d.angle_deg, d.dcpa_nm, d.tlos_s), abs=1e-6)
     a, b = r.state.to_aviation(), s.state.to_aviation()
     for k, tol in (("lat", 1e-7), ("lon", 1e-7), ("alt_ft", 1e-3), ("gs_kt", 1e-4), ("trk_deg", 1e-5)):
         np.testing.assert_allclose(a[k], b[k], atol=tol, err_msg=k)
@@ -208,14 +216,20 @@ def test_scn_import_commands_and_warnings(tmp_path):
     p = tmp_path / "b.scn"
     p.write_text("# demo\n00:00:00.00>CRE KL1,A320,52.0,4.0,90,FL300,250\n00:00:00.00>CRE KL2 A320 52.1 4.0 180 30000 0.78\n"
                  "00:00:00.00>HDG KL1,100\n00:00:00.00>VS KL2,-1500\n00:00:00.00>TRAIL ON\n00:00:10.00>HDG KL1,120\n"
-                 "00:00:00.00>CRE KL3,A320,50,3,0,20000,250\n00:00:00.00>DEL KL3\n")
+                 "00:00:00.00>CRE KL3,A320,50,3,0,20000,250\n00:00:00.00>DEL KL3\n"
+                 "00:00:00.00>CRE KL4,A320,50,3,0,20000,250\n00:00:00.00>VS KL4,-1000\n00:00:00.00>ALT KL4,FL150\n"
+                 "00:00:00.00>CRE KL5,A320,50,4,0,20000,250\n00:00:00.00>ALT KL5,25000\n")
     with pytest.warns(UserWarning) as rec:
         s = from_scn(p)
     msgs = [str(w.message) for w in rec]
     assert any("line 6: unsupported command 'TRAIL'" in m for m in msgs) and any("line 7" in m and "t = 10" in m for m in msgs)
     a = s.state.to_aviation()
-    assert s.state.id.tolist() == ["KL1", "KL2"] and a["trk_deg"][0] == pytest.approx(100)
-    assert a["vs_fpm"][1] == pytest.approx(-1500) and a["alt_ft"][0] == pytest.approx(30000)
+    assert s.state.id.tolist() == ["KL1", "KL2", "KL4", "KL5"] and a["trk_deg"][0] == pytest.approx(100)
+    # BlueSky semantics: VS without an ALT target stays level; ALT is a target, not a jump,
+    # flown at the VS rate when one is selected, else the default 1500 fpm
+    assert a["vs_fpm"][1] == 0.0 and a["alt_ft"][0] == pytest.approx(30000)
+    assert a["alt_ft"][2] == pytest.approx(20000) and a["vs_fpm"][2] == pytest.approx(-1000)
+    assert a["alt_ft"][3] == pytest.approx(20000) and a["vs_fpm"][3] == pytest.approx(1500)
     assert a["gs_kt"][0] == pytest.approx(atmosphere.cas_to_tas(250 * KT, 30000 * FT) / KT)
     assert a["gs_kt"][1] == pytest.approx(0.78 * atmosphere.speed_of_sound(30000 * FT) / KT)
     bad = tmp_path / "c.scn"
@@ -237,3 +251,41 @@ def test_cli_generate_same_seed_same_files(tmp_path):
     assert len(list((tmp_path / "e" / "scn").glob("*.scn"))) == 40
     r = CliRunner().invoke(main, ["generate", "uav", "--agents", "1", "--out", str(tmp_path / "x")])
     assert r.exit_code == 2 and r.output.startswith("error: --agents")
+
+
+def test_scn_creconfs_uses_bluesky_default_zone_not_zoner(tmp_path):
+    # BlueSky's CRECONFS places the intruder with settings.asas_pzr (5 NM), whatever ZONER says:
+    # an intruder at tlos 60 s is then ~5 NM + its closure from its CPA, not 0.13 NM + ...
+    from skysep.conflicts.detection import detect
+    from skysep.conflicts.minima import SeparationMinima
+
+    p = tmp_path / "c.scn"
+    p.write_text("00:00:00.00>ASAS ON\n00:00:00.00>ZONER 0.5\n00:00:00.00>CRE A,A320,50,4,90,30000,250\n"
+                 "00:00:00.00>CRECONFS B,A320,A,90,0,60\n")
+    s = from_scn(p)
+    assert s.minima["rpz_nm"] == 0.5
+    c = detect(s.state, SeparationMinima.enroute(lookahead_s=600))  # the 5 NM zone: LoS at 60 s
+    assert len(c) == 1 and c.t_in[0] == pytest.approx(60.0, abs=0.5)
+    c = detect(s.state, SeparationMinima.enroute(horizontal_m=0.5 * 1852, lookahead_s=600))
+    assert c.t_in[0] > 60.0 + 10.0  # with ZONER's 0.5 NM it would come much later
+
+
+def test_enroute_traffic_inside_bluesky_envelopes():
+    # BlueSky 1.1.1's OpenAP limits (read from its coefficient tables): ceiling ft, MMO, VMO kt CAS.
+    # Aircraft outside them are changed by BlueSky on load (sink to the ceiling, slow down).
+    limits = {"A320": (36286, 0.80, 317), "A333": (41109, 0.83, 321)}
+    cfg = EnrouteConfig(count=40, n_base=4)
+    scen = augment(synthetic_bases(cfg, seed=5), cfg, seed=5)
+    assert len(scen) == 40
+    for s in scen:
+        st = s.state
+        for k in range(st.n):
+            ceiling, mmo, vmo = limits[str(st.type[k])]
+            assert st.alt[k] / FT <= ceiling
+            mach = st.gs[k] / atmosphere.speed_of_sound(st.alt[k])
+            cas = atmosphere.tas_to_cas(st.gs[k], st.alt[k]) / KT
+            assert mach < mmo - 0.005 and cas < vmo - 1.0, (s.id, st.id[k], mach, cas)
+            assert mach > 0.6  # a cruise speed, not a crawl
+    assert {str(t) for s in scen for t in s.state.type} == {"A320", "A333"}
+    fleet = scen[0].params["fleet"]
+    assert [f["type"] for f in fleet] == ["A320", "A333"] and fleet[0]["fl"] == [250.0, 350.0]

@@ -10,8 +10,14 @@ in [0, 30, 45, 60, 90] deg (random side), CPA in [1, 2, 4] NM and time to LoS in
 (about 1,000 by default). A combination whose intruder conflicts with the surrounding traffic
 is rejected and the next one drawn, so each scenario has exactly one conflict -- the report's
 "only one initial conflict" -- checked with the engine over a look-ahead that covers t_los.
-Angle 0 (same track) needs a speed difference: the intruder then flies 40-80 kt faster or
-slower (random), the target's speed otherwise.
+Angle 0 (same track) needs a speed difference: the intruder then flies faster or slower by
+10 kt up to the edge of its cruise envelope (the report's 40-80 kt overtake does not fit inside
+one type's cruise envelope at one level), the target's speed otherwise.
+
+Types, levels and speeds stay inside each type's flight envelope
+(:mod:`skysep.traffic.performance`: A320 at FL250-FL350, A333 at FL360-FL400, cruise Mach and CAS
+limits from OpenAP with margins), so a performance model -- BlueSky's included -- flies them as
+written; the scenario parameters list the fleet and its ranges.
 
 :func:`split` assigns whole base scenarios to train or test (default 80/20), so no test
 scenario shares its surrounding traffic with a training one.
@@ -29,6 +35,7 @@ from skysep.conflicts.minima import SeparationMinima
 from skysep.scenarios.creconf import creconf
 from skysep.scenarios.scenario import IntendedConflict, Scenario
 from skysep.scenarios.synthetic import random_box
+from skysep.traffic import performance
 from skysep.traffic.state import TrafficState
 from skysep.units import DEG, FT, KT, NM
 
@@ -64,6 +71,20 @@ def _minima(cfg: EnrouteConfig, lookahead_s: float | None = None) -> SeparationM
                                     lookahead_s=lookahead_s or cfg.lookahead_s)
 
 
+def fleet_summary() -> list[dict]:
+    """The en-route fleet for scenario parameters: type, levels, cruise TAS window at each end."""
+    out = []
+    for t, lo, hi in performance.ENROUTE_FLEET:
+        e = performance.envelope(t)
+        tas = [performance.cruise_tas_range(t, fl * 100.0 * FT) for fl in (lo, hi)]
+        out.append({"type": t, "fl": [lo, hi], "ceiling_ft": round(e.ceiling_m / FT),
+                    "mach_max": round(min(e.cruise_mach_max, e.mmo - performance.MACH_MARGIN), 3),
+                    "cas_max_kt": round(performance.CAS_FRACTION * e.vmo_ms / KT, 1),
+                    "tas_kt_at_fl_min": [round(float(v) / KT, 1) for v in tas[0]],
+                    "tas_kt_at_fl_max": [round(float(v) / KT, 1) for v in tas[1]]})
+    return out
+
+
 def synthetic_bases(cfg: EnrouteConfig, seed=None) -> list[Scenario]:
     """Synthetic base scenarios: a conflict pair at the box centre plus conflict-free traffic."""
     rng = np.random.default_rng(seed)
@@ -73,9 +94,14 @@ def synthetic_bases(cfg: EnrouteConfig, seed=None) -> list[Scenario]:
         lat0, lon0 = rng.uniform(45.0, 55.0), rng.uniform(-5.0, 15.0)
         sur = random_box(cfg.n_surrounding, cfg.box_nm, center_lat_deg=lat0, center_lon_deg=lon0,
                          climbing_fraction=0.0, seed=rng)
-        sur = sur.replace(id=np.char.add(f"B{b:04d}S", np.arange(sur.n).astype(str)))
-        a = TrafficState.from_aviation([f"B{b:04d}A"], [lat0], [lon0], [rng.integers(25, 41) * 1000.0],
-                                       [rng.uniform(420, 480)], [rng.uniform(0, 360)], 0.0, "A320")
+        sur_types = performance.fleet_type(sur.alt / FT / 100.0)
+        sur = sur.replace(id=np.char.add(f"B{b:04d}S", np.arange(sur.n).astype(str)), type=sur_types,
+                          gs=performance.draw_cruise_speed(sur_types, sur.alt, rng))
+        fl_a = float(rng.integers(25, 41) * 10)
+        type_a = performance.fleet_type(fl_a)
+        gs_a = performance.draw_cruise_speed(type_a, fl_a * 100.0 * FT, rng)
+        a = TrafficState.from_aviation([f"B{b:04d}A"], [lat0], [lon0], [fl_a * 100.0], [gs_a[0] / KT],
+                                       [rng.uniform(0, 360)], 0.0, str(type_a[0]))
         angle = rng.uniform(20.0, 160.0) * rng.choice([-1.0, 1.0])
         bb = creconf(a, angle * DEG, rng.uniform(0.0, 4.0) * NM, rng.uniform(60.0, 300.0), cfg.rpz_nm * NM,
                      ids=[f"B{b:04d}B"])
@@ -121,7 +147,8 @@ def augment(bases: list[Scenario], cfg: EnrouteConfig | None = None, seed=None, 
     rng = np.random.default_rng(seed)
     combos = [(a, c, t) for a in ANGLES_DEG for c in CPAS_NM for t in TLOS_S]
     per = math.ceil(cfg.count / (2 * len(bases)))
-    params = {**asdict(cfg), "angles_deg": list(ANGLES_DEG), "cpas_nm": list(CPAS_NM), "tlos_s": list(TLOS_S)}
+    params = {**asdict(cfg), "angles_deg": list(ANGLES_DEG), "cpas_nm": list(CPAS_NM), "tlos_s": list(TLOS_S),
+              "fleet": fleet_summary()}
     mins = {"rpz_nm": cfg.rpz_nm, "hpz_ft": cfg.hpz_ft, "lookahead_s": cfg.lookahead_s}
     out: list[Scenario] = []
     for base in bases:  # per base scenario and conflict aircraft: a few vectorised detections
@@ -137,8 +164,15 @@ def augment(bases: list[Scenario], cfg: EnrouteConfig | None = None, seed=None, 
                 ang, cpa, tl = combos[ci]
                 side = rng.choice([-1.0, 1.0])
                 gs_i = None
-                if ang == 0.0:
-                    gs_i = target.gs + side * rng.uniform(40.0, 80.0) * KT
+                if ang == 0.0:  # overtake: a speed difference inside the type's cruise envelope
+                    lo, hi = performance.cruise_tas_range(str(target.type[0]), target.alt)
+                    room = np.where(side > 0, hi - target.gs, target.gs - lo)
+                    if room[0] < 10.0 * KT:
+                        side = -side
+                        room = np.where(side > 0, hi - target.gs, target.gs - lo)
+                    if room[0] < 10.0 * KT:
+                        continue
+                    gs_i = target.gs + side * rng.uniform(10.0 * KT, room)
                 intr = creconf(target, side * ang * DEG, cpa * NM, tl, cfg.rpz_nm * NM, intruder_gs=gs_i,
                                ids=[f"{keep_id}_X{made + 1}"])
                 scen_state = TrafficState.concat([target, intr, others])

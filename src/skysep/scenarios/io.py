@@ -11,12 +11,29 @@ skysep format (schema ``skysep.scenario``, version 1; units in the field names):
 A ``.json`` file holds one scenario, a ``.jsonl`` file one per line. Loading validates every
 field; an error names the file, the line and the field (``aircraft[2].alt_ft``).
 
-BlueSky: :func:`to_scn` writes ``00:00:00.00>CRE acid,type,lat,lon,hdg,alt,spd`` lines (speed as
-CAS in kt through the ISA, as BlueSky's CRE expects; heading = track, no wind) and, for an
-intruder made by CRECONF, the ``CRECONFS`` line instead (with its CRE equivalent as a comment:
-BlueSky 1.1.1's CRECONFS crashes with numpy >= 2.4). ``ZONER``/``ZONEDH``/``DTLOOK`` set the
-minima. :func:`from_scn` reads CRE, CRECONFS, HDG, SPD, ALT, VS, DEL and the zone commands at
-t = 0; any other command, or a timed one, is a warning naming the line.
+BlueSky: :func:`to_scn` writes what BlueSky 1.1.1, really run, flies as intended:
+
+- ``ASAS ON`` first (``IC`` switches BlueSky's detection off, and ``ASAS ON`` resets the zones),
+  then ``ZONER``/``ZONEDH``/``DTLOOK`` with the scenario's minima;
+- one ``CRE acid,type,lat,lon,hdg,alt,spd`` per aircraft, intruders included (speed as CAS in
+  kt through the ISA, as BlueSky's CRE expects; heading = track, no wind). BlueSky's own
+  ``CRECONFS`` places intruders with its *configured default* protected zone (settings
+  ``asas_pzr``, 5 NM), not the file's ``ZONER``, so it is written only as a comment
+  ``# skysep-conflict: CRECONFS ...`` that records the intended conflict for skysep's reader;
+- for a climbing or descending aircraft ``ALT acid,target,vs``: BlueSky ignores ``VS`` without
+  an altitude target. The target is where the vertical speed leads in
+  :data:`SCN_ALT_HORIZON_S` seconds (clipped to 0 ft).
+
+Replays in BlueSky match skysep's own prediction closely for short look-aheads only: BlueSky
+flies constant-track (rhumb-line) paths and skysep great circles. Measured with
+``benchmarks/bluesky_replay.py``: t_los 60-120 s within 0.5 s and 0.1 NM, but at 1200 s up to
+31 s and a median 1.4 NM off. The export's header comment says so.
+
+:func:`from_scn` reads CRE, CRECONFS, HDG, SPD, ALT, VS, DEL and the zone commands at t = 0 with
+BlueSky's semantics: ``ALT`` sets a target (the aircraft climbs towards it at the ``ALT``/``VS``
+rate, default 1500 fpm), ``VS`` alone does not make an aircraft climb, and a ``CRECONFS`` command
+places its intruder with BlueSky's default zone (``bluesky_pzr_nm``/``bluesky_pzh_ft``), whatever
+``ZONER`` says. Any other command, or a timed one, is a warning naming the line.
 """
 
 from __future__ import annotations
@@ -156,11 +173,20 @@ def _cas_kt(gs_ms, alt_m):
     return float(atmosphere.tas_to_cas(gs_ms, alt_m) / units.KT)
 
 
+SCN_ALT_HORIZON_S = 3600.0
+"""``ALT`` targets of climbing/descending aircraft: where their vertical speed leads in this time."""
+_CONFLICT_TAG = "# skysep-conflict: "
+_DEFAULT_CLIMB_FPM = 1500.0
+
+
 def to_scn(s: Scenario) -> str:
     """The scenario as BlueSky .scn text (see the module docstring)."""
     st = s.state
     a = st.to_aviation()
-    lines = [f"# skysep scenario {s.id} ({SCHEMA} v{VERSION}, generator {s.generator}, seed {s.seed})"]
+    lines = [f"# skysep scenario {s.id} ({SCHEMA} v{VERSION}, generator {s.generator}, seed {s.seed})",
+             "# BlueSky flies rhumb lines, skysep great circles: intended conflicts replay within ~0.5 s",
+             "# and 0.1 NM for t_los <= 120 s, but up to ~30 s and ~1.4 NM off at t_los = 1200 s.",
+             "00:00:00.00>ASAS ON"]
     if s.minima:
         lines += [f"00:00:00.00>ZONER {s.minima['rpz_nm']:.9f}", f"00:00:00.00>ZONEDH {s.minima['hpz_ft']:.3f}",
                   f"00:00:00.00>DTLOOK {s.minima['lookahead_s']:g}"]
@@ -177,12 +203,11 @@ def to_scn(s: Scenario) -> str:
                          f"{c.tlosv_s:g}" if c.tlosv_s is not None else f"{c.tlos_s:g}"]
             if c.intruder_gs_kt is not None:
                 args.append(f"{_cas_kt(c.intruder_gs_kt * units.KT, st.alt[k]):.6f}")
-            lines.append("# CRE equivalent: " + cre.split(">", 1)[1])
-            lines.append("00:00:00.00>CRECONFS " + ",".join(args))
-        else:
-            lines.append(cre)
+            lines.append(_CONFLICT_TAG + "CRECONFS " + ",".join(args))
+        lines.append(cre)
         if a["vs_fpm"][k] != 0.0:
-            lines.append(f"00:00:00.00>VS {fid},{a['vs_fpm'][k]:.6f}")
+            target = max(a["alt_ft"][k] + a["vs_fpm"][k] * SCN_ALT_HORIZON_S / 60.0, 0.0)
+            lines.append(f"00:00:00.00>ALT {fid},{target:.3f},{abs(a['vs_fpm'][k]):.6f}")
     return "\n".join(lines) + "\n"
 
 
@@ -219,8 +244,13 @@ def _speed_tas(tok: str, alt_m: float, where: str) -> float:
     return float(atmosphere.cas_to_tas(v * units.KT, alt_m))
 
 
-def from_scn(path: str | Path, scenario_id: str | None = None) -> Scenario:
-    """Read a BlueSky .scn file (t = 0 commands) into a Scenario; see the module docstring."""
+def from_scn(path: str | Path, scenario_id: str | None = None, bluesky_pzr_nm: float = 5.0,
+             bluesky_pzh_ft: float = 1000.0) -> Scenario:
+    """Read a BlueSky .scn file (t = 0 commands) into a Scenario; see the module docstring.
+
+    ``bluesky_pzr_nm``/``bluesky_pzh_ft``: the protected zone BlueSky's ``CRECONFS`` places
+    intruders with (its settings ``asas_pzr``/``asas_pzh``; BlueSky's defaults 5 NM / 1000 ft).
+    """
     from skysep.scenarios.creconf import creconf
 
     path = Path(path)
@@ -229,8 +259,12 @@ def from_scn(path: str | Path, scenario_id: str | None = None) -> Scenario:
     ac: dict[str, dict] = {}
     conflicts = []
     minima = {"rpz_nm": 5.0, "hpz_ft": 1000.0, "lookahead_s": 300.0}
+    tagged = []  # (where, args) of skysep-conflict comments: intended conflicts, resolved at the end
     for n, raw in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
         where = f"{path}: line {n}"
+        if raw.startswith(_CONFLICT_TAG + "CRECONFS "):
+            tagged.append((where, [p for p in re.split(r"[,\s]+", raw[len(_CONFLICT_TAG) + 9:].strip()) if p]))
+            continue
         line = raw.split("#", 1)[0].strip()
         if not line:
             continue
@@ -262,7 +296,7 @@ def from_scn(path: str | Path, scenario_id: str | None = None) -> Scenario:
             ac[args[0].upper()] = {"id": args[0].upper(), "type": args[1].upper(),
                                    "lat": _float(args[2], where, "latitude"), "lon": _float(args[3], where, "longitude"),
                                    "trk": _float(args[4], where, "heading"), "alt": alt_m,
-                                   "gs": _speed_tas(args[6], alt_m, where), "vs": 0.0}
+                                   "gs": _speed_tas(args[6], alt_m, where), "vs": 0.0, "selalt": alt_m, "selvs": None}
         elif cmd == "CRECONFS":
             need(6)
             tgt = known(args[2])
@@ -272,12 +306,13 @@ def from_scn(path: str | Path, scenario_id: str | None = None) -> Scenario:
             tstate = TrafficState.from_aviation([tgt["id"]], [tgt["lat"]], [tgt["lon"]], [tgt["alt"] / units.FT],
                                                 [tgt["gs"] / units.KT], [tgt["trk"]], [tgt["vs"] / units.FPM])
             gs_i = _speed_tas(args[8], tgt["alt"] + (dh or 0.0) * units.FT, where) if len(args) > 8 else None
-            intr = creconf(tstate, math.radians(dpsi), dcpa * units.NM, tlosh, minima["rpz_nm"] * units.NM,
+            intr = creconf(tstate, math.radians(dpsi), dcpa * units.NM, tlosh, bluesky_pzr_nm * units.NM,
                            intruder_gs=gs_i, dh_m=None if not dh else dh * units.FT, tlosv_s=tlosv,
-                           hpz_m=minima["hpz_ft"] * units.FT, ids=[args[0].upper()])
+                           hpz_m=bluesky_pzh_ft * units.FT, ids=[args[0].upper()])
             ac[args[0].upper()] = {"id": args[0].upper(), "type": args[1].upper(), "lat": float(np.degrees(intr.lat[0])),
                                    "lon": float(np.degrees(intr.lon[0])), "trk": float(np.degrees(intr.trk[0])),
-                                   "alt": float(intr.alt[0]), "gs": float(intr.gs[0]), "vs": float(intr.vs[0])}
+                                   "alt": float(intr.alt[0]), "gs": float(intr.gs[0]), "vs": float(intr.vs[0]),
+                                   "selalt": None, "selvs": None}
             conflicts.append(IntendedConflict(tgt["id"], args[0].upper(), dpsi, dcpa, tlosh,
                                               None if gs_i is None else gs_i / units.KT, dh or None, tlosv))
         elif cmd == "HDG":
@@ -287,15 +322,15 @@ def from_scn(path: str | Path, scenario_id: str | None = None) -> Scenario:
             need(2)
             a = known(args[0])
             a["gs"] = _speed_tas(args[1], a["alt"], where)
-        elif cmd == "ALT":
+        elif cmd == "ALT":  # a target altitude (BlueSky: the aircraft climbs/descends towards it)
             need(2)
             a = known(args[0])
-            a["alt"] = _alt_ft(args[1], where) * units.FT
+            a["selalt"] = _alt_ft(args[1], where) * units.FT
             if len(args) > 2:
-                a["vs"] = _float(args[2], where, "vertical speed") * units.FPM
-        elif cmd == "VS":
+                a["selvs"] = _float(args[2], where, "vertical speed") * units.FPM
+        elif cmd == "VS":  # a rate only: without an ALT target BlueSky stays level
             need(2)
-            known(args[0])["vs"] = _float(args[1], where, "vertical speed") * units.FPM
+            known(args[0])["selvs"] = _float(args[1], where, "vertical speed") * units.FPM
         elif cmd == "DEL":
             need(1)
             known(args[0])
@@ -308,6 +343,22 @@ def from_scn(path: str | Path, scenario_id: str | None = None) -> Scenario:
             warnings.warn(f"{where}: unsupported command {cmd!r} ignored", stacklevel=2)
     if not ac:
         raise InputError(f"{path}: no aircraft created (no CRE or CRECONFS at t = 0)")
+    for a in ac.values():  # BlueSky's autopilot: climb at the selected rate only towards a target
+        if a["selalt"] is not None and a["selalt"] != a["alt"]:
+            rate = abs(a["selvs"]) if a["selvs"] else _DEFAULT_CLIMB_FPM * units.FPM
+            a["vs"] = math.copysign(rate, a["selalt"] - a["alt"])
+    for where, args in tagged:  # intended conflicts recorded by to_scn (positions come from CRE)
+        if len(args) < 6:
+            raise InputError(f"{where}: skysep-conflict CRECONFS needs 6 arguments, got {len(args)}")
+        fid, tgt_id = args[0].upper(), args[2].upper()
+        if fid not in ac or tgt_id not in ac:
+            raise InputError(f"{where}: skysep-conflict names an aircraft that is not created ({fid}, {tgt_id})")
+        dpsi, dcpa, tlosh = (_float(args[k], where, w) for k, w in ((3, "dpsi"), (4, "dcpa"), (5, "tlosh")))
+        dh = _float(args[6], where, "dH") if len(args) > 6 else None
+        tlosv = _float(args[7], where, "tlosv") if len(args) > 7 else None
+        gs_i = (_speed_tas(args[8], ac[tgt_id]["alt"] + (dh or 0.0) * units.FT, where) / units.KT
+                if len(args) > 8 else None)
+        conflicts.append(IntendedConflict(tgt_id, fid, dpsi, dcpa, tlosh, gs_i, dh or None, tlosv))
     v = list(ac.values())
     state = TrafficState.from_aviation([a["id"] for a in v], [a["lat"] for a in v], [a["lon"] for a in v],
                                        [a["alt"] / units.FT for a in v], [a["gs"] / units.KT for a in v],

@@ -1,0 +1,95 @@
+"""Aircraft performance: flight envelopes (OpenAP), and the en-route fleet skysep draws from.
+
+An :class:`Envelope` holds what OpenAP (``openap.prop.aircraft`` and its WRAP kinematic model)
+says of a type: ceiling, maximum operating speed (VMO, CAS) and Mach (MMO), and the cruise Mach
+range of real flights. :func:`cruise_tas_range` turns it into a ground-speed window (no wind)
+at an altitude that a performance model will not change: Mach in
+``[cruise_min - 0.04, min(cruise_max, MMO - 0.04)]`` and CAS at most ``0.9 VMO``. The margins
+keep the traffic inside BlueSky 1.1.1's own (older, tighter) OpenAP limits as well -- e.g. its
+A320 caps at 36,286 ft, M 0.80 and 317 kt CAS -- so an exported ``.scn`` is flown as written.
+
+:data:`ENROUTE_FLEET` assigns types by level: A320 from FL250 to FL350, A333 from FL360 to
+FL400 (BlueSky's A333 ceiling is 41,109 ft). Results are cached per type.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+
+from skysep import atmosphere, units
+
+ENROUTE_FLEET: tuple[tuple[str, float, float], ...] = (("A320", 250.0, 350.0), ("A333", 360.0, 400.0))
+"""(type, lowest FL, highest FL) of the en-route traffic skysep generates."""
+
+MACH_MARGIN = 0.04
+CAS_FRACTION = 0.9
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """A type's flight envelope (SI): OpenAP's ``prop.aircraft`` and WRAP cruise Mach."""
+
+    type: str
+    ceiling_m: float
+    vmo_ms: float
+    """Maximum operating speed, CAS [m/s]."""
+    mmo: float
+    cruise_mach_min: float
+    cruise_mach_max: float
+
+
+@functools.lru_cache(maxsize=None)
+def envelope(aircraft_type: str) -> Envelope:
+    """The envelope of ``aircraft_type`` (ICAO designator) from OpenAP; ValueError if unknown."""
+    import openap
+    from openap import prop
+
+    t = aircraft_type.upper()
+    try:
+        a = prop.aircraft(t)
+        mach = openap.WRAP(t).cruise_mach()
+    except Exception as exc:  # openap raises RuntimeError/KeyError/FileNotFoundError by version
+        raise ValueError(f"aircraft type {aircraft_type!r}: not in OpenAP ({exc})") from None
+    return Envelope(t, float(a["ceiling"]), float(a["vmo"]) * units.KT, float(a["mmo"]),
+                    float(mach["minimum"]), float(mach["maximum"]))
+
+
+def cruise_tas_range(aircraft_type: str, alt_m) -> tuple[np.ndarray, np.ndarray]:
+    """(lowest, highest) cruise true airspeed [m/s] at ``alt_m`` (see the module docstring)."""
+    e = envelope(aircraft_type)
+    alt_m = np.asarray(alt_m, dtype=np.float64)
+    m_hi = min(e.cruise_mach_max, e.mmo - MACH_MARGIN)
+    m_lo = min(e.cruise_mach_min - MACH_MARGIN, m_hi - 0.02)
+    cas_cap = atmosphere.cas_to_tas(CAS_FRACTION * e.vmo_ms, alt_m)
+    hi = np.minimum(atmosphere.mach_to_tas(m_hi, alt_m), cas_cap)
+    lo = np.minimum(atmosphere.mach_to_tas(m_lo, alt_m), hi - 10.0 * units.KT)
+    return lo, hi
+
+
+def fleet_type(fl) -> np.ndarray:
+    """The :data:`ENROUTE_FLEET` type flying at flight level ``fl``; ValueError outside it."""
+    fl = np.atleast_1d(np.asarray(fl, dtype=np.float64))
+    out = np.full(fl.shape, "", dtype=object)
+    for t, lo, hi in ENROUTE_FLEET:
+        out[(fl >= lo - 1e-6) & (fl <= hi + 1e-6)] = t
+    if (out == "").any():
+        bad = fl[out == ""][0]
+        lo, hi = ENROUTE_FLEET[0][1], ENROUTE_FLEET[-1][2]
+        raise ValueError(f"FL{bad:g} is outside the en-route fleet's levels FL{lo:g}-FL{hi:g}")
+    return out.astype(str)
+
+
+def draw_cruise_speed(types, alt_m, rng: np.random.Generator) -> np.ndarray:
+    """A true airspeed [m/s] uniform in each aircraft's :func:`cruise_tas_range` (vectorised per type)."""
+    types = np.asarray(types).astype(str)
+    alt_m = np.broadcast_to(np.asarray(alt_m, dtype=np.float64), types.shape)
+    u = rng.random(types.shape)
+    out = np.empty(types.shape)
+    for t in np.unique(types):  # one vectorised draw per aircraft type
+        sel = types == t
+        lo, hi = cruise_tas_range(str(t), alt_m[sel])
+        out[sel] = lo + u[sel] * (hi - lo)
+    return out
