@@ -1,0 +1,1 @@
+"""Conflict-resolution environments (report §5, §7): one batched core, PettingZoo faces."""

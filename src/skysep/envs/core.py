@@ -1,0 +1,226 @@
+"""The batched simulator every skysep environment stands on (report §5, §7).
+
+B scenarios x N aircraft are one (B, N) :class:`~skysep.traffic.state.TrafficState`; the first
+``n_agents`` slots of each row are the agents, the others fly straight (surrounding traffic),
+padding slots are ``active=False``. :meth:`BatchedCore.advance` moves the traffic under
+:class:`~skysep.traffic.kinematics.Commands` for one decision interval in sub-steps of
+``substep_s`` with :func:`~skysep.traffic.kinematics.step`, runs :func:`~skysep.conflicts.detection.detect`
+on the whole batch after every sub-step (LoS and NMAC events, their durations) and returns the
+conflicts predicted at the decision instant. There is no Python loop over scenarios or aircraft:
+everything is an array operation over the batch.
+
+Scenarios come from a :class:`ScenarioPool` (a scenario file, or a generator run once with a
+seed). Row ``b``'s ``k``-th episode plays pool scenario ``hash(seed, b, k) mod P`` (splitmix64),
+so the episodes of a row do not depend on the batch size: a B = 1 environment with seed s plays
+exactly the episodes of row 0 of a batched one with seed s (tested).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from skysep.conflicts.detection import Conflicts, detect
+from skysep.conflicts.minima import SeparationMinima
+from skysep.scenarios.scenario import Scenario
+from skysep.traffic.kinematics import Commands, KinematicLimits, step
+from skysep.traffic.state import TrafficState
+from skysep.units import EARTH_RADIUS_M
+
+
+def splitmix64(x: np.ndarray) -> np.ndarray:
+    """The splitmix64 finaliser (Steele et al. 2014), vectorised on uint64: a counter-based hash.
+    numpy has no vectorised counter-based generator that takes one key per element."""
+    z = np.asarray(x, dtype=np.uint64) + np.uint64(0x9E3779B97F4A7C15)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+@dataclass(frozen=True, eq=False)
+class ScenarioPool:
+    """Scenarios stacked as one (P, N) state (padded), with their ids and the agent count."""
+
+    state: TrafficState
+    ids: tuple[str, ...]
+    n_agents: int
+
+    @classmethod
+    def from_scenarios(cls, scenarios: list[Scenario], n_agents: int, where: str = "scenarios") -> "ScenarioPool":
+        if not scenarios:
+            raise ValueError(f"{where}: no scenarios")
+        small = [s.id for s in scenarios if s.state.n < n_agents]
+        if small:
+            raise ValueError(f"{where}: scenario {small[0]!r} has fewer than {n_agents} aircraft")
+        return cls(TrafficState.stack([s.state for s in scenarios]), tuple(s.id for s in scenarios), n_agents)
+
+    @property
+    def size(self) -> int:
+        return int(self.state.shape[0])
+
+    def pick(self, seed: int, rows: np.ndarray, episode: np.ndarray) -> np.ndarray:
+        """Pool index of each row's ``episode``-th episode (see the module docstring)."""
+        key = (np.uint64(seed & 0xFFFFFFFF) << np.uint64(32)) ^ (rows.astype(np.uint64) << np.uint64(20)) \
+            ^ episode.astype(np.uint64)
+        return (splitmix64(splitmix64(key)) % np.uint64(self.size)).astype(np.int64)
+
+
+@dataclass(frozen=True)
+class CoreConfig:
+    """Timing, minima and limits of a batched simulation."""
+
+    minima: SeparationMinima = field(default_factory=SeparationMinima.uav)
+    """Separation minima: LoS, NMAC and the conflict look-ahead."""
+    decision_s: float = 3.0
+    """Decision interval [s]."""
+    substep_s: float = 1.0
+    """Kinematics/LoS sub-step [s]; ``decision_s`` must be a whole multiple of it."""
+    max_decisions: int = 20
+    """Truncation after this many decisions."""
+    clear_decisions: int = 5
+    """Terminated after this many consecutive decisions with no conflict of any agent."""
+    limits: KinematicLimits = field(default_factory=KinematicLimits)
+    """Turn, acceleration and climb limits of the point-mass model."""
+
+    def __post_init__(self) -> None:
+        if not (self.decision_s > 0 and self.substep_s > 0):
+            raise ValueError(f"CoreConfig: decision_s and substep_s must be > 0, got {self.decision_s}, {self.substep_s}")
+        n = self.decision_s / self.substep_s
+        if abs(n - round(n)) > 1e-9:
+            raise ValueError(f"CoreConfig.decision_s ({self.decision_s}) must be a multiple of substep_s ({self.substep_s})")
+        if self.max_decisions < 1 or self.clear_decisions < 1:
+            raise ValueError("CoreConfig: max_decisions and clear_decisions must be >= 1")
+
+    @property
+    def n_substeps(self) -> int:
+        return int(round(self.decision_s / self.substep_s))
+
+
+@dataclass(frozen=True, eq=False)
+class Advance:
+    """What one decision interval did, as (B, ...) arrays."""
+
+    conflicts: Conflicts
+    """Conflicts predicted at the end of the interval (look-ahead of the minima)."""
+    adjacency: np.ndarray
+    """(B, N, N) bool conflict graph at the end of the interval (no self-loops)."""
+    los_events: np.ndarray
+    """(B, N) new losses of separation each aircraft entered during the interval."""
+    los_s: np.ndarray
+    """(B, N) seconds each aircraft spent in LoS during the interval (sub-step resolution)."""
+    nmac_events: np.ndarray
+    """(B, N) new NMACs each aircraft entered during the interval."""
+    min_dist_m: np.ndarray
+    """(B, N) smallest horizontal distance to any aircraft within the vertical minimum seen at the
+    sub-steps (inf where none)."""
+
+
+class BatchedCore:
+    """The (B, N) simulation: state, nominal routes, episode counters, auto-reset."""
+
+    def __init__(self, pool: ScenarioPool, config: CoreConfig, num_envs: int = 1):
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        self.pool, self.config, self.num_envs = pool, config, int(num_envs)
+        self.n = pool.state.shape[1]
+        self.n_agents = pool.n_agents
+        self.seed = 0
+        self.episode = np.zeros(self.num_envs, np.int64)
+        self.scenario = np.zeros(self.num_envs, np.int64)
+        self.state: TrafficState | None = None
+
+    # -- resets -----------------------------------------------------------------------------
+    def reset(self, seed: int | None = None) -> None:
+        """Start every row on its first episode of ``seed`` (0 when None)."""
+        self.seed = 0 if seed is None else int(seed)
+        self.episode[:] = 0
+        self.scenario = self.pool.pick(self.seed, np.arange(self.num_envs), self.episode)
+        self.state = _take(self.pool.state, self.scenario)
+        self._episode_start(np.ones(self.num_envs, bool))
+
+    def reset_rows(self, rows: np.ndarray) -> None:
+        """Start the next episode on the rows where ``rows`` (bool (B,)) is True."""
+        if not rows.any():
+            return
+        self.episode = np.where(rows, self.episode + 1, self.episode)
+        self.scenario = np.where(rows, self.pool.pick(self.seed, np.arange(self.num_envs), self.episode), self.scenario)
+        fresh = _take(self.pool.state, self.scenario)
+        self.state = _where_rows(rows, fresh, self.state)
+        self._episode_start(rows)
+
+    def _episode_start(self, rows: np.ndarray) -> None:
+        s = self.state
+        r = rows[:, None]
+        if not hasattr(self, "trk0"):
+            shape = s.shape
+            self.trk0, self.gs0 = np.zeros(shape), np.zeros(shape)
+            self.lat0, self.lon0 = np.zeros(self.num_envs), np.zeros(self.num_envs)
+            self.t_decisions = np.zeros(self.num_envs, np.int64)
+            self.clear_streak = np.zeros(self.num_envs, np.int64)
+            self.los_prev = np.zeros((self.num_envs, self.n, self.n), bool)
+            self.nmac_prev = np.zeros((self.num_envs, self.n, self.n), bool)
+        self.trk0 = np.where(r, s.trk, self.trk0)
+        self.gs0 = np.where(r, s.gs, self.gs0)
+        self.lat0 = np.where(rows, s.lat[:, 0], self.lat0)
+        self.lon0 = np.where(rows, s.lon[:, 0], self.lon0)
+        self.t_decisions = np.where(rows, 0, self.t_decisions)
+        self.clear_streak = np.where(rows, 0, self.clear_streak)
+        self.los_prev[rows] = False
+        self.nmac_prev[rows] = False
+
+    # -- geometry ---------------------------------------------------------------------------
+    def local_xy(self) -> tuple[np.ndarray, np.ndarray]:
+        """(east, north) [m] of every aircraft on the flat plane of its row's origin (first agent's
+        start): equirectangular, exact enough for the few-km extent of an episode's traffic."""
+        s = self.state
+        dlon = np.mod(s.lon - self.lon0[:, None] + np.pi, 2 * np.pi) - np.pi
+        return EARTH_RADIUS_M * dlon * np.cos(self.lat0)[:, None], EARTH_RADIUS_M * (s.lat - self.lat0[:, None])
+
+    # -- stepping ---------------------------------------------------------------------------
+    def advance(self, commands: Commands) -> Advance:
+        """Fly one decision interval under ``commands`` (see the module docstring)."""
+        cfg = self.config
+        B, n = self.num_envs, self.n
+        los_events = np.zeros((B, n))
+        nmac_events = np.zeros((B, n))
+        los_s = np.zeros((B, n))
+        min_dist = np.full((B, n), np.inf)
+        c = None
+        for _ in range(cfg.n_substeps):  # sub-steps in time; each is vectorised over the batch
+            self.state = step(self.state, commands, cfg.substep_s, cfg.limits)
+            c = detect(self.state, cfg.minima, method="brute")
+            los = np.zeros((B, n, n), bool)
+            nm = np.zeros((B, n, n), bool)
+            lb, li, lj = c.batch[c.los], c.i[c.los], c.j[c.los]
+            los[lb, li, lj] = los[lb, lj, li] = True
+            nb, ni, nj = c.batch[c.nmac], c.i[c.nmac], c.j[c.nmac]
+            nm[nb, ni, nj] = nm[nb, nj, ni] = True
+            los_events += (los & ~self.los_prev).sum(axis=2)
+            nmac_events += (nm & ~self.nmac_prev).sum(axis=2)
+            los_s += los.any(axis=2) * cfg.substep_s
+            self.los_prev, self.nmac_prev = los, nm
+            min_dist = np.minimum(min_dist, self._near_distance())
+        adj = c.adjacency(n, B)
+        self.t_decisions = self.t_decisions + 1
+        return Advance(c, adj, los_events, los_s, nmac_events, min_dist)
+
+    def _near_distance(self) -> np.ndarray:
+        """(B, N) distance to the nearest active aircraft within the vertical minimum [m]."""
+        x, y = self.local_xy()
+        s = self.state
+        d = np.hypot(x[:, :, None] - x[:, None, :], y[:, :, None] - y[:, None, :])
+        ok = (s.active[:, :, None] & s.active[:, None, :]
+              & (np.abs(s.alt[:, :, None] - s.alt[:, None, :]) < self.config.minima.vertical_m))
+        ok &= ~np.eye(self.n, dtype=bool)[None]
+        return np.where(ok, d, np.inf).min(axis=2)
+
+
+def _take(state: TrafficState, idx: np.ndarray) -> TrafficState:
+    return TrafficState(**{k: getattr(state, k)[idx] for k in ("id", "lat", "lon", "alt", "gs", "trk", "vs", "type", "active")})
+
+
+def _where_rows(rows: np.ndarray, a: TrafficState, b: TrafficState) -> TrafficState:
+    r = rows[:, None]
+    return TrafficState(**{k: np.where(r, getattr(a, k), getattr(b, k))
+                           for k in ("id", "lat", "lon", "alt", "gs", "trk", "vs", "type", "active")})

@@ -1,0 +1,331 @@
+r"""Multi-UAV compound conflicts: N UAVs turn left, keep or turn right (DGN's environment, report §7).
+
+Scenarios: Algorithm 2 (:func:`skysep.scenarios.uav.generate_uav`), any N >= 2 (default 3), UAV
+minima (R = 240 m, H = 100 ft, look-ahead 8 s; NMAC: 500 ft / 100 ft, inside R), 5-15 kt at 150 ft.
+
+* **Decision** every ``decision_s`` = 3 s (1 s kinematics/LoS sub-steps; Algorithm 2 puts every
+  LoS at 15 s, i.e. five decisions ahead).
+* **Action** ``Discrete(3)``: 0 = turn left 15 deg, 1 = keep the track, 2 = turn right 15 deg (a
+  new target track relative to the current one; the UAV turns at g tan 25 deg / V).
+  ``speed_actions=True`` gives ``Discrete(9)``: the turn ``a % 3`` and a speed change
+  ``a // 3`` of -2, 0, +2 kt, kept within 5-15 kt (the report's future work).
+* **Observation** (``obs="report"``): [north, east, track, speed] of the agent, each in [0, 1]:
+  north/east offset from the episode's origin (the first UAV's start) over
+  ±``obs_range_m`` (1500 m), track / 360 deg, speed / 20 kt; clipped. ``obs="rich"`` appends, for
+  the ``k_nearest`` (3) nearest other UAVs (padded with zeros, mask 0): relative east, north in
+  the agent's own frame (right, ahead) / ``obs_range_m``, relative velocity in that frame / 40 kt,
+  in-conflict flag, t_cpa / look-ahead and d_cpa / R of the pair when in conflict, and a mask;
+  each in [-1, 1].
+* **Conflict graph**: adjacency C (N, N) with self-loops, edge iff the pair is in conflict
+  (``infos["adjacency"]`` per step; ``(B, N, N)`` from the batched env).
+* **Reward** per agent: :mod:`skysep.envs.rewards` with w1 = 1 (per conflict), w2 = 0.5 (track
+  deviation), w3 = 1 (severity), heavy penalty 1 at and beyond 90 deg off track. Each term is
+  returned in ``infos["reward_terms"]``.
+* **Episode**: ``terminated`` after ``clear_decisions`` (5) consecutive decisions with no conflict
+  of any agent; ``truncated`` at ``max_decisions`` (20 decisions, 60 s). LoS and NMAC events and
+  LoS duration per agent are counted in ``infos`` (``los_events``, ``los_s``, ``nmac_events``:
+  this decision; ``episode_los``, ``episode_nmac``: the episode so far).
+
+:class:`UavCompoundVec` is the batched face (B scenarios at once, auto-reset); :func:`parallel_env`
+(``uav_compound_v0``) the PettingZoo ``ParallelEnv``, a B = 1 view of the same code.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from skysep.conflicts.minima import SeparationMinima
+from skysep.envs import rewards
+from skysep.envs.core import BatchedCore, CoreConfig, ScenarioPool
+from skysep.envs.observations import neighbour_features
+from skysep.traffic.kinematics import Commands
+from skysep.units import DEG, KT
+
+
+@dataclass(frozen=True)
+class UavCompoundConfig:
+    """Configuration of the multi-UAV environment (every field has a documented default)."""
+
+    agents: int = 3
+    """UAVs per scenario, N >= 2."""
+    obs: str = "report"
+    """``report`` (4 values) or ``rich`` (with the k nearest UAVs' relative state)."""
+    k_nearest: int = 3
+    """Neighbours in the ``rich`` observation."""
+    speed_actions: bool = False
+    """Discrete(9) turn x speed actions instead of Discrete(3) turns."""
+    turn_deg: float = 15.0
+    """Turn per decision [deg]."""
+    speed_step_kt: float = 2.0
+    """Speed change of a speed action [kt]."""
+    decision_s: float = 3.0
+    """Decision interval [s]."""
+    max_decisions: int = 20
+    """Truncation [decisions] (60 s)."""
+    clear_decisions: int = 5
+    """Terminated after this many conflict-free decisions."""
+    w_conflicts: float = 1.0
+    """w1: per conflict of the agent."""
+    w_heading: float = 0.5
+    """w2: track-deviation term."""
+    w_severity: float = 1.0
+    """w3: severity of the agent's most severe conflict."""
+    heavy_penalty: float = 1.0
+    """rho at and beyond 90 deg off the original track."""
+    obs_range_m: float = 1500.0
+    """Half width of the normalised position range [m]."""
+    pool_size: int = 2000
+    """Scenarios generated (Algorithm 2) when no scenario list is given."""
+    pool_seed: int = 0
+    """Seed of the generated pool (the seed of ``reset`` picks episodes from it)."""
+    minima: SeparationMinima = field(default_factory=SeparationMinima.uav)
+    """UAV minima (R = 240 m, H = 100 ft, look-ahead 8 s)."""
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.agents, int) and self.agents >= 2):
+            raise ValueError(f"UavCompoundConfig.agents must be an integer >= 2, got {self.agents!r}")
+        if self.obs not in ("report", "rich"):
+            raise ValueError(f"UavCompoundConfig.obs must be 'report' or 'rich', got {self.obs!r}")
+        for name in ("w_conflicts", "w_heading", "w_severity", "heavy_penalty"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"UavCompoundConfig.{name} must be a finite number >= 0, got {v!r}")
+        for name in ("turn_deg", "speed_step_kt", "obs_range_m", "decision_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"UavCompoundConfig.{name} must be a finite number > 0, got {v!r}")
+        for name in ("k_nearest", "max_decisions", "clear_decisions", "pool_size"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= 1):
+                raise ValueError(f"UavCompoundConfig.{name} must be an integer >= 1, got {v!r}")
+
+    @property
+    def n_actions(self) -> int:
+        return 9 if self.speed_actions else 3
+
+    @property
+    def obs_dim(self) -> int:
+        return 4 + (self.k_nearest * 8 if self.obs == "rich" else 0)
+
+
+SPEED_MIN_KT, SPEED_MAX_KT, SPEED_NORM_KT = 5.0, 15.0, 20.0
+
+
+@functools.lru_cache(maxsize=16)
+def _generated_pool(agents: int, size: int, seed: int, rpz_m: float, lookahead_s: float) -> ScenarioPool:
+    from skysep.scenarios.uav import UavConfig, generate_uav
+
+    scen = generate_uav(size, UavConfig(agents=agents, rpz_m=rpz_m, lookahead_s=lookahead_s), seed=seed)
+    return ScenarioPool.from_scenarios(scen, agents, "generated UAV scenarios")
+
+
+def uav_pool(config: UavCompoundConfig, scenarios=None) -> ScenarioPool:
+    """The scenario pool: ``scenarios`` (a list, or a ``scenarios.jsonl`` path), else generated."""
+    if scenarios is None:
+        return _generated_pool(config.agents, config.pool_size, config.pool_seed, config.minima.horizontal_m,
+                               config.minima.lookahead_s)
+    from pathlib import Path
+
+    where = "scenarios"
+    if isinstance(scenarios, (str, Path)):
+        from skysep.scenarios.io import read_scenarios
+
+        where = str(scenarios)
+        scenarios = read_scenarios(scenarios)
+    wrong = [s.id for s in scenarios if not s.generator.startswith("uav")]
+    if wrong:
+        raise ValueError(f"{where}: scenario {wrong[0]!r} is not a UAV scenario (generator "
+                         f"{next(s.generator for s in scenarios if s.id == wrong[0])!r}); expected uav-algorithm2")
+    bad = [s.id for s in scenarios if s.state.n != config.agents]
+    if bad:
+        raise ValueError(f"{where}: scenario {bad[0]!r} has a different number of UAVs than agents={config.agents}")
+    return ScenarioPool.from_scenarios(list(scenarios), config.agents, where)
+
+
+class UavCompoundVec:
+    """Batched multi-UAV environment: ``num_envs`` scenarios stepped at once, auto-reset.
+
+    ``reset(seed) -> (obs (B, N, D), info)``; ``step(actions (B, N) int) -> (obs, rewards (B, N),
+    terminated (B,), truncated (B,), info)``. ``info`` holds (B, ...) arrays: ``adjacency``
+    (B, N, N, with self-loops) of the returned observation, the reward terms, LoS/NMAC counts, and
+    for rows whose episode ended this step ``final_obs``/``final_adjacency`` and the episode's
+    ``episode_*`` totals before the row was reset.
+    """
+
+    def __init__(self, num_envs: int = 1, config: UavCompoundConfig | None = None, scenarios=None,
+                 auto_reset: bool = True):
+        self.config = cfg = config or UavCompoundConfig()
+        self.core = BatchedCore(uav_pool(cfg, scenarios),
+                                CoreConfig(minima=cfg.minima, decision_s=cfg.decision_s, substep_s=1.0,
+                                           max_decisions=cfg.max_decisions, clear_decisions=cfg.clear_decisions),
+                                num_envs)
+        self.num_envs, self.n_agents = int(num_envs), cfg.agents
+        self.auto_reset = auto_reset
+        self._adj = None
+        self._conf = None
+
+    # -- observation --------------------------------------------------------------------------
+    def _observe(self) -> np.ndarray:
+        cfg, core = self.config, self.core
+        s = core.state
+        x, y = core.local_xy()
+        r = cfg.obs_range_m
+        own = np.stack([0.5 + 0.5 * y / r, 0.5 + 0.5 * x / r, s.trk / (2 * math.pi), s.gs / (SPEED_NORM_KT * KT)], axis=-1)
+        own = np.clip(own, 0.0, 1.0)
+        if cfg.obs == "report":
+            return own.astype(np.float32)
+        nb = neighbour_features(x, y, s.trk, s.gs, s.active, self._conf, cfg.k_nearest, r, 2 * SPEED_NORM_KT * KT,
+                                cfg.minima.lookahead_s, cfg.minima.horizontal_m)
+        return np.concatenate([own, nb], axis=-1).astype(np.float32)
+
+    def adjacency(self) -> np.ndarray:
+        """(B, N, N) conflict graph with self-loops, float32."""
+        return (self._adj | np.eye(self.n_agents, dtype=bool)[None]).astype(np.float32)
+
+    # -- API ------------------------------------------------------------------------------------
+    def reset(self, seed: int | None = None):
+        self.core.reset(seed)
+        self._refresh_conflicts()
+        self.ep_los = np.zeros((self.num_envs, self.n_agents))
+        self.ep_los_s = np.zeros((self.num_envs, self.n_agents))
+        self.ep_nmac = np.zeros((self.num_envs, self.n_agents))
+        self.ep_return = np.zeros((self.num_envs, self.n_agents))
+        return self._observe(), {"adjacency": self.adjacency(), "scenario": self.core.scenario.copy()}
+
+    def _refresh_conflicts(self):
+        from skysep.conflicts.detection import detect
+
+        self._conf = detect(self.core.state, self.config.minima, method="brute")
+        self._adj = self._conf.adjacency(self.n_agents, self.num_envs)
+
+    def decode(self, actions) -> Commands:
+        """Discrete actions (B, N) -> target track (and speed) commands."""
+        cfg = self.config
+        a = np.asarray(actions).astype(np.int64).reshape(self.num_envs, self.n_agents)
+        if ((a < 0) | (a >= cfg.n_actions)).any():
+            raise ValueError(f"actions must be integers in [0, {cfg.n_actions}), got {a.min()}..{a.max()}")
+        s = self.core.state
+        trk = s.trk + (a % 3 - 1) * cfg.turn_deg * DEG
+        gs = None
+        if cfg.speed_actions:
+            gs = np.clip(s.gs + (a // 3 - 1) * cfg.speed_step_kt * KT, SPEED_MIN_KT * KT, SPEED_MAX_KT * KT)
+        return Commands(trk=trk, gs=gs)
+
+    def step(self, actions):
+        cfg, core = self.config, self.core
+        adv = core.advance(self.decode(actions))
+        self._conf, self._adj = adv.conflicts, adv.adjacency
+        s = core.state
+        n_conf = rewards.conflict_count(adv.adjacency)
+        dev = rewards.heading_deviation_deg(s.trk, core.trk0)
+        head = rewards.heading_term(dev, cfg.heavy_penalty)
+        sev = rewards.severity_term(rewards.most_severe_dcpa(adv.conflicts, s.shape), cfg.minima.horizontal_m)
+        rew = -cfg.w_conflicts * n_conf + cfg.w_heading * head - cfg.w_severity * sev
+        any_conf = adv.adjacency.any(axis=(1, 2))
+        core.clear_streak = np.where(any_conf, 0, core.clear_streak + 1)
+        terminated = core.clear_streak >= cfg.clear_decisions
+        truncated = (core.t_decisions >= cfg.max_decisions) & ~terminated
+        self.ep_los += adv.los_events
+        self.ep_los_s += adv.los_s
+        self.ep_nmac += adv.nmac_events
+        self.ep_return += rew
+        info = {"reward_terms": {"conflicts": -cfg.w_conflicts * n_conf, "heading": cfg.w_heading * head,
+                                 "severity": -cfg.w_severity * sev},
+                "heading_dev_deg": dev, "n_conflicts": n_conf, "los_events": adv.los_events, "los_s": adv.los_s,
+                "nmac_events": adv.nmac_events, "min_dist_m": adv.min_dist_m,
+                "episode_los": self.ep_los.copy(), "episode_los_s": self.ep_los_s.copy(),
+                "episode_nmac": self.ep_nmac.copy(), "episode_return": self.ep_return.copy(),
+                "decisions": core.t_decisions.copy(), "scenario": core.scenario.copy()}
+        obs = self._observe()
+        done = terminated | truncated
+        if self.auto_reset and done.any():
+            info["final_obs"] = obs
+            info["final_adjacency"] = self.adjacency()
+            core.reset_rows(done)
+            from skysep.conflicts.detection import detect
+
+            self._conf = detect(core.state, cfg.minima, method="brute")
+            self._adj = self._conf.adjacency(self.n_agents, self.num_envs)
+            for a in (self.ep_los, self.ep_los_s, self.ep_nmac, self.ep_return):
+                a[done] = 0.0
+            obs = self._observe()
+        info["adjacency"] = self.adjacency()
+        return obs, rew.astype(np.float32), terminated, truncated, info
+
+
+# -- PettingZoo face -----------------------------------------------------------------------------
+def _parallel_env_class():
+    from gymnasium import spaces
+    from pettingzoo import ParallelEnv
+
+    class UavCompoundEnv(ParallelEnv):
+        """PettingZoo ``ParallelEnv`` of :class:`UavCompoundVec` with B = 1 (same dynamics and rewards)."""
+
+        metadata = {"name": "uav_compound_v0", "render_modes": [], "is_parallelizable": True}
+
+        def __init__(self, config: UavCompoundConfig | None = None, scenarios=None, **overrides):
+            cfg = config or UavCompoundConfig(**overrides)
+            self.vec = UavCompoundVec(1, cfg, scenarios, auto_reset=False)
+            self.config = cfg
+            self.possible_agents = [f"uav_{k}" for k in range(cfg.agents)]
+            self.agents = []
+            lo = np.zeros(cfg.obs_dim, np.float32)
+            lo[4:] = -1.0
+            self._obs_space = spaces.Box(lo, np.ones(cfg.obs_dim, np.float32), dtype=np.float32)
+            self._act_space = spaces.Discrete(cfg.n_actions)
+            n = cfg.agents
+            self.state_space = spaces.Box(np.concatenate([np.tile(lo, n), np.zeros(n * n, np.float32)]),
+                                          np.ones(n * cfg.obs_dim + n * n, np.float32), dtype=np.float32)
+            self._last = None
+
+        def observation_space(self, agent):
+            return self._obs_space
+
+        def action_space(self, agent):
+            return self._act_space
+
+        def _split(self, obs, extra):
+            return {a: obs[0, k] for k, a in enumerate(self.agents)}, {a: extra(k) for k, a in enumerate(self.agents)}
+
+        def reset(self, seed=None, options=None):
+            if seed is None:
+                seed = int(np.random.SeedSequence().entropy % (1 << 31))  # fresh episodes, as gymnasium
+            obs, info = self.vec.reset(seed)
+            self.agents = list(self.possible_agents)
+            adj = info["adjacency"][0]
+            self._last = (obs[0], adj)
+            return self._split(obs, lambda k: {"adjacency": adj})
+
+        def step(self, actions):
+            a = np.array([[actions[x] for x in self.agents]])
+            obs, rew, term, trunc, info = self.vec.step(a)
+            adj = info["adjacency"][0]
+            self._last = (obs[0], adj)
+
+            def agent_info(k):
+                return {"adjacency": adj, "reward_terms": {t: float(v[0, k]) for t, v in info["reward_terms"].items()},
+                        **{key: float(info[key][0, k]) for key in
+                           ("los_events", "los_s", "nmac_events", "episode_los", "episode_nmac", "min_dist_m")}}
+
+            o, i = self._split(obs, agent_info)
+            r = {x: float(rew[0, k]) for k, x in enumerate(self.agents)}
+            te = {x: bool(term[0]) for x in self.agents}
+            tr = {x: bool(trunc[0]) for x in self.agents}
+            if term[0] or trunc[0]:
+                self.agents = []
+            return o, r, te, tr, i
+
+        def state(self):
+            obs, adj = self._last
+            return np.concatenate([obs.ravel(), adj.ravel()]).astype(np.float32)
+
+    return UavCompoundEnv
+
+
+def parallel_env(config: UavCompoundConfig | None = None, scenarios=None, **overrides):
+    """``uav_compound_v0`` as a PettingZoo ``ParallelEnv`` (``overrides``: UavCompoundConfig fields)."""
+    return _parallel_env_class()(config, scenarios, **overrides)

@@ -1,0 +1,155 @@
+import math
+
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test, parallel_seed_test
+
+from skysep.envs import rewards
+from skysep.envs.core import splitmix64
+from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec, parallel_env
+from skysep.scenarios.uav import UavConfig, generate_uav
+
+SMALL = dict(pool_size=64)
+
+
+@pytest.mark.parametrize("agents", [2, 3, 4, 8])
+@pytest.mark.parametrize("obs", ["report", "rich"])
+def test_pettingzoo_conformance(agents, obs):
+    parallel_api_test(parallel_env(agents=agents, obs=obs, **SMALL), num_cycles=60)
+
+
+@pytest.mark.parametrize("variant", [dict(), dict(speed_actions=True), dict(w_heading=0.0, heavy_penalty=3.0)])
+def test_pettingzoo_seed_and_variants(variant):
+    parallel_api_test(parallel_env(**SMALL, **variant), num_cycles=40)
+    parallel_seed_test(lambda: parallel_env(**SMALL, **variant))
+
+
+def test_constructs_with_no_arguments():
+    env = parallel_env()
+    obs, infos = env.reset(seed=3)
+    assert set(obs) == {"uav_0", "uav_1", "uav_2"} and obs["uav_0"].shape == (4,)
+    assert infos["uav_0"]["adjacency"].shape == (3, 3)
+
+
+def test_batched_core_and_pettingzoo_agree_exactly():
+    cfg = UavCompoundConfig(agents=3, obs="rich", **SMALL)
+    vec = UavCompoundVec(4, cfg, auto_reset=False)
+    env = parallel_env(cfg)
+    ov, iv = vec.reset(seed=11)
+    op, ip = env.reset(seed=11)
+    rng = np.random.default_rng(5)
+    for t in range(12):
+        np.testing.assert_array_equal(np.stack([op[a] for a in env.possible_agents]), ov[0])
+        np.testing.assert_array_equal(ip["uav_0"]["adjacency"], iv["adjacency"][0] if t == 0 else iv["adjacency"][0])
+        a = rng.integers(0, 3, (4, 3))
+        ov, rv, tv, trv, iv = vec.step(a)
+        op, rp, tp, trp, ip = env.step({x: int(a[0, k]) for k, x in enumerate(env.possible_agents)})
+        assert [rp[x] for x in env.possible_agents] == rv[0].tolist()
+        assert tp["uav_0"] == tv[0] and trp["uav_0"] == trv[0]
+        if tv[0] or trv[0]:
+            break
+
+
+def test_episodes_do_not_depend_on_batch_size():
+    cfg = UavCompoundConfig(**SMALL)
+    a, b = UavCompoundVec(1, cfg), UavCompoundVec(8, cfg)
+    _, ia = a.reset(seed=2)
+    _, ib = b.reset(seed=2)
+    assert ia["scenario"][0] == ib["scenario"][0]
+    assert len(set(ib["scenario"].tolist())) > 1  # rows play different scenarios
+    for _ in range(40):  # through several auto-resets: same scenario sequence on row 0
+        _, _, _, _, ia = a.step(np.ones((1, 3), int))
+        _, _, _, _, ib = b.step(np.ones((8, 3), int))
+        assert ia["scenario"][0] == ib["scenario"][0]
+
+
+def test_splitmix64_reference_values():
+    # reference outputs of splitmix64 seeded with 0 (Vigna's splitmix64.c): state += golden, then mix
+    assert int(splitmix64(np.array([0], np.uint64))[0]) == 0xE220A8397B1DCDAF
+    assert int(splitmix64(np.array([0x9E3779B97F4A7C15], np.uint64))[0]) == 0x6E789E6AA1B965F4
+
+
+def test_unmitigated_scenarios_lose_separation_near_15s():
+    # Algorithm 2 places every intruder at t_los = 15 s: with no action, the intended LoS begins
+    # just after 15 s (exactly R apart at 15 s is not yet a LoS), i.e. at the 16 s sub-step of
+    # decision index 5 (15-18 s); an unintended pair may lose separation earlier, never later
+    cfg = UavCompoundConfig(agents=3, max_decisions=8, clear_decisions=8, **SMALL)
+    vec = UavCompoundVec(32, cfg, auto_reset=False)
+    vec.reset(seed=0)
+    first = np.full(32, -1)
+    for d in range(8):
+        _, _, _, _, info = vec.step(np.ones((32, 3), int))
+        new = info["los_events"].sum(axis=1) > 0
+        first = np.where((first < 0) & new, d, first)
+    assert (first >= 0).all() and first.max() == 5 and (first == 5).mean() > 0.3
+
+
+def test_reward_terms_hand_computed():
+    assert rewards.heading_term(np.array([0.0, 45.0, 89.9, 90.0, 170.0]), 2.0).tolist() == \
+        pytest.approx([0.0, -0.5, -89.9 / 90, -2.0, -2.0])
+    # sigma(x) = 1 - exp(1 - 1/sqrt(x)): x = 1 -> 0, x = 0.25 -> 1 - e^-1, x = 0 -> 1, no conflict -> 0
+    s = rewards.severity_term(np.array([240.0, 60.0, 0.0, np.inf, 300.0]), 240.0)
+    np.testing.assert_allclose(s, [0.0, 1 - math.exp(-1.0), 1.0, 0.0, 0.0], atol=1e-15)
+    d = rewards.heading_deviation_deg(np.radians([350.0, 10.0, 180.0]), np.radians([10.0, 350.0, 0.0]))
+    np.testing.assert_allclose(d, [20.0, 20.0, 180.0], atol=1e-9)
+
+
+def test_step_reward_matches_its_terms_and_the_formula():
+    cfg = UavCompoundConfig(agents=4, w_conflicts=1.3, w_heading=0.7, w_severity=2.0, heavy_penalty=1.5, **SMALL)
+    vec = UavCompoundVec(16, cfg, auto_reset=False)
+    vec.reset(seed=4)
+    rng = np.random.default_rng(1)
+    for _ in range(6):
+        obs, rew, term, trunc, info = vec.step(rng.integers(0, 3, (16, 4)))
+        t = info["reward_terms"]
+        np.testing.assert_allclose(rew, t["conflicts"] + t["heading"] + t["severity"], rtol=1e-6)
+        adj = info["adjacency"]
+        n_conf = adj.sum(axis=2) - 1  # self-loops
+        np.testing.assert_allclose(t["conflicts"], -1.3 * n_conf)
+        assert ((t["severity"] < 0) <= (n_conf > 0)).all()  # severity only with a conflict
+        dev = info["heading_dev_deg"]
+        np.testing.assert_allclose(t["heading"], np.where(dev < 90, -0.7 * dev / 90, -0.7 * 1.5))
+
+
+def test_turn_actions_turn_the_right_way():
+    cfg = UavCompoundConfig(agents=2, **SMALL)
+    vec = UavCompoundVec(1, cfg, auto_reset=False)
+    vec.reset(seed=0)
+    trk0 = vec.core.state.trk.copy()
+    vec.step(np.array([[0, 2]]))  # UAV 0 left, UAV 1 right
+    d = np.degrees(np.mod(vec.core.state.trk - trk0 + np.pi, 2 * np.pi) - np.pi)[0]
+    assert d[0] == pytest.approx(-15.0, abs=0.05) and d[1] == pytest.approx(15.0, abs=0.05)
+
+
+def test_observations_inside_their_space():
+    env = parallel_env(agents=4, obs="rich", **SMALL)
+    obs, _ = env.reset(seed=9)
+    rng = np.random.default_rng(0)
+    while env.agents:
+        for a, o in obs.items():
+            assert env.observation_space(a).contains(o)
+        obs, *_ = env.step({a: int(rng.integers(0, 3)) for a in env.agents})
+
+
+@pytest.mark.parametrize("bad, match", [
+    (dict(agents=1), "agents"), (dict(w_conflicts=-1.0), "w_conflicts"), (dict(obs="full"), "obs"),
+    (dict(decision_s=float("nan")), "decision_s"), (dict(k_nearest=0), "k_nearest"),
+])
+def test_bad_config_names_the_field(bad, match):
+    with pytest.raises(ValueError, match=match):
+        UavCompoundConfig(**bad)
+
+
+def test_scenario_file_of_the_wrong_kind(tmp_path):
+    from skysep.scenarios.enroute import EnrouteConfig, augment, synthetic_bases
+    from skysep.scenarios.io import write_scenarios
+
+    cfg = EnrouteConfig(count=2, n_base=1)
+    write_scenarios(augment(synthetic_bases(cfg, seed=1), cfg, seed=1), tmp_path / "er.jsonl")
+    with pytest.raises(ValueError, match="not a UAV scenario"):
+        UavCompoundVec(1, scenarios=tmp_path / "er.jsonl")
+    write_scenarios(generate_uav(3, UavConfig(agents=4), seed=1), tmp_path / "u4.jsonl")
+    with pytest.raises(ValueError, match="agents=3"):
+        UavCompoundVec(1, scenarios=tmp_path / "u4.jsonl")
+    vec = UavCompoundVec(2, UavCompoundConfig(agents=4), scenarios=tmp_path / "u4.jsonl")
+    assert vec.reset(seed=0)[0].shape == (2, 4, 4)
