@@ -215,6 +215,31 @@ class UavCompoundVec:
             gs = np.clip(s.gs + (a // 3 - 1) * cfg.speed_step_kt * KT, SPEED_MIN_KT * KT, SPEED_MAX_KT * KT)
         return Commands(trk=trk, gs=gs)
 
+    def actions_from_track(self, trk_target: np.ndarray, deadband_deg: float = 2.0) -> np.ndarray:
+        """The discrete turn closest to a wanted track: left/right when more than ``deadband_deg``
+        off the current track, else keep (speed: keep)."""
+        d = np.degrees(np.mod(trk_target - self.core.state.trk + np.pi, 2 * np.pi) - np.pi)
+        return np.where(d > deadband_deg, 2, np.where(d < -deadband_deg, 0, 1)).astype(np.int64) + (
+            3 if self.config.speed_actions else 0)
+
+    def baseline_actions(self, name: str, rng: np.random.Generator | None = None) -> np.ndarray:
+        """(B, N) actions of a classical baseline: ``none`` (unmitigated), ``random`` or ``mvp``
+        (:func:`skysep.conflicts.resolution.mvp_velocity` on the conflicts now, mapped to a turn)."""
+        B, n = self.num_envs, self.n_agents
+        if name == "none":
+            return np.full((B, n), 4 if self.config.speed_actions else 1, np.int64)
+        if name == "random":
+            return (rng or np.random.default_rng()).integers(0, self.config.n_actions, (B, n))
+        if name == "mvp":
+            from skysep.conflicts.resolution import mvp_velocity
+
+            s = self.core.state
+            x, y = self.core.local_xy()
+            vx, vy = mvp_velocity(x, y, s.gs * np.sin(s.trk), s.gs * np.cos(s.trk), self._conf,
+                                  self.config.minima.horizontal_m)
+            return self.actions_from_track(np.arctan2(vx, vy))
+        raise ValueError(f"unknown baseline {name!r}; expected none, random or mvp")
+
     def step(self, actions):
         cfg, core = self.config, self.core
         adv = core.advance(self.decode(actions))

@@ -1,0 +1,59 @@
+"""Environment throughput and the classical baselines' yardstick (issue #7).
+
+    .venv/bin/python benchmarks/envs.py
+
+Prints agent-steps/s with random actions for the multi-UAV env (N = 4) as a PettingZoo env
+(B = 1) and batched (B = 256, 1024), then LoS and NMAC per episode of no action, random and
+MVP on freshly generated 3- and 4-agent test sets (Algorithm 2, seed 12345, not the env's pool).
+"""
+
+import time
+
+import numpy as np
+
+from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec, parallel_env
+from skysep.evaluation import rollout_episodes
+from skysep.scenarios.uav import UavConfig, generate_uav
+
+
+def timed(fn, budget_s=3.0):
+    fn()
+    t0, k = time.perf_counter(), 0
+    while time.perf_counter() - t0 < budget_s:
+        fn()
+        k += 1
+    return (time.perf_counter() - t0) / k
+
+
+def main():
+    rng = np.random.default_rng(0)
+    env = parallel_env(agents=4)
+    env.reset(seed=0)
+
+    def pz_step():
+        if not env.agents:
+            env.reset()
+        env.step({a: int(rng.integers(0, 3)) for a in env.agents})
+
+    dt = timed(pz_step)
+    print(f"uav_compound_v0 PettingZoo B=1, N=4: {dt * 1e3:7.3f} ms/step  {4 / dt:12,.0f} agent-steps/s")
+    for B in (1, 256, 1024):
+        vec = UavCompoundVec(B, UavCompoundConfig(agents=4))
+        vec.reset(0)
+        dt = timed(lambda: vec.step(rng.integers(0, 3, (B, 4))))
+        print(f"UavCompoundVec B={B:5d}, N=4:       {dt * 1e3:7.3f} ms/step  {B * 4 / dt:12,.0f} agent-steps/s "
+              f"({B / dt:,.0f} env-steps/s)")
+    print()
+    print(f"{'set':14s} {'policy':8s} {'episodes':>8s} {'LoS/ep':>8s} {'NMAC/ep':>8s} {'solved %':>9s} {'LoS s/ep':>9s}")
+    for n in (3, 4):
+        scen = generate_uav(1000, UavConfig(agents=n), seed=12345)
+        for name in ("none", "random", "mvp"):
+            vec = UavCompoundVec(len(scen), UavCompoundConfig(agents=n), scenarios=scen, auto_reset=False)
+            r = np.random.default_rng(1)
+            ep = rollout_episodes(vec, lambda o, i: vec.baseline_actions(name, r), seed=0)
+            print(f"uav {n} agents   {name:8s} {len(scen):8d} {ep['los'].mean():8.3f} {ep['nmac'].mean():8.3f} "
+                  f"{100 * ep['solved'].mean():9.1f} {ep['los_s'].mean():9.2f}")
+
+
+if __name__ == "__main__":
+    main()

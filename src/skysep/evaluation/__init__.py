@@ -1,0 +1,35 @@
+"""Rollouts of any policy (learned or baseline) on a scenario set -> per-episode numbers."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+
+def rollout_episodes(vec, act: Callable[[np.ndarray, dict], np.ndarray], seed: int = 0) -> dict[str, np.ndarray]:
+    """Play one episode on every row of a batched env built with ``auto_reset=False``.
+
+    ``act(obs, info) -> actions``; returns per-episode arrays: ``los`` and ``nmac`` (pair events),
+    ``los_s`` (seconds any agent spent in LoS, summed over agents), ``return`` (team reward),
+    ``decisions`` and ``solved`` (terminated conflict-free before the time limit, without LoS).
+    """
+    if vec.auto_reset:
+        raise ValueError("rollout_episodes needs an env with auto_reset=False (one episode per row)")
+    obs, info = vec.reset(seed)
+    B = vec.num_envs
+    done = np.zeros(B, bool)
+    out = {k: np.zeros(B) for k in ("los", "nmac", "los_s", "return", "decisions")}
+    terminated = np.zeros(B, bool)
+    while not done.all():  # decisions; each is vectorised over the batch
+        obs, rew, term, trunc, info = vec.step(act(obs, info))
+        live = ~done
+        out["los"] += np.where(live, info["los_events"].sum(axis=1) / 2, 0.0)
+        out["nmac"] += np.where(live, info["nmac_events"].sum(axis=1) / 2, 0.0)
+        out["los_s"] += np.where(live, info["los_s"].sum(axis=1), 0.0)
+        out["return"] += np.where(live, rew.sum(axis=1), 0.0)
+        out["decisions"] += live
+        terminated |= live & term
+        done |= term | trunc
+    out["solved"] = terminated & (out["los"] == 0)
+    return out
