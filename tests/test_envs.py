@@ -153,3 +153,12 @@ def test_scenario_file_of_the_wrong_kind(tmp_path):
         UavCompoundVec(1, scenarios=tmp_path / "u4.jsonl")
     vec = UavCompoundVec(2, UavCompoundConfig(agents=4), scenarios=tmp_path / "u4.jsonl")
     assert vec.reset(seed=0)[0].shape == (2, 4, 4)
+
+
+def test_versioned_entry_point():
+    from skysep.envs import uav_compound_v0
+
+    env = uav_compound_v0.parallel_env(agents=2, pool_size=8)
+    assert env.metadata["name"] == "uav_compound_v0"
+    obs, _ = env.reset(seed=1)
+    assert set(obs) == {"uav_0", "uav_1"}
