@@ -156,3 +156,16 @@ def test_demo_small(tmp_path):
 def test_console_script_runs():
     r = subprocess.run([sys.executable, "-m", "skysep.cli", "--version"], capture_output=True, text=True)
     assert r.returncode == 0 and "skysep" in r.stdout
+
+
+@pytest.mark.parametrize("args", [
+    ["detect", "X.csv", "--rpz-nm", "inf"], ["detect", "X.csv", "--rpz-nm", "nan"], ["detect", "X.csv", "--rpz-nm", "1e308"],
+    ["detect", "X.csv", "--limit", "-1"], ["generate", "uav", "--count", "2", "--seed", "-1", "--out", "O"],
+    ["complexity", "--seed", "-1", "--out", "O"], ["complexity", "--communities-every-s", "inf", "--out", "O"],
+    ["complexity", "--thresh-v-ft", "inf", "--out", "O"],
+])
+def test_option_values_validated_at_the_edge(tmp_path, args):
+    args = [str(tmp_path / a) if a in ("X.csv", "O") else a for a in args]
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 2 and "Invalid value for" in r.output, r.output
+    assert "Traceback" not in r.output and not (tmp_path / "O").exists()

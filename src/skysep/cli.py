@@ -16,6 +16,32 @@ from skysep import __version__
 from skysep.errors import InputError
 
 
+class _Finite(click.ParamType):
+    """A finite float with |x| <= 1e9 (so no unit conversion overflows); nan and inf are refused."""
+
+    name = "number"
+
+    def convert(self, value, param, ctx):
+        import math
+
+        if isinstance(value, float):
+            v = value
+        else:
+            try:
+                v = float(value)
+            except (TypeError, ValueError):
+                self.fail(f"{value!r} is not a number", param, ctx)
+        if not math.isfinite(v) or abs(v) > 1e9:
+            self.fail(f"{value!r}: expected a finite number of magnitude at most 1e9", param, ctx)
+        return v
+
+
+FINITE = _Finite()
+"""Every float option of every command: validated here, at the edge, in one place."""
+SEED = click.IntRange(0, 2**32 - 1)
+"""Every --seed: a non-negative 32-bit integer (numpy's SeedSequence refuses negatives)."""
+
+
 def _fail_cleanly(fn):
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -86,13 +112,13 @@ def _print_conflicts(df, limit: int) -> None:
 @click.option("--time", "time_", default=None, help="Instant of a trajectory table (seconds or ISO-8601).")
 @click.option("--preset", type=click.Choice(["enroute", "uav"]), default="enroute", show_default=True,
               help="Separation minima preset.")
-@click.option("--rpz-nm", type=float, default=None, help="Protected zone radius [NM] (overrides the preset).")
-@click.option("--hpz-ft", type=float, default=None, help="Protected zone half height [ft] (overrides the preset).")
-@click.option("--lookahead-s", type=float, default=None, help="Look-ahead time [s] (overrides the preset).")
+@click.option("--rpz-nm", type=FINITE, default=None, help="Protected zone radius [NM] (overrides the preset).")
+@click.option("--hpz-ft", type=FINITE, default=None, help="Protected zone half height [ft] (overrides the preset).")
+@click.option("--lookahead-s", type=FINITE, default=None, help="Look-ahead time [s] (overrides the preset).")
 @click.option("--method", type=click.Choice(["auto", "brute", "pruned"]), default="auto", show_default=True)
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write the conflicts to FILE (.csv or .parquet) instead of a table on the terminal.")
-@click.option("--limit", type=int, default=30, show_default=True, help="Rows shown on the terminal.")
+@click.option("--limit", type=click.IntRange(min=0), default=30, show_default=True, help="Rows shown on the terminal.")
 @_fail_cleanly
 def detect(snapshot, time_, preset, rpz_nm, hpz_ft, lookahead_s, method, out, limit):
     """State-based conflict detection on a traffic SNAPSHOT table (CSV or Parquet).
@@ -128,19 +154,19 @@ def detect(snapshot, time_, preset, rpz_nm, hpz_ft, lookahead_s, method, out, li
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("skysep-complexity"), show_default=True)
 @click.option("--sample", type=click.Choice(["switzerland", "quickstart"]), default=None,
               help="A traffic-library sample instead of a file (needs: pip install 'skysep[traffic]').")
-@click.option("--step-s", type=float, default=10.0, show_default=True, help="Analysis time step [s].")
-@click.option("--h-nm", type=float, default=5.0, show_default=True, help="H: full horizontal weight at or below [NM].")
-@click.option("--v-ft", type=float, default=1000.0, show_default=True, help="V: full vertical weight at or below [ft].")
-@click.option("--thresh-h-nm", type=float, default=30.0, show_default=True, help="No interdependency beyond [NM].")
-@click.option("--thresh-v-ft", type=float, default=3000.0, show_default=True, help="No interdependency beyond [ft].")
-@click.option("--fl-min", type=float, default=250.0, show_default=True, help="Lowest flight level kept (-1: none).")
-@click.option("--fl-max", type=float, default=None, help="Highest flight level kept.")
+@click.option("--step-s", type=FINITE, default=10.0, show_default=True, help="Analysis time step [s].")
+@click.option("--h-nm", type=FINITE, default=5.0, show_default=True, help="H: full horizontal weight at or below [NM].")
+@click.option("--v-ft", type=FINITE, default=1000.0, show_default=True, help="V: full vertical weight at or below [ft].")
+@click.option("--thresh-h-nm", type=FINITE, default=30.0, show_default=True, help="No interdependency beyond [NM].")
+@click.option("--thresh-v-ft", type=FINITE, default=3000.0, show_default=True, help="No interdependency beyond [ft].")
+@click.option("--fl-min", type=FINITE, default=250.0, show_default=True, help="Lowest flight level kept (-1: none).")
+@click.option("--fl-max", type=FINITE, default=None, help="Highest flight level kept.")
 @click.option("--sector", type=click.Path(dir_okay=False), default=None, help="GeoJSON sector polygon.")
-@click.option("--floor-ft", type=float, default=None, help="Sector floor [ft].")
-@click.option("--ceiling-ft", type=float, default=None, help="Sector ceiling [ft].")
-@click.option("--max-gap-s", type=float, default=600.0, show_default=True, help="No interpolation across longer gaps [s].")
-@click.option("--communities-every-s", type=float, default=60.0, show_default=True, help="Communities every [s] (0: none).")
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--floor-ft", type=FINITE, default=None, help="Sector floor [ft].")
+@click.option("--ceiling-ft", type=FINITE, default=None, help="Sector ceiling [ft].")
+@click.option("--max-gap-s", type=FINITE, default=600.0, show_default=True, help="No interpolation across longer gaps [s].")
+@click.option("--communities-every-s", type=FINITE, default=60.0, show_default=True, help="Communities every [s] (0: none).")
+@click.option("--seed", type=SEED, default=0, show_default=True)
 @_fail_cleanly
 def complexity(trajectories, out, sample, step_s, h_nm, v_ft, thresh_h_nm, thresh_v_ft, fl_min, fl_max, sector,
                floor_ft, ceiling_ft, max_gap_s, communities_every_s, seed):
@@ -181,8 +207,8 @@ def complexity(trajectories, out, sample, step_s, h_nm, v_ft, thresh_h_nm, thres
 @click.argument("kind", type=click.Choice(["enroute", "uav"]))
 @click.option("--count", type=int, default=1000, show_default=True, help="Scenarios to generate.")
 @click.option("--agents", type=int, default=3, show_default=True, help="UAVs per scenario (uav).")
-@click.option("--seed", type=int, default=0, show_default=True)
-@click.option("--test-fraction", type=float, default=0.2, show_default=True, help="Held-out share (by base scenario).")
+@click.option("--seed", type=SEED, default=0, show_default=True)
+@click.option("--test-fraction", type=FINITE, default=0.2, show_default=True, help="Held-out share (by base scenario).")
 @click.option("--scn", is_flag=True, help="Also write one BlueSky .scn file per scenario.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
 @_fail_cleanly
@@ -214,8 +240,8 @@ def generate(kind, count, agents, seed, test_fraction, scn, out):
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("skysep-demo"),
               show_default=True, help="Folder for the demo's files.")
 @click.option("--aircraft", "n", type=int, default=5000, show_default=True, help="Aircraft in the dense box.")
-@click.option("--fly-s", type=float, default=120.0, show_default=True, help="Seconds of flight to check predictions.")
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--fly-s", type=FINITE, default=120.0, show_default=True, help="Seconds of flight to check predictions.")
+@click.option("--seed", type=SEED, default=0, show_default=True)
 @_fail_cleanly
 def demo(out, n, fly_s, seed):
     """End-to-end demo on a fresh machine: synthetic dense traffic, detection on both paths,
