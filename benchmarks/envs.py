@@ -48,7 +48,7 @@ def main():
     for n in (3, 4):
         scen = generate_uav(1000, UavConfig(agents=n), seed=12345)
         for name in ("none", "random", "mvp"):
-            vec = UavCompoundVec(len(scen), UavCompoundConfig(agents=n), scenarios=scen, auto_reset=False)
+            vec = UavCompoundVec(len(scen), UavCompoundConfig(agents=n), scenarios=scen, auto_reset=False, sequential=True)
             r = np.random.default_rng(1)
             ep = rollout_episodes(vec, lambda o, i: vec.baseline_actions(name, r), seed=0)
             print(f"uav {n} agents   {name:8s} {len(scen):8d} {ep['los'].mean():8.3f} {ep['nmac'].mean():8.3f} "

@@ -40,7 +40,7 @@ def test_batched_core_and_pettingzoo_agree_exactly():
     rng = np.random.default_rng(5)
     for t in range(12):
         np.testing.assert_array_equal(np.stack([op[a] for a in env.possible_agents]), ov[0])
-        np.testing.assert_array_equal(ip["uav_0"]["adjacency"], iv["adjacency"][0] if t == 0 else iv["adjacency"][0])
+        np.testing.assert_array_equal(ip["uav_0"]["adjacency"], iv["adjacency"][0])
         a = rng.integers(0, 3, (4, 3))
         ov, rv, tv, trv, iv = vec.step(a)
         op, rp, tp, trp, ip = env.step({x: int(a[0, k]) for k, x in enumerate(env.possible_agents)})
@@ -162,3 +162,17 @@ def test_versioned_entry_point():
     assert env.metadata["name"] == "uav_compound_v0"
     obs, _ = env.reset(seed=1)
     assert set(obs) == {"uav_0", "uav_1"}
+
+
+def test_sequential_rollout_plays_every_scenario_once():
+    from skysep.evaluation import rollout_episodes
+
+    scen = generate_uav(10, UavConfig(agents=3), seed=7)
+    vec = UavCompoundVec(10, UavCompoundConfig(), scenarios=scen, auto_reset=False, sequential=True)
+    _, info = vec.reset(seed=0)
+    assert info["scenario"].tolist() == list(range(10))
+    ep = rollout_episodes(vec, lambda o, i: vec.baseline_actions("none"), seed=0)
+    assert (ep["los"] >= 1).all()  # every Algorithm 2 scenario loses separation unmitigated
+    with pytest.raises(ValueError, match="sequential"):
+        rollout_episodes(UavCompoundVec(10, UavCompoundConfig(), scenarios=scen, auto_reset=False),
+                         lambda o, i: None)

@@ -58,7 +58,7 @@ def test_mvp_beats_no_action_in_the_uav_env():
 
     res = {}
     for name in ("none", "mvp"):
-        vec = UavCompoundVec(64, UavCompoundConfig(pool_size=64), auto_reset=False)
+        vec = UavCompoundVec(64, UavCompoundConfig(pool_size=64), auto_reset=False, sequential=True)
         res[name] = rollout_episodes(vec, lambda o, i: vec.baseline_actions(name), seed=3)
     assert res["mvp"]["los"].mean() < 0.6 * res["none"]["los"].mean()
     assert res["mvp"]["nmac"].sum() < res["none"]["nmac"].sum()

@@ -6,6 +6,7 @@ Bad input ends in one line ``error: ...`` naming the file, row or field, exit st
 from __future__ import annotations
 
 import functools
+import math
 import sys
 import time
 from pathlib import Path
@@ -22,8 +23,6 @@ class _Finite(click.ParamType):
     name = "number"
 
     def convert(self, value, param, ctx):
-        import math
-
         if isinstance(value, float):
             v = value
         else:

@@ -10,14 +10,15 @@ conflicts predicted at the decision instant. There is no Python loop over scenar
 everything is an array operation over the batch.
 
 Scenarios come from a :class:`ScenarioPool` (a scenario file, or a generator run once with a
-seed). Row ``b``'s ``k``-th episode plays pool scenario ``hash(seed, b, k) mod P`` (splitmix64),
+seed). Row ``b``'s ``k``-th episode plays pool scenario ``h(h(h(seed) + b) + k) mod P`` (h: splitmix64),
 so the episodes of a row do not depend on the batch size: a B = 1 environment with seed s plays
-exactly the episodes of row 0 of a batched one with seed s (tested).
+exactly the episodes of row 0 of a batched one with seed s (tested). For evaluation,
+``sequential=True`` plays the pool in order instead (B = P rows: every scenario exactly once).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -59,11 +60,15 @@ class ScenarioPool:
     def size(self) -> int:
         return int(self.state.shape[0])
 
-    def pick(self, seed: int, rows: np.ndarray, episode: np.ndarray) -> np.ndarray:
-        """Pool index of each row's ``episode``-th episode (see the module docstring)."""
-        key = (np.uint64(seed & 0xFFFFFFFF) << np.uint64(32)) ^ (rows.astype(np.uint64) << np.uint64(20)) \
-            ^ episode.astype(np.uint64)
-        return (splitmix64(splitmix64(key)) % np.uint64(self.size)).astype(np.int64)
+    def pick(self, seed: int, rows: np.ndarray, episode: np.ndarray, sequential: bool = False) -> np.ndarray:
+        """Pool index of each row's ``episode``-th episode (see the module docstring). ``sequential``:
+        ``(row + episode * B) mod P`` instead, so B rows play every scenario once, in order (evaluation)."""
+        if sequential:
+            return ((rows + episode * rows.size) % self.size).astype(np.int64)
+        h = splitmix64(np.full(rows.shape, seed & 0xFFFFFFFFFFFFFFFF, dtype=np.uint64))
+        h = splitmix64(h + rows.astype(np.uint64))
+        h = splitmix64(h + episode.astype(np.uint64))
+        return (h % np.uint64(self.size)).astype(np.int64)
 
 
 @dataclass(frozen=True)
@@ -119,24 +124,35 @@ class Advance:
 class BatchedCore:
     """The (B, N) simulation: state, nominal routes, episode counters, auto-reset."""
 
-    def __init__(self, pool: ScenarioPool, config: CoreConfig, num_envs: int = 1):
+    def __init__(self, pool: ScenarioPool, config: CoreConfig, num_envs: int = 1, sequential: bool = False):
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         self.pool, self.config, self.num_envs = pool, config, int(num_envs)
+        self.sequential = sequential
+        """Play the pool in order (row b, episode k: scenario b + k B) rather than hashed."""
         self.n = pool.state.shape[1]
         self.n_agents = pool.n_agents
         self.seed = 0
         self.episode = np.zeros(self.num_envs, np.int64)
         self.scenario = np.zeros(self.num_envs, np.int64)
         self.state: TrafficState | None = None
+        shape = (self.num_envs, self.n)
+        self.trk0, self.gs0 = np.zeros(shape), np.zeros(shape)
+        """Nominal (episode-start) track [rad] and ground speed [m/s] of every slot."""
+        self.lat0, self.lon0 = np.zeros(self.num_envs), np.zeros(self.num_envs)
+        """Origin of each row's local plane [rad]: the first agent's start."""
+        self.t_decisions = np.zeros(self.num_envs, np.int64)
+        self.clear_streak = np.zeros(self.num_envs, np.int64)
+        self.los_prev = np.zeros((self.num_envs, self.n, self.n), bool)
+        self.nmac_prev = np.zeros((self.num_envs, self.n, self.n), bool)
 
     # -- resets -----------------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> None:
         """Start every row on its first episode of ``seed`` (0 when None)."""
         self.seed = 0 if seed is None else int(seed)
         self.episode[:] = 0
-        self.scenario = self.pool.pick(self.seed, np.arange(self.num_envs), self.episode)
-        self.state = _take(self.pool.state, self.scenario)
+        self.scenario = self.pool.pick(self.seed, np.arange(self.num_envs), self.episode, self.sequential)
+        self.state = self.pool.state.select(self.scenario)
         self._episode_start(np.ones(self.num_envs, bool))
 
     def reset_rows(self, rows: np.ndarray) -> None:
@@ -144,22 +160,15 @@ class BatchedCore:
         if not rows.any():
             return
         self.episode = np.where(rows, self.episode + 1, self.episode)
-        self.scenario = np.where(rows, self.pool.pick(self.seed, np.arange(self.num_envs), self.episode), self.scenario)
-        fresh = _take(self.pool.state, self.scenario)
+        self.scenario = np.where(rows, self.pool.pick(self.seed, np.arange(self.num_envs), self.episode, self.sequential),
+                                 self.scenario)
+        fresh = self.pool.state.select(self.scenario)
         self.state = _where_rows(rows, fresh, self.state)
         self._episode_start(rows)
 
     def _episode_start(self, rows: np.ndarray) -> None:
         s = self.state
         r = rows[:, None]
-        if not hasattr(self, "trk0"):
-            shape = s.shape
-            self.trk0, self.gs0 = np.zeros(shape), np.zeros(shape)
-            self.lat0, self.lon0 = np.zeros(self.num_envs), np.zeros(self.num_envs)
-            self.t_decisions = np.zeros(self.num_envs, np.int64)
-            self.clear_streak = np.zeros(self.num_envs, np.int64)
-            self.los_prev = np.zeros((self.num_envs, self.n, self.n), bool)
-            self.nmac_prev = np.zeros((self.num_envs, self.n, self.n), bool)
         self.trk0 = np.where(r, s.trk, self.trk0)
         self.gs0 = np.where(r, s.gs, self.gs0)
         self.lat0 = np.where(rows, s.lat[:, 0], self.lat0)
@@ -216,11 +225,6 @@ class BatchedCore:
         return np.where(ok, d, np.inf).min(axis=2)
 
 
-def _take(state: TrafficState, idx: np.ndarray) -> TrafficState:
-    return TrafficState(**{k: getattr(state, k)[idx] for k in ("id", "lat", "lon", "alt", "gs", "trk", "vs", "type", "active")})
-
-
 def _where_rows(rows: np.ndarray, a: TrafficState, b: TrafficState) -> TrafficState:
     r = rows[:, None]
-    return TrafficState(**{k: np.where(r, getattr(a, k), getattr(b, k))
-                           for k in ("id", "lat", "lon", "alt", "gs", "trk", "vs", "type", "active")})
+    return TrafficState(**{f.name: np.where(r, getattr(a, f.name), getattr(b, f.name)) for f in fields(TrafficState)})

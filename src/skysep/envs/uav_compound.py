@@ -153,16 +153,17 @@ class UavCompoundVec:
     terminated (B,), truncated (B,), info)``. ``info`` holds (B, ...) arrays: ``adjacency``
     (B, N, N, with self-loops) of the returned observation, the reward terms, LoS/NMAC counts, and
     for rows whose episode ended this step ``final_obs``/``final_adjacency`` and the episode's
-    ``episode_*`` totals before the row was reset.
+    ``episode_*`` totals before the row was reset. ``sequential=True`` plays the scenarios in
+    order (one per row with ``num_envs`` = their number) instead of hashed draws: for evaluation.
     """
 
     def __init__(self, num_envs: int = 1, config: UavCompoundConfig | None = None, scenarios=None,
-                 auto_reset: bool = True):
+                 auto_reset: bool = True, sequential: bool = False):
         self.config = cfg = config or UavCompoundConfig()
         self.core = BatchedCore(uav_pool(cfg, scenarios),
                                 CoreConfig(minima=cfg.minima, decision_s=cfg.decision_s, substep_s=1.0,
                                            max_decisions=cfg.max_decisions, clear_decisions=cfg.clear_decisions),
-                                num_envs)
+                                num_envs, sequential)
         self.num_envs, self.n_agents = int(num_envs), cfg.agents
         self.auto_reset = auto_reset
         self._adj = None
@@ -271,10 +272,7 @@ class UavCompoundVec:
             info["final_obs"] = obs
             info["final_adjacency"] = self.adjacency()
             core.reset_rows(done)
-            from skysep.conflicts.detection import detect
-
-            self._conf = detect(core.state, cfg.minima, method="brute")
-            self._adj = self._conf.adjacency(self.n_agents, self.num_envs)
+            self._refresh_conflicts()
             for a in (self.ep_los, self.ep_los_s, self.ep_nmac, self.ep_return):
                 a[done] = 0.0
             obs = self._observe()

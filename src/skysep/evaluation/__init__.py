@@ -14,8 +14,9 @@ def rollout_episodes(vec, act: Callable[[np.ndarray, dict], np.ndarray], seed: i
     ``los_s`` (seconds any agent spent in LoS, summed over agents), ``return`` (team reward),
     ``decisions`` and ``solved`` (terminated conflict-free before the time limit, without LoS).
     """
-    if vec.auto_reset:
-        raise ValueError("rollout_episodes needs an env with auto_reset=False (one episode per row)")
+    if vec.auto_reset or not vec.core.sequential:
+        raise ValueError("rollout_episodes needs an env with auto_reset=False and sequential=True "
+                         "(row b plays scenario b, once)")
     obs, info = vec.reset(seed)
     B = vec.num_envs
     done = np.zeros(B, bool)

@@ -176,6 +176,7 @@ def _cas_kt(gs_ms, alt_m):
 SCN_ALT_HORIZON_S = 3600.0
 """``ALT`` targets of climbing/descending aircraft: where their vertical speed leads in this time."""
 _CONFLICT_TAG = "# skysep-conflict: "
+_CONFLICT_PREFIX = _CONFLICT_TAG + "CRECONFS "
 _DEFAULT_CLIMB_FPM = 1500.0
 
 
@@ -203,7 +204,7 @@ def to_scn(s: Scenario) -> str:
                          f"{c.tlosv_s:g}" if c.tlosv_s is not None else f"{c.tlos_s:g}"]
             if c.intruder_gs_kt is not None:
                 args.append(f"{_cas_kt(c.intruder_gs_kt * units.KT, st.alt[k]):.6f}")
-            lines.append(_CONFLICT_TAG + "CRECONFS " + ",".join(args))
+            lines.append(_CONFLICT_PREFIX + ",".join(args))
         lines.append(cre)
         if a["vs_fpm"][k] != 0.0:
             target = max(a["alt_ft"][k] + a["vs_fpm"][k] * SCN_ALT_HORIZON_S / 60.0, 0.0)
@@ -262,8 +263,8 @@ def from_scn(path: str | Path, scenario_id: str | None = None, bluesky_pzr_nm: f
     tagged = []  # (where, args) of skysep-conflict comments: intended conflicts, resolved at the end
     for n, raw in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
         where = f"{path}: line {n}"
-        if raw.startswith(_CONFLICT_TAG + "CRECONFS "):
-            tagged.append((where, [p for p in re.split(r"[,\s]+", raw[len(_CONFLICT_TAG) + 9:].strip()) if p]))
+        if raw.startswith(_CONFLICT_PREFIX):
+            tagged.append((where, [p for p in re.split(r"[,\s]+", raw[len(_CONFLICT_PREFIX):].strip()) if p]))
             continue
         line = raw.split("#", 1)[0].strip()
         if not line:

@@ -74,7 +74,8 @@ def fleet_type(fl) -> np.ndarray:
     fl = np.atleast_1d(np.asarray(fl, dtype=np.float64))
     out = np.full(fl.shape, "", dtype=object)
     for t, lo, hi in ENROUTE_FLEET:
-        out[(fl >= lo - 1e-6) & (fl <= hi + 1e-6)] = t
+        alt = fl * units.FL
+        out[units.at_least(alt, lo * units.FL) & units.at_most(alt, hi * units.FL)] = t
     if (out == "").any():
         bad = fl[out == ""][0]
         lo, hi = ENROUTE_FLEET[0][1], ENROUTE_FLEET[-1][2]
