@@ -3,14 +3,18 @@
     .venv/bin/python benchmarks/envs.py
 
 Prints agent-steps/s with random actions for the multi-UAV env (N = 4) as a PettingZoo env
-(B = 1) and batched (B = 256, 1024), then LoS and NMAC per episode of no action, random and
-MVP on freshly generated 3- and 4-agent test sets (Algorithm 2, seed 12345, not the env's pool).
+(B = 1) and batched (B = 256, 1024), and for the en-route pair env (PettingZoo, batched B = 64,
+256, with random actions and with no action -- random actions clear conflicts often, and every
+clear row runs the fly-out check), then LoS and NMAC per episode of no action, random and MVP on
+freshly generated test sets (seed 12345, not the envs' pools): 1000 en-route pairs (Algorithm 1)
+and 1000 3- and 4-agent UAV scenarios (Algorithm 2).
 """
 
 import time
 
 import numpy as np
 
+from skysep.envs import enroute_pair
 from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec, parallel_env
 from skysep.evaluation import rollout_episodes
 from skysep.scenarios.uav import UavConfig, generate_uav
@@ -43,8 +47,36 @@ def main():
         dt = timed(lambda: vec.step(rng.integers(0, 3, (B, 4))))
         print(f"UavCompoundVec B={B:5d}, N=4:       {dt * 1e3:7.3f} ms/step  {B * 4 / dt:12,.0f} agent-steps/s "
               f"({B / dt:,.0f} env-steps/s)")
+    er_env = enroute_pair.parallel_env()
+    er_env.reset(seed=0)
+
+    def er_step():
+        if not er_env.agents:
+            er_env.reset()
+        er_env.step({a: rng.uniform(-1, 1, 3) for a in er_env.agents})
+
+    dt = timed(er_step)
+    print(f"enroute_pair_v0 PettingZoo B=1:     {dt * 1e3:7.3f} ms/step  {2 / dt:12,.0f} agent-steps/s")
+    for B in (64, 256):
+        vec = enroute_pair.EnroutePairVec(B)
+        for name in ("random", "none"):
+            vec.reset(0)
+            dt = timed(lambda: vec.step(vec.baseline_actions(name, rng)))
+            print(f"EnroutePairVec B={B:4d} {name:6s}:     {dt * 1e3:7.3f} ms/step  {B * 2 / dt:12,.0f} agent-steps/s "
+                  f"({B / dt:,.0f} env-steps/s)")
     print()
     print(f"{'set':14s} {'policy':8s} {'episodes':>8s} {'LoS/ep':>8s} {'NMAC/ep':>8s} {'solved %':>9s} {'LoS s/ep':>9s}")
+    from skysep.scenarios.enroute import EnrouteConfig, augment, synthetic_bases
+
+    ecfg = EnrouteConfig(count=1000)
+    erng = np.random.default_rng(12345)
+    er_scen = augment(synthetic_bases(ecfg, seed=erng), ecfg, seed=erng)
+    for name in ("none", "random", "mvp"):
+        vec = enroute_pair.EnroutePairVec(len(er_scen), scenarios=er_scen, auto_reset=False, sequential=True)
+        r = np.random.default_rng(1)
+        ep = rollout_episodes(vec, lambda o, i: vec.baseline_actions(name, r), seed=0)
+        print(f"{'enroute pair':14s} {name:8s} {len(er_scen):8d} {ep['los'].mean():8.3f} {ep['nmac'].mean():8.3f} "
+              f"{100 * ep['solved'].mean():9.1f} {ep['los_s'].mean():9.2f}")
     for n in (3, 4):
         scen = generate_uav(1000, UavConfig(agents=n), seed=12345)
         for name in ("none", "random", "mvp"):

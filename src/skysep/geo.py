@@ -76,3 +76,14 @@ def enu_inverse(east, north, lat0, lon0, radius: float = EARTH_RADIUS_M):
     d = np.hypot(east, north)
     b = np.arctan2(east, north)
     return destination(lat0, lon0, b, d, radius)
+
+
+def cross_track(lat1, lon1, bearing_rad, lat, lon, radius: float = EARTH_RADIUS_M):
+    r"""Signed distance [m] of (lat, lon) from the great circle through (lat1, lon1) on initial
+    bearing ``bearing_rad``: positive to the right of the course ("Aviation Formulary").
+
+    .. math:: d_{xt} = R \arcsin\left(\sin\frac{d_{13}}{R}\,\sin(\theta_{13} - \theta_{12})\right)
+    """
+    d13 = distance(lat1, lon1, lat, lon, radius) / radius
+    t13 = bearing(lat1, lon1, lat, lon)
+    return radius * np.arcsin(np.clip(np.sin(d13) * np.sin(t13 - bearing_rad), -1.0, 1.0))

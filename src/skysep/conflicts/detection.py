@@ -239,7 +239,8 @@ def _pairs_numpy_body(p: _Prepared, ia: np.ndarray, ja: np.ndarray, m: Separatio
     return keep, tcpa, dcpa, t_in, t_out, los, nmac
 
 
-def _brute(p: _Prepared, m: SeparationMinima, batch_shape: tuple[int, int] | None, chunk_pairs: int) -> Conflicts:
+def _brute(p: _Prepared, m: SeparationMinima, batch_shape: tuple[int, int] | None, chunk_pairs: int,
+           agents: int | None = None) -> Conflicts:
     parts = []
 
     def run(ia, ja, bidx):
@@ -264,6 +265,9 @@ def _brute(p: _Prepared, m: SeparationMinima, batch_shape: tuple[int, int] | Non
     else:
         nb, n = batch_shape
         ti, tj = np.triu_indices(n, k=1)
+        if agents is not None:  # only pairs with one of the first ``agents`` slots (i < j, so i < agents)
+            mine = ti < agents
+            ti, tj = ti[mine], tj[mine]
         per = max(1, chunk_pairs // max(ti.size, 1))
         for b0 in range(0, nb, per):
             bs = np.arange(b0, min(nb, b0 + per), dtype=np.int64)
@@ -571,13 +575,14 @@ def _pruned(p: _Prepared, m: SeparationMinima) -> Conflicts:
 # ----------------------------------------------------------------------------------------
 # Public API
 # ----------------------------------------------------------------------------------------
-def _run(p: _Prepared, active: np.ndarray, minima: SeparationMinima, method: Method, batch_shape, chunk_pairs):
+def _run(p: _Prepared, active: np.ndarray, minima: SeparationMinima, method: Method, batch_shape, chunk_pairs,
+         agents: int | None = None):
     if method not in ("auto", "brute", "pruned"):
         raise ValueError(f"detect: method must be 'auto', 'brute' or 'pruned', got {method!r}")
     if batch_shape is not None:
         if method == "pruned":
             raise ValueError("detect: the pruned path takes one scenario; use method='brute' or 'auto' for a batch")
-        flat = _brute(p, minima, batch_shape, chunk_pairs)
+        flat = _brute(p, minima, batch_shape, chunk_pairs, agents)
         n = batch_shape[1]
         c = Conflicts(flat.batch, flat.i - flat.batch * n, flat.j - flat.batch * n,
                       flat.tcpa, flat.dcpa, flat.t_in, flat.t_out, flat.los, flat.nmac)
@@ -598,6 +603,8 @@ def _run(p: _Prepared, active: np.ndarray, minima: SeparationMinima, method: Met
         c = _brute(p, minima, None, chunk_pairs)
     if idx.size < active.size:
         c = Conflicts(c.batch, idx[c.i], idx[c.j], c.tcpa, c.dcpa, c.t_in, c.t_out, c.los, c.nmac)
+    if agents is not None:
+        c = _select(c, c.i < agents)
     return c
 
 
@@ -610,20 +617,25 @@ def detect(
     minima: SeparationMinima | None = None,
     method: Method = "auto",
     chunk_pairs: int = 1 << 20,
+    agents: int | None = None,
 ) -> Conflicts:
     """State-based conflict detection on a (possibly batched) geodetic traffic state.
 
     ``method``: ``"brute"`` (numpy, all pairs, memory bounded by ``chunk_pairs``), ``"pruned"``
     (numba sweep, one scenario) or ``"auto"`` (pruned from :data:`PRUNE_MIN_N` aircraft on).
+    ``agents``: only the pairs that involve one of the first ``agents`` aircraft (the batched brute
+    path then evaluates only those pairs: an environment's agents among surrounding traffic).
     Inactive aircraft slots are ignored. Returns :class:`Conflicts`.
     """
+    if agents is not None and not (isinstance(agents, (int, np.integer)) and agents >= 1):
+        raise ValueError(f"detect: agents must be an integer >= 1, got {agents!r}")
     minima = minima or SeparationMinima.enroute()
     _check_finite(lat=state.lat, lon=state.lon, alt=state.alt, gs=state.gs, trk=state.trk, vs=state.vs)
     if state.batched:
         p = _prepare_geodetic(*(getattr(state, k).ravel() for k in ("lat", "lon", "alt", "gs", "trk", "vs")))
-        return _run(p, state.active, minima, method, state.shape, chunk_pairs)
+        return _run(p, state.active, minima, method, state.shape, chunk_pairs, agents)
     p = _prepare_geodetic(state.lat, state.lon, state.alt, state.gs, state.trk, state.vs)
-    return _run(p, state.active, minima, method, None, chunk_pairs)
+    return _run(p, state.active, minima, method, None, chunk_pairs, agents)
 
 
 def detect_enu(

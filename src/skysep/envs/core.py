@@ -87,6 +87,9 @@ class CoreConfig:
     """Terminated after this many consecutive decisions with no conflict of any agent."""
     limits: KinematicLimits = field(default_factory=KinematicLimits)
     """Turn, acceleration and climb limits of the point-mass model."""
+    agent_pairs_only: bool = False
+    """Detect (and measure separation) only for pairs that involve an agent: the surrounding
+    traffic's conflicts among itself are nobody's business in the env (en-route: 61 of 496 pairs)."""
 
     def __post_init__(self) -> None:
         if not (self.decision_s > 0 and self.substep_s > 0):
@@ -116,6 +119,10 @@ class Advance:
     """(B, N) seconds each aircraft spent in LoS during the interval (sub-step resolution)."""
     nmac_events: np.ndarray
     """(B, N) new NMACs each aircraft entered during the interval."""
+    los_pairs: np.ndarray
+    """(B,) new losses of separation during the interval, each pair counted once."""
+    nmac_pairs: np.ndarray
+    """(B,) new NMACs during the interval, each pair counted once."""
     min_dist_m: np.ndarray
     """(B, N) smallest horizontal distance to any aircraft within the vertical minimum seen at the
     sub-steps (inf where none)."""
@@ -136,6 +143,8 @@ class BatchedCore:
         self.episode = np.zeros(self.num_envs, np.int64)
         self.scenario = np.zeros(self.num_envs, np.int64)
         self.state: TrafficState | None = None
+        self.state0: TrafficState | None = None
+        """Each row's traffic at its episode start (the no-action case flies it straight)."""
         shape = (self.num_envs, self.n)
         self.trk0, self.gs0 = np.zeros(shape), np.zeros(shape)
         """Nominal (episode-start) track [rad] and ground speed [m/s] of every slot."""
@@ -153,6 +162,7 @@ class BatchedCore:
         self.episode[:] = 0
         self.scenario = self.pool.pick(self.seed, np.arange(self.num_envs), self.episode, self.sequential)
         self.state = self.pool.state.select(self.scenario)
+        self.state0 = self.state
         self._episode_start(np.ones(self.num_envs, bool))
 
     def reset_rows(self, rows: np.ndarray) -> None:
@@ -164,6 +174,7 @@ class BatchedCore:
                                  self.scenario)
         fresh = self.pool.state.select(self.scenario)
         self.state = _where_rows(rows, fresh, self.state)
+        self.state0 = _where_rows(rows, fresh, self.state0)
         self._episode_start(rows)
 
     def _episode_start(self, rows: np.ndarray) -> None:
@@ -186,6 +197,21 @@ class BatchedCore:
         dlon = np.mod(s.lon - self.lon0[:, None] + np.pi, 2 * np.pi) - np.pi
         return EARTH_RADIUS_M * dlon * np.cos(self.lat0)[:, None], EARTH_RADIUS_M * (s.lat - self.lat0[:, None])
 
+    @property
+    def elapsed_s(self) -> np.ndarray:
+        """(B,) seconds since each row's episode start."""
+        return self.t_decisions * self.config.decision_s
+
+    @property
+    def detect_agents(self) -> int | None:
+        """The ``agents`` argument of :func:`detect` under :attr:`CoreConfig.agent_pairs_only`."""
+        return self.n_agents if self.config.agent_pairs_only else None
+
+    def detect(self, state: TrafficState | None = None, minima: SeparationMinima | None = None) -> Conflicts:
+        """Conflicts of ``state`` (default: the current one) under the core's pair rule."""
+        return detect(self.state if state is None else state, minima or self.config.minima, method="brute",
+                      agents=self.detect_agents)
+
     # -- stepping ---------------------------------------------------------------------------
     def advance(self, commands: Commands) -> Advance:
         """Fly one decision interval under ``commands`` (see the module docstring)."""
@@ -194,35 +220,73 @@ class BatchedCore:
         los_events = np.zeros((B, n))
         nmac_events = np.zeros((B, n))
         los_s = np.zeros((B, n))
+        los_pairs, nmac_pairs = np.zeros(B), np.zeros(B)
         min_dist = np.full((B, n), np.inf)
         c = None
         for _ in range(cfg.n_substeps):  # sub-steps in time; each is vectorised over the batch
             self.state = step(self.state, commands, cfg.substep_s, cfg.limits)
-            c = detect(self.state, cfg.minima, method="brute")
+            c = self.detect()
             los = np.zeros((B, n, n), bool)
             nm = np.zeros((B, n, n), bool)
             lb, li, lj = c.batch[c.los], c.i[c.los], c.j[c.los]
             los[lb, li, lj] = los[lb, lj, li] = True
             nb, ni, nj = c.batch[c.nmac], c.i[c.nmac], c.j[c.nmac]
             nm[nb, ni, nj] = nm[nb, nj, ni] = True
-            los_events += (los & ~self.los_prev).sum(axis=2)
-            nmac_events += (nm & ~self.nmac_prev).sum(axis=2)
+            new_los, new_nmac = los & ~self.los_prev, nm & ~self.nmac_prev
+            los_events += new_los.sum(axis=2)
+            nmac_events += new_nmac.sum(axis=2)
+            los_pairs += new_los.sum(axis=(1, 2)) / 2  # symmetric: each pair twice
+            nmac_pairs += new_nmac.sum(axis=(1, 2)) / 2
             los_s += los.any(axis=2) * cfg.substep_s
             self.los_prev, self.nmac_prev = los, nm
             min_dist = np.minimum(min_dist, self._near_distance())
         adj = c.adjacency(n, B)
         self.t_decisions = self.t_decisions + 1
-        return Advance(c, adj, los_events, los_s, nmac_events, min_dist)
+        return Advance(c, adj, los_events, los_s, nmac_events, los_pairs, nmac_pairs, min_dist)
 
     def _near_distance(self) -> np.ndarray:
-        """(B, N) distance to the nearest active aircraft within the vertical minimum [m]."""
-        x, y = self.local_xy()
-        s = self.state
-        d = np.hypot(x[:, :, None] - x[:, None, :], y[:, :, None] - y[:, None, :])
-        ok = (s.active[:, :, None] & s.active[:, None, :]
-              & (np.abs(s.alt[:, :, None] - s.alt[:, None, :]) < self.config.minima.vertical_m))
-        ok &= ~np.eye(self.n, dtype=bool)[None]
-        return np.where(ok, d, np.inf).min(axis=2)
+        """(B, N) distance to the nearest active aircraft within the vertical minimum [m]
+        (only the agents' rows under ``agent_pairs_only``; inf for the others)."""
+        k = self.detect_agents or self.n
+        rel = relative(self.state, k)
+        ok = rel.valid & (np.abs(rel.dalt) < self.config.minima.vertical_m)
+        out = np.full((self.num_envs, self.n), np.inf)
+        out[:, :k] = np.where(ok, np.hypot(rel.dx, rel.dy), np.inf).min(axis=2)
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class Relative:
+    """Every aircraft relative to each of the first K ("observers"), (B, K, N) arrays [m, m/s]."""
+
+    dx: np.ndarray
+    """East offset of j from observer i [m] (equirectangular at the pair's mean latitude, as detection)."""
+    dy: np.ndarray
+    """North offset [m]."""
+    dvx: np.ndarray
+    """East relative velocity v_j - v_i [m/s]."""
+    dvy: np.ndarray
+    """North relative velocity [m/s]."""
+    dalt: np.ndarray
+    """Altitude difference alt_j - alt_i [m]."""
+    valid: np.ndarray
+    """Both active and j != i."""
+    trk: np.ndarray
+    """(B, K) observer's track [rad], for its own frame."""
+
+
+def relative(state: TrafficState, k: int) -> Relative:
+    """:class:`Relative` of a (B, N) state for observers ``0..k-1``, on the local flat earth that
+    detection uses for a pair (equirectangular at the pair's mean latitude)."""
+    lat, lon = state.lat, state.lon
+    dlon = np.mod(lon[:, None, :] - lon[:, :k, None] + np.pi, 2 * np.pi) - np.pi
+    dx = EARTH_RADIUS_M * dlon * np.cos(0.5 * (lat[:, None, :] + lat[:, :k, None]))
+    dy = EARTH_RADIUS_M * (lat[:, None, :] - lat[:, :k, None])
+    vx, vy = state.gs * np.sin(state.trk), state.gs * np.cos(state.trk)
+    n = state.shape[1]
+    valid = state.active[:, None, :] & state.active[:, :k, None] & ~np.eye(k, n, dtype=bool)[None]
+    return Relative(dx, dy, vx[:, None, :] - vx[:, :k, None], vy[:, None, :] - vy[:, :k, None],
+                    state.alt[:, None, :] - state.alt[:, :k, None], valid, state.trk[:, :k])
 
 
 def _where_rows(rows: np.ndarray, a: TrafficState, b: TrafficState) -> TrafficState:

@@ -1,12 +1,17 @@
-"""Observation features shared by the environments (vectorised over (B, N))."""
+"""Observation features shared by the environments (vectorised over (B, K observers, N))."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from skysep.conflicts.detection import Conflicts
+from skysep.envs.core import Relative
 
 NEIGHBOUR_FEATURES = ("right", "ahead", "v_right", "v_ahead", "in_conflict", "tcpa", "dcpa", "mask")
+"""Per-neighbour features of the horizontal (UAV) layout."""
+NEIGHBOUR_FEATURES_3D = ("right", "ahead", "v_right", "v_ahead", "dalt", "in_conflict", "tcpa", "dcpa", "t_in",
+                         "mask")
+"""Per-neighbour features with altitude and time to LoS (en-route layout)."""
 
 
 def pair_matrix(conflicts: Conflicts, shape: tuple[int, int], values: np.ndarray, fill: float) -> np.ndarray:
@@ -18,39 +23,37 @@ def pair_matrix(conflicts: Conflicts, shape: tuple[int, int], values: np.ndarray
     return m
 
 
-def neighbour_features(x, y, trk, gs, active, conflicts: Conflicts, k: int, range_m: float, speed_ms: float,
-                       lookahead_s: float, rpz_m: float, candidates: np.ndarray | None = None) -> np.ndarray:
-    """(B, N, 8k) features of each aircraft's ``k`` nearest other active aircraft, in [-1, 1].
+def neighbour_features(rel: Relative, conflicts: Conflicts, k: int, range_m: float, speed_ms: float,
+                       lookahead_s: float, rpz_m: float, candidates: np.ndarray | None = None,
+                       alt_range_m: float | None = None) -> np.ndarray:
+    """(B, K, F k) features of each observer's ``k`` nearest other active aircraft, in [-1, 1].
 
-    Per neighbour (nearest first): position right of and ahead of the aircraft / ``range_m``,
-    relative velocity in the same frame / ``speed_ms``, in-conflict flag, t_cpa / look-ahead and
-    d_cpa / R of the pair (0 and 1 when not in conflict), and a mask (1 = a real neighbour);
-    missing neighbours are all zeros. ``candidates`` (N,) bool limits the neighbours to a subset.
+    Per neighbour (nearest first), :data:`NEIGHBOUR_FEATURES`: position right of and ahead of the
+    observer / ``range_m``, relative velocity in the same frame / ``speed_ms``, in-conflict flag,
+    t_cpa / look-ahead and d_cpa / R of the pair (0 and 1 when not in conflict), and a mask (1 = a
+    real neighbour); missing neighbours are all zeros. With ``alt_range_m``,
+    :data:`NEIGHBOUR_FEATURES_3D`: also the altitude difference / ``alt_range_m`` and t_in (start of
+    the predicted LoS, 0 if already in it) / look-ahead (1 when not in conflict). ``candidates``
+    (N,) bool limits the neighbours to a subset of the slots. Features are clipped to [-1, 1].
     """
-    B, n = x.shape
-    dx = x[:, None, :] - x[:, :, None]  # (B, i, j): j relative to i
-    dy = y[:, None, :] - y[:, :, None]
-    vx, vy = gs * np.sin(trk), gs * np.cos(trk)
-    dvx = vx[:, None, :] - vx[:, :, None]
-    dvy = vy[:, None, :] - vy[:, :, None]
-    s, c = np.sin(trk)[:, :, None], np.cos(trk)[:, :, None]
-    valid = active[:, None, :] & active[:, :, None] & ~np.eye(n, dtype=bool)[None]
-    if candidates is not None:
-        valid &= candidates[None, None, :]
-    dist = np.where(valid, np.hypot(dx, dy), np.inf)
+    B, K, n = rel.dx.shape
+    valid = rel.valid if candidates is None else rel.valid & candidates[None, None, :]
+    dist = np.where(valid, np.hypot(rel.dx, rel.dy), np.inf)
     kk = min(k, n - 1)
     order = np.argsort(dist, axis=2, kind="stable")[:, :, :kk]
     take = lambda a: np.take_along_axis(a, order, axis=2)  # noqa: E731
     ok = np.isfinite(take(dist))
-    in_conf = pair_matrix(conflicts, (B, n), 1.0, 0.0)
-    tcpa = pair_matrix(conflicts, (B, n), conflicts.tcpa / lookahead_s, 0.0)
-    dcpa = pair_matrix(conflicts, (B, n), conflicts.dcpa / rpz_m, 1.0)
-    feats = np.stack([
-        take(dx * c - dy * s) / range_m, take(dx * s + dy * c) / range_m,
-        take(dvx * c - dvy * s) / speed_ms, take(dvx * s + dvy * c) / speed_ms,
-        take(in_conf), take(tcpa), take(dcpa), ok.astype(np.float64),
-    ], axis=-1)
-    feats = np.where(ok[..., None], np.clip(feats, -1.0, 1.0), 0.0)
-    out = np.zeros((B, n, k, len(NEIGHBOUR_FEATURES)))
+    s, c = np.sin(rel.trk)[:, :, None], np.cos(rel.trk)[:, :, None]
+    pm = lambda v, fill: pair_matrix(conflicts, (B, n), v, fill)[:, :K]  # noqa: E731
+    cols = [take(rel.dx * c - rel.dy * s) / range_m, take(rel.dx * s + rel.dy * c) / range_m,
+            take(rel.dvx * c - rel.dvy * s) / speed_ms, take(rel.dvx * s + rel.dvy * c) / speed_ms]
+    if alt_range_m is not None:
+        cols.append(take(rel.dalt) / alt_range_m)
+    cols += [take(pm(1.0, 0.0)), take(pm(conflicts.tcpa / lookahead_s, 0.0)), take(pm(conflicts.dcpa / rpz_m, 1.0))]
+    if alt_range_m is not None:
+        cols.append(take(pm(np.maximum(conflicts.t_in, 0.0) / lookahead_s, 1.0)))
+    cols.append(ok.astype(np.float64))
+    feats = np.where(ok[..., None], np.clip(np.stack(cols, axis=-1), -1.0, 1.0), 0.0)
+    out = np.zeros((B, K, k, len(cols)))
     out[:, :, :kk] = feats
-    return out.reshape(B, n, k * len(NEIGHBOUR_FEATURES))
+    return out.reshape(B, K, k * len(cols))

@@ -40,7 +40,7 @@ import numpy as np
 
 from skysep.conflicts.minima import SeparationMinima
 from skysep.envs import rewards
-from skysep.envs.core import BatchedCore, CoreConfig, ScenarioPool
+from skysep.envs.core import BatchedCore, CoreConfig, ScenarioPool, relative
 from skysep.envs.observations import neighbour_features
 from skysep.traffic.kinematics import Commands
 from skysep.units import DEG, KT
@@ -179,7 +179,7 @@ class UavCompoundVec:
         own = np.clip(own, 0.0, 1.0)
         if cfg.obs == "report":
             return own.astype(np.float32)
-        nb = neighbour_features(x, y, s.trk, s.gs, s.active, self._conf, cfg.k_nearest, r, 2 * SPEED_NORM_KT * KT,
+        nb = neighbour_features(relative(s, self.n_agents), self._conf, cfg.k_nearest, r, 2 * SPEED_NORM_KT * KT,
                                 cfg.minima.lookahead_s, cfg.minima.horizontal_m)
         return np.concatenate([own, nb], axis=-1).astype(np.float32)
 
@@ -198,9 +198,7 @@ class UavCompoundVec:
         return self._observe(), {"adjacency": self.adjacency(), "scenario": self.core.scenario.copy()}
 
     def _refresh_conflicts(self):
-        from skysep.conflicts.detection import detect
-
-        self._conf = detect(self.core.state, self.config.minima, method="brute")
+        self._conf = self.core.detect()
         self._adj = self._conf.adjacency(self.n_agents, self.num_envs)
 
     def decode(self, actions) -> Commands:
@@ -263,6 +261,7 @@ class UavCompoundVec:
                                  "severity": -cfg.w_severity * sev},
                 "heading_dev_deg": dev, "n_conflicts": n_conf, "los_events": adv.los_events, "los_s": adv.los_s,
                 "nmac_events": adv.nmac_events, "min_dist_m": adv.min_dist_m,
+                "los_pair_events": adv.los_pairs, "nmac_pair_events": adv.nmac_pairs,
                 "episode_los": self.ep_los.copy(), "episode_los_s": self.ep_los_s.copy(),
                 "episode_nmac": self.ep_nmac.copy(), "episode_return": self.ep_return.copy(),
                 "decisions": core.t_decisions.copy(), "scenario": core.scenario.copy()}
@@ -281,74 +280,35 @@ class UavCompoundVec:
 
 
 # -- PettingZoo face -----------------------------------------------------------------------------
-def _parallel_env_class():
+def parallel_env(config: UavCompoundConfig | None = None, scenarios=None, **overrides):
+    """``uav_compound_v0`` as a PettingZoo ``ParallelEnv`` (``overrides``: UavCompoundConfig fields).
+
+    Agents ``uav_0`` .. ``uav_{N-1}``; each agent's ``infos`` holds the adjacency C (N, N, with
+    self-loops), its reward terms and LoS/NMAC counts; ``state()`` is every observation then C."""
     from gymnasium import spaces
-    from pettingzoo import ParallelEnv
 
-    class UavCompoundEnv(ParallelEnv):
-        """PettingZoo ``ParallelEnv`` of :class:`UavCompoundVec` with B = 1 (same dynamics and rewards)."""
+    from skysep.envs.parallel import VecParallelEnv
 
+    class UavCompoundEnv(VecParallelEnv):
         metadata = {"name": "uav_compound_v0", "render_modes": [], "is_parallelizable": True}
 
-        def __init__(self, config: UavCompoundConfig | None = None, scenarios=None, **overrides):
-            cfg = config or UavCompoundConfig(**overrides)
-            self.vec = UavCompoundVec(1, cfg, scenarios, auto_reset=False)
-            self.config = cfg
-            self.possible_agents = [f"uav_{k}" for k in range(cfg.agents)]
-            self.agents = []
-            lo = np.zeros(cfg.obs_dim, np.float32)
-            lo[4:] = -1.0
-            self._obs_space = spaces.Box(lo, np.ones(cfg.obs_dim, np.float32), dtype=np.float32)
-            self._act_space = spaces.Discrete(cfg.n_actions)
-            n = cfg.agents
-            self.state_space = spaces.Box(np.concatenate([np.tile(lo, n), np.zeros(n * n, np.float32)]),
-                                          np.ones(n * cfg.obs_dim + n * n, np.float32), dtype=np.float32)
-            self._last = None
-
-        def observation_space(self, agent):
-            return self._obs_space
-
-        def action_space(self, agent):
-            return self._act_space
-
-        def _split(self, obs, extra):
-            return {a: obs[0, k] for k, a in enumerate(self.agents)}, {a: extra(k) for k, a in enumerate(self.agents)}
-
-        def reset(self, seed=None, options=None):
-            if seed is None:
-                seed = int(np.random.SeedSequence().entropy % (1 << 31))  # fresh episodes, as gymnasium
-            obs, info = self.vec.reset(seed)
-            self.agents = list(self.possible_agents)
-            adj = info["adjacency"][0]
-            self._last = (obs[0], adj)
-            return self._split(obs, lambda k: {"adjacency": adj})
-
-        def step(self, actions):
-            a = np.array([[actions[x] for x in self.agents]])
-            obs, rew, term, trunc, info = self.vec.step(a)
-            adj = info["adjacency"][0]
-            self._last = (obs[0], adj)
-
-            def agent_info(k):
-                return {"adjacency": adj, "reward_terms": {t: float(v[0, k]) for t, v in info["reward_terms"].items()},
-                        **{key: float(info[key][0, k]) for key in
-                           ("los_events", "los_s", "nmac_events", "episode_los", "episode_nmac", "min_dist_m")}}
-
-            o, i = self._split(obs, agent_info)
-            r = {x: float(rew[0, k]) for k, x in enumerate(self.agents)}
-            te = {x: bool(term[0]) for x in self.agents}
-            tr = {x: bool(trunc[0]) for x in self.agents}
-            if term[0] or trunc[0]:
-                self.agents = []
-            return o, r, te, tr, i
+        def _agent_info(self, info, k):
+            out = {"adjacency": info["adjacency"][0]}
+            if "reward_terms" in info:
+                out["reward_terms"] = {t: float(v[0, k]) for t, v in info["reward_terms"].items()}
+                out.update({key: float(info[key][0, k]) for key in
+                            ("los_events", "los_s", "nmac_events", "episode_los", "episode_nmac", "min_dist_m")})
+            return out
 
         def state(self):
-            obs, adj = self._last
-            return np.concatenate([obs.ravel(), adj.ravel()]).astype(np.float32)
+            return np.concatenate([self._obs[0].ravel(), self._info["adjacency"][0].ravel()]).astype(np.float32)
 
-    return UavCompoundEnv
-
-
-def parallel_env(config: UavCompoundConfig | None = None, scenarios=None, **overrides):
-    """``uav_compound_v0`` as a PettingZoo ``ParallelEnv`` (``overrides``: UavCompoundConfig fields)."""
-    return _parallel_env_class()(config, scenarios, **overrides)
+    cfg = config or UavCompoundConfig(**overrides)
+    n = cfg.agents
+    lo = np.zeros(cfg.obs_dim, np.float32)
+    lo[4:] = -1.0
+    obs_space = spaces.Box(lo, np.ones(cfg.obs_dim, np.float32), dtype=np.float32)
+    state_space = spaces.Box(np.concatenate([np.tile(lo, n), np.zeros(n * n, np.float32)]),
+                             np.ones(n * cfg.obs_dim + n * n, np.float32), dtype=np.float32)
+    return UavCompoundEnv(UavCompoundVec(1, cfg, scenarios, auto_reset=False), [f"uav_{k}" for k in range(n)],
+                          obs_space, spaces.Discrete(cfg.n_actions), state_space)

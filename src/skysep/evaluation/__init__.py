@@ -25,8 +25,8 @@ def rollout_episodes(vec, act: Callable[[np.ndarray, dict], np.ndarray], seed: i
     while not done.all():  # decisions; each is vectorised over the batch
         obs, rew, term, trunc, info = vec.step(act(obs, info))
         live = ~done
-        out["los"] += np.where(live, info["los_events"].sum(axis=1) / 2, 0.0)
-        out["nmac"] += np.where(live, info["nmac_events"].sum(axis=1) / 2, 0.0)
+        out["los"] += np.where(live, info["los_pair_events"], 0.0)
+        out["nmac"] += np.where(live, info["nmac_pair_events"], 0.0)
         out["los_s"] += np.where(live, info["los_s"].sum(axis=1), 0.0)
         out["return"] += np.where(live, rew.sum(axis=1), 0.0)
         out["decisions"] += live

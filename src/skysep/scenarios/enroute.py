@@ -9,7 +9,8 @@ in [0, 30, 45, 60, 90] deg (random side), CPA in [1, 2, 4] NM and time to LoS in
 (base, aircraft) gets a few distinct combinations drawn without replacement, ``count`` in all
 (about 1,000 by default). A combination whose intruder conflicts with the surrounding traffic
 is rejected and the next one drawn, so each scenario has exactly one conflict -- the report's
-"only one initial conflict" -- checked with the engine over a look-ahead that covers t_los.
+"only one initial conflict" -- checked with the engine over a look-ahead that covers t_los and
+the whole 20 min en-route episode (``clean_horizon_s``, 22 min).
 Angle 0 (same track) needs a speed difference: the intruder then flies faster or slower by
 10 kt up to the edge of its cruise envelope (the report's 40-80 kt overtake does not fit inside
 one type's cruise envelope at one level), the target's speed otherwise.
@@ -64,6 +65,10 @@ class EnrouteConfig:
     """Protected half height [ft]."""
     lookahead_s: float = 300.0
     """Detection look-ahead stored with the scenarios [s]."""
+    clean_horizon_s: float = 1320.0
+    """The intended pair must be the only conflict of the intruder over at least this horizon [s]
+    (flying straight): the 20 min of an en-route episode plus 2 min, so an episode starts with
+    exactly one conflict whatever its t_los (the env's look-ahead, :mod:`skysep.envs.enroute_pair`)."""
 
 
 def _minima(cfg: EnrouteConfig, lookahead_s: float | None = None) -> SeparationMinima:
@@ -176,7 +181,7 @@ def augment(bases: list[Scenario], cfg: EnrouteConfig | None = None, seed=None, 
                 intr = creconf(target, side * ang * DEG, cpa * NM, tl, cfg.rpz_nm * NM, intruder_gs=gs_i,
                                ids=[f"{keep_id}_X{made + 1}"])
                 scen_state = TrafficState.concat([target, intr, others])
-                c = detect(scen_state, _minima(cfg, max(cfg.lookahead_s, tl + 120.0)))
+                c = detect(scen_state, _minima(cfg, max(cfg.lookahead_s, tl + 120.0, cfg.clean_horizon_s)))
                 if not (len(c) == 1 and c.i[0] == 0 and c.j[0] == 1):
                     continue  # the intruder meets surrounding traffic too: draw another combination
                 made += 1

@@ -104,6 +104,13 @@ class TrafficState:
         return cls(**{f.name: np.concatenate([getattr(s, f.name) for s in states]) for f in fields(cls)})
 
     @classmethod
+    def concat_rows(cls, states: Sequence["TrafficState"]) -> "TrafficState":
+        """Join batched states of one width N along the batch axis."""
+        if not states or not all(s.batched for s in states) or len({s.n for s in states}) != 1:
+            raise ValueError("TrafficState.concat_rows takes batched (B, N) states of one N")
+        return cls(**{f.name: np.concatenate([getattr(s, f.name) for s in states]) for f in fields(cls)})
+
+    @classmethod
     def stack(cls, states: Sequence["TrafficState"]) -> "TrafficState":
         """Stack unbatched states into one batched state (B, N_max), padding with inactive slots."""
         if not states:

@@ -1,0 +1,642 @@
+r"""En-route conflict pair: two aircraft resolve their conflict among surrounding traffic with
+continuous heading and speed changes (MADDPG's environment, report §7).
+
+**Scenarios**: Algorithm 1 (:mod:`skysep.scenarios.enroute`), one per episode: slots 0 and 1 are
+the conflict pair (the target and the CRECONF intruder), the agents ``aircraft_0`` and
+``aircraft_1``; the surrounding traffic flies straight and level at constant speed. Generated on
+the fly (``pool_size`` scenarios with ``pool_seed``) or read from a ``scenarios.jsonl`` of
+``skysep generate enroute`` (``split="train"|"test"|"all"`` from its ``manifest.json``).
+Types, levels and nominal (optimal, the report's assumption) speeds come from the scenario.
+
+**Time**: a decision every ``decision_s`` = 15 s, kinematics and LoS/NMAC sampled every
+``substep_s`` = 5 s (a LoS that penetrates the 5 NM zone by less than about 85 m at a 500 m/s
+closure can fall between samples), at most ``max_decisions`` = 80 decisions (20 min).
+
+**Action** per agent, ``Box(-1, 1, (3,))`` (values outside are clipped): the heading change
+:math:`\alpha = \operatorname{atan2}(a_0, a_1)` clipped to ±``max_turn_deg`` = 45 deg, applied to the
+current track (no change: the aircraft keeps its great circle); the speed :math:`v_0 (1 + f)` with :math:`f` linear in :math:`a_2` from -6 % (at -1)
+to +3 % (at +1) of the nominal speed :math:`v_0` (so :math:`a_2 = 1/3` keeps it). The aircraft turns
+at g tan 25 deg / V and accelerates at 0.5 m/s² towards the commanded track and speed.
+
+**Observation** (``obs="report"``, 4 values in [0, 1]): the report's [lat, lon, hdg, spd] as
+north and east offset from the episode origin (aircraft_0's start) over ±``obs_range_nm``
+(200 NM), track / 360 deg and ground speed / ``speed_norm_kt`` (600 kt), clipped.
+``obs="rich"`` (default) appends, in [-1, 1]: the route state -- cross-track distance from the
+nominal great circle / ``xtrack_norm_nm`` (10 NM), track minus nominal track / 180 deg, speed
+change (v/v0 - 1) / 6 %, bearing to the exit point relative to the track / 180 deg, distance to
+the exit point / ``obs_range_nm`` -- then the other agent and the ``k_nearest`` (4) nearest
+surrounding aircraft (nearest first, padded with zeros and mask 0), each as
+:data:`~skysep.envs.observations.NEIGHBOUR_FEATURES_3D`: position right of / ahead of the agent
+/ ``neighbour_range_nm`` (60 NM), relative velocity in that frame / (2 x 600 kt), altitude
+difference / ``alt_range_ft`` (3000 ft), in-conflict flag, t_cpa / look-ahead, d_cpa / R,
+t_in / look-ahead (1 when not in conflict) and a mask. ``obs_dim`` = 4 + 5 + 10 (1 + k).
+
+**Conflicts**: state-based CPA detection (:func:`~skysep.conflicts.detection.detect`) of the
+pairs that involve an agent, R = 5 NM, H = 1000 ft, look-ahead ``lookahead_s`` = 1320 s (every
+Algorithm 1 t_los, up to 1200 s, is in view from the first decision).
+
+**Reward** per agent, each term in ``infos["reward_terms"]`` (all <= 0):
+
+* ``conflicts``: -``w_conflicts`` (1) per current conflict of the agent;
+* ``severity``: -``w_severity`` (1) sigma(d_cpa / R) of its most severe conflict, as the UAV env;
+* ``urgency``: -``w_urgency`` (1) (1 - t_in / look-ahead) of its earliest conflict (1 in LoS);
+* ``los``: -``w_los`` (5) x fraction of the interval spent in LoS;
+* ``track``: -``w_track`` (0.5) min(1, |cross-track| / 10 NM);
+* ``heading``: ``w_heading`` (0.25) rho(|track - nominal track|), the UAV env's -dev/90 (heavy
+  penalty 1 from 90 deg); the nominal track is the no-action great circle's course now;
+* ``speed``: -``w_speed`` (0.25) |v / v0 - 1| / 6 %;
+* ``fuel``: -``w_fuel`` (1) extra fuel / nominal fuel of the interval: OpenAP's
+  ``FuelFlow.enroute`` of the type (mass ``mass_fraction`` = 0.8 MTOW, level, TAS = ground
+  speed) at the flown speed over the interval, minus the nominal fuel for the progress made towards
+  the exit point, ff(v0) x progress / v0 (0 when flying the nominal route; tabulated per agent);
+* ``new_conflicts``: -``w_new_conflicts`` (5) per conflict with a surrounding aircraft that the
+  no-action case (everyone straight from the episode start) does not have now;
+* ``complexity``: -``w_complexity`` (0.5) x the increase of the agent's strength (sum of its
+  interdependency weights, :func:`skysep.complexity.graph.pair_weights` with the default 5/30 NM,
+  1000/3000 ft ramps) over its strength in the no-action case.
+
+**Episode**: after each decision where no agent has any predicted conflict within the
+look-ahead (``infos["clear"]``), the env checks that the resolution holds: it flies a copy of
+the traffic with both agents direct to their exit point (the nominal route's position at
+20 min) at nominal speed until they have turned back (at most ``flyout_max_s``, in 15 s steps;
+a step counts as a LoS when detection at its start predicts one before its end
+each step), then looks for any conflict of the settled traffic within the look-ahead.
+``terminated`` when that fly-out is clean: the agents hand back to their route. Otherwise the
+agents keep control (the deviation must be held longer). ``truncated`` after 80 decisions.
+``infos["solved"]`` = terminated with no LoS in the episode. ``infos`` also holds per agent
+the cross-track distance, heading and speed change, extra fuel, strength and its no-action
+value, LoS/NMAC counts and durations, the minimum separation, and the episode's totals; per row
+``los_pair_events``/``nmac_pair_events`` (each pair once).
+
+:class:`EnroutePairVec` is the batched face (B scenarios at once, auto-reset);
+:func:`parallel_env` (``enroute_pair_v0``) the PettingZoo ``ParallelEnv``, a B = 1 view of it.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from skysep import geo
+from skysep.complexity.graph import GraphThresholds, pair_weights
+from skysep.conflicts.minima import SeparationMinima
+from skysep.envs import rewards
+from skysep.envs.core import BatchedCore, CoreConfig, ScenarioPool, relative
+from skysep.envs.observations import NEIGHBOUR_FEATURES_3D, neighbour_features, pair_matrix
+from skysep.traffic.kinematics import Commands, step, turn_rate
+from skysep.traffic.state import TrafficState
+from skysep.units import DEG, FT, KT, NM
+
+N_AGENTS = 2
+ROUTE_FEATURES = ("cross_track", "track_change", "speed_change", "exit_bearing", "exit_distance")
+REWARD_TERMS = ("conflicts", "severity", "urgency", "los", "track", "heading", "speed", "fuel", "new_conflicts",
+                "complexity")
+
+
+@dataclass(frozen=True)
+class EnroutePairConfig:
+    """Configuration of the en-route pair environment (every field has a documented default)."""
+
+    obs: str = "rich"
+    """``report`` (4 values) or ``rich`` (route state, the other agent, the k nearest aircraft)."""
+    k_nearest: int = 4
+    """Surrounding aircraft in the ``rich`` observation."""
+    decision_s: float = 15.0
+    """Decision interval [s] (report: 15 s)."""
+    substep_s: float = 5.0
+    """Kinematics and LoS sampling step [s]; ``decision_s`` must be a multiple."""
+    max_decisions: int = 80
+    """Truncation [decisions] (report: 20 min)."""
+    max_turn_deg: float = 45.0
+    """Largest heading change per decision [deg] (report: 45)."""
+    speed_min_frac: float = -0.06
+    """Slowest commanded speed, fraction of nominal change (report: -6 %)."""
+    speed_max_frac: float = 0.03
+    """Fastest commanded speed, fraction of nominal change (report: +3 %)."""
+    rpz_nm: float = 5.0
+    """Protected radius [NM]."""
+    hpz_ft: float = 1000.0
+    """Protected half height [ft]."""
+    lookahead_s: float = 1320.0
+    """Conflict look-ahead [s]: covers every Algorithm 1 t_los (<= 1200 s) plus 2 min."""
+    w_conflicts: float = 1.0
+    w_severity: float = 1.0
+    w_urgency: float = 1.0
+    w_los: float = 5.0
+    w_track: float = 0.5
+    w_heading: float = 0.25
+    w_speed: float = 0.25
+    w_fuel: float = 1.0
+    w_new_conflicts: float = 5.0
+    w_complexity: float = 0.5
+    heavy_penalty: float = 1.0
+    """rho at and beyond 90 deg off the nominal track (the ``heading`` term)."""
+    xtrack_norm_nm: float = 10.0
+    """Cross-track distance of a full ``track`` penalty and of observation value 1 [NM]."""
+    obs_range_nm: float = 200.0
+    """Half width of the normalised own-position range and exit-distance scale [NM]."""
+    neighbour_range_nm: float = 60.0
+    """Relative-position scale of the neighbour features [NM]."""
+    alt_range_ft: float = 3000.0
+    """Altitude-difference scale of the neighbour features [ft]."""
+    speed_norm_kt: float = 600.0
+    """Ground-speed scale [kt] (relative velocities: twice this)."""
+    mass_fraction: float = 0.8
+    """Aircraft mass for the fuel flow, fraction of OpenAP's MTOW."""
+    flyout_max_s: float = 240.0
+    """Longest fly-out after termination before the settled check [s]."""
+    pool_size: int = 1000
+    """Scenarios generated (Algorithm 1 on synthetic bases) when no scenario file is given."""
+    pool_seed: int = 0
+    """Seed of the generated pool (the seed of ``reset`` picks episodes from it)."""
+    split: str = "all"
+    """Which scenarios of a ``skysep generate`` folder/file to use: ``train``, ``test`` or ``all``."""
+    thresholds: GraphThresholds = field(default_factory=GraphThresholds)
+    """Complexity ramps of the ``complexity`` term."""
+
+    def __post_init__(self) -> None:
+        if self.obs not in ("report", "rich"):
+            raise ValueError(f"EnroutePairConfig.obs must be 'report' or 'rich', got {self.obs!r}")
+        if self.split not in ("train", "test", "all"):
+            raise ValueError(f"EnroutePairConfig.split must be 'train', 'test' or 'all', got {self.split!r}")
+        for name in [f for f in self.__dataclass_fields__ if f.startswith("w_")] + ["heavy_penalty"]:
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"EnroutePairConfig.{name} must be a finite number >= 0, got {v!r}")
+        for name in ("decision_s", "substep_s", "rpz_nm", "hpz_ft", "lookahead_s", "xtrack_norm_nm", "obs_range_nm",
+                     "neighbour_range_nm", "alt_range_ft", "speed_norm_kt", "mass_fraction", "flyout_max_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"EnroutePairConfig.{name} must be a finite number > 0, got {v!r}")
+        if not 0 < self.max_turn_deg <= 180:
+            raise ValueError(f"EnroutePairConfig.max_turn_deg must be in (0, 180], got {self.max_turn_deg!r}")
+        if not -1 < self.speed_min_frac <= 0 <= self.speed_max_frac < 1 or self.speed_min_frac == self.speed_max_frac:
+            raise ValueError("EnroutePairConfig: need -1 < speed_min_frac <= 0 <= speed_max_frac < 1, not both 0; got "
+                             f"{self.speed_min_frac!r}, {self.speed_max_frac!r}")
+        for name in ("k_nearest", "max_decisions", "pool_size"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= 1):
+                raise ValueError(f"EnroutePairConfig.{name} must be an integer >= 1, got {v!r}")
+        CoreConfig(decision_s=self.decision_s, substep_s=self.substep_s)  # the multiple check
+
+    @property
+    def minima(self) -> SeparationMinima:
+        return SeparationMinima.enroute(horizontal_m=self.rpz_nm * NM, vertical_m=self.hpz_ft * FT,
+                                        lookahead_s=self.lookahead_s)
+
+    @property
+    def obs_dim(self) -> int:
+        if self.obs == "report":
+            return 4
+        return 4 + len(ROUTE_FEATURES) + len(NEIGHBOUR_FEATURES_3D) * (1 + self.k_nearest)
+
+    @property
+    def horizon_s(self) -> float:
+        return self.max_decisions * self.decision_s
+
+    @property
+    def a2_nominal(self) -> float:
+        """The speed output that keeps the nominal speed."""
+        return 2.0 * (0.0 - self.speed_min_frac) / (self.speed_max_frac - self.speed_min_frac) - 1.0
+
+
+# -- scenarios and fuel ---------------------------------------------------------------------------
+@functools.lru_cache(maxsize=8)
+def _generated(size: int, seed: int, rpz_nm: float, hpz_ft: float) -> tuple:
+    from skysep.scenarios.enroute import EnrouteConfig, augment, synthetic_bases
+
+    cfg = EnrouteConfig(count=size, n_base=max(1, min(100, math.ceil(size / 10))), rpz_nm=rpz_nm, hpz_ft=hpz_ft)
+    rng = np.random.default_rng(seed)
+    return tuple(augment(synthetic_bases(cfg, seed=rng), cfg, seed=rng))
+
+
+def load_scenarios(scenarios, split: str = "all") -> tuple[list, str]:
+    """Scenario list and a name for errors: a list, a ``scenarios.jsonl`` path or its folder; the
+    ``split`` from the folder's ``manifest.json``."""
+    if not isinstance(scenarios, (str, Path)):
+        return list(scenarios), "scenarios"
+    from skysep.scenarios.io import read_scenarios
+
+    path = Path(scenarios)
+    if path.is_dir():
+        path = path / "scenarios.jsonl"
+    scen = read_scenarios(path)
+    if split != "all":
+        import json
+
+        man = path.parent / "manifest.json"
+        try:
+            ids = set(json.loads(man.read_text(encoding="utf-8"))["split"][split])
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise ValueError(f"{man}: split={split!r} needs the manifest.json of `skysep generate` beside "
+                             f"{path.name} ({type(exc).__name__}: {exc})") from None
+        scen = [s for s in scen if s.id in ids]
+        if not scen:
+            raise ValueError(f"{path}: no scenario of the {split!r} split")
+    return scen, str(path)
+
+
+def enroute_pool(config: EnroutePairConfig, scenarios=None) -> ScenarioPool:
+    """The scenario pool: Algorithm 1 scenarios from ``scenarios`` (list, file or folder), else generated."""
+    if scenarios is None:
+        return ScenarioPool.from_scenarios(list(_generated(config.pool_size, config.pool_seed, config.rpz_nm,
+                                                           config.hpz_ft)), N_AGENTS, "generated en-route scenarios")
+    scen, where = load_scenarios(scenarios, config.split)
+    wrong = [s for s in scen if not s.generator.startswith("enroute")]
+    if wrong:
+        raise ValueError(f"{where}: scenario {wrong[0].id!r} is not an en-route scenario (generator "
+                         f"{wrong[0].generator!r}); expected enroute-algorithm1")
+    pool = ScenarioPool.from_scenarios(scen, N_AGENTS, where)
+    bad = np.flatnonzero(~np.isin(pool.state.type[:, :N_AGENTS], _known_types(tuple(np.unique(pool.state.type[:, :N_AGENTS])))))
+    if bad.size:
+        b = bad[0] // N_AGENTS
+        raise ValueError(f"{where}: scenario {pool.ids[b]!r}: aircraft type {pool.state.type[b, bad[0] % N_AGENTS]!r} "
+                         "of a conflict aircraft is not in OpenAP (needed for the fuel term)")
+    return pool
+
+
+def _known_types(types: tuple) -> list:
+    from skysep.traffic import performance
+
+    out = []
+    for t in types:
+        try:
+            performance.envelope(str(t))
+            out.append(t)
+        except ValueError:
+            pass
+    return out
+
+
+FUEL_GRID = np.linspace(0.90, 1.06, 33)
+"""Speed ratios v / v0 at which the fuel flow is tabulated (linear in between, clamped outside)."""
+
+
+@functools.lru_cache(maxsize=32)
+def _fuel_flow(aircraft_type: str):
+    from openap import FuelFlow, prop
+
+    return FuelFlow(aircraft_type), float(prop.aircraft(aircraft_type)["mtow"])
+
+
+def fuel_table(types: np.ndarray, alt_m: np.ndarray, gs0_ms: np.ndarray, mass_fraction: float) -> np.ndarray:
+    """(..., G) OpenAP ``FuelFlow.enroute`` [kg/s] of each aircraft at v0 x :data:`FUEL_GRID`, level,
+    TAS = ground speed, mass ``mass_fraction`` MTOW: one OpenAP call per type."""
+    types = np.asarray(types)
+    out = np.zeros(types.shape + FUEL_GRID.shape)
+    for t in np.unique(types):  # one vectorised OpenAP call per aircraft type
+        ff, mtow = _fuel_flow(str(t))
+        sel = types == t
+        tas = (gs0_ms[sel][:, None] * FUEL_GRID[None, :]) / KT
+        alt = np.broadcast_to((alt_m[sel] / FT)[:, None], tas.shape)
+        out[sel] = np.asarray(ff.enroute(mass=np.full(tas.shape, mass_fraction * mtow), tas=tas, alt=alt, vs=0.0),
+                              dtype=np.float64).reshape(tas.shape)
+    return out
+
+
+def interp_table(table: np.ndarray, ratio: np.ndarray) -> np.ndarray:
+    """Linear interpolation of ``table`` (..., G) over :data:`FUEL_GRID` at ``ratio`` (...), clamped."""
+    g = FUEL_GRID
+    u = np.clip((ratio - g[0]) / (g[1] - g[0]), 0.0, g.size - 1.0)
+    k = np.minimum(u.astype(np.int64), g.size - 2)
+    f = u - k
+    lo = np.take_along_axis(table, k[..., None], axis=-1)[..., 0]
+    hi = np.take_along_axis(table, k[..., None] + 1, axis=-1)[..., 0]
+    return lo + f * (hi - lo)
+
+
+# -- the batched env ------------------------------------------------------------------------------
+class EnroutePairVec:
+    """Batched en-route pair environment: ``num_envs`` scenarios at once, auto-reset.
+
+    ``reset(seed) -> (obs (B, 2, D), info)``; ``step(actions (B, 2, 3)) -> (obs, rewards (B, 2),
+    terminated (B,), truncated (B,), info)``. ``info`` holds (B, ...) arrays (see the module
+    docstring); for rows whose episode ended this step ``final_obs`` and the ``episode_*`` totals
+    before the row was reset. ``sequential=True`` plays the scenarios in order (evaluation).
+    """
+
+    n_agents = N_AGENTS
+
+    def __init__(self, num_envs: int = 1, config: EnroutePairConfig | None = None, scenarios=None,
+                 auto_reset: bool = True, sequential: bool = False):
+        self.config = cfg = config or EnroutePairConfig()
+        self.pool = enroute_pool(cfg, scenarios)
+        self.core = BatchedCore(self.pool, CoreConfig(minima=cfg.minima, decision_s=cfg.decision_s,
+                                                      substep_s=cfg.substep_s, max_decisions=cfg.max_decisions,
+                                                      clear_decisions=1, agent_pairs_only=True),
+                                num_envs, sequential)
+        self.num_envs = int(num_envs)
+        self.auto_reset = auto_reset
+        ps = self.pool.state
+        self._fuel_pool = fuel_table(ps.type[:, :N_AGENTS], ps.alt[:, :N_AGENTS], ps.gs[:, :N_AGENTS], cfg.mass_fraction)
+        self._conf = None
+
+    # -- per-episode route ------------------------------------------------------------------------
+    def _start_rows(self, rows: np.ndarray) -> None:
+        """Nominal route of the agents on ``rows``: start, track, speed, exit point, fuel table."""
+        cfg, s0 = self.config, self.core.state0
+        r = rows[:, None]
+        lat, lon, trk, gs = (getattr(s0, k)[:, :N_AGENTS] for k in ("lat", "lon", "trk", "gs"))
+        elat, elon = geo.destination(lat, lon, trk, gs * cfg.horizon_s)
+        if not hasattr(self, "start_lat"):
+            z = np.zeros((self.num_envs, N_AGENTS))
+            self.start_lat, self.start_lon, self.exit_lat, self.exit_lon = z.copy(), z.copy(), z.copy(), z.copy()
+            self.fuel = np.zeros((self.num_envs, N_AGENTS, FUEL_GRID.size))
+        self.start_lat, self.start_lon = np.where(r, lat, self.start_lat), np.where(r, lon, self.start_lon)
+        self.exit_lat, self.exit_lon = np.where(r, elat, self.exit_lat), np.where(r, elon, self.exit_lon)
+        self.fuel = np.where(r[..., None], self._fuel_pool[self.core.scenario], self.fuel)
+        z = np.zeros((self.num_envs, N_AGENTS))
+        for name in ("ep_return", "ep_los", "ep_los_s", "ep_nmac", "ep_fuel", "ep_new"):
+            setattr(self, name, np.where(r, 0.0, getattr(self, name, z)))
+        self.ep_min_dist = np.where(r, np.inf, getattr(self, "ep_min_dist", np.full_like(z, np.inf)))
+        self.ep_max_turn = np.where(r, 0.0, getattr(self, "ep_max_turn", z))
+        self.ep_los_pairs = np.where(rows, 0.0, getattr(self, "ep_los_pairs", np.zeros(self.num_envs)))
+
+    def _exit_distance(self, s: TrafficState) -> np.ndarray:
+        return geo.distance(s.lat[:, :N_AGENTS], s.lon[:, :N_AGENTS], self.exit_lat, self.exit_lon)
+
+    # -- observation --------------------------------------------------------------------------------
+    def _observe(self) -> np.ndarray:
+        cfg, core = self.config, self.core
+        s = core.state
+        x, y = core.local_xy()
+        r = cfg.obs_range_nm * NM
+        own = np.stack([0.5 + 0.5 * y / r, 0.5 + 0.5 * x / r, s.trk / (2 * math.pi), s.gs / (cfg.speed_norm_kt * KT)],
+                       axis=-1)[:, :N_AGENTS]
+        own = np.clip(own, 0.0, 1.0)
+        if cfg.obs == "report":
+            return own.astype(np.float32)
+        route = self._route_state(s)
+        rel = relative(s, N_AGENTS)
+        common = dict(range_m=cfg.neighbour_range_nm * NM, speed_ms=2 * cfg.speed_norm_kt * KT,
+                      lookahead_s=cfg.lookahead_s, rpz_m=cfg.rpz_nm * NM, alt_range_m=cfg.alt_range_ft * FT)
+        n = s.shape[1]
+        agents_only = np.arange(n) < N_AGENTS
+        other = neighbour_features(rel, self._conf, 1, candidates=agents_only, **common)
+        near = neighbour_features(rel, self._conf, cfg.k_nearest, candidates=~agents_only, **common)
+        return np.concatenate([own, route, other, near], axis=-1).astype(np.float32)
+
+    def _route_state(self, s: TrafficState) -> np.ndarray:
+        cfg, core = self.config, self.core
+        lat, lon, trk, gs = (getattr(s, k)[:, :N_AGENTS] for k in ("lat", "lon", "trk", "gs"))
+        xt = geo.cross_track(self.start_lat, self.start_lon, core.trk0[:, :N_AGENTS], lat, lon)
+        nominal_trk = _fly_straight(core.state0.select((slice(None), slice(0, N_AGENTS))), core.elapsed_s).trk
+        dtrk = np.mod(trk - nominal_trk + math.pi, 2 * math.pi) - math.pi
+        dv = gs / core.gs0[:, :N_AGENTS] - 1.0
+        brg = geo.bearing(lat, lon, self.exit_lat, self.exit_lon)
+        dbrg = np.mod(brg - trk + math.pi, 2 * math.pi) - math.pi
+        dist = self._exit_distance(s)
+        span = max(-cfg.speed_min_frac, cfg.speed_max_frac)
+        f = np.stack([xt / (cfg.xtrack_norm_nm * NM), dtrk / math.pi, dv / span, dbrg / math.pi,
+                      dist / (cfg.obs_range_nm * NM)], axis=-1)
+        return np.clip(f, -1.0, 1.0)
+
+    # -- actions ------------------------------------------------------------------------------------
+    def decode(self, actions) -> Commands:
+        """(B, 2, 3) actions in [-1, 1] -> target track and speed of the agents (others: straight)."""
+        cfg, core = self.config, self.core
+        a = np.asarray(actions, dtype=np.float64)
+        if a.size != self.num_envs * N_AGENTS * 3:
+            raise ValueError(f"actions must have shape ({self.num_envs}, {N_AGENTS}, 3), got {a.shape}")
+        a = a.reshape(self.num_envs, N_AGENTS, 3)
+        if not np.all(np.isfinite(a)):
+            raise ValueError("actions must be finite numbers in [-1, 1]")
+        a = np.clip(a, -1.0, 1.0)
+        turn = np.clip(np.arctan2(a[..., 0], a[..., 1]), -cfg.max_turn_deg * DEG, cfg.max_turn_deg * DEG)
+        frac = cfg.speed_min_frac + 0.5 * (a[..., 2] + 1.0) * (cfg.speed_max_frac - cfg.speed_min_frac)
+        s = core.state
+        n = s.shape[1]
+        trk = np.full((self.num_envs, n), np.nan)
+        gs = np.full((self.num_envs, n), np.nan)
+        # no turn: no track command, so the aircraft keeps flying its great circle (holding the
+        # current true track instead would curve it by the meridian convergence)
+        trk[:, :N_AGENTS] = np.where(turn == 0.0, np.nan, s.trk[:, :N_AGENTS] + turn)
+        gs[:, :N_AGENTS] = core.gs0[:, :N_AGENTS] * (1.0 + frac)
+        return Commands(trk=trk, gs=gs)
+
+    def actions_from_velocity(self, trk_target: np.ndarray, gs_target: np.ndarray) -> np.ndarray:
+        """(B, 2, 3) actions that ask for a wanted track and speed of the agents (clipped by the env)."""
+        cfg, core = self.config, self.core
+        turn = np.mod(trk_target - core.state.trk[:, :N_AGENTS] + math.pi, 2 * math.pi) - math.pi
+        frac = gs_target / core.gs0[:, :N_AGENTS] - 1.0
+        a2 = np.clip(2.0 * (frac - cfg.speed_min_frac) / (cfg.speed_max_frac - cfg.speed_min_frac) - 1.0, -1.0, 1.0)
+        return np.stack([np.sin(turn), np.cos(turn), a2], axis=-1)
+
+    def baseline_actions(self, name: str, rng: np.random.Generator | None = None) -> np.ndarray:
+        """(B, 2, 3) actions of a classical baseline: ``none`` (keep track and nominal speed),
+        ``random`` (uniform in the box) or ``mvp`` (:func:`skysep.conflicts.resolution.mvp_velocity`
+        on the agents' current conflicts, as a track and speed)."""
+        B = self.num_envs
+        if name == "none":
+            return np.broadcast_to(np.array([0.0, 1.0, self.config.a2_nominal]), (B, N_AGENTS, 3)).copy()
+        if name == "random":
+            return (rng or np.random.default_rng()).uniform(-1.0, 1.0, (B, N_AGENTS, 3))
+        if name == "mvp":
+            from skysep.conflicts.resolution import mvp_velocity
+
+            s = self.core.state
+            x, y = self.core.local_xy()
+            vx, vy = mvp_velocity(x, y, s.gs * np.sin(s.trk), s.gs * np.cos(s.trk), self._conf, self.config.rpz_nm * NM)
+            vx, vy = vx[:, :N_AGENTS], vy[:, :N_AGENTS]
+            return self.actions_from_velocity(np.arctan2(vx, vy), np.hypot(vx, vy))
+        raise ValueError(f"unknown baseline {name!r}; expected none, random or mvp")
+
+    # -- API ------------------------------------------------------------------------------------------
+    def reset(self, seed: int | None = None):
+        self.core.reset(seed)
+        self._start_rows(np.ones(self.num_envs, bool))
+        self._conf = self.core.detect()
+        return self._observe(), {"scenario": self.core.scenario.copy()}
+
+    def _strength(self, s: TrafficState) -> np.ndarray:
+        """(B, 2) sum of each agent's interdependency weights with every other active aircraft."""
+        rel_d = geo.distance(s.lat[:, :N_AGENTS, None], s.lon[:, :N_AGENTS, None], s.lat[:, None, :], s.lon[:, None, :])
+        dv = s.alt[:, None, :] - s.alt[:, :N_AGENTS, None]
+        _, _, w = pair_weights(rel_d, dv, self.config.thresholds)
+        n = s.shape[1]
+        ok = s.active[:, None, :] & ~np.eye(N_AGENTS, n, dtype=bool)[None]
+        return np.where(ok, w, 0.0).sum(axis=2)
+
+    def _agent_conflicts(self, c, n: int) -> np.ndarray:
+        """(B, 2, N) bool: agent i in conflict with slot j."""
+        return pair_matrix(c, (self.num_envs, n), 1.0, 0.0)[:, :N_AGENTS] > 0
+
+    def step(self, actions):
+        cfg, core = self.config, self.core
+        B = self.num_envs
+        dist_before = self._exit_distance(core.state)
+        adv = core.advance(self.decode(actions))
+        self._conf = c = adv.conflicts
+        s = core.state
+        n = s.shape[1]
+        # the no-action case: everyone straight and level from the episode start, flown exactly
+        nominal = _fly_straight(core.state0, core.elapsed_s)
+        conf_now = self._agent_conflicts(c, n)
+        conf_nominal = self._agent_conflicts(core.detect(nominal), n)
+        surrounding = np.arange(n)[None, None, :] >= N_AGENTS
+        new_conf = (conf_now & ~conf_nominal & surrounding).sum(axis=2).astype(np.float64)
+        strength, strength0 = self._strength(s), self._strength(nominal)
+        # conflicts, severity, urgency
+        n_conf = conf_now.sum(axis=2).astype(np.float64)
+        sev = rewards.severity_term(rewards.most_severe_dcpa(c, s.shape), cfg.rpz_nm * NM)[:, :N_AGENTS]
+        first_in = np.full(B * n, np.inf)
+        np.minimum.at(first_in, c.batch * n + c.i, np.maximum(c.t_in, 0.0))
+        np.minimum.at(first_in, c.batch * n + c.j, np.maximum(c.t_in, 0.0))
+        first_in = first_in.reshape(B, n)[:, :N_AGENTS]
+        urg = np.where(np.isfinite(first_in), 1.0 - np.clip(first_in / cfg.lookahead_s, 0.0, 1.0), 0.0)
+        # deviation and fuel
+        lat, lon, trk, gs = (getattr(s, k)[:, :N_AGENTS] for k in ("lat", "lon", "trk", "gs"))
+        trk0, gs0 = core.trk0[:, :N_AGENTS], core.gs0[:, :N_AGENTS]
+        xt = geo.cross_track(self.start_lat, self.start_lon, trk0, lat, lon)
+        dev = rewards.heading_deviation_deg(trk, nominal.trk[:, :N_AGENTS])  # the route's course here
+        dv = gs / gs0 - 1.0
+        span = max(-cfg.speed_min_frac, cfg.speed_max_frac)
+        progress = dist_before - self._exit_distance(s)
+        ff = interp_table(self.fuel, gs / gs0)
+        ff0 = interp_table(self.fuel, np.ones_like(gs))
+        fuel_used = ff * cfg.decision_s  # speed changes within the interval are a few seconds: v at its end
+        extra = np.maximum(fuel_used - ff0 * progress / gs0, 0.0)
+        terms = {
+            "conflicts": -cfg.w_conflicts * n_conf,
+            "severity": -cfg.w_severity * sev,
+            "urgency": -cfg.w_urgency * urg,
+            "los": -cfg.w_los * adv.los_s[:, :N_AGENTS] / cfg.decision_s,
+            "track": -cfg.w_track * np.minimum(np.abs(xt) / (cfg.xtrack_norm_nm * NM), 1.0),
+            "heading": cfg.w_heading * rewards.heading_term(dev, cfg.heavy_penalty),
+            "speed": -cfg.w_speed * np.abs(dv) / span,
+            "fuel": -cfg.w_fuel * extra / (ff0 * cfg.decision_s),
+            "new_conflicts": -cfg.w_new_conflicts * new_conf,
+            "complexity": -cfg.w_complexity * np.maximum(strength - strength0, 0.0),
+        }
+        # episode end: clear over the look-ahead, and still clear once flown back to the route
+        clear = ~conf_now.any(axis=(1, 2))
+        terminated = clear.copy()
+        if clear.any():
+            terminated[clear] = ~self._flyout(np.flatnonzero(clear))
+        rew = sum(terms.values())
+        truncated = (core.t_decisions >= cfg.max_decisions) & ~terminated
+        self.ep_return += rew
+        self.ep_los_pairs += adv.los_pairs
+        self.ep_los += adv.los_events[:, :N_AGENTS]
+        self.ep_los_s += adv.los_s[:, :N_AGENTS]
+        self.ep_nmac += adv.nmac_events[:, :N_AGENTS]
+        self.ep_fuel += extra
+        self.ep_new += new_conf
+        self.ep_min_dist = np.minimum(self.ep_min_dist, adv.min_dist_m[:, :N_AGENTS])
+        self.ep_max_turn = np.maximum(self.ep_max_turn, dev)
+        info = {"reward_terms": terms, "n_conflicts": n_conf, "new_conflicts": new_conf,
+                "cross_track_m": xt, "heading_dev_deg": dev, "speed_change": dv, "extra_fuel_kg": extra,
+                "strength": strength, "strength_nominal": strength0,
+                "los_events": adv.los_events[:, :N_AGENTS], "los_s": adv.los_s[:, :N_AGENTS],
+                "nmac_events": adv.nmac_events[:, :N_AGENTS], "min_dist_m": adv.min_dist_m[:, :N_AGENTS],
+                "los_pair_events": adv.los_pairs, "nmac_pair_events": adv.nmac_pairs,
+                "clear": clear, "solved": terminated & (self.ep_los_pairs == 0), "decisions": core.t_decisions.copy(),
+                "scenario": core.scenario.copy(),
+                "episode_return": self.ep_return.copy(), "episode_los": self.ep_los.copy(),
+                "episode_los_s": self.ep_los_s.copy(), "episode_nmac": self.ep_nmac.copy(),
+                "episode_extra_fuel_kg": self.ep_fuel.copy(), "episode_new_conflicts": self.ep_new.copy(),
+                "episode_min_dist_m": self.ep_min_dist.copy(), "episode_max_heading_dev_deg": self.ep_max_turn.copy()}
+        obs = self._observe()
+        done = terminated | truncated
+        if self.auto_reset and done.any():
+            info["final_obs"] = obs
+            core.reset_rows(done)
+            self._start_rows(done)
+            self._conf = core.detect()
+            obs = self._observe()
+        return obs, rew.astype(np.float32), terminated, truncated, info
+
+    def _flyout(self, rows: np.ndarray) -> np.ndarray:
+        """For the rows that are clear: fly a copy with the agents direct to their exit point at
+        nominal speed until turned back and at speed (at most ``flyout_max_s``), in steps of
+        ``decision_s``; a step counts as a LoS when detection at its start predicts one before its
+        end (t_in < step: continuous in time, exact for straight flight), then look for any conflict
+        of the settled traffic within the look-ahead. True where one is found. Rows are sorted by
+        the time they need, so each step flies only the rows still turning."""
+        cfg, core = self.config, self.core
+        s = core.state.select(rows)
+        elat, elon = self.exit_lat[rows], self.exit_lon[rows]
+        gs0 = core.gs0[rows][:, :N_AGENTS]
+        a = slice(0, N_AGENTS)
+        brg = geo.bearing(s.lat[:, a], s.lon[:, a], elat, elon)
+        turn = np.abs(np.mod(brg - s.trk[:, a] + math.pi, 2 * math.pi) - math.pi)
+        need_s = turn / turn_rate(s.gs[:, a], core.config.limits.bank_angle_rad) + np.abs(s.gs[:, a] - gs0) / core.config.limits.accel_ms2
+        dt = cfg.decision_s
+        need = np.minimum(np.ceil(need_s.max(axis=1) / dt), math.ceil(cfg.flyout_max_s / dt))
+        order = np.argsort(-need, kind="stable")
+        s, elat, elon, gs0, need = s.select(order), elat[order], elon[order], gs0[order], need[order].astype(np.int64)
+        hit = np.zeros(rows.size, bool)
+        for k in range(int(need.max(initial=0))):  # sub-steps in time over the still-turning prefix of rows
+            m = int(np.count_nonzero(need > k))
+            p = s.select(slice(0, m))
+            trk = np.full(p.shape, np.nan)
+            gs = np.full(p.shape, np.nan)
+            trk[:, a] = geo.bearing(p.lat[:, a], p.lon[:, a], elat[:m], elon[:m])
+            gs[:, a] = gs0[:m]
+            c = _detect_agents(p, cfg.minima)
+            hit[c.batch[c.t_in < dt]] = True
+            p = step(p, Commands(trk=trk, gs=gs), dt, core.config.limits)
+            s = TrafficState.concat_rows([p, s.select(slice(m, None))]) if m < rows.size else p
+        c = _detect_agents(s, cfg.minima)
+        hit[c.batch] = True
+        out = np.zeros(rows.size, bool)
+        out[order] = hit
+        return out
+
+
+def _detect_agents(state: TrafficState, minima: SeparationMinima):
+    from skysep.conflicts.detection import detect
+
+    return detect(state, minima, method="brute", agents=N_AGENTS)
+
+
+def _fly_straight(state0: TrafficState, elapsed_s: np.ndarray) -> TrafficState:
+    """Every aircraft straight (great circle), level, at constant speed for ``elapsed_s`` (B,)
+    seconds from ``state0``: the no-action traffic, exact for the point-mass model."""
+    e = np.broadcast_to(np.asarray(elapsed_s, np.float64)[:, None], state0.shape)
+    lat, lon = geo.destination(state0.lat, state0.lon, state0.trk, state0.gs * e)
+    # the local track of a great circle turns as it goes: the bearing at the end of the arc
+    back = geo.bearing(lat, lon, state0.lat, state0.lon)
+    trk = np.where(state0.gs * e > 0, np.mod(back + math.pi, 2 * math.pi), state0.trk)
+    return state0.replace(lat=lat, lon=lon, trk=trk, alt=state0.alt + state0.vs * e)
+
+
+# -- PettingZoo face ------------------------------------------------------------------------------
+def parallel_env(config: EnroutePairConfig | None = None, scenarios=None, **overrides):
+    """``enroute_pair_v0`` as a PettingZoo ``ParallelEnv`` (``overrides``: EnroutePairConfig fields).
+
+    Agents ``aircraft_0`` (the target) and ``aircraft_1`` (the intruder); ``state()`` is both
+    observations concatenated (the input of MADDPG's centralised critic)."""
+    from gymnasium import spaces
+
+    from skysep.envs.parallel import VecParallelEnv
+
+    class EnroutePairEnv(VecParallelEnv):
+        metadata = {"name": "enroute_pair_v0", "render_modes": [], "is_parallelizable": True}
+
+        def _actions_array(self, actions):
+            return np.stack([np.asarray(actions[a], dtype=np.float64).reshape(3) for a in self.possible_agents])[None]
+
+        def _agent_info(self, info, k):
+            if "reward_terms" not in info:
+                return {"scenario": int(info["scenario"][0])}
+            out = {"reward_terms": {t: float(v[0, k]) for t, v in info["reward_terms"].items()},
+                   "clear": bool(info["clear"][0]), "solved": bool(info["solved"][0])}
+            out.update({key: float(info[key][0, k]) for key in (
+                "n_conflicts", "new_conflicts", "cross_track_m", "heading_dev_deg", "speed_change", "extra_fuel_kg",
+                "strength", "strength_nominal", "los_events", "los_s", "nmac_events", "min_dist_m",
+                "episode_los", "episode_nmac")})
+            return out
+
+    cfg = config or EnroutePairConfig(**overrides)
+    lo = np.full(cfg.obs_dim, -1.0, np.float32)
+    lo[:4] = 0.0
+    obs_space = spaces.Box(lo, np.ones(cfg.obs_dim, np.float32), dtype=np.float32)
+    act_space = spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
+    state_space = spaces.Box(np.tile(lo, N_AGENTS), np.ones(N_AGENTS * cfg.obs_dim, np.float32), dtype=np.float32)
+    return EnroutePairEnv(EnroutePairVec(1, cfg, scenarios, auto_reset=False), [f"aircraft_{k}" for k in range(N_AGENTS)],
+                          obs_space, act_space, state_space)

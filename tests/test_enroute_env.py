@@ -1,0 +1,253 @@
+"""The en-route pair environment (enroute_pair_v0): conformance, one core for both faces,
+actions through the kinematics, the no-action case, fuel against OpenAP, episode semantics."""
+
+import math
+
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test, parallel_seed_test
+
+from skysep import geo
+from skysep.envs.enroute_pair import (FUEL_GRID, EnroutePairConfig, EnroutePairVec, _fly_straight, fuel_table,
+                                      interp_table, parallel_env)
+from skysep.traffic.kinematics import step
+from skysep.units import DEG, FT, KT, NM
+
+SMALL = dict(pool_size=40)
+
+
+@pytest.mark.parametrize("variant", [dict(), dict(obs="report"), dict(k_nearest=1), dict(w_fuel=0.0, w_complexity=2.0),
+                                     dict(decision_s=10.0, substep_s=2.0, max_decisions=20)])
+def test_pettingzoo_conformance(variant):
+    parallel_api_test(parallel_env(**SMALL, **variant), num_cycles=40)
+
+
+def test_pettingzoo_seed_test():
+    parallel_seed_test(lambda: parallel_env(**SMALL))
+
+
+def test_constructs_with_no_arguments():
+    env = parallel_env()
+    obs, infos = env.reset(seed=1)
+    assert set(obs) == {"aircraft_0", "aircraft_1"}
+    assert obs["aircraft_0"].shape == (4 + 5 + 10 * 5,) == env.observation_space("aircraft_0").shape
+    assert env.action_space("aircraft_1").shape == (3,)
+    assert env.state().shape == env.state_space.shape
+
+
+def test_batched_core_and_pettingzoo_agree_exactly():
+    cfg = EnroutePairConfig(**SMALL)
+    vec = EnroutePairVec(3, cfg, auto_reset=False)
+    env = parallel_env(cfg)
+    ov, _ = vec.reset(seed=7)
+    op, _ = env.reset(seed=7)
+    rng = np.random.default_rng(1)
+    for _ in range(15):
+        np.testing.assert_array_equal(np.stack([op[a] for a in env.possible_agents]), ov[0])
+        a = rng.uniform(-1, 1, (3, 2, 3))
+        ov, rv, tv, trv, iv = vec.step(a)
+        op, rp, tp, trp, ip = env.step({x: a[0, k] for k, x in enumerate(env.possible_agents)})
+        assert [rp[x] for x in env.possible_agents] == rv[0].tolist()
+        for term, v in iv["reward_terms"].items():
+            assert ip["aircraft_1"]["reward_terms"][term] == v[0, 1]
+        assert tp["aircraft_0"] == tv[0] and trp["aircraft_0"] == trv[0]
+        if tv[0] or trv[0]:
+            break
+
+
+def test_episodes_do_not_depend_on_batch_size():
+    cfg = EnroutePairConfig(**SMALL)
+    a, b = EnroutePairVec(1, cfg), EnroutePairVec(5, cfg)
+    oa, _ = a.reset(seed=4)
+    ob, _ = b.reset(seed=4)
+    rng = np.random.default_rng(2)
+    for _ in range(30):
+        act = rng.uniform(-1, 1, (5, 2, 3))
+        oa, ra, *_ = a.step(act[:1])
+        ob, rb, *_ = b.step(act)
+        np.testing.assert_array_equal(oa[0], ob[0])
+        np.testing.assert_array_equal(ra[0], rb[0])
+
+
+def _one_decision(vec, actions):
+    vec.reset(seed=0)
+    s0 = vec.core.state
+    vec.step(actions)
+    return s0, vec.core.state
+
+
+def test_heading_action_turns_at_the_bank_angle_rate_and_is_clipped():
+    cfg = EnroutePairConfig(**SMALL)
+    vec = EnroutePairVec(2, cfg, auto_reset=False)
+    nominal = cfg.a2_nominal
+    # row actions: agent 0 asks +30 deg, agent 1 asks 180 deg (clipped to +45); both keep speed
+    act = np.array([[math.sin(30 * DEG), math.cos(30 * DEG), nominal], [0.0, -1.0, nominal]])[None].repeat(2, 0)
+    s0, s1 = _one_decision(vec, act)
+    gs = s0.gs[:, :2]
+    omega = 9.80665 * math.tan(25 * DEG) / gs  # rad/s, independent of the kinematics module
+    want = np.minimum(np.array([30.0, 45.0]) * DEG, omega * 15.0)
+    turned = np.mod(s1.trk[:, :2] - s0.trk[:, :2] + math.pi, 2 * math.pi) - math.pi
+    # plus the course drift of a great circle (meridian convergence): dlon sin(mean lat)
+    drift = (s1.lon[:, :2] - s0.lon[:, :2]) * np.sin(0.5 * (s1.lat[:, :2] + s0.lat[:, :2]))
+    np.testing.assert_allclose(turned, want + drift, atol=1e-4 * DEG)
+    # surrounding traffic is not commanded: it keeps its (great-circle) course and speed
+    np.testing.assert_allclose(s1.gs[:, 2:][s0.active[:, 2:]], s0.gs[:, 2:][s0.active[:, 2:]])
+
+
+@pytest.mark.parametrize("a2, frac", [(-1.0, -0.06), (1.0, 0.03), (1 / 3, 0.0), (-0.2, -0.06 + 0.4 * 0.09)])
+def test_speed_action_maps_linearly_to_minus6_plus3_percent(a2, frac):
+    cfg = EnroutePairConfig(**SMALL, decision_s=60.0, substep_s=5.0)  # long enough to reach the speed
+    vec = EnroutePairVec(1, cfg, auto_reset=False)
+    s0, s1 = _one_decision(vec, np.array([[[0.0, 1.0, a2]] * 2]))
+    np.testing.assert_allclose(s1.gs[0, :2], s0.gs[0, :2] * (1 + frac), rtol=1e-12, atol=1e-9)
+
+
+def test_no_action_costs_nothing_but_the_conflict():
+    cfg = EnroutePairConfig(**SMALL)
+    vec = EnroutePairVec(8, cfg, auto_reset=False)
+    vec.reset(seed=3)
+    for _ in range(6):
+        _, _, _, _, info = vec.step(vec.baseline_actions("none"))
+        t = info["reward_terms"]
+        for term in ("track", "heading", "speed", "new_conflicts", "complexity"):
+            np.testing.assert_allclose(t[term], 0.0, atol=1e-6, err_msg=term)
+        np.testing.assert_allclose(t["fuel"], 0.0, atol=1e-6)
+        np.testing.assert_allclose(info["strength"], info["strength_nominal"], atol=1e-9)
+        np.testing.assert_allclose(info["cross_track_m"], 0.0, atol=1e-3)
+        assert (info["n_conflicts"] >= 1).all()  # nobody resolves: the pair stays in conflict
+
+
+def test_fly_straight_equals_stepping_the_kinematics():
+    vec = EnroutePairVec(4, EnroutePairConfig(**SMALL), auto_reset=False)
+    vec.reset(seed=5)
+    s0 = vec.core.state
+    s = s0
+    for _ in range(48):  # 4 min in 5 s steps, no commands
+        s = step(s, None, 5.0)
+    f = _fly_straight(s0, np.full(4, 240.0))
+    act = s0.active
+    d = geo.distance(s.lat, s.lon, f.lat, f.lon)
+    assert d[act].max() < 1e-3
+    np.testing.assert_allclose(np.cos(s.trk[act] - f.trk[act]), 1.0, atol=1e-12)
+
+
+def test_fuel_table_matches_openap_at_any_speed():
+    from openap import FuelFlow, prop
+
+    types = np.array(["A320", "A333", "A320"])
+    alt = np.array([33000.0, 38000.0, 25000.0]) * FT
+    gs0 = np.array([450.0, 470.0, 420.0]) * KT
+    table = fuel_table(types, alt, gs0, 0.8)
+    ratio = np.array([0.943, 1.0, 1.027])
+    got = interp_table(table, ratio)
+    for k, t in enumerate(types):
+        ff = FuelFlow(t).enroute(mass=0.8 * prop.aircraft(t)["mtow"], tas=gs0[k] * ratio[k] / KT, alt=alt[k] / FT, vs=0)
+        assert got[k] == pytest.approx(float(ff), rel=2e-4)
+    assert (np.diff(table, axis=1) > 0).all()  # faster burns more per second at cruise
+    assert interp_table(table, np.full(3, 0.5)).tolist() == table[:, 0].tolist()  # clamped below the grid
+    assert FUEL_GRID[0] < 0.94 and FUEL_GRID[-1] > 1.03
+
+
+def test_a_detour_costs_fuel_and_a_speed_change_costs_speed():
+    cfg = EnroutePairConfig(**SMALL)
+    vec = EnroutePairVec(4, cfg, auto_reset=False)
+    vec.reset(seed=1)
+    turn = [math.sin(45 * DEG), math.cos(45 * DEG), cfg.a2_nominal]
+    for _ in range(3):
+        _, _, _, _, info = vec.step(np.array([[turn, [0.0, 1.0, 1.0]]] * 4))
+    assert (info["extra_fuel_kg"][:, 0] > 0).all() and (info["reward_terms"]["fuel"][:, 0] < 0).all()
+    assert (info["extra_fuel_kg"] >= 0).all()
+    np.testing.assert_allclose(info["speed_change"][:, 1], 0.03, rtol=1e-9)
+    np.testing.assert_allclose(info["reward_terms"]["speed"][:, 1], -cfg.w_speed * 0.03 / 0.06, rtol=1e-9)
+    assert (info["reward_terms"]["track"][:, 0] < 0).all() and (info["heading_dev_deg"][:, 0] > 10).all()
+
+
+def test_cross_track_sign_and_size():
+    lat, lon = 50 * DEG, 5 * DEG
+    for course in (0.0, 40 * DEG, 250 * DEG):
+        p_lat, p_lon = geo.destination(lat, lon, course + 90 * DEG, 10 * NM)  # 10 NM to the right
+        assert geo.cross_track(lat, lon, course, p_lat, p_lon) == pytest.approx(10 * NM, rel=1e-6)
+        q_lat, q_lon = geo.destination(lat, lon, course, 100 * NM)  # on the course
+        assert abs(geo.cross_track(lat, lon, course, q_lat, q_lon)) < 1e-6
+        l_lat, l_lon = geo.destination(lat, lon, course - 90 * DEG, 3 * NM)
+        assert geo.cross_track(lat, lon, course, l_lat, l_lon) == pytest.approx(-3 * NM, rel=1e-6)
+
+
+def test_terminated_means_clear_and_solved_means_no_los():
+    cfg = EnroutePairConfig(**SMALL)
+    vec = EnroutePairVec(40, cfg, auto_reset=False, sequential=True)
+    vec.reset(seed=0)
+    done = np.zeros(40, bool)
+    ep_los = np.zeros(40)
+    seen_term = 0
+    for _ in range(cfg.max_decisions):
+        _, _, term, trunc, info = vec.step(vec.baseline_actions("mvp"))
+        live = ~done
+        ep_los += np.where(live, info["los_pair_events"], 0)
+        new_term = term & live
+        if new_term.any():
+            c = vec.core.detect()
+            assert not np.isin(c.batch, np.flatnonzero(new_term)).any()  # no agent conflict left
+            np.testing.assert_array_equal(info["solved"][new_term], ep_los[new_term] == 0)
+            seen_term += new_term.sum()
+        done |= term | trunc
+        if done.all():
+            break
+    assert seen_term >= 10
+
+
+def test_mvp_beats_no_action_on_los():
+    cfg = EnroutePairConfig(**SMALL)
+    from skysep.evaluation import rollout_episodes
+
+    res = {}
+    for name in ("none", "mvp"):
+        vec = EnroutePairVec(40, cfg, auto_reset=False, sequential=True)
+        res[name] = rollout_episodes(vec, lambda o, i, v=vec, n=name: v.baseline_actions(n), seed=0)
+    assert res["none"]["los"].mean() > 0.6  # t_los <= 1200 s: most unmitigated pairs lose separation
+    assert res["mvp"]["los"].mean() < 0.5 * res["none"]["los"].mean()
+    assert res["mvp"]["solved"].mean() > res["none"]["solved"].mean() + 0.3
+
+
+@pytest.mark.parametrize("bad, match", [
+    (dict(obs="full"), "obs"), (dict(w_fuel=-1.0), "w_fuel"), (dict(w_los=float("nan")), "w_los"),
+    (dict(max_turn_deg=0.0), "max_turn_deg"), (dict(speed_min_frac=0.02), "speed_min_frac"),
+    (dict(decision_s=15.0, substep_s=4.0), "multiple"), (dict(k_nearest=0), "k_nearest"),
+    (dict(split="val"), "split"), (dict(pool_size=0), "pool_size")])
+def test_bad_config_names_the_field(bad, match):
+    with pytest.raises(ValueError, match=match):
+        EnroutePairConfig(**bad)
+
+
+def test_scenario_sources_and_their_errors(tmp_path):
+    from skysep.scenarios.generate import generate_set
+    from skysep.scenarios.io import read_scenarios
+
+    man = generate_set("enroute", tmp_path / "er", count=30, agents=2, seed=3)
+    test_ids = set(man["split"]["test"])
+    vec = EnroutePairVec(len(test_ids), EnroutePairConfig(split="test"), scenarios=tmp_path / "er",
+                         auto_reset=False, sequential=True)
+    assert set(vec.pool.ids) == test_ids
+    with pytest.raises(ValueError, match="manifest.json"):
+        scen = tmp_path / "only.jsonl"
+        scen.write_bytes((tmp_path / "er" / "scenarios.jsonl").read_bytes())
+        EnroutePairVec(1, EnroutePairConfig(split="train"), scenarios=scen)
+    generate_set("uav", tmp_path / "u", count=5, agents=3, seed=1)
+    with pytest.raises(ValueError, match="not an en-route scenario"):
+        EnroutePairVec(1, scenarios=tmp_path / "u" / "scenarios.jsonl")
+    with pytest.raises(ValueError, match="no scenarios"):
+        EnroutePairVec(1, scenarios=[])
+    assert len(read_scenarios(tmp_path / "er" / "scenarios.jsonl")) == 30
+
+
+def test_actions_out_of_range_are_clipped_and_nan_refused():
+    vec = EnroutePairVec(1, EnroutePairConfig(**SMALL), auto_reset=False)
+    vec.reset(seed=0)
+    a = vec.decode(np.array([[[5.0, 0.0, 9.0], [0.0, 1.0, -7.0]]]))
+    b = vec.decode(np.array([[[1.0, 0.0, 1.0], [0.0, 1.0, -1.0]]]))
+    np.testing.assert_array_equal(a.trk, b.trk)
+    np.testing.assert_array_equal(a.gs, b.gs)
+    with pytest.raises(ValueError, match="finite"):
+        vec.decode(np.full((1, 2, 3), np.nan))
+    with pytest.raises(ValueError, match="shape"):
+        vec.decode(np.zeros((1, 2, 2)))
