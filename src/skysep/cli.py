@@ -254,5 +254,58 @@ def demo(out, n, fly_s, seed):
     run_demo(DemoConfig(out=out, n_aircraft=n, fly_s=fly_s, seed=seed))
 
 
+@main.command()
+@click.argument("algo", type=click.Choice(["maddpg", "dgn"]))
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Run folder.")
+@click.option("--steps", type=click.IntRange(1, 10**9), default=None, help="Env-steps (scenario decisions) to train.  [default: 200000]")
+@click.option("--agents", type=click.IntRange(2, 64), default=None, help="UAVs per scenario (dgn).  [default: 3]")
+@click.option("--seed", type=SEED, default=None, help="Seed of the networks, exploration and episodes.  [default: 0]")
+@click.option("--num-envs", type=click.IntRange(1, 4096), default=None, help="Scenarios stepped at once.  [default: 32]")
+@click.option("--obs", type=click.Choice(["report", "rich"]), default=None, help="Observation variant.  [default: rich]")
+@click.option("--pool-size", type=click.IntRange(10, 10**6), default=None, help="Scenarios generated (80/20 split).  [default: 2000]")
+@click.option("--log-every", type=click.IntRange(1, 10**9), default=None, help="Env-steps per metrics row.  [default: 4000]")
+@click.option("--eval-every", type=click.IntRange(1, 10**9), default=None, help="Env-steps between evaluations.  [default: 20000]")
+@click.option("--checkpoint-every", type=click.IntRange(1, 10**9), default=None, help="Env-steps between checkpoints.  [default: 20000]")
+@click.option("--threads", type=click.IntRange(1, 256), default=None, help="torch threads.  [default: 1]")
+@click.option("--resume", is_flag=True, help="Continue the run in --out from its last checkpoint (its saved options).")
+@click.option("--init-from", type=click.Path(path_type=Path), default=None,
+              help="Start from another run's policy (curriculum: DGN on 3 agents, then 4).")
+@click.option("--no-progress", is_flag=True, help="No progress bar.")
+@_fail_cleanly
+def train(algo, out, steps, agents, seed, num_envs, obs, pool_size, log_every, eval_every, checkpoint_every, threads,
+          resume, init_from, no_progress):
+    """Train MADDPG on en-route pairs or DGN on multi-UAV compound conflicts; writes config.json,
+    metrics.csv, checkpoint.pt, policy.pt and summary.json to --out."""
+    import json
+
+    from skysep.training import TrainConfig, train as run_train
+
+    given = {k: v for k, v in dict(steps=steps, agents=agents, seed=seed, num_envs=num_envs, obs=obs, pool_size=pool_size,
+                                   log_every=log_every, eval_every=eval_every, checkpoint_every=checkpoint_every,
+                                   threads=threads).items() if v is not None}
+    if resume:
+        try:
+            saved = json.loads((out / "config.json").read_text(encoding="utf-8"))["train"]
+        except (OSError, ValueError, KeyError) as exc:
+            raise InputError(f"{out}/config.json: cannot resume ({type(exc).__name__}: {exc})") from None
+        if saved.get("algo") != algo:
+            raise InputError(f"{out}: holds a {saved.get('algo')!r} run, not {algo!r}")
+        clash = {k: v for k, v in given.items() if saved.get(k) != v}
+        if clash:
+            raise InputError(f"--resume continues with the run's own options; {sorted(clash)} differ from {out}/config.json")
+        cfg = TrainConfig(**saved)
+    else:
+        cfg = TrainConfig(algo=algo, **given)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    summary = run_train(cfg, out, resume=resume, init_from=init_from, progress=not no_progress)
+    ev = summary["final_eval"]
+    click.echo(f"trained {algo} for {summary['env_steps']:,} env-steps ({summary['episodes']:,} episodes, "
+               f"{summary['updates']:,} updates) in {summary['wall_s_this_session']:.0f} s; held-out: "
+               f"LoS/episode {ev.get('eval_los', float('nan')):.3f}, NMAC/episode {ev.get('eval_nmac', float('nan')):.3f}, "
+               f"solved {100 * ev.get('eval_solved', float('nan')):.1f} %")
+    click.echo(f"wrote {out}/policy.pt (and metrics.csv, checkpoint.pt, config.json, summary.json)")
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

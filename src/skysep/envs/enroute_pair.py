@@ -86,6 +86,7 @@ from skysep.complexity.graph import GraphThresholds, pair_weights
 from skysep.conflicts.minima import SeparationMinima
 from skysep.envs import rewards
 from skysep.envs.core import BatchedCore, CoreConfig, ScenarioPool, relative
+from skysep.scenarios.io import load_scenario_set
 from skysep.envs.observations import NEIGHBOUR_FEATURES_3D, neighbour_features, pair_matrix
 from skysep.traffic.kinematics import Commands, step, turn_rate
 from skysep.traffic.state import TrafficState
@@ -206,7 +207,8 @@ class EnroutePairConfig:
 
 # -- scenarios and fuel ---------------------------------------------------------------------------
 @functools.lru_cache(maxsize=8)
-def _generated(size: int, seed: int, rpz_nm: float, hpz_ft: float) -> tuple:
+def generated_scenarios(size: int, seed: int, rpz_nm: float = 5.0, hpz_ft: float = 1000.0) -> tuple:
+    """``size`` Algorithm 1 scenarios on synthetic bases (one base per 10 scenarios, at most 100), cached."""
     from skysep.scenarios.enroute import EnrouteConfig, augment, synthetic_bases
 
     cfg = EnrouteConfig(count=size, n_base=max(1, min(100, math.ceil(size / 10))), rpz_nm=rpz_nm, hpz_ft=hpz_ft)
@@ -214,38 +216,12 @@ def _generated(size: int, seed: int, rpz_nm: float, hpz_ft: float) -> tuple:
     return tuple(augment(synthetic_bases(cfg, seed=rng), cfg, seed=rng))
 
 
-def load_scenarios(scenarios, split: str = "all") -> tuple[list, str]:
-    """Scenario list and a name for errors: a list, a ``scenarios.jsonl`` path or its folder; the
-    ``split`` from the folder's ``manifest.json``."""
-    if not isinstance(scenarios, (str, Path)):
-        return list(scenarios), "scenarios"
-    from skysep.scenarios.io import read_scenarios
-
-    path = Path(scenarios)
-    if path.is_dir():
-        path = path / "scenarios.jsonl"
-    scen = read_scenarios(path)
-    if split != "all":
-        import json
-
-        man = path.parent / "manifest.json"
-        try:
-            ids = set(json.loads(man.read_text(encoding="utf-8"))["split"][split])
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise ValueError(f"{man}: split={split!r} needs the manifest.json of `skysep generate` beside "
-                             f"{path.name} ({type(exc).__name__}: {exc})") from None
-        scen = [s for s in scen if s.id in ids]
-        if not scen:
-            raise ValueError(f"{path}: no scenario of the {split!r} split")
-    return scen, str(path)
-
-
 def enroute_pool(config: EnroutePairConfig, scenarios=None) -> ScenarioPool:
     """The scenario pool: Algorithm 1 scenarios from ``scenarios`` (list, file or folder), else generated."""
     if scenarios is None:
-        return ScenarioPool.from_scenarios(list(_generated(config.pool_size, config.pool_seed, config.rpz_nm,
+        return ScenarioPool.from_scenarios(list(generated_scenarios(config.pool_size, config.pool_seed, config.rpz_nm,
                                                            config.hpz_ft)), N_AGENTS, "generated en-route scenarios")
-    scen, where = load_scenarios(scenarios, config.split)
+    scen, where = load_scenario_set(scenarios, config.split)
     wrong = [s for s in scen if not s.generator.startswith("enroute")]
     if wrong:
         raise ValueError(f"{where}: scenario {wrong[0].id!r} is not an en-route scenario (generator "
@@ -355,6 +331,7 @@ class EnroutePairVec:
         self.ep_min_dist = np.where(r, np.inf, getattr(self, "ep_min_dist", np.full_like(z, np.inf)))
         self.ep_max_turn = np.where(r, 0.0, getattr(self, "ep_max_turn", z))
         self.ep_los_pairs = np.where(rows, 0.0, getattr(self, "ep_los_pairs", np.zeros(self.num_envs)))
+        self.ep_nmac_pairs = np.where(rows, 0.0, getattr(self, "ep_nmac_pairs", np.zeros(self.num_envs)))
 
     def _exit_distance(self, s: TrafficState) -> np.ndarray:
         return geo.distance(s.lat[:, :N_AGENTS], s.lon[:, :N_AGENTS], self.exit_lat, self.exit_lon)
@@ -521,6 +498,7 @@ class EnroutePairVec:
         truncated = (core.t_decisions >= cfg.max_decisions) & ~terminated
         self.ep_return += rew
         self.ep_los_pairs += adv.los_pairs
+        self.ep_nmac_pairs += adv.nmac_pairs
         self.ep_los += adv.los_events[:, :N_AGENTS]
         self.ep_los_s += adv.los_s[:, :N_AGENTS]
         self.ep_nmac += adv.nmac_events[:, :N_AGENTS]
@@ -537,6 +515,7 @@ class EnroutePairVec:
                 "clear": clear, "solved": terminated & (self.ep_los_pairs == 0), "decisions": core.t_decisions.copy(),
                 "scenario": core.scenario.copy(),
                 "episode_return": self.ep_return.copy(), "episode_los": self.ep_los.copy(),
+                "episode_los_pairs": self.ep_los_pairs.copy(), "episode_nmac_pairs": self.ep_nmac_pairs.copy(),
                 "episode_los_s": self.ep_los_s.copy(), "episode_nmac": self.ep_nmac.copy(),
                 "episode_extra_fuel_kg": self.ep_fuel.copy(), "episode_new_conflicts": self.ep_new.copy(),
                 "episode_min_dist_m": self.ep_min_dist.copy(), "episode_max_heading_dev_deg": self.ep_max_turn.copy()}

@@ -124,18 +124,13 @@ def _generated_pool(agents: int, size: int, seed: int, rpz_m: float, lookahead_s
 
 
 def uav_pool(config: UavCompoundConfig, scenarios=None) -> ScenarioPool:
-    """The scenario pool: ``scenarios`` (a list, or a ``scenarios.jsonl`` path), else generated."""
+    """The scenario pool: ``scenarios`` (a list, a ``scenarios.jsonl`` path or its folder), else generated."""
     if scenarios is None:
         return _generated_pool(config.agents, config.pool_size, config.pool_seed, config.minima.horizontal_m,
                                config.minima.lookahead_s)
-    from pathlib import Path
+    from skysep.scenarios.io import load_scenario_set
 
-    where = "scenarios"
-    if isinstance(scenarios, (str, Path)):
-        from skysep.scenarios.io import read_scenarios
-
-        where = str(scenarios)
-        scenarios = read_scenarios(scenarios)
+    scenarios, where = load_scenario_set(scenarios)
     wrong = [s.id for s in scenarios if not s.generator.startswith("uav")]
     if wrong:
         raise ValueError(f"{where}: scenario {wrong[0]!r} is not a UAV scenario (generator "

@@ -12,7 +12,9 @@ def rollout_episodes(vec, act: Callable[[np.ndarray, dict], np.ndarray], seed: i
 
     ``act(obs, info) -> actions``; returns per-episode arrays: ``los`` and ``nmac`` (pair events),
     ``los_s`` (seconds any agent spent in LoS, summed over agents), ``return`` (team reward),
-    ``decisions`` and ``solved`` (terminated conflict-free before the time limit, without LoS).
+    ``decisions`` and ``solved`` (terminated conflict-free before the time limit, without LoS),
+    ``terminated``, and ``final``: every per-row array of the env's ``info`` (numbers, counts,
+    episode totals, e.g. ``cross_track_m`` at resolution) as it was at each row's last decision.
     """
     if vec.auto_reset or not vec.core.sequential:
         raise ValueError("rollout_episodes needs an env with auto_reset=False and sequential=True "
@@ -22,9 +24,15 @@ def rollout_episodes(vec, act: Callable[[np.ndarray, dict], np.ndarray], seed: i
     done = np.zeros(B, bool)
     out = {k: np.zeros(B) for k in ("los", "nmac", "los_s", "return", "decisions")}
     terminated = np.zeros(B, bool)
+    final: dict[str, np.ndarray] = {}
     while not done.all():  # decisions; each is vectorised over the batch
         obs, rew, term, trunc, info = vec.step(act(obs, info))
         live = ~done
+        ending = live & (term | trunc)
+        for k, v in info.items():
+            if isinstance(v, np.ndarray) and v.shape[:1] == (B,) and v.dtype != object:
+                mask = ending.reshape((B,) + (1,) * (v.ndim - 1))
+                final[k] = np.where(mask, v, final[k]) if k in final else np.where(mask, v, np.zeros_like(v))
         out["los"] += np.where(live, info["los_pair_events"], 0.0)
         out["nmac"] += np.where(live, info["nmac_pair_events"], 0.0)
         out["los_s"] += np.where(live, info["los_s"].sum(axis=1), 0.0)
@@ -33,4 +41,11 @@ def rollout_episodes(vec, act: Callable[[np.ndarray, dict], np.ndarray], seed: i
         terminated |= live & term
         done |= term | trunc
     out["solved"] = terminated & (out["los"] == 0)
+    out["terminated"] = terminated
+    out["final"] = final
     return out
+
+
+def rollout_policy(vec, policy, seed: int = 0) -> dict[str, np.ndarray]:
+    """:func:`rollout_episodes` of a :class:`~skysep.agents.policy.Policy` (learned or baseline)."""
+    return rollout_episodes(vec, lambda obs, info: policy.act(obs, info.get("adjacency"), env=vec), seed)

@@ -366,3 +366,25 @@ def from_scn(path: str | Path, scenario_id: str | None = None, bluesky_pzr_nm: f
                                        [a["trk"] for a in v], [a["vs"] / units.FPM for a in v], [a["type"] for a in v])
     return Scenario(id=scenario_id or path.stem, state=state, conflicts=tuple(conflicts), generator="bluesky-scn",
                     minima=minima)
+
+
+def load_scenario_set(scenarios, split: str = "all") -> tuple[list, str]:
+    """Scenario list and a name for errors: a list, a ``scenarios.jsonl`` path or its folder; the
+    ``split`` from the folder's ``manifest.json``."""
+    if not isinstance(scenarios, (str, Path)):
+        return list(scenarios), "scenarios"
+    path = Path(scenarios)
+    if path.is_dir():
+        path = path / "scenarios.jsonl"
+    scen = read_scenarios(path)
+    if split != "all":
+        man = path.parent / "manifest.json"
+        try:
+            ids = set(json.loads(man.read_text(encoding="utf-8"))["split"][split])
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise ValueError(f"{man}: split={split!r} needs the manifest.json of `skysep generate` beside "
+                             f"{path.name} ({type(exc).__name__}: {exc})") from None
+        scen = [s for s in scen if s.id in ids]
+        if not scen:
+            raise ValueError(f"{path}: no scenario of the {split!r} split")
+    return scen, str(path)

@@ -1,0 +1,57 @@
+"""One ``Policy`` protocol for learned agents and classical baselines, and loading by name or path.
+
+A policy maps batched observations (B, N, D) -- plus the conflict graph's adjacency (B, N, N)
+where it uses one, and the env itself for baselines that read the traffic (MVP) -- to a batch of
+actions. DGN also leaves its attention weights in ``policy.attention`` after each call.
+
+Shipped policies (package data in ``skysep/policies/``): ``maddpg-enroute`` (MADDPG on en-route
+pairs) and ``dgn-uav`` (DGN, 3 then 4 agents). Files load weights-only.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from skysep.agents import checkpoint
+
+SHIPPED = {"maddpg-enroute": "maddpg-enroute.pt", "dgn-uav": "dgn-uav.pt"}
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """Acts on a batch: ``act(obs (B, N, D), adjacency (B, N, N) | None, env) -> actions``."""
+
+    name: str
+    kind: str
+
+    def act(self, obs: np.ndarray, adjacency: np.ndarray | None = None, env=None) -> np.ndarray: ...
+
+
+def shipped_path(name: str) -> Path:
+    """Path of a shipped policy file."""
+    return Path(str(resources.files("skysep.policies").joinpath(SHIPPED[name])))
+
+
+def load_policy(spec: str | Path) -> tuple[Policy, dict]:
+    """(policy, meta) from a shipped name, a ``policy.pt`` or a run folder holding one. ``meta``
+    holds the env kind and configuration the policy was trained on."""
+    from skysep.agents.dgn import DgnPolicy
+    from skysep.agents.maddpg import MaddpgPolicy
+
+    if str(spec) in SHIPPED:
+        path, name = shipped_path(str(spec)), str(spec)
+    else:
+        path = Path(spec)
+        path = path / "policy.pt" if path.is_dir() else path
+        name = str(spec)
+    tensors, meta = checkpoint.load(path)
+    kind = meta.get("kind")
+    if kind == "maddpg":
+        return MaddpgPolicy.from_tensors(tensors, meta, str(path), name), meta
+    if kind == "dgn":
+        return DgnPolicy.from_tensors(tensors, meta, str(path), name), meta
+    raise ValueError(f"{path}: unknown policy kind {kind!r}; expected 'maddpg' or 'dgn'")

@@ -1,0 +1,90 @@
+"""Episode tables and the report's metrics (§8), for any policy on any scenario set.
+
+:func:`episode_table` plays every scenario once (the batched env, sequential) and returns one row
+per episode and agent. :func:`summary` reduces a table to the report's numbers, one row per
+policy, so policies -- learned and baselines -- sit side by side on the same scenarios.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from skysep.evaluation import rollout_policy
+from skysep.scenarios.io import load_scenario_set
+from skysep.units import NM
+
+DECISION_BINS = ((1, 1), (2, 5), (6, 10), (11, 10**9))
+"""Decisions-to-solve histogram of the report's fig. 7: 1, 2-5, 6-10, > 10 decisions."""
+
+
+def make_env(kind: str, scenarios, config=None):
+    """The batched env of ``kind`` (``enroute_pair`` or ``uav_compound``) playing ``scenarios`` once each."""
+    if kind == "enroute_pair":
+        from skysep.envs.enroute_pair import EnroutePairConfig, EnroutePairVec
+
+        cfg = config or EnroutePairConfig()
+        scen, _ = load_scenario_set(scenarios, cfg.split)
+        return EnroutePairVec(len(scen), cfg, scenarios=scen, auto_reset=False, sequential=True)
+    if kind == "uav_compound":
+        from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec
+
+        scen, _ = load_scenario_set(scenarios)
+        cfg = config or UavCompoundConfig(agents=scen[0].state.n if scen else 3)
+        return UavCompoundVec(len(scen), cfg, scenarios=scen, auto_reset=False, sequential=True)
+    raise ValueError(f"unknown env kind {kind!r}; expected enroute_pair or uav_compound")
+
+
+def episode_table(vec, policy, seed: int = 0) -> pd.DataFrame:
+    """One row per (episode, agent): scenario, solved, decisions, LoS/NMAC (pair events of the
+    episode, each pair once), return, and the env's per-agent end-of-episode numbers."""
+    ep = rollout_policy(vec, policy, seed)
+    B, n = vec.num_envs, vec.n_agents
+    f = ep["final"]
+    rows = {
+        "policy": policy.name, "scenario": np.repeat(np.asarray(vec.core.pool.ids)[f["scenario"]], n),
+        "agent": np.tile(np.arange(n), B), "solved": np.repeat(ep["solved"], n),
+        "terminated": np.repeat(ep["terminated"], n), "decisions": np.repeat(ep["decisions"].astype(int), n),
+        "los": np.repeat(ep["los"], n), "nmac": np.repeat(ep["nmac"], n), "los_s": np.repeat(ep["los_s"], n),
+        "return": np.repeat(ep["return"], n),
+    }
+    for key, col in (("cross_track_m", "cross_track_nm"), ("episode_max_heading_dev_deg", "max_heading_change_deg"),
+                     ("speed_change", "speed_change"), ("episode_extra_fuel_kg", "extra_fuel_kg"),
+                     ("episode_new_conflicts", "new_conflicts"), ("episode_min_dist_m", "min_dist_nm"),
+                     ("strength", "strength_end"), ("strength_nominal", "strength_nominal_end"),
+                     ("episode_los", "agent_los"), ("episode_nmac", "agent_nmac")):
+        if key in f and f[key].ndim == 2:
+            v = f[key].reshape(-1).astype(float)
+            rows[col] = v / NM if col.endswith("_nm") else v
+    return pd.DataFrame(rows)
+
+
+def summary(table: pd.DataFrame) -> pd.DataFrame:
+    """The report's numbers per policy: % solved, decisions-to-solve histogram, LoS and NMAC per
+    episode, new conflicts induced, distance from track at resolution (share within 0.5 / 1 NM),
+    heading and speed changes, the Pearson correlation of steps to solve vs distance from track."""
+    out = []
+    for name, t in table.groupby("policy", sort=False):
+        ep = t[t["agent"] == 0]
+        row = {"policy": name, "episodes": len(ep), "solved_pct": 100 * ep["solved"].mean(),
+               "los_per_episode": ep["los"].mean(), "nmac_per_episode": ep["nmac"].mean(),
+               "los_s_per_episode": ep["los_s"].mean(), "return": ep["return"].mean()}
+        solved = ep[ep["solved"]]
+        for lo, hi in DECISION_BINS:
+            label = f"{lo}" if lo == hi else (f">{lo - 1}" if hi > 10**8 else f"{lo}-{hi}")
+            row[f"solved_in_{label}_pct"] = 100 * ((ep["solved"]) & ep["decisions"].between(lo, hi)).mean()
+        if "new_conflicts" in t:
+            row["episodes_with_new_conflicts_pct"] = 100 * (t.groupby("scenario")["new_conflicts"].sum() > 0).mean()
+        if "cross_track_nm" in t:
+            st = t[t["solved"]]
+            d = st["cross_track_nm"].abs()
+            row["track_dist_at_resolution_nm_mean"] = d.mean()
+            row["track_dist_within_0.5nm_pct"] = 100 * (d <= 0.5).mean()
+            row["track_dist_within_1nm_pct"] = 100 * (d <= 1.0).mean()
+            row["max_heading_change_deg_mean"] = st["max_heading_change_deg"].mean()
+            row["speed_change_pct_mean"] = 100 * st["speed_change"].mean()
+            if len(solved) > 2:
+                per_ep = st.groupby("scenario").agg(dec=("decisions", "first"), d=("cross_track_nm", lambda x: x.abs().mean()))
+                row["corr_steps_vs_track_dist"] = float(per_ep["dec"].corr(per_ep["d"])) if per_ep["dec"].std() > 0 else float("nan")
+        out.append(row)
+    return pd.DataFrame(out)

@@ -1,0 +1,218 @@
+"""MADDPG and DGN: the mechanics a wrong implementation breaks (masking, locality, permutation,
+fixed C, targets), learning on toy problems with known answers, and safe, exact files."""
+
+import os
+import pickle
+
+import numpy as np
+import pytest
+import torch
+
+from skysep.agents import checkpoint
+from skysep.agents.buffers import ReplayBuffer
+from skysep.agents.dgn import DGN, DGNNet, DgnConfig, DgnPolicy
+from skysep.agents.maddpg import MADDPG, MaddpgConfig, MaddpgPolicy
+from skysep.agents.policy import Policy, load_policy
+
+torch.set_num_threads(1)
+SMALL_DGN = DgnConfig(encoder=(32, 32), heads=4, head_dim=8)
+
+
+def _net(obs_dim=5, seed=0):
+    torch.manual_seed(seed)
+    return DGNNet(obs_dim, 3, SMALL_DGN)
+
+
+def test_attention_is_zero_outside_the_neighbourhood_and_rows_sum_to_one():
+    net = _net()
+    obs = torch.randn(2, 4, 5)
+    adj = torch.tensor([[1, 1, 0, 0], [1, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=torch.float32).repeat(2, 1, 1)
+    _, atts = net(obs, adj)
+    for a in atts:
+        assert a.shape == (2, 4, 4, 4)
+        assert torch.all(a[:, :, adj[0] == 0] == 0)
+        torch.testing.assert_close(a.sum(-1), torch.ones(2, 4, 4))
+        torch.testing.assert_close(a[:, :, 2, 2], torch.ones(2, 4))  # isolated: attends to itself only
+
+
+def test_q_of_an_agent_depends_only_on_its_neighbourhood_within_two_hops():
+    net = _net()
+    obs = torch.randn(1, 5, 5)
+    # a path 0-1-2 and a pair 3-4; two layers reach two hops
+    adj = torch.eye(5)
+    for i, j in ((0, 1), (1, 2), (3, 4)):
+        adj[i, j] = adj[j, i] = 1
+    adj = adj[None]
+    q0, _ = net(obs, adj)
+    moved = obs.clone()
+    moved[0, 4] += 3.0  # agent 4 is not connected to 0, 1, 2
+    q1, _ = net(moved, adj)
+    torch.testing.assert_close(q1[0, :3], q0[0, :3])
+    assert not torch.allclose(q1[0, 3], q0[0, 3])
+    moved2 = obs.clone()
+    moved2[0, 2] += 3.0  # two hops from agent 0
+    q2, _ = net(moved2, adj)
+    assert not torch.allclose(q2[0, 0], q0[0, 0])
+
+
+def test_permuting_the_agents_permutes_the_q_values():
+    net = _net()
+    obs = torch.randn(3, 6, 5)
+    adj = (torch.rand(3, 6, 6) > 0.5).float()
+    adj = torch.clamp(adj + adj.transpose(1, 2) + torch.eye(6), max=1)
+    perm = torch.tensor([3, 0, 5, 1, 4, 2])
+    q, _ = net(obs, adj)
+    qp, _ = net(obs[:, perm], adj[:, perm][:, :, perm])
+    torch.testing.assert_close(qp, q[:, perm], rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("n", [2, 5, 10])
+def test_one_network_serves_any_number_of_agents(n):
+    pol = DgnPolicy(_net())
+    a = pol.act(np.random.default_rng(0).random((4, n, 5)), np.zeros((4, n, n)))
+    assert a.shape == (4, n) and a.dtype == np.int64 and ((a >= 0) & (a < 3)).all()
+    assert pol.attention[0].shape == (4, 4, n, n)
+
+
+def test_td_target_uses_the_adjacency_of_time_t():
+    agent = DGN(5, 3, SMALL_DGN, seed=1)
+    o2 = torch.randn(4, 3, 5)
+    r = torch.randn(4, 3)
+    d = torch.tensor([0.0, 1.0, 0.0, 0.0])
+    c_t = torch.eye(3).repeat(4, 1, 1)
+    y = agent.td_targets(o2, c_t, r, d)
+    q2, _ = agent.target(o2, c_t)
+    want = r + 0.96 * (1 - d)[:, None] * q2.max(-1).values
+    torch.testing.assert_close(y, want)
+    torch.testing.assert_close(y[1], r[1])  # terminal: no bootstrap
+    c_other = torch.ones(4, 3, 3)
+    assert not torch.allclose(agent.td_targets(o2, c_other, r, d), y)
+
+
+def _dgn_batch(rng, n=3, s=64, same_next=False):
+    obs = rng.random((s, n, 5)).astype(np.float32)
+    act = rng.integers(0, 3, (s, n))
+    return {"obs": obs, "act": act, "rew": (act == 2).astype(np.float32), "next_obs": obs if same_next else
+            rng.random((s, n, 5)).astype(np.float32), "adj": np.eye(n, dtype=np.float32)[None].repeat(s, 0),
+            "done": np.ones(s, np.float32)}
+
+
+def test_dgn_learns_a_one_step_bandit():
+    agent = DGN(5, 3, DgnConfig(encoder=(32, 32), heads=2, head_dim=8, lr=3e-3), seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        agent.update(_dgn_batch(rng))
+    obs = rng.random((16, 3, 5)).astype(np.float32)
+    assert (agent.act(obs, np.zeros((16, 3, 3))) == 2).all()
+    with torch.no_grad():
+        q, _ = agent.net(torch.as_tensor(obs), torch.eye(3).repeat(16, 1, 1))
+    assert float(q[..., 2].mean()) == pytest.approx(1.0, abs=0.15)
+    assert float(q[..., 0].mean()) == pytest.approx(0.0, abs=0.15)
+
+
+def test_trr_term_is_reported_and_vanishes_when_nothing_changes():
+    agent = DGN(5, 3, DgnConfig(encoder=(32, 32), heads=2, head_dim=8, trr_lambda=0.03), seed=0)
+    rng = np.random.default_rng(1)
+    b = _dgn_batch(rng, same_next=True)
+    b["adj"][:, 0, 1] = b["adj"][:, 1, 0] = b["adj"][:, 1, 2] = b["adj"][:, 2, 1] = 1.0  # a path 0-1-2
+    with torch.no_grad():  # sharpen the attention so that it depends visibly on the input
+        for conv in agent.net.convs:
+            for lin in (conv.q, conv.k):
+                lin.weight.mul_(50.0)
+    assert agent.update(b)["trr"] == pytest.approx(0.0, abs=1e-7)
+    assert agent.update(_dgn_batch(rng) | {"adj": b["adj"]})["trr"] > 1e-5
+
+
+def test_maddpg_actors_learn_the_best_continuous_action():
+    # one-step episodes, reward -(a_i - target_i)^2: the critic must learn it and the actors follow
+    agent = MADDPG(2, 4, 3, MaddpgConfig(hidden=(64, 64), lr_actor=3e-3, lr_critic=3e-3, batch_size=256), seed=0)
+    target = np.array([[0.5, -0.3, 0.0], [-0.6, 0.2, 0.7]])
+    rng = np.random.default_rng(0)
+    for _ in range(600):
+        obs = rng.random((256, 2, 4)).astype(np.float32)
+        act = rng.uniform(-1, 1, (256, 2, 3)).astype(np.float32)
+        rew = -((act - target) ** 2).sum(-1).astype(np.float32)
+        agent.update({"obs": obs, "act": act, "rew": rew, "next_obs": obs, "done": np.ones(256, np.float32)})
+    got = agent.act(rng.random((32, 2, 4)).astype(np.float32))
+    np.testing.assert_allclose(got.mean(0), target, atol=0.1)
+    assert agent.act(np.zeros((1, 2, 4)), sigma=0.0).shape == (1, 2, 3)
+
+
+def test_maddpg_exploration_noise_anneals_and_stays_in_the_box():
+    agent = MADDPG(2, 4, 3, MaddpgConfig(noise_start=0.3, noise_end=0.05, noise_decay_steps=100), seed=0)
+    assert agent.noise_sigma(0) == 0.3 and agent.noise_sigma(50) == pytest.approx(0.175) and agent.noise_sigma(10**6) == pytest.approx(0.05)
+    a = agent.act(np.zeros((500, 2, 4)), sigma=2.0)
+    assert a.min() >= -1 and a.max() <= 1 and a.std() > 0.5
+
+
+def test_replay_ring_sampling_and_state_roundtrip():
+    spec = {"x": ((2,), "float32"), "k": ((), "int64")}
+    b = ReplayBuffer(5, spec, seed=3)
+    for t in range(3):
+        b.add(x=np.full((3, 2), t, np.float32), k=np.arange(3) + 10 * t)
+    assert len(b) == 5 and sorted(b.data["k"].tolist()) == [11, 12, 20, 21, 22]  # oldest overwritten
+    arrays, meta = b.state_dict()
+    c = ReplayBuffer(5, spec, seed=99)
+    c.load_state_dict(arrays, meta)
+    for _ in range(3):
+        x, y = b.sample(4), c.sample(4)
+        np.testing.assert_array_equal(x["k"], y["k"])
+    with pytest.raises(ValueError, match="fields"):
+        b.add(x=np.zeros((1, 2)))
+
+
+def test_checkpoint_roundtrip_and_clear_errors(tmp_path):
+    agent = MADDPG(2, 4, 3, seed=0)
+    path = checkpoint.save(tmp_path / "p.pt", agent.policy_tensors(), agent.meta())
+    assert oct(path.stat().st_mode & 0o777) == oct(0o666 & ~_umask())
+    pol = MaddpgPolicy.from_tensors(*checkpoint.load(path), where=str(path))
+    obs = np.random.default_rng(0).random((3, 2, 4))
+    np.testing.assert_array_equal(pol.act(obs), agent.act(obs))
+    assert isinstance(pol, Policy)
+    wrong = MADDPG(2, 7, 3, seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        checkpoint.load_module_state(wrong.actors, checkpoint.load(path)[0], "actors.", str(path))
+    with pytest.raises(ValueError, match="no such file"):
+        checkpoint.load(tmp_path / "missing.pt")
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="not a skysep checkpoint"):
+        checkpoint.load(tmp_path / "junk.pt")
+    torch.save({"weights": torch.zeros(3)}, tmp_path / "foreign.pt")
+    with pytest.raises(ValueError, match="header"):
+        checkpoint.load(tmp_path / "foreign.pt")
+
+
+class _Evil:
+    def __reduce__(self):
+        return (os.system, (f"touch {os.environ.get('SKYSEP_EVIL_MARK', '/tmp/skysep-evil-mark')}",))
+
+
+def test_a_malicious_pickle_is_refused_and_never_runs(tmp_path, monkeypatch):
+    mark = tmp_path / "pwned"
+    monkeypatch.setenv("SKYSEP_EVIL_MARK", str(mark))
+    with open(tmp_path / "evil.pt", "wb") as f:
+        pickle.dump({"format": "skysep.checkpoint", "version": 1, "meta": "{}", "tensors": {"x": _Evil()}}, f)
+    with pytest.raises(ValueError, match="not a skysep checkpoint"):
+        load_policy(tmp_path / "evil.pt")
+    assert not mark.exists()
+
+
+def test_dgn_train_state_roundtrip_continues_identically(tmp_path):
+    rng = np.random.default_rng(0)
+    a = DGN(5, 3, SMALL_DGN, seed=4)
+    for _ in range(5):
+        a.update(_dgn_batch(rng))
+    checkpoint.save(tmp_path / "c.pt", a.train_tensors(), a.meta())
+    b = DGN(5, 3, SMALL_DGN, seed=123)
+    b.load_train_tensors(checkpoint.load(tmp_path / "c.pt")[0], "c.pt")
+    batch = _dgn_batch(rng)
+    la, lb = a.update(batch), b.update(batch)
+    assert la == lb
+    for (k, v), (_, w) in zip(a.net.state_dict().items(), b.net.state_dict().items()):
+        torch.testing.assert_close(v, w, rtol=0, atol=0, msg=k)
+
+
+def _umask():
+    m = os.umask(0o022)
+    os.umask(m)
+    return m

@@ -1,0 +1,142 @@
+"""Training runs: same seed same run, a killed run resumes to the same numbers, curriculum,
+the CLI, and shipped/saved policies load and act."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+from click.testing import CliRunner
+
+from skysep.agents import checkpoint
+from skysep.agents.policy import load_policy
+from skysep.cli import main
+from skysep.training import TrainConfig, train
+
+TINY_DGN = dict(algo="dgn", steps=480, agents=3, num_envs=8, pool_size=60, eval_scenarios=12, log_every=96,
+                eval_every=192, checkpoint_every=96,
+                agent_overrides={"encoder": [16, 16], "heads": 2, "head_dim": 4, "learning_starts": 64, "batch_size": 16})
+TINY_MADDPG = dict(algo="maddpg", steps=192, num_envs=8, pool_size=40, eval_scenarios=8, log_every=64, eval_every=64,
+                   checkpoint_every=64,
+                   agent_overrides={"hidden": [16, 16], "learning_starts": 32, "batch_size": 16})
+NOISY = ("wall_s", "env_steps_per_s", "updates_per_s")
+
+
+def _metrics(run):
+    return pd.read_csv(run / "metrics.csv").drop(columns=list(NOISY))
+
+
+def _weights(run):
+    return checkpoint.load(run / "policy.pt")[0]
+
+
+def _same_weights(a, b):
+    assert a.keys() == b.keys()
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], rtol=0, atol=0, msg=k)
+
+
+@pytest.mark.parametrize("tiny", [TINY_DGN, TINY_MADDPG], ids=["dgn", "maddpg"])
+def test_same_seed_same_run_and_resume_equals_uninterrupted(tmp_path, tiny):
+    cfg = TrainConfig(**tiny)
+    full = train(cfg, tmp_path / "a", progress=False)
+    train(cfg, tmp_path / "b", progress=False)
+    pd.testing.assert_frame_equal(_metrics(tmp_path / "a"), _metrics(tmp_path / "b"))
+    _same_weights(_weights(tmp_path / "a"), _weights(tmp_path / "b"))
+    # stopped after the first segment (a checkpoint), then resumed
+    assert "stopped_at_segment" in train(cfg, tmp_path / "c", progress=False, stop_after_segments=1)
+    resumed = train(cfg, tmp_path / "c", resume=True, progress=False)
+    pd.testing.assert_frame_equal(_metrics(tmp_path / "a"), _metrics(tmp_path / "c"))
+    _same_weights(_weights(tmp_path / "a"), _weights(tmp_path / "c"))
+    assert resumed["final_eval"] == full["final_eval"] and full["updates"] > 0
+    m = pd.read_csv(tmp_path / "a" / "metrics.csv")
+    assert {"eval_los", "eval_solved", "return", "los", "env_steps_per_s"} <= set(m.columns)
+    assert m["eval_los"].notna().sum() == 3 if tiny is TINY_DGN else m["eval_los"].notna().all()
+
+
+def test_a_run_killed_with_sigkill_resumes_to_the_same_numbers(tmp_path):
+    cfg = dict(TINY_DGN, steps=960)
+    code = ("import sys, json; from skysep.training import TrainConfig, train; "
+            f"train(TrainConfig(**json.loads(sys.argv[1])), sys.argv[2], progress=False)")
+    env = {**os.environ, "PYTHONHASHSEED": "0"}
+    proc = subprocess.Popen([sys.executable, "-c", code, json.dumps(cfg), str(tmp_path / "k")], env=env)
+    ck = tmp_path / "k" / "checkpoint.pt"
+    deadline = time.time() + 120
+    while not ck.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert ck.exists()
+    checkpoint.load(ck)  # a kill never leaves a torn checkpoint (atomic rename)
+    done = pd.read_csv(tmp_path / "k" / "metrics.csv")
+    assert len(done) < 10  # it was killed mid-run
+    train(TrainConfig(**cfg), tmp_path / "k", resume=True, progress=False)
+    train(TrainConfig(**cfg), tmp_path / "ref", progress=False)
+    pd.testing.assert_frame_equal(_metrics(tmp_path / "ref"), _metrics(tmp_path / "k"))
+    _same_weights(_weights(tmp_path / "ref"), _weights(tmp_path / "k"))
+
+
+def test_curriculum_init_from_and_zero_shot_agent_counts(tmp_path):
+    cfg3 = TrainConfig(**TINY_DGN)
+    train(cfg3, tmp_path / "n3", progress=False)
+    cfg4 = TrainConfig(**{**TINY_DGN, "agents": 4, "steps": 96})
+    train(cfg4, tmp_path / "n4", init_from=tmp_path / "n3", progress=False, stop_after_segments=None)
+    pol, meta = load_policy(tmp_path / "n4")
+    assert meta["env"]["config"]["agents"] == 4
+    for n in (2, 5, 10):
+        a = pol.act(np.zeros((3, n, meta["obs_dim"]), np.float32), np.zeros((3, n, n)))
+        assert a.shape == (3, n)
+    with pytest.raises(Exception, match="cannot initialise"):
+        train(TrainConfig(**TINY_MADDPG), tmp_path / "bad", init_from=tmp_path / "n3", progress=False)
+
+
+def test_existing_run_is_not_overwritten_and_resume_needs_a_run(tmp_path):
+    from skysep.errors import InputError
+
+    cfg = TrainConfig(**{**TINY_DGN, "steps": 96})
+    train(cfg, tmp_path / "r", progress=False)
+    before = (tmp_path / "r" / "policy.pt").read_bytes()
+    with pytest.raises(InputError, match="already holds a run"):
+        train(cfg, tmp_path / "r", progress=False)
+    assert (tmp_path / "r" / "policy.pt").read_bytes() == before
+    with pytest.raises(InputError, match="nothing to resume"):
+        train(cfg, tmp_path / "empty", resume=True, progress=False)
+    with pytest.raises(InputError, match="another configuration"):
+        train(TrainConfig(**{**TINY_DGN, "steps": 192, "seed": 5}), tmp_path / "r", resume=True, progress=False)
+
+
+def test_cli_train_and_resume(tmp_path):
+    out = tmp_path / "cli"
+    args = ["train", "dgn", "--steps", "64", "--num-envs", "8", "--pool-size", "40", "--log-every", "32",
+            "--eval-every", "64", "--checkpoint-every", "32", "--no-progress", "--out", str(out)]
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 0, r.output
+    assert "held-out: LoS/episode" in r.output and (out / "policy.pt").exists()
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["train"]["steps"] == 64 and cfg["agent"]["heads"] == 8
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 2 and "already holds a run" in r.output
+    r = CliRunner().invoke(main, ["train", "dgn", "--resume", "--out", str(out), "--steps", "999", "--no-progress"])
+    assert r.exit_code == 2 and "differ" in r.output
+    r = CliRunner().invoke(main, ["train", "maddpg", "--resume", "--out", str(out)])
+    assert r.exit_code == 2 and "not 'maddpg'" in r.output
+    r = CliRunner().invoke(main, ["train", "dgn", "--steps", "0", "--out", str(tmp_path / "z")])
+    assert r.exit_code == 2
+
+
+def test_bad_train_config_names_the_field():
+    from skysep.errors import InputError
+
+    with pytest.raises(InputError, match="algorithm"):
+        TrainConfig(algo="ppo")
+    with pytest.raises(InputError, match="multiples of log_every"):
+        TrainConfig(log_every=1000, checkpoint_every=1500)
+    with pytest.raises(InputError, match="agents"):
+        TrainConfig(agents=1)
