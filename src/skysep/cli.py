@@ -257,7 +257,7 @@ def demo(out, n, fly_s, seed):
 @main.command()
 @click.argument("algo", type=click.Choice(["maddpg", "dgn"]))
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Run folder.")
-@click.option("--steps", type=click.IntRange(1, 10**9), default=None, help="Env-steps (scenario decisions) to train.  [default: 200000]")
+@click.option("--steps", type=click.IntRange(1, 10**9), default=None, help="Env-steps (scenario decisions) to train.  [default: maddpg 400000, dgn 100000]")
 @click.option("--agents", type=click.IntRange(2, 64), default=None, help="UAVs per scenario (dgn).  [default: 3]")
 @click.option("--seed", type=SEED, default=None, help="Seed of the networks, exploration and episodes.  [default: 0]")
 @click.option("--num-envs", type=click.IntRange(1, 4096), default=None, help="Scenarios stepped at once.  [default: 32]")

@@ -46,14 +46,18 @@ from skysep.errors import InputError
 from skysep.files import write_table, write_text
 
 
+DEFAULT_STEPS = {"maddpg": 400_000, "dgn": 100_000}
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """What to train and how long (documented defaults)."""
 
     algo: str = "dgn"
     """``maddpg`` (en-route pair env) or ``dgn`` (multi-UAV env)."""
-    steps: int = 200_000
-    """Env-steps (scenario decisions) to train for."""
+    steps: int = 0
+    """Env-steps (scenario decisions) to train for; 0 = the algorithm's default (the shipped
+    policies' runs: maddpg 400,000, dgn 100,000 per curriculum stage)."""
     seed: int = 0
     """Seeds the networks, exploration, replay sampling and episode draws."""
     agents: int = 3
@@ -86,6 +90,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.algo not in ("maddpg", "dgn"):
             raise InputError(f"train: algorithm must be 'maddpg' or 'dgn', got {self.algo!r}")
+        if self.steps == 0:
+            object.__setattr__(self, "steps", DEFAULT_STEPS[self.algo])
         for name in ("steps", "num_envs", "pool_size", "eval_scenarios", "log_every", "eval_every", "checkpoint_every",
                      "threads"):
             v = getattr(self, name)

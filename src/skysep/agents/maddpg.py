@@ -62,8 +62,8 @@ class MaddpgConfig:
     """Exploration noise sigma at the start."""
     noise_end: float = 0.05
     """Exploration noise sigma after ``noise_decay_steps``."""
-    noise_decay_steps: int = 100_000
-    """Agent-steps over which sigma is annealed linearly."""
+    noise_decay_steps: int = 400_000
+    """Agent-steps over which sigma is annealed linearly (the shipped run: 200k env-steps x 2 agents)."""
     learning_starts: int = 5_000
     """Transitions collected before the first update."""
     updates_per_step: int = 1

@@ -185,30 +185,44 @@ def _pairs_numpy(p: _Prepared, ia: np.ndarray, ja: np.ndarray, m: SeparationMini
         return _pairs_numpy_body(p, ia, ja, m)
 
 
-def _pairs_numpy_body(p: _Prepared, ia: np.ndarray, ja: np.ndarray, m: SeparationMinima):
-    R, T = m.horizontal_m, m.lookahead_s
-    Rd = R - THRESHOLD_TOL_M  # horizontal decisions; the entry/exit times use the exact R
-    H = m.vertical_m - THRESHOLD_TOL_M
-    Rn = m.nmac_horizontal_m - THRESHOLD_TOL_M
-    Hn = m.nmac_vertical_m - THRESHOLD_TOL_M
+def _pair_offsets(p: _Prepared, ia: np.ndarray, ja: np.ndarray, velocities: bool = True):
+    """(dx, dy, dvx, dvy) of j relative to i [m, m/s] on the pair's local flat earth (geodetic:
+    equirectangular at the mean latitude, j's velocity rotated into i's frame)."""
     if p.geodetic:
         dlon = p.px[ja] - p.px[ia]
         dlon = np.where(dlon > math.pi, dlon - 2.0 * math.pi, np.where(dlon < -math.pi, dlon + 2.0 * math.pi, dlon))
         cosm = p.ch[ia] * p.ch[ja] - p.sh[ia] * p.sh[ja]
-        sinm = p.sh[ia] * p.ch[ja] + p.ch[ia] * p.sh[ja]
         dx = EARTH_RADIUS_M * dlon * cosm
         dy = EARTH_RADIUS_M * (p.py[ja] - p.py[ia])
+        if not velocities:
+            return dx, dy, None, None
+        sinm = p.sh[ia] * p.ch[ja] + p.ch[ia] * p.sh[ja]
         g = 0.5 * dlon * sinm
         g2 = g * g
         sg = g * (1.0 - g2 * (1.0 / 6.0 - g2 * (1.0 / 120.0)))
         cg = 1.0 - g2 * (0.5 - g2 * (1.0 / 24.0))
         dvx = cg * (p.vx[ja] - p.vx[ia]) - sg * (p.vy[ja] + p.vy[ia])
         dvy = cg * (p.vy[ja] - p.vy[ia]) + sg * (p.vx[ja] + p.vx[ia])
-    else:
-        dx = p.px[ja] - p.px[ia]
-        dy = p.py[ja] - p.py[ia]
-        dvx = p.vx[ja] - p.vx[ia]
-        dvy = p.vy[ja] - p.vy[ia]
+        return dx, dy, dvx, dvy
+    dx = p.px[ja] - p.px[ia]
+    dy = p.py[ja] - p.py[ia]
+    if not velocities:
+        return dx, dy, None, None
+    return dx, dy, p.vx[ja] - p.vx[ia], p.vy[ja] - p.vy[ia]
+
+
+def _los_nmac(d2: np.ndarray, adh: np.ndarray, m: SeparationMinima) -> tuple[np.ndarray, np.ndarray]:
+    """LoS and NMAC now from the squared horizontal distance and |dh| (the threshold convention)."""
+    Rd = m.horizontal_m - THRESHOLD_TOL_M
+    Rn = m.nmac_horizontal_m - THRESHOLD_TOL_M
+    return (d2 < Rd * Rd) & (adh < m.vertical_m - THRESHOLD_TOL_M), (d2 < Rn * Rn) & (adh < m.nmac_vertical_m - THRESHOLD_TOL_M)
+
+
+def _pairs_numpy_body(p: _Prepared, ia: np.ndarray, ja: np.ndarray, m: SeparationMinima):
+    R, T = m.horizontal_m, m.lookahead_s
+    Rd = R - THRESHOLD_TOL_M  # horizontal decisions; the entry/exit times use the exact R
+    H = m.vertical_m - THRESHOLD_TOL_M
+    dx, dy, dvx, dvy = _pair_offsets(p, ia, ja)
     dh = p.h[ja] - p.h[ia]
     dvz = p.vz[ja] - p.vz[ia]
     d2 = dx * dx + dy * dy
@@ -233,10 +247,19 @@ def _pairs_numpy_body(p: _Prepared, ia: np.ndarray, ja: np.ndarray, m: Separatio
     t_in = np.maximum(h_in, v_in)
     t_out = np.minimum(h_out, v_out)
     conflict = hor & (t_in <= t_out) & (t_out > 0.0) & (t_in < T)
-    los = (d2 < Rd * Rd) & inside_v
-    nmac = (d2 < Rn * Rn) & (adh < Hn)
+    los, nmac = _los_nmac(d2, adh, m)
     keep = conflict | los
     return keep, tcpa, dcpa, t_in, t_out, los, nmac
+
+
+def _pair_template(n: int, agents: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(i, j), i < j, of one scenario of n slots; only pairs with one of the first ``agents`` slots
+    (i < j, so i < agents) when given."""
+    ti, tj = np.triu_indices(n, k=1)
+    if agents is not None:
+        mine = ti < agents
+        ti, tj = ti[mine], tj[mine]
+    return ti.astype(np.int64), tj.astype(np.int64)
 
 
 def _brute(p: _Prepared, m: SeparationMinima, batch_shape: tuple[int, int] | None, chunk_pairs: int,
@@ -264,10 +287,7 @@ def _brute(p: _Prepared, m: SeparationMinima, batch_shape: tuple[int, int] | Non
             row = stop
     else:
         nb, n = batch_shape
-        ti, tj = np.triu_indices(n, k=1)
-        if agents is not None:  # only pairs with one of the first ``agents`` slots (i < j, so i < agents)
-            mine = ti < agents
-            ti, tj = ti[mine], tj[mine]
+        ti, tj = _pair_template(n, agents)
         per = max(1, chunk_pairs // max(ti.size, 1))
         for b0 in range(0, nb, per):
             bs = np.arange(b0, min(nb, b0 + per), dtype=np.int64)
@@ -636,6 +656,48 @@ def detect(
         return _run(p, state.active, minima, method, state.shape, chunk_pairs, agents)
     p = _prepare_geodetic(state.lat, state.lon, state.alt, state.gs, state.trk, state.vs)
     return _run(p, state.active, minima, method, None, chunk_pairs, agents)
+
+
+@dataclass(frozen=True, eq=False)
+class Separation:
+    """Every pair of active aircraft of a batched state now (named equal-length arrays)."""
+
+    batch: np.ndarray
+    """Scenario index, int64."""
+    i: np.ndarray
+    """First aircraft index (< j), int64."""
+    j: np.ndarray
+    """Second aircraft index, int64."""
+    dist_m: np.ndarray
+    """Horizontal distance [m] (the detector's local flat earth)."""
+    dalt_m: np.ndarray
+    """|altitude difference| [m]."""
+    los: np.ndarray
+    """Loss of separation now: exactly :func:`detect`'s ``los`` rule."""
+    nmac: np.ndarray
+    """Inside the NMAC volume now: exactly :func:`detect`'s ``nmac`` rule."""
+
+
+def separation(state: TrafficState, minima: SeparationMinima | None = None, agents: int | None = None) -> Separation:
+    """Distances, LoS and NMAC of every pair of a batched (B, N) state now -- no prediction, so
+    far cheaper than :func:`detect` (environments sample LoS with it between decisions).
+    ``agents``: only the pairs that involve one of the first ``agents`` slots."""
+    minima = minima or SeparationMinima.enroute()
+    if not state.batched:
+        raise ValueError("separation takes a batched (B, N) state")
+    nb, n = state.shape
+    p = _prepare_geodetic(*(getattr(state, k).ravel() for k in ("lat", "lon", "alt", "gs", "trk", "vs")))
+    ti, tj = _pair_template(n, agents)
+    bidx = np.repeat(np.arange(nb, dtype=np.int64), ti.size)
+    ia = bidx * n + np.tile(ti, nb)
+    ja = bidx * n + np.tile(tj, nb)
+    dx, dy, _, _ = _pair_offsets(p, ia, ja, velocities=False)
+    d2 = dx * dx + dy * dy
+    adh = np.abs(p.h[ja] - p.h[ia])
+    los, nmac = _los_nmac(d2, adh, minima)
+    act = state.active.ravel()
+    ok = act[ia] & act[ja]
+    return Separation(bidx[ok], (ia - bidx * n)[ok], (ja - bidx * n)[ok], np.sqrt(d2[ok]), adh[ok], los[ok], nmac[ok])
 
 
 def detect_enu(

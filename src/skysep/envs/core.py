@@ -5,8 +5,9 @@ B scenarios x N aircraft are one (B, N) :class:`~skysep.traffic.state.TrafficSta
 padding slots are ``active=False``. :meth:`BatchedCore.advance` moves the traffic under
 :class:`~skysep.traffic.kinematics.Commands` for one decision interval in sub-steps of
 ``substep_s`` with :func:`~skysep.traffic.kinematics.step`, runs :func:`~skysep.conflicts.detection.detect`
-on the whole batch after every sub-step (LoS and NMAC events, their durations) and returns the
-conflicts predicted at the decision instant. There is no Python loop over scenarios or aircraft:
+on the whole batch at the end (the conflicts predicted at the decision instant), sampling LoS and
+NMAC events and their durations after every sub-step with
+:func:`~skysep.conflicts.detection.separation`. There is no Python loop over scenarios or aircraft:
 everything is an array operation over the batch.
 
 Scenarios come from a :class:`ScenarioPool` (a scenario file, or a generator run once with a
@@ -22,7 +23,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from skysep.conflicts.detection import Conflicts, detect
+from skysep.conflicts.detection import Conflicts, detect, separation
 from skysep.conflicts.minima import SeparationMinima
 from skysep.scenarios.scenario import Scenario
 from skysep.traffic.kinematics import Commands, KinematicLimits, step
@@ -214,24 +215,27 @@ class BatchedCore:
 
     # -- stepping ---------------------------------------------------------------------------
     def advance(self, commands: Commands) -> Advance:
-        """Fly one decision interval under ``commands`` (see the module docstring)."""
+        """Fly one decision interval under ``commands`` (see the module docstring): LoS, NMAC and
+        the minimum separation are sampled after every sub-step with
+        :func:`~skysep.conflicts.detection.separation` (detection's own LoS/NMAC rule, no
+        prediction); the conflicts are predicted once, at the end of the interval."""
         cfg = self.config
         B, n = self.num_envs, self.n
         los_events = np.zeros((B, n))
         nmac_events = np.zeros((B, n))
         los_s = np.zeros((B, n))
         los_pairs, nmac_pairs = np.zeros(B), np.zeros(B)
-        min_dist = np.full((B, n), np.inf)
-        c = None
+        min_dist = np.full(B * n, np.inf)
         for _ in range(cfg.n_substeps):  # sub-steps in time; each is vectorised over the batch
             self.state = step(self.state, commands, cfg.substep_s, cfg.limits)
-            c = self.detect()
+            sep = separation(self.state, cfg.minima, self.detect_agents)
             los = np.zeros((B, n, n), bool)
             nm = np.zeros((B, n, n), bool)
-            lb, li, lj = c.batch[c.los], c.i[c.los], c.j[c.los]
-            los[lb, li, lj] = los[lb, lj, li] = True
-            nb, ni, nj = c.batch[c.nmac], c.i[c.nmac], c.j[c.nmac]
-            nm[nb, ni, nj] = nm[nb, nj, ni] = True
+            b, i, j = sep.batch, sep.i, sep.j
+            los[b[sep.los], i[sep.los], j[sep.los]] = True
+            nm[b[sep.nmac], i[sep.nmac], j[sep.nmac]] = True
+            los |= los.transpose(0, 2, 1)
+            nm |= nm.transpose(0, 2, 1)
             new_los, new_nmac = los & ~self.los_prev, nm & ~self.nmac_prev
             los_events += new_los.sum(axis=2)
             nmac_events += new_nmac.sum(axis=2)
@@ -239,20 +243,17 @@ class BatchedCore:
             nmac_pairs += new_nmac.sum(axis=(1, 2)) / 2
             los_s += los.any(axis=2) * cfg.substep_s
             self.los_prev, self.nmac_prev = los, nm
-            min_dist = np.minimum(min_dist, self._near_distance())
+            near = sep.dalt_m < cfg.minima.vertical_m  # the nearest aircraft within the vertical minimum
+            np.minimum.at(min_dist, b[near] * n + i[near], sep.dist_m[near])
+            np.minimum.at(min_dist, b[near] * n + j[near], sep.dist_m[near])
+        c = self.detect()
         adj = c.adjacency(n, B)
         self.t_decisions = self.t_decisions + 1
-        return Advance(c, adj, los_events, los_s, nmac_events, los_pairs, nmac_pairs, min_dist)
-
-    def _near_distance(self) -> np.ndarray:
-        """(B, N) distance to the nearest active aircraft within the vertical minimum [m]
-        (only the agents' rows under ``agent_pairs_only``; inf for the others)."""
-        k = self.detect_agents or self.n
-        rel = relative(self.state, k)
-        ok = rel.valid & (np.abs(rel.dalt) < self.config.minima.vertical_m)
-        out = np.full((self.num_envs, self.n), np.inf)
-        out[:, :k] = np.where(ok, np.hypot(rel.dx, rel.dy), np.inf).min(axis=2)
-        return out
+        if self.detect_agents is not None:  # only the agents' separation is measured
+            min_dist = min_dist.reshape(B, n)
+            min_dist[:, self.detect_agents:] = np.inf
+            min_dist = min_dist.ravel()
+        return Advance(c, adj, los_events, los_s, nmac_events, los_pairs, nmac_pairs, min_dist.reshape(B, n))
 
 
 @dataclass(frozen=True, eq=False)

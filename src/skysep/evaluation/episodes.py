@@ -35,6 +35,34 @@ def make_env(kind: str, scenarios, config=None):
     raise ValueError(f"unknown env kind {kind!r}; expected enroute_pair or uav_compound")
 
 
+def env_config_from_dict(kind: str, saved: dict, agents: int | None = None):
+    """The env config a policy was trained with (its file's ``env.config``), for playing any
+    scenarios (``split`` = all; ``agents`` replaces the UAV count: DGN serves any N)."""
+    from skysep.complexity.graph import GraphThresholds
+    from skysep.conflicts.minima import SeparationMinima
+
+    if kind == "enroute_pair":
+        from skysep.envs.enroute_pair import EnroutePairConfig
+
+        saved = {**saved, "thresholds": GraphThresholds(**saved["thresholds"]), "split": "all"}
+        return EnroutePairConfig(**saved)
+    from skysep.envs.uav_compound import UavCompoundConfig
+
+    saved = {**saved, "minima": SeparationMinima(**saved["minima"])}
+    if agents is not None:
+        saved["agents"] = agents
+    return UavCompoundConfig(**saved)
+
+
+def policy_env(meta: dict, scenarios):
+    """The batched env a learned policy acts in (its training env's configuration) playing
+    ``scenarios`` once each; a UAV policy takes the scenarios' UAV count (DGN serves any N)."""
+    kind = meta["env"]["kind"]
+    scen, _ = load_scenario_set(scenarios)
+    agents = scen[0].state.n if (kind == "uav_compound" and scen) else None
+    return make_env(kind, scen, env_config_from_dict(kind, meta["env"]["config"], agents))
+
+
 def episode_table(vec, policy, seed: int = 0) -> pd.DataFrame:
     """One row per (episode, agent): scenario, solved, decisions, LoS/NMAC (pair events of the
     episode, each pair once), return, and the env's per-agent end-of-episode numbers."""

@@ -1,0 +1,75 @@
+"""Episode tables and the report's metrics; shipped policies load by name and still resolve."""
+
+import numpy as np
+import pytest
+
+from skysep.agents.policy import SHIPPED, Policy, load_policy, shipped_path
+from skysep.evaluation import rollout_policy
+from skysep.evaluation.episodes import episode_table, make_env, policy_env, summary
+from skysep.evaluation.policies import BaselinePolicy, resolve_policy
+from skysep.scenarios.enroute import EnrouteConfig, augment, synthetic_bases
+from skysep.scenarios.uav import UavConfig, generate_uav
+
+
+@pytest.fixture(scope="module")
+def enroute_fresh():
+    cfg = EnrouteConfig(count=60, n_base=10)
+    rng = np.random.default_rng(777)
+    return augment(synthetic_bases(cfg, seed=rng), cfg, seed=rng)
+
+
+def test_episode_table_and_summary_are_consistent(enroute_fresh):
+    rows = []
+    for name in ("none", "mvp"):
+        vec = make_env("enroute_pair", enroute_fresh)
+        pol = BaselinePolicy(name)
+        t = episode_table(vec, pol)
+        assert len(t) == 2 * len(enroute_fresh) and set(t["agent"]) == {0, 1}
+        assert list(t["scenario"][::2]) == [s.id for s in enroute_fresh]  # every scenario once, in order
+        ep = rollout_policy(make_env("enroute_pair", enroute_fresh), pol)
+        assert t[t.agent == 0]["los"].tolist() == ep["los"].tolist()
+        rows.append(t)
+    import pandas as pd
+
+    s = summary(pd.concat(rows)).set_index("policy")
+    bins = [c for c in s.columns if c.startswith("solved_in_")]
+    assert len(bins) == 4
+    np.testing.assert_allclose(s[bins].sum(axis=1), s["solved_pct"])
+    assert s.loc["none", "solved_pct"] == 0 and s.loc["none", "los_per_episode"] > 0.6
+    assert s.loc["none", "episodes_with_new_conflicts_pct"] == 0  # no action creates no new conflict
+    assert s.loc["mvp", "solved_pct"] > 20 and s.loc["mvp", "track_dist_within_1nm_pct"] <= 100
+
+
+def test_baselines_and_learned_policies_share_one_protocol():
+    for spec in ("none", "random", "mvp", *SHIPPED):
+        pol, _ = resolve_policy(spec)
+        assert isinstance(pol, Policy), spec
+    with pytest.raises(ValueError, match="baseline"):
+        BaselinePolicy("hover")
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED))
+def test_shipped_policy_files_are_package_data(name):
+    path = shipped_path(name)
+    assert path.is_file() and path.stat().st_size < 2_000_000
+    pol, meta = load_policy(name)
+    assert meta["summary"]["final_eval"]["eval_los"] < 0.3
+
+
+def test_shipped_maddpg_resolves_fresh_enroute_pairs(enroute_fresh):
+    pol, meta = load_policy("maddpg-enroute")
+    t = episode_table(policy_env(meta, enroute_fresh), pol)
+    s = summary(t).iloc[0]
+    mvp = summary(episode_table(make_env("enroute_pair", enroute_fresh), BaselinePolicy("mvp"))).iloc[0]
+    assert s["solved_pct"] >= 93.0 and s["solved_pct"] > mvp["solved_pct"]
+    assert s["nmac_per_episode"] == 0
+
+
+def test_shipped_dgn_on_fresh_compound_conflicts_any_n():
+    pol, meta = load_policy("dgn-uav")
+    for n, bound in ((3, 0.2), (4, 0.3), (6, 1.0)):
+        scen = generate_uav(150, UavConfig(agents=n), seed=4242 + n)
+        s = summary(episode_table(policy_env(meta, scen), pol)).iloc[0]
+        none = summary(episode_table(make_env("uav_compound", scen), BaselinePolicy("none"))).iloc[0]
+        assert s["los_per_episode"] <= bound and s["los_per_episode"] < 0.2 * none["los_per_episode"], n
+        assert pol.attention is not None and pol.attention[-1].shape[-1] == n
