@@ -1,12 +1,14 @@
 """``skysep <command>``: parses options into config dataclasses and calls the layers.
 
-Bad input ends in one line ``error: ...`` naming the file, row or field, exit status 2.
+Bad input ends in one line ``error: ...`` naming the file, row or field, exit status 2
+(``SKYSEP_DEBUG=1`` shows the traceback instead).
 """
 
 from __future__ import annotations
 
 import functools
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -46,7 +48,9 @@ def _fail_cleanly(fn):
     def wrapper(*args, **kwargs):
         try:
             return fn(*args, **kwargs)
-        except InputError as exc:
+        except (InputError, ValueError) as exc:  # validation errors name the file, row or field
+            if os.environ.get("SKYSEP_DEBUG"):
+                raise
             click.echo(f"error: {exc}", err=True)
             sys.exit(2)
     return wrapper
@@ -233,6 +237,62 @@ def generate(kind, count, agents, seed, test_fraction, scn, out):
     click.echo(f"wrote {manifest['count']} {kind} scenarios to {out} ({manifest['count'] - n_test} train, {n_test} test)")
     for k, v in manifest["stats"].items():
         click.echo(f"  {k}: {v:.3f}")
+
+
+@main.command()
+@click.argument("policies", nargs=-1, required=True)
+@click.option("--scenarios", type=click.Path(path_type=Path), required=True,
+              help="A `skysep generate` folder or scenarios.jsonl (en-route or UAV).")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Output folder.")
+@click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the random baseline and the episodes.")
+@click.option("--replays", type=click.IntRange(0, 20), default=1, show_default=True,
+              help="Learned policies whose most telling episode gets a replay page.")
+@_fail_cleanly
+def evaluate(policies, scenarios, out, seed, replays):
+    """Evaluate POLICIES (none, random, mvp, maddpg-enroute, dgn-uav, a policy.pt or a run folder)
+    side by side on one scenario set: episodes.csv, summary.csv, figures, index.html, replays."""
+    from rich.progress import Progress
+
+    from skysep.evaluation.run import evaluate as run_evaluate
+
+    with Progress(transient=True) as bar:
+        task = bar.add_task("evaluating", total=len(policies))
+        r = run_evaluate(list(policies), scenarios, out, seed=seed, replays=replays,
+                         progress=lambda k, n: bar.update(task, completed=k))
+    _print_summary(r["summary"])
+    click.echo(f"wrote {out}/index.html (and summary.csv, episodes.csv, figures, {len(r['replays'])} replay pages)")
+
+
+def _print_summary(summ) -> None:
+    from rich.console import Console
+    from rich.markup import escape
+    from rich.table import Table
+
+    cols = [("policy", "policy", "{}"), ("episodes", "episodes", "{:d}"), ("solved_pct", "solved %", "{:.1f}"),
+            ("los_per_episode", "LoS/ep", "{:.3f}"), ("nmac_per_episode", "NMAC/ep", "{:.3f}"),
+            ("episodes_with_new_conflicts_pct", "new confl. %", "{:.1f}"),
+            ("track_dist_within_1nm_pct", "≤1 NM from track %", "{:.1f}"), ("return", "return", "{:.2f}")]
+    t = Table()
+    present = [c for c in cols if c[0] in summ.columns]
+    for _, label, _ in present:
+        t.add_column(label, justify="right")
+    for _, row in summ.iterrows():
+        t.add_row(*[escape("–" if (isinstance(row[k], float) and row[k] != row[k]) else fmt.format(row[k]))
+                    for k, _, fmt in present])
+    Console().print(t)
+
+
+@main.command()
+@click.argument("run", type=click.Path(file_okay=False, path_type=Path))
+@click.option("--episode", type=click.IntRange(0, None), required=True, help="Episode (scenario index in the set, from 0).")
+@click.option("--policy", default=None, help="Which of the run's policies (default: its first).")
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Page to write.")
+@_fail_cleanly
+def replay(run, episode, policy, out):
+    """Write the replay page of one episode of a `skysep evaluate` folder (re-simulated exactly)."""
+    from skysep.evaluation.run import replay_from_run
+
+    click.echo(f"wrote {replay_from_run(run, episode, policy, out)}")
 
 
 @main.command()

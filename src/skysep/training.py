@@ -238,6 +238,9 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, init_from: st
         out.mkdir(parents=True, exist_ok=True)
         if init_from is not None:
             _init_from(setup, Path(init_from))
+    init_meta = None
+    if init_from is not None or resume:
+        init_meta = _init_stages(out, init_from)
         write_text(json.dumps({"train": _jsonable(asdict(cfg)), "env": _jsonable(asdict(setup.env_config)),
                                "agent": _jsonable(asdict(setup.agent_config)),
                                "init_from": None if init_from is None else str(init_from)}, indent=1) + "\n",
@@ -281,8 +284,9 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, init_from: st
                "updates": setup.agent.updates, "wall_s_this_session": round(wall, 1),
                "final_eval": {k: v for k, v in last_eval.items() if k.startswith("eval_")},
                "train_scenarios": len(setup.train_scen), "test_scenarios": len(setup.test_scen)}
-    checkpoint.save(out / "policy.pt", setup.agent.policy_tensors(), {**policy_meta, "summary": summary,
-                                                                     "train_config": _jsonable(asdict(cfg))})
+    checkpoint.save(out / "policy.pt", setup.agent.policy_tensors(),
+                    {**policy_meta, "summary": summary, "train_config": _jsonable(asdict(cfg)), "metrics": rows,
+                     "curriculum": init_meta or []})
     write_text(json.dumps(summary, indent=1) + "\n", out / "summary.json")
     return summary
 
@@ -350,6 +354,18 @@ def _save_checkpoint(setup: _Setup, path: Path, segment: int, env_steps: int, ep
             "buffer": bmeta, "agent_rng": setup.agent.rng.bit_generator.state, "metrics": rows,
             **setup.policy_meta()}
     checkpoint.save(path, tensors, _jsonable(meta))
+
+
+def _init_stages(out: Path, init_from) -> list:
+    """The earlier curriculum stages of a run (their training metrics), for its policy file."""
+    src = init_from
+    if src is None:  # resumed: the run's own config names its init
+        src = json.loads((out / "config.json").read_text(encoding="utf-8")).get("init_from")
+    if src is None:
+        return []
+    path = Path(src) / "policy.pt" if Path(src).is_dir() else Path(src)
+    _, meta = checkpoint.load(path)
+    return list(meta.get("curriculum", [])) + [{"policy": str(src), "env": meta.get("env"), "metrics": meta.get("metrics", [])}]
 
 
 def _init_from(setup: _Setup, run: Path) -> None:

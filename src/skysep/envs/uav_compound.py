@@ -259,7 +259,7 @@ class UavCompoundVec:
                 "los_pair_events": adv.los_pairs, "nmac_pair_events": adv.nmac_pairs,
                 "episode_los": self.ep_los.copy(), "episode_los_s": self.ep_los_s.copy(),
                 "episode_nmac": self.ep_nmac.copy(), "episode_return": self.ep_return.copy(),
-                "decisions": core.t_decisions.copy(), "scenario": core.scenario.copy()}
+                "decisions": core.t_decisions.copy(), "scenario": core.scenario.copy(), "clear": ~any_conf}
         obs = self._observe()
         done = terminated | truncated
         if self.auto_reset and done.any():

@@ -73,6 +73,7 @@ def episode_table(vec, policy, seed: int = 0) -> pd.DataFrame:
         "policy": policy.name, "scenario": np.repeat(np.asarray(vec.core.pool.ids)[f["scenario"]], n),
         "agent": np.tile(np.arange(n), B), "solved": np.repeat(ep["solved"], n),
         "terminated": np.repeat(ep["terminated"], n), "decisions": np.repeat(ep["decisions"].astype(int), n),
+        "decisions_to_clear": np.repeat(ep["decisions_to_clear"], n),
         "los": np.repeat(ep["los"], n), "nmac": np.repeat(ep["nmac"], n), "los_s": np.repeat(ep["los_s"], n),
         "return": np.repeat(ep["return"], n),
     }
@@ -84,11 +85,23 @@ def episode_table(vec, policy, seed: int = 0) -> pd.DataFrame:
         if key in f and f[key].ndim == 2:
             v = f[key].reshape(-1).astype(float)
             rows[col] = v / NM if col.endswith("_nm") else v
+    if "action_counts" in ep:
+        c = ep["action_counts"].reshape(B * n, -1)
+        for k in range(c.shape[1]):
+            rows[f"action_{ACTION_NAMES.get(k, k)}"] = c[:, k]
+    if "manoeuvres" in ep:
+        rows["manoeuvres"] = ep["manoeuvres"].reshape(-1)
+        rows["turn_deg_sum"] = ep["turn_deg_sum"].reshape(-1)
     return pd.DataFrame(rows)
 
 
+ACTION_NAMES = {0: "left", 1: "keep", 2: "right"}
+"""Names of the multi-UAV env's turn actions (``Discrete(3)``; with speed actions, 3..8 keep their index)."""
+
+
 def summary(table: pd.DataFrame) -> pd.DataFrame:
-    """The report's numbers per policy: % solved, decisions-to-solve histogram, LoS and NMAC per
+    """The report's numbers per policy: % solved, decisions-to-solve histogram (decisions until the
+    conflicts were clear, of the solved episodes, as shares of all episodes), LoS and NMAC per
     episode, new conflicts induced, distance from track at resolution (share within 0.5 / 1 NM),
     heading and speed changes, the Pearson correlation of steps to solve vs distance from track."""
     out = []
@@ -100,7 +113,7 @@ def summary(table: pd.DataFrame) -> pd.DataFrame:
         solved = ep[ep["solved"]]
         for lo, hi in DECISION_BINS:
             label = f"{lo}" if lo == hi else (f">{lo - 1}" if hi > 10**8 else f"{lo}-{hi}")
-            row[f"solved_in_{label}_pct"] = 100 * ((ep["solved"]) & ep["decisions"].between(lo, hi)).mean()
+            row[f"solved_in_{label}_pct"] = 100 * ((ep["solved"]) & ep["decisions_to_clear"].between(lo, hi)).mean()
         if "new_conflicts" in t:
             row["episodes_with_new_conflicts_pct"] = 100 * (t.groupby("scenario")["new_conflicts"].sum() > 0).mean()
         if "cross_track_nm" in t:
@@ -112,7 +125,7 @@ def summary(table: pd.DataFrame) -> pd.DataFrame:
             row["max_heading_change_deg_mean"] = st["max_heading_change_deg"].mean()
             row["speed_change_pct_mean"] = 100 * st["speed_change"].mean()
             if len(solved) > 2:
-                per_ep = st.groupby("scenario").agg(dec=("decisions", "first"), d=("cross_track_nm", lambda x: x.abs().mean()))
+                per_ep = st.groupby("scenario").agg(dec=("decisions_to_clear", "first"), d=("cross_track_nm", lambda x: x.abs().mean()))
                 row["corr_steps_vs_track_dist"] = float(per_ep["dec"].corr(per_ep["d"])) if per_ep["dec"].std() > 0 else float("nan")
         out.append(row)
     return pd.DataFrame(out)

@@ -30,6 +30,12 @@ def resolve_policy(spec: str, seed: int = 0):
     """(policy, meta or None): a baseline name, a shipped policy name, or a policy file / run folder."""
     if spec in BASELINES:
         return BaselinePolicy(spec, seed), None
-    from skysep.agents.policy import load_policy
+    from pathlib import Path
 
+    from skysep.agents.policy import SHIPPED, load_policy
+    from skysep.errors import InputError
+
+    if spec not in SHIPPED and not Path(spec).exists():
+        raise InputError(f"policy {spec!r}: not a baseline ({', '.join(BASELINES)}), a shipped policy "
+                         f"({', '.join(SHIPPED)}) or an existing policy file / run folder")
     return load_policy(spec)
