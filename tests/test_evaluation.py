@@ -73,3 +73,30 @@ def test_shipped_dgn_on_fresh_compound_conflicts_any_n():
         none = summary(episode_table(make_env("uav_compound", scen), BaselinePolicy("none"))).iloc[0]
         assert s["los_per_episode"] <= bound and s["los_per_episode"] < 0.2 * none["los_per_episode"], n
         assert pol.attention is not None and pol.attention[-1].shape[-1] == n
+
+
+def test_cli_evaluate_and_replay(tmp_path):
+    from click.testing import CliRunner
+
+    from skysep.cli import main
+    from skysep.scenarios.generate import generate_set
+
+    generate_set("uav", tmp_path / "u", count=12, agents=3, seed=9)
+    out = tmp_path / "ev"
+    r = CliRunner().invoke(main, ["evaluate", "none", "mvp", "dgn-uav", "--scenarios", str(tmp_path / "u"), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    for name in ("index.html", "summary.csv", "episodes.csv", "scenarios.jsonl", "config.json", "fig07_decisions_to_solve.png",
+                 "fig12_los.png", "fig13_14_actions.png", "fig11_training_return.png"):
+        assert (out / name).is_file(), name
+    r = CliRunner().invoke(main, ["replay", str(out), "--episode", "2", "--policy", "mvp"])
+    assert r.exit_code == 0, r.output
+    page = next(out.glob("replay-mvp-uav-03.html")).read_text()
+    data = page.split('type="application/json">')[1].split("</script>")[0]
+    assert '"policy":"mvp"' in data and "</" not in data  # the embedded JSON cannot close its script tag
+    r = CliRunner().invoke(main, ["replay", str(out), "--episode", "99"])
+    assert r.exit_code == 2 and "--episode must be in [0, 11]" in r.output
+    r = CliRunner().invoke(main, ["evaluate", "maddpg-enroute", "--scenarios", str(tmp_path / "u"), "--out", str(tmp_path / "x")])
+    assert r.exit_code == 2 and "trained on enroute_pair scenarios" in r.output
+    assert not (tmp_path / "x").exists()  # nothing half-written
+    r = CliRunner().invoke(main, ["evaluate", "nosuch", "--scenarios", str(tmp_path / "u"), "--out", str(tmp_path / "x")])
+    assert r.exit_code == 2 and "not a baseline" in r.output

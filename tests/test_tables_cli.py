@@ -144,7 +144,7 @@ def test_conflicts_frame_orders_ids():
 
 
 def test_demo_small(tmp_path):
-    r = CliRunner().invoke(main, ["demo", "--out", str(tmp_path), "--aircraft", "400", "--fly-s", "10"])
+    r = CliRunner().invoke(main, ["demo", "detect", "--out", str(tmp_path), "--aircraft", "400", "--fly-s", "10"])
     assert r.exit_code == 0, r.output
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["paths_identical"] is True and summary["n_aircraft"] == 400
@@ -169,3 +169,19 @@ def test_option_values_validated_at_the_edge(tmp_path, args):
     r = CliRunner().invoke(main, args)
     assert r.exit_code == 2 and "Invalid value for" in r.output, r.output
     assert "Traceback" not in r.output and not (tmp_path / "O").exists()
+
+
+def test_full_demo_small(tmp_path):
+    from skysep.demo import FullDemoConfig, run_full_demo
+
+    out = tmp_path / "demo"
+    r = run_full_demo(FullDemoConfig(out=out, enroute=20, uav=20, detect_aircraft=300))
+    for name in ("index.html", "complexity/index.html", "enroute/index.html", "uav3/index.html", "uav4/index.html",
+                 "detect/summary.json", "scenarios/enroute/scenarios.jsonl", "config.json"):
+        assert (out / name).is_file(), name
+    assert len(list((out / "enroute").glob("replay-*.html"))) >= 1
+    s = r["sections"]["uav3"].set_index("policy")
+    assert s.loc["dgn-uav", "los_per_episode"] < s.loc["none", "los_per_episode"]
+    page = (out / "index.html").read_text()
+    assert "maddpg-enroute" in page and "dgn-uav" in page
+    assert not list(tmp_path.glob(".demo.*"))  # no temporary folder left behind

@@ -295,16 +295,34 @@ def replay(run, episode, policy, out):
     click.echo(f"wrote {replay_from_run(run, episode, policy, out)}")
 
 
-@main.command()
+@main.group(invoke_without_command=True)
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("skysep-demo"),
+              show_default=True, help="Folder for the demo's files (replaced as one unit).")
+@click.option("--seed", type=SEED, default=2026, show_default=True, help="Seed of the fresh test sets.")
+@click.pass_context
+@_fail_cleanly
+def demo(ctx, out, seed):
+    """The whole system on a fresh machine: complexity of a synthetic sector hour, fresh en-route and
+    UAV test sets, the shipped MADDPG and DGN policies against MVP and no action, detection on 5,000
+    aircraft; a summary table here and an HTML report with replays in --out. `skysep demo detect`
+    runs the detection section alone."""
+    if ctx.invoked_subcommand is not None:
+        return
+    from skysep.demo import FullDemoConfig, run_full_demo
+
+    run_full_demo(FullDemoConfig(out=out, seed=seed))
+
+
+@demo.command("detect")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("skysep-demo-detect"),
               show_default=True, help="Folder for the demo's files.")
 @click.option("--aircraft", "n", type=int, default=5000, show_default=True, help="Aircraft in the dense box.")
 @click.option("--fly-s", type=FINITE, default=120.0, show_default=True, help="Seconds of flight to check predictions.")
 @click.option("--seed", type=SEED, default=0, show_default=True)
 @_fail_cleanly
-def demo(out, n, fly_s, seed):
-    """End-to-end demo on a fresh machine: synthetic dense traffic, detection on both paths,
-    and the predictions checked by flying the traffic."""
+def demo_detect(out, n, fly_s, seed):
+    """Detection end to end: synthetic dense traffic, detection on both paths, and the predictions
+    checked by flying the traffic."""
     from skysep.demo import DemoConfig, run_demo
 
     if n < 2:

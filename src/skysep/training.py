@@ -238,13 +238,11 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, init_from: st
         out.mkdir(parents=True, exist_ok=True)
         if init_from is not None:
             _init_from(setup, Path(init_from))
-    init_meta = None
-    if init_from is not None or resume:
-        init_meta = _init_stages(out, init_from)
         write_text(json.dumps({"train": _jsonable(asdict(cfg)), "env": _jsonable(asdict(setup.env_config)),
                                "agent": _jsonable(asdict(setup.agent_config)),
                                "init_from": None if init_from is None else str(init_from)}, indent=1) + "\n",
                    out / "config.json")
+    init_meta = _init_stages(out, init_from)
     writer = _tensorboard(out)
     n_segments = math.ceil(cfg.steps / cfg.log_every)
     bar = _progress(progress, cfg, env_steps)
