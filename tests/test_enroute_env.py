@@ -251,3 +251,37 @@ def test_actions_out_of_range_are_clipped_and_nan_refused():
         vec.decode(np.full((1, 2, 3), np.nan))
     with pytest.raises(ValueError, match="shape"):
         vec.decode(np.zeros((1, 2, 2)))
+
+
+def test_turning_into_surrounding_traffic_is_an_induced_conflict():
+    from skysep.conflicts.detection import detect
+    from skysep.scenarios.creconf import creconf
+    from skysep.scenarios.scenario import Scenario
+    from skysep.traffic.state import TrafficState
+
+    a = TrafficState.from_aviation(["A"], [50.0], [5.0], [35000.0], [450.0], [90.0], 0.0, "A320")
+    b = creconf(a, 90 * DEG, 2 * NM, 900.0, 5 * NM, ids=["B"])
+    lat, lon = geo.destination(a.lat, a.lon, 135 * DEG, 25 * NM)  # S: 25 NM south-east of A, flying north-west
+    s = TrafficState.from_aviation(["S"], np.degrees(lat), np.degrees(lon), [35000.0], [450.0], [315.0], 0.0, "A320")
+    state = TrafficState.concat([a, b, s])
+    cfg = EnroutePairConfig()
+    c = detect(state, cfg.minima)
+    assert [(int(i), int(j)) for i, j in zip(c.i, c.j)] == [(0, 1)]  # only the intended conflict, straight ahead
+    scen = [Scenario(id="x", state=state, generator="enroute-algorithm1")]
+    runs = {}
+    for name, turn in (("none", 0.0), ("right", 45.0)):
+        vec = EnroutePairVec(1, cfg, scenarios=scen, auto_reset=False, sequential=True)
+        vec.reset(0)
+        new = []
+        for _ in range(6):
+            want = np.clip(90.0 + turn - np.degrees(vec.core.state.trk[0, 0]), -45, 45) if turn else 0.0  # A to 135 deg
+            act = np.array([[[math.sin(want * DEG), math.cos(want * DEG), cfg.a2_nominal], [0.0, 1.0, cfg.a2_nominal]]])
+            _, _, _, _, info = vec.step(act)
+            new.append(info["new_conflicts"][0].tolist())
+            if max(new[-1]) and name == "right":
+                break
+        runs[name] = (new, info)
+    assert all(n == [0.0, 0.0] for n in runs["none"][0])
+    assert max(n[0] for n in runs["right"][0]) >= 1 and all(n[1] == 0 for n in runs["right"][0])
+    assert runs["right"][1]["reward_terms"]["new_conflicts"][0, 0] == -cfg.w_new_conflicts * runs["right"][0][-1][0]
+    assert runs["right"][1]["reward_terms"]["new_conflicts"][0, 0] < 0

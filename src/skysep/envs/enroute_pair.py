@@ -49,8 +49,10 @@ Algorithm 1 t_los, up to 1200 s, is in view from the first decision).
   ``FuelFlow.enroute`` of the type (mass ``mass_fraction`` = 0.8 MTOW, level, TAS = ground
   speed) at the flown speed over the interval, minus the nominal fuel for the progress made towards
   the exit point, ff(v0) x progress / v0 (0 when flying the nominal route; tabulated per agent);
-* ``new_conflicts``: -``w_new_conflicts`` (5) per conflict with a surrounding aircraft that the
-  no-action case (everyone straight from the episode start) does not have now;
+* ``new_conflicts``: -``w_new_conflicts`` (5) per induced conflict: one with a surrounding
+  aircraft whose LoS would start within ``new_conflict_horizon_s`` (300 s, BlueSky's look-ahead: a
+  conflict a controller must act on) and that the no-action case (everyone straight from the
+  episode start) does not have now;
 * ``complexity``: -``w_complexity`` (0.5) x the increase of the agent's strength (sum of its
   interdependency weights, :func:`skysep.complexity.graph.pair_weights` with the default 5/30 NM,
   1000/3000 ft ramps) over its strength in the no-action case.
@@ -133,6 +135,8 @@ class EnroutePairConfig:
     w_speed: float = 0.25
     w_fuel: float = 1.0
     w_new_conflicts: float = 5.0
+    new_conflict_horizon_s: float = 300.0
+    """A conflict with surrounding traffic is an induced (new) one when its LoS starts within this [s]."""
     w_complexity: float = 0.5
     heavy_penalty: float = 1.0
     """rho at and beyond 90 deg off the nominal track (the ``heading`` term)."""
@@ -169,7 +173,8 @@ class EnroutePairConfig:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"EnroutePairConfig.{name} must be a finite number >= 0, got {v!r}")
         for name in ("decision_s", "substep_s", "rpz_nm", "hpz_ft", "lookahead_s", "xtrack_norm_nm", "obs_range_nm",
-                     "neighbour_range_nm", "alt_range_ft", "speed_norm_kt", "mass_fraction", "flyout_max_s"):
+                     "neighbour_range_nm", "alt_range_ft", "speed_norm_kt", "mass_fraction", "flyout_max_s",
+                     "new_conflict_horizon_s"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"EnroutePairConfig.{name} must be a finite number > 0, got {v!r}")
@@ -453,9 +458,10 @@ class EnroutePairVec:
         # the no-action case: everyone straight and level from the episode start, flown exactly
         nominal = _fly_straight(core.state0, core.elapsed_s)
         conf_now = self._agent_conflicts(c, n)
+        soon = pair_matrix(c, (B, n), (c.t_in < cfg.new_conflict_horizon_s).astype(np.float64), 0.0)[:, :N_AGENTS] > 0
         conf_nominal = self._agent_conflicts(core.detect(nominal), n)
         surrounding = np.arange(n)[None, None, :] >= N_AGENTS
-        new_conf = (conf_now & ~conf_nominal & surrounding).sum(axis=2).astype(np.float64)
+        new_conf = (soon & ~conf_nominal & surrounding).sum(axis=2).astype(np.float64)
         strength, strength0 = self._strength(s), self._strength(nominal)
         # conflicts, severity, urgency
         n_conf = conf_now.sum(axis=2).astype(np.float64)
