@@ -223,3 +223,23 @@ def test_switzerland_sample_when_traffic_is_installed():
     res = complexity_timeseries(g)
     assert s.flight_ids.size > 1000 and res.sector.n_aircraft.max() > 20
     assert res.sector.edge_density.max() < 1 and (res.aircraft.clustering <= 1 + 1e-12).all()
+
+
+def test_hotspots_follow_a_community_across_steps():
+    import pandas as pd
+
+    from skysep.complexity.communities import track_communities
+
+    df = pd.DataFrame({
+        "time": [0, 0, 60, 60, 120, 180],
+        "members": ["A B C", "X Y", "A B C D", "P Q", "B C D", "A B"],
+        "size": [3, 2, 4, 2, 3, 2],
+        "internal_weight": [1.0, 0.5, 2.5, 0.4, 1.5, 0.3],
+    })
+    h = track_communities(df)
+    first = h.iloc[0]
+    # A B C -> A B C D (J = 3/4) -> B C D (J = 3/4) is one hotspot; A B at 180 s overlaps B C D by 1/4: new
+    assert (first["start"], first["end"], first["steps"], first["peak_time"], first["max_size"]) == (0, 120, 3, 60, 4)
+    assert first["members_at_peak"] == "A B C D" and first["peak_internal_weight"] == 2.5
+    assert len(h) == 4 and sorted(h["steps"].tolist()) == [1, 1, 1, 3]
+    assert track_communities(df.iloc[:0]).empty

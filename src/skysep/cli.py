@@ -201,9 +201,22 @@ def complexity(trajectories, out, sample, step_s, h_nm, v_ft, thresh_h_nm, thres
     s = res["summary"]
     for ind in ("edge_density", "strength", "clustering", "nnd"):
         r = s.loc[ind]
-        click.echo(f"  {ind:<13} mean {r['mean']:.3f}  max {r['max']:.3f} at {r['time_of_max']}  "
+        click.echo(f"  {ind:<13} mean {r['mean']:.4g}  max {r['max']:.4g} at {_when(r['time_of_max'])}  "
                    f"corr with occupancy {r['corr_with_occupancy']:+.2f}")
     click.echo(f"wrote {out}/index.html (and sector.csv, aircraft.parquet, communities.csv, figures, config.json)")
+
+
+def _when(t) -> str:
+    """A time of the analysis with its unit: seconds from the start, or a UTC timestamp."""
+    import pandas as pd
+
+    if t is None:
+        return "-"
+    if isinstance(t, (int, float)):
+        return f"t = {t:g} s"
+    ts = pd.Timestamp(t)
+    ts = ts.tz_convert("UTC") if ts.tzinfo is not None else ts
+    return ts.strftime("%Y-%m-%d %H:%M:%S UTC")
 
 
 @main.command()

@@ -53,3 +53,44 @@ def communities(grid: TrajectoryGrid, g: InterdependencyGraph, nodes: NodeIndica
     df = pd.DataFrame(rows, columns=cols)
     df["time"] = grid.time_values(df["time"].to_numpy(dtype=float))
     return df
+
+
+def track_communities(df: pd.DataFrame, min_overlap: float = 0.5) -> pd.DataFrame:
+    """Hotspots: communities followed across the sampled steps, so a persistent cluster appears
+    once. A community continues a hotspot of the previous sampled step when their member sets
+    overlap by at least ``min_overlap`` (Jaccard index), greedily, best overlap first; otherwise it
+    starts a new hotspot. Columns: hotspot, start, end, steps, peak_time, peak_internal_weight,
+    max_size, members_at_peak (one row per hotspot, strongest peak first)."""
+    cols = ["hotspot", "start", "end", "steps", "peak_time", "peak_internal_weight", "max_size", "members_at_peak"]
+    if df is None or not len(df):
+        return pd.DataFrame(columns=cols)
+    times = list(dict.fromkeys(df["time"].tolist()))
+    live: dict[int, frozenset] = {}
+    rec: dict[int, dict] = {}
+    next_id = 0
+    for t in times:  # sampled steps; a handful of communities each
+        now = df[df["time"] == t]
+        sets = [frozenset(m.split()) for m in now["members"]]
+        pairs = sorted(((len(s & p) / len(s | p), h, k) for k, s in enumerate(sets) for h, p in live.items()), reverse=True)
+        taken_h, taken_k, assign = set(), set(), {}
+        for j, h, k in pairs:
+            if j >= min_overlap and h not in taken_h and k not in taken_k:
+                assign[k] = h
+                taken_h.add(h)
+                taken_k.add(k)
+        new_live = {}
+        for k, (s, (_, row)) in enumerate(zip(sets, now.iterrows())):
+            h = assign.get(k)
+            if h is None:
+                h, next_id = next_id, next_id + 1
+                rec[h] = {"hotspot": h, "start": t, "steps": 0, "peak_internal_weight": -1.0, "max_size": 0}
+            r = rec[h]
+            r["end"] = t
+            r["steps"] += 1
+            r["max_size"] = max(r["max_size"], int(row["size"]))
+            if row["internal_weight"] > r["peak_internal_weight"]:
+                r.update(peak_time=t, peak_internal_weight=float(row["internal_weight"]), members_at_peak=row["members"])
+            new_live[h] = s
+        live = new_live
+    out = pd.DataFrame(list(rec.values()), columns=cols)
+    return out.sort_values(["peak_internal_weight", "hotspot"], ascending=[False, True], kind="stable").reset_index(drop=True)
