@@ -22,7 +22,7 @@ from skysep.complexity.communities import communities
 from skysep.complexity.graph import GraphThresholds
 from skysep.complexity.timeseries import complexity_timeseries, summarize
 from skysep.errors import InputError
-from skysep.files import table_format, write_table, write_text
+from skysep.files import atomic_dir, table_format, write_table, write_text
 from skysep.report.complexity import plot_indicators, write_page
 from skysep.traffic.trajectories import Filters, Sector, read_trajectories, resample, samples_from_frame
 
@@ -76,9 +76,16 @@ def _load(cfg: ComplexityConfig):
     return read_trajectories(cfg.source), 0
 
 
-def run_complexity(cfg: ComplexityConfig, progress=None) -> dict:
-    """Run the analysis (module docstring); ``progress(stage)`` is told each stage. Returns a summary."""
-    out = Path(cfg.out)
+def run_complexity(cfg: ComplexityConfig, progress=None, force: bool = False) -> dict:
+    """Run the analysis (module docstring); ``progress(stage)`` is told each stage. Returns a summary.
+    The output folder is replaced as one unit (:func:`skysep.files.atomic_dir`)."""
+    final = Path(cfg.out)
+    with atomic_dir(final, "complexity", force) as out:
+        res = _run_complexity(cfg, out, progress)
+    return {**res, "out": final}
+
+
+def _run_complexity(cfg: ComplexityConfig, out: Path, progress) -> dict:
     th = GraphThresholds(cfg.h_nm * units.NM, cfg.v_ft * units.FT, cfg.thresh_h_nm * units.NM, cfg.thresh_v_ft * units.FT)
     sector = Sector.from_geojson(cfg.sector, cfg.floor_ft, cfg.ceiling_ft) if cfg.sector else None
     step = progress or (lambda stage: None)

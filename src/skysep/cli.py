@@ -170,9 +170,10 @@ def detect(snapshot, time_, preset, rpz_nm, hpz_ft, lookahead_s, method, out, li
 @click.option("--max-gap-s", type=FINITE, default=600.0, show_default=True, help="No interpolation across longer gaps [s].")
 @click.option("--communities-every-s", type=FINITE, default=60.0, show_default=True, help="Communities every [s] (0: none).")
 @click.option("--seed", type=SEED, default=0, show_default=True)
+@click.option("--force", is_flag=True, help="Replace --out even if it is a non-empty folder skysep did not write.")
 @_fail_cleanly
 def complexity(trajectories, out, sample, step_s, h_nm, v_ft, thresh_h_nm, thresh_v_ft, fl_min, fl_max, sector,
-               floor_ft, ceiling_ft, max_gap_s, communities_every_s, seed):
+               floor_ft, ceiling_ft, max_gap_s, communities_every_s, seed, force):
     """Airspace complexity of TRAJECTORIES (CSV/Parquet: flight_id, time, lat, lon, alt_ft, ...):
     the interdependency graph of every step and its indicators -- edge density, strength,
     clustering, nearest-neighbour degree -- beside occupancy. Writes tables, figures and
@@ -195,7 +196,7 @@ def complexity(trajectories, out, sample, step_s, h_nm, v_ft, thresh_h_nm, thres
                            communities_every_s=communities_every_s, seed=seed)
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), transient=True) as bar:
         task = bar.add_task("complexity", total=None)
-        res = run_complexity(cfg, progress=lambda stage: bar.update(task, description=stage))
+        res = run_complexity(cfg, progress=lambda stage: bar.update(task, description=stage), force=force)
     click.echo(f"{res['n_flights']} flights, {res['n_steps']} steps of {step_s:g} s, up to {res['max_aircraft']} aircraft, "
                f"{res['n_edges']} edges; graph + indicators {res['compute_s']:.2f} s, total {res['total_s']:.1f} s")
     s = res["summary"]
@@ -203,7 +204,8 @@ def complexity(trajectories, out, sample, step_s, h_nm, v_ft, thresh_h_nm, thres
         r = s.loc[ind]
         click.echo(f"  {ind:<13} mean {r['mean']:.4g}  max {r['max']:.4g} at {_when(r['time_of_max'])}  "
                    f"corr with occupancy {r['corr_with_occupancy']:+.2f}")
-    click.echo(f"wrote {out}/index.html (and sector.csv, aircraft.parquet, communities.csv, figures, config.json)")
+    comm = ", communities.csv" if communities_every_s > 0 else ""
+    click.echo(f"wrote {out}/index.html (and sector.csv, aircraft.parquet{comm}, figures, config.json)")
 
 
 def _when(t) -> str:
@@ -227,8 +229,9 @@ def _when(t) -> str:
 @click.option("--test-fraction", type=FINITE, default=0.2, show_default=True, help="Held-out share (by base scenario).")
 @click.option("--scn", is_flag=True, help="Also write one BlueSky .scn file per scenario.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
+@click.option("--force", is_flag=True, help="Replace --out even if it is a non-empty folder skysep did not write.")
 @_fail_cleanly
-def generate(kind, count, agents, seed, test_fraction, scn, out):
+def generate(kind, count, agents, seed, test_fraction, scn, out, force):
     """Generate conflict scenarios: ``enroute`` (Algorithm 1, pairwise augmentation) or ``uav``
     (Algorithm 2, compound conflicts). Writes scenarios.jsonl, manifest.json, geometry.csv."""
     from rich.progress import Progress
@@ -245,7 +248,7 @@ def generate(kind, count, agents, seed, test_fraction, scn, out):
     with Progress(transient=True) as bar:
         task = bar.add_task(f"generating {kind}", total=total)
         manifest = generate_set(kind, out, count, agents, seed, test_fraction, scn,
-                                progress=lambda n: bar.update(task, completed=n))
+                                progress=lambda n: bar.update(task, completed=n), force=force)
     n_test = len(manifest["split"]["test"])
     click.echo(f"wrote {manifest['count']} {kind} scenarios to {out} ({manifest['count'] - n_test} train, {n_test} test)")
     for k, v in manifest["stats"].items():
@@ -260,8 +263,9 @@ def generate(kind, count, agents, seed, test_fraction, scn, out):
 @click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the random baseline and the episodes.")
 @click.option("--replays", type=click.IntRange(0, 20), default=1, show_default=True,
               help="Learned policies whose most telling episode gets a replay page.")
+@click.option("--force", is_flag=True, help="Replace --out even if it is a non-empty folder skysep did not write.")
 @_fail_cleanly
-def evaluate(policies, scenarios, out, seed, replays):
+def evaluate(policies, scenarios, out, seed, replays, force):
     """Evaluate POLICIES (none, random, mvp, maddpg-enroute, dgn-uav, a policy.pt or a run folder)
     side by side on one scenario set: episodes.csv, summary.csv, figures, index.html, replays."""
     from rich.progress import Progress
@@ -271,7 +275,7 @@ def evaluate(policies, scenarios, out, seed, replays):
     with Progress(transient=True) as bar:
         task = bar.add_task("evaluating", total=len(policies))
         r = run_evaluate(list(policies), scenarios, out, seed=seed, replays=replays,
-                         progress=lambda k, n: bar.update(task, completed=k))
+                         progress=lambda k, n: bar.update(task, completed=k), force=force)
     _print_summary(r["summary"])
     click.echo(f"wrote {out}/index.html (and summary.csv, episodes.csv, figures, {len(r['replays'])} replay pages)")
 
@@ -312,9 +316,10 @@ def replay(run, episode, policy, out):
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("skysep-demo"),
               show_default=True, help="Folder for the demo's files (replaced as one unit).")
 @click.option("--seed", type=SEED, default=2026, show_default=True, help="Seed of the fresh test sets.")
+@click.option("--force", is_flag=True, help="Replace --out even if it is a non-empty folder skysep did not write.")
 @click.pass_context
 @_fail_cleanly
-def demo(ctx, out, seed):
+def demo(ctx, out, seed, force):
     """The whole system on a fresh machine: complexity of a synthetic sector hour, fresh en-route and
     UAV test sets, the shipped MADDPG and DGN policies against MVP and no action, detection on 5,000
     aircraft; a summary table here and an HTML report with replays in --out. `skysep demo detect`
@@ -323,7 +328,7 @@ def demo(ctx, out, seed):
         return
     from skysep.demo import FullDemoConfig, run_full_demo
 
-    run_full_demo(FullDemoConfig(out=out, seed=seed))
+    run_full_demo(FullDemoConfig(out=out, seed=seed), force=force)
 
 
 @demo.command("detect")
@@ -332,8 +337,9 @@ def demo(ctx, out, seed):
 @click.option("--aircraft", "n", type=int, default=5000, show_default=True, help="Aircraft in the dense box.")
 @click.option("--fly-s", type=FINITE, default=120.0, show_default=True, help="Seconds of flight to check predictions.")
 @click.option("--seed", type=SEED, default=0, show_default=True)
+@click.option("--force", is_flag=True, help="Replace --out even if it is a non-empty folder skysep did not write.")
 @_fail_cleanly
-def demo_detect(out, n, fly_s, seed):
+def demo_detect(out, n, fly_s, seed, force):
     """Detection end to end: synthetic dense traffic, detection on both paths, and the predictions
     checked by flying the traffic."""
     from skysep.demo import DemoConfig, run_demo
@@ -342,7 +348,7 @@ def demo_detect(out, n, fly_s, seed):
         raise InputError(f"--aircraft must be >= 2, got {n}")
     if not fly_s > 0:
         raise InputError(f"--fly-s must be > 0, got {fly_s:g}")
-    run_demo(DemoConfig(out=out, n_aircraft=n, fly_s=fly_s, seed=seed))
+    run_demo(DemoConfig(out=out, n_aircraft=n, fly_s=fly_s, seed=seed), force=force)
 
 
 @main.command()

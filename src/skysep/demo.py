@@ -59,21 +59,26 @@ def _best_ms(fn, repeats: int = 3) -> tuple[float, object]:
     return best, result
 
 
-def run_demo(cfg: DemoConfig) -> dict:
-    """Run the demo, print a summary, write its files; returns the summary dict."""
+def run_demo(cfg: DemoConfig, force: bool = False) -> dict:
+    """Run the demo, print a summary, write its files (the folder replaced as one unit); returns the summary dict."""
+    from skysep.files import atomic_dir
+
+    with atomic_dir(cfg.out, "demo detect", force) as out:
+        return _run_demo(cfg, out)
+
+
+def _run_demo(cfg: DemoConfig, out: Path) -> dict:
     from rich.console import Console
     from rich.table import Table
 
     console = Console()
-    out = Path(cfg.out)
-    out.mkdir(parents=True, exist_ok=True)
     minima = SeparationMinima.enroute()
     console.rule("[bold]skysep demo: exact, fast state-based conflict detection")
 
     made = random_box(cfg.n_aircraft, cfg.box_nm, fl_min=cfg.fl_min, fl_max=cfg.fl_max, seed=cfg.seed)
     snap_path = write_table(snapshot_frame(made), out / "snapshot.csv")
     state = read_snapshot(snap_path).state
-    console.print(f"1. {state.n} aircraft in a {cfg.box_nm:g} NM box, FL{cfg.fl_min:g}-FL{cfg.fl_max:g} -> {snap_path}")
+    console.print(f"1. {state.n} aircraft in a {cfg.box_nm:g} NM box, FL{cfg.fl_min:g}-FL{cfg.fl_max:g} -> {Path(cfg.out) / 'snapshot.csv'}")
 
     warm_up()
     pruned_ms, pruned = _best_ms(lambda: detect(state, minima, method="pruned"))
@@ -82,7 +87,7 @@ def run_demo(cfg: DemoConfig) -> dict:
     df = conflicts_frame(pruned, state)
     write_table(df, out / "conflicts.csv")
     console.print(f"2. {len(pruned)} conflicts ({pruned.n_los} in LoS, {int(pruned.nmac.sum())} NMAC) "
-                  f"-> {out / 'conflicts.csv'}; pruned and brute paths identical: "
+                  f"-> {Path(cfg.out) / 'conflicts.csv'}; pruned and brute paths identical: "
                   f"{'[green]yes' if identical else '[red]NO'}")
 
     # 3. fly straight and record when each pair is first seen in loss of separation
@@ -151,7 +156,7 @@ def run_demo(cfg: DemoConfig) -> dict:
     write_text(json.dumps(summary, indent=2) + "\n", out / "summary.json")
     write_text(json.dumps({k: str(v) if isinstance(v, Path) else v for k, v in asdict(cfg).items()}, indent=2) + "\n",
                out / "config.json")
-    console.print(f"wrote {out}/: snapshot.csv, conflicts.csv, flight_check.csv, summary.json, config.json")
+    console.print(f"wrote {cfg.out}/: snapshot.csv, conflicts.csv, flight_check.csv, summary.json, config.json")
     return summary
 
 
@@ -172,7 +177,7 @@ class FullDemoConfig:
     """Aircraft of the detection section."""
 
 
-def run_full_demo(cfg: FullDemoConfig) -> dict:
+def run_full_demo(cfg: FullDemoConfig, force: bool = False) -> dict:
     """Complexity of a synthetic sector hour, fresh en-route and UAV test sets, the shipped MADDPG
     and DGN policies against MVP and no action, detection on 5,000 aircraft; a summary table on the
     terminal and ``index.html`` in ``cfg.out`` linking the reports and replays."""
@@ -193,7 +198,7 @@ def run_full_demo(cfg: FullDemoConfig) -> dict:
     t_start = time.perf_counter()
     sections = []
     results = {}
-    with atomic_dir(cfg.out) as tmp, Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
+    with atomic_dir(cfg.out, "demo", force) as tmp, Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
                                                console=console, transient=True) as bar:
         task = bar.add_task("1/5 airspace complexity of a synthetic sector hour", total=5)
         comp = run_complexity(ComplexityConfig(source="synthetic", out=str(tmp / "complexity"), seed=cfg.seed))

@@ -39,7 +39,8 @@ def atomic_path(path: str | os.PathLike):
     permissions a plain ``open`` would give (0666 less the umask; mkstemp's own are 0600)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    _clean_stale(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
         yield Path(tmp)
@@ -50,22 +51,59 @@ def atomic_path(path: str | os.PathLike):
             os.unlink(tmp)
 
 
+OUTPUT_MARKER = ".skysep-output"
+"""File in every output folder a skysep command writes: what made it (JSON)."""
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's live process
+        return True
+    return True
+
+
+def _clean_stale(path: Path) -> None:
+    """Remove the temporaries of runs into ``path`` that were killed: ``.<name>.<pid>.*.tmp`` whose
+    process is gone, and any ``.<name>.*.old`` left by a swap that was interrupted (its old run is
+    put back first if ``path`` itself is missing)."""
+    import shutil
+
+    for p in sorted(path.parent.glob(f".{path.name}.*")):
+        if p.suffix == ".old" and not path.exists() and (p / "run").is_dir():
+            os.replace(p / "run", path)
+        parts = p.name[len(path.name) + 2:].split(".")
+        dead = p.suffix == ".tmp" and parts[0].isdigit() and not _alive(int(parts[0]))
+        if dead or p.suffix == ".old":
+            shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
+
+
 @contextlib.contextmanager
-def atomic_dir(path: str | os.PathLike):
+def atomic_dir(path: str | os.PathLike, command: str = "skysep", force: bool = False):
     """Yield a fresh temporary folder beside ``path``; on success it replaces ``path`` as one unit
     (an old ``path`` is moved aside, the new one renamed in, the old one deleted). A killed or
-    failed run leaves the old complete folder or the new one, never a mix; the folder gets the
-    permissions a plain ``mkdir`` would give."""
+    failed run leaves the old complete folder or the new one, never a mix; stale temporaries of
+    killed runs are removed; the folder gets the permissions a plain ``mkdir`` would give. An
+    existing non-empty folder that no skysep command wrote (no :data:`OUTPUT_MARKER`) is refused
+    unless ``force``. (Between moving the old folder aside and renaming the new one in, two renames,
+    ``path`` is briefly absent; a kill there leaves the old run in ``.<name>.*.old/run``.)"""
+    import json
     import shutil
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.exists() and not path.is_dir():
         raise InputError(f"{path}: exists and is not a folder")
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    if path.is_dir() and not force and any(path.iterdir()) and not (path / OUTPUT_MARKER).is_file():
+        raise InputError(f"{path}: a non-empty folder that skysep did not write; choose another --out or pass --force "
+                         "(its content would be replaced)")
+    _clean_stale(path)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent))
     os.chmod(tmp, 0o777 & ~_umask())
     try:
         yield tmp
+        write_text(json.dumps({"command": command}) + "\n", tmp / OUTPUT_MARKER)
         old = None
         if path.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=path.parent))

@@ -83,7 +83,7 @@ def replay_page(kind: str, scen: list, spec: str, scenario_id: str, path: Path, 
 
 
 def evaluate(policies: list[str], scenarios, out: str | Path, seed: int = 0, replays: int = 1,
-             progress=None) -> dict:
+             progress=None, force: bool = False) -> dict:
     """Evaluate ``policies`` (baseline names, shipped names, policy files or run folders) on a
     scenario set; write the output folder; returns ``{"summary": DataFrame, "out": Path, ...}``."""
     scen, where = load_scenario_set(scenarios)
@@ -107,7 +107,7 @@ def evaluate(policies: list[str], scenarios, out: str | Path, seed: int = 0, rep
     summ = summary(episodes)
     out = Path(out)
     learned = [p for p in policies if p not in ("none", "random", "mvp")]
-    with atomic_dir(out) as tmp:
+    with atomic_dir(out, "evaluate", force) as tmp:
         write_table(episodes, tmp / "episodes.csv")
         write_table(summ, tmp / "summary.csv")
         from skysep.report.evaluation import figures, write_page

@@ -99,6 +99,7 @@ def write_page(out: Path, title: str, summary: pd.DataFrame, config: dict, image
     unit = "" if "time_of_max" not in summary or pd.api.types.is_datetime64_any_dtype(summary["time_of_max"]) else \
         "<p>Times are seconds from the start of the data.</p>"
     comm = ""
+    comm_link = ', <a href="communities.csv">communities.csv</a>' if communities is not None else ""
     if communities is not None and len(communities):
         from skysep.complexity.communities import track_communities
 
@@ -118,8 +119,7 @@ pre{{background:#f6f6f6;padding:1em}} span.m{{white-space:nowrap;margin-right:.4
 <h1>{html.escape(title)}</h1>
 <p>Airspace complexity as the connectivity of the interdependency graph of each time step (Isufaj, §7):
 edge density, strength, clustering coefficient and nearest-neighbour degree, beside plain occupancy.
-Tables: <a href="sector.csv">sector.csv</a>, <a href="aircraft.parquet">aircraft.parquet</a>,
-<a href="communities.csv">communities.csv</a>.</p>
+Tables: <a href="sector.csv">sector.csv</a>, <a href="aircraft.parquet">aircraft.parquet</a>{comm_link}.</p>
 <h2>Summary over the period</h2>{rows}{unit}
 {imgs}
 {comm}

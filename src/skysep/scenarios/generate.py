@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from skysep.files import write_table, write_text
+from skysep.files import atomic_dir, write_table, write_text
 from skysep.scenarios.enroute import EnrouteConfig, augment, split, synthetic_bases
 from skysep.scenarios.io import write_scenarios, write_scn
 from skysep.scenarios.scenario import Scenario
@@ -30,8 +30,8 @@ def geometry_frame(scenarios: list[Scenario], test_ids: set[str]) -> pd.DataFram
 
 
 def generate_set(kind: str, out: Path, count: int, agents: int, seed: int, test_fraction: float = 0.2,
-                 scn: bool = False, progress=None) -> dict:
-    """Generate and write a scenario set; returns the manifest."""
+                 scn: bool = False, progress=None, force: bool = False) -> dict:
+    """Generate and write a scenario set (the folder replaced as one unit); returns the manifest."""
     out = Path(out)
     rng = np.random.default_rng(seed)
     if kind == "enroute":
@@ -65,10 +65,11 @@ def generate_set(kind: str, out: Path, count: int, agents: int, seed: int, test_
         "stats": stats,
     }
     manifest = json.loads(json.dumps(manifest, default=float))  # numpy scalars -> JSON numbers, str keys
-    write_scenarios(scenarios, out / "scenarios.jsonl")
-    write_table(geo, out / "geometry.csv")
-    write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n", out / "manifest.json")
-    if scn:
-        for s in scenarios:
-            write_scn(s, out / "scn" / f"{s.id}.scn")
+    with atomic_dir(out, "generate", force) as tmp:
+        write_scenarios(scenarios, tmp / "scenarios.jsonl")
+        write_table(geo, tmp / "geometry.csv")
+        write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n", tmp / "manifest.json")
+        if scn:
+            for s in scenarios:
+                write_scn(s, tmp / "scn" / f"{s.id}.scn")
     return manifest
