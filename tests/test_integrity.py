@@ -102,3 +102,30 @@ def test_a_failed_run_keeps_the_old_folder(tmp_path):
             raise RuntimeError("the run failed")
     assert (tmp_path / "o" / "a.txt").read_text() == "old"
     assert not list(tmp_path.glob(".o.*"))
+
+
+def test_a_read_only_install_imports_and_detects(tmp_path):
+    """A shared install another user cannot write (no numba cache folder anywhere): still works."""
+    import shutil
+    import stat
+
+    import skysep
+
+    src = tmp_path / "site"
+    shutil.copytree(os.path.dirname(skysep.__file__), src / "skysep", ignore=shutil.ignore_patterns("__pycache__", "*.pt"))
+    home = tmp_path / "home"
+    home.mkdir()
+    for p in [src, home, *src.rglob("*")]:
+        p.chmod(p.stat().st_mode & ~(stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH))
+    code = ("from skysep.conflicts.detection import detect; from skysep.scenarios.synthetic import random_box; "
+            "s = random_box(300, 50, seed=1); print(len(detect(s, method='pruned')), len(detect(s, method='brute')))")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    env.update(HOME=str(home), PYTHONPATH=str(src), PYTHONDONTWRITEBYTECODE="1", XDG_CACHE_HOME=str(home / ".cache"))
+    as_other = (lambda: os.setuid(65534)) if os.geteuid() == 0 else None  # root writes anywhere: be "nobody"
+    if as_other is not None:
+        tmp_path.chmod(0o755)
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, preexec_fn=as_other,
+                       cwd="/", timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    a, b = r.stdout.split()
+    assert a == b and int(a) > 0

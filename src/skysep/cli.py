@@ -90,6 +90,7 @@ def _timed_detect(state, minima, method):
 
 def _print_conflicts(df, limit: int) -> None:
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     console = Console()
@@ -105,7 +106,7 @@ def _print_conflicts(df, limit: int) -> None:
             elif isinstance(v, (bool,)) or type(v).__name__ == "bool_":
                 cells.append("yes" if v else "")
             else:
-                cells.append(str(v))
+                cells.append(escape(str(v)))  # flight ids are user text, never markup
         table.add_row(*cells)
     console.print(table)
 

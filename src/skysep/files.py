@@ -134,6 +134,25 @@ def write_text(text: str, path: str | os.PathLike) -> Path:
     return Path(path)
 
 
+def read_text(path: str | os.PathLike) -> str:
+    """A UTF-8 text file (an optional BOM dropped); an InputError names the file, the line and the
+    column of the first byte that is not UTF-8, or says the file is missing."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a folder, expected a file") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        col = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise InputError(f"{path}: line {line}, column {col}: not UTF-8 text (byte 0x{data[exc.start]:02x})") from None
+    return text[1:] if text.startswith("\ufeff") else text
+
+
 def read_table(path: str | os.PathLike) -> pd.DataFrame:
     """Read a CSV or Parquet table; an unreadable file is one InputError naming it."""
     path = Path(path)
@@ -144,7 +163,9 @@ def read_table(path: str | os.PathLike) -> pd.DataFrame:
         if fmt == "csv":
             # everything as text first: numeric validation happens per column with row numbers
             return pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
-        return pd.read_parquet(path)
+        df = pd.read_parquet(path)
+        names = [n for n in df.index.names if n is not None and n not in df.columns]
+        return df.reset_index() if names else df  # a column saved as the index (df.set_index("flight_id"))
     except InputError:
         raise
     except Exception as exc:  # pandas/pyarrow raise many types; the user needs one line

@@ -51,6 +51,8 @@ from dataclasses import dataclass, fields
 from typing import Literal
 
 import numba
+
+from skysep._jit import njit
 import numpy as np
 
 from skysep.conflicts.minima import SeparationMinima
@@ -304,14 +306,14 @@ def _brute(p: _Prepared, m: SeparationMinima, batch_shape: tuple[int, int] | Non
 # ----------------------------------------------------------------------------------------
 # Pruned: sweep of latitude (or y) rows of look-ahead midpoints, numba
 # ----------------------------------------------------------------------------------------
-@numba.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _vertical_reject(dh, dvz, H, T):
     """Exact vertical pre-reject: |dh + dvz t| < H for some t in [0, T] implies
     |dh + dvz T/2| < H + |dvz| T/2 (1 m slack against rounding)."""
     return abs(dh + dvz * (0.5 * T)) > H + abs(dvz) * (0.5 * T) + 1.0
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _pair_scalar(geodetic, px, py, ch, sh, vx, vy, h, vz, i, j, R, H, T, Rn, Hn, out):
     """Scalar twin of _pairs_numpy (same operations in the same order -> identical floats).
 
@@ -405,7 +407,7 @@ def _pair_scalar(geodetic, px, py, ch, sh, vx, vy, h, vz, i, j, R, H, T, Rn, Hn,
     return True
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _lower_bound(a, lo, hi, x):
     """First index k in [lo, hi) with a[k] >= x (a sorted ascending on that range)."""
     while lo < hi:
@@ -417,7 +419,7 @@ def _lower_bound(a, lo, hi, x):
     return lo
 
 
-@numba.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _sweep_range(k0, k1, geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, key_w, row_h, row_of, row_start,
                  row_u_halfwidth, R, H, T, Rn, Hn, wrap, oi, oj, ov, base, cap):
     """Candidate sweep for sorted aircraft k in [k0, k1), writing kept pairs to
@@ -494,7 +496,7 @@ def _sweep_range(k0, k1, geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, k
     return count
 
 
-@numba.njit(cache=True, nogil=True, parallel=True)
+@njit(nogil=True, parallel=True)
 def _sweep(geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, key_w, row_h, row_of, row_start, row_u_halfwidth,
            R, H, T, Rn, Hn, wrap, n_chunks, cap):
     """Parallel sweep over ``n_chunks`` chunks of aircraft, each with its own output block of

@@ -50,7 +50,7 @@ from skysep import atmosphere, units
 from skysep.errors import InputError
 from skysep.files import atomic_path, write_text
 from skysep.scenarios.scenario import IntendedConflict, Scenario
-from skysep.traffic.state import TrafficState
+from skysep.traffic.state import PHYSICAL_LIMITS, TrafficState
 
 SCHEMA = "skysep.scenario"
 VERSION = 1
@@ -79,11 +79,41 @@ def _num(rec: dict, key: str, where: str, lo: float = -math.inf, hi: float = mat
     if key not in rec:
         raise InputError(f"{where}.{key}: missing")
     v = rec[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise InputError(f"{where}.{key}: expected a finite number, got {_short(v)}")
+    try:
+        v = float(v)
+    except OverflowError:
+        raise InputError(f"{where}.{key}: the number {_short(v)} is too large") from None
+    if not math.isfinite(v):
         raise InputError(f"{where}.{key}: expected a finite number, got {v!r}")
     if not lo <= v <= hi:
         raise InputError(f"{where}.{key}: {v:g} is outside [{lo:g}, {hi:g}]")
     return float(v)
+
+
+def _short(v) -> str:
+    r = repr(v)
+    return r if len(r) <= 40 else r[:37] + "..."
+
+
+def _lim(key: str) -> tuple[float, float]:
+    return PHYSICAL_LIMITS[key]
+
+
+MINIMA_KEYS = {"rpz_nm": (1e-6, 1000.0), "hpz_ft": (1e-6, 100_000.0), "lookahead_s": (1e-6, 86_400.0)}
+"""The ``minima`` record of a scenario file: each key optional, each a positive number."""
+
+
+def _minima_record(m, where: str) -> dict:
+    if m is None:
+        return {}
+    if not isinstance(m, dict):
+        raise InputError(f"{where}.minima: expected an object with {sorted(MINIMA_KEYS)}, got {_short(m)}")
+    extra = sorted(set(m) - set(MINIMA_KEYS))
+    if extra:
+        raise InputError(f"{where}.minima.{extra[0]}: unknown key; expected {sorted(MINIMA_KEYS)}")
+    return {k: _num(m, k, f"{where}.minima", *MINIMA_KEYS[k]) for k in m}
 
 
 def from_dict(d: dict, where: str = "<scenario>") -> Scenario:
@@ -110,26 +140,44 @@ def from_dict(d: dict, where: str = "<scenario>") -> Scenario:
         if fid in cols["flight_id"]:
             raise InputError(f"{w}.flight_id: duplicate {fid!r}")
         cols["flight_id"].append(fid)
-        cols["type"].append(str(rec.get("type", "")))
-        cols["lat_deg"].append(_num(rec, "lat_deg", w, -90, 90))
-        cols["lon_deg"].append(_num(rec, "lon_deg", w, -180, 180))
-        cols["alt_ft"].append(_num(rec, "alt_ft", w))
-        cols["gs_kt"].append(_num(rec, "gs_kt", w, 0))
-        cols["trk_deg"].append(_num(rec, "trk_deg", w))
-        cols["vs_fpm"].append(_num(rec, "vs_fpm", w) if "vs_fpm" in rec else 0.0)
+        if not isinstance(rec.get("type", ""), str):
+            raise InputError(f"{w}.type: expected a string, got {_short(rec.get('type'))}")
+        cols["type"].append(rec.get("type", ""))
+        cols["lat_deg"].append(_num(rec, "lat_deg", w, *_lim("lat")))
+        cols["lon_deg"].append(_num(rec, "lon_deg", w, *_lim("lon")))
+        cols["alt_ft"].append(_num(rec, "alt_ft", w, *_lim("alt_ft")))
+        cols["gs_kt"].append(_num(rec, "gs_kt", w, *_lim("gs_kt")))
+        cols["trk_deg"].append(_num(rec, "trk_deg", w, *_lim("trk_deg")))
+        cols["vs_fpm"].append(_num(rec, "vs_fpm", w, *_lim("vs_fpm")) if "vs_fpm" in rec else 0.0)
     state = TrafficState.from_aviation(cols["flight_id"], cols["lat_deg"], cols["lon_deg"], cols["alt_ft"],
                                        cols["gs_kt"], cols["trk_deg"], cols["vs_fpm"], cols["type"])
     conflicts = []
-    for n, rec in enumerate(d.get("conflicts") or []):
+    recs = d.get("conflicts")
+    if recs is not None and not isinstance(recs, list):
+        raise InputError(f"{where}.conflicts: expected a list, got {_short(recs)}")
+    for n, rec in enumerate(recs or []):
         w = f"{where}: conflicts[{n}]"
+        if not isinstance(rec, dict):
+            raise InputError(f"{w}: expected an object")
         for key in ("target", "intruder"):
-            if rec.get(key) not in cols["flight_id"]:
-                raise InputError(f"{w}.{key}: {rec.get(key)!r} is not an aircraft of the scenario")
+            if not isinstance(rec.get(key), str) or rec.get(key) not in cols["flight_id"]:
+                raise InputError(f"{w}.{key}: {_short(rec.get(key))} is not an aircraft of the scenario")
+        if rec["target"] == rec["intruder"]:
+            raise InputError(f"{w}: an aircraft cannot be its own intruder ({rec['target']!r})")
         opt = {k: _num(rec, k, w) for k in ("intruder_gs_kt", "dh_ft", "tlosv_s") if rec.get(k) is not None}
         conflicts.append(IntendedConflict(rec["target"], rec["intruder"], _num(rec, "angle_deg", w),
                                           _num(rec, "dcpa_nm", w, 0), _num(rec, "tlos_s", w, 0), **opt))
-    return Scenario(id=d["id"], state=state, conflicts=tuple(conflicts), generator=str(d.get("generator", "manual")),
-                    params=d.get("params") or {}, seed=d.get("seed"), base=d.get("base"), minima=d.get("minima") or {})
+    params = d.get("params")
+    if params is not None and not isinstance(params, dict):
+        raise InputError(f"{where}.params: expected an object, got {_short(params)}")
+    seed = d.get("seed")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63):
+        raise InputError(f"{where}.seed: expected a non-negative integer or null, got {_short(seed)}")
+    for key in ("generator", "base"):
+        if d.get(key) is not None and not isinstance(d.get(key), str):
+            raise InputError(f"{where}.{key}: expected a string, got {_short(d.get(key))}")
+    return Scenario(id=d["id"], state=state, conflicts=tuple(conflicts), generator=str(d.get("generator") or "manual"),
+                    params=params or {}, seed=seed, base=d.get("base"), minima=_minima_record(d.get("minima"), where))
 
 
 def write_scenarios(scenarios: list[Scenario], path: str | Path) -> Path:
@@ -147,23 +195,28 @@ def write_scenarios(scenarios: list[Scenario], path: str | Path) -> Path:
 
 def read_scenarios(path: str | Path) -> list[Scenario]:
     """Read a .json (one scenario) or .jsonl (one per line) file, validating every field."""
+    from skysep.files import read_text
+
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such file")
-    text = path.read_text(encoding="utf-8")
+    text = read_text(path)
     if path.suffix == ".json":
         try:
             return [from_dict(json.loads(text), str(path))]
         except json.JSONDecodeError as e:
             raise InputError(f"{path}: line {e.lineno}: not valid JSON ({e.msg})") from None
+        except RecursionError:
+            raise InputError(f"{path}: JSON nested too deeply") from None
     out = []
-    for n, line in enumerate(text.splitlines(), 1):
+    # JSON Lines are separated by \n only: U+2028 and other line breaks may sit inside strings
+    for n, line in enumerate(text.split("\n"), 1):
         if not line.strip():
             continue
         try:
             d = json.loads(line)
         except json.JSONDecodeError as e:
             raise InputError(f"{path}: line {n}: not valid JSON ({e.msg})") from None
+        except RecursionError:
+            raise InputError(f"{path}: line {n}: JSON nested too deeply") from None
         out.append(from_dict(d, f"{path}: line {n}"))
     return out
 
@@ -223,26 +276,35 @@ _TIME = re.compile(r"^\s*(\d+):(\d+):(\d+(?:\.\d*)?)\s*>\s*(.*)$")
 def _alt_ft(tok: str, where: str) -> float:
     t = tok.strip().upper()
     try:
-        return float(t[2:]) * 100.0 if t.startswith("FL") else float(t)
+        v = float(t[2:]) * 100.0 if t.startswith("FL") else float(t)
     except ValueError:
         raise InputError(f"{where}: altitude {tok!r}: expected feet or FLnnn") from None
+    lo, hi = PHYSICAL_LIMITS["alt_ft"]
+    if not (math.isfinite(v) and lo <= v <= hi):
+        raise InputError(f"{where}: altitude {tok!r}: expected {lo:g} to {hi:g} ft")
+    return v
 
 
-def _float(tok: str, where: str, what: str) -> float:
+def _float(tok: str, where: str, what: str, lo: float = -math.inf, hi: float = math.inf) -> float:
     try:
         v = float(tok)
     except ValueError:
         raise InputError(f"{where}: {what} {tok!r}: expected a number (decimal degrees for positions)") from None
     if not math.isfinite(v):
         raise InputError(f"{where}: {what} {tok!r}: expected a finite number")
+    if not lo <= v <= hi:
+        raise InputError(f"{where}: {what} {tok!r}: expected a value in [{lo:g}, {hi:g}]")
     return v
 
 
 def _speed_tas(tok: str, alt_m: float, where: str) -> float:
-    v = _float(tok, where, "speed")
+    v = _float(tok, where, "speed", 0.0, PHYSICAL_LIMITS["gs_kt"][1])
     if 0 < v < 1:  # BlueSky reads a speed below 1 as a Mach number
         return float(atmosphere.mach_to_tas(v, alt_m))
-    return float(atmosphere.cas_to_tas(v * units.KT, alt_m))
+    tas = float(atmosphere.cas_to_tas(v * units.KT, alt_m))
+    if not (math.isfinite(tas) and tas <= PHYSICAL_LIMITS["gs_kt"][1] * units.KT):
+        raise InputError(f"{where}: speed {tok!r}: a CAS of {v:g} kt is beyond {PHYSICAL_LIMITS['gs_kt'][1]:g} kt true airspeed")
+    return tas
 
 
 def from_scn(path: str | Path, scenario_id: str | None = None, bluesky_pzr_nm: float = 5.0,
@@ -261,7 +323,9 @@ def from_scn(path: str | Path, scenario_id: str | None = None, bluesky_pzr_nm: f
     conflicts = []
     minima = {"rpz_nm": 5.0, "hpz_ft": 1000.0, "lookahead_s": 300.0}
     tagged = []  # (where, args) of skysep-conflict comments: intended conflicts, resolved at the end
-    for n, raw in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+    from skysep.files import read_text
+
+    for n, raw in enumerate(read_text(path).splitlines(), 1):
         where = f"{path}: line {n}"
         if raw.startswith(_CONFLICT_PREFIX):
             tagged.append((where, [p for p in re.split(r"[,\s]+", raw[len(_CONFLICT_PREFIX):].strip()) if p]))
@@ -295,21 +359,31 @@ def from_scn(path: str | Path, scenario_id: str | None = None, bluesky_pzr_nm: f
             need(7)
             alt_m = _alt_ft(args[5], where) * units.FT
             ac[args[0].upper()] = {"id": args[0].upper(), "type": args[1].upper(),
-                                   "lat": _float(args[2], where, "latitude"), "lon": _float(args[3], where, "longitude"),
-                                   "trk": _float(args[4], where, "heading"), "alt": alt_m,
+                                   "lat": _float(args[2], where, "latitude", -90, 90),
+                                   "lon": _float(args[3], where, "longitude", -180, 180),
+                                   "trk": _float(args[4], where, "heading", -360, 360), "alt": alt_m,
                                    "gs": _speed_tas(args[6], alt_m, where), "vs": 0.0, "selalt": alt_m, "selvs": None}
         elif cmd == "CRECONFS":
             need(6)
             tgt = known(args[2])
-            dpsi, dcpa, tlosh = (_float(args[k], where, w) for k, w in ((3, "dpsi"), (4, "dcpa"), (5, "tlosh")))
+            if args[0].upper() == tgt["id"]:
+                raise InputError(f"{where}: CRECONFS: {args[0]!r} cannot be its own intruder")
+            if args[0].upper() in ac:
+                raise InputError(f"{where}: CRECONFS: aircraft {args[0]!r} exists already")
+            dpsi = _float(args[3], where, "dpsi", -360, 360)
+            dcpa = _float(args[4], where, "dcpa", 0, 1000)
+            tlosh = _float(args[5], where, "tlosh", 0, 86_400)
             dh = _float(args[6], where, "dH") if len(args) > 6 else None
             tlosv = _float(args[7], where, "tlosv") if len(args) > 7 else None
             tstate = TrafficState.from_aviation([tgt["id"]], [tgt["lat"]], [tgt["lon"]], [tgt["alt"] / units.FT],
                                                 [tgt["gs"] / units.KT], [tgt["trk"]], [tgt["vs"] / units.FPM])
             gs_i = _speed_tas(args[8], tgt["alt"] + (dh or 0.0) * units.FT, where) if len(args) > 8 else None
-            intr = creconf(tstate, math.radians(dpsi), dcpa * units.NM, tlosh, bluesky_pzr_nm * units.NM,
-                           intruder_gs=gs_i, dh_m=None if not dh else dh * units.FT, tlosv_s=tlosv,
-                           hpz_m=bluesky_pzh_ft * units.FT, ids=[args[0].upper()])
+            try:
+                intr = creconf(tstate, math.radians(dpsi), dcpa * units.NM, tlosh, bluesky_pzr_nm * units.NM,
+                               intruder_gs=gs_i, dh_m=None if not dh else dh * units.FT, tlosv_s=tlosv,
+                               hpz_m=bluesky_pzh_ft * units.FT, ids=[args[0].upper()])
+            except ValueError as exc:  # a geometry CRECONF cannot build (e.g. no relative velocity)
+                raise InputError(f"{where}: CRECONFS: {exc}") from None
             ac[args[0].upper()] = {"id": args[0].upper(), "type": args[1].upper(), "lat": float(np.degrees(intr.lat[0])),
                                    "lon": float(np.degrees(intr.lon[0])), "trk": float(np.degrees(intr.trk[0])),
                                    "alt": float(intr.alt[0]), "gs": float(intr.gs[0]), "vs": float(intr.vs[0]),
@@ -318,7 +392,7 @@ def from_scn(path: str | Path, scenario_id: str | None = None, bluesky_pzr_nm: f
                                               None if gs_i is None else gs_i / units.KT, dh or None, tlosv))
         elif cmd == "HDG":
             need(2)
-            known(args[0])["trk"] = _float(args[1], where, "heading")
+            known(args[0])["trk"] = _float(args[1], where, "heading", -360, 360)
         elif cmd == "SPD":
             need(2)
             a = known(args[0])
@@ -328,10 +402,10 @@ def from_scn(path: str | Path, scenario_id: str | None = None, bluesky_pzr_nm: f
             a = known(args[0])
             a["selalt"] = _alt_ft(args[1], where) * units.FT
             if len(args) > 2:
-                a["selvs"] = _float(args[2], where, "vertical speed") * units.FPM
+                a["selvs"] = _float(args[2], where, "vertical speed", *PHYSICAL_LIMITS["vs_fpm"]) * units.FPM
         elif cmd == "VS":  # a rate only: without an ALT target BlueSky stays level
             need(2)
-            known(args[0])["selvs"] = _float(args[1], where, "vertical speed") * units.FPM
+            known(args[0])["selvs"] = _float(args[1], where, "vertical speed", *PHYSICAL_LIMITS["vs_fpm"]) * units.FPM
         elif cmd == "DEL":
             need(1)
             known(args[0])
@@ -339,7 +413,9 @@ def from_scn(path: str | Path, scenario_id: str | None = None, bluesky_pzr_nm: f
         elif cmd in ("ZONER", "ZONEDH", "DTLOOK"):
             need(1)
             key = {"ZONER": "rpz_nm", "ZONEDH": "hpz_ft", "DTLOOK": "lookahead_s"}[cmd]
-            minima[key] = _float(args[0], where, cmd)
+            lo, hi = {"rpz_nm": MINIMA_KEYS["rpz_nm"], "hpz_ft": MINIMA_KEYS["hpz_ft"],
+                      "lookahead_s": MINIMA_KEYS["lookahead_s"]}[key]
+            minima[key] = _float(args[0], where, cmd, lo, hi)
         else:
             warnings.warn(f"{where}: unsupported command {cmd!r} ignored", stacklevel=2)
     if not ac:

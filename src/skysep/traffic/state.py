@@ -35,6 +35,15 @@ from skysep import units
 _FLOAT_FIELDS = ("lat", "lon", "alt", "gs", "trk", "vs")
 
 
+PHYSICAL_LIMITS: dict[str, tuple[float, float]] = {
+    "lat": (-90.0, 90.0), "lon": (-180.0, 180.0), "alt_ft": (-2000.0, 100_000.0), "gs_kt": (0.0, 2000.0),
+    "trk_deg": (-360.0, 360.0), "vs_fpm": (-30_000.0, 30_000.0),
+}
+"""Values an input may hold (aviation units), checked where tables, scenario files and BlueSky
+files are read: beyond them an input is an error, not traffic (a ground speed of 1e200 kt would
+overflow the detector's squared relative speed)."""
+
+
 @dataclass(frozen=True, eq=False)
 class TrafficState:
     """Traffic at one instant (see the module docstring for the data contract)."""

@@ -32,7 +32,7 @@ import pandas as pd
 
 from skysep.errors import InputError
 from skysep.files import read_table, table_format
-from skysep.traffic.state import TrafficState
+from skysep.traffic.state import PHYSICAL_LIMITS, TrafficState
 
 REQUIRED = ("flight_id", "lat", "lon", "alt_ft", "gs_kt", "trk_deg")
 NUMERIC = ("lat", "lon", "alt_ft", "gs_kt", "trk_deg", "vs_fpm")
@@ -102,11 +102,14 @@ def parse_instant(value: str | float, kind: str) -> float:
         ts = pd.Timestamp(value)
     except (TypeError, ValueError):
         raise InputError(f"--time {value!r}: expected seconds or an ISO-8601 time") from None
-    if ts.tzinfo is None:
-        ts = ts.tz_localize("UTC")
     if kind == "seconds":
         raise InputError(f"--time {value!r}: the table's times are seconds; give seconds")
-    return (ts - pd.Timestamp(0, tz="UTC")).total_seconds()
+    try:
+        if ts.tzinfo is None:
+            ts = ts.tz_localize("UTC")
+        return (ts - pd.Timestamp(0, tz="UTC")).total_seconds()
+    except (OverflowError, ValueError, pd.errors.OutOfBoundsDatetime):
+        raise InputError(f"--time {value!r}: outside the times a table can hold (1677-09-22 .. 2262-04-11 UTC)") from None
 
 
 def frame_to_snapshot(df: pd.DataFrame, source: str = "<table>", time: str | float | None = None,
@@ -127,7 +130,8 @@ def frame_to_snapshot(df: pd.DataFrame, source: str = "<table>", time: str | flo
         raise InputError(f"{_where(source, df, pos, 'flight_id', csv)}: empty flight_id")
     cols = {c: _numeric(df, c, source, csv) for c in NUMERIC if c in df.columns}
     cols.setdefault("vs_fpm", np.zeros(n_rows))
-    for c, lo, hi in (("lat", -90.0, 90.0), ("lon", -180.0, 180.0), ("gs_kt", 0.0, np.inf)):
+    for c in cols:
+        lo, hi = PHYSICAL_LIMITS[c]
         bad = (cols[c] < lo) | (cols[c] > hi)
         if bad.any():
             pos = int(np.flatnonzero(bad)[0])

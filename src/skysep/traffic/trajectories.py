@@ -120,14 +120,18 @@ class Sector:
         import shapely
         from shapely.geometry import shape
 
+        from skysep.files import read_text
+
         path = Path(path)
         try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InputError(f"{path}: no such file") from None
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            doc = json.loads(read_text(path))
+        except json.JSONDecodeError as exc:
             raise InputError(f"{path}: not valid GeoJSON ({exc})") from None
+        except RecursionError:
+            raise InputError(f"{path}: not valid GeoJSON (nested too deeply)") from None
         feats = doc.get("features") if isinstance(doc, dict) and doc.get("type") == "FeatureCollection" else [doc]
+        if not isinstance(feats, list) or not feats:
+            raise InputError(f"{path}: a FeatureCollection needs a non-empty 'features' list")
         geoms = []
         for k, feat in enumerate(feats):
             g = feat.get("geometry", feat) if isinstance(feat, dict) else None

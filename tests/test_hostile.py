@@ -1,0 +1,240 @@
+"""Hostile and careless input: one clear error naming the file, line or field -- never a traceback,
+never silent garbage -- and a fuzz suite over the scenario and BlueSky loaders and the snapshot
+reader. ``SKYSEP_FUZZ_LONG=1`` runs the fuzz cases 20x longer."""
+
+import json
+import os
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from skysep.cli import main
+from skysep.conflicts.detection import detect
+from skysep.errors import InputError
+from skysep.scenarios.io import from_scn, read_scenarios, to_dict, to_scn, write_scenarios
+from skysep.scenarios.uav import UavConfig, generate_uav
+
+N_FUZZ = 60 * (20 if os.environ.get("SKYSEP_FUZZ_LONG") else 1)
+FUZZ = settings(max_examples=N_FUZZ, deadline=2000, suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                                                         HealthCheck.too_slow])
+
+
+def _valid_record():
+    return to_dict(generate_uav(1, UavConfig(agents=3), seed=1)[0])
+
+
+@pytest.mark.parametrize("patch, field", [
+    (lambda d: d.update(conflicts=5), "conflicts"),
+    (lambda d: d["aircraft"][0].update(gs_kt=10**400), "gs_kt"),
+    (lambda d: d["aircraft"][0].update(gs_kt=1e200), "gs_kt"),
+    (lambda d: d["aircraft"][1].update(alt_ft=-1e6), "alt_ft"),
+    (lambda d: d["aircraft"][0].update(lat_deg=91), "lat_deg"),
+    (lambda d: d["aircraft"][0].update(type=7), "type"),
+    (lambda d: d.update(minima=[1, 2]), "minima"),
+    (lambda d: d.update(minima={"rpz_nm": -1}), "rpz_nm"),
+    (lambda d: d.update(minima={"radius": 5}), "radius"),
+    (lambda d: d.update(seed=-3), "seed"),
+    (lambda d: d.update(params="x"), "params"),
+    (lambda d: d["conflicts"][0].update(intruder=d["conflicts"][0]["target"]), "own intruder"),
+    (lambda d: d["conflicts"][0].update(target=["A"]), "target"),
+    (lambda d: d["conflicts"].append(3), "conflicts[2]"),
+])
+def test_bad_scenario_records_name_the_field(tmp_path, patch, field):
+    d = _valid_record()
+    patch(d)
+    p = tmp_path / "s.json"
+    p.write_text(json.dumps(d))
+    with pytest.raises(InputError, match=field.replace("[", r"\[").replace("]", r"\]")):
+        read_scenarios(p)
+
+
+def test_jsonl_lines_may_hold_unicode_line_separators(tmp_path):
+    s = generate_uav(2, UavConfig(agents=2), seed=2)
+    s = [type(x)(**{**vars(x), "params": {"note": "a\u2028b\u0085c"}}) for x in s]
+    write_scenarios(s, tmp_path / "s.jsonl")
+    raw = (tmp_path / "s.jsonl").read_text(encoding="utf-8")
+    raw = raw.replace("\\u2028", "\u2028")  # a raw U+2028 inside a JSON string, as other writers emit it
+    (tmp_path / "s.jsonl").write_text(raw, encoding="utf-8")
+    back = read_scenarios(tmp_path / "s.jsonl")
+    assert [b.id for b in back] == [x.id for x in s] and back[0].params["note"].startswith("a\u2028b")
+
+
+def test_non_utf8_bytes_are_one_error_with_the_line(tmp_path):
+    (tmp_path / "a.jsonl").write_bytes(b'{"schema": 1}\n{"x": "\xff"}\n')
+    with pytest.raises(InputError, match=r"a.jsonl: line 2, column 8: not UTF-8"):
+        read_scenarios(tmp_path / "a.jsonl")
+    (tmp_path / "a.scn").write_bytes(b"00:00:00>CRE A,A320,52,4,90,FL330,450\n\xfe\n")
+    with pytest.raises(InputError, match=r"a.scn: line 2, column 1: not UTF-8"):
+        from_scn(tmp_path / "a.scn")
+
+
+@pytest.mark.parametrize("lines, match", [
+    ("CRE A,A320,91,4,90,FL330,450", "latitude"),
+    ("CRE A,A320,52,1e300,90,FL330,450", "longitude"),
+    ("CRE A,A320,52,4,90,nan,450", "altitude"),
+    ("CRE A,A320,52,4,90,inf,450", "altitude"),
+    ("CRE A,A320,52,4,90,FL330,1e300", "speed"),
+    ("CRE A,A320,52,4,90,FL330,-250", "speed"),
+    ("CRE A,A320,52,4,90,FL330,450\nZONER 0", "ZONER"),
+    ("CRE A,A320,52,4,90,FL330,450\nZONEDH -1000", "ZONEDH"),
+    ("CRE A,A320,52,4,90,FL330,450\nDTLOOK 0", "DTLOOK"),
+    ("CRE A,A320,52,4,90,FL330,450\nCRECONFS B,A320,A,45,-1,120", "dcpa"),
+    ("CRE A,A320,52,4,90,FL330,450\nCRECONFS B,A320,A,45,1,-120", "tlosh"),
+    ("CRE A,A320,52,4,90,FL330,450\nCRECONFS A,A320,A,45,1,120", "own intruder"),
+    ("CRE A,A320,52,4,90,FL330,450\nCRECONFS B,A320,A,0,1,120", "CRECONFS"),
+])
+def test_bad_scn_lines_name_file_and_line(tmp_path, lines, match):
+    p = tmp_path / "x.scn"
+    p.write_text(lines + "\n")
+    with pytest.raises(InputError, match=match) as e:
+        from_scn(p)
+    assert "x.scn: line" in str(e.value)
+
+
+def test_parquet_with_the_flight_id_as_index(tmp_path):
+    df = pd.DataFrame({"flight_id": ["A", "B"], "lat": [52.0, 52.0], "lon": [4.0, 4.05], "alt_ft": [33000.0] * 2,
+                       "gs_kt": [450.0] * 2, "trk_deg": [90.0, 270.0]})
+    df.set_index("flight_id").to_parquet(tmp_path / "s.parquet")
+    r = CliRunner().invoke(main, ["detect", str(tmp_path / "s.parquet"), "--out", str(tmp_path / "c.csv")])
+    assert r.exit_code == 0, r.output
+    c = pd.read_csv(tmp_path / "c.csv")
+    assert c[["flight_id_1", "flight_id_2"]].values.tolist() == [["A", "B"]]
+
+
+def test_absurd_speeds_are_refused_not_silently_wrong(tmp_path):
+    p = tmp_path / "s.csv"
+    p.write_text("flight_id,lat,lon,alt_ft,gs_kt,trk_deg\nA,52,4,33000,1e200,90\nB,52,4.1,33000,1e200,270\n")
+    r = CliRunner().invoke(main, ["detect", str(p)])
+    assert r.exit_code == 2 and "gs_kt" in r.output and "row 1" in r.output
+
+
+def test_rich_markup_in_flight_ids_is_shown_verbatim(tmp_path):
+    p = tmp_path / "m.csv"
+    p.write_text("flight_id,lat,lon,alt_ft,gs_kt,trk_deg\n[/]A,52,4,33000,450,90\n[red]B,52,4.1,33000,450,270\n")
+    r = CliRunner().invoke(main, ["detect", str(p)])
+    assert r.exit_code == 0, r.output
+    assert "[/]A" in r.output and "[red]B" in r.output
+
+
+def test_out_of_range_time_and_bad_sector_files(tmp_path):
+    t = tmp_path / "t.csv"
+    t.write_text("flight_id,time,lat,lon,alt_ft,gs_kt,trk_deg\nA,2024-01-01T00:00:00Z,52,4,33000,450,90\n"
+                 "A,2024-01-01T00:01:00Z,52,4.1,33000,450,90\n")
+    r = CliRunner().invoke(main, ["detect", str(t), "--time", "9999-12-31T23:59:59"])
+    assert r.exit_code == 2 and "outside the times" in r.output
+    (tmp_path / "s.geojson").write_text('{"type": "FeatureCollection"}')
+    r = CliRunner().invoke(main, ["complexity", str(t), "--sector", str(tmp_path / "s.geojson"), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2 and "features" in r.output
+    (tmp_path / "d.geojson").write_text("[" * 100_000)
+    r = CliRunner().invoke(main, ["complexity", str(t), "--sector", str(tmp_path / "d.geojson"), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2 and "nested too deeply" in r.output
+
+
+# -- fuzz: mutated valid inputs either load to something valid or fail with one InputError --------------
+_JSON_VALUES = st.one_of(st.none(), st.booleans(), st.integers(-10**30, 10**30), st.floats(allow_nan=True),
+                         st.text(max_size=8), st.lists(st.integers(), max_size=3), st.dictionaries(st.text(max_size=3),
+                                                                                                    st.integers(), max_size=2))
+
+
+def _paths(d, prefix=()):
+    if isinstance(d, dict):
+        for k, v in d.items():
+            yield prefix + (k,)
+            yield from _paths(v, prefix + (k,))
+    elif isinstance(d, list):
+        for k, v in enumerate(d):
+            yield prefix + (k,)
+            yield from _paths(v, prefix + (k,))
+
+
+def _set(d, path, value):
+    for k in path[:-1]:
+        try:
+            d = d[k]
+        except (KeyError, IndexError, TypeError):
+            return  # an earlier mutation replaced a parent
+    if isinstance(d, (dict, list)) and (isinstance(d, dict) or (isinstance(path[-1], int) and path[-1] < len(d))):
+        d[path[-1]] = value
+
+
+def _must_be_valid(scenarios):
+    for s in scenarios:
+        to_dict(s)
+        detect(s.state)
+        if all(c.dcpa_nm >= 0 for c in s.conflicts):
+            to_scn(s)
+
+
+@FUZZ
+@given(data=st.data())
+def test_fuzz_scenario_records(tmp_path, data):
+    d = _valid_record()
+    paths = list(_paths(d))
+    for _ in range(data.draw(st.integers(1, 3))):
+        _set(d, data.draw(st.sampled_from(paths)), data.draw(_JSON_VALUES))
+    p = tmp_path / "f.json"
+    p.write_text(json.dumps(d, allow_nan=True))
+    try:
+        scen = read_scenarios(p)
+    except InputError as exc:
+        assert "f.json" in str(exc) and "\n" not in str(exc)
+        return
+    _must_be_valid(scen)
+
+
+_SCN_TOKENS = st.sampled_from(["A", "B", "A320", "52", "4.5", "90", "FL330", "450", "-1", "0", "1e300", "nan", "inf", "",
+                               "X", "0.8", "1000", "-90", "91", "FL1e9", "1,2", "#"])
+
+
+@FUZZ
+@given(data=st.data())
+def test_fuzz_bluesky_files(tmp_path, data):
+    lines = ["00:00:00>CRE A,A320,52,4,90,FL330,450", "00:00:00>CRE B,A320,52,4.5,270,FL330,450",
+             "00:00:00>CRECONFS C,A320,A,45,2,300", "ZONER 5", "DTLOOK 300", "ALT A,FL350,1500", "HDG B,250"]
+    k = data.draw(st.integers(0, len(lines) - 1))
+    parts = lines[k].replace(">", "> ").replace(",", " ").split()
+    j = data.draw(st.integers(1, len(parts) - 1))
+    parts[j] = data.draw(_SCN_TOKENS)
+    lines[k] = parts[0] + " " + ",".join(parts[1:]) if parts[0].endswith(">") else " ".join(parts)
+    p = tmp_path / "f.scn"
+    p.write_text("\n".join(lines) + "\n")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # unsupported commands warn; that is allowed
+            scen = [from_scn(p)]
+    except InputError as exc:
+        assert "f.scn" in str(exc) and "\n" not in str(exc)
+        return
+    _must_be_valid(scen)
+
+
+_CELLS = st.sampled_from(["", " ", "nan", "inf", "-inf", "1e309", "1e200", "-1", "0", "52", "4.1", "450", "90", "abc",
+                          "33000", "\u00e9", '"', "1,5"])
+
+
+@FUZZ
+@given(data=st.data())
+def test_fuzz_snapshot_tables(tmp_path, data):
+    rows = [["A", "52", "4", "33000", "450", "90"], ["B", "52", "4.1", "33000", "450", "270"], ["C", "52.1", "4", "34000", "430", "180"]]
+    for _ in range(data.draw(st.integers(1, 3))):
+        rows[data.draw(st.integers(0, 2))][data.draw(st.integers(0, 5))] = data.draw(_CELLS)
+    p = tmp_path / "s.csv"
+    import csv
+
+    with open(p, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(["flight_id", "lat", "lon", "alt_ft", "gs_kt", "trk_deg"])
+        w.writerows(rows)
+    r = CliRunner().invoke(main, ["detect", str(p), "--out", str(tmp_path / "c.csv")])
+    assert r.exit_code in (0, 2), r.output
+    if r.exit_code == 2:
+        err = [ln for ln in r.output.splitlines() if ln.startswith("error:")]
+        assert len(err) == 1 and "s.csv" in err[0]
+    else:
+        c = pd.read_csv(tmp_path / "c.csv")
+        assert np.isfinite(pd.to_numeric(c["tcpa_s"], errors="raise").to_numpy(float)).all()
