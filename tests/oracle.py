@@ -5,10 +5,16 @@ not from skysep's code."""
 import math
 
 R_EARTH = 6371008.8
+TOL = 1e-6
+"""The documented threshold convention (README, detection docstring): a distance within 1 um of
+a minimum counts as on it, i.e. separated -- written here from the documentation, not imported."""
 
 
 def pair(dx, dy, dvx, dvy, dh, dvz, R, H, T):
-    """(conflict, los, tcpa, dcpa, t_in, t_out) for one pair, relative quantities j - i."""
+    """(conflict, los, tcpa, dcpa, t_in, t_out) for one pair, relative quantities j - i. Decisions
+    compare with R - TOL and H - TOL (the open protected cylinder, the documented convention); the
+    entry/exit times of the horizontal window use the exact R."""
+    Rd, Hd = R - TOL, H - TOL
     d2 = dx * dx + dy * dy
     v2 = dvx * dvx + dvy * dvy
     if v2 > 0:
@@ -16,7 +22,7 @@ def pair(dx, dy, dvx, dvy, dh, dvz, R, H, T):
         dcpa = math.sqrt(max(0.0, d2 - tcpa * tcpa * v2))
     else:
         tcpa, dcpa = 0.0, math.sqrt(d2)
-    if dcpa < R:
+    if dcpa < Rd:
         if v2 > 0:
             half = math.sqrt(R * R - dcpa * dcpa) / math.sqrt(v2)
             h_in, h_out = tcpa - half, tcpa + half
@@ -25,13 +31,13 @@ def pair(dx, dy, dvx, dvy, dh, dvz, R, H, T):
     else:
         h_in, h_out = math.inf, -math.inf
     if dvz == 0:
-        v_in, v_out = (-math.inf, math.inf) if abs(dh) < H else (math.inf, -math.inf)
+        v_in, v_out = (-math.inf, math.inf) if abs(dh) < Hd else (math.inf, -math.inf)
     else:
-        a, b = (dh + H) / -dvz, (dh - H) / -dvz
+        a, b = (dh + Hd) / -dvz, (dh - Hd) / -dvz
         v_in, v_out = min(a, b), max(a, b)
     t_in, t_out = max(h_in, v_in), min(h_out, v_out)
-    conflict = dcpa < R and t_in <= t_out and t_out > 0 and t_in < T
-    los = math.sqrt(d2) < R and abs(dh) < H
+    conflict = dcpa < Rd and t_in <= t_out and t_out > 0 and t_in < T
+    los = math.sqrt(d2) < Rd and abs(dh) < Hd
     return conflict, los, tcpa, dcpa, t_in, t_out
 
 

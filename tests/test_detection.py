@@ -145,8 +145,9 @@ def assert_matches_oracle(c: Conflicts, ref: dict, rtol=1e-7, atol=1e-5):
 
 @pytest.mark.parametrize("method", ["brute", "pruned"])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_planar_against_python_loop(method, seed):
-    x, y, alt, vx, vy, vs = random_planar(400, 150 * NM, seed, levels=False)
+@pytest.mark.parametrize("levels", [False, True])
+def test_planar_against_python_loop(method, seed, levels):
+    x, y, alt, vx, vy, vs = random_planar(400, 150 * NM, seed, levels=levels)
     ref = oracle.detect_planar(x, y, alt, vx, vy, vs, R, H, T)
     assert len(ref) > 20
     assert_matches_oracle(planar(x, y, alt, vx, vy, vs, method), ref)
@@ -154,11 +155,27 @@ def test_planar_against_python_loop(method, seed):
 
 @pytest.mark.parametrize("method", ["brute", "pruned"])
 @pytest.mark.parametrize("center", [(52.0, 5.0), (-33.0, 151.0), (0.5, 179.9), (70.0, -20.0)])
-def test_geodetic_against_python_loop(method, center):
-    s = random_box(400, 200, center_lat_deg=center[0], center_lon_deg=center[1], climbing_fraction=1.0, seed=3)
+@pytest.mark.parametrize("climbing", [1.0, 0.2])
+def test_geodetic_against_python_loop(method, center, climbing):
+    # climbing 0.2: the project's default traffic -- most aircraft level on flight levels, where
+    # adjacent levels (exactly H apart, whatever their rounding in metres) must stay separated
+    s = random_box(400, 200, center_lat_deg=center[0], center_lon_deg=center[1], climbing_fraction=climbing, seed=3)
     ref = oracle.detect_geodetic(list(s.lat), list(s.lon), list(s.alt), list(s.gs), list(s.trk), list(s.vs), R, H, T)
     assert len(ref) > 5
     assert_matches_oracle(detect(s, method=method), ref)
+
+
+def test_default_traffic_matches_the_oracle_pair_for_pair():
+    # the case: random_box(400, 120) on flight levels; before the tolerance the oracle found
+    # 257 pairs (adjacent levels at 304.7999999999993 m) and the detector 168
+    s = random_box(400, 120, seed=0)
+    ref = oracle.detect_geodetic(list(s.lat), list(s.lon), list(s.alt), list(s.gs), list(s.trk), list(s.vs), R, H, T)
+    c = detect(s)
+    assert_matches_oracle(c, ref)
+    level = np.abs(s.vs) == 0
+    adjacent = [(i, j) for i, j in zip(c.i, c.j) if level[i] and level[j]
+                and abs(round(abs(s.alt[i] - s.alt[j]) / FT) - 1000) == 0]
+    assert adjacent == []  # level aircraft on adjacent flight levels are never in conflict
 
 
 # -- brute vs pruned: identical, bit for bit ---------------------------------------------------
