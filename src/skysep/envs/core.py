@@ -225,7 +225,7 @@ class BatchedCore:
         nmac_events = np.zeros((B, n))
         los_s = np.zeros((B, n))
         los_pairs, nmac_pairs = np.zeros(B), np.zeros(B)
-        min_dist = np.full(B * n, np.inf)
+        min_dist = np.full((B, n), np.inf)
         for _ in range(cfg.n_substeps):  # sub-steps in time; each is vectorised over the batch
             self.state = step(self.state, commands, cfg.substep_s, cfg.limits)
             sep = separation(self.state, cfg.minima, self.detect_agents)
@@ -244,16 +244,15 @@ class BatchedCore:
             los_s += los.any(axis=2) * cfg.substep_s
             self.los_prev, self.nmac_prev = los, nm
             near = sep.dalt_m < cfg.minima.vertical_m  # the nearest aircraft within the vertical minimum
-            np.minimum.at(min_dist, b[near] * n + i[near], sep.dist_m[near])
-            np.minimum.at(min_dist, b[near] * n + j[near], sep.dist_m[near])
+            d = np.full((B, n, n), np.inf)
+            d[b[near], i[near], j[near]] = sep.dist_m[near]
+            min_dist = np.minimum(min_dist, np.minimum(d.min(axis=2), d.min(axis=1)))
         c = self.detect()
         adj = c.adjacency(n, B)
         self.t_decisions = self.t_decisions + 1
         if self.detect_agents is not None:  # only the agents' separation is measured
-            min_dist = min_dist.reshape(B, n)
             min_dist[:, self.detect_agents:] = np.inf
-            min_dist = min_dist.ravel()
-        return Advance(c, adj, los_events, los_s, nmac_events, los_pairs, nmac_pairs, min_dist.reshape(B, n))
+        return Advance(c, adj, los_events, los_s, nmac_events, los_pairs, nmac_pairs, min_dist)
 
 
 @dataclass(frozen=True, eq=False)
