@@ -265,8 +265,11 @@ def generate(kind, count, agents, seed, test_fraction, scn, out, force):
 @click.option("--replays", type=click.IntRange(0, 20), default=1, show_default=True,
               help="Learned policies whose most telling episode gets a replay page.")
 @click.option("--force", is_flag=True, help="Replace --out even if it is a non-empty folder skysep did not write.")
+@click.option("--engine", type=click.Choice(["local", "process", "ray"]), default="local", show_default=True,
+              help="Where the (policy, scenario chunk) items run; ray: RAY_ADDRESS or a local Ray.")
+@click.option("--workers", type=click.IntRange(1, 4096), default=None, help="Workers of process/ray (default: cores).")
 @_fail_cleanly
-def evaluate(policies, scenarios, out, seed, replays, force):
+def evaluate(policies, scenarios, out, seed, replays, force, engine, workers):
     """Evaluate POLICIES (none, random, mvp, maddpg-enroute, dgn-uav, a policy.pt or a run folder)
     side by side on one scenario set: episodes.csv, summary.csv, figures, index.html, replays."""
     from rich.progress import Progress
@@ -274,9 +277,10 @@ def evaluate(policies, scenarios, out, seed, replays, force):
     from skysep.evaluation.run import evaluate as run_evaluate
 
     with Progress(transient=True) as bar:
-        task = bar.add_task("evaluating", total=len(policies))
+        task = bar.add_task("evaluating", total=None)
         r = run_evaluate(list(policies), scenarios, out, seed=seed, replays=replays,
-                         progress=lambda k, n: bar.update(task, completed=k), force=force)
+                         progress=lambda k, n: bar.update(task, completed=k, total=n), force=force, engine=engine,
+                         workers=workers)
     _print_summary(r["summary"])
     click.echo(f"wrote {out}/index.html (and summary.csv, episodes.csv, figures, {len(r['replays'])} replay pages)")
 

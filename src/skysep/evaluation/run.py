@@ -77,32 +77,60 @@ def replay_page(kind: str, scen: list, spec: str, scenario_id: str, path: Path, 
     one = [s for s in scen if s.id == scenario_id]
     if not one:
         raise InputError(f"no scenario {scenario_id!r} in the set")
-    pol, meta = resolve_policy(spec, seed=1)
+    index = [s.id for s in scen].index(scenario_id)
+    pol, meta = resolve_policy(spec, seed=_item_seed(seed, index // CHUNK))
     vec = _single(kind, one, meta, spec)
     return write_replay(record_episode(vec, pol, seed), path)
 
 
+CHUNK = 256
+"""Scenarios per work item of an evaluation (each item: one policy on one chunk, its own seed)."""
+
+
+def _item_seed(seed: int, index: int) -> int:
+    import numpy as np
+
+    return int(np.random.SeedSequence([seed, index]).generate_state(1)[0])
+
+
+def table_chunk(kind: str, scen: list, spec: str, seed: int, index: int) -> pd.DataFrame:
+    """Work item: the episode table of policy ``spec`` on one chunk of scenarios (the random
+    baseline seeded from (seed, chunk index), so every engine gives the same table)."""
+    pol, meta = resolve_policy(spec, seed=_item_seed(seed, index))
+    t = episode_table(_env(kind, scen, meta, spec), pol, seed)
+    t["policy"] = spec
+    return t
+
+
 def evaluate(policies: list[str], scenarios, out: str | Path, seed: int = 0, replays: int = 1,
-             progress=None, force: bool = False) -> dict:
+             progress=None, force: bool = False, engine: str = "local", workers: int | None = None) -> dict:
     """Evaluate ``policies`` (baseline names, shipped names, policy files or run folders) on a
-    scenario set; write the output folder; returns ``{"summary": DataFrame, "out": Path, ...}``."""
+    scenario set; write the output folder; returns ``{"summary": DataFrame, "out": Path, ...}``.
+    The work is cut into (policy, chunk of :data:`CHUNK` scenarios) items run on ``engine``
+    (:mod:`skysep.parallel`: local, process or ray) with identical results."""
+    from skysep.parallel import executor, map_ordered
+
     scen, where = load_scenario_set(scenarios)
     if not scen:
         raise InputError(f"{where}: no scenarios")
     kind = scenario_kind(scen, where)
     if not policies:
         raise InputError("evaluate: give at least one policy (none, random, mvp, maddpg-enroute, dgn-uav or a policy file)")
-    tables, training = [], {}
-    for k, spec in enumerate(policies):
-        pol, meta = resolve_policy(spec, seed=seed + 1)
-        vec = _env(kind, scen, meta, spec)
-        t = episode_table(vec, pol, seed)
-        t["policy"] = spec
-        tables.append(t)
+    training = {}
+    for spec in policies:  # validate every policy (and its env kind) before any work is sent out
+        _, meta = resolve_policy(spec, seed=seed)
         if meta is not None:
+            if meta["env"]["kind"] != kind:
+                raise InputError(f"policy {spec!r} was trained on {meta['env']['kind']} scenarios, these are {kind}")
             training[spec] = [st.get("metrics", []) for st in meta.get("curriculum", [])] + [meta.get("metrics", [])]
-        if progress is not None:
-            progress(k + 1, len(policies))
+    chunks = [scen[k:k + CHUNK] for k in range(0, len(scen), CHUNK)]
+    items = [(kind, chunk, spec, seed, ci) for spec in policies for ci, chunk in enumerate(chunks)]
+    ex = executor(engine, workers)
+    try:
+        tables = map_ordered(ex, table_chunk, items,
+                             None if progress is None else (lambda k: progress(k, len(items))))
+    finally:
+        ex.shutdown()
     episodes = pd.concat(tables, ignore_index=True)
     summ = summary(episodes)
     out = Path(out)
@@ -122,7 +150,7 @@ def evaluate(policies: list[str], scenarios, out: str | Path, seed: int = 0, rep
                 reps.append((f"{who} on {sid}", name))
         write_scenarios(scen, tmp / "scenarios.jsonl")  # the run folder replays without its source
         config = {"policies": policies, "scenarios": "scenarios.jsonl", "source": str(where), "kind": kind, "seed": seed,
-                  "n_scenarios": len(scen)}
+                  "n_scenarios": len(scen), "engine": engine, "chunk": CHUNK}
         write_text(json.dumps(config, indent=1) + "\n", tmp / "config.json")
         write_page(tmp, f"skysep evaluation — {kind.replace('_', ' ')}, {len(scen)} scenarios",
                    [("Summary", _display(summ))], imgs, reps, config)

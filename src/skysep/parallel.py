@@ -1,0 +1,114 @@
+"""One executor interface for work that splits into independent items: in-process by default, a
+process pool, or Ray when one machine is not enough (report §9: large-scale scenarios).
+
+:func:`executor` returns a standard :class:`concurrent.futures.Executor` for ``engine``:
+
+* ``local``: runs each item in this process when submitted (no overhead, the default);
+* ``process``: a ``spawn`` process pool, one worker per core;
+* ``ray``: Ray tasks (``pip install 'skysep[ray]'``), on the cluster at ``RAY_ADDRESS`` or a local
+  Ray started here (no dashboard, no usage stats), shut down when the executor is.
+
+Workers pin one thread each (OpenMP/BLAS, numba, torch) so that N workers use N cores. Results
+are identical across engines: every item carries its own seed (derived from the run's seed and
+the item's index, never from which worker runs it), and :func:`map_ordered` returns results in
+item order.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import os
+from typing import Callable, Iterable
+
+ENGINES = ("local", "process", "ray")
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+
+
+def pin_threads() -> None:
+    """Worker initialiser: one thread for BLAS, numba and torch."""
+    for k in THREAD_VARS:
+        os.environ[k] = "1"
+    try:
+        import numba
+
+        numba.set_num_threads(1)
+    except Exception:  # numba's pool may be fixed once started; one thread is then already set by the env
+        pass
+    import torch
+
+    torch.set_num_threads(1)
+
+
+class LocalExecutor(cf.Executor):
+    """Runs each submitted call at once in this process; a completed future comes back."""
+
+    def submit(self, fn, /, *args, **kwargs):
+        f: cf.Future = cf.Future()
+        try:
+            f.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # handed to the caller through the future, as any executor does
+            f.set_exception(exc)
+        return f
+
+
+def _call(fn, args, kwargs):
+    return fn(*args, **kwargs)
+
+
+class RayExecutor(cf.Executor):
+    """Ray tasks behind the ``Executor`` interface (``ObjectRef.future()``)."""
+
+    def __init__(self, workers: int | None = None):
+        try:
+            import ray
+        except ImportError:
+            from skysep.errors import InputError
+
+            raise InputError("--engine ray needs Ray: pip install 'skysep[ray]'") from None
+        self._ray = ray
+        self._started = False
+        if not ray.is_initialized():
+            env = {k: "1" for k in THREAD_VARS}
+            address = os.environ.get("RAY_ADDRESS")
+            opts = dict(include_dashboard=False, log_to_driver=False, runtime_env={"env_vars": env})
+            if address:
+                ray.init(address=address, **opts)
+            else:
+                ray.init(num_cpus=workers or os.cpu_count(), **opts)
+            self._started = True
+        self._remote = ray.remote(num_cpus=1)(_call)
+
+    def submit(self, fn, /, *args, **kwargs):
+        return self._remote.remote(fn, args, kwargs).future()
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        if self._started and self._ray.is_initialized():
+            self._ray.shutdown()
+        self._started = False
+
+
+def executor(engine: str = "local", workers: int | None = None) -> cf.Executor:
+    """The executor of ``engine`` (see the module docstring)."""
+    if engine == "local":
+        return LocalExecutor()
+    if engine == "process":
+        import multiprocessing as mp
+
+        return cf.ProcessPoolExecutor(max_workers=workers or os.cpu_count(), mp_context=mp.get_context("spawn"),
+                                      initializer=pin_threads)
+    if engine == "ray":
+        return RayExecutor(workers)
+    from skysep.errors import InputError
+
+    raise InputError(f"--engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+
+
+def map_ordered(ex: cf.Executor, fn: Callable, items: Iterable, progress: Callable[[int], None] | None = None) -> list:
+    """``[fn(*item) for item in items]`` on ``ex``, results in item order."""
+    futures = [ex.submit(fn, *item) for item in items]
+    out = []
+    for k, f in enumerate(futures):
+        out.append(f.result())
+        if progress is not None:
+            progress(k + 1)
+    return out

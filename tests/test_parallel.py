@@ -1,0 +1,90 @@
+"""The executor interface: local, process and Ray give the same results; Ray runs only inside a
+loopback-only network namespace (it would otherwise bind the machine's own address)."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+
+import pandas as pd
+import pytest
+
+from skysep.errors import InputError
+from skysep.parallel import executor, map_ordered
+
+
+def _square_plus(x, y):
+    return x * x + y
+
+
+def test_engines_map_in_order_and_agree():
+    items = [(k, 10 * k) for k in range(7)]
+    want = [k * k + 10 * k for k in range(7)]
+    for engine in ("local", "process"):
+        ex = executor(engine, workers=2)
+        try:
+            assert map_ordered(ex, _square_plus, items) == want
+        finally:
+            ex.shutdown()
+    with pytest.raises(InputError, match="one of local, process, ray"):
+        executor("dask")
+
+
+def test_local_error_surfaces_from_the_future():
+    ex = executor("local")
+    with pytest.raises(ZeroDivisionError):
+        map_ordered(ex, lambda a: 1 / a, [(0,)])
+
+
+def _evaluate(tmp_path, engine, name):
+    from skysep.evaluation.run import evaluate
+    from skysep.scenarios.generate import generate_set
+
+    src = tmp_path / "set"
+    if not src.exists():
+        generate_set("uav", src, count=300, agents=3, seed=4)  # two chunks of 256
+    evaluate(["none", "random", "dgn-uav"], src, tmp_path / name, replays=0, engine=engine, workers=2)
+    return pd.read_csv(tmp_path / name / "episodes.csv")
+
+
+def test_evaluation_is_identical_on_local_and_process_engines(tmp_path):
+    a = _evaluate(tmp_path, "local", "a")
+    b = _evaluate(tmp_path, "process", "b")
+    pd.testing.assert_frame_equal(a, b)
+    assert len(a) == 3 * 300 * 3
+
+
+RAY_SCRIPT = textwrap.dedent("""
+    import json, sys
+    import pandas as pd
+    from skysep.evaluation.run import evaluate
+    out = sys.argv[1]
+    evaluate(["none", "random", "dgn-uav"], out + "/set", out + "/by-ray", replays=0, engine="ray", workers=2)
+    print(json.dumps({"rows": len(pd.read_csv(out + "/by-ray/episodes.csv"))}))
+""")
+
+
+def test_evaluation_on_ray_equals_local_in_a_loopback_namespace(tmp_path):
+    pytest.importorskip("ray")
+    if shutil.which("unshare") is None or subprocess.run(["unshare", "-n", "true"], capture_output=True).returncode:
+        pytest.skip("needs unshare -n (a loopback-only network namespace) for Ray")
+    local = _evaluate(tmp_path, "local", "a")
+    import tempfile
+
+    home = tmp_path / "home"
+    home.mkdir()
+    short = tempfile.mkdtemp(prefix="skr", dir="/tmp")  # Ray's unix sockets need a path under 108 bytes
+    env = {**os.environ, "HOME": str(home), "TMPDIR": short, "RAY_USAGE_STATS_ENABLED": "0",
+           "RAY_DISABLE_DOCKER_CPU_WARNING": "1"}
+    env.pop("RAY_ADDRESS", None)
+    cmd = ["unshare", "-n", "sh", "-c", 'ip link set lo up && exec "$0" -c "$1" "$2"', sys.executable, RAY_SCRIPT,
+           str(tmp_path)]
+    try:
+        r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    finally:
+        shutil.rmtree(short, ignore_errors=True)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert json.loads(r.stdout.strip().splitlines()[-1])["rows"] == len(local)
+    pd.testing.assert_frame_equal(local, pd.read_csv(tmp_path / "by-ray" / "episodes.csv"))
