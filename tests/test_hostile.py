@@ -5,6 +5,7 @@ reader. ``SKYSEP_FUZZ_LONG=1`` runs the fuzz cases 20x longer."""
 import json
 import os
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -238,3 +239,32 @@ def test_fuzz_snapshot_tables(tmp_path, data):
     else:
         c = pd.read_csv(tmp_path / "c.csv")
         assert np.isfinite(pd.to_numeric(c["tcpa_s"], errors="raise").to_numpy(float)).all()
+
+
+def test_output_paths_are_checked_before_the_work(tmp_path):
+    snap = tmp_path / "snap.csv"
+    snap.write_text("flight_id,lat,lon,alt_ft,gs_kt,trk_deg\nA,52,4,33000,450,90\nB,52,4.1,33000,450,270\n")
+    before = snap.read_text()
+    r = CliRunner().invoke(main, ["detect", str(snap), "--out", str(snap)])
+    assert r.exit_code == 2 and "is the input table" in r.output and snap.read_text() == before
+    (tmp_path / "f").write_text("x")
+    r = CliRunner().invoke(main, ["generate", "uav", "--count", "5", "--out", str(tmp_path / "f" / "sub")])
+    assert r.exit_code == 2 and "is a file, not a folder" in r.output
+    r = CliRunner().invoke(main, ["detect", str(snap), "--out", str(tmp_path / "f" / "c.csv")])
+    assert r.exit_code == 2 and "is a file" in r.output
+    import subprocess
+    import sys
+
+    import shutil
+    import tempfile
+
+    base = Path(tempfile.mkdtemp(prefix="skro", dir="/tmp"))  # a folder "nobody" can reach
+    base.chmod(0o755)
+    ro = base / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    as_other = (lambda: os.setuid(65534)) if os.geteuid() == 0 else None  # root writes anywhere: be "nobody"
+    r = subprocess.run([sys.executable, "-m", "skysep.cli", "complexity", "--out", str(ro / "c")], capture_output=True,
+                       text=True, preexec_fn=as_other, cwd="/", env={**os.environ, "HOME": str(base)}, timeout=300)
+    shutil.rmtree(base, ignore_errors=True)
+    assert r.returncode == 2 and "not writable" in r.stderr and r.stderr.count("error:") == 1, r.stderr[-500:]

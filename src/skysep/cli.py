@@ -131,12 +131,15 @@ def detect(snapshot, time_, preset, rpz_nm, hpz_ft, lookahead_s, method, out, li
     Output: flight_id_1 < flight_id_2, tcpa_s, dcpa_nm, t_in_s, t_out_s, los, nmac.
     """
     from skysep.conflicts.report import conflicts_frame
-    from skysep.files import table_format, write_table
+    from skysep.files import check_output, table_format, write_table
     from skysep.traffic.tables import read_snapshot
 
     minima = _minima(preset, rpz_nm, hpz_ft, lookahead_s)
     if out is not None:
         table_format(out)  # reject a bad extension before any work
+        check_output(out)
+        if Path(out).resolve() == Path(snapshot).resolve():
+            raise InputError(f"--out {out}: is the input table; write the conflicts elsewhere")
     snap = read_snapshot(snapshot, time_)
     conflicts, ms, jit_ms = _timed_detect(snap.state, minima, method)
     df = conflicts_frame(conflicts, snap.state)
@@ -183,6 +186,9 @@ def complexity(trajectories, out, sample, step_s, h_nm, v_ft, thresh_h_nm, thres
 
     from skysep.analysis import ComplexityConfig, run_complexity
 
+    from skysep.files import check_output
+
+    check_output(out)
     if trajectories is not None and sample is not None:
         raise InputError("give TRAJECTORIES or --sample, not both")
     for name, v in (("--step-s", step_s), ("--max-gap-s", max_gap_s)):
@@ -239,6 +245,9 @@ def generate(kind, count, agents, seed, test_fraction, scn, out, force):
 
     from skysep.scenarios.generate import generate_set
 
+    from skysep.files import check_output
+
+    check_output(out)
     if count < 1:
         raise InputError(f"--count must be >= 1, got {count}")
     if agents < 2:
@@ -275,7 +284,9 @@ def evaluate(policies, scenarios, out, seed, replays, force, engine, workers):
     from rich.progress import Progress
 
     from skysep.evaluation.run import evaluate as run_evaluate
+    from skysep.files import check_output
 
+    check_output(out)
     with Progress(transient=True) as bar:
         task = bar.add_task("evaluating", total=None)
         r = run_evaluate(list(policies), scenarios, out, seed=seed, replays=replays,
@@ -332,7 +343,9 @@ def demo(ctx, out, seed, force):
     if ctx.invoked_subcommand is not None:
         return
     from skysep.demo import FullDemoConfig, run_full_demo
+    from skysep.files import check_output
 
+    check_output(out)
     run_full_demo(FullDemoConfig(out=out, seed=seed), force=force)
 
 
@@ -398,6 +411,9 @@ def train(algo, out, steps, agents, seed, num_envs, obs, pool_size, log_every, e
         cfg = TrainConfig(**saved)
     else:
         cfg = TrainConfig(algo=algo, **given)
+    from skysep.files import check_output
+
+    check_output(out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder")
     summary = run_train(cfg, out, resume=resume, init_from=init_from, progress=not no_progress)

@@ -54,6 +54,26 @@ def atomic_path(path: str | os.PathLike):
 OUTPUT_MARKER = ".skysep-output"
 """File in every output folder a skysep command writes: what made it (JSON)."""
 
+def check_output(path: str | os.PathLike, what: str = "--out") -> Path:
+    """Refuse, before any work, an output path that cannot be written: one under an existing file,
+    or whose nearest existing folder is not writable. Returns the path."""
+    path = Path(path)
+    probe = path
+    try:
+        while not probe.exists():
+            if probe.parent == probe:
+                break
+            probe = probe.parent
+    except PermissionError:
+        raise InputError(f"{what} {path}: {probe.parent} cannot be entered (permission denied)") from None
+    if probe.exists() and not probe.is_dir() and probe != path:
+        raise InputError(f"{what} {path}: {probe} is a file, not a folder")
+    folder = probe if probe.is_dir() else probe.parent
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise InputError(f"{what} {path}: {folder} is not writable")
+    return path
+
+
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
