@@ -268,3 +268,11 @@ def test_output_paths_are_checked_before_the_work(tmp_path):
                        text=True, preexec_fn=as_other, cwd="/", env={**os.environ, "HOME": str(base)}, timeout=300)
     shutil.rmtree(base, ignore_errors=True)
     assert r.returncode == 2 and "not writable" in r.stderr and r.stderr.count("error:") == 1, r.stderr[-500:]
+
+
+def test_csv_error_lines_count_blank_lines_and_quoted_newlines(tmp_path):
+    p = tmp_path / "ml.csv"
+    p.write_text('flight_id,lat,lon,alt_ft,gs_kt,trk_deg\nA,52,4,33000,450,90\n\n"B\nX",52,4.1,33000,450,270\n\n'
+                 "C,52,abc,33000,450,90\n")
+    r = CliRunner().invoke(main, ["detect", str(p)])
+    assert r.exit_code == 2 and "row 3 (line 7), column 'lon'" in r.output, r.output

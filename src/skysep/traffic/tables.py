@@ -53,10 +53,37 @@ class Snapshot:
     """Flights of a trajectory table not airborne at ``time``."""
 
 
+def csv_record_line(path: str, record: int) -> int | None:
+    """The file line on which data record ``record`` (0-based, after the header; blank lines
+    skipped as pandas does) starts: counted by Python's csv reader, so quoted fields spanning lines
+    and blank lines are accounted for. Only called to report an error."""
+    import csv as _csv
+
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as f:
+            r = _csv.reader(f)
+            next(r, None)
+            start, k = r.line_num + 1, 0
+            for rec in r:
+                if rec:
+                    if k == record:
+                        return start
+                    k += 1
+                start = r.line_num + 1
+    except (OSError, UnicodeDecodeError, _csv.Error):
+        return None
+    return None
+
+
 def _where(source: str, df: pd.DataFrame, pos: int, column: str, csv: bool) -> str:
-    row = pos + 1
-    line = f" (line {row + 1})" if csv else ""
-    return f"{source}: row {row}{line}, column {column!r}"
+    label = df.index[pos]
+    record = int(label) if isinstance(label, (int, np.integer)) else pos
+    row = record + 1
+    line = None
+    if csv:  # the file's own line (blank lines, quoted newlines); a frame not read from a file: header + row
+        line = csv_record_line(source, record) or row + 1
+    at = f" (line {line})" if line is not None else ""
+    return f"{source}: row {row}{at}, column {column!r}"
 
 
 def _numeric(df: pd.DataFrame, column: str, source: str, csv: bool) -> np.ndarray:
