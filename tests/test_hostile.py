@@ -276,3 +276,13 @@ def test_csv_error_lines_count_blank_lines_and_quoted_newlines(tmp_path):
                  "C,52,abc,33000,450,90\n")
     r = CliRunner().invoke(main, ["detect", str(p)])
     assert r.exit_code == 2 and "row 3 (line 7), column 'lon'" in r.output, r.output
+
+
+@pytest.mark.parametrize("args, match", [(["--count", "1000000000000"], "--count must be in"),
+                                         (["--agents", "1000"], "--agents must be in"), (["--count", "0"], "--count")])
+def test_generate_refuses_unbounded_work_at_once(tmp_path, args, match):
+    import time
+
+    t0 = time.perf_counter()
+    r = CliRunner().invoke(main, ["generate", "uav", *args, "--out", str(tmp_path / "g")])
+    assert r.exit_code == 2 and match in r.output and time.perf_counter() - t0 < 5

@@ -39,6 +39,10 @@ class _Finite(click.ParamType):
 
 FINITE = _Finite()
 """Every float option of every command: validated here, at the edge, in one place."""
+MAX_SCENARIOS = 1_000_000
+"""Largest --count of one `skysep generate` (memory: ~1 kB per UAV scenario, ~30 kB en-route)."""
+MAX_UAV_AGENTS = 64
+"""Largest --agents of Algorithm 2 in one run."""
 SEED = click.IntRange(0, 2**32 - 1)
 """Every --seed: a non-negative 32-bit integer (numpy's SeedSequence refuses negatives)."""
 
@@ -248,10 +252,12 @@ def generate(kind, count, agents, seed, test_fraction, scn, out, force):
     from skysep.files import check_output
 
     check_output(out)
-    if count < 1:
-        raise InputError(f"--count must be >= 1, got {count}")
-    if agents < 2:
-        raise InputError(f"--agents must be >= 2, got {agents}")
+    if not 1 <= count <= MAX_SCENARIOS:
+        raise InputError(f"--count must be in [1, {MAX_SCENARIOS:,}], got {count}; generate larger sets in parts "
+                         "with different --seed")
+    if not 2 <= agents <= MAX_UAV_AGENTS:
+        raise InputError(f"--agents must be in [2, {MAX_UAV_AGENTS}], got {agents} (Algorithm 2's rejection sampling "
+                         "grows steeply with the agent count)")
     if not 0 <= test_fraction < 1:
         raise InputError(f"--test-fraction must be in [0, 1), got {test_fraction:g}")
     total = count if kind == "enroute" else agents - 1
