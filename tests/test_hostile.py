@@ -286,3 +286,18 @@ def test_generate_refuses_unbounded_work_at_once(tmp_path, args, match):
     t0 = time.perf_counter()
     r = CliRunner().invoke(main, ["generate", "uav", *args, "--out", str(tmp_path / "g")])
     assert r.exit_code == 2 and match in r.output and time.perf_counter() - t0 < 5
+
+
+@pytest.mark.parametrize("rows, args", [
+    ("A,0,52,4,33000\nA,60,52,4.1,33000\nB,1000000000,52,4,33000\nB,1000000060,52,4.1,33000\n", []),  # a far sample
+    ("A,0,52,4,33000\nA,3600,52,5,33000\n", ["--step-s", "1e-9"]),  # a step far too fine
+])
+def test_complexity_refuses_unbounded_work_before_allocating(tmp_path, rows, args):
+    import time
+
+    p = tmp_path / "t.csv"
+    p.write_text("flight_id,time,lat,lon,alt_ft\n" + rows)
+    t0 = time.perf_counter()
+    r = CliRunner().invoke(main, ["complexity", str(p), "--out", str(tmp_path / "o"), *args])
+    assert r.exit_code == 2 and "exceed the limits" in r.output and "--step-s" in r.output, r.output
+    assert time.perf_counter() - t0 < 10

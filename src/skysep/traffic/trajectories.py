@@ -206,6 +206,12 @@ class TrajectoryGrid:
                             active=np.ones(b - a, bool))
 
 
+MAX_GRID_POINTS = 20_000_000
+"""Largest number of resampled (flight, step) points of one analysis (~120 B each while resampling)."""
+MAX_STEPS = 5_000_000
+"""Largest number of time steps of one analysis (one sector-table row each; 1.6 years at 10 s)."""
+
+
 def resample(s: Samples, step_s: float = 10.0, filters: Filters | None = None,
              max_gap_s: float | None = 600.0) -> TrajectoryGrid:
     """Resample onto ``k * step_s`` inside each flight's own time span, then filter (module doc).
@@ -222,6 +228,14 @@ def resample(s: Samples, step_s: float = 10.0, filters: Filters | None = None,
     k0 = np.ceil(s.time[first] / step_s - 1e-9).astype(np.int64)
     k1 = np.floor(s.time[last] / step_s + 1e-9).astype(np.int64)
     count = np.maximum(k1 - k0 + 1, 0)
+    # the work, estimated before anything is allocated: refuse what would not fit
+    n_points = int(count.sum())
+    n_steps = int(k1.max() - k0.min() + 1) if nf else 0
+    if n_points > MAX_GRID_POINTS or n_steps > MAX_STEPS:
+        t0, t1 = float(s.time.min()), float(s.time.max())
+        raise InputError(f"the trajectories: {n_points:,} resampled points over {n_steps:,} steps of {step_s:g} s "
+                         f"({t0:g} .. {t1:g} s) exceed the limits ({MAX_GRID_POINTS:,} points, {MAX_STEPS:,} steps); "
+                         "use a coarser --step-s, or a file with a shorter period or fewer flights")
     fl = np.repeat(np.arange(nf), count)
     k = np.repeat(k0, count) + (np.arange(fl.size) - np.repeat(np.cumsum(count) - count, count))
     tg = k * step_s
