@@ -243,3 +243,15 @@ def test_hotspots_follow_a_community_across_steps():
     assert first["members_at_peak"] == "A B C D" and first["peak_internal_weight"] == 2.5
     assert len(h) == 4 and sorted(h["steps"].tolist()) == [1, 1, 1, 3]
     assert track_communities(df.iloc[:0]).empty
+
+
+def test_weight_mixes_both_ramps_when_they_differ():
+    # cases where w_h != w_v, so max, min or either ramp alone would give another number:
+    # 10 NM -> wh = (30 - 10) / 25 = 0.8; 2000 ft -> wv = 0.5; w = (0.8 + 0.5) / 2 = 0.65
+    # 5 NM -> wh = 1; 2500 ft -> wv = 0.25; w = 0.625.  22.5 NM -> wh = 0.3; 1000 ft -> wv = 1; w = 0.65
+    dh = np.array([10.0, 5.0, 22.5]) * NM
+    dv = np.array([2000.0, 2500.0, 1000.0]) * FT
+    wh, wv, w = pair_weights(dh, dv, TH)
+    np.testing.assert_allclose(wh, [0.8, 1.0, 0.3], rtol=1e-12)
+    np.testing.assert_allclose(wv, [0.5, 0.25, 1.0], rtol=1e-12)
+    np.testing.assert_allclose(w, [0.65, 0.625, 0.65], rtol=1e-12)

@@ -289,3 +289,38 @@ def test_enroute_traffic_inside_bluesky_envelopes():
     assert {str(t) for s in scen for t in s.state.type} == {"A320", "A333"}
     fleet = scen[0].params["fleet"]
     assert [f["type"] for f in fleet] == ["A320", "A333"] and fleet[0]["fl"] == [250.0, 350.0]
+
+
+def test_uav_conflicts_flown_reach_the_intended_cpa_and_time_to_los():
+    # fly the generated UAVs straight and measure each intended pair's real closest approach and
+    # first loss of separation: the outcome, not the generator's own draw. Near-parallel pairs close
+    # at well under 1 m/s, so the closest approach can come minutes after the LoS: fly 30 min.
+    from skysep import geo
+    from skysep.scenarios.uav import UavConfig, generate_uav
+    from skysep.traffic.kinematics import step
+    from skysep.traffic.state import TrafficState
+
+    cfg = UavConfig(agents=3)
+    scen = generate_uav(40, cfg, seed=11)
+    batch = TrafficState.stack([s.state for s in scen])
+    pairs = [(b, list(s.state.id).index(c.target), list(s.state.id).index(c.intruder), c.dcpa_nm * 1852.0)
+             for b, s in enumerate(scen) for c in s.conflicts]
+    bi = np.array([p[0] for p in pairs])
+    ti = np.array([p[1] for p in pairs])
+    ii = np.array([p[2] for p in pairs])
+    want = np.array([p[3] for p in pairs])
+    dmin = np.full(len(pairs), np.inf)
+    t_min = np.zeros(len(pairs))
+    t_los = np.full(len(pairs), np.nan)
+    s, dt, horizon = batch, 0.25, 1800.0
+    for k in range(1, int(horizon / dt) + 1):
+        s = step(s, None, dt)
+        d = geo.distance(s.lat[bi, ti], s.lon[bi, ti], s.lat[bi, ii], s.lon[bi, ii])
+        t_min = np.where(d < dmin, k * dt, t_min)
+        dmin = np.minimum(dmin, d)
+        t_los = np.where(np.isnan(t_los) & (d < cfg.rpz_m), k * dt, t_los)
+    assert len(pairs) == 80
+    reached = t_min < horizon - 1.0  # the closest approach happened within the flight (not still closing)
+    assert reached.sum() >= 76
+    np.testing.assert_allclose(dmin[reached], want[reached], atol=0.5)  # metres, at 240 m scale
+    np.testing.assert_allclose(t_los, cfg.tlos_s, atol=dt + 1e-6)  # every intended pair loses separation at 15 s

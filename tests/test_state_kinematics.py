@@ -115,3 +115,25 @@ def test_batched_step_equals_each_and_padding_frozen():
     assert out.lat[1, 1] == batch.lat[1, 1]  # padding slot did not move
     with pytest.raises(ValueError):
         step(a, None, 0.0)
+
+
+def test_turn_rate_golden_value():
+    # hand-computed: 9.80665 m/s^2 x tan 25 deg (0.466308) / 230 m/s = 0.0198824 rad/s = 1.13918 deg/s
+    assert math.degrees(turn_rate(230.0)) == pytest.approx(1.13918, abs=2e-5)
+    assert math.degrees(turn_rate(115.0)) == pytest.approx(2.27836, abs=4e-5)  # half the speed, twice the rate
+
+
+@pytest.mark.parametrize("n_steps", [1, 10])
+def test_quarter_turn_lands_at_radius_r_east_and_north(n_steps):
+    # a right turn from north at the equator: after 90 deg the aircraft is r east and r north of
+    # its start, r = V^2 / (g tan 25 deg) = 2186.8 m at 100 m/s -- hand-derived, no kinematics or geo
+    v = 100.0
+    r = v * v / (9.80665 * math.tan(math.radians(25.0)))
+    t_turn = (math.pi / 2) * r / v
+    s = TrafficState.from_aviation(["A"], [0.0], [0.0], [3000.0], [v / KT], [0.0])
+    for _ in range(n_steps):
+        s = step(s, Commands(trk=math.radians(90.0)), t_turn / n_steps)
+    east = s.lon[0] * 6371008.8  # small offsets at the equator: arc lengths
+    north = s.lat[0] * 6371008.8
+    assert east == pytest.approx(r, abs=0.01) and north == pytest.approx(r, abs=0.01)
+    assert math.degrees(s.trk[0]) == pytest.approx(90.0, abs=1e-5)  # + the geodesic's course drift, ~3e-6 deg
