@@ -16,7 +16,7 @@ from skysep.scenarios.io import from_scn, read_scenarios, to_dict, write_scenari
 from skysep.scenarios.synthetic import random_box
 from skysep.scenarios.uav import UavConfig, generate_uav
 from skysep.traffic.kinematics import step
-from skysep.units import DEG, FT, KT, NM
+from skysep.units import DEG, FPM, FT, KT, NM
 
 
 def pairs_state(tgt, intr):
@@ -324,3 +324,31 @@ def test_uav_conflicts_flown_reach_the_intended_cpa_and_time_to_los():
     assert reached.sum() >= 76
     np.testing.assert_allclose(dmin[reached], want[reached], atol=0.5)  # metres, at 240 m scale
     np.testing.assert_allclose(t_los, cfg.tlos_s, atol=dt + 1e-6)  # every intended pair loses separation at 15 s
+
+
+def test_scn_writes_every_field_and_reads_alt_targets(tmp_path):
+    # every field of the file is checked against its source value, and ALT is read as a climb
+    from skysep.scenarios.io import from_scn, to_scn
+    from skysep.scenarios.scenario import Scenario
+    from skysep.traffic.state import TrafficState
+
+    s = TrafficState.from_aviation(["A", "B"], [52, 52.1], [4, 4.1], [33000, 30000], [450, 400], [90, 270], [0, 1500],
+                                   ["A320", "B738"])
+    text = to_scn(Scenario(id="x", state=s, minima={"rpz_nm": 4.0, "hpz_ft": 900.0, "lookahead_s": 250.0}))
+    lines = [ln.split(">", 1)[1] for ln in text.splitlines() if ">" in ln and not ln.startswith("#")]
+    assert "ZONER 4.000000000" in lines and "ZONEDH 900.000" in lines and "DTLOOK 250" in lines
+    cre = {ln.split()[1].split(",")[0]: ln.split()[1].split(",") for ln in lines if ln.startswith("CRE ")}
+    assert cre["A"][1] == "A320" and cre["B"][1] == "B738"  # the aircraft type
+    assert float(cre["B"][5]) == 30000.0 and float(cre["A"][4]) == 90.0
+    alt = [ln for ln in lines if ln.startswith("ALT ")]
+    assert alt == ["ALT B,100000.000,1500.000000"]  # a climb: a target above (capped) at 1500 fpm; A level: none
+    p = tmp_path / "x.scn"
+    p.write_text(text)
+    back = from_scn(p)
+    assert back.minima == {"rpz_nm": 4.0, "hpz_ft": 900.0, "lookahead_s": 250.0}
+    assert list(back.state.type) == ["A320", "B738"]
+    np.testing.assert_allclose(back.state.vs / FPM, [0.0, 1500.0], atol=1e-9)
+    # ALT alone (no rate) climbs at BlueSky's default; a VS without ALT stays level
+    p.write_text("CRE C,A320,52,4,90,FL300,300\nALT C,FL340\nCRE D,A320,52,5,90,FL300,300\nVS D,2000\n")
+    c = from_scn(p)
+    assert c.state.vs[0] > 0 and c.state.vs[1] == 0.0

@@ -22,7 +22,7 @@ BlueSky: :func:`to_scn` writes what BlueSky 1.1.1, really run, flies as intended
   ``# skysep-conflict: CRECONFS ...`` that records the intended conflict for skysep's reader;
 - for a climbing or descending aircraft ``ALT acid,target,vs``: BlueSky ignores ``VS`` without
   an altitude target. The target is where the vertical speed leads in
-  :data:`SCN_ALT_HORIZON_S` seconds (clipped to 0 ft).
+  :data:`SCN_ALT_HORIZON_S` seconds (clipped to 0 .. 100,000 ft).
 
 Replays in BlueSky match skysep's own prediction closely for short look-aheads only: BlueSky
 flies constant-track (rhumb-line) paths and skysep great circles. Measured with
@@ -260,7 +260,8 @@ def to_scn(s: Scenario) -> str:
             lines.append(_CONFLICT_PREFIX + ",".join(args))
         lines.append(cre)
         if a["vs_fpm"][k] != 0.0:
-            target = max(a["alt_ft"][k] + a["vs_fpm"][k] * SCN_ALT_HORIZON_S / 60.0, 0.0)
+            hi = PHYSICAL_LIMITS["alt_ft"][1]  # a target the reader accepts
+            target = min(max(a["alt_ft"][k] + a["vs_fpm"][k] * SCN_ALT_HORIZON_S / 60.0, 0.0), hi)
             lines.append(f"00:00:00.00>ALT {fid},{target:.3f},{abs(a['vs_fpm'][k]):.6f}")
     return "\n".join(lines) + "\n"
 
