@@ -301,3 +301,17 @@ def test_complexity_refuses_unbounded_work_before_allocating(tmp_path, rows, arg
     r = CliRunner().invoke(main, ["complexity", str(p), "--out", str(tmp_path / "o"), *args])
     assert r.exit_code == 2 and "exceed the limits" in r.output and "--step-s" in r.output, r.output
     assert time.perf_counter() - t0 < 10
+
+
+def test_interpolation_across_the_antimeridian():
+    # a flight from 179.9 E to 179.9 W: half way it is at 180, not at 0 (both wraps of the readers)
+    from skysep.traffic.tables import frame_to_snapshot
+    from skysep.traffic.trajectories import Filters, resample, samples_from_frame
+
+    df = pd.DataFrame({"flight_id": ["A", "A"], "time": [0.0, 60.0], "lat": [10.0, 10.0], "lon": [179.9, -179.9],
+                       "alt_ft": [33000.0, 33000.0], "gs_kt": [450.0, 450.0], "trk_deg": [90.0, 90.0]})
+    snap = frame_to_snapshot(df, "t.csv", time=30.0)
+    assert abs(abs(np.degrees(snap.state.lon[0])) - 180.0) < 1e-6
+    grid = resample(samples_from_frame(df, "t.csv"), 30.0, Filters(fl_min=None))
+    lon = np.degrees(grid.lon)
+    assert len(lon) == 3 and abs(abs(lon[1]) - 180.0) < 1e-6 and lon[0] == pytest.approx(179.9)
