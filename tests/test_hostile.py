@@ -315,3 +315,19 @@ def test_interpolation_across_the_antimeridian():
     grid = resample(samples_from_frame(df, "t.csv"), 30.0, Filters(fl_min=None))
     lon = np.degrees(grid.lon)
     assert len(lon) == 3 and abs(abs(lon[1]) - 180.0) < 1e-6 and lon[0] == pytest.approx(179.9)
+
+
+@pytest.mark.parametrize("method", ["pruned", "brute"])
+def test_absurdly_dense_traffic_is_one_error_not_memory_exhaustion(method):
+    import resource
+
+    from skysep import TrafficState
+    from skysep.conflicts.detection import MAX_CONFLICTS
+
+    n = 7000  # all at one point: 24.5 million pairs in LoS, above MAX_CONFLICTS
+    assert n * (n - 1) // 2 > MAX_CONFLICTS
+    s = TrafficState.from_aviation([f"A{k}" for k in range(n)], np.full(n, 52.0), np.full(n, 4.0), np.full(n, 33000.0),
+                                   np.full(n, 450.0), np.linspace(0, 360, n))
+    with pytest.raises(ValueError, match="more than 20,000,000 conflict pairs"):
+        detect(s, method=method)
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss < 6 * 1024 * 1024  # KiB: well under the machine

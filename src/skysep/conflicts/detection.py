@@ -65,6 +65,10 @@ THRESHOLD_TOL_M = LENGTH_TOL_M
 levels) and positions exactly R apart are separated, whatever the rounding of their unit
 conversion. The protected zone is the open cylinder of radius R and half height H."""
 
+MAX_CONFLICTS = 20_000_000
+"""Most conflict pairs one call returns (~64 B each): beyond, a ValueError instead of exhausting
+memory -- 30,000 aircraft at one point are 450 million pairs in LoS, no airspace."""
+
 PRUNE_MIN_N = 200
 """``method="auto"`` uses the pruned path from this many aircraft on (benchmarks/detect.py)."""
 
@@ -267,10 +271,15 @@ def _pair_template(n: int, agents: int | None = None) -> tuple[np.ndarray, np.nd
 def _brute(p: _Prepared, m: SeparationMinima, batch_shape: tuple[int, int] | None, chunk_pairs: int,
            agents: int | None = None) -> Conflicts:
     parts = []
+    kept = [0]
 
     def run(ia, ja, bidx):
         keep, *vals = _pairs_numpy(p, ia, ja, m)
         sel = np.flatnonzero(keep)
+        kept[0] += sel.size
+        if kept[0] > MAX_CONFLICTS:
+            raise ValueError(f"detect: more than {MAX_CONFLICTS:,} conflict pairs (traffic this dense is not an "
+                             "airspace: check the input's positions, or detect on parts of it)")
         if sel.size:
             parts.append((bidx[sel] if bidx is not None else np.zeros(sel.size, np.int64), ia[sel], ja[sel], *(v[sel] for v in vals)))
 
@@ -423,7 +432,8 @@ def _lower_bound(a, lo, hi, x):
 def _sweep_range(k0, k1, geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, key_w, row_h, row_of, row_start,
                  row_u_halfwidth, R, H, T, Rn, Hn, wrap, oi, oj, ov, base, cap):
     """Candidate sweep for sorted aircraft k in [k0, k1), writing kept pairs to
-    oi/oj/ov[base : base + cap]. Returns the number kept, or -1 when cap was too small.
+    oi/oj/ov[base : base + cap]. Returns the number kept, or minus the number found when cap was too
+    small (nothing past cap is written).
 
     Every per-aircraft array is in (row, u) order so the inner loop reads contiguous memory;
     ``orig`` maps back to the caller's indices, which also orient each pair (i < j) so the
@@ -486,21 +496,20 @@ def _sweep_range(k0, k1, geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, k
                         ii = q
                         jj = k
                     if _pair_scalar(geodetic, px, py, ch, sh, vx, vy, h, vz, ii, jj, R, H, T, Rn, Hn, buf):
-                        if count == cap:
-                            return -1
-                        oi[base + count] = orig[ii]
-                        oj[base + count] = orig[jj]
-                        for c in range(6):
-                            ov[base + count, c] = buf[c]
-                        count += 1
-    return count
+                        if count < cap:
+                            oi[base + count] = orig[ii]
+                            oj[base + count] = orig[jj]
+                            for c in range(6):
+                                ov[base + count, c] = buf[c]
+                        count += 1  # counted on past cap, so one retry with the right cap suffices
+    return count if count <= cap else -count
 
 
 @njit(nogil=True, parallel=True)
 def _sweep(geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, key_w, row_h, row_of, row_start, row_u_halfwidth,
            R, H, T, Rn, Hn, wrap, n_chunks, cap):
     """Parallel sweep over ``n_chunks`` chunks of aircraft, each with its own output block of
-    ``cap`` rows. Returns (oi, oj, ov, counts); counts[c] == -1 flags an overflowed chunk."""
+    ``cap`` rows. Returns (oi, oj, ov, counts); counts[c] < 0 flags an overflowed chunk (-found)."""
     n = orig.shape[0]
     oi = np.empty(n_chunks * cap, np.int64)
     oj = np.empty(n_chunks * cap, np.int64)
@@ -581,7 +590,10 @@ def _pruned(p: _Prepared, m: SeparationMinima) -> Conflicts:
         )
         if (counts >= 0).all():
             break
-        cap *= 4
+        if int(np.abs(counts).sum()) > MAX_CONFLICTS:
+            raise ValueError(f"detect: more than {MAX_CONFLICTS:,} conflict pairs (traffic this dense is not an "
+                             "airspace: check the input's positions, or detect on parts of it)")
+        cap = int(np.abs(counts).max())  # exactly what the fullest chunk needs
     keep = (np.arange(cap)[None, :] < counts[:, None]).ravel()
     oi, oj, ov = oi[keep], oj[keep], ov[keep]
     if oi.size == 0:
