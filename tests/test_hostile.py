@@ -331,3 +331,28 @@ def test_absurdly_dense_traffic_is_one_error_not_memory_exhaustion(method):
     with pytest.raises(ValueError, match="more than 20,000,000 conflict pairs"):
         detect(s, method=method)
     assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss < 6 * 1024 * 1024  # KiB: well under the machine
+
+
+def test_parquet_binary_ids_and_timedelta_times(tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    t = pa.table({"flight_id": pa.array([b"\xff\xfeA", b"B"], type=pa.binary()), "lat": [52.0, 52.0], "lon": [4.0, 4.1],
+                  "alt_ft": [33000.0] * 2, "gs_kt": [450.0] * 2, "trk_deg": [90.0, 270.0]})
+    pq.write_table(t, tmp_path / "bin.parquet")
+    r = CliRunner().invoke(main, ["detect", str(tmp_path / "bin.parquet")])
+    assert r.exit_code == 2 and "bin.parquet: row 1, column 'flight_id': not UTF-8 text" in r.output
+    ok = t.set_column(0, "flight_id", pa.array([b"A", b"B"], type=pa.binary()))
+    pq.write_table(ok, tmp_path / "ok.parquet")
+    r = CliRunner().invoke(main, ["detect", str(tmp_path / "ok.parquet"), "--out", str(tmp_path / "c.csv")])
+    assert r.exit_code == 0 and pd.read_csv(tmp_path / "c.csv")["flight_id_1"].tolist() == ["A"]
+    # a timedelta time column is seconds whatever its unit (it was read as nanoseconds / 1000)
+    from skysep.traffic.trajectories import samples_from_frame
+
+    df = pd.DataFrame({"flight_id": ["A", "A"], "time": pd.to_timedelta([0, 60], unit="s"), "lat": [52.0, 52.0],
+                       "lon": [4.0, 4.1], "alt_ft": [33000.0, 33000.0]})
+    df.to_parquet(tmp_path / "td.parquet")
+    from skysep.files import read_table
+
+    s = samples_from_frame(read_table(tmp_path / "td.parquet"), "td.parquet")
+    np.testing.assert_allclose(s.time, [0.0, 60.0])

@@ -185,7 +185,17 @@ def read_table(path: str | os.PathLike) -> pd.DataFrame:
             return pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
         df = pd.read_parquet(path)
         names = [n for n in df.index.names if n is not None and n not in df.columns]
-        return df.reset_index() if names else df  # a column saved as the index (df.set_index("flight_id"))
+        df = df.reset_index() if names else df  # a column saved as the index (df.set_index("flight_id"))
+        for col in df.columns:  # binary columns: text only if they decode as UTF-8
+            if df[col].dtype == object and df[col].map(lambda v: isinstance(v, bytes)).any():
+                for k, v in enumerate(df[col]):
+                    if isinstance(v, bytes):
+                        try:
+                            v.decode("utf-8")
+                        except UnicodeDecodeError:
+                            raise InputError(f"{path}: row {k + 1}, column {col!r}: not UTF-8 text") from None
+                df[col] = df[col].map(lambda v: v.decode("utf-8") if isinstance(v, bytes) else v)
+        return df
     except InputError:
         raise
     except Exception as exc:  # pandas/pyarrow raise many types; the user needs one line

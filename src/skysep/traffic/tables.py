@@ -108,6 +108,11 @@ def _times(df: pd.DataFrame, source: str, csv: bool) -> tuple[np.ndarray, str]:
             pos = int(np.flatnonzero(ts.isna().to_numpy())[0])
             raise InputError(f"{_where(source, df, pos, 'time', csv)}: missing time")
         return (ts - pd.Timestamp(0, tz="UTC")).dt.total_seconds().to_numpy(np.float64), "iso"
+    if pd.api.types.is_timedelta64_dtype(raw):  # durations (Parquet timedelta): seconds, whatever the unit
+        if raw.isna().any():
+            pos = int(np.flatnonzero(raw.isna().to_numpy())[0])
+            raise InputError(f"{_where(source, df, pos, 'time', csv)}: missing time")
+        return raw.dt.total_seconds().to_numpy(np.float64), "seconds"
     num = pd.to_numeric(raw, errors="coerce")
     if num.notna().all():
         return num.to_numpy(np.float64), "seconds"
