@@ -352,3 +352,33 @@ def test_scn_writes_every_field_and_reads_alt_targets(tmp_path):
     p.write_text("CRE C,A320,52,4,90,FL300,300\nALT C,FL340\nCRE D,A320,52,5,90,FL300,300\nVS D,2000\n")
     c = from_scn(p)
     assert c.state.vs[0] > 0 and c.state.vs[1] == 0.0
+
+
+def test_creconf_intruder_passes_on_the_documented_side():
+    # creconf lays the intruder off on the bearing of v_r = v_target - v_intruder rotated by
+    # -atan2(d_cpa, s): flown, the intruder's position relative to the target at the closest point
+    # of approach must lie to the LEFT of v_r (z of v_r x r_cpa > 0 in east-north-up); a sign slip
+    # in the rotation moves every intruder to the other side and fails this
+    from skysep import geo
+
+    rng = np.random.default_rng(3)
+    n = 60
+    tgt = TrafficState.from_aviation([f"T{k}" for k in range(n)], rng.uniform(-50, 50, n), rng.uniform(-170, 170, n),
+                                     np.full(n, 33000.0), rng.uniform(380, 480, n), rng.uniform(0, 360, n))
+    ang = rng.choice([-150.0, -90.0, -45.0, 30.0, 90.0, 135.0], n) * DEG
+    dcpa = rng.uniform(1.0, 4.0, n) * NM
+    intr = creconf(tgt, ang, dcpa, 300.0, 5 * NM, ids=[f"I{k}" for k in range(n)])
+    s = pairs_state(tgt, intr)
+    vr = np.stack([s.gs[:, 0] * np.sin(s.trk[:, 0]) - s.gs[:, 1] * np.sin(s.trk[:, 1]),
+                   s.gs[:, 0] * np.cos(s.trk[:, 0]) - s.gs[:, 1] * np.cos(s.trk[:, 1])], axis=1)
+    best = np.full(n, np.inf)
+    side = np.zeros(n)
+    for _ in range(800):  # fly 800 s in 1 s steps; the CPA comes after the LoS at 300 s
+        s = step(s, None, 1.0)
+        e, no = geo.enu(s.lat[:, 1], s.lon[:, 1], s.lat[:, 0], s.lon[:, 0])  # intruder in the target's plane
+        d = np.hypot(e, no)
+        closer = d < best
+        best = np.where(closer, d, best)
+        side = np.where(closer, vr[:, 0] * no - vr[:, 1] * e, side)  # z of v_r x r
+    np.testing.assert_allclose(best, dcpa, rtol=0.02, atol=0.05 * NM)
+    assert (side > 0).all()

@@ -137,3 +137,25 @@ def test_quarter_turn_lands_at_radius_r_east_and_north(n_steps):
     north = s.lat[0] * 6371008.8
     assert east == pytest.approx(r, abs=0.01) and north == pytest.approx(r, abs=0.01)
     assert math.degrees(s.trk[0]) == pytest.approx(90.0, abs=1e-5)  # + the geodesic's course drift, ~3e-6 deg
+
+
+def _unit(lat, lon):
+    return np.array([math.cos(lat) * math.cos(lon), math.cos(lat) * math.sin(lon), math.sin(lat)])
+
+
+@given(st.floats(0, 360), st.floats(100, 600), st.floats(1, 60), st.floats(-70, 70))
+def test_straight_flight_matches_a_great_circle_built_from_vectors(trk, gs, dt, lat):
+    # expected position without skysep.geo: rotate the start's unit vector towards the initial
+    # direction (east e, north n at the start) by the angle flown, p' = p cos d + (e sin t + n cos t) sin d
+    s = one(trk=trk, gs=gs, lat=lat)
+    s2 = s
+    for _ in range(10):
+        s2 = step(s2, None, dt)
+    la, lo, t = float(s.lat[0]), float(s.lon[0]), float(s.trk[0])
+    p = _unit(la, lo)
+    east = np.array([-math.sin(lo), math.cos(lo), 0.0])
+    north = np.array([-math.sin(la) * math.cos(lo), -math.sin(la) * math.sin(lo), math.cos(la)])
+    d = gs * KT * dt * 10 / 6371008.8
+    want = p * math.cos(d) + (east * math.sin(t) + north * math.cos(t)) * math.sin(d)
+    got = _unit(float(s2.lat[0]), float(s2.lon[0]))
+    assert np.linalg.norm(got - want) * 6371008.8 < 1e-6 * gs * KT * dt * 10 + 1e-6
