@@ -382,3 +382,17 @@ def test_creconf_intruder_passes_on_the_documented_side():
         side = np.where(closer, vr[:, 0] * no - vr[:, 1] * e, side)  # z of v_r x r
     np.testing.assert_allclose(best, dcpa, rtol=0.02, atol=0.05 * NM)
     assert (side > 0).all()
+
+
+def test_compound_rule_uses_ten_percent_of_each_duration():
+    # A-B lasts 100 s, B-C 10 s: an overlap of 5 s is > 10 % of the shorter (1 s) but not of the
+    # longer (10 s) -> two separate conflicts under "more than 10 % of the duration of each";
+    # 12 s of overlap links them; exactly 10 s (= 10 % of 100 s) does not (strictly more)
+    def groups(b_start, b_end, frac=0.1):
+        iv = Intervals(np.array([0, 1]), np.array([1, 2]), np.array([0.0, b_start]), np.array([100.0, b_end]))
+        return sorted(len(g.aircraft) for g in compound_conflicts(iv, min_overlap=frac))
+
+    assert groups(95.0, 105.0) == [2, 2]
+    assert groups(88.0, 108.0) == [3]  # overlap 12 s of durations 100 s and 20 s
+    # exactly on the threshold (0.25 x 100 s = 25 s, exact in binary): not "more than"
+    assert groups(75.0, 125.0, 0.25) == [2, 2] and groups(74.0, 125.0, 0.25) == [3]
