@@ -1,3 +1,4 @@
+import math
 import json
 
 import igraph
@@ -255,3 +256,30 @@ def test_weight_mixes_both_ramps_when_they_differ():
     np.testing.assert_allclose(wh, [0.8, 1.0, 0.3], rtol=1e-12)
     np.testing.assert_allclose(wv, [0.5, 0.25, 1.0], rtol=1e-12)
     np.testing.assert_allclose(w, [0.65, 0.625, 0.65], rtol=1e-12)
+
+
+def test_graph_against_a_pairwise_loop_with_its_own_ramps():
+    # an oracle that shares nothing with graph.py: haversine distance and the ramps written from
+    # the report (1 inside H/V, linear to 0 at th_h/th_v, w = (wh + wv) / 2, no edge if either is 0)
+    g = synthetic_grid(60.0, seed=4)
+    got = build_graph(g)
+    H, V, TH_H, TH_V = 5 * 1852.0, 1000 * 0.3048, 30 * 1852.0, 3000 * 0.3048
+    want = {}
+    for k in range(g.n_steps):  # the oracle loops over pairs on purpose
+        a, b = g.offsets[k], g.offsets[k + 1]
+        for i in range(a, b):
+            for j in range(i + 1, b):
+                p1, p2, l1, l2 = g.lat[i], g.lat[j], g.lon[i], g.lon[j]
+                h = 2 * 6371008.8 * math.asin(math.sqrt(math.sin((p2 - p1) / 2) ** 2
+                                                        + math.cos(p1) * math.cos(p2) * math.sin((l2 - l1) / 2) ** 2))
+                v = abs(g.alt[i] - g.alt[j])
+                wh = 1.0 if h <= H + 1e-6 else max(0.0, (TH_H - h) / (TH_H - H))
+                wv = 1.0 if v <= V + 1e-6 else max(0.0, (TH_V - v) / (TH_V - V))
+                if v >= TH_V - 1e-6 or h >= TH_H - 1e-6:
+                    continue
+                if wh > 0 and wv > 0:
+                    want[(i, j)] = 0.5 * (wh + wv)
+    have = {(int(i), int(j)): float(w) for i, j, w in zip(got.i, got.j, got.w)}
+    assert set(have) == set(want) and len(want) > 50
+    for key, w in want.items():
+        assert have[key] == pytest.approx(w, abs=1e-6)
