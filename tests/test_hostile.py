@@ -356,3 +356,13 @@ def test_parquet_binary_ids_and_timedelta_times(tmp_path):
 
     s = samples_from_frame(read_table(tmp_path / "td.parquet"), "td.parquet")
     np.testing.assert_allclose(s.time, [0.0, 60.0])
+
+
+def test_hopeless_algorithm2_fails_fast():
+    import time
+
+    t0 = time.perf_counter()
+    # a look-ahead beyond t_los = 15 s: every proposal conflicts with its own target -> never accepted
+    with pytest.raises(ValueError, match="no proposal accepted in 2000 consecutive rounds"):
+        generate_uav(50, UavConfig(agents=3, lookahead_s=100.0), seed=1)
+    assert time.perf_counter() - t0 < 20

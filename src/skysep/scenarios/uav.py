@@ -54,6 +54,8 @@ class UavConfig:
     """Look-ahead of the acceptance check [s]."""
     max_rounds: int = 10_000
     """Give up (error) after this many rejection rounds for one agent."""
+    patience_rounds: int = 2000
+    """Give up at once when this many consecutive rounds accept no proposal at all (hopeless)."""
 
 
 def generate_uav(count: int, config: UavConfig | None = None, seed: int | np.random.Generator | None = None,
@@ -85,6 +87,7 @@ def generate_uav(count: int, config: UavConfig | None = None, seed: int | np.ran
     rounds = np.zeros(n, np.int64)
     for k in range(1, n):
         pending = np.arange(B)
+        idle = 0
         for rnd in range(cfg.max_rounds):
             m = pending.size
             chosen = rng.integers(0, k, m)
@@ -115,6 +118,12 @@ def generate_uav(count: int, config: UavConfig | None = None, seed: int | np.ran
             keep[accept_local] = False
             pending = pending[keep]
             rounds[k] = rnd + 1
+            idle = 0 if accept_local.size else idle + 1
+            if idle >= cfg.patience_rounds:
+                raise ValueError(f"generate_uav: UAV {k + 1} of {n}: no proposal accepted in {idle} consecutive rounds "
+                                 f"({pending.size} of {B} scenarios still short); the conflict check (look-ahead "
+                                 f"{cfg.lookahead_s:g} s vs t_los {cfg.tlos_s:g} s) rejects them all -- fewer agents "
+                                 "or a shorter look-ahead")
             if pending.size == 0:
                 break
         else:
