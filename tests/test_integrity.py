@@ -129,3 +129,32 @@ def test_a_read_only_install_imports_and_detects(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     a, b = r.stdout.split()
     assert a == b and int(a) > 0
+
+
+def _complete_complexity(folder):
+    """The seed of a complete `skysep complexity` folder, or None."""
+    try:
+        cfg = json.loads((folder / "config.json").read_text())
+        sector = (folder / "sector.csv").read_text().strip().splitlines()
+        page = (folder / "index.html").read_text()
+    except (OSError, ValueError):
+        return None
+    ok = (folder / OUTPUT_MARKER).is_file() and len(sector) - 1 == cfg["n_steps"] and "</html>" in page
+    ok &= all((folder / f"{k}.png").is_file() for k in ("occupancy", "edge_density", "strength", "clustering", "nnd"))
+    return cfg["seed"] if ok else None
+
+
+def test_killed_complexity_leaves_the_old_or_the_new_run(tmp_path):
+    out = tmp_path / "cx"
+    assert CliRunner().invoke(main, ["complexity", "--out", str(out), "--seed", "1"]).exit_code == 0
+    assert _complete_complexity(out) == 1
+    for k, delay in enumerate((0.5, 1.5, 2.5, 3.5, 5.0)):
+        sig = signal.SIGKILL if k % 2 == 0 else signal.SIGINT
+        p = subprocess.Popen([sys.executable, "-m", "skysep.cli", "complexity", "--out", str(out), "--seed", str(10 + k)],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(delay)
+        p.send_signal(sig)
+        p.wait()
+        assert _complete_complexity(out) in {1} | {10 + j for j in range(k + 1)}, f"kill {k} after {delay} s"
+    assert CliRunner().invoke(main, ["complexity", "--out", str(out), "--seed", "2"]).exit_code == 0
+    assert _complete_complexity(out) == 2 and not list(tmp_path.glob(".cx.*"))
