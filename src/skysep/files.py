@@ -11,6 +11,7 @@ import os
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from skysep.errors import InputError
@@ -173,6 +174,18 @@ def read_text(path: str | os.PathLike) -> str:
     return text[1:] if text.startswith("\ufeff") else text
 
 
+_NOT_UTF8 = object()
+
+
+def _utf8(v):
+    if not isinstance(v, bytes):
+        return v
+    try:
+        return v.decode("utf-8")
+    except UnicodeDecodeError:
+        return _NOT_UTF8
+
+
 def read_table(path: str | os.PathLike) -> pd.DataFrame:
     """Read a CSV or Parquet table; an unreadable file is one InputError naming it."""
     path = Path(path)
@@ -186,15 +199,13 @@ def read_table(path: str | os.PathLike) -> pd.DataFrame:
         df = pd.read_parquet(path)
         names = [n for n in df.index.names if n is not None and n not in df.columns]
         df = df.reset_index() if names else df  # a column saved as the index (df.set_index("flight_id"))
-        for col in df.columns:  # binary columns: text only if they decode as UTF-8
+        for col in df.columns:  # binary columns: text only if every value decodes as UTF-8
             if df[col].dtype == object and df[col].map(lambda v: isinstance(v, bytes)).any():
-                for k, v in enumerate(df[col]):
-                    if isinstance(v, bytes):
-                        try:
-                            v.decode("utf-8")
-                        except UnicodeDecodeError:
-                            raise InputError(f"{path}: row {k + 1}, column {col!r}: not UTF-8 text") from None
-                df[col] = df[col].map(lambda v: v.decode("utf-8") if isinstance(v, bytes) else v)
+                decoded = df[col].map(_utf8)
+                bad = np.flatnonzero(decoded.map(lambda v: v is _NOT_UTF8).to_numpy())
+                if bad.size:
+                    raise InputError(f"{path}: row {bad[0] + 1}, column {col!r}: not UTF-8 text")
+                df[col] = decoded
         return df
     except InputError:
         raise

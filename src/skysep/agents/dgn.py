@@ -48,6 +48,7 @@ from torch import nn
 
 from skysep.agents import checkpoint
 from skysep.agents.networks import mlp, soft_update
+from skysep.config import check_fields
 
 
 @dataclass(frozen=True)
@@ -88,19 +89,13 @@ class DgnConfig:
     """Gradient updates per batched env step."""
 
     def __post_init__(self) -> None:
-        for name in ("lr", "beta", "grad_clip"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"DgnConfig.{name} must be a finite number > 0, got {v!r}")
+        check_fields(self, positive=("lr", "beta", "grad_clip"), nonnegative=("trr_lambda", "learning_starts"),
+                     counts=("heads", "head_dim", "layers", "batch_size", "buffer_size", "eps_decay_steps",
+                             "updates_per_step"))
         if not 0 <= self.gamma < 1:
             raise ValueError(f"DgnConfig.gamma must be in [0, 1), got {self.gamma!r}")
         if not (0 <= self.eps_end <= self.eps_start <= 1):
             raise ValueError(f"DgnConfig: need 0 <= eps_end <= eps_start <= 1, got {self.eps_start!r}, {self.eps_end!r}")
-        if not (math.isfinite(self.trr_lambda) and self.trr_lambda >= 0):
-            raise ValueError(f"DgnConfig.trr_lambda must be a finite number >= 0, got {self.trr_lambda!r}")
-        for name in ("heads", "head_dim", "layers", "batch_size", "buffer_size", "eps_decay_steps", "updates_per_step"):
-            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
-                raise ValueError(f"DgnConfig.{name} must be an integer >= 1, got {getattr(self, name)!r}")
         if not self.encoder or any(int(h) < 1 for h in self.encoder):
             raise ValueError(f"DgnConfig.encoder must be positive layer sizes, got {self.encoder!r}")
 

@@ -34,6 +34,7 @@ from torch import nn
 
 from skysep.agents import checkpoint
 from skysep.agents.networks import mlp, soft_update
+from skysep.config import check_fields
 
 
 @dataclass(frozen=True)
@@ -70,15 +71,11 @@ class MaddpgConfig:
     """Gradient updates (of every agent) per batched env step."""
 
     def __post_init__(self) -> None:
-        for name in ("lr_actor", "lr_critic", "tau", "grad_clip"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"MaddpgConfig.{name} must be a finite number > 0, got {v!r}")
+        check_fields(self, positive=("lr_actor", "lr_critic", "tau", "grad_clip"),
+                     nonnegative=("action_reg", "noise_start", "noise_end", "learning_starts"),
+                     counts=("batch_size", "buffer_size", "noise_decay_steps", "updates_per_step"))
         if not 0 <= self.gamma < 1:
             raise ValueError(f"MaddpgConfig.gamma must be in [0, 1), got {self.gamma!r}")
-        for name in ("batch_size", "buffer_size", "noise_decay_steps", "updates_per_step"):
-            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
-                raise ValueError(f"MaddpgConfig.{name} must be an integer >= 1, got {getattr(self, name)!r}")
         if not self.hidden or any(int(h) < 1 for h in self.hidden):
             raise ValueError(f"MaddpgConfig.hidden must be positive layer sizes, got {self.hidden!r}")
 

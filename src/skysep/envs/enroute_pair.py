@@ -79,12 +79,12 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from skysep import geo
 from skysep.complexity.graph import GraphThresholds, pair_weights
+from skysep.config import check_fields
 from skysep.conflicts.minima import SeparationMinima
 from skysep.envs import rewards
 from skysep.envs.core import BatchedCore, CoreConfig, ScenarioPool, relative
@@ -168,25 +168,16 @@ class EnroutePairConfig:
             raise ValueError(f"EnroutePairConfig.obs must be 'report' or 'rich', got {self.obs!r}")
         if self.split not in ("train", "test", "all"):
             raise ValueError(f"EnroutePairConfig.split must be 'train', 'test' or 'all', got {self.split!r}")
-        for name in [f for f in self.__dataclass_fields__ if f.startswith("w_")] + ["heavy_penalty"]:
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"EnroutePairConfig.{name} must be a finite number >= 0, got {v!r}")
-        for name in ("decision_s", "substep_s", "rpz_nm", "hpz_ft", "lookahead_s", "xtrack_norm_nm", "obs_range_nm",
-                     "neighbour_range_nm", "alt_range_ft", "speed_norm_kt", "mass_fraction", "flyout_max_s",
-                     "new_conflict_horizon_s"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"EnroutePairConfig.{name} must be a finite number > 0, got {v!r}")
+        check_fields(self, nonnegative=[f for f in self.__dataclass_fields__ if f.startswith("w_")] + ["heavy_penalty"],
+                     positive=("decision_s", "substep_s", "rpz_nm", "hpz_ft", "lookahead_s", "xtrack_norm_nm",
+                               "obs_range_nm", "neighbour_range_nm", "alt_range_ft", "speed_norm_kt", "mass_fraction",
+                               "flyout_max_s", "new_conflict_horizon_s"),
+                     counts=("k_nearest", "max_decisions", "pool_size"))
         if not 0 < self.max_turn_deg <= 180:
             raise ValueError(f"EnroutePairConfig.max_turn_deg must be in (0, 180], got {self.max_turn_deg!r}")
         if not -1 < self.speed_min_frac <= 0 <= self.speed_max_frac < 1 or self.speed_min_frac == self.speed_max_frac:
             raise ValueError("EnroutePairConfig: need -1 < speed_min_frac <= 0 <= speed_max_frac < 1, not both 0; got "
                              f"{self.speed_min_frac!r}, {self.speed_max_frac!r}")
-        for name in ("k_nearest", "max_decisions", "pool_size"):
-            v = getattr(self, name)
-            if not (isinstance(v, int) and v >= 1):
-                raise ValueError(f"EnroutePairConfig.{name} must be an integer >= 1, got {v!r}")
         CoreConfig(decision_s=self.decision_s, substep_s=self.substep_s)  # the multiple check
 
     @property
@@ -301,6 +292,8 @@ class EnroutePairVec:
     """
 
     n_agents = N_AGENTS
+    _EPISODE_TOTALS = ("ep_return", "ep_los", "ep_los_s", "ep_nmac", "ep_fuel", "ep_new", "ep_min_dist", "ep_max_turn",
+                       "ep_los_pairs", "ep_nmac_pairs")
 
     def __init__(self, num_envs: int = 1, config: EnroutePairConfig | None = None, scenarios=None,
                  auto_reset: bool = True, sequential: bool = False):
@@ -315,28 +308,25 @@ class EnroutePairVec:
         ps = self.pool.state
         self._fuel_pool = fuel_table(ps.type[:, :N_AGENTS], ps.alt[:, :N_AGENTS], ps.gs[:, :N_AGENTS], cfg.mass_fraction)
         self._conf = None
+        z = np.zeros((self.num_envs, N_AGENTS))
+        self.start_lat, self.start_lon, self.exit_lat, self.exit_lon = z.copy(), z.copy(), z.copy(), z.copy()
+        self.fuel = np.zeros((self.num_envs, N_AGENTS, FUEL_GRID.size))
+        for name in self._EPISODE_TOTALS:  # (B, 2) per agent, or (B,) per row for the pair counts
+            setattr(self, name, np.zeros(self.num_envs if name.endswith("_pairs") else (self.num_envs, N_AGENTS)))
 
     # -- per-episode route ------------------------------------------------------------------------
     def _start_rows(self, rows: np.ndarray) -> None:
-        """Nominal route of the agents on ``rows``: start, track, speed, exit point, fuel table."""
+        """Nominal route of the agents on ``rows``: start, exit point, fuel table; episode totals zeroed."""
         cfg, s0 = self.config, self.core.state0
         r = rows[:, None]
         lat, lon, trk, gs = (getattr(s0, k)[:, :N_AGENTS] for k in ("lat", "lon", "trk", "gs"))
         elat, elon = geo.destination(lat, lon, trk, gs * cfg.horizon_s)
-        if not hasattr(self, "start_lat"):
-            z = np.zeros((self.num_envs, N_AGENTS))
-            self.start_lat, self.start_lon, self.exit_lat, self.exit_lon = z.copy(), z.copy(), z.copy(), z.copy()
-            self.fuel = np.zeros((self.num_envs, N_AGENTS, FUEL_GRID.size))
         self.start_lat, self.start_lon = np.where(r, lat, self.start_lat), np.where(r, lon, self.start_lon)
         self.exit_lat, self.exit_lon = np.where(r, elat, self.exit_lat), np.where(r, elon, self.exit_lon)
         self.fuel = np.where(r[..., None], self._fuel_pool[self.core.scenario], self.fuel)
-        z = np.zeros((self.num_envs, N_AGENTS))
-        for name in ("ep_return", "ep_los", "ep_los_s", "ep_nmac", "ep_fuel", "ep_new"):
-            setattr(self, name, np.where(r, 0.0, getattr(self, name, z)))
-        self.ep_min_dist = np.where(r, np.inf, getattr(self, "ep_min_dist", np.full_like(z, np.inf)))
-        self.ep_max_turn = np.where(r, 0.0, getattr(self, "ep_max_turn", z))
-        self.ep_los_pairs = np.where(rows, 0.0, getattr(self, "ep_los_pairs", np.zeros(self.num_envs)))
-        self.ep_nmac_pairs = np.where(rows, 0.0, getattr(self, "ep_nmac_pairs", np.zeros(self.num_envs)))
+        for name in self._EPISODE_TOTALS:
+            a = getattr(self, name)
+            a[rows] = np.inf if name == "ep_min_dist" else 0.0
 
     def _exit_distance(self, s: TrafficState) -> np.ndarray:
         return geo.distance(s.lat[:, :N_AGENTS], s.lon[:, :N_AGENTS], self.exit_lat, self.exit_lon)

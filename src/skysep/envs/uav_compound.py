@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from skysep.conflicts.minima import SeparationMinima
+from skysep.config import check_fields
 from skysep.envs import rewards
 from skysep.envs.core import BatchedCore, CoreConfig, ScenarioPool, relative
 from skysep.envs.observations import neighbour_features
@@ -90,18 +91,9 @@ class UavCompoundConfig:
             raise ValueError(f"UavCompoundConfig.agents must be an integer >= 2, got {self.agents!r}")
         if self.obs not in ("report", "rich"):
             raise ValueError(f"UavCompoundConfig.obs must be 'report' or 'rich', got {self.obs!r}")
-        for name in ("w_conflicts", "w_heading", "w_severity", "heavy_penalty"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"UavCompoundConfig.{name} must be a finite number >= 0, got {v!r}")
-        for name in ("turn_deg", "speed_step_kt", "obs_range_m", "decision_s"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"UavCompoundConfig.{name} must be a finite number > 0, got {v!r}")
-        for name in ("k_nearest", "max_decisions", "clear_decisions", "pool_size"):
-            v = getattr(self, name)
-            if not (isinstance(v, int) and v >= 1):
-                raise ValueError(f"UavCompoundConfig.{name} must be an integer >= 1, got {v!r}")
+        check_fields(self, nonnegative=("w_conflicts", "w_heading", "w_severity", "heavy_penalty"),
+                     positive=("turn_deg", "speed_step_kt", "obs_range_m", "decision_s"),
+                     counts=("k_nearest", "max_decisions", "clear_decisions", "pool_size"))
 
     @property
     def n_actions(self) -> int:
