@@ -366,3 +366,112 @@ def test_hopeless_algorithm2_fails_fast():
     with pytest.raises(ValueError, match="no proposal accepted in 2000 consecutive rounds"):
         generate_uav(50, UavConfig(agents=3, lookahead_s=100.0), seed=1)
     assert time.perf_counter() - t0 < 20
+
+
+@pytest.mark.parametrize("method", ["pruned", "brute"])
+def test_detect_refuses_unbounded_work_before_doing_it(method):
+    """50,000 aircraft at one point: 1.25e9 pairs to evaluate, beyond MAX_PAIR_WORK -- refused by
+    the estimate in about a second (the sweep itself would run for a minute, brute for many)."""
+    import resource
+    import time
+
+    from skysep import TrafficState
+    from skysep.conflicts.detection import MAX_PAIR_WORK
+
+    n = 50_000
+    assert n * (n - 1) // 2 > MAX_PAIR_WORK
+    s = TrafficState.from_aviation([f"A{k}" for k in range(n)], np.full(n, 52.0), np.full(n, 4.0), np.full(n, 33000.0),
+                                   np.full(n, 450.0), np.linspace(0, 360, n))
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match=r"about 1,249,975,000 (candidate|aircraft) pairs to evaluate, more than "
+                                         r"1,000,000,000 in one call"):
+        detect(s, method=method)
+    assert time.perf_counter() - t0 < 10.0
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss < 6 * 1024 * 1024
+
+
+def test_the_candidate_estimate_counts_the_sweep_windows(monkeypatch):
+    """The pruned path's work estimate against a plain loop over the sweep's rule (own row: later
+    aircraft within the half-width; next row: any within it), on traffic away from the antimeridian."""
+    import skysep.conflicts.detection as det
+    from skysep.scenarios.synthetic import random_box
+
+    seen = {}
+    real = det._candidate_estimate
+
+    def spy(u, row, hw):
+        seen["args"] = (u.copy(), row.copy(), hw.copy())
+        seen["est"] = real(u, row, hw)
+        return seen["est"]
+
+    monkeypatch.setattr(det, "_candidate_estimate", spy)
+    for n, box in ((400, 60), (900, 300)):
+        s = random_box(n, box, seed=3)
+        c = detect(s, method="pruned")
+        u, row, hw = seen["args"]
+        expect = 0
+        for k in range(n):  # test-only loop over aircraft pairs
+            for q in range(n):
+                if row[q] == row[k] and q > k and u[q] - u[k] <= hw[row[k]]:
+                    expect += 1
+                elif row[q] == row[k] + 1 and abs(u[q] - u[k]) <= hw[row[k]]:
+                    expect += 1
+        assert seen["est"] == expect
+        assert c.i.size <= expect <= n * (n - 1) // 2
+
+
+def test_environment_and_replay_memory_are_estimated_before_allocating(monkeypatch):
+    """A batch or buffer too large for the machine is one error naming what to reduce (the machine
+    is made 1 GiB small here), not an out-of-memory kill minutes into training."""
+    import skysep.resources as res
+    from skysep.agents.buffers import ReplayBuffer
+    from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec
+
+    monkeypatch.setattr(res, "physical_memory_bytes", lambda: 1 << 30)
+    cfg = UavCompoundConfig(agents=4, pool_size=20)
+    UavCompoundVec(1024, cfg)  # 1024 x 4 x 4 cells: about 14 MB, accepted
+    with pytest.raises(ValueError, match=r"1,000,000 scenarios at once of 4 aircraft slots needs about [\d.]+ GiB, "
+                                         r"more than 75% of this machine's 1.0 GiB of memory: fewer scenarios"):
+        UavCompoundVec(1_000_000, cfg)
+    ReplayBuffer(1000, {"obs": ((4, 36), "float32")})
+    with pytest.raises(ValueError, match=r"a replay buffer of 2,000,000 transitions \(576 B each\) needs about 1.1 GiB"):
+        ReplayBuffer(2_000_000, {"obs": ((4, 36), "float32")})
+
+
+_MEASURE = """
+import sys, tracemalloc, numpy as np
+from skysep.envs.core import estimated_bytes
+kind, B = sys.argv[1], int(sys.argv[2])
+if kind == "uav":
+    from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec
+    from skysep.envs.uav_compound import _generated_pool
+    cfg = UavCompoundConfig(agents=8, pool_size=100)
+    _generated_pool(8, 100, 0, cfg.minima.horizontal_m, cfg.minima.lookahead_s)
+    tracemalloc.start()
+    env = UavCompoundVec(B, cfg)
+    env.reset(seed=0)
+    act = lambda: np.zeros((B, 8), np.int64)
+else:
+    from skysep.envs.enroute_pair import EnroutePairConfig, EnroutePairVec, generated_scenarios
+    generated_scenarios(100, 0)
+    tracemalloc.start()
+    env = EnroutePairVec(B, EnroutePairConfig(pool_size=100))
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    act = lambda: rng.uniform(-1, 1, (B, 2, 3))
+for _ in range(4):
+    env.step(act())
+grown = tracemalloc.get_traced_memory()[1]  # peak of Python and numpy allocations since the pool was made
+print(grown, estimated_bytes(B, env.core.n))
+"""
+
+
+@pytest.mark.parametrize("kind,B", [("uav", 2048), ("enroute", 512)])
+def test_the_environment_memory_estimate_bounds_what_a_step_uses(kind, B):
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _MEASURE, kind, str(B)], capture_output=True, text=True, check=True)
+    grown, estimate = map(int, out.stdout.split())
+    assert 0 < grown <= estimate, (grown, estimate)
+    assert estimate < 8 * grown, (grown, estimate)  # an estimate, not a refusal of everything

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from skysep.resources import check_memory
+
 
 class ReplayBuffer:
     """``capacity`` transitions of the fields in ``spec`` (name -> (shape, dtype))."""
@@ -15,6 +17,9 @@ class ReplayBuffer:
             raise ValueError(f"ReplayBuffer: capacity must be >= 1, got {capacity}")
         self.capacity = int(capacity)
         self.spec = {k: (tuple(shape), np.dtype(dt)) for k, (shape, dt) in spec.items()}
+        per = sum(int(np.prod(shape, dtype=np.int64)) * dt.itemsize for shape, dt in self.spec.values())
+        check_memory(f"a replay buffer of {self.capacity:,} transitions ({per:,} B each)", per * self.capacity,
+                     "a smaller buffer_size, or fewer agents")
         self.data = {k: np.zeros((self.capacity, *shape), dt) for k, (shape, dt) in self.spec.items()}
         self.pos = 0
         self.size = 0

@@ -69,6 +69,13 @@ MAX_CONFLICTS = 20_000_000
 """Most conflict pairs one call returns (~64 B each): beyond, a ValueError instead of exhausting
 memory -- 30,000 aircraft at one point are 450 million pairs in LoS, no airspace."""
 
+MAX_PAIR_WORK = 1_000_000_000
+"""Most aircraft pairs one call evaluates, estimated before any work: every pair on the brute
+path, the sweep's candidates (pairs within the look-ahead window of each other) on the pruned one.
+Beyond, one ValueError instead of minutes to hours of work (the pruned sweep evaluates about 2e7
+candidates/s on 2 cores, so the limit is under a minute); real traffic is far below it (10,000
+aircraft over Europe: ~1e7 candidates)."""
+
 PRUNE_MIN_N = 200
 """``method="auto"`` uses the pruned path from this many aircraft on (benchmarks/detect.py)."""
 
@@ -268,8 +275,19 @@ def _pair_template(n: int, agents: int | None = None) -> tuple[np.ndarray, np.nd
     return ti.astype(np.int64), tj.astype(np.int64)
 
 
+def _too_much_work(pairs: int, what: str) -> None:
+    if pairs > MAX_PAIR_WORK:
+        raise ValueError(f"detect: about {pairs:,} {what} to evaluate, more than {MAX_PAIR_WORK:,} in one call "
+                         "(traffic this dense or this large is not one airspace): detect on parts of it "
+                         "(a region, fewer scenarios at once) or with a shorter look-ahead")
+
+
 def _brute(p: _Prepared, m: SeparationMinima, batch_shape: tuple[int, int] | None, chunk_pairs: int,
            agents: int | None = None) -> Conflicts:
+    if batch_shape is None:
+        _too_much_work(p.px.shape[0] * (p.px.shape[0] - 1) // 2, "aircraft pairs")
+    else:
+        _too_much_work(batch_shape[0] * _pair_template(batch_shape[1], agents)[0].size, "aircraft pairs")
     parts = []
     kept = [0]
 
@@ -523,6 +541,25 @@ def _sweep(geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, key_w, row_h, r
     return oi, oj, ov, counts
 
 
+def _candidate_estimate(u: np.ndarray, row: np.ndarray, halfwidth: np.ndarray) -> int:
+    """Number of candidates the sweep will visit (aircraft in (row, u) order): for each aircraft,
+    the later ones of its row and all of the next row within the row's u half-width -- by binary
+    search on one composite key (row G + u, G wider than any window), without the sweep's
+    longitude wrap images (an estimate: exact away from the antimeridian)."""
+    n = u.size
+    if n < 2:
+        return 0
+    u = u - u.min()
+    span_u = float(u.max())
+    w = np.minimum(halfwidth[row], span_u)  # a window wider than the row's extent is the whole row
+    g = 3.0 * span_u + 1.0
+    key = row * g + u
+    own = np.searchsorted(key, key + w, side="right") - np.arange(1, n + 1)
+    nxt = key + g
+    nxt_count = np.searchsorted(key, nxt + w, side="right") - np.searchsorted(key, nxt - w, side="left")
+    return int(np.maximum(own, 0).sum() + nxt_count.sum())
+
+
 def _pruned(p: _Prepared, m: SeparationMinima) -> Conflicts:
     n = p.px.shape[0]
     R, T = m.horizontal_m, m.lookahead_s
@@ -577,6 +614,7 @@ def _pruned(p: _Prepared, m: SeparationMinima) -> Conflicts:
         halfwidth = np.where(c > 1e-9, halfwidth, 4.0 * math.pi)
     else:
         halfwidth = np.full(n_rows, span)
+    _too_much_work(_candidate_estimate(u_key[order], row_sorted, halfwidth), "candidate pairs")
     srt = [np.ascontiguousarray(a[order]) for a in (p.px, p.py, p.ch, p.sh, p.vx, p.vy, p.h, p.vz)]
     n_chunks = 4 * numba.get_num_threads()
     cap = 8 * (n // n_chunks + 1) + 256  # pairs kept per chunk; doubled and retried if exceeded

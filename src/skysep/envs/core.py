@@ -25,6 +25,7 @@ import numpy as np
 
 from skysep.conflicts.detection import Conflicts, detect, separation
 from skysep.conflicts.minima import SeparationMinima
+from skysep.resources import check_memory
 from skysep.scenarios.scenario import Scenario
 from skysep.traffic.kinematics import Commands, KinematicLimits, step
 from skysep.traffic.state import TrafficState
@@ -129,12 +130,31 @@ class Advance:
     sub-steps (inf where none)."""
 
 
+BYTES_PER_CELL = 200
+"""Memory of a step per (row, slot, slot) cell: the (B, N, N) LoS/NMAC/distance matrices, the
+pair arrays of ``separation`` and ``detect`` and the observations built from them."""
+
+BYTES_PER_SLOT = 1_000
+"""Memory per (row, slot): states, nominal routes, observations. Both constants bound the peak of
+``tracemalloc`` over construction, reset and four steps: UAV env (B = 512, N = 4/16/24) 143 B per
+cell + 263 B per slot; en-route (B = 512, 32 slots, agent pairs only) 1,477 B per slot in all
+(``tests/test_hostile.py::test_the_environment_memory_estimate_bounds_what_a_step_uses``)."""
+
+
+def estimated_bytes(num_envs: int, n: int) -> int:
+    """Memory a :class:`BatchedCore` of ``num_envs`` rows of ``n`` slots needs to step."""
+    return int(num_envs) * n * (BYTES_PER_CELL * n + BYTES_PER_SLOT)
+
+
 class BatchedCore:
     """The (B, N) simulation: state, nominal routes, episode counters, auto-reset."""
 
     def __init__(self, pool: ScenarioPool, config: CoreConfig, num_envs: int = 1, sequential: bool = False):
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        n = pool.state.shape[1]
+        check_memory(f"{int(num_envs):,} scenarios at once of {n} aircraft slots", estimated_bytes(num_envs, n),
+                     "fewer scenarios at once (num_envs / --num-envs) or fewer aircraft per scenario")
         self.pool, self.config, self.num_envs = pool, config, int(num_envs)
         self.sequential = sequential
         """Play the pool in order (row b, episode k: scenario b + k B) rather than hashed."""
