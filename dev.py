@@ -4,6 +4,7 @@
     python3 dev.py demo [options]   # set up ./.venv if needed, then run `skysep demo`
     python3 dev.py test [pytest options]   # set up ./.venv with the test extras, then run the tests
     python3 dev.py skysep ARGS...   # any skysep command inside the environment
+    python3 dev.py mutate [MODULE ...]   # mutation check of the numeric core (mutmut; not CI: slow)
 
 The virtual environment is created once and reused; it is reinstalled only when
 pyproject.toml changes. torch is installed first and pinned (torch==2.13.0) so that pip never
@@ -55,11 +56,65 @@ def ensure_env(extras: str) -> None:
     stamp.write_text(digest)
 
 
+MUTATE_SCOPE = ("conflicts", "complexity", "scenarios/creconf.py", "scenarios/uav.py", "scenarios/io.py", "traffic")
+"""What ``dev.py mutate`` mutates by default (``[tool.mutmut] only_mutate`` says the same)."""
+
+
+def _mutant_pattern(module: str) -> str:
+    """``conflicts/detection.py``, ``src/skysep/conflicts/detection.py`` or ``skysep.conflicts.detection``
+    -> mutmut's mutant-name pattern ``skysep.conflicts.detection.*``."""
+    m = module.strip().removeprefix("src/").removeprefix("skysep/").removeprefix("skysep.").removesuffix(".py")
+    return "skysep." + m.strip("/").replace("/", ".") + ".*"
+
+
+def mutation_scores() -> list[tuple[str, dict[str, int]]]:
+    """Per module: mutmut's verdicts counted from ``mutants/**/*.py.meta`` (its own result files)."""
+    import json
+
+    names = {1: "killed", 0: "survived", 33: "no tests", 5: "no tests", 34: "skipped", 35: "suspicious",
+             36: "timeout", 24: "timeout", -24: "timeout", 152: "timeout", 255: "timeout", -11: "crashed",
+             -9: "crashed", None: "not checked"}
+    rows = []
+    for meta in sorted((ROOT / "mutants" / "src").rglob("*.py.meta")):
+        codes = json.loads(meta.read_text())["exit_code_by_key"].values()
+        if not codes:
+            continue
+        count: dict[str, int] = {}
+        for c in codes:
+            k = names.get(c, f"exit {c}")
+            count[k] = count.get(k, 0) + 1
+        rows.append((str(meta.relative_to(ROOT / "mutants" / "src")).removesuffix(".meta"), count))
+    return rows
+
+
+def mutate(modules: list[str]) -> int:
+    """Run mutmut on ``modules`` (default: the numeric core), then print the score per module.
+    A crashed (signal) or timed-out mutant counts as killed: the tests did not pass with it."""
+    ensure_env("test,mutate")
+    patterns = [_mutant_pattern(m) for m in (modules or MUTATE_SCOPE)]
+    rc = subprocess.run([str(_bin("mutmut")), "run", *patterns], cwd=ROOT).returncode
+    lines = ["| module | mutants | killed | survived | no tests | score |", "|---|---|---|---|---|---|"]
+    for module, c in mutation_scores():
+        total = sum(c.values()) - c.get("not checked", 0)
+        if total == 0:
+            continue
+        killed = c.get("killed", 0) + c.get("timeout", 0) + c.get("crashed", 0)
+        lines.append(f"| {module} | {total} | {killed} | {c.get('survived', 0)} | {c.get('no tests', 0)} | "
+                     f"{killed / total:.1%} |")
+    text = "\n".join(lines)
+    (ROOT / "mutants" / "scores.md").write_text(text + "\n")
+    print(text)
+    print("survivors: .venv/bin/mutmut results; one: .venv/bin/mutmut show NAME")
+    return rc
+
+
 def main(argv: list[str]) -> int:
-    if not argv or argv[0] not in ("demo", "test", "skysep"):
+    if not argv or argv[0] not in ("demo", "test", "skysep", "mutate"):
         print(__doc__)
         return 2
     cmd, rest = argv[0], argv[1:]
+    if cmd == "mutate":
+        return mutate(rest)
     if cmd == "test":
         ensure_env("test")
         return subprocess.run([str(_bin("python")), "-m", "pytest", *rest], cwd=ROOT).returncode

@@ -396,3 +396,54 @@ def test_compound_rule_uses_ten_percent_of_each_duration():
     assert groups(88.0, 108.0) == [3]  # overlap 12 s of durations 100 s and 20 s
     # exactly on the threshold (0.25 x 100 s = 25 s, exact in binary): not "more than"
     assert groups(75.0, 125.0, 0.25) == [2, 2] and groups(74.0, 125.0, 0.25) == [3]
+
+
+# BlueSky 1.1.1's CRECONFS flown (shared/reference/bluesky-facts.md): target A320 at FL300, 52 N.
+# (angle deg, CPA NM, t_los s, intruder kt or None) -> BlueSky's first LoS [s] and minimum distance
+# [NM] (None: no LoS). Its placement uses the target's latitude cosine, so its errors grow with
+# distance; skysep's is exact. The expected values here are BlueSky's and the asked ones, never
+# skysep's creconf; the flight is a great circle built from unit vectors in this test.
+_BLUESKY_FLOWN = [
+    (90.0, 0.0, 120.0, None, 120.05, 0.09),
+    (180.0, 2.0, 200.0, None, 200.1, 2.19),
+    (45.0, 1.0, 150.0, 300.0, 149.25, 0.91),
+    (270.0, 4.5, 100.0, None, 100.05, 4.52),
+    (135.0, 6.0, 150.0, None, None, 5.95),
+]
+
+
+def _fly_great_circles(lat_deg, lon_deg, trk_deg, gs_ms, t):
+    """(n,) aircraft flown straight for each time in t: unit-vector positions (len(t), n, 3)."""
+    la, lo, tr = (np.radians(np.asarray(a, float)) for a in (lat_deg, lon_deg, trk_deg))
+    p = np.stack([np.cos(la) * np.cos(lo), np.cos(la) * np.sin(lo), np.sin(la)], -1)
+    east = np.stack([-np.sin(lo), np.cos(lo), np.zeros_like(lo)], -1)
+    north = np.stack([-np.sin(la) * np.cos(lo), -np.sin(la) * np.sin(lo), np.cos(la)], -1)
+    u = east * np.sin(tr)[:, None] + north * np.cos(tr)[:, None]
+    d = (np.asarray(gs_ms, float)[None, :] * np.asarray(t, float)[:, None] / 6371008.8)[..., None]
+    return p[None] * np.cos(d) + u[None] * np.sin(d)
+
+
+@pytest.mark.parametrize("angle,cpa,tlos,spd,bs_los,bs_min", _BLUESKY_FLOWN)
+def test_scn_creconfs_flies_as_asked_and_as_bluesky_flies_it(tmp_path, angle, cpa, tlos, spd, bs_los, bs_min):
+    p = tmp_path / "c.scn"
+    extra = f",0,0,{spd:g}" if spd is not None else ""
+    p.write_text("00:00:00.00>CRE A,A320,52,4,90,FL300,250\n"
+                 f"00:00:00.00>CRECONFS B,A320,A,{angle:g},{cpa:g},{tlos:g}{extra}\n")
+    s = from_scn(p)
+    a = s.state.to_aviation()
+    assert s.state.id.tolist() == ["A", "B"] and a["alt_ft"][1] == pytest.approx(30000.0, abs=1e-6)
+    if spd is not None:
+        # BlueSky's spd is CAS: 300 kt at FL300 is 466 kt TAS (ISA, no wind)
+        assert a["gs_kt"][1] == pytest.approx(atmosphere.cas_to_tas(spd * KT, 30000 * FT) / KT, abs=0.01)
+        assert 460 < a["gs_kt"][1] < 470
+    t = np.arange(0.0, 2 * tlos + 600.0, 0.05)
+    pos = _fly_great_circles(a["lat"], a["lon"], a["trk_deg"], a["gs_kt"] * 1852.0 / 3600.0, t)
+    dist_nm = 6371008.8 * np.arccos(np.clip((pos[:, 0] * pos[:, 1]).sum(-1), -1, 1)) / 1852.0
+    los = np.flatnonzero(dist_nm < 5.0)
+    assert dist_nm.min() == pytest.approx(cpa, abs=0.02)  # exactly as asked (BlueSky misses by up to 0.2)
+    assert dist_nm.min() == pytest.approx(bs_min, abs=0.2)
+    if bs_los is None:
+        assert los.size == 0
+    else:
+        assert t[los[0]] == pytest.approx(tlos, abs=0.1)
+        assert t[los[0]] == pytest.approx(bs_los, abs=1.0)
