@@ -196,6 +196,7 @@ def test_timeseries_tables_and_communities():
     assert first.internal_weight.is_monotonic_decreasing
 
 
+@pytest.mark.mutation_slow  # subprocesses or whole runs: too slow per mutant, other tests cover the code
 def test_cli_complexity_synthetic_and_file(tmp_path):
     r = CliRunner().invoke(main, ["complexity", "--out", str(tmp_path / "a"), "--communities-every-s", "600"])
     assert r.exit_code == 0, r.output

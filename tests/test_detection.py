@@ -352,3 +352,99 @@ def test_uav_preset_short_lookahead():
     assert len(c) == 0
     c = planar([0, 390], [0, 0], [45, 45], [10, -10], [0, 0], [0, 0], minima=m)
     assert len(c) == 1 and c.t_in[0] == pytest.approx(7.5)
+
+
+# -- the API's edges (found by `dev.py mutate`: each of these survived a mutant) ---------------
+def test_every_field_is_checked_finite_and_named():
+    s = random_box(6, 10, seed=0)
+    for name in ("lat", "lon", "alt", "gs", "trk", "vs"):
+        v = getattr(s, name).copy()
+        v[4] = np.inf if name != "lat" else np.nan
+        with pytest.raises(ValueError, match=rf"^detect: field '{name}' has a non-finite value at aircraft index 4$"):
+            detect(s.replace(**{name: v}))
+    args = [a.copy() for a in random_planar(6, 50_000, 0)]
+    for k, name in enumerate(("x", "y", "alt", "vx", "vy", "vs")):
+        bad = [a.copy() for a in args]
+        bad[k][2] = np.nan
+        with pytest.raises(ValueError, match=rf"^detect: field '{name}' has a non-finite value at aircraft index 2$"):
+            detect_enu(*bad)
+
+
+def test_detect_enu_shapes_and_messages():
+    x, y, alt, vx, vy, vs = random_planar(8, 40_000, 1)
+    with pytest.raises(ValueError, match=r"^detect_enu: x, y, alt, vx, vy, vs must share one shape \(N,\) or \(B, N\); "
+                                         r"got \[\(8,\), \(7,\), \(8,\), \(8,\), \(8,\), \(8,\)\]$"):
+        detect_enu(x, y[:7], alt, vx, vy, vs)
+    with pytest.raises(ValueError, match=r"must share one shape"):  # 3-D, equal shapes: still refused
+        detect_enu(*(a.reshape(2, 2, 2) for a in (x, y, alt, vx, vy, vs)))
+    with pytest.raises(ValueError, match=r"^separation takes a batched \(B, N\) state$"):
+        from skysep.conflicts.detection import separation
+
+        separation(random_box(4, 10, seed=0))
+
+
+def test_detect_enu_batched_is_each_scenario_alone_and_masks_apply():
+    """(B, N) planar arrays are B scenarios: no pair across them, each as detected alone; an
+    ``active`` mask (full or broadcast) removes exactly the masked aircraft's pairs."""
+    rows = [random_planar(40, 30_000, seed) for seed in range(3)]
+    batch = [np.stack([r[k] for r in rows]) for k in range(6)]
+    c = planar(*batch)
+    assert c.batch.max() == 2 and (c.i < 40).all() and (c.j < 40).all()
+    for b, r in enumerate(rows):
+        alone = planar(*r)
+        sel = c.batch == b
+        assert np.array_equal(c.i[sel], alone.i) and np.array_equal(c.j[sel], alone.j)
+        np.testing.assert_array_equal(c.tcpa[sel], alone.tcpa)
+    x = rows[0]
+    full = planar(*x)
+    dead = int(full.i[0])  # an aircraft with a conflict
+    mask = np.ones(40, bool)
+    mask[dead] = False
+    masked = planar(*x, active=mask)
+    keep = (full.i != dead) & (full.j != dead)
+    assert len(masked) == int(keep.sum()) < len(full)
+    assert np.array_equal(masked.i, full.i[keep]) and np.array_equal(masked.j, full.j[keep])
+    assert planar(*x, active=mask.astype(np.int64) * 2) == masked  # any truthy mask is a bool mask
+    masked2 = planar(*batch, active=mask)  # an (N,) mask broadcast over the batch
+    assert not ((masked2.i == dead) | (masked2.j == dead)).any()
+
+
+def test_detect_enu_integer_inputs_are_converted_not_overflowed():
+    # int32 metres: squaring a 100 km offset overflows int32; detection must see float64 values
+    x, y, alt, vx, vy, vs = random_planar(60, 200_000, 2)
+    ints = [np.round(a).astype(np.int32) for a in (x, y, alt, vx, vy, vs)]
+    floats = [a.astype(np.float64) for a in ints]
+    for method in ("brute", "pruned"):
+        assert detect_enu(*ints, EN, method) == detect_enu(*floats, EN, method)
+
+
+def test_separation_agents_only_pairs_of_the_first_slots():
+    from skysep.conflicts.detection import separation
+
+    s = TrafficState.stack([random_box(6, 5, seed=k) for k in range(2)])
+    full, mine = separation(s), separation(s, agents=2)
+    assert len(full.i) == 2 * 15 and len(mine.i) == 2 * (5 + 4)
+    assert (mine.i < 2).all() and mine.batch.dtype == np.int64
+    key = {(b, i, j): d for b, i, j, d in zip(full.batch, full.i, full.j, full.dist_m)}
+    assert all(key[(b, i, j)] == d for b, i, j, d in zip(mine.batch, mine.i, mine.j, mine.dist_m))
+
+
+def test_separation_against_its_own_haversine_and_rule():
+    """``separation`` of a batch against a per-pair loop in the test (haversine, |dh| and the
+    documented rule d < R - 1 um, |dh| < H - 1 um), for every scenario and pair it reports."""
+    from skysep.conflicts.detection import separation
+
+    rows = [random_box(7, 6, seed=k) for k in range(3)]
+    s = TrafficState.stack(rows)
+    m = SeparationMinima.enroute()
+    sep = separation(s, m)
+    assert len(sep.i) == 3 * 21
+    for b, i, j, d, dh, los in zip(sep.batch, sep.i, sep.j, sep.dist_m, sep.dalt_m, sep.los):
+        r = rows[b]
+        p1, p2, l1, l2 = r.lat[i], r.lat[j], r.lon[i], r.lon[j]
+        a = math.sin((p2 - p1) / 2) ** 2 + math.cos(p1) * math.cos(p2) * math.sin((l2 - l1) / 2) ** 2
+        want = 2 * 6371008.8 * math.asin(math.sqrt(a))
+        assert d == pytest.approx(want, rel=1e-5)
+        assert dh == pytest.approx(abs(r.alt[j] - r.alt[i]), abs=1e-9)
+        assert los == (want < m.horizontal_m - 1e-6 and abs(r.alt[j] - r.alt[i]) < m.vertical_m - 1e-6)
+    assert sep.los.any() and not sep.los.all()

@@ -241,6 +241,7 @@ def test_fuzz_snapshot_tables(tmp_path, data):
         assert np.isfinite(pd.to_numeric(c["tcpa_s"], errors="raise").to_numpy(float)).all()
 
 
+@pytest.mark.mutation_slow  # subprocesses or whole runs: too slow per mutant, other tests cover the code
 def test_output_paths_are_checked_before_the_work(tmp_path):
     snap = tmp_path / "snap.csv"
     snap.write_text("flight_id,lat,lon,alt_ft,gs_kt,trk_deg\nA,52,4,33000,450,90\nB,52,4.1,33000,450,270\n")
@@ -317,6 +318,7 @@ def test_interpolation_across_the_antimeridian():
     assert len(lon) == 3 and abs(abs(lon[1]) - 180.0) < 1e-6 and lon[0] == pytest.approx(179.9)
 
 
+@pytest.mark.mutation_slow  # subprocesses or whole runs: too slow per mutant, other tests cover the code
 @pytest.mark.parametrize("method", ["pruned", "brute"])
 def test_absurdly_dense_traffic_is_one_error_not_memory_exhaustion(method):
     import resource
@@ -466,6 +468,7 @@ print(grown, estimated_bytes(B, env.core.n))
 """
 
 
+@pytest.mark.mutation_slow  # subprocesses or whole runs: too slow per mutant, other tests cover the code
 @pytest.mark.parametrize("kind,B", [("uav", 2048), ("enroute", 512)])
 def test_the_environment_memory_estimate_bounds_what_a_step_uses(kind, B):
     import subprocess

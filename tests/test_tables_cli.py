@@ -153,6 +153,7 @@ def test_demo_small(tmp_path):
         assert (tmp_path / name).is_file()
 
 
+@pytest.mark.mutation_slow  # subprocesses or whole runs: too slow per mutant, other tests cover the code
 def test_console_script_runs():
     r = subprocess.run([sys.executable, "-m", "skysep.cli", "--version"], capture_output=True, text=True)
     assert r.returncode == 0 and "skysep" in r.stdout
@@ -171,6 +172,7 @@ def test_option_values_validated_at_the_edge(tmp_path, args):
     assert "Traceback" not in r.output and not (tmp_path / "O").exists()
 
 
+@pytest.mark.mutation_slow  # subprocesses or whole runs: too slow per mutant, other tests cover the code
 def test_full_demo_small(tmp_path):
     from skysep.demo import FullDemoConfig, run_full_demo
 

@@ -1,0 +1,159 @@
+"""Mutation check of the numba kernels, which mutmut does not mutate.
+
+mutmut 3 leaves decorated functions alone (its trampoline cannot sit inside a numba kernel), so
+the pruned detection sweep (``@njit`` in ``conflicts/detection.py``) would go unchecked. This
+script takes mutmut's own mutants of those functions -- its parser and operators, applied to
+the source with the decorators lifted and put back -- and runs each one the plain way: the
+mutated file in a scratch copy of the package, the kernel tests in a fresh process (numba
+compiles the mutant), a mutant killed when they fail or time out.
+
+    .venv/bin/python tools/mutate_kernels.py [--workers 2] [--limit N] [--out mutants/kernels.json]
+
+Run by ``python3 dev.py mutate`` for ``conflicts/detection.py``; not part of CI (about 10 s a mutant).
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import difflib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import libcst as cst
+from mutmut.mutation.file_mutation import create_mutations
+
+ROOT = Path(__file__).resolve().parents[1]
+MODULE = ROOT / "src" / "skysep" / "conflicts" / "detection.py"
+TESTS = [  # the pruned-vs-brute comparisons first: they kill most kernel mutants within seconds
+    "tests/test_detection.py::test_pruned_identical_to_brute_planar",
+    "tests/test_detection.py::test_pruned_identical_to_brute_geodetic",
+    "tests/test_detection.py", "tests/test_boundaries.py",
+    "tests/test_hostile.py::test_the_candidate_estimate_counts_the_sweep_windows",
+]
+TIMEOUT_S = 300
+
+
+class _Lift(cst.CSTTransformer):
+    """Remove the decorators of top-level ``@njit`` functions (remembered by name)."""
+
+    def __init__(self):
+        self.decorators: dict[str, tuple[cst.Decorator, ...]] = {}
+
+    def leave_FunctionDef(self, original, updated):
+        names = {cst.Module([]).code_for_node(d.decorator) for d in original.decorators}
+        if any(n.startswith("njit") for n in names):
+            self.decorators[original.name.value] = tuple(original.decorators)
+            return updated.with_changes(decorators=[])
+        return updated
+
+
+class _Restore(cst.CSTTransformer):
+    def __init__(self, decorators):
+        self.decorators = decorators
+
+    def leave_FunctionDef(self, original, updated):
+        if original.name.value in self.decorators:
+            return updated.with_changes(decorators=list(self.decorators[original.name.value]))
+        return updated
+
+
+def kernel_mutants(path: Path = MODULE, limit: int | None = None) -> list[tuple[str, str]]:
+    """(name, mutated source) for every mutmut mutant inside an ``@njit`` function of ``path``
+    (the first ``limit``)."""
+    lift = _Lift()
+    lifted = cst.parse_module(path.read_text()).visit(lift)
+    module, mutations, _, _ = create_mutations(str(path), lifted.code)
+    out, count = [], {}
+    for m in mutations:
+        fn = m.contained_by_top_level_function
+        if fn is None or fn.name.value not in lift.decorators:
+            continue
+        if limit is not None and len(out) >= limit:
+            break
+        name = fn.name.value
+        count[name] = count.get(name, 0) + 1
+        mutated = module.deep_replace(m.original_node, m.mutated_node).visit(_Restore(lift.decorators))
+        out.append((f"{name}__kernel_{count[name]}", mutated.code))
+    return out
+
+
+def _run_one(job):
+    name, code, scratch = job
+    target = Path(scratch) / "src" / "skysep" / "conflicts" / "detection.py"
+    target.write_text(code)
+    env = {**os.environ, "PYTHONPATH": str(Path(scratch) / "src"), "NUMBA_CACHE_DIR": str(Path(scratch) / "numba")}
+    t0 = time.perf_counter()
+    try:
+        r = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *TESTS],
+                           cwd=ROOT, env=env, capture_output=True, text=True, timeout=TIMEOUT_S)
+        verdict = "survived" if r.returncode == 0 else ("killed" if r.returncode == 1 else f"error {r.returncode}")
+    except subprocess.TimeoutExpired:
+        verdict = "timeout"
+    return name, verdict, time.perf_counter() - t0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--limit", type=int, default=None, help="Only the first N mutants (a smoke run).")
+    ap.add_argument("--out", type=Path, default=ROOT / "mutants" / "kernels.json")
+    args = ap.parse_args(argv)
+    mutants = kernel_mutants(limit=args.limit)
+    original = MODULE.read_text()
+    scratches = []
+    for k in range(args.workers):
+        d = Path(tempfile.mkdtemp(prefix=f"skysep-kernels-{k}-"))
+        shutil.copytree(ROOT / "src" / "skysep", d / "src" / "skysep", ignore=shutil.ignore_patterns("__pycache__"))
+        scratches.append(str(d))
+    results = {}
+    _, verdict, dt = _run_one(("baseline", original, scratches[0]))  # the tests pass on the copy itself
+    if verdict != "survived":
+        raise SystemExit(f"the kernel tests do not pass on the unmutated copy ({verdict}): fix that first")
+    print(f"baseline passes in {dt:.0f} s", flush=True)
+    print(f"{len(mutants)} kernel mutants of {MODULE.relative_to(ROOT)}, {args.workers} workers", flush=True)
+    try:
+        free = list(scratches)
+        with cf.ThreadPoolExecutor(args.workers) as pool:  # threads only wait on pytest processes
+            pending = {}
+            it = iter(mutants)
+            for name, code in it:
+                if not free:
+                    done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+                    for f in done:
+                        free.append(pending.pop(f))
+                        n, v, dt = f.result()
+                        results[n] = v
+                        print(f"{v:9s} {n} ({dt:.0f} s)", flush=True)
+                scratch = free.pop()
+                pending[pool.submit(_run_one, (name, code, scratch))] = scratch
+            for f in cf.as_completed(pending):
+                n, v, dt = f.result()
+                results[n] = v
+                print(f"{v:9s} {n} ({dt:.0f} s)", flush=True)
+    finally:
+        for d in scratches:
+            shutil.rmtree(d, ignore_errors=True)
+    diffs = {}
+    for name, code in mutants:
+        if results.get(name) == "survived":
+            diffs[name] = "".join(difflib.unified_diff(original.splitlines(True), code.splitlines(True), n=1))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps({"results": results, "survivor_diffs": diffs}, indent=1))
+    counts = {}
+    for v in results.values():
+        counts[v] = counts.get(v, 0) + 1
+    print(json.dumps(counts), f"-> {args.out}")
+    for name, diff in diffs.items():
+        print(f"--- survived: {name}\n{diff}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
