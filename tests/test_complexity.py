@@ -284,3 +284,13 @@ def test_graph_against_a_pairwise_loop_with_its_own_ramps():
     assert set(have) == set(want) and len(want) > 50
     for key, w in want.items():
         assert have[key] == pytest.approx(w, abs=1e-6)
+
+
+def test_graph_equality_compares_every_array():
+    g = build_graph(synthetic_grid(seed=1))
+    assert g == build_graph(synthetic_grid(seed=1)) and g != "a graph"
+    for k in ("node_step", "i", "j", "w", "dh", "dv"):
+        v = getattr(g, k).copy()
+        v[0] = v[0] + 1
+        assert g != type(g)(**{**{f: getattr(g, f) for f in g.__dataclass_fields__}, k: v}), k
+    assert g != type(g)(**{**{f: getattr(g, f) for f in g.__dataclass_fields__}, "n_nodes": g.n_nodes + 1})

@@ -447,3 +447,33 @@ def test_scn_creconfs_flies_as_asked_and_as_bluesky_flies_it(tmp_path, angle, cp
     else:
         assert t[los[0]] == pytest.approx(tlos, abs=0.1)
         assert t[los[0]] == pytest.approx(bs_los, abs=1.0)
+
+
+def test_random_conflict_pairs_draws_what_it_documents():
+    """The benchmark's and tests' input: same seed same pairs, and every drawn quantity spans
+    exactly its documented range (a shifted bound, a unit slip or a missing seed fails)."""
+    n = 20_000
+    pairs, ang, dcpa, tlos = random_conflict_pairs(n, seed=5)
+    again = random_conflict_pairs(n, seed=5)
+    other = random_conflict_pairs(n, seed=6)
+    for f in fields(TrafficState):
+        assert np.array_equal(getattr(pairs, f.name), getattr(again[0], f.name)), f.name
+    assert np.array_equal(ang, again[1]) and not np.array_equal(ang, other[1])
+    assert pairs.shape == (n, 2) and pairs.id[:3, 0].tolist() == ["T0", "T1", "T2"]
+
+    def spans(x, lo, hi, eps):
+        assert lo <= x.min() < lo + eps and hi - eps < x.max() <= hi, (x.min(), x.max())
+
+    tgt = TrafficState(**{f.name: getattr(pairs, f.name)[:, 0] for f in fields(TrafficState)}).to_aviation()
+    spans(tgt["lat"], -60.0, 60.0, 0.1)
+    spans(tgt["lon"], -180.0, 180.0, 0.2)
+    spans(tgt["alt_ft"], 25000.0, 40000.0, 10.0)
+    spans(tgt["gs_kt"], 380.0, 500.0, 0.2)
+    spans(tgt["trk_deg"], 0.0, 360.0, 0.2)
+    spans(np.degrees(ang), 0.0, 360.0, 0.2)
+    spans(dcpa / NM, 0.0, 4.9, 0.01)
+    assert set(np.unique(tlos)) == {60.0, 120.0, 300.0, 600.0, 1200.0}
+    ratio = pairs.gs[:, 1] / pairs.gs[:, 0]
+    spans(ratio, 0.8, 1.2, 0.01)
+    narrow = random_conflict_pairs(500, seed=1, max_lat_deg=10.0)[0]
+    assert np.degrees(np.abs(narrow.lat[:, 0])).max() <= 10.0
