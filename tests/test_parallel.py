@@ -56,12 +56,43 @@ def test_evaluation_is_identical_on_local_and_process_engines(tmp_path):
     assert len(a) == 3 * 300 * 3
 
 
+def _set_files(folder):
+    return {name: (folder / name).read_bytes() for name in ("scenarios.jsonl", "manifest.json", "geometry.csv")}
+
+
+@pytest.mark.parametrize("kind,count", [("uav", 2100), ("enroute", 1100)])
+def test_generate_is_identical_on_every_engine_and_chunked_by_count(tmp_path, kind, count):
+    """Chunks of 1,000 scenarios from their own streams: local and process write the same bytes,
+    ids are numbered across chunks, and a set's first chunk is the same whatever the count."""
+    from skysep.scenarios.generate import CHUNK, generate_set
+
+    m = generate_set(kind, tmp_path / "a", count, 3, 7)
+    generate_set(kind, tmp_path / "b", count, 3, 7, engine="process", workers=2)
+    assert _set_files(tmp_path / "a") == _set_files(tmp_path / "b")
+    lines = (tmp_path / "a" / "scenarios.jsonl").read_text().splitlines()
+    ids = [json.loads(x)["id"] for x in lines]
+    prefix = "enr" if kind == "enroute" else "uav"
+    assert ids == [f"{prefix}-{k:05d}" if kind == "enroute" else f"{prefix}-{k:04d}" for k in range(1, count + 1)]
+    assert m["version"] == 2 and m["chunk"] == CHUNK and m["count"] == count
+    if kind == "enroute":  # each chunk makes its own bases, numbered on from the chunks before
+        bases = {json.loads(x)["base"] for x in lines}
+        assert len(bases) == -(-count // 10) and {"base-0000", "base-0100", "base-0109"} <= bases
+        assert {json.loads(x)["params"]["count"] for x in lines} == {count}  # the set's parameters
+    small = generate_set(kind, tmp_path / "c", CHUNK, 3, 7)
+    first = (tmp_path / "c" / "scenarios.jsonl").read_text().splitlines()
+    strip = lambda x: {k: v for k, v in json.loads(x).items() if k not in ("id", "params")}  # noqa: E731
+    assert [strip(x) for x in first] == [strip(x) for x in lines[:CHUNK]]
+    assert small["count"] == CHUNK
+
+
 RAY_SCRIPT = textwrap.dedent("""
     import json, sys
     import pandas as pd
     from skysep.evaluation.run import evaluate
+    from skysep.scenarios.generate import generate_set
     out = sys.argv[1]
     evaluate(["none", "random", "dgn-uav"], out + "/set", out + "/by-ray", replays=0, engine="ray", workers=2)
+    generate_set("uav", out + "/gen-ray", 2100, 3, 7, engine="ray", workers=2)
     print(json.dumps({"rows": len(pd.read_csv(out + "/by-ray/episodes.csv"))}))
 """)
 
@@ -88,3 +119,7 @@ def test_evaluation_on_ray_equals_local_in_a_loopback_namespace(tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     assert json.loads(r.stdout.strip().splitlines()[-1])["rows"] == len(local)
     pd.testing.assert_frame_equal(local, pd.read_csv(tmp_path / "by-ray" / "episodes.csv"))
+    from skysep.scenarios.generate import generate_set
+
+    generate_set("uav", tmp_path / "gen-local", 2100, 3, 7)
+    assert _set_files(tmp_path / "gen-local") == _set_files(tmp_path / "gen-ray")

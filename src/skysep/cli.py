@@ -241,8 +241,11 @@ def _when(t) -> str:
 @click.option("--scn", is_flag=True, help="Also write one BlueSky .scn file per scenario.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
 @click.option("--force", is_flag=True, help="Replace --out even if it is a non-empty folder skysep did not write.")
+@click.option("--engine", type=click.Choice(["local", "process", "ray"]), default="local", show_default=True,
+              help="Where the chunks of 1,000 scenarios run (same files on every engine).")
+@click.option("--workers", type=click.IntRange(1, 4096), default=None, help="Workers of process/ray (default: cores).")
 @_fail_cleanly
-def generate(kind, count, agents, seed, test_fraction, scn, out, force):
+def generate(kind, count, agents, seed, test_fraction, scn, out, force, engine, workers):
     """Generate conflict scenarios: ``enroute`` (Algorithm 1, pairwise augmentation) or ``uav``
     (Algorithm 2, compound conflicts). Writes scenarios.jsonl, manifest.json, geometry.csv."""
     from rich.progress import Progress
@@ -260,11 +263,11 @@ def generate(kind, count, agents, seed, test_fraction, scn, out, force):
                          "grows steeply with the agent count)")
     if not 0 <= test_fraction < 1:
         raise InputError(f"--test-fraction must be in [0, 1), got {test_fraction:g}")
-    total = count if kind == "enroute" else agents - 1
     with Progress(transient=True) as bar:
-        task = bar.add_task(f"generating {kind}", total=total)
+        task = bar.add_task(f"generating {kind}", total=count)
         manifest = generate_set(kind, out, count, agents, seed, test_fraction, scn,
-                                progress=lambda n: bar.update(task, completed=n), force=force)
+                                progress=lambda n: bar.update(task, completed=n), force=force, engine=engine,
+                                workers=workers)
     n_test = len(manifest["split"]["test"])
     click.echo(f"wrote {manifest['count']} {kind} scenarios to {out} ({manifest['count'] - n_test} train, {n_test} test)")
     for k, v in manifest["stats"].items():

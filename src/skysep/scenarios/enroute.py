@@ -90,12 +90,14 @@ def fleet_summary() -> list[dict]:
     return out
 
 
-def synthetic_bases(cfg: EnrouteConfig, seed=None) -> list[Scenario]:
-    """Synthetic base scenarios: a conflict pair at the box centre plus conflict-free traffic."""
+def synthetic_bases(cfg: EnrouteConfig, seed=None, first: int = 0) -> list[Scenario]:
+    """Synthetic base scenarios: a conflict pair at the box centre plus conflict-free traffic.
+    ``first``: number of the first base (ids ``base-NNNN``, aircraft ``BNNNN..``), so sets made in
+    parts have unique ids."""
     rng = np.random.default_rng(seed)
     check = _minima(cfg, 1500.0)
     out = []
-    for b in range(cfg.n_base):  # one base scenario per iteration; each is vectorised inside
+    for b in range(first, first + cfg.n_base):  # one base scenario per iteration; each is vectorised inside
         lat0, lon0 = rng.uniform(45.0, 55.0), rng.uniform(-5.0, 15.0)
         sur = random_box(cfg.n_surrounding, cfg.box_nm, center_lat_deg=lat0, center_lon_deg=lon0,
                          climbing_fraction=0.0, seed=rng)

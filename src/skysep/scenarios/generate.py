@@ -4,7 +4,14 @@ Output folder: ``scenarios.jsonl`` (one scenario per line, see scenarios/io.py),
 ``manifest.json`` (generator, parameters, seed, counts, the split, summary statistics),
 ``geometry.csv`` (one row per intended conflict: scenario, split, target, intruder, angle, CPA,
 t_los) and, with ``scn=True``, ``scn/<id>.scn`` BlueSky files. The same seed gives the same
-files byte for byte.
+files byte for byte, on every engine.
+
+A set is made in chunks of :data:`CHUNK` scenarios, each drawn from its own stream
+``default_rng([seed, chunk])`` -- so chunks can run anywhere (``engine="process"`` or ``"ray"``)
+and the files do not depend on where or in which order. En-route chunks make their own base
+scenarios, one per :data:`SCENARIOS_PER_BASE` scenarios (100 for 1,000: the report's set).
+Manifest version 2; version 1 (skysep < 0.2) drew the whole set from one stream, so a seed
+gave other scenarios.
 """
 
 from __future__ import annotations
@@ -29,30 +36,67 @@ def geometry_frame(scenarios: list[Scenario], test_ids: set[str]) -> pd.DataFram
     return pd.DataFrame(rows)
 
 
+CHUNK = 1000
+"""Scenarios per work item (and per random stream)."""
+
+SCENARIOS_PER_BASE = 10
+"""En-route: augmented scenarios per synthetic base scenario (Algorithm 1 makes up to 75 per
+side of a base; 10 keeps the report's 100 bases per 1,000 scenarios)."""
+
+
+SPLIT_STREAM = 1 << 40
+"""Stream index of the train/test split (no chunk index reaches it)."""
+
+
+def chunk_plan(count: int) -> list[tuple[int, int]]:
+    """(chunk index, scenarios) of a set of ``count``: fixed by the count alone, never the engine."""
+    return [(k, min(CHUNK, count - k * CHUNK)) for k in range((count + CHUNK - 1) // CHUNK)]
+
+
+def generate_chunk(kind: str, chunk: int, n: int, agents: int, seed: int) -> list[Scenario]:
+    """The ``n`` scenarios of chunk ``chunk`` of a set (ids numbered inside the chunk)."""
+    rng = np.random.default_rng([seed, chunk])
+    if kind == "enroute":
+        cfg = EnrouteConfig(count=n, n_base=-(-n // SCENARIOS_PER_BASE))
+        bases = synthetic_bases(cfg, seed=rng, first=chunk * (CHUNK // SCENARIOS_PER_BASE))
+        return augment(bases, cfg, seed=rng)
+    return generate_uav(n, UavConfig(agents=agents), seed=rng)
+
+
 def generate_set(kind: str, out: Path, count: int, agents: int, seed: int, test_fraction: float = 0.2,
-                 scn: bool = False, progress=None, force: bool = False) -> dict:
-    """Generate and write a scenario set (the folder replaced as one unit); returns the manifest."""
+                 scn: bool = False, progress=None, force: bool = False, engine: str = "local",
+                 workers: int | None = None) -> dict:
+    """Generate and write a scenario set (the folder replaced as one unit); returns the manifest.
+    ``progress(n)`` gets the number of scenarios made so far; ``engine``: see :mod:`skysep.parallel`."""
+    from skysep.parallel import executor, map_ordered
+
+    if kind not in ("enroute", "uav"):
+        raise ValueError(f"generate: kind must be 'enroute' or 'uav', got {kind!r}")
     out = Path(out)
-    rng = np.random.default_rng(seed)
+    plan = chunk_plan(count)
+    with executor(engine, workers) as ex:
+        parts = map_ordered(ex, generate_chunk, [(kind, k, n, agents, seed) for k, n in plan],
+                            progress=None if progress is None else (lambda done: progress(sum(n for _, n in plan[:done]))))
+    prefix = "enr" if kind == "enroute" else "uav"
+    width = max(5 if kind == "enroute" else 1, len(str(count)))  # enr-00001, uav-01 (as the generators number)
+    scenarios = [Scenario(**{**vars(s), "id": f"{prefix}-{k + 1:0{width}d}", "seed": seed})
+                 for k, s in enumerate(s for part in parts for s in part)]
     if kind == "enroute":
         cfg = EnrouteConfig(count=count, test_fraction=test_fraction)
-        bases = synthetic_bases(cfg, seed=rng)
-        scenarios = augment(bases, cfg, seed=rng, progress=progress)
-        params = {"n_base": cfg.n_base, "n_surrounding": cfg.n_surrounding, **scenarios[0].params}
+        n_base = len({s.base for s in scenarios})
+        params = {**scenarios[0].params, "count": count, "n_base": n_base, "n_surrounding": cfg.n_surrounding,
+                  "test_fraction": test_fraction, "scenarios_per_base": SCENARIOS_PER_BASE}
         stats = {}
-    elif kind == "uav":
+        scenarios = [Scenario(**{**vars(s), "params": params}) for s in scenarios]  # the set's, not a chunk's
+    else:
         ucfg = UavConfig(agents=agents)
-        scenarios = generate_uav(count, ucfg, seed=rng, progress=progress)
         params = scenarios[0].params
         stats = {f"only_intended_conflicts_fraction_lookahead_{la}s": only_intended_fraction(scenarios, la, ucfg.rpz_m)
                  for la in (16, 20, 60)}
-    else:
-        raise ValueError(f"generate: kind must be 'enroute' or 'uav', got {kind!r}")
-    scenarios = [Scenario(**{**vars(s), "seed": seed}) for s in scenarios]
-    train, test = split(scenarios, test_fraction, seed=rng)
+    train, test = split(scenarios, test_fraction, seed=np.random.default_rng([seed, SPLIT_STREAM]))
     geo = geometry_frame(scenarios, set(test))
     manifest = {
-        "schema": "skysep.scenario-set", "version": 1, "generator": scenarios[0].generator, "kind": kind,
+        "schema": "skysep.scenario-set", "version": 2, "chunk": CHUNK, "generator": scenarios[0].generator, "kind": kind,
         "seed": seed, "count": len(scenarios), "params": params, "test_fraction": test_fraction,
         "split": {"train": train, "test": test},
         "distribution": {
