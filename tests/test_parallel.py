@@ -85,6 +85,53 @@ def test_generate_is_identical_on_every_engine_and_chunked_by_count(tmp_path, ki
     assert small["count"] == CHUNK
 
 
+def _complexity_grid():
+    from skysep.scenarios.synthetic import crossing_routes
+    from skysep.traffic.trajectories import Filters, resample, samples_from_frame
+
+    return resample(samples_from_frame(crossing_routes(seed=1)), 10.0, Filters())
+
+
+def test_windowed_complexity_is_the_single_run_exactly():
+    """Windows of whole steps cut no edge: graph, node and step indicators and communities are
+    the single run's, bit for bit, for any window (1 step, 7, more than the period) and engine."""
+    import numpy as np
+
+    from skysep.complexity.communities import communities
+    from skysep.complexity.timeseries import complexity_timeseries, windowed_complexity
+
+    grid = _complexity_grid()
+    one = complexity_timeseries(grid)
+    comm = communities(grid, one.graph, one.nodes, range(0, grid.n_steps, 6), seed=3)
+    assert len(comm) > 20 and one.graph.w.size > 1000
+    for window, engine in ((1, "local"), (7, "local"), (50, "process"), (10**6, "local")):
+        res, c = windowed_complexity(grid, window_steps=window, community_every=6, seed=3, engine=engine, workers=2)
+        assert res.graph == one.graph, window
+        for k in ("degree", "strength", "clustering", "nnd"):
+            assert np.array_equal(getattr(res.nodes, k), getattr(one.nodes, k), equal_nan=True), (window, k)
+        pd.testing.assert_frame_equal(res.sector, one.sector)
+        pd.testing.assert_frame_equal(res.aircraft, one.aircraft)
+        pd.testing.assert_frame_equal(c, comm)
+    with pytest.raises(ValueError, match="window_steps must be an integer >= 1"):
+        windowed_complexity(grid, window_steps=0)
+
+
+def test_cli_complexity_same_files_on_local_and_process(tmp_path):
+    from click.testing import CliRunner
+
+    from skysep.cli import main
+
+    for name, extra in (("a", []), ("b", ["--engine", "process", "--workers", "2", "--window-s", "600"])):
+        r = CliRunner().invoke(main, ["complexity", "--out", str(tmp_path / name), "--communities-every-s", "300", *extra])
+        assert r.exit_code == 0, r.output
+    for f in ("sector.csv", "summary.csv", "communities.csv"):
+        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "a" / "aircraft.parquet"),
+                                  pd.read_parquet(tmp_path / "b" / "aircraft.parquet"))
+    r = CliRunner().invoke(main, ["complexity", "--out", str(tmp_path / "c"), "--window-s", "0"])
+    assert r.exit_code == 2 and "--window-s must be > 0" in r.output
+
+
 RAY_SCRIPT = textwrap.dedent("""
     import json, sys
     import pandas as pd
@@ -93,6 +140,8 @@ RAY_SCRIPT = textwrap.dedent("""
     out = sys.argv[1]
     evaluate(["none", "random", "dgn-uav"], out + "/set", out + "/by-ray", replays=0, engine="ray", workers=2)
     generate_set("uav", out + "/gen-ray", 2100, 3, 7, engine="ray", workers=2)
+    from skysep.analysis import ComplexityConfig, run_complexity
+    run_complexity(ComplexityConfig(out=out + "/cx-ray", window_s=600.0, communities_every_s=300.0), engine="ray", workers=2)
     print(json.dumps({"rows": len(pd.read_csv(out + "/by-ray/episodes.csv"))}))
 """)
 
@@ -123,3 +172,8 @@ def test_evaluation_on_ray_equals_local_in_a_loopback_namespace(tmp_path):
 
     generate_set("uav", tmp_path / "gen-local", 2100, 3, 7)
     assert _set_files(tmp_path / "gen-local") == _set_files(tmp_path / "gen-ray")
+    from skysep.analysis import ComplexityConfig, run_complexity
+
+    run_complexity(ComplexityConfig(out=str(tmp_path / "cx-local"), communities_every_s=300.0))
+    for f in ("sector.csv", "summary.csv", "communities.csv"):
+        assert (tmp_path / "cx-local" / f).read_bytes() == (tmp_path / "cx-ray" / f).read_bytes(), f

@@ -18,9 +18,8 @@ import numpy as np
 import pandas as pd
 
 from skysep import units
-from skysep.complexity.communities import communities
 from skysep.complexity.graph import GraphThresholds
-from skysep.complexity.timeseries import complexity_timeseries, summarize
+from skysep.complexity.timeseries import summarize, windowed_complexity
 from skysep.errors import InputError
 from skysep.files import atomic_dir, table_format, write_table, write_text
 from skysep.report.complexity import plot_indicators, write_page
@@ -61,6 +60,9 @@ class ComplexityConfig:
     """Community detection every this many seconds (0: none)."""
     seed: int = 0
     """Seed of the synthetic traffic and of Louvain."""
+    window_s: float = 3600.0
+    """Work item of the graph, indicators and communities: this much of the period, in whole steps
+    (any engine; the results do not depend on it)."""
 
 
 def _load(cfg: ComplexityConfig):
@@ -76,16 +78,18 @@ def _load(cfg: ComplexityConfig):
     return read_trajectories(cfg.source), 0
 
 
-def run_complexity(cfg: ComplexityConfig, progress=None, force: bool = False) -> dict:
+def run_complexity(cfg: ComplexityConfig, progress=None, force: bool = False, engine: str = "local",
+                   workers: int | None = None) -> dict:
     """Run the analysis (module docstring); ``progress(stage)`` is told each stage. Returns a summary.
-    The output folder is replaced as one unit (:func:`skysep.files.atomic_dir`)."""
+    The output folder is replaced as one unit (:func:`skysep.files.atomic_dir`). ``engine``: where
+    the windows of :attr:`ComplexityConfig.window_s` run (:mod:`skysep.parallel`)."""
     final = Path(cfg.out)
     with atomic_dir(final, "complexity", force) as out:
-        res = _run_complexity(cfg, out, progress)
+        res = _run_complexity(cfg, out, progress, engine, workers)
     return {**res, "out": final}
 
 
-def _run_complexity(cfg: ComplexityConfig, out: Path, progress) -> dict:
+def _run_complexity(cfg: ComplexityConfig, out: Path, progress, engine: str = "local", workers: int | None = None) -> dict:
     th = GraphThresholds(cfg.h_nm * units.NM, cfg.v_ft * units.FT, cfg.thresh_h_nm * units.NM, cfg.thresh_v_ft * units.FT)
     sector = Sector.from_geojson(cfg.sector, cfg.floor_ft, cfg.ceiling_ft) if cfg.sector else None
     step = progress or (lambda stage: None)
@@ -97,15 +101,12 @@ def _run_complexity(cfg: ComplexityConfig, out: Path, progress) -> dict:
     if grid.n_steps == 0:
         raise InputError(f"{cfg.source}: no traffic left after the filters (FL{cfg.fl_min}-FL{cfg.fl_max}"
                          f"{', sector ' + cfg.sector if cfg.sector else ''})")
-    step("graph and indicators")
+    step("graph, indicators and communities")
     t1 = time.perf_counter()
-    res = complexity_timeseries(grid, th)
+    every = max(1, int(round(cfg.communities_every_s / cfg.step_s))) if cfg.communities_every_s > 0 else 0
+    window = max(1, int(cfg.window_s // cfg.step_s))
+    res, comm = windowed_complexity(grid, th, window, every, cfg.seed, engine, workers)
     t2 = time.perf_counter()
-    comm = None
-    if cfg.communities_every_s > 0:
-        step("communities")
-        every = max(1, int(round(cfg.communities_every_s / cfg.step_s)))
-        comm = communities(grid, res.graph, res.nodes, range(0, grid.n_steps, every), seed=cfg.seed)
     step("writing")
     summary = summarize(res.sector)
     write_table(res.sector, out / "sector.csv")

@@ -179,9 +179,14 @@ def detect(snapshot, time_, preset, rpz_nm, hpz_ft, lookahead_s, method, out, li
 @click.option("--communities-every-s", type=FINITE, default=60.0, show_default=True, help="Communities every [s] (0: none).")
 @click.option("--seed", type=SEED, default=0, show_default=True)
 @click.option("--force", is_flag=True, help="Replace --out even if it is a non-empty folder skysep did not write.")
+@click.option("--window-s", type=FINITE, default=3600.0, show_default=True,
+              help="Work item: this much of the period (whole steps; results do not depend on it).")
+@click.option("--engine", type=click.Choice(["local", "process", "ray"]), default="local", show_default=True,
+              help="Where the windows run (same results on every engine).")
+@click.option("--workers", type=click.IntRange(1, 4096), default=None, help="Workers of process/ray (default: cores).")
 @_fail_cleanly
 def complexity(trajectories, out, sample, step_s, h_nm, v_ft, thresh_h_nm, thresh_v_ft, fl_min, fl_max, sector,
-               floor_ft, ceiling_ft, max_gap_s, communities_every_s, seed, force):
+               floor_ft, ceiling_ft, max_gap_s, communities_every_s, seed, force, window_s, engine, workers):
     """Airspace complexity of TRAJECTORIES (CSV/Parquet: flight_id, time, lat, lon, alt_ft, ...):
     the interdependency graph of every step and its indicators -- edge density, strength,
     clustering, nearest-neighbour degree -- beside occupancy. Writes tables, figures and
@@ -195,7 +200,7 @@ def complexity(trajectories, out, sample, step_s, h_nm, v_ft, thresh_h_nm, thres
     check_output(out)
     if trajectories is not None and sample is not None:
         raise InputError("give TRAJECTORIES or --sample, not both")
-    for name, v in (("--step-s", step_s), ("--max-gap-s", max_gap_s)):
+    for name, v in (("--step-s", step_s), ("--max-gap-s", max_gap_s), ("--window-s", window_s)):
         if not v > 0:
             raise InputError(f"{name} must be > 0, got {v:g}")
     if not (0 < h_nm < thresh_h_nm and 0 < v_ft < thresh_v_ft):
@@ -204,10 +209,11 @@ def complexity(trajectories, out, sample, step_s, h_nm, v_ft, thresh_h_nm, thres
     cfg = ComplexityConfig(source=source, out=str(out), step_s=step_s, h_nm=h_nm, v_ft=v_ft, thresh_h_nm=thresh_h_nm,
                            thresh_v_ft=thresh_v_ft, fl_min=None if fl_min is not None and fl_min < 0 else fl_min,
                            fl_max=fl_max, sector=sector, floor_ft=floor_ft, ceiling_ft=ceiling_ft, max_gap_s=max_gap_s,
-                           communities_every_s=communities_every_s, seed=seed)
+                           communities_every_s=communities_every_s, seed=seed, window_s=window_s)
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), transient=True) as bar:
         task = bar.add_task("complexity", total=None)
-        res = run_complexity(cfg, progress=lambda stage: bar.update(task, description=stage), force=force)
+        res = run_complexity(cfg, progress=lambda stage: bar.update(task, description=stage), force=force,
+                             engine=engine, workers=workers)
     click.echo(f"{res['n_flights']} flights, {res['n_steps']} steps of {step_s:g} s, up to {res['max_aircraft']} aircraft, "
                f"{res['n_edges']} edges; graph + indicators {res['compute_s']:.2f} s, total {res['total_s']:.1f} s")
     s = res["summary"]

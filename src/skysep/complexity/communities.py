@@ -34,11 +34,14 @@ def communities(grid: TrajectoryGrid, g: InterdependencyGraph, nodes: NodeIndica
         G.add_weighted_edges_from(zip(g.i[a:b].tolist(), g.j[a:b].tolist(), g.w[a:b].tolist()))
         parts = nx.community.louvain_communities(G, weight="weight", resolution=resolution, seed=seed)
         found = []
+        ei, ej, ew = g.i[a:b], g.j[a:b], g.w[a:b]
         for members in parts:
             if len(members) < 2:
                 continue
             m = np.array(sorted(members))
-            internal = G.subgraph(members).size(weight="weight")
+            # summed in the graph's edge order, not networkx's (set order follows the node labels,
+            # so a window's local labels would change the last bits)
+            internal = float(ew[np.isin(ei, m) & np.isin(ej, m)].sum())
             found.append((internal, m))
         found.sort(key=lambda x: (-x[0], x[1][0]))
         for rank, (internal, m) in enumerate(found, 1):

@@ -4,12 +4,19 @@ Sector table: ``time, n_aircraft, n_edges, edge_density, strength, clustering, n
 n_isolated`` (one row per step; ``time`` in seconds, or an ISO-8601 UTC timestamp when the
 input's times were ISO). Aircraft table: ``time, flight_id, degree, strength, clustering, nnd``.
 See :mod:`skysep.complexity.indicators` for definitions.
+
+:func:`windowed_complexity` cuts a long period (a day of continental traffic) into windows of
+whole time steps and computes each on an executor (``local``, ``process``, ``ray``). Every edge
+of the graph joins two aircraft of one step, so a window edge cuts no edge: the merged result is
+the single-run one exactly (tested), whatever the window length or engine. Resampling happens
+before the cut, on the whole set, so interpolation at a window edge sees samples on both sides.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
+import numpy as np
 import pandas as pd
 
 from skysep.complexity.graph import GraphThresholds, InterdependencyGraph, build_graph
@@ -31,7 +38,62 @@ def complexity_timeseries(grid: TrajectoryGrid, thresholds: GraphThresholds | No
     """Build the graph of every step and the sector/aircraft indicator tables."""
     g = build_graph(grid, thresholds)
     nodes = node_indicators(g)
-    per_step = step_indicators(g, grid.n_steps, nodes)
+    return _tables(grid, g, nodes, step_indicators(g, grid.n_steps, nodes))
+
+
+def window_grid(grid: TrajectoryGrid, k0: int, k1: int) -> TrajectoryGrid:
+    """Steps [k0, k1) of ``grid`` as a grid of its own (times kept; flight ids and types shared)."""
+    a, b = int(grid.offsets[k0]), int(grid.offsets[k1])
+    return TrajectoryGrid(grid.times[k0:k1], grid.offsets[k0:k1 + 1] - a, grid.flight[a:b], grid.flight_ids, grid.types,
+                          *(getattr(grid, k)[a:b] for k in ("lat", "lon", "alt", "gs", "trk", "vs")), grid.time_kind)
+
+
+def _window(grid: TrajectoryGrid, th: GraphThresholds | None, community_steps, seed: int):
+    """One window: graph, node indicators, step indicators and communities at ``community_steps``
+    (local step indices)."""
+    from skysep.complexity.communities import communities
+
+    g = build_graph(grid, th)
+    nodes = node_indicators(g)
+    comm = communities(grid, g, nodes, community_steps, seed=seed) if len(community_steps) else None
+    return g, nodes, step_indicators(g, grid.n_steps, nodes), comm
+
+
+def windowed_complexity(grid: TrajectoryGrid, thresholds: GraphThresholds | None = None, window_steps: int = 360,
+                        community_every: int = 0, seed: int = 0, engine: str = "local", workers: int | None = None,
+                        progress=None) -> tuple[ComplexityResult, pd.DataFrame | None]:
+    """:func:`complexity_timeseries` (and communities every ``community_every`` steps, counted from
+    step 0; 0: none) over windows of ``window_steps`` steps run on ``engine``. Returns the result
+    and the communities table (None without communities)."""
+    from skysep.parallel import executor, map_ordered
+
+    if not (isinstance(window_steps, (int, np.integer)) and window_steps >= 1):
+        raise ValueError(f"windowed_complexity: window_steps must be an integer >= 1, got {window_steps!r}")
+    bounds = [(k0, min(k0 + int(window_steps), grid.n_steps)) for k0 in range(0, grid.n_steps, int(window_steps))]
+    items = []
+    for k0, k1 in bounds:
+        local = [k - k0 for k in range(k0, k1) if community_every and k % community_every == 0]
+        items.append((window_grid(grid, k0, k1), thresholds, local, seed))
+    with executor(engine, workers) as ex:
+        parts = map_ordered(ex, _window, items, progress=progress)
+    row0 = [int(grid.offsets[k0]) for k0, _ in bounds]
+    cat = lambda arrays, dtype=None: np.concatenate(arrays) if arrays else np.zeros(0, dtype)  # noqa: E731
+    g = InterdependencyGraph(
+        int(grid.lat.size), grid.step,
+        cat([p[0].i + r for p, r in zip(parts, row0)], np.int64), cat([p[0].j + r for p, r in zip(parts, row0)], np.int64),
+        *(cat([getattr(p[0], k) for p in parts]) for k in ("w", "dh", "dv")))
+    nodes = NodeIndicators(*(cat([getattr(p[1], f.name) for p in parts]) for f in fields(NodeIndicators)))
+    per_step = {k: cat([p[2][k] for p in parts]) for k in parts[0][2]} if parts else step_indicators(g, 0, nodes)
+    comm = [p[3] for p in parts if p[3] is not None]
+    comm = pd.concat(comm, ignore_index=True) if comm else None
+    if community_every and comm is None:
+        from skysep.complexity.communities import communities
+
+        comm = communities(grid, g, nodes, [])  # the empty table with its columns
+    return _tables(grid, g, nodes, per_step), comm
+
+
+def _tables(grid: TrajectoryGrid, g: InterdependencyGraph, nodes: NodeIndicators, per_step: dict) -> ComplexityResult:
     sector = pd.DataFrame({"time": grid.time_values(grid.times), **per_step})
     aircraft = pd.DataFrame({
         "time": grid.time_values(grid.times[grid.step]), "flight_id": grid.flight_ids[grid.flight],
