@@ -448,3 +448,17 @@ def test_separation_against_its_own_haversine_and_rule():
         assert dh == pytest.approx(abs(r.alt[j] - r.alt[i]), abs=1e-9)
         assert los == (want < m.horizontal_m - 1e-6 and abs(r.alt[j] - r.alt[i]) < m.vertical_m - 1e-6)
     assert sep.los.any() and not sep.los.all()
+
+
+def test_conflict_adjacency_single_and_batched():
+    s = random_box(30, 40, seed=2)
+    c = detect(s)
+    a = c.adjacency(30)
+    assert a.dtype == bool and a.shape == (30, 30) and (a == a.T).all() and not a.diagonal().any()
+    assert {(int(i), int(j)) for i, j in zip(*np.nonzero(np.triu(a)))} == set(zip(c.i.tolist(), c.j.tolist()))
+    assert len(c) > 2
+    b = TrafficState.stack([s, random_box(30, 40, seed=3)])
+    cb = detect(b)
+    ab = cb.adjacency(30, 2)
+    assert ab.dtype == bool and ab.shape == (2, 30, 30) and (ab == ab.transpose(0, 2, 1)).all()
+    assert np.array_equal(ab[0], a) and int(ab[1].sum()) == 2 * int((cb.batch == 1).sum())
