@@ -132,6 +132,10 @@ def test_cli_complexity_same_files_on_local_and_process(tmp_path):
     assert r.exit_code == 2 and "--window-s must be > 0" in r.output
 
 
+TINY_TRAIN = dict(algo="dgn", steps=192, agents=3, num_envs=8, pool_size=60, eval_scenarios=12, log_every=96,
+                  eval_every=96, checkpoint_every=96, rollout_workers=2, rollout_steps=3,
+                  agent_overrides={"encoder": [16, 16], "heads": 2, "head_dim": 4, "learning_starts": 32, "batch_size": 16})
+
 RAY_SCRIPT = textwrap.dedent("""
     import json, sys
     import pandas as pd
@@ -142,6 +146,8 @@ RAY_SCRIPT = textwrap.dedent("""
     generate_set("uav", out + "/gen-ray", 2100, 3, 7, engine="ray", workers=2)
     from skysep.analysis import ComplexityConfig, run_complexity
     run_complexity(ComplexityConfig(out=out + "/cx-ray", window_s=600.0, communities_every_s=300.0), engine="ray", workers=2)
+    from skysep.training import TrainConfig, train
+    train(TrainConfig(**json.loads(sys.argv[2])), out + "/train-ray", progress=False, engine="ray")
     print(json.dumps({"rows": len(pd.read_csv(out + "/by-ray/episodes.csv"))}))
 """)
 
@@ -159,8 +165,8 @@ def test_evaluation_on_ray_equals_local_in_a_loopback_namespace(tmp_path):
     env = {**os.environ, "HOME": str(home), "TMPDIR": short, "RAY_USAGE_STATS_ENABLED": "0",
            "RAY_DISABLE_DOCKER_CPU_WARNING": "1"}
     env.pop("RAY_ADDRESS", None)
-    cmd = ["unshare", "-n", "sh", "-c", 'ip link set lo up && exec "$0" -c "$1" "$2"', sys.executable, RAY_SCRIPT,
-           str(tmp_path)]
+    cmd = ["unshare", "-n", "sh", "-c", 'ip link set lo up && exec "$0" -c "$1" "$2" "$3"', sys.executable, RAY_SCRIPT,
+           str(tmp_path), json.dumps(TINY_TRAIN)]
     try:
         r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
     finally:
@@ -177,3 +183,9 @@ def test_evaluation_on_ray_equals_local_in_a_loopback_namespace(tmp_path):
     run_complexity(ComplexityConfig(out=str(tmp_path / "cx-local"), communities_every_s=300.0))
     for f in ("sector.csv", "summary.csv", "communities.csv"):
         assert (tmp_path / "cx-local" / f).read_bytes() == (tmp_path / "cx-ray" / f).read_bytes(), f
+    from skysep.training import TrainConfig, train
+
+    train(TrainConfig(**TINY_TRAIN), tmp_path / "train-local", progress=False)
+    noisy = ["wall_s", "env_steps_per_s", "updates_per_s"]
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "train-local" / "metrics.csv").drop(columns=noisy),
+                                  pd.read_csv(tmp_path / "train-ray" / "metrics.csv").drop(columns=noisy))

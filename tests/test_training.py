@@ -60,6 +60,30 @@ def test_same_seed_same_run_and_resume_equals_uninterrupted(tmp_path, tiny):
     assert m["eval_los"].notna().sum() == 3 if tiny is TINY_DGN else m["eval_los"].notna().all()
 
 
+@pytest.mark.parametrize("tiny", [TINY_DGN, TINY_MADDPG], ids=["dgn", "maddpg"])
+def test_rollout_workers_same_run_on_every_engine_and_resumable(tmp_path, tiny):
+    """Two rollout workers (actors), 3-step rounds: the run is the same in this process and in
+    worker processes (Ray: tests/test_parallel.py), it resumes exactly, and it learns from what
+    the workers collected (updates > 0, every segment has episodes)."""
+    cfg = TrainConfig(**tiny, rollout_workers=2, rollout_steps=3)
+    full = train(cfg, tmp_path / "a", progress=False)
+    train(cfg, tmp_path / "b", progress=False, engine="process")
+    pd.testing.assert_frame_equal(_metrics(tmp_path / "a"), _metrics(tmp_path / "b"))
+    _same_weights(_weights(tmp_path / "a"), _weights(tmp_path / "b"))
+    assert "stopped_at_segment" in train(cfg, tmp_path / "c", progress=False, stop_after_segments=1)
+    train(cfg, tmp_path / "c", resume=True, progress=False)
+    pd.testing.assert_frame_equal(_metrics(tmp_path / "a"), _metrics(tmp_path / "c"))
+    assert full["updates"] > 0 and full["episodes"] > 0
+    # not the classic loop's numbers: the workers draw their own episodes
+    classic = train(TrainConfig(**tiny), tmp_path / "d", progress=False)
+    assert classic["env_steps"] == full["env_steps"]
+    assert not _metrics(tmp_path / "a")["return"].equals(_metrics(tmp_path / "d")["return"])
+    with pytest.raises(Exception, match="needs rollout workers"):
+        train(TrainConfig(**tiny), tmp_path / "e", progress=False, engine="process")
+    with pytest.raises(Exception, match=r"num_envs \(8\) must be a multiple of rollout_workers \(3\)"):
+        TrainConfig(**tiny, rollout_workers=3)
+
+
 def test_a_run_killed_with_sigkill_resumes_to_the_same_numbers(tmp_path):
     cfg = dict(TINY_DGN, steps=960)
     code = ("import sys, json; from skysep.training import TrainConfig, train; "

@@ -397,13 +397,19 @@ def demo_detect(out, n, fly_s, seed, force):
 @click.option("--eval-every", type=click.IntRange(1, 10**9), default=None, help="Env-steps between evaluations.  [default: 20000]")
 @click.option("--checkpoint-every", type=click.IntRange(1, 10**9), default=None, help="Env-steps between checkpoints.  [default: 20000]")
 @click.option("--threads", type=click.IntRange(1, 256), default=None, help="torch threads.  [default: 1]")
+@click.option("--rollout-workers", type=click.IntRange(0, 1024), default=None,
+              help="Rollout workers (actors) stepping num-envs / R scenarios each; 0: the env steps in the learner's loop.  [default: 0]")
+@click.option("--rollout-steps", type=click.IntRange(1, 10**6), default=None, help="Batched steps per worker round.  [default: 25]")
+@click.option("--engine", type=click.Choice(["local", "process", "ray"]), default="local", show_default=True,
+              help="Where the rollout workers live (the same run on every engine).")
+@click.option("--workers", type=click.IntRange(1, 4096), default=None, help="CPUs for a local Ray (default: the workers).")
 @click.option("--resume", is_flag=True, help="Continue the run in --out from its last checkpoint (its saved options).")
 @click.option("--init-from", type=click.Path(path_type=Path), default=None,
               help="Start from another run's policy (curriculum: DGN on 3 agents, then 4).")
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 @_fail_cleanly
 def train(algo, out, steps, agents, seed, num_envs, obs, pool_size, log_every, eval_every, checkpoint_every, threads,
-          resume, init_from, no_progress):
+          rollout_workers, rollout_steps, engine, workers, resume, init_from, no_progress):
     """Train MADDPG on en-route pairs or DGN on multi-UAV compound conflicts; writes config.json,
     metrics.csv, checkpoint.pt, policy.pt and summary.json to --out."""
     import json
@@ -412,7 +418,8 @@ def train(algo, out, steps, agents, seed, num_envs, obs, pool_size, log_every, e
 
     given = {k: v for k, v in dict(steps=steps, agents=agents, seed=seed, num_envs=num_envs, obs=obs, pool_size=pool_size,
                                    log_every=log_every, eval_every=eval_every, checkpoint_every=checkpoint_every,
-                                   threads=threads).items() if v is not None}
+                                   threads=threads, rollout_workers=rollout_workers,
+                                   rollout_steps=rollout_steps).items() if v is not None}
     if resume:
         try:
             saved = json.loads((out / "config.json").read_text(encoding="utf-8"))["train"]
@@ -431,7 +438,8 @@ def train(algo, out, steps, agents, seed, num_envs, obs, pool_size, log_every, e
     check_output(out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder")
-    summary = run_train(cfg, out, resume=resume, init_from=init_from, progress=not no_progress)
+    summary = run_train(cfg, out, resume=resume, init_from=init_from, progress=not no_progress, engine=engine,
+                        workers=workers)
     ev = summary["final_eval"]
     click.echo(f"trained {algo} for {summary['env_steps']:,} env-steps ({summary['episodes']:,} episodes, "
                f"{summary['updates']:,} updates) in {summary['wall_s_this_session']:.0f} s; held-out: "

@@ -112,3 +112,75 @@ def map_ordered(ex: cf.Executor, fn: Callable, items: Iterable, progress: Callab
         if progress is not None:
             progress(k + 1)
     return out
+
+
+# -- stateful workers (actors): one object per worker, method calls return futures ----------------
+_ACTOR = None
+"""The object a process-engine actor's worker process holds."""
+
+
+def _actor_init(cls, args):
+    global _ACTOR
+    pin_threads()
+    _ACTOR = cls(*args)
+
+
+def _actor_call(method, args):
+    return getattr(_ACTOR, method)(*args)
+
+
+class ActorHandle:
+    """``call(method, *args) -> Future`` on one object living in this process (local), in its own
+    single-worker process (process) or in a Ray actor (ray)."""
+
+    def __init__(self, engine: str, cls, args: tuple, ray_executor: "RayExecutor | None" = None):
+        self.engine = engine
+        if engine == "local":
+            self._obj = cls(*args)
+        elif engine == "process":
+            import multiprocessing as mp
+
+            self._pool = cf.ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn"),
+                                                initializer=_actor_init, initargs=(cls, args))
+        elif engine == "ray":
+            assert ray_executor is not None
+            self._ray_actor = ray_executor._ray.remote(num_cpus=1)(cls).remote(*args)
+        else:
+            from skysep.errors import InputError
+
+            raise InputError(f"--engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+
+    def call(self, method: str, *args) -> cf.Future:
+        if self.engine == "local":
+            return LocalExecutor().submit(getattr(self._obj, method), *args)
+        if self.engine == "process":
+            return self._pool.submit(_actor_call, method, args)
+        return getattr(self._ray_actor, method).remote(*args).future()
+
+    def close(self) -> None:
+        if self.engine == "process":
+            self._pool.shutdown()
+
+
+class ActorGroup:
+    """``n`` actors ``cls(*args_k)`` on ``engine`` (context manager; Ray started and stopped as by
+    :class:`RayExecutor`)."""
+
+    def __init__(self, engine: str, cls, args_list: list[tuple], workers: int | None = None):
+        self._ray = RayExecutor(workers or len(args_list)) if engine == "ray" else None
+        self.actors = [ActorHandle(engine, cls, a, self._ray) for a in args_list]
+
+    def call_all(self, method: str, args_list: list[tuple]) -> list[cf.Future]:
+        return [a.call(method, *args) for a, args in zip(self.actors, args_list)]
+
+    def close(self) -> None:
+        for a in self.actors:
+            a.close()
+        if self._ray is not None:
+            self._ray.shutdown()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

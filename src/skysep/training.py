@@ -82,6 +82,13 @@ class TrainConfig:
     """Env-steps between checkpoints (a multiple of ``log_every``)."""
     threads: int = 1
     """torch threads (1: two cores are better used by the env and the learner apart)."""
+    rollout_workers: int = 0
+    """0: the env steps inside the learner's loop. R >= 1: R rollout workers (actors) each step
+    ``num_envs / R`` scenarios with the latest weights, ``rollout_steps`` batched steps at a time,
+    the learner on the driver (``skysep train --engine local|process|ray``: the same run on each)."""
+    rollout_steps: int = 25
+    """Batched steps a rollout worker makes per round; its weights are one round old (it collects
+    round r + 1 while the learner trains on round r)."""
     env_overrides: dict = field(default_factory=dict)
     """Env config fields to override (e.g. reward weights)."""
     agent_overrides: dict = field(default_factory=dict)
@@ -93,7 +100,7 @@ class TrainConfig:
         if self.steps == 0:
             object.__setattr__(self, "steps", DEFAULT_STEPS[self.algo])
         for name in ("steps", "num_envs", "pool_size", "eval_scenarios", "log_every", "eval_every", "checkpoint_every",
-                     "threads"):
+                     "threads", "rollout_steps"):
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 1):
                 raise InputError(f"train: {name} must be an integer >= 1, got {v!r}")
@@ -102,6 +109,11 @@ class TrainConfig:
                              f"must be multiples of log_every ({self.log_every})")
         if not (isinstance(self.agents, int) and 2 <= self.agents <= 64):
             raise InputError(f"train: agents must be an integer in [2, 64], got {self.agents!r}")
+        if not (isinstance(self.rollout_workers, int) and self.rollout_workers >= 0):
+            raise InputError(f"train: rollout_workers must be an integer >= 0, got {self.rollout_workers!r}")
+        if self.rollout_workers and self.num_envs % self.rollout_workers:
+            raise InputError(f"train: num_envs ({self.num_envs}) must be a multiple of rollout_workers "
+                             f"({self.rollout_workers}): each worker steps the same share")
         if not 0 < self.test_fraction < 1:
             raise InputError(f"train: test_fraction must be in (0, 1), got {self.test_fraction!r}")
 
@@ -118,7 +130,7 @@ def _split_scenarios(scen: list, test_fraction: float, seed: int) -> tuple[list,
 class _Setup:
     """Env factory, learner, replay and the acting/storing rules of one algorithm."""
 
-    def __init__(self, cfg: TrainConfig):
+    def __init__(self, cfg: TrainConfig, num_envs: int | None = None, buffer: bool = True):
         self.cfg = cfg
         rng_seed = cfg.scenario_seed
         if cfg.algo == "maddpg":
@@ -141,7 +153,7 @@ class _Setup:
             n_agents = cfg.agents
         self.train_scen, self.test_scen = _split_scenarios(scen, cfg.test_fraction, rng_seed)
         self.test_scen = self.test_scen[: cfg.eval_scenarios]
-        self.vec = self.env_cls(cfg.num_envs, self.env_config, scenarios=self.train_scen)
+        self.vec = self.env_cls(num_envs or cfg.num_envs, self.env_config, scenarios=self.train_scen)
         self.n_agents = n_agents
         obs_dim = self.env_config.obs_dim
         if cfg.algo == "maddpg":
@@ -153,7 +165,7 @@ class _Setup:
             spec = {"obs": ((n_agents, obs_dim), "float32"), "act": ((n_agents,), "int64"),
                     "rew": ((n_agents,), "float32"), "next_obs": ((n_agents, obs_dim), "float32"),
                     "adj": ((n_agents, n_agents), "float32"), "done": ((), "float32")}
-        self.buffer = ReplayBuffer(self.agent_config.buffer_size, spec, seed=cfg.seed + 1)
+        self.buffer = ReplayBuffer(self.agent_config.buffer_size, spec, seed=cfg.seed + 1) if buffer else None
 
     def exploration(self, agent_steps: int) -> float:
         if self.cfg.algo == "maddpg":
@@ -192,6 +204,59 @@ def _segment_seed(seed: int, segment: int) -> int:
     return int(np.random.SeedSequence([seed, segment]).generate_state(1)[0])
 
 
+def _episode_stats(info2: dict, term: np.ndarray, done: np.ndarray) -> dict[str, list]:
+    """The finished episodes' return, LoS and NMAC pairs, solved flag and decisions."""
+    solved = info2["solved"][done] if "solved" in info2 else (term[done] & (_episode_pairs(info2, "los", done) == 0))
+    return {"return": info2["episode_return"][done].sum(axis=1).tolist(),
+            "los": _episode_pairs(info2, "los", done).tolist(), "nmac": _episode_pairs(info2, "nmac", done).tolist(),
+            "solved": np.asarray(solved, float).tolist(), "decisions": info2["decisions"][done].tolist()}
+
+
+class RolloutWorker:
+    """One rollout worker of a run (:attr:`TrainConfig.rollout_workers`): ``num_envs / R``
+    training scenarios, a copy of the acting network, its own episode draws and exploration
+    stream per segment -- (seed, segment, worker), never where it runs."""
+
+    def __init__(self, cfg: TrainConfig, index: int):
+        torch.set_num_threads(1)
+        self.cfg, self.index = cfg, index
+        self.setup = _Setup(cfg, num_envs=cfg.num_envs // cfg.rollout_workers, buffer=False)
+        self.obs = self.info = None
+
+    def start_segment(self, segment: int) -> None:
+        seed = int(np.random.SeedSequence([self.cfg.seed, segment, self.index]).generate_state(1)[0])
+        self.obs, self.info = self.setup.vec.reset(seed)
+        self.setup.agent.rng = np.random.default_rng([self.cfg.seed, segment, self.index])
+
+    def collect(self, tensors: dict, env_steps0: int, n_steps: int) -> dict:
+        """``n_steps`` batched steps with ``tensors`` (the acting network's weights); the run's
+        env-steps before them, ``env_steps0``, set the exploration."""
+        s = self.setup
+        prefix = "actors." if self.cfg.algo == "maddpg" else "net."
+        checkpoint.load_module_state(s.agent.actors if self.cfg.algo == "maddpg" else s.agent.net, tensors, prefix,
+                                     "rollout weights")
+        keys = ["obs", "act", "rew", "next_obs", "done"] + (["adj"] if self.cfg.algo == "dgn" else [])
+        out = {k: [] for k in keys}
+        stats: dict[str, list] = {}
+        t0 = time.perf_counter()
+        for t in range(n_steps):  # batched steps, each vectorised over this worker's scenarios
+            a_steps = (env_steps0 + t * self.cfg.num_envs) * s.n_agents
+            act = s.act(self.obs, self.info, a_steps)
+            obs2, rew, term, trunc, info2 = s.vec.step(act)
+            done = term | trunc
+            next_obs = np.where(done[:, None, None], info2["final_obs"], obs2) if done.any() else obs2
+            for k, v in (("obs", self.obs), ("act", act), ("rew", rew), ("next_obs", next_obs),
+                         ("done", term.astype(np.float32))):
+                out[k].append(v)
+            if "adj" in out:
+                out["adj"].append(self.info["adjacency"])
+            if done.any():
+                for k, v in _episode_stats(info2, term, done).items():
+                    stats.setdefault(k, []).extend(v)
+            self.obs, self.info = obs2, info2
+        return {"steps": {k: np.stack(v) for k, v in out.items()}, "stats": stats, "env_s": time.perf_counter() - t0}
+
+
 # -- evaluation of the greedy policy ---------------------------------------------------------------
 def evaluate_policy(setup: _Setup, policy) -> dict[str, float]:
     """The greedy policy on the held-out scenarios (each once, in order): per-episode means."""
@@ -207,9 +272,23 @@ def evaluate_policy(setup: _Setup, policy) -> dict[str, float]:
 
 # -- the loop ---------------------------------------------------------------------------------------
 def train(cfg: TrainConfig, out: str | Path, resume: bool = False, init_from: str | Path | None = None,
-          progress: bool = True, stop_after_segments: int | None = None) -> dict:
+          progress: bool = True, stop_after_segments: int | None = None, engine: str = "local",
+          workers: int | None = None) -> dict:
     """Train (or continue) a run in ``out``; returns the summary. ``stop_after_segments`` stops
-    early (tests of resumption)."""
+    early (tests of resumption). ``engine``: where the rollout workers live (with
+    ``rollout_workers`` >= 1; the run is the same on every engine)."""
+    if engine != "local" and not cfg.rollout_workers:
+        raise InputError(f"train: --engine {engine} needs rollout workers (--rollout-workers R): without them the "
+                         "env steps inside the learner's loop")
+    if cfg.rollout_workers:
+        from skysep.parallel import ActorGroup
+
+        with ActorGroup(engine, RolloutWorker, [(cfg, k) for k in range(cfg.rollout_workers)], workers) as group:
+            return _train(cfg, out, resume, init_from, progress, stop_after_segments, group)
+    return _train(cfg, out, resume, init_from, progress, stop_after_segments, None)
+
+
+def _train(cfg: TrainConfig, out: str | Path, resume: bool, init_from, progress: bool, stop_after_segments, group) -> dict:
     out = Path(out)
     torch.set_num_threads(cfg.threads)
     ck_path = out / "checkpoint.pt"
@@ -221,7 +300,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, init_from: st
         saved = json.loads((out / "config.json").read_text(encoding="utf-8"))
         if saved["train"] != _jsonable(asdict(cfg)):
             raise InputError(f"{out}/config.json: the run was started with another configuration; resume it with the same options")
-    setup = _Setup(cfg)
+    setup = _Setup(cfg, num_envs=1 if group is not None else None)  # with workers, the scenarios are theirs
     rows: list[dict] = []
     segment, env_steps, episodes, updates = 0, 0, 0, 0
     if resume:
@@ -249,7 +328,8 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, init_from: st
     t_start = time.perf_counter()
     done_segments = 0
     while segment < n_segments:
-        seg = _run_segment(setup, segment, env_steps, bar)
+        seg = (_run_segment(setup, segment, env_steps, bar) if group is None else
+               _run_segment_rollouts(setup, group, segment, env_steps, bar))
         env_steps += seg.pop("env_steps")
         episodes += seg["episodes"]
         updates = setup.agent.updates
@@ -291,10 +371,10 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, init_from: st
 
 def _run_segment(setup: _Setup, segment: int, env_steps0: int, bar) -> dict:
     """``log_every`` env-steps from a fresh seeded reset; returns the segment's numbers."""
-    cfg, vec, agent = setup.cfg, setup.vec, setup.agent
+    cfg, vec = setup.cfg, setup.vec
     obs, info = vec.reset(_segment_seed(cfg.seed, segment))
     n_steps = math.ceil(cfg.log_every / cfg.num_envs)
-    ep_ret, ep_los, ep_nmac, ep_solved, ep_dec = [], [], [], [], []
+    stats = {k: [] for k in _STATS}
     losses: dict[str, list[float]] = {}
     t0 = time.perf_counter()
     t_env = t_learn = 0.0
@@ -309,30 +389,75 @@ def _run_segment(setup: _Setup, segment: int, env_steps0: int, bar) -> dict:
         setup.store(obs, info, act, rew, next_obs, term)
         env_steps += cfg.num_envs
         if done.any():
-            ep_ret.extend(info2["episode_return"][done].sum(axis=1).tolist())
-            ep_los.extend(_episode_pairs(info2, "los", done).tolist())
-            ep_nmac.extend(_episode_pairs(info2, "nmac", done).tolist())
-            solved = info2["solved"][done] if "solved" in info2 else (term[done] & (_episode_pairs(info2, "los", done) == 0))
-            ep_solved.extend(np.asarray(solved, float).tolist())
-            ep_dec.extend(info2["decisions"][done].tolist())
+            for k, v in _episode_stats(info2, term, done).items():
+                stats[k].extend(v)
         tb = time.perf_counter()
         t_env += tb - ta
-        if len(setup.buffer) >= setup.agent_config.learning_starts:
-            for _ in range(setup.agent_config.updates_per_step):
-                for k, v in agent.update(setup.buffer.sample(setup.agent_config.batch_size)).items():
-                    losses.setdefault(k, []).append(v)
+        _learn(setup, losses)
         t_learn += time.perf_counter() - tb
         obs, info = obs2, info2
         if bar is not None:
             bar.advance(cfg.num_envs)
-    wall = time.perf_counter() - t0
+    return _segment_row(setup, env_steps0, env_steps, stats, losses, t_env, t_learn, time.perf_counter() - t0)
+
+
+def _learn(setup: _Setup, losses: dict) -> None:
+    """The learner's updates after one batched step (once the buffer holds ``learning_starts``)."""
+    if len(setup.buffer) >= setup.agent_config.learning_starts:
+        for _ in range(setup.agent_config.updates_per_step):
+            for k, v in setup.agent.update(setup.buffer.sample(setup.agent_config.batch_size)).items():
+                losses.setdefault(k, []).append(v)
+
+
+def _segment_row(setup, env_steps0, env_steps, stats, losses, t_env, t_learn, wall) -> dict:
     mean = lambda x: float(np.mean(x)) if len(x) else float("nan")  # noqa: E731
-    return {"env_steps": env_steps, "episodes": len(ep_ret), "return": mean(ep_ret), "los": mean(ep_los),
-            "nmac": mean(ep_nmac), "solved": mean(ep_solved), "decisions": mean(ep_dec),
+    return {"env_steps": env_steps, "episodes": len(stats["return"]), **{k: mean(stats[k]) for k in _STATS},
             "exploration": setup.exploration((env_steps0 + env_steps) * setup.n_agents),
             "env_steps_per_s": env_steps / max(t_env, 1e-9), "updates_per_s": (len(next(iter(losses.values()), [])) /
                                                                                max(t_learn, 1e-9)),
             "wall_s": wall, **{k: mean(v) for k, v in losses.items()}}
+
+
+_STATS = ("return", "los", "nmac", "solved", "decisions")
+
+
+def _run_segment_rollouts(setup: _Setup, group, segment: int, env_steps0: int, bar) -> dict:
+    """A segment with rollout workers: round r + 1 is collected with the weights after round r - 1
+    while the learner stores and trains on round r (on ``local`` the same order, one at a time)."""
+    cfg = setup.cfg
+    n_steps = math.ceil(cfg.log_every / cfg.num_envs)
+    rounds = [min(cfg.rollout_steps, n_steps - k) for k in range(0, n_steps, cfg.rollout_steps)]
+    for f in group.call_all("start_segment", [(segment,)] * cfg.rollout_workers):
+        f.result()
+    stats = {k: [] for k in _STATS}
+    losses: dict[str, list[float]] = {}
+    t0 = time.perf_counter()
+    t_env = t_learn = 0.0
+
+    def submit(n, done_steps):
+        tensors = {k: v.detach().clone() for k, v in setup.agent.policy_tensors().items()}  # a snapshot
+        return group.call_all("collect", [(tensors, env_steps0 + done_steps, n)] * cfg.rollout_workers)
+
+    pending, done_steps = submit(rounds[0], 0), 0
+    for r, n in enumerate(rounds):
+        ta = time.perf_counter()
+        results = [f.result() for f in pending]
+        t_env += time.perf_counter() - ta
+        if r + 1 < len(rounds):
+            pending = submit(rounds[r + 1], done_steps + n * cfg.num_envs)
+        tb = time.perf_counter()
+        for t in range(n):  # batched steps in order, each worker's share in worker order
+            for res in results:
+                setup.buffer.add(**{k: v[t] for k, v in res["steps"].items()})
+            _learn(setup, losses)
+            if bar is not None:
+                bar.advance(cfg.num_envs)
+        for res in results:
+            for k, v in res["stats"].items():
+                stats[k].extend(v)
+        t_learn += time.perf_counter() - tb
+        done_steps += n * cfg.num_envs
+    return _segment_row(setup, env_steps0, done_steps, stats, losses, t_env, t_learn, time.perf_counter() - t0)
 
 
 def _episode_pairs(info: dict, what: str, done: np.ndarray) -> np.ndarray:
