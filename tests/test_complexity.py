@@ -294,3 +294,55 @@ def test_graph_equality_compares_every_array():
         v[0] = v[0] + 1
         assert g != type(g)(**{**{f: getattr(g, f) for f in g.__dataclass_fields__}, k: v}), k
     assert g != type(g)(**{**{f: getattr(g, f) for f in g.__dataclass_fields__}, "n_nodes": g.n_nodes + 1})
+
+
+def test_step_indicators_dtypes_trailing_empty_steps_and_no_warnings():
+    """Integer counts, the mean degree, empty steps at the end (still rows), and no numpy
+    warning from the guarded divisions (isolated aircraft, empty steps)."""
+    import warnings
+
+    g = grid_from_edges([5, 0, 2, 0, 0], [(0, 1, 1.0), (1, 2, 0.5), (0, 2, 0.5), (2, 3, 0.2)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        nd = node_indicators(g)
+        st = step_indicators(g, 5, nd)
+    assert all(v.shape == (5,) for v in st.values())
+    for k in ("n_aircraft", "n_edges", "n_isolated"):
+        assert st[k].dtype == np.int64, k
+    assert st["n_aircraft"].tolist() == [5, 0, 2, 0, 0] and st["n_isolated"].tolist() == [1, 0, 2, 0, 0]
+    assert st["degree"][0] == pytest.approx((2 + 2 + 3 + 1 + 0) / 5) and st["degree"][2] == 0.0
+    assert np.isnan(st["edge_density"][1]) and st["edge_density"][2] == 0.0 and np.isnan(st["nnd"][2])
+
+
+def test_graph_thresholds_boundaries_and_the_small_cases():
+    from skysep.complexity.graph import InterdependencyGraph
+    from skysep.traffic.trajectories import TrajectoryGrid
+
+    msg = r"^GraphThresholds: need 0 < H < thresh_h and 0 < V < thresh_v$"
+    for bad in (dict(h_m=0.0), dict(h_m=55560.0), dict(v_m=0.0), dict(v_m=914.4)):
+        with pytest.raises(ValueError, match=msg):
+            GraphThresholds(**{**dict(h_m=9260.0, v_m=304.8, thresh_h_m=55560.0, thresh_v_m=914.4), **bad})
+    GraphThresholds(h_m=1e-3, v_m=1e-3, thresh_h_m=55560.0, thresh_v_m=914.4)  # just above 0 is valid
+
+    def grid(lats, alts):
+        n = len(lats)
+        return TrajectoryGrid(np.zeros(1), np.array([0, n]), np.arange(n), np.array([f"F{k}" for k in range(n)]),
+                              np.array(["A320"] * n), np.radians(lats), np.zeros(n), np.array(alts, float),
+                              np.full(n, 230.0), np.zeros(n), np.zeros(n))
+
+    for n in (0, 1):
+        g = build_graph(grid([50.0] * n, [10000.0] * n))
+        assert isinstance(g, InterdependencyGraph) and g.n_nodes == n and g.i.dtype == np.int64
+        assert all(getattr(g, k).size == 0 for k in ("i", "j", "w", "dh", "dv"))
+    # two aircraft 10 NM apart, 500 ft: one edge, its distances measured independently
+    d = 10 * NM / 6371008.8
+    g = build_graph(grid([50.0, 50.0 + math.degrees(d)], [10000.0, 10000.0 + 500 * FT]))
+    assert g.w.size == 1 and g.dh[0] == pytest.approx(10 * NM, rel=1e-9) and g.dv[0] == pytest.approx(500 * FT)
+    assert g == build_graph(grid([50.0, 50.0 + math.degrees(d)], [10000.0, 10000.0 + 500 * FT]), method="brute")
+    # exactly at the horizontal threshold: no edge (weight 0 there); just inside: an edge
+    th = GraphThresholds()
+    for gap, edges in ((0.0, 0), (5e-4, 1), (55.0, 1)):  # metres inside the threshold
+        dd = (th.thresh_h_m - gap) / 6371008.8
+        assert build_graph(grid([50.0, 50.0 + math.degrees(dd)], [10000.0, 10000.0])).w.size == edges, gap
+    with pytest.raises(ValueError, match=r"^build_graph: method must be 'sparse' or 'brute', got 'fast'$"):
+        build_graph(grid([50.0, 50.1], [10000.0, 10000.0]), method="fast")

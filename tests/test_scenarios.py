@@ -477,3 +477,70 @@ def test_random_conflict_pairs_draws_what_it_documents():
     spans(ratio, 0.8, 1.2, 0.01)
     narrow = random_conflict_pairs(500, seed=1, max_lat_deg=10.0)[0]
     assert np.degrees(np.abs(narrow.lat[:, 0])).max() <= 10.0
+
+
+def _one_target(**kw):
+    base = dict(lat=52.0, lon=4.0, alt_ft=30000.0, gs_kt=450.0, trk_deg=90.0, vs_fpm=0.0)
+    base.update(kw)
+    return TrafficState.from_aviation(["T"], [base["lat"]], [base["lon"]], [base["alt_ft"]], [base["gs_kt"]],
+                                      [base["trk_deg"]], [base["vs_fpm"]], "A333")
+
+
+def test_creconf_arguments_ids_types_and_errors():
+    """creconf's options and refusals (each named), checked through what they do."""
+    t = _one_target()
+    R = 5 * NM
+    default = creconf(t, 90 * DEG, 1 * NM, 120.0, R)
+    assert default.id.tolist() == ["T_INT"] and default.type.tolist() == ["A333"]
+    named = creconf(t, 90 * DEG, 1 * NM, 120.0, R, ids=["X1"], aircraft_type="B738")
+    assert named.id.tolist() == ["X1"] and named.type.tolist() == ["B738"]
+    assert named.lat[0] == default.lat[0] and named.gs[0] == default.gs[0]
+    msg = r"^creconf: dcpa_m and tlos_s must be >= 0 and rpz_m > 0$"
+    for bad in (dict(dcpa_m=-1.0), dict(tlos_s=-0.5), dict(rpz_m=0.0), dict(rpz_m=-R)):
+        args = {**dict(angle_rad=90 * DEG, dcpa_m=1 * NM, tlos_s=120.0, rpz_m=R), **bad}
+        with pytest.raises(ValueError, match=msg):
+            creconf(t, **args)
+    ok = creconf(t, 90 * DEG, 0.0, 0.0, 0.5)  # dcpa 0 and t_los 0 are allowed (the boundary), R tiny
+    assert np.isfinite(ok.lat).all()
+    with pytest.raises(ValueError, match=r"^creconf: zero relative velocity \(same track and speed\): no conflict "
+                                         r"geometry exists; give the intruder another speed or angle$"):
+        creconf(t, 0.0, 1 * NM, 120.0, R)
+    nan = creconf(TrafficState.stack([t, t]).replace(), np.array([[0.0], [90 * DEG]]), 1 * NM, 120.0, R,
+                  on_degenerate="nan")
+    assert np.isnan(nan.lat[0, 0]) and np.isfinite(nan.lat[1, 0])
+    with pytest.raises(ValueError, match=r"^creconf: a vertical offset dh_m needs the protected zone half height hpz_m$"):
+        creconf(t, 90 * DEG, 1 * NM, 120.0, R, dh_m=600.0)
+
+
+def test_creconf_beyond_r_and_vertical_offset_flown():
+    """d_cpa > R (no LoS, the CPA exactly as asked) and a vertical offset whose vertical LoS starts
+    at t_losv (its own, or t_los by default) -- measured by flying, not from the formula."""
+    t = _one_target()
+    R = 5 * NM
+    far = creconf(t, 135 * DEG, 6 * NM, 150.0, R)
+    pair = pairs_state(t, far)
+    times = np.arange(0, 900.0, 0.5)
+    d = []
+    s = pair
+    for _ in times:
+        d.append(float(np.hypot(*_enu_offset(s))))
+        s = step(s, None, 0.5)
+    d = np.array(d)
+    assert d.min() == pytest.approx(6 * NM, abs=20.0) and (d > R).all()
+    H = 1000 * FT
+    for tlosv, want in ((None, 120.0), (60.0, 60.0), (0.5, 0.5)):
+        up = creconf(t, 90 * DEG, 1 * NM, 120.0, R, dh_m=2000 * FT, tlosv_s=tlosv, hpz_m=H)
+        assert up.alt[0] == pytest.approx(t.alt[0] + 2000 * FT)
+        # descends towards the target: |dh| reaches H (vertical LoS starts) at t_losv
+        t_v = (up.alt[0] - t.alt[0] - H) / -(up.vs[0] - t.vs[0])
+        assert t_v == pytest.approx(want, rel=1e-9) and up.vs[0] < 0
+    below = creconf(t, 90 * DEG, 1 * NM, 120.0, R, dh_m=-2000 * FT, hpz_m=H)
+    assert below.vs[0] > 0 and below.alt[0] < t.alt[0]
+    level = creconf(t, 90 * DEG, 1 * NM, 120.0, R, dh_m=2000 * FT, tlosv_s=0.0, hpz_m=H)
+    assert level.vs[0] == 0.0  # t_losv = 0: no vertical closure to build (the guard, not a division by 0)
+
+
+def _enu_offset(s):
+    """(east, north) [m] of slot 1 relative to slot 0 of a (1, 2) state: equirectangular."""
+    lat0 = s.lat[0, 0]
+    return (6371008.8 * (s.lon[0, 1] - s.lon[0, 0]) * math.cos(lat0), 6371008.8 * (s.lat[0, 1] - s.lat[0, 0]))
