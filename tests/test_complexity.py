@@ -333,6 +333,7 @@ def test_graph_thresholds_boundaries_and_the_small_cases():
     for n in (0, 1):
         g = build_graph(grid([50.0] * n, [10000.0] * n))
         assert isinstance(g, InterdependencyGraph) and g.n_nodes == n and g.i.dtype == np.int64
+        assert g.node_step.shape == (n,) and g.edge_step.size == 0
         assert all(getattr(g, k).size == 0 for k in ("i", "j", "w", "dh", "dv"))
     # two aircraft 10 NM apart, 500 ft: one edge, its distances measured independently
     d = 10 * NM / 6371008.8

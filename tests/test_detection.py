@@ -462,3 +462,38 @@ def test_conflict_adjacency_single_and_batched():
     ab = cb.adjacency(30, 2)
     assert ab.dtype == bool and ab.shape == (2, 30, 30) and (ab == ab.transpose(0, 2, 1)).all()
     assert np.array_equal(ab[0], a) and int(ab[1].sum()) == 2 * int((cb.batch == 1).sum())
+
+
+def test_empty_results_keep_their_dtypes_and_separation_skips_inactive():
+    from skysep.conflicts.detection import separation
+
+    far = random_box(2, 5, seed=1)
+    far = far.replace(lat=far.lat + np.array([0.0, 0.2]))  # 12 NM+ apart: nothing
+    for c in (detect(far), detect(random_box(1, 5, seed=1))):
+        assert len(c) == 0 and c.los.dtype == bool and c.nmac.dtype == bool
+        assert c.tcpa.dtype == np.float64 and c.i.dtype == np.int64
+    s = TrafficState.stack([random_box(5, 4, seed=k) for k in range(2)])
+    act = np.ones((2, 5), bool)
+    act[0, 1] = act[1, 4] = False
+    sep = separation(s.replace(active=act))
+    assert len(sep.i) == 2 * 6  # C(4, 2) pairs per scenario
+    assert not ((sep.batch == 0) & ((sep.i == 1) | (sep.j == 1))).any()
+    assert not ((sep.batch == 1) & ((sep.i == 4) | (sep.j == 4))).any()
+
+
+@pytest.mark.parametrize("method", ["brute", "pruned"])
+def test_head_on_at_the_edge_of_the_lookahead_is_found(method):
+    """The pruned sweep's window is R + v_max T around look-ahead midpoints; a head-on pair at the
+    largest speed whose LoS starts just inside T sits right at that bound (a window 2 m too
+    small loses it)."""
+    v = 250.0
+    for eps_s in (0.01, 0.2):
+        t_in = T - eps_s
+        d0 = R + 2 * v * t_in
+        x = np.array([0.0, 0.0])
+        y = np.array([0.0, d0])
+        c = planar(x, y, np.full(2, 10000.0), np.zeros(2), np.array([v, -v]), np.zeros(2), method)
+        assert len(c) == 1 and c.t_in[0] == pytest.approx(t_in, abs=1e-6), eps_s
+    c = planar(x, np.array([0.0, R + 2 * v * (T + 0.01)]), np.full(2, 10000.0), np.zeros(2), np.array([v, -v]),
+               np.zeros(2), method)
+    assert len(c) == 0

@@ -527,6 +527,12 @@ def test_creconf_beyond_r_and_vertical_offset_flown():
         s = step(s, None, 0.5)
     d = np.array(d)
     assert d.min() == pytest.approx(6 * NM, abs=20.0) and (d > R).all()
+    # beyond R the placement distance is exactly hypot(t_los |v_r|, d_cpa) (no sqrt(R^2 - d^2) term)
+    from skysep import geo
+
+    vr = np.hypot(450 * KT * (np.sin(90 * DEG) - np.sin(225 * DEG)), 450 * KT * (np.cos(90 * DEG) - np.cos(225 * DEG)))
+    placed = float(geo.distance(t.lat[0], t.lon[0], far.lat[0], far.lon[0]))
+    assert placed == pytest.approx(math.hypot(150.0 * vr, 6 * NM), rel=1e-9)
     H = 1000 * FT
     for tlosv, want in ((None, 120.0), (60.0, 60.0), (0.5, 0.5)):
         up = creconf(t, 90 * DEG, 1 * NM, 120.0, R, dh_m=2000 * FT, tlosv_s=tlosv, hpz_m=H)
