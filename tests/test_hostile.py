@@ -407,8 +407,8 @@ def test_the_candidate_estimate_counts_the_sweep_windows(monkeypatch):
         return seen["est"]
 
     monkeypatch.setattr(det, "_candidate_estimate", spy)
-    for n, box in ((400, 60), (900, 300)):
-        s = random_box(n, box, seed=3)
+    for n, box, lon in ((400, 60, 5.0), (900, 300, -70.0), (2, 1, -3.0)):
+        s = random_box(n, box, center_lon_deg=lon, seed=3)
         c = detect(s, method="pruned")
         u, row, hw = seen["args"]
         expect = 0
