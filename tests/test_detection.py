@@ -406,6 +406,8 @@ def test_detect_enu_batched_is_each_scenario_alone_and_masks_apply():
     assert np.array_equal(masked.i, full.i[keep]) and np.array_equal(masked.j, full.j[keep])
     assert planar(*x, active=mask.astype(np.int64) * 2) == masked  # any truthy mask is a bool mask
     masked2 = planar(*batch, active=mask)  # an (N,) mask broadcast over the batch
+    ints = np.where(mask, np.where(np.arange(40) % 2 == 0, 1, 2), 0)  # truthy 1s and 2s (1 & 2 == 0 bitwise)
+    assert planar(*batch, active=ints) == masked2
     assert not ((masked2.i == dead) | (masked2.j == dead)).any()
 
 
