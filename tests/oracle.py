@@ -10,6 +10,20 @@ TOL = 1e-6
 a minimum counts as on it, i.e. separated -- written here from the documentation, not imported."""
 
 
+def great_circle(lat, lon, trk, dist):
+    """Unit vectors of points flown ``dist`` [m] on the great circle leaving (lat, lon) [rad] on
+    track ``trk`` [rad] (numpy arrays broadcast): p cos d + (e sin t + n cos t) sin d, with e, n
+    the start's east and north -- built from vectors, no skysep.geo."""
+    import numpy as np
+
+    lat, lon, trk, dist = np.broadcast_arrays(*(np.asarray(a, float) for a in (lat, lon, trk, dist)))
+    p = np.stack([np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon), np.sin(lat)], -1)
+    east = np.stack([-np.sin(lon), np.cos(lon), np.zeros_like(lon)], -1)
+    north = np.stack([-np.sin(lat) * np.cos(lon), -np.sin(lat) * np.sin(lon), np.cos(lat)], -1)
+    d = (dist / R_EARTH)[..., None]
+    return p * np.cos(d) + (east * np.sin(trk)[..., None] + north * np.cos(trk)[..., None]) * np.sin(d)
+
+
 def pair(dx, dy, dvx, dvy, dh, dvz, R, H, T):
     """(conflict, los, tcpa, dcpa, t_in, t_out) for one pair, relative quantities j - i. Decisions
     compare with R - TOL and H - TOL (the open protected cylinder, the documented convention); the

@@ -18,6 +18,8 @@ from skysep.scenarios.uav import UavConfig, generate_uav
 from skysep.traffic.kinematics import step
 from skysep.units import DEG, FPM, FT, KT, NM
 
+import oracle
+
 
 def pairs_state(tgt, intr):
     return TrafficState(**{f.name: np.stack([getattr(tgt, f.name), getattr(intr, f.name)], axis=1)
@@ -414,13 +416,8 @@ _BLUESKY_FLOWN = [
 
 def _fly_great_circles(lat_deg, lon_deg, trk_deg, gs_ms, t):
     """(n,) aircraft flown straight for each time in t: unit-vector positions (len(t), n, 3)."""
-    la, lo, tr = (np.radians(np.asarray(a, float)) for a in (lat_deg, lon_deg, trk_deg))
-    p = np.stack([np.cos(la) * np.cos(lo), np.cos(la) * np.sin(lo), np.sin(la)], -1)
-    east = np.stack([-np.sin(lo), np.cos(lo), np.zeros_like(lo)], -1)
-    north = np.stack([-np.sin(la) * np.cos(lo), -np.sin(la) * np.sin(lo), np.cos(la)], -1)
-    u = east * np.sin(tr)[:, None] + north * np.cos(tr)[:, None]
-    d = (np.asarray(gs_ms, float)[None, :] * np.asarray(t, float)[:, None] / 6371008.8)[..., None]
-    return p[None] * np.cos(d) + u[None] * np.sin(d)
+    la, lo, tr = (np.radians(np.asarray(a, float))[None, :] for a in (lat_deg, lon_deg, trk_deg))
+    return oracle.great_circle(la, lo, tr, np.asarray(gs_ms, float)[None, :] * np.asarray(t, float)[:, None])
 
 
 @pytest.mark.parametrize("angle,cpa,tlos,spd,bs_los,bs_min", _BLUESKY_FLOWN)

@@ -9,6 +9,8 @@ from skysep import TrafficState, geo
 from skysep.traffic.kinematics import Commands, KinematicLimits, step, turn_rate
 from skysep.units import FPM, FT, KT, G0
 
+import oracle
+
 
 def one(trk=90.0, gs=450.0, alt=30000.0, vs=0.0, lat=52.0, lon=4.0):
     return TrafficState.from_aviation(["A"], [lat], [lon], [alt], [gs], [trk], [vs], "A320")
@@ -34,6 +36,10 @@ def test_stack_pads_with_inactive():
     assert s.scenario(0).n == 1 and s.scenario(1).id.tolist() == ["B", "C"]
 
 
+def _unit(lat, lon):
+    return np.array([math.cos(lat) * math.cos(lon), math.cos(lat) * math.sin(lon), math.sin(lat)])
+
+
 @given(st.floats(0, 360), st.floats(100, 600), st.floats(1, 60), st.floats(-70, 70))
 def test_straight_flight_is_a_great_circle(trk, gs, dt, lat):
     s = one(trk=trk, gs=gs, lat=lat)
@@ -41,8 +47,9 @@ def test_straight_flight_is_a_great_circle(trk, gs, dt, lat):
     for _ in range(10):
         s2 = step(s2, None, dt)
     assert s2.gs[0] == s.gs[0] and s2.alt[0] == s.alt[0]
-    lat_e, lon_e = geo.destination(s.lat[0], s.lon[0], s.trk[0], gs * KT * dt * 10)
-    assert geo.distance(lat_e, lon_e, s2.lat[0], s2.lon[0]) < 1e-6 * gs * KT * dt * 10 + 1e-6
+    # the expected point without skysep.geo (oracle.great_circle: unit vectors)
+    want = oracle.great_circle(float(s.lat[0]), float(s.lon[0]), float(s.trk[0]), gs * KT * dt * 10)
+    assert np.linalg.norm(_unit(float(s2.lat[0]), float(s2.lon[0])) - want) * 6371008.8 < 1e-6 * gs * KT * dt * 10 + 1e-6
     # the local track is the great circle's course on arrival
     final = geo.bearing(s2.lat[0], s2.lon[0], s.lat[0], s.lon[0]) + math.pi
     assert abs(((s2.trk[0] - final + math.pi) % (2 * math.pi)) - math.pi) < 1e-6
@@ -139,23 +146,3 @@ def test_quarter_turn_lands_at_radius_r_east_and_north(n_steps):
     assert math.degrees(s.trk[0]) == pytest.approx(90.0, abs=1e-5)  # + the geodesic's course drift, ~3e-6 deg
 
 
-def _unit(lat, lon):
-    return np.array([math.cos(lat) * math.cos(lon), math.cos(lat) * math.sin(lon), math.sin(lat)])
-
-
-@given(st.floats(0, 360), st.floats(100, 600), st.floats(1, 60), st.floats(-70, 70))
-def test_straight_flight_matches_a_great_circle_built_from_vectors(trk, gs, dt, lat):
-    # expected position without skysep.geo: rotate the start's unit vector towards the initial
-    # direction (east e, north n at the start) by the angle flown, p' = p cos d + (e sin t + n cos t) sin d
-    s = one(trk=trk, gs=gs, lat=lat)
-    s2 = s
-    for _ in range(10):
-        s2 = step(s2, None, dt)
-    la, lo, t = float(s.lat[0]), float(s.lon[0]), float(s.trk[0])
-    p = _unit(la, lo)
-    east = np.array([-math.sin(lo), math.cos(lo), 0.0])
-    north = np.array([-math.sin(la) * math.cos(lo), -math.sin(la) * math.sin(lo), math.cos(la)])
-    d = gs * KT * dt * 10 / 6371008.8
-    want = p * math.cos(d) + (east * math.sin(t) + north * math.cos(t)) * math.sin(d)
-    got = _unit(float(s2.lat[0]), float(s2.lon[0]))
-    assert np.linalg.norm(got - want) * 6371008.8 < 1e-6 * gs * KT * dt * 10 + 1e-6

@@ -19,11 +19,13 @@ import concurrent.futures as cf
 import difflib
 import json
 import os
+import queue
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from collections import Counter
 from pathlib import Path
 
 import libcst as cst
@@ -118,23 +120,20 @@ def main(argv=None) -> int:
         raise SystemExit(f"the kernel tests do not pass on the unmutated copy ({verdict}): fix that first")
     print(f"baseline passes in {dt:.0f} s", flush=True)
     print(f"{len(mutants)} kernel mutants of {MODULE.relative_to(ROOT)}, {args.workers} workers", flush=True)
+    free: queue.Queue = queue.Queue()  # each scratch copy serves one mutant at a time
+    for d in scratches:
+        free.put(d)
+
+    def run(name_code):
+        scratch = free.get()
+        try:
+            return _run_one((*name_code, scratch))
+        finally:
+            free.put(scratch)
+
     try:
-        free = list(scratches)
         with cf.ThreadPoolExecutor(args.workers) as pool:  # threads only wait on pytest processes
-            pending = {}
-            it = iter(mutants)
-            for name, code in it:
-                if not free:
-                    done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
-                    for f in done:
-                        free.append(pending.pop(f))
-                        n, v, dt = f.result()
-                        results[n] = v
-                        print(f"{v:9s} {n} ({dt:.0f} s)", flush=True)
-                scratch = free.pop()
-                pending[pool.submit(_run_one, (name, code, scratch))] = scratch
-            for f in cf.as_completed(pending):
-                n, v, dt = f.result()
+            for n, v, dt in pool.map(run, mutants):
                 results[n] = v
                 print(f"{v:9s} {n} ({dt:.0f} s)", flush=True)
     finally:
@@ -146,10 +145,7 @@ def main(argv=None) -> int:
             diffs[name] = "".join(difflib.unified_diff(original.splitlines(True), code.splitlines(True), n=1))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"results": results, "survivor_diffs": diffs}, indent=1))
-    counts = {}
-    for v in results.values():
-        counts[v] = counts.get(v, 0) + 1
-    print(json.dumps(counts), f"-> {args.out}")
+    print(json.dumps(Counter(results.values())), f"-> {args.out}")
     for name, diff in diffs.items():
         print(f"--- survived: {name}\n{diff}")
     return 0

@@ -19,8 +19,8 @@ def physical_memory_bytes() -> int:
 
 def check_memory(what: str, estimate_bytes: float, hint: str) -> None:
     """Raise one ValueError when ``estimate_bytes`` exceeds :data:`MEMORY_FRACTION` of memory."""
-    limit = MEMORY_FRACTION * physical_memory_bytes()
-    if estimate_bytes > limit:
+    memory = physical_memory_bytes()
+    if estimate_bytes > MEMORY_FRACTION * memory:
         raise ValueError(f"{what} needs about {estimate_bytes / 2**30:,.1f} GiB, more than "
-                         f"{MEMORY_FRACTION:.0%} of this machine's {physical_memory_bytes() / 2**30:,.1f} GiB of "
+                         f"{MEMORY_FRACTION:.0%} of this machine's {memory / 2**30:,.1f} GiB of "
                          f"memory: {hint}")

@@ -178,9 +178,24 @@ class _Setup:
             return self.agent.act(obs, sigma=x)
         return self.agent.act(obs, info["adjacency"], epsilon=x)
 
-    def store(self, obs, info, act, rew, next_obs, terminated) -> None:
-        extra = {"adj": info["adjacency"]} if self.cfg.algo == "dgn" else {}
-        self.buffer.add(obs=obs, act=act, rew=rew, next_obs=next_obs, done=terminated.astype(np.float32), **extra)
+    def step(self, obs, info, agent_steps: int):
+        """One batched step with exploration: (the replay transition, next obs, next info, the
+        finished episodes' stats or None). The classic loop and the rollout workers share it."""
+        act = self.act(obs, info, agent_steps)
+        obs2, rew, term, trunc, info2 = self.vec.step(act)
+        done = term | trunc
+        next_obs = np.where(done[:, None, None], info2["final_obs"], obs2) if done.any() else obs2
+        tr = {"obs": obs, "act": act, "rew": rew, "next_obs": next_obs, "done": term.astype(np.float32)}
+        if self.cfg.algo == "dgn":
+            tr["adj"] = info["adjacency"]
+        return tr, obs2, info2, (_episode_stats(info2, term, done) if done.any() else None)
+
+    def load_acting_weights(self, tensors: dict, where: str) -> None:
+        """The acting network's weights (what :meth:`policy_tensors` of the learner gives)."""
+        if self.cfg.algo == "maddpg":
+            checkpoint.load_module_state(self.agent.actors, tensors, "actors.", where)
+        else:
+            checkpoint.load_module_state(self.agent.net, tensors, "net.", where)
 
     def greedy(self):
         if self.cfg.algo == "maddpg":
@@ -200,8 +215,8 @@ def _jsonable(x):
     return json.loads(json.dumps(x, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
 
 
-def _segment_seed(seed: int, segment: int) -> int:
-    return int(np.random.SeedSequence([seed, segment]).generate_state(1)[0])
+def _segment_seed(seed: int, segment: int, *more: int) -> int:
+    return int(np.random.SeedSequence([seed, segment, *more]).generate_state(1)[0])
 
 
 def _episode_stats(info2: dict, term: np.ndarray, done: np.ndarray) -> dict[str, list]:
@@ -224,37 +239,22 @@ class RolloutWorker:
         self.obs = self.info = None
 
     def start_segment(self, segment: int) -> None:
-        seed = int(np.random.SeedSequence([self.cfg.seed, segment, self.index]).generate_state(1)[0])
-        self.obs, self.info = self.setup.vec.reset(seed)
+        self.obs, self.info = self.setup.vec.reset(_segment_seed(self.cfg.seed, segment, self.index))
         self.setup.agent.rng = np.random.default_rng([self.cfg.seed, segment, self.index])
 
     def collect(self, tensors: dict, env_steps0: int, n_steps: int) -> dict:
         """``n_steps`` batched steps with ``tensors`` (the acting network's weights); the run's
         env-steps before them, ``env_steps0``, set the exploration."""
         s = self.setup
-        prefix = "actors." if self.cfg.algo == "maddpg" else "net."
-        checkpoint.load_module_state(s.agent.actors if self.cfg.algo == "maddpg" else s.agent.net, tensors, prefix,
-                                     "rollout weights")
-        keys = ["obs", "act", "rew", "next_obs", "done"] + (["adj"] if self.cfg.algo == "dgn" else [])
-        out = {k: [] for k in keys}
+        s.load_acting_weights(tensors, "rollout weights")
+        steps: list[dict] = []
         stats: dict[str, list] = {}
-        t0 = time.perf_counter()
         for t in range(n_steps):  # batched steps, each vectorised over this worker's scenarios
-            a_steps = (env_steps0 + t * self.cfg.num_envs) * s.n_agents
-            act = s.act(self.obs, self.info, a_steps)
-            obs2, rew, term, trunc, info2 = s.vec.step(act)
-            done = term | trunc
-            next_obs = np.where(done[:, None, None], info2["final_obs"], obs2) if done.any() else obs2
-            for k, v in (("obs", self.obs), ("act", act), ("rew", rew), ("next_obs", next_obs),
-                         ("done", term.astype(np.float32))):
-                out[k].append(v)
-            if "adj" in out:
-                out["adj"].append(self.info["adjacency"])
-            if done.any():
-                for k, v in _episode_stats(info2, term, done).items():
-                    stats.setdefault(k, []).extend(v)
-            self.obs, self.info = obs2, info2
-        return {"steps": {k: np.stack(v) for k, v in out.items()}, "stats": stats, "env_s": time.perf_counter() - t0}
+            tr, self.obs, self.info, ep = s.step(self.obs, self.info, (env_steps0 + t * self.cfg.num_envs) * s.n_agents)
+            steps.append(tr)
+            for k, v in (ep or {}).items():
+                stats.setdefault(k, []).extend(v)
+        return {"steps": {k: np.stack([tr[k] for tr in steps]) for k in steps[0]}, "stats": stats}
 
 
 # -- evaluation of the greedy policy ---------------------------------------------------------------
@@ -371,8 +371,8 @@ def _train(cfg: TrainConfig, out: str | Path, resume: bool, init_from, progress:
 
 def _run_segment(setup: _Setup, segment: int, env_steps0: int, bar) -> dict:
     """``log_every`` env-steps from a fresh seeded reset; returns the segment's numbers."""
-    cfg, vec = setup.cfg, setup.vec
-    obs, info = vec.reset(_segment_seed(cfg.seed, segment))
+    cfg = setup.cfg
+    obs, info = setup.vec.reset(_segment_seed(cfg.seed, segment))
     n_steps = math.ceil(cfg.log_every / cfg.num_envs)
     stats = {k: [] for k in _STATS}
     losses: dict[str, list[float]] = {}
@@ -382,20 +382,15 @@ def _run_segment(setup: _Setup, segment: int, env_steps0: int, bar) -> dict:
     for _ in range(n_steps):  # batched env steps; each is vectorised over the scenarios
         a_steps = (env_steps0 + env_steps) * setup.n_agents
         ta = time.perf_counter()
-        act = setup.act(obs, info, a_steps)
-        obs2, rew, term, trunc, info2 = vec.step(act)
-        done = term | trunc
-        next_obs = np.where(done[:, None, None], info2["final_obs"], obs2) if done.any() else obs2
-        setup.store(obs, info, act, rew, next_obs, term)
+        tr, obs, info, ep = setup.step(obs, info, a_steps)
+        setup.buffer.add(**tr)
         env_steps += cfg.num_envs
-        if done.any():
-            for k, v in _episode_stats(info2, term, done).items():
-                stats[k].extend(v)
+        for k, v in (ep or {}).items():
+            stats[k].extend(v)
         tb = time.perf_counter()
         t_env += tb - ta
         _learn(setup, losses)
         t_learn += time.perf_counter() - tb
-        obs, info = obs2, info2
         if bar is not None:
             bar.advance(cfg.num_envs)
     return _segment_row(setup, env_steps0, env_steps, stats, losses, t_env, t_learn, time.perf_counter() - t0)
@@ -500,7 +495,7 @@ def _init_from(setup: _Setup, run: Path) -> None:
     if setup.cfg.algo == "dgn":
         setup.agent.load_train_tensors(tensors, str(path), optimizer=False)
     else:
-        checkpoint.load_module_state(setup.agent.actors, tensors, "actors.", str(path))
+        setup.load_acting_weights(tensors, str(path))
         setup.agent.target_actors.load_state_dict(setup.agent.actors.state_dict())
 
 

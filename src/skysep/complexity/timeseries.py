@@ -19,6 +19,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 import pandas as pd
 
+from skysep.complexity.communities import communities
 from skysep.complexity.graph import GraphThresholds, InterdependencyGraph, build_graph
 from skysep.complexity.indicators import NodeIndicators, node_indicators, step_indicators
 from skysep.traffic.trajectories import TrajectoryGrid
@@ -51,8 +52,6 @@ def window_grid(grid: TrajectoryGrid, k0: int, k1: int) -> TrajectoryGrid:
 def _window(grid: TrajectoryGrid, th: GraphThresholds | None, community_steps, seed: int):
     """One window: graph, node indicators, step indicators and communities at ``community_steps``
     (local step indices)."""
-    from skysep.complexity.communities import communities
-
     g = build_graph(grid, th)
     nodes = node_indicators(g)
     comm = communities(grid, g, nodes, community_steps, seed=seed) if len(community_steps) else None
@@ -87,8 +86,6 @@ def windowed_complexity(grid: TrajectoryGrid, thresholds: GraphThresholds | None
     comm = [p[3] for p in parts if p[3] is not None]
     comm = pd.concat(comm, ignore_index=True) if comm else None
     if community_every and comm is None:
-        from skysep.complexity.communities import communities
-
         comm = communities(grid, g, nodes, [])  # the empty table with its columns
     return _tables(grid, g, nodes, per_step), comm
 

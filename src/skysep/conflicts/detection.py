@@ -287,7 +287,8 @@ def _brute(p: _Prepared, m: SeparationMinima, batch_shape: tuple[int, int] | Non
     if batch_shape is None:
         _too_much_work(p.px.shape[0] * (p.px.shape[0] - 1) // 2, "aircraft pairs")
     else:
-        _too_much_work(batch_shape[0] * _pair_template(batch_shape[1], agents)[0].size, "aircraft pairs")
+        ti, tj = _pair_template(batch_shape[1], agents)
+        _too_much_work(batch_shape[0] * ti.size, "aircraft pairs")
     parts = []
     kept = [0]
 
@@ -316,7 +317,6 @@ def _brute(p: _Prepared, m: SeparationMinima, batch_shape: tuple[int, int] | Non
             row = stop
     else:
         nb, n = batch_shape
-        ti, tj = _pair_template(n, agents)
         per = max(1, chunk_pairs // max(ti.size, 1))
         for b0 in range(0, nb, per):
             bs = np.arange(b0, min(nb, b0 + per), dtype=np.int64)
