@@ -176,3 +176,115 @@ def test_sequential_rollout_plays_every_scenario_once():
     with pytest.raises(ValueError, match="sequential"):
         rollout_episodes(UavCompoundVec(10, UavCompoundConfig(), scenarios=scen, auto_reset=False),
                          lambda o, i: None)
+
+
+def _reference_advance(core, commands):
+    """The decision interval as composed numpy calls of the public API (the core's code before it
+    was fused into one kernel): kinematics.step per sub-step, separation() for LoS/NMAC, the
+    brute detector at the end."""
+    from skysep.conflicts.detection import detect, separation
+    from skysep.traffic.kinematics import step
+
+    cfg = core.config
+    state, (B, n) = core.state, core.state.shape
+    agents = core.detect_agents
+    los_prev, nmac_prev = core.los_prev.copy(), core.nmac_prev.copy()
+    los_events, nmac_events, los_s = np.zeros((B, n)), np.zeros((B, n)), np.zeros((B, n))
+    los_pairs, nmac_pairs = np.zeros(B), np.zeros(B)
+    min_dist = np.full((B, n), np.inf)
+    for _ in range(cfg.n_substeps):
+        state = step(state, commands, cfg.substep_s, cfg.limits)
+        sep = separation(state, cfg.minima, agents)
+        los = np.zeros((B, n, n), bool)
+        nm = np.zeros((B, n, n), bool)
+        los[sep.batch[sep.los], sep.i[sep.los], sep.j[sep.los]] = True
+        nm[sep.batch[sep.nmac], sep.i[sep.nmac], sep.j[sep.nmac]] = True
+        los |= los.transpose(0, 2, 1)
+        nm |= nm.transpose(0, 2, 1)
+        new_los, new_nmac = los & ~los_prev, nm & ~nmac_prev
+        los_events += new_los.sum(axis=2)
+        nmac_events += new_nmac.sum(axis=2)
+        los_pairs += new_los.sum(axis=(1, 2)) / 2
+        nmac_pairs += new_nmac.sum(axis=(1, 2)) / 2
+        los_s += los.any(axis=2) * cfg.substep_s
+        los_prev, nmac_prev = los, nm
+        near = sep.dalt_m < cfg.minima.vertical_m - 1e-6
+        d = np.full((B, n, n), np.inf)
+        d[sep.batch[near], sep.i[near], sep.j[near]] = sep.dist_m[near]
+        min_dist = np.minimum(min_dist, np.minimum(d.min(axis=2), d.min(axis=1)))
+    if agents is not None:
+        min_dist[:, agents:] = np.inf
+    c = detect(state, cfg.minima, method="brute", agents=agents)
+    return state, c, (los_events, los_s, nmac_events, los_pairs, nmac_pairs, min_dist), los_prev, nmac_prev
+
+
+def _assert_same_conflicts(got, want):
+    for f in ("batch", "i", "j", "los", "nmac"):
+        assert np.array_equal(getattr(got, f), getattr(want, f)), f
+    for f in ("tcpa", "dcpa", "t_in", "t_out"):  # numpy's SIMD sin/cos and libm's differ in the last bit
+        np.testing.assert_allclose(getattr(got, f), getattr(want, f), rtol=1e-9, atol=1e-6, err_msg=f)
+
+
+def _climbing_uav_core(B):
+    """A core on UAV scenarios with altitudes spread over +-60 ft, vertical speeds and an NMAC
+    height (30 ft) unlike the LoS one (100 ft): the vertical rules are told apart."""
+    from dataclasses import replace
+
+    from skysep.conflicts.minima import SeparationMinima
+    from skysep.envs.core import BatchedCore, CoreConfig, ScenarioPool
+
+    rng = np.random.default_rng(8)
+    scen = generate_uav(200, UavConfig(agents=5), seed=4)
+    scen = [replace(s, state=s.state.replace(alt=s.state.alt + rng.uniform(-18.0, 18.0, s.state.n),
+                                             vs=rng.uniform(-1.0, 1.0, s.state.n))) for s in scen]
+    minima = SeparationMinima.uav(nmac_vertical_m=9.144)
+    return BatchedCore(ScenarioPool.from_scenarios(scen, 5), CoreConfig(minima=minima), B)
+
+
+@pytest.mark.parametrize("env", ["uav4", "uav8-speed", "enroute", "uav-climbing"])
+def test_fused_decision_kernel_equals_the_composed_public_functions(env):
+    """The core's one-kernel decision interval flies, samples LoS/NMAC and detects as
+    kinematics.step + separation + detect(brute) do, on 64 rows for 12 decisions with random
+    actions: UAVs (4, and 8 with speed actions) and en-route pairs among padded surrounding
+    traffic (agent pairs only)."""
+    from skysep.envs.enroute_pair import EnroutePairVec
+
+    from skysep.traffic.kinematics import Commands
+
+    rng = np.random.default_rng(3)
+    if env == "uav-climbing":
+        vec, core = None, _climbing_uav_core(64)
+        core.reset(5)
+    else:
+        if env == "enroute":
+            vec = EnroutePairVec(64)
+        else:
+            n = 4 if env == "uav4" else 8
+            vec = UavCompoundVec(64, UavCompoundConfig(agents=n, speed_actions=env != "uav4", pool_size=200))
+        vec.reset(5)
+        core = vec.core
+    assert not core.state.active.all() or env != "enroute"  # padding slots are exercised
+    totals = np.zeros(3)
+    for _ in range(12):
+        if vec is None:  # track, altitude and climb-rate commands, some absent (NaN)
+            shape = core.state.shape
+            commands = Commands(trk=core.state.trk + rng.uniform(-0.5, 0.5, shape),
+                                alt=np.where(rng.random(shape) < 0.5, np.nan, core.state.alt + rng.uniform(-20, 20, shape)),
+                                vs=np.where(rng.random(shape) < 0.5, np.nan, rng.uniform(0.5, 3.0, shape)))
+        else:
+            commands = vec.decode(vec.baseline_actions("random", rng))
+        state, c, events, los_prev, nmac_prev = _reference_advance(core, commands)
+        adv = core.advance(commands)
+        for f in ("lat", "lon", "alt", "gs", "trk", "vs"):
+            assert np.array_equal(getattr(core.state, f), getattr(state, f)), f
+        _assert_same_conflicts(adv.conflicts, c)
+        assert np.array_equal(adv.adjacency, c.adjacency(core.n, core.num_envs))
+        for got, want in zip((adv.los_events, adv.los_s, adv.nmac_events, adv.los_pairs, adv.nmac_pairs,
+                              adv.min_dist_m), events):
+            np.testing.assert_allclose(got, want, rtol=1e-12)
+        assert np.array_equal(core.los_prev, los_prev) and np.array_equal(core.nmac_prev, nmac_prev)
+        _assert_same_conflicts(core.detect(), c)
+        totals += [adv.los_events.sum(), adv.nmac_events.sum(), len(adv.conflicts)]
+    assert totals[0] > 0 and totals[2] > 0  # LoS and conflicts happened (the comparison saw them)
+    if env != "enroute":
+        assert totals[1] > 0

@@ -23,11 +23,16 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from skysep.conflicts.detection import Conflicts, detect, separation
+import math
+
+import numba
+
+from skysep._jit import njit
+from skysep.conflicts.detection import THRESHOLD_TOL_M, Conflicts, _pair_scalar, _pair_template
 from skysep.conflicts.minima import SeparationMinima
 from skysep.resources import check_memory
 from skysep.scenarios.scenario import Scenario
-from skysep.traffic.kinematics import Commands, KinematicLimits, step
+from skysep.traffic.kinematics import Commands, KinematicLimits, _command, limit_args, step_one
 from skysep.traffic.state import TrafficState
 from skysep.units import EARTH_RADIUS_M
 
@@ -163,7 +168,14 @@ class BatchedCore:
         self.seed = 0
         self.episode = np.zeros(self.num_envs, np.int64)
         self.scenario = np.zeros(self.num_envs, np.int64)
-        self.state: TrafficState | None = None
+        self._state: TrafficState | None = None
+        self._stale = np.ones(self.num_envs, bool)
+        """Rows whose conflicts in the buffers below are not those of the current state."""
+        self._pairs = _pair_template(self.n, self.detect_agents)
+        P = self._pairs[0].size
+        self._keep = np.zeros(self.num_envs * P, bool)
+        self._vals = np.zeros((self.num_envs * P, 6))
+        self._adj = np.zeros((self.num_envs, self.n, self.n), bool)
         self.state0: TrafficState | None = None
         """Each row's traffic at its episode start (the no-action case flies it straight)."""
         shape = (self.num_envs, self.n)
@@ -175,6 +187,16 @@ class BatchedCore:
         self.clear_streak = np.zeros(self.num_envs, np.int64)
         self.los_prev = np.zeros((self.num_envs, self.n, self.n), bool)
         self.nmac_prev = np.zeros((self.num_envs, self.n, self.n), bool)
+
+    @property
+    def state(self) -> TrafficState | None:
+        """The (B, N) traffic now."""
+        return self._state
+
+    @state.setter
+    def state(self, value: TrafficState) -> None:
+        self._state = value
+        self._stale[:] = True
 
     # -- resets -----------------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> None:
@@ -193,9 +215,11 @@ class BatchedCore:
         self.episode = np.where(rows, self.episode + 1, self.episode)
         self.scenario = np.where(rows, self.pool.pick(self.seed, np.arange(self.num_envs), self.episode, self.sequential),
                                  self.scenario)
-        fresh = self.pool.state.select(self.scenario)
-        self.state = _where_rows(rows, fresh, self.state)
-        self.state0 = _where_rows(rows, fresh, self.state0)
+        idx = np.flatnonzero(rows)
+        fresh = self.pool.state.select(self.scenario[idx])
+        self._state = _set_rows(self._state, idx, fresh)
+        self._stale[idx] = True
+        self.state0 = _set_rows(self.state0, idx, fresh)
         self._episode_start(rows)
 
     def _episode_start(self, rows: np.ndarray) -> None:
@@ -229,50 +253,151 @@ class BatchedCore:
         return self.n_agents if self.config.agent_pairs_only else None
 
     def detect(self, state: TrafficState | None = None, minima: SeparationMinima | None = None) -> Conflicts:
-        """Conflicts of ``state`` (default: the current one) under the core's pair rule."""
-        return detect(self.state if state is None else state, minima or self.config.minima, method="brute",
-                      agents=self.detect_agents)
+        """Conflicts of ``state`` (default: the current one) under the core's pair rule: exactly
+        :func:`~skysep.conflicts.detection.detect`'s (its per-pair kernel), batched. For the
+        current state only the rows changed since the last detection (reset rows) are detected
+        again."""
+        if state is None and minima is None:
+            return self._run(self._state, Commands(), 0, self.config.minima, self._stale)[0]
+        return self._run(self._state if state is None else state, Commands(), 0, minima or self.config.minima)[0]
 
     # -- stepping ---------------------------------------------------------------------------
     def advance(self, commands: Commands) -> Advance:
         """Fly one decision interval under ``commands`` (see the module docstring): LoS, NMAC and
-        the minimum separation are sampled after every sub-step with
-        :func:`~skysep.conflicts.detection.separation` (detection's own LoS/NMAC rule, no
+        the minimum separation are sampled after every sub-step (detection's own LoS/NMAC rule, no
         prediction); the conflicts are predicted once, at the end of the interval."""
-        cfg = self.config
-        B, n = self.num_envs, self.n
-        los_events = np.zeros((B, n))
-        nmac_events = np.zeros((B, n))
-        los_s = np.zeros((B, n))
-        los_pairs, nmac_pairs = np.zeros(B), np.zeros(B)
-        min_dist = np.full((B, n), np.inf)
-        for _ in range(cfg.n_substeps):  # sub-steps in time; each is vectorised over the batch
-            self.state = step(self.state, commands, cfg.substep_s, cfg.limits)
-            sep = separation(self.state, cfg.minima, self.detect_agents)
-            los = np.zeros((B, n, n), bool)
-            nm = np.zeros((B, n, n), bool)
-            b, i, j = sep.batch, sep.i, sep.j
-            los[b[sep.los], i[sep.los], j[sep.los]] = True
-            nm[b[sep.nmac], i[sep.nmac], j[sep.nmac]] = True
-            los |= los.transpose(0, 2, 1)
-            nm |= nm.transpose(0, 2, 1)
-            new_los, new_nmac = los & ~self.los_prev, nm & ~self.nmac_prev
-            los_events += new_los.sum(axis=2)
-            nmac_events += new_nmac.sum(axis=2)
-            los_pairs += new_los.sum(axis=(1, 2)) / 2  # symmetric: each pair twice
-            nmac_pairs += new_nmac.sum(axis=(1, 2)) / 2
-            los_s += los.any(axis=2) * cfg.substep_s
-            self.los_prev, self.nmac_prev = los, nm
-            near = sep.dalt_m < cfg.minima.vertical_m  # the nearest aircraft within the vertical minimum
-            d = np.full((B, n, n), np.inf)
-            d[b[near], i[near], j[near]] = sep.dist_m[near]
-            min_dist = np.minimum(min_dist, np.minimum(d.min(axis=2), d.min(axis=1)))
-        c = self.detect()
-        adj = c.adjacency(n, B)
+        conf, adj, state, ev = self._run(self._state, commands, self.config.n_substeps, self.config.minima,
+                                         np.ones(self.num_envs, bool))
         self.t_decisions = self.t_decisions + 1
+        return Advance(conf, adj, *ev)
+
+    def _run(self, state: TrafficState, commands: Commands, n_substeps: int, m: SeparationMinima,
+             rows: np.ndarray | None = None):
+        """The fused decision kernel: ``n_substeps`` sub-steps of ``state``, then detection. With
+        ``rows`` (bool (B,)) the state is the core's own: only those rows are run, the core's
+        conflict buffers updated and its state replaced; without, ``state`` is any other (B, N)
+        state (fresh buffers, nothing of the core changes)."""
+        cfg = self.config
+        B, n = state.shape
+        ti, tj = self._pairs
+        P = ti.size
+        own = rows is not None
+        if own:
+            keep, vals, adj = self._keep, self._vals, self._adj
+        else:
+            rows = np.ones(B, bool)
+            keep, vals, adj = np.zeros(B * P, bool), np.empty((B * P, 6)), np.zeros((B, n, n), bool)
+        flat = [np.array(getattr(state, k), dtype=np.float64).ravel() for k in ("lat", "lon", "alt", "gs", "trk", "vs")]
+        cmd = [_command(c, (B, n)) for c in (commands.trk, commands.gs, commands.alt, commands.vs)]
+        los_events, nmac_events, los_s = np.zeros(B * n), np.zeros(B * n), np.zeros(B * n)
+        los_pairs, nmac_pairs = np.zeros(B), np.zeros(B)
+        min_dist = np.full(B * n, np.inf)
+        tol = THRESHOLD_TOL_M
+        _decision_kernel(rows, *flat, np.ascontiguousarray(state.active).ravel(), *cmd, int(n_substeps), float(cfg.substep_s),
+                         *limit_args(cfg.limits), ti, tj, n, m.horizontal_m, m.vertical_m - tol, m.lookahead_s,
+                         m.nmac_horizontal_m - tol, m.nmac_vertical_m - tol, self.los_prev, self.nmac_prev,
+                         los_events, nmac_events, los_s, los_pairs, nmac_pairs, min_dist, keep, vals, adj)
+        sel = np.flatnonzero(keep)
+        p = sel % P
+        v = vals[sel]
+        conf = Conflicts(sel // P, ti[p], tj[p], v[:, 0].copy(), v[:, 1].copy(), v[:, 2].copy(), v[:, 3].copy(),
+                         v[:, 4] > 0.5, v[:, 5] > 0.5)
+        if n_substeps:
+            lat, lon, alt, gs, trk, vs = (a.reshape(B, n) for a in flat)
+            state = state.replace(lat=lat, lon=lon, alt=alt, gs=gs, trk=trk, vs=vs)
+        if own:
+            self._state = state
+            self._stale[rows] = False
+        min_dist = min_dist.reshape(B, n)
         if self.detect_agents is not None:  # only the agents' separation is measured
             min_dist[:, self.detect_agents:] = np.inf
-        return Advance(c, adj, los_events, los_s, nmac_events, los_pairs, nmac_pairs, min_dist)
+        events = (los_events.reshape(B, n), los_s.reshape(B, n), nmac_events.reshape(B, n), los_pairs, nmac_pairs,
+                  min_dist)
+        return conf, adj.copy() if own else adj, state, events
+
+
+# One decision interval of every row in one compiled pass: numpy would make ~100 array passes
+# per sub-step over (B, N, N) temporaries (the cost of a step at B = 1024, N = 4 was 14 ms, 3 %
+# of it arithmetic); here each row's aircraft and pairs are moved, sampled and detected while in
+# cache, rows in parallel. Aircraft move with kinematics.step's own per-aircraft code (step_one)
+# and pairs are predicted with detection's own per-pair code (_pair_scalar), so the environments
+# fly and detect exactly as the public functions do.
+@njit(nogil=True, parallel=True)
+def _decision_kernel(rows, lat, lon, alt, gs, trk, vs, active, ctrk, cgs, calt, cvs, n_sub, dt, g_tan, accel, climb_rate,
+                     vaccel, vmin, ti, tj, n, R, H, T, Rn, Hn, los_prev, nmac_prev,
+                     los_events, nmac_events, los_s, los_pairs, nmac_pairs, min_dist, keep, vals, adj):
+    B = lat.size // n
+    P = ti.size
+    Rd = R - THRESHOLD_TOL_M  # the LoS radius (H, Rn, Hn arrive with the tolerance applied)
+    ch = np.empty_like(lat)
+    sh = np.empty_like(lat)
+    vx = np.empty_like(lat)
+    vy = np.empty_like(lat)
+    in_los = np.zeros(lat.size, numba.boolean)
+    for b in numba.prange(B):
+        if not rows[b]:
+            continue
+        o = b * n
+        for _ in range(n_sub):
+            for k in range(o, o + n):
+                if active[k]:
+                    lat[k], lon[k], alt[k], gs[k], trk[k], vs[k] = step_one(
+                        lat[k], lon[k], alt[k], gs[k], trk[k], vs[k], ctrk[k], cgs[k], calt[k], cvs[k], dt, g_tan,
+                        accel, climb_rate, vaccel, vmin)
+                ch[k] = math.cos(0.5 * lat[k])
+                sh[k] = math.sin(0.5 * lat[k])
+                in_los[k] = False
+            for q in range(P):
+                a, c = ti[q], tj[q]
+                i, j = o + a, o + c
+                los = False
+                nm = False
+                if active[i] and active[j]:
+                    # detection's LoS/NMAC rule on its local flat earth (skysep.conflicts.detection)
+                    dlon = lon[j] - lon[i]
+                    if dlon > math.pi:
+                        dlon = dlon - 2.0 * math.pi
+                    elif dlon < -math.pi:
+                        dlon = dlon + 2.0 * math.pi
+                    dx = EARTH_RADIUS_M * dlon * (ch[i] * ch[j] - sh[i] * sh[j])
+                    dy = EARTH_RADIUS_M * (lat[j] - lat[i])
+                    d2 = dx * dx + dy * dy
+                    adh = abs(alt[j] - alt[i])
+                    los = d2 < Rd * Rd and adh < H
+                    nm = d2 < Rn * Rn and adh < Hn
+                    if adh < H:  # the nearest aircraft within the vertical minimum
+                        d = math.sqrt(d2)
+                        min_dist[i] = min(min_dist[i], d)
+                        min_dist[j] = min(min_dist[j], d)
+                if los and not los_prev[b, a, c]:
+                    los_events[i] += 1.0
+                    los_events[j] += 1.0
+                    los_pairs[b] += 1.0
+                if nm and not nmac_prev[b, a, c]:
+                    nmac_events[i] += 1.0
+                    nmac_events[j] += 1.0
+                    nmac_pairs[b] += 1.0
+                los_prev[b, a, c] = los_prev[b, c, a] = los
+                nmac_prev[b, a, c] = nmac_prev[b, c, a] = nm
+                if los:
+                    in_los[i] = in_los[j] = True
+            for k in range(o, o + n):
+                if in_los[k]:
+                    los_s[k] += dt
+        # the conflicts predicted at the end of the interval: detect's per-pair kernel
+        for k in range(o, o + n):
+            ch[k] = math.cos(0.5 * lat[k])
+            sh[k] = math.sin(0.5 * lat[k])
+            vx[k] = gs[k] * math.sin(trk[k])
+            vy[k] = gs[k] * math.cos(trk[k])
+        adj[b] = False
+        for q in range(P):
+            i, j = o + ti[q], o + tj[q]
+            keep[b * P + q] = False
+            if active[i] and active[j] and _pair_scalar(True, lon, lat, ch, sh, vx, vy, alt, vs, i, j, R, H, T, Rn, Hn,
+                                                        vals[b * P + q]):
+                keep[b * P + q] = True
+                adj[b, ti[q], tj[q]] = adj[b, tj[q], ti[q]] = True
 
 
 @dataclass(frozen=True, eq=False)
@@ -309,6 +434,11 @@ def relative(state: TrafficState, k: int) -> Relative:
                     state.alt[:, None, :] - state.alt[:, :k, None], valid, state.trk[:, :k])
 
 
-def _where_rows(rows: np.ndarray, a: TrafficState, b: TrafficState) -> TrafficState:
-    r = rows[:, None]
-    return TrafficState(**{f.name: np.where(r, getattr(a, f.name), getattr(b, f.name)) for f in fields(TrafficState)})
+def _set_rows(state: TrafficState, idx: np.ndarray, fresh: TrafficState) -> TrafficState:
+    """``state`` with rows ``idx`` replaced by the rows of ``fresh`` (states are immutable: copies)."""
+    out = {}
+    for f in fields(TrafficState):
+        a = getattr(state, f.name).copy()
+        a[idx] = getattr(fresh, f.name)
+        out[f.name] = a
+    return TrafficState(**out)

@@ -26,9 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from skysep._jit import njit
 from skysep.traffic.state import TrafficState
-from skysep.geo import bearing, destination
-from skysep.units import DEG, FPM, G0
+from skysep.units import DEG, EARTH_RADIUS_M, FPM, G0
 
 
 @dataclass(frozen=True)
@@ -68,16 +68,16 @@ class Commands:
     vs: np.ndarray | float | None = None
 
 
-def _target(value, current: np.ndarray) -> np.ndarray:
-    if value is None:
-        return current
-    t = np.broadcast_to(np.asarray(value, dtype=np.float64), current.shape)
-    return np.where(np.isnan(t), current, t)
-
-
 def turn_rate(gs, bank_angle_rad: float = 25.0 * DEG):
     """Turn rate [rad/s] at ground speed ``gs`` [m/s]: g tan(bank) / V (V floored at 1 mm/s)."""
     return G0 * math.tan(bank_angle_rad) / np.maximum(gs, 1e-3)
+
+
+def _command(value, shape) -> np.ndarray:
+    """A command field as a contiguous float64 array of ``shape``, NaN where there is none."""
+    if value is None:
+        return np.full(int(np.prod(shape)), np.nan)
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=np.float64), shape)).ravel()
 
 
 def step(state: TrafficState, commands: Commands | None = None, dt: float = 1.0,
@@ -87,46 +87,85 @@ def step(state: TrafficState, commands: Commands | None = None, dt: float = 1.0,
         raise ValueError(f"step: dt must be > 0 s, got {dt}")
     limits = limits or KinematicLimits()
     cmd = commands or Commands()
-    gs0, trk0, alt0, vs0 = state.gs, state.trk, state.alt, state.vs
+    shape = state.lat.shape
+    out = [np.array(getattr(state, k), dtype=np.float64).ravel() for k in ("lat", "lon", "alt", "gs", "trk", "vs")]
+    _step_all(*out, np.ascontiguousarray(state.active).ravel(),
+              *(_command(c, shape) for c in (cmd.trk, cmd.gs, cmd.alt, cmd.vs)), float(dt), *limit_args(limits))
+    lat, lon, alt, gs, trk, vs = (a.reshape(shape) for a in out)
+    return state.replace(lat=lat, lon=lon, alt=alt, gs=gs, trk=trk, vs=vs)
 
+
+def limit_args(limits: KinematicLimits) -> tuple[float, float, float, float, float]:
+    """The scalars :func:`step_one` takes from ``limits``: g tan(bank), accel, climb rate, vertical accel, min speed."""
+    return (G0 * math.tan(limits.bank_angle_rad), float(limits.accel_ms2), float(limits.climb_rate_ms),
+            float(limits.vertical_accel_ms2), float(limits.min_speed_ms))
+
+
+# The point-mass step is written per aircraft for numba (one pass over each aircraft's fields, no
+# temporaries), so that the batched environments' fused decision kernel (skysep.envs.core) moves
+# aircraft with this same code -- numpy cannot fuse it and numba's vectorize cannot return six values.
+@njit(nogil=True)
+def step_one(lat, lon, alt, gs0, trk0, vs0, ctrk, cgs, calt, cvs, dt, g_tan, accel, climb_rate, vaccel, vmin):
+    """One aircraft moved by ``dt`` (module docstring); a NaN command is no command. Returns
+    (lat, lon, alt, gs, trk, vs)."""
+    two_pi = 2.0 * math.pi
     # -- track: towards the target, shortest way round, at most omega*dt ------------------
-    trk_t = _target(cmd.trk, trk0)
-    delta = np.mod(trk_t - trk0 + math.pi, 2.0 * math.pi) - math.pi
-    max_turn = turn_rate(gs0, limits.bank_angle_rad) * dt
-    dpsi = np.clip(delta, -max_turn, max_turn)
-
+    trk_t = trk0 if math.isnan(ctrk) else ctrk
+    delta = (trk_t - trk0 + math.pi) % two_pi - math.pi
+    max_turn = g_tan / max(gs0, 1e-3) * dt
+    dpsi = min(max(delta, -max_turn), max_turn)
     # -- ground speed -------------------------------------------------------------------
-    gs_t = np.maximum(_target(cmd.gs, gs0), limits.min_speed_ms)
-    dv = np.clip(gs_t - gs0, -limits.accel_ms2 * dt, limits.accel_ms2 * dt)
+    gs_t = max(gs0 if math.isnan(cgs) else cgs, vmin)
+    dv = min(max(gs_t - gs0, -accel * dt), accel * dt)
     gs1 = gs0 + dv
-
     # -- vertical: vs towards +-rate (or 0 when level), capture the target altitude -----------
-    alt_t = _target(cmd.alt, alt0)
-    rate = np.abs(_target(cmd.vs, np.full_like(alt0, limits.climb_rate_ms)))
-    dalt = alt_t - alt0
-    has_alt_cmd = np.zeros(alt0.shape, bool) if cmd.alt is None else ~np.isnan(np.broadcast_to(np.asarray(cmd.alt, float), alt0.shape))
-    vs_target = np.where(has_alt_cmd, np.sign(dalt) * rate, vs0)
-    dvs = np.clip(vs_target - vs0, -limits.vertical_accel_ms2 * dt, limits.vertical_accel_ms2 * dt)
+    has_alt = not math.isnan(calt)
+    alt_t = calt if has_alt else alt
+    rate = abs(climb_rate if math.isnan(cvs) else cvs)
+    dalt = alt_t - alt
+    sign_dalt = 1.0 if dalt > 0.0 else (-1.0 if dalt < 0.0 else 0.0)
+    vs_target = sign_dalt * rate if has_alt else vs0
+    dvs = min(max(vs_target - vs0, -vaccel * dt), vaccel * dt)
     vs1 = vs0 + dvs
     climb = 0.5 * (vs0 + vs1) * dt
-    captured = has_alt_cmd & (np.abs(dalt) <= np.abs(climb) + 1e-9) & ((np.sign(climb) == np.sign(dalt)) | (dalt == 0))
-    alt1 = np.where(captured, alt_t, alt0 + climb)
-    vs1 = np.where(captured, 0.0, vs1)
-
+    sign_climb = 1.0 if climb > 0.0 else (-1.0 if climb < 0.0 else 0.0)
+    captured = has_alt and abs(dalt) <= abs(climb) + 1e-9 and (sign_climb == sign_dalt or dalt == 0.0)
+    if captured:
+        alt1 = alt_t
+        vs1 = 0.0
+    else:
+        alt1 = alt + climb
     # -- position: chord of the arc along a great circle ------------------------------------
     half = 0.5 * dpsi
-    sinc = np.where(np.abs(half) > 1e-12, np.sin(half) / np.where(half == 0, 1.0, half), 1.0)
+    sinc = math.sin(half) / half if abs(half) > 1e-12 else 1.0
     dist = 0.5 * (gs0 + gs1) * dt * sinc
-    lat1, lon1 = destination(state.lat, state.lon, trk0 + half, dist)
+    # destination on the initial bearing trk0 + half (skysep.geo.destination's formula)
+    brg = trk0 + half
+    d = dist / EARTH_RADIUS_M
+    sin_lat1, cos_lat1 = math.sin(lat), math.cos(lat)
+    sin_d, cos_d = math.sin(d), math.cos(d)
+    sin_lat2 = min(max(sin_lat1 * cos_d + cos_lat1 * sin_d * math.cos(brg), -1.0), 1.0)
+    lat1 = math.asin(sin_lat2)
+    lon1 = lon + math.atan2(math.sin(brg) * sin_d * cos_lat1, cos_d - sin_lat1 * sin_lat2)
+    lon1 = (lon1 + math.pi) % two_pi - math.pi
     # the course at arrival: the great circle's final bearing (its azimuth turns by about
-    # dlon*sin(lat) on the way), plus the second half of the commanded turn
-    moved = dist > 0.0
-    arrive = np.where(moved, bearing(lat1, lon1, state.lat, state.lon) + math.pi, trk0 + half)
-    trk1 = np.mod(arrive + half, 2.0 * math.pi)
+    # dlon*sin(lat) on the way; skysep.geo.bearing back to the start, plus pi), plus the second
+    # half of the commanded turn
+    if dist > 0.0:
+        dlon = lon - lon1
+        y = math.sin(dlon) * cos_lat1
+        x = math.cos(lat1) * sin_lat1 - sin_lat2 * cos_lat1 * math.cos(dlon)
+        arrive = math.atan2(y, x) % two_pi + math.pi
+    else:
+        arrive = brg
+    return lat1, lon1, alt1, gs1, (arrive + half) % two_pi, vs1
 
-    act = state.active
-    keep = lambda new, old: np.where(act, new, old)  # noqa: E731  (padding slots do not move)
-    return state.replace(
-        lat=keep(lat1, state.lat), lon=keep(lon1, state.lon), alt=keep(alt1, alt0),
-        gs=keep(gs1, gs0), trk=keep(trk1, trk0), vs=keep(vs1, vs0),
-    )
+
+@njit(nogil=True)
+def _step_all(lat, lon, alt, gs, trk, vs, active, ctrk, cgs, calt, cvs, dt, g_tan, accel, climb_rate, vaccel, vmin):
+    """:func:`step_one` over flat arrays, in place; padding slots (``active`` False) do not move."""
+    for k in range(lat.size):
+        if active[k]:
+            lat[k], lon[k], alt[k], gs[k], trk[k], vs[k] = step_one(
+                lat[k], lon[k], alt[k], gs[k], trk[k], vs[k], ctrk[k], cgs[k], calt[k], cvs[k], dt, g_tan, accel,
+                climb_rate, vaccel, vmin)
