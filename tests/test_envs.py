@@ -288,3 +288,22 @@ def test_fused_decision_kernel_equals_the_composed_public_functions(env):
     assert totals[0] > 0 and totals[2] > 0  # LoS and conflicts happened (the comparison saw them)
     if env != "enroute":
         assert totals[1] > 0
+
+
+def test_conflicts_after_auto_reset_are_those_of_the_new_episodes():
+    """After rows reset, only those rows are detected again (the others keep the interval's end
+    conflicts): at every step the env's conflicts and adjacency equal a fresh brute detection of
+    the whole state, while rows reset at different steps."""
+    from skysep.conflicts.detection import detect
+
+    rng = np.random.default_rng(11)
+    vec = UavCompoundVec(48, UavCompoundConfig(agents=3, pool_size=300))
+    vec.reset(2)
+    resets = 0
+    for _ in range(40):
+        _, _, term, trunc, info = vec.step(rng.integers(0, 3, (48, 3)))
+        resets += int((term | trunc).sum())
+        want = detect(vec.core.state, vec.config.minima, method="brute")
+        _assert_same_conflicts(vec._conf, want)
+        assert np.array_equal(info["adjacency"], (want.adjacency(3, 48) | np.eye(3, dtype=bool)).astype(np.float32))
+    assert resets > 48  # rows ended and restarted, at different steps
