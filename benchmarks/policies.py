@@ -51,7 +51,7 @@ def main(maddpg="maddpg-enroute", dgn="dgn-uav"):
     ecfg = EnrouteConfig(count=1000)
     rng = np.random.default_rng(12345)
     er = augment(synthetic_bases(ecfg, seed=rng), ecfg, seed=rng)
-    t = _table("enroute_pair", er, ["none", "random", "mvp", "const-right", maddpg])
+    t = _table("enroute_pair", er, ["none", "random", "mvp", "mvp+shield", "const-right", maddpg, maddpg + "+shield"])
     print(f"en-route pairs (Algorithm 1, {len(er)} fresh scenarios, seed 12345)")
     print(t.round(3).to_string(index=False))
     for n in (3, 4, 2, 5, 6, 8, 10):

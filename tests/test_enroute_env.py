@@ -285,3 +285,94 @@ def test_turning_into_surrounding_traffic_is_an_induced_conflict():
     assert max(n[0] for n in runs["right"][0]) >= 1 and all(n[1] == 0 for n in runs["right"][0])
     assert runs["right"][1]["reward_terms"]["new_conflicts"][0, 0] == -cfg.w_new_conflicts * runs["right"][0][-1][0]
     assert runs["right"][1]["reward_terms"]["new_conflicts"][0, 0] < 0
+
+
+def _induced_geometry():
+    """A flies east in conflict with B; S, 25 NM south-east of A, flies north-west: a 45 deg
+    right turn of A induces a conflict with S, flying on does not."""
+    from skysep.scenarios.creconf import creconf
+    from skysep.scenarios.scenario import Scenario
+    from skysep.traffic.state import TrafficState
+
+    a = TrafficState.from_aviation(["A"], [50.0], [5.0], [35000.0], [450.0], [90.0], 0.0, "A320")
+    b = creconf(a, 90 * DEG, 2 * NM, 900.0, 5 * NM, ids=["B"])
+    lat, lon = geo.destination(a.lat, a.lon, 135 * DEG, 25 * NM)
+    s = TrafficState.from_aviation(["S"], np.degrees(lat), np.degrees(lon), [35000.0], [450.0], [315.0], 0.0, "A320")
+    return [Scenario(id="x", state=TrafficState.concat([a, b, s]), generator="enroute-algorithm1")]
+
+
+def test_the_shield_predicts_what_the_step_then_counts():
+    """predicted_induced flies the step's own simulation: its induced conflicts equal the step's
+    new_conflicts exactly, and its new LoS pairs the step's where no LoS was carried in."""
+    rng = np.random.default_rng(21)
+    vec = EnroutePairVec(96)
+    vec.reset(3)
+    seen = np.zeros(2)
+    for _ in range(8):
+        a = vec.baseline_actions("random", rng)
+        induced, los = vec.predicted_induced(a)
+        fresh = ~vec.core.los_prev.any(axis=(1, 2))
+        _, _, term, trunc, info = vec.step(a)
+        assert np.array_equal(induced, info["new_conflicts"])
+        assert np.array_equal(los[fresh], info["los_pair_events"][fresh])
+        seen += [induced.sum(), los.sum()]
+    assert seen[0] > 0 and seen[1] > 0
+
+
+def test_the_shield_turns_less_to_avoid_an_induced_conflict_and_leaves_safe_actions():
+    from skysep.envs.enroute_pair import SHIELD_TURNS_DEG
+
+    cfg = EnroutePairConfig()
+    vec = EnroutePairVec(1, cfg, scenarios=_induced_geometry(), auto_reset=False, sequential=True)
+    vec.reset(0)
+    right = np.array([[[math.sin(45 * DEG), math.cos(45 * DEG), cfg.a2_nominal], [0.0, 1.0, cfg.a2_nominal]]])
+    for _ in range(6):  # A turns right (towards S) until the next turn would induce a conflict
+        if vec.predicted_induced(right)[0][0, 0] >= 1:
+            break
+        vec.step(right)
+    assert vec.predicted_induced(right)[0][0, 0] >= 1  # the unshielded turn induces one
+    none = vec.baseline_actions("none")
+    assert np.array_equal(vec.shield(none), none)  # safe actions pass unchanged
+    out = vec.shield(right)
+    assert vec.predicted_induced(out)[0].sum() == 0
+    # the nearest safe joint heading change of the candidates (brute force over them, one by one)
+    best = None
+    for t0 in SHIELD_TURNS_DEG:
+        for t1 in SHIELD_TURNS_DEG:
+            cand = np.array([[[math.sin(t0 * DEG), math.cos(t0 * DEG), cfg.a2_nominal],
+                              [math.sin(t1 * DEG), math.cos(t1 * DEG), cfg.a2_nominal]]])
+            ind, los = vec.predicted_induced(cand)
+            if ind.sum() == 0 and los.sum() == 0:
+                d = abs(t0 - 45.0) + abs(t1)
+                best = d if best is None else min(best, d)
+    got = np.degrees(np.arctan2(out[0, :, 0], out[0, :, 1]))
+    assert best is not None and best > 0 and abs(abs(got[0] - 45.0) + abs(got[1]) - best) < 1e-9
+    _, _, _, _, info = vec.step(out)  # and the step agrees: nothing induced
+    assert info["new_conflicts"].sum() == 0
+
+
+def test_a_shielded_policy_induces_no_conflict_on_fresh_pairs():
+    """Random actions induce conflicts with surrounding traffic in some of 300 fresh Algorithm 1
+    episodes; behind the shield (spec ``random+shield``) in none, through the same evaluation."""
+    from skysep.errors import InputError
+    from skysep.evaluation import rollout_policy
+    from skysep.evaluation.policies import resolve_policy
+    from skysep.scenarios.enroute import EnrouteConfig, augment, synthetic_bases
+
+    ecfg = EnrouteConfig(count=300, n_base=30)
+    rng = np.random.default_rng(777)
+    scen = augment(synthetic_bases(ecfg, seed=rng), ecfg, seed=rng)
+    induced = {}
+    for spec in ("random", "random+shield"):
+        pol, _ = resolve_policy(spec, seed=4)
+        vec = EnroutePairVec(len(scen), scenarios=scen, auto_reset=False, sequential=True)
+        ep = rollout_policy(vec, pol, seed=0)
+        induced[spec] = int((ep["final"]["episode_new_conflicts"].sum(axis=1) > 0).sum())
+    assert induced["random"] > 0 and induced["random+shield"] == 0, induced
+    with pytest.raises(InputError, match="en-route pair policies"):
+        resolve_policy("dgn-uav+shield")
+    from skysep.envs.uav_compound import UavCompoundVec
+
+    pol, _ = resolve_policy("none+shield")
+    with pytest.raises(ValueError, match="en-route pair env"):
+        pol.act(np.zeros((1, 3, 4)), None, env=UavCompoundVec(1))

@@ -294,7 +294,8 @@ def generate(kind, count, agents, seed, test_fraction, scn, out, force, engine, 
 @click.option("--workers", type=click.IntRange(1, 4096), default=None, help="Workers of process/ray (default: cores).")
 @_fail_cleanly
 def evaluate(policies, scenarios, out, seed, replays, force, engine, workers):
-    """Evaluate POLICIES (none, random, mvp, maddpg-enroute, dgn-uav, a policy.pt or a run folder)
+    """Evaluate POLICIES (none, random, mvp, maddpg-enroute, dgn-uav, a policy.pt or a run folder;
+    an en-route one with +shield appended runs behind the safety shield, e.g. maddpg-enroute+shield)
     side by side on one scenario set: episodes.csv, summary.csv, figures, index.html, replays."""
     from rich.progress import Progress
 

@@ -271,6 +271,12 @@ class BatchedCore:
         self.t_decisions = self.t_decisions + 1
         return Advance(conf, adj, *ev)
 
+    def predict(self, state: TrafficState, commands: Commands) -> Advance:
+        """What :meth:`advance` would do to ``state`` (any (B', N) state, e.g. copies of some rows
+        under candidate commands) with no LoS carried in; the core does not change."""
+        conf, adj, _, ev = self._run(state, commands, self.config.n_substeps, self.config.minima)
+        return Advance(conf, adj, *ev)
+
     def _run(self, state: TrafficState, commands: Commands, n_substeps: int, m: SeparationMinima,
              rows: np.ndarray | None = None):
         """The fused decision kernel: ``n_substeps`` sub-steps of ``state``, then detection. With
@@ -279,14 +285,18 @@ class BatchedCore:
         state (fresh buffers, nothing of the core changes)."""
         cfg = self.config
         B, n = state.shape
+        if n != self.n:  # the kernel's pair template is the core's
+            raise ValueError(f"BatchedCore: a state of {n} aircraft slots, expected {self.n}")
         ti, tj = self._pairs
         P = ti.size
         own = rows is not None
         if own:
             keep, vals, adj = self._keep, self._vals, self._adj
+            los_prev, nmac_prev = self.los_prev, self.nmac_prev
         else:
             rows = np.ones(B, bool)
             keep, vals, adj = np.zeros(B * P, bool), np.empty((B * P, 6)), np.zeros((B, n, n), bool)
+            los_prev, nmac_prev = np.zeros((B, n, n), bool), np.zeros((B, n, n), bool)
         flat = [np.array(getattr(state, k), dtype=np.float64).ravel() for k in ("lat", "lon", "alt", "gs", "trk", "vs")]
         cmd = [_command(c, (B, n)) for c in (commands.trk, commands.gs, commands.alt, commands.vs)]
         los_events, nmac_events, los_s = np.zeros(B * n), np.zeros(B * n), np.zeros(B * n)
@@ -295,7 +305,7 @@ class BatchedCore:
         tol = THRESHOLD_TOL_M
         _decision_kernel(rows, *flat, np.ascontiguousarray(state.active).ravel(), *cmd, int(n_substeps), float(cfg.substep_s),
                          *limit_args(cfg.limits), ti, tj, n, m.horizontal_m, m.vertical_m - tol, m.lookahead_s,
-                         m.nmac_horizontal_m - tol, m.nmac_vertical_m - tol, self.los_prev, self.nmac_prev,
+                         m.nmac_horizontal_m - tol, m.nmac_vertical_m - tol, los_prev, nmac_prev,
                          los_events, nmac_events, los_s, los_pairs, nmac_pairs, min_dist, keep, vals, adj)
         sel = np.flatnonzero(keep)
         p = sel % P

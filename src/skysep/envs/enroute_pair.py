@@ -96,6 +96,8 @@ from skysep.units import DEG, FT, KT, NM
 
 N_AGENTS = 2
 ROUTE_FEATURES = ("cross_track", "track_change", "speed_change", "exit_bearing", "exit_distance")
+SHIELD_TURNS_DEG = (-45.0, -30.0, -15.0, 0.0, 15.0, 30.0, 45.0)
+"""Heading changes [deg] each agent may get from :meth:`EnroutePairVec.shield`."""
 REWARD_TERMS = ("conflicts", "severity", "urgency", "los", "track", "heading", "speed", "fuel", "new_conflicts",
                 "complexity")
 
@@ -377,18 +379,78 @@ class EnroutePairVec:
         a = a.reshape(self.num_envs, N_AGENTS, 3)
         if not np.all(np.isfinite(a)):
             raise ValueError("actions must be finite numbers in [-1, 1]")
+        return self._commands(a, core.state, core.gs0)
+
+    def _turn_and_speed(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(heading change [rad], speed fraction) of (..., 3) actions (clipped into the box first)."""
+        cfg = self.config
         a = np.clip(a, -1.0, 1.0)
         turn = np.clip(np.arctan2(a[..., 0], a[..., 1]), -cfg.max_turn_deg * DEG, cfg.max_turn_deg * DEG)
-        frac = cfg.speed_min_frac + 0.5 * (a[..., 2] + 1.0) * (cfg.speed_max_frac - cfg.speed_min_frac)
-        s = core.state
-        n = s.shape[1]
-        trk = np.full((self.num_envs, n), np.nan)
-        gs = np.full((self.num_envs, n), np.nan)
+        return turn, cfg.speed_min_frac + 0.5 * (a[..., 2] + 1.0) * (cfg.speed_max_frac - cfg.speed_min_frac)
+
+    def _commands(self, a: np.ndarray, s: TrafficState, gs0: np.ndarray) -> Commands:
+        """Commands of (B', 2, 3) actions for the (B', N) traffic ``s`` with nominal speeds ``gs0``."""
+        turn, frac = self._turn_and_speed(a)
+        trk = np.full(s.shape, np.nan)
+        gs = np.full(s.shape, np.nan)
         # no turn: no track command, so the aircraft keeps flying its great circle (holding the
         # current true track instead would curve it by the meridian convergence)
         trk[:, :N_AGENTS] = np.where(turn == 0.0, np.nan, s.trk[:, :N_AGENTS] + turn)
-        gs[:, :N_AGENTS] = core.gs0[:, :N_AGENTS] * (1.0 + frac)
+        gs[:, :N_AGENTS] = gs0[:, :N_AGENTS] * (1.0 + frac)
         return Commands(trk=trk, gs=gs)
+
+    # -- the safety shield ----------------------------------------------------------------------------
+    def predicted_induced(self, actions: np.ndarray, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """What the next decision would count under ``actions`` (B', 2, 3) for ``rows`` (B' row
+        indices, repeats allowed; default every row), without stepping: (induced conflicts (B', 2),
+        as the ``new_conflicts`` term counts them; new LoS pairs (B',) of the interval, the other
+        agent included). Exact: it flies the same simulation the step flies."""
+        core, cfg = self.core, self.config
+        rows = np.arange(self.num_envs) if rows is None else np.asarray(rows, np.int64)
+        s = core.state.select(rows)
+        adv = core.predict(s, self._commands(np.asarray(actions, np.float64), s, core.gs0[rows]))
+        nominal = _fly_straight(core.state0.select(rows), core.elapsed_s[rows] + cfg.decision_s)
+        return self._induced(adv.conflicts, core.detect(nominal), s.shape), adv.los_pairs
+
+    def _induced(self, c, c_nominal, shape) -> np.ndarray:
+        """(B, 2) conflicts of each agent with surrounding aircraft whose LoS starts within the
+        horizon and that the no-action traffic (conflicts ``c_nominal``) does not have."""
+        n = shape[1]
+        soon = pair_matrix(c, shape, (c.t_in < self.config.new_conflict_horizon_s).astype(np.float64), 0.0)[:, :N_AGENTS] > 0
+        conf_nominal = pair_matrix(c_nominal, shape, 1.0, 0.0)[:, :N_AGENTS] > 0
+        surrounding = np.arange(n)[None, None, :] >= N_AGENTS
+        return (soon & ~conf_nominal & surrounding).sum(axis=2).astype(np.float64)
+
+    def shield(self, actions: np.ndarray) -> np.ndarray:
+        """A safety shield (minimal intervention): rows whose ``actions`` would induce a conflict
+        with surrounding traffic at the next decision (:meth:`predicted_induced`) get, of the
+        :data:`SHIELD_TURNS_DEG` x :data:`SHIELD_TURNS_DEG` joint heading changes (each agent's
+        speed as proposed), the one with the fewest new LoS pairs, then the fewest induced
+        conflicts, then the nearest to the proposal (sum of |heading change difference|); the
+        proposal stays when no candidate is better. Returns (B, 2, 3) actions."""
+        a = np.clip(np.asarray(actions, np.float64).reshape(self.num_envs, N_AGENTS, 3), -1.0, 1.0)
+        induced, los = self.predicted_induced(a)
+        bad = np.flatnonzero(induced.sum(axis=1) > 0)
+        if bad.size == 0:
+            return a
+        turns = np.radians(np.asarray(SHIELD_TURNS_DEG, np.float64))
+        pair_turns = np.stack(np.meshgrid(turns, turns, indexing="ij"), axis=-1).reshape(-1, N_AGENTS)  # (K, 2)
+        K, m = pair_turns.shape[0], bad.size
+        prop_turn, _ = self._turn_and_speed(a[bad])  # (m, 2)
+        cand = np.empty((m, K + 1, N_AGENTS, 3))
+        cand[:, 0] = a[bad]
+        cand[:, 1:, :, 0] = np.sin(pair_turns)[None]
+        cand[:, 1:, :, 1] = np.cos(pair_turns)[None]
+        cand[:, 1:, :, 2] = a[bad][:, None, :, 2]
+        c_ind, c_los = self.predicted_induced(cand.reshape(-1, N_AGENTS, 3), np.repeat(bad, K + 1))
+        turn_all, _ = self._turn_and_speed(cand)
+        dist = np.abs(turn_all - prop_turn[:, None, :]).sum(axis=2)  # (m, K + 1), < 2 pi
+        # lexicographic: new LoS pairs, then induced conflicts, then closeness (each < 10x the next's unit)
+        score = c_los.reshape(m, K + 1) * 1e4 + c_ind.sum(axis=1).reshape(m, K + 1) * 10.0 + dist
+        best = np.argmin(score, axis=1)  # ties: the earliest, so the proposal (column 0) when no better
+        out = a.copy()
+        out[bad] = cand[np.arange(m), best]
+        return out
 
     def actions_from_velocity(self, trk_target: np.ndarray, gs_target: np.ndarray) -> np.ndarray:
         """(B, 2, 3) actions that ask for a wanted track and speed of the agents (clipped by the env)."""
@@ -448,10 +510,7 @@ class EnroutePairVec:
         # the no-action case: everyone straight and level from the episode start, flown exactly
         nominal = _fly_straight(core.state0, core.elapsed_s)
         conf_now = self._agent_conflicts(c, n)
-        soon = pair_matrix(c, (B, n), (c.t_in < cfg.new_conflict_horizon_s).astype(np.float64), 0.0)[:, :N_AGENTS] > 0
-        conf_nominal = self._agent_conflicts(core.detect(nominal), n)
-        surrounding = np.arange(n)[None, None, :] >= N_AGENTS
-        new_conf = (soon & ~conf_nominal & surrounding).sum(axis=2).astype(np.float64)
+        new_conf = self._induced(c, core.detect(nominal), (B, n))
         strength, strength0 = self._strength(s), self._strength(nominal)
         # conflicts, severity, urgency
         n_conf = conf_now.sum(axis=2).astype(np.float64)

@@ -26,8 +26,36 @@ class BaselinePolicy:
         return env.baseline_actions(self.name, self.rng)
 
 
+SHIELD_SUFFIX = "+shield"
+
+
+class ShieldedPolicy:
+    """Any en-route policy behind the env's safety shield (:meth:`EnroutePairVec.shield`): its
+    actions, except where they would induce a conflict with surrounding traffic at the next
+    decision; spec ``POLICY+shield`` (e.g. ``maddpg-enroute+shield``, ``mvp+shield``)."""
+
+    def __init__(self, policy, name: str):
+        self.policy, self.name = policy, name
+        self.kind = getattr(policy, "kind", "learned")
+        self.attention = None
+
+    def act(self, obs: np.ndarray, adjacency: np.ndarray | None = None, env=None) -> np.ndarray:
+        if env is None or not hasattr(env, "shield"):
+            raise ValueError(f"policy {self.name!r}: the shield acts through an en-route pair env (it predicts "
+                             "with the env's own simulation); pass env= an EnroutePairVec")
+        return env.shield(self.policy.act(obs, adjacency, env=env))
+
+
 def resolve_policy(spec: str, seed: int = 0):
-    """(policy, meta or None): a baseline name, a shipped policy name, or a policy file / run folder."""
+    """(policy, meta or None): a baseline name, a shipped policy name, or a policy file / run folder;
+    any of them with ``+shield`` appended runs behind the en-route env's safety shield."""
+    if spec.endswith(SHIELD_SUFFIX) and len(spec) > len(SHIELD_SUFFIX):
+        policy, meta = resolve_policy(spec[:-len(SHIELD_SUFFIX)], seed)
+        if meta is not None and meta["env"]["kind"] != "enroute_pair":
+            from skysep.errors import InputError
+
+            raise InputError(f"policy {spec!r}: the shield is for en-route pair policies, not {meta['env']['kind']!r}")
+        return ShieldedPolicy(policy, spec), meta
     if spec in BASELINES:
         return BaselinePolicy(spec, seed), None
     from pathlib import Path
