@@ -1,12 +1,14 @@
 """Learned policies against the classical baselines on freshly generated held-out scenarios
 (issue #8's yardstick): never the training pool (seed 12345, not the training runs' seed 0).
 
-    .venv/bin/python benchmarks/policies.py [MADDPG_POLICY] [DGN_POLICY]
+    .venv/bin/python benchmarks/policies.py [MADDPG_POLICY] [DGN_POLICY] [DGN_SIDES_POLICY] [enroute|uav]
 
-Defaults: the shipped ``maddpg-enroute`` and ``dgn-uav``. Prints, per scenario set, one row per
+Defaults: the shipped ``maddpg-enroute``, ``dgn-uav`` and ``dgn-uav-sides`` (the last argument
+runs one part only). Prints, per scenario set, one row per
 policy: % solved, LoS and NMAC per episode, decisions-to-solve shares, new conflicts, distance
 from track at resolution (en-route); the DGN network is also run zero-shot on 2, 5, 6, 8 and 10
-agents.
+agents, on the report's sets (every intruder on CRECONF's side) and on sets whose intruders
+pass on either side (``cpa_side="random"``), where no one-sided rule works.
 """
 
 import sys
@@ -44,22 +46,28 @@ def _table(kind, scen, specs, env_config=None):
     return summary(pd.concat(rows, ignore_index=True))
 
 
-def main(maddpg="maddpg-enroute", dgn="dgn-uav"):
+def main(maddpg="maddpg-enroute", dgn="dgn-uav", dgn_sides="dgn-uav-sides", only=""):
     from skysep.scenarios.enroute import EnrouteConfig, augment, synthetic_bases
     from skysep.scenarios.uav import UavConfig, generate_uav
 
-    ecfg = EnrouteConfig(count=1000)
-    rng = np.random.default_rng(12345)
-    er = augment(synthetic_bases(ecfg, seed=rng), ecfg, seed=rng)
-    t = _table("enroute_pair", er, ["none", "random", "mvp", "mvp+shield", "const-right", maddpg, maddpg + "+shield"])
-    print(f"en-route pairs (Algorithm 1, {len(er)} fresh scenarios, seed 12345)")
-    print(t.round(3).to_string(index=False))
-    for n in (3, 4, 2, 5, 6, 8, 10):
-        scen = generate_uav(1000 if n <= 4 else 500, UavConfig(agents=n), seed=12345 + n)
-        t = _table("uav_compound", scen, ["none", "mvp", "const-right", dgn] if n not in (3, 4) else ["none", "random", "mvp", "const-right", dgn])
-        print(f"\nUAV compound conflicts, {n} agents ({len(scen)} fresh scenarios{', zero-shot' if n not in (3, 4) else ''})")
-        print(t[["policy", "episodes", "solved_pct", "los_per_episode", "nmac_per_episode", "los_s_per_episode",
-                 "return"]].round(3).to_string(index=False))
+    if only != "uav":
+        ecfg = EnrouteConfig(count=1000)
+        rng = np.random.default_rng(12345)
+        er = augment(synthetic_bases(ecfg, seed=rng), ecfg, seed=rng)
+        t = _table("enroute_pair", er, ["none", "random", "mvp", "mvp+shield", "const-right", maddpg, maddpg + "+shield"])
+        print(f"en-route pairs (Algorithm 1, {len(er)} fresh scenarios, seed 12345)")
+        print(t.round(3).to_string(index=False))
+    if only == "enroute":
+        return
+    for side in ("fixed", "random"):
+        for n in (3, 4, 2, 5, 6, 8, 10):
+            scen = generate_uav(1000 if n <= 4 else 500, UavConfig(agents=n, cpa_side=side), seed=12345 + n)
+            specs = ["none", "random", "mvp", "const-right"] if n in (3, 4) else ["none", "mvp", "const-right"]
+            t = _table("uav_compound", scen, specs + [dgn, dgn_sides])
+            print(f"\nUAV compound conflicts, {n} agents, CPA side {side} ({len(scen)} fresh scenarios"
+                  f"{', zero-shot' if n not in (3, 4) else ''})")
+            print(t[["policy", "episodes", "solved_pct", "los_per_episode", "nmac_per_episode", "los_s_per_episode",
+                     "return"]].round(3).to_string(index=False))
 
 
 if __name__ == "__main__":

@@ -307,3 +307,33 @@ def test_conflicts_after_auto_reset_are_those_of_the_new_episodes():
         _assert_same_conflicts(vec._conf, want)
         assert np.array_equal(info["adjacency"], (want.adjacency(3, 48) | np.eye(3, dtype=bool)).astype(np.float32))
     assert resets > 48  # rows ended and restarted, at different steps
+
+
+def test_cpa_side_feature_is_the_side_each_intruder_was_placed_on():
+    """With intruders on either side (cpa_side="random"), the rich observation's CPA-side feature
+    of a 2-UAV conflict is, for both UAVs, the side the generator placed the intruder on (its
+    recorded ``side``, checked by flight in test_scenarios); 0 when there is no conflict; the
+    observation stays in its space and grows by one feature per neighbour."""
+    scen = generate_uav(200, UavConfig(agents=2, cpa_side="random"), seed=6)
+    side = np.array([s.conflicts[0].side for s in scen], dtype=float)
+    cfg = UavCompoundConfig(agents=2, obs="rich", cpa_side_feature=True)
+    assert cfg.obs_dim == 4 + 3 * 9 == UavCompoundConfig(agents=2, obs="rich").obs_dim + 3
+    vec = UavCompoundVec(len(scen), cfg, scenarios=scen, auto_reset=False, sequential=True)
+    obs, info = vec.reset(0)
+    assert (obs[:, :, 4 + 7] == 0).all()  # LoS at 15 s: not yet within the 8 s look-ahead
+    for _ in range(3):  # fly on for 9 s: every intended pair is now in conflict
+        obs, _, _, _, info = vec.step(vec.baseline_actions("none"))
+    f = obs[:, :, 4:].reshape(len(scen), 2, 3, 9)
+    assert (info["adjacency"][:, 0, 1] > 0).all()
+    assert np.array_equal(f[:, 0, 0, 7], side) and np.array_equal(f[:, 1, 0, 7], side)
+    assert (f[:, :, 1:, :] == 0).all()  # one neighbour only: the rest is padding
+    assert 60 < (side < 0).sum() < 140
+    env = parallel_env(agents=2, obs="rich", cpa_side_feature=True)
+    o, _ = env.reset(seed=0)
+    assert all(env.observation_space(a).contains(o[a]) for a in env.agents)
+    for _ in range(12):  # once resolved (no conflict), the feature is 0
+        o, _, term, trunc, inf = env.step({a: 2 if k else 0 for k, a in enumerate(env.agents)})
+        if not env.agents:
+            break
+        if inf["uav_0"]["adjacency"][0, 1] == 0:
+            assert o["uav_0"][4 + 7] == 0.0

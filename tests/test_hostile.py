@@ -44,6 +44,8 @@ def _valid_record():
     (lambda d: d["conflicts"][0].update(intruder=d["conflicts"][0]["target"]), "own intruder"),
     (lambda d: d["conflicts"][0].update(target=["A"]), "target"),
     (lambda d: d["conflicts"].append(3), "conflicts[2]"),
+    (lambda d: d["conflicts"][1].update(side=0), r"conflicts[1].side: expected 1"),
+    (lambda d: d["conflicts"][0].update(side=True), "side"),
 ])
 def test_bad_scenario_records_name_the_field(tmp_path, patch, field):
     d = _valid_record()
@@ -52,6 +54,15 @@ def test_bad_scenario_records_name_the_field(tmp_path, patch, field):
     p.write_text(json.dumps(d))
     with pytest.raises(InputError, match=field.replace("[", r"\[").replace("]", r"\]")):
         read_scenarios(p)
+
+
+def test_the_cpa_side_round_trips_and_fixed_sets_do_not_record_it(tmp_path):
+    mixed = generate_uav(30, UavConfig(agents=3, cpa_side="random"), seed=5)
+    write_scenarios(mixed, tmp_path / "m.jsonl")
+    back = read_scenarios(tmp_path / "m.jsonl")
+    assert [c.side for s in back for c in s.conflicts] == [c.side for s in mixed for c in s.conflicts]
+    assert {c.side for s in back for c in s.conflicts} == {-1, 1}
+    assert all("side" not in c for c in _valid_record()["conflicts"])  # the report's sets: files as before
 
 
 def test_jsonl_lines_may_hold_unicode_line_separators(tmp_path):
@@ -478,3 +489,15 @@ def test_the_environment_memory_estimate_bounds_what_a_step_uses(kind, B):
     grown, estimate = map(int, out.stdout.split())
     assert 0 < grown <= estimate, (grown, estimate)
     assert estimate < 8 * grown, (grown, estimate)  # an estimate, not a refusal of everything
+
+
+def test_generate_and_train_take_the_cpa_side_only_where_it_exists(tmp_path):
+    r = CliRunner().invoke(main, ["generate", "enroute", "--count", "10", "--cpa-side", "random", "--out",
+                                  str(tmp_path / "e")])
+    assert r.exit_code == 2 and "--cpa-side random is for uav" in r.output and not (tmp_path / "e").exists()
+    r = CliRunner().invoke(main, ["generate", "uav", "--count", "40", "--cpa-side", "random", "--out", str(tmp_path / "u")])
+    assert r.exit_code == 0, r.output
+    scen = read_scenarios(tmp_path / "u" / "scenarios.jsonl")
+    assert {c.side for s in scen for c in s.conflicts} == {-1, 1} and scen[0].params["cpa_side"] == "random"
+    r = CliRunner().invoke(main, ["train", "maddpg", "--cpa-side", "random", "--steps", "10", "--out", str(tmp_path / "t")])
+    assert r.exit_code == 2 and "random: dgn only" in r.output

@@ -293,16 +293,20 @@ def test_enroute_traffic_inside_bluesky_envelopes():
     assert [f["type"] for f in fleet] == ["A320", "A333"] and fleet[0]["fl"] == [250.0, 350.0]
 
 
-def test_uav_conflicts_flown_reach_the_intended_cpa_and_time_to_los():
+@pytest.mark.parametrize("cpa_side", ["fixed", "random"])
+def test_uav_conflicts_flown_reach_the_intended_cpa_and_time_to_los(cpa_side):
     # fly the generated UAVs straight and measure each intended pair's real closest approach and
     # first loss of separation: the outcome, not the generator's own draw. Near-parallel pairs close
     # at well under 1 m/s, so the closest approach can come minutes after the LoS: fly 30 min.
+    # The side each intruder passes on, measured at the closest approach (z of v_r x r, v_r =
+    # v_target - v_intruder, r = intruder - target), is the recorded one: CRECONF's (+1) for every
+    # intruder, or either at random.
     from skysep import geo
     from skysep.scenarios.uav import UavConfig, generate_uav
     from skysep.traffic.kinematics import step
     from skysep.traffic.state import TrafficState
 
-    cfg = UavConfig(agents=3)
+    cfg = UavConfig(agents=3, cpa_side=cpa_side)
     scen = generate_uav(40, cfg, seed=11)
     batch = TrafficState.stack([s.state for s in scen])
     pairs = [(b, list(s.state.id).index(c.target), list(s.state.id).index(c.intruder), c.dcpa_nm * 1852.0)
@@ -311,14 +315,22 @@ def test_uav_conflicts_flown_reach_the_intended_cpa_and_time_to_los():
     ti = np.array([p[1] for p in pairs])
     ii = np.array([p[2] for p in pairs])
     want = np.array([p[3] for p in pairs])
+    recorded = np.array([1 if c.side is None else c.side for s in scen for c in s.conflicts])
+    assert all((c.side is None) == (cpa_side == "fixed") for s in scen for c in s.conflicts)
+    vr = np.stack([batch.gs[bi, ti] * np.sin(batch.trk[bi, ti]) - batch.gs[bi, ii] * np.sin(batch.trk[bi, ii]),
+                   batch.gs[bi, ti] * np.cos(batch.trk[bi, ti]) - batch.gs[bi, ii] * np.cos(batch.trk[bi, ii])])
     dmin = np.full(len(pairs), np.inf)
     t_min = np.zeros(len(pairs))
     t_los = np.full(len(pairs), np.nan)
+    side = np.zeros(len(pairs))
     s, dt, horizon = batch, 0.25, 1800.0
     for k in range(1, int(horizon / dt) + 1):
         s = step(s, None, dt)
         d = geo.distance(s.lat[bi, ti], s.lon[bi, ti], s.lat[bi, ii], s.lon[bi, ii])
         t_min = np.where(d < dmin, k * dt, t_min)
+        if k * dt < 60.0:  # the intended pair's side, while the geometry is the intended one
+            e, no = geo.enu(s.lat[bi, ii], s.lon[bi, ii], s.lat[bi, ti], s.lon[bi, ti])
+            side = np.where(d < dmin, vr[0] * no - vr[1] * e, side)
         dmin = np.minimum(dmin, d)
         t_los = np.where(np.isnan(t_los) & (d < cfg.rpz_m), k * dt, t_los)
     assert len(pairs) == 80
@@ -326,6 +338,10 @@ def test_uav_conflicts_flown_reach_the_intended_cpa_and_time_to_los():
     assert reached.sum() >= 76
     np.testing.assert_allclose(dmin[reached], want[reached], atol=0.5)  # metres, at 240 m scale
     np.testing.assert_allclose(t_los, cfg.tlos_s, atol=dt + 1e-6)  # every intended pair loses separation at 15 s
+    sure = reached & (want > 5.0)  # a head-on d_cpa of ~0 has no side
+    assert np.array_equal(np.sign(side[sure]), recorded[sure]) and sure.sum() >= 70
+    if cpa_side == "random":
+        assert 20 < (recorded < 0).sum() < 60
 
 
 def test_scn_writes_every_field_and_reads_alt_targets(tmp_path):
@@ -369,7 +385,11 @@ def test_creconf_intruder_passes_on_the_documented_side():
                                      np.full(n, 33000.0), rng.uniform(380, 480, n), rng.uniform(0, 360, n))
     ang = rng.choice([-150.0, -90.0, -45.0, 30.0, 90.0, 135.0], n) * DEG
     dcpa = rng.uniform(1.0, 4.0, n) * NM
-    intr = creconf(tgt, ang, dcpa, 300.0, 5 * NM, ids=[f"I{k}" for k in range(n)])
+    sides = rng.choice([-1.0, 1.0], n)
+    intr = creconf(tgt, ang, dcpa, 300.0, 5 * NM, ids=[f"I{k}" for k in range(n)], side=sides)
+    default = creconf(tgt, ang, dcpa, 300.0, 5 * NM, ids=[f"I{k}" for k in range(n)])
+    plus = sides > 0
+    assert np.array_equal(default.lat[plus], intr.lat[plus]) and np.array_equal(default.lon[plus], intr.lon[plus])
     s = pairs_state(tgt, intr)
     vr = np.stack([s.gs[:, 0] * np.sin(s.trk[:, 0]) - s.gs[:, 1] * np.sin(s.trk[:, 1]),
                    s.gs[:, 0] * np.cos(s.trk[:, 0]) - s.gs[:, 1] * np.cos(s.trk[:, 1])], axis=1)
@@ -383,7 +403,10 @@ def test_creconf_intruder_passes_on_the_documented_side():
         best = np.where(closer, d, best)
         side = np.where(closer, vr[:, 0] * no - vr[:, 1] * e, side)  # z of v_r x r
     np.testing.assert_allclose(best, dcpa, rtol=0.02, atol=0.05 * NM)
-    assert (side > 0).all()
+    assert np.array_equal(np.sign(side), sides)  # +1 (the default, CRECONF's): left of v_r; -1 mirrored
+    assert 15 < plus.sum() < 45
+    with pytest.raises(ValueError, match="side must be"):
+        creconf(tgt, ang, dcpa, 300.0, 5 * NM, side=0.0)
 
 
 def test_compound_rule_uses_ten_percent_of_each_duration():

@@ -250,8 +250,10 @@ def _when(t) -> str:
 @click.option("--engine", type=click.Choice(["local", "process", "ray"]), default="local", show_default=True,
               help="Where the chunks of 1,000 scenarios run (same files on every engine).")
 @click.option("--workers", type=click.IntRange(1, 4096), default=None, help="Workers of process/ray (default: cores).")
+@click.option("--cpa-side", type=click.Choice(["fixed", "random"]), default="fixed", show_default=True,
+              help="uav: each intruder on CRECONF's side of its target (the report's) or either side at random.")
 @_fail_cleanly
-def generate(kind, count, agents, seed, test_fraction, scn, out, force, engine, workers):
+def generate(kind, count, agents, seed, test_fraction, scn, out, force, engine, workers, cpa_side):
     """Generate conflict scenarios: ``enroute`` (Algorithm 1, pairwise augmentation) or ``uav``
     (Algorithm 2, compound conflicts). Writes scenarios.jsonl, manifest.json, geometry.csv."""
     from rich.progress import Progress
@@ -269,11 +271,13 @@ def generate(kind, count, agents, seed, test_fraction, scn, out, force, engine, 
                          "grows steeply with the agent count)")
     if not 0 <= test_fraction < 1:
         raise InputError(f"--test-fraction must be in [0, 1), got {test_fraction:g}")
+    if cpa_side != "fixed" and kind != "uav":
+        raise InputError("--cpa-side random is for uav scenarios (Algorithm 1 places its intruders with CRECONF)")
     with Progress(transient=True) as bar:
         task = bar.add_task(f"generating {kind}", total=count)
         manifest = generate_set(kind, out, count, agents, seed, test_fraction, scn,
                                 progress=lambda n: bar.update(task, completed=n), force=force, engine=engine,
-                                workers=workers)
+                                workers=workers, cpa_side=cpa_side)
     n_test = len(manifest["split"]["test"])
     click.echo(f"wrote {manifest['count']} {kind} scenarios to {out} ({manifest['count'] - n_test} train, {n_test} test)")
     for k, v in manifest["stats"].items():
@@ -401,6 +405,8 @@ def demo_detect(out, n, fly_s, seed, force):
 @click.option("--rollout-workers", type=click.IntRange(0, 1024), default=None,
               help="Rollout workers (actors) stepping num-envs / R scenarios each; 0: the env steps in the learner's loop.  [default: 0]")
 @click.option("--rollout-steps", type=click.IntRange(1, 10**6), default=None, help="Batched steps per worker round.  [default: 25]")
+@click.option("--cpa-side", type=click.Choice(["fixed", "random"]), default=None,
+              help="dgn: train on Algorithm 2 intruders on CRECONF's side (the report's) or either side.  [default: fixed]")
 @click.option("--engine", type=click.Choice(["local", "process", "ray"]), default="local", show_default=True,
               help="Where the rollout workers live (the same run on every engine).")
 @click.option("--workers", type=click.IntRange(1, 4096), default=None, help="CPUs for a local Ray (default: the workers).")
@@ -410,7 +416,7 @@ def demo_detect(out, n, fly_s, seed, force):
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 @_fail_cleanly
 def train(algo, out, steps, agents, seed, num_envs, obs, pool_size, log_every, eval_every, checkpoint_every, threads,
-          rollout_workers, rollout_steps, engine, workers, resume, init_from, no_progress):
+          rollout_workers, rollout_steps, cpa_side, engine, workers, resume, init_from, no_progress):
     """Train MADDPG on en-route pairs or DGN on multi-UAV compound conflicts; writes config.json,
     metrics.csv, checkpoint.pt, policy.pt and summary.json to --out."""
     import json
@@ -420,7 +426,7 @@ def train(algo, out, steps, agents, seed, num_envs, obs, pool_size, log_every, e
     given = {k: v for k, v in dict(steps=steps, agents=agents, seed=seed, num_envs=num_envs, obs=obs, pool_size=pool_size,
                                    log_every=log_every, eval_every=eval_every, checkpoint_every=checkpoint_every,
                                    threads=threads, rollout_workers=rollout_workers,
-                                   rollout_steps=rollout_steps).items() if v is not None}
+                                   rollout_steps=rollout_steps, cpa_side=cpa_side).items() if v is not None}
     if resume:
         try:
             saved = json.loads((out / "config.json").read_text(encoding="utf-8"))["train"]

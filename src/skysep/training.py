@@ -70,6 +70,10 @@ class TrainConfig:
     """Scenarios generated for training and held-out evaluation."""
     scenario_seed: int = 0
     """Seed of the generated scenarios."""
+    cpa_side: str = "fixed"
+    """``dgn``: Algorithm 2's intruders on CRECONF's side (``fixed``, the report's) or either side
+    at random (``random``; :attr:`skysep.scenarios.uav.UavConfig.cpa_side`; the observation then
+    holds each neighbour's CPA side, ``UavCompoundConfig.cpa_side_feature``, unless overridden)."""
     test_fraction: float = 0.2
     """Held-out share of the scenarios (evaluation)."""
     eval_scenarios: int = 400
@@ -114,6 +118,9 @@ class TrainConfig:
         if self.rollout_workers and self.num_envs % self.rollout_workers:
             raise InputError(f"train: num_envs ({self.num_envs}) must be a multiple of rollout_workers "
                              f"({self.rollout_workers}): each worker steps the same share")
+        if self.cpa_side not in ("fixed", "random") or (self.cpa_side != "fixed" and self.algo != "dgn"):
+            raise InputError(f"train: cpa_side must be 'fixed' or 'random' (random: dgn only), got {self.cpa_side!r} "
+                             f"for {self.algo}")
         if not 0 < self.test_fraction < 1:
             raise InputError(f"train: test_fraction must be in (0, 1), got {self.test_fraction!r}")
 
@@ -145,9 +152,12 @@ class _Setup:
             from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec
             from skysep.scenarios.uav import UavConfig, generate_uav
 
-            self.env_config = UavCompoundConfig(**{"agents": cfg.agents, "obs": cfg.obs or "rich", **cfg.env_overrides})
+            self.env_config = UavCompoundConfig(**{"agents": cfg.agents, "obs": cfg.obs or "rich",
+                                                   "cpa_side": cfg.cpa_side,
+                                                   "cpa_side_feature": cfg.cpa_side == "random", **cfg.env_overrides})
             scen = generate_uav(cfg.pool_size, UavConfig(agents=cfg.agents, rpz_m=self.env_config.minima.horizontal_m,
-                                                          lookahead_s=self.env_config.minima.lookahead_s), seed=rng_seed)
+                                                          lookahead_s=self.env_config.minima.lookahead_s,
+                                                          cpa_side=self.env_config.cpa_side), seed=rng_seed)
             self.env_cls = UavCompoundVec
             self.agent_config = DgnConfig(**_tuples(cfg.agent_overrides))
             n_agents = cfg.agents

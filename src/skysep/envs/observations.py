@@ -25,7 +25,7 @@ def pair_matrix(conflicts: Conflicts, shape: tuple[int, int], values: np.ndarray
 
 def neighbour_features(rel: Relative, conflicts: Conflicts, k: int, range_m: float, speed_ms: float,
                        lookahead_s: float, rpz_m: float, candidates: np.ndarray | None = None,
-                       alt_range_m: float | None = None) -> np.ndarray:
+                       alt_range_m: float | None = None, cpa_side: bool = False) -> np.ndarray:
     """(B, K, F k) features of each observer's ``k`` nearest other active aircraft, in [-1, 1].
 
     Per neighbour (nearest first), :data:`NEIGHBOUR_FEATURES`: position right of and ahead of the
@@ -34,7 +34,11 @@ def neighbour_features(rel: Relative, conflicts: Conflicts, k: int, range_m: flo
     real neighbour); missing neighbours are all zeros. With ``alt_range_m``,
     :data:`NEIGHBOUR_FEATURES_3D`: also the altitude difference / ``alt_range_m`` and t_in (start of
     the predicted LoS, 0 if already in it) / look-ahead (1 when not in conflict). ``candidates``
-    (N,) bool limits the neighbours to a subset of the slots. Features are clipped to [-1, 1].
+    (N,) bool limits the neighbours to a subset of the slots. ``cpa_side`` appends (before the
+    mask) the side the neighbour passes on: the sign of the relative motion's turn sense,
+    z of (r x v_r) with r, v_r the neighbour's position and velocity relative to the observer (+1:
+    it passes counter-clockwise -- on the observer's left when it comes head-on -- the same sign
+    for both of a pair), when in conflict, else 0. Features are clipped to [-1, 1].
     """
     B, K, n = rel.dx.shape
     valid = rel.valid if candidates is None else rel.valid & candidates[None, None, :]
@@ -52,6 +56,8 @@ def neighbour_features(rel: Relative, conflicts: Conflicts, k: int, range_m: flo
     cols += [take(pm(1.0, 0.0)), take(pm(conflicts.tcpa / lookahead_s, 0.0)), take(pm(conflicts.dcpa / rpz_m, 1.0))]
     if alt_range_m is not None:
         cols.append(take(pm(np.maximum(conflicts.t_in, 0.0) / lookahead_s, 1.0)))
+    if cpa_side:
+        cols.append(take(pm(1.0, 0.0) * np.sign(rel.dx * rel.dvy - rel.dy * rel.dvx)))
     cols.append(ok.astype(np.float64))
     feats = np.where(ok[..., None], np.clip(np.stack(cols, axis=-1), -1.0, 1.0), 0.0)
     out = np.zeros((B, K, k, len(cols)))

@@ -57,6 +57,10 @@ class UavCompoundConfig:
     """``report`` (4 values) or ``rich`` (with the k nearest UAVs' relative state)."""
     k_nearest: int = 3
     """Neighbours in the ``rich`` observation."""
+    cpa_side_feature: bool = False
+    """``rich``: also each neighbour's CPA side when in conflict (+1/-1, see
+    :func:`skysep.envs.observations.neighbour_features`'s ``cpa_side``), a feature a policy needs
+    where intruders pass on either side (``cpa_side="random"``)."""
     speed_actions: bool = False
     """Discrete(9) turn x speed actions instead of Discrete(3) turns."""
     turn_deg: float = 15.0
@@ -83,6 +87,8 @@ class UavCompoundConfig:
     """Scenarios generated (Algorithm 2) when no scenario list is given."""
     pool_seed: int = 0
     """Seed of the generated pool (the seed of ``reset`` picks episodes from it)."""
+    cpa_side: str = "fixed"
+    """CPA side of the generated pool's intruders (:attr:`skysep.scenarios.uav.UavConfig.cpa_side`)."""
     minima: SeparationMinima = field(default_factory=SeparationMinima.uav)
     """UAV minima (R = 240 m, H = 100 ft, look-ahead 8 s)."""
 
@@ -91,6 +97,8 @@ class UavCompoundConfig:
             raise ValueError(f"UavCompoundConfig.agents must be an integer >= 2, got {self.agents!r}")
         if self.obs not in ("report", "rich"):
             raise ValueError(f"UavCompoundConfig.obs must be 'report' or 'rich', got {self.obs!r}")
+        if self.cpa_side not in ("fixed", "random"):
+            raise ValueError(f"UavCompoundConfig.cpa_side must be 'fixed' or 'random', got {self.cpa_side!r}")
         check_fields(self, nonnegative=("w_conflicts", "w_heading", "w_severity", "heavy_penalty"),
                      positive=("turn_deg", "speed_step_kt", "obs_range_m", "decision_s"),
                      counts=("k_nearest", "max_decisions", "clear_decisions", "pool_size"))
@@ -101,17 +109,19 @@ class UavCompoundConfig:
 
     @property
     def obs_dim(self) -> int:
-        return 4 + (self.k_nearest * 8 if self.obs == "rich" else 0)
+        return 4 + (self.k_nearest * (8 + self.cpa_side_feature) if self.obs == "rich" else 0)
 
 
 SPEED_MIN_KT, SPEED_MAX_KT, SPEED_NORM_KT = 5.0, 15.0, 20.0
 
 
 @functools.lru_cache(maxsize=16)
-def _generated_pool(agents: int, size: int, seed: int, rpz_m: float, lookahead_s: float) -> ScenarioPool:
+def _generated_pool(agents: int, size: int, seed: int, rpz_m: float, lookahead_s: float,
+                    cpa_side: str = "fixed") -> ScenarioPool:
     from skysep.scenarios.uav import UavConfig, generate_uav
 
-    scen = generate_uav(size, UavConfig(agents=agents, rpz_m=rpz_m, lookahead_s=lookahead_s), seed=seed)
+    scen = generate_uav(size, UavConfig(agents=agents, rpz_m=rpz_m, lookahead_s=lookahead_s, cpa_side=cpa_side),
+                        seed=seed)
     return ScenarioPool.from_scenarios(scen, agents, "generated UAV scenarios")
 
 
@@ -119,7 +129,7 @@ def uav_pool(config: UavCompoundConfig, scenarios=None) -> ScenarioPool:
     """The scenario pool: ``scenarios`` (a list, a ``scenarios.jsonl`` path or its folder), else generated."""
     if scenarios is None:
         return _generated_pool(config.agents, config.pool_size, config.pool_seed, config.minima.horizontal_m,
-                               config.minima.lookahead_s)
+                               config.minima.lookahead_s, config.cpa_side)
     from skysep.scenarios.io import load_scenario_set
 
     scenarios, where = load_scenario_set(scenarios)
@@ -167,7 +177,7 @@ class UavCompoundVec:
         if cfg.obs == "report":
             return own.astype(np.float32)
         nb = neighbour_features(relative(s, self.n_agents), self._conf, cfg.k_nearest, r, 2 * SPEED_NORM_KT * KT,
-                                cfg.minima.lookahead_s, cfg.minima.horizontal_m)
+                                cfg.minima.lookahead_s, cfg.minima.horizontal_m, cpa_side=cfg.cpa_side_feature)
         return np.concatenate([own, nb], axis=-1).astype(np.float32)
 
     def adjacency(self) -> np.ndarray:

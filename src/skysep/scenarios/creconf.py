@@ -43,19 +43,24 @@ def creconf(
     ids=None,
     aircraft_type=None,
     on_degenerate: str = "raise",
+    side=1.0,
 ) -> TrafficState:
     """Intruders (one per target slot, same shape) in conflict with ``target`` (see module doc).
 
     ``intruder_gs`` [m/s] defaults to the target's ground speed; ``dh_m`` (vertical offset) needs
     ``hpz_m`` and uses ``tlosv_s`` (default ``tlos_s``). Raises ValueError where the geometry is
     impossible (zero relative velocity: same track and speed), or with ``on_degenerate="nan"``
-    returns NaN positions there (for rejection sampling over many targets).
+    returns NaN positions there (for rejection sampling over many targets). ``side`` (+1 or -1 per
+    intruder): +1 is BlueSky's CRECONF (the one side it knows), -1 the mirror image, the closest
+    point of approach ``dcpa_m`` on the other side of the relative track.
     """
     shape = target.shape
     b = lambda v: np.broadcast_to(np.asarray(v, dtype=np.float64), shape)  # noqa: E731
-    angle, dcpa, tlos, R = b(angle_rad), b(dcpa_m), b(tlos_s), b(rpz_m)
+    angle, dcpa, tlos, R, sd = b(angle_rad), b(dcpa_m), b(tlos_s), b(rpz_m), b(side)
     if np.any(dcpa < 0) or np.any(tlos < 0) or np.any(R <= 0):
         raise ValueError("creconf: dcpa_m and tlos_s must be >= 0 and rpz_m > 0")
+    if not np.all((sd == 1.0) | (sd == -1.0)):
+        raise ValueError("creconf: side must be +1 (CRECONF's) or -1 (mirrored)")
     gs_t, trk_t = target.gs, target.trk
     gs_i = gs_t if intruder_gs is None else b(intruder_gs)
     trk_i = np.mod(trk_t + angle, 2.0 * np.pi)
@@ -70,7 +75,7 @@ def creconf(
     inside = dcpa < R
     s = tlos * vr + np.where(inside, np.sqrt(np.where(inside, R * R - dcpa * dcpa, 0.0)), 0.0)
     dist = np.hypot(s, dcpa)
-    brg = np.arctan2(vre, vrn) - np.arctan2(dcpa, s)
+    brg = np.arctan2(vre, vrn) - sd * np.arctan2(dcpa, s)
     lat, lon = geo.destination(target.lat, target.lon, brg, dist)
     lat = np.where(degenerate, np.nan, lat)
     # the intruder's track was constructed in the target's north; at the intruder that direction

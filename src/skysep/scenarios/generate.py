@@ -53,29 +53,33 @@ def chunk_plan(count: int) -> list[tuple[int, int]]:
     return [(k, min(CHUNK, count - k * CHUNK)) for k in range((count + CHUNK - 1) // CHUNK)]
 
 
-def generate_chunk(kind: str, chunk: int, n: int, agents: int, seed: int) -> list[Scenario]:
+def generate_chunk(kind: str, chunk: int, n: int, agents: int, seed: int, cpa_side: str = "fixed") -> list[Scenario]:
     """The ``n`` scenarios of chunk ``chunk`` of a set (ids numbered inside the chunk)."""
     rng = np.random.default_rng([seed, chunk])
     if kind == "enroute":
         cfg = EnrouteConfig(count=n, n_base=-(-n // SCENARIOS_PER_BASE))
         bases = synthetic_bases(cfg, seed=rng, first=chunk * (CHUNK // SCENARIOS_PER_BASE))
         return augment(bases, cfg, seed=rng)
-    return generate_uav(n, UavConfig(agents=agents), seed=rng)
+    return generate_uav(n, UavConfig(agents=agents, cpa_side=cpa_side), seed=rng)
 
 
 def generate_set(kind: str, out: Path, count: int, agents: int, seed: int, test_fraction: float = 0.2,
                  scn: bool = False, progress=None, force: bool = False, engine: str = "local",
-                 workers: int | None = None) -> dict:
+                 workers: int | None = None, cpa_side: str = "fixed") -> dict:
     """Generate and write a scenario set (the folder replaced as one unit); returns the manifest.
-    ``progress(n)`` gets the number of scenarios made so far; ``engine``: see :mod:`skysep.parallel`."""
+    ``progress(n)`` gets the number of scenarios made so far; ``engine``: see :mod:`skysep.parallel`;
+    ``cpa_side`` (uav): :attr:`skysep.scenarios.uav.UavConfig.cpa_side`."""
     from skysep.parallel import executor, map_ordered
 
     if kind not in ("enroute", "uav"):
         raise ValueError(f"generate: kind must be 'enroute' or 'uav', got {kind!r}")
+    if cpa_side != "fixed" and kind != "uav":
+        raise ValueError(f"generate: cpa_side {cpa_side!r} is for uav scenarios (Algorithm 1 uses CRECONF's side)")
+    UavConfig(cpa_side=cpa_side)  # the value check, before any work
     out = Path(out)
     plan = chunk_plan(count)
     with executor(engine, workers) as ex:
-        parts = map_ordered(ex, generate_chunk, [(kind, k, n, agents, seed) for k, n in plan],
+        parts = map_ordered(ex, generate_chunk, [(kind, k, n, agents, seed, cpa_side) for k, n in plan],
                             progress=None if progress is None else (lambda done: progress(sum(n for _, n in plan[:done]))))
     prefix = "enr" if kind == "enroute" else "uav"
     width = max(5 if kind == "enroute" else 1, len(str(count)))  # enr-00001, uav-01 (as the generators number)
@@ -89,7 +93,7 @@ def generate_set(kind: str, out: Path, count: int, agents: int, seed: int, test_
         stats = {}
         scenarios = [Scenario(**{**vars(s), "params": params}) for s in scenarios]  # the set's, not a chunk's
     else:
-        ucfg = UavConfig(agents=agents)
+        ucfg = UavConfig(agents=agents, cpa_side=cpa_side)
         params = scenarios[0].params
         stats = {f"only_intended_conflicts_fraction_lookahead_{la}s": only_intended_fraction(scenarios, la, ucfg.rpz_m)
                  for la in (16, 20, 60)}

@@ -165,6 +165,10 @@ def from_dict(d: dict, where: str = "<scenario>") -> Scenario:
         if rec["target"] == rec["intruder"]:
             raise InputError(f"{w}: an aircraft cannot be its own intruder ({rec['target']!r})")
         opt = {k: _num(rec, k, w) for k in ("intruder_gs_kt", "dh_ft", "tlosv_s") if rec.get(k) is not None}
+        if rec.get("side") is not None:
+            if rec["side"] not in (1, -1) or isinstance(rec["side"], bool):
+                raise InputError(f"{w}.side: expected 1 (CRECONF's side) or -1 (mirrored), got {_short(rec['side'])}")
+            opt["side"] = int(rec["side"])
         conflicts.append(IntendedConflict(rec["target"], rec["intruder"], _num(rec, "angle_deg", w),
                                           _num(rec, "dcpa_nm", w, 0), _num(rec, "tlos_s", w, 0), **opt))
     params = d.get("params")

@@ -27,6 +27,9 @@ class IntendedConflict:
     """Intruder altitude - target altitude [ft], if offset."""
     tlosv_s: float | None = None
     """Time to vertical loss of separation [s], with dh_ft."""
+    side: int | None = None
+    """Side of the closest point of approach: +1 (or None) CRECONF's, -1 its mirror image
+    (:func:`skysep.scenarios.creconf.creconf`'s ``side``)."""
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,8 @@ U(1, 360); then, while fewer than ``agents`` UAVs exist: pick a created UAV, a c
 from [0, 45, 90, 135, 180, -45, -135, -90] + U(-10, 10) deg, a severity U(0.1, 1),
 d_cpa = R - R * severity, t_los = 15 s, and CRECONF a new UAV; accept it only if it has no
 conflict with any created UAV inside the 8 s look-ahead (the report's CONFLICT check),
-otherwise sample again. All scenarios grow together: each round proposes one UAV for every
+otherwise sample again. ``cpa_side="random"`` (not the report's) puts each intruder on either
+side of its target with equal odds. All scenarios grow together: each round proposes one UAV for every
 scenario still short of one and re-samples only the rejected ones.
 """
 
@@ -56,6 +57,14 @@ class UavConfig:
     """Give up (error) after this many rejection rounds for one agent."""
     patience_rounds: int = 2000
     """Give up at once when this many consecutive rounds accept no proposal at all (hopeless)."""
+    cpa_side: str = "fixed"
+    """``fixed``: every intruder on CRECONF's side of its target (the report's scenarios; a policy
+    that always turns right resolves most of them); ``random``: each intruder's side drawn +-1
+    with equal odds (creconf's ``side``), so no one-sided rule does."""
+
+    def __post_init__(self) -> None:
+        if self.cpa_side not in ("fixed", "random"):
+            raise ValueError(f"UavConfig.cpa_side must be 'fixed' or 'random', got {self.cpa_side!r}")
 
 
 def generate_uav(count: int, config: UavConfig | None = None, seed: int | np.random.Generator | None = None,
@@ -84,6 +93,7 @@ def generate_uav(count: int, config: UavConfig | None = None, seed: int | np.ran
     chosen_rec = np.zeros((B, n), np.int64)
     angle_rec = np.zeros((B, n))
     dcpa_rec = np.zeros((B, n))
+    side_rec = np.ones((B, n))
     rounds = np.zeros(n, np.int64)
     for k in range(1, n):
         pending = np.arange(B)
@@ -94,10 +104,11 @@ def generate_uav(count: int, config: UavConfig | None = None, seed: int | np.ran
             angle = rng.choice(ANGLES_DEG, m) + rng.uniform(-cfg.angle_jitter_deg, cfg.angle_jitter_deg, m)
             severity = rng.uniform(cfg.severity_min, 1.0, m)
             dcpa = cfg.rpz_m - cfg.rpz_m * severity
+            side = rng.choice(np.array([-1.0, 1.0]), m) if cfg.cpa_side == "random" else np.ones(m)
             tgt = TrafficState(id=np.full(m, "T"), lat=lat[pending, chosen], lon=lon[pending, chosen],
                                alt=alt[pending, chosen], gs=gs[pending, chosen], trk=trk[pending, chosen],
                                vs=np.zeros(m), type=np.full(m, ""), active=np.ones(m, bool))
-            new = creconf(tgt, angle * DEG, dcpa, cfg.tlos_s, cfg.rpz_m, on_degenerate="nan")
+            new = creconf(tgt, angle * DEG, dcpa, cfg.tlos_s, cfg.rpz_m, on_degenerate="nan", side=side)
             ok = np.isfinite(new.lat)
             # CONFLICT check: the proposed UAV against the created ones, look-ahead 8 s
             sub = pending[ok]
@@ -114,6 +125,7 @@ def generate_uav(count: int, config: UavConfig | None = None, seed: int | np.ran
             lat[acc, k], lon[acc, k] = new.lat[accept_local], new.lon[accept_local]
             gs[acc, k], trk[acc, k] = new.gs[accept_local], new.trk[accept_local]
             chosen_rec[acc, k], angle_rec[acc, k], dcpa_rec[acc, k] = chosen[accept_local], angle[accept_local], dcpa[accept_local]
+            side_rec[acc, k] = side[accept_local]
             keep = np.ones(m, bool)
             keep[accept_local] = False
             pending = pending[keep]
@@ -141,7 +153,9 @@ def generate_uav(count: int, config: UavConfig | None = None, seed: int | np.ran
                              type=np.full(n, "M600"), active=np.ones(n, bool))
         conf = tuple(IntendedConflict(target=str(ids[chosen_rec[b, k]]), intruder=str(ids[k]),
                                       angle_deg=float(angle_rec[b, k]), dcpa_nm=float(dcpa_rec[b, k] / NM),
-                                      tlos_s=cfg.tlos_s) for k in range(1, n))
+                                      tlos_s=cfg.tlos_s,
+                                      side=int(side_rec[b, k]) if cfg.cpa_side == "random" else None)
+                     for k in range(1, n))
         out.append(Scenario(id=f"uav-{b + 1:0{width}d}", state=state, conflicts=conf, generator="uav-algorithm2",
                             params=params, seed=None if isinstance(seed, np.random.Generator) else seed, minima=mins))
     return out
