@@ -53,7 +53,9 @@ def test_shipped_policy_files_are_package_data(name):
     path = shipped_path(name)
     assert path.is_file() and path.stat().st_size < 2_000_000
     pol, meta = load_policy(name)
-    assert meta["summary"]["final_eval"]["eval_los"] < 0.3
+    # held-out LoS per episode at the end of training; dgn-uav-sides' held-out set has intruders on
+    # either side (4 agents: MVP 2.5, a constant right turn 0.87)
+    assert meta["summary"]["final_eval"]["eval_los"] < (0.4 if name == "dgn-uav-sides" else 0.3)
 
 
 def test_shipped_maddpg_resolves_fresh_enroute_pairs(enroute_fresh):
@@ -100,3 +102,17 @@ def test_cli_evaluate_and_replay(tmp_path):
     assert not (tmp_path / "x").exists()  # nothing half-written
     r = CliRunner().invoke(main, ["evaluate", "nosuch", "--scenarios", str(tmp_path / "u"), "--out", str(tmp_path / "x")])
     assert r.exit_code == 2 and "not a baseline" in r.output
+
+
+def test_shipped_dgn_sides_resolves_intruders_on_either_side():
+    """On sets whose intruders pass on either side no one-sided rule works: dgn-uav (trained on
+    the report's one-sided sets, close to a constant right turn there) loses separation far more
+    often than dgn-uav-sides, which reads each neighbour's CPA side."""
+    pol, meta = load_policy("dgn-uav-sides")
+    one_sided, m1 = load_policy("dgn-uav")
+    assert meta["env"]["config"]["cpa_side_feature"] is True
+    for n in (3, 4):
+        scen = generate_uav(150, UavConfig(agents=n, cpa_side="random"), seed=777 + n)
+        s = summary(episode_table(policy_env(meta, scen), pol)).iloc[0]
+        r = summary(episode_table(policy_env(m1, scen), one_sided)).iloc[0]
+        assert s["los_per_episode"] < 0.7 * r["los_per_episode"] and s["los_per_episode"] < 0.45, (n, s, r)

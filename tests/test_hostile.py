@@ -501,3 +501,12 @@ def test_generate_and_train_take_the_cpa_side_only_where_it_exists(tmp_path):
     assert {c.side for s in scen for c in s.conflicts} == {-1, 1} and scen[0].params["cpa_side"] == "random"
     r = CliRunner().invoke(main, ["train", "maddpg", "--cpa-side", "random", "--steps", "10", "--out", str(tmp_path / "t")])
     assert r.exit_code == 2 and "random: dgn only" in r.output
+
+
+@pytest.mark.parametrize("option, match", [("bogus=1", "'bogus' is not an option of dgn"),
+                                           ("lr=-1", "DgnConfig.lr must be a finite number > 0"),
+                                           ("lr", "expected KEY=VALUE"), ("eps_start=0.001", "eps_end <= eps_start")])
+def test_train_agent_options_are_checked_before_any_work(tmp_path, option, match):
+    r = CliRunner().invoke(main, ["train", "dgn", "--agent-option", option, "--out", str(tmp_path / "t")])
+    assert r.exit_code == 2 and match in r.output, r.output
+    assert not (tmp_path / "t").exists()

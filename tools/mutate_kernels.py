@@ -7,9 +7,12 @@ the source with the decorators lifted and put back -- and runs each one the plai
 mutated file in a scratch copy of the package, the kernel tests in a fresh process (numba
 compiles the mutant), a mutant killed when they fail or time out.
 
-    .venv/bin/python tools/mutate_kernels.py [--workers 2] [--limit N] [--out mutants/kernels.json]
+    .venv/bin/python tools/mutate_kernels.py [--module conflicts/detection.py] [--workers 2] [--limit N]
+                                             [--out mutants/kernels.json]
 
-Run by ``python3 dev.py mutate`` for ``conflicts/detection.py``; not part of CI (about 10 s a mutant).
+``--module``: one of :data:`KERNEL_TESTS` (the detection sweep, the environments' fused decision
+kernel, the per-aircraft kinematics step), each with the tests that exercise its kernels. Run by
+``python3 dev.py mutate`` for ``conflicts/detection.py``; not part of CI (about 10 s a mutant).
 """
 
 from __future__ import annotations
@@ -32,13 +35,23 @@ import libcst as cst
 from mutmut.mutation.file_mutation import create_mutations
 
 ROOT = Path(__file__).resolve().parents[1]
+KERNEL_TESTS = {  # module (under src/skysep) -> its kernels' tests, the fastest killers first
+    "conflicts/detection.py": [  # the pruned-vs-brute comparisons kill most mutants within seconds
+        "tests/test_detection.py::test_pruned_identical_to_brute_planar",
+        "tests/test_detection.py::test_pruned_identical_to_brute_geodetic",
+        "tests/test_detection.py", "tests/test_boundaries.py",
+        "tests/test_hostile.py::test_the_candidate_estimate_counts_the_sweep_windows",
+    ],
+    "envs/core.py": [
+        "tests/test_envs.py::test_fused_decision_kernel_equals_the_composed_public_functions",
+        "tests/test_envs.py", "tests/test_enroute_env.py",
+    ],
+    "traffic/kinematics.py": [
+        "tests/test_state_kinematics.py", "tests/test_enroute_env.py", "tests/test_scenarios.py",
+    ],
+}
 MODULE = ROOT / "src" / "skysep" / "conflicts" / "detection.py"
-TESTS = [  # the pruned-vs-brute comparisons first: they kill most kernel mutants within seconds
-    "tests/test_detection.py::test_pruned_identical_to_brute_planar",
-    "tests/test_detection.py::test_pruned_identical_to_brute_geodetic",
-    "tests/test_detection.py", "tests/test_boundaries.py",
-    "tests/test_hostile.py::test_the_candidate_estimate_counts_the_sweep_windows",
-]
+TESTS = KERNEL_TESTS["conflicts/detection.py"]
 TIMEOUT_S = 300
 
 
@@ -75,7 +88,7 @@ def kernel_mutants(path: Path = MODULE, limit: int | None = None) -> list[tuple[
     out, count = [], {}
     for m in mutations:
         fn = m.contained_by_top_level_function
-        if fn is None or fn.name.value not in lift.decorators:
+        if not isinstance(fn, cst.FunctionDef) or fn.name.value not in lift.decorators:
             continue
         if limit is not None and len(out) >= limit:
             break
@@ -88,7 +101,7 @@ def kernel_mutants(path: Path = MODULE, limit: int | None = None) -> list[tuple[
 
 def _run_one(job):
     name, code, scratch = job
-    target = Path(scratch) / "src" / "skysep" / "conflicts" / "detection.py"
+    target = Path(scratch) / "src" / "skysep" / MODULE.relative_to(ROOT / "src" / "skysep")
     target.write_text(code)
     env = {**os.environ, "PYTHONPATH": str(Path(scratch) / "src"), "NUMBA_CACHE_DIR": str(Path(scratch) / "numba")}
     t0 = time.perf_counter()
@@ -103,11 +116,14 @@ def _run_one(job):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--module", default="conflicts/detection.py", choices=sorted(KERNEL_TESTS))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--limit", type=int, default=None, help="Only the first N mutants (a smoke run).")
     ap.add_argument("--out", type=Path, default=ROOT / "mutants" / "kernels.json")
     args = ap.parse_args(argv)
-    mutants = kernel_mutants(limit=args.limit)
+    global MODULE, TESTS
+    MODULE, TESTS = ROOT / "src" / "skysep" / args.module, KERNEL_TESTS[args.module]
+    mutants = kernel_mutants(MODULE, limit=args.limit)
     original = MODULE.read_text()
     scratches = []
     for k in range(args.workers):

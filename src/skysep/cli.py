@@ -238,6 +238,22 @@ def _when(t) -> str:
     return ts.strftime("%Y-%m-%d %H:%M:%S UTC")
 
 
+def _key_values(items, option: str) -> dict:
+    """KEY=VALUE strings -> dict, each VALUE read as JSON (numbers, true/false, lists) or else a string."""
+    import json
+
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise InputError(f"{option} {item!r}: expected KEY=VALUE")
+        try:
+            out[key.strip()] = json.loads(value)
+        except ValueError:
+            out[key.strip()] = value
+    return out
+
+
 @main.command()
 @click.argument("kind", type=click.Choice(["enroute", "uav"]))
 @click.option("--count", type=int, default=1000, show_default=True, help="Scenarios to generate.")
@@ -298,7 +314,7 @@ def generate(kind, count, agents, seed, test_fraction, scn, out, force, engine, 
 @click.option("--workers", type=click.IntRange(1, 4096), default=None, help="Workers of process/ray (default: cores).")
 @_fail_cleanly
 def evaluate(policies, scenarios, out, seed, replays, force, engine, workers):
-    """Evaluate POLICIES (none, random, mvp, maddpg-enroute, dgn-uav, a policy.pt or a run folder;
+    """Evaluate POLICIES (none, random, mvp, maddpg-enroute, dgn-uav, dgn-uav-sides, a policy.pt or a run folder;
     an en-route one with +shield appended runs behind the safety shield, e.g. maddpg-enroute+shield)
     side by side on one scenario set: episodes.csv, summary.csv, figures, index.html, replays."""
     from rich.progress import Progress
@@ -407,6 +423,8 @@ def demo_detect(out, n, fly_s, seed, force):
 @click.option("--rollout-steps", type=click.IntRange(1, 10**6), default=None, help="Batched steps per worker round.  [default: 25]")
 @click.option("--cpa-side", type=click.Choice(["fixed", "random"]), default=None,
               help="dgn: train on Algorithm 2 intruders on CRECONF's side (the report's) or either side.  [default: fixed]")
+@click.option("--agent-option", "agent_options", multiple=True, metavar="KEY=VALUE",
+              help="A learner option (a field of MaddpgConfig / DgnConfig, e.g. lr=3e-5); repeatable.")
 @click.option("--engine", type=click.Choice(["local", "process", "ray"]), default="local", show_default=True,
               help="Where the rollout workers live (the same run on every engine).")
 @click.option("--workers", type=click.IntRange(1, 4096), default=None, help="CPUs for a local Ray (default: the workers).")
@@ -416,7 +434,7 @@ def demo_detect(out, n, fly_s, seed, force):
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 @_fail_cleanly
 def train(algo, out, steps, agents, seed, num_envs, obs, pool_size, log_every, eval_every, checkpoint_every, threads,
-          rollout_workers, rollout_steps, cpa_side, engine, workers, resume, init_from, no_progress):
+          rollout_workers, rollout_steps, cpa_side, agent_options, engine, workers, resume, init_from, no_progress):
     """Train MADDPG on en-route pairs or DGN on multi-UAV compound conflicts; writes config.json,
     metrics.csv, checkpoint.pt, policy.pt and summary.json to --out."""
     import json
@@ -427,6 +445,8 @@ def train(algo, out, steps, agents, seed, num_envs, obs, pool_size, log_every, e
                                    log_every=log_every, eval_every=eval_every, checkpoint_every=checkpoint_every,
                                    threads=threads, rollout_workers=rollout_workers,
                                    rollout_steps=rollout_steps, cpa_side=cpa_side).items() if v is not None}
+    if agent_options:
+        given["agent_overrides"] = _key_values(agent_options, "--agent-option")
     if resume:
         try:
             saved = json.loads((out / "config.json").read_text(encoding="utf-8"))["train"]

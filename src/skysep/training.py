@@ -123,6 +123,14 @@ class TrainConfig:
                              f"for {self.algo}")
         if not 0 < self.test_fraction < 1:
             raise InputError(f"train: test_fraction must be in (0, 1), got {self.test_fraction!r}")
+        known = {f.name for f in fields(MaddpgConfig if self.algo == "maddpg" else DgnConfig)}
+        unknown = sorted(set(self.agent_overrides) - known)
+        if unknown:
+            raise InputError(f"train: {unknown[0]!r} is not an option of {self.algo} (options: {', '.join(sorted(known))})")
+        try:  # the values, checked by the learner's own config
+            (MaddpgConfig if self.algo == "maddpg" else DgnConfig)(**_tuples(self.agent_overrides))
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"train: {self.algo} options {self.agent_overrides}: {exc}") from None
 
 
 # -- the two algorithms behind one small interface --------------------------------------------------

@@ -5,7 +5,8 @@ where it uses one, and the env itself for baselines that read the traffic (MVP) 
 actions. DGN also leaves its attention weights in ``policy.attention`` after each call.
 
 Shipped policies (package data in ``skysep/policies/``): ``maddpg-enroute`` (MADDPG on en-route
-pairs) and ``dgn-uav`` (DGN, 3 then 4 agents). Files load weights-only.
+pairs), ``dgn-uav`` (DGN, 3 then 4 agents, the report's scenarios) and ``dgn-uav-sides`` (DGN, 3
+then 4 agents, intruders on either side, with the CPA-side feature). Files load weights-only.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 
 from skysep.agents import checkpoint
 
-SHIPPED = {"maddpg-enroute": "maddpg-enroute.pt", "dgn-uav": "dgn-uav.pt"}
+SHIPPED = {"maddpg-enroute": "maddpg-enroute.pt", "dgn-uav": "dgn-uav.pt", "dgn-uav-sides": "dgn-uav-sides.pt"}
 
 
 @runtime_checkable
