@@ -123,3 +123,60 @@ def test_sector_floor_and_ceiling_keep_aircraft_on_them(tmp_path):
         sec = Sector.from_geojson(f, floor_ft=fl * 100.0, ceiling_ft=fl * 100.0)
         grid = resample(s, 10.0, Filters(fl_min=None, sector=sec))
         assert sorted(set(grid.flight.tolist())) == [k], f"FL{fl}"
+
+
+def _core(states, minima=None):
+    from skysep.envs.core import BatchedCore, CoreConfig, ScenarioPool
+    from skysep.scenarios.scenario import Scenario
+
+    pool = ScenarioPool.from_scenarios([Scenario(id=f"s{k}", state=s) for k, s in enumerate(states)], 1)
+    core = BatchedCore(pool, CoreConfig(minima=minima or SeparationMinima.enroute(), decision_s=2.0, substep_s=1.0),
+                       len(states), sequential=True)
+    core.reset(0)
+    return core
+
+
+def test_env_core_every_level_pair_on_the_vertical_thresholds():
+    # the environments' fused kernel: everyone at one point, level, not moving -> a pair is in LoS
+    # iff |dv| < 1000 ft and in NMAC iff |dv| < 100 ft; exactly on a threshold is separated
+    from skysep.traffic.kinematics import Commands
+
+    alts = LEVELS_FT[LEVELS_FT <= 12000]
+    n = alts.size
+    s = TrafficState.from_aviation([f"A{k}" for k in range(n)], np.full(n, 47.0), np.full(n, 8.0), alts,
+                                   np.zeros(n), np.zeros(n))
+    adv = _core([s]).advance(Commands())
+    dv = np.abs(alts[:, None] - alts[None, :])
+    upper = np.triu(np.ones((n, n), bool), 1)
+    assert adv.los_pairs[0] == (upper & (dv < 1000.0)).sum() and adv.nmac_pairs[0] == (upper & (dv < 100.0)).sum()
+    np.testing.assert_array_equal(adv.los_events[0], ((dv < 1000.0) & ~np.eye(n, dtype=bool)).sum(axis=1))
+
+
+def test_env_core_horizontal_thresholds_antimeridian_and_padding():
+    # pairs on one meridian at exactly 5 NM / 500 ft (separated) and just inside (LoS / NMAC),
+    # a pair across the antimeridian 0.001 deg of longitude apart at the equator (111 m: LoS and
+    # NMAC), and an inactive slot on top of an active aircraft (ignored)
+    from skysep.traffic.kinematics import Commands
+    from skysep.units import EARTH_RADIUS_M
+
+    def pair(d_ft, lat=47.0, lon=8.0, gs=0.0):
+        dlat = math.degrees(d_ft * 0.3048 / EARTH_RADIUS_M)
+        return TrafficState.from_aviation(["A", "B"], [lat, lat + dlat], [lon, lon], [33000.0, 33000.0], [gs, gs],
+                                          [0.0, 0.0])
+
+    nm = 1852.0 / 0.3048
+    rows = [pair(5 * nm), pair(5 * nm - 1.0), pair(500.0), pair(499.0), pair(5 * nm, gs=450.0), pair(5 * nm - 1.0, gs=450.0),
+            TrafficState.from_aviation(["A", "B"], [0.0, 0.0], [179.9995, -179.9995], [33000.0, 33000.0], [0.0, 0.0], [0.0, 0.0]),
+            TrafficState.from_aviation(["A", "B"], [0.0, 0.0], [-179.9995, 179.9995], [33000.0, 33000.0], [0.0, 0.0], [0.0, 0.0])]
+    pad = TrafficState.from_aviation(["A", "B", "C"], [47.0, 47.2, 47.0], [8.0, 8.0, 8.0], [33000.0] * 3, [0.0] * 3,
+                                     [0.0] * 3)
+    rows.append(pad.replace(active=np.array([True, True, False])))
+    core = _core(rows)
+    adv = core.advance(Commands())
+    assert adv.los_pairs.tolist() == [0, 1, 1, 1, 0, 1, 1, 1, 0]
+    assert adv.nmac_pairs.tolist() == [0, 0, 0, 1, 0, 0, 1, 1, 0]
+    np.testing.assert_allclose(adv.min_dist_m[6:8, :2], 2 * math.radians(0.0005) * EARTH_RADIUS_M * np.ones((2, 2)),
+                               rtol=1e-6)  # either way round the antimeridian
+    assert np.isinf(adv.min_dist_m[8, 2]) and adv.min_dist_m[8, 0] > 22_000.0  # C is nobody's neighbour
+    c = adv.conflicts
+    assert sorted(set(c.batch.tolist())) == [1, 2, 3, 5, 6, 7] and not ((c.batch == 8) & (c.j == 2)).any()

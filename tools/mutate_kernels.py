@@ -43,6 +43,8 @@ KERNEL_TESTS = {  # module (under src/skysep) -> its kernels' tests, the fastest
         "tests/test_hostile.py::test_the_candidate_estimate_counts_the_sweep_windows",
     ],
     "envs/core.py": [
+        "tests/test_boundaries.py::test_env_core_every_level_pair_on_the_vertical_thresholds",
+        "tests/test_boundaries.py::test_env_core_horizontal_thresholds_antimeridian_and_padding",
         "tests/test_envs.py::test_fused_decision_kernel_equals_the_composed_public_functions",
         "tests/test_envs.py", "tests/test_enroute_env.py",
     ],
@@ -119,11 +121,12 @@ def main(argv=None) -> int:
     ap.add_argument("--module", default="conflicts/detection.py", choices=sorted(KERNEL_TESTS))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--limit", type=int, default=None, help="Only the first N mutants (a smoke run).")
+    ap.add_argument("--start", type=int, default=0, help="Skip the first K mutants (continue a --limit run).")
     ap.add_argument("--out", type=Path, default=ROOT / "mutants" / "kernels.json")
     args = ap.parse_args(argv)
     global MODULE, TESTS
     MODULE, TESTS = ROOT / "src" / "skysep" / args.module, KERNEL_TESTS[args.module]
-    mutants = kernel_mutants(MODULE, limit=args.limit)
+    mutants = kernel_mutants(MODULE, limit=None if args.limit is None else args.start + args.limit)[args.start:]
     original = MODULE.read_text()
     scratches = []
     for k in range(args.workers):

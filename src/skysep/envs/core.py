@@ -4,11 +4,12 @@ B scenarios x N aircraft are one (B, N) :class:`~skysep.traffic.state.TrafficSta
 ``n_agents`` slots of each row are the agents, the others fly straight (surrounding traffic),
 padding slots are ``active=False``. :meth:`BatchedCore.advance` moves the traffic under
 :class:`~skysep.traffic.kinematics.Commands` for one decision interval in sub-steps of
-``substep_s`` with :func:`~skysep.traffic.kinematics.step`, runs :func:`~skysep.conflicts.detection.detect`
-on the whole batch at the end (the conflicts predicted at the decision instant), sampling LoS and
-NMAC events and their durations after every sub-step with
-:func:`~skysep.conflicts.detection.separation`. There is no Python loop over scenarios or aircraft:
-everything is an array operation over the batch.
+``substep_s`` with :func:`~skysep.traffic.kinematics.step`'s per-aircraft code, samples LoS and
+NMAC events and their durations after every sub-step with the rule of
+:func:`~skysep.conflicts.detection.separation`, and predicts the conflicts at the end of the
+interval with :func:`~skysep.conflicts.detection.detect`'s per-pair code -- all in one compiled
+pass over the rows (:func:`_decision_kernel`; tested equal to those public functions composed).
+There is no Python loop over scenarios or aircraft.
 
 Scenarios come from a :class:`ScenarioPool` (a scenario file, or a generator run once with a
 seed). Row ``b``'s ``k``-th episode plays pool scenario ``h(h(h(seed) + b) + k) mod P`` (h: splitmix64),
@@ -19,13 +20,11 @@ exactly the episodes of row 0 of a batched one with seed s (tested). For evaluat
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, fields
 
-import numpy as np
-
-import math
-
 import numba
+import numpy as np
 
 from skysep._jit import njit
 from skysep.conflicts.detection import THRESHOLD_TOL_M, Conflicts, _pair_scalar, _pair_template
