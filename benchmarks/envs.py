@@ -20,13 +20,18 @@ from skysep.evaluation import rollout_episodes
 from skysep.scenarios.uav import UavConfig, generate_uav
 
 
-def timed(fn, budget_s=3.0):
+def timed(fn, windows=5, window_s=1.0):
+    """Median seconds per call over ``windows`` windows of ``window_s`` (a shared machine's
+    noise moves single windows by tens of per cent)."""
     fn()
-    t0, k = time.perf_counter(), 0
-    while time.perf_counter() - t0 < budget_s:
-        fn()
-        k += 1
-    return (time.perf_counter() - t0) / k
+    per = []
+    for _ in range(windows):
+        t0, k = time.perf_counter(), 0
+        while time.perf_counter() - t0 < window_s:
+            fn()
+            k += 1
+        per.append((time.perf_counter() - t0) / k)
+    return float(np.median(per))
 
 
 def main():

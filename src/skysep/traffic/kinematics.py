@@ -101,6 +101,18 @@ def limit_args(limits: KinematicLimits) -> tuple[float, float, float, float, flo
             float(limits.vertical_accel_ms2), float(limits.min_speed_ms))
 
 
+@njit(nogil=True)
+def _sin_cos(x):
+    """(sin x, cos x); below 1e-3 rad (a step's arc: 6 km) by their Taylor polynomials to x^7 and
+    x^6, whose truncation error (< 3e-29) is far below the last bit -- two transcendentals fewer per
+    aircraft and step, a third of the step's cost."""
+    if abs(x) < 1e-3:
+        x2 = x * x
+        return (x * (1.0 - x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0 - x2 * (1.0 / 5040.0)))),
+                1.0 - x2 * (0.5 - x2 * (1.0 / 24.0 - x2 * (1.0 / 720.0))))
+    return math.sin(x), math.cos(x)
+
+
 # The point-mass step is written per aircraft for numba (one pass over each aircraft's fields, no
 # temporaries), so that the batched environments' fused decision kernel (skysep.envs.core) moves
 # aircraft with this same code -- numpy cannot fuse it and numba's vectorize cannot return six values.
@@ -143,7 +155,7 @@ def step_one(lat, lon, alt, gs0, trk0, vs0, ctrk, cgs, calt, cvs, dt, g_tan, acc
     brg = trk0 + half
     d = dist / EARTH_RADIUS_M
     sin_lat1, cos_lat1 = math.sin(lat), math.cos(lat)
-    sin_d, cos_d = math.sin(d), math.cos(d)
+    sin_d, cos_d = _sin_cos(d)
     sin_lat2 = min(max(sin_lat1 * cos_d + cos_lat1 * sin_d * math.cos(brg), -1.0), 1.0)
     lat1 = math.asin(sin_lat2)
     lon1 = lon + math.atan2(math.sin(brg) * sin_d * cos_lat1, cos_d - sin_lat1 * sin_lat2)
@@ -152,9 +164,9 @@ def step_one(lat, lon, alt, gs0, trk0, vs0, ctrk, cgs, calt, cvs, dt, g_tan, acc
     # dlon*sin(lat) on the way; skysep.geo.bearing back to the start, plus pi), plus the second
     # half of the commanded turn
     if dist > 0.0:
-        dlon = lon - lon1
-        y = math.sin(dlon) * cos_lat1
-        x = math.cos(lat1) * sin_lat1 - sin_lat2 * cos_lat1 * math.cos(dlon)
+        sin_dlon, cos_dlon = _sin_cos((lon - lon1 + math.pi) % two_pi - math.pi)
+        y = sin_dlon * cos_lat1
+        x = math.cos(lat1) * sin_lat1 - sin_lat2 * cos_lat1 * cos_dlon
         arrive = math.atan2(y, x) % two_pi + math.pi
     else:
         arrive = brg
