@@ -146,3 +146,17 @@ def test_quarter_turn_lands_at_radius_r_east_and_north(n_steps):
     assert math.degrees(s.trk[0]) == pytest.approx(90.0, abs=1e-5)  # + the geodesic's course drift, ~3e-6 deg
 
 
+
+
+def test_sin_cos_polynomial_is_within_an_ulp_of_libm_and_libm_beyond():
+    # the step's small-angle sin/cos: below 1e-3 rad Taylor polynomials, within 2 ulp of libm
+    # (a wrong coefficient shows at x ~ 1e-3); from 1e-3 on, libm itself (bit-identical)
+    from skysep.traffic.kinematics import _sin_cos
+
+    xs = np.concatenate([np.linspace(-1e-3, 1e-3, 2001), np.geomspace(1e-300, 1e-3, 300),
+                         [np.nextafter(1e-3, 0.0), -np.nextafter(1e-3, 0.0)]])
+    for x in xs:
+        s, c = _sin_cos(float(x))
+        assert abs(s - math.sin(x)) <= 2 * np.spacing(abs(math.sin(x))) and abs(c - math.cos(x)) <= 2 * np.spacing(1.0), x
+    for x in (1e-3, -1e-3, 1.5e-3, 0.01, 0.3, 1.0, -2.0, 3.1):
+        assert _sin_cos(x) == (math.sin(x), math.cos(x)), x
