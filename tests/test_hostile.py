@@ -492,6 +492,10 @@ def test_the_environment_memory_estimate_bounds_what_a_step_uses(kind, B):
 
 
 def test_generate_and_train_take_the_cpa_side_only_where_it_exists(tmp_path):
+    import skysep.cli
+    from skysep.scenarios.uav import CPA_SIDES
+
+    assert skysep.cli.CPA_SIDES == CPA_SIDES
     r = CliRunner().invoke(main, ["generate", "enroute", "--count", "10", "--cpa-side", "random", "--out",
                                   str(tmp_path / "e")])
     assert r.exit_code == 2 and "--cpa-side random is for uav" in r.output and not (tmp_path / "e").exists()

@@ -41,6 +41,8 @@ FINITE = _Finite()
 """Every float option of every command: validated here, at the edge, in one place."""
 MAX_SCENARIOS = 1_000_000
 """Largest --count of one `skysep generate` (memory: ~1 kB per UAV scenario, ~30 kB en-route)."""
+CPA_SIDES = ("fixed", "random")
+"""``skysep.scenarios.uav.CPA_SIDES`` (not imported: the CLI starts without numpy; a test keeps them equal)."""
 MAX_UAV_AGENTS = 64
 """Largest --agents of Algorithm 2 in one run."""
 SEED = click.IntRange(0, 2**32 - 1)
@@ -266,7 +268,7 @@ def _key_values(items, option: str) -> dict:
 @click.option("--engine", type=click.Choice(["local", "process", "ray"]), default="local", show_default=True,
               help="Where the chunks of 1,000 scenarios run (same files on every engine).")
 @click.option("--workers", type=click.IntRange(1, 4096), default=None, help="Workers of process/ray (default: cores).")
-@click.option("--cpa-side", type=click.Choice(["fixed", "random"]), default="fixed", show_default=True,
+@click.option("--cpa-side", type=click.Choice(CPA_SIDES), default="fixed", show_default=True,
               help="uav: each intruder on CRECONF's side of its target (the report's) or either side at random.")
 @_fail_cleanly
 def generate(kind, count, agents, seed, test_fraction, scn, out, force, engine, workers, cpa_side):
@@ -421,7 +423,7 @@ def demo_detect(out, n, fly_s, seed, force):
 @click.option("--rollout-workers", type=click.IntRange(0, 1024), default=None,
               help="Rollout workers (actors) stepping num-envs / R scenarios each; 0: the env steps in the learner's loop.  [default: 0]")
 @click.option("--rollout-steps", type=click.IntRange(1, 10**6), default=None, help="Batched steps per worker round.  [default: 25]")
-@click.option("--cpa-side", type=click.Choice(["fixed", "random"]), default=None,
+@click.option("--cpa-side", type=click.Choice(CPA_SIDES), default=None,
               help="dgn: train on Algorithm 2 intruders on CRECONF's side (the report's) or either side.  [default: fixed]")
 @click.option("--agent-option", "agent_options", multiple=True, metavar="KEY=VALUE",
               help="A learner option (a field of MaddpgConfig / DgnConfig, e.g. lr=3e-5); repeatable.")

@@ -118,7 +118,9 @@ class TrainConfig:
         if self.rollout_workers and self.num_envs % self.rollout_workers:
             raise InputError(f"train: num_envs ({self.num_envs}) must be a multiple of rollout_workers "
                              f"({self.rollout_workers}): each worker steps the same share")
-        if self.cpa_side not in ("fixed", "random") or (self.cpa_side != "fixed" and self.algo != "dgn"):
+        from skysep.scenarios.uav import CPA_SIDES
+
+        if self.cpa_side not in CPA_SIDES or (self.cpa_side != "fixed" and self.algo != "dgn"):
             raise InputError(f"train: cpa_side must be 'fixed' or 'random' (random: dgn only), got {self.cpa_side!r} "
                              f"for {self.algo}")
         if not 0 < self.test_fraction < 1:

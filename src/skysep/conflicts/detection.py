@@ -341,6 +341,19 @@ def _vertical_reject(dh, dvz, H, T):
 
 
 @njit(nogil=True)
+def _geodetic_offset(px, py, ch, sh, i, j):
+    """(dlon, dx, dy) of aircraft j from i: the longitude difference wrapped to [-pi, pi] and the
+    equirectangular offset at the pair's mean latitude [m] (the brute path's ``_pair_offsets``,
+    scalar; the environments' LoS sampling uses it too)."""
+    dlon = px[j] - px[i]
+    if dlon > math.pi:
+        dlon = dlon - 2.0 * math.pi
+    elif dlon < -math.pi:
+        dlon = dlon + 2.0 * math.pi
+    return dlon, EARTH_RADIUS_M * dlon * (ch[i] * ch[j] - sh[i] * sh[j]), EARTH_RADIUS_M * (py[j] - py[i])
+
+
+@njit(nogil=True)
 def _pair_scalar(geodetic, px, py, ch, sh, vx, vy, h, vz, i, j, R, H, T, Rn, Hn, out):
     """Scalar twin of _pairs_numpy (same operations in the same order -> identical floats).
 
@@ -351,15 +364,8 @@ def _pair_scalar(geodetic, px, py, ch, sh, vx, vy, h, vz, i, j, R, H, T, Rn, Hn,
     if _vertical_reject(dh, dvz, H, T):
         return False
     if geodetic:
-        dlon = px[j] - px[i]
-        if dlon > math.pi:
-            dlon = dlon - 2.0 * math.pi
-        elif dlon < -math.pi:
-            dlon = dlon + 2.0 * math.pi
-        cosm = ch[i] * ch[j] - sh[i] * sh[j]
+        dlon, dx, dy = _geodetic_offset(px, py, ch, sh, i, j)
         sinm = sh[i] * ch[j] + ch[i] * sh[j]
-        dx = EARTH_RADIUS_M * dlon * cosm
-        dy = EARTH_RADIUS_M * (py[j] - py[i])
         g = 0.5 * dlon * sinm
         g2 = g * g
         sg = g * (1.0 - g2 * (1.0 / 6.0 - g2 * (1.0 / 120.0)))

@@ -27,7 +27,7 @@ import numba
 import numpy as np
 
 from skysep._jit import njit
-from skysep.conflicts.detection import THRESHOLD_TOL_M, Conflicts, _pair_scalar, _pair_template
+from skysep.conflicts.detection import THRESHOLD_TOL_M, Conflicts, _geodetic_offset, _pair_scalar, _pair_template
 from skysep.conflicts.minima import SeparationMinima
 from skysep.resources import check_memory
 from skysep.scenarios.scenario import Scenario
@@ -363,13 +363,7 @@ def _decision_kernel(rows, lat, lon, alt, gs, trk, vs, active, ctrk, cgs, calt, 
                 nm = False
                 if active[i] and active[j]:
                     # detection's LoS/NMAC rule on its local flat earth (skysep.conflicts.detection)
-                    dlon = lon[j] - lon[i]
-                    if dlon > math.pi:
-                        dlon = dlon - 2.0 * math.pi
-                    elif dlon < -math.pi:
-                        dlon = dlon + 2.0 * math.pi
-                    dx = EARTH_RADIUS_M * dlon * (ch[i] * ch[j] - sh[i] * sh[j])
-                    dy = EARTH_RADIUS_M * (lat[j] - lat[i])
+                    _, dx, dy = _geodetic_offset(lon, lat, ch, sh, i, j)
                     d2 = dx * dx + dy * dy
                     adh = abs(alt[j] - alt[i])
                     los = d2 < Rd * Rd and adh < H
@@ -395,8 +389,9 @@ def _decision_kernel(rows, lat, lon, alt, gs, trk, vs, active, ctrk, cgs, calt, 
                     los_s[k] += dt
         # the conflicts predicted at the end of the interval: detect's per-pair kernel
         for k in range(o, o + n):
-            ch[k] = math.cos(0.5 * lat[k])
-            sh[k] = math.sin(0.5 * lat[k])
+            if n_sub == 0:  # else the last sub-step left them
+                ch[k] = math.cos(0.5 * lat[k])
+                sh[k] = math.sin(0.5 * lat[k])
             vx[k] = gs[k] * math.sin(trk[k])
             vy[k] = gs[k] * math.cos(trk[k])
         adj[b] = False

@@ -409,15 +409,17 @@ class EnroutePairVec:
         rows = np.arange(self.num_envs) if rows is None else np.asarray(rows, np.int64)
         s = core.state.select(rows)
         adv = core.predict(s, self._commands(np.asarray(actions, np.float64), s, core.gs0[rows]))
-        nominal = _fly_straight(core.state0.select(rows), core.elapsed_s[rows] + cfg.decision_s)
-        return self._induced(adv.conflicts, core.detect(nominal), s.shape), adv.los_pairs
+        once, back = np.unique(rows, return_inverse=True)  # the no-action traffic of each row, once
+        nominal = _fly_straight(core.state0.select(once), core.elapsed_s[once] + cfg.decision_s)
+        conf_nominal = self._agent_conflicts(core.detect(nominal), nominal.shape)[back]
+        return self._induced(adv.conflicts, conf_nominal, s.shape), adv.los_pairs
 
-    def _induced(self, c, c_nominal, shape) -> np.ndarray:
+    def _induced(self, c, conf_nominal, shape) -> np.ndarray:
         """(B, 2) conflicts of each agent with surrounding aircraft whose LoS starts within the
-        horizon and that the no-action traffic (conflicts ``c_nominal``) does not have."""
+        horizon and that the no-action traffic does not have (``conf_nominal``, its
+        :meth:`_agent_conflicts`)."""
         n = shape[1]
         soon = pair_matrix(c, shape, (c.t_in < self.config.new_conflict_horizon_s).astype(np.float64), 0.0)[:, :N_AGENTS] > 0
-        conf_nominal = pair_matrix(c_nominal, shape, 1.0, 0.0)[:, :N_AGENTS] > 0
         surrounding = np.arange(n)[None, None, :] >= N_AGENTS
         return (soon & ~conf_nominal & surrounding).sum(axis=2).astype(np.float64)
 
@@ -495,9 +497,10 @@ class EnroutePairVec:
         ok = s.active[:, None, :] & ~np.eye(N_AGENTS, n, dtype=bool)[None]
         return np.where(ok, w, 0.0).sum(axis=2)
 
-    def _agent_conflicts(self, c, n: int) -> np.ndarray:
-        """(B, 2, N) bool: agent i in conflict with slot j."""
-        return pair_matrix(c, (self.num_envs, n), 1.0, 0.0)[:, :N_AGENTS] > 0
+    @staticmethod
+    def _agent_conflicts(c, shape: tuple[int, int]) -> np.ndarray:
+        """(B, 2, N) bool of a (B, N) state's conflicts ``c``: agent i in conflict with slot j."""
+        return pair_matrix(c, shape, 1.0, 0.0)[:, :N_AGENTS] > 0
 
     def step(self, actions):
         cfg, core = self.config, self.core
@@ -509,8 +512,8 @@ class EnroutePairVec:
         n = s.shape[1]
         # the no-action case: everyone straight and level from the episode start, flown exactly
         nominal = _fly_straight(core.state0, core.elapsed_s)
-        conf_now = self._agent_conflicts(c, n)
-        new_conf = self._induced(c, core.detect(nominal), (B, n))
+        conf_now = self._agent_conflicts(c, (B, n))
+        new_conf = self._induced(c, self._agent_conflicts(core.detect(nominal), (B, n)), (B, n))
         strength, strength0 = self._strength(s), self._strength(nominal)
         # conflicts, severity, urgency
         n_conf = conf_now.sum(axis=2).astype(np.float64)

@@ -97,7 +97,9 @@ class UavCompoundConfig:
             raise ValueError(f"UavCompoundConfig.agents must be an integer >= 2, got {self.agents!r}")
         if self.obs not in ("report", "rich"):
             raise ValueError(f"UavCompoundConfig.obs must be 'report' or 'rich', got {self.obs!r}")
-        if self.cpa_side not in ("fixed", "random"):
+        from skysep.scenarios.uav import CPA_SIDES
+
+        if self.cpa_side not in CPA_SIDES:
             raise ValueError(f"UavCompoundConfig.cpa_side must be 'fixed' or 'random', got {self.cpa_side!r}")
         check_fields(self, nonnegative=("w_conflicts", "w_heading", "w_severity", "heavy_penalty"),
                      positive=("turn_deg", "speed_step_kt", "obs_range_m", "decision_s"),

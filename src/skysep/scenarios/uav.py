@@ -23,6 +23,8 @@ from skysep.scenarios.scenario import IntendedConflict, Scenario
 from skysep.traffic.state import TrafficState
 from skysep.units import DEG, FT, KT, NM
 
+CPA_SIDES = ("fixed", "random")
+"""Values of :attr:`UavConfig.cpa_side`."""
 ANGLES_DEG = (0.0, 45.0, 90.0, 135.0, 180.0, -45.0, -135.0, -90.0)
 """Conflict angles of Algorithm 2 (the report's listing)."""
 
@@ -63,7 +65,7 @@ class UavConfig:
     with equal odds (creconf's ``side``), so no one-sided rule does."""
 
     def __post_init__(self) -> None:
-        if self.cpa_side not in ("fixed", "random"):
+        if self.cpa_side not in CPA_SIDES:
             raise ValueError(f"UavConfig.cpa_side must be 'fixed' or 'random', got {self.cpa_side!r}")
 
 
