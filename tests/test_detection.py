@@ -499,3 +499,18 @@ def test_head_on_at_the_edge_of_the_lookahead_is_found(method):
     c = planar(x, np.array([0.0, R + 2 * v * (T + 0.01)]), np.full(2, 10000.0), np.zeros(2), np.array([v, -v]),
                np.zeros(2), method)
     assert len(c) == 0
+
+
+def test_pruned_window_is_widened_for_meridian_convergence_near_the_pole():
+    """The pair frame turns each velocity by g = dlon/2 sin(lat_m) (meridian convergence), so a pair's
+    look-ahead midpoints, indexed per aircraft, can be farther apart than R + v_max T; the pruned
+    sweep widens its rows by v_max T |g| for that. A constructed pair (found by a differential-evolution
+    search for the largest midpoint separation of a conflict pair, then rounded): 486 kt, 140.268 deg
+    of longitude apart within 80 km of the pole, LoS from 299.3 s of the 300 s look-ahead; its
+    midpoints' latitudes are 96.2 km apart, 11.9 km more than R + v_max T. C (slow, far below)
+    sets the rows' origin so that, without the widening, A and B would land two rows apart."""
+    s = TrafficState.from_aviation(["A", "B", "C"], [89.9996, 89.2093, 88.7233], [0.0, 140.268, 140.268],
+                                   [30000.0, 30000.0, 10000.0], [486.0, 486.0, 0.0], [29.4959, 49.5501, 0.0])
+    b, p = detect(s, method="brute"), detect(s, method="pruned")
+    assert b.i.tolist() == [0] and b.j.tolist() == [1] and 299.0 < b.t_in[0] < 300.0
+    assert p == b
