@@ -4,7 +4,8 @@
     python3 dev.py demo [options]   # set up ./.venv if needed, then run `skysep demo`
     python3 dev.py test [pytest options]   # set up ./.venv with the test extras, then run the tests
     python3 dev.py skysep ARGS...   # any skysep command inside the environment
-    python3 dev.py mutate [MODULE ...]   # mutation check of the numeric core (mutmut; not CI: slow)
+    python3 dev.py mutate [MODULE ...] [--rerun]   # mutation check of the numeric core (mutmut; not CI:
+                                                    # slow; continues where the last run stopped)
 
 The virtual environment is created once and reused; it is reinstalled only when
 pyproject.toml changes. torch is installed first and pinned (torch==2.13.0) so that pip never
@@ -87,12 +88,38 @@ def mutation_scores() -> list[tuple[str, dict[str, int]]]:
     return rows
 
 
+def _mutmut_targets(module: str, rerun: bool) -> list[str]:
+    """What to hand ``mutmut run`` for ``module``: mutmut re-checks every mutant it is *named*, so a
+    module whose mutants mutmut generated from the current source gets only the names that have no
+    verdict yet; a new or changed module (or ``--rerun``) gets the pattern (all its mutants)."""
+    import json
+
+    pattern = _mutant_pattern(module)
+    rel = pattern.removesuffix(".*").replace(".", "/")
+    sources = [ROOT / "src" / (rel + ".py")] if (ROOT / "src" / (rel + ".py")).is_file() \
+        else sorted((ROOT / "src" / rel).rglob("*.py"))
+    names = []
+    for source in sources:
+        meta = ROOT / "mutants" / source.relative_to(ROOT).with_name(source.name + ".meta")
+        if rerun or not meta.is_file() or meta.stat().st_mtime < source.stat().st_mtime:
+            return [pattern]
+        codes = json.loads(meta.read_text())["exit_code_by_key"]
+        names += [k for k, v in codes.items() if v is None]
+    return names
+
+
 def mutate(modules: list[str]) -> int:
     """Run mutmut on ``modules`` (default: the numeric core), then print the score per module.
     A crashed (signal) or timed-out mutant counts as killed: the tests did not pass with it."""
     ensure_env("test,mutate")
-    patterns = [_mutant_pattern(m) for m in (modules or MUTATE_SCOPE)]
-    rc = subprocess.run([str(_bin("mutmut")), "run", *patterns], cwd=ROOT).returncode
+    rerun = "--rerun" in modules
+    modules = [m for m in modules if m != "--rerun"]
+    targets = [t for m in (modules or MUTATE_SCOPE) for t in _mutmut_targets(m, rerun)]
+    rc = 0
+    if targets:
+        rc = subprocess.run([str(_bin("mutmut")), "run", *targets], cwd=ROOT).returncode
+    else:
+        print("every mutant of these modules has a verdict already (--rerun checks them again)")
     lines = ["| module | mutants | killed | survived | no tests | score |", "|---|---|---|---|---|---|"]
     for module, c in mutation_scores():
         total = sum(c.values()) - c.get("not checked", 0)

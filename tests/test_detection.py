@@ -514,3 +514,17 @@ def test_pruned_window_is_widened_for_meridian_convergence_near_the_pole():
     b, p = detect(s, method="brute"), detect(s, method="pruned")
     assert b.i.tolist() == [0] and b.j.tolist() == [1] and 299.0 < b.t_in[0] < 300.0
     assert p == b
+
+
+def test_pruned_sweep_with_more_rows_than_int16_holds():
+    """The sweep sorts by a row index narrowed to int16 when fewer than 2**15 rows; UAV minima over
+    worldwide traffic give ~5 rows per km of latitude, 60,000 rows from 60 S to 60 N: pairs in LoS
+    (100 m apart, UAV R = 240 m) at five latitudes must all be found."""
+    lats = np.repeat([-60.0, -20.0, 0.0, 35.0, 60.0], 2)
+    lat = lats + np.tile([0.0, 100.0 / 111_195.0], 5)
+    s = TrafficState.from_aviation([str(k) for k in range(10)], lat, np.repeat([10.0, -70.0, 30.0, 140.0, 5.0], 2),
+                                   400.0, 30.0, np.tile([90.0, 270.0], 5))
+    uav = SeparationMinima.uav()
+    b, p = detect(s, uav, method="brute"), detect(s, uav, method="pruned")
+    assert b.i.tolist() == [0, 2, 4, 6, 8] and b.j.tolist() == [1, 3, 5, 7, 9] and b.los.all()
+    assert p == b
