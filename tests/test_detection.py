@@ -528,3 +528,15 @@ def test_pruned_sweep_with_more_rows_than_int16_holds():
     b, p = detect(s, uav, method="brute"), detect(s, uav, method="pruned")
     assert b.i.tolist() == [0, 2, 4, 6, 8] and b.j.tolist() == [1, 3, 5, 7, 9] and b.los.all()
     assert p == b
+
+
+def test_pruned_longitude_window_uses_the_highest_latitude_of_its_rows():
+    """The longitude half-width of rows r..r+1 is (span + cos mismatch) / (R_E cos lat*), lat* the
+    highest latitude an aircraft of those rows can have. A pair 7 km from the pole, in LoS
+    now (found by a search for the pair farthest out in longitude), with C 2,500 km south setting
+    the rows' origin so that A and B are in row 5: a lat* taken from the wrong rows misses it."""
+    s = TrafficState.from_aviation(["A", "B", "C"], [89.8874, 89.8243, 67.4968], [0.0, 10.252, 0.0],
+                                   [30000.0, 30000.0, 10000.0], [486.0, 486.0, 0.0], [235.26, 164.76, 0.0])
+    b, p = detect(s, method="brute"), detect(s, method="pruned")
+    assert b.i.tolist() == [0] and b.j.tolist() == [1] and b.los[0]
+    assert p == b
