@@ -180,3 +180,20 @@ def test_env_core_horizontal_thresholds_antimeridian_and_padding():
     assert np.isinf(adv.min_dist_m[8, 2]) and adv.min_dist_m[8, 0] > 22_000.0  # C is nobody's neighbour
     c = adv.conflicts
     assert sorted(set(c.batch.tolist())) == [1, 2, 3, 5, 6, 7] and not ((c.batch == 8) & (c.j == 2)).any()
+
+
+@pytest.mark.parametrize("method", ["brute", "pruned"])
+def test_detect_horizontal_thresholds_from_feet_and_nm(method):
+    # level pairs on meridians 1 deg of longitude apart (unrelated): exactly 5 NM (separated, no
+    # conflict: they do not move), 1 ft inside (LoS), exactly 500 ft (LoS, no NMAC), 1 ft inside 500 ft (NMAC)
+    from skysep.units import EARTH_RADIUS_M
+
+    nm_ft = 1852.0 / 0.3048
+    gaps_ft = [5 * nm_ft, 5 * nm_ft - 1.0, 500.0, 499.0]
+    lat = np.array([[47.0, 47.0 + math.degrees(g * 0.3048 / EARTH_RADIUS_M)] for g in gaps_ft]).ravel()
+    lon = np.repeat(np.arange(4.0), 2)
+    s = TrafficState.from_aviation([str(k) for k in range(8)], lat, lon, 33000.0, 0.0, 0.0)
+    c = detect(s, method=method)
+    assert c.i.tolist() == [2, 4, 6] and c.j.tolist() == [3, 5, 7]
+    assert c.los.tolist() == [True, True, True] and c.nmac.tolist() == [False, False, True]
+    assert c.batch.dtype == np.int64 and c.i.dtype == np.int64 and c.los.dtype == bool

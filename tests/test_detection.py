@@ -540,3 +540,42 @@ def test_pruned_longitude_window_uses_the_highest_latitude_of_its_rows():
     b, p = detect(s, method="brute"), detect(s, method="pruned")
     assert b.i.tolist() == [0] and b.j.tolist() == [1] and b.los[0]
     assert p == b
+
+
+@pytest.mark.parametrize("method", ["brute", "pruned"])
+def test_conflict_cap_is_more_than_max_conflicts(method, monkeypatch):
+    """800 aircraft at one point: 319,600 pairs in LoS. A cap of exactly that many returns them all;
+    one fewer is the one-line error, whichever path (the pruned one finds it when its per-chunk
+    buffers overflow)."""
+    from skysep.conflicts import detection
+
+    n = 800
+    s = TrafficState.from_aviation([f"A{k}" for k in range(n)], np.full(n, 52.0), np.full(n, 4.0), 33000.0, 450.0,
+                                   np.linspace(0, 360, n))
+    monkeypatch.setattr(detection, "MAX_CONFLICTS", n * (n - 1) // 2)
+    assert len(detect(s, method=method)) == n * (n - 1) // 2
+    monkeypatch.setattr(detection, "MAX_CONFLICTS", n * (n - 1) // 2 - 1)
+    with pytest.raises(ValueError, match=r"^detect: more than 319,599 conflict pairs \(traffic this dense is not an "
+                                         r"airspace: check the input's positions, or detect on parts of it\)$"):
+        detect(s, method=method)
+
+
+@pytest.mark.parametrize("method", ["brute", "pruned", "batched"])
+def test_detect_agents_keeps_the_pairs_of_the_first_slots(method):
+    s = random_box(300, 40, seed=11)
+    ref = detect(s, method="brute")
+    for k in (1, 7, 150):
+        if method == "batched":
+            c = detect(TrafficState.stack([s, s]), agents=k)
+            assert (c.batch == 0).sum() == (c.batch == 1).sum()
+            c = Conflicts(*(getattr(c, f)[c.batch == 0] for f in ("batch", "i", "j", "tcpa", "dcpa", "t_in", "t_out",
+                                                                   "los", "nmac")))
+        else:
+            c = detect(s, method=method, agents=k)
+        keep = ref.i < k
+        assert keep.any() and not keep.all(), k
+        assert c.i.tolist() == ref.i[keep].tolist() and c.j.tolist() == ref.j[keep].tolist(), k
+        np.testing.assert_array_equal(c.t_in, ref.t_in[keep])
+    for bad in (0, -3, 2.5, "2", 1.0):
+        with pytest.raises(ValueError, match=r"^detect: agents must be an integer >= 1, got "):
+            detect(s, method="brute" if method == "batched" else method, agents=bad)
