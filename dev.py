@@ -88,6 +88,11 @@ def mutation_scores() -> list[tuple[str, dict[str, int]]]:
     return rows
 
 
+KERNEL_MODULES = ("conflicts/detection.py", "traffic/kinematics.py")
+"""Modules of the mutation scope with numba kernels (``tools/mutate_kernels.py`` also takes
+``envs/core.py``, outside mutmut's scope)."""
+
+
 def _mutmut_targets(module: str, rerun: bool) -> list[str]:
     """What to hand ``mutmut run`` for ``module``: mutmut re-checks every mutant it is *named*, so a
     module whose mutants mutmut generated from the current source gets only the names that have no
@@ -111,6 +116,8 @@ def _mutmut_targets(module: str, rerun: bool) -> list[str]:
 def mutate(modules: list[str]) -> int:
     """Run mutmut on ``modules`` (default: the numeric core), then print the score per module.
     A crashed (signal) or timed-out mutant counts as killed: the tests did not pass with it."""
+    import json
+
     ensure_env("test,mutate")
     rerun = "--rerun" in modules
     modules = [m for m in modules if m != "--rerun"]
@@ -120,6 +127,14 @@ def mutate(modules: list[str]) -> int:
         rc = subprocess.run([str(_bin("mutmut")), "run", *targets], cwd=ROOT).returncode
     else:
         print("every mutant of these modules has a verdict already (--rerun checks them again)")
+    # mutmut leaves decorated functions alone: the numba kernels go through tools/mutate_kernels.py
+    asked = [_mutant_pattern(m).removesuffix(".*") for m in (modules or MUTATE_SCOPE)]
+    for kernel_module in KERNEL_MODULES:
+        dotted = _mutant_pattern(kernel_module).removesuffix(".*")
+        if any(dotted == a or dotted.startswith(a + ".") for a in asked):
+            extra = ["--rerun"] if rerun else []
+            rc = subprocess.run([str(_bin("python")), str(ROOT / "tools" / "mutate_kernels.py"), "--module",
+                                 kernel_module, *extra], cwd=ROOT).returncode or rc
     lines = ["| module | mutants | killed | survived | no tests | score |", "|---|---|---|---|---|---|"]
     for module, c in mutation_scores():
         total = sum(c.values()) - c.get("not checked", 0)
@@ -128,10 +143,16 @@ def mutate(modules: list[str]) -> int:
         killed = c.get("killed", 0) + c.get("timeout", 0) + c.get("crashed", 0)
         lines.append(f"| {module} | {total} | {killed} | {c.get('survived', 0)} | {c.get('no tests', 0)} | "
                      f"{killed / total:.1%} |")
+    for kfile in sorted((ROOT / "mutants").glob("kernels-*.json")):  # tools/mutate_kernels.py's records
+        verdicts = [r["verdict"] for r in json.loads(kfile.read_text()).get("mutants", {}).values()]
+        if verdicts:
+            killed = sum(v in ("killed", "timeout") for v in verdicts)
+            lines.append(f"| {kfile.stem} (numba kernels) | {len(verdicts)} | {killed} | "
+                         f"{verdicts.count('survived')} | 0 | {killed / len(verdicts):.1%} |")
     text = "\n".join(lines)
     (ROOT / "mutants" / "scores.md").write_text(text + "\n")
     print(text)
-    print("survivors: .venv/bin/mutmut results; one: .venv/bin/mutmut show NAME")
+    print("survivors: .venv/bin/mutmut results; one: .venv/bin/mutmut show NAME; kernels: mutants/kernels-*.json")
     return rc
 
 

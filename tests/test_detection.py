@@ -579,3 +579,17 @@ def test_detect_agents_keeps_the_pairs_of_the_first_slots(method):
     for bad in (0, -3, 2.5, "2", 1.0):
         with pytest.raises(ValueError, match=r"^detect: agents must be an integer >= 1, got "):
             detect(s, method="brute" if method == "batched" else method, agents=bad)
+
+
+def test_pruned_longitude_window_reaches_a_diverging_pair_in_los():
+    """Two UAVs 239 m apart east-west (in LoS: R = 240 m), flying apart at 48.6 kt each: their
+    look-ahead midpoints are 239 + 2 x 100 m apart, 2.6 m inside the sweep's span R + v_max T + 2 m.
+    The longitude window is that span over R_E cos(lat) with a 1 % margin; 1 % too narrow loses the pair."""
+    from skysep.units import EARTH_RADIUS_M
+
+    dlon = math.degrees(239.0 / (EARTH_RADIUS_M * math.cos(math.radians(30.0))))
+    s = TrafficState.from_aviation(["A", "B"], [30.0, 30.0], [10.0, 10.0 + dlon], 400.0, 48.6, [270.0, 90.0])
+    uav = SeparationMinima.uav()
+    b, p = detect(s, uav, method="brute"), detect(s, uav, method="pruned")
+    assert len(b) == 1 and b.los[0] and b.t_out[0] == pytest.approx(1.0 / (2 * 48.6 * KT), rel=1e-6)
+    assert p == b

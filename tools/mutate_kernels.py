@@ -8,11 +8,15 @@ mutated file in a scratch copy of the package, the kernel tests in a fresh proce
 compiles the mutant), a mutant killed when they fail or time out.
 
     .venv/bin/python tools/mutate_kernels.py [--module conflicts/detection.py] [--workers 2] [--limit N]
-                                             [--out mutants/kernels.json]
+                                             [--out mutants/kernels-conflicts-detection.json] [--rerun]
+
+Verdicts are saved after each mutant; a second run skips the mutants already recorded with the
+same mutated source (and starts over when the module's source changed).
 
 ``--module``: one of :data:`KERNEL_TESTS` (the detection sweep, the environments' fused decision
-kernel, the per-aircraft kinematics step), each with the tests that exercise its kernels. Run by
-``python3 dev.py mutate`` for ``conflicts/detection.py``; not part of CI (about 10 s a mutant).
+kernel, the per-aircraft kinematics step), each with the tests that exercise its kernels.
+``python3 dev.py mutate`` runs it after mutmut for the asked modules that have kernels; not part
+of CI (about 10 s a killed mutant, up to a minute a survivor).
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from __future__ import annotations
 import argparse
 import concurrent.futures as cf
 import difflib
+import hashlib
 import json
 import os
 import queue
@@ -101,6 +106,10 @@ def kernel_mutants(path: Path = MODULE, limit: int | None = None) -> list[tuple[
     return out
 
 
+def _sha(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
 def _run_one(job):
     name, code, scratch = job
     target = Path(scratch) / "src" / "skysep" / MODULE.relative_to(ROOT / "src" / "skysep")
@@ -122,18 +131,36 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--limit", type=int, default=None, help="Only the first N mutants (a smoke run).")
     ap.add_argument("--start", type=int, default=0, help="Skip the first K mutants (continue a --limit run).")
-    ap.add_argument("--out", type=Path, default=ROOT / "mutants" / "kernels.json")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="Results file (default mutants/kernels-MODULE.json). A mutant recorded there with the "
+                         "same mutated source is not run again: a stopped run continues where it stopped.")
+    ap.add_argument("--rerun", action="store_true", help="Run the mutants recorded in --out again.")
+    ap.add_argument("--survivors", action="store_true", help="Run the recorded survivors again (after new tests).")
     args = ap.parse_args(argv)
     global MODULE, TESTS
     MODULE, TESTS = ROOT / "src" / "skysep" / args.module, KERNEL_TESTS[args.module]
+    out = args.out or ROOT / "mutants" / f"kernels-{args.module.replace('/', '-').removesuffix('.py')}.json"
     mutants = kernel_mutants(MODULE, limit=None if args.limit is None else args.start + args.limit)[args.start:]
     original = MODULE.read_text()
+    record = json.loads(out.read_text()) if out.is_file() else {}
+    record = {} if record.get("source_sha") != _sha(original) or args.rerun else record
+    done = record.get("mutants", {})  # name -> {"sha": sha of the mutated source, "verdict", "diff"}
+    todo = [(n, c) for n, c in mutants if done.get(n, {}).get("sha") != _sha(c)
+            or (args.survivors and done[n]["verdict"] == "survived")]
+    print(f"{len(mutants) - len(todo)} of {len(mutants)} already recorded in {out}", flush=True)
+    mutants = todo
     scratches = []
     for k in range(args.workers):
         d = Path(tempfile.mkdtemp(prefix=f"skysep-kernels-{k}-"))
         shutil.copytree(ROOT / "src" / "skysep", d / "src" / "skysep", ignore=shutil.ignore_patterns("__pycache__"))
         scratches.append(str(d))
-    results = {}
+    def save():  # after every verdict, atomically: a killed run keeps what it checked
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_suffix(".tmp")
+        tmp.write_text(json.dumps({"module": args.module, "source_sha": _sha(original), "mutants": done}, indent=1))
+        os.replace(tmp, out)
+
+    codes = dict(mutants)
     _, verdict, dt = _run_one(("baseline", original, scratches[0]))  # the tests pass on the copy itself
     if verdict != "survived":
         raise SystemExit(f"the kernel tests do not pass on the unmutated copy ({verdict}): fix that first")
@@ -153,20 +180,18 @@ def main(argv=None) -> int:
     try:
         with cf.ThreadPoolExecutor(args.workers) as pool:  # threads only wait on pytest processes
             for n, v, dt in pool.map(run, mutants):
-                results[n] = v
+                diff = "".join(difflib.unified_diff(original.splitlines(True), codes[n].splitlines(True), n=1))
+                done[n] = {"sha": _sha(codes[n]), "verdict": v, "diff": diff if v == "survived" else ""}
+                save()
                 print(f"{v:9s} {n} ({dt:.0f} s)", flush=True)
     finally:
         for d in scratches:
             shutil.rmtree(d, ignore_errors=True)
-    diffs = {}
-    for name, code in mutants:
-        if results.get(name) == "survived":
-            diffs[name] = "".join(difflib.unified_diff(original.splitlines(True), code.splitlines(True), n=1))
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"results": results, "survivor_diffs": diffs}, indent=1))
-    print(json.dumps(Counter(results.values())), f"-> {args.out}")
-    for name, diff in diffs.items():
-        print(f"--- survived: {name}\n{diff}")
+    save()
+    print(json.dumps(Counter(r["verdict"] for r in done.values())), f"-> {out}")
+    for name, r in done.items():
+        if r["verdict"] == "survived":
+            print(f"--- survived: {name}\n{r['diff']}")
     return 0
 
 
