@@ -593,3 +593,20 @@ def test_pruned_longitude_window_reaches_a_diverging_pair_in_los():
     b, p = detect(s, uav, method="brute"), detect(s, uav, method="pruned")
     assert len(b) == 1 and b.los[0] and b.t_out[0] == pytest.approx(1.0 / (2 * 48.6 * KT), rel=1e-6)
     assert p == b
+
+
+@pytest.mark.parametrize("method", ["brute", "pruned"])
+def test_degenerate_pairs_give_no_numpy_warnings(method):
+    """Two aircraft on one spot with one velocity (0/0 for the CPA time), level pairs (dvz = 0) and
+    a vertical-speed difference of 1e-305 ft/min (|H / dvz| overflows to inf): the formulas mean
+    these cases (the infinities are the answer) and say nothing about them."""
+    import warnings
+
+    s = TrafficState.from_aviation([str(k) for k in range(6)], [47.0, 47.0, 47.0, 47.01, 50.0, 50.0],
+                                   [8.0, 8.0, 14.0, 14.0, 8.0, 8.01], 33000.0, [450.0, 450.0, 0.0, 0.0, 300.0, 300.0],
+                                   [90.0, 90.0, 0.0, 0.0, 0.0, 180.0], [0.0, 0.0, 0.0, 0.0, 0.0, 1e-305])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        c = detect(s, method=method)
+    assert [(int(i), int(j)) for i, j in zip(c.i, c.j)] == [(0, 1), (2, 3), (4, 5)]
+    assert c.tcpa[0] == 0.0 and c.dcpa[0] == 0.0 and np.isneginf(c.t_in[0]) and np.isposinf(c.t_out[0])
