@@ -610,3 +610,15 @@ def test_degenerate_pairs_give_no_numpy_warnings(method):
         c = detect(s, method=method)
     assert [(int(i), int(j)) for i, j in zip(c.i, c.j)] == [(0, 1), (2, 3), (4, 5)]
     assert c.tcpa[0] == 0.0 and c.dcpa[0] == 0.0 and np.isneginf(c.t_in[0]) and np.isposinf(c.t_out[0])
+
+
+@pytest.mark.parametrize("method", ["brute", "pruned"])
+@pytest.mark.parametrize("dvz", [1.0, -1.0, 2.0, 0.5])
+def test_vertical_convergence_at_round_rates(method, dvz):
+    # B 400 m below (or above) A on the same spot, closing at |dvz| m/s: LoS from (400 - H) / |dvz|
+    # (H = 1000 ft = 304.8 m, the 1 um threshold tolerance aside); a rate of exactly 1 m/s is no
+    # different from any other
+    dh = -400.0 if dvz > 0 else 400.0
+    c = planar([0.0, 0.0], [0.0, 0.0], [10000.0, 10000.0 + dh], [0.0, 0.0], [0.0, 0.0], [0.0, dvz], method)
+    assert len(c) == 1 and c.t_in[0] == pytest.approx((400.0 - H) / abs(dvz), abs=3e-6)
+    assert c.t_out[0] == pytest.approx((400.0 + H) / abs(dvz), abs=3e-6)
