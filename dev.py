@@ -95,8 +95,9 @@ KERNEL_MODULES = ("conflicts/detection.py", "traffic/kinematics.py")
 
 def _mutmut_targets(module: str, rerun: bool) -> list[str]:
     """What to hand ``mutmut run`` for ``module``: mutmut re-checks every mutant it is *named*, so a
-    module whose mutants mutmut generated from the current source gets only the names that have no
-    verdict yet; a new or changed module (or ``--rerun``) gets the pattern (all its mutants)."""
+    module it has mutated before gets only the names without a verdict; a new one (or ``--rerun``)
+    gets the pattern (all its mutants). mutmut drops the verdicts of functions whose source
+    changed when it regenerates, at the start of a run: :func:`mutate` asks again after each run."""
     import json
 
     pattern = _mutant_pattern(module)
@@ -106,7 +107,7 @@ def _mutmut_targets(module: str, rerun: bool) -> list[str]:
     names = []
     for source in sources:
         meta = ROOT / "mutants" / source.relative_to(ROOT).with_name(source.name + ".meta")
-        if rerun or not meta.is_file() or meta.stat().st_mtime < source.stat().st_mtime:
+        if rerun or not meta.is_file():
             return [pattern]
         codes = json.loads(meta.read_text())["exit_code_by_key"]
         names += [k for k, v in codes.items() if v is None]
@@ -121,11 +122,17 @@ def mutate(modules: list[str]) -> int:
     ensure_env("test,mutate")
     rerun = "--rerun" in modules
     modules = [m for m in modules if m != "--rerun"]
-    targets = [t for m in (modules or MUTATE_SCOPE) for t in _mutmut_targets(m, rerun)]
-    rc = 0
-    if targets:
+    rc, tried = 0, set()
+    for _ in range(3):  # a run may reset the verdicts of changed functions: take those next
+        targets = [t for m in (modules or MUTATE_SCOPE) for t in _mutmut_targets(m, rerun and not tried)]
+        targets = [t for t in targets if t not in tried]
+        if not targets:
+            break
+        tried.update(targets)
         rc = subprocess.run([str(_bin("mutmut")), "run", *targets], cwd=ROOT).returncode
-    else:
+        if rc != 0:
+            break
+    if not tried:
         print("every mutant of these modules has a verdict already (--rerun checks them again)")
     # mutmut leaves decorated functions alone: the numba kernels go through tools/mutate_kernels.py
     asked = [_mutant_pattern(m).removesuffix(".*") for m in (modules or MUTATE_SCOPE)]

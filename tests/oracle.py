@@ -26,8 +26,9 @@ def great_circle(lat, lon, trk, dist):
 
 def pair(dx, dy, dvx, dvy, dh, dvz, R, H, T):
     """(conflict, los, tcpa, dcpa, t_in, t_out) for one pair, relative quantities j - i. Decisions
-    compare with R - TOL and H - TOL (the open protected cylinder, the documented convention); the
-    entry/exit times of the horizontal window use the exact R."""
+    compare with R - TOL and H - TOL (the open protected cylinder, the documented convention):
+    a conflict is a visit to that cylinder within (0, T). The reported entry/exit times of the
+    horizontal window use the exact R."""
     Rd, Hd = R - TOL, H - TOL
     d2 = dx * dx + dy * dy
     v2 = dvx * dvx + dvy * dvy
@@ -50,7 +51,12 @@ def pair(dx, dy, dvx, dvy, dh, dvz, R, H, T):
         a, b = (dh + Hd) / -dvz, (dh - Hd) / -dvz
         v_in, v_out = min(a, b), max(a, b)
     t_in, t_out = max(h_in, v_in), min(h_out, v_out)
-    conflict = dcpa < Rd and t_in <= t_out and t_out > 0 and t_in < T
+    if dcpa < Rd and v2 > 0:  # the decision's window: the cylinder of radius Rd
+        half_d = math.sqrt(Rd * Rd - dcpa * dcpa) / math.sqrt(v2)
+        d_in, d_out = max(tcpa - half_d, v_in), min(tcpa + half_d, v_out)
+    else:
+        d_in, d_out = t_in, t_out
+    conflict = dcpa < Rd and d_in <= d_out and d_out > 0 and d_in < T
     los = math.sqrt(d2) < Rd and abs(dh) < Hd
     return conflict, los, tcpa, dcpa, t_in, t_out
 

@@ -197,3 +197,33 @@ def test_detect_horizontal_thresholds_from_feet_and_nm(method):
     assert c.i.tolist() == [2, 4, 6] and c.j.tolist() == [3, 5, 7]
     assert c.los.tolist() == [True, True, True] and c.nmac.tolist() == [False, False, True]
     assert c.batch.dtype == np.int64 and c.i.dtype == np.int64 and c.los.dtype == bool
+
+
+@pytest.mark.parametrize("method", ["brute", "pruned"])
+def test_a_pair_exactly_5_nm_apart_and_diverging_is_no_conflict(method):
+    # exactly R apart (from NM), moving apart at many speeds and bearings: they have left the
+    # protected zone (its exit time in exact arithmetic is 0; rounded, up to +1e-14 s, which
+    # once made them a conflict); the same pairs closing are conflicts from t = 0
+    from skysep.conflicts.detection import detect_enu
+    from skysep.units import KT, NM
+
+    rng = np.random.default_rng(5)
+    n = 60
+    bearing = rng.uniform(0, 2 * math.pi, n)
+    v = rng.uniform(50, 600, n) * KT
+    ux, uy = np.sin(bearing), np.cos(bearing)
+    for sign in (1.0, -1.0):  # diverging, closing
+        x = np.stack([np.zeros(n), 5 * NM * ux], 1) + 1e6 * np.arange(n)[:, None]  # pairs far apart
+        y = np.stack([np.zeros(n), 5 * NM * uy], 1)
+        vx = sign * np.stack([-0.5 * v * ux, 0.5 * v * ux], 1)
+        vy = sign * np.stack([-0.5 * v * uy, 0.5 * v * uy], 1)
+        c = detect_enu(x.ravel(), y.ravel(), np.full(2 * n, 10000.0), vx.ravel(), vy.ravel(), np.zeros(2 * n),
+                       method=method)
+        assert not c.los.any()
+        if sign > 0:
+            assert len(c) == 0, c.t_out
+        else:
+            assert len(c) == n and np.abs(c.t_in).max() < 1e-9
+    s = TrafficState.from_aviation(["A", "B"], [47.0, 47.0 + 5 * NM / 6371008.8 * 180 / math.pi], [8.0, 8.0], 33000.0,
+                                   450.0, [180.0, 0.0])
+    assert len(detect(s, method=method)) == 0

@@ -63,7 +63,9 @@ THRESHOLD_TOL_M = LENGTH_TOL_M
 """Every threshold is compared as ``R - tol``, ``H - tol`` (and the NMAC ones likewise) with
 ``tol = skysep.units.LENGTH_TOL_M`` (1 um): altitudes differing by exactly H (adjacent flight
 levels) and positions exactly R apart are separated, whatever the rounding of their unit
-conversion. The protected zone is the open cylinder of radius R and half height H."""
+conversion. The protected zone is the open cylinder of radius R and half height H; a conflict is
+a visit to the cylinder of R - tol, H - tol within (0, T) (so a pair exactly R apart and moving
+apart is none), its reported entry/exit times those of the exact R."""
 
 MAX_CONFLICTS = 20_000_000
 """Most conflict pairs one call returns (~64 B each): beyond, a ValueError instead of exhausting
@@ -249,6 +251,11 @@ def _pairs_numpy_body(p: _Prepared, ia: np.ndarray, ja: np.ndarray, m: Separatio
     dth = np.sqrt(np.where(hor, R * R - dcpa * dcpa, 0.0)) / vr
     h_in = np.where(moving, tcpa - dth, -np.inf)
     h_out = np.where(moving, tcpa + dth, np.inf)
+    # the decision uses the cylinder of radius R - tol (a pair exactly R apart and diverging has
+    # left it: its exact-R exit time may round to +1e-15 s); the reported times use the exact R
+    dth_d = np.sqrt(np.where(hor, Rd * Rd - dcpa * dcpa, 0.0)) / vr
+    hd_in = np.where(moving, tcpa - dth_d, -np.inf)
+    hd_out = np.where(moving, tcpa + dth_d, np.inf)
     level = dvz == 0.0
     safe_dvz = np.where(level, 1.0, dvz)
     t1 = (-H - dh) / safe_dvz
@@ -259,7 +266,9 @@ def _pairs_numpy_body(p: _Prepared, ia: np.ndarray, ja: np.ndarray, m: Separatio
     v_out = np.where(level, np.where(inside_v, np.inf, -np.inf), np.maximum(t1, t2))
     t_in = np.maximum(h_in, v_in)
     t_out = np.minimum(h_out, v_out)
-    conflict = hor & (t_in <= t_out) & (t_out > 0.0) & (t_in < T)
+    td_in = np.maximum(hd_in, v_in)
+    td_out = np.minimum(hd_out, v_out)
+    conflict = hor & (td_in <= td_out) & (td_out > 0.0) & (td_in < T)
     los, nmac = _los_nmac(d2, adh, m)
     keep = conflict | los
     return keep, tcpa, dcpa, t_in, t_out, los, nmac
@@ -406,14 +415,20 @@ def _pair_scalar(geodetic, px, py, ch, sh, vx, vy, h, vz, i, j, R, H, T, Rn, Hn,
     hor = dcpa < Rd
     if hor:
         dth = math.sqrt(R * R - dcpa * dcpa) / vr
+        dth_d = math.sqrt(Rd * Rd - dcpa * dcpa) / vr  # the decision's cylinder (R - tol)
     else:
         dth = 0.0 / vr
+        dth_d = 0.0 / vr
     if moving:
         h_in = tcpa - dth
         h_out = tcpa + dth
+        hd_in = tcpa - dth_d
+        hd_out = tcpa + dth_d
     else:
         h_in = -np.inf
         h_out = np.inf
+        hd_in = -np.inf
+        hd_out = np.inf
     if dvz == 0.0:
         if inside_v:
             v_in = -np.inf
@@ -428,7 +443,9 @@ def _pair_scalar(geodetic, px, py, ch, sh, vx, vy, h, vz, i, j, R, H, T, Rn, Hn,
         v_out = max(t1, t2)
     t_in = max(h_in, v_in)
     t_out = min(h_out, v_out)
-    conflict = hor and (t_in <= t_out) and (t_out > 0.0) and (t_in < T)
+    td_in = max(hd_in, v_in)
+    td_out = min(hd_out, v_out)
+    conflict = hor and (td_in <= td_out) and (td_out > 0.0) and (td_in < T)
     if not (conflict or los):
         return False
     out[0] = tcpa
