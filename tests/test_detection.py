@@ -552,12 +552,31 @@ def test_conflict_cap_is_more_than_max_conflicts(method, monkeypatch):
     n = 800
     s = TrafficState.from_aviation([f"A{k}" for k in range(n)], np.full(n, 52.0), np.full(n, 4.0), 33000.0, 450.0,
                                    np.linspace(0, 360, n))
+    chunks = {"chunk_pairs": 50_000} if method == "brute" else {}  # the count runs over chunks
     monkeypatch.setattr(detection, "MAX_CONFLICTS", n * (n - 1) // 2)
-    assert len(detect(s, method=method)) == n * (n - 1) // 2
+    assert len(detect(s, method=method, **chunks)) == n * (n - 1) // 2
     monkeypatch.setattr(detection, "MAX_CONFLICTS", n * (n - 1) // 2 - 1)
     with pytest.raises(ValueError, match=r"^detect: more than 319,599 conflict pairs \(traffic this dense is not an "
                                          r"airspace: check the input's positions, or detect on parts of it\)$"):
-        detect(s, method=method)
+        detect(s, method=method, **chunks)
+
+
+@pytest.mark.parametrize("agents", [None, 2])
+def test_batched_work_cap_counts_every_scenarios_pairs(agents, monkeypatch):
+    """3 scenarios of 10 aircraft: 3 x 45 pairs (3 x 17 with 2 agents); a cap of exactly that passes,
+    one fewer is the one-line error naming the count."""
+    from skysep.conflicts import detection
+
+    s = TrafficState.stack([random_box(10, 40, seed=k) for k in range(3)])
+    work = 3 * (45 if agents is None else 9 + 8)
+    monkeypatch.setattr(detection, "MAX_PAIR_WORK", work)
+    detect(s, agents=agents)
+    monkeypatch.setattr(detection, "MAX_PAIR_WORK", work - 1)
+    with pytest.raises(ValueError, match=rf"^detect: about {work} aircraft pairs to evaluate, more than {work - 1} "
+                                         r"in one call \(traffic this dense or this large is not one airspace\): "
+                                         r"detect on parts of it \(a region, fewer scenarios at once\) or with a "
+                                         r"shorter look-ahead$"):
+        detect(s, agents=agents)
 
 
 @pytest.mark.parametrize("method", ["brute", "pruned", "batched"])
