@@ -4,8 +4,9 @@
     python3 dev.py demo [options]   # set up ./.venv if needed, then run `skysep demo`
     python3 dev.py test [pytest options]   # set up ./.venv with the test extras, then run the tests
     python3 dev.py skysep ARGS...   # any skysep command inside the environment
-    python3 dev.py mutate [MODULE ...] [--rerun]   # mutation check of the numeric core (mutmut; not CI:
-                                                    # slow; continues where the last run stopped)
+    python3 dev.py mutate [MODULE ...] [--survivors|--rerun]   # mutation check of the numeric core
+                                    # (mutmut; not CI: slow; continues where the last run stopped;
+                                    # --survivors checks the survivors again, after new tests)
 
 The virtual environment is created once and reused; it is reinstalled only when
 pyproject.toml changes. torch is installed first and pinned (torch==2.13.0) so that pip never
@@ -93,25 +94,29 @@ KERNEL_MODULES = ("conflicts/detection.py", "traffic/kinematics.py")
 ``envs/core.py``, outside mutmut's scope)."""
 
 
-def _mutmut_targets(module: str, rerun: bool) -> list[str]:
+def _mutmut_targets(module: str, rerun: bool = False, survivors: bool = False) -> list[str]:
     """What to hand ``mutmut run`` for ``module``: mutmut re-checks every mutant it is *named*, so a
-    module it has mutated before gets only the names without a verdict; a new one (or ``--rerun``)
-    gets the pattern (all its mutants). mutmut drops the verdicts of functions whose source
-    changed when it regenerates, at the start of a run: :func:`mutate` asks again after each run."""
+    module it has mutated before gets only the names without a verdict (and, with ``survivors``,
+    the survivors: after new tests); a new one (or ``rerun``) gets the pattern (all its mutants).
+    mutmut drops the verdicts of functions whose source changed when it regenerates, at the start
+    of a run: :func:`mutate` asks again after each run, and names one killed mutant of a module
+    whose source is newer than mutmut's record so that a run happens."""
     import json
 
     pattern = _mutant_pattern(module)
     rel = pattern.removesuffix(".*").replace(".", "/")
     sources = [ROOT / "src" / (rel + ".py")] if (ROOT / "src" / (rel + ".py")).is_file() \
         else sorted((ROOT / "src" / rel).rglob("*.py"))
-    names = []
+    names, stale = [], []
     for source in sources:
         meta = ROOT / "mutants" / source.relative_to(ROOT).with_name(source.name + ".meta")
         if rerun or not meta.is_file():
             return [pattern]
         codes = json.loads(meta.read_text())["exit_code_by_key"]
-        names += [k for k, v in codes.items() if v is None]
-    return names
+        names += [k for k, v in codes.items() if v is None or (survivors and v == 0)]
+        if meta.stat().st_mtime < source.stat().st_mtime:
+            stale += [k for k, v in codes.items() if v == 1][:1]
+    return names or stale
 
 
 def mutate(modules: list[str]) -> int:
@@ -120,11 +125,12 @@ def mutate(modules: list[str]) -> int:
     import json
 
     ensure_env("test,mutate")
-    rerun = "--rerun" in modules
-    modules = [m for m in modules if m != "--rerun"]
+    rerun, survivors = "--rerun" in modules, "--survivors" in modules
+    modules = [m for m in modules if m not in ("--rerun", "--survivors")]
     rc, tried = 0, set()
     for _ in range(3):  # a run may reset the verdicts of changed functions: take those next
-        targets = [t for m in (modules or MUTATE_SCOPE) for t in _mutmut_targets(m, rerun and not tried)]
+        targets = [t for m in (modules or MUTATE_SCOPE)
+                   for t in _mutmut_targets(m, rerun and not tried, survivors and not tried)]
         targets = [t for t in targets if t not in tried]
         if not targets:
             break
@@ -139,7 +145,7 @@ def mutate(modules: list[str]) -> int:
     for kernel_module in KERNEL_MODULES:
         dotted = _mutant_pattern(kernel_module).removesuffix(".*")
         if any(dotted == a or dotted.startswith(a + ".") for a in asked):
-            extra = ["--rerun"] if rerun else []
+            extra = ["--rerun"] if rerun else (["--survivors"] if survivors else [])
             rc = subprocess.run([str(_bin("python")), str(ROOT / "tools" / "mutate_kernels.py"), "--module",
                                  kernel_module, *extra], cwd=ROOT).returncode or rc
     lines = ["| module | mutants | killed | survived | no tests | score |", "|---|---|---|---|---|---|"]
