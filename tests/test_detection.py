@@ -450,6 +450,11 @@ def test_separation_against_its_own_haversine_and_rule():
         assert dh == pytest.approx(abs(r.alt[j] - r.alt[i]), abs=1e-9)
         assert los == (want < m.horizontal_m - 1e-6 and abs(r.alt[j] - r.alt[i]) < m.vertical_m - 1e-6)
     assert sep.los.any() and not sep.los.all()
+    # NMAC: 500 ft / 100 ft; a pair 400 ft apart on one level, one 400 ft apart and 150 ft above
+    close = TrafficState.from_aviation(["A", "B", "C"], [47.0, 47.0 + math.degrees(400 * FT / 6371008.8), 47.0],
+                                       [8.0, 8.0, 8.0], [33000.0, 33000.0, 33150.0], 0.0, 0.0)
+    sep = separation(TrafficState.stack([close]), m)
+    assert sep.nmac.dtype == bool and sep.nmac.tolist() == [True, False, False] and sep.los.all()
 
 
 def test_conflict_adjacency_single_and_batched():
@@ -489,7 +494,7 @@ def test_head_on_at_the_edge_of_the_lookahead_is_found(method):
     largest speed whose LoS starts just inside T sits right at that bound (a window 2 m too
     small loses it)."""
     v = 250.0
-    for eps_s in (0.01, 0.2):
+    for eps_s in (0.002, 0.01, 0.2):  # 0.002 s: the midpoints 1 m inside R + v_max T
         t_in = T - eps_s
         d0 = R + 2 * v * t_in
         x = np.array([0.0, 0.0])
@@ -500,6 +505,25 @@ def test_head_on_at_the_edge_of_the_lookahead_is_found(method):
                np.zeros(2), method)
     assert len(c) == 0
 
+
+
+@pytest.mark.parametrize("method", ["brute", "pruned"])
+def test_geodetic_head_on_at_the_edge_of_the_lookahead_is_found(method):
+    """The same on the sphere: two UAVs head-on along the equator's meridian (UAV minima: R = 240 m,
+    T = 8 s, where the meridian-convergence widening of the rows is a micrometre), LoS from
+    T - 0.02 s: their midpoints are 1 m inside R + v_max T."""
+    from skysep.units import EARTH_RADIUS_M
+
+    uav = SeparationMinima.uav()
+    v_kt = 48.6
+    for eps_s, found in ((0.02, True), (-0.02, False)):
+        d0 = uav.horizontal_m + 2 * v_kt * KT * (uav.lookahead_s - eps_s)
+        s = TrafficState.from_aviation(["A", "B"], [0.0, math.degrees(d0 / EARTH_RADIUS_M)], [20.0, 20.0], 400.0,
+                                       v_kt, [0.0, 180.0])
+        c = detect(s, uav, method=method)
+        assert len(c) == int(found), eps_s
+        if found:
+            assert c.t_in[0] == pytest.approx(uav.lookahead_s - eps_s, abs=1e-6)
 
 def test_pruned_window_is_widened_for_meridian_convergence_near_the_pole():
     """The pair frame turns each velocity by g = dlon/2 sin(lat_m) (meridian convergence), so a pair's
