@@ -156,11 +156,14 @@ def mutate(modules: list[str]) -> int:
         killed = c.get("killed", 0) + c.get("timeout", 0) + c.get("crashed", 0)
         lines.append(f"| {module} | {total} | {killed} | {c.get('survived', 0)} | {c.get('no tests', 0)} | "
                      f"{killed / total:.1%} |")
-    for kfile in sorted((ROOT / "mutants").glob("kernels-*.json")):  # tools/mutate_kernels.py's records
+    for kfile in sorted((ROOT / "mutants").glob("[kf]*-*.json")):  # tools/mutate_kernels.py's records
+        if not kfile.stem.startswith(("kernels-", "functions-")):
+            continue
         verdicts = [r["verdict"] for r in json.loads(kfile.read_text()).get("mutants", {}).values()]
         if verdicts:
             killed = sum(v in ("killed", "timeout") for v in verdicts)
-            lines.append(f"| {kfile.stem} (numba kernels) | {len(verdicts)} | {killed} | "
+            what = "numba kernels" if kfile.stem.startswith("kernels-") else "functions, focused tests"
+            lines.append(f"| {kfile.stem} ({what}) | {len(verdicts)} | {killed} | "
                          f"{verdicts.count('survived')} | 0 | {killed / len(verdicts):.1%} |")
     text = "\n".join(lines)
     (ROOT / "mutants" / "scores.md").write_text(text + "\n")

@@ -86,16 +86,21 @@ class _Restore(cst.CSTTransformer):
         return updated
 
 
-def kernel_mutants(path: Path = MODULE, limit: int | None = None) -> list[tuple[str, str]]:
+def kernel_mutants(path: Path = MODULE, limit: int | None = None,
+                   functions: frozenset[str] = frozenset()) -> list[tuple[str, str]]:
     """(name, mutated source) for every mutmut mutant inside an ``@njit`` function of ``path``
-    (the first ``limit``)."""
+    -- or, given ``functions``, inside those top-level functions (plain ones too: mutmut checks
+    those against every test that reaches them, minutes a survivor for the detector's entry points;
+    here against the module's focused tests, a conservative verdict) -- the first ``limit``."""
     lift = _Lift()
     lifted = cst.parse_module(path.read_text()).visit(lift)
     module, mutations, _, _ = create_mutations(str(path), lifted.code)
     out, count = [], {}
     for m in mutations:
         fn = m.contained_by_top_level_function
-        if not isinstance(fn, cst.FunctionDef) or fn.name.value not in lift.decorators:
+        if not isinstance(fn, cst.FunctionDef):
+            continue
+        if fn.name.value not in (functions or lift.decorators):
             continue
         if limit is not None and len(out) >= limit:
             break
@@ -136,11 +141,15 @@ def main(argv=None) -> int:
                          "same mutated source is not run again: a stopped run continues where it stopped.")
     ap.add_argument("--rerun", action="store_true", help="Run the mutants recorded in --out again.")
     ap.add_argument("--survivors", action="store_true", help="Run the recorded survivors again (after new tests).")
+    ap.add_argument("--functions", default="", help="Comma-separated top-level functions to mutate instead of the "
+                    "kernels (e.g. _run,_brute: mutmut's slowest), against the same focused tests.")
     args = ap.parse_args(argv)
     global MODULE, TESTS
     MODULE, TESTS = ROOT / "src" / "skysep" / args.module, KERNEL_TESTS[args.module]
-    out = args.out or ROOT / "mutants" / f"kernels-{args.module.replace('/', '-').removesuffix('.py')}.json"
-    mutants = kernel_mutants(MODULE, limit=None if args.limit is None else args.start + args.limit)[args.start:]
+    functions = frozenset(f for f in args.functions.split(",") if f)
+    stem = args.module.replace("/", "-").removesuffix(".py")
+    out = args.out or ROOT / "mutants" / (f"functions-{stem}.json" if functions else f"kernels-{stem}.json")
+    mutants = kernel_mutants(MODULE, None if args.limit is None else args.start + args.limit, functions)[args.start:]
     original = MODULE.read_text()
     record = json.loads(out.read_text()) if out.is_file() else {}
     record = {} if record.get("source_sha") != _sha(original) or args.rerun else record
