@@ -494,7 +494,7 @@ def test_head_on_at_the_edge_of_the_lookahead_is_found(method):
     largest speed whose LoS starts just inside T sits right at that bound (a window 2 m too
     small loses it)."""
     v = 250.0
-    for eps_s in (0.002, 0.01, 0.2):  # 0.002 s: the midpoints 1 m inside R + v_max T
+    for eps_s in (0.001, 0.002, 0.01, 0.2):  # 0.002 s: the midpoints 1 m inside R + v_max T
         t_in = T - eps_s
         d0 = R + 2 * v * t_in
         x = np.array([0.0, 0.0])
@@ -665,3 +665,13 @@ def test_vertical_convergence_at_round_rates(method, dvz):
     c = planar([0.0, 0.0], [0.0, 0.0], [10000.0, 10000.0 + dh], [0.0, 0.0], [0.0, 0.0], [0.0, dvz], method)
     assert len(c) == 1 and c.t_in[0] == pytest.approx((400.0 - H) / abs(dvz), abs=3e-6)
     assert c.t_out[0] == pytest.approx((400.0 + H) / abs(dvz), abs=3e-6)
+
+
+
+@pytest.mark.parametrize("method", ["brute", "pruned"])
+def test_slowly_closing_in_trail_pair(method):
+    # one behind the other on one track, 9,300 m apart (40 m outside 5 NM), the follower 0.5 m/s
+    # faster: LoS from t = 80 s (a relative speed below 1 m/s is still motion)
+    c = planar([0.0, 0.0], [0.0, R + 40.0], [10000.0, 10000.0], [0.0, 0.0], [230.5, 230.0], [0.0, 0.0], method)
+    assert len(c) == 1 and not c.los[0] and c.t_in[0] == pytest.approx(80.0, abs=1e-6)
+    assert c.tcpa[0] == pytest.approx((R + 40.0) / 0.5, rel=1e-9) and c.dcpa[0] == pytest.approx(0.0, abs=1e-6)
