@@ -40,8 +40,8 @@ VARIANTS = {  # name -> what it changes (the mutmut mutant of _pruned it models)
     "widening none": "no meridian-convergence widening at all",
     "mismatch span-vT": "cos-mismatch dlat from span - vT (128)",
     "lat* -vT/2": "lat* lowered by vT/2 instead of raised (133)",
-    "no 1%": "the longitude window without its 1 % margin",
-    "-1%": "the longitude window 1 % too narrow (173)",
+    "margin 1.00": "the longitude window without its 1 % margin",
+    "margin 0.99": "the longitude window 1 % too narrow (173)",
 }
 
 
@@ -63,7 +63,7 @@ def _halfwidth(span, v, T, w0, r, row_h, variant="real"):
     lat_star = min(lat_star, 0.5 * math.pi)
     c = math.cos(lat_star)
     mismatch = v * T / 2 * math.tan(min(lat_star, math.radians(89.0))) * dlat
-    margin = {"no 1%": 1.0, "-1%": 1 / 1.01}.get(variant, 1.01)
+    margin = {"margin 1.00": 1.0, "margin 0.99": 1 / 1.01}.get(variant, 1.01)
     return (span + mismatch) * margin / (RE * c) if c > 1e-9 else 4 * math.pi
 
 
@@ -87,9 +87,20 @@ def _pair(x, m, v):
     return lat, lon, p
 
 
-def row_excess(x, m, v, variant):
+def _pair_polar(x, m, v):
+    """A pair free in latitude and longitude (near the pole meridian convergence is large):
+    latitudes x[0], x[1], longitude gap x[2], tracks x[3], x[4]; None unless in conflict."""
+    lat = np.array([x[0], x[1]])
+    p = D._prepare_geodetic(lat, np.array([0.0, x[2]]), np.zeros(2), np.full(2, v), np.array([x[3], x[4]]),
+                            np.zeros(2))
+    if not D._pairs_numpy(p, np.array([0]), np.array([1]), m)[0][0]:
+        return None
+    return lat, np.array([0.0, x[2]]), p
+
+
+def row_excess(x, m, v, variant, polar=False):
     """(latitude gap of the midpoints - row height) / row height: > 0 means the sweep skips the pair."""
-    got = _pair(x, m, v)
+    got = _pair_polar(x, m, v) if polar else _pair(x, m, v)
     if got is None:
         return -2.0
     lat, _, p = got
@@ -142,7 +153,8 @@ def test_window_formulas_match():
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variant", action="append", choices=sorted(VARIANTS), help="default: real")
-    ap.add_argument("--quick", action="store_true", help="smaller searches (a minute instead of several)")
+    ap.add_argument("--quick", action="store_true", help="smaller searches (seconds; they can miss what the full "
+                    "search finds: the widening removed shows +0.14 in full, -0.0001 quick)")
     args = ap.parse_args(argv)
     test_window_formulas_match()
     cases = [("en route (5 NM, 300 s, 486 kt)", SeparationMinima.enroute(), 250.0),
@@ -150,8 +162,11 @@ def main(argv=None) -> int:
     for variant in args.variant or ["real"]:
         print(f"{variant}: {VARIANTS[variant]}")
         for name, m, v in cases:
-            best_row = max((search(lambda x: row_excess(x, m, v, variant), m, v, lo, 3, args.quick) for lo in (60, 85)),
-                           key=lambda t: t[0])
+            rows = [search(lambda x: row_excess(x, m, v, variant), m, v, lo, 3, args.quick) for lo in (60, 85)]
+            polar = [(math.radians(85.0), 0.5 * math.pi)] * 2 + [(-math.pi, math.pi)] * 3
+            r = differential_evolution(lambda x: -row_excess(x, m, v, variant, polar=True), polar, seed=1,
+                                       maxiter=80 if args.quick else 200, popsize=20 if args.quick else 30, tol=1e-14)
+            best_row = max(rows + [(-r.fun, r.x)], key=lambda t: t[0])
             best_lon = max((search(lambda x: lon_excess(x, m, v, variant), m, v, lo, 3, args.quick) for lo in (30, 80)),
                            key=lambda t: t[0])
             print(f"  {name}: rows {best_row[0]:+.4f}, longitude {best_lon[0]:+.4f} (> 0: a conflict pair is lost)",
