@@ -119,11 +119,36 @@ def _mutmut_targets(module: str, rerun: bool = False, survivors: bool = False) -
     return names or stale
 
 
+def score_table() -> str:
+    """The per-module scores (mutmut's records and tools/mutate_kernels.py's) as a Markdown table,
+    also written to ``mutants/scores.md``."""
+    import json
+
+    lines = ["| module | mutants | killed | survived | no tests | score |", "|---|---|---|---|---|---|"]
+    for module, c in mutation_scores():
+        total = sum(c.values()) - c.get("not checked", 0)
+        if total == 0:
+            continue
+        killed = c.get("killed", 0) + c.get("timeout", 0) + c.get("crashed", 0)
+        lines.append(f"| {module} | {total} | {killed} | {c.get('survived', 0)} | {c.get('no tests', 0)} | "
+                     f"{killed / total:.1%} |")
+    for kfile in sorted((ROOT / "mutants").glob("[kf]*-*.json")):  # tools/mutate_kernels.py's records
+        if not kfile.stem.startswith(("kernels-", "functions-")):
+            continue
+        verdicts = [r["verdict"] for r in json.loads(kfile.read_text()).get("mutants", {}).values()]
+        if verdicts:
+            killed = sum(v in ("killed", "timeout") for v in verdicts)
+            what = "numba kernels" if kfile.stem.startswith("kernels-") else "functions, focused tests"
+            lines.append(f"| {kfile.stem} ({what}) | {len(verdicts)} | {killed} | "
+                         f"{verdicts.count('survived')} | 0 | {killed / len(verdicts):.1%} |")
+    text = "\n".join(lines)
+    (ROOT / "mutants" / "scores.md").write_text(text + "\n")
+    return text
+
+
 def mutate(modules: list[str]) -> int:
     """Run mutmut on ``modules`` (default: the numeric core), then print the score per module.
     A crashed (signal) or timed-out mutant counts as killed: the tests did not pass with it."""
-    import json
-
     ensure_env("test,mutate")
     rerun, survivors = "--rerun" in modules, "--survivors" in modules
     modules = [m for m in modules if m not in ("--rerun", "--survivors")]
@@ -148,26 +173,7 @@ def mutate(modules: list[str]) -> int:
             extra = ["--rerun"] if rerun else (["--survivors"] if survivors else [])
             rc = subprocess.run([str(_bin("python")), str(ROOT / "tools" / "mutate_kernels.py"), "--module",
                                  kernel_module, *extra], cwd=ROOT).returncode or rc
-    lines = ["| module | mutants | killed | survived | no tests | score |", "|---|---|---|---|---|---|"]
-    for module, c in mutation_scores():
-        total = sum(c.values()) - c.get("not checked", 0)
-        if total == 0:
-            continue
-        killed = c.get("killed", 0) + c.get("timeout", 0) + c.get("crashed", 0)
-        lines.append(f"| {module} | {total} | {killed} | {c.get('survived', 0)} | {c.get('no tests', 0)} | "
-                     f"{killed / total:.1%} |")
-    for kfile in sorted((ROOT / "mutants").glob("[kf]*-*.json")):  # tools/mutate_kernels.py's records
-        if not kfile.stem.startswith(("kernels-", "functions-")):
-            continue
-        verdicts = [r["verdict"] for r in json.loads(kfile.read_text()).get("mutants", {}).values()]
-        if verdicts:
-            killed = sum(v in ("killed", "timeout") for v in verdicts)
-            what = "numba kernels" if kfile.stem.startswith("kernels-") else "functions, focused tests"
-            lines.append(f"| {kfile.stem} ({what}) | {len(verdicts)} | {killed} | "
-                         f"{verdicts.count('survived')} | 0 | {killed / len(verdicts):.1%} |")
-    text = "\n".join(lines)
-    (ROOT / "mutants" / "scores.md").write_text(text + "\n")
-    print(text)
+    print(score_table())
     print("survivors: .venv/bin/mutmut results; one: .venv/bin/mutmut show NAME; kernels: mutants/kernels-*.json")
     return rc
 
