@@ -405,8 +405,9 @@ def test_creconf_intruder_passes_on_the_documented_side():
     np.testing.assert_allclose(best, dcpa, rtol=0.02, atol=0.05 * NM)
     assert np.array_equal(np.sign(side), sides)  # +1 (the default, CRECONF's): left of v_r; -1 mirrored
     assert 15 < plus.sum() < 45
-    with pytest.raises(ValueError, match="side must be"):
-        creconf(tgt, ang, dcpa, 300.0, 5 * NM, side=0.0)
+    for bad in (0.0, 2.0, np.where(plus, 1.0, 0.5)):
+        with pytest.raises(ValueError, match=r"^creconf: side must be \+1 \(CRECONF's\) or -1 \(mirrored\)$"):
+            creconf(tgt, ang, dcpa, 300.0, 5 * NM, side=bad)
 
 
 def test_compound_rule_uses_ten_percent_of_each_duration():
