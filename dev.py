@@ -137,7 +137,7 @@ def score_table() -> str:
             continue
         verdicts = [r["verdict"] for r in json.loads(kfile.read_text()).get("mutants", {}).values()]
         if verdicts:
-            killed = sum(v in ("killed", "timeout") for v in verdicts)
+            killed = sum(v in ("killed", "timeout") or v.startswith("error -") for v in verdicts)  # -N: a signal
             what = "numba kernels" if kfile.stem.startswith("kernels-") else "functions, focused tests"
             lines.append(f"| {kfile.stem} ({what}) | {len(verdicts)} | {killed} | "
                          f"{verdicts.count('survived')} | 0 | {killed / len(verdicts):.1%} |")
