@@ -176,7 +176,8 @@ def main(argv=None) -> int:
     global TIMEOUT_S
     TIMEOUT_S = max(60.0, 4.0 * dt)  # a mutant that loops forever (a search bound moved) is killed by the clock
     print(f"baseline passes in {dt:.0f} s; a mutant's tests get {TIMEOUT_S:.0f} s", flush=True)
-    print(f"{len(mutants)} kernel mutants of {MODULE.relative_to(ROOT)}, {args.workers} workers", flush=True)
+    print(f"{len(mutants)} {'function' if functions else 'kernel'} mutants of {MODULE.relative_to(ROOT)} to run, "
+          f"{args.workers} workers", flush=True)
     free: queue.Queue = queue.Queue()  # each scratch copy serves one mutant at a time
     for d in scratches:
         free.put(d)
