@@ -152,6 +152,15 @@ def test_env_core_every_level_pair_on_the_vertical_thresholds():
     np.testing.assert_array_equal(adv.los_events[0], ((dv < 1000.0) & ~np.eye(n, dtype=bool)).sum(axis=1))
 
 
+def _meridian_pair(d_ft, lat=47.0, lon=8.0, gs=0.0, trk=(0.0, 0.0)):
+    """A and B at FL330 on one meridian, B d_ft north of A (the pair metric's dy = R_E dlat)."""
+    from skysep.units import EARTH_RADIUS_M
+
+    dlat = math.degrees(d_ft * 0.3048 / EARTH_RADIUS_M)
+    return TrafficState.from_aviation(["A", "B"], [lat, lat + dlat], [lon, lon], [33000.0, 33000.0], [gs, gs],
+                                      list(trk))
+
+
 def test_env_core_horizontal_thresholds_antimeridian_and_padding():
     # pairs on one meridian at exactly 5 NM / 500 ft (separated) and just inside (LoS / NMAC),
     # a pair across the antimeridian 0.001 deg of longitude apart at the equator (111 m: LoS and
@@ -159,10 +168,7 @@ def test_env_core_horizontal_thresholds_antimeridian_and_padding():
     from skysep.traffic.kinematics import Commands
     from skysep.units import EARTH_RADIUS_M
 
-    def pair(d_ft, lat=47.0, lon=8.0, gs=0.0):
-        dlat = math.degrees(d_ft * 0.3048 / EARTH_RADIUS_M)
-        return TrafficState.from_aviation(["A", "B"], [lat, lat + dlat], [lon, lon], [33000.0, 33000.0], [gs, gs],
-                                          [0.0, 0.0])
+    pair = _meridian_pair
 
     nm = 1852.0 / 0.3048
     rows = [pair(5 * nm), pair(5 * nm - 1.0), pair(500.0), pair(499.0), pair(5 * nm, gs=450.0), pair(5 * nm - 1.0, gs=450.0),
@@ -186,13 +192,10 @@ def test_env_core_horizontal_thresholds_antimeridian_and_padding():
 def test_detect_horizontal_thresholds_from_feet_and_nm(method):
     # level pairs on meridians 1 deg of longitude apart (unrelated): exactly 5 NM (separated, no
     # conflict: they do not move), 1 ft inside (LoS), exactly 500 ft (LoS, no NMAC), 1 ft inside 500 ft (NMAC)
-    from skysep.units import EARTH_RADIUS_M
-
     nm_ft = 1852.0 / 0.3048
     gaps_ft = [5 * nm_ft, 5 * nm_ft - 1.0, 500.0, 499.0]
-    lat = np.array([[47.0, 47.0 + math.degrees(g * 0.3048 / EARTH_RADIUS_M)] for g in gaps_ft]).ravel()
-    lon = np.repeat(np.arange(4.0), 2)
-    s = TrafficState.from_aviation([str(k) for k in range(8)], lat, lon, 33000.0, 0.0, 0.0)
+    s = TrafficState.concat([_meridian_pair(g, lon=float(k)) for k, g in enumerate(gaps_ft)])
+    s = s.replace(id=np.array([str(k) for k in range(8)]))
     c = detect(s, method=method)
     assert c.i.tolist() == [2, 4, 6] and c.j.tolist() == [3, 5, 7]
     assert c.los.tolist() == [True, True, True] and c.nmac.tolist() == [False, False, True]
@@ -224,6 +227,4 @@ def test_a_pair_exactly_5_nm_apart_and_diverging_is_no_conflict(method):
             assert len(c) == 0, c.t_out
         else:
             assert len(c) == n and np.abs(c.t_in).max() < 1e-9
-    s = TrafficState.from_aviation(["A", "B"], [47.0, 47.0 + 5 * NM / 6371008.8 * 180 / math.pi], [8.0, 8.0], 33000.0,
-                                   450.0, [180.0, 0.0])
-    assert len(detect(s, method=method)) == 0
+    assert len(detect(_meridian_pair(5 * NM / 0.3048, gs=450.0, trk=(180.0, 0.0)), method=method)) == 0

@@ -87,7 +87,7 @@ def _pair(x, m, v):
     return lat, lon, p
 
 
-def _pair_polar(x, m, v):
+def _pair_free(x, m, v):
     """A pair free in latitude and longitude (near the pole meridian convergence is large):
     latitudes x[0], x[1], longitude gap x[2], tracks x[3], x[4]; None unless in conflict."""
     lat = np.array([x[0], x[1]])
@@ -98,9 +98,9 @@ def _pair_polar(x, m, v):
     return lat, np.array([0.0, x[2]]), p
 
 
-def row_excess(x, m, v, variant, polar=False):
+def row_excess(x, m, v, variant, free=False):
     """(latitude gap of the midpoints - row height) / row height: > 0 means the sweep skips the pair."""
-    got = _pair_polar(x, m, v) if polar else _pair(x, m, v)
+    got = _pair_free(x, m, v) if free else _pair(x, m, v)
     if got is None:
         return -2.0
     lat, _, p = got
@@ -163,8 +163,8 @@ def main(argv=None) -> int:
         print(f"{variant}: {VARIANTS[variant]}")
         for name, m, v in cases:
             rows = [search(lambda x: row_excess(x, m, v, variant), m, v, lo, 3, args.quick) for lo in (60, 85)]
-            polar = [(math.radians(85.0), 0.5 * math.pi)] * 2 + [(-math.pi, math.pi)] * 3
-            r = differential_evolution(lambda x: -row_excess(x, m, v, variant, polar=True), polar, seed=1,
+            free = [(math.radians(85.0), 0.5 * math.pi)] * 2 + [(-math.pi, math.pi)] * 3
+            r = differential_evolution(lambda x: -row_excess(x, m, v, variant, free=True), free, seed=1,
                                        maxiter=80 if args.quick else 200, popsize=20 if args.quick else 30, tol=1e-14)
             best_row = max(rows + [(-r.fun, r.x)], key=lambda t: t[0])
             best_lon = max((search(lambda x: lon_excess(x, m, v, variant), m, v, lo, 3, args.quick) for lo in (30, 80)),
