@@ -69,15 +69,55 @@ def _mutant_pattern(module: str) -> str:
     return "skysep." + m.strip("/").replace("/", ".") + ".*"
 
 
+RECORDS = ROOT / "mutation"
+"""The mutation verdicts, tracked by git: mutmut's own result files (``mutation/mutmut/**/*.py.meta``,
+copies of ``mutants/**/*.py.meta``, which git ignores with the rest of mutmut's scratch tree) and
+``tools/mutate_kernels.py``'s records (``mutation/kernels-*.json``, ``functions-*.json``). A new
+checkout has no ``mutants/``: the copies are put back before mutmut runs, and mutmut keeps the
+verdict of every mutant whose function's source is unchanged (it compares the function hashes
+that the file holds)."""
+
+
+def restore_records() -> int:
+    """Put the tracked copies of mutmut's result files where mutmut looks (only those missing there)."""
+    import shutil
+
+    n = 0
+    for kept in sorted((RECORDS / "mutmut").rglob("*.py.meta")):
+        target = ROOT / "mutants" / kept.relative_to(RECORDS / "mutmut")
+        if not target.exists():
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(kept, target)
+            n += 1
+    return n
+
+
+def save_records() -> int:
+    """Copy mutmut's result files into ``mutation/mutmut/`` (each atomically: written beside, then renamed)."""
+    n = 0
+    for meta in sorted((ROOT / "mutants" / "src").rglob("*.py.meta")):
+        target = RECORDS / "mutmut" / meta.relative_to(ROOT / "mutants")
+        data = meta.read_bytes()
+        if target.is_file() and target.read_bytes() == data:
+            continue
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = target.with_name(target.name + ".tmp")
+        tmp.write_bytes(data)
+        os.replace(tmp, target)
+        n += 1
+    return n
+
+
 def mutation_scores() -> list[tuple[str, dict[str, int]]]:
-    """Per module: mutmut's verdicts counted from ``mutants/**/*.py.meta`` (its own result files)."""
+    """Per module: mutmut's verdicts counted from its result files (``mutation/mutmut/**/*.py.meta``,
+    the tracked copies of ``mutants/**/*.py.meta``)."""
     import json
 
     names = {1: "killed", 0: "survived", 33: "no tests", 5: "no tests", 34: "skipped", 35: "suspicious",
              36: "timeout", 24: "timeout", -24: "timeout", 152: "timeout", 255: "timeout", -11: "crashed",
              -9: "crashed", None: "not checked"}
     rows = []
-    for meta in sorted((ROOT / "mutants" / "src").rglob("*.py.meta")):
+    for meta in sorted((RECORDS / "mutmut" / "src").rglob("*.py.meta")):
         codes = json.loads(meta.read_text())["exit_code_by_key"].values()
         if not codes:
             continue
@@ -85,7 +125,7 @@ def mutation_scores() -> list[tuple[str, dict[str, int]]]:
         for c in codes:
             k = names.get(c, f"exit {c}")
             count[k] = count.get(k, 0) + 1
-        rows.append((str(meta.relative_to(ROOT / "mutants" / "src")).removesuffix(".meta"), count))
+        rows.append((str(meta.relative_to(RECORDS / "mutmut" / "src")).removesuffix(".meta"), count))
     return rows
 
 
@@ -121,7 +161,7 @@ def _mutmut_targets(module: str, rerun: bool = False, survivors: bool = False) -
 
 def score_table() -> str:
     """The per-module scores (mutmut's records and tools/mutate_kernels.py's) as a Markdown table,
-    also written to ``mutants/scores.md``."""
+    also written to ``mutation/scores.md``."""
     import json
 
     lines = ["| module | mutants | killed | survived | no tests | score |", "|---|---|---|---|---|---|"]
@@ -132,7 +172,7 @@ def score_table() -> str:
         killed = c.get("killed", 0) + c.get("timeout", 0) + c.get("crashed", 0)
         lines.append(f"| {module} | {total} | {killed} | {c.get('survived', 0)} | {c.get('no tests', 0)} | "
                      f"{killed / total:.1%} |")
-    for kfile in sorted((ROOT / "mutants").glob("[kf]*-*.json")):  # tools/mutate_kernels.py's records
+    for kfile in sorted(RECORDS.glob("[kf]*-*.json")):  # tools/mutate_kernels.py's records
         if not kfile.stem.startswith(("kernels-", "functions-")):
             continue
         verdicts = [r["verdict"] for r in json.loads(kfile.read_text()).get("mutants", {}).values()]
@@ -142,16 +182,14 @@ def score_table() -> str:
             lines.append(f"| {kfile.stem} ({what}) | {len(verdicts)} | {killed} | "
                          f"{verdicts.count('survived')} | 0 | {killed / len(verdicts):.1%} |")
     text = "\n".join(lines)
-    (ROOT / "mutants" / "scores.md").write_text(text + "\n")
+    RECORDS.mkdir(exist_ok=True)
+    tmp = RECORDS / "scores.md.tmp"
+    tmp.write_text(text + "\n")
+    os.replace(tmp, RECORDS / "scores.md")
     return text
 
 
-def mutate(modules: list[str]) -> int:
-    """Run mutmut on ``modules`` (default: the numeric core), then print the score per module.
-    A crashed (signal) or timed-out mutant counts as killed: the tests did not pass with it."""
-    ensure_env("test,mutate")
-    rerun, survivors = "--rerun" in modules, "--survivors" in modules
-    modules = [m for m in modules if m not in ("--rerun", "--survivors")]
+def _run_mutmut(modules: list[str], rerun: bool, survivors: bool) -> tuple[int, set[str]]:
     rc, tried = 0, set()
     for _ in range(3):  # a run may reset the verdicts of changed functions: take those next
         targets = [t for m in (modules or MUTATE_SCOPE)
@@ -163,6 +201,22 @@ def mutate(modules: list[str]) -> int:
         rc = subprocess.run([str(_bin("mutmut")), "run", *targets], cwd=ROOT).returncode
         if rc != 0:
             break
+    return rc, tried
+
+
+def mutate(modules: list[str]) -> int:
+    """Run mutmut on ``modules`` (default: the numeric core), then print the score per module.
+    A crashed (signal) or timed-out mutant counts as killed: the tests did not pass with it."""
+    ensure_env("test,mutate")
+    rerun, survivors = "--rerun" in modules, "--survivors" in modules
+    modules = [m for m in modules if m not in ("--rerun", "--survivors")]
+    restored = restore_records()
+    if restored:
+        print(f"{restored} result files of mutmut put back from {RECORDS.relative_to(ROOT)}/", flush=True)
+    try:
+        rc, tried = _run_mutmut(modules, rerun, survivors)
+    finally:  # an interrupted run keeps what it checked
+        save_records()
     if not tried:
         print("every mutant of these modules has a verdict already (--rerun checks them again)")
     # mutmut leaves decorated functions alone: the numba kernels go through tools/mutate_kernels.py
@@ -174,7 +228,7 @@ def mutate(modules: list[str]) -> int:
             rc = subprocess.run([str(_bin("python")), str(ROOT / "tools" / "mutate_kernels.py"), "--module",
                                  kernel_module, *extra], cwd=ROOT).returncode or rc
     print(score_table())
-    print("survivors: .venv/bin/mutmut results; one: .venv/bin/mutmut show NAME; kernels: mutants/kernels-*.json")
+    print("survivors: .venv/bin/mutmut results; one: .venv/bin/mutmut show NAME; kernels: mutation/kernels-*.json")
     return rc
 
 

@@ -347,3 +347,93 @@ def test_graph_thresholds_boundaries_and_the_small_cases():
         assert build_graph(grid([50.0, 50.0 + math.degrees(dd)], [10000.0, 10000.0])).w.size == edges, gap
     with pytest.raises(ValueError, match=r"^build_graph: method must be 'sparse' or 'brute', got 'fast'$"):
         build_graph(grid([50.0, 50.1], [10000.0, 10000.0]), method="fast")
+
+
+def test_hotspots_split_merge_ties_and_columns():
+    import pandas as pd
+
+    from skysep.complexity.communities import track_communities
+
+    cols = ["hotspot", "start", "end", "steps", "peak_time", "peak_internal_weight", "max_size", "members_at_peak"]
+    df = pd.DataFrame({
+        # t=0: H0 = A B C D, H1 = X Y. t=10: H0 splits into A B C (J 3/4, continues) and C D (J 2/4:
+        # exactly min_overlap, but H0 is taken: a new hotspot H2); X Y continues H1 (J 1).
+        # t=20: A B C and C D merge into A B C D: J 3/4 with A B C (H0 continues), 2/4 with C D
+        # (taken: H2 ends at 10). X Y Z: J 2/3 with X Y -> H1. t=30: U V is new (H3).
+        "time": [0, 0, 10, 10, 10, 20, 20, 30],
+        "members": ["A B C D", "X Y", "A B C", "C D", "X Y", "A B C D", "X Y Z", "U V"],
+        "size": [4, 2, 3, 2, 2, 4, 3, 2],
+        "internal_weight": [0.25, 0.5, 0.25, 0.75, 0.5, 0.1, 0.5, 0.05],
+    })
+    h = track_communities(df)
+    assert list(h.columns) == cols and list(h.index) == [0, 1, 2, 3]
+    got = {r.hotspot: (r.start, r.end, r.steps, r.peak_time, r.peak_internal_weight, r.max_size, r.members_at_peak)
+           for r in h.itertuples(index=False)}
+    assert got == {
+        0: (0, 20, 3, 0, 0.25, 4, "A B C D"),  # its peak 0.25 first at t=0 (a tie at t=10 keeps the first)
+        1: (0, 20, 3, 0, 0.5, 3, "X Y"),  # 0.5 at 0, 10 and 20: the first
+        2: (10, 10, 1, 10, 0.75, 2, "C D"),
+        3: (30, 30, 1, 30, 0.05, 2, "U V"),  # weights below 1 still make a peak
+    }
+    assert h.hotspot.tolist() == [2, 1, 0, 3]  # strongest peak first
+    tie = track_communities(pd.DataFrame({"time": [0, 0, 5], "members": ["A B", "C D", "E F"], "size": [2, 2, 2],
+                                          "internal_weight": [1.0, 1.0, 3.0]}))
+    assert tie.hotspot.tolist() == [2, 0, 1]  # equal peaks: the older hotspot (lower id) first
+    # J exactly 0.5 continues a free hotspot ("at least min_overlap")
+    two = track_communities(pd.DataFrame({"time": [0, 1], "members": ["A B", "B C D"], "size": [2, 3],
+                                          "internal_weight": [1.0, 2.0]}), min_overlap=0.25)
+    assert len(two) == 1 and two.steps[0] == 2
+    two = track_communities(pd.DataFrame({"time": [0, 1], "members": ["A B", "B C"], "size": [2, 2],
+                                          "internal_weight": [1.0, 2.0]}), min_overlap=1 / 3)
+    assert len(two) == 1  # J = 1/3 exactly, as the same float
+    for empty in (None, df.iloc[:0]):
+        e = track_communities(empty)
+        assert e.empty and list(e.columns) == cols
+
+
+def test_windowed_complexity_local_is_the_single_run_with_its_thresholds():
+    # the local engine in the fast selection (tests/test_parallel.py adds the process engine):
+    # non-default thresholds reach every window, community steps are counted from step 0 across
+    # windows, the progress callback sees each window once, in order
+    from skysep.complexity.timeseries import windowed_complexity
+
+    grid = resample(samples_from_frame(crossing_routes(seed=1)), 10.0, Filters())
+    th = GraphThresholds(h_m=3 * NM, v_m=800 * FT, thresh_h_m=20 * NM, thresh_v_m=2000 * FT)
+    one = complexity_timeseries(grid, th)
+    assert one.graph.w.size != complexity_timeseries(grid).graph.w.size  # the thresholds matter here
+    every = [k for k in range(grid.n_steps) if k % 7 == 0]
+    comm = communities(grid, one.graph, one.nodes, every, seed=0)
+    assert len(comm) > 10
+    for window in (1, 5, grid.n_steps - 1, 10**6):
+        seen = []
+        res, c = windowed_complexity(grid, th, window_steps=window, community_every=7, progress=seen.append)
+        assert res.graph == one.graph, window
+        for k in ("degree", "strength", "clustering", "nnd"):
+            assert np.array_equal(getattr(res.nodes, k), getattr(one.nodes, k), equal_nan=True), (window, k)
+        pd.testing.assert_frame_equal(res.sector, one.sector)
+        pd.testing.assert_frame_equal(res.aircraft, one.aircraft)
+        pd.testing.assert_frame_equal(c, comm)
+        assert seen == list(range(1, -(-grid.n_steps // window) + 1))
+    res, c = windowed_complexity(grid, window_steps=50)  # defaults: the default thresholds, no communities
+    assert c is None and res.graph == complexity_timeseries(grid).graph
+    # communities asked for where no sampled step has an edge: the empty table with its columns
+    _, c = windowed_complexity(grid, GraphThresholds(h_m=1.0, v_m=1.0, thresh_h_m=2.0, thresh_v_m=2.0),
+                               window_steps=40, community_every=7)
+    assert c is not None and c.empty and list(c.columns) == list(comm.columns)
+    for bad in (0, -3, 2.5, "10"):
+        with pytest.raises(ValueError, match=rf"^windowed_complexity: window_steps must be an integer >= 1, got {bad!r}$"):
+            windowed_complexity(grid, window_steps=bad)
+
+
+def test_window_grid_is_the_steps_it_names():
+    from skysep.complexity.timeseries import window_grid
+
+    grid = resample(samples_from_frame(crossing_routes(seed=1)), 10.0, Filters())
+    k0, k1 = 3, 9
+    w = window_grid(grid, k0, k1)
+    a, b = grid.offsets[k0], grid.offsets[k1]
+    assert w.n_steps == k1 - k0 and np.array_equal(w.times, grid.times[k0:k1])
+    assert np.array_equal(w.offsets, grid.offsets[k0:k1 + 1] - a) and w.offsets[0] == 0 and w.offsets[-1] == b - a
+    for k in ("flight", "lat", "lon", "alt", "gs", "trk", "vs"):
+        assert np.array_equal(getattr(w, k), getattr(grid, k)[a:b]), k
+    assert w.flight_ids is grid.flight_ids and w.types is grid.types and w.time_kind == grid.time_kind

@@ -675,3 +675,34 @@ def test_slowly_closing_in_trail_pair(method):
     c = planar([0.0, 0.0], [0.0, R + 40.0], [10000.0, 10000.0], [0.0, 0.0], [230.5, 230.0], [0.0, 0.0], method)
     assert len(c) == 1 and not c.los[0] and c.t_in[0] == pytest.approx(80.0, abs=1e-6)
     assert c.tcpa[0] == pytest.approx((R + 40.0) / 0.5, rel=1e-9) and c.dcpa[0] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_separation_presets_in_aviation_units():
+    # the presets' numbers from their definitions in feet and NM (1 NM = 1852 m, 1 ft = 0.3048 m)
+    e = SeparationMinima.preset("enroute")
+    assert (e.horizontal_m, e.vertical_m, e.lookahead_s, e.nmac_horizontal_m, e.nmac_vertical_m) == (
+        5 * 1852.0, 1000 * 0.3048, 300.0, 500 * 0.3048, 100 * 0.3048)
+    assert e == SeparationMinima.enroute() == SeparationMinima()
+    u = SeparationMinima.preset("uav")
+    assert (u.horizontal_m, u.vertical_m, u.lookahead_s, u.nmac_horizontal_m, u.nmac_vertical_m) == (
+        240.0, 100 * 0.3048, 8.0, 500 * 0.3048, 100 * 0.3048)
+    n = SeparationMinima.preset("nmac")
+    assert (n.horizontal_m, n.vertical_m, n.lookahead_s) == (500 * 0.3048, 100 * 0.3048, 300.0)
+    assert n == SeparationMinima.nmac()
+    # overrides replace one field and keep the preset's others
+    assert SeparationMinima.preset("uav", lookahead_s=20.0) == SeparationMinima(
+        horizontal_m=240.0, vertical_m=100 * 0.3048, lookahead_s=20.0)
+    assert SeparationMinima.nmac(vertical_m=50.0) == SeparationMinima(
+        horizontal_m=500 * 0.3048, vertical_m=50.0, lookahead_s=300.0)
+    assert SeparationMinima.enroute(horizontal_m=3 * 1852.0).horizontal_m == 3 * 1852.0
+    with pytest.raises(ValueError, match=r"^unknown separation preset 'terminal'; expected one of "
+                                         r"\['enroute', 'nmac', 'uav'\]$"):
+        SeparationMinima.preset("terminal")
+
+
+@pytest.mark.parametrize("field", ["horizontal_m", "vertical_m", "lookahead_s", "nmac_horizontal_m", "nmac_vertical_m"])
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf"), "5", None])
+def test_separation_minima_refuse_a_bad_field_by_name(field, bad):
+    with pytest.raises(ValueError, match=rf"^SeparationMinima\.{field} must be a positive finite number, got "):
+        SeparationMinima(**{field: bad})
+    assert getattr(SeparationMinima(**{field: 7}), field) == 7  # an int is a number

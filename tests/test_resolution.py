@@ -62,3 +62,69 @@ def test_mvp_beats_no_action_in_the_uav_env():
         res[name] = rollout_episodes(vec, lambda o, i: vec.baseline_actions(name), seed=3)
     assert res["mvp"]["los"].mean() < 0.6 * res["none"]["los"].mean()
     assert res["mvp"]["nmac"].sum() < res["none"]["nmac"].sum()
+
+
+def _mvp_by_hand(x, y, vx, vy, conflicts, R, cooperative=True, factor=1.05, t_min=1.0):
+    # the module docstring's formula, one conflict at a time, in plain Python
+    nvx, nvy = vx.astype(float).copy(), vy.astype(float).copy()
+    share = 0.5 if cooperative else 1.0
+    for b, i, j in zip(conflicts.batch.tolist(), conflicts.i.tolist(), conflicts.j.tolist()):
+        dx, dy = x[b, j] - x[b, i], y[b, j] - y[b, i]
+        ux, uy = vx[b, j] - vx[b, i], vy[b, j] - vy[b, i]
+        u2 = ux * ux + uy * uy
+        t = -(dx * ux + dy * uy) / u2 if u2 > 0 else 0.0
+        mx, my = dx + ux * t, dy + uy * t
+        m = math.hypot(mx, my)
+        if m < 1e-6:  # head-on: -m to i's right, i.e. m = (uy, -ux) / |u|
+            ex, ey = uy / math.sqrt(u2), -ux / math.sqrt(u2)
+        else:
+            ex, ey = mx / m, my / m
+        k = share * max(factor * R - m, 0.0) / max(t, t_min)
+        nvx[b, i] -= k * ex
+        nvy[b, i] -= k * ey
+        nvx[b, j] += k * ex
+        nvy[b, j] += k * ey
+    return nvx, nvy
+
+
+def test_mvp_by_hand_numbers():
+    # A at the origin north-bound 10 m/s, B 100 m east and 1000 m north south-bound 10 m/s:
+    # tcpa = 50 s, miss m = (100, 0) m, intrusion 1.05 x 240 - 100 = 152 m, k = 152 / 50 / 2
+    x, y = np.array([[0.0, 100.0]]), np.array([[0.0, 1000.0]])
+    vx, vy = np.array([[0.0, 0.0]]), np.array([[10.0, -10.0]])
+    c = detect_enu(x, y, np.zeros((1, 2)), vx, vy, np.zeros((1, 2)), minima=SeparationMinima.uav(lookahead_s=100))
+    assert len(c) == 1
+    nvx, nvy = mvp_velocity(x, y, vx, vy, c, 240.0)
+    np.testing.assert_allclose(nvx, [[-1.52, 1.52]], rtol=1e-12)
+    np.testing.assert_allclose(nvy, [[10.0, -10.0]], rtol=1e-12)
+    nvx, _ = mvp_velocity(x, y, vx, vy, c, 240.0, cooperative=False)  # only one resolves: the whole of it
+    np.testing.assert_allclose(nvx, [[-3.04, 3.04]], rtol=1e-12)
+    nvx, _ = mvp_velocity(x, y, vx, vy, c, 240.0, factor=1.0)  # (240 - 100) / 50 / 2
+    np.testing.assert_allclose(nvx, [[-1.4, 1.4]], rtol=1e-12)
+    nvx, _ = mvp_velocity(x, y, vx, vy, c, 240.0, t_min_s=100.0)  # tcpa below t_min: divided by t_min
+    np.testing.assert_allclose(nvx, [[-0.76, 0.76]], rtol=1e-12)
+    # a miss beyond f R: no intrusion, no change (the clip at 0, not a push towards the intruder)
+    nvx, nvy = mvp_velocity(x, y, vx, vy, c, 90.0)
+    assert (nvx == vx).all() and (nvy == vy).all()
+
+
+@pytest.mark.parametrize("cooperative", [True, False])
+def test_mvp_matches_the_formula_over_a_batch(cooperative):
+    # several scenarios, aircraft in several conflicts each (their manoeuvres add up), diverging
+    # pairs in LoS (tcpa < 0 -> t_min), the head-on case: every conflict by hand
+    rng = np.random.default_rng(5)
+    B, n = 4, 10
+    x, y = rng.uniform(-700, 700, (B, n)), rng.uniform(-700, 700, (B, n))
+    hdg, spd = rng.uniform(0, 2 * math.pi, (B, n)), rng.uniform(5, 25, (B, n))
+    vx, vy = spd * np.sin(hdg), spd * np.cos(hdg)
+    x[3, :2], y[3, :2], vx[3, :2], vy[3, :2] = [0.0, 0.0], [0.0, 800.0], [0.0, 0.0], [12.0, -12.0]  # head-on
+    minima = SeparationMinima.uav(lookahead_s=120)
+    c = detect_enu(x, y, np.zeros((B, n)), vx, vy, np.zeros((B, n)), minima=minima)
+    counts = np.bincount(np.r_[c.batch * n + c.i, c.batch * n + c.j], minlength=B * n)
+    assert len(c) > 20 and counts.max() >= 3 and (c.tcpa < 0).any() and set(c.batch.tolist()) == set(range(B))
+    got = mvp_velocity(x, y, vx, vy, c, minima.horizontal_m, cooperative=cooperative)
+    want = _mvp_by_hand(x, y, vx, vy, c, minima.horizontal_m, cooperative=cooperative)
+    np.testing.assert_allclose(got[0], want[0], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(got[1], want[1], rtol=1e-9, atol=1e-9)
+    head_on = (c.batch == 3) & (c.i == 0) & (c.j == 1)
+    assert head_on.sum() == 1 and c.dcpa[head_on][0] < 1e-6  # the head-on branch is taken

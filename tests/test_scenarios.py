@@ -571,3 +571,107 @@ def _enu_offset(s):
     """(east, north) [m] of slot 1 relative to slot 0 of a (1, 2) state: equirectangular."""
     lat0 = s.lat[0, 0]
     return (6371008.8 * (s.lon[0, 1] - s.lon[0, 0]) * math.cos(lat0), 6371008.8 * (s.lat[0, 1] - s.lat[0, 0]))
+
+
+def _conflicts_of_pairs(pairs):
+    from skysep.conflicts.detection import Conflicts
+
+    ij = np.array(sorted(pairs), dtype=np.int64).reshape(-1, 2)
+    f = np.zeros(len(ij))
+    return Conflicts(np.zeros(len(ij), np.int64), ij[:, 0], ij[:, 1], f, f, f, f, f > 0, f > 0)
+
+
+def test_conflict_intervals_match_a_step_by_step_scan():
+    # oracle: per pair, walk the steps in order; a run of consecutive steps is one interval from the
+    # time of its first step to the time of its last (the times are uneven: the steps, not the
+    # seconds, decide what is consecutive)
+    rng = np.random.default_rng(11)
+    n, steps = 7, 40
+    times = np.cumsum(rng.uniform(0.5, 3.0, steps)) + 1000.0
+    all_pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    seen = [{p for p in all_pairs if rng.random() < 0.3} for _ in range(steps)]
+    seen[5] = set()  # a step with no conflict at all
+    iv = conflict_intervals(times, [_conflicts_of_pairs(s) for s in seen], n)
+    expected = []
+    for p in all_pairs:
+        k = 0
+        while k < steps:
+            if p in seen[k]:
+                first = k
+                while k + 1 < steps and p in seen[k + 1]:
+                    k += 1
+                expected.append((p[0], p[1], times[first], times[k]))
+            k += 1
+    got = list(zip(iv.i.tolist(), iv.j.tolist(), iv.start.tolist(), iv.end.tolist()))
+    assert got == expected  # sorted by pair, then by start, as the docstring's key order says
+    assert len(iv) == len(expected) > 50 and iv.i.dtype == iv.j.dtype == np.int64
+    # the pair key must use the n given: aircraft 6 of 7 is pair (0, 6), not (1, -1) or (0, 6 % k)
+    one = conflict_intervals([0.0, 1.0], [_conflicts_of_pairs([(0, 6)]), _conflicts_of_pairs([(5, 6)])], 7)
+    assert list(zip(one.i.tolist(), one.j.tolist(), one.start.tolist(), one.end.tolist())) == [
+        (0, 6, 0.0, 0.0), (5, 6, 1.0, 1.0)]
+
+
+def test_conflict_intervals_empty_and_mismatched():
+    iv = conflict_intervals([0.0, 1.0], [_conflicts_of_pairs([]), _conflicts_of_pairs([])], 3)
+    assert len(iv) == 0 and iv.i.dtype == np.int64 and iv.start.dtype == np.float64
+    assert compound_conflicts(iv) == []
+    assert len(conflict_intervals([], [], 3)) == 0
+    with pytest.raises(ValueError, match=r"^conflict_intervals: one detection per time step$"):
+        conflict_intervals([0.0, 1.0, 2.0], [_conflicts_of_pairs([(0, 1)])] * 2, 3)
+
+
+def _compound_by_hand(i, j, start, end, f):
+    # the documented rule read literally: intervals sharing an aircraft are linked when their overlap
+    # is more than f of the duration of each; two zero-length ones when they are at the same time
+    m = len(i)
+    parent = list(range(m))
+
+    def root(a):
+        while parent[a] != a:
+            a = parent[a]
+        return a
+
+    for a in range(m):
+        for b in range(a + 1, m):
+            if not ({i[a], j[a]} & {i[b], j[b]}):
+                continue
+            ov = min(end[a], end[b]) - max(start[a], start[b])
+            da, db = end[a] - start[a], end[b] - start[b]
+            linked = ov >= 0 if da == db == 0 else (ov > f * da and ov > f * db)
+            if linked:
+                parent[root(a)] = root(b)
+    groups = {}
+    for a in range(m):
+        groups.setdefault(root(a), []).append(a)
+    out = []
+    for idx in groups.values():
+        out.append((tuple(sorted({i[a] for a in idx} | {j[a] for a in idx})), tuple((i[a], j[a]) for a in idx),
+                    min(start[a] for a in idx), max(end[a] for a in idx)))
+    return sorted(out, key=lambda g: (g[2], g[0]))
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_compound_conflicts_match_the_rule_by_hand(seed):
+    # integer times and f = 0.25 / 0.5 put many overlaps exactly on f x duration ("more than": not linked)
+    rng = np.random.default_rng(seed)
+    n, m = 8, 30
+    i = rng.integers(0, n - 1, m)
+    j = np.minimum(i + rng.integers(1, 4, m), n - 1)
+    start = rng.integers(0, 80, m).astype(float)
+    end = start + np.where(rng.random(m) < 0.2, 0.0, rng.integers(1, 41, m))
+    f = (0.1, 0.25, 0.5)[seed % 3]
+    got = [(g.aircraft, g.pairs, g.start, g.end)
+           for g in compound_conflicts(Intervals(i, j, start, end), min_overlap=f)]
+    want = _compound_by_hand(i.tolist(), j.tolist(), start.tolist(), end.tolist(), f)
+    assert got == want
+    assert any(len(g[1]) > 1 for g in want) and any(len(g[1]) == 1 for g in want)
+
+
+def test_compound_conflicts_zero_length_intervals():
+    # two single-step conflicts of one aircraft at the same time are one compound conflict; at
+    # different times, or a single-step one inside a long one (overlap 0 is not > 10 % of 50 s), not
+    iv = Intervals(np.array([0, 0, 2, 2, 4]), np.array([1, 3, 3, 5, 5]),
+                   np.array([10.0, 10.0, 20.0, 21.0, 0.0]), np.array([10.0, 10.0, 20.0, 21.0, 50.0]))
+    got = [(g.aircraft, g.pairs, g.start, g.end) for g in compound_conflicts(iv)]
+    assert got == [((4, 5), ((4, 5),), 0.0, 50.0), ((0, 1, 3), ((0, 1), (0, 3)), 10.0, 10.0),
+                   ((2, 3), ((2, 3),), 20.0, 20.0), ((2, 5), ((2, 5),), 21.0, 21.0)]

@@ -160,3 +160,76 @@ def test_sin_cos_polynomial_is_within_an_ulp_of_libm_and_libm_beyond():
         assert abs(s - math.sin(x)) <= 2 * np.spacing(abs(math.sin(x))) and abs(c - math.cos(x)) <= 2 * np.spacing(1.0), x
     for x in (1e-3, -1e-3, 1.5e-3, 0.01, 0.3, 1.0, -2.0, 3.1):
         assert _sin_cos(x) == (math.sin(x), math.cos(x)), x
+
+
+def _isa_tas(h, mach=None, cas=None):
+    # the ISA troposphere and the compressible CAS -> TAS by hand (no skysep helper)
+    T0, P0, R, L, g, k = 288.15, 101325.0, 287.05287, 0.0065, 9.80665, 1.4
+    T = T0 - L * h
+    p = P0 * (T / T0) ** (g / (R * L))
+    rho = p / (R * T)
+    if mach is not None:
+        return mach * math.sqrt(k * R * T)
+    rho0 = P0 / (R * T0)
+    qc = P0 * ((1 + (k - 1) / (2 * k) * rho0 / P0 * cas ** 2) ** (k / (k - 1)) - 1)
+    return math.sqrt(2 * k / (k - 1) * p / rho * ((qc / p + 1) ** ((k - 1) / k) - 1))
+
+
+@pytest.mark.parametrize("alt_ft", [25000.0, 35000.0])
+@pytest.mark.parametrize("kind", ["A320", "narrow cruise band"])
+def test_cruise_tas_range_by_hand(monkeypatch, kind, alt_ft):
+    # Mach in [cruise_min - 0.04, min(cruise_max, MMO - 0.04)] (and 0.02 below the top at least),
+    # CAS at most 0.9 VMO, the bottom at least 10 kt below the top. The A320's own envelope takes
+    # the CAS cap at FL250 and the Mach top (MMO - 0.04) at FL350; a made-up type whose cruise band
+    # is narrower than the margins takes the cruise-max top, "0.02 below the top" and (at FL250)
+    # "10 kt below the top".
+    from skysep.traffic import performance
+
+    e = performance.envelope("A320")
+    assert (e.vmo_ms / 0.514444, e.mmo, e.cruise_mach_min, e.cruise_mach_max) == pytest.approx((350, 0.82, 0.75, 0.80),
+                                                                                                rel=1e-3)
+    if kind != "A320":
+        e = performance.Envelope("XNRW", 12500.0, e.vmo_ms, 0.86, 0.83, 0.80)
+        monkeypatch.setattr(performance, "envelope", lambda t: e)
+    h = alt_ft * 0.3048
+    m_hi = min(e.cruise_mach_max, e.mmo - 0.04)
+    m_lo = min(e.cruise_mach_min - 0.04, m_hi - 0.02)
+    hi = min(_isa_tas(h, mach=m_hi), _isa_tas(h, cas=0.9 * e.vmo_ms))
+    lo = min(_isa_tas(h, mach=m_lo), hi - 10 * 1852 / 3600)
+    got_lo, got_hi = performance.cruise_tas_range("A320", np.array([h]))
+    assert got_hi[0] == pytest.approx(hi, rel=1e-12) and got_lo[0] == pytest.approx(lo, rel=1e-12)
+    branch = (_isa_tas(h, mach=m_hi) < _isa_tas(h, cas=0.9 * e.vmo_ms), _isa_tas(h, mach=m_lo) < hi - 10 * 1852 / 3600)
+    assert branch == {("A320", 25000.0): (False, True), ("A320", 35000.0): (True, True),
+                      ("narrow cruise band", 25000.0): (False, False),
+                      ("narrow cruise band", 35000.0): (True, True)}[kind, alt_ft]
+
+
+def test_turn_rate_floors_the_speed_at_1_mm_s():
+    w = G0 * math.tan(math.radians(25)) / 1e-3
+    np.testing.assert_allclose(turn_rate(np.array([0.0, 1e-4, 1e-3, 2e-3])), [w, w, w, w / 2], rtol=1e-12)
+    assert turn_rate(100.0, math.radians(30)) == pytest.approx(G0 * math.tan(math.radians(30)) / 100.0, rel=1e-12)
+
+
+def test_fleet_type_by_level_and_its_gap():
+    from skysep.traffic.performance import fleet_type
+
+    got = fleet_type([250, 300.5, 350, 360, 399.99, 400])
+    assert got.tolist() == ["A320", "A320", "A320", "A333", "A333", "A333"] and got.dtype.kind == "U"
+    assert fleet_type(330).tolist() == ["A320"]
+    for bad, name in (([300, 355, 410], "FL355"), ([410], "FL410"), ([249.9], "FL249.9"), ([300, 200], "FL200")):
+        with pytest.raises(ValueError, match=rf"^{name} is outside the en-route fleet's levels FL250-FL400$"):
+            fleet_type(bad)
+
+
+def test_draw_cruise_speed_is_uniform_in_each_types_range():
+    from skysep.traffic.performance import cruise_tas_range, draw_cruise_speed
+
+    types = np.array(["A320", "A333", "A320", "A333", "A320"] * 40)
+    alt = np.where(types == "A320", 33000.0, 38000.0) * 0.3048
+    v = draw_cruise_speed(types, alt, np.random.default_rng(4))
+    u = np.random.default_rng(4).random(types.shape)  # the draw: one uniform per aircraft, in order
+    for t in ("A320", "A333"):
+        lo, hi = cruise_tas_range(t, alt[types == t])
+        np.testing.assert_allclose(v[types == t], lo + u[types == t] * (hi - lo), rtol=1e-12)
+        assert (v[types == t] >= lo).all() and (v[types == t] <= hi).all() and (hi - lo).min() > 5.0
+    np.testing.assert_array_equal(v, draw_cruise_speed(list(types), alt, np.random.default_rng(4)))

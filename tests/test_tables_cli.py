@@ -187,3 +187,52 @@ def test_full_demo_small(tmp_path):
     page = (out / "index.html").read_text()
     assert "maddpg-enroute" in page and "dgn-uav" in page
     assert not list(tmp_path.glob(".demo.*"))  # no temporary folder left behind
+
+
+def test_conflicts_frame_rows_by_hand():
+    # three aircraft, ids out of index order; two conflicts built by hand: every column checked
+    from skysep.conflicts.detection import Conflicts
+    from skysep.traffic.state import TrafficState
+
+    s = TrafficState.from_aviation(["KLM9", "AFR1", "DLH5"], [50, 50, 50], [4, 4.1, 4.2], 30000, 400, 90)
+    c = Conflicts(np.zeros(2, np.int64), np.array([0, 1]), np.array([1, 2]), np.array([30.0, -2.0]),
+                  np.array([2 * 1852.0, 926.0]), np.array([-1.0, 10.0]), np.array([60.0, 70.0]),
+                  np.array([True, False]), np.array([False, True]))
+    df = conflicts_frame(c, s)
+    assert list(df.columns) == list(COLUMNS)
+    rows = [tuple(r) for r in df.itertuples(index=False)]
+    # (KLM9, AFR1) is swapped to (AFR1, KLM9), which sorts after (AFR1, DLH5); dcpa in NM
+    assert rows == [("AFR1", "DLH5", -2.0, 0.5, 10.0, 70.0, False, True),
+                    ("AFR1", "KLM9", 30.0, 2.0, -1.0, 60.0, True, False)]
+    assert df.los.dtype == bool and df.nmac.dtype == bool
+    assert conflicts_frame(Conflicts(*(getattr(c, f)[:0] for f in c.__dataclass_fields__)), s).empty
+    with pytest.raises(ValueError, match=r"^conflicts_frame takes an unbatched state$"):
+        conflicts_frame(c, TrafficState.stack([s, s]))
+
+
+def test_state_rows_scenarios_and_repr():
+    from skysep.traffic.state import TrafficState
+
+    a = TrafficState.from_aviation(["A", "B"], [1, 2], [3, 4], 1000, 100, 0)
+    b = TrafficState.from_aviation(["C"], [5], [6], 2000, 200, 90)
+    batch1, batch2 = TrafficState.stack([a, b]), TrafficState.stack([b, a])
+    rows = TrafficState.concat_rows([batch1, batch2])
+    assert rows.shape == (4, 2)
+    assert rows.id.tolist() == [["A", "B"], ["C", ""], ["C", ""], ["A", "B"]]
+    assert rows.active.tolist() == [[True, True], [True, False], [True, False], [True, True]]
+    np.testing.assert_array_equal(rows.alt[:, 0] / 0.3048, [1000, 2000, 2000, 1000])
+    three = rows.scenario(3)  # scenario 3 is a, its two aircraft
+    assert three.id.tolist() == ["A", "B"] and not three.batched
+    np.testing.assert_array_equal(three.lat, a.lat)
+    one = rows.scenario(1)  # the padding slot is dropped
+    assert one.id.tolist() == ["C"] and one.n == 1
+    for bad in ([], [a, a], [batch1, TrafficState.stack([TrafficState.concat([a, b])])]):
+        with pytest.raises(ValueError, match=r"^TrafficState\.concat_rows takes batched \(B, N\) states of one N$"):
+            TrafficState.concat_rows(bad)
+    for bad in ([], [a, batch1]):
+        with pytest.raises(ValueError, match=r"^TrafficState\.concat takes one or more unbatched \(N,\) states$"):
+            TrafficState.concat(bad)
+    assert TrafficState.concat([a, b]).id.tolist() == ["A", "B", "C"]
+    with pytest.raises(ValueError, match=r"^scenario\(\) needs a batched state$"):
+        a.scenario(0)
+    assert repr(batch1) == "TrafficState(shape=(2, 2), active=3)" and repr(a) == "TrafficState(shape=(2,), active=2)"

@@ -8,10 +8,11 @@ mutated file in a scratch copy of the package, the kernel tests in a fresh proce
 compiles the mutant), a mutant killed when they fail or time out.
 
     .venv/bin/python tools/mutate_kernels.py [--module conflicts/detection.py] [--workers 2] [--limit N]
-                                             [--out mutants/kernels-conflicts-detection.json] [--rerun]
+                                             [--out mutation/kernels-conflicts-detection.json] [--rerun]
 
-Verdicts are saved after each mutant; a second run skips the mutants already recorded with the
-same mutated source (and starts over when the module's source changed).
+Verdicts are saved after each mutant, in ``mutation/`` (tracked by git, so that a new checkout
+keeps them); a second run skips the mutants already recorded with the same mutated source (and
+starts over when the module's source changed).
 
 ``--module``: one of :data:`KERNEL_TESTS` (the detection sweep, the environments' fused decision
 kernel, the per-aircraft kinematics step), each with the tests that exercise its kernels.
@@ -137,7 +138,7 @@ def main(argv=None) -> int:
     ap.add_argument("--limit", type=int, default=None, help="Only the first N mutants (a smoke run).")
     ap.add_argument("--start", type=int, default=0, help="Skip the first K mutants (continue a --limit run).")
     ap.add_argument("--out", type=Path, default=None,
-                    help="Results file (default mutants/kernels-MODULE.json). A mutant recorded there with the "
+                    help="Results file (default mutation/kernels-MODULE.json, tracked by git). A mutant recorded there with the "
                          "same mutated source is not run again: a stopped run continues where it stopped.")
     ap.add_argument("--rerun", action="store_true", help="Run the mutants recorded in --out again.")
     ap.add_argument("--survivors", action="store_true", help="Run the recorded survivors again (after new tests).")
@@ -148,7 +149,7 @@ def main(argv=None) -> int:
     MODULE, TESTS = ROOT / "src" / "skysep" / args.module, KERNEL_TESTS[args.module]
     functions = frozenset(f for f in args.functions.split(",") if f)
     stem = args.module.replace("/", "-").removesuffix(".py")
-    out = args.out or ROOT / "mutants" / (f"functions-{stem}.json" if functions else f"kernels-{stem}.json")
+    out = args.out or ROOT / "mutation" / (f"functions-{stem}.json" if functions else f"kernels-{stem}.json")
     mutants = kernel_mutants(MODULE, None if args.limit is None else args.start + args.limit, functions)[args.start:]
     original = MODULE.read_text()
     record = json.loads(out.read_text()) if out.is_file() else {}

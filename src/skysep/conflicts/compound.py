@@ -65,7 +65,9 @@ def conflict_intervals(times, detections: list[Conflicts], n: int) -> Intervals:
 def compound_conflicts(iv: Intervals, min_overlap: float = 0.1) -> list[CompoundConflict]:
     """Group pairwise conflict intervals into compound conflicts (see the module docstring).
 
-    Zero-length intervals (a conflict seen at one step) count as overlapping when they touch.
+    Two zero-length intervals (conflicts each seen at one step) are linked when they are at the
+    same time; a zero-length and a longer one never are (their overlap, 0 s, is not more than
+    ``min_overlap`` of the longer one's duration).
     Groups are sorted by start time; single pairwise conflicts are groups of one.
     """
     m = len(iv)
