@@ -437,3 +437,54 @@ def test_window_grid_is_the_steps_it_names():
     for k in ("flight", "lat", "lon", "alt", "gs", "trk", "vs"):
         assert np.array_equal(getattr(w, k), getattr(grid, k)[a:b]), k
     assert w.flight_ids is grid.flight_ids and w.types is grid.types and w.time_kind == grid.time_kind
+
+
+def _communities_grid(time_kind="seconds"):
+    # step 0: a prism whose bridges (0-5, 1-3, 2-4) are heavy and triangles light: weighted
+    # Louvain pairs the bridges (unweighted it would take the triangles); step 1: a 4-clique with
+    # a light pendant; step 2: two triangles (weights 1 and 0.5) on a light bridge, an isolated
+    # aircraft; step 3: two aircraft, no edge
+    tri = lambda o, w: [(o, o + 1, w), (o + 1, o + 2, w), (o, o + 2, w)]  # noqa: E731
+    k4 = [(a, b, 1.0) for a in range(6, 10) for b in range(a + 1, 10)]
+    edges = (tri(0, 0.05) + tri(3, 0.05) + [(0, 5, 1.0), (1, 3, 1.0), (2, 4, 1.0)] + k4 + [(9, 10, 0.2)]
+             + tri(11, 1.0) + tri(14, 0.5) + [(13, 14, 0.1)])
+    nodes = [6, 5, 7, 2]
+    g = grid_from_edges(nodes, edges)
+    n = sum(nodes)
+    flight = np.concatenate([np.arange(k) for k in nodes])
+    grid = TrajectoryGrid(np.array([0.0, 10.0, 20.0, 30.0]) + 1.7e9, np.r_[0, np.cumsum(nodes)], flight,
+                          np.array([f"F{k}" for k in range(7)]), np.array([""] * 7), *(np.zeros(n) for _ in range(6)),
+                          time_kind=time_kind)
+    return grid, g
+
+
+def test_communities_by_hand():
+    grid, g = _communities_grid()
+    nd = node_indicators(g)
+    df = communities(grid, g, nd)
+    assert list(df.columns) == ["time", "rank", "size", "members", "internal_weight", "internal_density",
+                                "mean_strength", "mean_clustering"]
+    t0 = 1.7e9
+    want = [  # equal internal weights rank by their lowest member
+        (t0, 1, 2, "F0 F5", 1.0, 1.0, 1.1, 0.1 / 2.2), (t0, 2, 2, "F1 F3", 1.0, 1.0, 1.1, 0.1 / 2.2),
+        (t0, 3, 2, "F2 F4", 1.0, 1.0, 1.1, 0.1 / 2.2),
+        # the clique and its pendant: 6.2 over 10 pairs; strengths 3, 3, 3, 3.2, 0.2; clustering 1, 1, 1, 6/9.6, 0
+        (t0 + 10, 1, 5, "F0 F1 F2 F3 F4", 6.2, 0.62, 12.4 / 5, (3 + 6 / 9.6) / 5),
+        (t0 + 20, 1, 3, "F0 F1 F2", 3.0, 1.0, 6.1 / 3, (2 + 2 / 4.2) / 3),
+        (t0 + 20, 2, 3, "F3 F4 F5", 1.5, 0.5, 3.1 / 3, (1 / 2.2 + 2) / 3),
+    ]
+    got = list(df.itertuples(index=False, name=None))
+    assert [r[:4] for r in got] == [w[:4] for w in want]
+    np.testing.assert_allclose([r[4:] for r in got], [w[4:] for w in want], rtol=1e-12)
+    assert df["rank"].dtype.kind == df["size"].dtype.kind == "i"
+    # the steps asked for only; a higher resolution splits the clique into singletons (left out) and the
+    # pendant pair
+    only = communities(grid, g, nd, steps=[1, 3], resolution=2.0)
+    (row,) = list(only.itertuples(index=False, name=None))
+    assert row[:4] == (t0 + 10, 1, 2, "F3 F4")
+    np.testing.assert_allclose(row[4:], (0.2, 0.2, 1.7, 0.625 / 2), rtol=1e-12)
+    assert communities(grid, g, nd, steps=[3]).empty and list(communities(grid, g, nd, steps=[]).columns) == list(df.columns)
+    iso_grid, _ = _communities_grid("iso")
+    iso = communities(iso_grid, g, nd, steps=[2])
+    assert list(iso["time"]) == list(iso_grid.time_values(np.array([t0 + 20, t0 + 20])))
+    assert str(iso["time"].iloc[0]).startswith("2023-11-14")

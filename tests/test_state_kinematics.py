@@ -233,3 +233,24 @@ def test_draw_cruise_speed_is_uniform_in_each_types_range():
         np.testing.assert_allclose(v[types == t], lo + u[types == t] * (hi - lo), rtol=1e-12)
         assert (v[types == t] >= lo).all() and (v[types == t] <= hi).all() and (hi - lo).min() > 5.0
     np.testing.assert_array_equal(v, draw_cruise_speed(list(types), alt, np.random.default_rng(4)))
+
+
+def test_kinematic_limits_refuse_bad_values_by_name():
+    for bank in (0.0, -0.1, math.pi / 2, 2.0, float("nan")):
+        with pytest.raises(ValueError, match=rf"^KinematicLimits\.bank_angle_rad must be in \(0, pi/2\), got {bank}$"):
+            KinematicLimits(bank_angle_rad=bank)
+    for bank in (1e-6, math.radians(60), 1.5):  # steep but legal banks are taken
+        assert KinematicLimits(bank_angle_rad=bank).bank_angle_rad == bank
+    for name in ("accel_ms2", "climb_rate_ms", "vertical_accel_ms2"):
+        for bad in (0.0, -1.0, float("nan")):
+            with pytest.raises(ValueError, match=rf"^KinematicLimits\.{name} must be > 0, got {bad}$"):
+                KinematicLimits(**{name: bad})
+        assert getattr(KinematicLimits(**{name: 1e-9}), name) == 1e-9
+    for bad in (-1.0, float("inf"), float("nan")):
+        with pytest.raises(ValueError, match=rf"^KinematicLimits\.min_speed_ms must be >= 0 and finite, got {bad}$"):
+            KinematicLimits(min_speed_ms=bad)
+    assert KinematicLimits(min_speed_ms=0.0).min_speed_ms == 0.0
+    s = TrafficState.from_aviation(["A"], [50.0], [5.0], 30000, 400, 90)
+    for dt in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match=rf"^step: dt must be > 0 s, got {dt}$"):
+            step(s, None, dt)

@@ -215,12 +215,21 @@ def test_state_rows_scenarios_and_repr():
 
     a = TrafficState.from_aviation(["A", "B"], [1, 2], [3, 4], 1000, 100, 0)
     b = TrafficState.from_aviation(["C"], [5], [6], 2000, 200, 90)
+    assert a.type.tolist() == ["", ""] and a.active.all()  # from_aviation's defaults: no type, active
     batch1, batch2 = TrafficState.stack([a, b]), TrafficState.stack([b, a])
     rows = TrafficState.concat_rows([batch1, batch2])
     assert rows.shape == (4, 2)
     assert rows.id.tolist() == [["A", "B"], ["C", ""], ["C", ""], ["A", "B"]]
     assert rows.active.tolist() == [[True, True], [True, False], [True, False], [True, True]]
     np.testing.assert_array_equal(rows.alt[:, 0] / 0.3048, [1000, 2000, 2000, 1000])
+    # padding: empty id and type, zeros, inactive
+    pad = {k: getattr(batch1, k)[1, 1] for k in ("id", "type", "lat", "lon", "alt", "gs", "trk", "vs", "active")}
+    assert pad == {"id": "", "type": "", "lat": 0.0, "lon": 0.0, "alt": 0.0, "gs": 0.0, "trk": 0.0, "vs": 0.0,
+                   "active": False}
+    assert batch1.id.dtype.kind == batch1.type.dtype.kind == "U" and batch1.alt.dtype == np.float64
+    for bad, msg in (([], r"needs at least one state"), ([a, batch1], r"takes unbatched \(N,\) states")):
+        with pytest.raises(ValueError, match=rf"^TrafficState\.stack {msg}$"):
+            TrafficState.stack(bad)
     three = rows.scenario(3)  # scenario 3 is a, its two aircraft
     assert three.id.tolist() == ["A", "B"] and not three.batched
     np.testing.assert_array_equal(three.lat, a.lat)

@@ -52,6 +52,8 @@ class KinematicLimits:
         for name in ("accel_ms2", "climb_rate_ms", "vertical_accel_ms2"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"KinematicLimits.{name} must be > 0, got {getattr(self, name)}")
+        if not 0.0 <= self.min_speed_ms < math.inf:
+            raise ValueError(f"KinematicLimits.min_speed_ms must be >= 0 and finite, got {self.min_speed_ms}")
 
 
 @dataclass(frozen=True)
