@@ -488,3 +488,61 @@ def test_communities_by_hand():
     iso = communities(iso_grid, g, nd, steps=[2])
     assert list(iso["time"]) == list(iso_grid.time_values(np.array([t0 + 20, t0 + 20])))
     assert str(iso["time"].iloc[0]).startswith("2023-11-14")
+
+
+def test_communities_follow_their_seed():
+    # a random weighted graph on which Louvain's partition depends on its seed (seeds 0 and 1 differ):
+    # the default is seed 0, and a seed gives the same table every time
+    rng = np.random.default_rng(0)
+    n = 30
+    edges = [(a, b, float(rng.uniform(0.1, 1))) for a in range(n) for b in range(a + 1, n) if rng.random() < 0.15]
+    g = grid_from_edges([n], edges)
+    grid = TrajectoryGrid(np.array([0.0]), np.array([0, n]), np.arange(n), np.array([f"F{k:02d}" for k in range(n)]),
+                          np.array([""] * n), *(np.zeros(n) for _ in range(6)))
+    nd = node_indicators(g)
+    zero, one = communities(grid, g, nd, seed=0), communities(grid, g, nd, seed=1)
+    assert not zero.equals(one)
+    pd.testing.assert_frame_equal(communities(grid, g, nd), zero)
+    for _ in range(3):
+        pd.testing.assert_frame_equal(communities(grid, g, nd, seed=1), one)
+
+
+def test_timeseries_table_columns_and_summary_by_hand():
+    from skysep.complexity.timeseries import summarize
+
+    g = synthetic_grid(30.0, seed=5)
+    res = complexity_timeseries(g)
+    assert list(res.sector.columns) == ["time", "n_aircraft", "n_edges", "edge_density", "strength", "clustering", "nnd",
+                                        "degree", "n_isolated"]
+    assert list(res.aircraft.columns) == ["time", "flight_id", "degree", "strength", "clustering", "nnd"]
+    assert res.aircraft.degree.dtype == np.int64
+    assert res.aircraft.flight_id.tolist() == g.flight_ids[g.flight].tolist()
+    np.testing.assert_array_equal(res.aircraft.nnd, res.nodes.nnd)
+    np.testing.assert_array_equal(res.aircraft.clustering, res.nodes.clustering)
+    # summary: every indicator below 1 with NaNs (a NaN must not become the max), a constant one
+    # (no correlation), an all-NaN one (no time of max), exactly 3 usable rows for one (the least
+    # a correlation is given for) and 2 for another (none)
+    nan = float("nan")
+    sector = pd.DataFrame({
+        "time": [0.0, 10.0, 20.0, 30.0, 40.0],
+        "n_aircraft": [2, 3, 2, 3, 3],  # a spread below 1: a correlation still
+        "edge_density": [0.1, nan, 0.5, 0.2, 0.3],
+        "strength": [0.4, 0.4, 0.4, 0.4, 0.4],
+        "clustering": [nan, nan, nan, nan, nan],
+        "nnd": [0.9, nan, 0.1, nan, 0.6],
+        "degree": [nan, nan, 0.7, 0.2, nan],
+    })
+    s = summarize(sector)
+    assert list(s.index) == ["n_aircraft", "edge_density", "strength", "clustering", "nnd", "degree"]
+    assert list(s.columns) == ["min", "mean", "max", "time_of_max", "corr_with_occupancy"]
+    assert s.loc["edge_density", "time_of_max"] == 20.0 and s.loc["nnd", "time_of_max"] == 0.0
+    assert s.loc["degree", "time_of_max"] == 20.0 and pd.isna(s.loc["clustering", "time_of_max"])
+    assert s.loc["n_aircraft", "time_of_max"] == 10.0  # the first of equal maxima
+    assert (s.loc["edge_density", "min"], s.loc["edge_density", "max"]) == (0.1, 0.5)
+    assert s.loc["edge_density", "mean"] == pytest.approx(1.1 / 4)
+    r = np.corrcoef([0.1, 0.5, 0.2, 0.3], [2, 2, 3, 3])[0, 1]
+    assert s.loc["edge_density", "corr_with_occupancy"] == pytest.approx(r, rel=1e-12)
+    assert s.loc["nnd", "corr_with_occupancy"] == pytest.approx(np.corrcoef([0.9, 0.1, 0.6], [2, 2, 3])[0, 1], rel=1e-12)
+    assert s.loc["n_aircraft", "corr_with_occupancy"] == pytest.approx(1.0)
+    for col in ("strength", "clustering", "degree"):  # constant, all NaN, 2 rows: no correlation
+        assert math.isnan(s.loc[col, "corr_with_occupancy"]), col
