@@ -95,3 +95,17 @@ def detect_geodetic(lat, lon, alt, gs, trk, vs, R, H, T):
             if c or los:
                 out[(i, j)] = (*vals, los)
     return out
+
+
+def isa_tas(h, mach=None, cas=None):
+    """True airspeed [m/s] at altitude h [m] (ISA troposphere) from a Mach number or a CAS [m/s]:
+    the textbook formulas, written out here (no skysep helper)."""
+    T0, P0, R, L, g, k = 288.15, 101325.0, 287.05287, 0.0065, 9.80665, 1.4
+    T = T0 - L * h
+    p = P0 * (T / T0) ** (g / (R * L))
+    rho = p / (R * T)
+    if mach is not None:
+        return mach * math.sqrt(k * R * T)
+    rho0 = P0 / (R * T0)
+    qc = P0 * ((1 + (k - 1) / (2 * k) * rho0 / P0 * cas ** 2) ** (k / (k - 1)) - 1)
+    return math.sqrt(2 * k / (k - 1) * p / rho * ((qc / p + 1) ** ((k - 1) / k) - 1))

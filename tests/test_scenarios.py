@@ -1,5 +1,7 @@
 import json
 import math
+import re
+import warnings
 from dataclasses import fields
 
 import numpy as np
@@ -675,3 +677,165 @@ def test_compound_conflicts_zero_length_intervals():
     got = [(g.aircraft, g.pairs, g.start, g.end) for g in compound_conflicts(iv)]
     assert got == [((4, 5), ((4, 5),), 0.0, 50.0), ((0, 1, 3), ((0, 1), (0, 3)), 10.0, 10.0),
                    ((2, 3), ((2, 3),), 20.0, 20.0), ((2, 5), ((2, 5),), 21.0, 21.0)]
+
+
+_SCN_GOLDEN = """# a comment line
+00:00:00.00>CRE KLM1,A320,52.0,4.0,90,FL300,250   # trailing comment
+0:00:00>cre afr2 B738 -90 -180 -360 10000 0.5
+00:00:00.00 > CRE DLH3,A333,90,180,360,-2000,0
+00:00:00.00>HDG KLM1 95.5
+00:00:00.00>SPD AFR2,300
+00:00:00.00>ALT KLM1,FL340 # climb # later
+00:00:00.00>VS KLM1,2000
+00:00:00.00>CRE TMP4,A320,1,1,1,1000,100
+00:00:00.00>DEL tmp4
+00:00:00.00>ZONER 3
+00:00:00.00>ZONEDH 800
+00:00:00.00>DTLOOK 120
+00:00:00.00>CRECONFS INT5,A320,KLM1,45,1.5,90,2000,60,280
+00:00:00.50>HDG KLM1,100
+0:01:00>HDG KLM1,100
+1:00:00.00>HDG KLM1,100
+00:00:00.00>TRAIL ON
+00:00:00.00>CRECONFS int6,B744,int5,90,0,120
+"""
+
+
+def test_scn_import_by_hand(tmp_path):
+    # every command the reader knows, on values checked by hand: FL and feet, CAS and Mach (below 1),
+    # the limits of latitude, longitude and heading (accepted), case, separators, comments, times
+    p = tmp_path / "golden.scn"
+    p.write_text(_SCN_GOLDEN)
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        s = from_scn(p)
+    assert [str(w.message) for w in rec] == [
+        f"{p}: line 15: HDG at t = 0.5 s ignored (only t = 0 is imported)",
+        f"{p}: line 16: HDG at t = 60 s ignored (only t = 0 is imported)",
+        f"{p}: line 17: HDG at t = 3600 s ignored (only t = 0 is imported)",
+        f"{p}: line 18: unsupported command 'TRAIL' ignored"]
+    assert all(w.filename == __file__ for w in rec)  # the warning points at the caller of from_scn
+    assert s.id == "golden" and s.generator == "bluesky-scn"
+    assert s.minima == {"rpz_nm": 3.0, "hpz_ft": 800.0, "lookahead_s": 120.0}
+    assert s.state.id.tolist() == ["KLM1", "AFR2", "DLH3", "INT5", "INT6"]
+    assert s.state.type.tolist() == ["A320", "B738", "A333", "A320", "B744"]
+    a = s.state.to_aviation()
+    kt, ft = 1852 / 3600, 0.3048
+    np.testing.assert_allclose(a["lat"][:3], [52.0, -90.0, 90.0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.abs(a["lon"][1:3]), [180.0, 180.0], rtol=0, atol=1e-12)
+    assert a["lon"][0] == pytest.approx(4.0, abs=1e-12)
+    np.testing.assert_allclose(a["trk_deg"][:3] % 360, [95.5, 0.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(a["alt_ft"][:3], [30000.0, 10000.0, -2000.0], atol=1e-9)
+    # KLM1: 250 kt CAS at FL300; AFR2: its SPD, 300 kt CAS at 10,000 ft (the Mach 0.5 of its CRE
+    # replaced); DLH3: 0
+    assert a["gs_kt"][0] == pytest.approx(oracle.isa_tas(30000 * ft, cas=250 * kt) / kt, rel=1e-9)
+    assert a["gs_kt"][1] == pytest.approx(oracle.isa_tas(10000 * ft, cas=300 * kt) / kt, rel=1e-9)
+    assert a["gs_kt"][2] == 0.0
+    # ALT FL340 with VS 2000: climbs at 2000 fpm; the others level
+    assert a["vs_fpm"][0] == pytest.approx(2000.0) and (a["vs_fpm"][1:3] == 0).all()
+    # INT5: CRECONFS on KLM1 as it is then (level, 30,000 ft, 95.5 deg), in BlueSky's 5 NM / 1000 ft
+    # zone, with dH 2000 ft, tlosv 60 s (a descent of (2000 - 1000) ft / 60 s) and 280 kt CAS at the
+    # intruder's altitude
+    gs5 = oracle.isa_tas(32000 * ft, cas=280 * kt)
+    klm1 = TrafficState.from_aviation(["KLM1"], [52.0], [4.0], [30000.0], [a["gs_kt"][0]], [95.5])
+    want5 = creconf(klm1, math.radians(45), 1.5 * 1852, 90.0, 5 * 1852, intruder_gs=gs5, dh_m=2000 * ft, tlosv_s=60.0,
+                    hpz_m=1000 * ft, ids=["INT5"])
+    row5 = TrafficState.from_aviation(["INT5"], *(np.degrees(getattr(want5, k)) for k in ("lat", "lon")),
+                                      want5.alt / ft, want5.gs / kt, np.degrees(want5.trk), want5.vs / (ft / 60))
+    for k in ("lat", "lon", "alt", "gs", "trk", "vs"):
+        np.testing.assert_allclose(getattr(s.state, k)[3], getattr(row5, k)[0], rtol=1e-12, atol=1e-9, err_msg=k)
+    assert a["vs_fpm"][3] == pytest.approx(-1000.0, rel=1e-9) and a["alt_ft"][3] == pytest.approx(32000.0)
+    # INT6 (ids upper-cased): on INT5, which climbs or descends: the target's vertical speed carries over
+    int5 = TrafficState.from_aviation(["INT5"], [a["lat"][3]], [a["lon"][3]], [a["alt_ft"][3]], [a["gs_kt"][3]],
+                                      [a["trk_deg"][3]], [a["vs_fpm"][3]])
+    want6 = creconf(int5, math.radians(90), 0.0, 120.0, 5 * 1852, hpz_m=1000 * ft, ids=["INT6"])
+    for k in ("lat", "lon", "alt", "gs", "trk", "vs"):
+        np.testing.assert_allclose(getattr(s.state, k)[4], getattr(want6, k)[0], rtol=1e-9, atol=1e-9, err_msg=k)
+    assert a["vs_fpm"][4] == pytest.approx(-1000.0, rel=1e-9)  # level with its target: its descent too
+    assert [(c.target, c.intruder, c.angle_deg, c.dcpa_nm, c.tlos_s, c.dh_ft, c.tlosv_s) for c in s.conflicts] == [
+        ("KLM1", "INT5", 45.0, 1.5, 90.0, 2000.0, 60.0), ("INT5", "INT6", 90.0, 0.0, 120.0, None, None)]
+    assert s.conflicts[0].intruder_gs_kt == pytest.approx(gs5 / kt, rel=1e-12) and s.conflicts[1].intruder_gs_kt is None
+    # no zone commands: BlueSky's defaults; scenario_id names the scenario
+    q = tmp_path / "plain.scn"
+    q.write_text("00:00:00.00>CRE A,A320,50,4,90,FL300,250\n")
+    r = from_scn(q, scenario_id="mine")
+    assert r.minima == {"rpz_nm": 5.0, "hpz_ft": 1000.0, "lookahead_s": 300.0} and r.id == "mine" and r.conflicts == ()
+
+
+_SCN_BASE = "00:00:00.00>CRE KLM1,A320,52,4,90,FL300,250\n00:00:00.00>CRE AFR2,A320,52.5,4,270,FL300,250\n"
+
+
+@pytest.mark.parametrize("line, message", [
+    ("CRE X,A320,90.5,4,90,FL300,250", "latitude '90.5': expected a value in [-90, 90]"),
+    ("CRE X,A320,-90.5,4,90,FL300,250", "latitude '-90.5': expected a value in [-90, 90]"),
+    ("CRE X,A320,50,180.5,90,FL300,250", "longitude '180.5': expected a value in [-180, 180]"),
+    ("CRE X,A320,50,-180.5,90,FL300,250", "longitude '-180.5': expected a value in [-180, 180]"),
+    ("CRE X,A320,50,4,360.5,FL300,250", "heading '360.5': expected a value in [-360, 360]"),
+    ("CRE X,A320,50,4,-360.5,FL300,250", "heading '-360.5': expected a value in [-360, 360]"),
+    ("CRE X,A320,nan,4,90,FL300,250", "latitude 'nan': expected a finite number"),
+    ("CRE X,A320,N50,4,90,FL300,250", "latitude 'N50': expected a number (decimal degrees for positions)"),
+    ("CRE X,A320,50,4,90,FL300", "CRE needs 7 arguments, got 6"),
+    ("CRE X,A320,50,4,90,FLabc,250", "altitude 'FLabc': expected feet or FLnnn"),
+    ("CRE X,A320,50,4,90,100001,250", "altitude '100001': expected -2000 to 100000 ft"),
+    ("CRE X,A320,50,4,90,-2001,250", "altitude '-2001': expected -2000 to 100000 ft"),
+    ("CRE X,A320,50,4,90,FL300,-1", "speed '-1': expected a value in [0, 2000]"),
+    ("CRE X,A320,50,4,90,FL300,2000.5", "speed '2000.5': expected a value in [0, 2000]"),
+    ("CRE X,A320,50,4,90,FL300,1900", "speed '1900': a CAS of 1900 kt is beyond 2000 kt true airspeed"),
+    ("HDG ZZZ,90", "HDG: unknown aircraft 'ZZZ'"),
+    ("HDG KLM1", "HDG needs 2 arguments, got 1"),
+    ("HDG KLM1,361", "heading '361': expected a value in [-360, 360]"),
+    ("SPD KLM1", "SPD needs 2 arguments, got 1"),
+    ("SPD ZZZ,250", "SPD: unknown aircraft 'ZZZ'"),
+    ("ALT KLM1", "ALT needs 2 arguments, got 1"),
+    ("ALT KLM1,FL350,30000.5", "vertical speed '30000.5': expected a value in [-30000, 30000]"),
+    ("VS KLM1,-30001", "vertical speed '-30001': expected a value in [-30000, 30000]"),
+    ("VS ZZZ,1000", "VS: unknown aircraft 'ZZZ'"),
+    ("DEL ZZZ", "DEL: unknown aircraft 'ZZZ'"),
+    ("DEL", "DEL needs 1 arguments, got 0"),
+    ("ZONER", "ZONER needs 1 arguments, got 0"),
+    ("ZONER 0", "ZONER '0': expected a value in [1e-06, 1000]"),
+    ("ZONER 1000.5", "ZONER '1000.5': expected a value in [1e-06, 1000]"),
+    ("ZONEDH 100001", "ZONEDH '100001': expected a value in [1e-06, 100000]"),
+    ("DTLOOK 86401", "DTLOOK '86401': expected a value in [1e-06, 86400]"),
+    ("CRECONFS INT,A320,KLM1,90,1", "CRECONFS needs 6 arguments, got 5"),
+    ("CRECONFS INT,A320,ZZZ,90,1,60", "CRECONFS: unknown aircraft 'ZZZ'"),
+    ("CRECONFS klm1,A320,KLM1,90,1,60", "CRECONFS: 'klm1' cannot be its own intruder"),
+    ("CRECONFS afr2,A320,KLM1,90,1,60", "CRECONFS: aircraft 'afr2' exists already"),
+    ("CRECONFS INT,A320,KLM1,360.5,1,60", "dpsi '360.5': expected a value in [-360, 360]"),
+    ("CRECONFS INT,A320,KLM1,-360.5,1,60", "dpsi '-360.5': expected a value in [-360, 360]"),
+    ("CRECONFS INT,A320,KLM1,90,1000.5,60", "dcpa '1000.5': expected a value in [0, 1000]"),
+    ("CRECONFS INT,A320,KLM1,90,-0.5,60", "dcpa '-0.5': expected a value in [0, 1000]"),
+    ("CRECONFS INT,A320,KLM1,90,1,86400.5", "tlosh '86400.5': expected a value in [0, 86400]"),
+    ("CRECONFS INT,A320,KLM1,90,1,-0.5", "tlosh '-0.5': expected a value in [0, 86400]"),
+    ("CRECONFS INT,A320,KLM1,90,1,60,x", "dH 'x': expected a number (decimal degrees for positions)"),
+    ("CRECONFS INT,A320,KLM1,90,1,60,500,y", "tlosv 'y': expected a number (decimal degrees for positions)"),
+    ("CRECONFS INT,A320,KLM1,90,1,60,500,30,fast", "speed 'fast': expected a number (decimal degrees for positions)"),
+])
+def test_scn_errors_name_the_line_and_the_field(tmp_path, line, message):
+    p = tmp_path / "bad.scn"
+    p.write_text(_SCN_BASE + "00:00:00.00>" + line + "\n")
+    with pytest.raises(InputError, match="^" + re.escape(f"{p}: line 3: {message}") + "$"):
+        from_scn(p)
+
+
+def test_scn_file_level_errors(tmp_path):
+    p = tmp_path / "none.scn"
+    with pytest.raises(InputError, match="^" + re.escape(f"{p}: no such file") + "$"):
+        from_scn(p)
+    p.write_text("# zones only\n00:00:00.00>ZONER 5\n00:00:10.00>CRE A,A320,50,4,90,FL300,250\n")
+    with pytest.warns(UserWarning), pytest.raises(
+            InputError, match="^" + re.escape(f"{p}: no aircraft created (no CRE or CRECONFS at t = 0)") + "$"):
+        from_scn(p)
+    for tag, message in (("X,A320,KLM1,90", "skysep-conflict CRECONFS needs 6 arguments, got 4"),
+                         ("X,A320,KLM1,90,1,60", "skysep-conflict names an aircraft that is not created (X, KLM1)"),
+                         ("AFR2,A320,ZZZ,90,1,60", "skysep-conflict names an aircraft that is not created (AFR2, ZZZ)"),
+                         ("AFR2,A320,KLM1,90,1,six", "tlosh 'six': expected a number (decimal degrees for positions)")):
+        p.write_text(_SCN_BASE + "# skysep-conflict: CRECONFS " + tag + "\n")
+        with pytest.raises(InputError, match="^" + re.escape(f"{p}: line 3: {message}") + "$"):
+            from_scn(p)
+    # a recorded intent with dH, tlosv and a speed (CAS at the target's altitude + dH)
+    p.write_text(_SCN_BASE + "# skysep-conflict: CRECONFS afr2,A320,klm1,170,0.5,120,-1000,90,260\n")
+    (c,) = from_scn(p).conflicts
+    assert (c.target, c.intruder, c.angle_deg, c.dcpa_nm, c.tlos_s, c.dh_ft, c.tlosv_s) == (
+        "KLM1", "AFR2", 170.0, 0.5, 120.0, -1000.0, 90.0)
+    assert c.intruder_gs_kt == pytest.approx(oracle.isa_tas(29000 * 0.3048, cas=260 * 1852 / 3600) / (1852 / 3600), rel=1e-9)

@@ -162,19 +162,6 @@ def test_sin_cos_polynomial_is_within_an_ulp_of_libm_and_libm_beyond():
         assert _sin_cos(x) == (math.sin(x), math.cos(x)), x
 
 
-def _isa_tas(h, mach=None, cas=None):
-    # the ISA troposphere and the compressible CAS -> TAS by hand (no skysep helper)
-    T0, P0, R, L, g, k = 288.15, 101325.0, 287.05287, 0.0065, 9.80665, 1.4
-    T = T0 - L * h
-    p = P0 * (T / T0) ** (g / (R * L))
-    rho = p / (R * T)
-    if mach is not None:
-        return mach * math.sqrt(k * R * T)
-    rho0 = P0 / (R * T0)
-    qc = P0 * ((1 + (k - 1) / (2 * k) * rho0 / P0 * cas ** 2) ** (k / (k - 1)) - 1)
-    return math.sqrt(2 * k / (k - 1) * p / rho * ((qc / p + 1) ** ((k - 1) / k) - 1))
-
-
 @pytest.mark.parametrize("alt_ft", [25000.0, 35000.0])
 @pytest.mark.parametrize("kind", ["A320", "narrow cruise band"])
 def test_cruise_tas_range_by_hand(monkeypatch, kind, alt_ft):
@@ -194,11 +181,11 @@ def test_cruise_tas_range_by_hand(monkeypatch, kind, alt_ft):
     h = alt_ft * 0.3048
     m_hi = min(e.cruise_mach_max, e.mmo - 0.04)
     m_lo = min(e.cruise_mach_min - 0.04, m_hi - 0.02)
-    hi = min(_isa_tas(h, mach=m_hi), _isa_tas(h, cas=0.9 * e.vmo_ms))
-    lo = min(_isa_tas(h, mach=m_lo), hi - 10 * 1852 / 3600)
+    hi = min(oracle.isa_tas(h, mach=m_hi), oracle.isa_tas(h, cas=0.9 * e.vmo_ms))
+    lo = min(oracle.isa_tas(h, mach=m_lo), hi - 10 * 1852 / 3600)
     got_lo, got_hi = performance.cruise_tas_range("A320", np.array([h]))
     assert got_hi[0] == pytest.approx(hi, rel=1e-12) and got_lo[0] == pytest.approx(lo, rel=1e-12)
-    branch = (_isa_tas(h, mach=m_hi) < _isa_tas(h, cas=0.9 * e.vmo_ms), _isa_tas(h, mach=m_lo) < hi - 10 * 1852 / 3600)
+    branch = (oracle.isa_tas(h, mach=m_hi) < oracle.isa_tas(h, cas=0.9 * e.vmo_ms), oracle.isa_tas(h, mach=m_lo) < hi - 10 * 1852 / 3600)
     assert branch == {("A320", 25000.0): (False, True), ("A320", 35000.0): (True, True),
                       ("narrow cruise band", 25000.0): (False, False),
                       ("narrow cruise band", 35000.0): (True, True)}[kind, alt_ft]
