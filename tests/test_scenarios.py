@@ -697,7 +697,7 @@ _SCN_GOLDEN = """# a comment line
 0:01:00>HDG KLM1,100
 1:00:00.00>HDG KLM1,100
 00:00:00.00>TRAIL ON
-00:00:00.00>CRECONFS int6,B744,int5,90,0,120
+00:00:00.00>CRECONFS int6,B744,int5,90,0,120,1500,100
 """
 
 
@@ -748,12 +748,13 @@ def test_scn_import_by_hand(tmp_path):
     # INT6 (ids upper-cased): on INT5, which climbs or descends: the target's vertical speed carries over
     int5 = TrafficState.from_aviation(["INT5"], [a["lat"][3]], [a["lon"][3]], [a["alt_ft"][3]], [a["gs_kt"][3]],
                                       [a["trk_deg"][3]], [a["vs_fpm"][3]])
-    want6 = creconf(int5, math.radians(90), 0.0, 120.0, 5 * 1852, hpz_m=1000 * ft, ids=["INT6"])
+    want6 = creconf(int5, math.radians(90), 0.0, 120.0, 5 * 1852, dh_m=1500 * ft, tlosv_s=100.0, hpz_m=1000 * ft,
+                    ids=["INT6"])
     for k in ("lat", "lon", "alt", "gs", "trk", "vs"):
         np.testing.assert_allclose(getattr(s.state, k)[4], getattr(want6, k)[0], rtol=1e-9, atol=1e-9, err_msg=k)
-    assert a["vs_fpm"][4] == pytest.approx(-1000.0, rel=1e-9)  # level with its target: its descent too
+    assert a["vs_fpm"][4] == pytest.approx(-1000.0 - 500 / 100 * 60, rel=1e-9)  # its target's -1000 fpm and its own
     assert [(c.target, c.intruder, c.angle_deg, c.dcpa_nm, c.tlos_s, c.dh_ft, c.tlosv_s) for c in s.conflicts] == [
-        ("KLM1", "INT5", 45.0, 1.5, 90.0, 2000.0, 60.0), ("INT5", "INT6", 90.0, 0.0, 120.0, None, None)]
+        ("KLM1", "INT5", 45.0, 1.5, 90.0, 2000.0, 60.0), ("INT5", "INT6", 90.0, 0.0, 120.0, 1500.0, 100.0)]
     assert s.conflicts[0].intruder_gs_kt == pytest.approx(gs5 / kt, rel=1e-12) and s.conflicts[1].intruder_gs_kt is None
     # no zone commands: BlueSky's defaults; scenario_id names the scenario
     q = tmp_path / "plain.scn"
