@@ -1,5 +1,6 @@
 import math
 import json
+import re
 
 import igraph
 import networkx as nx
@@ -546,3 +547,53 @@ def test_timeseries_table_columns_and_summary_by_hand():
     assert s.loc["n_aircraft", "corr_with_occupancy"] == pytest.approx(1.0)
     for col in ("strength", "clustering", "degree"):  # constant, all NaN, 2 rows: no correlation
         assert math.isnan(s.loc[col, "corr_with_occupancy"]), col
+
+
+def test_sector_from_geojson_shapes_limits_and_errors(tmp_path):
+    sq = lambda x0, y0: [[[x0, y0], [x0 + 1, y0], [x0 + 1, y0 + 1], [x0, y0 + 1], [x0, y0]]]  # noqa: E731
+    fc = {"type": "FeatureCollection", "features": [
+        {"type": "Feature", "geometry": {"type": "Polygon", "coordinates": sq(0, 0)}},
+        {"type": "Feature", "geometry": {"type": "MultiPolygon", "coordinates": [sq(5, 5)]}}]}
+    p = tmp_path / "two.geojson"
+    p.write_text(json.dumps(fc))
+    sec = Sector.from_geojson(p)
+    assert sec.name == "two" and sec.floor_m == -math.inf and sec.ceiling_m == math.inf
+    lat, lon = np.radians([0.5, 5.5, 3.0]), np.radians([0.5, 5.5, 3.0])
+    assert sec.contains(lat, lon, np.array([-1e9, 1e9, 0.0])).tolist() == [True, True, False]  # the union
+    bare = tmp_path / "bare.geojson"  # a bare geometry
+    bare.write_text(json.dumps({"type": "Polygon", "coordinates": sq(0, 0)}))
+    lim = Sector.from_geojson(bare, floor_ft=10000, ceiling_ft=20000)
+    assert (lim.floor_m, lim.ceiling_m) == (10000 * FT, 20000 * FT)
+    assert Sector.from_geojson(bare, floor_ft=0).floor_m == 0.0 and Sector.from_geojson(bare, ceiling_ft=0).ceiling_m == 0.0
+    cases = [
+        ("{not json", "not valid GeoJSON ("),
+        (json.dumps({"type": "FeatureCollection", "features": []}), "a FeatureCollection needs a non-empty 'features' list"),
+        (json.dumps({"type": "FeatureCollection", "features": {"a": 1}}), "a FeatureCollection needs a non-empty 'features' list"),
+        (json.dumps({"type": "FeatureCollection", "features": [5]}), "feature 0: expected a Polygon or MultiPolygon geometry"),
+        (json.dumps({"type": "FeatureCollection", "features": [fc["features"][0], {"type": "Feature", "geometry": {
+            "type": "LineString", "coordinates": [[0, 0], [1, 1]]}}]}), "feature 1: expected a Polygon or MultiPolygon geometry"),
+        (json.dumps({"type": "Polygon", "coordinates": [[[0, 0], [1]]]}), "feature 0: invalid polygon ("),
+        ("[" * 100000 + "]" * 100000, "not valid GeoJSON (nested too deeply)"),
+    ]
+    bad = tmp_path / "bad.geojson"
+    for text, msg in cases:
+        bad.write_text(text)
+        with pytest.raises(InputError, match="^" + re.escape(f"{bad}: {msg}")):
+            Sector.from_geojson(bad)
+
+
+def test_grid_state_at_and_time_values():
+    grid = resample(samples_from_frame(crossing_routes(seed=1)), 10.0, Filters())
+    k = grid.n_steps // 2
+    s = grid.state_at(k)
+    a, b = grid.offsets[k], grid.offsets[k + 1]
+    assert s.n == b - a > 1 and not s.batched and s.active.all()
+    assert s.id.tolist() == grid.flight_ids[grid.flight[a:b]].tolist()
+    assert s.type.tolist() == grid.types[grid.flight[a:b]].tolist()
+    for f in ("lat", "lon", "alt", "gs", "trk", "vs"):
+        np.testing.assert_array_equal(getattr(s, f), getattr(grid, f)[a:b])
+    t = np.array([0.0, 1.5e9])
+    np.testing.assert_array_equal(grid.time_values(t), t)  # seconds stay seconds
+    iso = TrajectoryGrid(*(getattr(grid, f) for f in ("times", "offsets", "flight", "flight_ids", "types", "lat", "lon",
+                                                      "alt", "gs", "trk", "vs")), time_kind="iso")
+    assert [str(v) for v in iso.time_values(t)] == ["1970-01-01 00:00:00+00:00", "2017-07-14 02:40:00+00:00"]

@@ -840,3 +840,31 @@ def test_scn_file_level_errors(tmp_path):
     assert (c.target, c.intruder, c.angle_deg, c.dcpa_nm, c.tlos_s, c.dh_ft, c.tlosv_s) == (
         "KLM1", "AFR2", 170.0, 0.5, 120.0, -1000.0, 90.0)
     assert c.intruder_gs_kt == pytest.approx(oracle.isa_tas(29000 * 0.3048, cas=260 * 1852 / 3600) / (1852 / 3600), rel=1e-9)
+
+
+def test_load_scenario_set_from_list_file_folder_and_split(tmp_path):
+    from skysep.scenarios.io import load_scenario_set
+
+    sc = generate_uav(4, UavConfig(agents=2), seed=1)
+    assert load_scenario_set(sc) == (sc, "scenarios") and load_scenario_set(tuple(sc))[0] == sc
+    d = tmp_path / "set"
+    d.mkdir()
+    p = write_scenarios(sc, d / "scenarios.jsonl")
+    for given in (p, str(p), d, str(d)):
+        got, name = load_scenario_set(given)
+        assert [s.id for s in got] == [s.id for s in sc] and name == str(p)
+    man = d / "manifest.json"
+    for bad in (None, "{", json.dumps({"split": {}}), json.dumps({"split": []})):
+        if bad is None:
+            man.unlink(missing_ok=True)
+        else:
+            man.write_text(bad)
+        with pytest.raises(ValueError, match="^" + re.escape(f"{man}: split='test' needs the manifest.json of `skysep "
+                                                             f"generate` beside scenarios.jsonl (")):
+            load_scenario_set(d, "test")
+    man.write_text(json.dumps({"split": {"train": [sc[0].id, sc[2].id], "test": [sc[3].id, "other"], "none": []}}))
+    assert [s.id for s in load_scenario_set(d, "train")[0]] == [sc[0].id, sc[2].id]
+    assert [s.id for s in load_scenario_set(p, "test")[0]] == [sc[3].id]
+    assert len(load_scenario_set(d, "all")[0]) == 4
+    with pytest.raises(ValueError, match="^" + re.escape(f"{p}: no scenario of the 'none' split") + "$"):
+        load_scenario_set(d, "none")

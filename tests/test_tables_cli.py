@@ -1,4 +1,5 @@
 import json
+import re
 import subprocess
 import sys
 
@@ -245,3 +246,68 @@ def test_state_rows_scenarios_and_repr():
     with pytest.raises(ValueError, match=r"^scenario\(\) needs a batched state$"):
         a.scenario(0)
     assert repr(batch1) == "TrafficState(shape=(2, 2), active=3)" and repr(a) == "TrafficState(shape=(2,), active=2)"
+
+
+def test_csv_record_line_counts_the_files_own_lines(tmp_path):
+    from skysep.traffic.tables import csv_record_line
+
+    p = tmp_path / "t.csv"
+    # header on line 1; record 0 on line 2; a blank line 3; record 1 on line 4 with a quoted field
+    # over two lines (4-5); record 2 on line 6; BOM and CRLF line ends
+    p.write_bytes("\ufeffflight_id,type\r\nA,x\r\n\r\nB,\"two\r\nlines\"\r\nC,y\r\n".encode("utf-8"))
+    assert [csv_record_line(str(p), k) for k in range(4)] == [2, 4, 6, None]
+    empty = tmp_path / "e.csv"
+    empty.write_text("")
+    assert csv_record_line(str(empty), 0) is None and csv_record_line(str(tmp_path / "missing.csv"), 0) is None
+
+
+def test_table_errors_name_row_line_and_column(tmp_path):
+    from skysep.errors import InputError
+    from skysep.traffic.tables import frame_to_snapshot
+
+    df = pd.DataFrame({"flight_id": ["A", "B", "C"], "lat": [50.0, 51.0, 52.0], "lon": [4.0, 4.0, 4.0],
+                       "alt_ft": [30000, 30000, 30000], "gs_kt": [400, 400, 400], "trk_deg": [0, 0, 0]})
+    bad = df.assign(lat=[50.0, 51.0, 95.0])
+    with pytest.raises(InputError, match=r"^<table>: row 3, column 'lat': 95 is outside \[-90, 90\]$"):
+        frame_to_snapshot(bad)  # a frame: row only (no file line)
+    p = tmp_path / "t.csv"
+    p.write_text(bad.to_csv(index=False).replace("\nB,", "\n\nB,"))  # a blank line before row 2
+    with pytest.raises(InputError, match="^" + re.escape(f"{p}: row 3 (line 5), column 'lat': 95 is outside [-90, 90]") + "$"):
+        read_snapshot(p)
+    with pytest.raises(InputError, match=r"^src: missing column\(s\) 'lat', 'gs_kt'; required: flight_id, lat, lon, alt_ft, "
+                                         r"gs_kt, trk_deg \(optional: vs_fpm, type, time\)$"):
+        frame_to_snapshot(df.drop(columns=["lat", "gs_kt"]), "src")
+
+
+def test_parse_instant_seconds_iso_and_errors():
+    from skysep.errors import InputError
+    from skysep.traffic.tables import parse_instant
+
+    assert parse_instant("12.5", "seconds") == 12.5 and parse_instant(7, "iso") == 7.0
+    assert parse_instant("1970-01-01T00:00:00Z", "iso") == 0.0  # the epoch exactly
+    assert parse_instant("1970-01-01T00:00:01", "iso") == 1.0  # no zone: UTC
+    assert parse_instant("2024-03-01T12:00:00+02:00", "iso") == parse_instant("2024-03-01T10:00:00Z", "iso") == 1709287200.0
+    for value, kind, msg in (("noon", "iso", "expected seconds or an ISO-8601 time"),
+                             ("2024-03-01T10:00:00", "seconds", "the table's times are seconds; give seconds"),
+                             ("2300-01-01T00:00:00", "iso", "outside the times a table can hold (1677-09-22 .. 2262-04-11 UTC)")):
+        with pytest.raises(InputError, match="^" + re.escape(f"--time {value!r}: {msg}") + "$"):
+            parse_instant(value, kind)
+
+
+def test_snapshot_frame_columns_time_and_round_trip():
+    from skysep.traffic.state import TrafficState
+    from skysep.traffic.tables import frame_to_snapshot
+
+    s = TrafficState.from_aviation(["A", "B"], [50, 51], [4, 5], [30000, 31000], [400, 410], [90, 180], [0, -500],
+                                   ["A320", "B738"])
+    df = snapshot_frame(s)
+    assert list(df.columns) == ["flight_id", "lat", "lon", "alt_ft", "gs_kt", "trk_deg", "vs_fpm", "type"]
+    timed = snapshot_frame(s, time=120.0)
+    assert list(timed.columns) == ["flight_id", "time", "lat", "lon", "alt_ft", "gs_kt", "trk_deg", "vs_fpm", "type"]
+    assert timed.time.tolist() == [120.0, 120.0]
+    back = frame_to_snapshot(timed).state
+    for k in ("lat", "lon", "alt", "gs", "trk", "vs"):
+        np.testing.assert_allclose(getattr(back, k), getattr(s, k), rtol=1e-12, atol=1e-12)
+    assert back.type.tolist() == ["A320", "B738"] and frame_to_snapshot(timed).time == 120.0
+    with pytest.raises(ValueError, match=r"^snapshot_frame takes an unbatched state$"):
+        snapshot_frame(TrafficState.stack([s, s]))
