@@ -137,7 +137,7 @@ KERNEL_MODULES = ("conflicts/detection.py", "traffic/kinematics.py")
 def _mutmut_targets(module: str, rerun: bool = False, survivors: bool = False) -> list[str]:
     """What to hand ``mutmut run`` for ``module``: mutmut re-checks every mutant it is *named*, so a
     module it has mutated before gets only the names without a verdict (and, with ``survivors``,
-    the survivors: after new tests); a new one (or ``rerun``) gets the pattern (all its mutants).
+    the survivors and those no test reached: after new tests); a new one (or ``rerun``) gets the pattern (all its mutants).
     mutmut drops the verdicts of functions whose source changed when it regenerates, at the start
     of a run: :func:`mutate` asks again after each run, and names one killed mutant of a module
     whose source is newer than mutmut's record so that a run happens."""
@@ -153,7 +153,7 @@ def _mutmut_targets(module: str, rerun: bool = False, survivors: bool = False) -
         if rerun or not meta.is_file():
             return [pattern]
         codes = json.loads(meta.read_text())["exit_code_by_key"]
-        names += [k for k, v in codes.items() if v is None or (survivors and v == 0)]
+        names += [k for k, v in codes.items() if v is None or (survivors and v in (0, 5, 33))]  # 5, 33: no tests
         if meta.stat().st_mtime < source.stat().st_mtime:
             stale += [k for k, v in codes.items() if v == 1][:1]
     return names or stale

@@ -706,3 +706,4 @@ def test_separation_minima_refuse_a_bad_field_by_name(field, bad):
     with pytest.raises(ValueError, match=rf"^SeparationMinima\.{field} must be a positive finite number, got "):
         SeparationMinima(**{field: bad})
     assert getattr(SeparationMinima(**{field: 7}), field) == 7  # an int is a number
+    assert getattr(SeparationMinima(**{field: 0.25}), field) == 0.25  # below 1 is still positive

@@ -117,14 +117,20 @@ def test_mvp_matches_the_formula_over_a_batch(cooperative):
     x, y = rng.uniform(-700, 700, (B, n)), rng.uniform(-700, 700, (B, n))
     hdg, spd = rng.uniform(0, 2 * math.pi, (B, n)), rng.uniform(5, 25, (B, n))
     vx, vy = spd * np.sin(hdg), spd * np.cos(hdg)
-    x[3, :2], y[3, :2], vx[3, :2], vy[3, :2] = [0.0, 0.0], [0.0, 800.0], [0.0, 0.0], [12.0, -12.0]  # head-on
+    x[3, :2], y[3, :2], vx[3, :2], vy[3, :2] = [0.0, 600.0], [0.0, 800.0], [7.2, -7.2], [9.6, -9.6]  # head-on, diagonal
+    x[2, :2], y[2, :2], vx[2, :2], vy[2, :2] = [0.0, 0.0], [0.0, 280.0], [5.0, 5.0], [5.0, 4.6]  # head-on at 0.4 m/s
+    x[1, :2], y[1, :2], vx[1, :2], vy[1, :2] = [0.0, 100.0], [0.0, 0.0], [3.0, 3.0], [4.0, 4.0]  # LoS, no relative motion
+    x[0, :2], y[0, :2], vx[0, :2], vy[0, :2] = [0.0, 0.5], [0.0, 300.0], [0.0, 0.0], [8.0, -8.0]  # a miss of 0.5 m
     minima = SeparationMinima.uav(lookahead_s=120)
     c = detect_enu(x, y, np.zeros((B, n)), vx, vy, np.zeros((B, n)), minima=minima)
     counts = np.bincount(np.r_[c.batch * n + c.i, c.batch * n + c.j], minlength=B * n)
     assert len(c) > 20 and counts.max() >= 3 and (c.tcpa < 0).any() and set(c.batch.tolist()) == set(range(B))
-    got = mvp_velocity(x, y, vx, vy, c, minima.horizontal_m, cooperative=cooperative)
-    want = _mvp_by_hand(x, y, vx, vy, c, minima.horizontal_m, cooperative=cooperative)
-    np.testing.assert_allclose(got[0], want[0], rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(got[1], want[1], rtol=1e-9, atol=1e-9)
-    head_on = (c.batch == 3) & (c.i == 0) & (c.j == 1)
-    assert head_on.sum() == 1 and c.dcpa[head_on][0] < 1e-6  # the head-on branch is taken
+    for t_min in (1.0, 0.5):  # t_min below 1 s: the pair without relative motion divides by it
+        got = mvp_velocity(x, y, vx, vy, c, minima.horizontal_m, cooperative=cooperative, t_min_s=t_min)
+        want = _mvp_by_hand(x, y, vx, vy, c, minima.horizontal_m, cooperative=cooperative, t_min=t_min)
+        np.testing.assert_allclose(got[0], want[0], rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(got[1], want[1], rtol=1e-9, atol=1e-9)
+    first = {b: (c.i == 0) & (c.j == 1) & (c.batch == b) for b in range(B)}
+    assert all(first[b].sum() == 1 for b in range(B))
+    assert c.dcpa[first[3]][0] < 1e-6 and c.dcpa[first[2]][0] < 1e-6  # the head-on branch, fast and slow
+    assert c.los[first[1]][0] and c.dcpa[first[0]][0] == pytest.approx(0.5, abs=1e-6)

@@ -615,7 +615,10 @@ def test_conflict_intervals_match_a_step_by_step_scan():
 
 def test_conflict_intervals_empty_and_mismatched():
     iv = conflict_intervals([0.0, 1.0], [_conflicts_of_pairs([]), _conflicts_of_pairs([])], 3)
-    assert len(iv) == 0 and iv.i.dtype == np.int64 and iv.start.dtype == np.float64
+    assert len(iv) == 0 and iv.i.dtype == iv.j.dtype == np.int64 and iv.start.dtype == iv.end.dtype == np.float64
+    assert iv.i.size == iv.j.size == iv.start.size == iv.end.size == 0
+    ints = conflict_intervals([0, 2], [_conflicts_of_pairs([(0, 1)])] * 2, 3)  # integer times: seconds as floats
+    assert ints.start.dtype == ints.end.dtype == np.float64 and (ints.start[0], ints.end[0]) == (0.0, 2.0)
     assert compound_conflicts(iv) == []
     assert len(conflict_intervals([], [], 3)) == 0
     with pytest.raises(ValueError, match=r"^conflict_intervals: one detection per time step$"):
@@ -667,6 +670,14 @@ def test_compound_conflicts_match_the_rule_by_hand(seed):
     want = _compound_by_hand(i.tolist(), j.tolist(), start.tolist(), end.tolist(), f)
     assert got == want
     assert any(len(g[1]) > 1 for g in want) and any(len(g[1]) == 1 for g in want)
+
+
+def test_compound_conflicts_of_sub_second_intervals():
+    # durations under 1 s follow the 10 % rule too: 0.02 s of overlap is not 10 % of 0.5 s
+    iv = Intervals(np.array([0, 1]), np.array([1, 2]), np.array([0.0, 0.48]), np.array([0.5, 0.98]))
+    assert len(compound_conflicts(iv)) == 2
+    iv = Intervals(np.array([0, 1]), np.array([1, 2]), np.array([0.0, 0.3]), np.array([0.5, 0.8]))
+    assert len(compound_conflicts(iv)) == 1
 
 
 def test_compound_conflicts_zero_length_intervals():
