@@ -2,7 +2,7 @@ import json
 import math
 import re
 import warnings
-from dataclasses import fields
+from dataclasses import fields, replace
 
 import numpy as np
 import pytest
@@ -879,3 +879,98 @@ def test_load_scenario_set_from_list_file_folder_and_split(tmp_path):
     assert len(load_scenario_set(d, "all")[0]) == 4
     with pytest.raises(ValueError, match="^" + re.escape(f"{p}: no scenario of the 'none' split") + "$"):
         load_scenario_set(d, "none")
+
+
+def test_only_intended_fraction_against_a_scenario_by_scenario_check():
+    from skysep.scenarios.uav import only_intended_fraction
+
+    assert math.isnan(only_intended_fraction([], 8.0))
+    sc = generate_uav(30, UavConfig(agents=4), seed=3)
+
+    def by_hand(scen, look, rpz):  # per scenario: the detected pairs equal the intended ones
+        ok = []
+        for s in scen:
+            c = detect(s.state, SeparationMinima.uav(horizontal_m=rpz, lookahead_s=look))
+            found = {frozenset((s.state.id[i], s.state.id[j])) for i, j in zip(c.i, c.j)}
+            ok.append(found == {frozenset((k.target, k.intruder)) for k in s.conflicts})
+        return float(np.mean(ok))
+
+    seen = set()
+    for look, rpz in ((16.0, 240.0), (30.0, 240.0), (16.0, 300.0), (60.0, 240.0), (8.0, 240.0)):
+        f = only_intended_fraction(sc, look, rpz)
+        assert f == by_hand(sc, look, rpz), (look, rpz)
+        seen.add(f)
+    assert len(seen) >= 3 and 0.0 in seen  # the cases tell fractions apart (8 s: none detected yet)
+    # a scenario whose intended pair is the second and third UAV, not the first: the slots matter
+    s = sc[0]
+    perm = np.array([3, 2, 1, 0])
+    swapped = type(s)(id="p", state=s.state.select(perm), conflicts=s.conflicts, generator=s.generator)
+    assert only_intended_fraction([swapped], 16.0) == by_hand([swapped], 16.0, 240.0)
+    assert only_intended_fraction(sc[:1] + [swapped], 16.0) == by_hand(sc[:1] + [swapped], 16.0, 240.0)
+
+
+def test_write_scenarios_formats_and_errors(tmp_path):
+    from skysep.scenarios.io import _short
+
+    sc = generate_uav(2, UavConfig(agents=2), seed=4)
+    one = write_scenarios(sc[:1], tmp_path / "one.json")
+    assert one.read_text(encoding="utf-8") == json.dumps(to_dict(sc[0]), indent=1) + "\n"
+    many = write_scenarios(sc, tmp_path / "many.jsonl")
+    lines = many.read_text(encoding="utf-8").splitlines()
+    assert lines == [json.dumps(to_dict(s), separators=(",", ":")) for s in sc]
+    with pytest.raises(ValueError, match="^" + re.escape(f"{tmp_path / 'x.json'}: a .json file holds one scenario; "
+                                                         "use .jsonl for 2") + "$"):
+        write_scenarios(sc, tmp_path / "x.json")
+    assert not (tmp_path / "x.json").exists()
+    assert [s.id for s in read_scenarios(one)] == [sc[0].id] and len(read_scenarios(many)) == 2
+    assert _short("a" * 38) == repr("a" * 38) and len(repr("a" * 38)) == 40
+    assert _short("a" * 39) == "'" + "a" * 36 + "..." and len(_short("a" * 39)) == 40
+    assert _short(7) == "7"
+
+
+def test_scn_export_lines_and_full_round_trip(tmp_path):
+    from skysep.scenarios.io import to_scn
+
+    src = tmp_path / "src.scn"
+    src.write_text("00:00:00.00>CRE KLM1,A320,52.0,4.0,90,FL300,250\n00:00:00.00>CRE LOW2,XXXX,51.0,3.0,0,3000,200\n"
+                   "00:00:00.00>ALT LOW2,0,1000\n00:00:00.00>CRE UP3,B738,51.5,3.5,0,FL200,280\n00:00:00.00>VS UP3,800\n"
+                   "00:00:00.00>ALT UP3,FL250\n"
+                   "00:00:00.00>CRECONFS PLAIN4,A320,KLM1,90,1,120\n"
+                   "00:00:00.00>CRECONFS DH5,A320,KLM1,45,0.5,120,2000,90\n"
+                   "00:00:00.00>CRECONFS GS6,A333,KLM1,135,2,150,0,150,300\n"
+                   "00:00:00.00>CRECONFS BOTH7,A320,KLM1,-60,1.5,100,-1500,80,220\n")
+    s = from_scn(src)
+    s = replace(s, state=s.state.replace(type=np.where(s.state.id == "LOW2", "", s.state.type)))  # an untyped aircraft
+    text = to_scn(s)
+    lines = text.splitlines()
+    assert lines[1:4] == ["# BlueSky flies rhumb lines, skysep great circles: intended conflicts replay within ~0.5 s",
+                          "# and 0.1 NM for t_los <= 120 s, but up to ~30 s and ~1.4 NM off at t_los = 1200 s.",
+                          "00:00:00.00>ASAS ON"]
+    cre = {ln.split()[1].split(",")[0]: ln for ln in lines if ln.startswith("00:00:00.00>CRE ")}
+    assert cre["LOW2"].split(",")[1] == "B744" and cre["UP3"].split(",")[1] == "B738"  # no type: BlueSky's B744
+    # ALT targets: where the vertical speed leads in an hour, never below 0 ft
+    assert "00:00:00.00>ALT LOW2,0.000,1000.000000" in lines
+    assert "00:00:00.00>ALT UP3,68000.000,800.000000" in lines
+    tags = {ln.split(" ")[3].split(",")[0]: ln.split(" ")[3].split(",") for ln in lines if ln.startswith("# skysep-conflict")}
+    assert tags["PLAIN4"] == ["PLAIN4", "A320", "KLM1", "90.000000", "1.000000", "120"]
+    assert tags["DH5"] == ["DH5", "A320", "KLM1", "45.000000", "0.500000", "120", "2000", "90"]
+    assert tags["GS6"][:8] == ["GS6", "A333", "KLM1", "135.000000", "2.000000", "150", "0", "150"]
+    assert float(tags["GS6"][8]) == pytest.approx(300.0, abs=1e-5)  # the CAS back, at the intruder's altitude
+    assert tags["BOTH7"][:8] == ["BOTH7", "A320", "KLM1", "-60.000000", "1.500000", "100", "-1500", "80"]
+    assert float(tags["BOTH7"][8]) == pytest.approx(220.0, abs=1e-5)
+    p = tmp_path / "back.scn"
+    p.write_text(text)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # its own file reads back without a warning (ASAS ON included)
+        back = from_scn(p)
+    key = lambda c: (c.target, c.intruder, c.angle_deg, c.dcpa_nm, c.tlos_s, c.dh_ft, c.tlosv_s)  # noqa: E731
+    assert [key(c) for c in back.conflicts] == [key(c) for c in s.conflicts]
+    assert [c.dh_ft for c in back.conflicts] == [None, 2000.0, None, -1500.0]
+    for c, d in zip(back.conflicts, s.conflicts):
+        assert (c.intruder_gs_kt is None) == (d.intruder_gs_kt is None)
+        if d.intruder_gs_kt is not None:
+            assert c.intruder_gs_kt == pytest.approx(d.intruder_gs_kt, rel=1e-8)
+    a, b = back.state.to_aviation(), s.state.to_aviation()
+    for k, tol in (("lat", 1e-9), ("lon", 1e-9), ("alt_ft", 1e-3), ("gs_kt", 1e-5), ("trk_deg", 1e-6), ("vs_fpm", 1e-6)):
+        np.testing.assert_allclose(a[k], b[k], atol=tol, err_msg=k)
+    assert b["vs_fpm"][1] == pytest.approx(-1000.0) and b["vs_fpm"][2] == pytest.approx(800.0)

@@ -415,6 +415,8 @@ def from_scn(path: str | Path, scenario_id: str | None = None, bluesky_pzr_nm: f
             need(1)
             known(args[0])
             del ac[args[0].upper()]
+        elif cmd == "ASAS":  # conflict detection on or off: no aircraft state (to_scn writes ASAS ON)
+            pass
         elif cmd in ("ZONER", "ZONEDH", "DTLOOK"):
             need(1)
             key = {"ZONER": "rpz_nm", "ZONEDH": "hpz_ft", "DTLOOK": "lookahead_s"}[cmd]
