@@ -597,3 +597,20 @@ def test_grid_state_at_and_time_values():
     iso = TrajectoryGrid(*(getattr(grid, f) for f in ("times", "offsets", "flight", "flight_ids", "types", "lat", "lon",
                                                       "alt", "gs", "trk", "vs")), time_kind="iso")
     assert [str(v) for v in iso.time_values(t)] == ["1970-01-01 00:00:00+00:00", "2017-07-14 02:40:00+00:00"]
+
+
+def test_read_trajectories_names_the_file_and_its_line(tmp_path):
+    from skysep.traffic.trajectories import read_trajectories
+
+    df = pd.DataFrame({"flight_id": ["A", "A"], "time": [0, 10], "lat": [50, 95], "lon": [4, 4], "alt_ft": [30000, 30000]})
+    csv, pq = tmp_path / "t.csv", tmp_path / "t.parquet"
+    csv.write_text(df.to_csv(index=False).replace("\nA,10", "\n\nA,10"))  # a blank line: record 2 is on line 4
+    df.to_parquet(pq, index=False)
+    with pytest.raises(InputError, match="^" + re.escape(f"{csv}: row 2 (line 4), column 'lat': 95 is outside [-90, 90]") + "$"):
+        read_trajectories(csv)
+    with pytest.raises(InputError, match="^" + re.escape(f"{pq}: row 2, column 'lat': 95 is outside [-90, 90]") + "$"):
+        read_trajectories(pq)
+    good = tmp_path / "good.csv"
+    df.assign(lat=[50, 51]).to_csv(good, index=False)
+    ok = read_trajectories(good)
+    assert ok.flight_ids.tolist() == ["A"] and ok.time.tolist() == [0.0, 10.0] and ok.lat.tolist() == [50.0, 51.0]
