@@ -311,3 +311,81 @@ def test_snapshot_frame_columns_time_and_round_trip():
     assert back.type.tolist() == ["A320", "B738"] and frame_to_snapshot(timed).time == 120.0
     with pytest.raises(ValueError, match=r"^snapshot_frame takes an unbatched state$"):
         snapshot_frame(TrafficState.stack([s, s]))
+
+
+def _traj_frame():
+    # A: samples at 0, 10, 20 (track 350 -> 10 across north, lon 179 -> -179 across the antimeridian);
+    # B: 5 and 15; C: only 30 (after the instant 12); D: one sample exactly at 12; rows shuffled
+    rows = [("A", 20, 51.0, -179.0, 31000, 420, 10, 100), ("B", 5, 40.0, 10.0, 20000, 300, 90, 0),
+            ("A", 0, 50.0, 178.0, 30000, 400, 340, -100), ("C", 30, 45.0, 5.0, 25000, 350, 180, 0),
+            ("B", 15, 40.5, 11.0, 21000, 320, 100, 600), ("A", 10, 50.5, 179.0, 30500, 410, 350, 0),
+            ("D", 12, 60.0, 0.0, 35000, 450, 270, 0)]
+    return pd.DataFrame(rows, columns=["flight_id", "time", "lat", "lon", "alt_ft", "gs_kt", "trk_deg", "vs_fpm"])
+
+
+def test_trajectory_table_at_an_instant_by_hand():
+    from skysep.traffic.tables import frame_to_snapshot
+
+    snap = frame_to_snapshot(_traj_frame(), "traj", time=12)
+    assert (snap.source, snap.time, snap.n_rows, snap.n_excluded) == ("traj", 12.0, 7, 1)  # C is not airborne at 12
+    a = snap.state.to_aviation()
+    assert snap.state.id.tolist() == ["A", "B", "D"]
+    # A between 10 and 20 s, w = 0.2: lon 179 -> 181 (= -179) gives 179.4; track 350 -> 370 gives 354
+    # B between 5 and 15 s, w = 0.7; D exactly at its sample
+    np.testing.assert_allclose(a["lat"], [50.5 + 0.2 * 0.5, 40.0 + 0.7 * 0.5, 60.0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a["lon"], [179.4, 10.7, 0.0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a["trk_deg"] % 360, [354.0, 97.0, 270.0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a["alt_ft"], [30600.0, 20700.0, 35000.0], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(a["gs_kt"], [412.0, 314.0, 450.0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a["vs_fpm"], [20.0, 420.0, 0.0], rtol=0, atol=1e-9)
+    # at a sample time exactly: that sample (A at 10); at the first and last times: the end samples
+    at10 = frame_to_snapshot(_traj_frame(), time=10).state.to_aviation()
+    assert at10["flight_id"].tolist() == ["A", "B"] and at10["lon"][0] == pytest.approx(179.0)
+    at0 = frame_to_snapshot(_traj_frame(), time="0").state
+    assert at0.id.tolist() == ["A"] and np.degrees(at0.lon[0]) == pytest.approx(178.0)
+    at30 = frame_to_snapshot(_traj_frame(), time=30)
+    assert at30.state.id.tolist() == ["C"] and at30.n_excluded == 3
+    # the antimeridian the other way: 179.4 -> at w = 0.9, past it: -179.2
+    at19 = frame_to_snapshot(_traj_frame(), time=19).state.to_aviation()
+    assert at19["lon"][0] == pytest.approx(-179.2, abs=1e-9) and at19["trk_deg"][0] % 360 == pytest.approx(8.0)
+
+
+def test_trajectory_table_errors_by_hand():
+    from skysep.errors import InputError
+    from skysep.traffic.tables import frame_to_snapshot
+
+    df = _traj_frame()
+    with pytest.raises(InputError, match=r"^traj: a trajectory table with 7 instants \(0 \.\. 30\); pick one with --time$"):
+        frame_to_snapshot(df, "traj")
+    two = df[df.time.isin([5, 15])]
+    with pytest.raises(InputError, match=r"^traj: a trajectory table with 2 instants \(5 \.\. 15\); pick one with --time$"):
+        frame_to_snapshot(two, "traj")
+    one = df[df.time == 12]  # a single instant needs no --time
+    assert frame_to_snapshot(one, "traj").time == 12.0
+    dup = pd.concat([df, df.iloc[[4]]], ignore_index=True)  # B at 15 twice: rows 5 and 8
+    with pytest.raises(InputError, match=r"^traj: rows 5 and 8: flight 'B' has two samples at time 15$"):
+        frame_to_snapshot(dup, "traj", time=12)
+    with pytest.raises(InputError, match=r"^traj: no flight is airborne at time 40 \(the table spans 0 \.\. 30\)$"):
+        frame_to_snapshot(df, "traj", time=40)
+    with pytest.raises(InputError, match=r"^traj: the table has no rows$"):
+        frame_to_snapshot(df.iloc[:0], "traj")
+    snap = df[df.time == 12].drop(columns="time")
+    twice = pd.concat([snap, df[df.time == 5].drop(columns="time"), snap], ignore_index=True)
+    with pytest.raises(InputError, match=r"^traj: rows 1 and 3: duplicate flight_id 'D'$"):
+        frame_to_snapshot(twice, "traj")
+    blank = snap.assign(flight_id=[" "])
+    with pytest.raises(InputError, match=r"^traj: row 1, column 'flight_id': empty flight_id$"):
+        frame_to_snapshot(blank, "traj")
+    nan_id = pd.concat([snap, snap.assign(flight_id=[None])], ignore_index=True)
+    with pytest.raises(InputError, match=r"^traj: row 2, column 'flight_id': empty flight_id$"):
+        frame_to_snapshot(nan_id, "traj")
+    # every limit is inclusive: exactly on it is accepted, a hair beyond is not
+    edge = snap.assign(lat=[90.0], lon=[-180.0], alt_ft=[100000.0], gs_kt=[0.0], trk_deg=[-360.0], vs_fpm=[30000.0])
+    s = frame_to_snapshot(edge).state
+    assert s.n == 1 and s.type.tolist() == [""] and frame_to_snapshot(edge).time is None
+    for col, v in (("lat", -90.0000001), ("gs_kt", 2000.0000001), ("vs_fpm", -30000.1)):
+        with pytest.raises(InputError, match=rf"^<table>: row 1, column '{col}': "):
+            frame_to_snapshot(snap.assign(**{col: [v]}))
+    idx = snap.set_index(pd.Index([7]))  # an index of the caller's: rows are counted from the table's start
+    with pytest.raises(InputError, match=r"^<table>: row 1, column 'lat': 95 is outside \[-90, 90\]$"):
+        frame_to_snapshot(idx.assign(lat=[95.0]))
