@@ -974,3 +974,58 @@ def test_scn_export_lines_and_full_round_trip(tmp_path):
     for k, tol in (("lat", 1e-9), ("lon", 1e-9), ("alt_ft", 1e-3), ("gs_kt", 1e-5), ("trk_deg", 1e-6), ("vs_fpm", 1e-6)):
         np.testing.assert_allclose(a[k], b[k], atol=tol, err_msg=k)
     assert b["vs_fpm"][1] == pytest.approx(-1000.0) and b["vs_fpm"][2] == pytest.approx(800.0)
+
+
+def test_uav_algorithm2_records_and_a_non_default_config_by_hand():
+    from dataclasses import asdict
+
+    from skysep.scenarios.uav import ANGLES_DEG
+
+    cfg = UavConfig(agents=4, lat_deg=10.0, lon_deg=-20.0, alt_ft=300.0, spd_min_kt=20.0, spd_max_kt=30.0,
+                    angle_jitter_deg=0.0, severity_min=0.5, tlos_s=20.0, rpz_m=300.0, lookahead_s=5.0)
+    seen = []
+    sc = generate_uav(12, cfg, seed=8, progress=seen.append)
+    assert seen == [1, 2, 3]
+    assert [s.id for s in sc] == [f"uav-{k:02d}" for k in range(1, 13)]
+    assert [s.id for s in generate_uav(3, UavConfig(agents=2), seed=1)] == ["uav-1", "uav-2", "uav-3"]
+    for s in sc:
+        assert s.generator == "uav-algorithm2" and s.seed == 8
+        assert s.params == {**asdict(cfg), "angles_deg": list(ANGLES_DEG)}
+        assert s.minima == {"rpz_nm": 300.0 / 1852, "hpz_ft": pytest.approx(100.0), "lookahead_s": 5.0}
+        a = s.state.to_aviation()
+        assert s.state.id.tolist() == ["UAV1", "UAV2", "UAV3", "UAV4"] and s.state.type.tolist() == ["M600"] * 4
+        assert (a["lat"][0], a["lon"][0]) == pytest.approx((10.0, -20.0), abs=1e-12)
+        np.testing.assert_allclose(a["alt_ft"], 300.0, rtol=1e-12)
+        assert (a["vs_fpm"] == 0).all() and 20.0 <= a["gs_kt"][0] <= 30.0 and 1.0 <= a["trk_deg"][0] % 360 <= 360.0
+        for k, c in enumerate(s.conflicts, 1):
+            assert c.intruder == f"UAV{k + 1}" and c.target in [f"UAV{m}" for m in range(1, k + 1)]
+            assert c.angle_deg in ANGLES_DEG  # no jitter
+            assert 0.0 <= c.dcpa_nm * 1852 <= 300.0 * 0.5 + 1e-9 and c.tlos_s == 20.0 and c.side is None
+        # flown straight (the detector's exact straight-line prediction): each intended pair loses
+        # 300 m separation at 20 s, and nothing conflicts within the 5 s check
+        c = detect(s.state, SeparationMinima.uav(horizontal_m=300.0, lookahead_s=60.0))
+        ids = s.state.id
+        t_in = {frozenset((ids[i], ids[j])): t for i, j, t in zip(c.i, c.j, c.t_in)}
+        for k in s.conflicts:
+            assert t_in[frozenset((k.target, k.intruder))] == pytest.approx(20.0, abs=0.05)
+        assert len(detect(s.state, SeparationMinima.uav(horizontal_m=300.0, lookahead_s=5.0))) == 0
+    assert generate_uav(2, cfg, seed=np.random.default_rng(3))[0].seed is None  # a Generator is not a seed
+    # the default jitter: each angle within 10 deg of a listed one, and the draws reach most of it
+    off = np.array([min(abs(c.angle_deg - a) for a in ANGLES_DEG) for s in generate_uav(60, UavConfig(), seed=2)
+                    for c in s.conflicts])
+    assert off.max() <= 10.0 and off.max() > 9.0 and np.median(off) > 3.0
+    sev = np.array([1 - c.dcpa_nm * 1852 / 240.0 for s in generate_uav(60, UavConfig(), seed=2) for c in s.conflicts])
+    assert sev.min() >= 0.1 - 1e-9 and sev.min() < 0.15 and sev.max() > 0.95  # severity U(0.1, 1)
+    for bad, msg in ((UavConfig(agents=1), "generate_uav: agents must be >= 2, got 1"),):
+        with pytest.raises(ValueError, match="^" + re.escape(msg) + "$"):
+            generate_uav(3, bad)
+    with pytest.raises(ValueError, match=r"^generate_uav: count must be >= 1, got 0$"):
+        generate_uav(0)
+    with pytest.raises(ValueError, match=r"^UavConfig\.cpa_side must be 'fixed' or 'random', got 'left'$"):
+        UavConfig(cpa_side="left")
+    msg = ("generate_uav: UAV 2 of 3: no proposal accepted in 5 consecutive rounds (4 of 4 scenarios still short); "
+           "the conflict check (look-ahead 100 s vs t_los 15 s) rejects them all -- fewer agents or a shorter look-ahead")
+    with pytest.raises(ValueError, match="^" + re.escape(msg) + "$"):
+        generate_uav(4, UavConfig(agents=3, lookahead_s=100.0, patience_rounds=5), seed=1)
+    with pytest.raises(RuntimeError, match=r"^generate_uav: 4 scenarios found no acceptable UAV 2 in 3 rounds$"):
+        generate_uav(4, UavConfig(agents=3, lookahead_s=100.0, max_rounds=3), seed=1)
