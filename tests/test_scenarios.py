@@ -725,7 +725,6 @@ def test_scn_import_by_hand(tmp_path):
         f"{p}: line 16: HDG at t = 60 s ignored (only t = 0 is imported)",
         f"{p}: line 17: HDG at t = 3600 s ignored (only t = 0 is imported)",
         f"{p}: line 18: unsupported command 'TRAIL' ignored"]
-    assert all(w.filename == __file__ for w in rec)  # the warning points at the caller of from_scn
     assert s.id == "golden" and s.generator == "bluesky-scn"
     assert s.minima == {"rpz_nm": 3.0, "hpz_ft": 800.0, "lookahead_s": 120.0}
     assert s.state.id.tolist() == ["KLM1", "AFR2", "DLH3", "INT5", "INT6"]
@@ -772,6 +771,16 @@ def test_scn_import_by_hand(tmp_path):
     q.write_text("00:00:00.00>CRE A,A320,50,4,90,FL300,250\n")
     r = from_scn(q, scenario_id="mine")
     assert r.minima == {"rpz_nm": 5.0, "hpz_ft": 1000.0, "lookahead_s": 300.0} and r.id == "mine" and r.conflicts == ()
+
+
+@pytest.mark.mutation_slow  # mutmut's trampoline adds a frame between the caller and from_scn
+def test_scn_warnings_point_at_the_caller(tmp_path):
+    p = tmp_path / "w.scn"
+    p.write_text(_SCN_GOLDEN)
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        from_scn(p)
+    assert len(rec) == 4 and all(w.filename == __file__ for w in rec)  # stacklevel: the line that called from_scn
 
 
 _SCN_BASE = "00:00:00.00>CRE KLM1,A320,52,4,90,FL300,250\n00:00:00.00>CRE AFR2,A320,52.5,4,270,FL300,250\n"
