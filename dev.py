@@ -200,6 +200,11 @@ def _run_mutmut(modules: list[str], rerun: bool, survivors: bool) -> tuple[int, 
         tried.update(targets)
         rc = subprocess.run([str(_bin("mutmut")), "run", *targets], cwd=ROOT).returncode
         if rc != 0:
+            # "failed to collect stats": a test fails with mutmut's trampolines in place (one that
+            # inspects call frames, say; mark it mutation_slow). This runs the selection that way:
+            print("mutmut stopped; to see a test that fails under its trampolines: cd mutants && "
+                  "MUTANT_UNDER_TEST= PYTHONPATH=src ../.venv/bin/python -m pytest -m 'not mutation_slow' "
+                  "<the files of [tool.mutmut] pytest_add_cli_args_test_selection>", flush=True)
             break
     return rc, tried
 
