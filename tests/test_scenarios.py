@@ -14,7 +14,7 @@ from skysep.conflicts.compound import Intervals, compound_conflicts, conflict_in
 from skysep.errors import InputError
 from skysep.scenarios.creconf import creconf, random_conflict_pairs
 from skysep.scenarios.enroute import EnrouteConfig, augment, bases_from_snapshot, split, synthetic_bases
-from skysep.scenarios.io import from_scn, read_scenarios, to_dict, write_scenarios, write_scn
+from skysep.scenarios.io import from_dict, from_scn, read_scenarios, to_dict, write_scenarios, write_scn
 from skysep.scenarios.synthetic import random_box
 from skysep.scenarios.uav import UavConfig, generate_uav
 from skysep.traffic.kinematics import step
@@ -1038,3 +1038,96 @@ def test_uav_algorithm2_records_and_a_non_default_config_by_hand():
         generate_uav(4, UavConfig(agents=3, lookahead_s=100.0, patience_rounds=5), seed=1)
     with pytest.raises(RuntimeError, match=r"^generate_uav: 4 scenarios found no acceptable UAV 2 in 3 rounds$"):
         generate_uav(4, UavConfig(agents=3, lookahead_s=100.0, max_rounds=3), seed=1)
+
+
+def _record():
+    return to_dict(generate_uav(1, UavConfig(agents=3), seed=1)[0])
+
+
+def _set(path, value):
+    def patch(d):
+        *head, last = path
+        for k in head:
+            d = d[k]
+        if value is KeyError:
+            del d[last]
+        else:
+            d[last] = value
+    return patch
+
+
+@pytest.mark.parametrize("path, value, message", [
+    (("schema",), "x", "<scenario>.schema: expected 'skysep.scenario', got 'x'"),
+    (("schema",), KeyError, "<scenario>.schema: expected 'skysep.scenario', got None"),
+    (("version",), 2, "<scenario>.version: this skysep reads version 1, got 2"),
+    (("id",), "", "<scenario>.id: expected a non-empty string"),
+    (("id",), 5, "<scenario>.id: expected a non-empty string"),
+    (("aircraft",), [], "<scenario>.aircraft: expected a non-empty list"),
+    (("aircraft",), {"a": 1}, "<scenario>.aircraft: expected a non-empty list"),
+    (("aircraft", 1), 5, "<scenario>: aircraft[1]: expected an object"),
+    (("aircraft", 1, "flight_id"), "", "<scenario>: aircraft[1].flight_id: expected a non-empty string"),
+    (("aircraft", 1, "flight_id"), 7, "<scenario>: aircraft[1].flight_id: expected a non-empty string"),
+    (("aircraft", 1, "flight_id"), "UAV1", "<scenario>: aircraft[1].flight_id: duplicate 'UAV1'"),
+    (("aircraft", 1, "type"), 3, "<scenario>: aircraft[1].type: expected a string, got 3"),
+    (("aircraft", 1, "lat_deg"), KeyError, "<scenario>: aircraft[1].lat_deg: missing"),
+    (("aircraft", 1, "lat_deg"), "41", "<scenario>: aircraft[1].lat_deg: expected a finite number, got '41'"),
+    (("aircraft", 1, "lat_deg"), True, "<scenario>: aircraft[1].lat_deg: expected a finite number, got True"),
+    (("aircraft", 1, "lat_deg"), 90.5, "<scenario>: aircraft[1].lat_deg: 90.5 is outside [-90, 90]"),
+    (("aircraft", 1, "lat_deg"), 10**400, "<scenario>: aircraft[1].lat_deg: the number " + repr(10**400)[:37] + "... is too large"),
+    (("aircraft", 1, "lat_deg"), float("nan"), "<scenario>: aircraft[1].lat_deg: expected a finite number, got nan"),
+    (("aircraft", 1, "lon_deg"), -180.5, "<scenario>: aircraft[1].lon_deg: -180.5 is outside [-180, 180]"),
+    (("aircraft", 1, "alt_ft"), 100000.5, "<scenario>: aircraft[1].alt_ft: 100000.5 is outside [-2000, 100000]"),
+    (("aircraft", 1, "gs_kt"), -0.5, "<scenario>: aircraft[1].gs_kt: -0.5 is outside [0, 2000]"),
+    (("aircraft", 1, "trk_deg"), 360.5, "<scenario>: aircraft[1].trk_deg: 360.5 is outside [-360, 360]"),
+    (("aircraft", 1, "vs_fpm"), 30000.5, "<scenario>: aircraft[1].vs_fpm: 30000.5 is outside [-30000, 30000]"),
+    (("conflicts",), 5, "<scenario>.conflicts: expected a list, got 5"),
+    (("conflicts", 0), "x", "<scenario>: conflicts[0]: expected an object"),
+    (("conflicts", 0, "target"), "NOPE", "<scenario>: conflicts[0].target: 'NOPE' is not an aircraft of the scenario"),
+    (("conflicts", 0, "intruder"), 4, "<scenario>: conflicts[0].intruder: 4 is not an aircraft of the scenario"),
+    (("conflicts", 0, "intruder"), "UAV1", None),  # replaced below: the target's own id
+    (("conflicts", 0, "dcpa_nm"), -0.5, "<scenario>: conflicts[0].dcpa_nm: -0.5 is outside [0, inf]"),
+    (("conflicts", 0, "tlos_s"), -1, "<scenario>: conflicts[0].tlos_s: -1 is outside [0, inf]"),
+    (("conflicts", 0, "angle_deg"), KeyError, "<scenario>: conflicts[0].angle_deg: missing"),
+    (("conflicts", 0, "dh_ft"), "x", "<scenario>: conflicts[0].dh_ft: expected a finite number, got 'x'"),
+    (("conflicts", 0, "side"), 0, "<scenario>: conflicts[0].side: expected 1 (CRECONF's side) or -1 (mirrored), got 0"),
+    (("conflicts", 0, "side"), True, "<scenario>: conflicts[0].side: expected 1 (CRECONF's side) or -1 (mirrored), got True"),
+    (("params",), [1], "<scenario>.params: expected an object, got [1]"),
+    (("seed",), -1, "<scenario>.seed: expected a non-negative integer or null, got -1"),
+    (("seed",), 2**63, "<scenario>.seed: expected a non-negative integer or null, got 9223372036854775808"),
+    (("seed",), 1.5, "<scenario>.seed: expected a non-negative integer or null, got 1.5"),
+    (("seed",), False, "<scenario>.seed: expected a non-negative integer or null, got False"),
+    (("generator",), 3, "<scenario>.generator: expected a string, got 3"),
+    (("base",), ["b"], "<scenario>.base: expected a string, got ['b']"),
+    (("minima",), "5 NM", "<scenario>.minima: expected an object with ['hpz_ft', 'lookahead_s', 'rpz_nm'], got '5 NM'"),
+    (("minima",), {"rpz": 5}, "<scenario>.minima.rpz: unknown key; expected ['hpz_ft', 'lookahead_s', 'rpz_nm']"),
+    (("minima",), {"rpz_nm": 0}, "<scenario>.minima.rpz_nm: 0 is outside [1e-06, 1000]"),
+])
+def test_scenario_record_errors_name_the_field(path, value, message):
+    d = _record()
+    if message is None:
+        value, message = d["conflicts"][0]["target"], f"<scenario>: conflicts[0]: an aircraft cannot be its own intruder ({d['conflicts'][0]['target']!r})"
+    _set(path, value)(d)
+    with pytest.raises(InputError, match="^" + re.escape(message) + "$"):
+        from_dict(d)
+    assert not isinstance(from_dict(_record()), Exception)
+
+
+def test_scenario_record_defaults_and_limits_by_hand():
+    d = _record()
+    for k, v in (("lat_deg", -90.0), ("lon_deg", 180.0), ("alt_ft", -2000.0), ("gs_kt", 2000.0), ("trk_deg", -360.0),
+                 ("vs_fpm", 30000.0)):
+        d["aircraft"][0][k] = v  # each limit is inclusive
+    del d["aircraft"][1]["type"], d["aircraft"][1]["vs_fpm"]
+    d["aircraft"][2]["vs_fpm"] = -250.0
+    d.update(generator=None, params=None, conflicts=None, minima=None, seed=None, base="b-1")
+    s = from_dict(d, "f.jsonl: line 3")
+    a = s.state.to_aviation()
+    assert s.state.type.tolist() == ["M600", "", "M600"] and a["vs_fpm"].tolist() == pytest.approx([30000.0, 0.0, -250.0])
+    assert (a["lat"][0], a["alt_ft"][0], a["gs_kt"][0]) == pytest.approx((-90.0, -2000.0, 2000.0))
+    assert abs(a["lon"][0]) == pytest.approx(180.0)
+    assert (s.generator, s.params, s.conflicts, s.minima, s.seed, s.base) == ("manual", {}, (), {}, None, "b-1")
+    d["aircraft"][0]["lat_deg"] = 91.0
+    with pytest.raises(InputError, match=r"^f\.jsonl: line 3: aircraft\[0\]\.lat_deg: 91 is outside \[-90, 90\]$"):
+        from_dict(d, "f.jsonl: line 3")
+    with pytest.raises(InputError, match=r"^<scenario>: expected a JSON object$"):
+        from_dict([1])

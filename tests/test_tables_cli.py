@@ -389,3 +389,16 @@ def test_trajectory_table_errors_by_hand():
     idx = snap.set_index(pd.Index([7]))  # an index of the caller's: rows are counted from the table's start
     with pytest.raises(InputError, match=r"^<table>: row 1, column 'lat': 95 is outside \[-90, 90\]$"):
         frame_to_snapshot(idx.assign(lat=[95.0]))
+
+
+def test_a_value_just_beyond_a_limit_is_shown_as_given():
+    # 100000.5 ft must not read "100000 is outside [-2000, 100000]" (%g's six digits)
+    from skysep.errors import InputError
+    from skysep.traffic.tables import frame_to_snapshot
+
+    df = pd.DataFrame({"flight_id": ["A"], "lat": [50.0], "lon": [4.0], "alt_ft": [100000.5], "gs_kt": [400.0],
+                       "trk_deg": [0.0]})
+    with pytest.raises(InputError, match=r"^<table>: row 1, column 'alt_ft': 100000\.5 is outside \[-2000, 100000\]$"):
+        frame_to_snapshot(df)
+    with pytest.raises(InputError, match=r"^<table>: row 1, column 'lat': 90\.0000001 is outside \[-90, 90\]$"):
+        frame_to_snapshot(df.assign(alt_ft=[0.0], lat=[90.0000001]))

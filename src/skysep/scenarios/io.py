@@ -88,7 +88,7 @@ def _num(rec: dict, key: str, where: str, lo: float = -math.inf, hi: float = mat
     if not math.isfinite(v):
         raise InputError(f"{where}.{key}: expected a finite number, got {v!r}")
     if not lo <= v <= hi:
-        raise InputError(f"{where}.{key}: {v:g} is outside [{lo:g}, {hi:g}]")
+        raise InputError(f"{where}.{key}: {v:.12g} is outside [{lo:g}, {hi:g}]")
     return float(v)
 
 

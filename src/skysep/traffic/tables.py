@@ -167,7 +167,7 @@ def frame_to_snapshot(df: pd.DataFrame, source: str = "<table>", time: str | flo
         bad = (cols[c] < lo) | (cols[c] > hi)
         if bad.any():
             pos = int(np.flatnonzero(bad)[0])
-            raise InputError(f"{_where(source, df, pos, c, csv)}: {cols[c][pos]:g} is outside [{lo:g}, {hi:g}]")
+            raise InputError(f"{_where(source, df, pos, c, csv)}: {cols[c][pos]:.12g} is outside [{lo:g}, {hi:g}]")
     types = df["type"].astype(str).str.strip().to_numpy() if "type" in df.columns else np.full(n_rows, "")
 
     instant = None

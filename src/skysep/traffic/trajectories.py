@@ -82,7 +82,7 @@ def samples_from_frame(df: pd.DataFrame, source: str = "<table>", csv: bool = Fa
             bad = (cols[c] < lo) | (cols[c] > hi)
             if bad.any():
                 pos = int(np.flatnonzero(bad)[0])
-                raise InputError(f"{_where(source, df, pos, c, csv)}: {cols[c][pos]:g} is outside [{lo:g}, {hi:g}]")
+                raise InputError(f"{_where(source, df, pos, c, csv)}: {cols[c][pos]:.12g} is outside [{lo:g}, {hi:g}]")
     flight_ids, flight = np.unique(ids, return_inverse=True)
     order = np.lexsort((t, flight))
     f, ts = flight[order], t[order]
