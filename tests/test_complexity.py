@@ -614,3 +614,35 @@ def test_read_trajectories_names_the_file_and_its_line(tmp_path):
     df.assign(lat=[50, 51]).to_csv(good, index=False)
     ok = read_trajectories(good)
     assert ok.flight_ids.tolist() == ["A"] and ok.time.tolist() == [0.0, 10.0] and ok.lat.tolist() == [50.0, 51.0]
+
+
+def test_windowed_complexity_keeps_the_seed_the_time_kind_and_an_empty_grid():
+    import dataclasses
+
+    from skysep.complexity.timeseries import window_grid, windowed_complexity
+
+    grid = resample(samples_from_frame(crossing_routes(seed=1)), 10.0, Filters())
+    one = complexity_timeseries(grid)
+    every = list(range(0, grid.n_steps, 7))
+    by_seed = {sd: communities(grid, one.graph, one.nodes, every, seed=sd) for sd in (0, 1)}
+    assert not by_seed[0].equals(by_seed[1])  # Louvain's partitions here depend on the seed
+    for sd in (0, 1):
+        _, c = windowed_complexity(grid, window_steps=9, community_every=7, seed=sd)
+        pd.testing.assert_frame_equal(c, by_seed[sd])
+    pd.testing.assert_frame_equal(windowed_complexity(grid, window_steps=9, community_every=7)[1], by_seed[0])
+    # ISO times: the windows' tables (communities included) give timestamps as the single run does
+    iso = dataclasses.replace(grid, time_kind="iso")
+    res, c = windowed_complexity(iso, window_steps=9, community_every=7)
+    single = complexity_timeseries(iso)
+    pd.testing.assert_frame_equal(res.sector, single.sector)
+    pd.testing.assert_frame_equal(c, communities(iso, single.graph, single.nodes, every, seed=0))
+    assert str(c["time"].iloc[0]).endswith("+00:00")
+    # a grid of no steps: empty tables with their columns (and the empty communities table)
+    empty = window_grid(grid, 0, 0)
+    res, c = windowed_complexity(empty, community_every=5)
+    ref = complexity_timeseries(empty)
+    pd.testing.assert_frame_equal(res.sector, ref.sector)
+    pd.testing.assert_frame_equal(res.aircraft, ref.aircraft)
+    assert res.graph.i.dtype == res.graph.j.dtype == np.int64 and res.graph.w.size == 0
+    assert c.empty and list(c.columns) == list(by_seed[0].columns)
+    assert windowed_complexity(empty)[1] is None
