@@ -693,6 +693,7 @@ def test_compound_conflicts_zero_length_intervals():
 _SCN_GOLDEN = """# a comment line
 00:00:00.00>CRE KLM1,A320,52.0,4.0,90,FL300,250   # trailing comment
 0:00:00>cre afr2 B738 -90 -180 -360 10000 0.5
+00:00:00.00>
 00:00:00.00 > CRE DLH3,A333,90,180,360,-2000,0
 00:00:00.00>HDG KLM1 95.5
 00:00:00.00>SPD AFR2,300
@@ -721,10 +722,10 @@ def test_scn_import_by_hand(tmp_path):
         warnings.simplefilter("always")
         s = from_scn(p)
     assert [str(w.message) for w in rec] == [
-        f"{p}: line 15: HDG at t = 0.5 s ignored (only t = 0 is imported)",
-        f"{p}: line 16: HDG at t = 60 s ignored (only t = 0 is imported)",
-        f"{p}: line 17: HDG at t = 3600 s ignored (only t = 0 is imported)",
-        f"{p}: line 18: unsupported command 'TRAIL' ignored"]
+        f"{p}: line 16: HDG at t = 0.5 s ignored (only t = 0 is imported)",
+        f"{p}: line 17: HDG at t = 60 s ignored (only t = 0 is imported)",
+        f"{p}: line 18: HDG at t = 3600 s ignored (only t = 0 is imported)",
+        f"{p}: line 19: unsupported command 'TRAIL' ignored"]
     assert s.id == "golden" and s.generator == "bluesky-scn"
     assert s.minima == {"rpz_nm": 3.0, "hpz_ft": 800.0, "lookahead_s": 120.0}
     assert s.state.id.tolist() == ["KLM1", "AFR2", "DLH3", "INT5", "INT6"]
@@ -783,6 +784,18 @@ def test_scn_warnings_point_at_the_caller(tmp_path):
     assert len(rec) == 4 and all(w.filename == __file__ for w in rec)  # stacklevel: the line that called from_scn
 
 
+def test_scn_creconfs_with_dh_only_and_an_intruder_given_a_target_altitude(tmp_path):
+    p = tmp_path / "d.scn"
+    p.write_text(_SCN_BASE + "00:00:00.00>CRECONFS INT,A320,KLM1,90,1,120,3000\n00:00:00.00>ALT INT,FL250\n")
+    s = from_scn(p)
+    (c,) = s.conflicts
+    assert (c.dh_ft, c.tlosv_s) == (3000.0, None)  # tlosv defaults to tlos in creconf
+    a = s.state.to_aviation()
+    assert a["alt_ft"][2] == pytest.approx(33000.0)
+    # ALT on the intruder: it descends towards FL250 at the default 1500 fpm, not at its CRECONFS rate
+    assert a["vs_fpm"][2] == pytest.approx(-1500.0)
+
+
 _SCN_BASE = "00:00:00.00>CRE KLM1,A320,52,4,90,FL300,250\n00:00:00.00>CRE AFR2,A320,52.5,4,270,FL300,250\n"
 
 
@@ -831,6 +844,8 @@ _SCN_BASE = "00:00:00.00>CRE KLM1,A320,52,4,90,FL300,250\n00:00:00.00>CRE AFR2,A
     ("CRECONFS INT,A320,KLM1,90,1,60,x", "dH 'x': expected a number (decimal degrees for positions)"),
     ("CRECONFS INT,A320,KLM1,90,1,60,500,y", "tlosv 'y': expected a number (decimal degrees for positions)"),
     ("CRECONFS INT,A320,KLM1,90,1,60,500,30,fast", "speed 'fast': expected a number (decimal degrees for positions)"),
+    ("SPD KLM1,-5", "speed '-5': expected a value in [0, 2000]"),
+    ("ALT KLM1,FL9999", "altitude 'FL9999': expected -2000 to 100000 ft"),
 ])
 def test_scn_errors_name_the_line_and_the_field(tmp_path, line, message):
     p = tmp_path / "bad.scn"
@@ -848,12 +863,21 @@ def test_scn_file_level_errors(tmp_path):
             InputError, match="^" + re.escape(f"{p}: no aircraft created (no CRE or CRECONFS at t = 0)") + "$"):
         from_scn(p)
     for tag, message in (("X,A320,KLM1,90", "skysep-conflict CRECONFS needs 6 arguments, got 4"),
+                         ("AFR2,A320,KLM1,ninety,1,60", "dpsi 'ninety': expected a number (decimal degrees for positions)"),
+                         ("AFR2,A320,KLM1,90,one,60", "dcpa 'one': expected a number (decimal degrees for positions)"),
+                         ("AFR2,A320,KLM1,90,1,60,up", "dH 'up': expected a number (decimal degrees for positions)"),
+                         ("AFR2,A320,KLM1,90,1,60,500,soon", "tlosv 'soon': expected a number (decimal degrees for positions)"),
+                         ("AFR2,A320,KLM1,90,1,60,500,30,-4", "speed '-4': expected a value in [0, 2000]"),
                          ("X,A320,KLM1,90,1,60", "skysep-conflict names an aircraft that is not created (X, KLM1)"),
                          ("AFR2,A320,ZZZ,90,1,60", "skysep-conflict names an aircraft that is not created (AFR2, ZZZ)"),
                          ("AFR2,A320,KLM1,90,1,six", "tlosh 'six': expected a number (decimal degrees for positions)")):
         p.write_text(_SCN_BASE + "# skysep-conflict: CRECONFS " + tag + "\n")
         with pytest.raises(InputError, match="^" + re.escape(f"{p}: line 3: {message}") + "$"):
             from_scn(p)
+    # a recorded intent with dH only (7 fields): no tlosv
+    p.write_text(_SCN_BASE + "# skysep-conflict: CRECONFS AFR2,A320,KLM1,90,1,60,1500\n")
+    (c,) = from_scn(p).conflicts
+    assert (c.dh_ft, c.tlosv_s, c.intruder_gs_kt) == (1500.0, None, None)
     # a recorded intent with dH, tlosv and a speed (CAS at the target's altitude + dH)
     p.write_text(_SCN_BASE + "# skysep-conflict: CRECONFS afr2,A320,klm1,170,0.5,120,-1000,90,260\n")
     (c,) = from_scn(p).conflicts

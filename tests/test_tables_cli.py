@@ -402,3 +402,30 @@ def test_a_value_just_beyond_a_limit_is_shown_as_given():
         frame_to_snapshot(df)
     with pytest.raises(InputError, match=r"^<table>: row 1, column 'lat': 90\.0000001 is outside \[-90, 90\]$"):
         frame_to_snapshot(df.assign(alt_ft=[0.0], lat=[90.0000001]))
+
+
+def test_table_reader_errors_from_a_csv_name_its_line(tmp_path):
+    from skysep.errors import InputError
+    from skysep.traffic.tables import frame_to_snapshot
+
+    df = _traj_frame()
+    p = tmp_path / "t.csv"
+    df.assign(flight_id=["A", "B", "A", "C", "", "A", "D"]).to_csv(p, index=False)
+    with pytest.raises(InputError, match="^" + re.escape(f"{p}: row 5 (line 6), column 'flight_id': empty flight_id") + "$"):
+        read_snapshot(p, time=12)
+    df.assign(time=["0", "5", "soon", "30", "15", "10", "12"]).to_csv(p, index=False)
+    with pytest.raises(InputError, match="^" + re.escape(f"{p}: row 3 (line 4), column 'time': 'soon' is neither seconds "
+                                                         "nor an ISO-8601 time") + "$"):
+        read_snapshot(p, time=12)
+    df.assign(time=["2024-01-01T00:00:00", "2024-01-01T00:00:05", "20", "2024-01-01T00:00:30", "2024-01-01T00:00:15",
+                    "2024-01-01T00:00:10", "2024-01-01T00:00:12"]).to_csv(p, index=False)
+    with pytest.raises(InputError, match="^" + re.escape(f"{p}: row 3 (line 4), column 'time': '20' is seconds, but other "
+                                                         "times of the table are ISO-8601 (one kind per table)") + "$"):
+        read_snapshot(p, time="2024-01-01T00:00:12")
+    with pytest.raises(InputError, match=r"^--time '2024-01-01T00:00:00': the table's times are seconds; give seconds$"):
+        frame_to_snapshot(df, time="2024-01-01T00:00:00")
+    # a longer step across the antimeridian: 178 -> -178 at w = 0.9 is -178.4 (not 1 degree off)
+    two = pd.DataFrame({"flight_id": ["A", "A"], "time": [0, 10], "lat": [0.0, 0.0], "lon": [178.0, -178.0],
+                        "alt_ft": [30000, 30000], "gs_kt": [400, 400], "trk_deg": [90, 90]})
+    lon = frame_to_snapshot(two, time=9).state.to_aviation()["lon"][0]
+    assert lon == pytest.approx(-178.4, abs=1e-9)

@@ -117,10 +117,16 @@ def _times(df: pd.DataFrame, source: str, csv: bool) -> tuple[np.ndarray, str]:
     if num.notna().all():
         return num.to_numpy(np.float64), "seconds"
     parsed = pd.to_datetime(raw, errors="coerce", utc=True, format="ISO8601")
+    # the first value that is neither kind; else the first seconds value among ISO times
+    neither = (parsed.isna() & num.isna()).to_numpy()
+    if neither.any():
+        pos = int(np.flatnonzero(neither)[0])
+        raise InputError(f"{_where(source, df, pos, 'time', csv)}: {raw.iloc[pos]!r} is neither seconds nor an ISO-8601 time")
     bad = parsed.isna().to_numpy()
     if bad.any():
         pos = int(np.flatnonzero(bad)[0])
-        raise InputError(f"{_where(source, df, pos, 'time', csv)}: {raw.iloc[pos]!r} is neither seconds nor an ISO-8601 time")
+        raise InputError(f"{_where(source, df, pos, 'time', csv)}: {raw.iloc[pos]!r} is seconds, but other times of "
+                         "the table are ISO-8601 (one kind per table)")
     return (parsed - pd.Timestamp(0, tz="UTC")).dt.total_seconds().to_numpy(np.float64), "iso"
 
 
