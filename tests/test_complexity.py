@@ -646,3 +646,94 @@ def test_windowed_complexity_keeps_the_seed_the_time_kind_and_an_empty_grid():
     assert res.graph.i.dtype == res.graph.j.dtype == np.int64 and res.graph.w.size == 0
     assert c.empty and list(c.columns) == list(by_seed[0].columns)
     assert windowed_complexity(empty)[1] is None
+
+
+def _resample_by_hand(df, step, fl_min=None, fl_max=None, max_gap=600.0):
+    # one flight and one grid instant at a time, in plain Python: the bracketing samples, linear
+    # lat/alt (and gs/trk/vs when given, track and longitude the short way round), or derived
+    # speeds (haversine distance and initial bearing over the segment, climb over its time)
+    from skysep.geo import EARTH_RADIUS_M as R
+
+    out = []
+    for fid in sorted(set(df.flight_id)):
+        f = df[df.flight_id == fid].sort_values("time")
+        t = f.time.to_numpy(float)
+        k = math.ceil(t[0] / step - 1e-9)
+        while k * step <= t[-1] + 1e-9 * step:
+            tg = k * step
+            a = max(i for i in range(len(t)) if t[i] <= tg + 1e-12) if len(t) > 1 else 0
+            a = min(a, max(len(t) - 2, 0))
+            b = min(a + 1, len(t) - 1)
+            dt = t[b] - t[a]
+            w = (tg - t[a]) / dt if dt > 0 else 0.0
+            ra, rb = f.iloc[a], f.iloc[b]
+            lat = math.radians(ra.lat + w * (rb.lat - ra.lat))
+            dlon = (rb.lon - ra.lon + 180.0) % 360.0 - 180.0
+            lon = math.radians((ra.lon + w * dlon + 180.0) % 360.0 - 180.0)
+            alt = (ra.alt_ft + w * (rb.alt_ft - ra.alt_ft)) * 0.3048
+            p1, p2, l1, l2 = map(math.radians, (ra.lat, rb.lat, ra.lon, rb.lon))
+            if "gs_kt" in f:
+                gs = (ra.gs_kt + w * (rb.gs_kt - ra.gs_kt)) * 1852 / 3600
+                trk = math.radians((ra.trk_deg + w * ((rb.trk_deg - ra.trk_deg + 180.0) % 360.0 - 180.0)) % 360.0)
+                vs = (ra.vs_fpm + w * (rb.vs_fpm - ra.vs_fpm)) * 0.3048 / 60
+            elif dt > 0:
+                h = math.sin((p2 - p1) / 2) ** 2 + math.cos(p1) * math.cos(p2) * math.sin((l2 - l1) / 2) ** 2
+                gs = 2 * R * math.asin(math.sqrt(h)) / dt
+                trk = math.atan2(math.sin(l2 - l1) * math.cos(p2),
+                                 math.cos(p1) * math.sin(p2) - math.sin(p1) * math.cos(p2) * math.cos(l2 - l1)) % (2 * math.pi)
+                vs = (rb.alt_ft - ra.alt_ft) * 0.3048 / dt
+            else:
+                gs = trk = vs = 0.0
+            on_sample = tg in (t[a], t[b])
+            ok = (max_gap is None or dt <= max_gap or on_sample)
+            ok &= fl_min is None or alt >= fl_min * 100 * 0.3048 - 1e-6
+            ok &= fl_max is None or alt <= fl_max * 100 * 0.3048 + 1e-6
+            if ok:
+                out.append((k, fid, lat, lon, alt, gs, trk, vs))
+            k += 1
+    return sorted(out, key=lambda r: (r[0], r[1]))
+
+
+@pytest.mark.parametrize("given_speeds", [True, False])
+def test_resample_matches_a_point_by_point_oracle(given_speeds):
+    rows = [  # A: across the antimeridian between 25 and 60 s, then a 940 s gap; B: one instant inside;
+        # C: one sample; D: climbing through FL250 (kept above it only); E: track across north
+        ("A", 0.0, 50.0, 179.0, 30000, 400, 80, 0), ("A", 25.0, 50.1, 179.5, 30000, 410, 85, 0),
+        ("A", 60.0, 50.2, -179.8, 30100, 420, 90, 600), ("A", 1000.0, 51.0, -170.0, 31000, 430, 95, 0),
+        ("B", 5.0, 40.0, 10.0, 33000, 300, 180, 0), ("B", 17.0, 39.9, 10.0, 33000, 300, 180, 0),
+        ("C", 30.0, 45.0, 5.0, 35000, 350, 270, 0),
+        ("D", 0.0, 46.0, 6.0, 24000, 280, 45, 2000), ("D", 40.0, 46.1, 6.1, 26000, 290, 45, 2000),
+        ("E", 3.0, 47.0, 7.0, 38000, 450, 350, 0), ("E", 33.0, 47.1, 7.0, 38000, 450, 10, -300),
+    ]
+    df = pd.DataFrame(rows, columns=["flight_id", "time", "lat", "lon", "alt_ft", "gs_kt", "trk_deg", "vs_fpm"])
+    if not given_speeds:
+        df = df.drop(columns=["gs_kt", "trk_deg", "vs_fpm"])
+    s = samples_from_frame(df)
+    for step, filters, fl, gap in ((10.0, Filters(fl_min=None), (None, None), 600.0), (10.0, Filters(), (250, None), 600.0),
+                                   (7.5, Filters(fl_min=None, fl_max=340), (None, 340), 600.0),
+                                   (10.0, Filters(fl_min=None), (None, None), None), (10.0, Filters(fl_min=None), (None, None), 30.0)):
+        g = resample(s, step, filters, max_gap_s=gap)
+        want = _resample_by_hand(df, step, *fl, max_gap=gap)
+        got_k = np.repeat(np.arange(g.n_steps), np.diff(g.offsets)) + int(round(g.times[0] / step))
+        assert list(zip(got_k.tolist(), g.flight_ids[g.flight].tolist())) == [(r[0], r[1]) for r in want], (step, fl, gap)
+        for col, idx in (("lat", 2), ("lon", 3), ("alt", 4), ("gs", 5), ("trk", 6), ("vs", 7)):
+            np.testing.assert_allclose(getattr(g, col), [r[idx] for r in want], rtol=1e-9, atol=1e-9, err_msg=col)
+        # the grid: every step from the first kept instant to the last, empty ones included
+        ks = [r[0] for r in want]
+        np.testing.assert_allclose(g.times, np.arange(min(ks), max(ks) + 1) * step)
+        assert g.offsets[0] == 0 and g.offsets[-1] == len(want) and g.time_kind == "seconds"
+    assert 100 in [r[0] for r in _resample_by_hand(df, 10.0)]  # A's last sample, alone after its gap, is kept
+    none = resample(s, 10.0, Filters(fl_min=450))
+    assert none.n_steps == 0 and none.lat.size == 0 and none.offsets.tolist() == [0] and none.flight_ids.size == 5
+    with pytest.raises(InputError, match=r"^--step-s must be > 0, got 0$"):
+        resample(s, 0.0)
+    msg = ("the trajectories: 40,000,001 resampled points over 40,000,001 steps of 1e-06 s (0 .. 40 s) exceed the limits "
+           "(20,000,000 points, 5,000,000 steps); use a coarser --step-s, or a file with a shorter period or fewer flights")
+    with pytest.raises(InputError, match="^" + re.escape(msg) + "$"):
+        resample(samples_from_frame(df[df.flight_id == "D"]), 1e-6)
+    msg = msg.replace("40,000,001 resampled points over 40,000,001 steps of 1e-06 s", "6 resampled points over 10,000,001 steps of 1e-06 s")
+    msg = msg.replace("(0 .. 40 s)", "(0 .. 10 s)")
+    far = pd.DataFrame({"flight_id": ["P", "Q"], "time": [0.0, 10.0], "lat": [1.0, 1.0], "lon": [1.0, 2.0],
+                        "alt_ft": [30000, 30000]})
+    with pytest.raises(InputError, match="^" + re.escape(msg.replace("6 resampled", "2 resampled")) + "$"):
+        resample(samples_from_frame(far), 1e-6)  # few points, too many steps between them
