@@ -737,3 +737,41 @@ def test_resample_matches_a_point_by_point_oracle(given_speeds):
                         "alt_ft": [30000, 30000]})
     with pytest.raises(InputError, match="^" + re.escape(msg.replace("6 resampled", "2 resampled")) + "$"):
         resample(samples_from_frame(far), 1e-6)  # few points, too many steps between them
+
+
+def test_samples_from_frame_by_hand():
+    df = pd.DataFrame({"flight_id": ["B", "A", "B", "A"], "time": [20.0, 10.0, 0.0, 0.0], "lat": [1.0, 2.0, 3.0, 4.0],
+                       "lon": [5.0, 6.0, 7.0, 8.0], "alt_ft": [1000.0, 2000.0, 3000.0, 4000.0],
+                       "gs_kt": [100.0, 200.0, 300.0, 400.0], "trk_deg": [10.0, 20.0, 30.0, 40.0],
+                       "vs_fpm": [60.0, 120.0, 180.0, 240.0], "type": ["B738 ", "A320", "X", "Y"]})
+    s = samples_from_frame(df)
+    assert s.flight_ids.tolist() == ["A", "B"] and s.flight.tolist() == [0, 0, 1, 1] and s.time.tolist() == [0, 10, 0, 20]
+    assert s.lat.tolist() == [4.0, 2.0, 3.0, 1.0] and s.lon.tolist() == [8.0, 6.0, 7.0, 5.0]
+    np.testing.assert_allclose(s.alt, np.array([4000, 2000, 3000, 1000]) * FT, rtol=1e-15)
+    np.testing.assert_allclose(s.gs, np.array([400, 200, 300, 100]) * 1852 / 3600, rtol=1e-15)
+    np.testing.assert_allclose(s.trk, [40, 20, 30, 10], rtol=1e-15)
+    np.testing.assert_allclose(s.vs, np.array([240, 120, 180, 60]) * 0.3048 / 60, rtol=1e-15)
+    assert s.types.tolist() == ["A320", "B738"] and s.time_kind == "seconds"  # each flight's first row's type, stripped
+    bare = samples_from_frame(df.drop(columns=["gs_kt", "trk_deg", "vs_fpm", "type"]))
+    assert bare.gs is None and bare.trk is None and bare.vs is None and bare.types.tolist() == ["", ""]
+    iso = samples_from_frame(df.assign(time=["2024-01-01T00:00:20Z", "2024-01-01T00:00:10Z", "2024-01-01T00:00:00Z",
+                                             "2024-01-01T00:00:00Z"]))
+    assert iso.time_kind == "iso" and iso.time.tolist() == [1704067200.0, 1704067210.0, 1704067200.0, 1704067220.0]
+    for col, v, msg in (("lat", 90.5, "90.5 is outside [-90, 90]"), ("lon", -180.5, "-180.5 is outside [-180, 180]"),
+                        ("gs_kt", -1.0, "-1 is outside [0, inf]")):
+        bad = df.copy()
+        bad.loc[2, col] = v
+        with pytest.raises(InputError, match="^" + re.escape(f"src: row 3, column '{col}': {msg}") + "$"):
+            samples_from_frame(bad, "src")
+    edge = df.assign(lat=[90.0, -90.0, 0.0, 0.0], lon=[180.0, -180.0, 0.0, 0.0], gs_kt=[0.0, 1e5, 1.0, 1.0])
+    assert samples_from_frame(edge).lat.tolist() == [0.0, -90.0, 0.0, 90.0]  # limits are inclusive
+    dup = pd.concat([df, df.iloc[[1]]], ignore_index=True)
+    with pytest.raises(InputError, match=r"^src: rows 2 and 5: flight 'A' has two samples at time 10$"):
+        samples_from_frame(dup, "src")
+    with pytest.raises(InputError, match=r"^src: the table has no rows$"):
+        samples_from_frame(df.iloc[:0], "src")
+    with pytest.raises(InputError, match=r"^src: row 2, column 'flight_id': empty flight_id$"):
+        samples_from_frame(df.assign(flight_id=["B", "  ", "B", "A"]), "src")
+    with pytest.raises(InputError, match=r"^src: missing column\(s\) 'time', 'lon'; required: flight_id, time, lat, lon, "
+                                         r"alt_ft \(optional: gs_kt, trk_deg, vs_fpm, type\)$"):
+        samples_from_frame(df.drop(columns=["time", "lon"]), "src")
