@@ -485,6 +485,8 @@ def test_communities_by_hand():
     assert row[:4] == (t0 + 10, 1, 2, "F3 F4")
     np.testing.assert_allclose(row[4:], (0.2, 0.2, 1.7, 0.625 / 2), rtol=1e-12)
     assert communities(grid, g, nd, steps=[3]).empty and list(communities(grid, g, nd, steps=[]).columns) == list(df.columns)
+    # a step without edges does not end the scan: steps after it still count
+    assert communities(grid, g, nd, steps=[3, 2])["time"].tolist() == [t0 + 20, t0 + 20]
     iso_grid, _ = _communities_grid("iso")
     iso = communities(iso_grid, g, nd, steps=[2])
     assert list(iso["time"]) == list(iso_grid.time_values(np.array([t0 + 20, t0 + 20])))

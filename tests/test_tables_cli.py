@@ -246,6 +246,11 @@ def test_state_rows_scenarios_and_repr():
     with pytest.raises(ValueError, match=r"^scenario\(\) needs a batched state$"):
         a.scenario(0)
     assert repr(batch1) == "TrafficState(shape=(2, 2), active=3)" and repr(a) == "TrafficState(shape=(2,), active=2)"
+    z = np.zeros((1, 1, 2))
+    with pytest.raises(ValueError, match=r"^TrafficState arrays must be \(N,\) or \(B, N\), got shape \(1, 1, 2\)$"):
+        TrafficState(id=z, lat=z, lon=z, alt=z, gs=z, trk=z, vs=z, type=z, active=z)
+    with pytest.raises(ValueError, match=r"^TrafficState\.alt has shape \(3,\), expected \(2,\) \(the shape of lat\)$"):
+        a.replace(alt=np.zeros(3))
 
 
 def test_csv_record_line_counts_the_files_own_lines(tmp_path):
