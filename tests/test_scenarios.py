@@ -904,7 +904,8 @@ def test_load_scenario_set_from_list_file_folder_and_split(tmp_path):
         else:
             man.write_text(bad)
         with pytest.raises(ValueError, match="^" + re.escape(f"{man}: split='test' needs the manifest.json of `skysep "
-                                                             f"generate` beside scenarios.jsonl (")):
+                                                             f"generate` beside scenarios.jsonl (") + "(FileNotFoundError|"
+                                                             "JSONDecodeError|KeyError|TypeError): "):
             load_scenario_set(d, "test")
     man.write_text(json.dumps({"split": {"train": [sc[0].id, sc[2].id], "test": [sc[3].id, "other"], "none": []}}))
     assert [s.id for s in load_scenario_set(d, "train")[0]] == [sc[0].id, sc[2].id]
@@ -1155,3 +1156,53 @@ def test_scenario_record_defaults_and_limits_by_hand():
         from_dict(d, "f.jsonl: line 3")
     with pytest.raises(InputError, match=r"^<scenario>: expected a JSON object$"):
         from_dict([1])
+
+
+def test_scenario_records_round_trip_every_field_and_read_errors(tmp_path):
+    from skysep.scenarios.io import to_dict
+
+    p = tmp_path / "g.scn"
+    p.write_text(_SCN_GOLDEN)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = from_scn(p)
+    s = replace(s, base="base-7", seed=2**63 - 1, params={"k": [1, 2]})
+    back = from_dict(json.loads(json.dumps(to_dict(s))))
+    assert (back.id, back.base, back.seed, back.params, back.minima, back.generator) == (
+        s.id, "base-7", 2**63 - 1, {"k": [1, 2]}, s.minima, "bluesky-scn")
+    assert back.conflicts == s.conflicts and back.conflicts[0].intruder_gs_kt is not None
+    assert back.conflicts[0].tlosv_s == 60.0 and back.conflicts[1].dh_ft == 1500.0
+    for k in ("lat", "lon", "alt", "gs", "trk", "vs"):
+        np.testing.assert_allclose(getattr(back.state, k), getattr(s.state, k), rtol=1e-12, atol=1e-12)
+    assert from_dict({**to_dict(s), "seed": 127}).seed == 127
+    with pytest.raises(ValueError, match=r"^to_dict takes a scenario with an unbatched state$"):
+        to_dict(replace(s, state=TrafficState.stack([s.state, s.state])))
+    # reading: the line of a broken JSON line, .json's own line numbers, nesting
+    good = json.dumps(to_dict(s))
+    f = tmp_path / "s.jsonl"
+    f.write_text(good + "\n\n" + good.replace('"id": "g"', '"id": "h"') + "\n{broken\n")
+    with pytest.raises(InputError, match="^" + re.escape(f"{f}: line 4: not valid JSON (") ):
+        read_scenarios(f)
+    f.write_text(good + "\n" + "[" * 100000 + "]" * 100000 + "\n")
+    with pytest.raises(InputError, match="^" + re.escape(f"{f}: line 2: JSON nested too deeply") + "$"):
+        read_scenarios(f)
+    f.write_text(good + "\n\n" + good + "\n")
+    assert len(read_scenarios(f)) == 2  # blank lines are skipped, not the end
+    j = tmp_path / "s.json"
+    j.write_text("{\n \"schema\": 1,\n oops\n}")
+    with pytest.raises(InputError, match="^" + re.escape(f"{j}: line 3: not valid JSON (") ):
+        read_scenarios(j)
+    j.write_text("[" * 100000 + "]" * 100000)
+    with pytest.raises(InputError, match="^" + re.escape(f"{j}: JSON nested too deeply") + "$"):
+        read_scenarios(j)
+
+
+def test_scn_speed_below_one_is_mach_and_one_is_a_cas(tmp_path):
+    p = tmp_path / "m.scn"
+    p.write_text("00:00:00.00>CRE A,A320,50,4,90,FL300,0.99\n00:00:00.00>CRE B,A320,51,4,90,FL300,1\n"
+                 "00:00:00.00>CRE C,A320,52,4,90,FL300,1.5\n")
+    gs = from_scn(p).state.gs
+    h, kt = 30000 * 0.3048, 1852 / 3600
+    assert gs[0] == pytest.approx(oracle.isa_tas(h, mach=0.99), rel=1e-12)
+    assert gs[1] == pytest.approx(oracle.isa_tas(h, cas=1 * kt), rel=1e-9)
+    assert gs[2] == pytest.approx(oracle.isa_tas(h, cas=1.5 * kt), rel=1e-9)
