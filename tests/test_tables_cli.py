@@ -434,3 +434,50 @@ def test_table_reader_errors_from_a_csv_name_its_line(tmp_path):
                         "alt_ft": [30000, 30000], "gs_kt": [400, 400], "trk_deg": [90, 90]})
     lon = frame_to_snapshot(two, time=9).state.to_aviation()["lon"][0]
     assert lon == pytest.approx(-178.4, abs=1e-9)
+
+
+def test_table_times_of_every_kind_and_numeric_errors(tmp_path):
+    from skysep.errors import InputError
+    from skysep.traffic.tables import frame_to_snapshot
+
+    base = pd.DataFrame({"flight_id": ["A", "A"], "lat": [50.0, 51.0], "lon": [4.0, 4.0], "alt_ft": [30000.0, 30000.0],
+                         "gs_kt": [400.0, 400.0], "trk_deg": [0.0, 0.0]})
+    t0 = pd.Timestamp("2024-01-01T00:00:00")
+    kinds = {
+        "naive datetimes (UTC)": pd.Series([t0, t0 + pd.Timedelta(seconds=10)]),
+        "aware datetimes": pd.Series([t0, t0 + pd.Timedelta(seconds=10)]).dt.tz_localize("Europe/Paris"),
+        "ISO strings": pd.Series(["2024-01-01T00:00:00Z", "2024-01-01T00:00:10Z"]),
+        "durations": pd.Series([pd.Timedelta(minutes=1), pd.Timedelta(minutes=1, seconds=10)]),
+        "seconds": pd.Series([60.0, 70.0]),
+    }
+    at = {"durations": 65, "seconds": 65, "aware datetimes": "2023-12-31T23:00:05Z"}
+    got = {}
+    for name, times in kinds.items():
+        snap = frame_to_snapshot(base.assign(time=times), time=at.get(name, "2024-01-01T00:00:05Z"))
+        got[name] = (snap.time, np.degrees(snap.state.lat[0]))
+    epoch = 1704067200.0
+    assert got["naive datetimes (UTC)"] == (epoch + 5, pytest.approx(50.5))
+    assert got["ISO strings"] == (epoch + 5, pytest.approx(50.5))
+    assert got["aware datetimes"][0] == epoch + 5 - 3600  # 00:00 in Paris is 23:00 UTC
+    assert got["durations"] == (65.0, pytest.approx(50.5)) and got["seconds"] == (65.0, pytest.approx(50.5))
+    for times, what in ((pd.Series([t0, pd.NaT]), "missing time"),
+                        (pd.Series([pd.Timedelta(seconds=1), pd.NaT]), "missing time")):
+        with pytest.raises(InputError, match=rf"^<table>: row 2, column 'time': {what}$"):
+            frame_to_snapshot(base.assign(time=times), time=1)
+    iso = base.assign(time=["2024-01-01T00:00:00Z", "2024-01-01T00:00:10Z"])
+    with pytest.raises(InputError, match=r"^<table>: no flight is airborne at time 2024-01-01T00:01:00Z \(the table "
+                                         r"spans 2024-01-01T00:00:00Z \.\. 2024-01-01T00:00:10Z\)$"):
+        frame_to_snapshot(iso, time="2024-01-01T00:01:00Z")
+    with pytest.raises(InputError, match=r"^<table>: a trajectory table with 2 instants \(2024-01-01T00:00:00Z \.\. "
+                                         r"2024-01-01T00:00:10Z\); pick one with --time$"):
+        frame_to_snapshot(iso)
+    with pytest.raises(InputError, match=r"^<table>: rows 1 and 2: flight 'A' has two samples at time 2024-01-01T00:00:00Z$"):
+        frame_to_snapshot(iso.assign(time=["2024-01-01T00:00:00Z"] * 2), time="2024-01-01T00:00:00Z")
+    with pytest.raises(InputError, match=r"^<table>: column 'lat' is boolean; expected numbers$"):
+        frame_to_snapshot(base.assign(lat=[True, False]).drop(columns=[]).iloc[:1])
+    for value, shown in ((None, "an empty value"), ("  ", "an empty value"), (float("nan"), "an empty value"),
+                         ("fifty", "'fifty'"), (float("inf"), "inf")):
+        bad = base.iloc[:1].astype({"lat": object})
+        bad.loc[0, "lat"] = value
+        with pytest.raises(InputError, match="^" + re.escape(f"<table>: row 1, column 'lat': {shown} is not a finite number") + "$"):
+            frame_to_snapshot(bad)

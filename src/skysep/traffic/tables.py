@@ -130,6 +130,14 @@ def _times(df: pd.DataFrame, source: str, csv: bool) -> tuple[np.ndarray, str]:
     return (parsed - pd.Timestamp(0, tz="UTC")).dt.total_seconds().to_numpy(np.float64), "iso"
 
 
+def format_instant(t: float, kind: str) -> str:
+    """An instant for a message: seconds as they are (%g), ISO times as ISO-8601 UTC (seconds since the
+    epoch in %g would read 1.70407e+09)."""
+    if kind == "iso":
+        return pd.Timestamp(float(t), unit="s", tz="UTC").isoformat().replace("+00:00", "Z")
+    return f"{t:g}"
+
+
 def parse_instant(value: str | float, kind: str) -> float:
     """An instant given by a user (seconds, or ISO-8601 when the table's times are ISO)."""
     try:
@@ -183,7 +191,7 @@ def frame_to_snapshot(df: pd.DataFrame, source: str = "<table>", time: str | flo
         distinct = np.unique(t)
         if time is None and distinct.size > 1:
             raise InputError(f"{source}: a trajectory table with {distinct.size} instants "
-                             f"({distinct[0]:g} .. {distinct[-1]:g}); pick one with --time")
+                             f"({format_instant(distinct[0], kind)} .. {format_instant(distinct[-1], kind)}); pick one with --time")
         instant = float(distinct[0]) if time is None else parse_instant(time, kind)
         order = np.lexsort((t, ids))
         sid, st = ids[order], t[order]
@@ -191,7 +199,7 @@ def frame_to_snapshot(df: pd.DataFrame, source: str = "<table>", time: str | flo
         if dup.any():
             k = int(np.flatnonzero(dup)[0])
             a, b = sorted((order[k], order[k + 1]))
-            raise InputError(f"{source}: rows {a + 1} and {b + 1}: flight {sid[k]!r} has two samples at time {st[k]:g}")
+            raise InputError(f"{source}: rows {a + 1} and {b + 1}: flight {sid[k]!r} has two samples at time {format_instant(st[k], kind)}")
         # segment k -> k+1 of the same flight brackets the instant; single exact samples count too
         same = np.r_[sid[1:] == sid[:-1], False]
         nxt = np.minimum(np.arange(n_rows) + 1, n_rows - 1)
@@ -207,8 +215,8 @@ def frame_to_snapshot(df: pd.DataFrame, source: str = "<table>", time: str | flo
         a_pos = chosen[chosen >= 0]
         n_excluded = int((chosen < 0).sum())
         if a_pos.size == 0:
-            raise InputError(f"{source}: no flight is airborne at time {instant:g} "
-                             f"(the table spans {st.min():g} .. {st.max():g})")
+            raise InputError(f"{source}: no flight is airborne at time {format_instant(instant, kind)} "
+                             f"(the table spans {format_instant(st.min(), kind)} .. {format_instant(st.max(), kind)})")
         b_pos = np.where(same[a_pos] & (st[a_pos] < instant), nxt[a_pos], a_pos)
         ta, tb = st[a_pos], st[b_pos]
         w = np.where(tb > ta, (instant - ta) / np.where(tb > ta, tb - ta, 1.0), 0.0)

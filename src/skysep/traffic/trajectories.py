@@ -36,7 +36,7 @@ from skysep import geo, units
 from skysep.errors import InputError
 from skysep.files import read_table, table_format
 from skysep.traffic.state import TrafficState
-from skysep.traffic.tables import _numeric, _times, _where
+from skysep.traffic.tables import _numeric, _times, _where, format_instant
 
 REQUIRED = ("flight_id", "time", "lat", "lon", "alt_ft")
 OPTIONAL = ("gs_kt", "trk_deg", "vs_fpm", "type")
@@ -90,7 +90,7 @@ def samples_from_frame(df: pd.DataFrame, source: str = "<table>", csv: bool = Fa
     if dup.any():
         k = int(np.flatnonzero(dup)[0])
         a, b = sorted((order[k], order[k + 1]))
-        raise InputError(f"{source}: rows {a + 1} and {b + 1}: flight {flight_ids[f[k]]!r} has two samples at time {ts[k]:g}")
+        raise InputError(f"{source}: rows {a + 1} and {b + 1}: flight {flight_ids[f[k]]!r} has two samples at time {format_instant(ts[k], kind)}")
     types_col = df["type"].astype(str).str.strip().to_numpy() if "type" in df.columns else np.full(len(df), "")
     types = np.full(flight_ids.size, "", dtype=object)
     types[flight[::-1]] = types_col[::-1]  # first sample's type per flight
