@@ -96,4 +96,5 @@ def track_communities(df: pd.DataFrame, min_overlap: float = 0.5) -> pd.DataFram
             new_live[h] = s
         live = new_live
     out = pd.DataFrame(list(rec.values()), columns=cols)
-    return out.sort_values(["peak_internal_weight", "hotspot"], ascending=[False, True], kind="stable").reset_index(drop=True)
+    # (hotspot ids are unique: the two keys leave no ties, whatever the sort kind)
+    return out.sort_values(["peak_internal_weight", "hotspot"], ascending=[False, True]).reset_index(drop=True)

@@ -35,4 +35,5 @@ def conflicts_frame(conflicts: Conflicts, state: TrafficState) -> pd.DataFrame:
         "los": conflicts.los,
         "nmac": conflicts.nmac,
     }, columns=list(COLUMNS))
-    return df.sort_values(["flight_id_1", "flight_id_2"], kind="stable").reset_index(drop=True)
+    # (pandas applies a sort ``kind`` to one column only; the id pairs are unique, so no ties anyway)
+    return df.sort_values(["flight_id_1", "flight_id_2"]).reset_index(drop=True)
