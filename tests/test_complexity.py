@@ -650,7 +650,7 @@ def test_windowed_complexity_keeps_the_seed_the_time_kind_and_an_empty_grid():
     assert windowed_complexity(empty)[1] is None
 
 
-def _resample_by_hand(df, step, fl_min=None, fl_max=None, max_gap=600.0):
+def _resample_by_hand(df, step, fl_min=None, fl_max=None, max_gap=600.0, box=None):
     # one flight and one grid instant at a time, in plain Python: the bracketing samples, linear
     # lat/alt (and gs/trk/vs when given, track and longitude the short way round), or derived
     # speeds (haversine distance and initial bearing over the segment, climb over its time)
@@ -690,6 +690,7 @@ def _resample_by_hand(df, step, fl_min=None, fl_max=None, max_gap=600.0):
             ok = (max_gap is None or dt <= max_gap or on_sample)
             ok &= fl_min is None or alt >= fl_min * 100 * 0.3048 - 1e-6
             ok &= fl_max is None or alt <= fl_max * 100 * 0.3048 + 1e-6
+            ok &= box is None or (box[0] < math.degrees(lon) < box[1] and box[2] < math.degrees(lat) < box[3])
             if ok:
                 out.append((k, fid, lat, lon, alt, gs, trk, vs))
             k += 1
@@ -706,16 +707,29 @@ def test_resample_matches_a_point_by_point_oracle(given_speeds):
         ("C", 30.0, 45.0, 5.0, 35000, 350, 270, 0),
         ("D", 0.0, 46.0, 6.0, 24000, 280, 45, 2000), ("D", 40.0, 46.1, 6.1, 26000, 290, 45, 2000),
         ("E", 3.0, 47.0, 7.0, 38000, 450, 350, 0), ("E", 33.0, 47.1, 7.0, 38000, 450, 10, -300),
+        # F: no grid instant inside its span; G: four samples (the search must find the right segment
+        # of a flight between two long ones); H: a segment of 0.5 s around a grid instant
+        ("F", 1.0, 44.0, 8.0, 30000, 400, 0, 0), ("F", 8.0, 44.1, 8.0, 30000, 400, 0, 0),
+        ("G", 0.0, 43.0, 9.0, 32000, 400, 0, 0), ("G", 10.0, 43.1, 9.0, 32000, 400, 5, 100),
+        ("G", 20.0, 43.3, 9.1, 32500, 410, 10, 200), ("G", 30.0, 43.6, 9.3, 33000, 420, 15, 0),
+        ("H", 9.8, 42.0, 9.5, 34000, 400, 90, 0), ("H", 10.3, 42.0, 9.51, 34100, 401, 91, 50),
     ]
     df = pd.DataFrame(rows, columns=["flight_id", "time", "lat", "lon", "alt_ft", "gs_kt", "trk_deg", "vs_fpm"])
     if not given_speeds:
         df = df.drop(columns=["gs_kt", "trk_deg", "vs_fpm"])
     s = samples_from_frame(df)
-    for step, filters, fl, gap in ((10.0, Filters(fl_min=None), (None, None), 600.0), (10.0, Filters(), (250, None), 600.0),
-                                   (7.5, Filters(fl_min=None, fl_max=340), (None, 340), 600.0),
-                                   (10.0, Filters(fl_min=None), (None, None), None), (10.0, Filters(fl_min=None), (None, None), 30.0)):
+    import shapely.geometry
+
+    box = (0.0, 20.0, 30.0, 60.0)  # a sector without A (near the antimeridian): the grid then starts after 0 s
+    sector = Sector(shapely.geometry.box(box[0], box[2], box[1], box[3]))
+    for step, filters, fl, gap, bx in ((10.0, Filters(fl_min=None), (None, None), 600.0, None),
+                                       (10.0, Filters(), (250, None), 600.0, None),
+                                       (7.5, Filters(fl_min=None, fl_max=340), (None, 340), 600.0, None),
+                                       (10.0, Filters(fl_min=None), (None, None), None, None),
+                                       (10.0, Filters(fl_min=None), (None, None), 30.0, None),
+                                       (5.0, Filters(fl_min=330, sector=sector), (330, None), 600.0, box)):
         g = resample(s, step, filters, max_gap_s=gap)
-        want = _resample_by_hand(df, step, *fl, max_gap=gap)
+        want = _resample_by_hand(df, step, *fl, max_gap=gap, box=bx)
         got_k = np.repeat(np.arange(g.n_steps), np.diff(g.offsets)) + int(round(g.times[0] / step))
         assert list(zip(got_k.tolist(), g.flight_ids[g.flight].tolist())) == [(r[0], r[1]) for r in want], (step, fl, gap)
         for col, idx in (("lat", 2), ("lon", 3), ("alt", 4), ("gs", 5), ("trk", 6), ("vs", 7)):
@@ -725,8 +739,12 @@ def test_resample_matches_a_point_by_point_oracle(given_speeds):
         np.testing.assert_allclose(g.times, np.arange(min(ks), max(ks) + 1) * step)
         assert g.offsets[0] == 0 and g.offsets[-1] == len(want) and g.time_kind == "seconds"
     assert 100 in [r[0] for r in _resample_by_hand(df, 10.0)]  # A's last sample, alone after its gap, is kept
+    assert min(r[0] for r in _resample_by_hand(df, 5.0, 330, None, box=box)) > 0
     none = resample(s, 10.0, Filters(fl_min=450))
-    assert none.n_steps == 0 and none.lat.size == 0 and none.offsets.tolist() == [0] and none.flight_ids.size == 5
+    assert none.n_steps == 0 and none.lat.size == 0 and none.offsets.tolist() == [0] and none.flight_ids.size == 8
+    assert none.flight.size == 0 and none.flight.dtype == none.offsets.dtype == np.int64
+    assert none.types.tolist() == s.types.tolist() and none.time_kind == "seconds"
+    assert all(getattr(none, k).size == 0 for k in ("lon", "alt", "gs", "trk", "vs"))
     with pytest.raises(InputError, match=r"^--step-s must be > 0, got 0$"):
         resample(s, 0.0)
     msg = ("the trajectories: 40,000,001 resampled points over 40,000,001 steps of 1e-06 s (0 .. 40 s) exceed the limits "
@@ -739,6 +757,8 @@ def test_resample_matches_a_point_by_point_oracle(given_speeds):
                         "alt_ft": [30000, 30000]})
     with pytest.raises(InputError, match="^" + re.escape(msg.replace("6 resampled", "2 resampled")) + "$"):
         resample(samples_from_frame(far), 1e-6)  # few points, too many steps between them
+    edge = far.assign(time=[0.0, 4_999_999.0])  # exactly MAX_STEPS steps: allowed
+    assert resample(samples_from_frame(edge), 1.0, Filters(fl_min=None)).n_steps == 5_000_000
 
 
 def test_samples_from_frame_by_hand():

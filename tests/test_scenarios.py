@@ -1047,7 +1047,25 @@ def test_uav_algorithm2_records_and_a_non_default_config_by_hand():
     # the default jitter: each angle within 10 deg of a listed one, and the draws reach most of it
     off = np.array([min(abs(c.angle_deg - a) for a in ANGLES_DEG) for s in generate_uav(60, UavConfig(), seed=2)
                     for c in s.conflicts])
-    assert off.max() <= 10.0 and off.max() > 9.0 and np.median(off) > 3.0
+    assert off.max() <= 10.0 and off.max() > 9.0 and np.median(off) > 3.0 and off.min() < 1.0
+    # the reference UAV: its own speed and heading per scenario, over the whole ranges
+    ref = generate_uav(60, UavConfig(), seed=2)
+    gs0 = np.array([s.state.gs[0] for s in ref]) / (1852 / 3600)
+    hdg0 = np.degrees([s.state.trk[0] for s in ref]) % 360
+    assert len(set(gs0.tolist())) == 60 and gs0.min() < 6.0 and gs0.max() > 14.0
+    assert len(set(hdg0.tolist())) == 60 and hdg0.min() < 30.0 and hdg0.max() > 330.0
+    # the geometry flown is the recorded angle: intruder track - target track
+    for s in ref[:20]:
+        for c in s.conflicts:
+            it, tt = (s.state.trk[list(s.state.id).index(x)] for x in (c.intruder, c.target))
+            assert (math.degrees(it - tt) - c.angle_deg + 180.0) % 360.0 - 180.0 == pytest.approx(0.0, abs=0.05)  # at CPA exactly; great circles turn
+    # patience counts consecutive idle rounds: 5 is enough here (4 is not), though the agents take
+    # more than 20 rounds in all
+    assert len(generate_uav(40, UavConfig(agents=4, patience_rounds=5), seed=1)) == 40
+    with pytest.raises(ValueError, match=r"no proposal accepted in 4 consecutive rounds"):
+        generate_uav(40, UavConfig(agents=4, patience_rounds=4), seed=1)
+    with pytest.raises(RuntimeError, match=r"found no acceptable UAV"):
+        generate_uav(40, UavConfig(agents=4, max_rounds=20), seed=1)
     sev = np.array([1 - c.dcpa_nm * 1852 / 240.0 for s in generate_uav(60, UavConfig(), seed=2) for c in s.conflicts])
     assert sev.min() >= 0.1 - 1e-9 and sev.min() < 0.15 and sev.max() > 0.95  # severity U(0.1, 1)
     for bad, msg in ((UavConfig(agents=1), "generate_uav: agents must be >= 2, got 1"),):

@@ -96,7 +96,6 @@ def generate_uav(count: int, config: UavConfig | None = None, seed: int | np.ran
     angle_rec = np.zeros((B, n))
     dcpa_rec = np.zeros((B, n))
     side_rec = np.ones((B, n))
-    rounds = np.zeros(n, np.int64)
     for k in range(1, n):
         pending = np.arange(B)
         idle = 0
@@ -131,7 +130,6 @@ def generate_uav(count: int, config: UavConfig | None = None, seed: int | np.ran
             keep = np.ones(m, bool)
             keep[accept_local] = False
             pending = pending[keep]
-            rounds[k] = rnd + 1
             idle = 0 if accept_local.size else idle + 1
             if idle >= cfg.patience_rounds:
                 raise ValueError(f"generate_uav: UAV {k + 1} of {n}: no proposal accepted in {idle} consecutive rounds "
