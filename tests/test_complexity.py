@@ -663,7 +663,7 @@ def _resample_by_hand(df, step, fl_min=None, fl_max=None, max_gap=600.0, box=Non
         k = math.ceil(t[0] / step - 1e-9)
         while k * step <= t[-1] + 1e-9 * step:
             tg = k * step
-            a = max(i for i in range(len(t)) if t[i] <= tg + 1e-12) if len(t) > 1 else 0
+            a = max([i for i in range(len(t)) if t[i] <= tg + 1e-12] or [0]) if len(t) > 1 else 0
             a = min(a, max(len(t) - 2, 0))
             b = min(a + 1, len(t) - 1)
             dt = t[b] - t[a]
@@ -704,6 +704,7 @@ def test_resample_matches_a_point_by_point_oracle(given_speeds):
         ("A", 0.0, 50.0, 179.0, 30000, 400, 80, 0), ("A", 25.0, 50.1, 179.5, 30000, 410, 85, 0),
         ("A", 60.0, 50.2, -179.8, 30100, 420, 90, 600), ("A", 1000.0, 51.0, -170.0, 31000, 430, 95, 0),
         ("B", 5.0, 40.0, 10.0, 33000, 300, 180, 0), ("B", 17.0, 39.9, 10.0, 33000, 300, 180, 0),
+        ("B", 29.0, 39.7, 10.1, 33000, 310, 170, 0),  # B's keys sit below A's last: the search must stay sorted
         ("C", 30.0, 45.0, 5.0, 35000, 350, 270, 0),
         ("D", 0.0, 46.0, 6.0, 24000, 280, 45, 2000), ("D", 40.0, 46.1, 6.1, 26000, 290, 45, 2000),
         ("E", 3.0, 47.0, 7.0, 38000, 450, 350, 0), ("E", 33.0, 47.1, 7.0, 38000, 450, 10, -300),
@@ -713,6 +714,9 @@ def test_resample_matches_a_point_by_point_oracle(given_speeds):
         ("G", 0.0, 43.0, 9.0, 32000, 400, 0, 0), ("G", 10.0, 43.1, 9.0, 32000, 400, 5, 100),
         ("G", 20.0, 43.3, 9.1, 32500, 410, 10, 200), ("G", 30.0, 43.6, 9.3, 33000, 420, 15, 0),
         ("H", 9.8, 42.0, 9.5, 34000, 400, 90, 0), ("H", 10.3, 42.0, 9.51, 34100, 401, 91, 50),
+        # I: its first sample a hair after a grid instant (within the 1e-9 step tolerance): that instant is
+        # its own first point, not one interpolated from the flight before it
+        ("I", 20.000000001, 41.0, 9.0, 34000, 400, 0, 0), ("I", 40.0, 41.1, 9.0, 34000, 400, 0, 0),
     ]
     df = pd.DataFrame(rows, columns=["flight_id", "time", "lat", "lon", "alt_ft", "gs_kt", "trk_deg", "vs_fpm"])
     if not given_speeds:
@@ -741,7 +745,7 @@ def test_resample_matches_a_point_by_point_oracle(given_speeds):
     assert 100 in [r[0] for r in _resample_by_hand(df, 10.0)]  # A's last sample, alone after its gap, is kept
     assert min(r[0] for r in _resample_by_hand(df, 5.0, 330, None, box=box)) > 0
     none = resample(s, 10.0, Filters(fl_min=450))
-    assert none.n_steps == 0 and none.lat.size == 0 and none.offsets.tolist() == [0] and none.flight_ids.size == 8
+    assert none.n_steps == 0 and none.lat.size == 0 and none.offsets.tolist() == [0] and none.flight_ids.size == 9
     assert none.flight.size == 0 and none.flight.dtype == none.offsets.dtype == np.int64
     assert none.types.tolist() == s.types.tolist() and none.time_kind == "seconds"
     assert all(getattr(none, k).size == 0 for k in ("lon", "alt", "gs", "trk", "vs"))
