@@ -346,6 +346,15 @@ def test_graph_thresholds_boundaries_and_the_small_cases():
     for gap, edges in ((0.0, 0), (5e-4, 1), (55.0, 1)):  # metres inside the threshold
         dd = (th.thresh_h_m - gap) / 6371008.8
         assert build_graph(grid([50.0, 50.0 + math.degrees(dd)], [10000.0, 10000.0])).w.size == edges, gap
+    # at drone scale (th_h 1 km) a chord is within a micrometre of its arc: the KD-tree's query radius
+    # must not fall below th_h, or a pair 10 um inside it is lost (brute, every pair, finds it)
+    small = GraphThresholds(h_m=50.0, v_m=10.0, thresh_h_m=1000.0, thresh_v_m=30.0)
+    for gap, edges in ((0.0, 0), (1e-5, 1), (2e-4, 1)):
+        g2 = grid([50.0, 50.0 + math.degrees((1000.0 - gap) / 6371008.8)], [100.0, 100.0])
+        sparse = build_graph(g2, small)
+        assert sparse.w.size == edges and sparse == build_graph(g2, small, method="brute"), gap
+        if edges:
+            assert sparse.w[0] == pytest.approx(0.5 * (gap / 950.0 + 1.0), rel=1e-9, abs=0)
     with pytest.raises(ValueError, match=r"^build_graph: method must be 'sparse' or 'brute', got 'fast'$"):
         build_graph(grid([50.0, 50.1], [10000.0, 10000.0]), method="fast")
 
@@ -697,8 +706,10 @@ def _resample_by_hand(df, step, fl_min=None, fl_max=None, max_gap=600.0, box=Non
     return sorted(out, key=lambda r: (r[0], r[1]))
 
 
-@pytest.mark.parametrize("given_speeds", [True, False])
-def test_resample_matches_a_point_by_point_oracle(given_speeds):
+@pytest.mark.parametrize("given_speeds,shift", [(True, 0.0), (False, 0.0), (True, 1_000_020.0)])
+def test_resample_matches_a_point_by_point_oracle(given_speeds, shift):
+    # shift: the same traffic 11.6 days later (a multiple of every step below), so nothing may
+    # assume that the data starts at 0 s
     rows = [  # A: across the antimeridian between 25 and 60 s, then a 940 s gap; B: one instant inside;
         # C: one sample; D: climbing through FL250 (kept above it only); E: track across north
         ("A", 0.0, 50.0, 179.0, 30000, 400, 80, 0), ("A", 25.0, 50.1, 179.5, 30000, 410, 85, 0),
@@ -719,6 +730,7 @@ def test_resample_matches_a_point_by_point_oracle(given_speeds):
         ("I", 20.000000001, 41.0, 9.0, 34000, 400, 0, 0), ("I", 40.0, 41.1, 9.0, 34000, 400, 0, 0),
     ]
     df = pd.DataFrame(rows, columns=["flight_id", "time", "lat", "lon", "alt_ft", "gs_kt", "trk_deg", "vs_fpm"])
+    df["time"] += shift
     if not given_speeds:
         df = df.drop(columns=["gs_kt", "trk_deg", "vs_fpm"])
     s = samples_from_frame(df)
@@ -742,13 +754,24 @@ def test_resample_matches_a_point_by_point_oracle(given_speeds):
         ks = [r[0] for r in want]
         np.testing.assert_allclose(g.times, np.arange(min(ks), max(ks) + 1) * step)
         assert g.offsets[0] == 0 and g.offsets[-1] == len(want) and g.time_kind == "seconds"
-    assert 100 in [r[0] for r in _resample_by_hand(df, 10.0)]  # A's last sample, alone after its gap, is kept
-    assert min(r[0] for r in _resample_by_hand(df, 5.0, 330, None, box=box)) > 0
+    k0 = round(shift / 10.0)
+    assert k0 + 100 in [r[0] for r in _resample_by_hand(df, 10.0)]  # A's last sample, alone after its gap, is kept
+    assert min(r[0] for r in _resample_by_hand(df, 5.0, 330, None, box=box)) > 2 * k0
+    if shift:
+        return
+    # the defaults: a 10 s step and no point inside a gap of more than 600 s
+    gap = samples_from_frame(pd.DataFrame({"flight_id": ["P", "P"], "time": [0.0, 600.5], "lat": [1.0, 1.0],
+                                           "lon": [1.0, 2.0], "alt_ft": [30000, 30000]}))
+    assert resample(gap, filters=Filters(fl_min=None)).times.tolist() == [0.0]  # only the sample at 0 s
+    assert resample(gap, 10.0, Filters(fl_min=None), max_gap_s=601.0).times.size == 61
+    assert resample(s).times.tolist() == resample(s, 10.0).times.tolist() != resample(s, 11.0).times.tolist()
     none = resample(s, 10.0, Filters(fl_min=450))
     assert none.n_steps == 0 and none.lat.size == 0 and none.offsets.tolist() == [0] and none.flight_ids.size == 9
     assert none.flight.size == 0 and none.flight.dtype == none.offsets.dtype == np.int64
     assert none.types.tolist() == s.types.tolist() and none.time_kind == "seconds"
     assert all(getattr(none, k).size == 0 for k in ("lon", "alt", "gs", "trk", "vs"))
+    iso = samples_from_frame(df.assign(time=pd.to_datetime(df.time, unit="s", utc=True)))
+    assert iso.time_kind == "iso" and resample(iso, 10.0, Filters(fl_min=450)).time_kind == "iso"  # an empty grid too
     with pytest.raises(InputError, match=r"^--step-s must be > 0, got 0$"):
         resample(s, 0.0)
     msg = ("the trajectories: 40,000,001 resampled points over 40,000,001 steps of 1e-06 s (0 .. 40 s) exceed the limits "
@@ -794,6 +817,14 @@ def test_samples_from_frame_by_hand():
     dup = pd.concat([df, df.iloc[[1]]], ignore_index=True)
     with pytest.raises(InputError, match=r"^src: rows 2 and 5: flight 'A' has two samples at time 10$"):
         samples_from_frame(dup, "src")
+    dup = pd.concat([df, df.iloc[[0]]], ignore_index=True)  # in the second flight (B) this time
+    with pytest.raises(InputError, match=r"^src: rows 1 and 5: flight 'B' has two samples at time 20$"):
+        samples_from_frame(dup, "src")
+    # user columns named "index" and "level_0", and a frame whose index is not 0..n-1: read as any other
+    odd = df.assign(index=[9, 8, 7, 6], level_0=0).set_axis([40, 30, 20, 10])  # (the names reset_index gives)
+    assert samples_from_frame(odd).lat.tolist() == s.lat.tolist()
+    with pytest.raises(InputError, match=r"^src: row 3, column 'lat': 90.5 is outside \[-90, 90\]$"):
+        samples_from_frame(odd.assign(lat=[1.0, 2.0, 90.5, 4.0]), "src")
     with pytest.raises(InputError, match=r"^src: the table has no rows$"):
         samples_from_frame(df.iloc[:0], "src")
     with pytest.raises(InputError, match=r"^src: row 2, column 'flight_id': empty flight_id$"):

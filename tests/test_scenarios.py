@@ -184,8 +184,14 @@ def test_scenario_file_round_trip_and_errors(tmp_path):
     d = to_dict(sc[0])
     d["version"] = 9
     (tmp_path / "v.json").write_text(json.dumps(d))
-    with pytest.raises(InputError, match="version"):
-        read_scenarios(tmp_path / "v.json")
+    v = tmp_path / "v.json"  # a bad record in a .json file: the message names the file
+    with pytest.raises(InputError, match="^" + re.escape(f"{v}.version: this skysep reads version 1, got 9") + "$"):
+        read_scenarios(v)
+    d = to_dict(sc[0])
+    d["aircraft"][0]["gs_kt"] = -1
+    v.write_text(json.dumps(d))
+    with pytest.raises(InputError, match="^" + re.escape(f"{v}: aircraft[0].gs_kt")):
+        read_scenarios(v)
     (tmp_path / "x.jsonl").write_text("{not json")
     with pytest.raises(InputError, match="line 1: not valid JSON"):
         read_scenarios(tmp_path / "x.jsonl")
@@ -475,7 +481,7 @@ def test_scn_creconfs_flies_as_asked_and_as_bluesky_flies_it(tmp_path, angle, cp
 def test_random_conflict_pairs_draws_what_it_documents():
     """The benchmark's and tests' input: same seed same pairs, and every drawn quantity spans
     exactly its documented range (a shifted bound, a unit slip or a missing seed fails)."""
-    n = 20_000
+    n = 100_000
     pairs, ang, dcpa, tlos = random_conflict_pairs(n, seed=5)
     again = random_conflict_pairs(n, seed=5)
     other = random_conflict_pairs(n, seed=6)
@@ -490,10 +496,20 @@ def test_random_conflict_pairs_draws_what_it_documents():
     tgt = TrafficState(**{f.name: getattr(pairs, f.name)[:, 0] for f in fields(TrafficState)}).to_aviation()
     spans(tgt["lat"], -60.0, 60.0, 0.1)
     spans(tgt["lon"], -180.0, 180.0, 0.2)
-    spans(tgt["alt_ft"], 25000.0, 40000.0, 10.0)
+    spans(tgt["alt_ft"], 25000.0, 40000.0, 1.0)
     spans(tgt["gs_kt"], 380.0, 500.0, 0.2)
     spans(tgt["trk_deg"], 0.0, 360.0, 0.2)
     spans(np.degrees(ang), 0.0, 360.0, 0.2)
+    # angles wrap: a range one degree too wide would show only as a doubled first or last degree
+    # (expected n / 360 = 278 in each, sd ~ 17)
+    for x in (tgt["lon"] + 180.0, tgt["trk_deg"], np.degrees(ang)):
+        edges = np.histogram(np.mod(x, 360.0), bins=360, range=(0.0, 360.0))[0][[0, -1]]
+        assert np.all(np.abs(edges - n / 360) < 90), edges
+    # the default protected zone is 5 NM
+    for a, b in zip(random_conflict_pairs(50, seed=2), random_conflict_pairs(50, seed=2, rpz_m=5 * NM)):
+        for f in fields(TrafficState) if isinstance(a, TrafficState) else ():
+            assert np.array_equal(getattr(a, f.name), getattr(b, f.name)), f.name
+    assert not np.array_equal(random_conflict_pairs(50, seed=2)[0].lat, random_conflict_pairs(50, seed=2, rpz_m=5 * NM + 1)[0].lat)
     spans(dcpa / NM, 0.0, 4.9, 0.01)
     assert set(np.unique(tlos)) == {60.0, 120.0, 300.0, 600.0, 1200.0}
     ratio = pairs.gs[:, 1] / pairs.gs[:, 0]
@@ -531,6 +547,8 @@ def test_creconf_arguments_ids_types_and_errors():
     nan = creconf(TrafficState.stack([t, t]).replace(), np.array([[0.0], [90 * DEG]]), 1 * NM, 120.0, R,
                   on_degenerate="nan")
     assert np.isnan(nan.lat[0, 0]) and np.isfinite(nan.lat[1, 0])
+    with pytest.raises(ValueError, match=r"^creconf: on_degenerate must be 'raise' or 'nan', got 'NaN'$"):
+        creconf(t, 90 * DEG, 1 * NM, 120.0, R, on_degenerate="NaN")  # a typo is not taken for "raise"
     with pytest.raises(ValueError, match=r"^creconf: a vertical offset dh_m needs the protected zone half height hpz_m$"):
         creconf(t, 90 * DEG, 1 * NM, 120.0, R, dh_m=600.0)
 
@@ -854,6 +872,19 @@ def test_scn_errors_name_the_line_and_the_field(tmp_path, line, message):
         from_scn(p)
 
 
+def test_scn_speed_limit_is_inclusive_in_true_airspeed(tmp_path):
+    # 2000 kt CAS at 0 ft is 2000 kt TAS (the conversion rounds it 5e-13 kt below): accepted; 1 ft higher the
+    # TAS is 0.03 kt above the limit: refused; Mach 0 is a CAS of 0 (BlueSky reads only 0 < v < 1 as Mach)
+    p = tmp_path / "v.scn"
+    p.write_text("00:00:00.00>CRE X,A320,50,4,90,0,2000\n00:00:00.00>CRE Y,A320,50,5,90,FL300,0\n")
+    a = from_scn(p).state.to_aviation()
+    assert a["gs_kt"][0] == pytest.approx(2000.0, abs=1e-9) and a["gs_kt"][1] == 0.0
+    p.write_text("00:00:00.00>CRE X,A320,50,4,90,1,2000\n")
+    with pytest.raises(InputError, match="^" + re.escape(f"{p}: line 1: speed '2000': a CAS of 2000 kt is beyond "
+                                                         "2000 kt true airspeed") + "$"):
+        from_scn(p)
+
+
 def test_scn_file_level_errors(tmp_path):
     p = tmp_path / "none.scn"
     with pytest.raises(InputError, match="^" + re.escape(f"{p}: no such file") + "$"):
@@ -974,7 +1005,8 @@ def test_scn_export_lines_and_full_round_trip(tmp_path):
                    "00:00:00.00>CRECONFS GS6,A333,KLM1,135,2,150,0,150,300\n"
                    "00:00:00.00>CRECONFS BOTH7,A320,KLM1,-60,1.5,100,-1500,80,220\n")
     s = from_scn(src)
-    s = replace(s, state=s.state.replace(type=np.where(s.state.id == "LOW2", "", s.state.type)))  # an untyped aircraft
+    untyped = np.isin(s.state.id, ["LOW2", "PLAIN4"])  # an aircraft and an intruder without a type
+    s = replace(s, state=s.state.replace(type=np.where(untyped, "", s.state.type)))
     text = to_scn(s)
     lines = text.splitlines()
     assert lines[1:4] == ["# BlueSky flies rhumb lines, skysep great circles: intended conflicts replay within ~0.5 s",
@@ -986,7 +1018,7 @@ def test_scn_export_lines_and_full_round_trip(tmp_path):
     assert "00:00:00.00>ALT LOW2,0.000,1000.000000" in lines
     assert "00:00:00.00>ALT UP3,68000.000,800.000000" in lines
     tags = {ln.split(" ")[3].split(",")[0]: ln.split(" ")[3].split(",") for ln in lines if ln.startswith("# skysep-conflict")}
-    assert tags["PLAIN4"] == ["PLAIN4", "A320", "KLM1", "90.000000", "1.000000", "120"]
+    assert tags["PLAIN4"] == ["PLAIN4", "B744", "KLM1", "90.000000", "1.000000", "120"]  # BlueSky's default type
     assert tags["DH5"] == ["DH5", "A320", "KLM1", "45.000000", "0.500000", "120", "2000", "90"]
     assert tags["GS6"][:8] == ["GS6", "A333", "KLM1", "135.000000", "2.000000", "150", "0", "150"]
     assert float(tags["GS6"][8]) == pytest.approx(300.0, abs=1e-5)  # the CAS back, at the intruder's altitude

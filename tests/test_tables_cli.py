@@ -333,6 +333,11 @@ def test_trajectory_table_at_an_instant_by_hand():
 
     snap = frame_to_snapshot(_traj_frame(), "traj", time=12)
     assert (snap.source, snap.time, snap.n_rows, snap.n_excluded) == ("traj", 12.0, 7, 1)  # C is not airborne at 12
+    # user columns named "index" and "level_0" and an index that is not 0..n-1 change nothing
+    odd = _traj_frame().assign(index=range(7), level_0=0).set_axis(range(70, 0, -10))  # (pandas' reset_index names)
+    assert frame_to_snapshot(odd, "traj", time=12).state.id.tolist() == ["A", "B", "D"]
+    plain = frame_to_snapshot(_traj_frame().drop(columns="time").iloc[[0, 1]], "snap")
+    assert (plain.time, plain.n_rows, plain.n_excluded) == (None, 2, 0)  # a snapshot: nothing left out
     a = snap.state.to_aviation()
     assert snap.state.id.tolist() == ["A", "B", "D"]
     # A between 10 and 20 s, w = 0.2: lon 179 -> 181 (= -179) gives 179.4; track 350 -> 370 gives 354

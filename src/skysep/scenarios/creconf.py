@@ -54,6 +54,8 @@ def creconf(
     intruder): +1 is BlueSky's CRECONF (the one side it knows), -1 the mirror image, the closest
     point of approach ``dcpa_m`` on the other side of the relative track.
     """
+    if on_degenerate not in ("raise", "nan"):
+        raise ValueError(f"creconf: on_degenerate must be 'raise' or 'nan', got {on_degenerate!r}")
     shape = target.shape
     b = lambda v: np.broadcast_to(np.asarray(v, dtype=np.float64), shape)  # noqa: E731
     angle, dcpa, tlos, R, sd = b(angle_rad), b(dcpa_m), b(tlos_s), b(rpz_m), b(side)

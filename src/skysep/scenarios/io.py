@@ -307,7 +307,8 @@ def _speed_tas(tok: str, alt_m: float, where: str) -> float:
     if 0 < v < 1:  # BlueSky reads a speed below 1 as a Mach number
         return float(atmosphere.mach_to_tas(v, alt_m))
     tas = float(atmosphere.cas_to_tas(v * units.KT, alt_m))
-    if not (math.isfinite(tas) and tas <= PHYSICAL_LIMITS["gs_kt"][1] * units.KT):
+    # at_most: a CAS of 2000 kt at 0 ft is 2000 kt TAS, whatever the rounding of the conversion
+    if not (math.isfinite(tas) and units.at_most(tas, PHYSICAL_LIMITS["gs_kt"][1] * units.KT)):
         raise InputError(f"{where}: speed {tok!r}: a CAS of {v:g} kt is beyond {PHYSICAL_LIMITS['gs_kt'][1]:g} kt true airspeed")
     return tas
 
