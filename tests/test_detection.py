@@ -707,3 +707,54 @@ def test_separation_minima_refuse_a_bad_field_by_name(field, bad):
         SeparationMinima(**{field: bad})
     assert getattr(SeparationMinima(**{field: 7}), field) == 7  # an int is a number
     assert getattr(SeparationMinima(**{field: 0.25}), field) == 0.25  # below 1 is still positive
+
+
+@pytest.mark.parametrize("method", ["brute", "pruned"])
+def test_the_edges_of_the_tolerance_band_and_of_the_time_window_decide_as_documented(method):
+    """Each rule of the module docstring at its exact edge, in planar metres built so that the float
+    arithmetic is exact (each precondition is asserted): a distance within ``tol`` (1 um) of a
+    threshold counts as on it, so R - tol, H - tol, R_nmac - tol and H_nmac - tol are *not* inside and
+    2 tol inside is; a conflict needs t_out > 0 (an exit exactly now is none) and t_in < T (an entry
+    exactly at the look-ahead is none); t_in <= t_out (BlueSky's rule): a visit that only touches the
+    cylinder, the horizontal entry at the very instant of the vertical exit, is a conflict."""
+    from skysep.units import LENGTH_TOL_M as tol
+
+    m = SeparationMinima.enroute()
+    R, V, T = m.horizontal_m, m.vertical_m, m.lookahead_s
+    Rd, H, Rn, Hn = R - tol, V - tol, m.nmac_horizontal_m - tol, m.nmac_vertical_m - tol
+    assert (Rd + 100.0) - Rd == 100.0 and (Rd + T) - Rd == T and H - (H - 100.0) == 100.0  # exact in floats
+    cases = [  # (name, j relative to a static i at the origin: dx, dy, dh, vx, vy, vz), expected (conflict, LoS, NMAC)
+        ("R - tol apart, static", (0.0, Rd, 0.0, 0.0, 0.0, 0.0), None),
+        ("R - 2 tol apart, static", (0.0, R - 2 * tol, 0.0, 0.0, 0.0, 0.0), (True, True, False)),
+        ("passing at d_cpa = R - tol", (-50.0, Rd, 0.0, 1.0, 0.0, 0.0), None),
+        ("passing at d_cpa = R - 2 tol", (-50.0, R - 2 * tol, 0.0, 1.0, 0.0, 0.0), (True, False, False)),
+        ("H - tol above, level", (0.0, 0.0, H, 0.0, 0.0, 0.0), None),
+        ("H - 2 tol above, level", (0.0, 0.0, V - 2 * tol, 0.0, 0.0, 0.0), (True, True, False)),
+        ("R_nmac - tol apart", (0.0, Rn, 0.0, 0.0, 0.0, 0.0), (True, True, False)),
+        ("R_nmac - 2 tol apart", (0.0, m.nmac_horizontal_m - 2 * tol, 0.0, 0.0, 0.0, 0.0), (True, True, True)),
+        ("H_nmac - tol above", (0.0, 0.0, Hn, 0.0, 0.0, 0.0), (True, True, False)),
+        ("H_nmac - 2 tol above", (0.0, 0.0, m.nmac_vertical_m - 2 * tol, 0.0, 0.0, 0.0), (True, True, True)),
+        ("R - tol apart, leaving: exit exactly now", (0.0, Rd, 0.0, 0.0, 1.0, 0.0), None),
+        ("closing, entry exactly at T", (0.0, Rd + T, 0.0, 0.0, -1.0, 0.0), None),
+        ("closing, entry 1 s before T", (0.0, Rd + T - 1.0, 0.0, 0.0, -1.0, 0.0), (True, False, False)),
+        ("touching: horizontal entry at 100 s = vertical exit", (0.0, Rd + 100.0, H - 100.0, 0.0, -1.0, 1.0),
+         (True, False, False)),
+        ("missing by 0.5 s: entry at 100.5 s, vertical exit at 100 s", (0.0, Rd + 100.5, H - 100.0, 0.0, -1.0, 1.0),
+         None),
+    ]
+    n = len(cases)
+    rel = np.array([c[1] for c in cases])
+    x0 = 1e6 * np.arange(n)  # pairs far apart from each other
+    z = np.zeros(n)
+    st2 = lambda a, b: np.stack([a, b], 1).ravel()  # noqa: E731  (i, j) of each pair, interleaved
+    c = detect_enu(st2(x0, x0 + rel[:, 0]), st2(z, rel[:, 1]), st2(z, rel[:, 2]), st2(z, rel[:, 3]),
+                   st2(z, rel[:, 4]), st2(z, rel[:, 5]), m, method=method)
+    got = {int(i) // 2: (bool(cf), bool(los), bool(nm)) for i, cf, los, nm in
+           zip(c.i, (c.t_in <= c.t_out) & (c.t_out > 0) & (c.t_in < T), c.los, c.nmac)}
+    for k, (name, _, want) in enumerate(cases):
+        assert got.get(k) == want, name
+    assert c.j.tolist() == [2 * k + 1 for k in sorted(got)]
+    touch = c.i.tolist().index(2 * 13)
+    assert c.t_out[touch] == 100.0 and c.t_in[touch] == pytest.approx(100.0 - tol, abs=1e-9)  # t_in from the exact R
+    entry = c.i.tolist().index(2 * 12)
+    assert c.t_in[entry] == pytest.approx(T - 1.0 - tol, abs=1e-9)
