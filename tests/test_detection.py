@@ -758,3 +758,21 @@ def test_the_edges_of_the_tolerance_band_and_of_the_time_window_decide_as_docume
     assert c.t_out[touch] == 100.0 and c.t_in[touch] == pytest.approx(100.0 - tol, abs=1e-9)  # t_in from the exact R
     entry = c.i.tolist().index(2 * 12)
     assert c.t_in[entry] == pytest.approx(T - 1.0 - tol, abs=1e-9)
+
+
+@pytest.mark.parametrize("method", ["brute", "pruned"])
+def test_opposite_meridians_give_the_same_pair_in_either_order(method):
+    """Longitudes exactly 180 deg apart (0 and 180, or -180 and 0: a longitude difference of exactly
+    +-pi, which either reading wraps to itself): near the pole, 2.2 km apart across it, in LoS. The
+    pair's result must not depend on which aircraft comes first (the docstring's symmetry: swapping
+    a pair negates d and v_r); wrapping pi to -pi on one side only breaks it (dcpa 3,011 m vs 2,996 m)."""
+    for lon_b in (180.0, -180.0):
+        lat, lon = np.array([89.99, 89.99]), np.array([0.0, lon_b])
+        trk, gs = np.array([30.0, 100.0]), np.array([400.0, 300.0])
+        out = []
+        for order in ([0, 1], [1, 0]):
+            s = TrafficState.from_aviation(["A", "B"], lat[order], lon[order], 30000.0, gs[order], trk[order])
+            c = detect(s, method=method)
+            assert len(c) == 1 and c.los[0]
+            out.append((c.tcpa[0], c.dcpa[0], c.t_in[0], c.t_out[0]))
+        assert out[0] == out[1], lon_b
