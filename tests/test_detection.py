@@ -776,3 +776,34 @@ def test_opposite_meridians_give_the_same_pair_in_either_order(method):
             assert len(c) == 1 and c.los[0]
             out.append((c.tcpa[0], c.dcpa[0], c.t_in[0], c.t_out[0]))
         assert out[0] == out[1], lon_b
+
+
+def test_brute_memory_is_bounded_by_chunk_pairs(monkeypatch):
+    """``chunk_pairs`` bounds the pairs evaluated at once (the brute path's memory): no chunk holds
+    more than chunk_pairs pairs unless it is one aircraft's row (unbatched) or one scenario
+    (batched), the smallest unit; the chunks cover every pair exactly once; the result is the same."""
+    from skysep.conflicts import detection
+
+    sizes, seen = [], []
+    real = detection._pairs_numpy
+
+    def spy(p, ia, ja, m):
+        sizes.append(ia.size)
+        seen.append(ia * 10**6 + ja)
+        return real(p, ia, ja, m)
+
+    one = random_box(50, 40, seed=3)
+    ref = detect(one, method="brute")
+    monkeypatch.setattr(detection, "_pairs_numpy", spy)
+    for chunk in (1, 48, 49, 96, 98, 100, 143, 500, 10**6):
+        sizes.clear(), seen.clear()
+        assert detect(one, method="brute", chunk_pairs=chunk) == ref
+        assert max(sizes) <= max(chunk, 49), (chunk, max(sizes))
+        allp = np.concatenate(seen)
+        assert allp.size == 50 * 49 // 2 and np.unique(allp).size == allp.size
+    many = TrafficState.stack([random_box(10, 40, seed=k) for k in range(6)])  # 45 pairs a scenario
+    ref = detect(many, method="brute")
+    for chunk in (1, 44, 45, 90, 100, 10**6):
+        sizes.clear()
+        assert detect(many, method="brute", chunk_pairs=chunk) == ref
+        assert max(sizes) <= max(chunk, 45) and sum(sizes) == 6 * 45, (chunk, sizes)
