@@ -807,3 +807,22 @@ def test_brute_memory_is_bounded_by_chunk_pairs(monkeypatch):
         sizes.clear()
         assert detect(many, method="brute", chunk_pairs=chunk) == ref
         assert max(sizes) <= max(chunk, 45) and sum(sizes) == 6 * 45, (chunk, sizes)
+
+
+@pytest.mark.parametrize("n", [2, 7, 10])
+def test_unbatched_brute_work_cap_counts_its_pairs(n, monkeypatch):
+    """One scenario of n aircraft, the brute path: n (n - 1) / 2 pairs (1, 21, 45); a cap of exactly
+    that passes, one fewer is the one-line error naming the count ("aircraft pairs", not the
+    pruned path's "candidate pairs")."""
+    from skysep.conflicts import detection
+
+    s = random_box(n, 40, seed=n)
+    work = n * (n - 1) // 2
+    monkeypatch.setattr(detection, "MAX_PAIR_WORK", work)
+    detect(s, method="brute")
+    monkeypatch.setattr(detection, "MAX_PAIR_WORK", work - 1)
+    with pytest.raises(ValueError, match=rf"^detect: about {work} aircraft pairs to evaluate, more than {work - 1} "
+                                         r"in one call \(traffic this dense or this large is not one airspace\): "
+                                         r"detect on parts of it \(a region, fewer scenarios at once\) or with a "
+                                         r"shorter look-ahead$"):
+        detect(s, method="brute")
