@@ -826,3 +826,38 @@ def test_unbatched_brute_work_cap_counts_its_pairs(n, monkeypatch):
                                          r"detect on parts of it \(a region, fewer scenarios at once\) or with a "
                                          r"shorter look-ahead$"):
         detect(s, method="brute")
+
+
+def test_auto_picks_the_pruned_path_from_prune_min_n_active_aircraft_below_80_degrees(monkeypatch):
+    """``method="auto"`` is the speed contract: the pruned sweep from PRUNE_MIN_N (200) *active*
+    aircraft on, the brute path below and where an aircraft is above 80 deg of latitude (the sweep's
+    longitude window degenerates there), exactly 80 deg still pruned; planar input has no latitude."""
+    from skysep.conflicts import detection
+
+    calls = []
+    for name in ("_pruned", "_brute"):
+        real = getattr(detection, name)
+        monkeypatch.setattr(detection, name, lambda *a, _real=real, _name=name, **k: (calls.append(_name), _real(*a, **k))[1])
+
+    def path(state, **kw):
+        calls.clear()
+        detect(state, **kw)
+        return calls[-1]
+
+    big = random_box(200, 120, seed=1)
+    assert path(big) == "_pruned" and path(random_box(199, 120, seed=1)) == "_brute"
+    assert path(big.replace(active=np.arange(200) != 7)) == "_brute"  # 199 active
+    north = big.replace(lat=big.lat - big.lat.max() + math.radians(80.0))  # the northernmost exactly at 80 deg
+    assert path(north) == "_pruned"
+    assert path(north.replace(lat=north.lat + 1e-9)) == "_brute"
+    assert path(big, method="brute") == "_brute" and path(random_box(3, 40, seed=1), method="pruned") == "_pruned"
+    x = np.linspace(0.0, 1e6, 200)
+    z = np.zeros(200)
+    calls.clear()
+    detect_enu(x, z + 1e7, z + 1e4, z, z, z)  # y = 10,000 km: not a latitude
+    assert calls == ["_pruned"]
+    with pytest.raises(ValueError, match=r"^detect: the pruned path takes one scenario; use method='brute' or 'auto' "
+                                         r"for a batch$"):
+        detect(TrafficState.stack([big, big]), method="pruned")
+    with pytest.raises(ValueError, match=r"^detect: method must be 'auto', 'brute' or 'pruned', got 'AUTO'$"):
+        detect(big, method="AUTO")
