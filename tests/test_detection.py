@@ -861,3 +861,23 @@ def test_auto_picks_the_pruned_path_from_prune_min_n_active_aircraft_below_80_de
         detect(TrafficState.stack([big, big]), method="pruned")
     with pytest.raises(ValueError, match=r"^detect: method must be 'auto', 'brute' or 'pruned', got 'AUTO'$"):
         detect(big, method="AUTO")
+
+
+@pytest.mark.parametrize("method", ["brute", "pruned", "auto"])
+def test_inactive_aircraft_are_left_out_and_every_field_is_kept(method):
+    """Inactive aircraft (a scenario's padding, aircraft that have left) are not detected against; the
+    active ones' pairs keep all their fields and their indices into the full state: the same as
+    detecting the active aircraft alone, their indices mapped back."""
+    from dataclasses import fields as dc_fields
+
+    s = random_box(300, 60, seed=11)
+    active = np.random.default_rng(4).random(300) < 0.7
+    c = detect(s.replace(active=active), method=method)
+    idx = np.flatnonzero(active)
+    sub = TrafficState(**{f.name: getattr(s, f.name)[idx] for f in dc_fields(TrafficState)})
+    ref = detect(sub, method=method)
+    assert len(ref) > 20 and ref.los.any() and active[c.i].all() and active[c.j].all()
+    assert c.batch.dtype == np.int64 and c.batch.tolist() == [0] * len(ref)
+    assert c.i.tolist() == idx[ref.i].tolist() and c.j.tolist() == idx[ref.j].tolist()
+    for k in ("tcpa", "dcpa", "t_in", "t_out", "los", "nmac"):
+        assert np.array_equal(getattr(c, k), getattr(ref, k)), k
