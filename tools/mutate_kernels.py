@@ -47,6 +47,9 @@ KERNEL_TESTS = {  # module (under src/skysep) -> its kernels' tests, the fastest
         "tests/test_detection.py::test_pruned_identical_to_brute_geodetic",
         "tests/test_detection.py", "tests/test_boundaries.py",
         "tests/test_hostile.py::test_the_candidate_estimate_counts_the_sweep_windows",
+        # _pair_scalar is also the environments' fused kernel's pair test, called there without the
+        # sweep's vertical pre-reject (a mutant of that reject is dead code for the sweep only)
+        "tests/test_envs.py::test_fused_decision_kernel_equals_the_composed_public_functions",
     ],
     "envs/core.py": [
         "tests/test_boundaries.py::test_env_core_every_level_pair_on_the_vertical_thresholds",
