@@ -881,3 +881,47 @@ def test_inactive_aircraft_are_left_out_and_every_field_is_kept(method):
     assert c.i.tolist() == idx[ref.i].tolist() and c.j.tolist() == idx[ref.j].tolist()
     for k in ("tcpa", "dcpa", "t_in", "t_out", "los", "nmac"):
         assert np.array_equal(getattr(c, k), getattr(ref, k)), k
+
+
+def test_pruned_finds_a_pair_across_rows_behind_a_far_aircraft():
+    """The sweep's binary search for the start of a longitude window in the next row: in row 1 a far
+    west aircraft (A) sorts before the one (Q) 1,852 m north of K in row 0 (B, far east, sets the rows'
+    origin); the search must stop at Q, not step past it."""
+    from skysep.units import NM
+
+    span = 5 * NM + 2.0  # the rows' height for static traffic: R + v_max T + 2 m
+    x = np.array([0.0, 5e5, -1e6, 0.0])  # K, B, A, Q
+    y = np.array([0.9, 0.0, 1.05, 1.1]) * span
+    z = np.zeros(4)
+    args = (x, y, z + 1e4, z, z, z)
+    b, p = detect_enu(*args, method="brute"), detect_enu(*args, method="pruned")
+    assert b.i.tolist() == [0] and b.j.tolist() == [3] and b.los[0]
+    assert p == b
+
+
+@pytest.mark.parametrize("moving", [False, True])
+def test_pruned_across_the_antimeridian_finds_each_pair_once(moving):
+    """Three aircraft within 3.3 km of each other astride the antimeridian (179.99 E, 179.99 W,
+    179.98 W): three pairs in LoS, each once -- the window's images across +-pi must not overlap the
+    window itself (a pair found twice) nor miss the pair across the seam."""
+    gs = [450.0, 430.0, 410.0] if moving else 0.0
+    s = TrafficState.from_aviation(["A", "B", "C"], [0.0, 0.001, -0.001], [179.99, -179.99, -179.98], 30000.0, gs,
+                                   [90.0, 270.0, 45.0])
+    b, p = detect(s, method="brute"), detect(s, method="pruned")
+    assert b.i.tolist() == [0, 0, 1] and b.j.tolist() == [1, 2, 2] and b.los.all()
+    assert p == b
+
+
+def test_pruned_near_the_pole_and_the_antimeridian_finds_a_pair_once():
+    """At 88.5 N the sweep's longitude window is wide (~0.5 rad for 486 kt over 300 s): K at 179.9 W
+    and Q 15 deg east of it, 43 km apart and closing head-on (a conflict in ~80 s). K's window runs
+    past -pi, so its image across the seam is scanned too; image and window must not overlap (Q
+    would be found twice)."""
+    from skysep import geo
+
+    lat, lon = np.radians([88.5, 88.5]), np.radians([-179.9, -165.0])
+    trk = np.degrees([geo.bearing(lat[0], lon[0], lat[1], lon[1]), geo.bearing(lat[1], lon[1], lat[0], lon[0])])
+    s = TrafficState.from_aviation(["K", "Q"], np.degrees(lat), np.degrees(lon), 30000.0, 486.0, trk)
+    b, p = detect(s, method="brute"), detect(s, method="pruned")
+    assert b.i.tolist() == [0] and b.j.tolist() == [1] and 0 < b.t_in[0] < 300.0
+    assert p == b
