@@ -585,22 +585,27 @@ def test_conflict_cap_is_more_than_max_conflicts(method, monkeypatch):
         detect(s, method=method, **chunks)
 
 
+def _cap_exactly(monkeypatch, work, state, **kw):
+    """A work cap of exactly ``work`` pairs lets ``detect(state, **kw)`` run; one fewer is the one-line error."""
+    from skysep.conflicts import detection
+
+    monkeypatch.setattr(detection, "MAX_PAIR_WORK", work)
+    detect(state, **kw)
+    monkeypatch.setattr(detection, "MAX_PAIR_WORK", work - 1)
+    with pytest.raises(ValueError, match=rf"^detect: about {work:,} aircraft pairs to evaluate, more than {work - 1:,} "
+                                         r"in one call \(traffic this dense or this large is not one airspace\): "
+                                         r"detect on parts of it \(a region, fewer scenarios at once\) or with a "
+                                         r"shorter look-ahead$"):
+        detect(state, **kw)
+
+
 @pytest.mark.parametrize("agents", [None, 2])
 def test_batched_work_cap_counts_every_scenarios_pairs(agents, monkeypatch):
     """3 scenarios of 10 aircraft: 3 x 45 pairs (3 x 17 with 2 agents); a cap of exactly that passes,
     one fewer is the one-line error naming the count."""
-    from skysep.conflicts import detection
-
     s = TrafficState.stack([random_box(10, 40, seed=k) for k in range(3)])
     work = 3 * (45 if agents is None else 9 + 8)
-    monkeypatch.setattr(detection, "MAX_PAIR_WORK", work)
-    detect(s, agents=agents)
-    monkeypatch.setattr(detection, "MAX_PAIR_WORK", work - 1)
-    with pytest.raises(ValueError, match=rf"^detect: about {work} aircraft pairs to evaluate, more than {work - 1} "
-                                         r"in one call \(traffic this dense or this large is not one airspace\): "
-                                         r"detect on parts of it \(a region, fewer scenarios at once\) or with a "
-                                         r"shorter look-ahead$"):
-        detect(s, agents=agents)
+    _cap_exactly(monkeypatch, work, s, agents=agents)
 
 
 @pytest.mark.parametrize("method", ["brute", "pruned", "batched"])
@@ -814,18 +819,9 @@ def test_unbatched_brute_work_cap_counts_its_pairs(n, monkeypatch):
     """One scenario of n aircraft, the brute path: n (n - 1) / 2 pairs (1, 21, 45); a cap of exactly
     that passes, one fewer is the one-line error naming the count ("aircraft pairs", not the
     pruned path's "candidate pairs")."""
-    from skysep.conflicts import detection
-
     s = random_box(n, 40, seed=n)
     work = n * (n - 1) // 2
-    monkeypatch.setattr(detection, "MAX_PAIR_WORK", work)
-    detect(s, method="brute")
-    monkeypatch.setattr(detection, "MAX_PAIR_WORK", work - 1)
-    with pytest.raises(ValueError, match=rf"^detect: about {work} aircraft pairs to evaluate, more than {work - 1} "
-                                         r"in one call \(traffic this dense or this large is not one airspace\): "
-                                         r"detect on parts of it \(a region, fewer scenarios at once\) or with a "
-                                         r"shorter look-ahead$"):
-        detect(s, method="brute")
+    _cap_exactly(monkeypatch, work, s, method="brute")
 
 
 def test_auto_picks_the_pruned_path_from_prune_min_n_active_aircraft_below_80_degrees(monkeypatch):

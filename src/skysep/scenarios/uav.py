@@ -99,7 +99,7 @@ def generate_uav(count: int, config: UavConfig | None = None, seed: int | np.ran
     for k in range(1, n):
         pending = np.arange(B)
         idle = 0
-        for rnd in range(cfg.max_rounds):
+        for _ in range(cfg.max_rounds):
             m = pending.size
             chosen = rng.integers(0, k, m)
             angle = rng.choice(ANGLES_DEG, m) + rng.uniform(-cfg.angle_jitter_deg, cfg.angle_jitter_deg, m)
