@@ -908,11 +908,38 @@ def test_pruned_across_the_antimeridian_finds_each_pair_once(moving):
     assert p == b
 
 
+@pytest.mark.parametrize("lat_deg, lon_deg", [(85.0, -170.0), (86.0, -150.0)])
+def test_pruned_window_past_the_seam_does_not_overlap_its_image(monkeypatch, lat_deg, lon_deg):
+    """A longitude window of half-width w in (0.32, pi) rad that runs past -pi (at 85 N w = 0.65 rad,
+    at 86 N 2.62 rad, for 480 kt over 300 s) is also scanned through its image shifted by 2 pi; shifted
+    by less (a wrong 2 pi), image and window overlap and a pair inside both is found twice. Two aircraft
+    0.3 deg of longitude apart (2.9 km at 85 N) head-on: one pair, once. The spy asserts the window
+    really is in that range, so the test cannot turn vacuous if the window's formula changes."""
+    from skysep import geo
+    import skysep.conflicts.detection as det
+
+    widths = []
+    sweep = det._sweep
+
+    def spy(*args):
+        widths.append(np.asarray(args[15]).copy())
+        return sweep(*args)
+
+    monkeypatch.setattr(det, "_sweep", spy)
+    lat, lon = np.radians([lat_deg, lat_deg + 0.05]), np.radians([lon_deg, lon_deg + 0.3])
+    trk = np.degrees([geo.bearing(lat[0], lon[0], lat[1], lon[1]), geo.bearing(lat[1], lon[1], lat[0], lon[0])])
+    s = TrafficState.from_aviation(["K", "Q"], np.degrees(lat), np.degrees(lon), 30000.0, 480.0, trk)
+    b, p = detect(s, method="brute"), detect(s, method="pruned")
+    (w,) = widths[0]
+    assert 1.0 / math.pi < w < math.pi and np.radians(lon_deg) - w < -math.pi  # past the seam, not the whole row
+    assert b.i.tolist() == [0] and b.j.tolist() == [1] and b.los[0]
+    assert p == b
+
+
 def test_pruned_near_the_pole_and_the_antimeridian_finds_a_pair_once():
-    """At 88.5 N the sweep's longitude window is wide (~0.5 rad for 486 kt over 300 s): K at 179.9 W
-    and Q 15 deg east of it, 43 km apart and closing head-on (a conflict in ~80 s). K's window runs
-    past -pi, so its image across the seam is scanned too; image and window must not overlap (Q
-    would be found twice)."""
+    """At 88.5 N the sweep's longitude window is the whole row (its half-width, 4 pi, is past pi): K at
+    179.9 W and Q 15 deg east of it, 43 km apart and closing head-on (a conflict in ~80 s), found once
+    and across the seam."""
     from skysep import geo
 
     lat, lon = np.radians([88.5, 88.5]), np.radians([-179.9, -165.0])
