@@ -216,3 +216,130 @@ def _umask():
     m = os.umask(0o022)
     os.umask(m)
     return m
+
+
+# -- one update, re-derived from the formulas (the modules' forward passes are checked above; what
+# is checked here is the loss, the target, the clip, the optimiser step and the soft update) --------
+def _clipped_adam_step(params, opt, max_norm):
+    """torch's clip_grad_norm_ written out (coef = max_norm / (norm + 1e-6), at most 1), then the step."""
+    grads = [p.grad for p in params if p.grad is not None]
+    norm = torch.sqrt(sum((g.double() ** 2).sum() for g in grads))
+    coef = min(1.0, max_norm / (float(norm) + 1e-6))
+    for g in grads:
+        g.mul_(coef)
+    opt.step()
+    return float(norm)
+
+
+def _polyak(target_old, source_new, tau):
+    return {k: (1.0 - tau) * v + tau * source_new[k] for k, v in target_old.items()}
+
+
+def test_dgn_update_is_the_td_loss_plus_trr_then_one_clipped_adam_step_and_a_soft_update():
+    import copy
+
+    cfg = DgnConfig(encoder=(16, 16), heads=2, head_dim=4, lr=1e-3, gamma=0.9, beta=0.2, grad_clip=0.05,
+                    trr_lambda=0.5)
+    agent = DGN(5, 3, cfg, seed=2)
+    with torch.no_grad():  # sharpen the attention: at the initial weights it is near uniform (TRR ~1e-8, too small to tell formulas apart)
+        for conv in agent.net.convs:
+            for lin in (conv.q, conv.k):
+                lin.weight.mul_(50.0)
+    agent.target.load_state_dict(agent.net.state_dict())
+    rng = np.random.default_rng(7)
+    s, n = 16, 4
+    adj = (rng.random((s, n, n)) < 0.5).astype(np.float32)
+    adj = np.triu(adj, 1)
+    adj = adj + adj.transpose(0, 2, 1)  # symmetric, no self-loops: the env's conflict graph
+    batch = {"obs": rng.normal(size=(s, n, 5)).astype(np.float32), "act": rng.integers(0, 3, (s, n)),
+             "rew": rng.normal(size=(s, n)).astype(np.float32), "next_obs": rng.normal(size=(s, n, 5)).astype(np.float32),
+             "adj": adj, "done": (rng.random(s) < 0.3).astype(np.float32)}
+    net, target = copy.deepcopy(agent.net), copy.deepcopy(agent.target)
+    target_before = {k: v.clone() for k, v in target.state_dict().items()}
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+
+    out = agent.update(batch)
+
+    o, o2 = torch.as_tensor(batch["obs"]), torch.as_tensor(batch["next_obs"])
+    r, d = torch.as_tensor(batch["rew"]), torch.as_tensor(batch["done"])
+    c = torch.as_tensor(adj) + torch.eye(n)  # C + I: every agent in its own neighbourhood
+    q, atts = net(o, c)
+    si, ni = np.meshgrid(np.arange(s), np.arange(n), indexing="ij")
+    q_taken = q[si, ni, torch.as_tensor(batch["act"])]
+    with torch.no_grad():
+        y = r + cfg.gamma * (1.0 - d)[:, None] * target(o2, c)[0].max(dim=-1).values  # C of time t, both steps
+        p_next = net(o2, c)[1][-1]  # the current network on O', the same C: the TRR target
+    p = atts[-1]
+    inside = (c > 0)[:, None].expand_as(p)
+    kl = torch.zeros_like(p)
+    kl[inside] = p[inside] * torch.log(p[inside] / p_next[inside])
+    trr = kl.sum(-1).mean()  # mean over samples, heads, agents of KL(G(O) || G(O'))
+    td = ((q_taken - y) ** 2).mean()
+    assert out["td_loss"] == pytest.approx(td.item(), rel=1e-5)
+    assert out["trr"] == pytest.approx(trr.item(), rel=1e-4) and trr.item() > 1e-4
+    assert out["q"] == pytest.approx(q_taken.mean().item(), rel=1e-5, abs=1e-7)
+    (td + cfg.trr_lambda * trr).backward()
+    assert _clipped_adam_step(list(net.parameters()), opt, cfg.grad_clip) > 2 * cfg.grad_clip  # the clip acts
+    for k, v in net.state_dict().items():
+        torch.testing.assert_close(agent.net.state_dict()[k], v, msg=k)
+    for k, v in _polyak(target_before, net.state_dict(), cfg.beta).items():
+        torch.testing.assert_close(agent.target.state_dict()[k], v, msg=k)
+    assert agent.updates == 1
+
+
+def test_maddpg_update_is_each_agents_critic_then_actor_step_and_soft_targets():
+    import copy
+
+    cfg = MaddpgConfig(hidden=(16, 16), lr_actor=2e-3, lr_critic=3e-3, gamma=0.8, tau=0.3, grad_clip=0.01,
+                       action_reg=0.1)
+    n_agents, obs_dim, act_dim, s = 2, 4, 3, 32
+    agent = MADDPG(n_agents, obs_dim, act_dim, cfg, seed=5)
+    rng = np.random.default_rng(3)
+    batch = {"obs": rng.normal(size=(s, n_agents, obs_dim)).astype(np.float32),
+             "act": rng.uniform(-1, 1, (s, n_agents, act_dim)).astype(np.float32),
+             "rew": rng.normal(size=(s, n_agents)).astype(np.float32),
+             "next_obs": rng.normal(size=(s, n_agents, obs_dim)).astype(np.float32),
+             "done": (rng.random(s) < 0.3).astype(np.float32)}
+    actors, critics = copy.deepcopy(agent.actors), copy.deepcopy(agent.critics)
+    t_actors, t_critics = copy.deepcopy(agent.target_actors), copy.deepcopy(agent.target_critics)
+    ta_before = {k: v.clone() for k, v in t_actors.state_dict().items()}
+    tc_before = {k: v.clone() for k, v in t_critics.state_dict().items()}
+
+    out = agent.update(batch)
+
+    o, a = torch.as_tensor(batch["obs"]), torch.as_tensor(batch["act"])
+    r, o2, d = torch.as_tensor(batch["rew"]), torch.as_tensor(batch["next_obs"]), torch.as_tensor(batch["done"])
+
+    def q_of(critic, obs, act):  # the centralised critic reads every observation and every action
+        return critic.net(torch.cat([obs.reshape(s, -1), act.reshape(s, -1)], dim=1))[:, 0]
+
+    with torch.no_grad():  # the next joint action from the target actors, before any of this update's steps
+        a2 = torch.stack([torch.tanh(t_actors[j].net(o2[:, j])) for j in range(n_agents)], dim=1)
+    clipped = []
+    for i in range(n_agents):
+        opt_c = torch.optim.Adam(critics[i].parameters(), lr=cfg.lr_critic)
+        with torch.no_grad():
+            y = r[:, i] + cfg.gamma * (1.0 - d) * q_of(t_critics[i], o2, a2)
+        q = q_of(critics[i], o, a)
+        critic_loss = ((q - y) ** 2).mean()
+        critic_loss.backward()
+        clipped.append(_clipped_adam_step(list(critics[i].parameters()), opt_c, cfg.grad_clip))
+        opt_a = torch.optim.Adam(actors[i].parameters(), lr=cfg.lr_actor)
+        u = actors[i].net(o[:, i])
+        joint = a.clone()
+        joint = torch.cat([joint[:, :i], torch.tanh(u)[:, None], joint[:, i + 1:]], dim=1)  # only agent i's own
+        actor_loss = -q_of(critics[i], o, joint).mean() + cfg.action_reg * (u ** 2).mean()  # the updated critic
+        actors[i].zero_grad()
+        actor_loss.backward()
+        clipped.append(_clipped_adam_step(list(actors[i].parameters()), opt_a, cfg.grad_clip))
+        assert out[f"critic_loss_{i}"] == pytest.approx(critic_loss.item(), rel=1e-5)
+        assert out[f"actor_loss_{i}"] == pytest.approx(actor_loss.item(), rel=1e-5)
+        assert out[f"q_{i}"] == pytest.approx(q.mean().item(), rel=1e-5, abs=1e-7)
+    assert min(clipped) > 2 * cfg.grad_clip  # every one of the four clips acts
+    for mine, ref in ((agent.actors, actors), (agent.critics, critics)):
+        for k, v in ref.state_dict().items():
+            torch.testing.assert_close(mine.state_dict()[k], v, msg=k)
+    for mine, before, src in ((agent.target_actors, ta_before, actors), (agent.target_critics, tc_before, critics)):
+        for k, v in _polyak(before, src.state_dict(), cfg.tau).items():
+            torch.testing.assert_close(mine.state_dict()[k], v, msg=k)
+    assert agent.updates == 1

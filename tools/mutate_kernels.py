@@ -15,7 +15,8 @@ keeps them); a second run skips the mutants already recorded with the same mutat
 starts over when the module's source changed).
 
 ``--module``: one of :data:`KERNEL_TESTS` (the detection sweep, the environments' fused decision
-kernel, the per-aircraft kinematics step), each with the tests that exercise its kernels.
+kernel, the per-aircraft kinematics step; and, with ``--functions``, the reward terms, DGN and
+MADDPG), each with the tests that exercise it.
 ``python3 dev.py mutate`` runs it after mutmut for the asked modules that have kernels; not part
 of CI (about 10 s a killed mutant, up to a minute a survivor).
 """
@@ -60,6 +61,12 @@ KERNEL_TESTS = {  # module (under src/skysep) -> its kernels' tests, the fastest
     "traffic/kinematics.py": [
         "tests/test_state_kinematics.py", "tests/test_enroute_env.py", "tests/test_scenarios.py",
     ],
+    # Outside mutmut's scope (the numeric core) but under the same standard (issue #13, point 3): the
+    # report's reward terms and the learners' mechanics (the attention mask, the TD target, the
+    # critic's joint input). No kernels: take them with --functions (methods by their name).
+    "envs/rewards.py": ["tests/test_envs.py", "tests/test_enroute_env.py"],
+    "agents/dgn.py": ["tests/test_agents.py"],
+    "agents/maddpg.py": ["tests/test_agents.py"],
 }
 MODULE = ROOT / "src" / "skysep" / "conflicts" / "detection.py"
 TESTS = KERNEL_TESTS["conflicts/detection.py"]
@@ -151,6 +158,8 @@ def main(argv=None) -> int:
     global MODULE, TESTS
     MODULE, TESTS = ROOT / "src" / "skysep" / args.module, KERNEL_TESTS[args.module]
     functions = frozenset(f for f in args.functions.split(",") if f)
+    if not functions and "@njit" not in MODULE.read_text():
+        ap.error(f"{args.module} has no @njit kernels: name its functions with --functions")
     stem = args.module.replace("/", "-").removesuffix(".py")
     out = args.out or ROOT / "mutation" / (f"functions-{stem}.json" if functions else f"kernels-{stem}.json")
     mutants = kernel_mutants(MODULE, None if args.limit is None else args.start + args.limit, functions)[args.start:]
