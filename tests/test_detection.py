@@ -585,6 +585,48 @@ def test_conflict_cap_is_more_than_max_conflicts(method, monkeypatch):
         detect(s, method=method, **chunks)
 
 
+@pytest.mark.parametrize("geodetic", [True, False])
+def test_sweep_range_writes_only_its_block_and_reports_an_overflow(monkeypatch, geodetic):
+    """The sweep's per-chunk contract: kept pairs go to oi/oj/ov[base : base + cap], nothing past cap
+    is written (the chunks share one buffer, and numba does not check indices), and minus the number
+    found comes back when cap was too small (the caller then retries with that cap). Called on the
+    sorted arrays of a real detection (60 aircraft at one point: 1,770 pairs), into buffers with
+    guard cells either side, with cap the exact count, one less, and 5."""
+    import skysep.conflicts.detection as det
+
+    captured = []
+    sweep = det._sweep
+
+    def spy(*args):
+        captured.append(args)
+        return sweep(*args)
+
+    monkeypatch.setattr(det, "_sweep", spy)
+    n = 60
+    if geodetic:
+        s = TrafficState.from_aviation([f"A{k}" for k in range(n)], np.full(n, 52.0), np.full(n, 4.0), 33000.0,
+                                       450.0, np.linspace(0, 360, n, endpoint=False))
+        ref = detect(s, method="pruned")
+    else:
+        z = np.zeros(n)
+        ref = detect_enu(z, z, z + 1e4, np.linspace(-200, 200, n), z, z, method="pruned")
+    found = n * (n - 1) // 2
+    assert len(ref) == found
+    sweep_args = captured[0][:22]  # _sweep's arguments before (n_chunks, cap) are _sweep_range's after (k0, k1)
+    base, guard = 3, 4
+    for cap in (found, found - 1, 5):
+        size = base + cap + guard
+        oi, oj, ov = np.full(size, -7, np.int64), np.full(size, -7, np.int64), np.full((size, 6), -7.0)
+        got = det._sweep_range(0, n, *sweep_args, oi, oj, ov, base, cap)
+        assert got == (found if cap >= found else -found)
+        for a in (oi, oj, ov):
+            assert (a[:base] == -7).all() and (a[base + cap:] == -7).all(), cap  # the guard cells
+            assert (a[base:base + cap] != -7).all(), cap  # the block filled up to cap
+        if cap == found:
+            assert sorted(zip(oi[base:base + cap].tolist(), oj[base:base + cap].tolist())) == \
+                list(zip(ref.i.tolist(), ref.j.tolist()))
+
+
 def _cap_exactly(monkeypatch, work, state, **kw):
     """A work cap of exactly ``work`` pairs lets ``detect(state, **kw)`` run; one fewer is the one-line error."""
     from skysep.conflicts import detection
