@@ -94,6 +94,22 @@ def test_reward_terms_hand_computed():
     np.testing.assert_allclose(d, [20.0, 20.0, 180.0], atol=1e-9)
 
 
+def test_most_severe_dcpa_and_conflict_count_by_hand():
+    """Per aircraft the smallest d_cpa over its conflicts, on either side of the pair (i or j), per
+    scenario; inf without a conflict. 2 scenarios of 4: in scenario 0 aircraft 1 is in (0, 1) at 900 m
+    and (1, 3) at 300 m; in scenario 1 only (2, 3) at 50 m."""
+    from skysep.conflicts.detection import Conflicts
+
+    f = np.array
+    c = Conflicts(f([0, 0, 1]), f([0, 1, 2]), f([1, 3, 3]), f([10.0, 20.0, 5.0]), f([900.0, 300.0, 50.0]),
+                  f([1.0, 2.0, 0.0]), f([30.0, 40.0, 9.0]), f([False, False, True]), f([False, False, False]))
+    inf = np.inf
+    np.testing.assert_array_equal(rewards.most_severe_dcpa(c, (2, 4)), [[900.0, 300.0, inf, 300.0], [inf, inf, 50.0, 50.0]])
+    adj = c.adjacency(4, 2)
+    np.testing.assert_array_equal(rewards.conflict_count(adj), [[1.0, 2.0, 0.0, 1.0], [0.0, 0.0, 1.0, 1.0]])
+    assert rewards.conflict_count(adj).dtype == np.float64
+
+
 def test_step_reward_matches_its_terms_and_the_formula():
     cfg = UavCompoundConfig(agents=4, w_conflicts=1.3, w_heading=0.7, w_severity=2.0, heavy_penalty=1.5, **SMALL)
     vec = UavCompoundVec(16, cfg, auto_reset=False)
