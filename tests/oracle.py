@@ -4,6 +4,8 @@ not from skysep's code."""
 
 import math
 
+import numpy as np
+
 R_EARTH = 6371008.8
 TOL = 1e-6
 """The documented threshold convention (README, detection docstring): a distance within 1 um of
@@ -14,7 +16,6 @@ def great_circle(lat, lon, trk, dist):
     """Unit vectors of points flown ``dist`` [m] on the great circle leaving (lat, lon) [rad] on
     track ``trk`` [rad] (numpy arrays broadcast): p cos d + (e sin t + n cos t) sin d, with e, n
     the start's east and north -- built from vectors, no skysep.geo."""
-    import numpy as np
 
     lat, lon, trk, dist = np.broadcast_arrays(*(np.asarray(a, float) for a in (lat, lon, trk, dist)))
     p = np.stack([np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon), np.sin(lat)], -1)
@@ -48,7 +49,8 @@ def pair(dx, dy, dvx, dvy, dh, dvz, R, H, T):
     if dvz == 0:
         v_in, v_out = (-math.inf, math.inf) if abs(dh) < Hd else (math.inf, -math.inf)
     else:
-        a, b = (dh + Hd) / -dvz, (dh - Hd) / -dvz
+        with np.errstate(over="ignore"):  # |dvz| ~ 1e-305 (numpy scalars): the window is +-inf, as meant
+            a, b = (dh + Hd) / -dvz, (dh - Hd) / -dvz
         v_in, v_out = min(a, b), max(a, b)
     t_in, t_out = max(h_in, v_in), min(h_out, v_out)
     if dcpa < Rd and v2 > 0:  # the decision's window: the cylinder of radius Rd
