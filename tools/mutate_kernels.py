@@ -70,6 +70,7 @@ KERNEL_TESTS = {  # module (under src/skysep) -> its kernels' tests, the fastest
 }
 MODULE = ROOT / "src" / "skysep" / "conflicts" / "detection.py"
 TESTS = KERNEL_TESTS["conflicts/detection.py"]
+DEPENDENTS: list[Path] = []
 TIMEOUT_S = 300
 
 
@@ -126,10 +127,34 @@ def _sha(text: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def _dependent_kernel_modules(module: Path) -> list[Path]:
+    """The other modules whose ``@njit`` code imports ``module`` (envs/core.py's fused kernel calls
+    detection's ``_pair_scalar`` and kinematics' ``step_one``)."""
+    dotted = ".".join(module.relative_to(ROOT / "src").with_suffix("").parts)
+    parent, _, leaf = dotted.rpartition(".")
+    out = []
+    for other in sorted((ROOT / "src" / "skysep").rglob("*.py")):
+        text = other.read_text()
+        imports = "\n".join(ln for ln in text.splitlines() if ln.lstrip().startswith(("from ", "import ")))
+        if other != module and "@njit" in text and (dotted in imports or f"from {parent} import {leaf}" in imports):
+            out.append(other)
+    return out
+
+
+def _drop_stale_caches(scratch: Path) -> None:
+    """numba's cache checks only a function's own file: a cached kernel of another module that calls
+    the mutated one would run the code of whatever mutant was compiled into it first (a false
+    survivor, or a false kill). Drop the dependents' cache entries before each mutant."""
+    for dep in DEPENDENTS:
+        for f in (scratch / "numba").glob(f"{dep.parent.name}_*/{dep.stem}.*"):
+            f.unlink(missing_ok=True)
+
+
 def _run_one(job):
     name, code, scratch = job
     target = Path(scratch) / "src" / "skysep" / MODULE.relative_to(ROOT / "src" / "skysep")
     target.write_text(code)
+    _drop_stale_caches(Path(scratch))
     env = {**os.environ, "PYTHONPATH": str(Path(scratch) / "src"), "NUMBA_CACHE_DIR": str(Path(scratch) / "numba")}
     t0 = time.perf_counter()
     try:
@@ -152,11 +177,15 @@ def main(argv=None) -> int:
                          "same mutated source is not run again: a stopped run continues where it stopped.")
     ap.add_argument("--rerun", action="store_true", help="Run the mutants recorded in --out again.")
     ap.add_argument("--survivors", action="store_true", help="Run the recorded survivors again (after new tests).")
+    ap.add_argument("--names", default="", help="Comma-separated mutant names to run again (with their verdicts "
+                    "recorded), e.g. _pair_scalar__kernel_13.")
     ap.add_argument("--functions", default="", help="Comma-separated top-level functions to mutate instead of the "
                     "kernels (e.g. _run,_brute: mutmut's slowest), against the same focused tests.")
     args = ap.parse_args(argv)
-    global MODULE, TESTS
+    global MODULE, TESTS, DEPENDENTS
     MODULE, TESTS = ROOT / "src" / "skysep" / args.module, KERNEL_TESTS[args.module]
+    DEPENDENTS = _dependent_kernel_modules(MODULE)
+    names = frozenset(n for n in args.names.split(",") if n)
     functions = frozenset(f for f in args.functions.split(",") if f)
     if not functions and "@njit" not in MODULE.read_text():
         ap.error(f"{args.module} has no @njit kernels: name its functions with --functions")
@@ -168,7 +197,7 @@ def main(argv=None) -> int:
     record = {} if record.get("source_sha") != _sha(original) or args.rerun else record
     done = record.get("mutants", {})  # name -> {"sha": sha of the mutated source, "verdict", "diff"}
     todo = [(n, c) for n, c in mutants if done.get(n, {}).get("sha") != _sha(c)
-            or (args.survivors and done[n]["verdict"] == "survived")]
+            or (args.survivors and done[n]["verdict"] == "survived") or n in names]
     print(f"{len(mutants) - len(todo)} of {len(mutants)} already recorded in {out}", flush=True)
     mutants = todo
     scratches = []
