@@ -343,3 +343,38 @@ def test_maddpg_update_is_each_agents_critic_then_actor_step_and_soft_targets():
         for k, v in _polyak(before, src.state_dict(), cfg.tau).items():
             torch.testing.assert_close(mine.state_dict()[k], v, msg=k)
     assert agent.updates == 1
+
+
+def test_relation_kernel_is_the_documented_multi_head_attention_written_out():
+    """alpha^m_ij = softmax over j in B+i of tau (W_Q^m h_i . W_K^m h_j), tau = 1/sqrt(d_k), ReLU on
+    Q, K and V; h'_i = ReLU(W_O (concat_m sum_j alpha^m_ij v^m_j)) -- per head, agent and neighbour
+    in plain loops over the layer's own weight matrices (the module docstring's formula)."""
+    import math as m
+
+    from skysep.agents.dgn import RelationKernel
+
+    torch.manual_seed(3)
+    heads, hd, d, n = 2, 3, 6, 4
+    conv = RelationKernel(d, heads, hd)
+    h = torch.randn(1, n, d)
+    adj = torch.eye(n)
+    for i, j in ((0, 1), (1, 2), (0, 3)):
+        adj[i, j] = adj[j, i] = 1.0
+    out, att = conv(h, adj[None])
+    relu = lambda x: x.clamp_min(0.0)  # noqa: E731
+    with torch.no_grad():
+        q, k, v = (relu(lin.weight @ h[0].T + lin.bias[:, None]).T for lin in (conv.q, conv.k, conv.v))  # (n, heads*hd)
+        mixed = torch.zeros(n, heads * hd)
+        for hh in range(heads):
+            sl = slice(hh * hd, (hh + 1) * hd)
+            for i in range(n):
+                nbrs = [j for j in range(n) if adj[i, j] > 0]
+                logits = [float(q[i, sl] @ k[j, sl]) / m.sqrt(hd) for j in nbrs]
+                z = sum(m.exp(x - max(logits)) for x in logits)
+                for j in range(n):
+                    a = m.exp(logits[nbrs.index(j)] - max(logits)) / z if j in nbrs else 0.0
+                    assert float(att[0, hh, i, j]) == pytest.approx(a, rel=1e-5, abs=1e-7), (hh, i, j)
+                    mixed[i, sl] += a * v[j, sl]
+        want = relu(conv.out.weight @ mixed.T + conv.out.bias[:, None]).T
+    torch.testing.assert_close(out[0], want, rtol=1e-5, atol=1e-6)
+    assert att[0].max() < 1.0  # the attention is not one-hot (the test would not see tau otherwise)
