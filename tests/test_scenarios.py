@@ -731,6 +731,18 @@ _SCN_GOLDEN = """# a comment line
 """
 
 
+@pytest.mark.mutation_slow  # looks at the caller's frame: mutmut's trampoline adds one
+def test_scn_import_warnings_point_at_the_callers_line(tmp_path):
+    """The ignored-command warnings are reported at the line that called ``from_scn`` (stacklevel 2),
+    not inside skysep."""
+    p = tmp_path / "golden.scn"
+    p.write_text(_SCN_GOLDEN)
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        from_scn(p)
+    assert len(rec) == 4 and {w.filename for w in rec} == {__file__}
+
+
 def test_scn_import_by_hand(tmp_path):
     # every command the reader knows, on values checked by hand: FL and feet, CAS and Mach (below 1),
     # the limits of latitude, longitude and heading (accepted), case, separators, comments, times

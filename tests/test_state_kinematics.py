@@ -124,6 +124,16 @@ def test_batched_step_equals_each_and_padding_frozen():
         step(a, None, 0.0)
 
 
+def test_step_default_is_one_second():
+    """``step(state)`` advances 1 s: 450 kt east along the equator is 450 KT / R_E rad of longitude
+    (a great circle, so exact), the same as ``dt=1.0`` given explicitly."""
+    s = TrafficState.from_aviation(["A"], [0.0], [10.0], 33000.0, 450.0, 90.0)
+    out = step(s)
+    assert np.array_equal(out.lon, step(s, None, 1.0).lon)
+    assert out.lon[0] - s.lon[0] == pytest.approx(450.0 * KT / oracle.R_EARTH, rel=1e-12)
+    assert out.lat[0] == pytest.approx(0.0, abs=1e-15)
+
+
 def test_turn_rate_golden_value():
     # hand-computed: 9.80665 m/s^2 x tan 25 deg (0.466308) / 230 m/s = 0.0198824 rad/s = 1.13918 deg/s
     assert math.degrees(turn_rate(230.0)) == pytest.approx(1.13918, abs=2e-5)
