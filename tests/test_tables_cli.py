@@ -486,3 +486,18 @@ def test_table_times_of_every_kind_and_numeric_errors(tmp_path):
         bad.loc[0, "lat"] = value
         with pytest.raises(InputError, match="^" + re.escape(f"<table>: row 1, column 'lat': {shown} is not a finite number") + "$"):
             frame_to_snapshot(bad)
+
+
+def test_a_flight_id_three_times_in_a_long_snapshot_names_its_first_two_rows():
+    """40 rows, flight 'DUP' in rows 4, 21 and 39: the error names rows 4 and 21 (the sort that finds
+    duplicates keeps row order among equal ids; numpy's default sort does not, beyond 16 elements)."""
+    from skysep.traffic.tables import frame_to_snapshot
+
+    n = 40
+    ids = [f"F{k:04d}" for k in np.random.default_rng(2).permutation(n)]
+    for row in (3, 20, 38):
+        ids[row] = "DUP"
+    df = pd.DataFrame({"flight_id": ids, "lat": 52.0, "lon": np.linspace(0, 4, n), "alt_ft": 33000.0,
+                       "gs_kt": 450.0, "trk_deg": 90.0})
+    with pytest.raises(InputError, match=r"^snap: rows 4 and 21: duplicate flight_id 'DUP'$"):
+        frame_to_snapshot(df, "snap")
