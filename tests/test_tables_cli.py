@@ -501,3 +501,20 @@ def test_a_flight_id_three_times_in_a_long_snapshot_names_its_first_two_rows():
                        "gs_kt": 450.0, "trk_deg": 90.0})
     with pytest.raises(InputError, match=r"^snap: rows 4 and 21: duplicate flight_id 'DUP'$"):
         frame_to_snapshot(df, "snap")
+
+
+def test_timestamp_and_duration_time_columns_exactly():
+    """A datetime64 time column (Parquet timestamps) is seconds since the epoch exactly: the state at
+    the last sample's own ISO instant is that sample (not 1 ns past the table); a timedelta64 column
+    (durations) is seconds, so an ISO --time is refused."""
+    from skysep.traffic.tables import frame_to_snapshot
+
+    base = {"flight_id": ["A", "A"], "lat": [52.0, 52.1], "lon": 4.0, "alt_ft": 33000.0, "gs_kt": 450.0,
+            "trk_deg": 0.0}
+    stamps = pd.DataFrame(base | {"time": pd.to_datetime(["2024-01-01T00:00:00", "2024-01-01T00:00:10"])})
+    snap = frame_to_snapshot(stamps, "traj", time="2024-01-01T00:00:10Z")
+    assert snap.state.lat[0] == np.radians(52.1)
+    durations = pd.DataFrame(base | {"time": pd.to_timedelta([0, 10], unit="s")})
+    assert frame_to_snapshot(durations, "traj", time=10).state.lat[0] == np.radians(52.1)
+    with pytest.raises(InputError, match=r"^--time '2024-01-01T00:00:10Z': the table's times are seconds; give seconds$"):
+        frame_to_snapshot(durations, "traj", time="2024-01-01T00:00:10Z")
