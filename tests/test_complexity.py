@@ -153,6 +153,39 @@ def test_trajectory_errors():
         samples_from_frame(df.assign(time=["2019-02-12T10:00:00", "soon"]), "f.csv", csv=True)
 
 
+def test_trajectory_errors_name_the_source_row_and_line():
+    """Every error of a trajectory table names its source ("<table>" by default), and for a CSV the
+    file line: an empty flight_id, a number that is not one, one outside its range."""
+    df = pd.DataFrame({"flight_id": ["A", "A"], "time": [0, 10], "lat": [1, 1], "lon": [2, 2], "alt_ft": [1, 1]})
+    with pytest.raises(InputError, match=r"^<table>: row 2, column 'flight_id': empty flight_id$"):
+        samples_from_frame(df.assign(flight_id=["A", " "]))
+    with pytest.raises(InputError, match=r"^f\.csv: row 2 \(line 3\), column 'flight_id': empty flight_id$"):
+        samples_from_frame(df.assign(flight_id=["A", " "]), "f.csv", csv=True)
+    with pytest.raises(InputError, match=r"^f\.csv: row 1 \(line 2\), column 'lat': "):
+        samples_from_frame(df.assign(lat=["x", 1]), "f.csv", csv=True)
+    with pytest.raises(InputError, match=r"^<table>: row 1, column 'lat': 91 is outside \[-90, 90\]$"):
+        samples_from_frame(df.assign(lat=[91, 1]))
+
+
+def test_resample_work_cap_is_inclusive(monkeypatch):
+    """A grid of exactly MAX_GRID_POINTS points (or MAX_STEPS steps) is made; one more is refused."""
+    from skysep.traffic import trajectories
+
+    df = pd.DataFrame({"flight_id": ["A", "A", "B", "B"], "time": [0, 90, 0, 90], "lat": [1, 1.1, 2, 2.1],
+                       "lon": 2.0, "alt_ft": 30000.0})
+    s = samples_from_frame(df)  # 10 steps of 10 s per flight: 20 points over 10 steps
+    monkeypatch.setattr(trajectories, "MAX_GRID_POINTS", 20)
+    monkeypatch.setattr(trajectories, "MAX_STEPS", 10)
+    assert resample(s, 10.0, Filters()).lat.size == 20
+    monkeypatch.setattr(trajectories, "MAX_GRID_POINTS", 19)
+    with pytest.raises(InputError, match=r"^the trajectories: 20 resampled points over 10 steps"):
+        resample(s, 10.0, Filters())
+    monkeypatch.setattr(trajectories, "MAX_GRID_POINTS", 20)
+    monkeypatch.setattr(trajectories, "MAX_STEPS", 9)
+    with pytest.raises(InputError, match=r"^the trajectories: 20 resampled points over 10 steps"):
+        resample(s, 10.0, Filters())
+
+
 def test_traffic_library_frame_mapping():
     # the traffic library's own column names and units (ft, kt, deg, ft/min), with a gap row
     t0 = pd.Timestamp("2018-08-01T10:00:00Z")
