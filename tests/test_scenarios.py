@@ -984,6 +984,16 @@ def test_only_intended_fraction_against_a_scenario_by_scenario_check():
     swapped = type(s)(id="p", state=s.state.select(perm), conflicts=s.conflicts, generator=s.generator)
     assert only_intended_fraction([swapped], 16.0) == by_hand([swapped], 16.0, 240.0)
     assert only_intended_fraction(sc[:1] + [swapped], 16.0) == by_hand(sc[:1] + [swapped], 16.0, 240.0)
+    # an intended conflict that is not there (its intruder moved 1 deg north) fails its own scenario
+    # only: [a matching scenario, the broken one] is 1/2 -- the missing pair counted per *scenario*
+    good = [x for x in sc if by_hand([x], 16.0, 240.0) == 1.0][:2]
+    k = good[1].conflicts[0]
+    ids = list(good[1].state.id)
+    lat = good[1].state.lat.copy()
+    lat[ids.index(k.intruder)] += np.radians(1.0)
+    broken = type(s)(id="b", state=good[1].state.replace(lat=lat), conflicts=good[1].conflicts, generator=s.generator)
+    assert min(ids.index(k.target), ids.index(k.intruder)) != 1  # its slot is not the broken scenario's index
+    assert only_intended_fraction([good[0], broken], 16.0) == by_hand([good[0], broken], 16.0, 240.0) == 0.5
 
 
 def test_write_scenarios_formats_and_errors(tmp_path):
