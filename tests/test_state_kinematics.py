@@ -109,6 +109,38 @@ def test_speed_and_altitude_limits():
     assert s.vs[0] == pytest.approx(-3000 * FPM)
 
 
+@pytest.mark.parametrize("sign", [1, -1])
+def test_turns_and_speed_changes_are_rate_limited_both_ways(sign):
+    """A 90 deg turn right and left moves the track by exactly omega dt = g tan(25 deg) / v dt (by hand;
+    at the equator the great circle's drift of course is ~1e-11 rad); a speed command up and down
+    changes the speed by exactly accel dt; below 1.001 m/s the turn rate still uses the speed itself
+    (floored at 1 mm/s only); a speed command below min_speed stops at min_speed."""
+    v, dt = 230.0, 1.0
+    s = TrafficState.from_aviation(["A"], [0.0], [4.0], [30000], [v / KT], [90.0])
+    w = 9.80665 * math.tan(math.radians(25.0)) / v
+    turned = step(s, Commands(trk=math.radians(90.0 + sign * 90.0)), dt)
+    assert turned.trk[0] - math.radians(90.0) == pytest.approx(sign * w * dt, abs=1e-9)
+    sped = step(s, Commands(gs=v + sign * 100.0), 2.0)
+    assert sped.gs[0] == pytest.approx(v + sign * 0.5 * 2.0, rel=1e-13)
+    slow = s.replace(gs=np.array([0.5]))
+    turned = step(slow, Commands(trk=math.radians(90.0 + sign * 90.0)), 0.1)
+    assert turned.trk[0] - math.radians(90.0) == pytest.approx(sign * 9.80665 * math.tan(math.radians(25.0)) / 0.5 * 0.1,
+                                                               rel=1e-9)
+    floor = KinematicLimits(min_speed_ms=100.0)
+    capped = step(s.replace(gs=np.array([110.0])), Commands(gs=50.0), 100.0, floor)
+    assert capped.gs[0] == 100.0
+
+
+@pytest.mark.parametrize("dalt_m", [0.5, -0.5, 1e-6])
+def test_an_altitude_target_within_a_metre_is_captured(dalt_m):
+    """A level aircraft commanded 0.5 m (or 1 um) up or down reaches the target exactly, and is level."""
+    s = one(alt=30000)
+    target = s.alt[0] + dalt_m
+    for _ in range(5):
+        s = step(s, Commands(alt=target), 1.0)
+    assert s.alt[0] == target and s.vs[0] == 0.0
+
+
 def test_batched_step_equals_each_and_padding_frozen():
     a = TrafficState.from_aviation(["A", "B"], [50, 51], [3, 4], [30000, 31000], [450, 420], [10, 200], [0, 1000])
     b = TrafficState.from_aviation(["C"], [40], [-3], [20000], [300], [300], [-500])
