@@ -131,14 +131,41 @@ def test_turns_and_speed_changes_are_rate_limited_both_ways(sign):
     assert capped.gs[0] == 100.0
 
 
+@pytest.mark.parametrize("sign", [1, -1])
+def test_climb_and_descent_profile_by_hand(sign):
+    """Level at 30,000 ft, commanded 1,000 ft up (down), dt = 2 s, default limits (1.52 m/s^2, 1,500
+    ft/min = 7.62 m/s): vs ramps 3.04, 6.08, then 7.62 m/s (the rate); altitude by the trapezoid rule
+    3.04, 12.16, 25.86 m from the start; then at most the rate, captured exactly at the target, level,
+    never beyond it. (A dt of 2 s tells dt from 1/dt.)"""
+    s = one(alt=30000)
+    alt0, target = s.alt[0], s.alt[0] + sign * 1000 * FT
+    got = []
+    for _ in range(3):
+        s = step(s, Commands(alt=target), 2.0)
+        got.append((s.vs[0], s.alt[0] - alt0))
+    want = [(3.04, 3.04), (6.08, 12.16), (1500 * FPM, 25.86)]
+    for (vs, climb), (wvs, wclimb) in zip(got, want):
+        assert vs == pytest.approx(sign * wvs, rel=1e-12) and climb == pytest.approx(sign * wclimb, rel=1e-12)
+    for _ in range(30):
+        s = step(s, Commands(alt=target), 2.0)
+        assert sign * (s.alt[0] - target) <= 0.0 and abs(s.vs[0]) <= 1500 * FPM + 1e-12
+    assert s.alt[0] == target and s.vs[0] == 0.0
+
+
 @pytest.mark.parametrize("dalt_m", [0.5, -0.5, 1e-6])
 def test_an_altitude_target_within_a_metre_is_captured(dalt_m):
-    """A level aircraft commanded 0.5 m (or 1 um) up or down reaches the target exactly, and is level."""
+    """A level aircraft commanded 0.5 m (or 1 um) up or down is there after one step of 1 s (the first
+    step's climb, 0.76 m, reaches it), exactly and level. Climbing at the full rate, a target 2 m
+    *below* is not captured at once: the aircraft cannot reverse in a step (vs down by exactly
+    vaccel dt, the altitude still going up)."""
     s = one(alt=30000)
     target = s.alt[0] + dalt_m
-    for _ in range(5):
-        s = step(s, Commands(alt=target), 1.0)
+    s = step(s, Commands(alt=target), 1.0)
     assert s.alt[0] == target and s.vs[0] == 0.0
+    climbing = one(alt=30000, vs=1500.0)
+    below = climbing.alt[0] - 2.0
+    s = step(climbing, Commands(alt=below), 1.0)
+    assert s.vs[0] == pytest.approx(1500 * FPM - 1.52, rel=1e-12) and s.alt[0] > climbing.alt[0]
 
 
 def test_batched_step_equals_each_and_padding_frozen():
