@@ -152,6 +152,23 @@ def test_climb_and_descent_profile_by_hand(sign):
     assert s.alt[0] == target and s.vs[0] == 0.0
 
 
+def test_the_course_at_arrival_is_the_great_circles_also_for_short_and_zero_steps():
+    """The track after a step is the great circle's course at arrival: the bearing from the new
+    position back to the start, plus 180 deg (hand formula below) -- also for a step of 0.9 m at
+    89.99 N, where that course differs from the departure course by ~0.05 deg. A hovering aircraft
+    (0 m moved) keeps its track."""
+    s = one(lat=89.99, trk=90.0, gs=0.9 / KT)
+    out = step(s, None, 1.0)
+    p1, l1, p2, l2 = s.lat[0], s.lon[0], out.lat[0], out.lon[0]
+    back = math.atan2(math.sin(l1 - l2) * math.cos(p1),
+                      math.cos(p2) * math.sin(p1) - math.sin(p2) * math.cos(p1) * math.cos(l1 - l2))
+    want = (back + math.pi) % (2 * math.pi)
+    assert abs(want - s.trk[0]) > math.radians(0.04)  # the case tells the two courses apart
+    assert out.trk[0] == pytest.approx(want, abs=1e-9)
+    hover = one(trk=45.0, gs=0.0)
+    assert step(hover, None, 1.0).trk[0] == pytest.approx(math.radians(45.0), abs=1e-15)
+
+
 @pytest.mark.parametrize("dalt_m", [0.5, -0.5, 1e-6])
 def test_an_altitude_target_within_a_metre_is_captured(dalt_m):
     """A level aircraft commanded 0.5 m (or 1 um) up or down is there after one step of 1 s (the first
