@@ -169,6 +169,19 @@ def test_the_course_at_arrival_is_the_great_circles_also_for_short_and_zero_step
     assert step(hover, None, 1.0).trk[0] == pytest.approx(math.radians(45.0), abs=1e-15)
 
 
+@pytest.mark.parametrize("lat, gs, trk", [(1.5706336727470565, 1036.2703701449304, 0.0),
+                                           (-1.57063467577397, 1029.880076852217, math.pi)])
+def test_a_step_that_ends_exactly_on_a_pole_is_finite(lat, gs, trk):
+    """A step of exactly the distance to the pole (cases found by a search: here the sine of the
+    new latitude rounds to 1 + 1 ulp, so an unclamped asin gives NaN) ends on the pole."""
+    s = TrafficState(id=np.array(["A"]), lat=np.array([lat]), lon=np.array([0.3]), alt=np.array([1e4]),
+                     gs=np.array([gs]), trk=np.array([trk]), vs=np.zeros(1), type=np.array([""]),
+                     active=np.ones(1, bool))
+    out = step(s)
+    assert np.isfinite([out.lat[0], out.lon[0], out.trk[0]]).all()
+    assert abs(out.lat[0]) == pytest.approx(math.pi / 2, abs=1e-7)
+
+
 @pytest.mark.parametrize("dalt_m", [0.5, -0.5, 1e-6])
 def test_an_altitude_target_within_a_metre_is_captured(dalt_m):
     """A level aircraft commanded 0.5 m (or 1 um) up or down is there after one step of 1 s (the first
