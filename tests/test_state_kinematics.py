@@ -183,7 +183,7 @@ def test_a_step_that_ends_exactly_on_a_pole_is_finite(lat, gs, trk):
 
 
 @pytest.mark.parametrize("dalt_m", [0.5, -0.5, 1e-6])
-def test_an_altitude_target_within_a_metre_is_captured(dalt_m):
+def test_an_altitude_target_within_a_metre_is_captured(dalt_m):  # and the vertical rules around it
     """A level aircraft commanded 0.5 m (or 1 um) up or down is there after one step of 1 s (the first
     step's climb, 0.76 m, reaches it), exactly and level. Climbing at the full rate, a target 2 m
     *below* is not captured at once: the aircraft cannot reverse in a step (vs down by exactly
@@ -192,6 +192,11 @@ def test_an_altitude_target_within_a_metre_is_captured(dalt_m):
     target = s.alt[0] + dalt_m
     s = step(s, Commands(alt=target), 1.0)
     assert s.alt[0] == target and s.vs[0] == 0.0
+    farther = step(one(alt=30000), Commands(alt=one(alt=30000).alt[0] + 1.26), 1.0)  # 0.5 m beyond one step
+    assert farther.alt[0] == pytest.approx(one(alt=30000).alt[0] + 0.76, abs=1e-9) and farther.vs[0] == 1.52
+    coasting = step(one(alt=30000, vs=1000.0), None, 3.0)  # no altitude command: the climb goes on
+    assert coasting.vs[0] == pytest.approx(1000 * FPM, rel=1e-12)
+    assert coasting.alt[0] - one(alt=30000).alt[0] == pytest.approx(3 * 1000 * FPM, rel=1e-12)
     climbing = one(alt=30000, vs=1500.0)
     below = climbing.alt[0] - 2.0
     s = step(climbing, Commands(alt=below), 1.0)
