@@ -145,6 +145,13 @@ def test_maddpg_exploration_noise_anneals_and_stays_in_the_box():
     assert a.min() >= -1 and a.max() <= 1 and a.std() > 0.5
 
 
+def test_dgn_epsilon_anneals_linearly_then_stays():
+    agent = DGN(5, 3, DgnConfig(encoder=(8,), heads=1, head_dim=2, eps_start=0.6, eps_end=0.01, eps_decay_steps=1000))
+    assert agent.epsilon(0) == 0.6
+    assert agent.epsilon(250) == pytest.approx(0.6 - 0.25 * 0.59, rel=1e-12)
+    assert agent.epsilon(1000) == pytest.approx(0.01, rel=1e-12) and agent.epsilon(10**7) == pytest.approx(0.01, rel=1e-12)
+
+
 def test_replay_ring_sampling_and_state_roundtrip():
     spec = {"x": ((2,), "float32"), "k": ((), "int64")}
     b = ReplayBuffer(5, spec, seed=3)
