@@ -101,7 +101,8 @@ def test_dgn_learns_a_one_step_bandit():
     agent = DGN(5, 3, DgnConfig(encoder=(32, 32), heads=2, head_dim=8, lr=3e-3), seed=0)
     rng = np.random.default_rng(0)
     for _ in range(300):
-        agent.update(_dgn_batch(rng))
+        out = agent.update(_dgn_batch(rng))
+    assert "trr" not in out  # trr_lambda 0 (the default): no TRR term computed or reported
     obs = rng.random((16, 3, 5)).astype(np.float32)
     assert (agent.act(obs, np.zeros((16, 3, 3))) == 2).all()
     with torch.no_grad():
@@ -245,8 +246,8 @@ def _polyak(target_old, source_new, tau):
 def test_dgn_update_is_the_td_loss_plus_trr_then_one_clipped_adam_step_and_a_soft_update():
     import copy
 
-    cfg = DgnConfig(encoder=(16, 16), heads=2, head_dim=4, lr=1e-3, gamma=0.9, beta=0.2, grad_clip=0.05,
-                    trr_lambda=0.5)
+    cfg = DgnConfig(encoder=(16, 16), heads=2, head_dim=4, layers=3, lr=1e-3, gamma=0.9, beta=0.2, grad_clip=0.05,
+                    trr_lambda=0.5)  # 3 layers: the TRR reads the top one (index 2, not 1)
     agent = DGN(5, 3, cfg, seed=2)
     with torch.no_grad():  # sharpen the attention: at the initial weights it is near uniform (TRR ~1e-8, too small to tell formulas apart)
         for conv in agent.net.convs:
@@ -288,9 +289,12 @@ def test_dgn_update_is_the_td_loss_plus_trr_then_one_clipped_adam_step_and_a_sof
     (td + cfg.trr_lambda * trr).backward()
     assert _clipped_adam_step(list(net.parameters()), opt, cfg.grad_clip) > 2 * cfg.grad_clip  # the clip acts
     for k, v in net.state_dict().items():
+        if k.endswith(".k.bias"):  # softmax ignores q.b_k (the same for every j): the true gradient is 0, and
+            continue               # Adam's first step turns the rounding noise left into +-lr: not comparable
         torch.testing.assert_close(agent.net.state_dict()[k], v, msg=k)
     for k, v in _polyak(target_before, net.state_dict(), cfg.beta).items():
-        torch.testing.assert_close(agent.target.state_dict()[k], v, msg=k)
+        if not k.endswith(".k.bias"):
+            torch.testing.assert_close(agent.target.state_dict()[k], v, msg=k)
     assert agent.updates == 1
 
 
