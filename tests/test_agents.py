@@ -210,6 +210,7 @@ def test_dgn_train_state_roundtrip_continues_identically(tmp_path):
     a = DGN(5, 3, SMALL_DGN, seed=4)
     for _ in range(5):
         a.update(_dgn_batch(rng))
+    assert a.updates == 5
     checkpoint.save(tmp_path / "c.pt", a.train_tensors(), a.meta())
     b = DGN(5, 3, SMALL_DGN, seed=123)
     b.load_train_tensors(checkpoint.load(tmp_path / "c.pt")[0], "c.pt")
