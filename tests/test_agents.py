@@ -134,6 +134,7 @@ def test_maddpg_actors_learn_the_best_continuous_action():
         act = rng.uniform(-1, 1, (256, 2, 3)).astype(np.float32)
         rew = -((act - target) ** 2).sum(-1).astype(np.float32)
         agent.update({"obs": obs, "act": act, "rew": rew, "next_obs": obs, "done": np.ones(256, np.float32)})
+    assert agent.updates == 600
     got = agent.act(rng.random((32, 2, 4)).astype(np.float32))
     np.testing.assert_allclose(got.mean(0), target, atol=0.1)
     assert agent.act(np.zeros((1, 2, 4)), sigma=0.0).shape == (1, 2, 3)
