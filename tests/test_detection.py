@@ -585,6 +585,20 @@ def test_conflict_cap_is_more_than_max_conflicts(method, monkeypatch):
         detect(s, method=method, **chunks)
 
 
+def _spy_on_sweep(monkeypatch) -> list:
+    """Record the arguments of every call of the pruned path's parallel sweep (still run)."""
+    import skysep.conflicts.detection as det
+
+    calls, sweep = [], det._sweep
+
+    def spy(*args):
+        calls.append(args)
+        return sweep(*args)
+
+    monkeypatch.setattr(det, "_sweep", spy)
+    return calls
+
+
 @pytest.mark.parametrize("geodetic", [True, False])
 def test_sweep_range_writes_only_its_block_and_reports_an_overflow(monkeypatch, geodetic):
     """The sweep's per-chunk contract: kept pairs go to oi/oj/ov[base : base + cap], nothing past cap
@@ -594,14 +608,7 @@ def test_sweep_range_writes_only_its_block_and_reports_an_overflow(monkeypatch, 
     guard cells either side, with cap the exact count, one less, and 5."""
     import skysep.conflicts.detection as det
 
-    captured = []
-    sweep = det._sweep
-
-    def spy(*args):
-        captured.append(args)
-        return sweep(*args)
-
-    monkeypatch.setattr(det, "_sweep", spy)
+    captured = _spy_on_sweep(monkeypatch)
     n = 60
     if geodetic:
         s = TrafficState.from_aviation([f"A{k}" for k in range(n)], np.full(n, 52.0), np.full(n, 4.0), 33000.0,
@@ -958,21 +965,13 @@ def test_pruned_window_past_the_seam_does_not_overlap_its_image(monkeypatch, lat
     0.3 deg of longitude apart (2.9 km at 85 N) head-on: one pair, once. The spy asserts the window
     really is in that range, so the test cannot turn vacuous if the window's formula changes."""
     from skysep import geo
-    import skysep.conflicts.detection as det
 
-    widths = []
-    sweep = det._sweep
-
-    def spy(*args):
-        widths.append(np.asarray(args[15]).copy())
-        return sweep(*args)
-
-    monkeypatch.setattr(det, "_sweep", spy)
+    captured = _spy_on_sweep(monkeypatch)
     lat, lon = np.radians([lat_deg, lat_deg + 0.05]), np.radians([lon_deg, lon_deg + 0.3])
     trk = np.degrees([geo.bearing(lat[0], lon[0], lat[1], lon[1]), geo.bearing(lat[1], lon[1], lat[0], lon[0])])
     s = TrafficState.from_aviation(["K", "Q"], np.degrees(lat), np.degrees(lon), 30000.0, 480.0, trk)
     b, p = detect(s, method="brute"), detect(s, method="pruned")
-    (w,) = widths[0]
+    (w,) = captured[0][15]  # the rows' longitude half-widths
     assert 1.0 / math.pi < w < math.pi and np.radians(lon_deg) - w < -math.pi  # past the seam, not the whole row
     assert b.i.tolist() == [0] and b.j.tolist() == [1] and b.los[0]
     assert p == b

@@ -188,15 +188,15 @@ def test_an_altitude_target_within_a_metre_is_captured(dalt_m):  # and the verti
     step's climb, 0.76 m, reaches it), exactly and level. Climbing at the full rate, a target 2 m
     *below* is not captured at once: the aircraft cannot reverse in a step (vs down by exactly
     vaccel dt, the altitude still going up)."""
-    s = one(alt=30000)
-    target = s.alt[0] + dalt_m
-    s = step(s, Commands(alt=target), 1.0)
+    level = one(alt=30000)
+    target = level.alt[0] + dalt_m
+    s = step(level, Commands(alt=target), 1.0)
     assert s.alt[0] == target and s.vs[0] == 0.0
-    farther = step(one(alt=30000), Commands(alt=one(alt=30000).alt[0] + 1.26), 1.0)  # 0.5 m beyond one step
-    assert farther.alt[0] == pytest.approx(one(alt=30000).alt[0] + 0.76, abs=1e-9) and farther.vs[0] == 1.52
+    farther = step(level, Commands(alt=level.alt[0] + 1.26), 1.0)  # 0.5 m beyond one step
+    assert farther.alt[0] == pytest.approx(level.alt[0] + 0.76, abs=1e-9) and farther.vs[0] == 1.52
     coasting = step(one(alt=30000, vs=1000.0), None, 3.0)  # no altitude command: the climb goes on
     assert coasting.vs[0] == pytest.approx(1000 * FPM, rel=1e-12)
-    assert coasting.alt[0] - one(alt=30000).alt[0] == pytest.approx(3 * 1000 * FPM, rel=1e-12)
+    assert coasting.alt[0] - level.alt[0] == pytest.approx(3 * 1000 * FPM, rel=1e-12)
     climbing = one(alt=30000, vs=1500.0)
     below = climbing.alt[0] - 2.0
     s = step(climbing, Commands(alt=below), 1.0)
