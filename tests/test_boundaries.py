@@ -188,6 +188,60 @@ def test_env_core_horizontal_thresholds_antimeridian_and_padding():
     assert sorted(set(c.batch.tolist())) == [1, 2, 3, 5, 6, 7] and not ((c.batch == 8) & (c.j == 2)).any()
 
 
+def _exact_meridian_lat(d_m):
+    """A latitude [rad] whose north offset from the equator squares to exactly d_m**2 in floats
+    (R_E * lat computed as the pair metric does) and that a stationary step leaves unmoved
+    (asin(sin(lat)) == lat): the search walks the floats around d_m / R_E."""
+    from skysep.units import EARTH_RADIUS_M
+
+    x = np.nextafter(np.nextafter(d_m / EARTH_RADIUS_M, -np.inf), -np.inf)
+    for _ in range(40):
+        dy = EARTH_RADIUS_M * x
+        if dy * dy == d_m * d_m and math.asin(math.sin(x)) == x:
+            return float(x)
+        x = np.nextafter(x, np.inf)
+    raise AssertionError(f"no exact latitude near {d_m} m")
+
+
+def test_env_core_the_edges_of_the_tolerance_band_in_the_sampled_los_and_nmac():
+    """The environments' sampled LoS / NMAC and nearest-aircraft distance at the tolerance band's
+    exact edges, as detection's docstring decides them: a separation within ``tol`` (1 um) of a
+    minimum counts as on it (separated), so exactly R - tol, H - tol, R_nmac - tol and H_nmac - tol
+    are outside and 2 tol inside is inside; the nearest-aircraft distance counts only aircraft
+    strictly within H - tol vertically. Stationary pairs on the equator / one meridian in metres
+    built so that the floats are exact (asserted: the state after the step is the state before,
+    and the squared offset is the squared edge). The feet / NM versions of the same thresholds are
+    the tests above; these are the edges a ``<`` vs ``<=`` decides."""
+    from skysep.traffic.kinematics import Commands
+    from skysep.units import EARTH_RADIUS_M
+    from skysep.units import LENGTH_TOL_M as tol
+
+    m = SeparationMinima.enroute()
+    R, V, Rn0, Vn = m.horizontal_m, m.vertical_m, m.nmac_horizontal_m, m.nmac_vertical_m
+
+    def pair(dlat=0.0, dh=0.0):
+        return TrafficState(id=np.array(["A", "B"]), lat=np.array([0.0, dlat]), lon=np.zeros(2), alt=np.array([0.0, dh]),
+                            gs=np.zeros(2), trk=np.zeros(2), vs=np.zeros(2), type=np.array(["A320", "A320"]),
+                            active=np.ones(2, bool))
+
+    rows = [pair(dlat=_exact_meridian_lat(R - tol)), pair(dlat=(R - 2 * tol) / EARTH_RADIUS_M),
+            pair(dlat=_exact_meridian_lat(Rn0 - tol)), pair(dlat=(Rn0 - 2 * tol) / EARTH_RADIUS_M),
+            pair(dh=V - tol), pair(dh=V - 2 * tol), pair(dh=Vn - tol), pair(dh=Vn - 2 * tol)]
+    core = _core(rows)
+    adv = core.advance(Commands())  # two 1 s sub-steps, each sampled
+    after = core.state
+    for f in ("lat", "lon", "alt"):  # the edges survive the step exactly
+        np.testing.assert_array_equal(getattr(after, f), np.stack([getattr(r, f) for r in rows]))
+    assert adv.los_pairs.tolist() == [0, 1, 1, 1, 0, 1, 1, 1]
+    assert adv.nmac_pairs.tolist() == [0, 0, 0, 1, 0, 0, 0, 1]
+    np.testing.assert_array_equal(adv.los_s, np.array([[0, 2, 2, 2, 0, 2, 2, 2]] * 2).T)
+    np.testing.assert_array_equal(adv.nmac_events, np.array([[0, 0, 0, 1, 0, 0, 0, 1]] * 2).T)
+    dist = adv.min_dist_m[:, 0]
+    assert np.isinf(dist[4]) and dist[0] == R - tol and dist[2] == Rn0 - tol and (dist[5:] == 0.0).all()
+    c = adv.conflicts  # the predicted conflicts follow the same edges (detection's own rule)
+    assert c.batch.tolist() == [1, 2, 3, 5, 6, 7] and c.nmac.tolist() == [False, False, True, False, False, True]
+
+
 @pytest.mark.parametrize("method", ["brute", "pruned"])
 def test_detect_horizontal_thresholds_from_feet_and_nm(method):
     # level pairs on meridians 1 deg of longitude apart (unrelated): exactly 5 NM (separated, no

@@ -167,6 +167,47 @@ def test_trajectory_errors_name_the_source_row_and_line():
         samples_from_frame(df.assign(lat=[91, 1]))
 
 
+
+def test_a_csv_errors_line_is_counted_in_utf8_on_an_ascii_locale(tmp_path, ascii_locale_python):
+    """The file line of a CSV error is counted in the file's own encoding (UTF-8, a BOM allowed),
+    not the locale's: a UTF-8 trajectory CSV with non-ASCII flight ids, a blank line and a quoted
+    field over two lines names line 6 for its bad latitude on an ASCII locale too (a count in the
+    locale's encoding fails to decode and falls back to header + row: line 4)."""
+    from skysep.traffic.trajectories import read_trajectories
+
+    p = tmp_path / "t.csv"
+    p.write_bytes("\ufeffflight_id,time,lat,lon,alt_ft,type\nZü1,0,1,2,1000,A320\n\nZü1,10,1,2,1000,\"A\n320\"\n"
+                  "Zü1,20,x,2,1000,A320\n".encode("utf-8"))
+    msg = f"{p}: row 3 (line 6), column 'lat': "
+    with pytest.raises(InputError, match="^" + re.escape(msg)):
+        read_trajectories(p)
+    out = ascii_locale_python("import sys\nfrom skysep.traffic.trajectories import read_trajectories\n"
+                              "try:\n    read_trajectories(sys.argv[1])\nexcept Exception as e:\n    print(e)", str(p))
+    assert out.startswith(msg), out
+
+
+def test_resample_interpolates_each_flight_on_its_own_segments_over_a_shared_period():
+    """Two flights over the same period 0..1000 s, A sampled unevenly (0, 300, 600, 950, 1000 s), B
+    every 500 s (gaps within max_gap_s): every 10 s grid point is the linear interpolation of its own flight's samples
+    (np.interp per flight, the oracle). The (flight, time) search must keep the flights apart over
+    the whole period: B's first sample must not stand for A's late grid times (910 s lies in A's
+    600..950 segment; taken from its 950..1000 one it would be extrapolated)."""
+    ta = np.array([0.0, 300.0, 600.0, 950.0, 1000.0])
+    lat_a = np.array([45.0, 45.3, 45.1, 45.9, 46.0])
+    alt_a = np.array([30000.0, 31000.0, 29000.0, 33000.0, 32000.0])
+    tb, lat_b, alt_b = np.array([0.0, 500.0, 1000.0]), np.array([40.0, 40.2, 41.0]), np.array([20000.0, 21000.0, 22000.0])
+    df = pd.DataFrame({"flight_id": ["A"] * 5 + ["B"] * 3, "time": np.r_[ta, tb], "lat": np.r_[lat_a, lat_b],
+                       "lon": 5.0, "alt_ft": np.r_[alt_a, alt_b]})
+    g = resample(samples_from_frame(df), 10.0, Filters(fl_min=None))
+    t = np.repeat(g.times, np.diff(g.offsets))
+    ids = g.flight_ids[g.flight]
+    np.testing.assert_array_equal(g.times, np.arange(0.0, 1001.0, 10.0))
+    for fid, (tt, lat, alt) in {"A": (ta, lat_a, alt_a), "B": (tb, lat_b, alt_b)}.items():
+        on = ids == fid
+        assert on.sum() == 101
+        np.testing.assert_allclose(np.degrees(g.lat[on]), np.interp(t[on], tt, lat), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(g.alt[on] / 0.3048, np.interp(t[on], tt, alt), rtol=0, atol=1e-6)
+
 def test_resample_work_cap_is_inclusive(monkeypatch):
     """A grid of exactly MAX_GRID_POINTS points (or MAX_STEPS steps) is made; one more is refused."""
     from skysep.traffic import trajectories

@@ -929,6 +929,26 @@ def test_scn_file_level_errors(tmp_path):
     assert c.intruder_gs_kt == pytest.approx(oracle.isa_tas(29000 * 0.3048, cas=260 * 1852 / 3600) / (1852 / 3600), rel=1e-9)
 
 
+def test_a_split_read_on_an_ascii_locale_is_the_split_written_in_utf8(tmp_path, ascii_locale_python):
+    """A manifest.json is UTF-8 whatever the reader's locale: a split whose scenario ids are not
+    ASCII (a manifest edited by hand, written without escapes) loads the same scenarios in a Python
+    whose locale encoding is ASCII -- a read in the locale's encoding fails there, or reads other
+    ids on a Latin-1 one."""
+    import dataclasses
+
+    from skysep.scenarios.io import load_scenario_set
+
+    sc = [dataclasses.replace(s, id=f"Zürich-{k}") for k, s in enumerate(generate_uav(3, UavConfig(agents=2), seed=1))]
+    d = tmp_path / "set"
+    d.mkdir()
+    write_scenarios(sc, d / "scenarios.jsonl")
+    (d / "manifest.json").write_bytes(json.dumps({"split": {"test": ["Zürich-0", "Zürich-2"]}},
+                                                 ensure_ascii=False).encode("utf-8"))
+    out = ascii_locale_python("import json, sys; from skysep.scenarios.io import load_scenario_set; "
+                              "print(json.dumps([s.id for s in load_scenario_set(sys.argv[1], 'test')[0]]))", str(d))
+    assert json.loads(out) == ["Zürich-0", "Zürich-2"]
+    assert [s.id for s in load_scenario_set(d, "test")[0]] == ["Zürich-0", "Zürich-2"]  # and here
+
 def test_load_scenario_set_from_list_file_folder_and_split(tmp_path):
     from skysep.scenarios.io import load_scenario_set
 
@@ -994,6 +1014,17 @@ def test_only_intended_fraction_against_a_scenario_by_scenario_check():
     broken = type(s)(id="b", state=good[1].state.replace(lat=lat), conflicts=good[1].conflicts, generator=s.generator)
     assert min(ids.index(k.target), ids.index(k.intruder)) != 1  # its slot is not the broken scenario's index
     assert only_intended_fraction([good[0], broken], 16.0) == by_hand([good[0], broken], 16.0, 240.0) == 0.5
+    # the default protected zone is the report's 240 m (UavConfig's): two hovering UAVs with no
+    # intended conflict, 240.5 m apart, are only-intended; 239.5 m apart they are in LoS
+    from skysep.units import EARTH_RADIUS_M
+
+    def hovering(gap_m):
+        st = TrafficState.from_aviation(["U1", "U2"], [47.0, 47.0 + math.degrees(gap_m / EARTH_RADIUS_M)], [8.0, 8.0],
+                                        [1000.0, 1000.0], [0.0, 0.0], [0.0, 0.0])
+        return type(s)(id=f"h{gap_m}", state=st, conflicts=(), generator=s.generator)
+
+    assert UavConfig().rpz_m == 240.0
+    assert [only_intended_fraction([hovering(g)], 16.0) for g in (240.5, 239.5)] == [1.0, 0.0]
 
 
 def test_write_scenarios_formats_and_errors(tmp_path):
@@ -1136,6 +1167,27 @@ def test_uav_algorithm2_records_and_a_non_default_config_by_hand():
     with pytest.raises(RuntimeError, match=r"^generate_uav: 4 scenarios found no acceptable UAV 2 in 3 rounds$"):
         generate_uav(4, UavConfig(agents=3, lookahead_s=100.0, max_rounds=3), seed=1)
 
+
+
+def test_uav_reference_heading_is_algorithm2s_uniform_1_to_360_and_patience_counts_every_round(monkeypatch):
+    """Algorithm 2 draws the reference UAV's heading from UNIFORM(1, 360) degrees: over 5,000
+    scenarios every heading lies in [1, 360), and both ends are reached within a degree (a range
+    that starts at 2 or reaches 361 fails). ``patience_rounds`` counts the idle rounds from an
+    agent's very first: a hopeless configuration (look-ahead beyond t_los: every proposal conflicts
+    with its own target) runs exactly that many conflict checks, one per round, before it gives up."""
+    import skysep.scenarios.uav as uav
+
+    s = generate_uav(5000, UavConfig(agents=2), seed=3)
+    hdg = np.degrees(np.array([x.state.trk[0] for x in s]))
+    assert hdg.min() >= 1.0 and hdg.max() < 360.0 and hdg.min() < 2.0 and hdg.max() > 359.0
+    calls = []
+    real = uav.detect
+    monkeypatch.setattr(uav, "detect", lambda *a, **k: calls.append(1) or real(*a, **k))
+    for patience in (1, 3):
+        calls.clear()
+        with pytest.raises(ValueError, match=f"no proposal accepted in {patience} consecutive rounds"):
+            generate_uav(4, UavConfig(agents=3, lookahead_s=100.0, patience_rounds=patience), seed=1)
+        assert len(calls) == patience
 
 def _record():
     return to_dict(generate_uav(1, UavConfig(agents=3), seed=1)[0])

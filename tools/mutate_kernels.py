@@ -54,6 +54,7 @@ KERNEL_TESTS = {  # module (under src/skysep) -> its kernels' tests, the fastest
     ],
     "envs/core.py": [
         "tests/test_boundaries.py::test_env_core_every_level_pair_on_the_vertical_thresholds",
+        "tests/test_boundaries.py::test_env_core_the_edges_of_the_tolerance_band_in_the_sampled_los_and_nmac",
         "tests/test_boundaries.py::test_env_core_horizontal_thresholds_antimeridian_and_padding",
         "tests/test_envs.py::test_fused_decision_kernel_equals_the_composed_public_functions",
         "tests/test_envs.py", "tests/test_enroute_env.py",
