@@ -306,6 +306,30 @@ def test_fused_decision_kernel_equals_the_composed_public_functions(env):
         assert totals[1] > 0
 
 
+
+def test_a_decision_intervals_work_grows_linearly_with_the_rows():
+    """The fused kernel does each row's work once: 16 times the rows take about 16 times as long
+    (15x measured on 2 cores, 256 -> 4,096 four-UAV rows; 34x with two busy loops beside it; the
+    bound is 128x). Not a benchmark -- a guard against work that grows with B^2, which no result
+    shows: a row that also recomputed every earlier row's sines and velocities (the same floats)
+    was 338x (mutation check, issue #13). The fastest of 7 runs of each size."""
+    import time
+
+    def fastest(B):
+        vec = UavCompoundVec(B, UavCompoundConfig(agents=4))
+        vec.reset(5)
+        commands = vec.decode(vec.baseline_actions("random", np.random.default_rng(3)))
+        vec.core.advance(commands)  # compiled, warm
+        runs = []
+        for _ in range(7):
+            t0 = time.perf_counter()
+            vec.core.advance(commands)
+            runs.append(time.perf_counter() - t0)
+        return min(runs)
+
+    small, large = fastest(256), fastest(4096)
+    assert large < 128 * small, (small, large)
+
 def test_conflicts_after_auto_reset_are_those_of_the_new_episodes():
     """After rows reset, only those rows are detected again (the others keep the interval's end
     conflicts): at every step the env's conflicts and adjacency equal a fresh brute detection of
