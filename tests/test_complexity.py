@@ -167,7 +167,6 @@ def test_trajectory_errors_name_the_source_row_and_line():
         samples_from_frame(df.assign(lat=[91, 1]))
 
 
-
 def test_a_csv_errors_line_is_counted_in_utf8_on_an_ascii_locale(tmp_path, ascii_locale_python):
     """The file line of a CSV error is counted in the file's own encoding (UTF-8, a BOM allowed),
     not the locale's: a UTF-8 trajectory CSV with non-ASCII flight ids, a blank line and a quoted
@@ -207,6 +206,7 @@ def test_resample_interpolates_each_flight_on_its_own_segments_over_a_shared_per
         assert on.sum() == 101
         np.testing.assert_allclose(np.degrees(g.lat[on]), np.interp(t[on], tt, lat), rtol=0, atol=1e-9)
         np.testing.assert_allclose(g.alt[on] / 0.3048, np.interp(t[on], tt, alt), rtol=0, atol=1e-6)
+
 
 def test_resample_work_cap_is_inclusive(monkeypatch):
     """A grid of exactly MAX_GRID_POINTS points (or MAX_STEPS steps) is made; one more is refused."""

@@ -306,7 +306,6 @@ def test_fused_decision_kernel_equals_the_composed_public_functions(env):
         assert totals[1] > 0
 
 
-
 def test_a_decision_intervals_work_grows_linearly_with_the_rows():
     """The fused kernel does each row's work once: 16 times the rows take about 16 times as long
     (15x measured on 2 cores, 256 -> 4,096 four-UAV rows; 34x with two busy loops beside it; the
@@ -329,6 +328,7 @@ def test_a_decision_intervals_work_grows_linearly_with_the_rows():
 
     small, large = fastest(256), fastest(4096)
     assert large < 128 * small, (small, large)
+
 
 def test_conflicts_after_auto_reset_are_those_of_the_new_episodes():
     """After rows reset, only those rows are detected again (the others keep the interval's end

@@ -949,6 +949,7 @@ def test_a_split_read_on_an_ascii_locale_is_the_split_written_in_utf8(tmp_path, 
     assert json.loads(out) == ["Zürich-0", "Zürich-2"]
     assert [s.id for s in load_scenario_set(d, "test")[0]] == ["Zürich-0", "Zürich-2"]  # and here
 
+
 def test_load_scenario_set_from_list_file_folder_and_split(tmp_path):
     from skysep.scenarios.io import load_scenario_set
 
@@ -1168,7 +1169,6 @@ def test_uav_algorithm2_records_and_a_non_default_config_by_hand():
         generate_uav(4, UavConfig(agents=3, lookahead_s=100.0, max_rounds=3), seed=1)
 
 
-
 def test_uav_reference_heading_is_algorithm2s_uniform_1_to_360_and_patience_counts_every_round(monkeypatch):
     """Algorithm 2 draws the reference UAV's heading from UNIFORM(1, 360) degrees: over 5,000
     scenarios every heading lies in [1, 360), and both ends are reached within a degree (a range
@@ -1188,6 +1188,7 @@ def test_uav_reference_heading_is_algorithm2s_uniform_1_to_360_and_patience_coun
         with pytest.raises(ValueError, match=f"no proposal accepted in {patience} consecutive rounds"):
             generate_uav(4, UavConfig(agents=3, lookahead_s=100.0, patience_rounds=patience), seed=1)
         assert len(calls) == patience
+
 
 def _record():
     return to_dict(generate_uav(1, UavConfig(agents=3), seed=1)[0])
