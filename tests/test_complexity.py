@@ -187,10 +187,10 @@ def test_a_csv_errors_line_is_counted_in_utf8_on_an_ascii_locale(tmp_path, ascii
 
 def test_resample_interpolates_each_flight_on_its_own_segments_over_a_shared_period():
     """Two flights over the same period 0..1000 s, A sampled unevenly (0, 300, 600, 950, 1000 s), B
-    every 500 s (gaps within max_gap_s): every 10 s grid point is the linear interpolation of its own flight's samples
-    (np.interp per flight, the oracle). The (flight, time) search must keep the flights apart over
-    the whole period: B's first sample must not stand for A's late grid times (910 s lies in A's
-    600..950 segment; taken from its 950..1000 one it would be extrapolated)."""
+    every 500 s (gaps within max_gap_s): every 10 s grid point is the linear interpolation of its
+    own flight's samples (np.interp per flight, the oracle). The (flight, time) search must keep the
+    flights apart over the whole period: B's first sample must not stand for A's late grid times
+    (910 s lies in A's 600..950 segment; taken from its 950..1000 one it would be extrapolated)."""
     ta = np.array([0.0, 300.0, 600.0, 950.0, 1000.0])
     lat_a = np.array([45.0, 45.3, 45.1, 45.9, 46.0])
     alt_a = np.array([30000.0, 31000.0, 29000.0, 33000.0, 32000.0])
