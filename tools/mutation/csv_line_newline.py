@@ -9,7 +9,7 @@ random files built from every terminator and its pairings, quoted fields holding
 fields, blank lines and a BOM, and prints how many files gave a different answer (0 means the
 search found no input that tells the variant from the real one; a search, not a proof).
 
-    .venv/bin/python tools/csv_line_newline.py [--files 20000] [--seed 1]
+    .venv/bin/python tools/mutation/csv_line_newline.py [--files 20000] [--seed 1]
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import tempfile
 import textwrap
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "src"))
 
 from skysep.traffic import tables  # noqa: E402
 

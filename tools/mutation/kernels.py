@@ -7,17 +7,17 @@ the source with the decorators lifted and put back -- and runs each one the plai
 mutated file in a scratch copy of the package, the kernel tests in a fresh process (numba
 compiles the mutant), a mutant killed when they fail or time out.
 
-    .venv/bin/python tools/mutate_kernels.py [--module conflicts/detection.py] [--workers 2] [--limit N]
-                                             [--out mutation/kernels-conflicts-detection.json] [--rerun]
+    .venv/bin/python tools/mutation/kernels.py [--module conflicts/detection.py] [--workers 2] [--limit N]
+                                             [--out .mutation/kernels-conflicts-detection.json] [--rerun]
 
-Verdicts are saved after each mutant, in ``mutation/`` (tracked by git, so that a new checkout
-keeps them); a second run skips the mutants already recorded with the same mutated source (and
+Verdicts are saved after each mutant, in ``.mutation/`` (a cache, ignored by git; the scores and
+every survivor's reason are kept in ``docs/mutation-scores.md`` and ``docs/mutation-equivalents.md``); a second run skips the mutants already recorded with the same mutated source (and
 starts over when the module's source changed).
 
 ``--module``: one of :data:`KERNEL_TESTS` (the detection sweep, the environments' fused decision
 kernel, the per-aircraft kinematics step; and, with ``--functions``, the reward terms, DGN and
 MADDPG), each with the tests that exercise it.
-``python3 dev.py mutate`` runs it after mutmut for the asked modules that have kernels; not part
+``python3 dev.py mutate`` (``tools/mutation/run.py``) runs it after mutmut for the asked modules that have kernels; not part
 of CI (about 10 s a killed mutant, up to a minute a survivor).
 """
 
@@ -41,7 +41,7 @@ from pathlib import Path
 import libcst as cst
 from mutmut.mutation.file_mutation import create_mutations
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 KERNEL_TESTS = {  # module (under src/skysep) -> its kernels' tests, the fastest killers first
     "conflicts/detection.py": [  # the pruned-vs-brute comparisons kill most mutants within seconds
         "tests/test_detection.py::test_pruned_identical_to_brute_planar",
@@ -174,7 +174,7 @@ def main(argv=None) -> int:
     ap.add_argument("--limit", type=int, default=None, help="Only the first N mutants (a smoke run).")
     ap.add_argument("--start", type=int, default=0, help="Skip the first K mutants (continue a --limit run).")
     ap.add_argument("--out", type=Path, default=None,
-                    help="Results file (default mutation/kernels-MODULE.json, tracked by git). A mutant recorded there with the "
+                    help="Results file (default .mutation/kernels-MODULE.json, a cache ignored by git). A mutant recorded there with the "
                          "same mutated source is not run again: a stopped run continues where it stopped.")
     ap.add_argument("--rerun", action="store_true", help="Run the mutants recorded in --out again.")
     ap.add_argument("--survivors", action="store_true", help="Run the recorded survivors again (after new tests).")
@@ -191,7 +191,7 @@ def main(argv=None) -> int:
     if not functions and "@njit" not in MODULE.read_text():
         ap.error(f"{args.module} has no @njit kernels: name its functions with --functions")
     stem = args.module.replace("/", "-").removesuffix(".py")
-    out = args.out or ROOT / "mutation" / (f"functions-{stem}.json" if functions else f"kernels-{stem}.json")
+    out = args.out or ROOT / ".mutation" / (f"functions-{stem}.json" if functions else f"kernels-{stem}.json")
     mutants = kernel_mutants(MODULE, None if args.limit is None else args.start + args.limit, functions)[args.start:]
     original = MODULE.read_text()
     record = json.loads(out.read_text()) if out.is_file() else {}

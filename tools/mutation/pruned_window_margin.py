@@ -9,7 +9,7 @@ negative means every pair found was inside. ``--variant`` evaluates the same sea
 changed window formula (the mutation check's surviving mutants, see issue #13), to tell whether
 any input separates it from the real one.
 
-    .venv/bin/python tools/pruned_window_margin.py [--variant NAME ...] [--quick]
+    .venv/bin/python tools/mutation/pruned_window_margin.py [--variant NAME ...] [--quick]
 
 The window formulas are restated here (``_span`` and ``_halfwidth``) so that variants can be
 evaluated; ``test_window_formulas_match`` keeps them equal to the detector's for the unchanged
@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import differential_evolution
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "src"))
 
 from skysep.conflicts import detection as D  # noqa: E402
 from skysep.conflicts.minima import SeparationMinima  # noqa: E402
