@@ -2,7 +2,7 @@
 """One entry point for a fresh machine with only Python (>= 3.11) and pip.
 
     python3 dev.py demo [options]   # set up ./.venv if needed, then run `skysep demo`
-    python3 dev.py test [pytest options]   # set up ./.venv with the test extras, then run the tests
+    python3 dev.py test [pytest options]   # set up ./.venv with the test extras, then ruff and the tests
     python3 dev.py skysep ARGS...   # any skysep command inside the environment
     python3 dev.py mutate [MODULE ...] [--survivors|--rerun]   # the mutation check (not CI; hours):
                                     # tools/mutation/run.py in the venv, docs/mutation-scores.md
@@ -67,6 +67,12 @@ def main(argv: list[str]) -> int:
         return subprocess.run([str(_bin("python")), str(ROOT / "tools" / "mutation" / "run.py"), *rest], cwd=ROOT).returncode
     if cmd == "test":
         ensure_env("test")
+        for lint in (["check", "."], ["format", "--check", "."]):  # lint and format first: CI runs this command
+            rc = subprocess.run([str(_bin("ruff")), *lint], cwd=ROOT).returncode
+            if rc:
+                print(f"ruff {' '.join(lint)} failed; `.venv/bin/ruff check --fix . && .venv/bin/ruff format .` "
+                      "fixes most of it", flush=True)
+                return rc
         return subprocess.run([str(_bin("python")), "-m", "pytest", *rest], cwd=ROOT).returncode
     ensure_env("")
     args = ["demo", *rest] if cmd == "demo" else rest

@@ -14,9 +14,10 @@ import time
 
 import numpy as np
 
-from skysep.envs import enroute_pair
-from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec, parallel_env
-from skysep.evaluation import rollout_episodes
+from skysep.envs import enroute_pair, enroute_pair_v0
+from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec
+from skysep.envs.uav_compound_v0 import parallel_env
+from skysep.evaluation.rollout import rollout_episodes
 from skysep.scenarios.uav import UavConfig, generate_uav
 
 
@@ -52,7 +53,7 @@ def main():
         dt = timed(lambda: vec.step(rng.integers(0, 3, (B, 4))))
         print(f"UavCompoundVec B={B:5d}, N=4:       {dt * 1e3:7.3f} ms/step  {B * 4 / dt:12,.0f} agent-steps/s "
               f"({B / dt:,.0f} env-steps/s)")
-    er_env = enroute_pair.parallel_env()
+    er_env = enroute_pair_v0.parallel_env()
     er_env.reset(seed=0)
 
     def er_step():

@@ -15,9 +15,9 @@ import time
 
 import pandas as pd
 
-from skysep.evaluation.run import evaluate
+from skysep.jobs.evaluate import evaluate
+from skysep.jobs.generate import generate_set
 from skysep.parallel import executor, map_ordered
-from skysep.scenarios.generate import generate_set
 
 
 def _nothing(x):

@@ -16,8 +16,9 @@ import sys
 import numpy as np
 import pandas as pd
 
-from skysep.evaluation.episodes import episode_table, make_env, policy_env, summary
-from skysep.evaluation.policies import resolve_policy
+from skysep.envs.registry import ENVS
+from skysep.evaluation.baselines import resolve_policy
+from skysep.evaluation.episodes import episode_table, policy_env, summary
 
 pd.set_option("display.width", 250)
 pd.set_option("display.max_columns", 40)
@@ -41,7 +42,7 @@ def _table(kind, scen, specs, env_config=None):
     rows = []
     for spec in specs:
         pol, meta = (ConstantRightTurn(), None) if spec == "const-right" else resolve_policy(spec, seed=1)
-        vec = make_env(kind, scen, env_config) if meta is None else policy_env(meta, scen)
+        vec = ENVS[kind].make(scen, env_config) if meta is None else policy_env(meta, scen)
         rows.append(episode_table(vec, pol, seed=0))
     return summary(pd.concat(rows, ignore_index=True))
 

@@ -14,7 +14,8 @@ import time
 
 import pandas as pd
 
-from skysep.training import TrainConfig, train
+from skysep.jobs.train import train
+from skysep.training import TrainConfig
 
 
 def main(steps: int = 24_000):

@@ -10,7 +10,7 @@ import torch
 
 from skysep.agents import checkpoint
 from skysep.agents.buffers import ReplayBuffer
-from skysep.agents.dgn import DGN, DGNNet, DgnConfig, DgnPolicy
+from skysep.agents.dgn import DGN, DgnConfig, DGNNet, DgnPolicy
 from skysep.agents.maddpg import MADDPG, MaddpgConfig, MaddpgPolicy
 from skysep.agents.policy import Policy, load_policy
 

@@ -1,6 +1,7 @@
 import math
 
 import numpy as np
+import oracle
 import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
@@ -9,8 +10,6 @@ from skysep import SeparationMinima, TrafficState, detect
 from skysep.conflicts.detection import Conflicts, detect_enu
 from skysep.scenarios.synthetic import random_box
 from skysep.units import FPM, FT, KT, NM
-
-import oracle
 
 EN = SeparationMinima.enroute()
 R, H, T = EN.horizontal_m, EN.vertical_m, EN.lookahead_s

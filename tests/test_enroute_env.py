@@ -8,9 +8,11 @@ import pytest
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 from skysep import geo
-from skysep.envs.enroute_pair import (FUEL_GRID, EnroutePairConfig, EnroutePairVec, _fly_straight, fuel_table,
-                                      interp_table, parallel_env)
+from skysep.envs.enroute_pair import EnroutePairConfig, EnroutePairVec
+from skysep.envs.enroute_pair_v0 import parallel_env
+from skysep.envs.flyout import fly_straight
 from skysep.traffic.kinematics import step
+from skysep.traffic.performance import FUEL_GRID, fuel_table, interp_table
 from skysep.units import DEG, FT, KT, NM
 
 SMALL = dict(pool_size=40)
@@ -124,7 +126,7 @@ def test_fly_straight_equals_stepping_the_kinematics():
     s = s0
     for _ in range(48):  # 4 min in 5 s steps, no commands
         s = step(s, None, 5.0)
-    f = _fly_straight(s0, np.full(4, 240.0))
+    f = fly_straight(s0, np.full(4, 240.0))
     act = s0.active
     d = geo.distance(s.lat, s.lon, f.lat, f.lon)
     assert d[act].max() < 1e-3
@@ -198,7 +200,7 @@ def test_terminated_means_clear_and_solved_means_no_los():
 
 def test_mvp_beats_no_action_on_los():
     cfg = EnroutePairConfig(**SMALL)
-    from skysep.evaluation import rollout_episodes
+    from skysep.evaluation.rollout import rollout_episodes
 
     res = {}
     for name in ("none", "mvp"):
@@ -220,7 +222,7 @@ def test_bad_config_names_the_field(bad, match):
 
 
 def test_scenario_sources_and_their_errors(tmp_path):
-    from skysep.scenarios.generate import generate_set
+    from skysep.jobs.generate import generate_set
     from skysep.scenarios.io import read_scenarios
 
     man = generate_set("enroute", tmp_path / "er", count=30, agents=2, seed=3)
@@ -355,8 +357,8 @@ def test_a_shielded_policy_induces_no_conflict_on_fresh_pairs():
     """Random actions induce conflicts with surrounding traffic in some of 300 fresh Algorithm 1
     episodes; behind the shield (spec ``random+shield``) in none, through the same evaluation."""
     from skysep.errors import InputError
-    from skysep.evaluation import rollout_policy
-    from skysep.evaluation.policies import resolve_policy
+    from skysep.evaluation.baselines import resolve_policy
+    from skysep.evaluation.rollout import rollout_policy
     from skysep.scenarios.enroute import EnrouteConfig, augment, synthetic_bases
 
     ecfg = EnrouteConfig(count=300, n_base=30)

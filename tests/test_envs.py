@@ -6,7 +6,8 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 from skysep.envs import rewards
 from skysep.envs.core import splitmix64
-from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec, parallel_env
+from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec
+from skysep.envs.uav_compound_v0 import parallel_env
 from skysep.scenarios.uav import UavConfig, generate_uav
 
 SMALL = dict(pool_size=64)
@@ -181,7 +182,7 @@ def test_versioned_entry_point():
 
 
 def test_sequential_rollout_plays_every_scenario_once():
-    from skysep.evaluation import rollout_episodes
+    from skysep.evaluation.rollout import rollout_episodes
 
     scen = generate_uav(10, UavConfig(agents=3), seed=7)
     vec = UavCompoundVec(10, UavCompoundConfig(), scenarios=scen, auto_reset=False, sequential=True)
@@ -264,7 +265,6 @@ def test_fused_decision_kernel_equals_the_composed_public_functions(env):
     actions: UAVs (4, and 8 with speed actions) and en-route pairs among padded surrounding
     traffic (agent pairs only)."""
     from skysep.envs.enroute_pair import EnroutePairVec
-
     from skysep.traffic.kinematics import Commands
 
     rng = np.random.default_rng(3)

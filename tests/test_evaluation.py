@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from skysep.agents.policy import SHIPPED, Policy, load_policy, shipped_path
-from skysep.evaluation import rollout_policy
-from skysep.evaluation.episodes import episode_table, make_env, policy_env, summary
-from skysep.evaluation.policies import BaselinePolicy, resolve_policy
+from skysep.envs.registry import ENVS
+from skysep.evaluation.baselines import BaselinePolicy, resolve_policy
+from skysep.evaluation.episodes import episode_table, policy_env, summary
+from skysep.evaluation.rollout import rollout_policy
 from skysep.scenarios.enroute import EnrouteConfig, augment, synthetic_bases
 from skysep.scenarios.uav import UavConfig, generate_uav
 
@@ -21,12 +22,12 @@ def enroute_fresh():
 def test_episode_table_and_summary_are_consistent(enroute_fresh):
     rows = []
     for name in ("none", "mvp"):
-        vec = make_env("enroute_pair", enroute_fresh)
+        vec = ENVS["enroute_pair"].make(enroute_fresh)
         pol = BaselinePolicy(name)
         t = episode_table(vec, pol)
         assert len(t) == 2 * len(enroute_fresh) and set(t["agent"]) == {0, 1}
         assert list(t["scenario"][::2]) == [s.id for s in enroute_fresh]  # every scenario once, in order
-        ep = rollout_policy(make_env("enroute_pair", enroute_fresh), pol)
+        ep = rollout_policy(ENVS["enroute_pair"].make(enroute_fresh), pol)
         assert t[t.agent == 0]["los"].tolist() == ep["los"].tolist()
         rows.append(t)
     import pandas as pd
@@ -62,7 +63,7 @@ def test_shipped_maddpg_resolves_fresh_enroute_pairs(enroute_fresh):
     pol, meta = load_policy("maddpg-enroute")
     t = episode_table(policy_env(meta, enroute_fresh), pol)
     s = summary(t).iloc[0]
-    mvp = summary(episode_table(make_env("enroute_pair", enroute_fresh), BaselinePolicy("mvp"))).iloc[0]
+    mvp = summary(episode_table(ENVS["enroute_pair"].make(enroute_fresh), BaselinePolicy("mvp"))).iloc[0]
     assert s["solved_pct"] >= 93.0 and s["solved_pct"] > mvp["solved_pct"]
     assert s["nmac_per_episode"] == 0
 
@@ -72,7 +73,7 @@ def test_shipped_dgn_on_fresh_compound_conflicts_any_n():
     for n, bound in ((3, 0.2), (4, 0.3), (6, 1.0)):
         scen = generate_uav(150, UavConfig(agents=n), seed=4242 + n)
         s = summary(episode_table(policy_env(meta, scen), pol)).iloc[0]
-        none = summary(episode_table(make_env("uav_compound", scen), BaselinePolicy("none"))).iloc[0]
+        none = summary(episode_table(ENVS["uav_compound"].make(scen), BaselinePolicy("none"))).iloc[0]
         assert s["los_per_episode"] <= bound and s["los_per_episode"] < 0.2 * none["los_per_episode"], n
         assert pol.attention is not None and pol.attention[-1].shape[-1] == n
 
@@ -81,7 +82,7 @@ def test_cli_evaluate_and_replay(tmp_path):
     from click.testing import CliRunner
 
     from skysep.cli import main
-    from skysep.scenarios.generate import generate_set
+    from skysep.jobs.generate import generate_set
 
     generate_set("uav", tmp_path / "u", count=12, agents=3, seed=9)
     out = tmp_path / "ev"

@@ -264,10 +264,9 @@ def test_output_paths_are_checked_before_the_work(tmp_path):
     assert r.exit_code == 2 and "is a file, not a folder" in r.output
     r = CliRunner().invoke(main, ["detect", str(snap), "--out", str(tmp_path / "f" / "c.csv")])
     assert r.exit_code == 2 and "is a file" in r.output
+    import shutil
     import subprocess
     import sys
-
-    import shutil
     import tempfile
 
     base = Path(tempfile.mkdtemp(prefix="skro", dir="/tmp"))  # a folder "nobody" can reach

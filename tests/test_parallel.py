@@ -39,8 +39,8 @@ def test_local_error_surfaces_from_the_future():
 
 
 def _evaluate(tmp_path, engine, name):
-    from skysep.evaluation.run import evaluate
-    from skysep.scenarios.generate import generate_set
+    from skysep.jobs.evaluate import evaluate
+    from skysep.jobs.generate import generate_set
 
     src = tmp_path / "set"
     if not src.exists():
@@ -64,7 +64,7 @@ def _set_files(folder):
 def test_generate_is_identical_on_every_engine_and_chunked_by_count(tmp_path, kind, count):
     """Chunks of 1,000 scenarios from their own streams: local and process write the same bytes,
     ids are numbered across chunks, and a set's first chunk is the same whatever the count."""
-    from skysep.scenarios.generate import CHUNK, generate_set
+    from skysep.jobs.generate import CHUNK, generate_set
 
     m = generate_set(kind, tmp_path / "a", count, 3, 7)
     generate_set(kind, tmp_path / "b", count, 3, 7, engine="process", workers=2)
@@ -139,14 +139,15 @@ TINY_TRAIN = dict(algo="dgn", steps=192, agents=3, num_envs=8, pool_size=60, eva
 RAY_SCRIPT = textwrap.dedent("""
     import json, sys
     import pandas as pd
-    from skysep.evaluation.run import evaluate
-    from skysep.scenarios.generate import generate_set
+    from skysep.jobs.evaluate import evaluate
+    from skysep.jobs.generate import generate_set
     out = sys.argv[1]
     evaluate(["none", "random", "dgn-uav"], out + "/set", out + "/by-ray", replays=0, engine="ray", workers=2)
     generate_set("uav", out + "/gen-ray", 2100, 3, 7, engine="ray", workers=2)
-    from skysep.analysis import ComplexityConfig, run_complexity
+    from skysep.jobs.complexity import ComplexityConfig, run_complexity
     run_complexity(ComplexityConfig(out=out + "/cx-ray", window_s=600.0, communities_every_s=300.0), engine="ray", workers=2)
-    from skysep.training import TrainConfig, train
+    from skysep.jobs.train import train
+    from skysep.training import TrainConfig
     train(TrainConfig(**json.loads(sys.argv[2])), out + "/train-ray", progress=False, engine="ray")
     print(json.dumps({"rows": len(pd.read_csv(out + "/by-ray/episodes.csv"))}))
 """)
@@ -174,16 +175,17 @@ def test_evaluation_on_ray_equals_local_in_a_loopback_namespace(tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     assert json.loads(r.stdout.strip().splitlines()[-1])["rows"] == len(local)
     pd.testing.assert_frame_equal(local, pd.read_csv(tmp_path / "by-ray" / "episodes.csv"))
-    from skysep.scenarios.generate import generate_set
+    from skysep.jobs.generate import generate_set
 
     generate_set("uav", tmp_path / "gen-local", 2100, 3, 7)
     assert _set_files(tmp_path / "gen-local") == _set_files(tmp_path / "gen-ray")
-    from skysep.analysis import ComplexityConfig, run_complexity
+    from skysep.jobs.complexity import ComplexityConfig, run_complexity
 
     run_complexity(ComplexityConfig(out=str(tmp_path / "cx-local"), communities_every_s=300.0))
     for f in ("sector.csv", "summary.csv", "communities.csv"):
         assert (tmp_path / "cx-local" / f).read_bytes() == (tmp_path / "cx-ray" / f).read_bytes(), f
-    from skysep.training import TrainConfig, train
+    from skysep.jobs.train import train
+    from skysep.training import TrainConfig
 
     train(TrainConfig(**TINY_TRAIN), tmp_path / "train-local", progress=False)
     noisy = ["wall_s", "env_steps_per_s", "updates_per_s"]

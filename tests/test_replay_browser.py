@@ -33,8 +33,8 @@ def browser():
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
-    from skysep.evaluation.run import evaluate
-    from skysep.scenarios.generate import generate_set
+    from skysep.jobs.evaluate import evaluate
+    from skysep.jobs.generate import generate_set
 
     base = tmp_path_factory.mktemp("browser")
     generate_set("uav", base / "uav", count=30, agents=3, seed=3)

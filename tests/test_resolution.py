@@ -54,7 +54,7 @@ def test_no_conflict_no_change():
 
 def test_mvp_beats_no_action_in_the_uav_env():
     from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec
-    from skysep.evaluation import rollout_episodes
+    from skysep.evaluation.rollout import rollout_episodes
 
     res = {}
     for name in ("none", "mvp"):

@@ -5,6 +5,7 @@ import warnings
 from dataclasses import fields, replace
 
 import numpy as np
+import oracle
 import pytest
 from click.testing import CliRunner
 
@@ -19,8 +20,6 @@ from skysep.scenarios.synthetic import random_box
 from skysep.scenarios.uav import UavConfig, generate_uav
 from skysep.traffic.kinematics import step
 from skysep.units import DEG, FPM, FT, KT, NM
-
-import oracle
 
 
 def pairs_state(tgt, intr):

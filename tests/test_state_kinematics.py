@@ -1,15 +1,14 @@
 import math
 
 import numpy as np
+import oracle
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from skysep import TrafficState, geo
 from skysep.traffic.kinematics import Commands, KinematicLimits, step, turn_rate
-from skysep.units import FPM, FT, KT, G0
-
-import oracle
+from skysep.units import FPM, FT, G0, KT
 
 
 def one(trk=90.0, gs=450.0, alt=30000.0, vs=0.0, lat=52.0, lon=4.0):

@@ -10,7 +10,7 @@ from click.testing import CliRunner
 
 from skysep import detect
 from skysep.cli import main
-from skysep.conflicts.report import COLUMNS, conflicts_frame
+from skysep.conflicts.table import COLUMNS, conflicts_frame
 from skysep.errors import InputError
 from skysep.scenarios.synthetic import random_box
 from skysep.traffic.tables import read_snapshot, snapshot_frame
@@ -175,7 +175,7 @@ def test_option_values_validated_at_the_edge(tmp_path, args):
 
 @pytest.mark.mutation_slow  # subprocesses or whole runs: too slow per mutant, other tests cover the code
 def test_full_demo_small(tmp_path):
-    from skysep.demo import FullDemoConfig, run_full_demo
+    from skysep.jobs.demo import FullDemoConfig, run_full_demo
 
     out = tmp_path / "demo"
     r = run_full_demo(FullDemoConfig(out=out, enroute=20, uav=20, detect_aircraft=300))

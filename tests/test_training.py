@@ -17,7 +17,8 @@ from click.testing import CliRunner
 from skysep.agents import checkpoint
 from skysep.agents.policy import load_policy
 from skysep.cli import main
-from skysep.training import TrainConfig, train
+from skysep.jobs.train import train
+from skysep.training import TrainConfig
 
 TINY_DGN = dict(algo="dgn", steps=480, agents=3, num_envs=8, pool_size=60, eval_scenarios=12, log_every=96,
                 eval_every=192, checkpoint_every=96,
@@ -86,8 +87,8 @@ def test_rollout_workers_same_run_on_every_engine_and_resumable(tmp_path, tiny):
 
 def test_a_run_killed_with_sigkill_resumes_to_the_same_numbers(tmp_path):
     cfg = dict(TINY_DGN, steps=960)
-    code = ("import sys, json; from skysep.training import TrainConfig, train; "
-            f"train(TrainConfig(**json.loads(sys.argv[1])), sys.argv[2], progress=False)")
+    code = ("import sys, json; from skysep.jobs.train import train; from skysep.training import TrainConfig; "
+            "train(TrainConfig(**json.loads(sys.argv[1])), sys.argv[2], progress=False)")
     env = {**os.environ, "PYTHONHASHSEED": "0"}
     proc = subprocess.Popen([sys.executable, "-c", code, json.dumps(cfg), str(tmp_path / "k")], env=env)
     ck = tmp_path / "k" / "checkpoint.pt"

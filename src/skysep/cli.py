@@ -136,7 +136,7 @@ def detect(snapshot, time_, preset, rpz_nm, hpz_ft, lookahead_s, method, out, li
     Columns: flight_id, lat, lon, alt_ft, gs_kt, trk_deg and optionally vs_fpm, type, time.
     Output: flight_id_1 < flight_id_2, tcpa_s, dcpa_nm, t_in_s, t_out_s, los, nmac.
     """
-    from skysep.conflicts.report import conflicts_frame
+    from skysep.conflicts.table import conflicts_frame
     from skysep.files import check_output, table_format, write_table
     from skysep.traffic.tables import read_snapshot
 
@@ -195,9 +195,8 @@ def complexity(trajectories, out, sample, step_s, h_nm, v_ft, thresh_h_nm, thres
     index.html to --out. With no input: one hour of synthetic crossing-route sector traffic."""
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
-    from skysep.analysis import ComplexityConfig, run_complexity
-
     from skysep.files import check_output
+    from skysep.jobs.complexity import ComplexityConfig, run_complexity
 
     check_output(out)
     if trajectories is not None and sample is not None:
@@ -276,9 +275,8 @@ def generate(kind, count, agents, seed, test_fraction, scn, out, force, engine, 
     (Algorithm 2, compound conflicts). Writes scenarios.jsonl, manifest.json, geometry.csv."""
     from rich.progress import Progress
 
-    from skysep.scenarios.generate import generate_set
-
     from skysep.files import check_output
+    from skysep.jobs.generate import generate_set
 
     check_output(out)
     if not 1 <= count <= MAX_SCENARIOS:
@@ -321,8 +319,8 @@ def evaluate(policies, scenarios, out, seed, replays, force, engine, workers):
     side by side on one scenario set: episodes.csv, summary.csv, figures, index.html, replays."""
     from rich.progress import Progress
 
-    from skysep.evaluation.run import evaluate as run_evaluate
     from skysep.files import check_output
+    from skysep.jobs.evaluate import evaluate as run_evaluate
 
     check_output(out)
     with Progress(transient=True) as bar:
@@ -361,7 +359,7 @@ def _print_summary(summ) -> None:
 @_fail_cleanly
 def replay(run, episode, policy, out):
     """Write the replay page of one episode of a `skysep evaluate` folder (re-simulated exactly)."""
-    from skysep.evaluation.run import replay_from_run
+    from skysep.jobs.evaluate import replay_from_run
 
     click.echo(f"wrote {replay_from_run(run, episode, policy, out)}")
 
@@ -380,8 +378,8 @@ def demo(ctx, out, seed, force):
     runs the detection section alone."""
     if ctx.invoked_subcommand is not None:
         return
-    from skysep.demo import FullDemoConfig, run_full_demo
     from skysep.files import check_output
+    from skysep.jobs.demo import FullDemoConfig, run_full_demo
 
     check_output(out)
     run_full_demo(FullDemoConfig(out=out, seed=seed), force=force)
@@ -398,7 +396,7 @@ def demo(ctx, out, seed, force):
 def demo_detect(out, n, fly_s, seed, force):
     """Detection end to end: synthetic dense traffic, detection on both paths, and the predictions
     checked by flying the traffic."""
-    from skysep.demo import DemoConfig, run_demo
+    from skysep.jobs.demo import DemoConfig, run_demo
 
     if n < 2:
         raise InputError(f"--aircraft must be >= 2, got {n}")
@@ -441,7 +439,8 @@ def train(algo, out, steps, agents, seed, num_envs, obs, pool_size, log_every, e
     metrics.csv, checkpoint.pt, policy.pt and summary.json to --out."""
     import json
 
-    from skysep.training import TrainConfig, train as run_train
+    from skysep.jobs.train import train as run_train
+    from skysep.training import TrainConfig
 
     given = {k: v for k, v in dict(steps=steps, agents=agents, seed=seed, num_envs=num_envs, obs=obs, pool_size=pool_size,
                                    log_every=log_every, eval_every=eval_every, checkpoint_every=checkpoint_every,

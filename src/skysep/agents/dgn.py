@@ -161,6 +161,7 @@ class DGN:
     def __init__(self, obs_dim: int, n_actions: int, config: DgnConfig | None = None, seed: int = 0):
         self.config = cfg = config or DgnConfig()
         self.obs_dim, self.n_actions = int(obs_dim), int(n_actions)
+        self.n_agents = 0  # any: the network is shared; from_spaces sets the training env's count
         torch.manual_seed(seed)
         self.net = DGNNet(obs_dim, n_actions, cfg)
         self.target = DGNNet(obs_dim, n_actions, cfg)
@@ -169,7 +170,34 @@ class DGN:
         self.rng = np.random.default_rng(seed)
         self.updates = 0
 
+    @classmethod
+    def from_spaces(cls, spaces, config: DgnConfig | None = None, seed: int = 0) -> DGN:
+        """The learner for an env's :class:`~skysep.agents.learner.AgentSpaces` (discrete actions;
+        the network serves any number of agents)."""
+        if spaces.n_actions < 1:
+            raise ValueError(f"DGN needs discrete actions (n_actions >= 1), got {spaces}")
+        learner = cls(spaces.obs_dim, spaces.n_actions, config, seed)
+        learner.n_agents = int(spaces.n_agents)
+        return learner
+
+    def transition_spec(self) -> dict[str, tuple[tuple[int, ...], str]]:
+        """One stored transition, with the adjacency C of time t (held over the two steps)."""
+        n, d = self.n_agents, self.obs_dim
+        return {"obs": ((n, d), "float32"), "act": ((n,), "int64"), "rew": ((n,), "float32"),
+                "next_obs": ((n, d), "float32"), "adj": ((n, n), "float32"), "done": ((), "float32")}
+
     # -- acting ------------------------------------------------------------------------------------
+    def exploration(self, agent_steps: int) -> float:
+        """The Learner protocol's exploration: epsilon."""
+        return self.epsilon(agent_steps)
+
+    def explore(self, obs: np.ndarray, adjacency: np.ndarray | None, exploration: float) -> np.ndarray:
+        """:meth:`act` epsilon-greedy with epsilon = ``exploration``."""
+        return self.act(obs, adjacency, epsilon=exploration)
+
+    def greedy(self, name: str = "dgn") -> DgnPolicy:
+        return DgnPolicy(self.net, name)
+
     def epsilon(self, agent_steps: int) -> float:
         cfg = self.config
         f = min(1.0, agent_steps / cfg.eps_decay_steps)
@@ -234,6 +262,14 @@ class DGN:
     def train_tensors(self) -> dict[str, torch.Tensor]:
         return {**self.policy_tensors(), **checkpoint.module_tensors(self.target, "target."),
                 **checkpoint.optimizer_tensors(self.opt, "opt.")}
+
+    def load_policy_tensors(self, t: dict[str, torch.Tensor], where: str) -> None:
+        """The Q network's weights (what :meth:`policy_tensors` gives)."""
+        checkpoint.load_module_state(self.net, t, "net.", where)
+
+    def init_from(self, t: dict[str, torch.Tensor], where: str) -> None:
+        """Curriculum: another run's Q network, with a fresh target copy and optimiser."""
+        self.load_train_tensors(t, where, optimizer=False)
 
     def load_train_tensors(self, t: dict[str, torch.Tensor], where: str, optimizer: bool = True) -> None:
         checkpoint.load_module_state(self.net, t, "net.", where)

@@ -127,7 +127,31 @@ class MADDPG:
         self.rng = np.random.default_rng(seed)
         self.updates = 0
 
+    @classmethod
+    def from_spaces(cls, spaces, config: MaddpgConfig | None = None, seed: int = 0) -> MADDPG:
+        """The learner for an env's :class:`~skysep.agents.learner.AgentSpaces` (continuous actions)."""
+        if spaces.act_dim < 1:
+            raise ValueError(f"MADDPG needs continuous actions (act_dim >= 1), got {spaces}")
+        return cls(spaces.n_agents, spaces.obs_dim, spaces.act_dim, config, seed)
+
+    def transition_spec(self) -> dict[str, tuple[tuple[int, ...], str]]:
+        """One stored transition: every agent's observation, action, reward and next observation."""
+        n, d = self.n_agents, self.obs_dim
+        return {"obs": ((n, d), "float32"), "act": ((n, self.act_dim), "float32"), "rew": ((n,), "float32"),
+                "next_obs": ((n, d), "float32"), "done": ((), "float32")}
+
     # -- acting ------------------------------------------------------------------------------------
+    def exploration(self, agent_steps: int) -> float:
+        """The Learner protocol's exploration: the noise sigma."""
+        return self.noise_sigma(agent_steps)
+
+    def explore(self, obs: np.ndarray, adjacency: np.ndarray | None, exploration: float) -> np.ndarray:
+        """:meth:`act` with noise sigma ``exploration`` (MADDPG does not read the conflict graph)."""
+        return self.act(obs, sigma=exploration)
+
+    def greedy(self, name: str = "maddpg") -> MaddpgPolicy:
+        return MaddpgPolicy(self.actors, name)
+
     def noise_sigma(self, agent_steps: int) -> float:
         cfg = self.config
         f = min(1.0, agent_steps / cfg.noise_decay_steps)
@@ -194,6 +218,15 @@ class MADDPG:
             for i, opt in enumerate(opts):
                 t.update(checkpoint.optimizer_tensors(opt, f"{name}.{i}."))
         return t
+
+    def load_policy_tensors(self, t: dict[str, torch.Tensor], where: str) -> None:
+        """The actors' weights (what :meth:`policy_tensors` gives)."""
+        checkpoint.load_module_state(self.actors, t, "actors.", where)
+
+    def init_from(self, t: dict[str, torch.Tensor], where: str) -> None:
+        """Curriculum: the actors of another run's policy, copied to the target actors too."""
+        self.load_policy_tensors(t, where)
+        self.target_actors.load_state_dict(self.actors.state_dict())
 
     def load_train_tensors(self, t: dict[str, torch.Tensor], where: str) -> None:
         for prefix, mod in (("actors.", self.actors), ("critics.", self.critics),

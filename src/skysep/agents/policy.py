@@ -18,6 +18,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from skysep.agents import checkpoint
+from skysep.agents.algorithms import ALGORITHMS
 
 SHIPPED = {"maddpg-enroute": "maddpg-enroute.pt", "dgn-uav": "dgn-uav.pt", "dgn-uav-sides": "dgn-uav-sides.pt"}
 
@@ -40,9 +41,6 @@ def shipped_path(name: str) -> Path:
 def load_policy(spec: str | Path) -> tuple[Policy, dict]:
     """(policy, meta) from a shipped name, a ``policy.pt`` or a run folder holding one. ``meta``
     holds the env kind and configuration the policy was trained on."""
-    from skysep.agents.dgn import DgnPolicy
-    from skysep.agents.maddpg import MaddpgPolicy
-
     if str(spec) in SHIPPED:
         path, name = shipped_path(str(spec)), str(spec)
     else:
@@ -51,8 +49,6 @@ def load_policy(spec: str | Path) -> tuple[Policy, dict]:
         name = str(spec)
     tensors, meta = checkpoint.load(path)
     kind = meta.get("kind")
-    if kind == "maddpg":
-        return MaddpgPolicy.from_tensors(tensors, meta, str(path), name), meta
-    if kind == "dgn":
-        return DgnPolicy.from_tensors(tensors, meta, str(path), name), meta
-    raise ValueError(f"{path}: unknown policy kind {kind!r}; expected 'maddpg' or 'dgn'")
+    if kind not in ALGORITHMS:
+        raise ValueError(f"{path}: unknown policy kind {kind!r}; expected one of {', '.join(map(repr, ALGORITHMS))}")
+    return ALGORITHMS[kind].policy.from_tensors(tensors, meta, str(path), name), meta

@@ -51,10 +51,9 @@ from dataclasses import dataclass, fields
 from typing import Literal
 
 import numba
-
-from skysep._jit import njit
 import numpy as np
 
+from skysep._jit import njit
 from skysep.conflicts.minima import SeparationMinima
 from skysep.traffic.state import TrafficState
 from skysep.units import EARTH_RADIUS_M, LENGTH_TOL_M

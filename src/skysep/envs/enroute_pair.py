@@ -71,7 +71,8 @@ value, LoS/NMAC counts and durations, the minimum separation, and the episode's 
 ``los_pair_events``/``nmac_pair_events`` (each pair once).
 
 :class:`EnroutePairVec` is the batched face (B scenarios at once, auto-reset);
-:func:`parallel_env` (``enroute_pair_v0``) the PettingZoo ``ParallelEnv``, a B = 1 view of it.
+``skysep.envs.enroute_pair_v0.parallel_env()`` the PettingZoo ``ParallelEnv``, a B = 1 view of it
+(:mod:`skysep.envs.pettingzoo`).
 """
 
 from __future__ import annotations
@@ -86,15 +87,18 @@ from skysep import geo
 from skysep.complexity.graph import GraphThresholds, pair_weights
 from skysep.config import check_fields
 from skysep.conflicts.minima import SeparationMinima
+from skysep.conflicts.resolution import mvp_velocity
 from skysep.envs import rewards
 from skysep.envs.core import BatchedCore, CoreConfig, ScenarioPool, relative
-from skysep.scenarios.io import load_scenario_set
+from skysep.envs.flyout import N_AGENTS, fly_straight, flyout_conflicts
 from skysep.envs.observations import NEIGHBOUR_FEATURES_3D, neighbour_features, pair_matrix
-from skysep.traffic.kinematics import Commands, step, turn_rate
+from skysep.scenarios.enroute import EnrouteConfig, augment, synthetic_bases
+from skysep.scenarios.io import load_scenario_set
+from skysep.traffic.kinematics import Commands
+from skysep.traffic.performance import FUEL_GRID, envelope, fuel_table, interp_table
 from skysep.traffic.state import TrafficState
 from skysep.units import DEG, FT, KT, NM
 
-N_AGENTS = 2
 ROUTE_FEATURES = ("cross_track", "track_change", "speed_change", "exit_bearing", "exit_distance")
 SHIELD_TURNS_DEG = (-45.0, -30.0, -15.0, 0.0, 15.0, 30.0, 45.0)
 """Heading changes [deg] each agent may get from :meth:`EnroutePairVec.shield`."""
@@ -194,6 +198,11 @@ class EnroutePairConfig:
         return 4 + len(ROUTE_FEATURES) + len(NEIGHBOUR_FEATURES_3D) * (1 + self.k_nearest)
 
     @property
+    def spaces(self) -> dict[str, int]:
+        """What a learner sees: 2 agents, ``obs_dim`` values, ``Box(-1, 1, (3,))`` actions."""
+        return {"n_agents": N_AGENTS, "obs_dim": self.obs_dim, "act_dim": 3}
+
+    @property
     def horizon_s(self) -> float:
         return self.max_decisions * self.decision_s
 
@@ -207,11 +216,30 @@ class EnroutePairConfig:
 @functools.lru_cache(maxsize=8)
 def generated_scenarios(size: int, seed: int, rpz_nm: float = 5.0, hpz_ft: float = 1000.0) -> tuple:
     """``size`` Algorithm 1 scenarios on synthetic bases (one base per 10 scenarios, at most 100), cached."""
-    from skysep.scenarios.enroute import EnrouteConfig, augment, synthetic_bases
-
     cfg = EnrouteConfig(count=size, n_base=max(1, min(100, math.ceil(size / 10))), rpz_nm=rpz_nm, hpz_ft=hpz_ft)
     rng = np.random.default_rng(seed)
     return tuple(augment(synthetic_bases(cfg, seed=rng), cfg, seed=rng))
+
+
+def training_config(obs: str = "", agents: int | None = None, cpa_side: str = "fixed",
+                    overrides: dict | None = None) -> EnroutePairConfig:
+    """The env config of a training run (``obs`` empty: ``rich``; the pair env has 2 agents, one side)."""
+    return EnroutePairConfig(**{"obs": obs or "rich", **(overrides or {})})
+
+
+def training_scenarios(config: EnroutePairConfig, size: int, seed: int) -> list:
+    """A training run's scenarios: ``size`` Algorithm 1 scenarios on synthetic bases."""
+    return list(generated_scenarios(size, seed, config.rpz_nm, config.hpz_ft))
+
+
+def config_from_dict(saved: dict, agents: int | None = None) -> EnroutePairConfig:
+    """The config a policy was trained with (its file's ``env.config``), playing every scenario given."""
+    return EnroutePairConfig(**{**saved, "thresholds": GraphThresholds(**saved["thresholds"]), "split": "all"})
+
+
+def scenario_config(scenarios: list) -> EnroutePairConfig:
+    """The default config that plays a scenario set."""
+    return EnroutePairConfig()
 
 
 def enroute_pool(config: EnroutePairConfig, scenarios=None) -> ScenarioPool:
@@ -234,53 +262,14 @@ def enroute_pool(config: EnroutePairConfig, scenarios=None) -> ScenarioPool:
 
 
 def _known_types(types: tuple) -> list:
-    from skysep.traffic import performance
-
     out = []
     for t in types:
         try:
-            performance.envelope(str(t))
+            envelope(str(t))
             out.append(t)
         except ValueError:
             pass
     return out
-
-
-FUEL_GRID = np.linspace(0.90, 1.06, 33)
-"""Speed ratios v / v0 at which the fuel flow is tabulated (linear in between, clamped outside)."""
-
-
-@functools.lru_cache(maxsize=32)
-def _fuel_flow(aircraft_type: str):
-    from openap import FuelFlow, prop
-
-    return FuelFlow(aircraft_type), float(prop.aircraft(aircraft_type)["mtow"])
-
-
-def fuel_table(types: np.ndarray, alt_m: np.ndarray, gs0_ms: np.ndarray, mass_fraction: float) -> np.ndarray:
-    """(..., G) OpenAP ``FuelFlow.enroute`` [kg/s] of each aircraft at v0 x :data:`FUEL_GRID`, level,
-    TAS = ground speed, mass ``mass_fraction`` MTOW: one OpenAP call per type."""
-    types = np.asarray(types)
-    out = np.zeros(types.shape + FUEL_GRID.shape)
-    for t in np.unique(types):  # one vectorised OpenAP call per aircraft type
-        ff, mtow = _fuel_flow(str(t))
-        sel = types == t
-        tas = (gs0_ms[sel][:, None] * FUEL_GRID[None, :]) / KT
-        alt = np.broadcast_to((alt_m[sel] / FT)[:, None], tas.shape)
-        out[sel] = np.asarray(ff.enroute(mass=np.full(tas.shape, mass_fraction * mtow), tas=tas, alt=alt, vs=0.0),
-                              dtype=np.float64).reshape(tas.shape)
-    return out
-
-
-def interp_table(table: np.ndarray, ratio: np.ndarray) -> np.ndarray:
-    """Linear interpolation of ``table`` (..., G) over :data:`FUEL_GRID` at ``ratio`` (...), clamped."""
-    g = FUEL_GRID
-    u = np.clip((ratio - g[0]) / (g[1] - g[0]), 0.0, g.size - 1.0)
-    k = np.minimum(u.astype(np.int64), g.size - 2)
-    f = u - k
-    lo = np.take_along_axis(table, k[..., None], axis=-1)[..., 0]
-    hi = np.take_along_axis(table, k[..., None] + 1, axis=-1)[..., 0]
-    return lo + f * (hi - lo)
 
 
 # -- the batched env ------------------------------------------------------------------------------
@@ -358,7 +347,7 @@ class EnroutePairVec:
         cfg, core = self.config, self.core
         lat, lon, trk, gs = (getattr(s, k)[:, :N_AGENTS] for k in ("lat", "lon", "trk", "gs"))
         xt = geo.cross_track(self.start_lat, self.start_lon, core.trk0[:, :N_AGENTS], lat, lon)
-        nominal_trk = _fly_straight(core.state0.select((slice(None), slice(0, N_AGENTS))), core.elapsed_s).trk
+        nominal_trk = fly_straight(core.state0.select((slice(None), slice(0, N_AGENTS))), core.elapsed_s).trk
         dtrk = np.mod(trk - nominal_trk + math.pi, 2 * math.pi) - math.pi
         dv = gs / core.gs0[:, :N_AGENTS] - 1.0
         brg = geo.bearing(lat, lon, self.exit_lat, self.exit_lon)
@@ -372,7 +361,7 @@ class EnroutePairVec:
     # -- actions ------------------------------------------------------------------------------------
     def decode(self, actions) -> Commands:
         """(B, 2, 3) actions in [-1, 1] -> target track and speed of the agents (others: straight)."""
-        cfg, core = self.config, self.core
+        core = self.core
         a = np.asarray(actions, dtype=np.float64)
         if a.size != self.num_envs * N_AGENTS * 3:
             raise ValueError(f"actions must have shape ({self.num_envs}, {N_AGENTS}, 3), got {a.shape}")
@@ -410,7 +399,7 @@ class EnroutePairVec:
         s = core.state.select(rows)
         adv = core.predict(s, self._commands(np.asarray(actions, np.float64), s, core.gs0[rows]))
         once, back = np.unique(rows, return_inverse=True)  # the no-action traffic of each row, once
-        nominal = _fly_straight(core.state0.select(once), core.elapsed_s[once] + cfg.decision_s)
+        nominal = fly_straight(core.state0.select(once), core.elapsed_s[once] + cfg.decision_s)
         conf_nominal = self._agent_conflicts(core.detect(nominal), nominal.shape)[back]
         return self._induced(adv.conflicts, conf_nominal, s.shape), adv.los_pairs
 
@@ -472,8 +461,6 @@ class EnroutePairVec:
         if name == "random":
             return (rng or np.random.default_rng()).uniform(-1.0, 1.0, (B, N_AGENTS, 3))
         if name == "mvp":
-            from skysep.conflicts.resolution import mvp_velocity
-
             s = self.core.state
             x, y = self.core.local_xy()
             vx, vy = mvp_velocity(x, y, s.gs * np.sin(s.trk), s.gs * np.cos(s.trk), self._conf, self.config.rpz_nm * NM)
@@ -511,48 +498,31 @@ class EnroutePairVec:
         s = core.state
         n = s.shape[1]
         # the no-action case: everyone straight and level from the episode start, flown exactly
-        nominal = _fly_straight(core.state0, core.elapsed_s)
+        nominal = fly_straight(core.state0, core.elapsed_s)
         conf_now = self._agent_conflicts(c, (B, n))
         new_conf = self._induced(c, self._agent_conflicts(core.detect(nominal), (B, n)), (B, n))
         strength, strength0 = self._strength(s), self._strength(nominal)
-        # conflicts, severity, urgency
         n_conf = conf_now.sum(axis=2).astype(np.float64)
-        sev = rewards.severity_term(rewards.most_severe_dcpa(c, s.shape), cfg.rpz_nm * NM)[:, :N_AGENTS]
-        first_in = np.full(B * n, np.inf)
-        np.minimum.at(first_in, c.batch * n + c.i, np.maximum(c.t_in, 0.0))
-        np.minimum.at(first_in, c.batch * n + c.j, np.maximum(c.t_in, 0.0))
-        first_in = first_in.reshape(B, n)[:, :N_AGENTS]
-        urg = np.where(np.isfinite(first_in), 1.0 - np.clip(first_in / cfg.lookahead_s, 0.0, 1.0), 0.0)
         # deviation and fuel
         lat, lon, trk, gs = (getattr(s, k)[:, :N_AGENTS] for k in ("lat", "lon", "trk", "gs"))
         trk0, gs0 = core.trk0[:, :N_AGENTS], core.gs0[:, :N_AGENTS]
         xt = geo.cross_track(self.start_lat, self.start_lon, trk0, lat, lon)
         dev = rewards.heading_deviation_deg(trk, nominal.trk[:, :N_AGENTS])  # the route's course here
         dv = gs / gs0 - 1.0
-        span = max(-cfg.speed_min_frac, cfg.speed_max_frac)
         progress = dist_before - self._exit_distance(s)
         ff = interp_table(self.fuel, gs / gs0)
         ff0 = interp_table(self.fuel, np.ones_like(gs))
         fuel_used = ff * cfg.decision_s  # speed changes within the interval are a few seconds: v at its end
         extra = np.maximum(fuel_used - ff0 * progress / gs0, 0.0)
-        terms = {
-            "conflicts": -cfg.w_conflicts * n_conf,
-            "severity": -cfg.w_severity * sev,
-            "urgency": -cfg.w_urgency * urg,
-            "los": -cfg.w_los * adv.los_s[:, :N_AGENTS] / cfg.decision_s,
-            "track": -cfg.w_track * np.minimum(np.abs(xt) / (cfg.xtrack_norm_nm * NM), 1.0),
-            "heading": cfg.w_heading * rewards.heading_term(dev, cfg.heavy_penalty),
-            "speed": -cfg.w_speed * np.abs(dv) / span,
-            "fuel": -cfg.w_fuel * extra / (ff0 * cfg.decision_s),
-            "new_conflicts": -cfg.w_new_conflicts * new_conf,
-            "complexity": -cfg.w_complexity * np.maximum(strength - strength0, 0.0),
-        }
+        terms = rewards.enroute_terms(
+            cfg, n_conf, rewards.most_severe_dcpa(c, s.shape)[:, :N_AGENTS], rewards.first_t_in(c, s.shape)[:, :N_AGENTS],
+            adv.los_s[:, :N_AGENTS], xt, dev, dv, extra, ff0, new_conf, strength, strength0)
         # episode end: clear over the look-ahead, and still clear once flown back to the route
         clear = ~conf_now.any(axis=(1, 2))
         terminated = clear.copy()
         if clear.any():
             terminated[clear] = ~self._flyout(np.flatnonzero(clear))
-        rew = sum(terms.values())
+        rew = rewards.total(terms)
         truncated = (core.t_decisions >= cfg.max_decisions) & ~terminated
         self.ep_return += rew
         self.ep_los_pairs += adv.los_pairs
@@ -588,92 +558,9 @@ class EnroutePairVec:
         return obs, rew.astype(np.float32), terminated, truncated, info
 
     def _flyout(self, rows: np.ndarray) -> np.ndarray:
-        """For the rows that are clear: fly a copy with the agents direct to their exit point at
-        nominal speed until turned back and at speed (at most ``flyout_max_s``), in steps of
-        ``decision_s``; a step counts as a LoS when detection at its start predicts one before its
-        end (t_in < step: continuous in time, exact for straight flight), then look for any conflict
-        of the settled traffic within the look-ahead. True where one is found. Rows are sorted by
-        the time they need, so each step flies only the rows still turning."""
+        """:func:`skysep.envs.flyout.flyout_conflicts` of the ``rows`` that are clear: True where
+        the traffic, flown back to the route, still meets a conflict."""
         cfg, core = self.config, self.core
-        s = core.state.select(rows)
-        elat, elon = self.exit_lat[rows], self.exit_lon[rows]
-        gs0 = core.gs0[rows][:, :N_AGENTS]
-        a = slice(0, N_AGENTS)
-        brg = geo.bearing(s.lat[:, a], s.lon[:, a], elat, elon)
-        turn = np.abs(np.mod(brg - s.trk[:, a] + math.pi, 2 * math.pi) - math.pi)
-        need_s = turn / turn_rate(s.gs[:, a], core.config.limits.bank_angle_rad) + np.abs(s.gs[:, a] - gs0) / core.config.limits.accel_ms2
-        dt = cfg.decision_s
-        need = np.minimum(np.ceil(need_s.max(axis=1) / dt), math.ceil(cfg.flyout_max_s / dt))
-        order = np.argsort(-need, kind="stable")
-        s, elat, elon, gs0, need = s.select(order), elat[order], elon[order], gs0[order], need[order].astype(np.int64)
-        hit = np.zeros(rows.size, bool)
-        for k in range(int(need.max(initial=0))):  # sub-steps in time over the still-turning prefix of rows
-            m = int(np.count_nonzero(need > k))
-            p = s.select(slice(0, m))
-            trk = np.full(p.shape, np.nan)
-            gs = np.full(p.shape, np.nan)
-            trk[:, a] = geo.bearing(p.lat[:, a], p.lon[:, a], elat[:m], elon[:m])
-            gs[:, a] = gs0[:m]
-            c = _detect_agents(p, cfg.minima)
-            hit[c.batch[c.t_in < dt]] = True
-            p = step(p, Commands(trk=trk, gs=gs), dt, core.config.limits)
-            s = TrafficState.concat_rows([p, s.select(slice(m, None))]) if m < rows.size else p
-        c = _detect_agents(s, cfg.minima)
-        hit[c.batch] = True
-        out = np.zeros(rows.size, bool)
-        out[order] = hit
-        return out
-
-
-def _detect_agents(state: TrafficState, minima: SeparationMinima):
-    from skysep.conflicts.detection import detect
-
-    return detect(state, minima, method="brute", agents=N_AGENTS)
-
-
-def _fly_straight(state0: TrafficState, elapsed_s: np.ndarray) -> TrafficState:
-    """Every aircraft straight (great circle), level, at constant speed for ``elapsed_s`` (B,)
-    seconds from ``state0``: the no-action traffic, exact for the point-mass model."""
-    e = np.broadcast_to(np.asarray(elapsed_s, np.float64)[:, None], state0.shape)
-    lat, lon = geo.destination(state0.lat, state0.lon, state0.trk, state0.gs * e)
-    # the local track of a great circle turns as it goes: the bearing at the end of the arc
-    back = geo.bearing(lat, lon, state0.lat, state0.lon)
-    trk = np.where(state0.gs * e > 0, np.mod(back + math.pi, 2 * math.pi), state0.trk)
-    return state0.replace(lat=lat, lon=lon, trk=trk, alt=state0.alt + state0.vs * e)
-
-
-# -- PettingZoo face ------------------------------------------------------------------------------
-def parallel_env(config: EnroutePairConfig | None = None, scenarios=None, **overrides):
-    """``enroute_pair_v0`` as a PettingZoo ``ParallelEnv`` (``overrides``: EnroutePairConfig fields).
-
-    Agents ``aircraft_0`` (the target) and ``aircraft_1`` (the intruder); ``state()`` is both
-    observations concatenated (the input of MADDPG's centralised critic)."""
-    from gymnasium import spaces
-
-    from skysep.envs.parallel import VecParallelEnv
-
-    class EnroutePairEnv(VecParallelEnv):
-        metadata = {"name": "enroute_pair_v0", "render_modes": [], "is_parallelizable": True}
-
-        def _actions_array(self, actions):
-            return np.stack([np.asarray(actions[a], dtype=np.float64).reshape(3) for a in self.possible_agents])[None]
-
-        def _agent_info(self, info, k):
-            if "reward_terms" not in info:
-                return {"scenario": int(info["scenario"][0])}
-            out = {"reward_terms": {t: float(v[0, k]) for t, v in info["reward_terms"].items()},
-                   "clear": bool(info["clear"][0]), "solved": bool(info["solved"][0])}
-            out.update({key: float(info[key][0, k]) for key in (
-                "n_conflicts", "new_conflicts", "cross_track_m", "heading_dev_deg", "speed_change", "extra_fuel_kg",
-                "strength", "strength_nominal", "los_events", "los_s", "nmac_events", "min_dist_m",
-                "episode_los", "episode_nmac")})
-            return out
-
-    cfg = config or EnroutePairConfig(**overrides)
-    lo = np.full(cfg.obs_dim, -1.0, np.float32)
-    lo[:4] = 0.0
-    obs_space = spaces.Box(lo, np.ones(cfg.obs_dim, np.float32), dtype=np.float32)
-    act_space = spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
-    state_space = spaces.Box(np.tile(lo, N_AGENTS), np.ones(N_AGENTS * cfg.obs_dim, np.float32), dtype=np.float32)
-    return EnroutePairEnv(EnroutePairVec(1, cfg, scenarios, auto_reset=False), [f"aircraft_{k}" for k in range(N_AGENTS)],
-                          obs_space, act_space, state_space)
+        return flyout_conflicts(core.state.select(rows), self.exit_lat[rows], self.exit_lon[rows],
+                                core.gs0[rows][:, :N_AGENTS], cfg.minima, core.config.limits, cfg.decision_s,
+                                cfg.flyout_max_s)

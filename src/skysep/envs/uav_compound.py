@@ -26,8 +26,9 @@ minima (R = 240 m, H = 100 ft, look-ahead 8 s; NMAC: 500 ft / 100 ft, inside R),
   LoS duration per agent are counted in ``infos`` (``los_events``, ``los_s``, ``nmac_events``:
   this decision; ``episode_los``, ``episode_nmac``: the episode so far).
 
-:class:`UavCompoundVec` is the batched face (B scenarios at once, auto-reset); :func:`parallel_env`
-(``uav_compound_v0``) the PettingZoo ``ParallelEnv``, a B = 1 view of the same code.
+:class:`UavCompoundVec` is the batched face (B scenarios at once, auto-reset);
+``skysep.envs.uav_compound_v0.parallel_env()`` the PettingZoo ``ParallelEnv``, a B = 1 view of the
+same code (:mod:`skysep.envs.pettingzoo`).
 """
 
 from __future__ import annotations
@@ -38,11 +39,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from skysep.conflicts.minima import SeparationMinima
 from skysep.config import check_fields
+from skysep.conflicts.minima import SeparationMinima
+from skysep.conflicts.resolution import mvp_velocity
 from skysep.envs import rewards
 from skysep.envs.core import BatchedCore, CoreConfig, ScenarioPool, relative
 from skysep.envs.observations import neighbour_features
+from skysep.scenarios.io import load_scenario_set
+from skysep.scenarios.uav import CPA_SIDES, UavConfig, generate_uav
 from skysep.traffic.kinematics import Commands
 from skysep.units import DEG, KT
 
@@ -97,8 +101,6 @@ class UavCompoundConfig:
             raise ValueError(f"UavCompoundConfig.agents must be an integer >= 2, got {self.agents!r}")
         if self.obs not in ("report", "rich"):
             raise ValueError(f"UavCompoundConfig.obs must be 'report' or 'rich', got {self.obs!r}")
-        from skysep.scenarios.uav import CPA_SIDES
-
         if self.cpa_side not in CPA_SIDES:
             raise ValueError(f"UavCompoundConfig.cpa_side must be 'fixed' or 'random', got {self.cpa_side!r}")
         check_fields(self, nonnegative=("w_conflicts", "w_heading", "w_severity", "heavy_penalty"),
@@ -113,6 +115,39 @@ class UavCompoundConfig:
     def obs_dim(self) -> int:
         return 4 + (self.k_nearest * (8 + self.cpa_side_feature) if self.obs == "rich" else 0)
 
+    @property
+    def spaces(self) -> dict[str, int]:
+        """What a learner sees: ``agents`` agents, ``obs_dim`` values, ``Discrete(n_actions)``."""
+        return {"n_agents": self.agents, "obs_dim": self.obs_dim, "n_actions": self.n_actions}
+
+
+def training_config(obs: str = "", agents: int = 3, cpa_side: str = "fixed",
+                    overrides: dict | None = None) -> UavCompoundConfig:
+    """The env config of a training run (``obs`` empty: ``rich``); intruders on either side
+    (``cpa_side="random"``) turn the CPA-side feature on unless ``overrides`` say otherwise."""
+    return UavCompoundConfig(**{"agents": agents, "obs": obs or "rich", "cpa_side": cpa_side,
+                                "cpa_side_feature": cpa_side == "random", **(overrides or {})})
+
+
+def training_scenarios(config: UavCompoundConfig, size: int, seed: int) -> list:
+    """A training run's scenarios: ``size`` Algorithm 2 compound conflicts of the config's UAVs and minima."""
+    return generate_uav(size, UavConfig(agents=config.agents, rpz_m=config.minima.horizontal_m,
+                                        lookahead_s=config.minima.lookahead_s, cpa_side=config.cpa_side), seed=seed)
+
+
+def config_from_dict(saved: dict, agents: int | None = None) -> UavCompoundConfig:
+    """The config a policy was trained with (its file's ``env.config``); ``agents`` replaces the UAV
+    count (DGN serves any N)."""
+    saved = {**saved, "minima": SeparationMinima(**saved["minima"])}
+    if agents is not None:
+        saved["agents"] = agents
+    return UavCompoundConfig(**saved)
+
+
+def scenario_config(scenarios: list) -> UavCompoundConfig:
+    """The default config that plays a scenario set: as many agents as its scenarios' UAVs."""
+    return UavCompoundConfig(agents=scenarios[0].state.n if scenarios else 3)
+
 
 SPEED_MIN_KT, SPEED_MAX_KT, SPEED_NORM_KT = 5.0, 15.0, 20.0
 
@@ -120,8 +155,6 @@ SPEED_MIN_KT, SPEED_MAX_KT, SPEED_NORM_KT = 5.0, 15.0, 20.0
 @functools.lru_cache(maxsize=16)
 def _generated_pool(agents: int, size: int, seed: int, rpz_m: float, lookahead_s: float,
                     cpa_side: str = "fixed") -> ScenarioPool:
-    from skysep.scenarios.uav import UavConfig, generate_uav
-
     scen = generate_uav(size, UavConfig(agents=agents, rpz_m=rpz_m, lookahead_s=lookahead_s, cpa_side=cpa_side),
                         seed=seed)
     return ScenarioPool.from_scenarios(scen, agents, "generated UAV scenarios")
@@ -132,8 +165,6 @@ def uav_pool(config: UavCompoundConfig, scenarios=None) -> ScenarioPool:
     if scenarios is None:
         return _generated_pool(config.agents, config.pool_size, config.pool_seed, config.minima.horizontal_m,
                                config.minima.lookahead_s, config.cpa_side)
-    from skysep.scenarios.io import load_scenario_set
-
     scenarios, where = load_scenario_set(scenarios)
     wrong = [s.id for s in scenarios if not s.generator.startswith("uav")]
     if wrong:
@@ -229,8 +260,6 @@ class UavCompoundVec:
         if name == "random":
             return (rng or np.random.default_rng()).integers(0, self.config.n_actions, (B, n))
         if name == "mvp":
-            from skysep.conflicts.resolution import mvp_velocity
-
             s = self.core.state
             x, y = self.core.local_xy()
             vx, vy = mvp_velocity(x, y, s.gs * np.sin(s.trk), s.gs * np.cos(s.trk), self._conf,
@@ -245,9 +274,8 @@ class UavCompoundVec:
         s = core.state
         n_conf = rewards.conflict_count(adv.adjacency)
         dev = rewards.heading_deviation_deg(s.trk, core.trk0)
-        head = rewards.heading_term(dev, cfg.heavy_penalty)
-        sev = rewards.severity_term(rewards.most_severe_dcpa(adv.conflicts, s.shape), cfg.minima.horizontal_m)
-        rew = -cfg.w_conflicts * n_conf + cfg.w_heading * head - cfg.w_severity * sev
+        terms = rewards.uav_terms(cfg, n_conf, dev, rewards.most_severe_dcpa(adv.conflicts, s.shape))
+        rew = rewards.total(terms)
         any_conf = adv.adjacency.any(axis=(1, 2))
         core.clear_streak = np.where(any_conf, 0, core.clear_streak + 1)
         terminated = core.clear_streak >= cfg.clear_decisions
@@ -256,8 +284,7 @@ class UavCompoundVec:
         self.ep_los_s += adv.los_s
         self.ep_nmac += adv.nmac_events
         self.ep_return += rew
-        info = {"reward_terms": {"conflicts": -cfg.w_conflicts * n_conf, "heading": cfg.w_heading * head,
-                                 "severity": -cfg.w_severity * sev},
+        info = {"reward_terms": terms,
                 "heading_dev_deg": dev, "n_conflicts": n_conf, "los_events": adv.los_events, "los_s": adv.los_s,
                 "nmac_events": adv.nmac_events, "min_dist_m": adv.min_dist_m,
                 "los_pair_events": adv.los_pairs, "nmac_pair_events": adv.nmac_pairs,
@@ -276,38 +303,3 @@ class UavCompoundVec:
             obs = self._observe()
         info["adjacency"] = self.adjacency()
         return obs, rew.astype(np.float32), terminated, truncated, info
-
-
-# -- PettingZoo face -----------------------------------------------------------------------------
-def parallel_env(config: UavCompoundConfig | None = None, scenarios=None, **overrides):
-    """``uav_compound_v0`` as a PettingZoo ``ParallelEnv`` (``overrides``: UavCompoundConfig fields).
-
-    Agents ``uav_0`` .. ``uav_{N-1}``; each agent's ``infos`` holds the adjacency C (N, N, with
-    self-loops), its reward terms and LoS/NMAC counts; ``state()`` is every observation then C."""
-    from gymnasium import spaces
-
-    from skysep.envs.parallel import VecParallelEnv
-
-    class UavCompoundEnv(VecParallelEnv):
-        metadata = {"name": "uav_compound_v0", "render_modes": [], "is_parallelizable": True}
-
-        def _agent_info(self, info, k):
-            out = {"adjacency": info["adjacency"][0]}
-            if "reward_terms" in info:
-                out["reward_terms"] = {t: float(v[0, k]) for t, v in info["reward_terms"].items()}
-                out.update({key: float(info[key][0, k]) for key in
-                            ("los_events", "los_s", "nmac_events", "episode_los", "episode_nmac", "min_dist_m")})
-            return out
-
-        def state(self):
-            return np.concatenate([self._obs[0].ravel(), self._info["adjacency"][0].ravel()]).astype(np.float32)
-
-    cfg = config or UavCompoundConfig(**overrides)
-    n = cfg.agents
-    lo = np.zeros(cfg.obs_dim, np.float32)
-    lo[4:] = -1.0
-    obs_space = spaces.Box(lo, np.ones(cfg.obs_dim, np.float32), dtype=np.float32)
-    state_space = spaces.Box(np.concatenate([np.tile(lo, n), np.zeros(n * n, np.float32)]),
-                             np.ones(n * cfg.obs_dim + n * n, np.float32), dtype=np.float32)
-    return UavCompoundEnv(UavCompoundVec(1, cfg, scenarios, auto_reset=False), [f"uav_{k}" for k in range(n)],
-                          obs_space, spaces.Discrete(cfg.n_actions), state_space)

@@ -10,7 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from skysep.evaluation import rollout_policy
+from skysep.envs.registry import env_kind
+from skysep.evaluation.rollout import rollout_policy
 from skysep.scenarios.io import load_scenario_set
 from skysep.units import NM
 
@@ -18,49 +19,13 @@ DECISION_BINS = ((1, 1), (2, 5), (6, 10), (11, 10**9))
 """Decisions-to-solve histogram of the report's fig. 7: 1, 2-5, 6-10, > 10 decisions."""
 
 
-def make_env(kind: str, scenarios, config=None):
-    """The batched env of ``kind`` (``enroute_pair`` or ``uav_compound``) playing ``scenarios`` once each."""
-    if kind == "enroute_pair":
-        from skysep.envs.enroute_pair import EnroutePairConfig, EnroutePairVec
-
-        cfg = config or EnroutePairConfig()
-        scen, _ = load_scenario_set(scenarios, cfg.split)
-        return EnroutePairVec(len(scen), cfg, scenarios=scen, auto_reset=False, sequential=True)
-    if kind == "uav_compound":
-        from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec
-
-        scen, _ = load_scenario_set(scenarios)
-        cfg = config or UavCompoundConfig(agents=scen[0].state.n if scen else 3)
-        return UavCompoundVec(len(scen), cfg, scenarios=scen, auto_reset=False, sequential=True)
-    raise ValueError(f"unknown env kind {kind!r}; expected enroute_pair or uav_compound")
-
-
-def env_config_from_dict(kind: str, saved: dict, agents: int | None = None):
-    """The env config a policy was trained with (its file's ``env.config``), for playing any
-    scenarios (``split`` = all; ``agents`` replaces the UAV count: DGN serves any N)."""
-    from skysep.complexity.graph import GraphThresholds
-    from skysep.conflicts.minima import SeparationMinima
-
-    if kind == "enroute_pair":
-        from skysep.envs.enroute_pair import EnroutePairConfig
-
-        saved = {**saved, "thresholds": GraphThresholds(**saved["thresholds"]), "split": "all"}
-        return EnroutePairConfig(**saved)
-    from skysep.envs.uav_compound import UavCompoundConfig
-
-    saved = {**saved, "minima": SeparationMinima(**saved["minima"])}
-    if agents is not None:
-        saved["agents"] = agents
-    return UavCompoundConfig(**saved)
-
-
-def policy_env(meta: dict, scenarios):
+def policy_env(meta: dict, scenarios, num_envs: int | None = None):
     """The batched env a learned policy acts in (its training env's configuration) playing
     ``scenarios`` once each; a UAV policy takes the scenarios' UAV count (DGN serves any N)."""
-    kind = meta["env"]["kind"]
+    kind = env_kind(meta["env"]["kind"])
     scen, _ = load_scenario_set(scenarios)
-    agents = scen[0].state.n if (kind == "uav_compound" and scen) else None
-    return make_env(kind, scen, env_config_from_dict(kind, meta["env"]["config"], agents))
+    agents = scen[0].state.n if ("agents" in kind.options and scen) else None
+    return kind.make(scen, kind.config_from_dict(meta["env"]["config"], agents), num_envs=num_envs)
 
 
 def episode_table(vec, policy, seed: int = 0) -> pd.DataFrame:

@@ -94,3 +94,41 @@ def draw_cruise_speed(types, alt_m, rng: np.random.Generator) -> np.ndarray:
         lo, hi = cruise_tas_range(str(t), alt_m[sel])
         out[sel] = lo + u[sel] * (hi - lo)
     return out
+
+
+# -- fuel flow at cruise (the en-route env's fuel term) --------------------------------------------
+FUEL_GRID = np.linspace(0.90, 1.06, 33)
+"""Speed ratios v / v0 at which the fuel flow is tabulated (linear in between, clamped outside)."""
+
+
+@functools.lru_cache(maxsize=32)
+def _fuel_flow(aircraft_type: str):
+    from openap import FuelFlow, prop  # as envelope(): openap loads only where used
+
+    return FuelFlow(aircraft_type), float(prop.aircraft(aircraft_type)["mtow"])
+
+
+def fuel_table(types: np.ndarray, alt_m: np.ndarray, gs0_ms: np.ndarray, mass_fraction: float) -> np.ndarray:
+    """(..., G) OpenAP ``FuelFlow.enroute`` [kg/s] of each aircraft at v0 x :data:`FUEL_GRID`, level,
+    TAS = ground speed, mass ``mass_fraction`` MTOW: one OpenAP call per type."""
+    types = np.asarray(types)
+    out = np.zeros(types.shape + FUEL_GRID.shape)
+    for t in np.unique(types):  # one vectorised OpenAP call per aircraft type
+        ff, mtow = _fuel_flow(str(t))
+        sel = types == t
+        tas = (gs0_ms[sel][:, None] * FUEL_GRID[None, :]) / units.KT
+        alt = np.broadcast_to((alt_m[sel] / units.FT)[:, None], tas.shape)
+        out[sel] = np.asarray(ff.enroute(mass=np.full(tas.shape, mass_fraction * mtow), tas=tas, alt=alt, vs=0.0),
+                              dtype=np.float64).reshape(tas.shape)
+    return out
+
+
+def interp_table(table: np.ndarray, ratio: np.ndarray) -> np.ndarray:
+    """Linear interpolation of ``table`` (..., G) over :data:`FUEL_GRID` at ``ratio`` (...), clamped."""
+    g = FUEL_GRID
+    u = np.clip((ratio - g[0]) / (g[1] - g[0]), 0.0, g.size - 1.0)
+    k = np.minimum(u.astype(np.int64), g.size - 2)
+    f = u - k
+    lo = np.take_along_axis(table, k[..., None], axis=-1)[..., 0]
+    hi = np.take_along_axis(table, k[..., None] + 1, axis=-1)[..., 0]
+    return lo + f * (hi - lo)

@@ -21,7 +21,7 @@ import pandas as pd
 
 from skysep.conflicts.detection import detect, warm_up
 from skysep.conflicts.minima import SeparationMinima
-from skysep.conflicts.report import conflicts_frame
+from skysep.conflicts.table import conflicts_frame
 from skysep.files import write_table, write_text
 from skysep.scenarios.synthetic import random_box
 from skysep.traffic.kinematics import step
@@ -114,7 +114,6 @@ def _run_demo(cfg: DemoConfig, out: Path) -> dict:
     found = seen.size > 0
     hit = (seen[order][pos] == pkeys) if found else np.zeros(pkeys.size, bool)
     flown = np.where(hit, first_t[order][pos] if found else np.nan, np.nan)
-    err = flown - pruned.t_in[pred]
     all_pred = pruned.i * n + pruned.j
     unpredicted = int((~np.isin(seen, all_pred) & ~np.isin(seen, at0)).sum())
     check = pd.DataFrame({
@@ -188,10 +187,10 @@ def run_full_demo(cfg: FullDemoConfig, force: bool = False) -> dict:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
     from rich.table import Table
 
-    from skysep.analysis import ComplexityConfig, run_complexity
-    from skysep.evaluation.run import evaluate
     from skysep.files import atomic_dir
-    from skysep.scenarios.generate import generate_set
+    from skysep.jobs.complexity import ComplexityConfig, run_complexity
+    from skysep.jobs.evaluate import evaluate
+    from skysep.jobs.generate import generate_set
 
     console = Console()
     console.rule("[bold]skysep demo: complexity, conflict scenarios, learned resolution, detection")

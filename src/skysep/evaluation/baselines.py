@@ -3,7 +3,12 @@ a name or path to a policy, so evaluation treats learned agents and baselines al
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+
+from skysep.agents.policy import SHIPPED, load_policy
+from skysep.errors import InputError
 
 BASELINES = ("none", "random", "mvp")
 
@@ -52,17 +57,10 @@ def resolve_policy(spec: str, seed: int = 0):
     if spec.endswith(SHIELD_SUFFIX) and len(spec) > len(SHIELD_SUFFIX):
         policy, meta = resolve_policy(spec[:-len(SHIELD_SUFFIX)], seed)
         if meta is not None and meta["env"]["kind"] != "enroute_pair":
-            from skysep.errors import InputError
-
             raise InputError(f"policy {spec!r}: the shield is for en-route pair policies, not {meta['env']['kind']!r}")
         return ShieldedPolicy(policy, spec), meta
     if spec in BASELINES:
         return BaselinePolicy(spec, seed), None
-    from pathlib import Path
-
-    from skysep.agents.policy import SHIPPED, load_policy
-    from skysep.errors import InputError
-
     if spec not in SHIPPED and not Path(spec).exists():
         raise InputError(f"policy {spec!r}: not a baseline ({', '.join(BASELINES)}), a shipped policy "
                          f"({', '.join(SHIPPED)}) or an existing policy file / run folder")

@@ -14,14 +14,11 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-import numpy as np
-import pandas as pd
-
 from skysep import units
 from skysep.complexity.graph import GraphThresholds
 from skysep.complexity.timeseries import summarize, windowed_complexity
 from skysep.errors import InputError
-from skysep.files import atomic_dir, table_format, write_table, write_text
+from skysep.files import atomic_dir, write_table, write_text
 from skysep.report.complexity import plot_indicators, write_page
 from skysep.traffic.trajectories import Filters, Sector, read_trajectories, resample, samples_from_frame
 

@@ -1,4 +1,4 @@
-"""``skysep evaluate``: policies side by side on one scenario set -> tables, figures, report, replays.
+"""``skysep evaluate`` (and ``skysep replay`` of its folders): policies side by side on one scenario set -> tables, figures, report, replays.
 
 Output folder (written as one unit, :func:`skysep.files.atomic_dir`): ``episodes.csv`` (one row
 per episode and agent), ``summary.csv`` (one row per policy: the report's metrics), the figures of
@@ -12,48 +12,29 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
+from skysep.envs.registry import ENVS, scenario_kind
 from skysep.errors import InputError
-from skysep.evaluation.episodes import episode_table, make_env, policy_env, summary
-from skysep.evaluation.policies import resolve_policy
+from skysep.evaluation.baselines import BASELINES, resolve_policy
+from skysep.evaluation.episodes import episode_table, policy_env, summary
 from skysep.evaluation.replay import record_episode
 from skysep.files import atomic_dir, write_table, write_text
+from skysep.parallel import executor, map_ordered
+from skysep.report.evaluation import figures, write_page
+from skysep.report.replay import write_replay
 from skysep.scenarios.io import load_scenario_set, write_scenarios
 
 
-def scenario_kind(scen: list, where: str) -> str:
-    """``enroute_pair`` or ``uav_compound`` from the scenarios' generator (one kind per set)."""
-    kinds = {"enroute_pair" if s.generator.startswith("enroute") else "uav_compound" if s.generator.startswith("uav")
-             else s.generator for s in scen}
-    if len(kinds) != 1 or not kinds <= {"enroute_pair", "uav_compound"}:
-        raise InputError(f"{where}: expected en-route (Algorithm 1) or UAV (Algorithm 2) scenarios of one kind, "
-                         f"got generators {sorted({s.generator for s in scen})}")
-    return kinds.pop()
-
-
-def _env(kind: str, scen: list, meta: dict | None, spec: str):
+def _env(kind: str, scen: list, meta: dict | None, spec: str, num_envs: int | None = None):
+    """The batched env that plays ``scen`` once each for ``spec`` (its training env's config for a
+    learned policy; ``num_envs=1`` with one scenario: a replay)."""
     if meta is None:
-        return make_env(kind, scen)
+        return ENVS[kind].make(scen, num_envs=num_envs)
     if meta["env"]["kind"] != kind:
         raise InputError(f"policy {spec!r} was trained on {meta['env']['kind']} scenarios, these are {kind}")
-    return policy_env(meta, scen)
-
-
-def _single(vec_kind: str, scen_one: list, meta: dict | None, spec: str):
-    """A B = 1 env for one scenario (replays)."""
-    from skysep.evaluation.episodes import env_config_from_dict
-
-    if vec_kind == "enroute_pair":
-        from skysep.envs.enroute_pair import EnroutePairVec
-
-        cfg = None if meta is None else env_config_from_dict(vec_kind, meta["env"]["config"])
-        return EnroutePairVec(1, cfg, scenarios=scen_one, auto_reset=False, sequential=True)
-    from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec
-
-    n = scen_one[0].state.n
-    cfg = UavCompoundConfig(agents=n) if meta is None else env_config_from_dict(vec_kind, meta["env"]["config"], n)
-    return UavCompoundVec(1, cfg, scenarios=scen_one, auto_reset=False, sequential=True)
+    return policy_env(meta, scen, num_envs=num_envs)
 
 
 def interesting(episodes: pd.DataFrame, policy: str) -> str:
@@ -72,14 +53,12 @@ def interesting(episodes: pd.DataFrame, policy: str) -> str:
 
 def replay_page(kind: str, scen: list, spec: str, scenario_id: str, path: Path, seed: int = 0) -> Path:
     """Re-simulate one episode of ``spec`` on ``scenario_id`` and write its replay page."""
-    from skysep.report.replay import write_replay
-
     one = [s for s in scen if s.id == scenario_id]
     if not one:
         raise InputError(f"no scenario {scenario_id!r} in the set")
     index = [s.id for s in scen].index(scenario_id)
     pol, meta = resolve_policy(spec, seed=_item_seed(seed, index // CHUNK))
-    vec = _single(kind, one, meta, spec)
+    vec = _env(kind, one, meta, spec, num_envs=1)
     return write_replay(record_episode(vec, pol, seed), path)
 
 
@@ -88,8 +67,6 @@ CHUNK = 256
 
 
 def _item_seed(seed: int, index: int) -> int:
-    import numpy as np
-
     return int(np.random.SeedSequence([seed, index]).generate_state(1)[0])
 
 
@@ -108,8 +85,6 @@ def evaluate(policies: list[str], scenarios, out: str | Path, seed: int = 0, rep
     scenario set; write the output folder; returns ``{"summary": DataFrame, "out": Path, ...}``.
     The work is cut into (policy, chunk of :data:`CHUNK` scenarios) items run on ``engine``
     (:mod:`skysep.parallel`: local, process or ray) with identical results."""
-    from skysep.parallel import executor, map_ordered
-
     scen, where = load_scenario_set(scenarios)
     if not scen:
         raise InputError(f"{where}: no scenarios")
@@ -134,12 +109,10 @@ def evaluate(policies: list[str], scenarios, out: str | Path, seed: int = 0, rep
     episodes = pd.concat(tables, ignore_index=True)
     summ = summary(episodes)
     out = Path(out)
-    learned = [p for p in policies if p not in ("none", "random", "mvp")]
+    learned = [p for p in policies if p not in BASELINES]
     with atomic_dir(out, "evaluate", force) as tmp:
         write_table(episodes, tmp / "episodes.csv")
         write_table(summ, tmp / "summary.csv")
-        from skysep.report.evaluation import figures, write_page
-
         imgs = figures(episodes, summ, training, tmp)
         reps = []
         for spec in (learned or policies)[:max(0, replays)]:
