@@ -64,14 +64,19 @@ def main(argv: list[str]) -> int:
     cmd, rest = argv[0], argv[1:]
     if cmd == "mutate":  # the mutation check lives with its tools
         ensure_env("test,mutate")
-        return subprocess.run([str(_bin("python")), str(ROOT / "tools" / "mutation" / "run.py"), *rest], cwd=ROOT).returncode
+        return subprocess.run(
+            [str(_bin("python")), str(ROOT / "tools" / "mutation" / "run.py"), *rest], cwd=ROOT
+        ).returncode
     if cmd == "test":
         ensure_env("test")
         for lint in (["check", "."], ["format", "--check", "."]):  # lint and format first: CI runs this command
             rc = subprocess.run([str(_bin("ruff")), *lint], cwd=ROOT).returncode
             if rc:
-                print(f"ruff {' '.join(lint)} failed; `.venv/bin/ruff check --fix . && .venv/bin/ruff format .` "
-                      "fixes most of it", flush=True)
+                print(
+                    f"ruff {' '.join(lint)} failed; `.venv/bin/ruff check --fix . && .venv/bin/ruff format .` "
+                    "fixes most of it",
+                    flush=True,
+                )
                 return rc
         return subprocess.run([str(_bin("python")), "-m", "pytest", *rest], cwd=ROOT).returncode
     ensure_env("")

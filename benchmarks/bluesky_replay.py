@@ -52,9 +52,11 @@ def main(folders: list[str], tol_alt_ft: float = 5.0, tol_spd_kt: float = 1.0) -
             def check_envelope():  # a performance model limit shows as a changed speed or level
                 for k, fid in enumerate(bs.traf.id):
                     a = want[fid]
-                    if (abs(bs.traf.gs[k] / KT - a["gs_kt"]) > tol_spd_kt
-                            or (a["vs_fpm"] == 0 and abs(bs.traf.alt[k] / FT - a["alt_ft"]) > tol_alt_ft)):
+                    if abs(bs.traf.gs[k] / KT - a["gs_kt"]) > tol_spd_kt or (
+                        a["vs_fpm"] == 0 and abs(bs.traf.alt[k] / FT - a["alt_ft"]) > tol_alt_ft
+                    ):
                         altered.add(fid)
+
             pending = {(c["target"].upper(), c["intruder"].upper()): c["tlos_s"] for c in sc["conflicts"]}
             t_end = max(pending.values()) + 60.0
             first = {}
@@ -69,16 +71,23 @@ def main(folders: list[str], tol_alt_ft: float = 5.0, tol_spd_kt: float = 1.0) -
                             first[key] = bs.sim.simt
             n_ac = bs.traf.ntraf
             cd = bs.traf.cd
-            zones = (float(np.mean(cd.rpz)) / 1852.0 if np.size(cd.rpz) else math.nan,
-                     float(np.mean(cd.hpz)) / FT if np.size(cd.hpz) else math.nan, float(np.mean(cd.dtlookahead)))
+            zones = (
+                float(np.mean(cd.rpz)) / 1852.0 if np.size(cd.rpz) else math.nan,
+                float(np.mean(cd.hpz)) / FT if np.size(cd.hpz) else math.nan,
+                float(np.mean(cd.dtlookahead)),
+            )
             for key, tlos in pending.items():
                 t = first.get(key, math.nan)
                 rows.append((folder.name, sc["id"], key, tlos, t, t - tlos, len(altered), n_ac, zones))
     print(f"BlueSky {getattr(bs, '__version__', '1.1.1')}, simdt {dt} s")
-    print(f"{'set':8s} {'scenario':14s} {'pair':16s} {'tlos':>7s} {'flown':>9s} {'error':>8s} {'altered':>8s}  zones (NM, ft, s)")
+    print(
+        f"{'set':8s} {'scenario':14s} {'pair':16s} {'tlos':>7s} {'flown':>9s} {'error':>8s} {'altered':>8s}  zones (NM, ft, s)"
+    )
     for r in rows:
-        print(f"{r[0]:8s} {r[1]:14s} {r[2][0] + '-' + r[2][1]:16s} {r[3]:7.0f} {r[4]:9.2f} {r[5]:8.2f} "
-              f"{r[6]:4d}/{r[7]:<4d} {r[8][0]:.4f} {r[8][1]:.0f} {r[8][2]:.0f}")
+        print(
+            f"{r[0]:8s} {r[1]:14s} {r[2][0] + '-' + r[2][1]:16s} {r[3]:7.0f} {r[4]:9.2f} {r[5]:8.2f} "
+            f"{r[6]:4d}/{r[7]:<4d} {r[8][0]:.4f} {r[8][1]:.0f} {r[8][2]:.0f}"
+        )
     for name in sorted({r[0] for r in rows}):
         sel = [r for r in rows if r[0] == name]
         err = np.array([r[5] for r in sel])
@@ -87,8 +96,10 @@ def main(folders: list[str], tol_alt_ft: float = 5.0, tol_spd_kt: float = 1.0) -
             if s:
                 print(f"{name}: t_los <= {tmax:g} s: {sum(s)}/{len(s)} intended LoS within {lim:g} s")
         scen = {r[1]: (r[6], r[7]) for r in sel}
-        print(f"{name}: aircraft altered on load: {sum(a for a, _ in scen.values())} of "
-              f"{sum(n for _, n in scen.values())}")
+        print(
+            f"{name}: aircraft altered on load: {sum(a for a, _ in scen.values())} of "
+            f"{sum(n for _, n in scen.values())}"
+        )
     return 0
 
 

@@ -27,9 +27,12 @@ def run(name, df, step_s):
     t2 = time.perf_counter()
     res = complexity_timeseries(g)
     t3 = time.perf_counter()
-    print(f"{name:<34} steps {g.n_steps:>5}  mean aircraft {res.sector.n_aircraft.mean():>7.1f}  max "
-          f"{res.sector.n_aircraft.max():>5}  edges {res.graph.w.size:>9}  validate {t1 - t0:5.2f} s  "
-          f"resample {t2 - t1:5.2f} s  graph+indicators {t3 - t2:5.2f} s  total {t3 - t0:5.2f} s", flush=True)
+    print(
+        f"{name:<34} steps {g.n_steps:>5}  mean aircraft {res.sector.n_aircraft.mean():>7.1f}  max "
+        f"{res.sector.n_aircraft.max():>5}  edges {res.graph.w.size:>9}  validate {t1 - t0:5.2f} s  "
+        f"resample {t2 - t1:5.2f} s  graph+indicators {t3 - t2:5.2f} s  total {t3 - t0:5.2f} s",
+        flush=True,
+    )
     return g
 
 
@@ -45,8 +48,10 @@ def main() -> None:
     t1 = time.perf_counter()
     b = build_graph(g, method="brute")
     t2 = time.perf_counter()
-    print(f"sector graph at 10 s: sparse {1e3 * (t1 - t0):.1f} ms, brute {1e3 * (t2 - t1):.1f} ms, "
-          f"sparse/brute {(t1 - t0) / (t2 - t1):.2f}, identical {'yes' if a == b else 'NO'}")
+    print(
+        f"sector graph at 10 s: sparse {1e3 * (t1 - t0):.1f} ms, brute {1e3 * (t2 - t1):.1f} ms, "
+        f"sparse/brute {(t1 - t0) / (t2 - t1):.2f}, identical {'yes' if a == b else 'NO'}"
+    )
 
 
 if __name__ == "__main__":

@@ -49,11 +49,15 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
-    print(f"# skysep detection benchmark: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"numba threads {numba.get_num_threads()}")
+    print(
+        f"# skysep detection benchmark: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"numba threads {numba.get_num_threads()}"
+    )
     warm_up()
-    print(f"{'density':<12} {'N':>7} {'box NM':>7} {'conflicts':>9} {'pruned ms':>10} {'brute ms':>10} "
-          f"{'pruned/brute':>12} {'identical':>9}")
+    print(
+        f"{'density':<12} {'N':>7} {'box NM':>7} {'conflicts':>9} {'pruned ms':>10} {'brute ms':>10} "
+        f"{'pruned/brute':>12} {'identical':>9}"
+    )
     for name in args.densities.split(","):
         rho = DENSITIES[name]
         for n in sizes:
@@ -68,7 +72,9 @@ def main() -> None:
                 b_txt = f"{b_ms:10.1f}"
             else:
                 b_txt, ratio, same = f"{'-':>10}", "-", "-"
-            print(f"{name:<12} {n:>7} {side:>7.0f} {len(pc):>9} {p_ms:>10.2f} {b_txt} {ratio:>12} {same:>9}", flush=True)
+            print(
+                f"{name:<12} {n:>7} {side:>7.0f} {len(pc):>9} {p_ms:>10.2f} {b_txt} {ratio:>12} {same:>9}", flush=True
+            )
 
 
 if __name__ == "__main__":

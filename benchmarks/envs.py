@@ -51,8 +51,10 @@ def main():
         vec = UavCompoundVec(B, UavCompoundConfig(agents=4))
         vec.reset(0)
         dt = timed(lambda: vec.step(rng.integers(0, 3, (B, 4))))
-        print(f"UavCompoundVec B={B:5d}, N=4:       {dt * 1e3:7.3f} ms/step  {B * 4 / dt:12,.0f} agent-steps/s "
-              f"({B / dt:,.0f} env-steps/s)")
+        print(
+            f"UavCompoundVec B={B:5d}, N=4:       {dt * 1e3:7.3f} ms/step  {B * 4 / dt:12,.0f} agent-steps/s "
+            f"({B / dt:,.0f} env-steps/s)"
+        )
     er_env = enroute_pair_v0.parallel_env()
     er_env.reset(seed=0)
 
@@ -68,10 +70,14 @@ def main():
         for name in ("random", "none"):
             vec.reset(0)
             dt = timed(lambda: vec.step(vec.baseline_actions(name, rng)))
-            print(f"EnroutePairVec B={B:4d} {name:6s}:     {dt * 1e3:7.3f} ms/step  {B * 2 / dt:12,.0f} agent-steps/s "
-                  f"({B / dt:,.0f} env-steps/s)")
+            print(
+                f"EnroutePairVec B={B:4d} {name:6s}:     {dt * 1e3:7.3f} ms/step  {B * 2 / dt:12,.0f} agent-steps/s "
+                f"({B / dt:,.0f} env-steps/s)"
+            )
     print()
-    print(f"{'set':14s} {'policy':8s} {'episodes':>8s} {'LoS/ep':>8s} {'NMAC/ep':>8s} {'solved %':>9s} {'LoS s/ep':>9s}")
+    print(
+        f"{'set':14s} {'policy':8s} {'episodes':>8s} {'LoS/ep':>8s} {'NMAC/ep':>8s} {'solved %':>9s} {'LoS s/ep':>9s}"
+    )
     from skysep.scenarios.enroute import EnrouteConfig, augment, synthetic_bases
 
     ecfg = EnrouteConfig(count=1000)
@@ -81,16 +87,22 @@ def main():
         vec = enroute_pair.EnroutePairVec(len(er_scen), scenarios=er_scen, auto_reset=False, sequential=True)
         r = np.random.default_rng(1)
         ep = rollout_episodes(vec, lambda o, i: vec.baseline_actions(name, r), seed=0)
-        print(f"{'enroute pair':14s} {name:8s} {len(er_scen):8d} {ep['los'].mean():8.3f} {ep['nmac'].mean():8.3f} "
-              f"{100 * ep['solved'].mean():9.1f} {ep['los_s'].mean():9.2f}")
+        print(
+            f"{'enroute pair':14s} {name:8s} {len(er_scen):8d} {ep['los'].mean():8.3f} {ep['nmac'].mean():8.3f} "
+            f"{100 * ep['solved'].mean():9.1f} {ep['los_s'].mean():9.2f}"
+        )
     for n in (3, 4):
         scen = generate_uav(1000, UavConfig(agents=n), seed=12345)
         for name in ("none", "random", "mvp"):
-            vec = UavCompoundVec(len(scen), UavCompoundConfig(agents=n), scenarios=scen, auto_reset=False, sequential=True)
+            vec = UavCompoundVec(
+                len(scen), UavCompoundConfig(agents=n), scenarios=scen, auto_reset=False, sequential=True
+            )
             r = np.random.default_rng(1)
             ep = rollout_episodes(vec, lambda o, i: vec.baseline_actions(name, r), seed=0)
-            print(f"uav {n} agents   {name:8s} {len(scen):8d} {ep['los'].mean():8.3f} {ep['nmac'].mean():8.3f} "
-                  f"{100 * ep['solved'].mean():9.1f} {ep['los_s'].mean():9.2f}")
+            print(
+                f"uav {n} agents   {name:8s} {len(scen):8d} {ep['los'].mean():8.3f} {ep['nmac'].mean():8.3f} "
+                f"{100 * ep['solved'].mean():9.1f} {ep['los_s'].mean():9.2f}"
+            )
 
 
 if __name__ == "__main__":

@@ -32,7 +32,7 @@ def main(n: int = 10_000):
             ex = executor(engine, workers=2)
             t0 = time.perf_counter()
             map_ordered(ex, _nothing, [(k,) for k in range(1000)])
-            overhead_ms = (time.perf_counter() - t0)  # 1,000 tasks -> ms per task
+            overhead_ms = time.perf_counter() - t0  # 1,000 tasks -> ms per task
             ex.shutdown()
             t0 = time.perf_counter()
             evaluate(["none", "dgn-uav"], f"{d}/set", f"{d}/{engine}", replays=0, engine=engine, workers=2)
@@ -40,8 +40,10 @@ def main(n: int = 10_000):
             table = pd.read_csv(f"{d}/{engine}/episodes.csv")
             base = base if base is not None else (wall, table)
             same = table.equals(base[1])
-            print(f"{engine:8s} evaluate {n:,} scenarios x 2 policies: {wall:6.1f} s ({2 * n / wall:7,.0f} episodes/s, "
-                  f"{base[0] / wall:4.2f}x local); identical to local: {same}; per-task overhead {overhead_ms:.3f} ms")
+            print(
+                f"{engine:8s} evaluate {n:,} scenarios x 2 policies: {wall:6.1f} s ({2 * n / wall:7,.0f} episodes/s, "
+                f"{base[0] / wall:4.2f}x local); identical to local: {same}; per-task overhead {overhead_ms:.3f} ms"
+            )
 
 
 def complexity_day():
@@ -50,12 +52,22 @@ def complexity_day():
     from skysep.traffic.trajectories import Filters, resample, samples_from_frame
 
     t0 = time.perf_counter()
-    df = crossing_routes(duration_s=86_400.0, sample_s=60.0, center_lat_deg=50.0, center_lon_deg=10.0, radius_nm=600.0,
-                         n_routes=40, flights_per_hour=600.0, seed=1)
+    df = crossing_routes(
+        duration_s=86_400.0,
+        sample_s=60.0,
+        center_lat_deg=50.0,
+        center_lon_deg=10.0,
+        radius_nm=600.0,
+        n_routes=40,
+        flights_per_hour=600.0,
+        seed=1,
+    )
     grid = resample(samples_from_frame(df, "continental day"), 60.0, Filters(fl_min=250.0))
-    print(f"24 h continental: {df.flight_id.nunique():,} flights, {grid.n_steps:,} steps, {grid.lat.size:,} points, "
-          f"up to {int(max(grid.offsets[1:] - grid.offsets[:-1])):,} aircraft at once; made in "
-          f"{time.perf_counter() - t0:.1f} s")
+    print(
+        f"24 h continental: {df.flight_id.nunique():,} flights, {grid.n_steps:,} steps, {grid.lat.size:,} points, "
+        f"up to {int(max(grid.offsets[1:] - grid.offsets[:-1])):,} aircraft at once; made in "
+        f"{time.perf_counter() - t0:.1f} s"
+    )
     base = None
     for engine in ("local", "process", "ray"):
         t0 = time.perf_counter()
@@ -64,8 +76,10 @@ def complexity_day():
         if base is None:
             base = (wall, res, comm)
         same = res.graph == base[1].graph and res.sector.equals(base[1].sector) and comm.equals(base[2])
-        print(f"{engine:8s} complexity 24 h ({res.graph.w.size:,} edges, {len(comm):,} community rows): {wall:6.1f} s "
-              f"({base[0] / wall:4.2f}x local); identical to local: {same}")
+        print(
+            f"{engine:8s} complexity 24 h ({res.graph.w.size:,} edges, {len(comm):,} community rows): {wall:6.1f} s "
+            f"({base[0] / wall:4.2f}x local); identical to local: {same}"
+        )
 
 
 if __name__ == "__main__":

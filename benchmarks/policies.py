@@ -55,7 +55,9 @@ def main(maddpg="maddpg-enroute", dgn="dgn-uav", dgn_sides="dgn-uav-sides", only
         ecfg = EnrouteConfig(count=1000)
         rng = np.random.default_rng(12345)
         er = augment(synthetic_bases(ecfg, seed=rng), ecfg, seed=rng)
-        t = _table("enroute_pair", er, ["none", "random", "mvp", "mvp+shield", "const-right", maddpg, maddpg + "+shield"])
+        t = _table(
+            "enroute_pair", er, ["none", "random", "mvp", "mvp+shield", "const-right", maddpg, maddpg + "+shield"]
+        )
         print(f"en-route pairs (Algorithm 1, {len(er)} fresh scenarios, seed 12345)")
         print(t.round(3).to_string(index=False))
     if only == "enroute":
@@ -65,10 +67,25 @@ def main(maddpg="maddpg-enroute", dgn="dgn-uav", dgn_sides="dgn-uav-sides", only
             scen = generate_uav(1000 if n <= 4 else 500, UavConfig(agents=n, cpa_side=side), seed=12345 + n)
             specs = ["none", "random", "mvp", "const-right"] if n in (3, 4) else ["none", "mvp", "const-right"]
             t = _table("uav_compound", scen, specs + [dgn, dgn_sides])
-            print(f"\nUAV compound conflicts, {n} agents, CPA side {side} ({len(scen)} fresh scenarios"
-                  f"{', zero-shot' if n not in (3, 4) else ''})")
-            print(t[["policy", "episodes", "solved_pct", "los_per_episode", "nmac_per_episode", "los_s_per_episode",
-                     "return"]].round(3).to_string(index=False))
+            print(
+                f"\nUAV compound conflicts, {n} agents, CPA side {side} ({len(scen)} fresh scenarios"
+                f"{', zero-shot' if n not in (3, 4) else ''})"
+            )
+            print(
+                t[
+                    [
+                        "policy",
+                        "episodes",
+                        "solved_pct",
+                        "los_per_episode",
+                        "nmac_per_episode",
+                        "los_s_per_episode",
+                        "return",
+                    ]
+                ]
+                .round(3)
+                .to_string(index=False)
+            )
 
 
 if __name__ == "__main__":

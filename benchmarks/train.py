@@ -20,18 +20,28 @@ from skysep.training import TrainConfig
 
 def main(steps: int = 24_000):
     for algo, extra in (("maddpg", {}), ("dgn", {"agents": 3}), ("dgn", {"agents": 4})):
-        cfg = TrainConfig(algo=algo, steps=steps, log_every=4000, eval_every=steps, checkpoint_every=steps,
-                          pool_size=1000, eval_scenarios=200, **extra)
+        cfg = TrainConfig(
+            algo=algo,
+            steps=steps,
+            log_every=4000,
+            eval_every=steps,
+            checkpoint_every=steps,
+            pool_size=1000,
+            eval_scenarios=200,
+            **extra,
+        )
         with tempfile.TemporaryDirectory() as d:
             t0 = time.perf_counter()
             s = train(cfg, d, progress=False)
             wall = time.perf_counter() - t0
             m = pd.read_csv(f"{d}/metrics.csv").iloc[1:]
         label = f"{algo} ({extra.get('agents', 2)} agents)"
-        print(f"{label:18s} {steps:,} env-steps in {wall:6.1f} s: env {m['env_steps_per_s'].mean():8,.0f} env-steps/s, "
-              f"learner {m['updates_per_s'].mean():6.1f} updates/s (minibatch {1024 if algo == 'maddpg' else 128}), "
-              f"overall {steps / wall:7,.0f} env-steps/s; "
-              f"held-out LoS/ep {s['final_eval']['eval_los']:.3f}")
+        print(
+            f"{label:18s} {steps:,} env-steps in {wall:6.1f} s: env {m['env_steps_per_s'].mean():8,.0f} env-steps/s, "
+            f"learner {m['updates_per_s'].mean():6.1f} updates/s (minibatch {1024 if algo == 'maddpg' else 128}), "
+            f"overall {steps / wall:7,.0f} env-steps/s; "
+            f"held-out LoS/ep {s['final_eval']['eval_los']:.3f}"
+        )
 
 
 if __name__ == "__main__":

@@ -69,8 +69,9 @@ def detect_planar(x, y, alt, vx, vy, vs, R, H, T):
     n = len(x)
     for i in range(n):
         for j in range(i + 1, n):
-            c, los, *vals = pair(x[j] - x[i], y[j] - y[i], vx[j] - vx[i], vy[j] - vy[i],
-                                 alt[j] - alt[i], vs[j] - vs[i], R, H, T)
+            c, los, *vals = pair(
+                x[j] - x[i], y[j] - y[i], vx[j] - vx[i], vy[j] - vy[i], alt[j] - alt[i], vs[j] - vs[i], R, H, T
+            )
             if c or los:
                 out[(i, j)] = (*vals, los)
     return out
@@ -109,5 +110,5 @@ def isa_tas(h, mach=None, cas=None):
     if mach is not None:
         return mach * math.sqrt(k * R * T)
     rho0 = P0 / (R * T0)
-    qc = P0 * ((1 + (k - 1) / (2 * k) * rho0 / P0 * cas ** 2) ** (k / (k - 1)) - 1)
+    qc = P0 * ((1 + (k - 1) / (2 * k) * rho0 / P0 * cas**2) ** (k / (k - 1)) - 1)
     return math.sqrt(2 * k / (k - 1) * p / rho * ((qc / p + 1) ** ((k - 1) / k) - 1))

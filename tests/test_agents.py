@@ -92,9 +92,14 @@ def test_td_target_uses_the_adjacency_of_time_t():
 def _dgn_batch(rng, n=3, s=64, same_next=False):
     obs = rng.random((s, n, 5)).astype(np.float32)
     act = rng.integers(0, 3, (s, n))
-    return {"obs": obs, "act": act, "rew": (act == 2).astype(np.float32), "next_obs": obs if same_next else
-            rng.random((s, n, 5)).astype(np.float32), "adj": np.eye(n, dtype=np.float32)[None].repeat(s, 0),
-            "done": np.ones(s, np.float32)}
+    return {
+        "obs": obs,
+        "act": act,
+        "rew": (act == 2).astype(np.float32),
+        "next_obs": obs if same_next else rng.random((s, n, 5)).astype(np.float32),
+        "adj": np.eye(n, dtype=np.float32)[None].repeat(s, 0),
+        "done": np.ones(s, np.float32),
+    }
 
 
 def test_dgn_learns_a_one_step_bandit():
@@ -142,7 +147,11 @@ def test_maddpg_actors_learn_the_best_continuous_action():
 
 def test_maddpg_exploration_noise_anneals_and_stays_in_the_box():
     agent = MADDPG(2, 4, 3, MaddpgConfig(noise_start=0.3, noise_end=0.05, noise_decay_steps=100), seed=0)
-    assert agent.noise_sigma(0) == 0.3 and agent.noise_sigma(50) == pytest.approx(0.175) and agent.noise_sigma(10**6) == pytest.approx(0.05)
+    assert (
+        agent.noise_sigma(0) == 0.3
+        and agent.noise_sigma(50) == pytest.approx(0.175)
+        and agent.noise_sigma(10**6) == pytest.approx(0.05)
+    )
     a = agent.act(np.zeros((500, 2, 4)), sigma=2.0)
     assert a.min() >= -1 and a.max() <= 1 and a.std() > 0.5
 
@@ -151,7 +160,9 @@ def test_dgn_epsilon_anneals_linearly_then_stays():
     agent = DGN(5, 3, DgnConfig(encoder=(8,), heads=1, head_dim=2, eps_start=0.6, eps_end=0.01, eps_decay_steps=1000))
     assert agent.epsilon(0) == 0.6
     assert agent.epsilon(250) == pytest.approx(0.6 - 0.25 * 0.59, rel=1e-12)
-    assert agent.epsilon(1000) == pytest.approx(0.01, rel=1e-12) and agent.epsilon(10**7) == pytest.approx(0.01, rel=1e-12)
+    assert agent.epsilon(1000) == pytest.approx(0.01, rel=1e-12) and agent.epsilon(10**7) == pytest.approx(
+        0.01, rel=1e-12
+    )
 
 
 def test_replay_ring_sampling_and_state_roundtrip():
@@ -248,10 +259,13 @@ def _polyak(target_old, source_new, tau):
 def test_dgn_update_is_the_td_loss_plus_trr_then_one_clipped_adam_step_and_a_soft_update():
     import copy
 
-    cfg = DgnConfig(encoder=(16, 16), heads=2, head_dim=4, layers=3, lr=1e-3, gamma=0.9, beta=0.2, grad_clip=0.05,
-                    trr_lambda=0.5)  # 3 layers: the TRR reads the top one (index 2, not 1)
+    cfg = DgnConfig(
+        encoder=(16, 16), heads=2, head_dim=4, layers=3, lr=1e-3, gamma=0.9, beta=0.2, grad_clip=0.05, trr_lambda=0.5
+    )  # 3 layers: the TRR reads the top one (index 2, not 1)
     agent = DGN(5, 3, cfg, seed=2)
-    with torch.no_grad():  # sharpen the attention: at the initial weights it is near uniform (TRR ~1e-8, too small to tell formulas apart)
+    with (
+        torch.no_grad()
+    ):  # sharpen the attention: at the initial weights it is near uniform (TRR ~1e-8, too small to tell formulas apart)
         for conv in agent.net.convs:
             for lin in (conv.q, conv.k):
                 lin.weight.mul_(50.0)
@@ -261,9 +275,14 @@ def test_dgn_update_is_the_td_loss_plus_trr_then_one_clipped_adam_step_and_a_sof
     adj = (rng.random((s, n, n)) < 0.5).astype(np.float32)
     adj = np.triu(adj, 1)
     adj = adj + adj.transpose(0, 2, 1)  # symmetric, no self-loops: the env's conflict graph
-    batch = {"obs": rng.normal(size=(s, n, 5)).astype(np.float32), "act": rng.integers(0, 3, (s, n)),
-             "rew": rng.normal(size=(s, n)).astype(np.float32), "next_obs": rng.normal(size=(s, n, 5)).astype(np.float32),
-             "adj": adj, "done": (rng.random(s) < 0.3).astype(np.float32)}
+    batch = {
+        "obs": rng.normal(size=(s, n, 5)).astype(np.float32),
+        "act": rng.integers(0, 3, (s, n)),
+        "rew": rng.normal(size=(s, n)).astype(np.float32),
+        "next_obs": rng.normal(size=(s, n, 5)).astype(np.float32),
+        "adj": adj,
+        "done": (rng.random(s) < 0.3).astype(np.float32),
+    }
     net, target = copy.deepcopy(agent.net), copy.deepcopy(agent.target)
     target_before = {k: v.clone() for k, v in target.state_dict().items()}
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
@@ -292,7 +311,7 @@ def test_dgn_update_is_the_td_loss_plus_trr_then_one_clipped_adam_step_and_a_sof
     assert _clipped_adam_step(list(net.parameters()), opt, cfg.grad_clip) > 2 * cfg.grad_clip  # the clip acts
     for k, v in net.state_dict().items():
         if k.endswith(".k.bias"):  # softmax ignores q.b_k (the same for every j): the true gradient is 0, and
-            continue               # Adam's first step turns the rounding noise left into +-lr: not comparable
+            continue  # Adam's first step turns the rounding noise left into +-lr: not comparable
         torch.testing.assert_close(agent.net.state_dict()[k], v, msg=k)
     for k, v in _polyak(target_before, net.state_dict(), cfg.beta).items():
         if not k.endswith(".k.bias"):
@@ -303,16 +322,19 @@ def test_dgn_update_is_the_td_loss_plus_trr_then_one_clipped_adam_step_and_a_sof
 def test_maddpg_update_is_each_agents_critic_then_actor_step_and_soft_targets():
     import copy
 
-    cfg = MaddpgConfig(hidden=(16, 16), lr_actor=2e-3, lr_critic=3e-3, gamma=0.8, tau=0.3, grad_clip=0.01,
-                       action_reg=0.1)
+    cfg = MaddpgConfig(
+        hidden=(16, 16), lr_actor=2e-3, lr_critic=3e-3, gamma=0.8, tau=0.3, grad_clip=0.01, action_reg=0.1
+    )
     n_agents, obs_dim, act_dim, s = 2, 4, 3, 32
     agent = MADDPG(n_agents, obs_dim, act_dim, cfg, seed=5)
     rng = np.random.default_rng(3)
-    batch = {"obs": rng.normal(size=(s, n_agents, obs_dim)).astype(np.float32),
-             "act": rng.uniform(-1, 1, (s, n_agents, act_dim)).astype(np.float32),
-             "rew": rng.normal(size=(s, n_agents)).astype(np.float32),
-             "next_obs": rng.normal(size=(s, n_agents, obs_dim)).astype(np.float32),
-             "done": (rng.random(s) < 0.3).astype(np.float32)}
+    batch = {
+        "obs": rng.normal(size=(s, n_agents, obs_dim)).astype(np.float32),
+        "act": rng.uniform(-1, 1, (s, n_agents, act_dim)).astype(np.float32),
+        "rew": rng.normal(size=(s, n_agents)).astype(np.float32),
+        "next_obs": rng.normal(size=(s, n_agents, obs_dim)).astype(np.float32),
+        "done": (rng.random(s) < 0.3).astype(np.float32),
+    }
     actors, critics = copy.deepcopy(agent.actors), copy.deepcopy(agent.critics)
     t_actors, t_critics = copy.deepcopy(agent.target_actors), copy.deepcopy(agent.target_critics)
     ta_before = {k: v.clone() for k, v in t_actors.state_dict().items()}
@@ -340,8 +362,8 @@ def test_maddpg_update_is_each_agents_critic_then_actor_step_and_soft_targets():
         opt_a = torch.optim.Adam(actors[i].parameters(), lr=cfg.lr_actor)
         u = actors[i].net(o[:, i])
         joint = a.clone()
-        joint = torch.cat([joint[:, :i], torch.tanh(u)[:, None], joint[:, i + 1:]], dim=1)  # only agent i's own
-        actor_loss = -q_of(critics[i], o, joint).mean() + cfg.action_reg * (u ** 2).mean()  # the updated critic
+        joint = torch.cat([joint[:, :i], torch.tanh(u)[:, None], joint[:, i + 1 :]], dim=1)  # only agent i's own
+        actor_loss = -q_of(critics[i], o, joint).mean() + cfg.action_reg * (u**2).mean()  # the updated critic
         actors[i].zero_grad()
         actor_loss.backward()
         clipped.append(_clipped_adam_step(list(actors[i].parameters()), opt_a, cfg.grad_clip))

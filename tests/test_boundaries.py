@@ -25,8 +25,9 @@ def stacked_frame(alt_ft, lat=47.0, lon=8.0):
     """One flight per altitude, all at the same point, two samples 10 s apart."""
     n = len(alt_ft)
     ids = [f"F{k:05d}" for k in range(n)]
-    return pd.DataFrame({"flight_id": ids * 2, "time": [0.0] * n + [10.0] * n, "lat": lat, "lon": lon,
-                         "alt_ft": list(alt_ft) * 2})
+    return pd.DataFrame(
+        {"flight_id": ids * 2, "time": [0.0] * n + [10.0] * n, "lat": lat, "lon": lon, "alt_ft": list(alt_ft) * 2}
+    )
 
 
 def test_rounding_trap_exists():
@@ -82,15 +83,22 @@ def test_flight_level_filters_keep_aircraft_on_the_bound():
 def test_cli_fl_max_keeps_a_flight_on_it(tmp_path):
     f = tmp_path / "one.csv"
     stacked_frame([36000.0, 36000.0 + 1]).iloc[[0, 2]].to_csv(f, index=False)
-    r = CliRunner().invoke(main, ["complexity", str(f), "--fl-min", "360", "--fl-max", "360",
-                                  "--out", str(tmp_path / "out")])
+    r = CliRunner().invoke(
+        main, ["complexity", str(f), "--fl-min", "360", "--fl-max", "360", "--out", str(tmp_path / "out")]
+    )
     assert r.exit_code == 0, r.output
 
 
 def _stacked_state(alt_ft):
     n = len(alt_ft)
-    return TrafficState.from_aviation([f"A{k}" for k in range(n)], np.full(n, 47.0), np.full(n, 8.0),
-                                      np.asarray(alt_ft, float), np.full(n, 20.0), np.zeros(n))
+    return TrafficState.from_aviation(
+        [f"A{k}" for k in range(n)],
+        np.full(n, 47.0),
+        np.full(n, 8.0),
+        np.asarray(alt_ft, float),
+        np.full(n, 20.0),
+        np.zeros(n),
+    )
 
 
 @pytest.mark.parametrize("method", ["brute", "pruned"])
@@ -130,8 +138,12 @@ def _core(states, minima=None):
     from skysep.scenarios.scenario import Scenario
 
     pool = ScenarioPool.from_scenarios([Scenario(id=f"s{k}", state=s) for k, s in enumerate(states)], 1)
-    core = BatchedCore(pool, CoreConfig(minima=minima or SeparationMinima.enroute(), decision_s=2.0, substep_s=1.0),
-                       len(states), sequential=True)
+    core = BatchedCore(
+        pool,
+        CoreConfig(minima=minima or SeparationMinima.enroute(), decision_s=2.0, substep_s=1.0),
+        len(states),
+        sequential=True,
+    )
     core.reset(0)
     return core
 
@@ -143,8 +155,9 @@ def test_env_core_every_level_pair_on_the_vertical_thresholds():
 
     alts = LEVELS_FT[LEVELS_FT <= 12000]
     n = alts.size
-    s = TrafficState.from_aviation([f"A{k}" for k in range(n)], np.full(n, 47.0), np.full(n, 8.0), alts,
-                                   np.zeros(n), np.zeros(n))
+    s = TrafficState.from_aviation(
+        [f"A{k}" for k in range(n)], np.full(n, 47.0), np.full(n, 8.0), alts, np.zeros(n), np.zeros(n)
+    )
     adv = _core([s]).advance(Commands())
     dv = np.abs(alts[:, None] - alts[None, :])
     upper = np.triu(np.ones((n, n), bool), 1)
@@ -157,8 +170,9 @@ def _meridian_pair(d_ft, lat=47.0, lon=8.0, gs=0.0, trk=(0.0, 0.0)):
     from skysep.units import EARTH_RADIUS_M
 
     dlat = math.degrees(d_ft * 0.3048 / EARTH_RADIUS_M)
-    return TrafficState.from_aviation(["A", "B"], [lat, lat + dlat], [lon, lon], [33000.0, 33000.0], [gs, gs],
-                                      list(trk))
+    return TrafficState.from_aviation(
+        ["A", "B"], [lat, lat + dlat], [lon, lon], [33000.0, 33000.0], [gs, gs], list(trk)
+    )
 
 
 def test_env_core_horizontal_thresholds_antimeridian_and_padding():
@@ -171,18 +185,31 @@ def test_env_core_horizontal_thresholds_antimeridian_and_padding():
     pair = _meridian_pair
 
     nm = 1852.0 / 0.3048
-    rows = [pair(5 * nm), pair(5 * nm - 1.0), pair(500.0), pair(499.0), pair(5 * nm, gs=450.0), pair(5 * nm - 1.0, gs=450.0),
-            TrafficState.from_aviation(["A", "B"], [0.0, 0.0], [179.9995, -179.9995], [33000.0, 33000.0], [0.0, 0.0], [0.0, 0.0]),
-            TrafficState.from_aviation(["A", "B"], [0.0, 0.0], [-179.9995, 179.9995], [33000.0, 33000.0], [0.0, 0.0], [0.0, 0.0])]
-    pad = TrafficState.from_aviation(["A", "B", "C"], [47.0, 47.2, 47.0], [8.0, 8.0, 8.0], [33000.0] * 3, [0.0] * 3,
-                                     [0.0] * 3)
+    rows = [
+        pair(5 * nm),
+        pair(5 * nm - 1.0),
+        pair(500.0),
+        pair(499.0),
+        pair(5 * nm, gs=450.0),
+        pair(5 * nm - 1.0, gs=450.0),
+        TrafficState.from_aviation(
+            ["A", "B"], [0.0, 0.0], [179.9995, -179.9995], [33000.0, 33000.0], [0.0, 0.0], [0.0, 0.0]
+        ),
+        TrafficState.from_aviation(
+            ["A", "B"], [0.0, 0.0], [-179.9995, 179.9995], [33000.0, 33000.0], [0.0, 0.0], [0.0, 0.0]
+        ),
+    ]
+    pad = TrafficState.from_aviation(
+        ["A", "B", "C"], [47.0, 47.2, 47.0], [8.0, 8.0, 8.0], [33000.0] * 3, [0.0] * 3, [0.0] * 3
+    )
     rows.append(pad.replace(active=np.array([True, True, False])))
     core = _core(rows)
     adv = core.advance(Commands())
     assert adv.los_pairs.tolist() == [0, 1, 1, 1, 0, 1, 1, 1, 0]
     assert adv.nmac_pairs.tolist() == [0, 0, 0, 1, 0, 0, 1, 1, 0]
-    np.testing.assert_allclose(adv.min_dist_m[6:8, :2], 2 * math.radians(0.0005) * EARTH_RADIUS_M * np.ones((2, 2)),
-                               rtol=1e-6)  # either way round the antimeridian
+    np.testing.assert_allclose(
+        adv.min_dist_m[6:8, :2], 2 * math.radians(0.0005) * EARTH_RADIUS_M * np.ones((2, 2)), rtol=1e-6
+    )  # either way round the antimeridian
     assert np.isinf(adv.min_dist_m[8, 2]) and adv.min_dist_m[8, 0] > 22_000.0  # C is nobody's neighbour
     c = adv.conflicts
     assert sorted(set(c.batch.tolist())) == [1, 2, 3, 5, 6, 7] and not ((c.batch == 8) & (c.j == 2)).any()
@@ -220,13 +247,28 @@ def test_env_core_the_edges_of_the_tolerance_band_in_the_sampled_los_and_nmac():
     R, V, Rn0, Vn = m.horizontal_m, m.vertical_m, m.nmac_horizontal_m, m.nmac_vertical_m
 
     def pair(dlat=0.0, dh=0.0):
-        return TrafficState(id=np.array(["A", "B"]), lat=np.array([0.0, dlat]), lon=np.zeros(2), alt=np.array([0.0, dh]),
-                            gs=np.zeros(2), trk=np.zeros(2), vs=np.zeros(2), type=np.array(["A320", "A320"]),
-                            active=np.ones(2, bool))
+        return TrafficState(
+            id=np.array(["A", "B"]),
+            lat=np.array([0.0, dlat]),
+            lon=np.zeros(2),
+            alt=np.array([0.0, dh]),
+            gs=np.zeros(2),
+            trk=np.zeros(2),
+            vs=np.zeros(2),
+            type=np.array(["A320", "A320"]),
+            active=np.ones(2, bool),
+        )
 
-    rows = [pair(dlat=_exact_meridian_lat(R - tol)), pair(dlat=(R - 2 * tol) / EARTH_RADIUS_M),
-            pair(dlat=_exact_meridian_lat(Rn0 - tol)), pair(dlat=(Rn0 - 2 * tol) / EARTH_RADIUS_M),
-            pair(dh=V - tol), pair(dh=V - 2 * tol), pair(dh=Vn - tol), pair(dh=Vn - 2 * tol)]
+    rows = [
+        pair(dlat=_exact_meridian_lat(R - tol)),
+        pair(dlat=(R - 2 * tol) / EARTH_RADIUS_M),
+        pair(dlat=_exact_meridian_lat(Rn0 - tol)),
+        pair(dlat=(Rn0 - 2 * tol) / EARTH_RADIUS_M),
+        pair(dh=V - tol),
+        pair(dh=V - 2 * tol),
+        pair(dh=Vn - tol),
+        pair(dh=Vn - 2 * tol),
+    ]
     core = _core(rows)
     adv = core.advance(Commands())  # two 1 s sub-steps, each sampled
     after = core.state
@@ -274,8 +316,9 @@ def test_a_pair_exactly_5_nm_apart_and_diverging_is_no_conflict(method):
         y = np.stack([np.zeros(n), 5 * NM * uy], 1)
         vx = sign * np.stack([-0.5 * v * ux, 0.5 * v * ux], 1)
         vy = sign * np.stack([-0.5 * v * uy, 0.5 * v * uy], 1)
-        c = detect_enu(x.ravel(), y.ravel(), np.full(2 * n, 10000.0), vx.ravel(), vy.ravel(), np.zeros(2 * n),
-                       method=method)
+        c = detect_enu(
+            x.ravel(), y.ravel(), np.full(2 * n, 10000.0), vx.ravel(), vy.ravel(), np.zeros(2 * n), method=method
+        )
         assert not c.los.any()
         if sign > 0:
             assert len(c) == 0, c.t_out

@@ -111,8 +111,15 @@ def test_sparse_graph_identical_to_brute():
 
 def test_trajectory_resampling_and_derived_velocities():
     # A flies due east along the equator, 1 deg per 100 s; samples at 0, 100, 200
-    df = pd.DataFrame({"flight_id": ["A"] * 3 + ["B"] * 2, "time": [0, 100, 200, 15, 45],
-                       "lat": [0, 0, 0, 1, 1], "lon": [0, 1, 2, 0, 0], "alt_ft": [30000, 31000, 33000, 26000, 26000]})
+    df = pd.DataFrame(
+        {
+            "flight_id": ["A"] * 3 + ["B"] * 2,
+            "time": [0, 100, 200, 15, 45],
+            "lat": [0, 0, 0, 1, 1],
+            "lon": [0, 1, 2, 0, 0],
+            "alt_ft": [30000, 31000, 33000, 26000, 26000],
+        }
+    )
     g = resample(samples_from_frame(df, "t"), 10.0, Filters())
     assert g.times[0] == 0 and g.times[-1] == 200
     a = g.flight == 0
@@ -130,13 +137,18 @@ def test_trajectory_resampling_and_derived_velocities():
 
 
 def test_sector_filter(tmp_path):
-    poly = {"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [[[7, 46], [9, 46], [9, 48], [7, 48], [7, 46]]]}}
+    poly = {
+        "type": "Feature",
+        "geometry": {"type": "Polygon", "coordinates": [[[7, 46], [9, 46], [9, 48], [7, 48], [7, 46]]]},
+    }
     p = tmp_path / "s.geojson"
     p.write_text(json.dumps(poly))
     sec = Sector.from_geojson(p, floor_ft=28000, ceiling_ft=36000)
     g = resample(samples_from_frame(crossing_routes(seed=4)), 30.0, Filters(sector=sec))
     assert g.lat.size > 0
-    assert np.all((np.degrees(g.lon) >= 7) & (np.degrees(g.lon) <= 9) & (np.degrees(g.lat) >= 46) & (np.degrees(g.lat) <= 48))
+    assert np.all(
+        (np.degrees(g.lon) >= 7) & (np.degrees(g.lon) <= 9) & (np.degrees(g.lat) >= 46) & (np.degrees(g.lat) <= 48)
+    )
     assert np.all((g.alt >= 28000 * FT) & (g.alt <= 36000 * FT))
     (tmp_path / "bad.geojson").write_text(json.dumps({"type": "Point", "coordinates": [1, 2]}))
     with pytest.raises(InputError, match="expected a Polygon"):
@@ -175,13 +187,18 @@ def test_a_csv_errors_line_is_counted_in_utf8_on_an_ascii_locale(tmp_path, ascii
     from skysep.traffic.trajectories import read_trajectories
 
     p = tmp_path / "t.csv"
-    p.write_bytes("\ufeffflight_id,time,lat,lon,alt_ft,type\nZü1,0,1,2,1000,A320\n\nZü1,10,1,2,1000,\"A\n320\"\n"
-                  "Zü1,20,x,2,1000,A320\n".encode("utf-8"))
+    p.write_bytes(
+        '\ufeffflight_id,time,lat,lon,alt_ft,type\nZü1,0,1,2,1000,A320\n\nZü1,10,1,2,1000,"A\n320"\n'
+        "Zü1,20,x,2,1000,A320\n".encode("utf-8")
+    )
     msg = f"{p}: row 3 (line 6), column 'lat': "
     with pytest.raises(InputError, match="^" + re.escape(msg)):
         read_trajectories(p)
-    out = ascii_locale_python("import sys\nfrom skysep.traffic.trajectories import read_trajectories\n"
-                              "try:\n    read_trajectories(sys.argv[1])\nexcept Exception as e:\n    print(e)", str(p))
+    out = ascii_locale_python(
+        "import sys\nfrom skysep.traffic.trajectories import read_trajectories\n"
+        "try:\n    read_trajectories(sys.argv[1])\nexcept Exception as e:\n    print(e)",
+        str(p),
+    )
     assert out.startswith(msg), out
 
 
@@ -194,9 +211,20 @@ def test_resample_interpolates_each_flight_on_its_own_segments_over_a_shared_per
     ta = np.array([0.0, 300.0, 600.0, 950.0, 1000.0])
     lat_a = np.array([45.0, 45.3, 45.1, 45.9, 46.0])
     alt_a = np.array([30000.0, 31000.0, 29000.0, 33000.0, 32000.0])
-    tb, lat_b, alt_b = np.array([0.0, 500.0, 1000.0]), np.array([40.0, 40.2, 41.0]), np.array([20000.0, 21000.0, 22000.0])
-    df = pd.DataFrame({"flight_id": ["A"] * 5 + ["B"] * 3, "time": np.r_[ta, tb], "lat": np.r_[lat_a, lat_b],
-                       "lon": 5.0, "alt_ft": np.r_[alt_a, alt_b]})
+    tb, lat_b, alt_b = (
+        np.array([0.0, 500.0, 1000.0]),
+        np.array([40.0, 40.2, 41.0]),
+        np.array([20000.0, 21000.0, 22000.0]),
+    )
+    df = pd.DataFrame(
+        {
+            "flight_id": ["A"] * 5 + ["B"] * 3,
+            "time": np.r_[ta, tb],
+            "lat": np.r_[lat_a, lat_b],
+            "lon": 5.0,
+            "alt_ft": np.r_[alt_a, alt_b],
+        }
+    )
     g = resample(samples_from_frame(df), 10.0, Filters(fl_min=None))
     t = np.repeat(g.times, np.diff(g.offsets))
     ids = g.flight_ids[g.flight]
@@ -212,8 +240,15 @@ def test_resample_work_cap_is_inclusive(monkeypatch):
     """A grid of exactly MAX_GRID_POINTS points (or MAX_STEPS steps) is made; one more is refused."""
     from skysep.traffic import trajectories
 
-    df = pd.DataFrame({"flight_id": ["A", "A", "B", "B"], "time": [0, 90, 0, 90], "lat": [1, 1.1, 2, 2.1],
-                       "lon": 2.0, "alt_ft": 30000.0})
+    df = pd.DataFrame(
+        {
+            "flight_id": ["A", "A", "B", "B"],
+            "time": [0, 90, 0, 90],
+            "lat": [1, 1.1, 2, 2.1],
+            "lon": 2.0,
+            "alt_ft": 30000.0,
+        }
+    )
     s = samples_from_frame(df)  # 10 steps of 10 s per flight: 20 points over 10 steps
     monkeypatch.setattr(trajectories, "MAX_GRID_POINTS", 20)
     monkeypatch.setattr(trajectories, "MAX_STEPS", 10)
@@ -230,13 +265,19 @@ def test_resample_work_cap_is_inclusive(monkeypatch):
 def test_traffic_library_frame_mapping():
     # the traffic library's own column names and units (ft, kt, deg, ft/min), with a gap row
     t0 = pd.Timestamp("2018-08-01T10:00:00Z")
-    df = pd.DataFrame({
-        "timestamp": [t0, t0 + pd.Timedelta(seconds=10), t0 + pd.Timedelta(seconds=20), t0],
-        "icao24": ["4b1801"] * 3 + ["3c6444"], "callsign": ["SWR123"] * 3 + ["DLH4"],
-        "latitude": [47.0, 47.01, np.nan, 46.5], "longitude": [8.0, 8.01, 8.02, 7.5],
-        "altitude": [35000.0, 35000.0, 35000.0, 36000.0], "groundspeed": [450.0, 451.0, 452.0, 430.0],
-        "track": [30.0, 30.0, 30.0, 200.0], "vertical_rate": [0.0, 0.0, 0.0, np.nan],
-    })
+    df = pd.DataFrame(
+        {
+            "timestamp": [t0, t0 + pd.Timedelta(seconds=10), t0 + pd.Timedelta(seconds=20), t0],
+            "icao24": ["4b1801"] * 3 + ["3c6444"],
+            "callsign": ["SWR123"] * 3 + ["DLH4"],
+            "latitude": [47.0, 47.01, np.nan, 46.5],
+            "longitude": [8.0, 8.01, 8.02, 7.5],
+            "altitude": [35000.0, 35000.0, 35000.0, 36000.0],
+            "groundspeed": [450.0, 451.0, 452.0, 430.0],
+            "track": [30.0, 30.0, 30.0, 200.0],
+            "vertical_rate": [0.0, 0.0, 0.0, np.nan],
+        }
+    )
     out, dropped = frame_from_traffic(df)
     assert dropped == 1 and "vs_fpm" not in out.columns  # a velocity column with gaps is derived instead
     assert sorted(out.flight_id.unique()) == ["3c6444-DLH4", "4b1801-SWR123"]
@@ -249,6 +290,7 @@ def test_traffic_library_frame_mapping():
 def test_load_sample_without_traffic_gives_clear_error():
     try:
         import traffic  # noqa: F401
+
         pytest.skip("the traffic library is installed here")
     except ImportError:
         with pytest.raises(InputError, match=r"pip install 'skysep\[traffic\]'"):
@@ -258,7 +300,15 @@ def test_load_sample_without_traffic_gives_clear_error():
 def test_timeseries_tables_and_communities():
     g = synthetic_grid(30.0, seed=5)
     res = complexity_timeseries(g)
-    assert list(res.sector.columns[:7]) == ["time", "n_aircraft", "n_edges", "edge_density", "strength", "clustering", "nnd"]
+    assert list(res.sector.columns[:7]) == [
+        "time",
+        "n_aircraft",
+        "n_edges",
+        "edge_density",
+        "strength",
+        "clustering",
+        "nnd",
+    ]
     assert len(res.sector) == g.n_steps and len(res.aircraft) == g.lat.size
     assert res.sector.n_aircraft.sum() == g.lat.size
     # aircraft table agrees with the sector table
@@ -275,14 +325,27 @@ def test_timeseries_tables_and_communities():
 def test_cli_complexity_synthetic_and_file(tmp_path):
     r = CliRunner().invoke(main, ["complexity", "--out", str(tmp_path / "a"), "--communities-every-s", "600"])
     assert r.exit_code == 0, r.output
-    for name in ("sector.csv", "aircraft.parquet", "communities.csv", "summary.csv", "index.html", "config.json",
-                 "edge_density.png", "clustering.png", "nnd.png", "strength.png", "occupancy.png"):
+    for name in (
+        "sector.csv",
+        "aircraft.parquet",
+        "communities.csv",
+        "summary.csv",
+        "index.html",
+        "config.json",
+        "edge_density.png",
+        "clustering.png",
+        "nnd.png",
+        "strength.png",
+        "occupancy.png",
+    ):
         assert (tmp_path / "a" / name).is_file(), name
     cfg = json.loads((tmp_path / "a" / "config.json").read_text())
     assert cfg["source"] == "synthetic" and cfg["thresh_h_nm"] == 30.0
     p = tmp_path / "traj.csv"
     crossing_routes(seed=2, duration_s=600).to_csv(p, index=False)
-    r = CliRunner().invoke(main, ["complexity", str(p), "--out", str(tmp_path / "b"), "--step-s", "20", "--fl-min", "300"])
+    r = CliRunner().invoke(
+        main, ["complexity", str(p), "--out", str(tmp_path / "b"), "--step-s", "20", "--fl-min", "300"]
+    )
     assert r.exit_code == 0, r.output
     sector = pd.read_csv(tmp_path / "b" / "sector.csv")
     assert (np.diff(sector.time) == 20).all()
@@ -307,12 +370,14 @@ def test_hotspots_follow_a_community_across_steps():
 
     from skysep.complexity.communities import track_communities
 
-    df = pd.DataFrame({
-        "time": [0, 0, 60, 60, 120, 180],
-        "members": ["A B C", "X Y", "A B C D", "P Q", "B C D", "A B"],
-        "size": [3, 2, 4, 2, 3, 2],
-        "internal_weight": [1.0, 0.5, 2.5, 0.4, 1.5, 0.3],
-    })
+    df = pd.DataFrame(
+        {
+            "time": [0, 0, 60, 60, 120, 180],
+            "members": ["A B C", "X Y", "A B C D", "P Q", "B C D", "A B"],
+            "size": [3, 2, 4, 2, 3, 2],
+            "internal_weight": [1.0, 0.5, 2.5, 0.4, 1.5, 0.3],
+        }
+    )
     h = track_communities(df)
     first = h.iloc[0]
     # A B C -> A B C D (J = 3/4) -> B C D (J = 3/4) is one hotspot; A B at 180 s overlaps B C D by 1/4: new
@@ -346,8 +411,15 @@ def test_graph_against_a_pairwise_loop_with_its_own_ramps():
         for i in range(a, b):
             for j in range(i + 1, b):
                 p1, p2, l1, l2 = g.lat[i], g.lat[j], g.lon[i], g.lon[j]
-                h = 2 * 6371008.8 * math.asin(math.sqrt(math.sin((p2 - p1) / 2) ** 2
-                                                        + math.cos(p1) * math.cos(p2) * math.sin((l2 - l1) / 2) ** 2))
+                h = (
+                    2
+                    * 6371008.8
+                    * math.asin(
+                        math.sqrt(
+                            math.sin((p2 - p1) / 2) ** 2 + math.cos(p1) * math.cos(p2) * math.sin((l2 - l1) / 2) ** 2
+                        )
+                    )
+                )
                 v = abs(g.alt[i] - g.alt[j])
                 wh = 1.0 if h <= H + 1e-6 else max(0.0, (TH_H - h) / (TH_H - H))
                 wv = 1.0 if v <= V + 1e-6 else max(0.0, (TH_V - v) / (TH_V - V))
@@ -401,9 +473,19 @@ def test_graph_thresholds_boundaries_and_the_small_cases():
 
     def grid(lats, alts):
         n = len(lats)
-        return TrajectoryGrid(np.zeros(1), np.array([0, n]), np.arange(n), np.array([f"F{k}" for k in range(n)]),
-                              np.array(["A320"] * n), np.radians(lats), np.zeros(n), np.array(alts, float),
-                              np.full(n, 230.0), np.zeros(n), np.zeros(n))
+        return TrajectoryGrid(
+            np.zeros(1),
+            np.array([0, n]),
+            np.arange(n),
+            np.array([f"F{k}" for k in range(n)]),
+            np.array(["A320"] * n),
+            np.radians(lats),
+            np.zeros(n),
+            np.array(alts, float),
+            np.full(n, 230.0),
+            np.zeros(n),
+            np.zeros(n),
+        )
 
     for n in (0, 1):
         g = build_graph(grid([50.0] * n, [10000.0] * n))
@@ -439,20 +521,24 @@ def test_hotspots_split_merge_ties_and_columns():
     from skysep.complexity.communities import track_communities
 
     cols = ["hotspot", "start", "end", "steps", "peak_time", "peak_internal_weight", "max_size", "members_at_peak"]
-    df = pd.DataFrame({
-        # t=0: H0 = A B C D, H1 = X Y. t=10: H0 splits into A B C (J 3/4, continues) and C D (J 2/4:
-        # exactly min_overlap, but H0 is taken: a new hotspot H2); X Y continues H1 (J 1).
-        # t=20: A B C and C D merge into A B C D: J 3/4 with A B C (H0 continues), 2/4 with C D
-        # (taken: H2 ends at 10). X Y Z: J 2/3 with X Y -> H1. t=30: U V is new (H3).
-        "time": [0, 0, 10, 10, 10, 20, 20, 30],
-        "members": ["A B C D", "X Y", "A B C", "C D", "X Y", "A B C D", "X Y Z", "U V"],
-        "size": [4, 2, 3, 2, 2, 4, 3, 2],
-        "internal_weight": [0.25, 0.5, 0.25, 0.75, 0.5, 0.1, 0.5, 0.05],
-    })
+    df = pd.DataFrame(
+        {
+            # t=0: H0 = A B C D, H1 = X Y. t=10: H0 splits into A B C (J 3/4, continues) and C D (J 2/4:
+            # exactly min_overlap, but H0 is taken: a new hotspot H2); X Y continues H1 (J 1).
+            # t=20: A B C and C D merge into A B C D: J 3/4 with A B C (H0 continues), 2/4 with C D
+            # (taken: H2 ends at 10). X Y Z: J 2/3 with X Y -> H1. t=30: U V is new (H3).
+            "time": [0, 0, 10, 10, 10, 20, 20, 30],
+            "members": ["A B C D", "X Y", "A B C", "C D", "X Y", "A B C D", "X Y Z", "U V"],
+            "size": [4, 2, 3, 2, 2, 4, 3, 2],
+            "internal_weight": [0.25, 0.5, 0.25, 0.75, 0.5, 0.1, 0.5, 0.05],
+        }
+    )
     h = track_communities(df)
     assert list(h.columns) == cols and list(h.index) == [0, 1, 2, 3]
-    got = {r.hotspot: (r.start, r.end, r.steps, r.peak_time, r.peak_internal_weight, r.max_size, r.members_at_peak)
-           for r in h.itertuples(index=False)}
+    got = {
+        r.hotspot: (r.start, r.end, r.steps, r.peak_time, r.peak_internal_weight, r.max_size, r.members_at_peak)
+        for r in h.itertuples(index=False)
+    }
     assert got == {
         0: (0, 20, 3, 0, 0.25, 4, "A B C D"),  # its peak 0.25 first at t=0 (a tie at t=10 keeps the first)
         1: (0, 20, 3, 0, 0.5, 3, "X Y"),  # 0.5 at 0, 10 and 20: the first
@@ -460,15 +546,22 @@ def test_hotspots_split_merge_ties_and_columns():
         3: (30, 30, 1, 30, 0.05, 2, "U V"),  # weights below 1 still make a peak
     }
     assert h.hotspot.tolist() == [2, 1, 0, 3]  # strongest peak first
-    tie = track_communities(pd.DataFrame({"time": [0, 0, 5], "members": ["A B", "C D", "E F"], "size": [2, 2, 2],
-                                          "internal_weight": [1.0, 1.0, 3.0]}))
+    tie = track_communities(
+        pd.DataFrame(
+            {"time": [0, 0, 5], "members": ["A B", "C D", "E F"], "size": [2, 2, 2], "internal_weight": [1.0, 1.0, 3.0]}
+        )
+    )
     assert tie.hotspot.tolist() == [2, 0, 1]  # equal peaks: the older hotspot (lower id) first
     # J exactly 0.5 continues a free hotspot ("at least min_overlap")
-    two = track_communities(pd.DataFrame({"time": [0, 1], "members": ["A B", "B C D"], "size": [2, 3],
-                                          "internal_weight": [1.0, 2.0]}), min_overlap=0.25)
+    two = track_communities(
+        pd.DataFrame({"time": [0, 1], "members": ["A B", "B C D"], "size": [2, 3], "internal_weight": [1.0, 2.0]}),
+        min_overlap=0.25,
+    )
     assert len(two) == 1 and two.steps[0] == 2
-    two = track_communities(pd.DataFrame({"time": [0, 1], "members": ["A B", "B C"], "size": [2, 2],
-                                          "internal_weight": [1.0, 2.0]}), min_overlap=1 / 3)
+    two = track_communities(
+        pd.DataFrame({"time": [0, 1], "members": ["A B", "B C"], "size": [2, 2], "internal_weight": [1.0, 2.0]}),
+        min_overlap=1 / 3,
+    )
     assert len(two) == 1  # J = 1/3 exactly, as the same float
     for empty in (None, df.iloc[:0]):
         e = track_communities(empty)
@@ -501,11 +594,14 @@ def test_windowed_complexity_local_is_the_single_run_with_its_thresholds():
     res, c = windowed_complexity(grid, window_steps=50)  # defaults: the default thresholds, no communities
     assert c is None and res.graph == complexity_timeseries(grid).graph
     # communities asked for where no sampled step has an edge: the empty table with its columns
-    _, c = windowed_complexity(grid, GraphThresholds(h_m=1.0, v_m=1.0, thresh_h_m=2.0, thresh_v_m=2.0),
-                               window_steps=40, community_every=7)
+    _, c = windowed_complexity(
+        grid, GraphThresholds(h_m=1.0, v_m=1.0, thresh_h_m=2.0, thresh_v_m=2.0), window_steps=40, community_every=7
+    )
     assert c is not None and c.empty and list(c.columns) == list(comm.columns)
     for bad in (0, -3, 2.5, "10"):
-        with pytest.raises(ValueError, match=rf"^windowed_complexity: window_steps must be an integer >= 1, got {bad!r}$"):
+        with pytest.raises(
+            ValueError, match=rf"^windowed_complexity: window_steps must be an integer >= 1, got {bad!r}$"
+        ):
             windowed_complexity(grid, window_steps=bad)
 
 
@@ -517,7 +613,7 @@ def test_window_grid_is_the_steps_it_names():
     w = window_grid(grid, k0, k1)
     a, b = grid.offsets[k0], grid.offsets[k1]
     assert w.n_steps == k1 - k0 and np.array_equal(w.times, grid.times[k0:k1])
-    assert np.array_equal(w.offsets, grid.offsets[k0:k1 + 1] - a) and w.offsets[0] == 0 and w.offsets[-1] == b - a
+    assert np.array_equal(w.offsets, grid.offsets[k0 : k1 + 1] - a) and w.offsets[0] == 0 and w.offsets[-1] == b - a
     for k in ("flight", "lat", "lon", "alt", "gs", "trk", "vs"):
         assert np.array_equal(getattr(w, k), getattr(grid, k)[a:b]), k
     assert w.flight_ids is grid.flight_ids and w.types is grid.types and w.time_kind == grid.time_kind
@@ -530,15 +626,29 @@ def _communities_grid(time_kind="seconds"):
     # aircraft; step 3: two aircraft, no edge
     tri = lambda o, w: [(o, o + 1, w), (o + 1, o + 2, w), (o, o + 2, w)]  # noqa: E731
     k4 = [(a, b, 1.0) for a in range(6, 10) for b in range(a + 1, 10)]
-    edges = (tri(0, 0.05) + tri(3, 0.05) + [(0, 5, 1.0), (1, 3, 1.0), (2, 4, 1.0)] + k4 + [(9, 10, 0.2)]
-             + tri(11, 1.0) + tri(14, 0.5) + [(13, 14, 0.1)])
+    edges = (
+        tri(0, 0.05)
+        + tri(3, 0.05)
+        + [(0, 5, 1.0), (1, 3, 1.0), (2, 4, 1.0)]
+        + k4
+        + [(9, 10, 0.2)]
+        + tri(11, 1.0)
+        + tri(14, 0.5)
+        + [(13, 14, 0.1)]
+    )
     nodes = [6, 5, 7, 2]
     g = grid_from_edges(nodes, edges)
     n = sum(nodes)
     flight = np.concatenate([np.arange(k) for k in nodes])
-    grid = TrajectoryGrid(np.array([0.0, 10.0, 20.0, 30.0]) + 1.7e9, np.r_[0, np.cumsum(nodes)], flight,
-                          np.array([f"F{k}" for k in range(7)]), np.array([""] * 7), *(np.zeros(n) for _ in range(6)),
-                          time_kind=time_kind)
+    grid = TrajectoryGrid(
+        np.array([0.0, 10.0, 20.0, 30.0]) + 1.7e9,
+        np.r_[0, np.cumsum(nodes)],
+        flight,
+        np.array([f"F{k}" for k in range(7)]),
+        np.array([""] * 7),
+        *(np.zeros(n) for _ in range(6)),
+        time_kind=time_kind,
+    )
     return grid, g
 
 
@@ -546,11 +656,20 @@ def test_communities_by_hand():
     grid, g = _communities_grid()
     nd = node_indicators(g)
     df = communities(grid, g, nd)
-    assert list(df.columns) == ["time", "rank", "size", "members", "internal_weight", "internal_density",
-                                "mean_strength", "mean_clustering"]
+    assert list(df.columns) == [
+        "time",
+        "rank",
+        "size",
+        "members",
+        "internal_weight",
+        "internal_density",
+        "mean_strength",
+        "mean_clustering",
+    ]
     t0 = 1.7e9
     want = [  # equal internal weights rank by their lowest member
-        (t0, 1, 2, "F0 F5", 1.0, 1.0, 1.1, 0.1 / 2.2), (t0, 2, 2, "F1 F3", 1.0, 1.0, 1.1, 0.1 / 2.2),
+        (t0, 1, 2, "F0 F5", 1.0, 1.0, 1.1, 0.1 / 2.2),
+        (t0, 2, 2, "F1 F3", 1.0, 1.0, 1.1, 0.1 / 2.2),
         (t0, 3, 2, "F2 F4", 1.0, 1.0, 1.1, 0.1 / 2.2),
         # the clique and its pendant: 6.2 over 10 pairs; strengths 3, 3, 3, 3.2, 0.2; clustering 1, 1, 1, 6/9.6, 0
         (t0 + 10, 1, 5, "F0 F1 F2 F3 F4", 6.2, 0.62, 12.4 / 5, (3 + 6 / 9.6) / 5),
@@ -567,7 +686,9 @@ def test_communities_by_hand():
     (row,) = list(only.itertuples(index=False, name=None))
     assert row[:4] == (t0 + 10, 1, 2, "F3 F4")
     np.testing.assert_allclose(row[4:], (0.2, 0.2, 1.7, 0.625 / 2), rtol=1e-12)
-    assert communities(grid, g, nd, steps=[3]).empty and list(communities(grid, g, nd, steps=[]).columns) == list(df.columns)
+    assert communities(grid, g, nd, steps=[3]).empty and list(communities(grid, g, nd, steps=[]).columns) == list(
+        df.columns
+    )
     # a step without edges does not end the scan: steps after it still count
     assert communities(grid, g, nd, steps=[3, 2])["time"].tolist() == [t0 + 20, t0 + 20]
     iso_grid, _ = _communities_grid("iso")
@@ -583,8 +704,14 @@ def test_communities_follow_their_seed():
     n = 30
     edges = [(a, b, float(rng.uniform(0.1, 1))) for a in range(n) for b in range(a + 1, n) if rng.random() < 0.15]
     g = grid_from_edges([n], edges)
-    grid = TrajectoryGrid(np.array([0.0]), np.array([0, n]), np.arange(n), np.array([f"F{k:02d}" for k in range(n)]),
-                          np.array([""] * n), *(np.zeros(n) for _ in range(6)))
+    grid = TrajectoryGrid(
+        np.array([0.0]),
+        np.array([0, n]),
+        np.arange(n),
+        np.array([f"F{k:02d}" for k in range(n)]),
+        np.array([""] * n),
+        *(np.zeros(n) for _ in range(6)),
+    )
     nd = node_indicators(g)
     zero, one = communities(grid, g, nd, seed=0), communities(grid, g, nd, seed=1)
     assert not zero.equals(one)
@@ -598,8 +725,17 @@ def test_timeseries_table_columns_and_summary_by_hand():
 
     g = synthetic_grid(30.0, seed=5)
     res = complexity_timeseries(g)
-    assert list(res.sector.columns) == ["time", "n_aircraft", "n_edges", "edge_density", "strength", "clustering", "nnd",
-                                        "degree", "n_isolated"]
+    assert list(res.sector.columns) == [
+        "time",
+        "n_aircraft",
+        "n_edges",
+        "edge_density",
+        "strength",
+        "clustering",
+        "nnd",
+        "degree",
+        "n_isolated",
+    ]
     assert list(res.aircraft.columns) == ["time", "flight_id", "degree", "strength", "clustering", "nnd"]
     assert res.aircraft.degree.dtype == np.int64
     assert res.aircraft.flight_id.tolist() == g.flight_ids[g.flight].tolist()
@@ -609,15 +745,17 @@ def test_timeseries_table_columns_and_summary_by_hand():
     # (no correlation), an all-NaN one (no time of max), exactly 3 usable rows for one (the least
     # a correlation is given for) and 2 for another (none)
     nan = float("nan")
-    sector = pd.DataFrame({
-        "time": [0.0, 10.0, 20.0, 30.0, 40.0],
-        "n_aircraft": [2, 3, 2, 3, 3],  # a spread below 1: a correlation still
-        "edge_density": [0.1, nan, 0.5, 0.2, 0.3],
-        "strength": [0.4, 0.4, 0.4, 0.4, 0.4],
-        "clustering": [nan, nan, nan, nan, nan],
-        "nnd": [0.9, nan, 0.1, nan, 0.6],
-        "degree": [nan, nan, 0.7, 0.2, nan],
-    })
+    sector = pd.DataFrame(
+        {
+            "time": [0.0, 10.0, 20.0, 30.0, 40.0],
+            "n_aircraft": [2, 3, 2, 3, 3],  # a spread below 1: a correlation still
+            "edge_density": [0.1, nan, 0.5, 0.2, 0.3],
+            "strength": [0.4, 0.4, 0.4, 0.4, 0.4],
+            "clustering": [nan, nan, nan, nan, nan],
+            "nnd": [0.9, nan, 0.1, nan, 0.6],
+            "degree": [nan, nan, 0.7, 0.2, nan],
+        }
+    )
     s = summarize(sector)
     assert list(s.index) == ["n_aircraft", "edge_density", "strength", "clustering", "nnd", "degree"]
     assert list(s.columns) == ["min", "mean", "max", "time_of_max", "corr_with_occupancy"]
@@ -628,7 +766,9 @@ def test_timeseries_table_columns_and_summary_by_hand():
     assert s.loc["edge_density", "mean"] == pytest.approx(1.1 / 4)
     r = np.corrcoef([0.1, 0.5, 0.2, 0.3], [2, 2, 3, 3])[0, 1]
     assert s.loc["edge_density", "corr_with_occupancy"] == pytest.approx(r, rel=1e-12)
-    assert s.loc["nnd", "corr_with_occupancy"] == pytest.approx(np.corrcoef([0.9, 0.1, 0.6], [2, 2, 3])[0, 1], rel=1e-12)
+    assert s.loc["nnd", "corr_with_occupancy"] == pytest.approx(
+        np.corrcoef([0.9, 0.1, 0.6], [2, 2, 3])[0, 1], rel=1e-12
+    )
     assert s.loc["n_aircraft", "corr_with_occupancy"] == pytest.approx(1.0)
     for col in ("strength", "clustering", "degree"):  # constant, all NaN, 2 rows: no correlation
         assert math.isnan(s.loc[col, "corr_with_occupancy"]), col
@@ -636,9 +776,13 @@ def test_timeseries_table_columns_and_summary_by_hand():
 
 def test_sector_from_geojson_shapes_limits_and_errors(tmp_path):
     sq = lambda x0, y0: [[[x0, y0], [x0 + 1, y0], [x0 + 1, y0 + 1], [x0, y0 + 1], [x0, y0]]]  # noqa: E731
-    fc = {"type": "FeatureCollection", "features": [
-        {"type": "Feature", "geometry": {"type": "Polygon", "coordinates": sq(0, 0)}},
-        {"type": "Feature", "geometry": {"type": "MultiPolygon", "coordinates": [sq(5, 5)]}}]}
+    fc = {
+        "type": "FeatureCollection",
+        "features": [
+            {"type": "Feature", "geometry": {"type": "Polygon", "coordinates": sq(0, 0)}},
+            {"type": "Feature", "geometry": {"type": "MultiPolygon", "coordinates": [sq(5, 5)]}},
+        ],
+    }
     p = tmp_path / "two.geojson"
     p.write_text(json.dumps(fc))
     sec = Sector.from_geojson(p)
@@ -649,14 +793,36 @@ def test_sector_from_geojson_shapes_limits_and_errors(tmp_path):
     bare.write_text(json.dumps({"type": "Polygon", "coordinates": sq(0, 0)}))
     lim = Sector.from_geojson(bare, floor_ft=10000, ceiling_ft=20000)
     assert (lim.floor_m, lim.ceiling_m) == (10000 * FT, 20000 * FT)
-    assert Sector.from_geojson(bare, floor_ft=0).floor_m == 0.0 and Sector.from_geojson(bare, ceiling_ft=0).ceiling_m == 0.0
+    assert (
+        Sector.from_geojson(bare, floor_ft=0).floor_m == 0.0
+        and Sector.from_geojson(bare, ceiling_ft=0).ceiling_m == 0.0
+    )
     cases = [
         ("{not json", "not valid GeoJSON ("),
-        (json.dumps({"type": "FeatureCollection", "features": []}), "a FeatureCollection needs a non-empty 'features' list"),
-        (json.dumps({"type": "FeatureCollection", "features": {"a": 1}}), "a FeatureCollection needs a non-empty 'features' list"),
-        (json.dumps({"type": "FeatureCollection", "features": [5]}), "feature 0: expected a Polygon or MultiPolygon geometry"),
-        (json.dumps({"type": "FeatureCollection", "features": [fc["features"][0], {"type": "Feature", "geometry": {
-            "type": "LineString", "coordinates": [[0, 0], [1, 1]]}}]}), "feature 1: expected a Polygon or MultiPolygon geometry"),
+        (
+            json.dumps({"type": "FeatureCollection", "features": []}),
+            "a FeatureCollection needs a non-empty 'features' list",
+        ),
+        (
+            json.dumps({"type": "FeatureCollection", "features": {"a": 1}}),
+            "a FeatureCollection needs a non-empty 'features' list",
+        ),
+        (
+            json.dumps({"type": "FeatureCollection", "features": [5]}),
+            "feature 0: expected a Polygon or MultiPolygon geometry",
+        ),
+        (
+            json.dumps(
+                {
+                    "type": "FeatureCollection",
+                    "features": [
+                        fc["features"][0],
+                        {"type": "Feature", "geometry": {"type": "LineString", "coordinates": [[0, 0], [1, 1]]}},
+                    ],
+                }
+            ),
+            "feature 1: expected a Polygon or MultiPolygon geometry",
+        ),
         (json.dumps({"type": "Polygon", "coordinates": [[[0, 0], [1]]]}), "feature 0: invalid polygon ("),
         ("[" * 100000 + "]" * 100000, "not valid GeoJSON (nested too deeply)"),
     ]
@@ -679,19 +845,28 @@ def test_grid_state_at_and_time_values():
         np.testing.assert_array_equal(getattr(s, f), getattr(grid, f)[a:b])
     t = np.array([0.0, 1.5e9])
     np.testing.assert_array_equal(grid.time_values(t), t)  # seconds stay seconds
-    iso = TrajectoryGrid(*(getattr(grid, f) for f in ("times", "offsets", "flight", "flight_ids", "types", "lat", "lon",
-                                                      "alt", "gs", "trk", "vs")), time_kind="iso")
+    iso = TrajectoryGrid(
+        *(
+            getattr(grid, f)
+            for f in ("times", "offsets", "flight", "flight_ids", "types", "lat", "lon", "alt", "gs", "trk", "vs")
+        ),
+        time_kind="iso",
+    )
     assert [str(v) for v in iso.time_values(t)] == ["1970-01-01 00:00:00+00:00", "2017-07-14 02:40:00+00:00"]
 
 
 def test_read_trajectories_names_the_file_and_its_line(tmp_path):
     from skysep.traffic.trajectories import read_trajectories
 
-    df = pd.DataFrame({"flight_id": ["A", "A"], "time": [0, 10], "lat": [50, 95], "lon": [4, 4], "alt_ft": [30000, 30000]})
+    df = pd.DataFrame(
+        {"flight_id": ["A", "A"], "time": [0, 10], "lat": [50, 95], "lon": [4, 4], "alt_ft": [30000, 30000]}
+    )
     csv, pq = tmp_path / "t.csv", tmp_path / "t.parquet"
     csv.write_text(df.to_csv(index=False).replace("\nA,10", "\n\nA,10"))  # a blank line: record 2 is on line 4
     df.to_parquet(pq, index=False)
-    with pytest.raises(InputError, match="^" + re.escape(f"{csv}: row 2 (line 4), column 'lat': 95 is outside [-90, 90]") + "$"):
+    with pytest.raises(
+        InputError, match="^" + re.escape(f"{csv}: row 2 (line 4), column 'lat': 95 is outside [-90, 90]") + "$"
+    ):
         read_trajectories(csv)
     with pytest.raises(InputError, match="^" + re.escape(f"{pq}: row 2, column 'lat': 95 is outside [-90, 90]") + "$"):
         read_trajectories(pq)
@@ -764,13 +939,15 @@ def _resample_by_hand(df, step, fl_min=None, fl_max=None, max_gap=600.0, box=Non
             elif dt > 0:
                 h = math.sin((p2 - p1) / 2) ** 2 + math.cos(p1) * math.cos(p2) * math.sin((l2 - l1) / 2) ** 2
                 gs = 2 * R * math.asin(math.sqrt(h)) / dt
-                trk = math.atan2(math.sin(l2 - l1) * math.cos(p2),
-                                 math.cos(p1) * math.sin(p2) - math.sin(p1) * math.cos(p2) * math.cos(l2 - l1)) % (2 * math.pi)
+                trk = math.atan2(
+                    math.sin(l2 - l1) * math.cos(p2),
+                    math.cos(p1) * math.sin(p2) - math.sin(p1) * math.cos(p2) * math.cos(l2 - l1),
+                ) % (2 * math.pi)
                 vs = (rb.alt_ft - ra.alt_ft) * 0.3048 / dt
             else:
                 gs = trk = vs = 0.0
             on_sample = tg in (t[a], t[b])
-            ok = (max_gap is None or dt <= max_gap or on_sample)
+            ok = max_gap is None or dt <= max_gap or on_sample
             ok &= fl_min is None or alt >= fl_min * 100 * 0.3048 - 1e-6
             ok &= fl_max is None or alt <= fl_max * 100 * 0.3048 + 1e-6
             ok &= box is None or (box[0] < math.degrees(lon) < box[1] and box[2] < math.degrees(lat) < box[3])
@@ -786,22 +963,32 @@ def test_resample_matches_a_point_by_point_oracle(given_speeds, shift):
     # assume that the data starts at 0 s
     rows = [  # A: across the antimeridian between 25 and 60 s, then a 940 s gap; B: one instant inside;
         # C: one sample; D: climbing through FL250 (kept above it only); E: track across north
-        ("A", 0.0, 50.0, 179.0, 30000, 400, 80, 0), ("A", 25.0, 50.1, 179.5, 30000, 410, 85, 0),
-        ("A", 60.0, 50.2, -179.8, 30100, 420, 90, 600), ("A", 1000.0, 51.0, -170.0, 31000, 430, 95, 0),
-        ("B", 5.0, 40.0, 10.0, 33000, 300, 180, 0), ("B", 17.0, 39.9, 10.0, 33000, 300, 180, 0),
+        ("A", 0.0, 50.0, 179.0, 30000, 400, 80, 0),
+        ("A", 25.0, 50.1, 179.5, 30000, 410, 85, 0),
+        ("A", 60.0, 50.2, -179.8, 30100, 420, 90, 600),
+        ("A", 1000.0, 51.0, -170.0, 31000, 430, 95, 0),
+        ("B", 5.0, 40.0, 10.0, 33000, 300, 180, 0),
+        ("B", 17.0, 39.9, 10.0, 33000, 300, 180, 0),
         ("B", 29.0, 39.7, 10.1, 33000, 310, 170, 0),  # B's keys sit below A's last: the search must stay sorted
         ("C", 30.0, 45.0, 5.0, 35000, 350, 270, 0),
-        ("D", 0.0, 46.0, 6.0, 24000, 280, 45, 2000), ("D", 40.0, 46.1, 6.1, 26000, 290, 45, 2000),
-        ("E", 3.0, 47.0, 7.0, 38000, 450, 350, 0), ("E", 33.0, 47.1, 7.0, 38000, 450, 10, -300),
+        ("D", 0.0, 46.0, 6.0, 24000, 280, 45, 2000),
+        ("D", 40.0, 46.1, 6.1, 26000, 290, 45, 2000),
+        ("E", 3.0, 47.0, 7.0, 38000, 450, 350, 0),
+        ("E", 33.0, 47.1, 7.0, 38000, 450, 10, -300),
         # F: no grid instant inside its span; G: four samples (the search must find the right segment
         # of a flight between two long ones); H: a segment of 0.5 s around a grid instant
-        ("F", 1.0, 44.0, 8.0, 30000, 400, 0, 0), ("F", 8.0, 44.1, 8.0, 30000, 400, 0, 0),
-        ("G", 0.0, 43.0, 9.0, 32000, 400, 0, 0), ("G", 10.0, 43.1, 9.0, 32000, 400, 5, 100),
-        ("G", 20.0, 43.3, 9.1, 32500, 410, 10, 200), ("G", 30.0, 43.6, 9.3, 33000, 420, 15, 0),
-        ("H", 9.8, 42.0, 9.5, 34000, 400, 90, 0), ("H", 10.3, 42.0, 9.51, 34100, 401, 91, 50),
+        ("F", 1.0, 44.0, 8.0, 30000, 400, 0, 0),
+        ("F", 8.0, 44.1, 8.0, 30000, 400, 0, 0),
+        ("G", 0.0, 43.0, 9.0, 32000, 400, 0, 0),
+        ("G", 10.0, 43.1, 9.0, 32000, 400, 5, 100),
+        ("G", 20.0, 43.3, 9.1, 32500, 410, 10, 200),
+        ("G", 30.0, 43.6, 9.3, 33000, 420, 15, 0),
+        ("H", 9.8, 42.0, 9.5, 34000, 400, 90, 0),
+        ("H", 10.3, 42.0, 9.51, 34100, 401, 91, 50),
         # I: its first sample a hair after a grid instant (within the 1e-9 step tolerance): that instant is
         # its own first point, not one interpolated from the flight before it
-        ("I", 20.000000001, 41.0, 9.0, 34000, 400, 0, 0), ("I", 40.0, 41.1, 9.0, 34000, 400, 0, 0),
+        ("I", 20.000000001, 41.0, 9.0, 34000, 400, 0, 0),
+        ("I", 40.0, 41.1, 9.0, 34000, 400, 0, 0),
     ]
     df = pd.DataFrame(rows, columns=["flight_id", "time", "lat", "lon", "alt_ft", "gs_kt", "trk_deg", "vs_fpm"])
     df["time"] += shift
@@ -812,16 +999,22 @@ def test_resample_matches_a_point_by_point_oracle(given_speeds, shift):
 
     box = (0.0, 20.0, 30.0, 60.0)  # a sector without A (near the antimeridian): the grid then starts after 0 s
     sector = Sector(shapely.geometry.box(box[0], box[2], box[1], box[3]))
-    for step, filters, fl, gap, bx in ((10.0, Filters(fl_min=None), (None, None), 600.0, None),
-                                       (10.0, Filters(), (250, None), 600.0, None),
-                                       (7.5, Filters(fl_min=None, fl_max=340), (None, 340), 600.0, None),
-                                       (10.0, Filters(fl_min=None), (None, None), None, None),
-                                       (10.0, Filters(fl_min=None), (None, None), 30.0, None),
-                                       (5.0, Filters(fl_min=330, sector=sector), (330, None), 600.0, box)):
+    for step, filters, fl, gap, bx in (
+        (10.0, Filters(fl_min=None), (None, None), 600.0, None),
+        (10.0, Filters(), (250, None), 600.0, None),
+        (7.5, Filters(fl_min=None, fl_max=340), (None, 340), 600.0, None),
+        (10.0, Filters(fl_min=None), (None, None), None, None),
+        (10.0, Filters(fl_min=None), (None, None), 30.0, None),
+        (5.0, Filters(fl_min=330, sector=sector), (330, None), 600.0, box),
+    ):
         g = resample(s, step, filters, max_gap_s=gap)
         want = _resample_by_hand(df, step, *fl, max_gap=gap, box=bx)
         got_k = np.repeat(np.arange(g.n_steps), np.diff(g.offsets)) + int(round(g.times[0] / step))
-        assert list(zip(got_k.tolist(), g.flight_ids[g.flight].tolist())) == [(r[0], r[1]) for r in want], (step, fl, gap)
+        assert list(zip(got_k.tolist(), g.flight_ids[g.flight].tolist())) == [(r[0], r[1]) for r in want], (
+            step,
+            fl,
+            gap,
+        )
         for col, idx in (("lat", 2), ("lon", 3), ("alt", 4), ("gs", 5), ("trk", 6), ("vs", 7)):
             np.testing.assert_allclose(getattr(g, col), [r[idx] for r in want], rtol=1e-9, atol=1e-9, err_msg=col)
         # the grid: every step from the first kept instant to the last, empty ones included
@@ -834,8 +1027,17 @@ def test_resample_matches_a_point_by_point_oracle(given_speeds, shift):
     if shift:
         return
     # the defaults: a 10 s step and no point inside a gap of more than 600 s
-    gap = samples_from_frame(pd.DataFrame({"flight_id": ["P", "P"], "time": [0.0, 600.5], "lat": [1.0, 1.0],
-                                           "lon": [1.0, 2.0], "alt_ft": [30000, 30000]}))
+    gap = samples_from_frame(
+        pd.DataFrame(
+            {
+                "flight_id": ["P", "P"],
+                "time": [0.0, 600.5],
+                "lat": [1.0, 1.0],
+                "lon": [1.0, 2.0],
+                "alt_ft": [30000, 30000],
+            }
+        )
+    )
     assert resample(gap, filters=Filters(fl_min=None)).times.tolist() == [0.0]  # only the sample at 0 s
     assert resample(gap, 10.0, Filters(fl_min=None), max_gap_s=601.0).times.size == 61
     assert resample(s).times.tolist() == resample(s, 10.0).times.tolist() != resample(s, 11.0).times.tolist()
@@ -848,14 +1050,20 @@ def test_resample_matches_a_point_by_point_oracle(given_speeds, shift):
     assert iso.time_kind == "iso" and resample(iso, 10.0, Filters(fl_min=450)).time_kind == "iso"  # an empty grid too
     with pytest.raises(InputError, match=r"^--step-s must be > 0, got 0$"):
         resample(s, 0.0)
-    msg = ("the trajectories: 40,000,001 resampled points over 40,000,001 steps of 1e-06 s (0 .. 40 s) exceed the limits "
-           "(20,000,000 points, 5,000,000 steps); use a coarser --step-s, or a file with a shorter period or fewer flights")
+    msg = (
+        "the trajectories: 40,000,001 resampled points over 40,000,001 steps of 1e-06 s (0 .. 40 s) exceed the limits "
+        "(20,000,000 points, 5,000,000 steps); use a coarser --step-s, or a file with a shorter period or fewer flights"
+    )
     with pytest.raises(InputError, match="^" + re.escape(msg) + "$"):
         resample(samples_from_frame(df[df.flight_id == "D"]), 1e-6)
-    msg = msg.replace("40,000,001 resampled points over 40,000,001 steps of 1e-06 s", "6 resampled points over 10,000,001 steps of 1e-06 s")
+    msg = msg.replace(
+        "40,000,001 resampled points over 40,000,001 steps of 1e-06 s",
+        "6 resampled points over 10,000,001 steps of 1e-06 s",
+    )
     msg = msg.replace("(0 .. 40 s)", "(0 .. 10 s)")
-    far = pd.DataFrame({"flight_id": ["P", "Q"], "time": [0.0, 10.0], "lat": [1.0, 1.0], "lon": [1.0, 2.0],
-                        "alt_ft": [30000, 30000]})
+    far = pd.DataFrame(
+        {"flight_id": ["P", "Q"], "time": [0.0, 10.0], "lat": [1.0, 1.0], "lon": [1.0, 2.0], "alt_ft": [30000, 30000]}
+    )
     with pytest.raises(InputError, match="^" + re.escape(msg.replace("6 resampled", "2 resampled")) + "$"):
         resample(samples_from_frame(far), 1e-6)  # few points, too many steps between them
     edge = far.assign(time=[0.0, 4_999_999.0])  # exactly MAX_STEPS steps: allowed
@@ -863,12 +1071,23 @@ def test_resample_matches_a_point_by_point_oracle(given_speeds, shift):
 
 
 def test_samples_from_frame_by_hand():
-    df = pd.DataFrame({"flight_id": ["B", "A", "B", "A"], "time": [20.0, 10.0, 0.0, 0.0], "lat": [1.0, 2.0, 3.0, 4.0],
-                       "lon": [5.0, 6.0, 7.0, 8.0], "alt_ft": [1000.0, 2000.0, 3000.0, 4000.0],
-                       "gs_kt": [100.0, 200.0, 300.0, 400.0], "trk_deg": [10.0, 20.0, 30.0, 40.0],
-                       "vs_fpm": [60.0, 120.0, 180.0, 240.0], "type": ["B738 ", "A320", "X", "Y"]})
+    df = pd.DataFrame(
+        {
+            "flight_id": ["B", "A", "B", "A"],
+            "time": [20.0, 10.0, 0.0, 0.0],
+            "lat": [1.0, 2.0, 3.0, 4.0],
+            "lon": [5.0, 6.0, 7.0, 8.0],
+            "alt_ft": [1000.0, 2000.0, 3000.0, 4000.0],
+            "gs_kt": [100.0, 200.0, 300.0, 400.0],
+            "trk_deg": [10.0, 20.0, 30.0, 40.0],
+            "vs_fpm": [60.0, 120.0, 180.0, 240.0],
+            "type": ["B738 ", "A320", "X", "Y"],
+        }
+    )
     s = samples_from_frame(df)
-    assert s.flight_ids.tolist() == ["A", "B"] and s.flight.tolist() == [0, 0, 1, 1] and s.time.tolist() == [0, 10, 0, 20]
+    assert (
+        s.flight_ids.tolist() == ["A", "B"] and s.flight.tolist() == [0, 0, 1, 1] and s.time.tolist() == [0, 10, 0, 20]
+    )
     assert s.lat.tolist() == [4.0, 2.0, 3.0, 1.0] and s.lon.tolist() == [8.0, 6.0, 7.0, 5.0]
     np.testing.assert_allclose(s.alt, np.array([4000, 2000, 3000, 1000]) * FT, rtol=1e-15)
     np.testing.assert_allclose(s.gs, np.array([400, 200, 300, 100]) * 1852 / 3600, rtol=1e-15)
@@ -877,11 +1096,15 @@ def test_samples_from_frame_by_hand():
     assert s.types.tolist() == ["A320", "B738"] and s.time_kind == "seconds"  # each flight's first row's type, stripped
     bare = samples_from_frame(df.drop(columns=["gs_kt", "trk_deg", "vs_fpm", "type"]))
     assert bare.gs is None and bare.trk is None and bare.vs is None and bare.types.tolist() == ["", ""]
-    iso = samples_from_frame(df.assign(time=["2024-01-01T00:00:20Z", "2024-01-01T00:00:10Z", "2024-01-01T00:00:00Z",
-                                             "2024-01-01T00:00:00Z"]))
+    iso = samples_from_frame(
+        df.assign(time=["2024-01-01T00:00:20Z", "2024-01-01T00:00:10Z", "2024-01-01T00:00:00Z", "2024-01-01T00:00:00Z"])
+    )
     assert iso.time_kind == "iso" and iso.time.tolist() == [1704067200.0, 1704067210.0, 1704067200.0, 1704067220.0]
-    for col, v, msg in (("lat", 90.5, "90.5 is outside [-90, 90]"), ("lon", -180.5, "-180.5 is outside [-180, 180]"),
-                        ("gs_kt", -1.0, "-1 is outside [0, inf]")):
+    for col, v, msg in (
+        ("lat", 90.5, "90.5 is outside [-90, 90]"),
+        ("lon", -180.5, "-180.5 is outside [-180, 180]"),
+        ("gs_kt", -1.0, "-1 is outside [0, inf]"),
+    ):
         bad = df.copy()
         bad.loc[2, col] = v
         with pytest.raises(InputError, match="^" + re.escape(f"src: row 3, column '{col}': {msg}") + "$"):
@@ -903,6 +1126,9 @@ def test_samples_from_frame_by_hand():
         samples_from_frame(df.iloc[:0], "src")
     with pytest.raises(InputError, match=r"^src: row 2, column 'flight_id': empty flight_id$"):
         samples_from_frame(df.assign(flight_id=["B", "  ", "B", "A"]), "src")
-    with pytest.raises(InputError, match=r"^src: missing column\(s\) 'time', 'lon'; required: flight_id, time, lat, lon, "
-                                         r"alt_ft \(optional: gs_kt, trk_deg, vs_fpm, type\)$"):
+    with pytest.raises(
+        InputError,
+        match=r"^src: missing column\(s\) 'time', 'lon'; required: flight_id, time, lat, lon, "
+        r"alt_ft \(optional: gs_kt, trk_deg, vs_fpm, type\)$",
+    ):
         samples_from_frame(df.drop(columns=["time", "lon"]), "src")

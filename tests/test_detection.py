@@ -16,8 +16,17 @@ R, H, T = EN.horizontal_m, EN.vertical_m, EN.lookahead_s
 
 
 def planar(x, y, alt, vx, vy, vs, method="auto", minima=EN, **kw):
-    return detect_enu(np.asarray(x, float), np.asarray(y, float), np.asarray(alt, float), np.asarray(vx, float),
-                      np.asarray(vy, float), np.asarray(vs, float), minima, method, **kw)
+    return detect_enu(
+        np.asarray(x, float),
+        np.asarray(y, float),
+        np.asarray(alt, float),
+        np.asarray(vx, float),
+        np.asarray(vy, float),
+        np.asarray(vs, float),
+        minima,
+        method,
+        **kw,
+    )
 
 
 def random_planar(n, side_m, seed, climb=0.3, levels=True):
@@ -172,8 +181,11 @@ def test_default_traffic_matches_the_oracle_pair_for_pair():
     c = detect(s)
     assert_matches_oracle(c, ref)
     level = np.abs(s.vs) == 0
-    adjacent = [(i, j) for i, j in zip(c.i, c.j) if level[i] and level[j]
-                and abs(round(abs(s.alt[i] - s.alt[j]) / FT) - 1000) == 0]
+    adjacent = [
+        (i, j)
+        for i, j in zip(c.i, c.j)
+        if level[i] and level[j] and abs(round(abs(s.alt[i] - s.alt[j]) / FT) - 1000) == 0
+    ]
     assert adjacent == []  # level aircraft on adjacent flight levels are never in conflict
 
 
@@ -185,13 +197,16 @@ def test_pruned_identical_to_brute_planar(n, side_nm, seed):
     assert len(a) > 0 and a == b
 
 
-@pytest.mark.parametrize("kw", [
-    dict(n=4000, width_nm=230, center_lat_deg=52, center_lon_deg=5),
-    dict(n=4000, width_nm=1000, center_lat_deg=45, center_lon_deg=10),
-    dict(n=3000, width_nm=600, center_lat_deg=10, center_lon_deg=180),  # across the antimeridian
-    dict(n=2000, width_nm=300, center_lat_deg=76, center_lon_deg=-40),  # high latitude
-    dict(n=1500, width_nm=120, center_lat_deg=-60, center_lon_deg=-179.5),
-])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        dict(n=4000, width_nm=230, center_lat_deg=52, center_lon_deg=5),
+        dict(n=4000, width_nm=1000, center_lat_deg=45, center_lon_deg=10),
+        dict(n=3000, width_nm=600, center_lat_deg=10, center_lon_deg=180),  # across the antimeridian
+        dict(n=2000, width_nm=300, center_lat_deg=76, center_lon_deg=-40),  # high latitude
+        dict(n=1500, width_nm=120, center_lat_deg=-60, center_lon_deg=-179.5),
+    ],
+)
 def test_pruned_identical_to_brute_geodetic(kw):
     s = random_box(seed=7, **kw)
     a, b = detect(s, method="brute"), detect(s, method="pruned")
@@ -223,8 +238,12 @@ def test_property_pruned_equals_brute(acs):
 def near_boundary(c_vals, m=EN):
     tcpa, dcpa, t_in, t_out = c_vals
     eps = 1e-5
-    return (abs(dcpa - m.horizontal_m) < eps * m.horizontal_m or abs(t_out) < eps or abs(t_in - m.lookahead_s) < eps
-            or abs(t_in - t_out) < eps)
+    return (
+        abs(dcpa - m.horizontal_m) < eps * m.horizontal_m
+        or abs(t_out) < eps
+        or abs(t_in - m.lookahead_s) < eps
+        or abs(t_in - t_out) < eps
+    )
 
 
 pair_s = st.tuples(coord, coord, speed, speed, speed, speed, st.floats(-2000, 2000), vz, vz)
@@ -232,8 +251,14 @@ pair_s = st.tuples(coord, coord, speed, speed, speed, speed, st.floats(-2000, 20
 
 def _one_pair(p):
     x1, y1, vx1, vy1, vx2, vy2, dh, vz1, vz2 = p
-    return np.array([0.0, x1]), np.array([0.0, y1]), np.array([9000.0, 9000.0 + dh]), \
-        np.array([vx2, vx1]), np.array([vy2, vy1]), np.array([vz1, vz2])
+    return (
+        np.array([0.0, x1]),
+        np.array([0.0, y1]),
+        np.array([9000.0, 9000.0 + dh]),
+        np.array([vx2, vx1]),
+        np.array([vy2, vy1]),
+        np.array([vz1, vz2]),
+    )
 
 
 def _summary(c):
@@ -243,8 +268,9 @@ def _summary(c):
 
 
 def _oracle_vals(x, y, alt, vx, vy, vs):
-    conflict, los, tcpa, dcpa, t_in, t_out = oracle.pair(x[1] - x[0], y[1] - y[0], vx[1] - vx[0], vy[1] - vy[0],
-                                                        alt[1] - alt[0], vs[1] - vs[0], R, H, T)
+    conflict, los, tcpa, dcpa, t_in, t_out = oracle.pair(
+        x[1] - x[0], y[1] - y[0], vx[1] - vx[0], vy[1] - vy[0], alt[1] - alt[0], vs[1] - vs[0], R, H, T
+    )
     return conflict, (tcpa, dcpa, t_in, t_out)
 
 
@@ -296,8 +322,14 @@ def test_property_matches_oracle_pair(p):
 def test_property_diverging_never_in_conflict(direction, rel_speed, dist, dh):
     # j moves straight away from i: d . v_r > 0 and |d| > R
     dx, dy = dist * math.sin(direction), dist * math.cos(direction)
-    c = planar([0, dx], [0, dy], [9000, 9000 + dh], [0, rel_speed * math.sin(direction)],
-               [0, rel_speed * math.cos(direction)], [0, 0])
+    c = planar(
+        [0, dx],
+        [0, dy],
+        [9000, 9000 + dh],
+        [0, rel_speed * math.sin(direction)],
+        [0, rel_speed * math.cos(direction)],
+        [0, 0],
+    )
     assert len(c) == 0
 
 
@@ -371,8 +403,11 @@ def test_every_field_is_checked_finite_and_named():
 
 def test_detect_enu_shapes_and_messages():
     x, y, alt, vx, vy, vs = random_planar(8, 40_000, 1)
-    with pytest.raises(ValueError, match=r"^detect_enu: x, y, alt, vx, vy, vs must share one shape \(N,\) or \(B, N\); "
-                                         r"got \[\(8,\), \(7,\), \(8,\), \(8,\), \(8,\), \(8,\)\]$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^detect_enu: x, y, alt, vx, vy, vs must share one shape \(N,\) or \(B, N\); "
+        r"got \[\(8,\), \(7,\), \(8,\), \(8,\), \(8,\), \(8,\)\]$",
+    ):
         detect_enu(x, y[:7], alt, vx, vy, vs)
     with pytest.raises(ValueError, match=r"must share one shape"):  # 3-D, equal shapes: still refused
         detect_enu(*(a.reshape(2, 2, 2) for a in (x, y, alt, vx, vy, vs)))
@@ -450,8 +485,14 @@ def test_separation_against_its_own_haversine_and_rule():
         assert los == (want < m.horizontal_m - 1e-6 and abs(r.alt[j] - r.alt[i]) < m.vertical_m - 1e-6)
     assert sep.los.any() and not sep.los.all()
     # NMAC: 500 ft / 100 ft; a pair 400 ft apart on one level, one 400 ft apart and 150 ft above
-    close = TrafficState.from_aviation(["A", "B", "C"], [47.0, 47.0 + math.degrees(400 * FT / 6371008.8), 47.0],
-                                       [8.0, 8.0, 8.0], [33000.0, 33000.0, 33150.0], 0.0, 0.0)
+    close = TrafficState.from_aviation(
+        ["A", "B", "C"],
+        [47.0, 47.0 + math.degrees(400 * FT / 6371008.8), 47.0],
+        [8.0, 8.0, 8.0],
+        [33000.0, 33000.0, 33150.0],
+        0.0,
+        0.0,
+    )
     sep = separation(TrafficState.stack([close]), m)
     assert sep.nmac.dtype == bool and sep.nmac.tolist() == [True, False, False] and sep.los.all()
 
@@ -500,10 +541,16 @@ def test_head_on_at_the_edge_of_the_lookahead_is_found(method):
         y = np.array([0.0, d0])
         c = planar(x, y, np.full(2, 10000.0), np.zeros(2), np.array([v, -v]), np.zeros(2), method)
         assert len(c) == 1 and c.t_in[0] == pytest.approx(t_in, abs=1e-6), eps_s
-    c = planar(x, np.array([0.0, R + 2 * v * (T + 0.01)]), np.full(2, 10000.0), np.zeros(2), np.array([v, -v]),
-               np.zeros(2), method)
+    c = planar(
+        x,
+        np.array([0.0, R + 2 * v * (T + 0.01)]),
+        np.full(2, 10000.0),
+        np.zeros(2),
+        np.array([v, -v]),
+        np.zeros(2),
+        method,
+    )
     assert len(c) == 0
-
 
 
 @pytest.mark.parametrize("method", ["brute", "pruned"])
@@ -517,12 +564,14 @@ def test_geodetic_head_on_at_the_edge_of_the_lookahead_is_found(method):
     v_kt = 48.6
     for eps_s, found in ((0.02, True), (-0.02, False)):
         d0 = uav.horizontal_m + 2 * v_kt * KT * (uav.lookahead_s - eps_s)
-        s = TrafficState.from_aviation(["A", "B"], [0.0, math.degrees(d0 / EARTH_RADIUS_M)], [20.0, 20.0], 400.0,
-                                       v_kt, [0.0, 180.0])
+        s = TrafficState.from_aviation(
+            ["A", "B"], [0.0, math.degrees(d0 / EARTH_RADIUS_M)], [20.0, 20.0], 400.0, v_kt, [0.0, 180.0]
+        )
         c = detect(s, uav, method=method)
         assert len(c) == int(found), eps_s
         if found:
             assert c.t_in[0] == pytest.approx(uav.lookahead_s - eps_s, abs=1e-6)
+
 
 def test_pruned_window_is_widened_for_meridian_convergence_near_the_pole():
     """The pair frame turns each velocity by g = dlon/2 sin(lat_m) (meridian convergence), so a pair's
@@ -532,8 +581,14 @@ def test_pruned_window_is_widened_for_meridian_convergence_near_the_pole():
     of longitude apart within 80 km of the pole, LoS from 299.3 s of the 300 s look-ahead; its
     midpoints' latitudes are 96.2 km apart, 11.9 km more than R + v_max T. C (slow, far below)
     sets the rows' origin so that, without the widening, A and B would land two rows apart."""
-    s = TrafficState.from_aviation(["A", "B", "C"], [89.9996, 89.2093, 88.7233], [0.0, 140.268, 140.268],
-                                   [30000.0, 30000.0, 10000.0], [486.0, 486.0, 0.0], [29.4959, 49.5501, 0.0])
+    s = TrafficState.from_aviation(
+        ["A", "B", "C"],
+        [89.9996, 89.2093, 88.7233],
+        [0.0, 140.268, 140.268],
+        [30000.0, 30000.0, 10000.0],
+        [486.0, 486.0, 0.0],
+        [29.4959, 49.5501, 0.0],
+    )
     b, p = detect(s, method="brute"), detect(s, method="pruned")
     assert b.i.tolist() == [0] and b.j.tolist() == [1] and 299.0 < b.t_in[0] < 300.0
     assert p == b
@@ -545,8 +600,14 @@ def test_pruned_sweep_with_more_rows_than_int16_holds():
     (100 m apart, UAV R = 240 m) at five latitudes must all be found."""
     lats = np.repeat([-60.0, -20.0, 0.0, 35.0, 60.0], 2)
     lat = lats + np.tile([0.0, 100.0 / 111_195.0], 5)
-    s = TrafficState.from_aviation([str(k) for k in range(10)], lat, np.repeat([10.0, -70.0, 30.0, 140.0, 5.0], 2),
-                                   400.0, 30.0, np.tile([90.0, 270.0], 5))
+    s = TrafficState.from_aviation(
+        [str(k) for k in range(10)],
+        lat,
+        np.repeat([10.0, -70.0, 30.0, 140.0, 5.0], 2),
+        400.0,
+        30.0,
+        np.tile([90.0, 270.0], 5),
+    )
     uav = SeparationMinima.uav()
     b, p = detect(s, uav, method="brute"), detect(s, uav, method="pruned")
     assert b.i.tolist() == [0, 2, 4, 6, 8] and b.j.tolist() == [1, 3, 5, 7, 9] and b.los.all()
@@ -558,8 +619,14 @@ def test_pruned_longitude_window_uses_the_highest_latitude_of_its_rows():
     highest latitude an aircraft of those rows can have. A pair 7 km from the pole, in LoS
     now (found by a search for the pair farthest out in longitude), with C 2,500 km south setting
     the rows' origin so that A and B are in row 5: a lat* taken from the wrong rows misses it."""
-    s = TrafficState.from_aviation(["A", "B", "C"], [89.8874, 89.8243, 67.4968], [0.0, 10.252, 0.0],
-                                   [30000.0, 30000.0, 10000.0], [486.0, 486.0, 0.0], [235.26, 164.76, 0.0])
+    s = TrafficState.from_aviation(
+        ["A", "B", "C"],
+        [89.8874, 89.8243, 67.4968],
+        [0.0, 10.252, 0.0],
+        [30000.0, 30000.0, 10000.0],
+        [486.0, 486.0, 0.0],
+        [235.26, 164.76, 0.0],
+    )
     b, p = detect(s, method="brute"), detect(s, method="pruned")
     assert b.i.tolist() == [0] and b.j.tolist() == [1] and b.los[0]
     assert p == b
@@ -573,14 +640,18 @@ def test_conflict_cap_is_more_than_max_conflicts(method, monkeypatch):
     from skysep.conflicts import detection
 
     n = 800
-    s = TrafficState.from_aviation([f"A{k}" for k in range(n)], np.full(n, 52.0), np.full(n, 4.0), 33000.0, 450.0,
-                                   np.linspace(0, 360, n))
+    s = TrafficState.from_aviation(
+        [f"A{k}" for k in range(n)], np.full(n, 52.0), np.full(n, 4.0), 33000.0, 450.0, np.linspace(0, 360, n)
+    )
     chunks = {"chunk_pairs": 50_000} if method == "brute" else {}  # the count runs over chunks
     monkeypatch.setattr(detection, "MAX_CONFLICTS", n * (n - 1) // 2)
     assert len(detect(s, method=method, **chunks)) == n * (n - 1) // 2
     monkeypatch.setattr(detection, "MAX_CONFLICTS", n * (n - 1) // 2 - 1)
-    with pytest.raises(ValueError, match=r"^detect: more than 319,599 conflict pairs \(traffic this dense is not an "
-                                         r"airspace: check the input's positions, or detect on parts of it\)$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^detect: more than 319,599 conflict pairs \(traffic this dense is not an "
+        r"airspace: check the input's positions, or detect on parts of it\)$",
+    ):
         detect(s, method=method, **chunks)
 
 
@@ -610,15 +681,23 @@ def test_sweep_range_writes_only_its_block_and_reports_an_overflow(monkeypatch, 
     captured = _spy_on_sweep(monkeypatch)
     n = 60
     if geodetic:
-        s = TrafficState.from_aviation([f"A{k}" for k in range(n)], np.full(n, 52.0), np.full(n, 4.0), 33000.0,
-                                       450.0, np.linspace(0, 360, n, endpoint=False))
+        s = TrafficState.from_aviation(
+            [f"A{k}" for k in range(n)],
+            np.full(n, 52.0),
+            np.full(n, 4.0),
+            33000.0,
+            450.0,
+            np.linspace(0, 360, n, endpoint=False),
+        )
         ref = detect(s, method="pruned")
     else:
         z = np.zeros(n)
         ref = detect_enu(z, z, z + 1e4, np.linspace(-200, 200, n), z, z, method="pruned")
     found = n * (n - 1) // 2
     assert len(ref) == found
-    sweep_args = captured[0][:22]  # _sweep's arguments before (n_chunks, cap) are _sweep_range's after (k0, k1)
+    sweep_args = captured[0][
+        :3
+    ]  # _sweep's (traffic, grid, minima) before (n_chunks, cap) are _sweep_range's after (k0, k1)
     base, guard = 3, 4
     for cap in (found, found - 1, 5):
         size = base + cap + guard
@@ -626,11 +705,12 @@ def test_sweep_range_writes_only_its_block_and_reports_an_overflow(monkeypatch, 
         got = det._sweep_range(0, n, *sweep_args, oi, oj, ov, base, cap)
         assert got == (found if cap >= found else -found)
         for a in (oi, oj, ov):
-            assert (a[:base] == -7).all() and (a[base + cap:] == -7).all(), cap  # the guard cells
-            assert (a[base:base + cap] != -7).all(), cap  # the block filled up to cap
+            assert (a[:base] == -7).all() and (a[base + cap :] == -7).all(), cap  # the guard cells
+            assert (a[base : base + cap] != -7).all(), cap  # the block filled up to cap
         if cap == found:
-            assert sorted(zip(oi[base:base + cap].tolist(), oj[base:base + cap].tolist())) == \
-                list(zip(ref.i.tolist(), ref.j.tolist()))
+            assert sorted(zip(oi[base : base + cap].tolist(), oj[base : base + cap].tolist())) == list(
+                zip(ref.i.tolist(), ref.j.tolist())
+            )
 
 
 def _cap_exactly(monkeypatch, work, state, **kw):
@@ -640,10 +720,13 @@ def _cap_exactly(monkeypatch, work, state, **kw):
     monkeypatch.setattr(detection, "MAX_PAIR_WORK", work)
     detect(state, **kw)
     monkeypatch.setattr(detection, "MAX_PAIR_WORK", work - 1)
-    with pytest.raises(ValueError, match=rf"^detect: about {work:,} aircraft pairs to evaluate, more than {work - 1:,} "
-                                         r"in one call \(traffic this dense or this large is not one airspace\): "
-                                         r"detect on parts of it \(a region, fewer scenarios at once\) or with a "
-                                         r"shorter look-ahead$"):
+    with pytest.raises(
+        ValueError,
+        match=rf"^detect: about {work:,} aircraft pairs to evaluate, more than {work - 1:,} "
+        r"in one call \(traffic this dense or this large is not one airspace\): "
+        r"detect on parts of it \(a region, fewer scenarios at once\) or with a "
+        r"shorter look-ahead$",
+    ):
         detect(state, **kw)
 
 
@@ -664,8 +747,12 @@ def test_detect_agents_keeps_the_pairs_of_the_first_slots(method):
         if method == "batched":
             c = detect(TrafficState.stack([s, s]), agents=k)
             assert (c.batch == 0).sum() == (c.batch == 1).sum()
-            c = Conflicts(*(getattr(c, f)[c.batch == 0] for f in ("batch", "i", "j", "tcpa", "dcpa", "t_in", "t_out",
-                                                                   "los", "nmac")))
+            c = Conflicts(
+                *(
+                    getattr(c, f)[c.batch == 0]
+                    for f in ("batch", "i", "j", "tcpa", "dcpa", "t_in", "t_out", "los", "nmac")
+                )
+            )
         else:
             c = detect(s, method=method, agents=k)
         keep = ref.i < k
@@ -698,9 +785,15 @@ def test_degenerate_pairs_give_no_numpy_warnings(method):
     these cases (the infinities are the answer) and say nothing about them."""
     import warnings
 
-    s = TrafficState.from_aviation([str(k) for k in range(6)], [47.0, 47.0, 47.0, 47.01, 50.0, 50.0],
-                                   [8.0, 8.0, 14.0, 14.0, 8.0, 8.01], 33000.0, [450.0, 450.0, 0.0, 0.0, 300.0, 300.0],
-                                   [90.0, 90.0, 0.0, 0.0, 0.0, 180.0], [0.0, 0.0, 0.0, 0.0, 0.0, 1e-305])
+    s = TrafficState.from_aviation(
+        [str(k) for k in range(6)],
+        [47.0, 47.0, 47.0, 47.01, 50.0, 50.0],
+        [8.0, 8.0, 14.0, 14.0, 8.0, 8.01],
+        33000.0,
+        [450.0, 450.0, 0.0, 0.0, 300.0, 300.0],
+        [90.0, 90.0, 0.0, 0.0, 0.0, 180.0],
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1e-305],
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         c = detect(s, method=method)
@@ -720,7 +813,6 @@ def test_vertical_convergence_at_round_rates(method, dvz):
     assert c.t_out[0] == pytest.approx((400.0 + H) / abs(dvz), abs=3e-6)
 
 
-
 @pytest.mark.parametrize("method", ["brute", "pruned"])
 def test_slowly_closing_in_trail_pair(method):
     # one behind the other on one track, 9,300 m apart (40 m outside 5 NM), the follower 0.5 m/s
@@ -734,22 +826,37 @@ def test_separation_presets_in_aviation_units():
     # the presets' numbers from their definitions in feet and NM (1 NM = 1852 m, 1 ft = 0.3048 m)
     e = SeparationMinima.preset("enroute")
     assert (e.horizontal_m, e.vertical_m, e.lookahead_s, e.nmac_horizontal_m, e.nmac_vertical_m) == (
-        5 * 1852.0, 1000 * 0.3048, 300.0, 500 * 0.3048, 100 * 0.3048)
+        5 * 1852.0,
+        1000 * 0.3048,
+        300.0,
+        500 * 0.3048,
+        100 * 0.3048,
+    )
     assert e == SeparationMinima.enroute() == SeparationMinima()
     u = SeparationMinima.preset("uav")
     assert (u.horizontal_m, u.vertical_m, u.lookahead_s, u.nmac_horizontal_m, u.nmac_vertical_m) == (
-        240.0, 100 * 0.3048, 8.0, 500 * 0.3048, 100 * 0.3048)
+        240.0,
+        100 * 0.3048,
+        8.0,
+        500 * 0.3048,
+        100 * 0.3048,
+    )
     n = SeparationMinima.preset("nmac")
     assert (n.horizontal_m, n.vertical_m, n.lookahead_s) == (500 * 0.3048, 100 * 0.3048, 300.0)
     assert n == SeparationMinima.nmac()
     # overrides replace one field and keep the preset's others
     assert SeparationMinima.preset("uav", lookahead_s=20.0) == SeparationMinima(
-        horizontal_m=240.0, vertical_m=100 * 0.3048, lookahead_s=20.0)
+        horizontal_m=240.0, vertical_m=100 * 0.3048, lookahead_s=20.0
+    )
     assert SeparationMinima.nmac(vertical_m=50.0) == SeparationMinima(
-        horizontal_m=500 * 0.3048, vertical_m=50.0, lookahead_s=300.0)
+        horizontal_m=500 * 0.3048, vertical_m=50.0, lookahead_s=300.0
+    )
     assert SeparationMinima.enroute(horizontal_m=3 * 1852.0).horizontal_m == 3 * 1852.0
-    with pytest.raises(ValueError, match=r"^unknown separation preset 'terminal'; expected one of "
-                                         r"\['enroute', 'nmac', 'uav'\]$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^unknown separation preset 'terminal'; expected one of "
+        r"\['enroute', 'nmac', 'uav'\]$",
+    ):
         SeparationMinima.preset("terminal")
 
 
@@ -790,20 +897,36 @@ def test_the_edges_of_the_tolerance_band_and_of_the_time_window_decide_as_docume
         ("R - tol apart, leaving: exit exactly now", (0.0, Rd, 0.0, 0.0, 1.0, 0.0), None),
         ("closing, entry exactly at T", (0.0, Rd + T, 0.0, 0.0, -1.0, 0.0), None),
         ("closing, entry 1 s before T", (0.0, Rd + T - 1.0, 0.0, 0.0, -1.0, 0.0), (True, False, False)),
-        ("touching: horizontal entry at 100 s = vertical exit", (0.0, Rd + 100.0, H - 100.0, 0.0, -1.0, 1.0),
-         (True, False, False)),
-        ("missing by 0.5 s: entry at 100.5 s, vertical exit at 100 s", (0.0, Rd + 100.5, H - 100.0, 0.0, -1.0, 1.0),
-         None),
+        (
+            "touching: horizontal entry at 100 s = vertical exit",
+            (0.0, Rd + 100.0, H - 100.0, 0.0, -1.0, 1.0),
+            (True, False, False),
+        ),
+        (
+            "missing by 0.5 s: entry at 100.5 s, vertical exit at 100 s",
+            (0.0, Rd + 100.5, H - 100.0, 0.0, -1.0, 1.0),
+            None,
+        ),
     ]
     n = len(cases)
     rel = np.array([c[1] for c in cases])
     x0 = 1e6 * np.arange(n)  # pairs far apart from each other
     z = np.zeros(n)
     st2 = lambda a, b: np.stack([a, b], 1).ravel()  # noqa: E731  (i, j) of each pair, interleaved
-    c = detect_enu(st2(x0, x0 + rel[:, 0]), st2(z, rel[:, 1]), st2(z, rel[:, 2]), st2(z, rel[:, 3]),
-                   st2(z, rel[:, 4]), st2(z, rel[:, 5]), m, method=method)
-    got = {int(i) // 2: (bool(cf), bool(los), bool(nm)) for i, cf, los, nm in
-           zip(c.i, (c.t_in <= c.t_out) & (c.t_out > 0) & (c.t_in < T), c.los, c.nmac)}
+    c = detect_enu(
+        st2(x0, x0 + rel[:, 0]),
+        st2(z, rel[:, 1]),
+        st2(z, rel[:, 2]),
+        st2(z, rel[:, 3]),
+        st2(z, rel[:, 4]),
+        st2(z, rel[:, 5]),
+        m,
+        method=method,
+    )
+    got = {
+        int(i) // 2: (bool(cf), bool(los), bool(nm))
+        for i, cf, los, nm in zip(c.i, (c.t_in <= c.t_out) & (c.t_out > 0) & (c.t_in < T), c.los, c.nmac)
+    }
     for k, (name, _, want) in enumerate(cases):
         assert got.get(k) == want, name
     assert c.j.tolist() == [2 * k + 1 for k in sorted(got)]
@@ -881,7 +1004,9 @@ def test_auto_picks_the_pruned_path_from_prune_min_n_active_aircraft_below_80_de
     calls = []
     for name in ("_pruned", "_brute"):
         real = getattr(detection, name)
-        monkeypatch.setattr(detection, name, lambda *a, _real=real, _name=name, **k: (calls.append(_name), _real(*a, **k))[1])
+        monkeypatch.setattr(
+            detection, name, lambda *a, _real=real, _name=name, **k: (calls.append(_name), _real(*a, **k))[1]
+        )
 
     def path(state, **kw):
         calls.clear()
@@ -900,8 +1025,11 @@ def test_auto_picks_the_pruned_path_from_prune_min_n_active_aircraft_below_80_de
     calls.clear()
     detect_enu(x, z + 1e7, z + 1e4, z, z, z)  # y = 10,000 km: not a latitude
     assert calls == ["_pruned"]
-    with pytest.raises(ValueError, match=r"^detect: the pruned path takes one scenario; use method='brute' or 'auto' "
-                                         r"for a batch$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^detect: the pruned path takes one scenario; use method='brute' or 'auto' "
+        r"for a batch$",
+    ):
         detect(TrafficState.stack([big, big]), method="pruned")
     with pytest.raises(ValueError, match=r"^detect: method must be 'auto', 'brute' or 'pruned', got 'AUTO'$"):
         detect(big, method="AUTO")
@@ -949,8 +1077,9 @@ def test_pruned_across_the_antimeridian_finds_each_pair_once(moving):
     179.98 W): three pairs in LoS, each once -- the window's images across +-pi must not overlap the
     window itself (a pair found twice) nor miss the pair across the seam."""
     gs = [450.0, 430.0, 410.0] if moving else 0.0
-    s = TrafficState.from_aviation(["A", "B", "C"], [0.0, 0.001, -0.001], [179.99, -179.99, -179.98], 30000.0, gs,
-                                   [90.0, 270.0, 45.0])
+    s = TrafficState.from_aviation(
+        ["A", "B", "C"], [0.0, 0.001, -0.001], [179.99, -179.99, -179.98], 30000.0, gs, [90.0, 270.0, 45.0]
+    )
     b, p = detect(s, method="brute"), detect(s, method="pruned")
     assert b.i.tolist() == [0, 0, 1] and b.j.tolist() == [1, 2, 2] and b.los.all()
     assert p == b
@@ -970,7 +1099,7 @@ def test_pruned_window_past_the_seam_does_not_overlap_its_image(monkeypatch, lat
     trk = np.degrees([geo.bearing(lat[0], lon[0], lat[1], lon[1]), geo.bearing(lat[1], lon[1], lat[0], lon[0])])
     s = TrafficState.from_aviation(["K", "Q"], np.degrees(lat), np.degrees(lon), 30000.0, 480.0, trk)
     b, p = detect(s, method="brute"), detect(s, method="pruned")
-    (w,) = captured[0][15]  # the rows' longitude half-widths
+    (w,) = captured[0][1].row_u_halfwidth  # the rows' longitude half-widths
     assert 1.0 / math.pi < w < math.pi and np.radians(lon_deg) - w < -math.pi  # past the seam, not the whole row
     assert b.i.tolist() == [0] and b.j.tolist() == [1] and b.los[0]
     assert p == b

@@ -18,8 +18,16 @@ from skysep.units import DEG, FT, KT, NM
 SMALL = dict(pool_size=40)
 
 
-@pytest.mark.parametrize("variant", [dict(), dict(obs="report"), dict(k_nearest=1), dict(w_fuel=0.0, w_complexity=2.0),
-                                     dict(decision_s=10.0, substep_s=2.0, max_decisions=20)])
+@pytest.mark.parametrize(
+    "variant",
+    [
+        dict(),
+        dict(obs="report"),
+        dict(k_nearest=1),
+        dict(w_fuel=0.0, w_complexity=2.0),
+        dict(decision_s=10.0, substep_s=2.0, max_decisions=20),
+    ],
+)
 def test_pettingzoo_conformance(variant):
     parallel_api_test(parallel_env(**SMALL, **variant), num_cycles=40)
 
@@ -211,11 +219,20 @@ def test_mvp_beats_no_action_on_los():
     assert res["mvp"]["solved"].mean() > res["none"]["solved"].mean() + 0.3
 
 
-@pytest.mark.parametrize("bad, match", [
-    (dict(obs="full"), "obs"), (dict(w_fuel=-1.0), "w_fuel"), (dict(w_los=float("nan")), "w_los"),
-    (dict(max_turn_deg=0.0), "max_turn_deg"), (dict(speed_min_frac=0.02), "speed_min_frac"),
-    (dict(decision_s=15.0, substep_s=4.0), "multiple"), (dict(k_nearest=0), "k_nearest"),
-    (dict(split="val"), "split"), (dict(pool_size=0), "pool_size")])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (dict(obs="full"), "obs"),
+        (dict(w_fuel=-1.0), "w_fuel"),
+        (dict(w_los=float("nan")), "w_los"),
+        (dict(max_turn_deg=0.0), "max_turn_deg"),
+        (dict(speed_min_frac=0.02), "speed_min_frac"),
+        (dict(decision_s=15.0, substep_s=4.0), "multiple"),
+        (dict(k_nearest=0), "k_nearest"),
+        (dict(split="val"), "split"),
+        (dict(pool_size=0), "pool_size"),
+    ],
+)
 def test_bad_config_names_the_field(bad, match):
     with pytest.raises(ValueError, match=match):
         EnroutePairConfig(**bad)
@@ -227,8 +244,9 @@ def test_scenario_sources_and_their_errors(tmp_path):
 
     man = generate_set("enroute", tmp_path / "er", count=30, agents=2, seed=3)
     test_ids = set(man["split"]["test"])
-    vec = EnroutePairVec(len(test_ids), EnroutePairConfig(split="test"), scenarios=tmp_path / "er",
-                         auto_reset=False, sequential=True)
+    vec = EnroutePairVec(
+        len(test_ids), EnroutePairConfig(split="test"), scenarios=tmp_path / "er", auto_reset=False, sequential=True
+    )
     assert set(vec.pool.ids) == test_ids
     with pytest.raises(ValueError, match="manifest.json"):
         scen = tmp_path / "only.jsonl"
@@ -341,8 +359,14 @@ def test_the_shield_turns_less_to_avoid_an_induced_conflict_and_leaves_safe_acti
     best = None
     for t0 in SHIELD_TURNS_DEG:
         for t1 in SHIELD_TURNS_DEG:
-            cand = np.array([[[math.sin(t0 * DEG), math.cos(t0 * DEG), cfg.a2_nominal],
-                              [math.sin(t1 * DEG), math.cos(t1 * DEG), cfg.a2_nominal]]])
+            cand = np.array(
+                [
+                    [
+                        [math.sin(t0 * DEG), math.cos(t0 * DEG), cfg.a2_nominal],
+                        [math.sin(t1 * DEG), math.cos(t1 * DEG), cfg.a2_nominal],
+                    ]
+                ]
+            )
             ind, los = vec.predicted_induced(cand)
             if ind.sum() == 0 and los.sum() == 0:
                 d = abs(t0 - 45.0) + abs(t1)

@@ -39,7 +39,7 @@ def test_batched_core_and_pettingzoo_agree_exactly():
     ov, iv = vec.reset(seed=11)
     op, ip = env.reset(seed=11)
     rng = np.random.default_rng(5)
-    for t in range(12):
+    for _ in range(12):
         np.testing.assert_array_equal(np.stack([op[a] for a in env.possible_agents]), ov[0])
         np.testing.assert_array_equal(ip["uav_0"]["adjacency"], iv["adjacency"][0])
         a = rng.integers(0, 3, (4, 3))
@@ -86,8 +86,9 @@ def test_unmitigated_scenarios_lose_separation_near_15s():
 
 
 def test_reward_terms_hand_computed():
-    assert rewards.heading_term(np.array([0.0, 45.0, 89.9, 90.0, 170.0]), 2.0).tolist() == \
-        pytest.approx([0.0, -0.5, -89.9 / 90, -2.0, -2.0])
+    assert rewards.heading_term(np.array([0.0, 45.0, 89.9, 90.0, 170.0]), 2.0).tolist() == pytest.approx(
+        [0.0, -0.5, -89.9 / 90, -2.0, -2.0]
+    )
     # sigma(x) = 1 - exp(1 - 1/sqrt(x)): x = 1 -> 0, x = 0.25 -> 1 - e^-1, x = 0 -> 1, no conflict -> 0
     s = rewards.severity_term(np.array([240.0, 60.0, 0.0, np.inf, 300.0]), 240.0)
     np.testing.assert_allclose(s, [0.0, 1 - math.exp(-1.0), 1.0, 0.0, 0.0], atol=1e-15)
@@ -102,10 +103,21 @@ def test_most_severe_dcpa_and_conflict_count_by_hand():
     from skysep.conflicts.detection import Conflicts
 
     f = np.array
-    c = Conflicts(f([0, 0, 1]), f([0, 1, 2]), f([1, 3, 3]), f([10.0, 20.0, 5.0]), f([900.0, 300.0, 50.0]),
-                  f([1.0, 2.0, 0.0]), f([30.0, 40.0, 9.0]), f([False, False, True]), f([False, False, False]))
+    c = Conflicts(
+        f([0, 0, 1]),
+        f([0, 1, 2]),
+        f([1, 3, 3]),
+        f([10.0, 20.0, 5.0]),
+        f([900.0, 300.0, 50.0]),
+        f([1.0, 2.0, 0.0]),
+        f([30.0, 40.0, 9.0]),
+        f([False, False, True]),
+        f([False, False, False]),
+    )
     inf = np.inf
-    np.testing.assert_array_equal(rewards.most_severe_dcpa(c, (2, 4)), [[900.0, 300.0, inf, 300.0], [inf, inf, 50.0, 50.0]])
+    np.testing.assert_array_equal(
+        rewards.most_severe_dcpa(c, (2, 4)), [[900.0, 300.0, inf, 300.0], [inf, inf, 50.0, 50.0]]
+    )
     adj = c.adjacency(4, 2)
     np.testing.assert_array_equal(rewards.conflict_count(adj), [[1.0, 2.0, 0.0, 1.0], [0.0, 0.0, 1.0, 1.0]])
     assert rewards.conflict_count(adj).dtype == np.float64
@@ -148,10 +160,16 @@ def test_observations_inside_their_space():
         obs, *_ = env.step({a: int(rng.integers(0, 3)) for a in env.agents})
 
 
-@pytest.mark.parametrize("bad, match", [
-    (dict(agents=1), "agents"), (dict(w_conflicts=-1.0), "w_conflicts"), (dict(obs="full"), "obs"),
-    (dict(decision_s=float("nan")), "decision_s"), (dict(k_nearest=0), "k_nearest"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (dict(agents=1), "agents"),
+        (dict(w_conflicts=-1.0), "w_conflicts"),
+        (dict(obs="full"), "obs"),
+        (dict(decision_s=float("nan")), "decision_s"),
+        (dict(k_nearest=0), "k_nearest"),
+    ],
+)
 def test_bad_config_names_the_field(bad, match):
     with pytest.raises(ValueError, match=match):
         UavCompoundConfig(**bad)
@@ -191,8 +209,7 @@ def test_sequential_rollout_plays_every_scenario_once():
     ep = rollout_episodes(vec, lambda o, i: vec.baseline_actions("none"), seed=0)
     assert (ep["los"] >= 1).all()  # every Algorithm 2 scenario loses separation unmitigated
     with pytest.raises(ValueError, match="sequential"):
-        rollout_episodes(UavCompoundVec(10, UavCompoundConfig(), scenarios=scen, auto_reset=False),
-                         lambda o, i: None)
+        rollout_episodes(UavCompoundVec(10, UavCompoundConfig(), scenarios=scen, auto_reset=False), lambda o, i: None)
 
 
 def _reference_advance(core, commands):
@@ -252,8 +269,15 @@ def _climbing_uav_core(B):
 
     rng = np.random.default_rng(8)
     scen = generate_uav(200, UavConfig(agents=5), seed=4)
-    scen = [replace(s, state=s.state.replace(alt=s.state.alt + rng.uniform(-18.0, 18.0, s.state.n),
-                                             vs=rng.uniform(-1.0, 1.0, s.state.n))) for s in scen]
+    scen = [
+        replace(
+            s,
+            state=s.state.replace(
+                alt=s.state.alt + rng.uniform(-18.0, 18.0, s.state.n), vs=rng.uniform(-1.0, 1.0, s.state.n)
+            ),
+        )
+        for s in scen
+    ]
     minima = SeparationMinima.uav(nmac_vertical_m=9.144)
     return BatchedCore(ScenarioPool.from_scenarios(scen, 5), CoreConfig(minima=minima), B)
 
@@ -284,9 +308,11 @@ def test_fused_decision_kernel_equals_the_composed_public_functions(env):
     for _ in range(12):
         if vec is None:  # track, altitude and climb-rate commands, some absent (NaN)
             shape = core.state.shape
-            commands = Commands(trk=core.state.trk + rng.uniform(-0.5, 0.5, shape),
-                                alt=np.where(rng.random(shape) < 0.5, np.nan, core.state.alt + rng.uniform(-20, 20, shape)),
-                                vs=np.where(rng.random(shape) < 0.5, np.nan, rng.uniform(0.5, 3.0, shape)))
+            commands = Commands(
+                trk=core.state.trk + rng.uniform(-0.5, 0.5, shape),
+                alt=np.where(rng.random(shape) < 0.5, np.nan, core.state.alt + rng.uniform(-20, 20, shape)),
+                vs=np.where(rng.random(shape) < 0.5, np.nan, rng.uniform(0.5, 3.0, shape)),
+            )
         else:
             commands = vec.decode(vec.baseline_actions("random", rng))
         state, c, events, los_prev, nmac_prev = _reference_advance(core, commands)
@@ -295,8 +321,9 @@ def test_fused_decision_kernel_equals_the_composed_public_functions(env):
             assert np.array_equal(getattr(core.state, f), getattr(state, f)), f
         _assert_same_conflicts(adv.conflicts, c)
         assert np.array_equal(adv.adjacency, c.adjacency(core.n, core.num_envs))
-        for got, want in zip((adv.los_events, adv.los_s, adv.nmac_events, adv.los_pairs, adv.nmac_pairs,
-                              adv.min_dist_m), events):
+        for got, want in zip(
+            (adv.los_events, adv.los_s, adv.nmac_events, adv.los_pairs, adv.nmac_pairs, adv.min_dist_m), events
+        ):
             np.testing.assert_allclose(got, want, rtol=1e-12)
         assert np.array_equal(core.los_prev, los_prev) and np.array_equal(core.nmac_prev, nmac_prev)
         _assert_same_conflicts(core.detect(), c)

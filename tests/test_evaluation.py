@@ -86,10 +86,21 @@ def test_cli_evaluate_and_replay(tmp_path):
 
     generate_set("uav", tmp_path / "u", count=12, agents=3, seed=9)
     out = tmp_path / "ev"
-    r = CliRunner().invoke(main, ["evaluate", "none", "mvp", "dgn-uav", "--scenarios", str(tmp_path / "u"), "--out", str(out)])
+    r = CliRunner().invoke(
+        main, ["evaluate", "none", "mvp", "dgn-uav", "--scenarios", str(tmp_path / "u"), "--out", str(out)]
+    )
     assert r.exit_code == 0, r.output
-    for name in ("index.html", "summary.csv", "episodes.csv", "scenarios.jsonl", "config.json", "fig07_decisions_to_solve.png",
-                 "fig12_los.png", "fig13_14_actions.png", "fig11_training_return.png"):
+    for name in (
+        "index.html",
+        "summary.csv",
+        "episodes.csv",
+        "scenarios.jsonl",
+        "config.json",
+        "fig07_decisions_to_solve.png",
+        "fig12_los.png",
+        "fig13_14_actions.png",
+        "fig11_training_return.png",
+    ):
         assert (out / name).is_file(), name
     r = CliRunner().invoke(main, ["replay", str(out), "--episode", "2", "--policy", "mvp"])
     assert r.exit_code == 0, r.output
@@ -98,10 +109,14 @@ def test_cli_evaluate_and_replay(tmp_path):
     assert '"policy":"mvp"' in data and "</" not in data  # the embedded JSON cannot close its script tag
     r = CliRunner().invoke(main, ["replay", str(out), "--episode", "99"])
     assert r.exit_code == 2 and "--episode must be in [0, 11]" in r.output
-    r = CliRunner().invoke(main, ["evaluate", "maddpg-enroute", "--scenarios", str(tmp_path / "u"), "--out", str(tmp_path / "x")])
+    r = CliRunner().invoke(
+        main, ["evaluate", "maddpg-enroute", "--scenarios", str(tmp_path / "u"), "--out", str(tmp_path / "x")]
+    )
     assert r.exit_code == 2 and "trained on enroute_pair scenarios" in r.output
     assert not (tmp_path / "x").exists()  # nothing half-written
-    r = CliRunner().invoke(main, ["evaluate", "nosuch", "--scenarios", str(tmp_path / "u"), "--out", str(tmp_path / "x")])
+    r = CliRunner().invoke(
+        main, ["evaluate", "nosuch", "--scenarios", str(tmp_path / "u"), "--out", str(tmp_path / "x")]
+    )
     assert r.exit_code == 2 and "not a baseline" in r.output
 
 

@@ -21,32 +21,38 @@ from skysep.scenarios.io import from_scn, read_scenarios, to_dict, to_scn, write
 from skysep.scenarios.uav import UavConfig, generate_uav
 
 N_FUZZ = 60 * (20 if os.environ.get("SKYSEP_FUZZ_LONG") else 1)
-FUZZ = settings(max_examples=N_FUZZ, deadline=2000, suppress_health_check=[HealthCheck.function_scoped_fixture,
-                                                                         HealthCheck.too_slow])
+FUZZ = settings(
+    max_examples=N_FUZZ,
+    deadline=2000,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 
 
 def _valid_record():
     return to_dict(generate_uav(1, UavConfig(agents=3), seed=1)[0])
 
 
-@pytest.mark.parametrize("patch, field", [
-    (lambda d: d.update(conflicts=5), "conflicts"),
-    (lambda d: d["aircraft"][0].update(gs_kt=10**400), "gs_kt"),
-    (lambda d: d["aircraft"][0].update(gs_kt=1e200), "gs_kt"),
-    (lambda d: d["aircraft"][1].update(alt_ft=-1e6), "alt_ft"),
-    (lambda d: d["aircraft"][0].update(lat_deg=91), "lat_deg"),
-    (lambda d: d["aircraft"][0].update(type=7), "type"),
-    (lambda d: d.update(minima=[1, 2]), "minima"),
-    (lambda d: d.update(minima={"rpz_nm": -1}), "rpz_nm"),
-    (lambda d: d.update(minima={"radius": 5}), "radius"),
-    (lambda d: d.update(seed=-3), "seed"),
-    (lambda d: d.update(params="x"), "params"),
-    (lambda d: d["conflicts"][0].update(intruder=d["conflicts"][0]["target"]), "own intruder"),
-    (lambda d: d["conflicts"][0].update(target=["A"]), "target"),
-    (lambda d: d["conflicts"].append(3), "conflicts[2]"),
-    (lambda d: d["conflicts"][1].update(side=0), r"conflicts[1].side: expected 1"),
-    (lambda d: d["conflicts"][0].update(side=True), "side"),
-])
+@pytest.mark.parametrize(
+    "patch, field",
+    [
+        (lambda d: d.update(conflicts=5), "conflicts"),
+        (lambda d: d["aircraft"][0].update(gs_kt=10**400), "gs_kt"),
+        (lambda d: d["aircraft"][0].update(gs_kt=1e200), "gs_kt"),
+        (lambda d: d["aircraft"][1].update(alt_ft=-1e6), "alt_ft"),
+        (lambda d: d["aircraft"][0].update(lat_deg=91), "lat_deg"),
+        (lambda d: d["aircraft"][0].update(type=7), "type"),
+        (lambda d: d.update(minima=[1, 2]), "minima"),
+        (lambda d: d.update(minima={"rpz_nm": -1}), "rpz_nm"),
+        (lambda d: d.update(minima={"radius": 5}), "radius"),
+        (lambda d: d.update(seed=-3), "seed"),
+        (lambda d: d.update(params="x"), "params"),
+        (lambda d: d["conflicts"][0].update(intruder=d["conflicts"][0]["target"]), "own intruder"),
+        (lambda d: d["conflicts"][0].update(target=["A"]), "target"),
+        (lambda d: d["conflicts"].append(3), "conflicts[2]"),
+        (lambda d: d["conflicts"][1].update(side=0), r"conflicts[1].side: expected 1"),
+        (lambda d: d["conflicts"][0].update(side=True), "side"),
+    ],
+)
 def test_bad_scenario_records_name_the_field(tmp_path, patch, field):
     d = _valid_record()
     patch(d)
@@ -85,21 +91,24 @@ def test_non_utf8_bytes_are_one_error_with_the_line(tmp_path):
         from_scn(tmp_path / "a.scn")
 
 
-@pytest.mark.parametrize("lines, match", [
-    ("CRE A,A320,91,4,90,FL330,450", "latitude"),
-    ("CRE A,A320,52,1e300,90,FL330,450", "longitude"),
-    ("CRE A,A320,52,4,90,nan,450", "altitude"),
-    ("CRE A,A320,52,4,90,inf,450", "altitude"),
-    ("CRE A,A320,52,4,90,FL330,1e300", "speed"),
-    ("CRE A,A320,52,4,90,FL330,-250", "speed"),
-    ("CRE A,A320,52,4,90,FL330,450\nZONER 0", "ZONER"),
-    ("CRE A,A320,52,4,90,FL330,450\nZONEDH -1000", "ZONEDH"),
-    ("CRE A,A320,52,4,90,FL330,450\nDTLOOK 0", "DTLOOK"),
-    ("CRE A,A320,52,4,90,FL330,450\nCRECONFS B,A320,A,45,-1,120", "dcpa"),
-    ("CRE A,A320,52,4,90,FL330,450\nCRECONFS B,A320,A,45,1,-120", "tlosh"),
-    ("CRE A,A320,52,4,90,FL330,450\nCRECONFS A,A320,A,45,1,120", "own intruder"),
-    ("CRE A,A320,52,4,90,FL330,450\nCRECONFS B,A320,A,0,1,120", "CRECONFS"),
-])
+@pytest.mark.parametrize(
+    "lines, match",
+    [
+        ("CRE A,A320,91,4,90,FL330,450", "latitude"),
+        ("CRE A,A320,52,1e300,90,FL330,450", "longitude"),
+        ("CRE A,A320,52,4,90,nan,450", "altitude"),
+        ("CRE A,A320,52,4,90,inf,450", "altitude"),
+        ("CRE A,A320,52,4,90,FL330,1e300", "speed"),
+        ("CRE A,A320,52,4,90,FL330,-250", "speed"),
+        ("CRE A,A320,52,4,90,FL330,450\nZONER 0", "ZONER"),
+        ("CRE A,A320,52,4,90,FL330,450\nZONEDH -1000", "ZONEDH"),
+        ("CRE A,A320,52,4,90,FL330,450\nDTLOOK 0", "DTLOOK"),
+        ("CRE A,A320,52,4,90,FL330,450\nCRECONFS B,A320,A,45,-1,120", "dcpa"),
+        ("CRE A,A320,52,4,90,FL330,450\nCRECONFS B,A320,A,45,1,-120", "tlosh"),
+        ("CRE A,A320,52,4,90,FL330,450\nCRECONFS A,A320,A,45,1,120", "own intruder"),
+        ("CRE A,A320,52,4,90,FL330,450\nCRECONFS B,A320,A,0,1,120", "CRECONFS"),
+    ],
+)
 def test_bad_scn_lines_name_file_and_line(tmp_path, lines, match):
     p = tmp_path / "x.scn"
     p.write_text(lines + "\n")
@@ -109,8 +118,16 @@ def test_bad_scn_lines_name_file_and_line(tmp_path, lines, match):
 
 
 def test_parquet_with_the_flight_id_as_index(tmp_path):
-    df = pd.DataFrame({"flight_id": ["A", "B"], "lat": [52.0, 52.0], "lon": [4.0, 4.05], "alt_ft": [33000.0] * 2,
-                       "gs_kt": [450.0] * 2, "trk_deg": [90.0, 270.0]})
+    df = pd.DataFrame(
+        {
+            "flight_id": ["A", "B"],
+            "lat": [52.0, 52.0],
+            "lon": [4.0, 4.05],
+            "alt_ft": [33000.0] * 2,
+            "gs_kt": [450.0] * 2,
+            "trk_deg": [90.0, 270.0],
+        }
+    )
     df.set_index("flight_id").to_parquet(tmp_path / "s.parquet")
     r = CliRunner().invoke(main, ["detect", str(tmp_path / "s.parquet"), "--out", str(tmp_path / "c.csv")])
     assert r.exit_code == 0, r.output
@@ -135,22 +152,34 @@ def test_rich_markup_in_flight_ids_is_shown_verbatim(tmp_path):
 
 def test_out_of_range_time_and_bad_sector_files(tmp_path):
     t = tmp_path / "t.csv"
-    t.write_text("flight_id,time,lat,lon,alt_ft,gs_kt,trk_deg\nA,2024-01-01T00:00:00Z,52,4,33000,450,90\n"
-                 "A,2024-01-01T00:01:00Z,52,4.1,33000,450,90\n")
+    t.write_text(
+        "flight_id,time,lat,lon,alt_ft,gs_kt,trk_deg\nA,2024-01-01T00:00:00Z,52,4,33000,450,90\n"
+        "A,2024-01-01T00:01:00Z,52,4.1,33000,450,90\n"
+    )
     r = CliRunner().invoke(main, ["detect", str(t), "--time", "9999-12-31T23:59:59"])
     assert r.exit_code == 2 and "outside the times" in r.output
     (tmp_path / "s.geojson").write_text('{"type": "FeatureCollection"}')
-    r = CliRunner().invoke(main, ["complexity", str(t), "--sector", str(tmp_path / "s.geojson"), "--out", str(tmp_path / "o")])
+    r = CliRunner().invoke(
+        main, ["complexity", str(t), "--sector", str(tmp_path / "s.geojson"), "--out", str(tmp_path / "o")]
+    )
     assert r.exit_code == 2 and "features" in r.output
     (tmp_path / "d.geojson").write_text("[" * 100_000)
-    r = CliRunner().invoke(main, ["complexity", str(t), "--sector", str(tmp_path / "d.geojson"), "--out", str(tmp_path / "o")])
+    r = CliRunner().invoke(
+        main, ["complexity", str(t), "--sector", str(tmp_path / "d.geojson"), "--out", str(tmp_path / "o")]
+    )
     assert r.exit_code == 2 and "nested too deeply" in r.output
 
 
 # -- fuzz: mutated valid inputs either load to something valid or fail with one InputError --------------
-_JSON_VALUES = st.one_of(st.none(), st.booleans(), st.integers(-10**30, 10**30), st.floats(allow_nan=True),
-                         st.text(max_size=8), st.lists(st.integers(), max_size=3), st.dictionaries(st.text(max_size=3),
-                                                                                                    st.integers(), max_size=2))
+_JSON_VALUES = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**30), 10**30),
+    st.floats(allow_nan=True),
+    st.text(max_size=8),
+    st.lists(st.integers(), max_size=3),
+    st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
+)
 
 
 def _paths(d, prefix=()):
@@ -199,15 +228,46 @@ def test_fuzz_scenario_records(tmp_path, data):
     _must_be_valid(scen)
 
 
-_SCN_TOKENS = st.sampled_from(["A", "B", "A320", "52", "4.5", "90", "FL330", "450", "-1", "0", "1e300", "nan", "inf", "",
-                               "X", "0.8", "1000", "-90", "91", "FL1e9", "1,2", "#"])
+_SCN_TOKENS = st.sampled_from(
+    [
+        "A",
+        "B",
+        "A320",
+        "52",
+        "4.5",
+        "90",
+        "FL330",
+        "450",
+        "-1",
+        "0",
+        "1e300",
+        "nan",
+        "inf",
+        "",
+        "X",
+        "0.8",
+        "1000",
+        "-90",
+        "91",
+        "FL1e9",
+        "1,2",
+        "#",
+    ]
+)
 
 
 @FUZZ
 @given(data=st.data())
 def test_fuzz_bluesky_files(tmp_path, data):
-    lines = ["00:00:00>CRE A,A320,52,4,90,FL330,450", "00:00:00>CRE B,A320,52,4.5,270,FL330,450",
-             "00:00:00>CRECONFS C,A320,A,45,2,300", "ZONER 5", "DTLOOK 300", "ALT A,FL350,1500", "HDG B,250"]
+    lines = [
+        "00:00:00>CRE A,A320,52,4,90,FL330,450",
+        "00:00:00>CRE B,A320,52,4.5,270,FL330,450",
+        "00:00:00>CRECONFS C,A320,A,45,2,300",
+        "ZONER 5",
+        "DTLOOK 300",
+        "ALT A,FL350,1500",
+        "HDG B,250",
+    ]
     k = data.draw(st.integers(0, len(lines) - 1))
     parts = lines[k].replace(">", "> ").replace(",", " ").split()
     j = data.draw(st.integers(1, len(parts) - 1))
@@ -225,14 +285,38 @@ def test_fuzz_bluesky_files(tmp_path, data):
     _must_be_valid(scen)
 
 
-_CELLS = st.sampled_from(["", " ", "nan", "inf", "-inf", "1e309", "1e200", "-1", "0", "52", "4.1", "450", "90", "abc",
-                          "33000", "\u00e9", '"', "1,5"])
+_CELLS = st.sampled_from(
+    [
+        "",
+        " ",
+        "nan",
+        "inf",
+        "-inf",
+        "1e309",
+        "1e200",
+        "-1",
+        "0",
+        "52",
+        "4.1",
+        "450",
+        "90",
+        "abc",
+        "33000",
+        "\u00e9",
+        '"',
+        "1,5",
+    ]
+)
 
 
 @FUZZ
 @given(data=st.data())
 def test_fuzz_snapshot_tables(tmp_path, data):
-    rows = [["A", "52", "4", "33000", "450", "90"], ["B", "52", "4.1", "33000", "450", "270"], ["C", "52.1", "4", "34000", "430", "180"]]
+    rows = [
+        ["A", "52", "4", "33000", "450", "90"],
+        ["B", "52", "4.1", "33000", "450", "270"],
+        ["C", "52.1", "4", "34000", "430", "180"],
+    ]
     for _ in range(data.draw(st.integers(1, 3))):
         rows[data.draw(st.integers(0, 2))][data.draw(st.integers(0, 5))] = data.draw(_CELLS)
     p = tmp_path / "s.csv"
@@ -275,22 +359,37 @@ def test_output_paths_are_checked_before_the_work(tmp_path):
     ro.mkdir()
     ro.chmod(0o555)
     as_other = (lambda: os.setuid(65534)) if os.geteuid() == 0 else None  # root writes anywhere: be "nobody"
-    r = subprocess.run([sys.executable, "-m", "skysep.cli", "complexity", "--out", str(ro / "c")], capture_output=True,
-                       text=True, preexec_fn=as_other, cwd="/", env={**os.environ, "HOME": str(base)}, timeout=300)
+    r = subprocess.run(
+        [sys.executable, "-m", "skysep.cli", "complexity", "--out", str(ro / "c")],
+        capture_output=True,
+        text=True,
+        preexec_fn=as_other,
+        cwd="/",
+        env={**os.environ, "HOME": str(base)},
+        timeout=300,
+    )
     shutil.rmtree(base, ignore_errors=True)
     assert r.returncode == 2 and "not writable" in r.stderr and r.stderr.count("error:") == 1, r.stderr[-500:]
 
 
 def test_csv_error_lines_count_blank_lines_and_quoted_newlines(tmp_path):
     p = tmp_path / "ml.csv"
-    p.write_text('flight_id,lat,lon,alt_ft,gs_kt,trk_deg\nA,52,4,33000,450,90\n\n"B\nX",52,4.1,33000,450,270\n\n'
-                 "C,52,abc,33000,450,90\n")
+    p.write_text(
+        'flight_id,lat,lon,alt_ft,gs_kt,trk_deg\nA,52,4,33000,450,90\n\n"B\nX",52,4.1,33000,450,270\n\n'
+        "C,52,abc,33000,450,90\n"
+    )
     r = CliRunner().invoke(main, ["detect", str(p)])
     assert r.exit_code == 2 and "row 3 (line 7), column 'lon'" in r.output, r.output
 
 
-@pytest.mark.parametrize("args, match", [(["--count", "1000000000000"], "--count must be in"),
-                                         (["--agents", "1000"], "--agents must be in"), (["--count", "0"], "--count")])
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (["--count", "1000000000000"], "--count must be in"),
+        (["--agents", "1000"], "--agents must be in"),
+        (["--count", "0"], "--count"),
+    ],
+)
 def test_generate_refuses_unbounded_work_at_once(tmp_path, args, match):
     import time
 
@@ -299,10 +398,13 @@ def test_generate_refuses_unbounded_work_at_once(tmp_path, args, match):
     assert r.exit_code == 2 and match in r.output and time.perf_counter() - t0 < 5
 
 
-@pytest.mark.parametrize("rows, args", [
-    ("A,0,52,4,33000\nA,60,52,4.1,33000\nB,1000000000,52,4,33000\nB,1000000060,52,4.1,33000\n", []),  # a far sample
-    ("A,0,52,4,33000\nA,3600,52,5,33000\n", ["--step-s", "1e-9"]),  # a step far too fine
-])
+@pytest.mark.parametrize(
+    "rows, args",
+    [
+        ("A,0,52,4,33000\nA,60,52,4.1,33000\nB,1000000000,52,4,33000\nB,1000000060,52,4.1,33000\n", []),  # a far sample
+        ("A,0,52,4,33000\nA,3600,52,5,33000\n", ["--step-s", "1e-9"]),  # a step far too fine
+    ],
+)
 def test_complexity_refuses_unbounded_work_before_allocating(tmp_path, rows, args):
     import time
 
@@ -319,8 +421,17 @@ def test_interpolation_across_the_antimeridian():
     from skysep.traffic.tables import frame_to_snapshot
     from skysep.traffic.trajectories import Filters, resample, samples_from_frame
 
-    df = pd.DataFrame({"flight_id": ["A", "A"], "time": [0.0, 60.0], "lat": [10.0, 10.0], "lon": [179.9, -179.9],
-                       "alt_ft": [33000.0, 33000.0], "gs_kt": [450.0, 450.0], "trk_deg": [90.0, 90.0]})
+    df = pd.DataFrame(
+        {
+            "flight_id": ["A", "A"],
+            "time": [0.0, 60.0],
+            "lat": [10.0, 10.0],
+            "lon": [179.9, -179.9],
+            "alt_ft": [33000.0, 33000.0],
+            "gs_kt": [450.0, 450.0],
+            "trk_deg": [90.0, 90.0],
+        }
+    )
     snap = frame_to_snapshot(df, "t.csv", time=30.0)
     assert abs(abs(np.degrees(snap.state.lon[0])) - 180.0) < 1e-6
     grid = resample(samples_from_frame(df, "t.csv"), 30.0, Filters(fl_min=None))
@@ -338,8 +449,14 @@ def test_absurdly_dense_traffic_is_one_error_not_memory_exhaustion(method):
 
     n = 7000  # all at one point: 24.5 million pairs in LoS, above MAX_CONFLICTS
     assert n * (n - 1) // 2 > MAX_CONFLICTS
-    s = TrafficState.from_aviation([f"A{k}" for k in range(n)], np.full(n, 52.0), np.full(n, 4.0), np.full(n, 33000.0),
-                                   np.full(n, 450.0), np.linspace(0, 360, n))
+    s = TrafficState.from_aviation(
+        [f"A{k}" for k in range(n)],
+        np.full(n, 52.0),
+        np.full(n, 4.0),
+        np.full(n, 33000.0),
+        np.full(n, 450.0),
+        np.linspace(0, 360, n),
+    )
     with pytest.raises(ValueError, match="more than 20,000,000 conflict pairs"):
         detect(s, method=method)
     assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss < 6 * 1024 * 1024  # KiB: well under the machine
@@ -349,8 +466,16 @@ def test_parquet_binary_ids_and_timedelta_times(tmp_path):
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    t = pa.table({"flight_id": pa.array([b"\xff\xfeA", b"B"], type=pa.binary()), "lat": [52.0, 52.0], "lon": [4.0, 4.1],
-                  "alt_ft": [33000.0] * 2, "gs_kt": [450.0] * 2, "trk_deg": [90.0, 270.0]})
+    t = pa.table(
+        {
+            "flight_id": pa.array([b"\xff\xfeA", b"B"], type=pa.binary()),
+            "lat": [52.0, 52.0],
+            "lon": [4.0, 4.1],
+            "alt_ft": [33000.0] * 2,
+            "gs_kt": [450.0] * 2,
+            "trk_deg": [90.0, 270.0],
+        }
+    )
     pq.write_table(t, tmp_path / "bin.parquet")
     r = CliRunner().invoke(main, ["detect", str(tmp_path / "bin.parquet")])
     assert r.exit_code == 2 and "bin.parquet: row 1, column 'flight_id': not UTF-8 text" in r.output
@@ -361,8 +486,15 @@ def test_parquet_binary_ids_and_timedelta_times(tmp_path):
     # a timedelta time column is seconds whatever its unit (it was read as nanoseconds / 1000)
     from skysep.traffic.trajectories import samples_from_frame
 
-    df = pd.DataFrame({"flight_id": ["A", "A"], "time": pd.to_timedelta([0, 60], unit="s"), "lat": [52.0, 52.0],
-                       "lon": [4.0, 4.1], "alt_ft": [33000.0, 33000.0]})
+    df = pd.DataFrame(
+        {
+            "flight_id": ["A", "A"],
+            "time": pd.to_timedelta([0, 60], unit="s"),
+            "lat": [52.0, 52.0],
+            "lon": [4.0, 4.1],
+            "alt_ft": [33000.0, 33000.0],
+        }
+    )
     df.to_parquet(tmp_path / "td.parquet")
     from skysep.files import read_table
 
@@ -392,11 +524,20 @@ def test_detect_refuses_unbounded_work_before_doing_it(method):
 
     n = 50_000
     assert n * (n - 1) // 2 > MAX_PAIR_WORK
-    s = TrafficState.from_aviation([f"A{k}" for k in range(n)], np.full(n, 52.0), np.full(n, 4.0), np.full(n, 33000.0),
-                                   np.full(n, 450.0), np.linspace(0, 360, n))
+    s = TrafficState.from_aviation(
+        [f"A{k}" for k in range(n)],
+        np.full(n, 52.0),
+        np.full(n, 4.0),
+        np.full(n, 33000.0),
+        np.full(n, 450.0),
+        np.linspace(0, 360, n),
+    )
     t0 = time.perf_counter()
-    with pytest.raises(ValueError, match=r"about 1,249,975,000 (candidate|aircraft) pairs to evaluate, more than "
-                                         r"1,000,000,000 in one call"):
+    with pytest.raises(
+        ValueError,
+        match=r"about 1,249,975,000 (candidate|aircraft) pairs to evaluate, more than "
+        r"1,000,000,000 in one call",
+    ):
         detect(s, method=method)
     assert time.perf_counter() - t0 < 10.0
     assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss < 6 * 1024 * 1024
@@ -442,11 +583,16 @@ def test_environment_and_replay_memory_are_estimated_before_allocating(monkeypat
     monkeypatch.setattr(res, "physical_memory_bytes", lambda: 1 << 30)
     cfg = UavCompoundConfig(agents=4, pool_size=20)
     UavCompoundVec(1024, cfg)  # 1024 x 4 x 4 cells: about 14 MB, accepted
-    with pytest.raises(ValueError, match=r"1,000,000 scenarios at once of 4 aircraft slots needs about [\d.]+ GiB, "
-                                         r"more than 75% of this machine's 1.0 GiB of memory: fewer scenarios"):
+    with pytest.raises(
+        ValueError,
+        match=r"1,000,000 scenarios at once of 4 aircraft slots needs about [\d.]+ GiB, "
+        r"more than 75% of this machine's 1.0 GiB of memory: fewer scenarios",
+    ):
         UavCompoundVec(1_000_000, cfg)
     ReplayBuffer(1000, {"obs": ((4, 36), "float32")})
-    with pytest.raises(ValueError, match=r"a replay buffer of 2,000,000 transitions \(576 B each\) needs about 1.1 GiB"):
+    with pytest.raises(
+        ValueError, match=r"a replay buffer of 2,000,000 transitions \(576 B each\) needs about 1.1 GiB"
+    ):
         ReplayBuffer(2_000_000, {"obs": ((4, 36), "float32")})
 
 
@@ -495,20 +641,31 @@ def test_generate_and_train_take_the_cpa_side_only_where_it_exists(tmp_path):
     from skysep.scenarios.uav import CPA_SIDES
 
     assert skysep.cli.CPA_SIDES == CPA_SIDES
-    r = CliRunner().invoke(main, ["generate", "enroute", "--count", "10", "--cpa-side", "random", "--out",
-                                  str(tmp_path / "e")])
+    r = CliRunner().invoke(
+        main, ["generate", "enroute", "--count", "10", "--cpa-side", "random", "--out", str(tmp_path / "e")]
+    )
     assert r.exit_code == 2 and "--cpa-side random is for uav" in r.output and not (tmp_path / "e").exists()
-    r = CliRunner().invoke(main, ["generate", "uav", "--count", "40", "--cpa-side", "random", "--out", str(tmp_path / "u")])
+    r = CliRunner().invoke(
+        main, ["generate", "uav", "--count", "40", "--cpa-side", "random", "--out", str(tmp_path / "u")]
+    )
     assert r.exit_code == 0, r.output
     scen = read_scenarios(tmp_path / "u" / "scenarios.jsonl")
     assert {c.side for s in scen for c in s.conflicts} == {-1, 1} and scen[0].params["cpa_side"] == "random"
-    r = CliRunner().invoke(main, ["train", "maddpg", "--cpa-side", "random", "--steps", "10", "--out", str(tmp_path / "t")])
+    r = CliRunner().invoke(
+        main, ["train", "maddpg", "--cpa-side", "random", "--steps", "10", "--out", str(tmp_path / "t")]
+    )
     assert r.exit_code == 2 and "random: dgn only" in r.output
 
 
-@pytest.mark.parametrize("option, match", [("bogus=1", "'bogus' is not an option of dgn"),
-                                           ("lr=-1", "DgnConfig.lr must be a finite number > 0"),
-                                           ("lr", "expected KEY=VALUE"), ("eps_start=0.001", "eps_end <= eps_start")])
+@pytest.mark.parametrize(
+    "option, match",
+    [
+        ("bogus=1", "'bogus' is not an option of dgn"),
+        ("lr=-1", "DgnConfig.lr must be a finite number > 0"),
+        ("lr", "expected KEY=VALUE"),
+        ("eps_start=0.001", "eps_end <= eps_start"),
+    ],
+)
 def test_train_agent_options_are_checked_before_any_work(tmp_path, option, match):
     r = CliRunner().invoke(main, ["train", "dgn", "--agent-option", option, "--out", str(tmp_path / "t")])
     assert r.exit_code == 2 and match in r.output, r.output

@@ -31,14 +31,31 @@ def _complete_generate(folder):
 
 def test_killed_generate_leaves_the_old_or_the_new_run(tmp_path):
     out = tmp_path / "set"
-    assert CliRunner().invoke(main, ["generate", "uav", "--count", "30", "--seed", "1", "--out", str(out)]).exit_code == 0
+    assert (
+        CliRunner().invoke(main, ["generate", "uav", "--count", "30", "--seed", "1", "--out", str(out)]).exit_code == 0
+    )
     old = _complete_generate(out)
     assert old == (1, 30)
     seen = []
     for k, delay in enumerate((0.3, 0.8, 1.2, 1.6, 2.0, 2.6, 3.2, 4.5)):
         sig = signal.SIGKILL if k % 2 == 0 else signal.SIGINT
-        p = subprocess.Popen([sys.executable, "-m", "skysep.cli", "generate", "uav", "--count", "4000", "--seed", str(10 + k),
-                              "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        p = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "skysep.cli",
+                "generate",
+                "uav",
+                "--count",
+                "4000",
+                "--seed",
+                str(10 + k),
+                "--out",
+                str(out),
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         time.sleep(delay)
         p.send_signal(sig)
         p.wait()
@@ -47,7 +64,9 @@ def test_killed_generate_leaves_the_old_or_the_new_run(tmp_path):
         seen.append(state)
     assert all(s in {(1, 30)} | {(10 + k, 4000) for k in range(8)} for s in seen)
     # the next run removes what the killed ones left behind
-    assert CliRunner().invoke(main, ["generate", "uav", "--count", "5", "--seed", "3", "--out", str(out)]).exit_code == 0
+    assert (
+        CliRunner().invoke(main, ["generate", "uav", "--count", "5", "--seed", "3", "--out", str(out)]).exit_code == 0
+    )
     assert _complete_generate(out) == (3, 5)
     assert not list(tmp_path.glob(".set.*")), list(tmp_path.glob(".set.*"))
 
@@ -112,20 +131,25 @@ def test_a_read_only_install_imports_and_detects(tmp_path):
     import skysep
 
     src = tmp_path / "site"
-    shutil.copytree(os.path.dirname(skysep.__file__), src / "skysep", ignore=shutil.ignore_patterns("__pycache__", "*.pt"))
+    shutil.copytree(
+        os.path.dirname(skysep.__file__), src / "skysep", ignore=shutil.ignore_patterns("__pycache__", "*.pt")
+    )
     home = tmp_path / "home"
     home.mkdir()
     for p in [src, home, *src.rglob("*")]:
         p.chmod(p.stat().st_mode & ~(stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH))
-    code = ("from skysep.conflicts.detection import detect; from skysep.scenarios.synthetic import random_box; "
-            "s = random_box(300, 50, seed=1); print(len(detect(s, method='pruned')), len(detect(s, method='brute')))")
+    code = (
+        "from skysep.conflicts.detection import detect; from skysep.scenarios.synthetic import random_box; "
+        "s = random_box(300, 50, seed=1); print(len(detect(s, method='pruned')), len(detect(s, method='brute')))"
+    )
     env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
     env.update(HOME=str(home), PYTHONPATH=str(src), PYTHONDONTWRITEBYTECODE="1", XDG_CACHE_HOME=str(home / ".cache"))
     as_other = (lambda: os.setuid(65534)) if os.geteuid() == 0 else None  # root writes anywhere: be "nobody"
     if as_other is not None:
         tmp_path.chmod(0o755)
-    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, preexec_fn=as_other,
-                       cwd="/", timeout=300)
+    r = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, preexec_fn=as_other, cwd="/", timeout=300
+    )
     assert r.returncode == 0, r.stderr[-2000:]
     a, b = r.stdout.split()
     assert a == b and int(a) > 0
@@ -150,8 +174,11 @@ def test_killed_complexity_leaves_the_old_or_the_new_run(tmp_path):
     assert _complete_complexity(out) == 1
     for k, delay in enumerate((0.5, 1.5, 2.5, 3.5, 5.0)):
         sig = signal.SIGKILL if k % 2 == 0 else signal.SIGINT
-        p = subprocess.Popen([sys.executable, "-m", "skysep.cli", "complexity", "--out", str(out), "--seed", str(10 + k)],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        p = subprocess.Popen(
+            [sys.executable, "-m", "skysep.cli", "complexity", "--out", str(out), "--seed", str(10 + k)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         time.sleep(delay)
         p.send_signal(sig)
         p.wait()

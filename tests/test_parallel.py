@@ -122,19 +122,33 @@ def test_cli_complexity_same_files_on_local_and_process(tmp_path):
     from skysep.cli import main
 
     for name, extra in (("a", []), ("b", ["--engine", "process", "--workers", "2", "--window-s", "600"])):
-        r = CliRunner().invoke(main, ["complexity", "--out", str(tmp_path / name), "--communities-every-s", "300", *extra])
+        r = CliRunner().invoke(
+            main, ["complexity", "--out", str(tmp_path / name), "--communities-every-s", "300", *extra]
+        )
         assert r.exit_code == 0, r.output
     for f in ("sector.csv", "summary.csv", "communities.csv"):
         assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
-    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "a" / "aircraft.parquet"),
-                                  pd.read_parquet(tmp_path / "b" / "aircraft.parquet"))
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(tmp_path / "a" / "aircraft.parquet"), pd.read_parquet(tmp_path / "b" / "aircraft.parquet")
+    )
     r = CliRunner().invoke(main, ["complexity", "--out", str(tmp_path / "c"), "--window-s", "0"])
     assert r.exit_code == 2 and "--window-s must be > 0" in r.output
 
 
-TINY_TRAIN = dict(algo="dgn", steps=192, agents=3, num_envs=8, pool_size=60, eval_scenarios=12, log_every=96,
-                  eval_every=96, checkpoint_every=96, rollout_workers=2, rollout_steps=3,
-                  agent_overrides={"encoder": [16, 16], "heads": 2, "head_dim": 4, "learning_starts": 32, "batch_size": 16})
+TINY_TRAIN = dict(
+    algo="dgn",
+    steps=192,
+    agents=3,
+    num_envs=8,
+    pool_size=60,
+    eval_scenarios=12,
+    log_every=96,
+    eval_every=96,
+    checkpoint_every=96,
+    rollout_workers=2,
+    rollout_steps=3,
+    agent_overrides={"encoder": [16, 16], "heads": 2, "head_dim": 4, "learning_starts": 32, "batch_size": 16},
+)
 
 RAY_SCRIPT = textwrap.dedent("""
     import json, sys
@@ -163,11 +177,25 @@ def test_evaluation_on_ray_equals_local_in_a_loopback_namespace(tmp_path):
     home = tmp_path / "home"
     home.mkdir()
     short = tempfile.mkdtemp(prefix="skr", dir="/tmp")  # Ray's unix sockets need a path under 108 bytes
-    env = {**os.environ, "HOME": str(home), "TMPDIR": short, "RAY_USAGE_STATS_ENABLED": "0",
-           "RAY_DISABLE_DOCKER_CPU_WARNING": "1"}
+    env = {
+        **os.environ,
+        "HOME": str(home),
+        "TMPDIR": short,
+        "RAY_USAGE_STATS_ENABLED": "0",
+        "RAY_DISABLE_DOCKER_CPU_WARNING": "1",
+    }
     env.pop("RAY_ADDRESS", None)
-    cmd = ["unshare", "-n", "sh", "-c", 'ip link set lo up && exec "$0" -c "$1" "$2" "$3"', sys.executable, RAY_SCRIPT,
-           str(tmp_path), json.dumps(TINY_TRAIN)]
+    cmd = [
+        "unshare",
+        "-n",
+        "sh",
+        "-c",
+        'ip link set lo up && exec "$0" -c "$1" "$2" "$3"',
+        sys.executable,
+        RAY_SCRIPT,
+        str(tmp_path),
+        json.dumps(TINY_TRAIN),
+    ]
     try:
         r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
     finally:
@@ -189,5 +217,7 @@ def test_evaluation_on_ray_equals_local_in_a_loopback_namespace(tmp_path):
 
     train(TrainConfig(**TINY_TRAIN), tmp_path / "train-local", progress=False)
     noisy = ["wall_s", "env_steps_per_s", "updates_per_s"]
-    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "train-local" / "metrics.csv").drop(columns=noisy),
-                                  pd.read_csv(tmp_path / "train-ray" / "metrics.csv").drop(columns=noisy))
+    pd.testing.assert_frame_equal(
+        pd.read_csv(tmp_path / "train-local" / "metrics.csv").drop(columns=noisy),
+        pd.read_csv(tmp_path / "train-ray" / "metrics.csv").drop(columns=noisy),
+    )

@@ -22,8 +22,17 @@ def browser():
 
     o = webdriver.ChromeOptions()
     o.binary_location = CHROMIUM
-    for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-              "--disable-background-networking", "--disable-component-update", "--disable-sync", "--window-size=1400,900"):
+    for a in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--window-size=1400,900",
+    ):
         o.add_argument(a)
     o.set_capability("goog:loggingPrefs", {"browser": "ALL"})
     d = webdriver.Chrome(service=Service(DRIVER), options=o)
@@ -59,13 +68,20 @@ def test_replay_page_loads_draws_and_the_slider_moves_the_aircraft(browser, run,
     assert _errors(browser) == []
     painted = browser.execute_script(
         "const c=document.getElementById('cv'), d=c.getContext('2d').getImageData(0,0,c.width,c.height).data;"
-        "let n=0; for (let i=0;i<d.length;i+=4) if (d[i]<200||d[i+1]<200||d[i+2]<200) n++; return n;")
+        "let n=0; for (let i=0;i<d.length;i+=4) if (d[i]<200||d[i+1]<200||d[i+2]<200) n++; return n;"
+    )
     assert painted > 500  # aircraft, zones, trails and the scale bar are drawn
-    x0 = browser.execute_script("return [document.getElementById('cv').dataset.x0, document.getElementById('cv').dataset.y0]")
+    x0 = browser.execute_script(
+        "return [document.getElementById('cv').dataset.x0, document.getElementById('cv').dataset.y0]"
+    )
     browser.save_screenshot(str(_shots(tmp_path) / "replay-start.png"))
-    browser.execute_script("const s=document.getElementById('slider'); s.value=s.max; s.dispatchEvent(new Event('input'));")
+    browser.execute_script(
+        "const s=document.getElementById('slider'); s.value=s.max; s.dispatchEvent(new Event('input'));"
+    )
     time.sleep(0.2)
-    x1 = browser.execute_script("return [document.getElementById('cv').dataset.x0, document.getElementById('cv').dataset.y0]")
+    x1 = browser.execute_script(
+        "return [document.getElementById('cv').dataset.x0, document.getElementById('cv').dataset.y0]"
+    )
     assert x1 != x0
     assert "decision" in browser.find_element("id", "clock").text
     browser.save_screenshot(str(_shots(tmp_path) / "replay-end.png"))

@@ -41,7 +41,8 @@ def test_mvp_clears_the_zone(angle_deg, offset_m):
     assert dcpa_by_hand(x[0], y[0], nvx[0], nvy[0]) >= M.horizontal_m
     # cooperative: the two share the manoeuvre equally
     assert math.hypot(nvx[0, 0] - vx[0, 0], nvy[0, 0] - vy[0, 0]) == pytest.approx(
-        math.hypot(nvx[0, 1] - vx[0, 1], nvy[0, 1] - vy[0, 1]))
+        math.hypot(nvx[0, 1] - vx[0, 1], nvy[0, 1] - vy[0, 1])
+    )
 
 
 def test_no_conflict_no_change():
@@ -119,7 +120,12 @@ def test_mvp_matches_the_formula_over_a_batch(cooperative):
     vx, vy = spd * np.sin(hdg), spd * np.cos(hdg)
     x[3, :2], y[3, :2], vx[3, :2], vy[3, :2] = [0.0, 600.0], [0.0, 800.0], [7.2, -7.2], [9.6, -9.6]  # head-on, diagonal
     x[2, :2], y[2, :2], vx[2, :2], vy[2, :2] = [0.0, 0.0], [0.0, 280.0], [5.0, 5.0], [5.0, 4.6]  # head-on at 0.4 m/s
-    x[1, :2], y[1, :2], vx[1, :2], vy[1, :2] = [0.0, 100.0], [0.0, 0.0], [3.0, 3.0], [4.0, 4.0]  # LoS, no relative motion
+    x[1, :2], y[1, :2], vx[1, :2], vy[1, :2] = (
+        [0.0, 100.0],
+        [0.0, 0.0],
+        [3.0, 3.0],
+        [4.0, 4.0],
+    )  # LoS, no relative motion
     x[0, :2], y[0, :2], vx[0, :2], vy[0, :2] = [0.0, 0.5], [0.0, 300.0], [0.0, 0.0], [8.0, -8.0]  # a miss of 0.5 m
     minima = SeparationMinima.uav(lookahead_s=120)
     c = detect_enu(x, y, np.zeros((B, n)), vx, vy, np.zeros((B, n)), minima=minima)

@@ -23,8 +23,9 @@ from skysep.units import DEG, FPM, FT, KT, NM
 
 
 def pairs_state(tgt, intr):
-    return TrafficState(**{f.name: np.stack([getattr(tgt, f.name), getattr(intr, f.name)], axis=1)
-                           for f in fields(TrafficState)})
+    return TrafficState(
+        **{f.name: np.stack([getattr(tgt, f.name), getattr(intr, f.name)], axis=1) for f in fields(TrafficState)}
+    )
 
 
 def test_atmosphere():
@@ -34,7 +35,9 @@ def test_atmosphere():
     assert atmosphere.tas_to_cas(100.0, 0.0) == pytest.approx(100.0, rel=1e-12)
     # FL350, M0.78: 449.6 kt TAS, 264 kt CAS (standard conversion tables)
     tas = atmosphere.mach_to_tas(0.78, 35000 * FT)
-    assert tas / KT == pytest.approx(449.6, abs=0.3) and atmosphere.tas_to_cas(tas, 35000 * FT) / KT == pytest.approx(264, abs=1)
+    assert tas / KT == pytest.approx(449.6, abs=0.3) and atmosphere.tas_to_cas(tas, 35000 * FT) / KT == pytest.approx(
+        264, abs=1
+    )
     for h in (0.0, 5000.0, 12000.0):
         assert atmosphere.cas_to_tas(atmosphere.tas_to_cas(230.0, h), h) == pytest.approx(230.0, rel=1e-12)
 
@@ -60,7 +63,7 @@ def test_creconf_flown_and_detected_1000_geometries():
         worst_t = max(worst_t, float(np.abs(c.t_in + t - 30.0 - t).max()))
     assert found == n
     assert worst_d < 0.05 * NM  # measured 0.025 NM
-    assert worst_t < 3.0        # s, measured 2.4 s (grazing geometries at 1200 s)
+    assert worst_t < 3.0  # s, measured 2.4 s (grazing geometries at 1200 s)
 
 
 def test_creconf_short_range_exact_and_vertical():
@@ -110,10 +113,15 @@ def test_enroute_algorithm1_and_split():
         # the generator's horizon: the intended conflict and nothing else up to t_los + 120 s
         c = detect(s.state, SeparationMinima.enroute(lookahead_s=max(300.0, k.tlos_s + 120.0)))
         assert len(c) == 1 and {s.state.id[c.i[0]], s.state.id[c.j[0]]} == {k.target, k.intruder}
-        assert abs(k.angle_deg) in (0, 30, 45, 60, 90) and k.dcpa_nm in (1, 2, 4) and k.tlos_s in (60, 120, 300, 600, 1200)
+        assert (
+            abs(k.angle_deg) in (0, 30, 45, 60, 90) and k.dcpa_nm in (1, 2, 4) and k.tlos_s in (60, 120, 300, 600, 1200)
+        )
         assert c.dcpa[0] / NM == pytest.approx(k.dcpa_nm, abs=0.3)
     # per (base, aircraft) no combination twice
-    keys = [(s.base, s.conflicts[0].target, abs(s.conflicts[0].angle_deg), s.conflicts[0].dcpa_nm, s.conflicts[0].tlos_s) for s in sc]
+    keys = [
+        (s.base, s.conflicts[0].target, abs(s.conflicts[0].angle_deg), s.conflicts[0].dcpa_nm, s.conflicts[0].tlos_s)
+        for s in sc
+    ]
     assert len(set(keys)) == len(keys)
     train, test = split(sc, 0.25, seed=1)
     assert set(train).isdisjoint(test) and len(train) + len(test) == 120
@@ -132,8 +140,12 @@ def test_bases_from_snapshot():
 
 
 def test_compound_conflicts_rule():
-    iv = Intervals(np.array([0, 1, 0, 3, 5]), np.array([1, 2, 2, 4, 6]),
-                   np.array([0.0, 5.0, 50.0, 0.0, 0.0]), np.array([10.0, 20.0, 60.0, 100.0, 100.0]))
+    iv = Intervals(
+        np.array([0, 1, 0, 3, 5]),
+        np.array([1, 2, 2, 4, 6]),
+        np.array([0.0, 5.0, 50.0, 0.0, 0.0]),
+        np.array([10.0, 20.0, 60.0, 100.0, 100.0]),
+    )
     groups = compound_conflicts(iv)
     assert [g.aircraft for g in groups] == [(0, 1, 2), (3, 4), (5, 6), (0, 2)]
     # overlap 5 s of a 100 s conflict is below 10 %: not compound
@@ -178,7 +190,9 @@ def test_scenario_file_round_trip_and_errors(tmp_path):
     lines = p.read_text().splitlines()
     lines[2] = json.dumps(d)
     (tmp_path / "bad.jsonl").write_text("\n".join(lines))
-    with pytest.raises(InputError, match=r"bad.jsonl: line 3: aircraft\[1\].alt_ft: expected a finite number, got 'high'"):
+    with pytest.raises(
+        InputError, match=r"bad.jsonl: line 3: aircraft\[1\].alt_ft: expected a finite number, got 'high'"
+    ):
         read_scenarios(tmp_path / "bad.jsonl")
     d = to_dict(sc[0])
     d["version"] = 9
@@ -223,15 +237,19 @@ def test_scn_round_trip_same_traffic(tmp_path, kind):
 
 def test_scn_import_commands_and_warnings(tmp_path):
     p = tmp_path / "b.scn"
-    p.write_text("# demo\n00:00:00.00>CRE KL1,A320,52.0,4.0,90,FL300,250\n00:00:00.00>CRE KL2 A320 52.1 4.0 180 30000 0.78\n"
-                 "00:00:00.00>HDG KL1,100\n00:00:00.00>VS KL2,-1500\n00:00:00.00>TRAIL ON\n00:00:10.00>HDG KL1,120\n"
-                 "00:00:00.00>CRE KL3,A320,50,3,0,20000,250\n00:00:00.00>DEL KL3\n"
-                 "00:00:00.00>CRE KL4,A320,50,3,0,20000,250\n00:00:00.00>VS KL4,-1000\n00:00:00.00>ALT KL4,FL150\n"
-                 "00:00:00.00>CRE KL5,A320,50,4,0,20000,250\n00:00:00.00>ALT KL5,25000\n")
+    p.write_text(
+        "# demo\n00:00:00.00>CRE KL1,A320,52.0,4.0,90,FL300,250\n00:00:00.00>CRE KL2 A320 52.1 4.0 180 30000 0.78\n"
+        "00:00:00.00>HDG KL1,100\n00:00:00.00>VS KL2,-1500\n00:00:00.00>TRAIL ON\n00:00:10.00>HDG KL1,120\n"
+        "00:00:00.00>CRE KL3,A320,50,3,0,20000,250\n00:00:00.00>DEL KL3\n"
+        "00:00:00.00>CRE KL4,A320,50,3,0,20000,250\n00:00:00.00>VS KL4,-1000\n00:00:00.00>ALT KL4,FL150\n"
+        "00:00:00.00>CRE KL5,A320,50,4,0,20000,250\n00:00:00.00>ALT KL5,25000\n"
+    )
     with pytest.warns(UserWarning) as rec:
         s = from_scn(p)
     msgs = [str(w.message) for w in rec]
-    assert any("line 6: unsupported command 'TRAIL'" in m for m in msgs) and any("line 7" in m and "t = 10" in m for m in msgs)
+    assert any("line 6: unsupported command 'TRAIL'" in m for m in msgs) and any(
+        "line 7" in m and "t = 10" in m for m in msgs
+    )
     a = s.state.to_aviation()
     assert s.state.id.tolist() == ["KL1", "KL2", "KL4", "KL5"] and a["trk_deg"][0] == pytest.approx(100)
     # BlueSky semantics: VS without an ALT target stays level; ALT is a target, not a jump,
@@ -248,14 +266,20 @@ def test_scn_import_commands_and_warnings(tmp_path):
 
 
 def test_cli_generate_same_seed_same_files(tmp_path):
-    r1 = CliRunner().invoke(main, ["generate", "uav", "--count", "50", "--agents", "3", "--seed", "4", "--out", str(tmp_path / "a")])
-    r2 = CliRunner().invoke(main, ["generate", "uav", "--count", "50", "--agents", "3", "--seed", "4", "--out", str(tmp_path / "b")])
+    r1 = CliRunner().invoke(
+        main, ["generate", "uav", "--count", "50", "--agents", "3", "--seed", "4", "--out", str(tmp_path / "a")]
+    )
+    r2 = CliRunner().invoke(
+        main, ["generate", "uav", "--count", "50", "--agents", "3", "--seed", "4", "--out", str(tmp_path / "b")]
+    )
     assert r1.exit_code == 0 and r2.exit_code == 0, r1.output
     for name in ("scenarios.jsonl", "manifest.json", "geometry.csv"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
     m = json.loads((tmp_path / "a" / "manifest.json").read_text())
     assert m["count"] == 50 and len(m["split"]["train"]) + len(m["split"]["test"]) == 50
-    r = CliRunner().invoke(main, ["generate", "enroute", "--count", "40", "--seed", "1", "--scn", "--out", str(tmp_path / "e")])
+    r = CliRunner().invoke(
+        main, ["generate", "enroute", "--count", "40", "--seed", "1", "--scn", "--out", str(tmp_path / "e")]
+    )
     assert r.exit_code == 0, r.output
     assert len(list((tmp_path / "e" / "scn").glob("*.scn"))) == 40
     r = CliRunner().invoke(main, ["generate", "uav", "--agents", "1", "--out", str(tmp_path / "x")])
@@ -269,8 +293,10 @@ def test_scn_creconfs_uses_bluesky_default_zone_not_zoner(tmp_path):
     from skysep.conflicts.minima import SeparationMinima
 
     p = tmp_path / "c.scn"
-    p.write_text("00:00:00.00>ASAS ON\n00:00:00.00>ZONER 0.5\n00:00:00.00>CRE A,A320,50,4,90,30000,250\n"
-                 "00:00:00.00>CRECONFS B,A320,A,90,0,60\n")
+    p.write_text(
+        "00:00:00.00>ASAS ON\n00:00:00.00>ZONER 0.5\n00:00:00.00>CRE A,A320,50,4,90,30000,250\n"
+        "00:00:00.00>CRECONFS B,A320,A,90,0,60\n"
+    )
     s = from_scn(p)
     assert s.minima["rpz_nm"] == 0.5
     c = detect(s.state, SeparationMinima.enroute(lookahead_s=600))  # the 5 NM zone: LoS at 60 s
@@ -316,16 +342,23 @@ def test_uav_conflicts_flown_reach_the_intended_cpa_and_time_to_los(cpa_side):
     cfg = UavConfig(agents=3, cpa_side=cpa_side)
     scen = generate_uav(40, cfg, seed=11)
     batch = TrafficState.stack([s.state for s in scen])
-    pairs = [(b, list(s.state.id).index(c.target), list(s.state.id).index(c.intruder), c.dcpa_nm * 1852.0)
-             for b, s in enumerate(scen) for c in s.conflicts]
+    pairs = [
+        (b, list(s.state.id).index(c.target), list(s.state.id).index(c.intruder), c.dcpa_nm * 1852.0)
+        for b, s in enumerate(scen)
+        for c in s.conflicts
+    ]
     bi = np.array([p[0] for p in pairs])
     ti = np.array([p[1] for p in pairs])
     ii = np.array([p[2] for p in pairs])
     want = np.array([p[3] for p in pairs])
     recorded = np.array([1 if c.side is None else c.side for s in scen for c in s.conflicts])
     assert all((c.side is None) == (cpa_side == "fixed") for s in scen for c in s.conflicts)
-    vr = np.stack([batch.gs[bi, ti] * np.sin(batch.trk[bi, ti]) - batch.gs[bi, ii] * np.sin(batch.trk[bi, ii]),
-                   batch.gs[bi, ti] * np.cos(batch.trk[bi, ti]) - batch.gs[bi, ii] * np.cos(batch.trk[bi, ii])])
+    vr = np.stack(
+        [
+            batch.gs[bi, ti] * np.sin(batch.trk[bi, ti]) - batch.gs[bi, ii] * np.sin(batch.trk[bi, ii]),
+            batch.gs[bi, ti] * np.cos(batch.trk[bi, ti]) - batch.gs[bi, ii] * np.cos(batch.trk[bi, ii]),
+        ]
+    )
     dmin = np.full(len(pairs), np.inf)
     t_min = np.zeros(len(pairs))
     t_los = np.full(len(pairs), np.nan)
@@ -357,8 +390,9 @@ def test_scn_writes_every_field_and_reads_alt_targets(tmp_path):
     from skysep.scenarios.scenario import Scenario
     from skysep.traffic.state import TrafficState
 
-    s = TrafficState.from_aviation(["A", "B"], [52, 52.1], [4, 4.1], [33000, 30000], [450, 400], [90, 270], [0, 1500],
-                                   ["A320", "B738"])
+    s = TrafficState.from_aviation(
+        ["A", "B"], [52, 52.1], [4, 4.1], [33000, 30000], [450, 400], [90, 270], [0, 1500], ["A320", "B738"]
+    )
     text = to_scn(Scenario(id="x", state=s, minima={"rpz_nm": 4.0, "hpz_ft": 900.0, "lookahead_s": 250.0}))
     lines = [ln.split(">", 1)[1] for ln in text.splitlines() if ">" in ln and not ln.startswith("#")]
     assert "ZONER 4.000000000" in lines and "ZONEDH 900.000" in lines and "DTLOOK 250" in lines
@@ -388,8 +422,14 @@ def test_creconf_intruder_passes_on_the_documented_side():
 
     rng = np.random.default_rng(3)
     n = 60
-    tgt = TrafficState.from_aviation([f"T{k}" for k in range(n)], rng.uniform(-50, 50, n), rng.uniform(-170, 170, n),
-                                     np.full(n, 33000.0), rng.uniform(380, 480, n), rng.uniform(0, 360, n))
+    tgt = TrafficState.from_aviation(
+        [f"T{k}" for k in range(n)],
+        rng.uniform(-50, 50, n),
+        rng.uniform(-170, 170, n),
+        np.full(n, 33000.0),
+        rng.uniform(380, 480, n),
+        rng.uniform(0, 360, n),
+    )
     ang = rng.choice([-150.0, -90.0, -45.0, 30.0, 90.0, 135.0], n) * DEG
     dcpa = rng.uniform(1.0, 4.0, n) * NM
     sides = rng.choice([-1.0, 1.0], n)
@@ -398,8 +438,13 @@ def test_creconf_intruder_passes_on_the_documented_side():
     plus = sides > 0
     assert np.array_equal(default.lat[plus], intr.lat[plus]) and np.array_equal(default.lon[plus], intr.lon[plus])
     s = pairs_state(tgt, intr)
-    vr = np.stack([s.gs[:, 0] * np.sin(s.trk[:, 0]) - s.gs[:, 1] * np.sin(s.trk[:, 1]),
-                   s.gs[:, 0] * np.cos(s.trk[:, 0]) - s.gs[:, 1] * np.cos(s.trk[:, 1])], axis=1)
+    vr = np.stack(
+        [
+            s.gs[:, 0] * np.sin(s.trk[:, 0]) - s.gs[:, 1] * np.sin(s.trk[:, 1]),
+            s.gs[:, 0] * np.cos(s.trk[:, 0]) - s.gs[:, 1] * np.cos(s.trk[:, 1]),
+        ],
+        axis=1,
+    )
     best = np.full(n, np.inf)
     side = np.zeros(n)
     for _ in range(800):  # fly 800 s in 1 s steps; the CPA comes after the LoS at 300 s
@@ -455,8 +500,9 @@ def _fly_great_circles(lat_deg, lon_deg, trk_deg, gs_ms, t):
 def test_scn_creconfs_flies_as_asked_and_as_bluesky_flies_it(tmp_path, angle, cpa, tlos, spd, bs_los, bs_min):
     p = tmp_path / "c.scn"
     extra = f",0,0,{spd:g}" if spd is not None else ""
-    p.write_text("00:00:00.00>CRE A,A320,52,4,90,FL300,250\n"
-                 f"00:00:00.00>CRECONFS B,A320,A,{angle:g},{cpa:g},{tlos:g}{extra}\n")
+    p.write_text(
+        f"00:00:00.00>CRE A,A320,52,4,90,FL300,250\n00:00:00.00>CRECONFS B,A320,A,{angle:g},{cpa:g},{tlos:g}{extra}\n"
+    )
     s = from_scn(p)
     a = s.state.to_aviation()
     assert s.state.id.tolist() == ["A", "B"] and a["alt_ft"][1] == pytest.approx(30000.0, abs=1e-6)
@@ -508,7 +554,9 @@ def test_random_conflict_pairs_draws_what_it_documents():
     for a, b in zip(random_conflict_pairs(50, seed=2), random_conflict_pairs(50, seed=2, rpz_m=5 * NM)):
         for f in fields(TrafficState) if isinstance(a, TrafficState) else ():
             assert np.array_equal(getattr(a, f.name), getattr(b, f.name)), f.name
-    assert not np.array_equal(random_conflict_pairs(50, seed=2)[0].lat, random_conflict_pairs(50, seed=2, rpz_m=5 * NM + 1)[0].lat)
+    assert not np.array_equal(
+        random_conflict_pairs(50, seed=2)[0].lat, random_conflict_pairs(50, seed=2, rpz_m=5 * NM + 1)[0].lat
+    )
     spans(dcpa / NM, 0.0, 4.9, 0.01)
     assert set(np.unique(tlos)) == {60.0, 120.0, 300.0, 600.0, 1200.0}
     ratio = pairs.gs[:, 1] / pairs.gs[:, 0]
@@ -520,8 +568,16 @@ def test_random_conflict_pairs_draws_what_it_documents():
 def _one_target(**kw):
     base = dict(lat=52.0, lon=4.0, alt_ft=30000.0, gs_kt=450.0, trk_deg=90.0, vs_fpm=0.0)
     base.update(kw)
-    return TrafficState.from_aviation(["T"], [base["lat"]], [base["lon"]], [base["alt_ft"]], [base["gs_kt"]],
-                                      [base["trk_deg"]], [base["vs_fpm"]], "A333")
+    return TrafficState.from_aviation(
+        ["T"],
+        [base["lat"]],
+        [base["lon"]],
+        [base["alt_ft"]],
+        [base["gs_kt"]],
+        [base["trk_deg"]],
+        [base["vs_fpm"]],
+        "A333",
+    )
 
 
 def test_creconf_arguments_ids_types_and_errors():
@@ -540,15 +596,21 @@ def test_creconf_arguments_ids_types_and_errors():
             creconf(t, **args)
     ok = creconf(t, 90 * DEG, 0.0, 0.0, 0.5)  # dcpa 0 and t_los 0 are allowed (the boundary), R tiny
     assert np.isfinite(ok.lat).all()
-    with pytest.raises(ValueError, match=r"^creconf: zero relative velocity \(same track and speed\): no conflict "
-                                         r"geometry exists; give the intruder another speed or angle$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^creconf: zero relative velocity \(same track and speed\): no conflict "
+        r"geometry exists; give the intruder another speed or angle$",
+    ):
         creconf(t, 0.0, 1 * NM, 120.0, R)
-    nan = creconf(TrafficState.stack([t, t]).replace(), np.array([[0.0], [90 * DEG]]), 1 * NM, 120.0, R,
-                  on_degenerate="nan")
+    nan = creconf(
+        TrafficState.stack([t, t]).replace(), np.array([[0.0], [90 * DEG]]), 1 * NM, 120.0, R, on_degenerate="nan"
+    )
     assert np.isnan(nan.lat[0, 0]) and np.isfinite(nan.lat[1, 0])
     with pytest.raises(ValueError, match=r"^creconf: on_degenerate must be 'raise' or 'nan', got 'NaN'$"):
         creconf(t, 90 * DEG, 1 * NM, 120.0, R, on_degenerate="NaN")  # a typo is not taken for "raise"
-    with pytest.raises(ValueError, match=r"^creconf: a vertical offset dh_m needs the protected zone half height hpz_m$"):
+    with pytest.raises(
+        ValueError, match=r"^creconf: a vertical offset dh_m needs the protected zone half height hpz_m$"
+    ):
         creconf(t, 90 * DEG, 1 * NM, 120.0, R, dh_m=600.0)
 
 
@@ -627,7 +689,9 @@ def test_conflict_intervals_match_a_step_by_step_scan():
     # the pair key must use the n given: aircraft 6 of 7 is pair (0, 6), not (1, -1) or (0, 6 % k)
     one = conflict_intervals([0.0, 1.0], [_conflicts_of_pairs([(0, 6)]), _conflicts_of_pairs([(5, 6)])], 7)
     assert list(zip(one.i.tolist(), one.j.tolist(), one.start.tolist(), one.end.tolist())) == [
-        (0, 6, 0.0, 0.0), (5, 6, 1.0, 1.0)]
+        (0, 6, 0.0, 0.0),
+        (5, 6, 1.0, 1.0),
+    ]
 
 
 def test_conflict_intervals_empty_and_mismatched():
@@ -667,8 +731,14 @@ def _compound_by_hand(i, j, start, end, f):
         groups.setdefault(root(a), []).append(a)
     out = []
     for idx in groups.values():
-        out.append((tuple(sorted({i[a] for a in idx} | {j[a] for a in idx})), tuple((i[a], j[a]) for a in idx),
-                    min(start[a] for a in idx), max(end[a] for a in idx)))
+        out.append(
+            (
+                tuple(sorted({i[a] for a in idx} | {j[a] for a in idx})),
+                tuple((i[a], j[a]) for a in idx),
+                min(start[a] for a in idx),
+                max(end[a] for a in idx),
+            )
+        )
     return sorted(out, key=lambda g: (g[2], g[0]))
 
 
@@ -682,8 +752,9 @@ def test_compound_conflicts_match_the_rule_by_hand(seed):
     start = rng.integers(0, 80, m).astype(float)
     end = start + np.where(rng.random(m) < 0.2, 0.0, rng.integers(1, 41, m))
     f = (0.1, 0.25, 0.5)[seed % 3]
-    got = [(g.aircraft, g.pairs, g.start, g.end)
-           for g in compound_conflicts(Intervals(i, j, start, end), min_overlap=f)]
+    got = [
+        (g.aircraft, g.pairs, g.start, g.end) for g in compound_conflicts(Intervals(i, j, start, end), min_overlap=f)
+    ]
     want = _compound_by_hand(i.tolist(), j.tolist(), start.tolist(), end.tolist(), f)
     assert got == want
     assert any(len(g[1]) > 1 for g in want) and any(len(g[1]) == 1 for g in want)
@@ -700,11 +771,19 @@ def test_compound_conflicts_of_sub_second_intervals():
 def test_compound_conflicts_zero_length_intervals():
     # two single-step conflicts of one aircraft at the same time are one compound conflict; at
     # different times, or a single-step one inside a long one (overlap 0 is not > 10 % of 50 s), not
-    iv = Intervals(np.array([0, 0, 2, 2, 4]), np.array([1, 3, 3, 5, 5]),
-                   np.array([10.0, 10.0, 20.0, 21.0, 0.0]), np.array([10.0, 10.0, 20.0, 21.0, 50.0]))
+    iv = Intervals(
+        np.array([0, 0, 2, 2, 4]),
+        np.array([1, 3, 3, 5, 5]),
+        np.array([10.0, 10.0, 20.0, 21.0, 0.0]),
+        np.array([10.0, 10.0, 20.0, 21.0, 50.0]),
+    )
     got = [(g.aircraft, g.pairs, g.start, g.end) for g in compound_conflicts(iv)]
-    assert got == [((4, 5), ((4, 5),), 0.0, 50.0), ((0, 1, 3), ((0, 1), (0, 3)), 10.0, 10.0),
-                   ((2, 3), ((2, 3),), 20.0, 20.0), ((2, 5), ((2, 5),), 21.0, 21.0)]
+    assert got == [
+        ((4, 5), ((4, 5),), 0.0, 50.0),
+        ((0, 1, 3), ((0, 1), (0, 3)), 10.0, 10.0),
+        ((2, 3), ((2, 3),), 20.0, 20.0),
+        ((2, 5), ((2, 5),), 21.0, 21.0),
+    ]
 
 
 _SCN_GOLDEN = """# a comment line
@@ -754,7 +833,8 @@ def test_scn_import_by_hand(tmp_path):
         f"{p}: line 16: HDG at t = 0.5 s ignored (only t = 0 is imported)",
         f"{p}: line 17: HDG at t = 60 s ignored (only t = 0 is imported)",
         f"{p}: line 18: HDG at t = 3600 s ignored (only t = 0 is imported)",
-        f"{p}: line 19: unsupported command 'TRAIL' ignored"]
+        f"{p}: line 19: unsupported command 'TRAIL' ignored",
+    ]
     assert s.id == "golden" and s.generator == "bluesky-scn"
     assert s.minima == {"rpz_nm": 3.0, "hpz_ft": 800.0, "lookahead_s": 120.0}
     assert s.state.id.tolist() == ["KLM1", "AFR2", "DLH3", "INT5", "INT6"]
@@ -778,23 +858,43 @@ def test_scn_import_by_hand(tmp_path):
     # intruder's altitude
     gs5 = oracle.isa_tas(32000 * ft, cas=280 * kt)
     klm1 = TrafficState.from_aviation(["KLM1"], [52.0], [4.0], [30000.0], [a["gs_kt"][0]], [95.5])
-    want5 = creconf(klm1, math.radians(45), 1.5 * 1852, 90.0, 5 * 1852, intruder_gs=gs5, dh_m=2000 * ft, tlosv_s=60.0,
-                    hpz_m=1000 * ft, ids=["INT5"])
-    row5 = TrafficState.from_aviation(["INT5"], *(np.degrees(getattr(want5, k)) for k in ("lat", "lon")),
-                                      want5.alt / ft, want5.gs / kt, np.degrees(want5.trk), want5.vs / (ft / 60))
+    want5 = creconf(
+        klm1,
+        math.radians(45),
+        1.5 * 1852,
+        90.0,
+        5 * 1852,
+        intruder_gs=gs5,
+        dh_m=2000 * ft,
+        tlosv_s=60.0,
+        hpz_m=1000 * ft,
+        ids=["INT5"],
+    )
+    row5 = TrafficState.from_aviation(
+        ["INT5"],
+        *(np.degrees(getattr(want5, k)) for k in ("lat", "lon")),
+        want5.alt / ft,
+        want5.gs / kt,
+        np.degrees(want5.trk),
+        want5.vs / (ft / 60),
+    )
     for k in ("lat", "lon", "alt", "gs", "trk", "vs"):
         np.testing.assert_allclose(getattr(s.state, k)[3], getattr(row5, k)[0], rtol=1e-12, atol=1e-9, err_msg=k)
     assert a["vs_fpm"][3] == pytest.approx(-1000.0, rel=1e-9) and a["alt_ft"][3] == pytest.approx(32000.0)
     # INT6 (ids upper-cased): on INT5, which climbs or descends: the target's vertical speed carries over
-    int5 = TrafficState.from_aviation(["INT5"], [a["lat"][3]], [a["lon"][3]], [a["alt_ft"][3]], [a["gs_kt"][3]],
-                                      [a["trk_deg"][3]], [a["vs_fpm"][3]])
-    want6 = creconf(int5, math.radians(90), 0.0, 120.0, 5 * 1852, dh_m=1500 * ft, tlosv_s=100.0, hpz_m=1000 * ft,
-                    ids=["INT6"])
+    int5 = TrafficState.from_aviation(
+        ["INT5"], [a["lat"][3]], [a["lon"][3]], [a["alt_ft"][3]], [a["gs_kt"][3]], [a["trk_deg"][3]], [a["vs_fpm"][3]]
+    )
+    want6 = creconf(
+        int5, math.radians(90), 0.0, 120.0, 5 * 1852, dh_m=1500 * ft, tlosv_s=100.0, hpz_m=1000 * ft, ids=["INT6"]
+    )
     for k in ("lat", "lon", "alt", "gs", "trk", "vs"):
         np.testing.assert_allclose(getattr(s.state, k)[4], getattr(want6, k)[0], rtol=1e-9, atol=1e-9, err_msg=k)
     assert a["vs_fpm"][4] == pytest.approx(-1000.0 - 500 / 100 * 60, rel=1e-9)  # its target's -1000 fpm and its own
     assert [(c.target, c.intruder, c.angle_deg, c.dcpa_nm, c.tlos_s, c.dh_ft, c.tlosv_s) for c in s.conflicts] == [
-        ("KLM1", "INT5", 45.0, 1.5, 90.0, 2000.0, 60.0), ("INT5", "INT6", 90.0, 0.0, 120.0, 1500.0, 100.0)]
+        ("KLM1", "INT5", 45.0, 1.5, 90.0, 2000.0, 60.0),
+        ("INT5", "INT6", 90.0, 0.0, 120.0, 1500.0, 100.0),
+    ]
     assert s.conflicts[0].intruder_gs_kt == pytest.approx(gs5 / kt, rel=1e-12) and s.conflicts[1].intruder_gs_kt is None
     # no zone commands: BlueSky's defaults; scenario_id names the scenario
     q = tmp_path / "plain.scn"
@@ -828,54 +928,60 @@ def test_scn_creconfs_with_dh_only_and_an_intruder_given_a_target_altitude(tmp_p
 _SCN_BASE = "00:00:00.00>CRE KLM1,A320,52,4,90,FL300,250\n00:00:00.00>CRE AFR2,A320,52.5,4,270,FL300,250\n"
 
 
-@pytest.mark.parametrize("line, message", [
-    ("CRE X,A320,90.5,4,90,FL300,250", "latitude '90.5': expected a value in [-90, 90]"),
-    ("CRE X,A320,-90.5,4,90,FL300,250", "latitude '-90.5': expected a value in [-90, 90]"),
-    ("CRE X,A320,50,180.5,90,FL300,250", "longitude '180.5': expected a value in [-180, 180]"),
-    ("CRE X,A320,50,-180.5,90,FL300,250", "longitude '-180.5': expected a value in [-180, 180]"),
-    ("CRE X,A320,50,4,360.5,FL300,250", "heading '360.5': expected a value in [-360, 360]"),
-    ("CRE X,A320,50,4,-360.5,FL300,250", "heading '-360.5': expected a value in [-360, 360]"),
-    ("CRE X,A320,nan,4,90,FL300,250", "latitude 'nan': expected a finite number"),
-    ("CRE X,A320,N50,4,90,FL300,250", "latitude 'N50': expected a number (decimal degrees for positions)"),
-    ("CRE X,A320,50,4,90,FL300", "CRE needs 7 arguments, got 6"),
-    ("CRE X,A320,50,4,90,FLabc,250", "altitude 'FLabc': expected feet or FLnnn"),
-    ("CRE X,A320,50,4,90,100001,250", "altitude '100001': expected -2000 to 100000 ft"),
-    ("CRE X,A320,50,4,90,-2001,250", "altitude '-2001': expected -2000 to 100000 ft"),
-    ("CRE X,A320,50,4,90,FL300,-1", "speed '-1': expected a value in [0, 2000]"),
-    ("CRE X,A320,50,4,90,FL300,2000.5", "speed '2000.5': expected a value in [0, 2000]"),
-    ("CRE X,A320,50,4,90,FL300,1900", "speed '1900': a CAS of 1900 kt is beyond 2000 kt true airspeed"),
-    ("HDG ZZZ,90", "HDG: unknown aircraft 'ZZZ'"),
-    ("HDG KLM1", "HDG needs 2 arguments, got 1"),
-    ("HDG KLM1,361", "heading '361': expected a value in [-360, 360]"),
-    ("SPD KLM1", "SPD needs 2 arguments, got 1"),
-    ("SPD ZZZ,250", "SPD: unknown aircraft 'ZZZ'"),
-    ("ALT KLM1", "ALT needs 2 arguments, got 1"),
-    ("ALT KLM1,FL350,30000.5", "vertical speed '30000.5': expected a value in [-30000, 30000]"),
-    ("VS KLM1,-30001", "vertical speed '-30001': expected a value in [-30000, 30000]"),
-    ("VS ZZZ,1000", "VS: unknown aircraft 'ZZZ'"),
-    ("DEL ZZZ", "DEL: unknown aircraft 'ZZZ'"),
-    ("DEL", "DEL needs 1 arguments, got 0"),
-    ("ZONER", "ZONER needs 1 arguments, got 0"),
-    ("ZONER 0", "ZONER '0': expected a value in [1e-06, 1000]"),
-    ("ZONER 1000.5", "ZONER '1000.5': expected a value in [1e-06, 1000]"),
-    ("ZONEDH 100001", "ZONEDH '100001': expected a value in [1e-06, 100000]"),
-    ("DTLOOK 86401", "DTLOOK '86401': expected a value in [1e-06, 86400]"),
-    ("CRECONFS INT,A320,KLM1,90,1", "CRECONFS needs 6 arguments, got 5"),
-    ("CRECONFS INT,A320,ZZZ,90,1,60", "CRECONFS: unknown aircraft 'ZZZ'"),
-    ("CRECONFS klm1,A320,KLM1,90,1,60", "CRECONFS: 'klm1' cannot be its own intruder"),
-    ("CRECONFS afr2,A320,KLM1,90,1,60", "CRECONFS: aircraft 'afr2' exists already"),
-    ("CRECONFS INT,A320,KLM1,360.5,1,60", "dpsi '360.5': expected a value in [-360, 360]"),
-    ("CRECONFS INT,A320,KLM1,-360.5,1,60", "dpsi '-360.5': expected a value in [-360, 360]"),
-    ("CRECONFS INT,A320,KLM1,90,1000.5,60", "dcpa '1000.5': expected a value in [0, 1000]"),
-    ("CRECONFS INT,A320,KLM1,90,-0.5,60", "dcpa '-0.5': expected a value in [0, 1000]"),
-    ("CRECONFS INT,A320,KLM1,90,1,86400.5", "tlosh '86400.5': expected a value in [0, 86400]"),
-    ("CRECONFS INT,A320,KLM1,90,1,-0.5", "tlosh '-0.5': expected a value in [0, 86400]"),
-    ("CRECONFS INT,A320,KLM1,90,1,60,x", "dH 'x': expected a number (decimal degrees for positions)"),
-    ("CRECONFS INT,A320,KLM1,90,1,60,500,y", "tlosv 'y': expected a number (decimal degrees for positions)"),
-    ("CRECONFS INT,A320,KLM1,90,1,60,500,30,fast", "speed 'fast': expected a number (decimal degrees for positions)"),
-    ("SPD KLM1,-5", "speed '-5': expected a value in [0, 2000]"),
-    ("ALT KLM1,FL9999", "altitude 'FL9999': expected -2000 to 100000 ft"),
-])
+@pytest.mark.parametrize(
+    "line, message",
+    [
+        ("CRE X,A320,90.5,4,90,FL300,250", "latitude '90.5': expected a value in [-90, 90]"),
+        ("CRE X,A320,-90.5,4,90,FL300,250", "latitude '-90.5': expected a value in [-90, 90]"),
+        ("CRE X,A320,50,180.5,90,FL300,250", "longitude '180.5': expected a value in [-180, 180]"),
+        ("CRE X,A320,50,-180.5,90,FL300,250", "longitude '-180.5': expected a value in [-180, 180]"),
+        ("CRE X,A320,50,4,360.5,FL300,250", "heading '360.5': expected a value in [-360, 360]"),
+        ("CRE X,A320,50,4,-360.5,FL300,250", "heading '-360.5': expected a value in [-360, 360]"),
+        ("CRE X,A320,nan,4,90,FL300,250", "latitude 'nan': expected a finite number"),
+        ("CRE X,A320,N50,4,90,FL300,250", "latitude 'N50': expected a number (decimal degrees for positions)"),
+        ("CRE X,A320,50,4,90,FL300", "CRE needs 7 arguments, got 6"),
+        ("CRE X,A320,50,4,90,FLabc,250", "altitude 'FLabc': expected feet or FLnnn"),
+        ("CRE X,A320,50,4,90,100001,250", "altitude '100001': expected -2000 to 100000 ft"),
+        ("CRE X,A320,50,4,90,-2001,250", "altitude '-2001': expected -2000 to 100000 ft"),
+        ("CRE X,A320,50,4,90,FL300,-1", "speed '-1': expected a value in [0, 2000]"),
+        ("CRE X,A320,50,4,90,FL300,2000.5", "speed '2000.5': expected a value in [0, 2000]"),
+        ("CRE X,A320,50,4,90,FL300,1900", "speed '1900': a CAS of 1900 kt is beyond 2000 kt true airspeed"),
+        ("HDG ZZZ,90", "HDG: unknown aircraft 'ZZZ'"),
+        ("HDG KLM1", "HDG needs 2 arguments, got 1"),
+        ("HDG KLM1,361", "heading '361': expected a value in [-360, 360]"),
+        ("SPD KLM1", "SPD needs 2 arguments, got 1"),
+        ("SPD ZZZ,250", "SPD: unknown aircraft 'ZZZ'"),
+        ("ALT KLM1", "ALT needs 2 arguments, got 1"),
+        ("ALT KLM1,FL350,30000.5", "vertical speed '30000.5': expected a value in [-30000, 30000]"),
+        ("VS KLM1,-30001", "vertical speed '-30001': expected a value in [-30000, 30000]"),
+        ("VS ZZZ,1000", "VS: unknown aircraft 'ZZZ'"),
+        ("DEL ZZZ", "DEL: unknown aircraft 'ZZZ'"),
+        ("DEL", "DEL needs 1 arguments, got 0"),
+        ("ZONER", "ZONER needs 1 arguments, got 0"),
+        ("ZONER 0", "ZONER '0': expected a value in [1e-06, 1000]"),
+        ("ZONER 1000.5", "ZONER '1000.5': expected a value in [1e-06, 1000]"),
+        ("ZONEDH 100001", "ZONEDH '100001': expected a value in [1e-06, 100000]"),
+        ("DTLOOK 86401", "DTLOOK '86401': expected a value in [1e-06, 86400]"),
+        ("CRECONFS INT,A320,KLM1,90,1", "CRECONFS needs 6 arguments, got 5"),
+        ("CRECONFS INT,A320,ZZZ,90,1,60", "CRECONFS: unknown aircraft 'ZZZ'"),
+        ("CRECONFS klm1,A320,KLM1,90,1,60", "CRECONFS: 'klm1' cannot be its own intruder"),
+        ("CRECONFS afr2,A320,KLM1,90,1,60", "CRECONFS: aircraft 'afr2' exists already"),
+        ("CRECONFS INT,A320,KLM1,360.5,1,60", "dpsi '360.5': expected a value in [-360, 360]"),
+        ("CRECONFS INT,A320,KLM1,-360.5,1,60", "dpsi '-360.5': expected a value in [-360, 360]"),
+        ("CRECONFS INT,A320,KLM1,90,1000.5,60", "dcpa '1000.5': expected a value in [0, 1000]"),
+        ("CRECONFS INT,A320,KLM1,90,-0.5,60", "dcpa '-0.5': expected a value in [0, 1000]"),
+        ("CRECONFS INT,A320,KLM1,90,1,86400.5", "tlosh '86400.5': expected a value in [0, 86400]"),
+        ("CRECONFS INT,A320,KLM1,90,1,-0.5", "tlosh '-0.5': expected a value in [0, 86400]"),
+        ("CRECONFS INT,A320,KLM1,90,1,60,x", "dH 'x': expected a number (decimal degrees for positions)"),
+        ("CRECONFS INT,A320,KLM1,90,1,60,500,y", "tlosv 'y': expected a number (decimal degrees for positions)"),
+        (
+            "CRECONFS INT,A320,KLM1,90,1,60,500,30,fast",
+            "speed 'fast': expected a number (decimal degrees for positions)",
+        ),
+        ("SPD KLM1,-5", "speed '-5': expected a value in [0, 2000]"),
+        ("ALT KLM1,FL9999", "altitude 'FL9999': expected -2000 to 100000 ft"),
+    ],
+)
 def test_scn_errors_name_the_line_and_the_field(tmp_path, line, message):
     p = tmp_path / "bad.scn"
     p.write_text(_SCN_BASE + "00:00:00.00>" + line + "\n")
@@ -891,8 +997,10 @@ def test_scn_speed_limit_is_inclusive_in_true_airspeed(tmp_path):
     a = from_scn(p).state.to_aviation()
     assert a["gs_kt"][0] == pytest.approx(2000.0, abs=1e-9) and a["gs_kt"][1] == 0.0
     p.write_text("00:00:00.00>CRE X,A320,50,4,90,1,2000\n")
-    with pytest.raises(InputError, match="^" + re.escape(f"{p}: line 1: speed '2000': a CAS of 2000 kt is beyond "
-                                                         "2000 kt true airspeed") + "$"):
+    with pytest.raises(
+        InputError,
+        match="^" + re.escape(f"{p}: line 1: speed '2000': a CAS of 2000 kt is beyond 2000 kt true airspeed") + "$",
+    ):
         from_scn(p)
 
 
@@ -901,18 +1009,24 @@ def test_scn_file_level_errors(tmp_path):
     with pytest.raises(InputError, match="^" + re.escape(f"{p}: no such file") + "$"):
         from_scn(p)
     p.write_text("# zones only\n00:00:00.00>ZONER 5\n00:00:10.00>CRE A,A320,50,4,90,FL300,250\n")
-    with pytest.warns(UserWarning), pytest.raises(
-            InputError, match="^" + re.escape(f"{p}: no aircraft created (no CRE or CRECONFS at t = 0)") + "$"):
+    with (
+        pytest.warns(UserWarning),
+        pytest.raises(
+            InputError, match="^" + re.escape(f"{p}: no aircraft created (no CRE or CRECONFS at t = 0)") + "$"
+        ),
+    ):
         from_scn(p)
-    for tag, message in (("X,A320,KLM1,90", "skysep-conflict CRECONFS needs 6 arguments, got 4"),
-                         ("AFR2,A320,KLM1,ninety,1,60", "dpsi 'ninety': expected a number (decimal degrees for positions)"),
-                         ("AFR2,A320,KLM1,90,one,60", "dcpa 'one': expected a number (decimal degrees for positions)"),
-                         ("AFR2,A320,KLM1,90,1,60,up", "dH 'up': expected a number (decimal degrees for positions)"),
-                         ("AFR2,A320,KLM1,90,1,60,500,soon", "tlosv 'soon': expected a number (decimal degrees for positions)"),
-                         ("AFR2,A320,KLM1,90,1,60,500,30,-4", "speed '-4': expected a value in [0, 2000]"),
-                         ("X,A320,KLM1,90,1,60", "skysep-conflict names an aircraft that is not created (X, KLM1)"),
-                         ("AFR2,A320,ZZZ,90,1,60", "skysep-conflict names an aircraft that is not created (AFR2, ZZZ)"),
-                         ("AFR2,A320,KLM1,90,1,six", "tlosh 'six': expected a number (decimal degrees for positions)")):
+    for tag, message in (
+        ("X,A320,KLM1,90", "skysep-conflict CRECONFS needs 6 arguments, got 4"),
+        ("AFR2,A320,KLM1,ninety,1,60", "dpsi 'ninety': expected a number (decimal degrees for positions)"),
+        ("AFR2,A320,KLM1,90,one,60", "dcpa 'one': expected a number (decimal degrees for positions)"),
+        ("AFR2,A320,KLM1,90,1,60,up", "dH 'up': expected a number (decimal degrees for positions)"),
+        ("AFR2,A320,KLM1,90,1,60,500,soon", "tlosv 'soon': expected a number (decimal degrees for positions)"),
+        ("AFR2,A320,KLM1,90,1,60,500,30,-4", "speed '-4': expected a value in [0, 2000]"),
+        ("X,A320,KLM1,90,1,60", "skysep-conflict names an aircraft that is not created (X, KLM1)"),
+        ("AFR2,A320,ZZZ,90,1,60", "skysep-conflict names an aircraft that is not created (AFR2, ZZZ)"),
+        ("AFR2,A320,KLM1,90,1,six", "tlosh 'six': expected a number (decimal degrees for positions)"),
+    ):
         p.write_text(_SCN_BASE + "# skysep-conflict: CRECONFS " + tag + "\n")
         with pytest.raises(InputError, match="^" + re.escape(f"{p}: line 3: {message}") + "$"):
             from_scn(p)
@@ -924,8 +1038,17 @@ def test_scn_file_level_errors(tmp_path):
     p.write_text(_SCN_BASE + "# skysep-conflict: CRECONFS afr2,A320,klm1,170,0.5,120,-1000,90,260\n")
     (c,) = from_scn(p).conflicts
     assert (c.target, c.intruder, c.angle_deg, c.dcpa_nm, c.tlos_s, c.dh_ft, c.tlosv_s) == (
-        "KLM1", "AFR2", 170.0, 0.5, 120.0, -1000.0, 90.0)
-    assert c.intruder_gs_kt == pytest.approx(oracle.isa_tas(29000 * 0.3048, cas=260 * 1852 / 3600) / (1852 / 3600), rel=1e-9)
+        "KLM1",
+        "AFR2",
+        170.0,
+        0.5,
+        120.0,
+        -1000.0,
+        90.0,
+    )
+    assert c.intruder_gs_kt == pytest.approx(
+        oracle.isa_tas(29000 * 0.3048, cas=260 * 1852 / 3600) / (1852 / 3600), rel=1e-9
+    )
 
 
 def test_a_split_read_on_an_ascii_locale_is_the_split_written_in_utf8(tmp_path, ascii_locale_python):
@@ -941,10 +1064,14 @@ def test_a_split_read_on_an_ascii_locale_is_the_split_written_in_utf8(tmp_path, 
     d = tmp_path / "set"
     d.mkdir()
     write_scenarios(sc, d / "scenarios.jsonl")
-    (d / "manifest.json").write_bytes(json.dumps({"split": {"test": ["Zürich-0", "Zürich-2"]}},
-                                                 ensure_ascii=False).encode("utf-8"))
-    out = ascii_locale_python("import json, sys; from skysep.scenarios.io import load_scenario_set; "
-                              "print(json.dumps([s.id for s in load_scenario_set(sys.argv[1], 'test')[0]]))", str(d))
+    (d / "manifest.json").write_bytes(
+        json.dumps({"split": {"test": ["Zürich-0", "Zürich-2"]}}, ensure_ascii=False).encode("utf-8")
+    )
+    out = ascii_locale_python(
+        "import json, sys; from skysep.scenarios.io import load_scenario_set; "
+        "print(json.dumps([s.id for s in load_scenario_set(sys.argv[1], 'test')[0]]))",
+        str(d),
+    )
     assert json.loads(out) == ["Zürich-0", "Zürich-2"]
     assert [s.id for s in load_scenario_set(d, "test")[0]] == ["Zürich-0", "Zürich-2"]  # and here
 
@@ -966,9 +1093,13 @@ def test_load_scenario_set_from_list_file_folder_and_split(tmp_path):
             man.unlink(missing_ok=True)
         else:
             man.write_text(bad)
-        with pytest.raises(ValueError, match="^" + re.escape(f"{man}: split='test' needs the manifest.json of `skysep "
-                                                             f"generate` beside scenarios.jsonl (") + "(FileNotFoundError|"
-                                                             "JSONDecodeError|KeyError|TypeError): "):
+        with pytest.raises(
+            ValueError,
+            match="^"
+            + re.escape(f"{man}: split='test' needs the manifest.json of `skysep generate` beside scenarios.jsonl (")
+            + "(FileNotFoundError|"
+            "JSONDecodeError|KeyError|TypeError): ",
+        ):
             load_scenario_set(d, "test")
     man.write_text(json.dumps({"split": {"train": [sc[0].id, sc[2].id], "test": [sc[3].id, "other"], "none": []}}))
     assert [s.id for s in load_scenario_set(d, "train")[0]] == [sc[0].id, sc[2].id]
@@ -1019,8 +1150,14 @@ def test_only_intended_fraction_against_a_scenario_by_scenario_check():
     from skysep.units import EARTH_RADIUS_M
 
     def hovering(gap_m):
-        st = TrafficState.from_aviation(["U1", "U2"], [47.0, 47.0 + math.degrees(gap_m / EARTH_RADIUS_M)], [8.0, 8.0],
-                                        [1000.0, 1000.0], [0.0, 0.0], [0.0, 0.0])
+        st = TrafficState.from_aviation(
+            ["U1", "U2"],
+            [47.0, 47.0 + math.degrees(gap_m / EARTH_RADIUS_M)],
+            [8.0, 8.0],
+            [1000.0, 1000.0],
+            [0.0, 0.0],
+            [0.0, 0.0],
+        )
         return type(s)(id=f"h{gap_m}", state=st, conflicts=(), generator=s.generator)
 
     assert UavConfig().rpz_m == 240.0
@@ -1036,8 +1173,10 @@ def test_write_scenarios_formats_and_errors(tmp_path):
     many = write_scenarios(sc, tmp_path / "many.jsonl")
     lines = many.read_text(encoding="utf-8").splitlines()
     assert lines == [json.dumps(to_dict(s), separators=(",", ":")) for s in sc]
-    with pytest.raises(ValueError, match="^" + re.escape(f"{tmp_path / 'x.json'}: a .json file holds one scenario; "
-                                                         "use .jsonl for 2") + "$"):
+    with pytest.raises(
+        ValueError,
+        match="^" + re.escape(f"{tmp_path / 'x.json'}: a .json file holds one scenario; use .jsonl for 2") + "$",
+    ):
         write_scenarios(sc, tmp_path / "x.json")
     assert not (tmp_path / "x.json").exists()
     assert [s.id for s in read_scenarios(one)] == [sc[0].id] and len(read_scenarios(many)) == 2
@@ -1050,27 +1189,35 @@ def test_scn_export_lines_and_full_round_trip(tmp_path):
     from skysep.scenarios.io import to_scn
 
     src = tmp_path / "src.scn"
-    src.write_text("00:00:00.00>CRE KLM1,A320,52.0,4.0,90,FL300,250\n00:00:00.00>CRE LOW2,XXXX,51.0,3.0,0,3000,200\n"
-                   "00:00:00.00>ALT LOW2,0,1000\n00:00:00.00>CRE UP3,B738,51.5,3.5,0,FL200,280\n00:00:00.00>VS UP3,800\n"
-                   "00:00:00.00>ALT UP3,FL250\n"
-                   "00:00:00.00>CRECONFS PLAIN4,A320,KLM1,90,1,120\n"
-                   "00:00:00.00>CRECONFS DH5,A320,KLM1,45,0.5,120,2000,90\n"
-                   "00:00:00.00>CRECONFS GS6,A333,KLM1,135,2,150,0,150,300\n"
-                   "00:00:00.00>CRECONFS BOTH7,A320,KLM1,-60,1.5,100,-1500,80,220\n")
+    src.write_text(
+        "00:00:00.00>CRE KLM1,A320,52.0,4.0,90,FL300,250\n00:00:00.00>CRE LOW2,XXXX,51.0,3.0,0,3000,200\n"
+        "00:00:00.00>ALT LOW2,0,1000\n00:00:00.00>CRE UP3,B738,51.5,3.5,0,FL200,280\n00:00:00.00>VS UP3,800\n"
+        "00:00:00.00>ALT UP3,FL250\n"
+        "00:00:00.00>CRECONFS PLAIN4,A320,KLM1,90,1,120\n"
+        "00:00:00.00>CRECONFS DH5,A320,KLM1,45,0.5,120,2000,90\n"
+        "00:00:00.00>CRECONFS GS6,A333,KLM1,135,2,150,0,150,300\n"
+        "00:00:00.00>CRECONFS BOTH7,A320,KLM1,-60,1.5,100,-1500,80,220\n"
+    )
     s = from_scn(src)
     untyped = np.isin(s.state.id, ["LOW2", "PLAIN4"])  # an aircraft and an intruder without a type
     s = replace(s, state=s.state.replace(type=np.where(untyped, "", s.state.type)))
     text = to_scn(s)
     lines = text.splitlines()
-    assert lines[1:4] == ["# BlueSky flies rhumb lines, skysep great circles: intended conflicts replay within ~0.5 s",
-                          "# and 0.1 NM for t_los <= 120 s, but up to ~30 s and ~1.4 NM off at t_los = 1200 s.",
-                          "00:00:00.00>ASAS ON"]
+    assert lines[1:4] == [
+        "# BlueSky flies rhumb lines, skysep great circles: intended conflicts replay within ~0.5 s",
+        "# and 0.1 NM for t_los <= 120 s, but up to ~30 s and ~1.4 NM off at t_los = 1200 s.",
+        "00:00:00.00>ASAS ON",
+    ]
     cre = {ln.split()[1].split(",")[0]: ln for ln in lines if ln.startswith("00:00:00.00>CRE ")}
     assert cre["LOW2"].split(",")[1] == "B744" and cre["UP3"].split(",")[1] == "B738"  # no type: BlueSky's B744
     # ALT targets: where the vertical speed leads in an hour, never below 0 ft
     assert "00:00:00.00>ALT LOW2,0.000,1000.000000" in lines
     assert "00:00:00.00>ALT UP3,68000.000,800.000000" in lines
-    tags = {ln.split(" ")[3].split(",")[0]: ln.split(" ")[3].split(",") for ln in lines if ln.startswith("# skysep-conflict")}
+    tags = {
+        ln.split(" ")[3].split(",")[0]: ln.split(" ")[3].split(",")
+        for ln in lines
+        if ln.startswith("# skysep-conflict")
+    }
     assert tags["PLAIN4"] == ["PLAIN4", "B744", "KLM1", "90.000000", "1.000000", "120"]  # BlueSky's default type
     assert tags["DH5"] == ["DH5", "A320", "KLM1", "45.000000", "0.500000", "120", "2000", "90"]
     assert tags["GS6"][:8] == ["GS6", "A333", "KLM1", "135.000000", "2.000000", "150", "0", "150"]
@@ -1090,7 +1237,14 @@ def test_scn_export_lines_and_full_round_trip(tmp_path):
         if d.intruder_gs_kt is not None:
             assert c.intruder_gs_kt == pytest.approx(d.intruder_gs_kt, rel=1e-8)
     a, b = back.state.to_aviation(), s.state.to_aviation()
-    for k, tol in (("lat", 1e-9), ("lon", 1e-9), ("alt_ft", 1e-3), ("gs_kt", 1e-5), ("trk_deg", 1e-6), ("vs_fpm", 1e-6)):
+    for k, tol in (
+        ("lat", 1e-9),
+        ("lon", 1e-9),
+        ("alt_ft", 1e-3),
+        ("gs_kt", 1e-5),
+        ("trk_deg", 1e-6),
+        ("vs_fpm", 1e-6),
+    ):
         np.testing.assert_allclose(a[k], b[k], atol=tol, err_msg=k)
     assert b["vs_fpm"][1] == pytest.approx(-1000.0) and b["vs_fpm"][2] == pytest.approx(800.0)
 
@@ -1100,8 +1254,19 @@ def test_uav_algorithm2_records_and_a_non_default_config_by_hand():
 
     from skysep.scenarios.uav import ANGLES_DEG
 
-    cfg = UavConfig(agents=4, lat_deg=10.0, lon_deg=-20.0, alt_ft=300.0, spd_min_kt=20.0, spd_max_kt=30.0,
-                    angle_jitter_deg=0.0, severity_min=0.5, tlos_s=20.0, rpz_m=300.0, lookahead_s=5.0)
+    cfg = UavConfig(
+        agents=4,
+        lat_deg=10.0,
+        lon_deg=-20.0,
+        alt_ft=300.0,
+        spd_min_kt=20.0,
+        spd_max_kt=30.0,
+        angle_jitter_deg=0.0,
+        severity_min=0.5,
+        tlos_s=20.0,
+        rpz_m=300.0,
+        lookahead_s=5.0,
+    )
     seen = []
     sc = generate_uav(12, cfg, seed=8, progress=seen.append)
     assert seen == [1, 2, 3]
@@ -1130,8 +1295,13 @@ def test_uav_algorithm2_records_and_a_non_default_config_by_hand():
         assert len(detect(s.state, SeparationMinima.uav(horizontal_m=300.0, lookahead_s=5.0))) == 0
     assert generate_uav(2, cfg, seed=np.random.default_rng(3))[0].seed is None  # a Generator is not a seed
     # the default jitter: each angle within 10 deg of a listed one, and the draws reach most of it
-    off = np.array([min(abs(c.angle_deg - a) for a in ANGLES_DEG) for s in generate_uav(60, UavConfig(), seed=2)
-                    for c in s.conflicts])
+    off = np.array(
+        [
+            min(abs(c.angle_deg - a) for a in ANGLES_DEG)
+            for s in generate_uav(60, UavConfig(), seed=2)
+            for c in s.conflicts
+        ]
+    )
     assert off.max() <= 10.0 and off.max() > 9.0 and np.median(off) > 3.0 and off.min() < 1.0
     # the reference UAV: its own speed and heading per scenario, over the whole ranges
     ref = generate_uav(60, UavConfig(), seed=2)
@@ -1143,7 +1313,9 @@ def test_uav_algorithm2_records_and_a_non_default_config_by_hand():
     for s in ref[:20]:
         for c in s.conflicts:
             it, tt = (s.state.trk[list(s.state.id).index(x)] for x in (c.intruder, c.target))
-            assert (math.degrees(it - tt) - c.angle_deg + 180.0) % 360.0 - 180.0 == pytest.approx(0.0, abs=0.05)  # at CPA exactly; great circles turn
+            assert (math.degrees(it - tt) - c.angle_deg + 180.0) % 360.0 - 180.0 == pytest.approx(
+                0.0, abs=0.05
+            )  # at CPA exactly; great circles turn
     # patience counts consecutive idle rounds: 5 is enough here (4 is not), though the agents take
     # more than 20 rounds in all
     assert len(generate_uav(40, UavConfig(agents=4, patience_rounds=5), seed=1)) == 40
@@ -1160,8 +1332,10 @@ def test_uav_algorithm2_records_and_a_non_default_config_by_hand():
         generate_uav(0)
     with pytest.raises(ValueError, match=r"^UavConfig\.cpa_side must be 'fixed' or 'random', got 'left'$"):
         UavConfig(cpa_side="left")
-    msg = ("generate_uav: UAV 2 of 3: no proposal accepted in 5 consecutive rounds (4 of 4 scenarios still short); "
-           "the conflict check (look-ahead 100 s vs t_los 15 s) rejects them all -- fewer agents or a shorter look-ahead")
+    msg = (
+        "generate_uav: UAV 2 of 3: no proposal accepted in 5 consecutive rounds (4 of 4 scenarios still short); "
+        "the conflict check (look-ahead 100 s vs t_los 15 s) rejects them all -- fewer agents or a shorter look-ahead"
+    )
     with pytest.raises(ValueError, match="^" + re.escape(msg) + "$"):
         generate_uav(4, UavConfig(agents=3, lookahead_s=100.0, patience_rounds=5), seed=1)
     with pytest.raises(RuntimeError, match=r"^generate_uav: 4 scenarios found no acceptable UAV 2 in 3 rounds$"):
@@ -1202,59 +1376,90 @@ def _set(path, value):
             del d[last]
         else:
             d[last] = value
+
     return patch
 
 
-@pytest.mark.parametrize("path, value, message", [
-    (("schema",), "x", "<scenario>.schema: expected 'skysep.scenario', got 'x'"),
-    (("schema",), KeyError, "<scenario>.schema: expected 'skysep.scenario', got None"),
-    (("version",), 2, "<scenario>.version: this skysep reads version 1, got 2"),
-    (("id",), "", "<scenario>.id: expected a non-empty string"),
-    (("id",), 5, "<scenario>.id: expected a non-empty string"),
-    (("aircraft",), [], "<scenario>.aircraft: expected a non-empty list"),
-    (("aircraft",), {"a": 1}, "<scenario>.aircraft: expected a non-empty list"),
-    (("aircraft", 1), 5, "<scenario>: aircraft[1]: expected an object"),
-    (("aircraft", 1, "flight_id"), "", "<scenario>: aircraft[1].flight_id: expected a non-empty string"),
-    (("aircraft", 1, "flight_id"), 7, "<scenario>: aircraft[1].flight_id: expected a non-empty string"),
-    (("aircraft", 1, "flight_id"), "UAV1", "<scenario>: aircraft[1].flight_id: duplicate 'UAV1'"),
-    (("aircraft", 1, "type"), 3, "<scenario>: aircraft[1].type: expected a string, got 3"),
-    (("aircraft", 1, "lat_deg"), KeyError, "<scenario>: aircraft[1].lat_deg: missing"),
-    (("aircraft", 1, "lat_deg"), "41", "<scenario>: aircraft[1].lat_deg: expected a finite number, got '41'"),
-    (("aircraft", 1, "lat_deg"), True, "<scenario>: aircraft[1].lat_deg: expected a finite number, got True"),
-    (("aircraft", 1, "lat_deg"), 90.5, "<scenario>: aircraft[1].lat_deg: 90.5 is outside [-90, 90]"),
-    (("aircraft", 1, "lat_deg"), 10**400, "<scenario>: aircraft[1].lat_deg: the number " + repr(10**400)[:37] + "... is too large"),
-    (("aircraft", 1, "lat_deg"), float("nan"), "<scenario>: aircraft[1].lat_deg: expected a finite number, got nan"),
-    (("aircraft", 1, "lon_deg"), -180.5, "<scenario>: aircraft[1].lon_deg: -180.5 is outside [-180, 180]"),
-    (("aircraft", 1, "alt_ft"), 100000.5, "<scenario>: aircraft[1].alt_ft: 100000.5 is outside [-2000, 100000]"),
-    (("aircraft", 1, "gs_kt"), -0.5, "<scenario>: aircraft[1].gs_kt: -0.5 is outside [0, 2000]"),
-    (("aircraft", 1, "trk_deg"), 360.5, "<scenario>: aircraft[1].trk_deg: 360.5 is outside [-360, 360]"),
-    (("aircraft", 1, "vs_fpm"), 30000.5, "<scenario>: aircraft[1].vs_fpm: 30000.5 is outside [-30000, 30000]"),
-    (("conflicts",), 5, "<scenario>.conflicts: expected a list, got 5"),
-    (("conflicts", 0), "x", "<scenario>: conflicts[0]: expected an object"),
-    (("conflicts", 0, "target"), "NOPE", "<scenario>: conflicts[0].target: 'NOPE' is not an aircraft of the scenario"),
-    (("conflicts", 0, "intruder"), 4, "<scenario>: conflicts[0].intruder: 4 is not an aircraft of the scenario"),
-    (("conflicts", 0, "intruder"), "UAV1", None),  # replaced below: the target's own id
-    (("conflicts", 0, "dcpa_nm"), -0.5, "<scenario>: conflicts[0].dcpa_nm: -0.5 is outside [0, inf]"),
-    (("conflicts", 0, "tlos_s"), -1, "<scenario>: conflicts[0].tlos_s: -1 is outside [0, inf]"),
-    (("conflicts", 0, "angle_deg"), KeyError, "<scenario>: conflicts[0].angle_deg: missing"),
-    (("conflicts", 0, "dh_ft"), "x", "<scenario>: conflicts[0].dh_ft: expected a finite number, got 'x'"),
-    (("conflicts", 0, "side"), 0, "<scenario>: conflicts[0].side: expected 1 (CRECONF's side) or -1 (mirrored), got 0"),
-    (("conflicts", 0, "side"), True, "<scenario>: conflicts[0].side: expected 1 (CRECONF's side) or -1 (mirrored), got True"),
-    (("params",), [1], "<scenario>.params: expected an object, got [1]"),
-    (("seed",), -1, "<scenario>.seed: expected a non-negative integer or null, got -1"),
-    (("seed",), 2**63, "<scenario>.seed: expected a non-negative integer or null, got 9223372036854775808"),
-    (("seed",), 1.5, "<scenario>.seed: expected a non-negative integer or null, got 1.5"),
-    (("seed",), False, "<scenario>.seed: expected a non-negative integer or null, got False"),
-    (("generator",), 3, "<scenario>.generator: expected a string, got 3"),
-    (("base",), ["b"], "<scenario>.base: expected a string, got ['b']"),
-    (("minima",), "5 NM", "<scenario>.minima: expected an object with ['hpz_ft', 'lookahead_s', 'rpz_nm'], got '5 NM'"),
-    (("minima",), {"rpz": 5}, "<scenario>.minima.rpz: unknown key; expected ['hpz_ft', 'lookahead_s', 'rpz_nm']"),
-    (("minima",), {"rpz_nm": 0}, "<scenario>.minima.rpz_nm: 0 is outside [1e-06, 1000]"),
-])
+@pytest.mark.parametrize(
+    "path, value, message",
+    [
+        (("schema",), "x", "<scenario>.schema: expected 'skysep.scenario', got 'x'"),
+        (("schema",), KeyError, "<scenario>.schema: expected 'skysep.scenario', got None"),
+        (("version",), 2, "<scenario>.version: this skysep reads version 1, got 2"),
+        (("id",), "", "<scenario>.id: expected a non-empty string"),
+        (("id",), 5, "<scenario>.id: expected a non-empty string"),
+        (("aircraft",), [], "<scenario>.aircraft: expected a non-empty list"),
+        (("aircraft",), {"a": 1}, "<scenario>.aircraft: expected a non-empty list"),
+        (("aircraft", 1), 5, "<scenario>: aircraft[1]: expected an object"),
+        (("aircraft", 1, "flight_id"), "", "<scenario>: aircraft[1].flight_id: expected a non-empty string"),
+        (("aircraft", 1, "flight_id"), 7, "<scenario>: aircraft[1].flight_id: expected a non-empty string"),
+        (("aircraft", 1, "flight_id"), "UAV1", "<scenario>: aircraft[1].flight_id: duplicate 'UAV1'"),
+        (("aircraft", 1, "type"), 3, "<scenario>: aircraft[1].type: expected a string, got 3"),
+        (("aircraft", 1, "lat_deg"), KeyError, "<scenario>: aircraft[1].lat_deg: missing"),
+        (("aircraft", 1, "lat_deg"), "41", "<scenario>: aircraft[1].lat_deg: expected a finite number, got '41'"),
+        (("aircraft", 1, "lat_deg"), True, "<scenario>: aircraft[1].lat_deg: expected a finite number, got True"),
+        (("aircraft", 1, "lat_deg"), 90.5, "<scenario>: aircraft[1].lat_deg: 90.5 is outside [-90, 90]"),
+        (
+            ("aircraft", 1, "lat_deg"),
+            10**400,
+            "<scenario>: aircraft[1].lat_deg: the number " + repr(10**400)[:37] + "... is too large",
+        ),
+        (
+            ("aircraft", 1, "lat_deg"),
+            float("nan"),
+            "<scenario>: aircraft[1].lat_deg: expected a finite number, got nan",
+        ),
+        (("aircraft", 1, "lon_deg"), -180.5, "<scenario>: aircraft[1].lon_deg: -180.5 is outside [-180, 180]"),
+        (("aircraft", 1, "alt_ft"), 100000.5, "<scenario>: aircraft[1].alt_ft: 100000.5 is outside [-2000, 100000]"),
+        (("aircraft", 1, "gs_kt"), -0.5, "<scenario>: aircraft[1].gs_kt: -0.5 is outside [0, 2000]"),
+        (("aircraft", 1, "trk_deg"), 360.5, "<scenario>: aircraft[1].trk_deg: 360.5 is outside [-360, 360]"),
+        (("aircraft", 1, "vs_fpm"), 30000.5, "<scenario>: aircraft[1].vs_fpm: 30000.5 is outside [-30000, 30000]"),
+        (("conflicts",), 5, "<scenario>.conflicts: expected a list, got 5"),
+        (("conflicts", 0), "x", "<scenario>: conflicts[0]: expected an object"),
+        (
+            ("conflicts", 0, "target"),
+            "NOPE",
+            "<scenario>: conflicts[0].target: 'NOPE' is not an aircraft of the scenario",
+        ),
+        (("conflicts", 0, "intruder"), 4, "<scenario>: conflicts[0].intruder: 4 is not an aircraft of the scenario"),
+        (("conflicts", 0, "intruder"), "UAV1", None),  # replaced below: the target's own id
+        (("conflicts", 0, "dcpa_nm"), -0.5, "<scenario>: conflicts[0].dcpa_nm: -0.5 is outside [0, inf]"),
+        (("conflicts", 0, "tlos_s"), -1, "<scenario>: conflicts[0].tlos_s: -1 is outside [0, inf]"),
+        (("conflicts", 0, "angle_deg"), KeyError, "<scenario>: conflicts[0].angle_deg: missing"),
+        (("conflicts", 0, "dh_ft"), "x", "<scenario>: conflicts[0].dh_ft: expected a finite number, got 'x'"),
+        (
+            ("conflicts", 0, "side"),
+            0,
+            "<scenario>: conflicts[0].side: expected 1 (CRECONF's side) or -1 (mirrored), got 0",
+        ),
+        (
+            ("conflicts", 0, "side"),
+            True,
+            "<scenario>: conflicts[0].side: expected 1 (CRECONF's side) or -1 (mirrored), got True",
+        ),
+        (("params",), [1], "<scenario>.params: expected an object, got [1]"),
+        (("seed",), -1, "<scenario>.seed: expected a non-negative integer or null, got -1"),
+        (("seed",), 2**63, "<scenario>.seed: expected a non-negative integer or null, got 9223372036854775808"),
+        (("seed",), 1.5, "<scenario>.seed: expected a non-negative integer or null, got 1.5"),
+        (("seed",), False, "<scenario>.seed: expected a non-negative integer or null, got False"),
+        (("generator",), 3, "<scenario>.generator: expected a string, got 3"),
+        (("base",), ["b"], "<scenario>.base: expected a string, got ['b']"),
+        (
+            ("minima",),
+            "5 NM",
+            "<scenario>.minima: expected an object with ['hpz_ft', 'lookahead_s', 'rpz_nm'], got '5 NM'",
+        ),
+        (("minima",), {"rpz": 5}, "<scenario>.minima.rpz: unknown key; expected ['hpz_ft', 'lookahead_s', 'rpz_nm']"),
+        (("minima",), {"rpz_nm": 0}, "<scenario>.minima.rpz_nm: 0 is outside [1e-06, 1000]"),
+    ],
+)
 def test_scenario_record_errors_name_the_field(path, value, message):
     d = _record()
     if message is None:
-        value, message = d["conflicts"][0]["target"], f"<scenario>: conflicts[0]: an aircraft cannot be its own intruder ({d['conflicts'][0]['target']!r})"
+        value, message = (
+            d["conflicts"][0]["target"],
+            f"<scenario>: conflicts[0]: an aircraft cannot be its own intruder ({d['conflicts'][0]['target']!r})",
+        )
     _set(path, value)(d)
     with pytest.raises(InputError, match="^" + re.escape(message) + "$"):
         from_dict(d)
@@ -1263,15 +1468,23 @@ def test_scenario_record_errors_name_the_field(path, value, message):
 
 def test_scenario_record_defaults_and_limits_by_hand():
     d = _record()
-    for k, v in (("lat_deg", -90.0), ("lon_deg", 180.0), ("alt_ft", -2000.0), ("gs_kt", 2000.0), ("trk_deg", -360.0),
-                 ("vs_fpm", 30000.0)):
+    for k, v in (
+        ("lat_deg", -90.0),
+        ("lon_deg", 180.0),
+        ("alt_ft", -2000.0),
+        ("gs_kt", 2000.0),
+        ("trk_deg", -360.0),
+        ("vs_fpm", 30000.0),
+    ):
         d["aircraft"][0][k] = v  # each limit is inclusive
     del d["aircraft"][1]["type"], d["aircraft"][1]["vs_fpm"]
     d["aircraft"][2]["vs_fpm"] = -250.0
     d.update(generator=None, params=None, conflicts=None, minima=None, seed=None, base="b-1")
     s = from_dict(d, "f.jsonl: line 3")
     a = s.state.to_aviation()
-    assert s.state.type.tolist() == ["M600", "", "M600"] and a["vs_fpm"].tolist() == pytest.approx([30000.0, 0.0, -250.0])
+    assert s.state.type.tolist() == ["M600", "", "M600"] and a["vs_fpm"].tolist() == pytest.approx(
+        [30000.0, 0.0, -250.0]
+    )
     assert (a["lat"][0], a["alt_ft"][0], a["gs_kt"][0]) == pytest.approx((-90.0, -2000.0, 2000.0))
     assert abs(a["lon"][0]) == pytest.approx(180.0)
     assert (s.generator, s.params, s.conflicts, s.minima, s.seed, s.base) == ("manual", {}, (), {}, None, "b-1")
@@ -1293,7 +1506,13 @@ def test_scenario_records_round_trip_every_field_and_read_errors(tmp_path):
     s = replace(s, base="base-7", seed=2**63 - 1, params={"k": [1, 2]})
     back = from_dict(json.loads(json.dumps(to_dict(s))))
     assert (back.id, back.base, back.seed, back.params, back.minima, back.generator) == (
-        s.id, "base-7", 2**63 - 1, {"k": [1, 2]}, s.minima, "bluesky-scn")
+        s.id,
+        "base-7",
+        2**63 - 1,
+        {"k": [1, 2]},
+        s.minima,
+        "bluesky-scn",
+    )
     assert back.conflicts == s.conflicts and back.conflicts[0].intruder_gs_kt is not None
     assert back.conflicts[0].tlosv_s == 60.0 and back.conflicts[1].dh_ft == 1500.0
     for k in ("lat", "lon", "alt", "gs", "trk", "vs"):
@@ -1305,7 +1524,7 @@ def test_scenario_records_round_trip_every_field_and_read_errors(tmp_path):
     good = json.dumps(to_dict(s))
     f = tmp_path / "s.jsonl"
     f.write_text(good + "\n\n" + good.replace('"id": "g"', '"id": "h"') + "\n{broken\n")
-    with pytest.raises(InputError, match="^" + re.escape(f"{f}: line 4: not valid JSON (") ):
+    with pytest.raises(InputError, match="^" + re.escape(f"{f}: line 4: not valid JSON (")):
         read_scenarios(f)
     f.write_text(good + "\n" + "[" * 100000 + "]" * 100000 + "\n")
     with pytest.raises(InputError, match="^" + re.escape(f"{f}: line 2: JSON nested too deeply") + "$"):
@@ -1313,8 +1532,8 @@ def test_scenario_records_round_trip_every_field_and_read_errors(tmp_path):
     f.write_text(good + "\n\n" + good + "\n")
     assert len(read_scenarios(f)) == 2  # blank lines are skipped, not the end
     j = tmp_path / "s.json"
-    j.write_text("{\n \"schema\": 1,\n oops\n}")
-    with pytest.raises(InputError, match="^" + re.escape(f"{j}: line 3: not valid JSON (") ):
+    j.write_text('{\n "schema": 1,\n oops\n}')
+    with pytest.raises(InputError, match="^" + re.escape(f"{j}: line 3: not valid JSON (")):
         read_scenarios(j)
     j.write_text("[" * 100000 + "]" * 100000)
     with pytest.raises(InputError, match="^" + re.escape(f"{j}: JSON nested too deeply") + "$"):
@@ -1323,8 +1542,10 @@ def test_scenario_records_round_trip_every_field_and_read_errors(tmp_path):
 
 def test_scn_speed_below_one_is_mach_and_one_is_a_cas(tmp_path):
     p = tmp_path / "m.scn"
-    p.write_text("00:00:00.00>CRE A,A320,50,4,90,FL300,0.99\n00:00:00.00>CRE B,A320,51,4,90,FL300,1\n"
-                 "00:00:00.00>CRE C,A320,52,4,90,FL300,1.5\n")
+    p.write_text(
+        "00:00:00.00>CRE A,A320,50,4,90,FL300,0.99\n00:00:00.00>CRE B,A320,51,4,90,FL300,1\n"
+        "00:00:00.00>CRE C,A320,52,4,90,FL300,1.5\n"
+    )
     gs = from_scn(p).state.gs
     h, kt = 30000 * 0.3048, 1852 / 3600
     assert gs[0] == pytest.approx(oracle.isa_tas(h, mach=0.99), rel=1e-12)

@@ -23,7 +23,9 @@ def test_state_units_and_contract():
     with pytest.raises(ValueError):
         s.lat[0] = 1.0  # immutable arrays
     with pytest.raises(ValueError, match="shape"):
-        TrafficState(id=["A"], lat=[0.0, 1.0], lon=[0.0], alt=[0.0], gs=[0.0], trk=[0.0], vs=[0.0], type=[""], active=[True])
+        TrafficState(
+            id=["A"], lat=[0.0, 1.0], lon=[0.0], alt=[0.0], gs=[0.0], trk=[0.0], vs=[0.0], type=[""], active=[True]
+        )
     back = s.to_aviation()
     assert back["trk_deg"][0] == pytest.approx(90.0) and back["alt_ft"][0] == pytest.approx(30000.0)
 
@@ -48,7 +50,9 @@ def test_straight_flight_is_a_great_circle(trk, gs, dt, lat):
     assert s2.gs[0] == s.gs[0] and s2.alt[0] == s.alt[0]
     # the expected point without skysep.geo (oracle.great_circle: unit vectors)
     want = oracle.great_circle(float(s.lat[0]), float(s.lon[0]), float(s.trk[0]), gs * KT * dt * 10)
-    assert np.linalg.norm(_unit(float(s2.lat[0]), float(s2.lon[0])) - want) * 6371008.8 < 1e-6 * gs * KT * dt * 10 + 1e-6
+    assert (
+        np.linalg.norm(_unit(float(s2.lat[0]), float(s2.lon[0])) - want) * 6371008.8 < 1e-6 * gs * KT * dt * 10 + 1e-6
+    )
     # the local track is the great circle's course on arrival
     final = geo.bearing(s2.lat[0], s2.lon[0], s.lat[0], s.lon[0]) + math.pi
     assert abs(((s2.trk[0] - final + math.pi) % (2 * math.pi)) - math.pi) < 1e-6
@@ -83,7 +87,7 @@ def test_constant_rate_turn_is_a_circle(lat, tol_m):
     start = (s.lat[0], s.lon[0])
     steps = 360
     dt = 2 * math.pi / w / steps
-    for k in range(steps):
+    for _ in range(steps):
         target = np.mod(s.trk + w * dt * 1.5, 2 * math.pi)  # always ask for more than one step's turn
         s = step(s, Commands(trk=target), dt)
     assert geo.distance(*start, s.lat[0], s.lon[0]) < tol_m
@@ -123,8 +127,9 @@ def test_turns_and_speed_changes_are_rate_limited_both_ways(sign):
     assert sped.gs[0] == pytest.approx(v + sign * 0.5 * 2.0, rel=1e-13)
     slow = s.replace(gs=np.array([0.5]))
     turned = step(slow, Commands(trk=math.radians(90.0 + sign * 90.0)), 0.1)
-    assert turned.trk[0] - math.radians(90.0) == pytest.approx(sign * 9.80665 * math.tan(math.radians(25.0)) / 0.5 * 0.1,
-                                                               rel=1e-9)
+    assert turned.trk[0] - math.radians(90.0) == pytest.approx(
+        sign * 9.80665 * math.tan(math.radians(25.0)) / 0.5 * 0.1, rel=1e-9
+    )
     floor = KinematicLimits(min_speed_ms=100.0)
     capped = step(s.replace(gs=np.array([110.0])), Commands(gs=50.0), 100.0, floor)
     assert capped.gs[0] == 100.0
@@ -159,8 +164,9 @@ def test_the_course_at_arrival_is_the_great_circles_also_for_short_and_zero_step
     s = one(lat=89.99, trk=90.0, gs=0.9 / KT)
     out = step(s, None, 1.0)
     p1, l1, p2, l2 = s.lat[0], s.lon[0], out.lat[0], out.lon[0]
-    back = math.atan2(math.sin(l1 - l2) * math.cos(p1),
-                      math.cos(p2) * math.sin(p1) - math.sin(p2) * math.cos(p1) * math.cos(l1 - l2))
+    back = math.atan2(
+        math.sin(l1 - l2) * math.cos(p1), math.cos(p2) * math.sin(p1) - math.sin(p2) * math.cos(p1) * math.cos(l1 - l2)
+    )
     want = (back + math.pi) % (2 * math.pi)
     assert abs(want - s.trk[0]) > math.radians(0.04)  # the case tells the two courses apart
     assert out.trk[0] == pytest.approx(want, abs=1e-9)
@@ -168,14 +174,23 @@ def test_the_course_at_arrival_is_the_great_circles_also_for_short_and_zero_step
     assert step(hover, None, 1.0).trk[0] == pytest.approx(math.radians(45.0), abs=1e-15)
 
 
-@pytest.mark.parametrize("lat, gs, trk", [(1.5706336727470565, 1036.2703701449304, 0.0),
-                                           (-1.57063467577397, 1029.880076852217, math.pi)])
+@pytest.mark.parametrize(
+    "lat, gs, trk", [(1.5706336727470565, 1036.2703701449304, 0.0), (-1.57063467577397, 1029.880076852217, math.pi)]
+)
 def test_a_step_that_ends_exactly_on_a_pole_is_finite(lat, gs, trk):
     """A step of exactly the distance to the pole (cases found by a search: here the sine of the
     new latitude rounds to 1 + 1 ulp, so an unclamped asin gives NaN) ends on the pole."""
-    s = TrafficState(id=np.array(["A"]), lat=np.array([lat]), lon=np.array([0.3]), alt=np.array([1e4]),
-                     gs=np.array([gs]), trk=np.array([trk]), vs=np.zeros(1), type=np.array([""]),
-                     active=np.ones(1, bool))
+    s = TrafficState(
+        id=np.array(["A"]),
+        lat=np.array([lat]),
+        lon=np.array([0.3]),
+        alt=np.array([1e4]),
+        gs=np.array([gs]),
+        trk=np.array([trk]),
+        vs=np.zeros(1),
+        type=np.array([""]),
+        active=np.ones(1, bool),
+    )
     out = step(s)
     assert np.isfinite([out.lat[0], out.lon[0], out.trk[0]]).all()
     assert abs(out.lat[0]) == pytest.approx(math.pi / 2, abs=1e-7)
@@ -249,18 +264,23 @@ def test_quarter_turn_lands_at_radius_r_east_and_north(n_steps):
     assert math.degrees(s.trk[0]) == pytest.approx(90.0, abs=1e-5)  # + the geodesic's course drift, ~3e-6 deg
 
 
-
-
 def test_sin_cos_polynomial_is_within_an_ulp_of_libm_and_libm_beyond():
     # the step's small-angle sin/cos: below 1e-3 rad Taylor polynomials, within 2 ulp of libm
     # (a wrong coefficient shows at x ~ 1e-3); from 1e-3 on, libm itself (bit-identical)
     from skysep.traffic.kinematics import _sin_cos
 
-    xs = np.concatenate([np.linspace(-1e-3, 1e-3, 2001), np.geomspace(1e-300, 1e-3, 300),
-                         [np.nextafter(1e-3, 0.0), -np.nextafter(1e-3, 0.0)]])
+    xs = np.concatenate(
+        [
+            np.linspace(-1e-3, 1e-3, 2001),
+            np.geomspace(1e-300, 1e-3, 300),
+            [np.nextafter(1e-3, 0.0), -np.nextafter(1e-3, 0.0)],
+        ]
+    )
     for x in xs:
         s, c = _sin_cos(float(x))
-        assert abs(s - math.sin(x)) <= 2 * np.spacing(abs(math.sin(x))) and abs(c - math.cos(x)) <= 2 * np.spacing(1.0), x
+        assert abs(s - math.sin(x)) <= 2 * np.spacing(abs(math.sin(x))) and abs(c - math.cos(x)) <= 2 * np.spacing(
+            1.0
+        ), x
     for x in (1e-3, -1e-3, 1.5e-3, 0.01, 0.3, 1.0, -2.0, 3.1):
         assert _sin_cos(x) == (math.sin(x), math.cos(x)), x
 
@@ -276,8 +296,9 @@ def test_cruise_tas_range_by_hand(monkeypatch, kind, alt_ft):
     from skysep.traffic import performance
 
     e = performance.envelope("A320")
-    assert (e.vmo_ms / 0.514444, e.mmo, e.cruise_mach_min, e.cruise_mach_max) == pytest.approx((350, 0.82, 0.75, 0.80),
-                                                                                                rel=1e-3)
+    assert (e.vmo_ms / 0.514444, e.mmo, e.cruise_mach_min, e.cruise_mach_max) == pytest.approx(
+        (350, 0.82, 0.75, 0.80), rel=1e-3
+    )
     if kind != "A320":
         e = performance.Envelope("XNRW", 12500.0, e.vmo_ms, 0.86, 0.83, 0.80)
         monkeypatch.setattr(performance, "envelope", lambda t: e)
@@ -288,10 +309,19 @@ def test_cruise_tas_range_by_hand(monkeypatch, kind, alt_ft):
     lo = min(oracle.isa_tas(h, mach=m_lo), hi - 10 * 1852 / 3600)
     got_lo, got_hi = performance.cruise_tas_range("A320", np.array([h]))
     assert got_hi[0] == pytest.approx(hi, rel=1e-12) and got_lo[0] == pytest.approx(lo, rel=1e-12)
-    branch = (oracle.isa_tas(h, mach=m_hi) < oracle.isa_tas(h, cas=0.9 * e.vmo_ms), oracle.isa_tas(h, mach=m_lo) < hi - 10 * 1852 / 3600)
-    assert branch == {("A320", 25000.0): (False, True), ("A320", 35000.0): (True, True),
-                      ("narrow cruise band", 25000.0): (False, False),
-                      ("narrow cruise band", 35000.0): (True, True)}[kind, alt_ft]
+    branch = (
+        oracle.isa_tas(h, mach=m_hi) < oracle.isa_tas(h, cas=0.9 * e.vmo_ms),
+        oracle.isa_tas(h, mach=m_lo) < hi - 10 * 1852 / 3600,
+    )
+    assert (
+        branch
+        == {
+            ("A320", 25000.0): (False, True),
+            ("A320", 35000.0): (True, True),
+            ("narrow cruise band", 25000.0): (False, False),
+            ("narrow cruise band", 35000.0): (True, True),
+        }[kind, alt_ft]
+    )
 
 
 def test_turn_rate_floors_the_speed_at_1_mm_s():

@@ -19,10 +19,16 @@ from skysep.units import EARTH_RADIUS_M, KT, NM
 
 def head_on_frame():
     # A and B head-on 20 NM apart at FL300, 450 kt: LoS from 60 s; C far away
-    return pd.DataFrame({
-        "flight_id": ["B", "A", "C"], "lat": [52.0, 52.0, 55.0], "lon": [4.0 + 20 / 60 / np.cos(np.radians(52)), 4.0, 4.0],
-        "alt_ft": [30000, 30000, 30000], "gs_kt": [450, 450, 450], "trk_deg": [270, 90, 0],
-    })
+    return pd.DataFrame(
+        {
+            "flight_id": ["B", "A", "C"],
+            "lat": [52.0, 52.0, 55.0],
+            "lon": [4.0 + 20 / 60 / np.cos(np.radians(52)), 4.0, 4.0],
+            "alt_ft": [30000, 30000, 30000],
+            "gs_kt": [450, 450, 450],
+            "trk_deg": [270, 90, 0],
+        }
+    )
 
 
 def test_snapshot_round_trip_csv_and_parquet(tmp_path):
@@ -42,16 +48,22 @@ def test_snapshot_round_trip_csv_and_parquet(tmp_path):
         np.testing.assert_allclose(a.t_in, b.t_in, rtol=1e-9)
 
 
-@pytest.mark.parametrize("mutate,match", [
-    (lambda d: d.drop(columns=["gs_kt"]), r"missing column\(s\) 'gs_kt'"),
-    (lambda d: d.assign(alt_ft=["30000", "FL300", "1"]), r"row 2 \(line 3\), column 'alt_ft': 'FL300' is not a finite number"),
-    (lambda d: d.assign(lat=["52", "", "1"]), r"row 2 \(line 3\), column 'lat': an empty value"),
-    (lambda d: d.assign(trk_deg=["90", "nan", "1"]), r"row 2 \(line 3\), column 'trk_deg'"),
-    (lambda d: d.assign(flight_id=["A", "B", "A"]), r"rows 1 and 3: duplicate flight_id 'A'"),
-    (lambda d: d.assign(lat=[52, 91, 0]), r"row 2 \(line 3\), column 'lat': 91 is outside \[-90, 90\]"),
-    (lambda d: d.assign(lon=[4, 4, -181]), r"row 3 \(line 4\), column 'lon'"),
-    (lambda d: d.assign(gs_kt=[4, -1, 1]), r"row 2 \(line 3\), column 'gs_kt'"),
-])
+@pytest.mark.parametrize(
+    "mutate,match",
+    [
+        (lambda d: d.drop(columns=["gs_kt"]), r"missing column\(s\) 'gs_kt'"),
+        (
+            lambda d: d.assign(alt_ft=["30000", "FL300", "1"]),
+            r"row 2 \(line 3\), column 'alt_ft': 'FL300' is not a finite number",
+        ),
+        (lambda d: d.assign(lat=["52", "", "1"]), r"row 2 \(line 3\), column 'lat': an empty value"),
+        (lambda d: d.assign(trk_deg=["90", "nan", "1"]), r"row 2 \(line 3\), column 'trk_deg'"),
+        (lambda d: d.assign(flight_id=["A", "B", "A"]), r"rows 1 and 3: duplicate flight_id 'A'"),
+        (lambda d: d.assign(lat=[52, 91, 0]), r"row 2 \(line 3\), column 'lat': 91 is outside \[-90, 90\]"),
+        (lambda d: d.assign(lon=[4, 4, -181]), r"row 3 \(line 4\), column 'lon'"),
+        (lambda d: d.assign(gs_kt=[4, -1, 1]), r"row 2 \(line 3\), column 'gs_kt'"),
+    ],
+)
 def test_bad_snapshot_one_clear_error(tmp_path, mutate, match):
     p = tmp_path / "bad.csv"
     mutate(head_on_frame()).to_csv(p, index=False)
@@ -80,11 +92,17 @@ def test_bad_files(tmp_path):
 
 def test_trajectory_table_time_pick_and_interpolation(tmp_path):
     # A flies east, two samples 60 s apart; B only exists at t=0..30
-    df = pd.DataFrame({
-        "flight_id": ["A", "A", "B", "B", "C"], "time": [0, 60, 0, 30, 60],
-        "lat": [52, 52, 53, 53.1, 50], "lon": [4.0, 4.2, 5, 5, 6], "alt_ft": [30000, 31000, 20000, 20000, 1000],
-        "gs_kt": [450, 450, 300, 300, 100], "trk_deg": [350, 10, 0, 0, 0],
-    })
+    df = pd.DataFrame(
+        {
+            "flight_id": ["A", "A", "B", "B", "C"],
+            "time": [0, 60, 0, 30, 60],
+            "lat": [52, 52, 53, 53.1, 50],
+            "lon": [4.0, 4.2, 5, 5, 6],
+            "alt_ft": [30000, 31000, 20000, 20000, 1000],
+            "gs_kt": [450, 450, 300, 300, 100],
+            "trk_deg": [350, 10, 0, 0, 0],
+        }
+    )
     p = tmp_path / "traj.csv"
     df.to_csv(p, index=False)
     with pytest.raises(InputError, match="trajectory table with 3 instants.*--time"):
@@ -160,12 +178,19 @@ def test_console_script_runs():
     assert r.returncode == 0 and "skysep" in r.stdout
 
 
-@pytest.mark.parametrize("args", [
-    ["detect", "X.csv", "--rpz-nm", "inf"], ["detect", "X.csv", "--rpz-nm", "nan"], ["detect", "X.csv", "--rpz-nm", "1e308"],
-    ["detect", "X.csv", "--limit", "-1"], ["generate", "uav", "--count", "2", "--seed", "-1", "--out", "O"],
-    ["complexity", "--seed", "-1", "--out", "O"], ["complexity", "--communities-every-s", "inf", "--out", "O"],
-    ["complexity", "--thresh-v-ft", "inf", "--out", "O"],
-])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["detect", "X.csv", "--rpz-nm", "inf"],
+        ["detect", "X.csv", "--rpz-nm", "nan"],
+        ["detect", "X.csv", "--rpz-nm", "1e308"],
+        ["detect", "X.csv", "--limit", "-1"],
+        ["generate", "uav", "--count", "2", "--seed", "-1", "--out", "O"],
+        ["complexity", "--seed", "-1", "--out", "O"],
+        ["complexity", "--communities-every-s", "inf", "--out", "O"],
+        ["complexity", "--thresh-v-ft", "inf", "--out", "O"],
+    ],
+)
 def test_option_values_validated_at_the_edge(tmp_path, args):
     args = [str(tmp_path / a) if a in ("X.csv", "O") else a for a in args]
     r = CliRunner().invoke(main, args)
@@ -179,8 +204,16 @@ def test_full_demo_small(tmp_path):
 
     out = tmp_path / "demo"
     r = run_full_demo(FullDemoConfig(out=out, enroute=20, uav=20, detect_aircraft=300))
-    for name in ("index.html", "complexity/index.html", "enroute/index.html", "uav3/index.html", "uav4/index.html",
-                 "detect/summary.json", "scenarios/enroute/scenarios.jsonl", "config.json"):
+    for name in (
+        "index.html",
+        "complexity/index.html",
+        "enroute/index.html",
+        "uav3/index.html",
+        "uav4/index.html",
+        "detect/summary.json",
+        "scenarios/enroute/scenarios.jsonl",
+        "config.json",
+    ):
         assert (out / name).is_file(), name
     assert len(list((out / "enroute").glob("replay-*.html"))) >= 1
     s = r["sections"]["uav3"].set_index("policy")
@@ -196,15 +229,25 @@ def test_conflicts_frame_rows_by_hand():
     from skysep.traffic.state import TrafficState
 
     s = TrafficState.from_aviation(["KLM9", "AFR1", "DLH5"], [50, 50, 50], [4, 4.1, 4.2], 30000, 400, 90)
-    c = Conflicts(np.zeros(2, np.int64), np.array([0, 1]), np.array([1, 2]), np.array([30.0, -2.0]),
-                  np.array([2 * 1852.0, 926.0]), np.array([-1.0, 10.0]), np.array([60.0, 70.0]),
-                  np.array([True, False]), np.array([False, True]))
+    c = Conflicts(
+        np.zeros(2, np.int64),
+        np.array([0, 1]),
+        np.array([1, 2]),
+        np.array([30.0, -2.0]),
+        np.array([2 * 1852.0, 926.0]),
+        np.array([-1.0, 10.0]),
+        np.array([60.0, 70.0]),
+        np.array([True, False]),
+        np.array([False, True]),
+    )
     df = conflicts_frame(c, s)
     assert list(df.columns) == list(COLUMNS)
     rows = [tuple(r) for r in df.itertuples(index=False)]
     # (KLM9, AFR1) is swapped to (AFR1, KLM9), which sorts after (AFR1, DLH5); dcpa in NM
-    assert rows == [("AFR1", "DLH5", -2.0, 0.5, 10.0, 70.0, False, True),
-                    ("AFR1", "KLM9", 30.0, 2.0, -1.0, 60.0, True, False)]
+    assert rows == [
+        ("AFR1", "DLH5", -2.0, 0.5, 10.0, 70.0, False, True),
+        ("AFR1", "KLM9", 30.0, 2.0, -1.0, 60.0, True, False),
+    ]
     assert df.los.dtype == bool and df.nmac.dtype == bool
     assert conflicts_frame(Conflicts(*(getattr(c, f)[:0] for f in c.__dataclass_fields__)), s).empty
     with pytest.raises(ValueError, match=r"^conflicts_frame takes an unbatched state$"):
@@ -225,8 +268,17 @@ def test_state_rows_scenarios_and_repr():
     np.testing.assert_array_equal(rows.alt[:, 0] / 0.3048, [1000, 2000, 2000, 1000])
     # padding: empty id and type, zeros, inactive
     pad = {k: getattr(batch1, k)[1, 1] for k in ("id", "type", "lat", "lon", "alt", "gs", "trk", "vs", "active")}
-    assert pad == {"id": "", "type": "", "lat": 0.0, "lon": 0.0, "alt": 0.0, "gs": 0.0, "trk": 0.0, "vs": 0.0,
-                   "active": False}
+    assert pad == {
+        "id": "",
+        "type": "",
+        "lat": 0.0,
+        "lon": 0.0,
+        "alt": 0.0,
+        "gs": 0.0,
+        "trk": 0.0,
+        "vs": 0.0,
+        "active": False,
+    }
     assert batch1.id.dtype.kind == batch1.type.dtype.kind == "U" and batch1.alt.dtype == np.float64
     for bad, msg in (([], r"needs at least one state"), ([a, batch1], r"takes unbatched \(N,\) states")):
         with pytest.raises(ValueError, match=rf"^TrafficState\.stack {msg}$"):
@@ -259,7 +311,7 @@ def test_csv_record_line_counts_the_files_own_lines(tmp_path):
     p = tmp_path / "t.csv"
     # header on line 1; record 0 on line 2; a blank line 3; record 1 on line 4 with a quoted field
     # over two lines (4-5); record 2 on line 6; BOM and CRLF line ends
-    p.write_bytes("\ufeffflight_id,type\r\nA,x\r\n\r\nB,\"two\r\nlines\"\r\nC,y\r\n".encode("utf-8"))
+    p.write_bytes('\ufeffflight_id,type\r\nA,x\r\n\r\nB,"two\r\nlines"\r\nC,y\r\n'.encode("utf-8"))
     assert [csv_record_line(str(p), k) for k in range(4)] == [2, 4, 6, None]
     empty = tmp_path / "e.csv"
     empty.write_text("")
@@ -270,17 +322,30 @@ def test_table_errors_name_row_line_and_column(tmp_path):
     from skysep.errors import InputError
     from skysep.traffic.tables import frame_to_snapshot
 
-    df = pd.DataFrame({"flight_id": ["A", "B", "C"], "lat": [50.0, 51.0, 52.0], "lon": [4.0, 4.0, 4.0],
-                       "alt_ft": [30000, 30000, 30000], "gs_kt": [400, 400, 400], "trk_deg": [0, 0, 0]})
+    df = pd.DataFrame(
+        {
+            "flight_id": ["A", "B", "C"],
+            "lat": [50.0, 51.0, 52.0],
+            "lon": [4.0, 4.0, 4.0],
+            "alt_ft": [30000, 30000, 30000],
+            "gs_kt": [400, 400, 400],
+            "trk_deg": [0, 0, 0],
+        }
+    )
     bad = df.assign(lat=[50.0, 51.0, 95.0])
     with pytest.raises(InputError, match=r"^<table>: row 3, column 'lat': 95 is outside \[-90, 90\]$"):
         frame_to_snapshot(bad)  # a frame: row only (no file line)
     p = tmp_path / "t.csv"
     p.write_text(bad.to_csv(index=False).replace("\nB,", "\n\nB,"))  # a blank line before row 2
-    with pytest.raises(InputError, match="^" + re.escape(f"{p}: row 3 (line 5), column 'lat': 95 is outside [-90, 90]") + "$"):
+    with pytest.raises(
+        InputError, match="^" + re.escape(f"{p}: row 3 (line 5), column 'lat': 95 is outside [-90, 90]") + "$"
+    ):
         read_snapshot(p)
-    with pytest.raises(InputError, match=r"^src: missing column\(s\) 'lat', 'gs_kt'; required: flight_id, lat, lon, alt_ft, "
-                                         r"gs_kt, trk_deg \(optional: vs_fpm, type, time\)$"):
+    with pytest.raises(
+        InputError,
+        match=r"^src: missing column\(s\) 'lat', 'gs_kt'; required: flight_id, lat, lon, alt_ft, "
+        r"gs_kt, trk_deg \(optional: vs_fpm, type, time\)$",
+    ):
         frame_to_snapshot(df.drop(columns=["lat", "gs_kt"]), "src")
 
 
@@ -291,10 +356,16 @@ def test_parse_instant_seconds_iso_and_errors():
     assert parse_instant("12.5", "seconds") == 12.5 and parse_instant(7, "iso") == 7.0
     assert parse_instant("1970-01-01T00:00:00Z", "iso") == 0.0  # the epoch exactly
     assert parse_instant("1970-01-01T00:00:01", "iso") == 1.0  # no zone: UTC
-    assert parse_instant("2024-03-01T12:00:00+02:00", "iso") == parse_instant("2024-03-01T10:00:00Z", "iso") == 1709287200.0
-    for value, kind, msg in (("noon", "iso", "expected seconds or an ISO-8601 time"),
-                             ("2024-03-01T10:00:00", "seconds", "the table's times are seconds; give seconds"),
-                             ("2300-01-01T00:00:00", "iso", "outside the times a table can hold (1677-09-22 .. 2262-04-11 UTC)")):
+    assert (
+        parse_instant("2024-03-01T12:00:00+02:00", "iso")
+        == parse_instant("2024-03-01T10:00:00Z", "iso")
+        == 1709287200.0
+    )
+    for value, kind, msg in (
+        ("noon", "iso", "expected seconds or an ISO-8601 time"),
+        ("2024-03-01T10:00:00", "seconds", "the table's times are seconds; give seconds"),
+        ("2300-01-01T00:00:00", "iso", "outside the times a table can hold (1677-09-22 .. 2262-04-11 UTC)"),
+    ):
         with pytest.raises(InputError, match="^" + re.escape(f"--time {value!r}: {msg}") + "$"):
             parse_instant(value, kind)
 
@@ -303,8 +374,9 @@ def test_snapshot_frame_columns_time_and_round_trip():
     from skysep.traffic.state import TrafficState
     from skysep.traffic.tables import frame_to_snapshot
 
-    s = TrafficState.from_aviation(["A", "B"], [50, 51], [4, 5], [30000, 31000], [400, 410], [90, 180], [0, -500],
-                                   ["A320", "B738"])
+    s = TrafficState.from_aviation(
+        ["A", "B"], [50, 51], [4, 5], [30000, 31000], [400, 410], [90, 180], [0, -500], ["A320", "B738"]
+    )
     df = snapshot_frame(s)
     assert list(df.columns) == ["flight_id", "lat", "lon", "alt_ft", "gs_kt", "trk_deg", "vs_fpm", "type"]
     timed = snapshot_frame(s, time=120.0)
@@ -321,10 +393,15 @@ def test_snapshot_frame_columns_time_and_round_trip():
 def _traj_frame():
     # A: samples at 0, 10, 20 (track 350 -> 10 across north, lon 179 -> -179 across the antimeridian);
     # B: 5 and 15; C: only 30 (after the instant 12); D: one sample exactly at 12; rows shuffled
-    rows = [("A", 20, 51.0, -179.0, 31000, 420, 10, 100), ("B", 5, 40.0, 10.0, 20000, 300, 90, 0),
-            ("A", 0, 50.0, 178.0, 30000, 400, 340, -100), ("C", 30, 45.0, 5.0, 25000, 350, 180, 0),
-            ("B", 15, 40.5, 11.0, 21000, 320, 100, 600), ("A", 10, 50.5, 179.0, 30500, 410, 350, 0),
-            ("D", 12, 60.0, 0.0, 35000, 450, 270, 0)]
+    rows = [
+        ("A", 20, 51.0, -179.0, 31000, 420, 10, 100),
+        ("B", 5, 40.0, 10.0, 20000, 300, 90, 0),
+        ("A", 0, 50.0, 178.0, 30000, 400, 340, -100),
+        ("C", 30, 45.0, 5.0, 25000, 350, 180, 0),
+        ("B", 15, 40.5, 11.0, 21000, 320, 100, 600),
+        ("A", 10, 50.5, 179.0, 30500, 410, 350, 0),
+        ("D", 12, 60.0, 0.0, 35000, 450, 270, 0),
+    ]
     return pd.DataFrame(rows, columns=["flight_id", "time", "lat", "lon", "alt_ft", "gs_kt", "trk_deg", "vs_fpm"])
 
 
@@ -365,10 +442,14 @@ def test_trajectory_table_errors_by_hand():
     from skysep.traffic.tables import frame_to_snapshot
 
     df = _traj_frame()
-    with pytest.raises(InputError, match=r"^traj: a trajectory table with 7 instants \(0 \.\. 30\); pick one with --time$"):
+    with pytest.raises(
+        InputError, match=r"^traj: a trajectory table with 7 instants \(0 \.\. 30\); pick one with --time$"
+    ):
         frame_to_snapshot(df, "traj")
     two = df[df.time.isin([5, 15])]
-    with pytest.raises(InputError, match=r"^traj: a trajectory table with 2 instants \(5 \.\. 15\); pick one with --time$"):
+    with pytest.raises(
+        InputError, match=r"^traj: a trajectory table with 2 instants \(5 \.\. 15\); pick one with --time$"
+    ):
         frame_to_snapshot(two, "traj")
     one = df[df.time == 12]  # a single instant needs no --time
     assert frame_to_snapshot(one, "traj").time == 12.0
@@ -406,8 +487,9 @@ def test_a_value_just_beyond_a_limit_is_shown_as_given():
     from skysep.errors import InputError
     from skysep.traffic.tables import frame_to_snapshot
 
-    df = pd.DataFrame({"flight_id": ["A"], "lat": [50.0], "lon": [4.0], "alt_ft": [100000.5], "gs_kt": [400.0],
-                       "trk_deg": [0.0]})
+    df = pd.DataFrame(
+        {"flight_id": ["A"], "lat": [50.0], "lon": [4.0], "alt_ft": [100000.5], "gs_kt": [400.0], "trk_deg": [0.0]}
+    )
     with pytest.raises(InputError, match=r"^<table>: row 1, column 'alt_ft': 100000\.5 is outside \[-2000, 100000\]$"):
         frame_to_snapshot(df)
     with pytest.raises(InputError, match=r"^<table>: row 1, column 'lat': 90\.0000001 is outside \[-90, 90\]$"):
@@ -421,22 +503,55 @@ def test_table_reader_errors_from_a_csv_name_its_line(tmp_path):
     df = _traj_frame()
     p = tmp_path / "t.csv"
     df.assign(flight_id=["A", "B", "A", "C", "", "A", "D"]).to_csv(p, index=False)
-    with pytest.raises(InputError, match="^" + re.escape(f"{p}: row 5 (line 6), column 'flight_id': empty flight_id") + "$"):
+    with pytest.raises(
+        InputError, match="^" + re.escape(f"{p}: row 5 (line 6), column 'flight_id': empty flight_id") + "$"
+    ):
         read_snapshot(p, time=12)
     df.assign(time=["0", "5", "soon", "30", "15", "10", "12"]).to_csv(p, index=False)
-    with pytest.raises(InputError, match="^" + re.escape(f"{p}: row 3 (line 4), column 'time': 'soon' is neither seconds "
-                                                         "nor an ISO-8601 time") + "$"):
+    with pytest.raises(
+        InputError,
+        match="^"
+        + re.escape(f"{p}: row 3 (line 4), column 'time': 'soon' is neither seconds nor an ISO-8601 time")
+        + "$",
+    ):
         read_snapshot(p, time=12)
-    df.assign(time=["2024-01-01T00:00:00", "2024-01-01T00:00:05", "20", "2024-01-01T00:00:30", "2024-01-01T00:00:15",
-                    "2024-01-01T00:00:10", "2024-01-01T00:00:12"]).to_csv(p, index=False)
-    with pytest.raises(InputError, match="^" + re.escape(f"{p}: row 3 (line 4), column 'time': '20' is seconds, but other "
-                                                         "times of the table are ISO-8601 (one kind per table)") + "$"):
+    df.assign(
+        time=[
+            "2024-01-01T00:00:00",
+            "2024-01-01T00:00:05",
+            "20",
+            "2024-01-01T00:00:30",
+            "2024-01-01T00:00:15",
+            "2024-01-01T00:00:10",
+            "2024-01-01T00:00:12",
+        ]
+    ).to_csv(p, index=False)
+    with pytest.raises(
+        InputError,
+        match="^"
+        + re.escape(
+            f"{p}: row 3 (line 4), column 'time': '20' is seconds, but other "
+            "times of the table are ISO-8601 (one kind per table)"
+        )
+        + "$",
+    ):
         read_snapshot(p, time="2024-01-01T00:00:12")
-    with pytest.raises(InputError, match=r"^--time '2024-01-01T00:00:00': the table's times are seconds; give seconds$"):
+    with pytest.raises(
+        InputError, match=r"^--time '2024-01-01T00:00:00': the table's times are seconds; give seconds$"
+    ):
         frame_to_snapshot(df, time="2024-01-01T00:00:00")
     # a longer step across the antimeridian: 178 -> -178 at w = 0.9 is -178.4 (not 1 degree off)
-    two = pd.DataFrame({"flight_id": ["A", "A"], "time": [0, 10], "lat": [0.0, 0.0], "lon": [178.0, -178.0],
-                        "alt_ft": [30000, 30000], "gs_kt": [400, 400], "trk_deg": [90, 90]})
+    two = pd.DataFrame(
+        {
+            "flight_id": ["A", "A"],
+            "time": [0, 10],
+            "lat": [0.0, 0.0],
+            "lon": [178.0, -178.0],
+            "alt_ft": [30000, 30000],
+            "gs_kt": [400, 400],
+            "trk_deg": [90, 90],
+        }
+    )
     lon = frame_to_snapshot(two, time=9).state.to_aviation()["lon"][0]
     assert lon == pytest.approx(-178.4, abs=1e-9)
 
@@ -445,8 +560,16 @@ def test_table_times_of_every_kind_and_numeric_errors(tmp_path):
     from skysep.errors import InputError
     from skysep.traffic.tables import frame_to_snapshot
 
-    base = pd.DataFrame({"flight_id": ["A", "A"], "lat": [50.0, 51.0], "lon": [4.0, 4.0], "alt_ft": [30000.0, 30000.0],
-                         "gs_kt": [400.0, 400.0], "trk_deg": [0.0, 0.0]})
+    base = pd.DataFrame(
+        {
+            "flight_id": ["A", "A"],
+            "lat": [50.0, 51.0],
+            "lon": [4.0, 4.0],
+            "alt_ft": [30000.0, 30000.0],
+            "gs_kt": [400.0, 400.0],
+            "trk_deg": [0.0, 0.0],
+        }
+    )
     t0 = pd.Timestamp("2024-01-01T00:00:00")
     kinds = {
         "naive datetimes (UTC)": pd.Series([t0, t0 + pd.Timedelta(seconds=10)]),
@@ -465,26 +588,43 @@ def test_table_times_of_every_kind_and_numeric_errors(tmp_path):
     assert got["ISO strings"] == (epoch + 5, pytest.approx(50.5))
     assert got["aware datetimes"][0] == epoch + 5 - 3600  # 00:00 in Paris is 23:00 UTC
     assert got["durations"] == (65.0, pytest.approx(50.5)) and got["seconds"] == (65.0, pytest.approx(50.5))
-    for times, what in ((pd.Series([t0, pd.NaT]), "missing time"),
-                        (pd.Series([pd.Timedelta(seconds=1), pd.NaT]), "missing time")):
+    for times, what in (
+        (pd.Series([t0, pd.NaT]), "missing time"),
+        (pd.Series([pd.Timedelta(seconds=1), pd.NaT]), "missing time"),
+    ):
         with pytest.raises(InputError, match=rf"^<table>: row 2, column 'time': {what}$"):
             frame_to_snapshot(base.assign(time=times), time=1)
     iso = base.assign(time=["2024-01-01T00:00:00Z", "2024-01-01T00:00:10Z"])
-    with pytest.raises(InputError, match=r"^<table>: no flight is airborne at time 2024-01-01T00:01:00Z \(the table "
-                                         r"spans 2024-01-01T00:00:00Z \.\. 2024-01-01T00:00:10Z\)$"):
+    with pytest.raises(
+        InputError,
+        match=r"^<table>: no flight is airborne at time 2024-01-01T00:01:00Z \(the table "
+        r"spans 2024-01-01T00:00:00Z \.\. 2024-01-01T00:00:10Z\)$",
+    ):
         frame_to_snapshot(iso, time="2024-01-01T00:01:00Z")
-    with pytest.raises(InputError, match=r"^<table>: a trajectory table with 2 instants \(2024-01-01T00:00:00Z \.\. "
-                                         r"2024-01-01T00:00:10Z\); pick one with --time$"):
+    with pytest.raises(
+        InputError,
+        match=r"^<table>: a trajectory table with 2 instants \(2024-01-01T00:00:00Z \.\. "
+        r"2024-01-01T00:00:10Z\); pick one with --time$",
+    ):
         frame_to_snapshot(iso)
-    with pytest.raises(InputError, match=r"^<table>: rows 1 and 2: flight 'A' has two samples at time 2024-01-01T00:00:00Z$"):
+    with pytest.raises(
+        InputError, match=r"^<table>: rows 1 and 2: flight 'A' has two samples at time 2024-01-01T00:00:00Z$"
+    ):
         frame_to_snapshot(iso.assign(time=["2024-01-01T00:00:00Z"] * 2), time="2024-01-01T00:00:00Z")
     with pytest.raises(InputError, match=r"^<table>: column 'lat' is boolean; expected numbers$"):
         frame_to_snapshot(base.assign(lat=[True, False]).drop(columns=[]).iloc[:1])
-    for value, shown in ((None, "an empty value"), ("  ", "an empty value"), (float("nan"), "an empty value"),
-                         ("fifty", "'fifty'"), (float("inf"), "inf")):
+    for value, shown in (
+        (None, "an empty value"),
+        ("  ", "an empty value"),
+        (float("nan"), "an empty value"),
+        ("fifty", "'fifty'"),
+        (float("inf"), "inf"),
+    ):
         bad = base.iloc[:1].astype({"lat": object})
         bad.loc[0, "lat"] = value
-        with pytest.raises(InputError, match="^" + re.escape(f"<table>: row 1, column 'lat': {shown} is not a finite number") + "$"):
+        with pytest.raises(
+            InputError, match="^" + re.escape(f"<table>: row 1, column 'lat': {shown} is not a finite number") + "$"
+        ):
             frame_to_snapshot(bad)
 
 
@@ -497,8 +637,9 @@ def test_a_flight_id_three_times_in_a_long_snapshot_names_its_first_two_rows():
     ids = [f"F{k:04d}" for k in np.random.default_rng(2).permutation(n)]
     for row in (3, 20, 38):
         ids[row] = "DUP"
-    df = pd.DataFrame({"flight_id": ids, "lat": 52.0, "lon": np.linspace(0, 4, n), "alt_ft": 33000.0,
-                       "gs_kt": 450.0, "trk_deg": 90.0})
+    df = pd.DataFrame(
+        {"flight_id": ids, "lat": 52.0, "lon": np.linspace(0, 4, n), "alt_ft": 33000.0, "gs_kt": 450.0, "trk_deg": 90.0}
+    )
     with pytest.raises(InputError, match=r"^snap: rows 4 and 21: duplicate flight_id 'DUP'$"):
         frame_to_snapshot(df, "snap")
 
@@ -509,12 +650,13 @@ def test_timestamp_and_duration_time_columns_exactly():
     (durations) is seconds, so an ISO --time is refused."""
     from skysep.traffic.tables import frame_to_snapshot
 
-    base = {"flight_id": ["A", "A"], "lat": [52.0, 52.1], "lon": 4.0, "alt_ft": 33000.0, "gs_kt": 450.0,
-            "trk_deg": 0.0}
+    base = {"flight_id": ["A", "A"], "lat": [52.0, 52.1], "lon": 4.0, "alt_ft": 33000.0, "gs_kt": 450.0, "trk_deg": 0.0}
     stamps = pd.DataFrame(base | {"time": pd.to_datetime(["2024-01-01T00:00:00", "2024-01-01T00:00:10"])})
     snap = frame_to_snapshot(stamps, "traj", time="2024-01-01T00:00:10Z")
     assert snap.state.lat[0] == np.radians(52.1)
     durations = pd.DataFrame(base | {"time": pd.to_timedelta([0, 10], unit="s")})
     assert frame_to_snapshot(durations, "traj", time=10).state.lat[0] == np.radians(52.1)
-    with pytest.raises(InputError, match=r"^--time '2024-01-01T00:00:10Z': the table's times are seconds; give seconds$"):
+    with pytest.raises(
+        InputError, match=r"^--time '2024-01-01T00:00:10Z': the table's times are seconds; give seconds$"
+    ):
         frame_to_snapshot(durations, "traj", time="2024-01-01T00:00:10Z")

@@ -20,12 +20,29 @@ from skysep.cli import main
 from skysep.jobs.train import train
 from skysep.training import TrainConfig
 
-TINY_DGN = dict(algo="dgn", steps=480, agents=3, num_envs=8, pool_size=60, eval_scenarios=12, log_every=96,
-                eval_every=192, checkpoint_every=96,
-                agent_overrides={"encoder": [16, 16], "heads": 2, "head_dim": 4, "learning_starts": 64, "batch_size": 16})
-TINY_MADDPG = dict(algo="maddpg", steps=192, num_envs=8, pool_size=40, eval_scenarios=8, log_every=64, eval_every=64,
-                   checkpoint_every=64,
-                   agent_overrides={"hidden": [16, 16], "learning_starts": 32, "batch_size": 16})
+TINY_DGN = dict(
+    algo="dgn",
+    steps=480,
+    agents=3,
+    num_envs=8,
+    pool_size=60,
+    eval_scenarios=12,
+    log_every=96,
+    eval_every=192,
+    checkpoint_every=96,
+    agent_overrides={"encoder": [16, 16], "heads": 2, "head_dim": 4, "learning_starts": 64, "batch_size": 16},
+)
+TINY_MADDPG = dict(
+    algo="maddpg",
+    steps=192,
+    num_envs=8,
+    pool_size=40,
+    eval_scenarios=8,
+    log_every=64,
+    eval_every=64,
+    checkpoint_every=64,
+    agent_overrides={"hidden": [16, 16], "learning_starts": 32, "batch_size": 16},
+)
 NOISY = ("wall_s", "env_steps_per_s", "updates_per_s")
 
 
@@ -87,8 +104,10 @@ def test_rollout_workers_same_run_on_every_engine_and_resumable(tmp_path, tiny):
 
 def test_a_run_killed_with_sigkill_resumes_to_the_same_numbers(tmp_path):
     cfg = dict(TINY_DGN, steps=960)
-    code = ("import sys, json; from skysep.jobs.train import train; from skysep.training import TrainConfig; "
-            "train(TrainConfig(**json.loads(sys.argv[1])), sys.argv[2], progress=False)")
+    code = (
+        "import sys, json; from skysep.jobs.train import train; from skysep.training import TrainConfig; "
+        "train(TrainConfig(**json.loads(sys.argv[1])), sys.argv[2], progress=False)"
+    )
     env = {**os.environ, "PYTHONHASHSEED": "0"}
     proc = subprocess.Popen([sys.executable, "-c", code, json.dumps(cfg), str(tmp_path / "k")], env=env)
     ck = tmp_path / "k" / "checkpoint.pt"
@@ -139,8 +158,25 @@ def test_existing_run_is_not_overwritten_and_resume_needs_a_run(tmp_path):
 
 def test_cli_train_and_resume(tmp_path):
     out = tmp_path / "cli"
-    args = ["train", "dgn", "--steps", "64", "--num-envs", "8", "--pool-size", "40", "--log-every", "32",
-            "--eval-every", "64", "--checkpoint-every", "32", "--no-progress", "--out", str(out)]
+    args = [
+        "train",
+        "dgn",
+        "--steps",
+        "64",
+        "--num-envs",
+        "8",
+        "--pool-size",
+        "40",
+        "--log-every",
+        "32",
+        "--eval-every",
+        "64",
+        "--checkpoint-every",
+        "32",
+        "--no-progress",
+        "--out",
+        str(out),
+    ]
     r = CliRunner().invoke(main, args)
     assert r.exit_code == 0, r.output
     assert "held-out: LoS/episode" in r.output and (out / "policy.pt").exists()

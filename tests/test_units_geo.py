@@ -20,9 +20,14 @@ def test_exact_definitions():
 
 @given(finite)
 def test_round_trips(x):
-    for to, back in [(units.nm_to_m, units.m_to_nm), (units.ft_to_m, units.m_to_ft), (units.kt_to_ms, units.ms_to_kt),
-                     (units.fpm_to_ms, units.ms_to_fpm), (units.fl_to_m, units.m_to_fl),
-                     (units.deg_to_rad, units.rad_to_deg)]:
+    for to, back in [
+        (units.nm_to_m, units.m_to_nm),
+        (units.ft_to_m, units.m_to_ft),
+        (units.kt_to_ms, units.ms_to_kt),
+        (units.fpm_to_ms, units.ms_to_fpm),
+        (units.fl_to_m, units.m_to_fl),
+        (units.deg_to_rad, units.rad_to_deg),
+    ]:
         assert back(to(x)) == pytest.approx(x, rel=1e-14, abs=1e-300)
 
 
@@ -36,7 +41,9 @@ def test_wrap(a):
 
 def test_geo_known_values():
     # one degree of latitude on the mean sphere = R pi / 180
-    assert geo.distance(0.0, 0.0, math.radians(1), 0.0) == pytest.approx(units.EARTH_RADIUS_M * math.pi / 180, rel=1e-12)
+    assert geo.distance(0.0, 0.0, math.radians(1), 0.0) == pytest.approx(
+        units.EARTH_RADIUS_M * math.pi / 180, rel=1e-12
+    )
     assert math.degrees(geo.bearing(0.0, 0.0, 0.0, math.radians(1))) == pytest.approx(90.0)
     assert math.degrees(geo.bearing(0.0, 0.0, math.radians(1), 0.0)) == pytest.approx(0.0)
     # quarter of the equator

@@ -13,6 +13,7 @@ import numba
 
 def njit(**options):
     """``numba.njit(cache=True, **options)``, or without the cache when no cache folder is writable."""
+
     def decorate(fn):
         try:
             return numba.njit(cache=True, **options)(fn)
@@ -20,4 +21,5 @@ def njit(**options):
             if "no locator available" not in str(exc):
                 raise
             return numba.njit(cache=False, **options)(fn)
+
     return decorate

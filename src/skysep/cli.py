@@ -59,6 +59,7 @@ def _fail_cleanly(fn):
                 raise
             click.echo(f"error: {exc}", err=True)
             sys.exit(2)
+
     return wrapper
 
 
@@ -73,8 +74,11 @@ def _minima(preset: str, rpz_nm: float | None, hpz_ft: float | None, lookahead_s
     from skysep.units import FT, NM
 
     overrides = {}
-    for name, value, factor, key in (("--rpz-nm", rpz_nm, NM, "horizontal_m"), ("--hpz-ft", hpz_ft, FT, "vertical_m"),
-                                     ("--lookahead-s", lookahead_s, 1.0, "lookahead_s")):
+    for name, value, factor, key in (
+        ("--rpz-nm", rpz_nm, NM, "horizontal_m"),
+        ("--hpz-ft", hpz_ft, FT, "vertical_m"),
+        ("--lookahead-s", lookahead_s, 1.0, "lookahead_s"),
+    ):
         if value is not None:
             if not value > 0:
                 raise InputError(f"{name} must be > 0, got {value:g}")
@@ -120,14 +124,23 @@ def _print_conflicts(df, limit: int) -> None:
 @main.command()
 @click.argument("snapshot", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--time", "time_", default=None, help="Instant of a trajectory table (seconds or ISO-8601).")
-@click.option("--preset", type=click.Choice(["enroute", "uav"]), default="enroute", show_default=True,
-              help="Separation minima preset.")
+@click.option(
+    "--preset",
+    type=click.Choice(["enroute", "uav"]),
+    default="enroute",
+    show_default=True,
+    help="Separation minima preset.",
+)
 @click.option("--rpz-nm", type=FINITE, default=None, help="Protected zone radius [NM] (overrides the preset).")
 @click.option("--hpz-ft", type=FINITE, default=None, help="Protected zone half height [ft] (overrides the preset).")
 @click.option("--lookahead-s", type=FINITE, default=None, help="Look-ahead time [s] (overrides the preset).")
 @click.option("--method", type=click.Choice(["auto", "brute", "pruned"]), default="auto", show_default=True)
-@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Write the conflicts to FILE (.csv or .parquet) instead of a table on the terminal.")
+@click.option(
+    "--out",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write the conflicts to FILE (.csv or .parquet) instead of a table on the terminal.",
+)
 @click.option("--limit", type=click.IntRange(min=0), default=30, show_default=True, help="Rows shown on the terminal.")
 @_fail_cleanly
 def detect(snapshot, time_, preset, rpz_nm, hpz_ft, lookahead_s, method, out, limit):
@@ -151,8 +164,10 @@ def detect(snapshot, time_, preset, rpz_nm, hpz_ft, lookahead_s, method, out, li
     df = conflicts_frame(conflicts, snap.state)
     at = f" at t={snap.time:g}" if snap.time is not None else ""
     excluded = f" ({snap.n_excluded} flights not airborne then)" if snap.n_excluded else ""
-    summary = (f"{snap.state.n} aircraft{at}{excluded}: {len(df)} conflicts, {int(df['los'].sum())} in LoS, "
-               f"{int(df['nmac'].sum())} NMAC; detection {ms:.1f} ms (+{jit_ms:.0f} ms one-time JIT load)")
+    summary = (
+        f"{snap.state.n} aircraft{at}{excluded}: {len(df)} conflicts, {int(df['los'].sum())} in LoS, "
+        f"{int(df['nmac'].sum())} NMAC; detection {ms:.1f} ms (+{jit_ms:.0f} ms one-time JIT load)"
+    )
     if out is not None:
         write_table(df, out)
         click.echo(f"{summary}\nwrote {out}", err=True)
@@ -164,12 +179,20 @@ def detect(snapshot, time_, preset, rpz_nm, hpz_ft, lookahead_s, method, out, li
 
 @main.command()
 @click.argument("trajectories", required=False, type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("skysep-complexity"), show_default=True)
-@click.option("--sample", type=click.Choice(["switzerland", "quickstart"]), default=None,
-              help="A traffic-library sample instead of a file (needs: pip install 'skysep[traffic]').")
+@click.option(
+    "--out", type=click.Path(file_okay=False, path_type=Path), default=Path("skysep-complexity"), show_default=True
+)
+@click.option(
+    "--sample",
+    type=click.Choice(["switzerland", "quickstart"]),
+    default=None,
+    help="A traffic-library sample instead of a file (needs: pip install 'skysep[traffic]').",
+)
 @click.option("--step-s", type=FINITE, default=10.0, show_default=True, help="Analysis time step [s].")
 @click.option("--h-nm", type=FINITE, default=5.0, show_default=True, help="H: full horizontal weight at or below [NM].")
-@click.option("--v-ft", type=FINITE, default=1000.0, show_default=True, help="V: full vertical weight at or below [ft].")
+@click.option(
+    "--v-ft", type=FINITE, default=1000.0, show_default=True, help="V: full vertical weight at or below [ft]."
+)
 @click.option("--thresh-h-nm", type=FINITE, default=30.0, show_default=True, help="No interdependency beyond [NM].")
 @click.option("--thresh-v-ft", type=FINITE, default=3000.0, show_default=True, help="No interdependency beyond [ft].")
 @click.option("--fl-min", type=FINITE, default=250.0, show_default=True, help="Lowest flight level kept (-1: none).")
@@ -177,18 +200,52 @@ def detect(snapshot, time_, preset, rpz_nm, hpz_ft, lookahead_s, method, out, li
 @click.option("--sector", type=click.Path(dir_okay=False), default=None, help="GeoJSON sector polygon.")
 @click.option("--floor-ft", type=FINITE, default=None, help="Sector floor [ft].")
 @click.option("--ceiling-ft", type=FINITE, default=None, help="Sector ceiling [ft].")
-@click.option("--max-gap-s", type=FINITE, default=600.0, show_default=True, help="No interpolation across longer gaps [s].")
-@click.option("--communities-every-s", type=FINITE, default=60.0, show_default=True, help="Communities every [s] (0: none).")
+@click.option(
+    "--max-gap-s", type=FINITE, default=600.0, show_default=True, help="No interpolation across longer gaps [s]."
+)
+@click.option(
+    "--communities-every-s", type=FINITE, default=60.0, show_default=True, help="Communities every [s] (0: none)."
+)
 @click.option("--seed", type=SEED, default=0, show_default=True)
 @click.option("--force", is_flag=True, help="Replace --out even if it is a non-empty folder skysep did not write.")
-@click.option("--window-s", type=FINITE, default=3600.0, show_default=True,
-              help="Work item: this much of the period (whole steps; results do not depend on it).")
-@click.option("--engine", type=click.Choice(["local", "process", "ray"]), default="local", show_default=True,
-              help="Where the windows run (same results on every engine).")
+@click.option(
+    "--window-s",
+    type=FINITE,
+    default=3600.0,
+    show_default=True,
+    help="Work item: this much of the period (whole steps; results do not depend on it).",
+)
+@click.option(
+    "--engine",
+    type=click.Choice(["local", "process", "ray"]),
+    default="local",
+    show_default=True,
+    help="Where the windows run (same results on every engine).",
+)
 @click.option("--workers", type=click.IntRange(1, 4096), default=None, help="Workers of process/ray (default: cores).")
 @_fail_cleanly
-def complexity(trajectories, out, sample, step_s, h_nm, v_ft, thresh_h_nm, thresh_v_ft, fl_min, fl_max, sector,
-               floor_ft, ceiling_ft, max_gap_s, communities_every_s, seed, force, window_s, engine, workers):
+def complexity(
+    trajectories,
+    out,
+    sample,
+    step_s,
+    h_nm,
+    v_ft,
+    thresh_h_nm,
+    thresh_v_ft,
+    fl_min,
+    fl_max,
+    sector,
+    floor_ft,
+    ceiling_ft,
+    max_gap_s,
+    communities_every_s,
+    seed,
+    force,
+    window_s,
+    engine,
+    workers,
+):
     """Airspace complexity of TRAJECTORIES (CSV/Parquet: flight_id, time, lat, lon, alt_ft, ...):
     the interdependency graph of every step and its indicators -- edge density, strength,
     clustering, nearest-neighbour degree -- beside occupancy. Writes tables, figures and
@@ -207,21 +264,40 @@ def complexity(trajectories, out, sample, step_s, h_nm, v_ft, thresh_h_nm, thres
     if not (0 < h_nm < thresh_h_nm and 0 < v_ft < thresh_v_ft):
         raise InputError("need 0 < --h-nm < --thresh-h-nm and 0 < --v-ft < --thresh-v-ft")
     source = str(trajectories) if trajectories is not None else (f"sample:{sample}" if sample else "synthetic")
-    cfg = ComplexityConfig(source=source, out=str(out), step_s=step_s, h_nm=h_nm, v_ft=v_ft, thresh_h_nm=thresh_h_nm,
-                           thresh_v_ft=thresh_v_ft, fl_min=None if fl_min is not None and fl_min < 0 else fl_min,
-                           fl_max=fl_max, sector=sector, floor_ft=floor_ft, ceiling_ft=ceiling_ft, max_gap_s=max_gap_s,
-                           communities_every_s=communities_every_s, seed=seed, window_s=window_s)
+    cfg = ComplexityConfig(
+        source=source,
+        out=str(out),
+        step_s=step_s,
+        h_nm=h_nm,
+        v_ft=v_ft,
+        thresh_h_nm=thresh_h_nm,
+        thresh_v_ft=thresh_v_ft,
+        fl_min=None if fl_min is not None and fl_min < 0 else fl_min,
+        fl_max=fl_max,
+        sector=sector,
+        floor_ft=floor_ft,
+        ceiling_ft=ceiling_ft,
+        max_gap_s=max_gap_s,
+        communities_every_s=communities_every_s,
+        seed=seed,
+        window_s=window_s,
+    )
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), transient=True) as bar:
         task = bar.add_task("complexity", total=None)
-        res = run_complexity(cfg, progress=lambda stage: bar.update(task, description=stage), force=force,
-                             engine=engine, workers=workers)
-    click.echo(f"{res['n_flights']} flights, {res['n_steps']} steps of {step_s:g} s, up to {res['max_aircraft']} aircraft, "
-               f"{res['n_edges']} edges; graph + indicators {res['compute_s']:.2f} s, total {res['total_s']:.1f} s")
+        res = run_complexity(
+            cfg, progress=lambda stage: bar.update(task, description=stage), force=force, engine=engine, workers=workers
+        )
+    click.echo(
+        f"{res['n_flights']} flights, {res['n_steps']} steps of {step_s:g} s, up to {res['max_aircraft']} aircraft, "
+        f"{res['n_edges']} edges; graph + indicators {res['compute_s']:.2f} s, total {res['total_s']:.1f} s"
+    )
     s = res["summary"]
     for ind in ("edge_density", "strength", "clustering", "nnd"):
         r = s.loc[ind]
-        click.echo(f"  {ind:<13} mean {r['mean']:.4g}  max {r['max']:.4g} at {_when(r['time_of_max'])}  "
-                   f"corr with occupancy {r['corr_with_occupancy']:+.2f}")
+        click.echo(
+            f"  {ind:<13} mean {r['mean']:.4g}  max {r['max']:.4g} at {_when(r['time_of_max'])}  "
+            f"corr with occupancy {r['corr_with_occupancy']:+.2f}"
+        )
     comm = ", communities.csv" if communities_every_s > 0 else ""
     click.echo(f"wrote {out}/index.html (and sector.csv, aircraft.parquet{comm}, figures, config.json)")
 
@@ -264,11 +340,21 @@ def _key_values(items, option: str) -> dict:
 @click.option("--scn", is_flag=True, help="Also write one BlueSky .scn file per scenario.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
 @click.option("--force", is_flag=True, help="Replace --out even if it is a non-empty folder skysep did not write.")
-@click.option("--engine", type=click.Choice(["local", "process", "ray"]), default="local", show_default=True,
-              help="Where the chunks of 1,000 scenarios run (same files on every engine).")
+@click.option(
+    "--engine",
+    type=click.Choice(["local", "process", "ray"]),
+    default="local",
+    show_default=True,
+    help="Where the chunks of 1,000 scenarios run (same files on every engine).",
+)
 @click.option("--workers", type=click.IntRange(1, 4096), default=None, help="Workers of process/ray (default: cores).")
-@click.option("--cpa-side", type=click.Choice(CPA_SIDES), default="fixed", show_default=True,
-              help="uav: each intruder on CRECONF's side of its target (the report's) or either side at random.")
+@click.option(
+    "--cpa-side",
+    type=click.Choice(CPA_SIDES),
+    default="fixed",
+    show_default=True,
+    help="uav: each intruder on CRECONF's side of its target (the report's) or either side at random.",
+)
 @_fail_cleanly
 def generate(kind, count, agents, seed, test_fraction, scn, out, force, engine, workers, cpa_side):
     """Generate conflict scenarios: ``enroute`` (Algorithm 1, pairwise augmentation) or ``uav``
@@ -280,37 +366,68 @@ def generate(kind, count, agents, seed, test_fraction, scn, out, force, engine, 
 
     check_output(out)
     if not 1 <= count <= MAX_SCENARIOS:
-        raise InputError(f"--count must be in [1, {MAX_SCENARIOS:,}], got {count}; generate larger sets in parts "
-                         "with different --seed")
+        raise InputError(
+            f"--count must be in [1, {MAX_SCENARIOS:,}], got {count}; generate larger sets in parts "
+            "with different --seed"
+        )
     if not 2 <= agents <= MAX_UAV_AGENTS:
-        raise InputError(f"--agents must be in [2, {MAX_UAV_AGENTS}], got {agents} (Algorithm 2's rejection sampling "
-                         "grows steeply with the agent count)")
+        raise InputError(
+            f"--agents must be in [2, {MAX_UAV_AGENTS}], got {agents} (Algorithm 2's rejection sampling "
+            "grows steeply with the agent count)"
+        )
     if not 0 <= test_fraction < 1:
         raise InputError(f"--test-fraction must be in [0, 1), got {test_fraction:g}")
     if cpa_side != "fixed" and kind != "uav":
         raise InputError("--cpa-side random is for uav scenarios (Algorithm 1 places its intruders with CRECONF)")
     with Progress(transient=True) as bar:
         task = bar.add_task(f"generating {kind}", total=count)
-        manifest = generate_set(kind, out, count, agents, seed, test_fraction, scn,
-                                progress=lambda n: bar.update(task, completed=n), force=force, engine=engine,
-                                workers=workers, cpa_side=cpa_side)
+        manifest = generate_set(
+            kind,
+            out,
+            count,
+            agents,
+            seed,
+            test_fraction,
+            scn,
+            progress=lambda n: bar.update(task, completed=n),
+            force=force,
+            engine=engine,
+            workers=workers,
+            cpa_side=cpa_side,
+        )
     n_test = len(manifest["split"]["test"])
-    click.echo(f"wrote {manifest['count']} {kind} scenarios to {out} ({manifest['count'] - n_test} train, {n_test} test)")
+    click.echo(
+        f"wrote {manifest['count']} {kind} scenarios to {out} ({manifest['count'] - n_test} train, {n_test} test)"
+    )
     for k, v in manifest["stats"].items():
         click.echo(f"  {k}: {v:.3f}")
 
 
 @main.command()
 @click.argument("policies", nargs=-1, required=True)
-@click.option("--scenarios", type=click.Path(path_type=Path), required=True,
-              help="A `skysep generate` folder or scenarios.jsonl (en-route or UAV).")
+@click.option(
+    "--scenarios",
+    type=click.Path(path_type=Path),
+    required=True,
+    help="A `skysep generate` folder or scenarios.jsonl (en-route or UAV).",
+)
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Output folder.")
 @click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the random baseline and the episodes.")
-@click.option("--replays", type=click.IntRange(0, 20), default=1, show_default=True,
-              help="Learned policies whose most telling episode gets a replay page.")
+@click.option(
+    "--replays",
+    type=click.IntRange(0, 20),
+    default=1,
+    show_default=True,
+    help="Learned policies whose most telling episode gets a replay page.",
+)
 @click.option("--force", is_flag=True, help="Replace --out even if it is a non-empty folder skysep did not write.")
-@click.option("--engine", type=click.Choice(["local", "process", "ray"]), default="local", show_default=True,
-              help="Where the (policy, scenario chunk) items run; ray: RAY_ADDRESS or a local Ray.")
+@click.option(
+    "--engine",
+    type=click.Choice(["local", "process", "ray"]),
+    default="local",
+    show_default=True,
+    help="Where the (policy, scenario chunk) items run; ray: RAY_ADDRESS or a local Ray.",
+)
 @click.option("--workers", type=click.IntRange(1, 4096), default=None, help="Workers of process/ray (default: cores).")
 @_fail_cleanly
 def evaluate(policies, scenarios, out, seed, replays, force, engine, workers):
@@ -325,9 +442,17 @@ def evaluate(policies, scenarios, out, seed, replays, force, engine, workers):
     check_output(out)
     with Progress(transient=True) as bar:
         task = bar.add_task("evaluating", total=None)
-        r = run_evaluate(list(policies), scenarios, out, seed=seed, replays=replays,
-                         progress=lambda k, n: bar.update(task, completed=k, total=n), force=force, engine=engine,
-                         workers=workers)
+        r = run_evaluate(
+            list(policies),
+            scenarios,
+            out,
+            seed=seed,
+            replays=replays,
+            progress=lambda k, n: bar.update(task, completed=k, total=n),
+            force=force,
+            engine=engine,
+            workers=workers,
+        )
     _print_summary(r["summary"])
     click.echo(f"wrote {out}/index.html (and summary.csv, episodes.csv, figures, {len(r['replays'])} replay pages)")
 
@@ -337,23 +462,35 @@ def _print_summary(summ) -> None:
     from rich.markup import escape
     from rich.table import Table
 
-    cols = [("policy", "policy", "{}"), ("episodes", "episodes", "{:d}"), ("solved_pct", "solved %", "{:.1f}"),
-            ("los_per_episode", "LoS/ep", "{:.3f}"), ("nmac_per_episode", "NMAC/ep", "{:.3f}"),
-            ("episodes_with_new_conflicts_pct", "new confl. %", "{:.1f}"),
-            ("track_dist_within_1nm_pct", "≤1 NM from track %", "{:.1f}"), ("return", "return", "{:.2f}")]
+    cols = [
+        ("policy", "policy", "{}"),
+        ("episodes", "episodes", "{:d}"),
+        ("solved_pct", "solved %", "{:.1f}"),
+        ("los_per_episode", "LoS/ep", "{:.3f}"),
+        ("nmac_per_episode", "NMAC/ep", "{:.3f}"),
+        ("episodes_with_new_conflicts_pct", "new confl. %", "{:.1f}"),
+        ("track_dist_within_1nm_pct", "≤1 NM from track %", "{:.1f}"),
+        ("return", "return", "{:.2f}"),
+    ]
     t = Table()
     present = [c for c in cols if c[0] in summ.columns]
     for _, label, _ in present:
         t.add_column(label, justify="right")
     for _, row in summ.iterrows():
-        t.add_row(*[escape("–" if (isinstance(row[k], float) and row[k] != row[k]) else fmt.format(row[k]))
-                    for k, _, fmt in present])
+        t.add_row(
+            *[
+                escape("–" if (isinstance(row[k], float) and row[k] != row[k]) else fmt.format(row[k]))
+                for k, _, fmt in present
+            ]
+        )
     Console().print(t)
 
 
 @main.command()
 @click.argument("run", type=click.Path(file_okay=False, path_type=Path))
-@click.option("--episode", type=click.IntRange(0, None), required=True, help="Episode (scenario index in the set, from 0).")
+@click.option(
+    "--episode", type=click.IntRange(0, None), required=True, help="Episode (scenario index in the set, from 0)."
+)
 @click.option("--policy", default=None, help="Which of the run's policies (default: its first).")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Page to write.")
 @_fail_cleanly
@@ -365,8 +502,13 @@ def replay(run, episode, policy, out):
 
 
 @main.group(invoke_without_command=True)
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("skysep-demo"),
-              show_default=True, help="Folder for the demo's files (replaced as one unit).")
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("skysep-demo"),
+    show_default=True,
+    help="Folder for the demo's files (replaced as one unit).",
+)
 @click.option("--seed", type=SEED, default=2026, show_default=True, help="Seed of the fresh test sets.")
 @click.option("--force", is_flag=True, help="Replace --out even if it is a non-empty folder skysep did not write.")
 @click.pass_context
@@ -386,8 +528,13 @@ def demo(ctx, out, seed, force):
 
 
 @demo.command("detect")
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("skysep-demo-detect"),
-              show_default=True, help="Folder for the demo's files.")
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("skysep-demo-detect"),
+    show_default=True,
+    help="Folder for the demo's files.",
+)
 @click.option("--aircraft", "n", type=int, default=5000, show_default=True, help="Aircraft in the dense box.")
 @click.option("--fly-s", type=FINITE, default=120.0, show_default=True, help="Seconds of flight to check predictions.")
 @click.option("--seed", type=SEED, default=0, show_default=True)
@@ -408,33 +555,106 @@ def demo_detect(out, n, fly_s, seed, force):
 @main.command()
 @click.argument("algo", type=click.Choice(["maddpg", "dgn"]))
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Run folder.")
-@click.option("--steps", type=click.IntRange(1, 10**9), default=None, help="Env-steps (scenario decisions) to train.  [default: maddpg 400000, dgn 100000]")
+@click.option(
+    "--steps",
+    type=click.IntRange(1, 10**9),
+    default=None,
+    help="Env-steps (scenario decisions) to train.  [default: maddpg 400000, dgn 100000]",
+)
 @click.option("--agents", type=click.IntRange(2, 64), default=None, help="UAVs per scenario (dgn).  [default: 3]")
 @click.option("--seed", type=SEED, default=None, help="Seed of the networks, exploration and episodes.  [default: 0]")
-@click.option("--num-envs", type=click.IntRange(1, 4096), default=None, help="Scenarios stepped at once.  [default: 32]")
-@click.option("--obs", type=click.Choice(["report", "rich"]), default=None, help="Observation variant.  [default: rich]")
-@click.option("--pool-size", type=click.IntRange(10, 10**6), default=None, help="Scenarios generated (80/20 split).  [default: 2000]")
-@click.option("--log-every", type=click.IntRange(1, 10**9), default=None, help="Env-steps per metrics row.  [default: 4000]")
-@click.option("--eval-every", type=click.IntRange(1, 10**9), default=None, help="Env-steps between evaluations.  [default: 20000]")
-@click.option("--checkpoint-every", type=click.IntRange(1, 10**9), default=None, help="Env-steps between checkpoints.  [default: 20000]")
+@click.option(
+    "--num-envs", type=click.IntRange(1, 4096), default=None, help="Scenarios stepped at once.  [default: 32]"
+)
+@click.option(
+    "--obs", type=click.Choice(["report", "rich"]), default=None, help="Observation variant.  [default: rich]"
+)
+@click.option(
+    "--pool-size",
+    type=click.IntRange(10, 10**6),
+    default=None,
+    help="Scenarios generated (80/20 split).  [default: 2000]",
+)
+@click.option(
+    "--log-every", type=click.IntRange(1, 10**9), default=None, help="Env-steps per metrics row.  [default: 4000]"
+)
+@click.option(
+    "--eval-every", type=click.IntRange(1, 10**9), default=None, help="Env-steps between evaluations.  [default: 20000]"
+)
+@click.option(
+    "--checkpoint-every",
+    type=click.IntRange(1, 10**9),
+    default=None,
+    help="Env-steps between checkpoints.  [default: 20000]",
+)
 @click.option("--threads", type=click.IntRange(1, 256), default=None, help="torch threads.  [default: 1]")
-@click.option("--rollout-workers", type=click.IntRange(0, 1024), default=None,
-              help="Rollout workers (actors) stepping num-envs / R scenarios each; 0: the env steps in the learner's loop.  [default: 0]")
-@click.option("--rollout-steps", type=click.IntRange(1, 10**6), default=None, help="Batched steps per worker round.  [default: 25]")
-@click.option("--cpa-side", type=click.Choice(CPA_SIDES), default=None,
-              help="dgn: train on Algorithm 2 intruders on CRECONF's side (the report's) or either side.  [default: fixed]")
-@click.option("--agent-option", "agent_options", multiple=True, metavar="KEY=VALUE",
-              help="A learner option (a field of MaddpgConfig / DgnConfig, e.g. lr=3e-5); repeatable.")
-@click.option("--engine", type=click.Choice(["local", "process", "ray"]), default="local", show_default=True,
-              help="Where the rollout workers live (the same run on every engine).")
-@click.option("--workers", type=click.IntRange(1, 4096), default=None, help="CPUs for a local Ray (default: the workers).")
+@click.option(
+    "--rollout-workers",
+    type=click.IntRange(0, 1024),
+    default=None,
+    help="Rollout workers (actors) stepping num-envs / R scenarios each; 0: the env steps in the learner's loop.  [default: 0]",
+)
+@click.option(
+    "--rollout-steps",
+    type=click.IntRange(1, 10**6),
+    default=None,
+    help="Batched steps per worker round.  [default: 25]",
+)
+@click.option(
+    "--cpa-side",
+    type=click.Choice(CPA_SIDES),
+    default=None,
+    help="dgn: train on Algorithm 2 intruders on CRECONF's side (the report's) or either side.  [default: fixed]",
+)
+@click.option(
+    "--agent-option",
+    "agent_options",
+    multiple=True,
+    metavar="KEY=VALUE",
+    help="A learner option (a field of MaddpgConfig / DgnConfig, e.g. lr=3e-5); repeatable.",
+)
+@click.option(
+    "--engine",
+    type=click.Choice(["local", "process", "ray"]),
+    default="local",
+    show_default=True,
+    help="Where the rollout workers live (the same run on every engine).",
+)
+@click.option(
+    "--workers", type=click.IntRange(1, 4096), default=None, help="CPUs for a local Ray (default: the workers)."
+)
 @click.option("--resume", is_flag=True, help="Continue the run in --out from its last checkpoint (its saved options).")
-@click.option("--init-from", type=click.Path(path_type=Path), default=None,
-              help="Start from another run's policy (curriculum: DGN on 3 agents, then 4).")
+@click.option(
+    "--init-from",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Start from another run's policy (curriculum: DGN on 3 agents, then 4).",
+)
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 @_fail_cleanly
-def train(algo, out, steps, agents, seed, num_envs, obs, pool_size, log_every, eval_every, checkpoint_every, threads,
-          rollout_workers, rollout_steps, cpa_side, agent_options, engine, workers, resume, init_from, no_progress):
+def train(
+    algo,
+    out,
+    steps,
+    agents,
+    seed,
+    num_envs,
+    obs,
+    pool_size,
+    log_every,
+    eval_every,
+    checkpoint_every,
+    threads,
+    rollout_workers,
+    rollout_steps,
+    cpa_side,
+    agent_options,
+    engine,
+    workers,
+    resume,
+    init_from,
+    no_progress,
+):
     """Train MADDPG on en-route pairs or DGN on multi-UAV compound conflicts; writes config.json,
     metrics.csv, checkpoint.pt, policy.pt and summary.json to --out."""
     import json
@@ -442,10 +662,25 @@ def train(algo, out, steps, agents, seed, num_envs, obs, pool_size, log_every, e
     from skysep.jobs.train import train as run_train
     from skysep.training import TrainConfig
 
-    given = {k: v for k, v in dict(steps=steps, agents=agents, seed=seed, num_envs=num_envs, obs=obs, pool_size=pool_size,
-                                   log_every=log_every, eval_every=eval_every, checkpoint_every=checkpoint_every,
-                                   threads=threads, rollout_workers=rollout_workers,
-                                   rollout_steps=rollout_steps, cpa_side=cpa_side).items() if v is not None}
+    given = {
+        k: v
+        for k, v in dict(
+            steps=steps,
+            agents=agents,
+            seed=seed,
+            num_envs=num_envs,
+            obs=obs,
+            pool_size=pool_size,
+            log_every=log_every,
+            eval_every=eval_every,
+            checkpoint_every=checkpoint_every,
+            threads=threads,
+            rollout_workers=rollout_workers,
+            rollout_steps=rollout_steps,
+            cpa_side=cpa_side,
+        ).items()
+        if v is not None
+    }
     if agent_options:
         given["agent_overrides"] = _key_values(agent_options, "--agent-option")
     if resume:
@@ -457,7 +692,9 @@ def train(algo, out, steps, agents, seed, num_envs, obs, pool_size, log_every, e
             raise InputError(f"{out}: holds a {saved.get('algo')!r} run, not {algo!r}")
         clash = {k: v for k, v in given.items() if saved.get(k) != v}
         if clash:
-            raise InputError(f"--resume continues with the run's own options; {sorted(clash)} differ from {out}/config.json")
+            raise InputError(
+                f"--resume continues with the run's own options; {sorted(clash)} differ from {out}/config.json"
+            )
         cfg = TrainConfig(**saved)
     else:
         cfg = TrainConfig(algo=algo, **given)
@@ -466,13 +703,16 @@ def train(algo, out, steps, agents, seed, num_envs, obs, pool_size, log_every, e
     check_output(out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder")
-    summary = run_train(cfg, out, resume=resume, init_from=init_from, progress=not no_progress, engine=engine,
-                        workers=workers)
+    summary = run_train(
+        cfg, out, resume=resume, init_from=init_from, progress=not no_progress, engine=engine, workers=workers
+    )
     ev = summary["final_eval"]
-    click.echo(f"trained {algo} for {summary['env_steps']:,} env-steps ({summary['episodes']:,} episodes, "
-               f"{summary['updates']:,} updates) in {summary['wall_s_this_session']:.0f} s; held-out: "
-               f"LoS/episode {ev.get('eval_los', float('nan')):.3f}, NMAC/episode {ev.get('eval_nmac', float('nan')):.3f}, "
-               f"solved {100 * ev.get('eval_solved', float('nan')):.1f} %")
+    click.echo(
+        f"trained {algo} for {summary['env_steps']:,} env-steps ({summary['episodes']:,} episodes, "
+        f"{summary['updates']:,} updates) in {summary['wall_s_this_session']:.0f} s; held-out: "
+        f"LoS/episode {ev.get('eval_los', float('nan')):.3f}, NMAC/episode {ev.get('eval_nmac', float('nan')):.3f}, "
+        f"solved {100 * ev.get('eval_solved', float('nan')):.1f} %"
+    )
     click.echo(f"wrote {out}/policy.pt (and metrics.csv, checkpoint.pt, config.json, summary.json)")
 
 

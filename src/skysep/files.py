@@ -55,6 +55,7 @@ def atomic_path(path: str | os.PathLike):
 OUTPUT_MARKER = ".skysep-output"
 """File in every output folder a skysep command writes: what made it (JSON)."""
 
+
 def check_output(path: str | os.PathLike, what: str = "--out") -> Path:
     """Refuse, before any work, an output path that cannot be written: one under an existing file,
     or whose nearest existing folder is not writable. Returns the path."""
@@ -94,7 +95,7 @@ def _clean_stale(path: Path) -> None:
     for p in sorted(path.parent.glob(f".{path.name}.*")):
         if p.suffix == ".old" and not path.exists() and (p / "run").is_dir():
             os.replace(p / "run", path)
-        parts = p.name[len(path.name) + 2:].split(".")
+        parts = p.name[len(path.name) + 2 :].split(".")
         dead = p.suffix == ".tmp" and parts[0].isdigit() and not _alive(int(parts[0]))
         if dead or p.suffix == ".old":
             shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
@@ -117,8 +118,10 @@ def atomic_dir(path: str | os.PathLike, command: str = "skysep", force: bool = F
     if path.exists() and not path.is_dir():
         raise InputError(f"{path}: exists and is not a folder")
     if path.is_dir() and not force and any(path.iterdir()) and not (path / OUTPUT_MARKER).is_file():
-        raise InputError(f"{path}: a non-empty folder that skysep did not write; choose another --out or pass --force "
-                         "(its content would be replaced)")
+        raise InputError(
+            f"{path}: a non-empty folder that skysep did not write; choose another --out or pass --force "
+            "(its content would be replaced)"
+        )
     _clean_stale(path)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent))
     os.chmod(tmp, 0o777 & ~_umask())

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import os
-from typing import Callable, Iterable
+from collections.abc import Callable, Iterable
 
 ENGINES = ("local", "process", "ray")
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
@@ -94,8 +94,9 @@ def executor(engine: str = "local", workers: int | None = None) -> cf.Executor:
     if engine == "process":
         import multiprocessing as mp
 
-        return cf.ProcessPoolExecutor(max_workers=workers or os.cpu_count(), mp_context=mp.get_context("spawn"),
-                                      initializer=pin_threads)
+        return cf.ProcessPoolExecutor(
+            max_workers=workers or os.cpu_count(), mp_context=mp.get_context("spawn"), initializer=pin_threads
+        )
     if engine == "ray":
         return RayExecutor(workers)
     from skysep.errors import InputError
@@ -133,15 +134,16 @@ class ActorHandle:
     """``call(method, *args) -> Future`` on one object living in this process (local), in its own
     single-worker process (process) or in a Ray actor (ray)."""
 
-    def __init__(self, engine: str, cls, args: tuple, ray_executor: "RayExecutor | None" = None):
+    def __init__(self, engine: str, cls, args: tuple, ray_executor: RayExecutor | None = None):
         self.engine = engine
         if engine == "local":
             self._obj = cls(*args)
         elif engine == "process":
             import multiprocessing as mp
 
-            self._pool = cf.ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn"),
-                                                initializer=_actor_init, initargs=(cls, args))
+            self._pool = cf.ProcessPoolExecutor(
+                max_workers=1, mp_context=mp.get_context("spawn"), initializer=_actor_init, initargs=(cls, args)
+            )
         elif engine == "ray":
             assert ray_executor is not None
             self._ray_actor = ray_executor._ray.remote(num_cpus=1)(cls).remote(*args)

@@ -21,6 +21,8 @@ def check_memory(what: str, estimate_bytes: float, hint: str) -> None:
     """Raise one ValueError when ``estimate_bytes`` exceeds :data:`MEMORY_FRACTION` of memory."""
     memory = physical_memory_bytes()
     if estimate_bytes > MEMORY_FRACTION * memory:
-        raise ValueError(f"{what} needs about {estimate_bytes / 2**30:,.1f} GiB, more than "
-                         f"{MEMORY_FRACTION:.0%} of this machine's {memory / 2**30:,.1f} GiB of "
-                         f"memory: {hint}")
+        raise ValueError(
+            f"{what} needs about {estimate_bytes / 2**30:,.1f} GiB, more than "
+            f"{MEMORY_FRACTION:.0%} of this machine's {memory / 2**30:,.1f} GiB of "
+            f"memory: {hint}"
+        )

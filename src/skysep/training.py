@@ -103,30 +103,46 @@ class TrainConfig:
         alg, env = ALGORITHMS[self.algo], ENVS[ALGORITHMS[self.algo].env]
         if self.steps == 0:
             object.__setattr__(self, "steps", alg.default_steps)
-        for name in ("steps", "num_envs", "pool_size", "eval_scenarios", "log_every", "eval_every", "checkpoint_every",
-                     "threads", "rollout_steps"):
+        for name in (
+            "steps",
+            "num_envs",
+            "pool_size",
+            "eval_scenarios",
+            "log_every",
+            "eval_every",
+            "checkpoint_every",
+            "threads",
+            "rollout_steps",
+        ):
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 1):
                 raise InputError(f"train: {name} must be an integer >= 1, got {v!r}")
         if self.checkpoint_every % self.log_every or self.eval_every % self.log_every:
-            raise InputError(f"train: checkpoint_every ({self.checkpoint_every}) and eval_every ({self.eval_every}) "
-                             f"must be multiples of log_every ({self.log_every})")
+            raise InputError(
+                f"train: checkpoint_every ({self.checkpoint_every}) and eval_every ({self.eval_every}) "
+                f"must be multiples of log_every ({self.log_every})"
+            )
         if not (isinstance(self.agents, int) and 2 <= self.agents <= 64):
             raise InputError(f"train: agents must be an integer in [2, 64], got {self.agents!r}")
         if not (isinstance(self.rollout_workers, int) and self.rollout_workers >= 0):
             raise InputError(f"train: rollout_workers must be an integer >= 0, got {self.rollout_workers!r}")
         if self.rollout_workers and self.num_envs % self.rollout_workers:
-            raise InputError(f"train: num_envs ({self.num_envs}) must be a multiple of rollout_workers "
-                             f"({self.rollout_workers}): each worker steps the same share")
+            raise InputError(
+                f"train: num_envs ({self.num_envs}) must be a multiple of rollout_workers "
+                f"({self.rollout_workers}): each worker steps the same share"
+            )
         if self.cpa_side not in CPA_SIDES or (self.cpa_side != "fixed" and "cpa_side" not in env.options):
-            raise InputError(f"train: cpa_side must be 'fixed' or 'random' (random: dgn only), got {self.cpa_side!r} "
-                             f"for {self.algo}")
+            raise InputError(
+                f"train: cpa_side must be 'fixed' or 'random' (random: dgn only), got {self.cpa_side!r} for {self.algo}"
+            )
         if not 0 < self.test_fraction < 1:
             raise InputError(f"train: test_fraction must be in (0, 1), got {self.test_fraction!r}")
         known = {f.name for f in fields(alg.config)}
         unknown = sorted(set(self.agent_overrides) - known)
         if unknown:
-            raise InputError(f"train: {unknown[0]!r} is not an option of {self.algo} (options: {', '.join(sorted(known))})")
+            raise InputError(
+                f"train: {unknown[0]!r} is not an option of {self.algo} (options: {', '.join(sorted(known))})"
+            )
         try:  # the values, checked by the learner's own config
             alg.config(**_tuples(self.agent_overrides))
         except (TypeError, ValueError) as exc:
@@ -195,9 +211,13 @@ def _segment_seed(seed: int, segment: int, *more: int) -> int:
 def _episode_stats(info2: dict, term: np.ndarray, done: np.ndarray) -> dict[str, list]:
     """The finished episodes' return, LoS and NMAC pairs, solved flag and decisions."""
     solved = info2["solved"][done] if "solved" in info2 else (term[done] & (_episode_pairs(info2, "los", done) == 0))
-    return {"return": info2["episode_return"][done].sum(axis=1).tolist(),
-            "los": _episode_pairs(info2, "los", done).tolist(), "nmac": _episode_pairs(info2, "nmac", done).tolist(),
-            "solved": np.asarray(solved, float).tolist(), "decisions": info2["decisions"][done].tolist()}
+    return {
+        "return": info2["episode_return"][done].sum(axis=1).tolist(),
+        "los": _episode_pairs(info2, "los", done).tolist(),
+        "nmac": _episode_pairs(info2, "nmac", done).tolist(),
+        "solved": np.asarray(solved, float).tolist(),
+        "decisions": info2["decisions"][done].tolist(),
+    }
 
 
 class RolloutWorker:
@@ -235,9 +255,13 @@ def evaluate_policy(trainer: Trainer, policy) -> dict[str, float]:
     """The greedy policy on the held-out scenarios (each once, in order): per-episode means."""
     vec = trainer.env.make(trainer.test_scen, trainer.env_config)
     ep = rollout_policy(vec, policy, seed=0)
-    return {"eval_los": float(ep["los"].mean()), "eval_nmac": float(ep["nmac"].mean()),
-            "eval_solved": float(ep["solved"].mean()), "eval_return": float(ep["return"].mean()),
-            "eval_decisions": float(ep["decisions"].mean())}
+    return {
+        "eval_los": float(ep["los"].mean()),
+        "eval_nmac": float(ep["nmac"].mean()),
+        "eval_solved": float(ep["solved"].mean()),
+        "eval_return": float(ep["return"].mean()),
+        "eval_decisions": float(ep["decisions"].mean()),
+    }
 
 
 # -- segments: log_every env-steps each --------------------------------------------------------------
@@ -278,11 +302,16 @@ def learn(trainer: Trainer, losses: dict) -> None:
 
 def _segment_row(trainer, env_steps0, env_steps, stats, losses, t_env, t_learn, wall) -> dict:
     mean = lambda x: float(np.mean(x)) if len(x) else float("nan")  # noqa: E731
-    return {"env_steps": env_steps, "episodes": len(stats["return"]), **{k: mean(stats[k]) for k in _STATS},
-            "exploration": trainer.agent.exploration((env_steps0 + env_steps) * trainer.n_agents),
-            "env_steps_per_s": env_steps / max(t_env, 1e-9), "updates_per_s": (len(next(iter(losses.values()), [])) /
-                                                                               max(t_learn, 1e-9)),
-            "wall_s": wall, **{k: mean(v) for k, v in losses.items()}}
+    return {
+        "env_steps": env_steps,
+        "episodes": len(stats["return"]),
+        **{k: mean(stats[k]) for k in _STATS},
+        "exploration": trainer.agent.exploration((env_steps0 + env_steps) * trainer.n_agents),
+        "env_steps_per_s": env_steps / max(t_env, 1e-9),
+        "updates_per_s": (len(next(iter(losses.values()), [])) / max(t_learn, 1e-9)),
+        "wall_s": wall,
+        **{k: mean(v) for k, v in losses.items()},
+    }
 
 
 _STATS = ("return", "los", "nmac", "solved", "decisions")
@@ -333,5 +362,3 @@ def _episode_pairs(info: dict, what: str, done: np.ndarray) -> np.ndarray:
     if key in info:
         return info[key][done]
     return info[f"episode_{what}"][done].sum(axis=1) / 2  # all aircraft are agents: each pair twice
-
-

@@ -11,13 +11,15 @@ compiles the mutant), a mutant killed when they fail or time out.
                                              [--out .mutation/kernels-conflicts-detection.json] [--rerun]
 
 Verdicts are saved after each mutant, in ``.mutation/`` (a cache, ignored by git; the scores and
-every survivor's reason are kept in ``docs/mutation-scores.md`` and ``docs/mutation-equivalents.md``); a second run skips the mutants already recorded with the same mutated source (and
+every survivor's reason are kept in ``docs/mutation-scores.md`` and ``docs/mutation-equivalents.md``);
+a second run skips the mutants already recorded with the same mutated source (and
 starts over when the module's source changed).
 
 ``--module``: one of :data:`KERNEL_TESTS` (the detection sweep, the environments' fused decision
 kernel, the per-aircraft kinematics step; and, with ``--functions``, the reward terms, DGN and
 MADDPG), each with the tests that exercise it.
-``python3 dev.py mutate`` (``tools/mutation/run.py``) runs it after mutmut for the asked modules that have kernels; not part
+``python3 dev.py mutate`` (``tools/mutation/run.py``) runs it after mutmut for the asked modules
+that have kernels; not part
 of CI (about 10 s a killed mutant, up to a minute a survivor).
 """
 
@@ -46,7 +48,8 @@ KERNEL_TESTS = {  # module (under src/skysep) -> its kernels' tests, the fastest
     "conflicts/detection.py": [  # the pruned-vs-brute comparisons kill most mutants within seconds
         "tests/test_detection.py::test_pruned_identical_to_brute_planar",
         "tests/test_detection.py::test_pruned_identical_to_brute_geodetic",
-        "tests/test_detection.py", "tests/test_boundaries.py",
+        "tests/test_detection.py",
+        "tests/test_boundaries.py",
         "tests/test_hostile.py::test_the_candidate_estimate_counts_the_sweep_windows",
         # _pair_scalar is also the environments' fused kernel's pair test, called there without the
         # sweep's vertical pre-reject (a mutant of that reject is dead code for the sweep only)
@@ -57,10 +60,13 @@ KERNEL_TESTS = {  # module (under src/skysep) -> its kernels' tests, the fastest
         "tests/test_boundaries.py::test_env_core_the_edges_of_the_tolerance_band_in_the_sampled_los_and_nmac",
         "tests/test_boundaries.py::test_env_core_horizontal_thresholds_antimeridian_and_padding",
         "tests/test_envs.py::test_fused_decision_kernel_equals_the_composed_public_functions",
-        "tests/test_envs.py", "tests/test_enroute_env.py",
+        "tests/test_envs.py",
+        "tests/test_enroute_env.py",
     ],
     "traffic/kinematics.py": [
-        "tests/test_state_kinematics.py", "tests/test_enroute_env.py", "tests/test_scenarios.py",
+        "tests/test_state_kinematics.py",
+        "tests/test_enroute_env.py",
+        "tests/test_scenarios.py",
     ],
     # Outside mutmut's scope (the numeric core) but under the same standard (issue #13, point 3): the
     # report's reward terms and the learners' mechanics (the attention mask, the TD target, the
@@ -99,8 +105,9 @@ class _Restore(cst.CSTTransformer):
         return updated
 
 
-def kernel_mutants(path: Path = MODULE, limit: int | None = None,
-                   functions: frozenset[str] = frozenset()) -> list[tuple[str, str]]:
+def kernel_mutants(
+    path: Path = MODULE, limit: int | None = None, functions: frozenset[str] = frozenset()
+) -> list[tuple[str, str]]:
     """(name, mutated source) for every mutmut mutant inside an ``@njit`` function of ``path``
     -- or, given ``functions``, inside those top-level functions (plain ones too: mutmut checks
     those against every test that reaches them, minutes a survivor for the detector's entry points;
@@ -159,8 +166,14 @@ def _run_one(job):
     env = {**os.environ, "PYTHONPATH": str(Path(scratch) / "src"), "NUMBA_CACHE_DIR": str(Path(scratch) / "numba")}
     t0 = time.perf_counter()
     try:
-        r = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *TESTS],
-                           cwd=ROOT, env=env, capture_output=True, text=True, timeout=TIMEOUT_S)
+        r = subprocess.run(
+            [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *TESTS],
+            cwd=ROOT,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=TIMEOUT_S,
+        )
         verdict = "survived" if r.returncode == 0 else ("killed" if r.returncode == 1 else f"error {r.returncode}")
     except subprocess.TimeoutExpired:
         verdict = "timeout"
@@ -173,15 +186,26 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--limit", type=int, default=None, help="Only the first N mutants (a smoke run).")
     ap.add_argument("--start", type=int, default=0, help="Skip the first K mutants (continue a --limit run).")
-    ap.add_argument("--out", type=Path, default=None,
-                    help="Results file (default .mutation/kernels-MODULE.json, a cache ignored by git). A mutant recorded there with the "
-                         "same mutated source is not run again: a stopped run continues where it stopped.")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="Results file (default .mutation/kernels-MODULE.json, a cache ignored by git). A mutant recorded there with the "
+        "same mutated source is not run again: a stopped run continues where it stopped.",
+    )
     ap.add_argument("--rerun", action="store_true", help="Run the mutants recorded in --out again.")
     ap.add_argument("--survivors", action="store_true", help="Run the recorded survivors again (after new tests).")
-    ap.add_argument("--names", default="", help="Comma-separated mutant names to run again (with their verdicts "
-                    "recorded), e.g. _pair_scalar__kernel_13.")
-    ap.add_argument("--functions", default="", help="Comma-separated top-level functions to mutate instead of the "
-                    "kernels (e.g. _run,_brute: mutmut's slowest), against the same focused tests.")
+    ap.add_argument(
+        "--names",
+        default="",
+        help="Comma-separated mutant names to run again (with their verdicts recorded), e.g. _pair_scalar__kernel_13.",
+    )
+    ap.add_argument(
+        "--functions",
+        default="",
+        help="Comma-separated top-level functions to mutate instead of the "
+        "kernels (e.g. _run,_brute: mutmut's slowest), against the same focused tests.",
+    )
     args = ap.parse_args(argv)
     global MODULE, TESTS, DEPENDENTS
     MODULE, TESTS = ROOT / "src" / "skysep" / args.module, KERNEL_TESTS[args.module]
@@ -192,13 +216,16 @@ def main(argv=None) -> int:
         ap.error(f"{args.module} has no @njit kernels: name its functions with --functions")
     stem = args.module.replace("/", "-").removesuffix(".py")
     out = args.out or ROOT / ".mutation" / (f"functions-{stem}.json" if functions else f"kernels-{stem}.json")
-    mutants = kernel_mutants(MODULE, None if args.limit is None else args.start + args.limit, functions)[args.start:]
+    mutants = kernel_mutants(MODULE, None if args.limit is None else args.start + args.limit, functions)[args.start :]
     original = MODULE.read_text()
     record = json.loads(out.read_text()) if out.is_file() else {}
     record = {} if record.get("source_sha") != _sha(original) or args.rerun else record
     done = record.get("mutants", {})  # name -> {"sha": sha of the mutated source, "verdict", "diff"}
-    todo = [(n, c) for n, c in mutants if done.get(n, {}).get("sha") != _sha(c)
-            or (args.survivors and done[n]["verdict"] == "survived") or n in names]
+    todo = [
+        (n, c)
+        for n, c in mutants
+        if done.get(n, {}).get("sha") != _sha(c) or (args.survivors and done[n]["verdict"] == "survived") or n in names
+    ]
     print(f"{len(mutants) - len(todo)} of {len(mutants)} already recorded in {out}", flush=True)
     mutants = todo
     scratches = []
@@ -206,6 +233,7 @@ def main(argv=None) -> int:
         d = Path(tempfile.mkdtemp(prefix=f"skysep-kernels-{k}-"))
         shutil.copytree(ROOT / "src" / "skysep", d / "src" / "skysep", ignore=shutil.ignore_patterns("__pycache__"))
         scratches.append(str(d))
+
     def save():  # after every verdict, atomically: a killed run keeps what it checked
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.with_suffix(".tmp")
@@ -219,8 +247,11 @@ def main(argv=None) -> int:
     global TIMEOUT_S
     TIMEOUT_S = max(60.0, 4.0 * dt)  # a mutant that loops forever (a search bound moved) is killed by the clock
     print(f"baseline passes in {dt:.0f} s; a mutant's tests get {TIMEOUT_S:.0f} s", flush=True)
-    print(f"{len(mutants)} {'function' if functions else 'kernel'} mutants of {MODULE.relative_to(ROOT)} to run, "
-          f"{args.workers} workers", flush=True)
+    print(
+        f"{len(mutants)} {'function' if functions else 'kernel'} mutants of {MODULE.relative_to(ROOT)} to run, "
+        f"{args.workers} workers",
+        flush=True,
+    )
     free: queue.Queue = queue.Queue()  # each scratch copy serves one mutant at a time
     for d in scratches:
         free.put(d)

@@ -59,7 +59,9 @@ def _span(lat, v, R, T, variant="real"):
 
 def _halfwidth(span, v, T, w0, r, row_h, variant="real"):
     dlat = ((span - v * T) if variant == "mismatch span-vT" else (span + v * T)) / RE
-    lat_star = max(abs(w0 + r * row_h), abs(w0 + (r + 2) * row_h)) + (-1 if variant == "lat* -vT/2" else 1) * v * T / 2 / RE
+    lat_star = (
+        max(abs(w0 + r * row_h), abs(w0 + (r + 2) * row_h)) + (-1 if variant == "lat* -vT/2" else 1) * v * T / 2 / RE
+    )
     lat_star = min(lat_star, 0.5 * math.pi)
     c = math.cos(lat_star)
     mismatch = v * T / 2 * math.tan(min(lat_star, math.radians(89.0))) * dlat
@@ -91,8 +93,7 @@ def _pair_free(x, m, v):
     """A pair free in latitude and longitude (near the pole meridian convergence is large):
     latitudes x[0], x[1], longitude gap x[2], tracks x[3], x[4]; None unless in conflict."""
     lat = np.array([x[0], x[1]])
-    p = D._prepare_geodetic(lat, np.array([0.0, x[2]]), np.zeros(2), np.full(2, v), np.array([x[3], x[4]]),
-                            np.zeros(2))
+    p = D._prepare_geodetic(lat, np.array([0.0, x[2]]), np.zeros(2), np.full(2, v), np.array([x[3], x[4]]), np.zeros(2))
     if not D._pairs_numpy(p, np.array([0]), np.array([1]), m)[0][0]:
         return None
     return lat, np.array([0.0, x[2]]), p
@@ -129,10 +130,18 @@ def lon_excess(x, m, v, variant):
 
 
 def search(fn, m, v, lat_lo_deg, seed, quick):
-    bounds = [(math.radians(lat_lo_deg), math.radians(min(lat_lo_deg + 10.0, 89.99))), (-math.pi, math.pi),
-              (-math.pi, math.pi), (0.0, m.lookahead_s), (-math.pi, math.pi), (0.0, 0.999), (0.0, 6.0)]
-    r = differential_evolution(lambda x: -fn(x), bounds, seed=seed, maxiter=60 if quick else 150,
-                               popsize=15 if quick else 25, tol=1e-12)
+    bounds = [
+        (math.radians(lat_lo_deg), math.radians(min(lat_lo_deg + 10.0, 89.99))),
+        (-math.pi, math.pi),
+        (-math.pi, math.pi),
+        (0.0, m.lookahead_s),
+        (-math.pi, math.pi),
+        (0.0, 0.999),
+        (0.0, 6.0),
+    ]
+    r = differential_evolution(
+        lambda x: -fn(x), bounds, seed=seed, maxiter=60 if quick else 150, popsize=15 if quick else 25, tol=1e-12
+    )
     return -r.fun, r.x
 
 
@@ -142,35 +151,52 @@ def test_window_formulas_match():
     import inspect
 
     src = inspect.getsource(D._pruned)
-    for piece in ("span = R + vmax * T + 2.0 + vmax * T * (0.5 * dlon_max * math.sin(lat_abs)) * 1.5",
-                  "halfwidth = (span + mismatch) * 1.01 / (EARTH_RADIUS_M * c)",
-                  "lat_star = np.maximum(np.abs(w0 + r * row_h), np.abs(w0 + (r + 2) * row_h)) + vmax * half_t / "
-                  "EARTH_RADIUS_M",
-                  "mismatch = vmax * half_t * np.tan(np.minimum(lat_star, math.radians(89.0))) * dlat"):
+    for piece in (
+        "span = R + vmax * T + 2.0 + vmax * T * (0.5 * dlon_max * math.sin(lat_abs)) * 1.5",
+        "halfwidth = (span + mismatch) * 1.01 / (EARTH_RADIUS_M * c)",
+        "lat_star = np.maximum(np.abs(w0 + r * row_h), np.abs(w0 + (r + 2) * row_h)) + vmax * half_t / EARTH_RADIUS_M",
+        "mismatch = vmax * half_t * np.tan(np.minimum(lat_star, math.radians(89.0))) * dlat",
+    ):
         assert piece in src, f"the detector's window changed; update {__file__}: {piece}"
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variant", action="append", choices=sorted(VARIANTS), help="default: real")
-    ap.add_argument("--quick", action="store_true", help="smaller searches (seconds; they can miss what the full "
-                    "search finds: the widening removed shows +0.14 in full, -0.0001 quick)")
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="smaller searches (seconds; they can miss what the full "
+        "search finds: the widening removed shows +0.14 in full, -0.0001 quick)",
+    )
     args = ap.parse_args(argv)
     test_window_formulas_match()
-    cases = [("en route (5 NM, 300 s, 486 kt)", SeparationMinima.enroute(), 250.0),
-             ("UAV (240 m, 8 s, 48.6 kt)", SeparationMinima.uav(), 25.0)]
+    cases = [
+        ("en route (5 NM, 300 s, 486 kt)", SeparationMinima.enroute(), 250.0),
+        ("UAV (240 m, 8 s, 48.6 kt)", SeparationMinima.uav(), 25.0),
+    ]
     for variant in args.variant or ["real"]:
         print(f"{variant}: {VARIANTS[variant]}")
         for name, m, v in cases:
             rows = [search(lambda x: row_excess(x, m, v, variant), m, v, lo, 3, args.quick) for lo in (60, 85)]
             free = [(math.radians(85.0), 0.5 * math.pi)] * 2 + [(-math.pi, math.pi)] * 3
-            r = differential_evolution(lambda x: -row_excess(x, m, v, variant, free=True), free, seed=1,
-                                       maxiter=80 if args.quick else 200, popsize=20 if args.quick else 30, tol=1e-14)
+            r = differential_evolution(
+                lambda x: -row_excess(x, m, v, variant, free=True),
+                free,
+                seed=1,
+                maxiter=80 if args.quick else 200,
+                popsize=20 if args.quick else 30,
+                tol=1e-14,
+            )
             best_row = max(rows + [(-r.fun, r.x)], key=lambda t: t[0])
-            best_lon = max((search(lambda x: lon_excess(x, m, v, variant), m, v, lo, 3, args.quick) for lo in (30, 80)),
-                           key=lambda t: t[0])
-            print(f"  {name}: rows {best_row[0]:+.4f}, longitude {best_lon[0]:+.4f} (> 0: a conflict pair is lost)",
-                  flush=True)
+            best_lon = max(
+                (search(lambda x: lon_excess(x, m, v, variant), m, v, lo, 3, args.quick) for lo in (30, 80)),
+                key=lambda t: t[0],
+            )
+            print(
+                f"  {name}: rows {best_row[0]:+.4f}, longitude {best_lon[0]:+.4f} (> 0: a conflict pair is lost)",
+                flush=True,
+            )
     return 0
 
 

@@ -87,9 +87,22 @@ def mutation_scores() -> list[tuple[str, dict[str, int]]]:
     the tracked copies of ``mutants/**/*.py.meta``)."""
     import json
 
-    names = {1: "killed", 0: "survived", 33: "no tests", 5: "no tests", 34: "skipped", 35: "suspicious",
-             36: "timeout", 24: "timeout", -24: "timeout", 152: "timeout", 255: "timeout", -11: "crashed",
-             -9: "crashed", None: "not checked"}
+    names = {
+        1: "killed",
+        0: "survived",
+        33: "no tests",
+        5: "no tests",
+        34: "skipped",
+        35: "suspicious",
+        36: "timeout",
+        24: "timeout",
+        -24: "timeout",
+        152: "timeout",
+        255: "timeout",
+        -11: "crashed",
+        -9: "crashed",
+        None: "not checked",
+    }
     rows = []
     for meta in sorted((RECORDS / "mutmut" / "src").rglob("*.py.meta")):
         codes = json.loads(meta.read_text())["exit_code_by_key"].values()
@@ -111,7 +124,8 @@ KERNEL_MODULES = ("conflicts/detection.py", "traffic/kinematics.py")
 def _mutmut_targets(module: str, rerun: bool = False, survivors: bool = False) -> list[str]:
     """What to hand ``mutmut run`` for ``module``: mutmut re-checks every mutant it is *named*, so a
     module it has mutated before gets only the names without a verdict (and, with ``survivors``,
-    the survivors and those no test reached: after new tests); a new one (or ``rerun``) gets the pattern (all its mutants).
+    the survivors and those no test reached: after new tests); a new one (or ``rerun``) gets the
+    pattern (all its mutants).
     mutmut drops the verdicts of functions whose source changed when it regenerates, at the start
     of a run: :func:`mutate` asks again after each run, and names one killed mutant of a module
     whose source is newer than mutmut's record so that a run happens."""
@@ -119,8 +133,11 @@ def _mutmut_targets(module: str, rerun: bool = False, survivors: bool = False) -
 
     pattern = _mutant_pattern(module)
     rel = pattern.removesuffix(".*").replace(".", "/")
-    sources = [ROOT / "src" / (rel + ".py")] if (ROOT / "src" / (rel + ".py")).is_file() \
+    sources = (
+        [ROOT / "src" / (rel + ".py")]
+        if (ROOT / "src" / (rel + ".py")).is_file()
         else sorted((ROOT / "src" / rel).rglob("*.py"))
+    )
     names, stale = [], []
     for source in sources:
         meta = ROOT / "mutants" / source.relative_to(ROOT).with_name(source.name + ".meta")
@@ -144,8 +161,10 @@ def score_table() -> str:
         if total == 0:
             continue
         killed = c.get("killed", 0) + c.get("timeout", 0) + c.get("crashed", 0)
-        lines.append(f"| {module} | {total} | {killed} | {c.get('survived', 0)} | {c.get('no tests', 0)} | "
-                     f"{killed / total:.1%} |")
+        lines.append(
+            f"| {module} | {total} | {killed} | {c.get('survived', 0)} | {c.get('no tests', 0)} | "
+            f"{killed / total:.1%} |"
+        )
     for kfile in sorted(RECORDS.glob("[kf]*-*.json")):  # kernels.py's records
         if not kfile.stem.startswith(("kernels-", "functions-")):
             continue
@@ -153,8 +172,10 @@ def score_table() -> str:
         if verdicts:
             killed = sum(v in ("killed", "timeout") or v.startswith("error -") for v in verdicts)  # -N: a signal
             what = "numba kernels" if kfile.stem.startswith("kernels-") else "functions, focused tests"
-            lines.append(f"| {kfile.stem} ({what}) | {len(verdicts)} | {killed} | "
-                         f"{verdicts.count('survived')} | 0 | {killed / len(verdicts):.1%} |")
+            lines.append(
+                f"| {kfile.stem} ({what}) | {len(verdicts)} | {killed} | "
+                f"{verdicts.count('survived')} | 0 | {killed / len(verdicts):.1%} |"
+            )
     text = "\n".join(lines)
     if len(lines) == 2:  # no verdicts in this checkout's cache: keep the document as it is
         return text
@@ -168,8 +189,11 @@ def score_table() -> str:
 def _run_mutmut(modules: list[str], rerun: bool, survivors: bool) -> tuple[int, set[str]]:
     rc, tried = 0, set()
     for _ in range(3):  # a run may reset the verdicts of changed functions: take those next
-        targets = [t for m in (modules or MUTATE_SCOPE)
-                   for t in _mutmut_targets(m, rerun and not tried, survivors and not tried)]
+        targets = [
+            t
+            for m in (modules or MUTATE_SCOPE)
+            for t in _mutmut_targets(m, rerun and not tried, survivors and not tried)
+        ]
         targets = [t for t in targets if t not in tried]
         if not targets:
             break
@@ -178,9 +202,12 @@ def _run_mutmut(modules: list[str], rerun: bool, survivors: bool) -> tuple[int, 
         if rc != 0:
             # "failed to collect stats": a test fails with mutmut's trampolines in place (one that
             # inspects call frames, say; mark it mutation_slow). This runs the selection that way:
-            print("mutmut stopped; to see a test that fails under its trampolines: cd mutants && "
-                  "MUTANT_UNDER_TEST= PYTHONPATH=src ../.venv/bin/python -m pytest -m 'not mutation_slow' "
-                  "<the files of [tool.mutmut] pytest_add_cli_args_test_selection>", flush=True)
+            print(
+                "mutmut stopped; to see a test that fails under its trampolines: cd mutants && "
+                "MUTANT_UNDER_TEST= PYTHONPATH=src ../.venv/bin/python -m pytest -m 'not mutation_slow' "
+                "<the files of [tool.mutmut] pytest_add_cli_args_test_selection>",
+                flush=True,
+            )
             break
     return rc, tried
 
@@ -205,8 +232,19 @@ def mutate(modules: list[str]) -> int:
         dotted = _mutant_pattern(kernel_module).removesuffix(".*")
         if any(dotted == a or dotted.startswith(a + ".") for a in asked):
             extra = ["--rerun"] if rerun else (["--survivors"] if survivors else [])
-            rc = subprocess.run([str(_bin("python")), str(Path(__file__).with_name("kernels.py")), "--module",
-                                 kernel_module, *extra], cwd=ROOT).returncode or rc
+            rc = (
+                subprocess.run(
+                    [
+                        str(_bin("python")),
+                        str(Path(__file__).with_name("kernels.py")),
+                        "--module",
+                        kernel_module,
+                        *extra,
+                    ],
+                    cwd=ROOT,
+                ).returncode
+                or rc
+            )
     print(score_table())
     print("survivors: .venv/bin/mutmut results; one: .venv/bin/mutmut show NAME; kernels: .mutation/kernels-*.json")
     return rc

@@ -18,8 +18,11 @@ class ReplayBuffer:
         self.capacity = int(capacity)
         self.spec = {k: (tuple(shape), np.dtype(dt)) for k, (shape, dt) in spec.items()}
         per = sum(int(np.prod(shape, dtype=np.int64)) * dt.itemsize for shape, dt in self.spec.values())
-        check_memory(f"a replay buffer of {self.capacity:,} transitions ({per:,} B each)", per * self.capacity,
-                     "a smaller buffer_size, or fewer agents")
+        check_memory(
+            f"a replay buffer of {self.capacity:,} transitions ({per:,} B each)",
+            per * self.capacity,
+            "a smaller buffer_size, or fewer agents",
+        )
         self.data = {k: np.zeros((self.capacity, *shape), dt) for k, (shape, dt) in self.spec.items()}
         self.pos = 0
         self.size = 0
@@ -48,8 +51,12 @@ class ReplayBuffer:
     def state_dict(self) -> tuple[dict[str, np.ndarray], dict]:
         """(arrays of the filled part, JSON-able metadata including the generator state)."""
         arrays = {k: v[: self.size] for k, v in self.data.items()}
-        return arrays, {"pos": self.pos, "size": self.size, "capacity": self.capacity,
-                        "rng": self.rng.bit_generator.state}
+        return arrays, {
+            "pos": self.pos,
+            "size": self.size,
+            "capacity": self.capacity,
+            "rng": self.rng.bit_generator.state,
+        }
 
     def load_state_dict(self, arrays: dict[str, np.ndarray], meta: dict) -> None:
         if meta["capacity"] != self.capacity:

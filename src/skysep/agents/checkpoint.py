@@ -20,9 +20,15 @@ VERSION = 1
 def save(path: str | Path, tensors: dict[str, torch.Tensor | np.ndarray], meta: dict) -> Path:
     """Write ``{"format", "version", "meta" (JSON text), "tensors"}`` to ``path`` atomically."""
     path = Path(path)
-    payload = {"format": FORMAT, "version": VERSION, "meta": json.dumps(meta),
-               "tensors": {k: (torch.from_numpy(np.ascontiguousarray(v)) if isinstance(v, np.ndarray) else v.detach().cpu())
-                           for k, v in tensors.items()}}
+    payload = {
+        "format": FORMAT,
+        "version": VERSION,
+        "meta": json.dumps(meta),
+        "tensors": {
+            k: (torch.from_numpy(np.ascontiguousarray(v)) if isinstance(v, np.ndarray) else v.detach().cpu())
+            for k, v in tensors.items()
+        },
+    }
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as f:
             torch.save(payload, f)
@@ -53,14 +59,16 @@ def load_module_state(module: torch.nn.Module, tensors: dict[str, torch.Tensor],
     """Load ``module``'s parameters from the ``prefix``-ed entries of ``tensors``, with a clear error
     when a name or shape does not match (a policy of another architecture or size)."""
     want = module.state_dict()
-    got = {k[len(prefix):]: v for k, v in tensors.items() if k.startswith(prefix)}
+    got = {k[len(prefix) :]: v for k, v in tensors.items() if k.startswith(prefix)}
     missing = sorted(set(want) - set(got))
     if missing:
         raise ValueError(f"{where}: no weights for {prefix}{missing[0]} (a different network?)")
     for k, v in want.items():
         if tuple(got[k].shape) != tuple(v.shape):
-            raise ValueError(f"{where}: {prefix}{k} has shape {tuple(got[k].shape)}, the network needs {tuple(v.shape)} "
-                             "(trained with another observation size or architecture)")
+            raise ValueError(
+                f"{where}: {prefix}{k} has shape {tuple(got[k].shape)}, the network needs {tuple(v.shape)} "
+                "(trained with another observation size or architecture)"
+            )
     module.load_state_dict({k: got[k] for k in want})
 
 
@@ -82,7 +90,7 @@ def load_optimizer(opt: torch.optim.Optimizer, t: dict, prefix: str, where: str)
     state = {}
     n_params = len(sd["param_groups"][0]["params"])
     for k in range(n_params):
-        fields_ = {key[len(f"{prefix}{k}."):]: v for key, v in t.items() if key.startswith(f"{prefix}{k}.")}
+        fields_ = {key[len(f"{prefix}{k}.") :]: v for key, v in t.items() if key.startswith(f"{prefix}{k}.")}
         if fields_:
             state[k] = fields_
     if state and len(state) != n_params:

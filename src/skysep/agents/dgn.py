@@ -89,13 +89,18 @@ class DgnConfig:
     """Gradient updates per batched env step."""
 
     def __post_init__(self) -> None:
-        check_fields(self, positive=("lr", "beta", "grad_clip"), nonnegative=("trr_lambda", "learning_starts"),
-                     counts=("heads", "head_dim", "layers", "batch_size", "buffer_size", "eps_decay_steps",
-                             "updates_per_step"))
+        check_fields(
+            self,
+            positive=("lr", "beta", "grad_clip"),
+            nonnegative=("trr_lambda", "learning_starts"),
+            counts=("heads", "head_dim", "layers", "batch_size", "buffer_size", "eps_decay_steps", "updates_per_step"),
+        )
         if not 0 <= self.gamma < 1:
             raise ValueError(f"DgnConfig.gamma must be in [0, 1), got {self.gamma!r}")
         if not (0 <= self.eps_end <= self.eps_start <= 1):
-            raise ValueError(f"DgnConfig: need 0 <= eps_end <= eps_start <= 1, got {self.eps_start!r}, {self.eps_end!r}")
+            raise ValueError(
+                f"DgnConfig: need 0 <= eps_end <= eps_start <= 1, got {self.eps_start!r}, {self.eps_end!r}"
+            )
         if not self.encoder or any(int(h) < 1 for h in self.encoder):
             raise ValueError(f"DgnConfig.encoder must be positive layer sizes, got {self.encoder!r}")
 
@@ -183,8 +188,14 @@ class DGN:
     def transition_spec(self) -> dict[str, tuple[tuple[int, ...], str]]:
         """One stored transition, with the adjacency C of time t (held over the two steps)."""
         n, d = self.n_agents, self.obs_dim
-        return {"obs": ((n, d), "float32"), "act": ((n,), "int64"), "rew": ((n,), "float32"),
-                "next_obs": ((n, d), "float32"), "adj": ((n, n), "float32"), "done": ((), "float32")}
+        return {
+            "obs": ((n, d), "float32"),
+            "act": ((n,), "int64"),
+            "rew": ((n,), "float32"),
+            "next_obs": ((n, d), "float32"),
+            "adj": ((n, n), "float32"),
+            "done": ((), "float32"),
+        }
 
     # -- acting ------------------------------------------------------------------------------------
     def exploration(self, agent_steps: int) -> float:
@@ -206,8 +217,10 @@ class DGN:
     @torch.no_grad()
     def act(self, obs: np.ndarray, adjacency: np.ndarray, epsilon: float = 0.0) -> np.ndarray:
         """(B, N, D) observations and (B, N, N) adjacency -> (B, N) actions, ε-greedy."""
-        q, _ = self.net(torch.as_tensor(np.asarray(obs, np.float32)),
-                        _with_self_loops(torch.as_tensor(np.asarray(adjacency, np.float32))))
+        q, _ = self.net(
+            torch.as_tensor(np.asarray(obs, np.float32)),
+            _with_self_loops(torch.as_tensor(np.asarray(adjacency, np.float32))),
+        )
         a = q.argmax(dim=-1).numpy()
         if epsilon > 0:
             explore = self.rng.random(a.shape) < epsilon
@@ -235,8 +248,9 @@ class DGN:
             with torch.no_grad():
                 _, atts_next = self.net(o2, c)
             p, p_next = atts[-1], atts_next[-1]  # (S, heads, N, N); zero outside the neighbourhood
-            kl = torch.where(p > 0, p * (torch.log(p.clamp_min(1e-12)) - torch.log(p_next.clamp_min(1e-12))),
-                             torch.zeros_like(p)).sum(-1)  # (S, heads, N)
+            kl = torch.where(
+                p > 0, p * (torch.log(p.clamp_min(1e-12)) - torch.log(p_next.clamp_min(1e-12))), torch.zeros_like(p)
+            ).sum(-1)  # (S, heads, N)
             trr = kl.mean()
             loss = loss + cfg.trr_lambda * trr
             out["trr"] = trr.item()
@@ -249,7 +263,9 @@ class DGN:
         return out
 
     @torch.no_grad()
-    def td_targets(self, next_obs: torch.Tensor, adj: torch.Tensor, rew: torch.Tensor, done: torch.Tensor) -> torch.Tensor:
+    def td_targets(
+        self, next_obs: torch.Tensor, adj: torch.Tensor, rew: torch.Tensor, done: torch.Tensor
+    ) -> torch.Tensor:
         """y = r + gamma (1 - d) max_a' Q'(O'_C, a'): the target network on the next observations
         with the adjacency of time t (with self-loops) -- C held fixed over the two steps."""
         q2, _ = self.target(next_obs, adj)
@@ -260,8 +276,11 @@ class DGN:
         return checkpoint.module_tensors(self.net, "net.")
 
     def train_tensors(self) -> dict[str, torch.Tensor]:
-        return {**self.policy_tensors(), **checkpoint.module_tensors(self.target, "target."),
-                **checkpoint.optimizer_tensors(self.opt, "opt.")}
+        return {
+            **self.policy_tensors(),
+            **checkpoint.module_tensors(self.target, "target."),
+            **checkpoint.optimizer_tensors(self.opt, "opt."),
+        }
 
     def load_policy_tensors(self, t: dict[str, torch.Tensor], where: str) -> None:
         """The Q network's weights (what :meth:`policy_tensors` gives)."""
@@ -297,13 +316,15 @@ class DgnPolicy:
     def act(self, obs: np.ndarray, adjacency: np.ndarray | None = None, env=None) -> np.ndarray:
         if adjacency is None:
             raise ValueError(f"policy {self.name!r} (DGN) needs the conflict graph's adjacency")
-        q, atts = self.net(torch.as_tensor(np.asarray(obs, np.float32)),
-                           _with_self_loops(torch.as_tensor(np.asarray(adjacency, np.float32))))
+        q, atts = self.net(
+            torch.as_tensor(np.asarray(obs, np.float32)),
+            _with_self_loops(torch.as_tensor(np.asarray(adjacency, np.float32))),
+        )
         self.attention = [a.numpy() for a in atts]
         return q.argmax(dim=-1).numpy().astype(np.int64)
 
     @classmethod
-    def from_tensors(cls, tensors: dict, meta: dict, where: str, name: str = "dgn") -> "DgnPolicy":
+    def from_tensors(cls, tensors: dict, meta: dict, where: str, name: str = "dgn") -> DgnPolicy:
         c = meta["config"]
         cfg = DgnConfig(**{**c, "encoder": tuple(c["encoder"])})
         net = DGNNet(meta["obs_dim"], meta["n_actions"], cfg)

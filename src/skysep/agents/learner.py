@@ -2,8 +2,8 @@
 
 :mod:`skysep.training` couples any env to any learner through this protocol alone -- it never asks
 which algorithm it runs -- so a new algorithm arrives as one file that implements it plus one row
-of :data:`skysep.agents.algorithms.ALGORITHMS`. A learner knows spaces, arrays and tensors (:class:`AgentSpaces`), never an
-env: what it needs of the traffic reaches it as observations and, for graph learners, the conflict
+of :data:`skysep.agents.algorithms.ALGORITHMS`. A learner knows spaces, arrays and tensors
+(:class:`AgentSpaces`), never an env: what it needs of the traffic reaches it as observations and, for graph learners, the conflict
 graph's adjacency.
 
 The protocol, in the order of a training step:

@@ -71,9 +71,12 @@ class MaddpgConfig:
     """Gradient updates (of every agent) per batched env step."""
 
     def __post_init__(self) -> None:
-        check_fields(self, positive=("lr_actor", "lr_critic", "tau", "grad_clip"),
-                     nonnegative=("action_reg", "noise_start", "noise_end", "learning_starts"),
-                     counts=("batch_size", "buffer_size", "noise_decay_steps", "updates_per_step"))
+        check_fields(
+            self,
+            positive=("lr_actor", "lr_critic", "tau", "grad_clip"),
+            nonnegative=("action_reg", "noise_start", "noise_end", "learning_starts"),
+            counts=("batch_size", "buffer_size", "noise_decay_steps", "updates_per_step"),
+        )
         if not 0 <= self.gamma < 1:
             raise ValueError(f"MaddpgConfig.gamma must be in [0, 1), got {self.gamma!r}")
         if not self.hidden or any(int(h) < 1 for h in self.hidden):
@@ -137,8 +140,13 @@ class MADDPG:
     def transition_spec(self) -> dict[str, tuple[tuple[int, ...], str]]:
         """One stored transition: every agent's observation, action, reward and next observation."""
         n, d = self.n_agents, self.obs_dim
-        return {"obs": ((n, d), "float32"), "act": ((n, self.act_dim), "float32"), "rew": ((n,), "float32"),
-                "next_obs": ((n, d), "float32"), "done": ((), "float32")}
+        return {
+            "obs": ((n, d), "float32"),
+            "act": ((n, self.act_dim), "float32"),
+            "rew": ((n,), "float32"),
+            "next_obs": ((n, d), "float32"),
+            "done": ((), "float32"),
+        }
 
     # -- acting ------------------------------------------------------------------------------------
     def exploration(self, agent_steps: int) -> float:
@@ -191,8 +199,8 @@ class MADDPG:
             self.opt_critic[i].step()
             # actor: ascend Q_i with agent i's action from its policy, the others' from the replay
             ai, ui = self.actors[i](o[:, i])
-            joint = torch.cat([a[:, :i], ai.unsqueeze(1), a[:, i + 1:]], dim=1)
-            actor_loss = -self.critics[i](o, joint).mean() + cfg.action_reg * (ui ** 2).mean()
+            joint = torch.cat([a[:, :i], ai.unsqueeze(1), a[:, i + 1 :]], dim=1)
+            actor_loss = -self.critics[i](o, joint).mean() + cfg.action_reg * (ui**2).mean()
             self.opt_actor[i].zero_grad()
             actor_loss.backward()
             nn.utils.clip_grad_norm_(self.actors[i].parameters(), cfg.grad_clip)
@@ -211,9 +219,12 @@ class MADDPG:
 
     def train_tensors(self) -> dict[str, torch.Tensor]:
         """Everything a resumed run needs: networks, targets and optimiser moments."""
-        t = {**self.policy_tensors(), **checkpoint.module_tensors(self.critics, "critics."),
-             **checkpoint.module_tensors(self.target_actors, "target_actors."),
-             **checkpoint.module_tensors(self.target_critics, "target_critics.")}
+        t = {
+            **self.policy_tensors(),
+            **checkpoint.module_tensors(self.critics, "critics."),
+            **checkpoint.module_tensors(self.target_actors, "target_actors."),
+            **checkpoint.module_tensors(self.target_critics, "target_critics."),
+        }
         for name, opts in (("opt_actor", self.opt_actor), ("opt_critic", self.opt_critic)):
             for i, opt in enumerate(opts):
                 t.update(checkpoint.optimizer_tensors(opt, f"{name}.{i}."))
@@ -229,16 +240,25 @@ class MADDPG:
         self.target_actors.load_state_dict(self.actors.state_dict())
 
     def load_train_tensors(self, t: dict[str, torch.Tensor], where: str) -> None:
-        for prefix, mod in (("actors.", self.actors), ("critics.", self.critics),
-                            ("target_actors.", self.target_actors), ("target_critics.", self.target_critics)):
+        for prefix, mod in (
+            ("actors.", self.actors),
+            ("critics.", self.critics),
+            ("target_actors.", self.target_actors),
+            ("target_critics.", self.target_critics),
+        ):
             checkpoint.load_module_state(mod, t, prefix, where)
         for name, opts in (("opt_actor", self.opt_actor), ("opt_critic", self.opt_critic)):
             for i, opt in enumerate(opts):
                 checkpoint.load_optimizer(opt, t, f"{name}.{i}.", where)
 
     def meta(self) -> dict:
-        return {"kind": self.kind, "n_agents": self.n_agents, "obs_dim": self.obs_dim, "act_dim": self.act_dim,
-                "config": asdict(self.config)}
+        return {
+            "kind": self.kind,
+            "n_agents": self.n_agents,
+            "obs_dim": self.obs_dim,
+            "act_dim": self.act_dim,
+            "config": asdict(self.config),
+        }
 
 
 class MaddpgPolicy:
@@ -258,7 +278,7 @@ class MaddpgPolicy:
         return torch.stack([self.actors[i](o[:, i])[0] for i in range(len(self.actors))], dim=1).numpy()
 
     @classmethod
-    def from_tensors(cls, tensors: dict, meta: dict, where: str, name: str = "maddpg") -> "MaddpgPolicy":
+    def from_tensors(cls, tensors: dict, meta: dict, where: str, name: str = "maddpg") -> MaddpgPolicy:
         cfg = MaddpgConfig(**{**meta["config"], "hidden": tuple(meta["config"]["hidden"])})
         actors = nn.ModuleList(Actor(meta["obs_dim"], meta["act_dim"], cfg.hidden) for _ in range(meta["n_agents"]))
         checkpoint.load_module_state(actors, tensors, "actors.", where)

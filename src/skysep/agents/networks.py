@@ -6,7 +6,9 @@ import torch
 from torch import nn
 
 
-def mlp(sizes: list[int], activation: type[nn.Module] = nn.ReLU, out_activation: type[nn.Module] | None = None) -> nn.Sequential:
+def mlp(
+    sizes: list[int], activation: type[nn.Module] = nn.ReLU, out_activation: type[nn.Module] | None = None
+) -> nn.Sequential:
     """Fully connected layers ``sizes[0] -> ... -> sizes[-1]``, ``activation`` between them and
     ``out_activation`` (if any) after the last."""
     layers: list[nn.Module] = []

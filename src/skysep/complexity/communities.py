@@ -18,8 +18,14 @@ from skysep.complexity.indicators import NodeIndicators
 from skysep.traffic.trajectories import TrajectoryGrid
 
 
-def communities(grid: TrajectoryGrid, g: InterdependencyGraph, nodes: NodeIndicators, steps=None,
-                resolution: float = 1.0, seed: int = 0) -> pd.DataFrame:
+def communities(
+    grid: TrajectoryGrid,
+    g: InterdependencyGraph,
+    nodes: NodeIndicators,
+    steps=None,
+    resolution: float = 1.0,
+    seed: int = 0,
+) -> pd.DataFrame:
     """Communities at the given steps (default: all). Columns: time, rank, size, members,
     internal_weight, internal_density, mean_strength, mean_clustering."""
     steps = range(grid.n_steps) if steps is None else steps
@@ -46,13 +52,28 @@ def communities(grid: TrajectoryGrid, g: InterdependencyGraph, nodes: NodeIndica
         found.sort(key=lambda x: (-x[0], x[1][0]))
         for rank, (internal, m) in enumerate(found, 1):
             size = m.size
-            rows.append({
-                "time": grid.times[k], "rank": rank, "size": size,
-                "members": " ".join(grid.flight_ids[grid.flight[m]].tolist()),
-                "internal_weight": internal, "internal_density": internal / (size * (size - 1) / 2),
-                "mean_strength": float(nodes.strength[m].mean()), "mean_clustering": float(nodes.clustering[m].mean()),
-            })
-    cols = ["time", "rank", "size", "members", "internal_weight", "internal_density", "mean_strength", "mean_clustering"]
+            rows.append(
+                {
+                    "time": grid.times[k],
+                    "rank": rank,
+                    "size": size,
+                    "members": " ".join(grid.flight_ids[grid.flight[m]].tolist()),
+                    "internal_weight": internal,
+                    "internal_density": internal / (size * (size - 1) / 2),
+                    "mean_strength": float(nodes.strength[m].mean()),
+                    "mean_clustering": float(nodes.clustering[m].mean()),
+                }
+            )
+    cols = [
+        "time",
+        "rank",
+        "size",
+        "members",
+        "internal_weight",
+        "internal_density",
+        "mean_strength",
+        "mean_clustering",
+    ]
     df = pd.DataFrame(rows, columns=cols)
     df["time"] = grid.time_values(df["time"].to_numpy(dtype=float))
     return df
@@ -74,7 +95,9 @@ def track_communities(df: pd.DataFrame, min_overlap: float = 0.5) -> pd.DataFram
     for t in times:  # sampled steps; a handful of communities each
         now = df[df["time"] == t]
         sets = [frozenset(m.split()) for m in now["members"]]
-        pairs = sorted(((len(s & p) / len(s | p), h, k) for k, s in enumerate(sets) for h, p in live.items()), reverse=True)
+        pairs = sorted(
+            ((len(s & p) / len(s | p), h, k) for k, s in enumerate(sets) for h, p in live.items()), reverse=True
+        )
         taken_h, taken_k, assign = set(), set(), {}
         for j, h, k in pairs:
             if j >= min_overlap and h not in taken_h and k not in taken_k:
@@ -92,7 +115,9 @@ def track_communities(df: pd.DataFrame, min_overlap: float = 0.5) -> pd.DataFram
             r["steps"] += 1
             r["max_size"] = max(r["max_size"], int(row["size"]))
             if row["internal_weight"] > r["peak_internal_weight"]:
-                r.update(peak_time=t, peak_internal_weight=float(row["internal_weight"]), members_at_peak=row["members"])
+                r.update(
+                    peak_time=t, peak_internal_weight=float(row["internal_weight"]), members_at_peak=row["members"]
+                )
             new_live[h] = s
         live = new_live
     out = pd.DataFrame(list(rec.values()), columns=cols)

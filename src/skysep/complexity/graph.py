@@ -85,7 +85,8 @@ class InterdependencyGraph:
         if not isinstance(other, InterdependencyGraph):
             return NotImplemented
         return self.n_nodes == other.n_nodes and all(
-            np.array_equal(getattr(self, k), getattr(other, k)) for k in ("node_step", "i", "j", "w", "dh", "dv"))
+            np.array_equal(getattr(self, k), getattr(other, k)) for k in ("node_step", "i", "j", "w", "dh", "dv")
+        )
 
     @property
     def edge_step(self) -> np.ndarray:
@@ -95,8 +96,9 @@ class InterdependencyGraph:
         """Symmetric sparse weight matrix (CSR, n_nodes x n_nodes)."""
         from scipy.sparse import csr_matrix
 
-        return csr_matrix((np.r_[self.w, self.w], (np.r_[self.i, self.j], np.r_[self.j, self.i])),
-                          shape=(self.n_nodes, self.n_nodes))
+        return csr_matrix(
+            (np.r_[self.w, self.w], (np.r_[self.i, self.j], np.r_[self.j, self.i])), shape=(self.n_nodes, self.n_nodes)
+        )
 
 
 def _finish(grid: TrajectoryGrid, i, j, th: GraphThresholds) -> InterdependencyGraph:
@@ -109,7 +111,9 @@ def _finish(grid: TrajectoryGrid, i, j, th: GraphThresholds) -> InterdependencyG
     return InterdependencyGraph(int(grid.lat.size), grid.step, i[order], j[order], w[order], dh[order], dv[order])
 
 
-def build_graph(grid: TrajectoryGrid, thresholds: GraphThresholds | None = None, method: str = "sparse") -> InterdependencyGraph:
+def build_graph(
+    grid: TrajectoryGrid, thresholds: GraphThresholds | None = None, method: str = "sparse"
+) -> InterdependencyGraph:
     """The interdependency graph of every step of ``grid`` (see the module docstring)."""
     th = thresholds or GraphThresholds()
     n = grid.lat.size

@@ -56,7 +56,9 @@ def node_indicators(g: InterdependencyGraph) -> NodeIndicators:
     return NodeIndicators(k, s, cc, nnd)
 
 
-def step_indicators(g: InterdependencyGraph, n_steps: int, nodes: NodeIndicators | None = None) -> dict[str, np.ndarray]:
+def step_indicators(
+    g: InterdependencyGraph, n_steps: int, nodes: NodeIndicators | None = None
+) -> dict[str, np.ndarray]:
     """Per-step global indicators: n_aircraft, n_edges, edge_density, strength, clustering, nnd,
     degree, n_isolated (arrays of length n_steps)."""
     nodes = nodes or node_indicators(g)
@@ -71,7 +73,12 @@ def step_indicators(g: InterdependencyGraph, n_steps: int, nodes: NodeIndicators
         n_conn = np.bincount(g.node_step, weights=connected.astype(float), minlength=n_steps)
         nnd = np.bincount(g.node_step, weights=np.where(connected, nodes.nnd, 0.0), minlength=n_steps) / n_conn
         return {
-            "n_aircraft": occ.astype(np.int64), "n_edges": n_edges.astype(np.int64), "edge_density": ed,
-            "strength": mean(nodes.strength), "clustering": mean(nodes.clustering), "nnd": nnd,
-            "degree": mean(nodes.degree), "n_isolated": (occ - n_conn).astype(np.int64),
+            "n_aircraft": occ.astype(np.int64),
+            "n_edges": n_edges.astype(np.int64),
+            "edge_density": ed,
+            "strength": mean(nodes.strength),
+            "clustering": mean(nodes.clustering),
+            "nnd": nnd,
+            "degree": mean(nodes.degree),
+            "n_isolated": (occ - n_conn).astype(np.int64),
         }

@@ -45,8 +45,15 @@ def complexity_timeseries(grid: TrajectoryGrid, thresholds: GraphThresholds | No
 def window_grid(grid: TrajectoryGrid, k0: int, k1: int) -> TrajectoryGrid:
     """Steps [k0, k1) of ``grid`` as a grid of its own (times kept; flight ids and types shared)."""
     a, b = int(grid.offsets[k0]), int(grid.offsets[k1])
-    return TrajectoryGrid(grid.times[k0:k1], grid.offsets[k0:k1 + 1] - a, grid.flight[a:b], grid.flight_ids, grid.types,
-                          *(getattr(grid, k)[a:b] for k in ("lat", "lon", "alt", "gs", "trk", "vs")), grid.time_kind)
+    return TrajectoryGrid(
+        grid.times[k0:k1],
+        grid.offsets[k0 : k1 + 1] - a,
+        grid.flight[a:b],
+        grid.flight_ids,
+        grid.types,
+        *(getattr(grid, k)[a:b] for k in ("lat", "lon", "alt", "gs", "trk", "vs")),
+        grid.time_kind,
+    )
 
 
 def _window(grid: TrajectoryGrid, th: GraphThresholds | None, community_steps, seed: int):
@@ -58,9 +65,16 @@ def _window(grid: TrajectoryGrid, th: GraphThresholds | None, community_steps, s
     return g, nodes, step_indicators(g, grid.n_steps, nodes), comm
 
 
-def windowed_complexity(grid: TrajectoryGrid, thresholds: GraphThresholds | None = None, window_steps: int = 360,
-                        community_every: int = 0, seed: int = 0, engine: str = "local", workers: int | None = None,
-                        progress=None) -> tuple[ComplexityResult, pd.DataFrame | None]:
+def windowed_complexity(
+    grid: TrajectoryGrid,
+    thresholds: GraphThresholds | None = None,
+    window_steps: int = 360,
+    community_every: int = 0,
+    seed: int = 0,
+    engine: str = "local",
+    workers: int | None = None,
+    progress=None,
+) -> tuple[ComplexityResult, pd.DataFrame | None]:
     """:func:`complexity_timeseries` (and communities every ``community_every`` steps, counted from
     step 0; 0: none) over windows of ``window_steps`` steps run on ``engine``. Returns the result
     and the communities table (None without communities)."""
@@ -78,9 +92,12 @@ def windowed_complexity(grid: TrajectoryGrid, thresholds: GraphThresholds | None
     row0 = [int(grid.offsets[k0]) for k0, _ in bounds]
     cat = lambda arrays, dtype=None: np.concatenate(arrays) if arrays else np.zeros(0, dtype)  # noqa: E731
     g = InterdependencyGraph(
-        int(grid.lat.size), grid.step,
-        cat([p[0].i + r for p, r in zip(parts, row0)], np.int64), cat([p[0].j + r for p, r in zip(parts, row0)], np.int64),
-        *(cat([getattr(p[0], k) for p in parts]) for k in ("w", "dh", "dv")))
+        int(grid.lat.size),
+        grid.step,
+        cat([p[0].i + r for p, r in zip(parts, row0)], np.int64),
+        cat([p[0].j + r for p, r in zip(parts, row0)], np.int64),
+        *(cat([getattr(p[0], k) for p in parts]) for k in ("w", "dh", "dv")),
+    )
     nodes = NodeIndicators(*(cat([getattr(p[1], f.name) for p in parts]) for f in fields(NodeIndicators)))
     per_step = {k: cat([p[2][k] for p in parts]) for k in parts[0][2]} if parts else step_indicators(g, 0, nodes)
     comm = [p[3] for p in parts if p[3] is not None]
@@ -92,11 +109,16 @@ def windowed_complexity(grid: TrajectoryGrid, thresholds: GraphThresholds | None
 
 def _tables(grid: TrajectoryGrid, g: InterdependencyGraph, nodes: NodeIndicators, per_step: dict) -> ComplexityResult:
     sector = pd.DataFrame({"time": grid.time_values(grid.times), **per_step})
-    aircraft = pd.DataFrame({
-        "time": grid.time_values(grid.times[grid.step]), "flight_id": grid.flight_ids[grid.flight],
-        "degree": nodes.degree.astype("int64"), "strength": nodes.strength, "clustering": nodes.clustering,
-        "nnd": nodes.nnd,
-    })
+    aircraft = pd.DataFrame(
+        {
+            "time": grid.time_values(grid.times[grid.step]),
+            "flight_id": grid.flight_ids[grid.flight],
+            "degree": nodes.degree.astype("int64"),
+            "strength": nodes.strength,
+            "clustering": nodes.clustering,
+            "nnd": nodes.nnd,
+        }
+    )
     return ComplexityResult(g, nodes, sector, aircraft)
 
 
@@ -110,6 +132,14 @@ def summarize(sector: pd.DataFrame) -> pd.DataFrame:
         ok = v.notna() & occ.notna()
         corr = float(v[ok].corr(occ[ok])) if ok.sum() > 2 and v[ok].std() > 0 and occ[ok].std() > 0 else float("nan")
         peak = sector["time"].iloc[int(v.fillna(-1).to_numpy().argmax())] if v.notna().any() else None
-        rows.append({"indicator": col, "min": v.min(), "mean": v.mean(), "max": v.max(), "time_of_max": peak,
-                     "corr_with_occupancy": corr})
+        rows.append(
+            {
+                "indicator": col,
+                "min": v.min(),
+                "mean": v.mean(),
+                "max": v.max(),
+                "time_of_max": peak,
+                "corr_with_occupancy": corr,
+            }
+        )
     return pd.DataFrame(rows).set_index("indicator")

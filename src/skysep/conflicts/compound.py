@@ -98,6 +98,12 @@ def compound_conflicts(iv: Intervals, min_overlap: float = 0.1) -> list[Compound
     for lab in range(n_groups):  # one record per group
         idx = np.flatnonzero(label == lab)
         ac = tuple(sorted(set(iv.i[idx].tolist()) | set(iv.j[idx].tolist())))
-        out.append(CompoundConflict(ac, tuple(zip(iv.i[idx].tolist(), iv.j[idx].tolist())),
-                                    float(iv.start[idx].min()), float(iv.end[idx].max())))
+        out.append(
+            CompoundConflict(
+                ac,
+                tuple(zip(iv.i[idx].tolist(), iv.j[idx].tolist())),
+                float(iv.start[idx].min()),
+                float(iv.end[idx].max()),
+            )
+        )
     return sorted(out, key=lambda c: (c.start, c.aircraft))

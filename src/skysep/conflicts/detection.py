@@ -22,7 +22,8 @@ For every pair (i < j) flying straight at constant velocity, with relative posit
 does not cancel catastrophically at long range). Unlike BlueSky, a zero vertical-speed
 difference is handled exactly (no 1e-6 substitute), so level aircraft on adjacent flight levels
 are separated; every threshold is compared as ``R - 1e-6 m``, ``H - 1e-6 m`` (skysep.units.LENGTH_TOL_M)
-so that 1000 ft or 5 NM computed from two converted values never flips on rounding. A pair with zero relative velocity has
+so that 1000 ft or 5 NM computed from two converted values never flips on rounding. A pair with
+zero relative velocity has
 ``t_cpa = 0`` and ``d_cpa = |d|``.
 
 Geometry. For geodetic states each pair is solved on the tangent plane at its midpoint: the
@@ -47,7 +48,8 @@ those midpoints are within ``R + |v_r| T/2`` of each other (``|d + v_r t| < R`` 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from collections import namedtuple
+from dataclasses import dataclass, fields, replace
 from typing import Literal
 
 import numba
@@ -55,16 +57,16 @@ import numpy as np
 
 from skysep._jit import njit
 from skysep.conflicts.minima import SeparationMinima
+from skysep.conflicts.pairs import (
+    PairMinima,
+    PairTraffic,
+    pair_cpa,
+    pair_minima,
+    pair_template,
+    vertical_reject,
+)
 from skysep.traffic.state import TrafficState
-from skysep.units import EARTH_RADIUS_M, LENGTH_TOL_M
-
-THRESHOLD_TOL_M = LENGTH_TOL_M
-"""Every threshold is compared as ``R - tol``, ``H - tol`` (and the NMAC ones likewise) with
-``tol = skysep.units.LENGTH_TOL_M`` (1 um): altitudes differing by exactly H (adjacent flight
-levels) and positions exactly R apart are separated, whatever the rounding of their unit
-conversion. The protected zone is the open cylinder of radius R and half height H; a conflict is
-a visit to the cylinder of R - tol, H - tol within (0, T) (so a pair exactly R apart and moving
-apart is none), its reported entry/exit times those of the exact R."""
+from skysep.units import EARTH_RADIUS_M
 
 MAX_CONFLICTS = 20_000_000
 """Most conflict pairs one call returns (~64 B each): beyond, a ValueError instead of exhausting
@@ -114,6 +116,23 @@ class Conflicts:
     nmac: np.ndarray
     """Inside the near-mid-air-collision volume now (bool)."""
 
+    @classmethod
+    def from_values(cls, batch: np.ndarray, i: np.ndarray, j: np.ndarray, values: np.ndarray) -> Conflicts:
+        """From the pair kernels' output: ``values`` (K, 6) rows as
+        :func:`~skysep.conflicts.pairs.pair_cpa` writes them (:data:`~skysep.conflicts.pairs.PAIR_VALUES`,
+        the LoS and NMAC flags as 1.0 / 0.0)."""
+        return cls(
+            batch=batch,
+            i=i,
+            j=j,
+            tcpa=values[:, 0].copy(),
+            dcpa=values[:, 1].copy(),
+            t_in=values[:, 2].copy(),
+            t_out=values[:, 3].copy(),
+            los=values[:, 4] > 0.5,
+            nmac=values[:, 5] > 0.5,
+        )
+
     def __len__(self) -> int:
         return int(self.i.shape[0])
 
@@ -149,7 +168,7 @@ def _empty_conflicts() -> Conflicts:
     z = np.zeros(0, dtype=np.int64)
     f = np.zeros(0, dtype=np.float64)
     b = np.zeros(0, dtype=bool)
-    return Conflicts(z, z, z, f, f, f, f, b, b)
+    return Conflicts(batch=z, i=z, j=z, tcpa=f, dcpa=f, t_in=f, t_out=f, los=b, nmac=b)
 
 
 # ----------------------------------------------------------------------------------------
@@ -225,17 +244,14 @@ def _pair_offsets(p: _Prepared, ia: np.ndarray, ja: np.ndarray, velocities: bool
     return dx, dy, p.vx[ja] - p.vx[ia], p.vy[ja] - p.vy[ia]
 
 
-def _los_nmac(d2: np.ndarray, adh: np.ndarray, m: SeparationMinima) -> tuple[np.ndarray, np.ndarray]:
+def _los_nmac(d2: np.ndarray, adh: np.ndarray, mn: PairMinima) -> tuple[np.ndarray, np.ndarray]:
     """LoS and NMAC now from the squared horizontal distance and |dh| (the threshold convention)."""
-    Rd = m.horizontal_m - THRESHOLD_TOL_M
-    Rn = m.nmac_horizontal_m - THRESHOLD_TOL_M
-    return (d2 < Rd * Rd) & (adh < m.vertical_m - THRESHOLD_TOL_M), (d2 < Rn * Rn) & (adh < m.nmac_vertical_m - THRESHOLD_TOL_M)
+    return (d2 < mn.Rd * mn.Rd) & (adh < mn.H), (d2 < mn.Rn * mn.Rn) & (adh < mn.Hn)
 
 
 def _pairs_numpy_body(p: _Prepared, ia: np.ndarray, ja: np.ndarray, m: SeparationMinima):
-    R, T = m.horizontal_m, m.lookahead_s
-    Rd = R - THRESHOLD_TOL_M  # horizontal decisions; the entry/exit times use the exact R
-    H = m.vertical_m - THRESHOLD_TOL_M
+    mn = pair_minima(m)
+    R, Rd, H, T = mn.R, mn.Rd, mn.H, mn.T  # decisions on Rd = R - tol; the entry/exit times use the exact R
     dx, dy, dvx, dvy = _pair_offsets(p, ia, ja)
     dh = p.h[ja] - p.h[ia]
     dvz = p.vz[ja] - p.vz[ia]
@@ -268,34 +284,27 @@ def _pairs_numpy_body(p: _Prepared, ia: np.ndarray, ja: np.ndarray, m: Separatio
     td_in = np.maximum(hd_in, v_in)
     td_out = np.minimum(hd_out, v_out)
     conflict = hor & (td_in <= td_out) & (td_out > 0.0) & (td_in < T)
-    los, nmac = _los_nmac(d2, adh, m)
+    los, nmac = _los_nmac(d2, adh, mn)
     keep = conflict | los
     return keep, tcpa, dcpa, t_in, t_out, los, nmac
 
 
-def _pair_template(n: int, agents: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(i, j), i < j, of one scenario of n slots; only pairs with one of the first ``agents`` slots
-    (i < j, so i < agents) when given."""
-    ti, tj = np.triu_indices(n, k=1)
-    if agents is not None:
-        mine = ti < agents
-        ti, tj = ti[mine], tj[mine]
-    return ti.astype(np.int64), tj.astype(np.int64)
-
-
 def _too_much_work(pairs: int, what: str) -> None:
     if pairs > MAX_PAIR_WORK:
-        raise ValueError(f"detect: about {pairs:,} {what} to evaluate, more than {MAX_PAIR_WORK:,} in one call "
-                         "(traffic this dense or this large is not one airspace): detect on parts of it "
-                         "(a region, fewer scenarios at once) or with a shorter look-ahead")
+        raise ValueError(
+            f"detect: about {pairs:,} {what} to evaluate, more than {MAX_PAIR_WORK:,} in one call "
+            "(traffic this dense or this large is not one airspace): detect on parts of it "
+            "(a region, fewer scenarios at once) or with a shorter look-ahead"
+        )
 
 
-def _brute(p: _Prepared, m: SeparationMinima, batch_shape: tuple[int, int] | None, chunk_pairs: int,
-           agents: int | None = None) -> Conflicts:
+def _brute(
+    p: _Prepared, m: SeparationMinima, batch_shape: tuple[int, int] | None, chunk_pairs: int, agents: int | None = None
+) -> Conflicts:
     if batch_shape is None:
         _too_much_work(p.px.shape[0] * (p.px.shape[0] - 1) // 2, "aircraft pairs")
     else:
-        ti, tj = _pair_template(batch_shape[1], agents)
+        ti, tj = pair_template(batch_shape[1], agents)
         _too_much_work(batch_shape[0] * ti.size, "aircraft pairs")
     parts = []
     kept = [0]
@@ -305,10 +314,19 @@ def _brute(p: _Prepared, m: SeparationMinima, batch_shape: tuple[int, int] | Non
         sel = np.flatnonzero(keep)
         kept[0] += sel.size
         if kept[0] > MAX_CONFLICTS:
-            raise ValueError(f"detect: more than {MAX_CONFLICTS:,} conflict pairs (traffic this dense is not an "
-                             "airspace: check the input's positions, or detect on parts of it)")
+            raise ValueError(
+                f"detect: more than {MAX_CONFLICTS:,} conflict pairs (traffic this dense is not an "
+                "airspace: check the input's positions, or detect on parts of it)"
+            )
         if sel.size:
-            parts.append((bidx[sel] if bidx is not None else np.zeros(sel.size, np.int64), ia[sel], ja[sel], *(v[sel] for v in vals)))
+            parts.append(
+                (
+                    bidx[sel] if bidx is not None else np.zeros(sel.size, np.int64),
+                    ia[sel],
+                    ja[sel],
+                    *(v[sel] for v in vals),
+                )
+            )
 
     if batch_shape is None:
         n = p.px.shape[0]
@@ -334,126 +352,18 @@ def _brute(p: _Prepared, m: SeparationMinima, batch_shape: tuple[int, int] | Non
             run(ia, ja, bidx)
     if not parts:
         return _empty_conflicts()
-    cols = [np.concatenate(c) for c in zip(*parts)]
-    return Conflicts(*cols)
+    batch, i, j, tcpa, dcpa, t_in, t_out, los, nmac = (np.concatenate(c) for c in zip(*parts))
+    return Conflicts(batch=batch, i=i, j=j, tcpa=tcpa, dcpa=dcpa, t_in=t_in, t_out=t_out, los=los, nmac=nmac)
 
 
 # ----------------------------------------------------------------------------------------
 # Pruned: sweep of latitude (or y) rows of look-ahead midpoints, numba
 # ----------------------------------------------------------------------------------------
-@njit(nogil=True)
-def _vertical_reject(dh, dvz, H, T):
-    """Exact vertical pre-reject: |dh + dvz t| < H for some t in [0, T] implies
-    |dh + dvz T/2| < H + |dvz| T/2 (1 m slack against rounding)."""
-    return abs(dh + dvz * (0.5 * T)) > H + abs(dvz) * (0.5 * T) + 1.0
-
-
-@njit(nogil=True)
-def _geodetic_offset(px, py, ch, sh, i, j):
-    """(dlon, dx, dy) of aircraft j from i: the longitude difference wrapped to [-pi, pi] and the
-    equirectangular offset at the pair's mean latitude [m] (the brute path's ``_pair_offsets``,
-    scalar; the environments' LoS sampling uses it too)."""
-    dlon = px[j] - px[i]
-    if dlon > math.pi:
-        dlon = dlon - 2.0 * math.pi
-    elif dlon < -math.pi:
-        dlon = dlon + 2.0 * math.pi
-    return dlon, EARTH_RADIUS_M * dlon * (ch[i] * ch[j] - sh[i] * sh[j]), EARTH_RADIUS_M * (py[j] - py[i])
-
-
-@njit(nogil=True)
-def _pair_scalar(geodetic, px, py, ch, sh, vx, vy, h, vz, i, j, R, H, T, Rn, Hn, out):
-    """Scalar twin of _pairs_numpy (same operations in the same order -> identical floats).
-
-    Writes (tcpa, dcpa, t_in, t_out, los, nmac) into out[0:6]; returns True when kept.
-    """
-    dh = h[j] - h[i]
-    dvz = vz[j] - vz[i]
-    if _vertical_reject(dh, dvz, H, T):
-        return False
-    if geodetic:
-        dlon, dx, dy = _geodetic_offset(px, py, ch, sh, i, j)
-        sinm = sh[i] * ch[j] + ch[i] * sh[j]
-        g = 0.5 * dlon * sinm
-        g2 = g * g
-        sg = g * (1.0 - g2 * (1.0 / 6.0 - g2 * (1.0 / 120.0)))
-        cg = 1.0 - g2 * (0.5 - g2 * (1.0 / 24.0))
-        dvx = cg * (vx[j] - vx[i]) - sg * (vy[j] + vy[i])
-        dvy = cg * (vy[j] - vy[i]) + sg * (vx[j] + vx[i])
-    else:
-        dx = px[j] - px[i]
-        dy = py[j] - py[i]
-        dvx = vx[j] - vx[i]
-        dvy = vy[j] - vy[i]
-    d2 = dx * dx + dy * dy
-    vr2 = dvx * dvx + dvy * dvy
-    adh = abs(dh)
-    inside_v = adh < H
-    Rd = R - THRESHOLD_TOL_M  # horizontal decisions; the entry/exit times use the exact R
-    los = (d2 < Rd * Rd) and inside_v
-    # cheap exact reject (no sqrt): a conflict needs |d + v_r T/2| < R + |v_r| T/2 and the
-    # vertical analogue; both are implied by the conflict condition, so results are unchanged.
-    if not los:
-        mx = dx + dvx * (0.5 * T)
-        my = dy + dvy * (0.5 * T)
-        bound = R + math.sqrt(vr2) * (0.5 * T) + 1.0
-        if mx * mx + my * my > bound * bound:
-            return False
-    moving = vr2 > 0.0
-    if moving:
-        safe_vr2 = vr2
-    else:
-        safe_vr2 = 1.0
-    vr = math.sqrt(safe_vr2)
-    if moving:
-        tcpa = -(dx * dvx + dy * dvy) / safe_vr2
-        dcpa = abs(dx * dvy - dy * dvx) / vr
-    else:
-        tcpa = 0.0
-        dcpa = math.sqrt(d2)
-    hor = dcpa < Rd
-    if hor:
-        dth = math.sqrt(R * R - dcpa * dcpa) / vr
-        dth_d = math.sqrt(Rd * Rd - dcpa * dcpa) / vr  # the decision's cylinder (R - tol)
-    else:
-        dth = 0.0 / vr
-        dth_d = 0.0 / vr
-    if moving:
-        h_in = tcpa - dth
-        h_out = tcpa + dth
-        hd_in = tcpa - dth_d
-        hd_out = tcpa + dth_d
-    else:
-        h_in = -np.inf
-        h_out = np.inf
-        hd_in = -np.inf
-        hd_out = np.inf
-    if dvz == 0.0:
-        if inside_v:
-            v_in = -np.inf
-            v_out = np.inf
-        else:
-            v_in = np.inf
-            v_out = -np.inf
-    else:
-        t1 = (-H - dh) / dvz
-        t2 = (H - dh) / dvz
-        v_in = min(t1, t2)
-        v_out = max(t1, t2)
-    t_in = max(h_in, v_in)
-    t_out = min(h_out, v_out)
-    td_in = max(hd_in, v_in)
-    td_out = min(hd_out, v_out)
-    conflict = hor and (td_in <= td_out) and (td_out > 0.0) and (td_in < T)
-    if not (conflict or los):
-        return False
-    out[0] = tcpa
-    out[1] = dcpa
-    out[2] = t_in
-    out[3] = t_out
-    out[4] = 1.0 if los else 0.0
-    out[5] = 1.0 if ((d2 < Rn * Rn) and (adh < Hn)) else 0.0
-    return True
+SweepGrid = namedtuple("SweepGrid", "orig key_u key_w row_h row_of row_start row_u_halfwidth wrap")
+"""The pruned sweep's index of the aircraft in (row, u) order: ``orig`` (caller's index of each),
+``key_u`` (midpoint longitude or x), ``key_w`` (midpoint latitude or y), ``row_h`` (row height),
+``row_of`` (each one's row), ``row_start`` (first index of each row, and the end), ``row_u_halfwidth``
+(the u window of rows r and r+1) and ``wrap`` (u is a longitude: scan the window's images across +-pi)."""
 
 
 @njit(nogil=True)
@@ -469,8 +379,7 @@ def _lower_bound(a, lo, hi, x):
 
 
 @njit(nogil=True)
-def _sweep_range(k0, k1, geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, key_w, row_h, row_of, row_start,
-                 row_u_halfwidth, R, H, T, Rn, Hn, wrap, oi, oj, ov, base, cap):
+def _sweep_range(k0, k1, tr, grid, mn, oi, oj, ov, base, cap):
     """Candidate sweep for sorted aircraft k in [k0, k1), writing kept pairs to
     oi/oj/ov[base : base + cap]. Returns the number kept, or minus the number found when cap was too
     small (nothing past cap is written).
@@ -480,7 +389,12 @@ def _sweep_range(k0, k1, geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, k
     floats match the brute path bit for bit. Aircraft k (row r) scans its own row (q > k) and
     row r+1 (all q) over |u_q - u_k| <= halfwidth(r) (u = midpoint longitude or x), and in
     longitude the window's images across +-pi (disjoint from it while w < pi; a window of
-    w >= pi is the whole row)."""
+    w >= pi is the whole row). ``tr``: the :class:`~skysep.conflicts.pairs.PairTraffic` in that
+    order; ``grid``: the :class:`SweepGrid`; ``mn``: the :class:`~skysep.conflicts.pairs.PairMinima`."""
+    h, vz = tr.h, tr.vz
+    orig, key_u, key_w, row_h, row_of = grid.orig, grid.key_u, grid.key_w, grid.row_h, grid.row_of
+    row_start, row_u_halfwidth, wrap = grid.row_start, grid.row_u_halfwidth, grid.wrap
+    H, T = mn.H, mn.T
     n_rows = row_start.shape[0] - 1
     buf = np.empty(6, np.float64)
     count = 0
@@ -525,7 +439,7 @@ def _sweep_range(k0, k1, geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, k
                         break
                     # the cheapest test inline: a call per candidate costs more than the test
                     # (it is antisymmetric-exact, so the orientation does not matter here)
-                    if _vertical_reject(h[q] - hk, vz[q] - vzk, H, T):
+                    if vertical_reject(h[q] - hk, vz[q] - vzk, H, T):
                         continue
                     if abs(key_w[q] - wk) > row_h:  # rows r and r+1 span 2 row heights; a pair needs 1
                         continue
@@ -535,7 +449,7 @@ def _sweep_range(k0, k1, geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, k
                     else:
                         ii = q
                         jj = k
-                    if _pair_scalar(geodetic, px, py, ch, sh, vx, vy, h, vz, ii, jj, R, H, T, Rn, Hn, buf):
+                    if pair_cpa(tr, ii, jj, mn, buf):
                         if count < cap:
                             oi[base + count] = orig[ii]
                             oj[base + count] = orig[jj]
@@ -546,11 +460,10 @@ def _sweep_range(k0, k1, geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, k
 
 
 @njit(nogil=True, parallel=True)
-def _sweep(geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, key_w, row_h, row_of, row_start, row_u_halfwidth,
-           R, H, T, Rn, Hn, wrap, n_chunks, cap):
+def _sweep(tr, grid, mn, n_chunks, cap):
     """Parallel sweep over ``n_chunks`` chunks of aircraft, each with its own output block of
     ``cap`` rows. Returns (oi, oj, ov, counts); counts[c] < 0 flags an overflowed chunk (-found)."""
-    n = orig.shape[0]
+    n = grid.orig.shape[0]
     oi = np.empty(n_chunks * cap, np.int64)
     oj = np.empty(n_chunks * cap, np.int64)
     ov = np.empty((n_chunks * cap, 6), np.float64)
@@ -558,8 +471,7 @@ def _sweep(geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, key_w, row_h, r
     for c in numba.prange(n_chunks):
         k0 = (n * c) // n_chunks
         k1 = (n * (c + 1)) // n_chunks
-        counts[c] = _sweep_range(k0, k1, geodetic, px, py, ch, sh, vx, vy, h, vz, orig, key_u, key_w, row_h, row_of,
-                                 row_start, row_u_halfwidth, R, H, T, Rn, Hn, wrap, oi, oj, ov, c * cap, cap)
+        counts[c] = _sweep_range(k0, k1, tr, grid, mn, oi, oj, ov, c * cap, cap)
     return oi, oj, ov, counts
 
 
@@ -637,22 +549,31 @@ def _pruned(p: _Prepared, m: SeparationMinima) -> Conflicts:
     else:
         halfwidth = np.full(n_rows, span)
     _too_much_work(_candidate_estimate(u_key[order], row_sorted, halfwidth), "candidate pairs")
-    srt = [np.ascontiguousarray(a[order]) for a in (p.px, p.py, p.ch, p.sh, p.vx, p.vy, p.h, p.vz)]
+    tr = PairTraffic(
+        p.geodetic, *(np.ascontiguousarray(a[order]) for a in (p.px, p.py, p.ch, p.sh, p.vx, p.vy, p.h, p.vz))
+    )
+    grid = SweepGrid(
+        order,
+        np.ascontiguousarray(u_key[order]),
+        np.ascontiguousarray(w_key[order]),
+        float(row_h),
+        row_sorted,
+        row_start,
+        halfwidth,
+        p.geodetic,
+    )
+    mn = pair_minima(m)
     n_chunks = 4 * numba.get_num_threads()
     cap = 8 * (n // n_chunks + 1) + 256  # pairs kept per chunk; doubled and retried if exceeded
     while True:
-        oi, oj, ov, counts = _sweep(
-            p.geodetic, *srt, order, np.ascontiguousarray(u_key[order]), np.ascontiguousarray(w_key[order]), row_h,
-            row_sorted, row_start, halfwidth,
-            R, m.vertical_m - THRESHOLD_TOL_M, T, m.nmac_horizontal_m - THRESHOLD_TOL_M,
-            m.nmac_vertical_m - THRESHOLD_TOL_M,
-            p.geodetic, n_chunks, cap,
-        )
+        oi, oj, ov, counts = _sweep(tr, grid, mn, n_chunks, cap)
         if (counts >= 0).all():
             break
         if int(np.abs(counts).sum()) > MAX_CONFLICTS:
-            raise ValueError(f"detect: more than {MAX_CONFLICTS:,} conflict pairs (traffic this dense is not an "
-                             "airspace: check the input's positions, or detect on parts of it)")
+            raise ValueError(
+                f"detect: more than {MAX_CONFLICTS:,} conflict pairs (traffic this dense is not an "
+                "airspace: check the input's positions, or detect on parts of it)"
+            )
         cap = int(np.abs(counts).max())  # exactly what the fullest chunk needs
     keep = (np.arange(cap)[None, :] < counts[:, None]).ravel()
     oi, oj, ov = oi[keep], oj[keep], ov[keep]
@@ -660,17 +581,21 @@ def _pruned(p: _Prepared, m: SeparationMinima) -> Conflicts:
         return _empty_conflicts()
     srt = np.argsort(oi * n + oj)  # (i, j) order; i, j < n so the key is unique
     oi, oj, ov = oi[srt], oj[srt], ov[srt]
-    return Conflicts(
-        np.zeros(oi.size, np.int64), oi, oj, ov[:, 0].copy(), ov[:, 1].copy(), ov[:, 2].copy(), ov[:, 3].copy(),
-        ov[:, 4] > 0.5, ov[:, 5] > 0.5,
-    )
+    return Conflicts.from_values(np.zeros(oi.size, np.int64), oi, oj, ov)
 
 
 # ----------------------------------------------------------------------------------------
 # Public API
 # ----------------------------------------------------------------------------------------
-def _run(p: _Prepared, active: np.ndarray, minima: SeparationMinima, method: Method, batch_shape, chunk_pairs,
-         agents: int | None = None):
+def _run(
+    p: _Prepared,
+    active: np.ndarray,
+    minima: SeparationMinima,
+    method: Method,
+    batch_shape,
+    chunk_pairs,
+    agents: int | None = None,
+):
     if method not in ("auto", "brute", "pruned"):
         raise ValueError(f"detect: method must be 'auto', 'brute' or 'pruned', got {method!r}")
     if batch_shape is not None:
@@ -678,8 +603,7 @@ def _run(p: _Prepared, active: np.ndarray, minima: SeparationMinima, method: Met
             raise ValueError("detect: the pruned path takes one scenario; use method='brute' or 'auto' for a batch")
         flat = _brute(p, minima, batch_shape, chunk_pairs, agents)
         n = batch_shape[1]
-        c = Conflicts(flat.batch, flat.i - flat.batch * n, flat.j - flat.batch * n,
-                      flat.tcpa, flat.dcpa, flat.t_in, flat.t_out, flat.los, flat.nmac)
+        c = replace(flat, i=flat.i - flat.batch * n, j=flat.j - flat.batch * n)
         keep = active.ravel()[flat.i] & active.ravel()[flat.j]
         return _select(c, keep)
     idx = np.flatnonzero(active)
@@ -696,14 +620,14 @@ def _run(p: _Prepared, active: np.ndarray, minima: SeparationMinima, method: Met
     else:
         c = _brute(p, minima, None, chunk_pairs)
     if idx.size < active.size:
-        c = Conflicts(c.batch, idx[c.i], idx[c.j], c.tcpa, c.dcpa, c.t_in, c.t_out, c.los, c.nmac)
+        c = replace(c, i=idx[c.i], j=idx[c.j])
     if agents is not None:
         c = _select(c, c.i < agents)
     return c
 
 
 def _select(c: Conflicts, keep: np.ndarray) -> Conflicts:
-    return Conflicts(*(getattr(c, f.name)[keep] for f in fields(c)))
+    return Conflicts(**{f.name: getattr(c, f.name)[keep] for f in fields(c)})
 
 
 def detect(
@@ -761,21 +685,26 @@ def separation(state: TrafficState, minima: SeparationMinima | None = None, agen
         raise ValueError("separation takes a batched (B, N) state")
     nb, n = state.shape
     p = _prepare_geodetic(*(getattr(state, k).ravel() for k in ("lat", "lon", "alt", "gs", "trk", "vs")))
-    ti, tj = _pair_template(n, agents)
+    ti, tj = pair_template(n, agents)
     bidx = np.repeat(np.arange(nb, dtype=np.int64), ti.size)
     ia = bidx * n + np.tile(ti, nb)
     ja = bidx * n + np.tile(tj, nb)
     dx, dy, _, _ = _pair_offsets(p, ia, ja, velocities=False)
     d2 = dx * dx + dy * dy
     adh = np.abs(p.h[ja] - p.h[ia])
-    los, nmac = _los_nmac(d2, adh, minima)
+    los, nmac = _los_nmac(d2, adh, pair_minima(minima))
     act = state.active.ravel()
     ok = act[ia] & act[ja]
     return Separation(bidx[ok], (ia - bidx * n)[ok], (ja - bidx * n)[ok], np.sqrt(d2[ok]), adh[ok], los[ok], nmac[ok])
 
 
 def detect_enu(
-    x, y, alt, vx, vy, vs,
+    x,
+    y,
+    alt,
+    vx,
+    vy,
+    vs,
     minima: SeparationMinima | None = None,
     method: Method = "auto",
     active=None,
@@ -787,7 +716,9 @@ def detect_enu(
     arrs = [np.asarray(a, dtype=np.float64) for a in (x, y, alt, vx, vy, vs)]
     shape = arrs[0].shape
     if any(a.shape != shape for a in arrs) or len(shape) not in (1, 2):
-        raise ValueError(f"detect_enu: x, y, alt, vx, vy, vs must share one shape (N,) or (B, N); got {[a.shape for a in arrs]}")
+        raise ValueError(
+            f"detect_enu: x, y, alt, vx, vy, vs must share one shape (N,) or (B, N); got {[a.shape for a in arrs]}"
+        )
     _check_finite(**dict(zip(("x", "y", "alt", "vx", "vy", "vs"), arrs)))
     active = np.ones(shape, bool) if active is None else np.broadcast_to(np.asarray(active, bool), shape)
     flat = [np.ascontiguousarray(a.ravel()) for a in arrs]

@@ -35,12 +35,12 @@ class SeparationMinima:
                 raise ValueError(f"SeparationMinima.{name} must be a positive finite number, got {value!r}")
 
     @classmethod
-    def enroute(cls, **overrides: float) -> "SeparationMinima":
+    def enroute(cls, **overrides: float) -> SeparationMinima:
         """En-route radar separation: R = 5 NM, H = 1000 ft, look-ahead 300 s (report §7)."""
         return cls(**overrides)
 
     @classmethod
-    def uav(cls, **overrides: float) -> "SeparationMinima":
+    def uav(cls, **overrides: float) -> SeparationMinima:
         """UAV self-separation as in the report's multi-UAV work: R = 240 m, look-ahead 8 s.
 
         The report gives no vertical minimum (all its UAVs fly at one altitude); skysep uses
@@ -51,14 +51,14 @@ class SeparationMinima:
         return cls(**params)
 
     @classmethod
-    def nmac(cls, **overrides: float) -> "SeparationMinima":
+    def nmac(cls, **overrides: float) -> SeparationMinima:
         """The NMAC volume itself as a protected zone (500 ft / 100 ft), e.g. to time NMACs."""
         params = dict(horizontal_m=500.0 * FT, vertical_m=100.0 * FT, lookahead_s=300.0)
         params.update(overrides)
         return cls(**params)
 
     @classmethod
-    def preset(cls, name: str, **overrides: float) -> "SeparationMinima":
+    def preset(cls, name: str, **overrides: float) -> SeparationMinima:
         """Preset by name: ``enroute``, ``uav`` or ``nmac``."""
         presets = {"enroute": cls.enroute, "uav": cls.uav, "nmac": cls.nmac}
         if name not in presets:

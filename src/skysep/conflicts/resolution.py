@@ -26,8 +26,17 @@ RESO_FACTOR = 1.05
 """BlueSky's ``resofach``: resolve to 5 % beyond the protected radius."""
 
 
-def mvp_velocity(x, y, vx, vy, conflicts: Conflicts, rpz_m: float, cooperative: bool = True,
-                 factor: float = RESO_FACTOR, t_min_s: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+def mvp_velocity(
+    x,
+    y,
+    vx,
+    vy,
+    conflicts: Conflicts,
+    rpz_m: float,
+    cooperative: bool = True,
+    factor: float = RESO_FACTOR,
+    t_min_s: float = 1.0,
+) -> tuple[np.ndarray, np.ndarray]:
     """New (vx, vy) [m/s] of every aircraft after MVP (see the module docstring).
 
     ``x, y, vx, vy``: (B, N) plane positions [m] and velocities [m/s] (east, north); ``conflicts``

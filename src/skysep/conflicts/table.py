@@ -25,15 +25,18 @@ def conflicts_frame(conflicts: Conflicts, state: TrafficState) -> pd.DataFrame:
     swap = b < a
     id1 = np.where(swap, b, a)
     id2 = np.where(swap, a, b)
-    df = pd.DataFrame({
-        "flight_id_1": id1,
-        "flight_id_2": id2,
-        "tcpa_s": conflicts.tcpa,
-        "dcpa_nm": conflicts.dcpa / NM,
-        "t_in_s": conflicts.t_in,
-        "t_out_s": conflicts.t_out,
-        "los": conflicts.los,
-        "nmac": conflicts.nmac,
-    }, columns=list(COLUMNS))
+    df = pd.DataFrame(
+        {
+            "flight_id_1": id1,
+            "flight_id_2": id2,
+            "tcpa_s": conflicts.tcpa,
+            "dcpa_nm": conflicts.dcpa / NM,
+            "t_in_s": conflicts.t_in,
+            "t_out_s": conflicts.t_out,
+            "los": conflicts.los,
+            "nmac": conflicts.nmac,
+        },
+        columns=list(COLUMNS),
+    )
     # (pandas applies a sort ``kind`` to one column only; the id pairs are unique, so no ties anyway)
     return df.sort_values(["flight_id_1", "flight_id_2"]).reset_index(drop=True)

@@ -21,17 +21,27 @@ exactly the episodes of row 0 of a batched one with seed s (tested). For evaluat
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass, field, fields
 
 import numba
 import numpy as np
 
 from skysep._jit import njit
-from skysep.conflicts.detection import THRESHOLD_TOL_M, Conflicts, _geodetic_offset, _pair_scalar, _pair_template
+from skysep.conflicts.detection import Conflicts
 from skysep.conflicts.minima import SeparationMinima
+from skysep.conflicts.pairs import PairTraffic, geodetic_offset, pair_cpa, pair_minima, pair_template
 from skysep.resources import check_memory
 from skysep.scenarios.scenario import Scenario
-from skysep.traffic.kinematics import Commands, KinematicLimits, _command, limit_args, step_one
+from skysep.traffic.kinematics import (
+    Commands,
+    KinematicLimits,
+    flat_commands,
+    flat_traffic,
+    step_limits,
+    step_one,
+    unflat,
+)
 from skysep.traffic.state import TrafficState
 from skysep.units import EARTH_RADIUS_M
 
@@ -54,7 +64,7 @@ class ScenarioPool:
     n_agents: int
 
     @classmethod
-    def from_scenarios(cls, scenarios: list[Scenario], n_agents: int, where: str = "scenarios") -> "ScenarioPool":
+    def from_scenarios(cls, scenarios: list[Scenario], n_agents: int, where: str = "scenarios") -> ScenarioPool:
         if not scenarios:
             raise ValueError(f"{where}: no scenarios")
         small = [s.id for s in scenarios if s.state.n < n_agents]
@@ -99,10 +109,14 @@ class CoreConfig:
 
     def __post_init__(self) -> None:
         if not (self.decision_s > 0 and self.substep_s > 0):
-            raise ValueError(f"CoreConfig: decision_s and substep_s must be > 0, got {self.decision_s}, {self.substep_s}")
+            raise ValueError(
+                f"CoreConfig: decision_s and substep_s must be > 0, got {self.decision_s}, {self.substep_s}"
+            )
         n = self.decision_s / self.substep_s
         if abs(n - round(n)) > 1e-9:
-            raise ValueError(f"CoreConfig.decision_s ({self.decision_s}) must be a multiple of substep_s ({self.substep_s})")
+            raise ValueError(
+                f"CoreConfig.decision_s ({self.decision_s}) must be a multiple of substep_s ({self.substep_s})"
+            )
         if self.max_decisions < 1 or self.clear_decisions < 1:
             raise ValueError("CoreConfig: max_decisions and clear_decisions must be >= 1")
 
@@ -157,8 +171,11 @@ class BatchedCore:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         n = pool.state.shape[1]
-        check_memory(f"{int(num_envs):,} scenarios at once of {n} aircraft slots", estimated_bytes(num_envs, n),
-                     "fewer scenarios at once (num_envs / --num-envs) or fewer aircraft per scenario")
+        check_memory(
+            f"{int(num_envs):,} scenarios at once of {n} aircraft slots",
+            estimated_bytes(num_envs, n),
+            "fewer scenarios at once (num_envs / --num-envs) or fewer aircraft per scenario",
+        )
         self.pool, self.config, self.num_envs = pool, config, int(num_envs)
         self.sequential = sequential
         """Play the pool in order (row b, episode k: scenario b + k B) rather than hashed."""
@@ -170,7 +187,7 @@ class BatchedCore:
         self._state: TrafficState | None = None
         self._stale = np.ones(self.num_envs, bool)
         """Rows whose conflicts in the buffers below are not those of the current state."""
-        self._pairs = _pair_template(self.n, self.detect_agents)
+        self._pairs = pair_template(self.n, self.detect_agents)
         P = self._pairs[0].size
         self._keep = np.zeros(self.num_envs * P, bool)
         self._vals = np.zeros((self.num_envs * P, 6))
@@ -212,8 +229,9 @@ class BatchedCore:
         if not rows.any():
             return
         self.episode = np.where(rows, self.episode + 1, self.episode)
-        self.scenario = np.where(rows, self.pool.pick(self.seed, np.arange(self.num_envs), self.episode, self.sequential),
-                                 self.scenario)
+        self.scenario = np.where(
+            rows, self.pool.pick(self.seed, np.arange(self.num_envs), self.episode, self.sequential), self.scenario
+        )
         idx = np.flatnonzero(rows)
         fresh = self.pool.state.select(self.scenario[idx])
         self._state = _set_rows(self._state, idx, fresh)
@@ -265,8 +283,9 @@ class BatchedCore:
         """Fly one decision interval under ``commands`` (see the module docstring): LoS, NMAC and
         the minimum separation are sampled after every sub-step (detection's own LoS/NMAC rule, no
         prediction); the conflicts are predicted once, at the end of the interval."""
-        conf, adj, state, ev = self._run(self._state, commands, self.config.n_substeps, self.config.minima,
-                                         np.ones(self.num_envs, bool))
+        conf, adj, state, ev = self._run(
+            self._state, commands, self.config.n_substeps, self.config.minima, np.ones(self.num_envs, bool)
+        )
         self.t_decisions = self.t_decisions + 1
         return Advance(conf, adj, *ev)
 
@@ -276,8 +295,14 @@ class BatchedCore:
         conf, adj, _, ev = self._run(state, commands, self.config.n_substeps, self.config.minima)
         return Advance(conf, adj, *ev)
 
-    def _run(self, state: TrafficState, commands: Commands, n_substeps: int, m: SeparationMinima,
-             rows: np.ndarray | None = None):
+    def _run(
+        self,
+        state: TrafficState,
+        commands: Commands,
+        n_substeps: int,
+        m: SeparationMinima,
+        rows: np.ndarray | None = None,
+    ):
         """The fused decision kernel: ``n_substeps`` sub-steps of ``state``, then detection. With
         ``rows`` (bool (B,)) the state is the core's own: only those rows are run, the core's
         conflict buffers updated and its state replaced; without, ``state`` is any other (B, N)
@@ -296,32 +321,54 @@ class BatchedCore:
             rows = np.ones(B, bool)
             keep, vals, adj = np.zeros(B * P, bool), np.empty((B * P, 6)), np.zeros((B, n, n), bool)
             los_prev, nmac_prev = np.zeros((B, n, n), bool), np.zeros((B, n, n), bool)
-        flat = [np.array(getattr(state, k), dtype=np.float64).ravel() for k in ("lat", "lon", "alt", "gs", "trk", "vs")]
-        cmd = [_command(c, (B, n)) for c in (commands.trk, commands.gs, commands.alt, commands.vs)]
-        los_events, nmac_events, los_s = np.zeros(B * n), np.zeros(B * n), np.zeros(B * n)
-        los_pairs, nmac_pairs = np.zeros(B), np.zeros(B)
-        min_dist = np.full(B * n, np.inf)
-        tol = THRESHOLD_TOL_M
-        _decision_kernel(rows, *flat, np.ascontiguousarray(state.active).ravel(), *cmd, int(n_substeps), float(cfg.substep_s),
-                         *limit_args(cfg.limits), ti, tj, n, m.horizontal_m, m.vertical_m - tol, m.lookahead_s,
-                         m.nmac_horizontal_m - tol, m.nmac_vertical_m - tol, los_prev, nmac_prev,
-                         los_events, nmac_events, los_s, los_pairs, nmac_pairs, min_dist, keep, vals, adj)
+        flat = flat_traffic(state)
+        buf = DecisionBuffers(
+            los_prev,
+            nmac_prev,
+            los_events=np.zeros(B * n),
+            nmac_events=np.zeros(B * n),
+            los_s=np.zeros(B * n),
+            los_pairs=np.zeros(B),
+            nmac_pairs=np.zeros(B),
+            min_dist=np.full(B * n, np.inf),
+            keep=keep,
+            vals=vals,
+            adj=adj,
+        )
+        _decision_kernel(
+            rows,
+            flat,
+            flat_commands(commands, (B, n)),
+            int(n_substeps),
+            float(cfg.substep_s),
+            step_limits(cfg.limits),
+            ti,
+            tj,
+            n,
+            pair_minima(m),
+            buf,
+        )
         sel = np.flatnonzero(keep)
         p = sel % P
-        v = vals[sel]
-        conf = Conflicts(sel // P, ti[p], tj[p], v[:, 0].copy(), v[:, 1].copy(), v[:, 2].copy(), v[:, 3].copy(),
-                         v[:, 4] > 0.5, v[:, 5] > 0.5)
+        conf = Conflicts.from_values(sel // P, ti[p], tj[p], vals[sel])
+        los_events, nmac_events, los_s = buf.los_events, buf.nmac_events, buf.los_s
+        los_pairs, nmac_pairs, min_dist = buf.los_pairs, buf.nmac_pairs, buf.min_dist
         if n_substeps:
-            lat, lon, alt, gs, trk, vs = (a.reshape(B, n) for a in flat)
-            state = state.replace(lat=lat, lon=lon, alt=alt, gs=gs, trk=trk, vs=vs)
+            state = unflat(state, flat)
         if own:
             self._state = state
             self._stale[rows] = False
         min_dist = min_dist.reshape(B, n)
         if self.detect_agents is not None:  # only the agents' separation is measured
-            min_dist[:, self.detect_agents:] = np.inf
-        events = (los_events.reshape(B, n), los_s.reshape(B, n), nmac_events.reshape(B, n), los_pairs, nmac_pairs,
-                  min_dist)
+            min_dist[:, self.detect_agents :] = np.inf
+        events = (
+            los_events.reshape(B, n),
+            los_s.reshape(B, n),
+            nmac_events.reshape(B, n),
+            los_pairs,
+            nmac_pairs,
+            min_dist,
+        )
         return conf, adj.copy() if own else adj, state, events
 
 
@@ -329,19 +376,49 @@ class BatchedCore:
 # per sub-step over (B, N, N) temporaries (the cost of a step at B = 1024, N = 4 was 14 ms, 3 %
 # of it arithmetic); here each row's aircraft and pairs are moved, sampled and detected while in
 # cache, rows in parallel. Aircraft move with kinematics.step's own per-aircraft code (step_one)
-# and pairs are predicted with detection's own per-pair code (_pair_scalar), so the environments
+# and pairs are predicted with detection's own per-pair code (pair_cpa), so the environments
 # fly and detect exactly as the public functions do.
+DecisionBuffers = namedtuple(
+    "DecisionBuffers", "los_prev nmac_prev los_events nmac_events los_s los_pairs nmac_pairs min_dist keep vals adj"
+)
+"""What the fused kernel reads and writes besides the traffic: (B, N, N) LoS / NMAC flags of the
+last sub-step (read and updated), the (B * N) events, LoS seconds and nearest distance, the (B,)
+pair events, the (B * P) kept flags and (B * P, 6) values of the pair template's pairs at the
+end (:data:`~skysep.conflicts.pairs.PAIR_VALUES`) and the (B, N, N) conflict graph."""
+
+
 @njit(nogil=True, parallel=True)
-def _decision_kernel(rows, lat, lon, alt, gs, trk, vs, active, ctrk, cgs, calt, cvs, n_sub, dt, g_tan, accel, climb_rate,
-                     vaccel, vmin, ti, tj, n, R, H, T, Rn, Hn, los_prev, nmac_prev,
-                     los_events, nmac_events, los_s, los_pairs, nmac_pairs, min_dist, keep, vals, adj):
+def _decision_kernel(rows, st, cmd, n_sub, dt, lim, ti, tj, n, mn, buf):
+    """``n_sub`` sub-steps of ``dt`` of the rows where ``rows``, then their conflicts: ``st`` the
+    :class:`~skysep.traffic.kinematics.FlatTraffic` (moved in place) under ``cmd``
+    (:class:`~skysep.traffic.kinematics.FlatCommands`) within ``lim``; the pairs ``(ti, tj)`` of
+    each row of ``n`` slots under the :class:`~skysep.conflicts.pairs.PairMinima` ``mn``; results
+    in ``buf`` (:class:`DecisionBuffers`)."""
+    lat, lon, alt, gs, trk, vs, active = st.lat, st.lon, st.alt, st.gs, st.trk, st.vs, st.active
+    ctrk, cgs, calt, cvs = cmd.trk, cmd.gs, cmd.alt, cmd.vs
+    los_prev, nmac_prev, los_events, nmac_events, los_s = (
+        buf.los_prev,
+        buf.nmac_prev,
+        buf.los_events,
+        buf.nmac_events,
+        buf.los_s,
+    )
+    los_pairs, nmac_pairs, min_dist, keep, vals, adj = (
+        buf.los_pairs,
+        buf.nmac_pairs,
+        buf.min_dist,
+        buf.keep,
+        buf.vals,
+        buf.adj,
+    )
     B = lat.size // n
     P = ti.size
-    Rd = R - THRESHOLD_TOL_M  # the LoS radius (H, Rn, Hn arrive with the tolerance applied)
+    Rd, H, Rn, Hn = mn.Rd, mn.H, mn.Rn, mn.Hn  # decision thresholds, the tolerance applied
     ch = np.empty_like(lat)
     sh = np.empty_like(lat)
     vx = np.empty_like(lat)
     vy = np.empty_like(lat)
+    tr = PairTraffic(True, lon, lat, ch, sh, vx, vy, alt, vs)
     in_los = np.zeros(lat.size, numba.boolean)
     for b in numba.prange(B):
         if not rows[b]:
@@ -351,8 +428,8 @@ def _decision_kernel(rows, lat, lon, alt, gs, trk, vs, active, ctrk, cgs, calt, 
             for k in range(o, o + n):
                 if active[k]:
                     lat[k], lon[k], alt[k], gs[k], trk[k], vs[k] = step_one(
-                        lat[k], lon[k], alt[k], gs[k], trk[k], vs[k], ctrk[k], cgs[k], calt[k], cvs[k], dt, g_tan,
-                        accel, climb_rate, vaccel, vmin)
+                        lat[k], lon[k], alt[k], gs[k], trk[k], vs[k], ctrk[k], cgs[k], calt[k], cvs[k], dt, lim
+                    )
                 ch[k] = math.cos(0.5 * lat[k])
                 sh[k] = math.sin(0.5 * lat[k])
                 in_los[k] = False
@@ -363,7 +440,7 @@ def _decision_kernel(rows, lat, lon, alt, gs, trk, vs, active, ctrk, cgs, calt, 
                 nm = False
                 if active[i] and active[j]:
                     # detection's LoS/NMAC rule on its local flat earth (skysep.conflicts.detection)
-                    _, dx, dy = _geodetic_offset(lon, lat, ch, sh, i, j)
+                    _, dx, dy = geodetic_offset(tr, i, j)
                     d2 = dx * dx + dy * dy
                     adh = abs(alt[j] - alt[i])
                     los = d2 < Rd * Rd and adh < H
@@ -398,8 +475,7 @@ def _decision_kernel(rows, lat, lon, alt, gs, trk, vs, active, ctrk, cgs, calt, 
         for q in range(P):
             i, j = o + ti[q], o + tj[q]
             keep[b * P + q] = False
-            if active[i] and active[j] and _pair_scalar(True, lon, lat, ch, sh, vx, vy, alt, vs, i, j, R, H, T, Rn, Hn,
-                                                        vals[b * P + q]):
+            if active[i] and active[j] and pair_cpa(tr, i, j, mn, vals[b * P + q]):
                 keep[b * P + q] = True
                 adj[b, ti[q], tj[q]] = adj[b, tj[q], ti[q]] = True
 
@@ -434,8 +510,15 @@ def relative(state: TrafficState, k: int) -> Relative:
     vx, vy = state.gs * np.sin(state.trk), state.gs * np.cos(state.trk)
     n = state.shape[1]
     valid = state.active[:, None, :] & state.active[:, :k, None] & ~np.eye(k, n, dtype=bool)[None]
-    return Relative(dx, dy, vx[:, None, :] - vx[:, :k, None], vy[:, None, :] - vy[:, :k, None],
-                    state.alt[:, None, :] - state.alt[:, :k, None], valid, state.trk[:, :k])
+    return Relative(
+        dx,
+        dy,
+        vx[:, None, :] - vx[:, :k, None],
+        vy[:, None, :] - vy[:, :k, None],
+        state.alt[:, None, :] - state.alt[:, :k, None],
+        valid,
+        state.trk[:, :k],
+    )
 
 
 def _set_rows(state: TrafficState, idx: np.ndarray, fresh: TrafficState) -> TrafficState:

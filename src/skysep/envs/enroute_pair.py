@@ -14,7 +14,8 @@ closure can fall between samples), at most ``max_decisions`` = 80 decisions (20 
 
 **Action** per agent, ``Box(-1, 1, (3,))`` (values outside are clipped): the heading change
 :math:`\alpha = \operatorname{atan2}(a_0, a_1)` clipped to ±``max_turn_deg`` = 45 deg, applied to the
-current track (no change: the aircraft keeps its great circle); the speed :math:`v_0 (1 + f)` with :math:`f` linear in :math:`a_2` from -6 % (at -1)
+current track (no change: the aircraft keeps its great circle); the speed :math:`v_0 (1 + f)` with
+:math:`f` linear in :math:`a_2` from -6 % (at -1)
 to +3 % (at +1) of the nominal speed :math:`v_0` (so :math:`a_2 = 1/3` keeps it). The aircraft turns
 at g tan 25 deg / V and accelerates at 0.5 m/s² towards the commanded track and speed.
 
@@ -102,8 +103,18 @@ from skysep.units import DEG, FT, KT, NM
 ROUTE_FEATURES = ("cross_track", "track_change", "speed_change", "exit_bearing", "exit_distance")
 SHIELD_TURNS_DEG = (-45.0, -30.0, -15.0, 0.0, 15.0, 30.0, 45.0)
 """Heading changes [deg] each agent may get from :meth:`EnroutePairVec.shield`."""
-REWARD_TERMS = ("conflicts", "severity", "urgency", "los", "track", "heading", "speed", "fuel", "new_conflicts",
-                "complexity")
+REWARD_TERMS = (
+    "conflicts",
+    "severity",
+    "urgency",
+    "los",
+    "track",
+    "heading",
+    "speed",
+    "fuel",
+    "new_conflicts",
+    "complexity",
+)
 
 
 @dataclass(frozen=True)
@@ -174,22 +185,40 @@ class EnroutePairConfig:
             raise ValueError(f"EnroutePairConfig.obs must be 'report' or 'rich', got {self.obs!r}")
         if self.split not in ("train", "test", "all"):
             raise ValueError(f"EnroutePairConfig.split must be 'train', 'test' or 'all', got {self.split!r}")
-        check_fields(self, nonnegative=[f for f in self.__dataclass_fields__ if f.startswith("w_")] + ["heavy_penalty"],
-                     positive=("decision_s", "substep_s", "rpz_nm", "hpz_ft", "lookahead_s", "xtrack_norm_nm",
-                               "obs_range_nm", "neighbour_range_nm", "alt_range_ft", "speed_norm_kt", "mass_fraction",
-                               "flyout_max_s", "new_conflict_horizon_s"),
-                     counts=("k_nearest", "max_decisions", "pool_size"))
+        check_fields(
+            self,
+            nonnegative=[f for f in self.__dataclass_fields__ if f.startswith("w_")] + ["heavy_penalty"],
+            positive=(
+                "decision_s",
+                "substep_s",
+                "rpz_nm",
+                "hpz_ft",
+                "lookahead_s",
+                "xtrack_norm_nm",
+                "obs_range_nm",
+                "neighbour_range_nm",
+                "alt_range_ft",
+                "speed_norm_kt",
+                "mass_fraction",
+                "flyout_max_s",
+                "new_conflict_horizon_s",
+            ),
+            counts=("k_nearest", "max_decisions", "pool_size"),
+        )
         if not 0 < self.max_turn_deg <= 180:
             raise ValueError(f"EnroutePairConfig.max_turn_deg must be in (0, 180], got {self.max_turn_deg!r}")
         if not -1 < self.speed_min_frac <= 0 <= self.speed_max_frac < 1 or self.speed_min_frac == self.speed_max_frac:
-            raise ValueError("EnroutePairConfig: need -1 < speed_min_frac <= 0 <= speed_max_frac < 1, not both 0; got "
-                             f"{self.speed_min_frac!r}, {self.speed_max_frac!r}")
+            raise ValueError(
+                "EnroutePairConfig: need -1 < speed_min_frac <= 0 <= speed_max_frac < 1, not both 0; got "
+                f"{self.speed_min_frac!r}, {self.speed_max_frac!r}"
+            )
         CoreConfig(decision_s=self.decision_s, substep_s=self.substep_s)  # the multiple check
 
     @property
     def minima(self) -> SeparationMinima:
-        return SeparationMinima.enroute(horizontal_m=self.rpz_nm * NM, vertical_m=self.hpz_ft * FT,
-                                        lookahead_s=self.lookahead_s)
+        return SeparationMinima.enroute(
+            horizontal_m=self.rpz_nm * NM, vertical_m=self.hpz_ft * FT, lookahead_s=self.lookahead_s
+        )
 
     @property
     def obs_dim(self) -> int:
@@ -221,8 +250,9 @@ def generated_scenarios(size: int, seed: int, rpz_nm: float = 5.0, hpz_ft: float
     return tuple(augment(synthetic_bases(cfg, seed=rng), cfg, seed=rng))
 
 
-def training_config(obs: str = "", agents: int | None = None, cpa_side: str = "fixed",
-                    overrides: dict | None = None) -> EnroutePairConfig:
+def training_config(
+    obs: str = "", agents: int | None = None, cpa_side: str = "fixed", overrides: dict | None = None
+) -> EnroutePairConfig:
     """The env config of a training run (``obs`` empty: ``rich``; the pair env has 2 agents, one side)."""
     return EnroutePairConfig(**{"obs": obs or "rich", **(overrides or {})})
 
@@ -245,19 +275,28 @@ def scenario_config(scenarios: list) -> EnroutePairConfig:
 def enroute_pool(config: EnroutePairConfig, scenarios=None) -> ScenarioPool:
     """The scenario pool: Algorithm 1 scenarios from ``scenarios`` (list, file or folder), else generated."""
     if scenarios is None:
-        return ScenarioPool.from_scenarios(list(generated_scenarios(config.pool_size, config.pool_seed, config.rpz_nm,
-                                                           config.hpz_ft)), N_AGENTS, "generated en-route scenarios")
+        return ScenarioPool.from_scenarios(
+            list(generated_scenarios(config.pool_size, config.pool_seed, config.rpz_nm, config.hpz_ft)),
+            N_AGENTS,
+            "generated en-route scenarios",
+        )
     scen, where = load_scenario_set(scenarios, config.split)
     wrong = [s for s in scen if not s.generator.startswith("enroute")]
     if wrong:
-        raise ValueError(f"{where}: scenario {wrong[0].id!r} is not an en-route scenario (generator "
-                         f"{wrong[0].generator!r}); expected enroute-algorithm1")
+        raise ValueError(
+            f"{where}: scenario {wrong[0].id!r} is not an en-route scenario (generator "
+            f"{wrong[0].generator!r}); expected enroute-algorithm1"
+        )
     pool = ScenarioPool.from_scenarios(scen, N_AGENTS, where)
-    bad = np.flatnonzero(~np.isin(pool.state.type[:, :N_AGENTS], _known_types(tuple(np.unique(pool.state.type[:, :N_AGENTS])))))
+    bad = np.flatnonzero(
+        ~np.isin(pool.state.type[:, :N_AGENTS], _known_types(tuple(np.unique(pool.state.type[:, :N_AGENTS]))))
+    )
     if bad.size:
         b = bad[0] // N_AGENTS
-        raise ValueError(f"{where}: scenario {pool.ids[b]!r}: aircraft type {pool.state.type[b, bad[0] % N_AGENTS]!r} "
-                         "of a conflict aircraft is not in OpenAP (needed for the fuel term)")
+        raise ValueError(
+            f"{where}: scenario {pool.ids[b]!r}: aircraft type {pool.state.type[b, bad[0] % N_AGENTS]!r} "
+            "of a conflict aircraft is not in OpenAP (needed for the fuel term)"
+        )
     return pool
 
 
@@ -283,21 +322,48 @@ class EnroutePairVec:
     """
 
     n_agents = N_AGENTS
-    _EPISODE_TOTALS = ("ep_return", "ep_los", "ep_los_s", "ep_nmac", "ep_fuel", "ep_new", "ep_min_dist", "ep_max_turn",
-                       "ep_los_pairs", "ep_nmac_pairs")
+    _EPISODE_TOTALS = (
+        "ep_return",
+        "ep_los",
+        "ep_los_s",
+        "ep_nmac",
+        "ep_fuel",
+        "ep_new",
+        "ep_min_dist",
+        "ep_max_turn",
+        "ep_los_pairs",
+        "ep_nmac_pairs",
+    )
 
-    def __init__(self, num_envs: int = 1, config: EnroutePairConfig | None = None, scenarios=None,
-                 auto_reset: bool = True, sequential: bool = False):
+    def __init__(
+        self,
+        num_envs: int = 1,
+        config: EnroutePairConfig | None = None,
+        scenarios=None,
+        auto_reset: bool = True,
+        sequential: bool = False,
+    ):
         self.config = cfg = config or EnroutePairConfig()
         self.pool = enroute_pool(cfg, scenarios)
-        self.core = BatchedCore(self.pool, CoreConfig(minima=cfg.minima, decision_s=cfg.decision_s,
-                                                      substep_s=cfg.substep_s, max_decisions=cfg.max_decisions,
-                                                      clear_decisions=1, agent_pairs_only=True),
-                                num_envs, sequential)
+        self.core = BatchedCore(
+            self.pool,
+            CoreConfig(
+                minima=cfg.minima,
+                decision_s=cfg.decision_s,
+                substep_s=cfg.substep_s,
+                max_decisions=cfg.max_decisions,
+                clear_decisions=1,
+                agent_pairs_only=True,
+            ),
+            num_envs,
+            sequential,
+        )
         self.num_envs = int(num_envs)
         self.auto_reset = auto_reset
         ps = self.pool.state
-        self._fuel_pool = fuel_table(ps.type[:, :N_AGENTS], ps.alt[:, :N_AGENTS], ps.gs[:, :N_AGENTS], cfg.mass_fraction)
+        self._fuel_pool = fuel_table(
+            ps.type[:, :N_AGENTS], ps.alt[:, :N_AGENTS], ps.gs[:, :N_AGENTS], cfg.mass_fraction
+        )
         self._conf = None
         z = np.zeros((self.num_envs, N_AGENTS))
         self.start_lat, self.start_lon, self.exit_lat, self.exit_lon = z.copy(), z.copy(), z.copy(), z.copy()
@@ -328,15 +394,21 @@ class EnroutePairVec:
         s = core.state
         x, y = core.local_xy()
         r = cfg.obs_range_nm * NM
-        own = np.stack([0.5 + 0.5 * y / r, 0.5 + 0.5 * x / r, s.trk / (2 * math.pi), s.gs / (cfg.speed_norm_kt * KT)],
-                       axis=-1)[:, :N_AGENTS]
+        own = np.stack(
+            [0.5 + 0.5 * y / r, 0.5 + 0.5 * x / r, s.trk / (2 * math.pi), s.gs / (cfg.speed_norm_kt * KT)], axis=-1
+        )[:, :N_AGENTS]
         own = np.clip(own, 0.0, 1.0)
         if cfg.obs == "report":
             return own.astype(np.float32)
         route = self._route_state(s)
         rel = relative(s, N_AGENTS)
-        common = dict(range_m=cfg.neighbour_range_nm * NM, speed_ms=2 * cfg.speed_norm_kt * KT,
-                      lookahead_s=cfg.lookahead_s, rpz_m=cfg.rpz_nm * NM, alt_range_m=cfg.alt_range_ft * FT)
+        common = dict(
+            range_m=cfg.neighbour_range_nm * NM,
+            speed_ms=2 * cfg.speed_norm_kt * KT,
+            lookahead_s=cfg.lookahead_s,
+            rpz_m=cfg.rpz_nm * NM,
+            alt_range_m=cfg.alt_range_ft * FT,
+        )
         n = s.shape[1]
         agents_only = np.arange(n) < N_AGENTS
         other = neighbour_features(rel, self._conf, 1, candidates=agents_only, **common)
@@ -354,8 +426,10 @@ class EnroutePairVec:
         dbrg = np.mod(brg - trk + math.pi, 2 * math.pi) - math.pi
         dist = self._exit_distance(s)
         span = max(-cfg.speed_min_frac, cfg.speed_max_frac)
-        f = np.stack([xt / (cfg.xtrack_norm_nm * NM), dtrk / math.pi, dv / span, dbrg / math.pi,
-                      dist / (cfg.obs_range_nm * NM)], axis=-1)
+        f = np.stack(
+            [xt / (cfg.xtrack_norm_nm * NM), dtrk / math.pi, dv / span, dbrg / math.pi, dist / (cfg.obs_range_nm * NM)],
+            axis=-1,
+        )
         return np.clip(f, -1.0, 1.0)
 
     # -- actions ------------------------------------------------------------------------------------
@@ -408,7 +482,10 @@ class EnroutePairVec:
         horizon and that the no-action traffic does not have (``conf_nominal``, its
         :meth:`_agent_conflicts`)."""
         n = shape[1]
-        soon = pair_matrix(c, shape, (c.t_in < self.config.new_conflict_horizon_s).astype(np.float64), 0.0)[:, :N_AGENTS] > 0
+        soon = (
+            pair_matrix(c, shape, (c.t_in < self.config.new_conflict_horizon_s).astype(np.float64), 0.0)[:, :N_AGENTS]
+            > 0
+        )
         surrounding = np.arange(n)[None, None, :] >= N_AGENTS
         return (soon & ~conf_nominal & surrounding).sum(axis=2).astype(np.float64)
 
@@ -515,8 +592,20 @@ class EnroutePairVec:
         fuel_used = ff * cfg.decision_s  # speed changes within the interval are a few seconds: v at its end
         extra = np.maximum(fuel_used - ff0 * progress / gs0, 0.0)
         terms = rewards.enroute_terms(
-            cfg, n_conf, rewards.most_severe_dcpa(c, s.shape)[:, :N_AGENTS], rewards.first_t_in(c, s.shape)[:, :N_AGENTS],
-            adv.los_s[:, :N_AGENTS], xt, dev, dv, extra, ff0, new_conf, strength, strength0)
+            cfg,
+            n_conf,
+            rewards.most_severe_dcpa(c, s.shape)[:, :N_AGENTS],
+            rewards.first_t_in(c, s.shape)[:, :N_AGENTS],
+            adv.los_s[:, :N_AGENTS],
+            xt,
+            dev,
+            dv,
+            extra,
+            ff0,
+            new_conf,
+            strength,
+            strength0,
+        )
         # episode end: clear over the look-ahead, and still clear once flown back to the route
         clear = ~conf_now.any(axis=(1, 2))
         terminated = clear.copy()
@@ -534,19 +623,37 @@ class EnroutePairVec:
         self.ep_new += new_conf
         self.ep_min_dist = np.minimum(self.ep_min_dist, adv.min_dist_m[:, :N_AGENTS])
         self.ep_max_turn = np.maximum(self.ep_max_turn, dev)
-        info = {"reward_terms": terms, "n_conflicts": n_conf, "new_conflicts": new_conf,
-                "cross_track_m": xt, "heading_dev_deg": dev, "speed_change": dv, "extra_fuel_kg": extra,
-                "strength": strength, "strength_nominal": strength0,
-                "los_events": adv.los_events[:, :N_AGENTS], "los_s": adv.los_s[:, :N_AGENTS],
-                "nmac_events": adv.nmac_events[:, :N_AGENTS], "min_dist_m": adv.min_dist_m[:, :N_AGENTS],
-                "los_pair_events": adv.los_pairs, "nmac_pair_events": adv.nmac_pairs,
-                "clear": clear, "solved": terminated & (self.ep_los_pairs == 0), "decisions": core.t_decisions.copy(),
-                "scenario": core.scenario.copy(),
-                "episode_return": self.ep_return.copy(), "episode_los": self.ep_los.copy(),
-                "episode_los_pairs": self.ep_los_pairs.copy(), "episode_nmac_pairs": self.ep_nmac_pairs.copy(),
-                "episode_los_s": self.ep_los_s.copy(), "episode_nmac": self.ep_nmac.copy(),
-                "episode_extra_fuel_kg": self.ep_fuel.copy(), "episode_new_conflicts": self.ep_new.copy(),
-                "episode_min_dist_m": self.ep_min_dist.copy(), "episode_max_heading_dev_deg": self.ep_max_turn.copy()}
+        info = {
+            "reward_terms": terms,
+            "n_conflicts": n_conf,
+            "new_conflicts": new_conf,
+            "cross_track_m": xt,
+            "heading_dev_deg": dev,
+            "speed_change": dv,
+            "extra_fuel_kg": extra,
+            "strength": strength,
+            "strength_nominal": strength0,
+            "los_events": adv.los_events[:, :N_AGENTS],
+            "los_s": adv.los_s[:, :N_AGENTS],
+            "nmac_events": adv.nmac_events[:, :N_AGENTS],
+            "min_dist_m": adv.min_dist_m[:, :N_AGENTS],
+            "los_pair_events": adv.los_pairs,
+            "nmac_pair_events": adv.nmac_pairs,
+            "clear": clear,
+            "solved": terminated & (self.ep_los_pairs == 0),
+            "decisions": core.t_decisions.copy(),
+            "scenario": core.scenario.copy(),
+            "episode_return": self.ep_return.copy(),
+            "episode_los": self.ep_los.copy(),
+            "episode_los_pairs": self.ep_los_pairs.copy(),
+            "episode_nmac_pairs": self.ep_nmac_pairs.copy(),
+            "episode_los_s": self.ep_los_s.copy(),
+            "episode_nmac": self.ep_nmac.copy(),
+            "episode_extra_fuel_kg": self.ep_fuel.copy(),
+            "episode_new_conflicts": self.ep_new.copy(),
+            "episode_min_dist_m": self.ep_min_dist.copy(),
+            "episode_max_heading_dev_deg": self.ep_max_turn.copy(),
+        }
         obs = self._observe()
         done = terminated | truncated
         if self.auto_reset and done.any():
@@ -561,6 +668,13 @@ class EnroutePairVec:
         """:func:`skysep.envs.flyout.flyout_conflicts` of the ``rows`` that are clear: True where
         the traffic, flown back to the route, still meets a conflict."""
         cfg, core = self.config, self.core
-        return flyout_conflicts(core.state.select(rows), self.exit_lat[rows], self.exit_lon[rows],
-                                core.gs0[rows][:, :N_AGENTS], cfg.minima, core.config.limits, cfg.decision_s,
-                                cfg.flyout_max_s)
+        return flyout_conflicts(
+            core.state.select(rows),
+            self.exit_lat[rows],
+            self.exit_lon[rows],
+            core.gs0[rows][:, :N_AGENTS],
+            cfg.minima,
+            core.config.limits,
+            cfg.decision_s,
+            cfg.flyout_max_s,
+        )

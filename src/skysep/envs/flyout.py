@@ -18,9 +18,16 @@ N_AGENTS = 2
 """The agents are the first two slots of each row (the conflict pair)."""
 
 
-def flyout_conflicts(state: TrafficState, exit_lat: np.ndarray, exit_lon: np.ndarray, gs0: np.ndarray,
-                     minima: SeparationMinima, limits: KinematicLimits, decision_s: float,
-                     flyout_max_s: float) -> np.ndarray:
+def flyout_conflicts(
+    state: TrafficState,
+    exit_lat: np.ndarray,
+    exit_lon: np.ndarray,
+    gs0: np.ndarray,
+    minima: SeparationMinima,
+    limits: KinematicLimits,
+    decision_s: float,
+    flyout_max_s: float,
+) -> np.ndarray:
     """For each row of the (B, N) ``state``: fly a copy with the agents direct to their exit point at
     nominal speed until turned back and at speed (at most ``flyout_max_s``), in steps of
     ``decision_s``; a step counts as a LoS when detection at its start predicts one before its

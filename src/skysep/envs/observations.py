@@ -9,8 +9,7 @@ from skysep.envs.core import Relative
 
 NEIGHBOUR_FEATURES = ("right", "ahead", "v_right", "v_ahead", "in_conflict", "tcpa", "dcpa", "mask")
 """Per-neighbour features of the horizontal (UAV) layout."""
-NEIGHBOUR_FEATURES_3D = ("right", "ahead", "v_right", "v_ahead", "dalt", "in_conflict", "tcpa", "dcpa", "t_in",
-                         "mask")
+NEIGHBOUR_FEATURES_3D = ("right", "ahead", "v_right", "v_ahead", "dalt", "in_conflict", "tcpa", "dcpa", "t_in", "mask")
 """Per-neighbour features with altitude and time to LoS (en-route layout)."""
 
 
@@ -23,9 +22,18 @@ def pair_matrix(conflicts: Conflicts, shape: tuple[int, int], values: np.ndarray
     return m
 
 
-def neighbour_features(rel: Relative, conflicts: Conflicts, k: int, range_m: float, speed_ms: float,
-                       lookahead_s: float, rpz_m: float, candidates: np.ndarray | None = None,
-                       alt_range_m: float | None = None, cpa_side: bool = False) -> np.ndarray:
+def neighbour_features(
+    rel: Relative,
+    conflicts: Conflicts,
+    k: int,
+    range_m: float,
+    speed_ms: float,
+    lookahead_s: float,
+    rpz_m: float,
+    candidates: np.ndarray | None = None,
+    alt_range_m: float | None = None,
+    cpa_side: bool = False,
+) -> np.ndarray:
     """(B, K, F k) features of each observer's ``k`` nearest other active aircraft, in [-1, 1].
 
     Per neighbour (nearest first), :data:`NEIGHBOUR_FEATURES`: position right of and ahead of the
@@ -49,8 +57,12 @@ def neighbour_features(rel: Relative, conflicts: Conflicts, k: int, range_m: flo
     ok = np.isfinite(take(dist))
     s, c = np.sin(rel.trk)[:, :, None], np.cos(rel.trk)[:, :, None]
     pm = lambda v, fill: pair_matrix(conflicts, (B, n), v, fill)[:, :K]  # noqa: E731
-    cols = [take(rel.dx * c - rel.dy * s) / range_m, take(rel.dx * s + rel.dy * c) / range_m,
-            take(rel.dvx * c - rel.dvy * s) / speed_ms, take(rel.dvx * s + rel.dvy * c) / speed_ms]
+    cols = [
+        take(rel.dx * c - rel.dy * s) / range_m,
+        take(rel.dx * s + rel.dy * c) / range_m,
+        take(rel.dvx * c - rel.dvy * s) / speed_ms,
+        take(rel.dvx * s + rel.dvy * c) / speed_ms,
+    ]
     if alt_range_m is not None:
         cols.append(take(rel.dalt) / alt_range_m)
     cols += [take(pm(1.0, 0.0)), take(pm(conflicts.tcpa / lookahead_s, 0.0)), take(pm(conflicts.dcpa / rpz_m, 1.0))]

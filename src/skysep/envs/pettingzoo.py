@@ -61,8 +61,10 @@ class VecParallelEnv(ParallelEnv):
         obs, info = self.vec.reset(seed)
         self.agents = list(self.possible_agents)
         self._obs, self._info = obs, info
-        return ({a: obs[0, k] for k, a in enumerate(self.agents)},
-                {a: self._agent_info(info, k) for k, a in enumerate(self.agents)})
+        return (
+            {a: obs[0, k] for k, a in enumerate(self.agents)},
+            {a: self._agent_info(info, k) for k, a in enumerate(self.agents)},
+        )
 
     def step(self, actions):
         missing = [a for a in self.agents if a not in actions]
@@ -93,12 +95,32 @@ class EnroutePairEnv(VecParallelEnv):
     def _agent_info(self, info, k):
         if "reward_terms" not in info:
             return {"scenario": int(info["scenario"][0])}
-        out = {"reward_terms": {t: float(v[0, k]) for t, v in info["reward_terms"].items()},
-               "clear": bool(info["clear"][0]), "solved": bool(info["solved"][0])}
-        out.update({key: float(info[key][0, k]) for key in (
-            "n_conflicts", "new_conflicts", "cross_track_m", "heading_dev_deg", "speed_change", "extra_fuel_kg",
-            "strength", "strength_nominal", "los_events", "los_s", "nmac_events", "min_dist_m",
-            "episode_los", "episode_nmac")})
+        out = {
+            "reward_terms": {t: float(v[0, k]) for t, v in info["reward_terms"].items()},
+            "clear": bool(info["clear"][0]),
+            "solved": bool(info["solved"][0]),
+        }
+        out.update(
+            {
+                key: float(info[key][0, k])
+                for key in (
+                    "n_conflicts",
+                    "new_conflicts",
+                    "cross_track_m",
+                    "heading_dev_deg",
+                    "speed_change",
+                    "extra_fuel_kg",
+                    "strength",
+                    "strength_nominal",
+                    "los_events",
+                    "los_s",
+                    "nmac_events",
+                    "min_dist_m",
+                    "episode_los",
+                    "episode_nmac",
+                )
+            }
+        )
         return out
 
 
@@ -113,8 +135,13 @@ def enroute_pair_parallel_env(config: EnroutePairConfig | None = None, scenarios
     obs_space = spaces.Box(lo, np.ones(cfg.obs_dim, np.float32), dtype=np.float32)
     act_space = spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
     state_space = spaces.Box(np.tile(lo, N_AGENTS), np.ones(N_AGENTS * cfg.obs_dim, np.float32), dtype=np.float32)
-    return EnroutePairEnv(EnroutePairVec(1, cfg, scenarios, auto_reset=False), [f"aircraft_{k}" for k in range(N_AGENTS)],
-                          obs_space, act_space, state_space)
+    return EnroutePairEnv(
+        EnroutePairVec(1, cfg, scenarios, auto_reset=False),
+        [f"aircraft_{k}" for k in range(N_AGENTS)],
+        obs_space,
+        act_space,
+        state_space,
+    )
 
 
 # -- multi-UAV --------------------------------------------------------------------------------------
@@ -127,8 +154,12 @@ class UavCompoundEnv(VecParallelEnv):
         out = {"adjacency": info["adjacency"][0]}
         if "reward_terms" in info:
             out["reward_terms"] = {t: float(v[0, k]) for t, v in info["reward_terms"].items()}
-            out.update({key: float(info[key][0, k]) for key in
-                        ("los_events", "los_s", "nmac_events", "episode_los", "episode_nmac", "min_dist_m")})
+            out.update(
+                {
+                    key: float(info[key][0, k])
+                    for key in ("los_events", "los_s", "nmac_events", "episode_los", "episode_nmac", "min_dist_m")
+                }
+            )
         return out
 
     def state(self):
@@ -145,7 +176,15 @@ def uav_compound_parallel_env(config: UavCompoundConfig | None = None, scenarios
     lo = np.zeros(cfg.obs_dim, np.float32)
     lo[4:] = -1.0
     obs_space = spaces.Box(lo, np.ones(cfg.obs_dim, np.float32), dtype=np.float32)
-    state_space = spaces.Box(np.concatenate([np.tile(lo, n), np.zeros(n * n, np.float32)]),
-                             np.ones(n * cfg.obs_dim + n * n, np.float32), dtype=np.float32)
-    return UavCompoundEnv(UavCompoundVec(1, cfg, scenarios, auto_reset=False), [f"uav_{k}" for k in range(n)],
-                          obs_space, spaces.Discrete(cfg.n_actions), state_space)
+    state_space = spaces.Box(
+        np.concatenate([np.tile(lo, n), np.zeros(n * n, np.float32)]),
+        np.ones(n * cfg.obs_dim + n * n, np.float32),
+        dtype=np.float32,
+    )
+    return UavCompoundEnv(
+        UavCompoundVec(1, cfg, scenarios, auto_reset=False),
+        [f"uav_{k}" for k in range(n)],
+        obs_space,
+        spaces.Discrete(cfg.n_actions),
+        state_space,
+    )

@@ -9,8 +9,9 @@ one module with a config and a batched class plus one row of :data:`ENVS`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 from skysep.envs import enroute_pair, uav_compound
 from skysep.errors import InputError
@@ -45,26 +46,45 @@ class EnvKind:
         (the fields of :class:`skysep.agents.learner.AgentSpaces`)."""
         return dict(config.spaces)
 
-    def make(self, scenarios, config=None, num_envs: int | None = None, sequential: bool = True,
-             auto_reset: bool = False):
+    def make(
+        self, scenarios, config=None, num_envs: int | None = None, sequential: bool = True, auto_reset: bool = False
+    ):
         """The batched env playing ``scenarios`` (a list, file or folder); by default each once, in
         order (evaluation): ``num_envs`` = their number, ``sequential``, no auto-reset."""
         scen, _ = load_scenario_set(scenarios, getattr(config, "split", "all"))
         cfg = config or self.scenario_config(scen)
-        return self.vec(len(scen) if num_envs is None else num_envs, cfg, scenarios=scen, auto_reset=auto_reset,
-                        sequential=sequential)
+        return self.vec(
+            len(scen) if num_envs is None else num_envs,
+            cfg,
+            scenarios=scen,
+            auto_reset=auto_reset,
+            sequential=sequential,
+        )
 
 
 ENVS: dict[str, EnvKind] = {
     "enroute_pair": EnvKind(
-        "enroute_pair", enroute_pair.EnroutePairConfig, enroute_pair.EnroutePairVec, generator="enroute", options=(),
-        training_config=enroute_pair.training_config, training_scenarios=enroute_pair.training_scenarios,
-        config_from_dict=enroute_pair.config_from_dict, scenario_config=enroute_pair.scenario_config),
+        "enroute_pair",
+        enroute_pair.EnroutePairConfig,
+        enroute_pair.EnroutePairVec,
+        generator="enroute",
+        options=(),
+        training_config=enroute_pair.training_config,
+        training_scenarios=enroute_pair.training_scenarios,
+        config_from_dict=enroute_pair.config_from_dict,
+        scenario_config=enroute_pair.scenario_config,
+    ),
     "uav_compound": EnvKind(
-        "uav_compound", uav_compound.UavCompoundConfig, uav_compound.UavCompoundVec, generator="uav",
-        options=("agents", "cpa_side"), training_config=uav_compound.training_config,
-        training_scenarios=uav_compound.training_scenarios, config_from_dict=uav_compound.config_from_dict,
-        scenario_config=uav_compound.scenario_config),
+        "uav_compound",
+        uav_compound.UavCompoundConfig,
+        uav_compound.UavCompoundVec,
+        generator="uav",
+        options=("agents", "cpa_side"),
+        training_config=uav_compound.training_config,
+        training_scenarios=uav_compound.training_scenarios,
+        config_from_dict=uav_compound.config_from_dict,
+        scenario_config=uav_compound.scenario_config,
+    ),
 }
 """Environments by kind."""
 
@@ -81,6 +101,8 @@ def scenario_kind(scenarios: list, where: str) -> str:
     """The env kind that plays ``scenarios`` (by their generator; one kind per set)."""
     kinds = {next((k for k, e in ENVS.items() if s.generator.startswith(e.generator)), s.generator) for s in scenarios}
     if len(kinds) != 1 or not kinds <= set(ENVS):
-        raise InputError(f"{where}: expected en-route (Algorithm 1) or UAV (Algorithm 2) scenarios of one kind, "
-                         f"got generators {sorted({s.generator for s in scenarios})}")
+        raise InputError(
+            f"{where}: expected en-route (Algorithm 1) or UAV (Algorithm 2) scenarios of one kind, "
+            f"got generators {sorted({s.generator for s in scenarios})}"
+        )
     return kinds.pop()

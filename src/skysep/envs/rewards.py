@@ -76,12 +76,28 @@ def total(terms: dict[str, np.ndarray]) -> np.ndarray:
 def uav_terms(cfg, n_conflicts: np.ndarray, dev_deg: np.ndarray, dcpa_m: np.ndarray) -> dict[str, np.ndarray]:
     """The multi-UAV reward's terms with ``cfg``'s weights (a ``UavCompoundConfig``): -w1 n_conf,
     w2 rho(dev), -w3 sigma(d_cpa / R)."""
-    return {"conflicts": -cfg.w_conflicts * n_conflicts, "heading": cfg.w_heading * heading_term(dev_deg, cfg.heavy_penalty),
-            "severity": -cfg.w_severity * severity_term(dcpa_m, cfg.minima.horizontal_m)}
+    return {
+        "conflicts": -cfg.w_conflicts * n_conflicts,
+        "heading": cfg.w_heading * heading_term(dev_deg, cfg.heavy_penalty),
+        "severity": -cfg.w_severity * severity_term(dcpa_m, cfg.minima.horizontal_m),
+    }
 
 
-def enroute_terms(cfg, n_conflicts, dcpa_m, t_in_s, los_s, cross_track_m, dev_deg, speed_change, extra_fuel_kg,
-                  nominal_fuel_flow, induced, strength, strength_nominal) -> dict[str, np.ndarray]:
+def enroute_terms(
+    cfg,
+    n_conflicts,
+    dcpa_m,
+    t_in_s,
+    los_s,
+    cross_track_m,
+    dev_deg,
+    speed_change,
+    extra_fuel_kg,
+    nominal_fuel_flow,
+    induced,
+    strength,
+    strength_nominal,
+) -> dict[str, np.ndarray]:
     """The en-route pair reward's terms with ``cfg``'s weights (an ``EnroutePairConfig``), (B, 2)
     each: conflicts, severity of the most severe, urgency of the earliest (1 - t_in / look-ahead),
     the share of the interval in LoS, cross-track distance, heading deviation, speed change, extra

@@ -103,9 +103,12 @@ class UavCompoundConfig:
             raise ValueError(f"UavCompoundConfig.obs must be 'report' or 'rich', got {self.obs!r}")
         if self.cpa_side not in CPA_SIDES:
             raise ValueError(f"UavCompoundConfig.cpa_side must be 'fixed' or 'random', got {self.cpa_side!r}")
-        check_fields(self, nonnegative=("w_conflicts", "w_heading", "w_severity", "heavy_penalty"),
-                     positive=("turn_deg", "speed_step_kt", "obs_range_m", "decision_s"),
-                     counts=("k_nearest", "max_decisions", "clear_decisions", "pool_size"))
+        check_fields(
+            self,
+            nonnegative=("w_conflicts", "w_heading", "w_severity", "heavy_penalty"),
+            positive=("turn_deg", "speed_step_kt", "obs_range_m", "decision_s"),
+            counts=("k_nearest", "max_decisions", "clear_decisions", "pool_size"),
+        )
 
     @property
     def n_actions(self) -> int:
@@ -121,18 +124,34 @@ class UavCompoundConfig:
         return {"n_agents": self.agents, "obs_dim": self.obs_dim, "n_actions": self.n_actions}
 
 
-def training_config(obs: str = "", agents: int = 3, cpa_side: str = "fixed",
-                    overrides: dict | None = None) -> UavCompoundConfig:
+def training_config(
+    obs: str = "", agents: int = 3, cpa_side: str = "fixed", overrides: dict | None = None
+) -> UavCompoundConfig:
     """The env config of a training run (``obs`` empty: ``rich``); intruders on either side
     (``cpa_side="random"``) turn the CPA-side feature on unless ``overrides`` say otherwise."""
-    return UavCompoundConfig(**{"agents": agents, "obs": obs or "rich", "cpa_side": cpa_side,
-                                "cpa_side_feature": cpa_side == "random", **(overrides or {})})
+    return UavCompoundConfig(
+        **{
+            "agents": agents,
+            "obs": obs or "rich",
+            "cpa_side": cpa_side,
+            "cpa_side_feature": cpa_side == "random",
+            **(overrides or {}),
+        }
+    )
 
 
 def training_scenarios(config: UavCompoundConfig, size: int, seed: int) -> list:
     """A training run's scenarios: ``size`` Algorithm 2 compound conflicts of the config's UAVs and minima."""
-    return generate_uav(size, UavConfig(agents=config.agents, rpz_m=config.minima.horizontal_m,
-                                        lookahead_s=config.minima.lookahead_s, cpa_side=config.cpa_side), seed=seed)
+    return generate_uav(
+        size,
+        UavConfig(
+            agents=config.agents,
+            rpz_m=config.minima.horizontal_m,
+            lookahead_s=config.minima.lookahead_s,
+            cpa_side=config.cpa_side,
+        ),
+        seed=seed,
+    )
 
 
 def config_from_dict(saved: dict, agents: int | None = None) -> UavCompoundConfig:
@@ -153,23 +172,33 @@ SPEED_MIN_KT, SPEED_MAX_KT, SPEED_NORM_KT = 5.0, 15.0, 20.0
 
 
 @functools.lru_cache(maxsize=16)
-def _generated_pool(agents: int, size: int, seed: int, rpz_m: float, lookahead_s: float,
-                    cpa_side: str = "fixed") -> ScenarioPool:
-    scen = generate_uav(size, UavConfig(agents=agents, rpz_m=rpz_m, lookahead_s=lookahead_s, cpa_side=cpa_side),
-                        seed=seed)
+def _generated_pool(
+    agents: int, size: int, seed: int, rpz_m: float, lookahead_s: float, cpa_side: str = "fixed"
+) -> ScenarioPool:
+    scen = generate_uav(
+        size, UavConfig(agents=agents, rpz_m=rpz_m, lookahead_s=lookahead_s, cpa_side=cpa_side), seed=seed
+    )
     return ScenarioPool.from_scenarios(scen, agents, "generated UAV scenarios")
 
 
 def uav_pool(config: UavCompoundConfig, scenarios=None) -> ScenarioPool:
     """The scenario pool: ``scenarios`` (a list, a ``scenarios.jsonl`` path or its folder), else generated."""
     if scenarios is None:
-        return _generated_pool(config.agents, config.pool_size, config.pool_seed, config.minima.horizontal_m,
-                               config.minima.lookahead_s, config.cpa_side)
+        return _generated_pool(
+            config.agents,
+            config.pool_size,
+            config.pool_seed,
+            config.minima.horizontal_m,
+            config.minima.lookahead_s,
+            config.cpa_side,
+        )
     scenarios, where = load_scenario_set(scenarios)
     wrong = [s.id for s in scenarios if not s.generator.startswith("uav")]
     if wrong:
-        raise ValueError(f"{where}: scenario {wrong[0]!r} is not a UAV scenario (generator "
-                         f"{next(s.generator for s in scenarios if s.id == wrong[0])!r}); expected uav-algorithm2")
+        raise ValueError(
+            f"{where}: scenario {wrong[0]!r} is not a UAV scenario (generator "
+            f"{next(s.generator for s in scenarios if s.id == wrong[0])!r}); expected uav-algorithm2"
+        )
     bad = [s.id for s in scenarios if s.state.n != config.agents]
     if bad:
         raise ValueError(f"{where}: scenario {bad[0]!r} has a different number of UAVs than agents={config.agents}")
@@ -187,13 +216,27 @@ class UavCompoundVec:
     order (one per row with ``num_envs`` = their number) instead of hashed draws: for evaluation.
     """
 
-    def __init__(self, num_envs: int = 1, config: UavCompoundConfig | None = None, scenarios=None,
-                 auto_reset: bool = True, sequential: bool = False):
+    def __init__(
+        self,
+        num_envs: int = 1,
+        config: UavCompoundConfig | None = None,
+        scenarios=None,
+        auto_reset: bool = True,
+        sequential: bool = False,
+    ):
         self.config = cfg = config or UavCompoundConfig()
-        self.core = BatchedCore(uav_pool(cfg, scenarios),
-                                CoreConfig(minima=cfg.minima, decision_s=cfg.decision_s, substep_s=1.0,
-                                           max_decisions=cfg.max_decisions, clear_decisions=cfg.clear_decisions),
-                                num_envs, sequential)
+        self.core = BatchedCore(
+            uav_pool(cfg, scenarios),
+            CoreConfig(
+                minima=cfg.minima,
+                decision_s=cfg.decision_s,
+                substep_s=1.0,
+                max_decisions=cfg.max_decisions,
+                clear_decisions=cfg.clear_decisions,
+            ),
+            num_envs,
+            sequential,
+        )
         self.num_envs, self.n_agents = int(num_envs), cfg.agents
         self.auto_reset = auto_reset
         self._adj = None
@@ -205,12 +248,22 @@ class UavCompoundVec:
         s = core.state
         x, y = core.local_xy()
         r = cfg.obs_range_m
-        own = np.stack([0.5 + 0.5 * y / r, 0.5 + 0.5 * x / r, s.trk / (2 * math.pi), s.gs / (SPEED_NORM_KT * KT)], axis=-1)
+        own = np.stack(
+            [0.5 + 0.5 * y / r, 0.5 + 0.5 * x / r, s.trk / (2 * math.pi), s.gs / (SPEED_NORM_KT * KT)], axis=-1
+        )
         own = np.clip(own, 0.0, 1.0)
         if cfg.obs == "report":
             return own.astype(np.float32)
-        nb = neighbour_features(relative(s, self.n_agents), self._conf, cfg.k_nearest, r, 2 * SPEED_NORM_KT * KT,
-                                cfg.minima.lookahead_s, cfg.minima.horizontal_m, cpa_side=cfg.cpa_side_feature)
+        nb = neighbour_features(
+            relative(s, self.n_agents),
+            self._conf,
+            cfg.k_nearest,
+            r,
+            2 * SPEED_NORM_KT * KT,
+            cfg.minima.lookahead_s,
+            cfg.minima.horizontal_m,
+            cpa_side=cfg.cpa_side_feature,
+        )
         return np.concatenate([own, nb], axis=-1).astype(np.float32)
 
     def adjacency(self) -> np.ndarray:
@@ -249,7 +302,8 @@ class UavCompoundVec:
         off the current track, else keep (speed: keep)."""
         d = np.degrees(np.mod(trk_target - self.core.state.trk + np.pi, 2 * np.pi) - np.pi)
         return np.where(d > deadband_deg, 2, np.where(d < -deadband_deg, 0, 1)).astype(np.int64) + (
-            3 if self.config.speed_actions else 0)
+            3 if self.config.speed_actions else 0
+        )
 
     def baseline_actions(self, name: str, rng: np.random.Generator | None = None) -> np.ndarray:
         """(B, N) actions of a classical baseline: ``none`` (unmitigated), ``random`` or ``mvp``
@@ -262,8 +316,9 @@ class UavCompoundVec:
         if name == "mvp":
             s = self.core.state
             x, y = self.core.local_xy()
-            vx, vy = mvp_velocity(x, y, s.gs * np.sin(s.trk), s.gs * np.cos(s.trk), self._conf,
-                                  self.config.minima.horizontal_m)
+            vx, vy = mvp_velocity(
+                x, y, s.gs * np.sin(s.trk), s.gs * np.cos(s.trk), self._conf, self.config.minima.horizontal_m
+            )
             return self.actions_from_track(np.arctan2(vx, vy))
         raise ValueError(f"unknown baseline {name!r}; expected none, random or mvp")
 
@@ -284,13 +339,24 @@ class UavCompoundVec:
         self.ep_los_s += adv.los_s
         self.ep_nmac += adv.nmac_events
         self.ep_return += rew
-        info = {"reward_terms": terms,
-                "heading_dev_deg": dev, "n_conflicts": n_conf, "los_events": adv.los_events, "los_s": adv.los_s,
-                "nmac_events": adv.nmac_events, "min_dist_m": adv.min_dist_m,
-                "los_pair_events": adv.los_pairs, "nmac_pair_events": adv.nmac_pairs,
-                "episode_los": self.ep_los.copy(), "episode_los_s": self.ep_los_s.copy(),
-                "episode_nmac": self.ep_nmac.copy(), "episode_return": self.ep_return.copy(),
-                "decisions": core.t_decisions.copy(), "scenario": core.scenario.copy(), "clear": ~any_conf}
+        info = {
+            "reward_terms": terms,
+            "heading_dev_deg": dev,
+            "n_conflicts": n_conf,
+            "los_events": adv.los_events,
+            "los_s": adv.los_s,
+            "nmac_events": adv.nmac_events,
+            "min_dist_m": adv.min_dist_m,
+            "los_pair_events": adv.los_pairs,
+            "nmac_pair_events": adv.nmac_pairs,
+            "episode_los": self.ep_los.copy(),
+            "episode_los_s": self.ep_los_s.copy(),
+            "episode_nmac": self.ep_nmac.copy(),
+            "episode_return": self.ep_return.copy(),
+            "decisions": core.t_decisions.copy(),
+            "scenario": core.scenario.copy(),
+            "clear": ~any_conf,
+        }
         obs = self._observe()
         done = terminated | truncated
         if self.auto_reset and done.any():

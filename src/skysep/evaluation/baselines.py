@@ -46,8 +46,10 @@ class ShieldedPolicy:
 
     def act(self, obs: np.ndarray, adjacency: np.ndarray | None = None, env=None) -> np.ndarray:
         if env is None or not hasattr(env, "shield"):
-            raise ValueError(f"policy {self.name!r}: the shield acts through an en-route pair env (it predicts "
-                             "with the env's own simulation); pass env= an EnroutePairVec")
+            raise ValueError(
+                f"policy {self.name!r}: the shield acts through an en-route pair env (it predicts "
+                "with the env's own simulation); pass env= an EnroutePairVec"
+            )
         return env.shield(self.policy.act(obs, adjacency, env=env))
 
 
@@ -55,13 +57,15 @@ def resolve_policy(spec: str, seed: int = 0):
     """(policy, meta or None): a baseline name, a shipped policy name, or a policy file / run folder;
     any of them with ``+shield`` appended runs behind the en-route env's safety shield."""
     if spec.endswith(SHIELD_SUFFIX) and len(spec) > len(SHIELD_SUFFIX):
-        policy, meta = resolve_policy(spec[:-len(SHIELD_SUFFIX)], seed)
+        policy, meta = resolve_policy(spec[: -len(SHIELD_SUFFIX)], seed)
         if meta is not None and meta["env"]["kind"] != "enroute_pair":
             raise InputError(f"policy {spec!r}: the shield is for en-route pair policies, not {meta['env']['kind']!r}")
         return ShieldedPolicy(policy, spec), meta
     if spec in BASELINES:
         return BaselinePolicy(spec, seed), None
     if spec not in SHIPPED and not Path(spec).exists():
-        raise InputError(f"policy {spec!r}: not a baseline ({', '.join(BASELINES)}), a shipped policy "
-                         f"({', '.join(SHIPPED)}) or an existing policy file / run folder")
+        raise InputError(
+            f"policy {spec!r}: not a baseline ({', '.join(BASELINES)}), a shipped policy "
+            f"({', '.join(SHIPPED)}) or an existing policy file / run folder"
+        )
     return load_policy(spec)

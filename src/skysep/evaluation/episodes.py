@@ -35,18 +35,30 @@ def episode_table(vec, policy, seed: int = 0) -> pd.DataFrame:
     B, n = vec.num_envs, vec.n_agents
     f = ep["final"]
     rows = {
-        "policy": policy.name, "scenario": np.repeat(np.asarray(vec.core.pool.ids)[f["scenario"]], n),
-        "agent": np.tile(np.arange(n), B), "solved": np.repeat(ep["solved"], n),
-        "terminated": np.repeat(ep["terminated"], n), "decisions": np.repeat(ep["decisions"].astype(int), n),
+        "policy": policy.name,
+        "scenario": np.repeat(np.asarray(vec.core.pool.ids)[f["scenario"]], n),
+        "agent": np.tile(np.arange(n), B),
+        "solved": np.repeat(ep["solved"], n),
+        "terminated": np.repeat(ep["terminated"], n),
+        "decisions": np.repeat(ep["decisions"].astype(int), n),
         "decisions_to_clear": np.repeat(ep["decisions_to_clear"], n),
-        "los": np.repeat(ep["los"], n), "nmac": np.repeat(ep["nmac"], n), "los_s": np.repeat(ep["los_s"], n),
+        "los": np.repeat(ep["los"], n),
+        "nmac": np.repeat(ep["nmac"], n),
+        "los_s": np.repeat(ep["los_s"], n),
         "return": np.repeat(ep["return"], n),
     }
-    for key, col in (("cross_track_m", "cross_track_nm"), ("episode_max_heading_dev_deg", "max_heading_change_deg"),
-                     ("speed_change", "speed_change"), ("episode_extra_fuel_kg", "extra_fuel_kg"),
-                     ("episode_new_conflicts", "new_conflicts"), ("episode_min_dist_m", "min_dist_nm"),
-                     ("strength", "strength_end"), ("strength_nominal", "strength_nominal_end"),
-                     ("episode_los", "agent_los"), ("episode_nmac", "agent_nmac")):
+    for key, col in (
+        ("cross_track_m", "cross_track_nm"),
+        ("episode_max_heading_dev_deg", "max_heading_change_deg"),
+        ("speed_change", "speed_change"),
+        ("episode_extra_fuel_kg", "extra_fuel_kg"),
+        ("episode_new_conflicts", "new_conflicts"),
+        ("episode_min_dist_m", "min_dist_nm"),
+        ("strength", "strength_end"),
+        ("strength_nominal", "strength_nominal_end"),
+        ("episode_los", "agent_los"),
+        ("episode_nmac", "agent_nmac"),
+    ):
         if key in f and f[key].ndim == 2:
             v = f[key].reshape(-1).astype(float)
             rows[col] = v / NM if col.endswith("_nm") else v
@@ -72,9 +84,15 @@ def summary(table: pd.DataFrame) -> pd.DataFrame:
     out = []
     for name, t in table.groupby("policy", sort=False):
         ep = t[t["agent"] == 0]
-        row = {"policy": name, "episodes": len(ep), "solved_pct": 100 * ep["solved"].mean(),
-               "los_per_episode": ep["los"].mean(), "nmac_per_episode": ep["nmac"].mean(),
-               "los_s_per_episode": ep["los_s"].mean(), "return": ep["return"].mean()}
+        row = {
+            "policy": name,
+            "episodes": len(ep),
+            "solved_pct": 100 * ep["solved"].mean(),
+            "los_per_episode": ep["los"].mean(),
+            "nmac_per_episode": ep["nmac"].mean(),
+            "los_s_per_episode": ep["los_s"].mean(),
+            "return": ep["return"].mean(),
+        }
         solved = ep[ep["solved"]]
         for lo, hi in DECISION_BINS:
             label = f"{lo}" if lo == hi else (f">{lo - 1}" if hi > 10**8 else f"{lo}-{hi}")
@@ -90,7 +108,11 @@ def summary(table: pd.DataFrame) -> pd.DataFrame:
             row["max_heading_change_deg_mean"] = st["max_heading_change_deg"].mean()
             row["speed_change_pct_mean"] = 100 * st["speed_change"].mean()
             if len(solved) > 2:
-                per_ep = st.groupby("scenario").agg(dec=("decisions_to_clear", "first"), d=("cross_track_nm", lambda x: x.abs().mean()))
-                row["corr_steps_vs_track_dist"] = float(per_ep["dec"].corr(per_ep["d"])) if per_ep["dec"].std() > 0 else float("nan")
+                per_ep = st.groupby("scenario").agg(
+                    dec=("decisions_to_clear", "first"), d=("cross_track_nm", lambda x: x.abs().mean())
+                )
+                row["corr_steps_vs_track_dist"] = (
+                    float(per_ep["dec"].corr(per_ep["d"])) if per_ep["dec"].std() > 0 else float("nan")
+                )
         out.append(row)
     return pd.DataFrame(out)

@@ -17,15 +17,22 @@ from skysep.units import FT, KT, NM
 def _frame(vec, t_s: float) -> dict:
     s = vec.core.state
     act = s.active[0]
-    return {"t": t_s, "lat": np.degrees(s.lat[0][act]).round(6).tolist(), "lon": np.degrees(s.lon[0][act]).round(6).tolist(),
-            "trk": np.degrees(s.trk[0][act]).round(2).tolist(), "gs_kt": (s.gs[0][act] / KT).round(2).tolist(),
-            "fl": (s.alt[0][act] / FT / 100.0).round(1).tolist()}
+    return {
+        "t": t_s,
+        "lat": np.degrees(s.lat[0][act]).round(6).tolist(),
+        "lon": np.degrees(s.lon[0][act]).round(6).tolist(),
+        "trk": np.degrees(s.trk[0][act]).round(2).tolist(),
+        "gs_kt": (s.gs[0][act] / KT).round(2).tolist(),
+        "fl": (s.alt[0][act] / FT / 100.0).round(1).tolist(),
+    }
 
 
 def _conflicts(vec) -> list[dict]:
     c = vec.core.detect()
-    return [{"i": int(i), "j": int(j), "tcpa_s": round(float(t), 1), "dcpa_nm": round(float(d) / NM, 3), "los": bool(l)}
-            for i, j, t, d, l in zip(c.i, c.j, c.tcpa, c.dcpa, c.los)]
+    return [
+        {"i": int(i), "j": int(j), "tcpa_s": round(float(t), 1), "dcpa_nm": round(float(d) / NM, 3), "los": bool(los)}
+        for i, j, t, d, los in zip(c.i, c.j, c.tcpa, c.dcpa, c.los)
+    ]
 
 
 def record_episode(vec, policy, seed: int = 0) -> dict:
@@ -46,15 +53,29 @@ def record_episode(vec, policy, seed: int = 0) -> dict:
         att = getattr(policy, "attention", None)
         obs, rew, term, trunc, info = vec.step(a)
         done = bool(term[0] or trunc[0])
-        frames.append({**_frame(vec, float(core.elapsed_s[0])), "conflicts": _conflicts(vec),
-                       "actions": _describe_actions(vec, np.asarray(a)[0]), "rewards": np.asarray(rew[0]).round(4).tolist(),
-                       "attention": None if att is None else np.asarray(att[-1][0]).mean(axis=0).round(4).tolist(),
-                       "los_pairs": float(info["los_pair_events"][0])})
-    return {"scenario": str(core.pool.ids[core.scenario[0]]), "ids": ids, "n_agents": int(vec.n_agents),
-            "policy": policy.name, "rpz_nm": m.horizontal_m / NM, "hpz_ft": m.vertical_m / FT,
-            "decision_s": core.config.decision_s, "los_pairs": sum(f["los_pairs"] for f in frames[1:]),
-            "solved": bool(term[0]) and not any(f["los_pairs"] for f in frames[1:]), "terminated": bool(term[0]),
-            "frames": frames}
+        frames.append(
+            {
+                **_frame(vec, float(core.elapsed_s[0])),
+                "conflicts": _conflicts(vec),
+                "actions": _describe_actions(vec, np.asarray(a)[0]),
+                "rewards": np.asarray(rew[0]).round(4).tolist(),
+                "attention": None if att is None else np.asarray(att[-1][0]).mean(axis=0).round(4).tolist(),
+                "los_pairs": float(info["los_pair_events"][0]),
+            }
+        )
+    return {
+        "scenario": str(core.pool.ids[core.scenario[0]]),
+        "ids": ids,
+        "n_agents": int(vec.n_agents),
+        "policy": policy.name,
+        "rpz_nm": m.horizontal_m / NM,
+        "hpz_ft": m.vertical_m / FT,
+        "decision_s": core.config.decision_s,
+        "los_pairs": sum(f["los_pairs"] for f in frames[1:]),
+        "solved": bool(term[0]) and not any(f["los_pairs"] for f in frames[1:]),
+        "terminated": bool(term[0]),
+        "frames": frames,
+    }
 
 
 def _describe_actions(vec, a: np.ndarray) -> list[str]:
@@ -64,7 +85,9 @@ def _describe_actions(vec, a: np.ndarray) -> list[str]:
         out = []
         for sn, cs, sp in a:
             turn = max(-cfg.max_turn_deg, min(cfg.max_turn_deg, math.degrees(math.atan2(sn, cs))))
-            frac = cfg.speed_min_frac + 0.5 * (max(-1.0, min(1.0, sp)) + 1.0) * (cfg.speed_max_frac - cfg.speed_min_frac)
+            frac = cfg.speed_min_frac + 0.5 * (max(-1.0, min(1.0, sp)) + 1.0) * (
+                cfg.speed_max_frac - cfg.speed_min_frac
+            )
             out.append(f"{turn:+.1f}° {100 * frac:+.1f} % speed")
         return out
     names = {0: "left 15°", 1: "keep", 2: "right 15°"}

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -21,8 +21,9 @@ def rollout_episodes(vec, act: Callable[[np.ndarray, dict], np.ndarray], seed: i
     episode totals, e.g. ``cross_track_m`` at resolution) as it was at each row's last decision.
     """
     if vec.auto_reset or not vec.core.sequential:
-        raise ValueError("rollout_episodes needs an env with auto_reset=False and sequential=True "
-                         "(row b plays scenario b, once)")
+        raise ValueError(
+            "rollout_episodes needs an env with auto_reset=False and sequential=True (row b plays scenario b, once)"
+        )
     obs, info = vec.reset(seed)
     B = vec.num_envs
     done = np.zeros(B, bool)

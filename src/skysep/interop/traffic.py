@@ -47,9 +47,15 @@ def frame_from_traffic(obj) -> tuple[pd.DataFrame, int]:
         fid = df["icao24"].astype(str)
     else:
         raise InputError("traffic data: needs flight_id, or icao24 (and callsign), to tell flights apart")
-    out = pd.DataFrame({"flight_id": fid.to_numpy(), "time": pd.to_datetime(df["timestamp"], utc=True).to_numpy(),
-                        "lat": df["latitude"].to_numpy(), "lon": df["longitude"].to_numpy(),
-                        "alt_ft": df["altitude"].to_numpy()})
+    out = pd.DataFrame(
+        {
+            "flight_id": fid.to_numpy(),
+            "time": pd.to_datetime(df["timestamp"], utc=True).to_numpy(),
+            "lat": df["latitude"].to_numpy(),
+            "lon": df["longitude"].to_numpy(),
+            "alt_ft": df["altitude"].to_numpy(),
+        }
+    )
     out["time"] = pd.to_datetime(out["time"], utc=True)
     for src, dst in (("groundspeed", "gs_kt"), ("track", "trk_deg"), ("vertical_rate", "vs_fpm")):
         if src in df.columns:
@@ -70,5 +76,7 @@ def load_sample(name: str) -> tuple[pd.DataFrame, int]:
     try:
         from traffic.data import samples
     except ImportError:
-        raise InputError("--sample needs the traffic library: pip install 'skysep[traffic]' (it needs pandas < 3)") from None
+        raise InputError(
+            "--sample needs the traffic library: pip install 'skysep[traffic]' (it needs pandas < 3)"
+        ) from None
     return frame_from_traffic(getattr(samples, name))

@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from skysep import units
+from skysep.complexity.communities import track_communities
 from skysep.complexity.graph import GraphThresholds
 from skysep.complexity.timeseries import summarize, windowed_complexity
 from skysep.errors import InputError
@@ -75,8 +76,9 @@ def _load(cfg: ComplexityConfig):
     return read_trajectories(cfg.source), 0
 
 
-def run_complexity(cfg: ComplexityConfig, progress=None, force: bool = False, engine: str = "local",
-                   workers: int | None = None) -> dict:
+def run_complexity(
+    cfg: ComplexityConfig, progress=None, force: bool = False, engine: str = "local", workers: int | None = None
+) -> dict:
     """Run the analysis (module docstring); ``progress(stage)`` is told each stage. Returns a summary.
     The output folder is replaced as one unit (:func:`skysep.files.atomic_dir`). ``engine``: where
     the windows of :attr:`ComplexityConfig.window_s` run (:mod:`skysep.parallel`)."""
@@ -86,8 +88,12 @@ def run_complexity(cfg: ComplexityConfig, progress=None, force: bool = False, en
     return {**res, "out": final}
 
 
-def _run_complexity(cfg: ComplexityConfig, out: Path, progress, engine: str = "local", workers: int | None = None) -> dict:
-    th = GraphThresholds(cfg.h_nm * units.NM, cfg.v_ft * units.FT, cfg.thresh_h_nm * units.NM, cfg.thresh_v_ft * units.FT)
+def _run_complexity(
+    cfg: ComplexityConfig, out: Path, progress, engine: str = "local", workers: int | None = None
+) -> dict:
+    th = GraphThresholds(
+        cfg.h_nm * units.NM, cfg.v_ft * units.FT, cfg.thresh_h_nm * units.NM, cfg.thresh_v_ft * units.FT
+    )
     sector = Sector.from_geojson(cfg.sector, cfg.floor_ft, cfg.ceiling_ft) if cfg.sector else None
     step = progress or (lambda stage: None)
     t0 = time.perf_counter()
@@ -96,8 +102,10 @@ def _run_complexity(cfg: ComplexityConfig, out: Path, progress, engine: str = "l
     step("resampling")
     grid = resample(samples, cfg.step_s, Filters(cfg.fl_min, cfg.fl_max, sector), cfg.max_gap_s)
     if grid.n_steps == 0:
-        raise InputError(f"{cfg.source}: no traffic left after the filters (FL{cfg.fl_min}-FL{cfg.fl_max}"
-                         f"{', sector ' + cfg.sector if cfg.sector else ''})")
+        raise InputError(
+            f"{cfg.source}: no traffic left after the filters (FL{cfg.fl_min}-FL{cfg.fl_max}"
+            f"{', sector ' + cfg.sector if cfg.sector else ''})"
+        )
     step("graph, indicators and communities")
     t1 = time.perf_counter()
     every = max(1, int(round(cfg.communities_every_s / cfg.step_s))) if cfg.communities_every_s > 0 else 0
@@ -111,12 +119,26 @@ def _run_complexity(cfg: ComplexityConfig, out: Path, progress, engine: str = "l
     write_table(summary.reset_index(), out / "summary.csv")
     if comm is not None:
         write_table(comm, out / "communities.csv")
-    config = {**asdict(cfg), "rows_dropped_for_missing_values": dropped, "n_flights": int(samples.flight_ids.size),
-              "n_steps": grid.n_steps, "n_nodes": int(grid.lat.size), "n_edges": int(res.graph.w.size)}
+    config = {
+        **asdict(cfg),
+        "rows_dropped_for_missing_values": dropped,
+        "n_flights": int(samples.flight_ids.size),
+        "n_steps": grid.n_steps,
+        "n_nodes": int(grid.lat.size),
+        "n_edges": int(res.graph.w.size),
+    }
     write_text(json.dumps(config, indent=1, default=str) + "\n", out / "config.json")
     title = f"skysep complexity: {cfg.source}"
     images = plot_indicators(res.sector, out, title)
-    write_page(out, title, summary, config, images, comm)
-    return {"n_steps": grid.n_steps, "n_flights": int(samples.flight_ids.size), "max_aircraft": int(res.sector.n_aircraft.max()),
-            "n_edges": int(res.graph.w.size), "compute_s": t2 - t1, "total_s": time.perf_counter() - t0,
-            "summary": summary, "out": out}
+    hotspots = track_communities(comm) if comm is not None and len(comm) else None
+    write_page(out, title, summary, config, images, comm, hotspots)
+    return {
+        "n_steps": grid.n_steps,
+        "n_flights": int(samples.flight_ids.size),
+        "max_aircraft": int(res.sector.n_aircraft.max()),
+        "n_edges": int(res.graph.w.size),
+        "compute_s": t2 - t1,
+        "total_s": time.perf_counter() - t0,
+        "summary": summary,
+        "out": out,
+    }

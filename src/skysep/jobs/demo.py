@@ -78,7 +78,9 @@ def _run_demo(cfg: DemoConfig, out: Path) -> dict:
     made = random_box(cfg.n_aircraft, cfg.box_nm, fl_min=cfg.fl_min, fl_max=cfg.fl_max, seed=cfg.seed)
     snap_path = write_table(snapshot_frame(made), out / "snapshot.csv")
     state = read_snapshot(snap_path).state
-    console.print(f"1. {state.n} aircraft in a {cfg.box_nm:g} NM box, FL{cfg.fl_min:g}-FL{cfg.fl_max:g} -> {Path(cfg.out) / 'snapshot.csv'}")
+    console.print(
+        f"1. {state.n} aircraft in a {cfg.box_nm:g} NM box, FL{cfg.fl_min:g}-FL{cfg.fl_max:g} -> {Path(cfg.out) / 'snapshot.csv'}"
+    )
 
     warm_up()
     pruned_ms, pruned = _best_ms(lambda: detect(state, minima, method="pruned"))
@@ -86,9 +88,11 @@ def _run_demo(cfg: DemoConfig, out: Path) -> dict:
     identical = pruned == brute
     df = conflicts_frame(pruned, state)
     write_table(df, out / "conflicts.csv")
-    console.print(f"2. {len(pruned)} conflicts ({pruned.n_los} in LoS, {int(pruned.nmac.sum())} NMAC) "
-                  f"-> {Path(cfg.out) / 'conflicts.csv'}; pruned and brute paths identical: "
-                  f"{'[green]yes' if identical else '[red]NO'}")
+    console.print(
+        f"2. {len(pruned)} conflicts ({pruned.n_los} in LoS, {int(pruned.nmac.sum())} NMAC) "
+        f"-> {Path(cfg.out) / 'conflicts.csv'}; pruned and brute paths identical: "
+        f"{'[green]yes' if identical else '[red]NO'}"
+    )
 
     # 3. fly straight and record when each pair is first seen in loss of separation
     n = state.n
@@ -116,10 +120,14 @@ def _run_demo(cfg: DemoConfig, out: Path) -> dict:
     flown = np.where(hit, first_t[order][pos] if found else np.nan, np.nan)
     all_pred = pruned.i * n + pruned.j
     unpredicted = int((~np.isin(seen, all_pred) & ~np.isin(seen, at0)).sum())
-    check = pd.DataFrame({
-        "flight_id_1": state.id[pruned.i[pred]], "flight_id_2": state.id[pruned.j[pred]],
-        "predicted_t_in_s": pruned.t_in[pred], "flown_first_los_s": flown,
-    })
+    check = pd.DataFrame(
+        {
+            "flight_id_1": state.id[pruned.i[pred]],
+            "flight_id_2": state.id[pruned.j[pred]],
+            "predicted_t_in_s": pruned.t_in[pred],
+            "flown_first_los_s": flown,
+        }
+    )
     n_pred = int(pred.sum())
     n_hit = int(hit.sum())
     # Sampled every dt, a LoS predicted over [t_in, t_out] is first seen at ceil(t_in/dt)*dt, unless
@@ -132,29 +140,49 @@ def _run_demo(cfg: DemoConfig, out: Path) -> dict:
     worst_s = float(np.nanmax(np.abs(flown - pruned.t_in[pred]))) if n_hit else float("nan")
     check["expected_first_sample_s"] = expected
     write_table(check, out / "flight_check.csv")
-    console.print(f"3. flew {cfg.fly_s:g} s in {cfg.dt_s:g} s steps ({fly_ms:.1f} ms per step with detection): "
-                  f"of {int(sampled.sum())} predicted losses of separation seen at a sample, {exact} were first "
-                  f"flown at the predicted step and {near} within one step (worst {worst_s:.2f} s: aircraft fly "
-                  f"great circles, the prediction is a straight line on the pair's equirectangular plane); "
-                  f"{n_pred - int(sampled.sum())} fell between samples; {unpredicted} LoS unpredicted")
+    console.print(
+        f"3. flew {cfg.fly_s:g} s in {cfg.dt_s:g} s steps ({fly_ms:.1f} ms per step with detection): "
+        f"of {int(sampled.sum())} predicted losses of separation seen at a sample, {exact} were first "
+        f"flown at the predicted step and {near} within one step (worst {worst_s:.2f} s: aircraft fly "
+        f"great circles, the prediction is a straight line on the pair's equirectangular plane); "
+        f"{n_pred - int(sampled.sum())} fell between samples; {unpredicted} LoS unpredicted"
+    )
 
     table = Table(title="detection time per call (this machine)", header_style="bold")
     for col in ("aircraft", "pairs", "pruned [ms]", "brute [ms]", "brute / pruned", "BlueSky numpy (measured)"):
         table.add_column(col, justify="right")
-    table.add_row(f"{n}", f"{n * (n - 1) // 2:,}", f"{pruned_ms:.1f}", f"{brute_ms:.0f}", f"{brute_ms / pruned_ms:.0f}x",
-                  "9.4-14 s at 5,000" if n == 5000 else "-")
+    table.add_row(
+        f"{n}",
+        f"{n * (n - 1) // 2:,}",
+        f"{pruned_ms:.1f}",
+        f"{brute_ms:.0f}",
+        f"{brute_ms / pruned_ms:.0f}x",
+        "9.4-14 s at 5,000" if n == 5000 else "-",
+    )
     console.print(table)
 
     summary = {
-        "n_aircraft": n, "n_conflicts": len(pruned), "n_los": pruned.n_los, "n_nmac": int(pruned.nmac.sum()),
-        "pruned_ms": pruned_ms, "brute_ms": brute_ms, "paths_identical": bool(identical),
-        "fly_step_ms": fly_ms, "predicted_los": n_pred, "predicted_los_sampled": int(sampled.sum()),
-        "predicted_los_flown": n_hit, "flown_at_predicted_step": exact, "flown_within_one_step": near,
-        "worst_timing_error_s": worst_s, "unpredicted_los": unpredicted,
+        "n_aircraft": n,
+        "n_conflicts": len(pruned),
+        "n_los": pruned.n_los,
+        "n_nmac": int(pruned.nmac.sum()),
+        "pruned_ms": pruned_ms,
+        "brute_ms": brute_ms,
+        "paths_identical": bool(identical),
+        "fly_step_ms": fly_ms,
+        "predicted_los": n_pred,
+        "predicted_los_sampled": int(sampled.sum()),
+        "predicted_los_flown": n_hit,
+        "flown_at_predicted_step": exact,
+        "flown_within_one_step": near,
+        "worst_timing_error_s": worst_s,
+        "unpredicted_los": unpredicted,
     }
     write_text(json.dumps(summary, indent=2) + "\n", out / "summary.json")
-    write_text(json.dumps({k: str(v) if isinstance(v, Path) else v for k, v in asdict(cfg).items()}, indent=2) + "\n",
-               out / "config.json")
+    write_text(
+        json.dumps({k: str(v) if isinstance(v, Path) else v for k, v in asdict(cfg).items()}, indent=2) + "\n",
+        out / "config.json",
+    )
     console.print(f"wrote {cfg.out}/: snapshot.csv, conflicts.csv, flight_check.csv, summary.json, config.json")
     return summary
 
@@ -197,17 +225,25 @@ def run_full_demo(cfg: FullDemoConfig, force: bool = False) -> dict:
     t_start = time.perf_counter()
     sections = []
     results = {}
-    with atomic_dir(cfg.out, "demo", force) as tmp, Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
-                                               console=console, transient=True) as bar:
+    with (
+        atomic_dir(cfg.out, "demo", force) as tmp,
+        Progress(
+            TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=console, transient=True
+        ) as bar,
+    ):
         task = bar.add_task("1/5 airspace complexity of a synthetic sector hour", total=5)
         comp = run_complexity(ComplexityConfig(source="synthetic", out=str(tmp / "complexity"), seed=cfg.seed))
         bar.update(task, advance=1, description="2/5 fresh test sets (Algorithms 1 and 2)")
-        sets = {"enroute": generate_set("enroute", tmp / "scenarios" / "enroute", cfg.enroute, 2, cfg.seed),
-                "uav3": generate_set("uav", tmp / "scenarios" / "uav3", cfg.uav, 3, cfg.seed),
-                "uav4": generate_set("uav", tmp / "scenarios" / "uav4", cfg.uav, 4, cfg.seed)}
-        plan = (("enroute", "en-route pairs", ["none", "mvp", "maddpg-enroute"]),
-                ("uav3", "UAV, 3 agents", ["none", "mvp", "dgn-uav"]),
-                ("uav4", "UAV, 4 agents", ["none", "mvp", "dgn-uav"]))
+        sets = {
+            "enroute": generate_set("enroute", tmp / "scenarios" / "enroute", cfg.enroute, 2, cfg.seed),
+            "uav3": generate_set("uav", tmp / "scenarios" / "uav3", cfg.uav, 3, cfg.seed),
+            "uav4": generate_set("uav", tmp / "scenarios" / "uav4", cfg.uav, 4, cfg.seed),
+        }
+        plan = (
+            ("enroute", "en-route pairs", ["none", "mvp", "maddpg-enroute"]),
+            ("uav3", "UAV, 3 agents", ["none", "mvp", "dgn-uav"]),
+            ("uav4", "UAV, 4 agents", ["none", "mvp", "dgn-uav"]),
+        )
         for k, (name, label, policies) in enumerate(plan):
             bar.update(task, advance=1 if k == 0 else 0, description=f"3/5 evaluating on {label}")
             results[name] = evaluate(policies, tmp / "scenarios" / name, tmp / name, seed=cfg.seed)
@@ -218,26 +254,43 @@ def run_full_demo(cfg: FullDemoConfig, force: bool = False) -> dict:
         bar.update(task, advance=1, description="5/5 the report")
         wall = time.perf_counter() - t_start
         _write_index(tmp, sections, comp, det, wall, sets)
-        write_text(json.dumps({k: str(v) if isinstance(v, Path) else v for k, v in asdict(cfg).items()}, indent=2) + "\n",
-                   tmp / "config.json")
+        write_text(
+            json.dumps({k: str(v) if isinstance(v, Path) else v for k, v in asdict(cfg).items()}, indent=2) + "\n",
+            tmp / "config.json",
+        )
         bar.update(task, advance=1)
-    table = Table(title=f"skysep demo: fresh test sets (seed {cfg.seed}), every policy on the same scenarios",
-                  header_style="bold")
+    table = Table(
+        title=f"skysep demo: fresh test sets (seed {cfg.seed}), every policy on the same scenarios", header_style="bold"
+    )
     for col in ("scenarios", "policy", "episodes", "solved %", "LoS/ep", "NMAC/ep", "new confl. %"):
         table.add_column(col, justify="right")
-    for name, label, r in sections:
+    for _name, label, r in sections:
         for _, row in r["summary"].iterrows():
             nc = row.get("episodes_with_new_conflicts_pct", float("nan"))
-            table.add_row(label, row["policy"], f"{row['episodes']:d}", f"{row['solved_pct']:.1f}",
-                          f"{row['los_per_episode']:.3f}", f"{row['nmac_per_episode']:.3f}",
-                          "–" if nc != nc else f"{nc:.1f}")
+            table.add_row(
+                label,
+                row["policy"],
+                f"{row['episodes']:d}",
+                f"{row['solved_pct']:.1f}",
+                f"{row['los_per_episode']:.3f}",
+                f"{row['nmac_per_episode']:.3f}",
+                "–" if nc != nc else f"{nc:.1f}",
+            )
     console.print(table)
-    console.print(f"complexity: {comp['n_flights']} flights, {comp['n_steps']} steps, {comp['n_edges']:,} edges in "
-                  f"{comp['compute_s']:.2f} s;  detection: {det['n_aircraft']:,} aircraft, {det['n_conflicts']} conflicts, "
-                  f"{det['pruned_ms']:.1f} ms (pruned) vs {det['brute_ms']:.0f} ms (brute), identical: {det['paths_identical']}")
-    console.print(f"[bold]wrote {cfg.out}/index.html[/] (reports, replays, tables) in {time.perf_counter() - t_start:.0f} s")
-    return {"wall_s": time.perf_counter() - t_start, "sections": {n: r["summary"] for n, _, r in sections},
-            "complexity": comp, "detect": det}
+    console.print(
+        f"complexity: {comp['n_flights']} flights, {comp['n_steps']} steps, {comp['n_edges']:,} edges in "
+        f"{comp['compute_s']:.2f} s;  detection: {det['n_aircraft']:,} aircraft, {det['n_conflicts']} conflicts, "
+        f"{det['pruned_ms']:.1f} ms (pruned) vs {det['brute_ms']:.0f} ms (brute), identical: {det['paths_identical']}"
+    )
+    console.print(
+        f"[bold]wrote {cfg.out}/index.html[/] (reports, replays, tables) in {time.perf_counter() - t_start:.0f} s"
+    )
+    return {
+        "wall_s": time.perf_counter() - t_start,
+        "sections": {n: r["summary"] for n, _, r in sections},
+        "complexity": comp,
+        "detect": det,
+    }
 
 
 def _write_index(out: Path, sections, comp, det, wall: float, sets) -> None:
@@ -246,22 +299,35 @@ def _write_index(out: Path, sections, comp, det, wall: float, sets) -> None:
     parts = []
     for name, label, r in sections:
         reps = "".join(f'<li><a href="{name}/{html.escape(p)}">{html.escape(p)}</a></li>' for p in r["replays"])
-        cols = [c for c in ("policy", "episodes", "solved_pct", "los_per_episode", "nmac_per_episode",
-                            "episodes_with_new_conflicts_pct", "track_dist_within_1nm_pct") if c in r["summary"]]
-        parts.append(f'<h2>{html.escape(label)}</h2><p><a href="{name}/index.html">full report (figures 7-14)</a> · '
-                     f'{sets[name]["count"]} fresh scenarios</p>'
-                     + r["summary"][cols].to_html(index=False, border=0, classes="t", float_format=lambda v: f"{v:.3g}")
-                     + f"<ul>{reps}</ul>")
+        cols = [
+            c
+            for c in (
+                "policy",
+                "episodes",
+                "solved_pct",
+                "los_per_episode",
+                "nmac_per_episode",
+                "episodes_with_new_conflicts_pct",
+                "track_dist_within_1nm_pct",
+            )
+            if c in r["summary"]
+        ]
+        parts.append(
+            f'<h2>{html.escape(label)}</h2><p><a href="{name}/index.html">full report (figures 7-14)</a> · '
+            f"{sets[name]['count']} fresh scenarios</p>"
+            + r["summary"][cols].to_html(index=False, border=0, classes="t", float_format=lambda v: f"{v:.3g}")
+            + f"<ul>{reps}</ul>"
+        )
     page = f"""<!doctype html><html lang="en"><head><meta charset="utf-8"><title>skysep demo</title>
 <style>body{{font-family:system-ui,sans-serif;margin:2em auto;max-width:1000px;padding:0 1em}}
 table.t{{border-collapse:collapse}} table.t td,table.t th{{padding:3px 8px;border-bottom:1px solid #ddd;text-align:right}}</style>
 </head><body><h1>skysep demo</h1>
 <p>Made in {wall:.0f} s on this machine. Conflict resolution by the shipped learned policies (MADDPG for en-route
 pairs, DGN for multi-UAV compound conflicts) against MVP and no action on freshly generated test sets.</p>
-{''.join(parts)}
-<h2>Airspace complexity</h2><p><a href="complexity/index.html">A synthetic sector hour</a>: {comp['n_flights']} flights,
-{comp['n_steps']} steps, {comp['n_edges']:,} interdependency edges.</p>
-<h2>Conflict detection</h2><p>{det['n_aircraft']:,} aircraft: {det['n_conflicts']} conflicts; pruned path
-{det['pruned_ms']:.1f} ms, brute force {det['brute_ms']:.0f} ms, identical results: {det['paths_identical']}
+{"".join(parts)}
+<h2>Airspace complexity</h2><p><a href="complexity/index.html">A synthetic sector hour</a>: {comp["n_flights"]} flights,
+{comp["n_steps"]} steps, {comp["n_edges"]:,} interdependency edges.</p>
+<h2>Conflict detection</h2><p>{det["n_aircraft"]:,} aircraft: {det["n_conflicts"]} conflicts; pruned path
+{det["pruned_ms"]:.1f} ms, brute force {det["brute_ms"]:.0f} ms, identical results: {det["paths_identical"]}
 (<a href="detect/summary.json">summary.json</a>).</p></body></html>"""
     write_text(page, out / "index.html")

@@ -1,4 +1,5 @@
-"""``skysep evaluate`` (and ``skysep replay`` of its folders): policies side by side on one scenario set -> tables, figures, report, replays.
+"""``skysep evaluate`` (and ``skysep replay`` of its folders): policies side by side on one
+scenario set -> tables, figures, report, replays.
 
 Output folder (written as one unit, :func:`skysep.files.atomic_dir`): ``episodes.csv`` (one row
 per episode and agent), ``summary.csv`` (one row per policy: the report's metrics), the figures of
@@ -79,8 +80,17 @@ def table_chunk(kind: str, scen: list, spec: str, seed: int, index: int) -> pd.D
     return t
 
 
-def evaluate(policies: list[str], scenarios, out: str | Path, seed: int = 0, replays: int = 1,
-             progress=None, force: bool = False, engine: str = "local", workers: int | None = None) -> dict:
+def evaluate(
+    policies: list[str],
+    scenarios,
+    out: str | Path,
+    seed: int = 0,
+    replays: int = 1,
+    progress=None,
+    force: bool = False,
+    engine: str = "local",
+    workers: int | None = None,
+) -> dict:
     """Evaluate ``policies`` (baseline names, shipped names, policy files or run folders) on a
     scenario set; write the output folder; returns ``{"summary": DataFrame, "out": Path, ...}``.
     The work is cut into (policy, chunk of :data:`CHUNK` scenarios) items run on ``engine``
@@ -90,7 +100,9 @@ def evaluate(policies: list[str], scenarios, out: str | Path, seed: int = 0, rep
         raise InputError(f"{where}: no scenarios")
     kind = scenario_kind(scen, where)
     if not policies:
-        raise InputError("evaluate: give at least one policy (none, random, mvp, maddpg-enroute, dgn-uav or a policy file)")
+        raise InputError(
+            "evaluate: give at least one policy (none, random, mvp, maddpg-enroute, dgn-uav or a policy file)"
+        )
     training = {}
     for spec in policies:  # validate every policy (and its env kind) before any work is sent out
         _, meta = resolve_policy(spec, seed=seed)
@@ -98,12 +110,11 @@ def evaluate(policies: list[str], scenarios, out: str | Path, seed: int = 0, rep
             if meta["env"]["kind"] != kind:
                 raise InputError(f"policy {spec!r} was trained on {meta['env']['kind']} scenarios, these are {kind}")
             training[spec] = [st.get("metrics", []) for st in meta.get("curriculum", [])] + [meta.get("metrics", [])]
-    chunks = [scen[k:k + CHUNK] for k in range(0, len(scen), CHUNK)]
+    chunks = [scen[k : k + CHUNK] for k in range(0, len(scen), CHUNK)]
     items = [(kind, chunk, spec, seed, ci) for spec in policies for ci, chunk in enumerate(chunks)]
     ex = executor(engine, workers)
     try:
-        tables = map_ordered(ex, table_chunk, items,
-                             None if progress is None else (lambda k: progress(k, len(items))))
+        tables = map_ordered(ex, table_chunk, items, None if progress is None else (lambda k: progress(k, len(items))))
     finally:
         ex.shutdown()
     episodes = pd.concat(tables, ignore_index=True)
@@ -115,18 +126,32 @@ def evaluate(policies: list[str], scenarios, out: str | Path, seed: int = 0, rep
         write_table(summ, tmp / "summary.csv")
         imgs = figures(episodes, summ, training, tmp)
         reps = []
-        for spec in (learned or policies)[:max(0, replays)]:
+        for spec in (learned or policies)[: max(0, replays)]:
             sid = interesting(episodes, spec)
-            for who in ([spec, "none"] if "none" in policies and spec != "none" else [spec]):
+            for who in [spec, "none"] if "none" in policies and spec != "none" else [spec]:
                 name = f"replay-{_slug(who)}-{_slug(sid)}.html"
                 replay_page(kind, scen, who, sid, tmp / name, seed)
                 reps.append((f"{who} on {sid}", name))
         write_scenarios(scen, tmp / "scenarios.jsonl")  # the run folder replays without its source
-        config = {"policies": policies, "scenarios": "scenarios.jsonl", "source": str(where), "kind": kind, "seed": seed,
-                  "n_scenarios": len(scen), "engine": engine, "chunk": CHUNK}
+        config = {
+            "policies": policies,
+            "scenarios": "scenarios.jsonl",
+            "source": str(where),
+            "kind": kind,
+            "seed": seed,
+            "n_scenarios": len(scen),
+            "engine": engine,
+            "chunk": CHUNK,
+        }
         write_text(json.dumps(config, indent=1) + "\n", tmp / "config.json")
-        write_page(tmp, f"skysep evaluation — {kind.replace('_', ' ')}, {len(scen)} scenarios",
-                   [("Summary", _display(summ))], imgs, reps, config)
+        write_page(
+            tmp,
+            f"skysep evaluation — {kind.replace('_', ' ')}, {len(scen)} scenarios",
+            [("Summary", _display(summ))],
+            imgs,
+            reps,
+            config,
+        )
     return {"summary": summ, "out": out, "episodes": episodes, "replays": [r[1] for r in reps], "kind": kind}
 
 

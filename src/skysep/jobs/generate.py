@@ -30,9 +30,21 @@ from skysep.scenarios.uav import UavConfig, generate_uav, only_intended_fraction
 
 
 def geometry_frame(scenarios: list[Scenario], test_ids: set[str]) -> pd.DataFrame:
-    rows = [{"scenario": s.id, "split": "test" if s.id in test_ids else "train", "base": s.base, "n_aircraft": s.state.n,
-             "target": c.target, "intruder": c.intruder, "angle_deg": c.angle_deg, "dcpa_nm": c.dcpa_nm,
-             "tlos_s": c.tlos_s} for s in scenarios for c in s.conflicts]
+    rows = [
+        {
+            "scenario": s.id,
+            "split": "test" if s.id in test_ids else "train",
+            "base": s.base,
+            "n_aircraft": s.state.n,
+            "target": c.target,
+            "intruder": c.intruder,
+            "angle_deg": c.angle_deg,
+            "dcpa_nm": c.dcpa_nm,
+            "tlos_s": c.tlos_s,
+        }
+        for s in scenarios
+        for c in s.conflicts
+    ]
     return pd.DataFrame(rows)
 
 
@@ -63,9 +75,20 @@ def generate_chunk(kind: str, chunk: int, n: int, agents: int, seed: int, cpa_si
     return generate_uav(n, UavConfig(agents=agents, cpa_side=cpa_side), seed=rng)
 
 
-def generate_set(kind: str, out: Path, count: int, agents: int, seed: int, test_fraction: float = 0.2,
-                 scn: bool = False, progress=None, force: bool = False, engine: str = "local",
-                 workers: int | None = None, cpa_side: str = "fixed") -> dict:
+def generate_set(
+    kind: str,
+    out: Path,
+    count: int,
+    agents: int,
+    seed: int,
+    test_fraction: float = 0.2,
+    scn: bool = False,
+    progress=None,
+    force: bool = False,
+    engine: str = "local",
+    workers: int | None = None,
+    cpa_side: str = "fixed",
+) -> dict:
     """Generate and write a scenario set (the folder replaced as one unit); returns the manifest.
     ``progress(n)`` gets the number of scenarios made so far; ``engine``: see :mod:`skysep.parallel`;
     ``cpa_side`` (uav): :attr:`skysep.scenarios.uav.UavConfig.cpa_side`."""
@@ -79,35 +102,58 @@ def generate_set(kind: str, out: Path, count: int, agents: int, seed: int, test_
     out = Path(out)
     plan = chunk_plan(count)
     with executor(engine, workers) as ex:
-        parts = map_ordered(ex, generate_chunk, [(kind, k, n, agents, seed, cpa_side) for k, n in plan],
-                            progress=None if progress is None else (lambda done: progress(sum(n for _, n in plan[:done]))))
+        parts = map_ordered(
+            ex,
+            generate_chunk,
+            [(kind, k, n, agents, seed, cpa_side) for k, n in plan],
+            progress=None if progress is None else (lambda done: progress(sum(n for _, n in plan[:done]))),
+        )
     prefix = "enr" if kind == "enroute" else "uav"
     width = max(5 if kind == "enroute" else 1, len(str(count)))  # enr-00001, uav-01 (as the generators number)
-    scenarios = [Scenario(**{**vars(s), "id": f"{prefix}-{k + 1:0{width}d}", "seed": seed})
-                 for k, s in enumerate(s for part in parts for s in part)]
+    scenarios = [
+        Scenario(**{**vars(s), "id": f"{prefix}-{k + 1:0{width}d}", "seed": seed})
+        for k, s in enumerate(s for part in parts for s in part)
+    ]
     if kind == "enroute":
         cfg = EnrouteConfig(count=count, test_fraction=test_fraction)
         n_base = len({s.base for s in scenarios})
-        params = {**scenarios[0].params, "count": count, "n_base": n_base, "n_surrounding": cfg.n_surrounding,
-                  "test_fraction": test_fraction, "scenarios_per_base": SCENARIOS_PER_BASE}
+        params = {
+            **scenarios[0].params,
+            "count": count,
+            "n_base": n_base,
+            "n_surrounding": cfg.n_surrounding,
+            "test_fraction": test_fraction,
+            "scenarios_per_base": SCENARIOS_PER_BASE,
+        }
         stats = {}
         scenarios = [Scenario(**{**vars(s), "params": params}) for s in scenarios]  # the set's, not a chunk's
     else:
         ucfg = UavConfig(agents=agents, cpa_side=cpa_side)
         params = scenarios[0].params
-        stats = {f"only_intended_conflicts_fraction_lookahead_{la}s": only_intended_fraction(scenarios, la, ucfg.rpz_m)
-                 for la in (16, 20, 60)}
+        stats = {
+            f"only_intended_conflicts_fraction_lookahead_{la}s": only_intended_fraction(scenarios, la, ucfg.rpz_m)
+            for la in (16, 20, 60)
+        }
     train, test = split(scenarios, test_fraction, seed=np.random.default_rng([seed, SPLIT_STREAM]))
     geo = geometry_frame(scenarios, set(test))
     manifest = {
-        "schema": "skysep.scenario-set", "version": 2, "chunk": CHUNK, "generator": scenarios[0].generator, "kind": kind,
-        "seed": seed, "count": len(scenarios), "params": params, "test_fraction": test_fraction,
+        "schema": "skysep.scenario-set",
+        "version": 2,
+        "chunk": CHUNK,
+        "generator": scenarios[0].generator,
+        "kind": kind,
+        "seed": seed,
+        "count": len(scenarios),
+        "params": params,
+        "test_fraction": test_fraction,
         "split": {"train": train, "test": test},
         "distribution": {
-            "angle_deg": geo["angle_deg"].round(0).value_counts().sort_index().to_dict() if kind == "enroute" else
-            geo["angle_deg"].describe().to_dict(),
-            "dcpa_nm": geo["dcpa_nm"].value_counts().sort_index().to_dict() if kind == "enroute" else
-            geo["dcpa_nm"].describe().to_dict(),
+            "angle_deg": geo["angle_deg"].round(0).value_counts().sort_index().to_dict()
+            if kind == "enroute"
+            else geo["angle_deg"].describe().to_dict(),
+            "dcpa_nm": geo["dcpa_nm"].value_counts().sort_index().to_dict()
+            if kind == "enroute"
+            else geo["dcpa_nm"].describe().to_dict(),
             "tlos_s": geo["tlos_s"].value_counts().sort_index().to_dict(),
         },
         "stats": stats,

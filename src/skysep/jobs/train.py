@@ -35,41 +35,57 @@ from skysep.training import (
 )
 
 
-def train(cfg: TrainConfig, out: str | Path, resume: bool = False, init_from: str | Path | None = None,
-          progress: bool = True, stop_after_segments: int | None = None, engine: str = "local",
-          workers: int | None = None) -> dict:
+def train(
+    cfg: TrainConfig,
+    out: str | Path,
+    resume: bool = False,
+    init_from: str | Path | None = None,
+    progress: bool = True,
+    stop_after_segments: int | None = None,
+    engine: str = "local",
+    workers: int | None = None,
+) -> dict:
     """Train (or continue) a run in ``out``; returns the summary. ``stop_after_segments`` stops
     early (tests of resumption). ``engine``: where the rollout workers live (with
     ``rollout_workers`` >= 1; the run is the same on every engine)."""
     if engine != "local" and not cfg.rollout_workers:
-        raise InputError(f"train: --engine {engine} needs rollout workers (--rollout-workers R): without them the "
-                         "env steps inside the learner's loop")
+        raise InputError(
+            f"train: --engine {engine} needs rollout workers (--rollout-workers R): without them the "
+            "env steps inside the learner's loop"
+        )
     if cfg.rollout_workers:
         with ActorGroup(engine, RolloutWorker, [(cfg, k) for k in range(cfg.rollout_workers)], workers) as group:
             return _train(cfg, out, resume, init_from, progress, stop_after_segments, group)
     return _train(cfg, out, resume, init_from, progress, stop_after_segments, None)
 
 
-def _train(cfg: TrainConfig, out: str | Path, resume: bool, init_from, progress: bool, stop_after_segments, group) -> dict:
+def _train(
+    cfg: TrainConfig, out: str | Path, resume: bool, init_from, progress: bool, stop_after_segments, group
+) -> dict:
     out = Path(out)
     torch.set_num_threads(cfg.threads)
     ck_path = out / "checkpoint.pt"
     if ck_path.exists() and not resume:
-        raise InputError(f"{out}: already holds a run (checkpoint.pt); continue it with --resume or choose another --out")
+        raise InputError(
+            f"{out}: already holds a run (checkpoint.pt); continue it with --resume or choose another --out"
+        )
     if resume and not ck_path.exists():
         raise InputError(f"{out}: nothing to resume (no checkpoint.pt)")
     if resume:
         saved = json.loads((out / "config.json").read_text(encoding="utf-8"))
         if saved["train"] != jsonable(asdict(cfg)):
-            raise InputError(f"{out}/config.json: the run was started with another configuration; resume it with the same options")
+            raise InputError(
+                f"{out}/config.json: the run was started with another configuration; resume it with the same options"
+            )
     trainer = Trainer(cfg, num_envs=1 if group is not None else None)  # with workers, the scenarios are theirs
     rows: list[dict] = []
     segment, env_steps, episodes, updates = 0, 0, 0, 0
     if resume:
         tensors, meta = checkpoint.load(ck_path)
         trainer.agent.load_train_tensors(tensors, str(ck_path))
-        trainer.buffer.load_state_dict({k[len("buffer."):]: v.numpy() for k, v in tensors.items() if k.startswith("buffer.")},
-                                     meta["buffer"])
+        trainer.buffer.load_state_dict(
+            {k[len("buffer.") :]: v.numpy() for k, v in tensors.items() if k.startswith("buffer.")}, meta["buffer"]
+        )
         trainer.agent.rng.bit_generator.state = meta["agent_rng"]
         torch.set_rng_state(tensors["torch_rng"])
         segment, env_steps, episodes, updates = meta["segment"], meta["env_steps"], meta["episodes"], meta["updates"]
@@ -79,10 +95,19 @@ def _train(cfg: TrainConfig, out: str | Path, resume: bool, init_from, progress:
         out.mkdir(parents=True, exist_ok=True)
         if init_from is not None:
             _init_from(trainer, Path(init_from))
-        write_text(json.dumps({"train": jsonable(asdict(cfg)), "env": jsonable(asdict(trainer.env_config)),
-                               "agent": jsonable(asdict(trainer.agent_config)),
-                               "init_from": None if init_from is None else str(init_from)}, indent=1) + "\n",
-                   out / "config.json")
+        write_text(
+            json.dumps(
+                {
+                    "train": jsonable(asdict(cfg)),
+                    "env": jsonable(asdict(trainer.env_config)),
+                    "agent": jsonable(asdict(trainer.agent_config)),
+                    "init_from": None if init_from is None else str(init_from),
+                },
+                indent=1,
+            )
+            + "\n",
+            out / "config.json",
+        )
     init_meta = _init_stages(out, init_from)
     writer = _tensorboard(out)
     n_segments = math.ceil(cfg.steps / cfg.log_every)
@@ -90,13 +115,22 @@ def _train(cfg: TrainConfig, out: str | Path, resume: bool, init_from, progress:
     t_start = time.perf_counter()
     done_segments = 0
     while segment < n_segments:
-        seg = (run_segment(trainer, segment, env_steps, bar) if group is None else
-               run_segment_rollouts(trainer, group, segment, env_steps, bar))
+        seg = (
+            run_segment(trainer, segment, env_steps, bar)
+            if group is None
+            else run_segment_rollouts(trainer, group, segment, env_steps, bar)
+        )
         env_steps += seg.pop("env_steps")
         episodes += seg["episodes"]
         updates = trainer.agent.updates
-        row = {"segment": segment, "env_steps": env_steps, "agent_steps": env_steps * trainer.n_agents,
-               "episodes": episodes, "updates": updates, **seg}
+        row = {
+            "segment": segment,
+            "env_steps": env_steps,
+            "agent_steps": env_steps * trainer.n_agents,
+            "episodes": episodes,
+            "updates": updates,
+            **seg,
+        }
         segment += 1
         if segment % (cfg.eval_every // cfg.log_every) == 0 or segment == n_segments:
             row.update(evaluate_policy(trainer, trainer.agent.greedy(cfg.algo)))
@@ -120,25 +154,49 @@ def _train(cfg: TrainConfig, out: str | Path, resume: bool, init_from, progress:
     wall = time.perf_counter() - t_start
     policy_meta = trainer.policy_meta()
     last_eval = next((r for r in reversed(rows) if "eval_los" in r), {})
-    summary = {"algo": cfg.algo, "env_steps": env_steps, "agent_steps": env_steps * trainer.n_agents, "episodes": episodes,
-               "updates": trainer.agent.updates, "wall_s_this_session": round(wall, 1),
-               "final_eval": {k: v for k, v in last_eval.items() if k.startswith("eval_")},
-               "train_scenarios": len(trainer.train_scen), "test_scenarios": len(trainer.test_scen)}
-    checkpoint.save(out / "policy.pt", trainer.agent.policy_tensors(),
-                    {**policy_meta, "summary": summary, "train_config": jsonable(asdict(cfg)), "metrics": rows,
-                     "curriculum": init_meta or []})
+    summary = {
+        "algo": cfg.algo,
+        "env_steps": env_steps,
+        "agent_steps": env_steps * trainer.n_agents,
+        "episodes": episodes,
+        "updates": trainer.agent.updates,
+        "wall_s_this_session": round(wall, 1),
+        "final_eval": {k: v for k, v in last_eval.items() if k.startswith("eval_")},
+        "train_scenarios": len(trainer.train_scen),
+        "test_scenarios": len(trainer.test_scen),
+    }
+    checkpoint.save(
+        out / "policy.pt",
+        trainer.agent.policy_tensors(),
+        {
+            **policy_meta,
+            "summary": summary,
+            "train_config": jsonable(asdict(cfg)),
+            "metrics": rows,
+            "curriculum": init_meta or [],
+        },
+    )
     write_text(json.dumps(summary, indent=1) + "\n", out / "summary.json")
     return summary
 
 
 def _save_checkpoint(trainer: Trainer, path: Path, segment: int, env_steps: int, episodes: int, rows: list) -> None:
     arrays, bmeta = trainer.buffer.state_dict()
-    tensors = {**trainer.agent.train_tensors(), **{f"buffer.{k}": torch.from_numpy(np.ascontiguousarray(v))
-                                                  for k, v in arrays.items()},
-               "torch_rng": torch.get_rng_state()}
-    meta = {"segment": segment, "env_steps": env_steps, "episodes": episodes, "updates": trainer.agent.updates,
-            "buffer": bmeta, "agent_rng": trainer.agent.rng.bit_generator.state, "metrics": rows,
-            **trainer.policy_meta()}
+    tensors = {
+        **trainer.agent.train_tensors(),
+        **{f"buffer.{k}": torch.from_numpy(np.ascontiguousarray(v)) for k, v in arrays.items()},
+        "torch_rng": torch.get_rng_state(),
+    }
+    meta = {
+        "segment": segment,
+        "env_steps": env_steps,
+        "episodes": episodes,
+        "updates": trainer.agent.updates,
+        "buffer": bmeta,
+        "agent_rng": trainer.agent.rng.bit_generator.state,
+        "metrics": rows,
+        **trainer.policy_meta(),
+    }
     checkpoint.save(path, tensors, jsonable(meta))
 
 
@@ -151,7 +209,9 @@ def _init_stages(out: Path, init_from) -> list:
         return []
     path = Path(src) / "policy.pt" if Path(src).is_dir() else Path(src)
     _, meta = checkpoint.load(path)
-    return list(meta.get("curriculum", [])) + [{"policy": str(src), "env": meta.get("env"), "metrics": meta.get("metrics", [])}]
+    return list(meta.get("curriculum", [])) + [
+        {"policy": str(src), "env": meta.get("env"), "metrics": meta.get("metrics", [])}
+    ]
 
 
 def _init_from(trainer: Trainer, run: Path) -> None:
@@ -177,8 +237,13 @@ class _Bar:
     def __init__(self, total: int, done: int):
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-        self.p = Progress(TextColumn("train"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                          TextColumn("{task.fields[note]}"))
+        self.p = Progress(
+            TextColumn("train"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeRemainingColumn(),
+            TextColumn("{task.fields[note]}"),
+        )
         self.p.start()
         self.task = self.p.add_task("train", total=total, completed=done, note="")
 
@@ -187,8 +252,10 @@ class _Bar:
 
     def note(self, row: dict) -> None:
         ev = f" | eval LoS/ep {row['eval_los']:.2f} solved {100 * row['eval_solved']:.0f}%" if "eval_los" in row else ""
-        self.p.update(self.task, note=f"return {row['return']:.2f} LoS/ep {row['los']:.2f} "
-                                      f"{row['env_steps_per_s']:,.0f} env-steps/s{ev}")
+        self.p.update(
+            self.task,
+            note=f"return {row['return']:.2f} LoS/ep {row['los']:.2f} {row['env_steps_per_s']:,.0f} env-steps/s{ev}",
+        )
 
     def close(self) -> None:
         self.p.stop()

@@ -35,7 +35,7 @@ def rolling_window(sector: pd.DataFrame, minutes: float = 5.0) -> int:
     t = sector["time"]
     if len(t) < 2:
         return 1
-    dt = (t.iloc[1] - t.iloc[0])
+    dt = t.iloc[1] - t.iloc[0]
     dt_s = dt.total_seconds() if hasattr(dt, "total_seconds") else float(dt)
     return max(3, int(round(minutes * 60.0 / max(dt_s, 1e-9))))
 
@@ -60,16 +60,24 @@ def plot_indicators(sector: pd.DataFrame, out: Path, title: str) -> list[Path]:
     x, xlabel = _x(sector)
     win = rolling_window(sector)
     paths = []
-    figs = ([("occupancy", "Occupancy (aircraft)", None)] + [(k, v, "n_aircraft") for k, v in INDICATORS.items()]
-            + [("degree", "Mean degree (neighbours per aircraft)", "n_isolated")])
+    figs = (
+        [("occupancy", "Occupancy (aircraft)", None)]
+        + [(k, v, "n_aircraft") for k, v in INDICATORS.items()]
+        + [("degree", "Mean degree (neighbours per aircraft)", "n_isolated")]
+    )
     for key, label, twin in figs:
         fig, ax = plt.subplots(figsize=(10, 3.8), dpi=110)
         fig.subplots_adjust(left=0.08, right=0.9, bottom=0.22, top=0.88)  # same plot area on every panel
         col = "n_aircraft" if key == "occupancy" else key
         v = sector[col].astype(float)
         lines = ax.plot(x, v, color="tab:blue", lw=0.8, alpha=0.45, label=f"{label}, every step")
-        lines += ax.plot(x, v.rolling(win, center=True, min_periods=1).mean(), color="tab:blue", lw=2.0,
-                         label=f"{label}, {win}-step rolling mean")
+        lines += ax.plot(
+            x,
+            v.rolling(win, center=True, min_periods=1).mean(),
+            color="tab:blue",
+            lw=2.0,
+            label=f"{label}, {win}-step rolling mean",
+        )
         ax.set_ylabel(label)
         if key == "occupancy":
             ax.yaxis.set_major_locator(MaxNLocator(integer=True))
@@ -92,26 +100,39 @@ def plot_indicators(sector: pd.DataFrame, out: Path, title: str) -> list[Path]:
     return paths
 
 
-def write_page(out: Path, title: str, summary: pd.DataFrame, config: dict, images: list[Path],
-               communities: pd.DataFrame | None = None) -> Path:
-    """index.html beside the images and tables."""
+def write_page(
+    out: Path,
+    title: str,
+    summary: pd.DataFrame,
+    config: dict,
+    images: list[Path],
+    communities: pd.DataFrame | None = None,
+    hotspots: pd.DataFrame | None = None,
+) -> Path:
+    """index.html beside the images and tables; ``hotspots``: the communities followed over time
+    (:func:`skysep.complexity.communities.track_communities`, computed by the job), the first 15 shown."""
     rows = summary.to_html(float_format=lambda v: f"{v:.4g}", border=0, classes="t")
-    unit = "" if "time_of_max" not in summary or pd.api.types.is_datetime64_any_dtype(summary["time_of_max"]) else \
-        "<p>Times are seconds from the start of the data.</p>"
+    unit = (
+        ""
+        if "time_of_max" not in summary or pd.api.types.is_datetime64_any_dtype(summary["time_of_max"])
+        else "<p>Times are seconds from the start of the data.</p>"
+    )
     comm = ""
     comm_link = ', <a href="communities.csv">communities.csv</a>' if communities is not None else ""
-    if communities is not None and len(communities):
-        from skysep.complexity.communities import track_communities
-
-        hot = track_communities(communities).head(15).copy()
-        hot["members_at_peak"] = [" ".join(f'<span class="m">{html.escape(m)}</span>' for m in ms.split())
-                                  for ms in hot["members_at_peak"]]
-        comm = ("<h2>Hotspots: the most interdependent communities, followed over time</h2>"
-                "<p>A community (Louvain, weighted) continues a hotspot of the previous sampled step when half or more "
-                "of its members are shared (Jaccard); each hotspot appears once with its start, end and peak.</p>"
-                + hot.to_html(index=False, float_format=lambda v: f"{v:.3g}", border=0, classes="t", escape=False))
-    imgs = "\n".join(f'<figure><img src="{p.name}" alt="{p.stem}"><figcaption>{p.stem}</figcaption></figure>'
-                     for p in images)
+    if communities is not None and len(communities) and hotspots is not None:
+        hot = hotspots.head(15).copy()
+        hot["members_at_peak"] = [
+            " ".join(f'<span class="m">{html.escape(m)}</span>' for m in ms.split()) for ms in hot["members_at_peak"]
+        ]
+        comm = (
+            "<h2>Hotspots: the most interdependent communities, followed over time</h2>"
+            "<p>A community (Louvain, weighted) continues a hotspot of the previous sampled step when half or more "
+            "of its members are shared (Jaccard); each hotspot appears once with its start, end and peak.</p>"
+            + hot.to_html(index=False, float_format=lambda v: f"{v:.3g}", border=0, classes="t", escape=False)
+        )
+    imgs = "\n".join(
+        f'<figure><img src="{p.name}" alt="{p.stem}"><figcaption>{p.stem}</figcaption></figure>' for p in images
+    )
     page = f"""<!doctype html><html><head><meta charset="utf-8"><title>{html.escape(title)}</title>
 <style>body{{font-family:system-ui,sans-serif;margin:2em;max-width:1100px}} img{{max-width:100%}}
 table.t{{border-collapse:collapse}} table.t td,table.t th{{padding:2px 8px;border-bottom:1px solid #ddd;text-align:right}}

@@ -72,7 +72,7 @@ def figures(episodes: pd.DataFrame, summary: pd.DataFrame, training: dict[str, l
         vals = summary.loc[summary["policy"] == p, bins].iloc[0].to_numpy(float)
         ax.bar(np.arange(len(bins)) + k * w, vals, w, label=p, color=colors[p])
     ax.set_xticks(np.arange(len(bins)) + w * (len(policies) - 1) / 2)
-    ax.set_xticklabels([b[len("solved_in_"):-len("_pct")] + " decisions" for b in bins])
+    ax.set_xticklabels([b[len("solved_in_") : -len("_pct")] + " decisions" for b in bins])
     ax.set_ylabel("episodes (%)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, axis="y")
@@ -94,8 +94,10 @@ def figures(episodes: pd.DataFrame, summary: pd.DataFrame, training: dict[str, l
             ax.legend(fontsize=8)
         fig.tight_layout()
         paths.append(_save(fig, out / "fig08_track_distance.png"))
-        for col, name, label, scale in (("max_heading_change_deg", "fig09_heading_change.png", "largest heading change (deg)", 1.0),
-                                        ("speed_change", "fig10_speed_change.png", "speed change at resolution (%)", 100.0)):
+        for col, name, label, scale in (
+            ("max_heading_change_deg", "fig09_heading_change.png", "largest heading change (deg)", 1.0),
+            ("speed_change", "fig10_speed_change.png", "speed change at resolution (%)", 100.0),
+        ):
             fig, ax = plt.subplots(figsize=(8, 3.6), dpi=110)
             data, labels = [], []
             for p in policies:
@@ -132,7 +134,13 @@ def figures(episodes: pd.DataFrame, summary: pd.DataFrame, training: dict[str, l
             m = pd.DataFrame(rows)
             if len(m) and "eval_los" in m:
                 e = m.dropna(subset=["eval_los"])
-                ax1.plot(off + e["env_steps"], e["eval_los"], marker="o", ms=3, label=f"{p} stage {k + 1}" if len(stages) > 1 else p)
+                ax1.plot(
+                    off + e["env_steps"],
+                    e["eval_los"],
+                    marker="o",
+                    ms=3,
+                    label=f"{p} stage {k + 1}" if len(stages) > 1 else p,
+                )
                 off += int(m["env_steps"].max())
     none = ep0[ep0["policy"] == "none"]["los"]
     if len(none):
@@ -165,7 +173,7 @@ def figures(episodes: pd.DataFrame, summary: pd.DataFrame, training: dict[str, l
                 for k, (a, row) in enumerate(freq.iterrows()):
                     ax.bar(x + k * 0.8 / len(freq), row.to_numpy(), 0.8 / len(freq), label=f"agent {a}")
                 ax.set_xticks(x + 0.4 - 0.4 / len(freq))
-                ax.set_xticklabels([c[len("action_"):] for c in act_cols])
+                ax.set_xticklabels([c[len("action_") :] for c in act_cols])
                 ax.set_ylabel("share of decisions (%)")
                 ax.set_title(p)
                 ax.legend(fontsize=7)
@@ -177,16 +185,27 @@ def figures(episodes: pd.DataFrame, summary: pd.DataFrame, training: dict[str, l
 def _img(path: Path) -> str:
     data = base64.b64encode(path.read_bytes()).decode("ascii")
     cap = FIGURES.get(path.name, path.stem)
-    return (f'<figure id="{path.stem}"><img src="data:image/png;base64,{data}" alt="{html.escape(cap)}">'
-            f'<figcaption>{html.escape(cap)} (<code>{path.name}</code>)</figcaption></figure>')
+    return (
+        f'<figure id="{path.stem}"><img src="data:image/png;base64,{data}" alt="{html.escape(cap)}">'
+        f"<figcaption>{html.escape(cap)} (<code>{path.name}</code>)</figcaption></figure>"
+    )
 
 
-def write_page(out: Path, title: str, summaries: list[tuple[str, pd.DataFrame]], images: list[Path],
-               replays: list[tuple[str, str]], config: dict, notes: str = "") -> Path:
+def write_page(
+    out: Path,
+    title: str,
+    summaries: list[tuple[str, pd.DataFrame]],
+    images: list[Path],
+    replays: list[tuple[str, str]],
+    config: dict,
+    notes: str = "",
+) -> Path:
     """``index.html``: the summary tables, the figures (embedded), links to the tables and replays."""
-    tables = "\n".join(f"<h2>{html.escape(name)}</h2>" + t.to_html(index=False, border=0, classes="t", na_rep="–",
-                                                                      float_format=lambda v: f"{v:.4g}")
-                       for name, t in summaries)
+    tables = "\n".join(
+        f"<h2>{html.escape(name)}</h2>"
+        + t.to_html(index=False, border=0, classes="t", na_rep="–", float_format=lambda v: f"{v:.4g}")
+        for name, t in summaries
+    )
     reps = "".join(f'<li><a href="{html.escape(href)}">{html.escape(label)}</a></li>' for label, href in replays)
     page = f"""<!doctype html><html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
 <style>body{{font-family:system-ui,sans-serif;margin:2em auto;max-width:1150px;padding:0 1em;color:#222}}
@@ -200,7 +219,7 @@ separation (LoS) in the episode. LoS and NMAC are counted per pair and episode. 
 <p>Tables: <a href="summary.csv">summary.csv</a>, <a href="episodes.csv">episodes.csv</a> (one row per episode and agent).</p>
 {tables}
 <h2>Replays</h2><ul>{reps or "<li>none</li>"}</ul>
-{''.join(_img(p) for p in images)}
+{"".join(_img(p) for p in images)}
 <h2>Configuration</h2><pre>{html.escape(json.dumps(config, indent=1, default=str))}</pre>
 </body></html>"""
     return write_text(page, out / "index.html")

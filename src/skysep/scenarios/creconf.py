@@ -18,7 +18,8 @@ separation start after ``tlosv``: :math:`v_{s,int} = v_{s,tgt} - \operatorname{s
 Unlike BlueSky (flat earth with the target's latitude cosine, +0.19 NM cross-track error at 53
 NM, 52 N), the distance and bearing are laid off on the great circle from the target, the
 straight line of the target's tangent plane, and the intruder's track is carried to its own
-north along that great circle (at 200 NM and 47 N the two norths differ by ~3.6 deg). Vectorised: every argument broadcasts to the
+north along that great circle (at 200 NM and 47 N the two norths differ by ~3.6 deg). Vectorised:
+every argument broadcasts to the
 target state's shape.
 """
 
@@ -72,8 +73,10 @@ def creconf(
     vr = np.hypot(vre, vrn)
     degenerate = vr < 1e-9
     if np.any(degenerate) and on_degenerate != "nan":
-        raise ValueError("creconf: zero relative velocity (same track and speed): no conflict geometry exists; "
-                         "give the intruder another speed or angle")
+        raise ValueError(
+            "creconf: zero relative velocity (same track and speed): no conflict geometry exists; "
+            "give the intruder another speed or angle"
+        )
     inside = dcpa < R
     s = tlos * vr + np.where(inside, np.sqrt(np.where(inside, R * R - dcpa * dcpa, 0.0)), 0.0)
     dist = np.hypot(s, dcpa)
@@ -94,8 +97,17 @@ def creconf(
         vs = target.vs - np.sign(dh) * (np.abs(dh) - b(hpz_m)) / np.where(tv > 0, tv, np.inf)
     ids = np.char.add(target.id.astype(str), "_INT") if ids is None else np.broadcast_to(np.asarray(ids, str), shape)
     types = target.type if aircraft_type is None else np.broadcast_to(np.asarray(aircraft_type, str), shape)
-    return TrafficState(id=ids, lat=lat, lon=lon, alt=np.broadcast_to(alt, shape), gs=np.broadcast_to(gs_i, shape),
-                        trk=trk_i, vs=vs, type=types, active=target.active)
+    return TrafficState(
+        id=ids,
+        lat=lat,
+        lon=lon,
+        alt=np.broadcast_to(alt, shape),
+        gs=np.broadcast_to(gs_i, shape),
+        trk=trk_i,
+        vs=vs,
+        type=types,
+        active=target.active,
+    )
 
 
 def random_conflict_pairs(n: int, seed=None, rpz_m: float = 9260.0, max_lat_deg: float = 60.0):
@@ -111,13 +123,19 @@ def random_conflict_pairs(n: int, seed=None, rpz_m: float = 9260.0, max_lat_deg:
     from skysep.units import DEG, NM
 
     rng = np.random.default_rng(seed)
-    tgt = TrafficState.from_aviation(np.char.add("T", np.arange(n).astype(str)), rng.uniform(-max_lat_deg, max_lat_deg, n),
-                                     rng.uniform(-180, 180, n), rng.uniform(25000, 40000, n), rng.uniform(380, 500, n),
-                                     rng.uniform(0, 360, n))
+    tgt = TrafficState.from_aviation(
+        np.char.add("T", np.arange(n).astype(str)),
+        rng.uniform(-max_lat_deg, max_lat_deg, n),
+        rng.uniform(-180, 180, n),
+        rng.uniform(25000, 40000, n),
+        rng.uniform(380, 500, n),
+        rng.uniform(0, 360, n),
+    )
     ang = rng.uniform(0, 360, n) * DEG
     dcpa = rng.uniform(0, 4.9, n) * NM
     tlos = rng.choice([60.0, 120.0, 300.0, 600.0, 1200.0], n)
     intr = creconf(tgt, ang, dcpa, tlos, rpz_m, intruder_gs=tgt.gs * rng.uniform(0.8, 1.2, n))
-    pairs = TrafficState(**{f.name: np.stack([getattr(tgt, f.name), getattr(intr, f.name)], axis=1)
-                            for f in fields(TrafficState)})
+    pairs = TrafficState(
+        **{f.name: np.stack([getattr(tgt, f.name), getattr(intr, f.name)], axis=1) for f in fields(TrafficState)}
+    )
     return pairs, ang, dcpa, tlos

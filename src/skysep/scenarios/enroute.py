@@ -72,8 +72,9 @@ class EnrouteConfig:
 
 
 def _minima(cfg: EnrouteConfig, lookahead_s: float | None = None) -> SeparationMinima:
-    return SeparationMinima.enroute(horizontal_m=cfg.rpz_nm * NM, vertical_m=cfg.hpz_ft * FT,
-                                    lookahead_s=lookahead_s or cfg.lookahead_s)
+    return SeparationMinima.enroute(
+        horizontal_m=cfg.rpz_nm * NM, vertical_m=cfg.hpz_ft * FT, lookahead_s=lookahead_s or cfg.lookahead_s
+    )
 
 
 def fleet_summary() -> list[dict]:
@@ -82,11 +83,17 @@ def fleet_summary() -> list[dict]:
     for t, lo, hi in performance.ENROUTE_FLEET:
         e = performance.envelope(t)
         tas = [performance.cruise_tas_range(t, fl * 100.0 * FT) for fl in (lo, hi)]
-        out.append({"type": t, "fl": [lo, hi], "ceiling_ft": round(e.ceiling_m / FT),
-                    "mach_max": round(min(e.cruise_mach_max, e.mmo - performance.MACH_MARGIN), 3),
-                    "cas_max_kt": round(performance.CAS_FRACTION * e.vmo_ms / KT, 1),
-                    "tas_kt_at_fl_min": [round(float(v) / KT, 1) for v in tas[0]],
-                    "tas_kt_at_fl_max": [round(float(v) / KT, 1) for v in tas[1]]})
+        out.append(
+            {
+                "type": t,
+                "fl": [lo, hi],
+                "ceiling_ft": round(e.ceiling_m / FT),
+                "mach_max": round(min(e.cruise_mach_max, e.mmo - performance.MACH_MARGIN), 3),
+                "cas_max_kt": round(performance.CAS_FRACTION * e.vmo_ms / KT, 1),
+                "tas_kt_at_fl_min": [round(float(v) / KT, 1) for v in tas[0]],
+                "tas_kt_at_fl_max": [round(float(v) / KT, 1) for v in tas[1]],
+            }
+        )
     return out
 
 
@@ -99,32 +106,47 @@ def synthetic_bases(cfg: EnrouteConfig, seed=None, first: int = 0) -> list[Scena
     out = []
     for b in range(first, first + cfg.n_base):  # one base scenario per iteration; each is vectorised inside
         lat0, lon0 = rng.uniform(45.0, 55.0), rng.uniform(-5.0, 15.0)
-        sur = random_box(cfg.n_surrounding, cfg.box_nm, center_lat_deg=lat0, center_lon_deg=lon0,
-                         climbing_fraction=0.0, seed=rng)
+        sur = random_box(
+            cfg.n_surrounding, cfg.box_nm, center_lat_deg=lat0, center_lon_deg=lon0, climbing_fraction=0.0, seed=rng
+        )
         sur_types = performance.fleet_type(sur.alt / FT / 100.0)
-        sur = sur.replace(id=np.char.add(f"B{b:04d}S", np.arange(sur.n).astype(str)), type=sur_types,
-                          gs=performance.draw_cruise_speed(sur_types, sur.alt, rng))
+        sur = sur.replace(
+            id=np.char.add(f"B{b:04d}S", np.arange(sur.n).astype(str)),
+            type=sur_types,
+            gs=performance.draw_cruise_speed(sur_types, sur.alt, rng),
+        )
         fl_a = float(rng.integers(25, 41) * 10)
         type_a = performance.fleet_type(fl_a)
         gs_a = performance.draw_cruise_speed(type_a, fl_a * 100.0 * FT, rng)
-        a = TrafficState.from_aviation([f"B{b:04d}A"], [lat0], [lon0], [fl_a * 100.0], [gs_a[0] / KT],
-                                       [rng.uniform(0, 360)], 0.0, str(type_a[0]))
+        a = TrafficState.from_aviation(
+            [f"B{b:04d}A"], [lat0], [lon0], [fl_a * 100.0], [gs_a[0] / KT], [rng.uniform(0, 360)], 0.0, str(type_a[0])
+        )
         angle = rng.uniform(20.0, 160.0) * rng.choice([-1.0, 1.0])
-        bb = creconf(a, angle * DEG, rng.uniform(0.0, 4.0) * NM, rng.uniform(60.0, 300.0), cfg.rpz_nm * NM,
-                     ids=[f"B{b:04d}B"])
+        bb = creconf(
+            a, angle * DEG, rng.uniform(0.0, 4.0) * NM, rng.uniform(60.0, 300.0), cfg.rpz_nm * NM, ids=[f"B{b:04d}B"]
+        )
         pair = TrafficState.concat([a, bb])
         allac = TrafficState.concat([pair, sur])
         c = detect(allac, check)
         busy = c.in_conflict(allac.n)
         keep = np.r_[True, True, ~busy[2:]]
         # the pair itself must be in conflict and with nobody else
-        out.append(Scenario(id=f"base-{b:04d}", state=allac.select(keep), generator="enroute-synthetic-base",
-                            params={"pair": [str(a.id[0]), str(bb.id[0])]}, seed=None, minima={}))
+        out.append(
+            Scenario(
+                id=f"base-{b:04d}",
+                state=allac.select(keep),
+                generator="enroute-synthetic-base",
+                params={"pair": [str(a.id[0]), str(bb.id[0])]},
+                seed=None,
+                minima={},
+            )
+        )
     return out
 
 
-def bases_from_snapshot(state: TrafficState, radius_nm: float = 100.0, cfg: EnrouteConfig | None = None,
-                        name: str = "snap") -> list[Scenario]:
+def bases_from_snapshot(
+    state: TrafficState, radius_nm: float = 100.0, cfg: EnrouteConfig | None = None, name: str = "snap"
+) -> list[Scenario]:
     """Base scenarios from real traffic: each conflict pair whose two aircraft are in no other
     conflict, with the conflict-free aircraft within ``radius_nm`` of the pair's first aircraft."""
     from skysep import geo, units
@@ -140,9 +162,15 @@ def bases_from_snapshot(state: TrafficState, radius_nm: float = 100.0, cfg: Enro
         near = units.at_most(geo.distance(state.lat[i], state.lon[i], state.lat, state.lon), radius_nm * NM)
         sur = np.flatnonzero(near & ~busy)
         idx = np.r_[i, j, sur]
-        out.append(Scenario(id=f"{name}-{state.id[i]}-{state.id[j]}", state=state.select(idx),
-                            generator="enroute-snapshot-base", params={"pair": [str(state.id[i]), str(state.id[j])]},
-                            minima={}))
+        out.append(
+            Scenario(
+                id=f"{name}-{state.id[i]}-{state.id[j]}",
+                state=state.select(idx),
+                generator="enroute-snapshot-base",
+                params={"pair": [str(state.id[i]), str(state.id[j])]},
+                minima={},
+            )
+        )
     return out
 
 
@@ -154,8 +182,13 @@ def augment(bases: list[Scenario], cfg: EnrouteConfig | None = None, seed=None, 
     rng = np.random.default_rng(seed)
     combos = [(a, c, t) for a in ANGLES_DEG for c in CPAS_NM for t in TLOS_S]
     per = math.ceil(cfg.count / (2 * len(bases)))
-    params = {**asdict(cfg), "angles_deg": list(ANGLES_DEG), "cpas_nm": list(CPAS_NM), "tlos_s": list(TLOS_S),
-              "fleet": fleet_summary()}
+    params = {
+        **asdict(cfg),
+        "angles_deg": list(ANGLES_DEG),
+        "cpas_nm": list(CPAS_NM),
+        "tlos_s": list(TLOS_S),
+        "fleet": fleet_summary(),
+    }
     mins = {"rpz_nm": cfg.rpz_nm, "hpz_ft": cfg.hpz_ft, "lookahead_s": cfg.lookahead_s}
     out: list[Scenario] = []
     for base in bases:  # per base scenario and conflict aircraft: a few vectorised detections
@@ -180,20 +213,41 @@ def augment(bases: list[Scenario], cfg: EnrouteConfig | None = None, seed=None, 
                     if room[0] < 10.0 * KT:
                         continue
                     gs_i = target.gs + side * rng.uniform(10.0 * KT, room)
-                intr = creconf(target, side * ang * DEG, cpa * NM, tl, cfg.rpz_nm * NM, intruder_gs=gs_i,
-                               ids=[f"{keep_id}_X{made + 1}"])
+                intr = creconf(
+                    target,
+                    side * ang * DEG,
+                    cpa * NM,
+                    tl,
+                    cfg.rpz_nm * NM,
+                    intruder_gs=gs_i,
+                    ids=[f"{keep_id}_X{made + 1}"],
+                )
                 scen_state = TrafficState.concat([target, intr, others])
                 c = detect(scen_state, _minima(cfg, max(cfg.lookahead_s, tl + 120.0, cfg.clean_horizon_s)))
                 if not (len(c) == 1 and c.i[0] == 0 and c.j[0] == 1):
                     continue  # the intruder meets surrounding traffic too: draw another combination
                 made += 1
-                out.append(Scenario(
-                    id=f"enr-{len(out) + 1:05d}", state=scen_state,
-                    conflicts=(IntendedConflict(target=keep_id, intruder=str(intr.id[0]), angle_deg=side * ang if ang else 0.0,
-                                                dcpa_nm=cpa, tlos_s=tl,
-                                                intruder_gs_kt=None if gs_i is None else float(gs_i[0] / KT)),),
-                    generator="enroute-algorithm1", params=params, seed=None if isinstance(seed, np.random.Generator) else seed,
-                    base=base.id, minima=mins))
+                out.append(
+                    Scenario(
+                        id=f"enr-{len(out) + 1:05d}",
+                        state=scen_state,
+                        conflicts=(
+                            IntendedConflict(
+                                target=keep_id,
+                                intruder=str(intr.id[0]),
+                                angle_deg=side * ang if ang else 0.0,
+                                dcpa_nm=cpa,
+                                tlos_s=tl,
+                                intruder_gs_kt=None if gs_i is None else float(gs_i[0] / KT),
+                            ),
+                        ),
+                        generator="enroute-algorithm1",
+                        params=params,
+                        seed=None if isinstance(seed, np.random.Generator) else seed,
+                        base=base.id,
+                        minima=mins,
+                    )
+                )
                 if progress is not None:
                     progress(len(out))
     return out

@@ -65,14 +65,31 @@ def to_dict(s: Scenario) -> dict:
         raise ValueError("to_dict takes a scenario with an unbatched state")
     a = s.state.to_aviation()
     aircraft = [
-        {"flight_id": str(a["flight_id"][k]), "type": str(a["type"][k]), "lat_deg": float(a["lat"][k]),
-         "lon_deg": float(a["lon"][k]), "alt_ft": float(a["alt_ft"][k]), "gs_kt": float(a["gs_kt"][k]),
-         "trk_deg": float(a["trk_deg"][k]), "vs_fpm": float(a["vs_fpm"][k])}
+        {
+            "flight_id": str(a["flight_id"][k]),
+            "type": str(a["type"][k]),
+            "lat_deg": float(a["lat"][k]),
+            "lon_deg": float(a["lon"][k]),
+            "alt_ft": float(a["alt_ft"][k]),
+            "gs_kt": float(a["gs_kt"][k]),
+            "trk_deg": float(a["trk_deg"][k]),
+            "vs_fpm": float(a["vs_fpm"][k]),
+        }
         for k in range(s.state.n)
     ]
     conflicts = [{k: v for k, v in vars(c).items() if v is not None} for c in s.conflicts]
-    return {"schema": SCHEMA, "version": VERSION, "id": s.id, "generator": s.generator, "seed": s.seed,
-            "base": s.base, "params": s.params, "minima": s.minima, "aircraft": aircraft, "conflicts": conflicts}
+    return {
+        "schema": SCHEMA,
+        "version": VERSION,
+        "id": s.id,
+        "generator": s.generator,
+        "seed": s.seed,
+        "base": s.base,
+        "params": s.params,
+        "minima": s.minima,
+        "aircraft": aircraft,
+        "conflicts": conflicts,
+    }
 
 
 def _num(rec: dict, key: str, where: str, lo: float = -math.inf, hi: float = math.inf) -> float:
@@ -149,8 +166,16 @@ def from_dict(d: dict, where: str = "<scenario>") -> Scenario:
         cols["gs_kt"].append(_num(rec, "gs_kt", w, *_lim("gs_kt")))
         cols["trk_deg"].append(_num(rec, "trk_deg", w, *_lim("trk_deg")))
         cols["vs_fpm"].append(_num(rec, "vs_fpm", w, *_lim("vs_fpm")) if "vs_fpm" in rec else 0.0)
-    state = TrafficState.from_aviation(cols["flight_id"], cols["lat_deg"], cols["lon_deg"], cols["alt_ft"],
-                                       cols["gs_kt"], cols["trk_deg"], cols["vs_fpm"], cols["type"])
+    state = TrafficState.from_aviation(
+        cols["flight_id"],
+        cols["lat_deg"],
+        cols["lon_deg"],
+        cols["alt_ft"],
+        cols["gs_kt"],
+        cols["trk_deg"],
+        cols["vs_fpm"],
+        cols["type"],
+    )
     conflicts = []
     recs = d.get("conflicts")
     if recs is not None and not isinstance(recs, list):
@@ -169,8 +194,16 @@ def from_dict(d: dict, where: str = "<scenario>") -> Scenario:
             if rec["side"] not in (1, -1) or isinstance(rec["side"], bool):
                 raise InputError(f"{w}.side: expected 1 (CRECONF's side) or -1 (mirrored), got {_short(rec['side'])}")
             opt["side"] = int(rec["side"])
-        conflicts.append(IntendedConflict(rec["target"], rec["intruder"], _num(rec, "angle_deg", w),
-                                          _num(rec, "dcpa_nm", w, 0), _num(rec, "tlos_s", w, 0), **opt))
+        conflicts.append(
+            IntendedConflict(
+                rec["target"],
+                rec["intruder"],
+                _num(rec, "angle_deg", w),
+                _num(rec, "dcpa_nm", w, 0),
+                _num(rec, "tlos_s", w, 0),
+                **opt,
+            )
+        )
     params = d.get("params")
     if params is not None and not isinstance(params, dict):
         raise InputError(f"{where}.params: expected an object, got {_short(params)}")
@@ -180,8 +213,16 @@ def from_dict(d: dict, where: str = "<scenario>") -> Scenario:
     for key in ("generator", "base"):
         if d.get(key) is not None and not isinstance(d.get(key), str):
             raise InputError(f"{where}.{key}: expected a string, got {_short(d.get(key))}")
-    return Scenario(id=d["id"], state=state, conflicts=tuple(conflicts), generator=str(d.get("generator") or "manual"),
-                    params=params or {}, seed=seed, base=d.get("base"), minima=_minima_record(d.get("minima"), where))
+    return Scenario(
+        id=d["id"],
+        state=state,
+        conflicts=tuple(conflicts),
+        generator=str(d.get("generator") or "manual"),
+        params=params or {},
+        seed=seed,
+        base=d.get("base"),
+        minima=_minima_record(d.get("minima"), where),
+    )
 
 
 def write_scenarios(scenarios: list[Scenario], path: str | Path) -> Path:
@@ -241,24 +282,33 @@ def to_scn(s: Scenario) -> str:
     """The scenario as BlueSky .scn text (see the module docstring)."""
     st = s.state
     a = st.to_aviation()
-    lines = [f"# skysep scenario {s.id} ({SCHEMA} v{VERSION}, generator {s.generator}, seed {s.seed})",
-             "# BlueSky flies rhumb lines, skysep great circles: intended conflicts replay within ~0.5 s",
-             "# and 0.1 NM for t_los <= 120 s, but up to ~30 s and ~1.4 NM off at t_los = 1200 s.",
-             "00:00:00.00>ASAS ON"]
+    lines = [
+        f"# skysep scenario {s.id} ({SCHEMA} v{VERSION}, generator {s.generator}, seed {s.seed})",
+        "# BlueSky flies rhumb lines, skysep great circles: intended conflicts replay within ~0.5 s",
+        "# and 0.1 NM for t_los <= 120 s, but up to ~30 s and ~1.4 NM off at t_los = 1200 s.",
+        "00:00:00.00>ASAS ON",
+    ]
     if s.minima:
-        lines += [f"00:00:00.00>ZONER {s.minima['rpz_nm']:.9f}", f"00:00:00.00>ZONEDH {s.minima['hpz_ft']:.3f}",
-                  f"00:00:00.00>DTLOOK {s.minima['lookahead_s']:g}"]
+        lines += [
+            f"00:00:00.00>ZONER {s.minima['rpz_nm']:.9f}",
+            f"00:00:00.00>ZONEDH {s.minima['hpz_ft']:.3f}",
+            f"00:00:00.00>DTLOOK {s.minima['lookahead_s']:g}",
+        ]
     made = {c.intruder: c for c in s.conflicts}
     for k in range(st.n):
         fid = str(a["flight_id"][k])
-        cre = (f"00:00:00.00>CRE {fid},{a['type'][k] or 'B744'},{a['lat'][k]:.9f},{a['lon'][k]:.9f},"
-               f"{a['trk_deg'][k]:.6f},{a['alt_ft'][k]:.3f},{_cas_kt(st.gs[k], st.alt[k]):.6f}")
+        cre = (
+            f"00:00:00.00>CRE {fid},{a['type'][k] or 'B744'},{a['lat'][k]:.9f},{a['lon'][k]:.9f},"
+            f"{a['trk_deg'][k]:.6f},{a['alt_ft'][k]:.3f},{_cas_kt(st.gs[k], st.alt[k]):.6f}"
+        )
         c = made.get(fid)
         if c is not None:
             args = [fid, a["type"][k] or "B744", c.target, f"{c.angle_deg:.6f}", f"{c.dcpa_nm:.6f}", f"{c.tlos_s:g}"]
             if c.dh_ft is not None or c.intruder_gs_kt is not None:
-                args += [f"{c.dh_ft:g}" if c.dh_ft is not None else "0",
-                         f"{c.tlosv_s:g}" if c.tlosv_s is not None else f"{c.tlos_s:g}"]
+                args += [
+                    f"{c.dh_ft:g}" if c.dh_ft is not None else "0",
+                    f"{c.tlosv_s:g}" if c.tlosv_s is not None else f"{c.tlos_s:g}",
+                ]
             if c.intruder_gs_kt is not None:
                 args.append(f"{_cas_kt(c.intruder_gs_kt * units.KT, st.alt[k]):.6f}")
             lines.append(_CONFLICT_PREFIX + ",".join(args))
@@ -309,12 +359,15 @@ def _speed_tas(tok: str, alt_m: float, where: str) -> float:
     tas = float(atmosphere.cas_to_tas(v * units.KT, alt_m))
     # at_most: a CAS of 2000 kt at 0 ft is 2000 kt TAS, whatever the rounding of the conversion
     if not (math.isfinite(tas) and units.at_most(tas, PHYSICAL_LIMITS["gs_kt"][1] * units.KT)):
-        raise InputError(f"{where}: speed {tok!r}: a CAS of {v:g} kt is beyond {PHYSICAL_LIMITS['gs_kt'][1]:g} kt true airspeed")
+        raise InputError(
+            f"{where}: speed {tok!r}: a CAS of {v:g} kt is beyond {PHYSICAL_LIMITS['gs_kt'][1]:g} kt true airspeed"
+        )
     return tas
 
 
-def from_scn(path: str | Path, scenario_id: str | None = None, bluesky_pzr_nm: float = 5.0,
-             bluesky_pzh_ft: float = 1000.0) -> Scenario:
+def from_scn(
+    path: str | Path, scenario_id: str | None = None, bluesky_pzr_nm: float = 5.0, bluesky_pzh_ft: float = 1000.0
+) -> Scenario:
     """Read a BlueSky .scn file (t = 0 commands) into a Scenario; see the module docstring.
 
     ``bluesky_pzr_nm``/``bluesky_pzh_ft``: the protected zone BlueSky's ``CRECONFS`` places
@@ -334,7 +387,7 @@ def from_scn(path: str | Path, scenario_id: str | None = None, bluesky_pzr_nm: f
     for n, raw in enumerate(read_text(path).splitlines(), 1):
         where = f"{path}: line {n}"
         if raw.startswith(_CONFLICT_PREFIX):
-            tagged.append((where, [p for p in re.split(r"[,\s]+", raw[len(_CONFLICT_PREFIX):].strip()) if p]))
+            tagged.append((where, [p for p in re.split(r"[,\s]+", raw[len(_CONFLICT_PREFIX) :].strip()) if p]))
             continue
         line = raw.split("#", 1)[0].strip()
         if not line:
@@ -364,11 +417,18 @@ def from_scn(path: str | Path, scenario_id: str | None = None, bluesky_pzr_nm: f
         if cmd == "CRE":
             need(7)
             alt_m = _alt_ft(args[5], where) * units.FT
-            ac[args[0].upper()] = {"id": args[0].upper(), "type": args[1].upper(),
-                                   "lat": _float(args[2], where, "latitude", -90, 90),
-                                   "lon": _float(args[3], where, "longitude", -180, 180),
-                                   "trk": _float(args[4], where, "heading", -360, 360), "alt": alt_m,
-                                   "gs": _speed_tas(args[6], alt_m, where), "vs": 0.0, "selalt": alt_m, "selvs": None}
+            ac[args[0].upper()] = {
+                "id": args[0].upper(),
+                "type": args[1].upper(),
+                "lat": _float(args[2], where, "latitude", -90, 90),
+                "lon": _float(args[3], where, "longitude", -180, 180),
+                "trk": _float(args[4], where, "heading", -360, 360),
+                "alt": alt_m,
+                "gs": _speed_tas(args[6], alt_m, where),
+                "vs": 0.0,
+                "selalt": alt_m,
+                "selvs": None,
+            }
         elif cmd == "CRECONFS":
             need(6)
             tgt = known(args[2])
@@ -381,21 +441,55 @@ def from_scn(path: str | Path, scenario_id: str | None = None, bluesky_pzr_nm: f
             tlosh = _float(args[5], where, "tlosh", 0, 86_400)
             dh = _float(args[6], where, "dH") if len(args) > 6 else None
             tlosv = _float(args[7], where, "tlosv") if len(args) > 7 else None
-            tstate = TrafficState.from_aviation([tgt["id"]], [tgt["lat"]], [tgt["lon"]], [tgt["alt"] / units.FT],
-                                                [tgt["gs"] / units.KT], [tgt["trk"]], [tgt["vs"] / units.FPM])
+            tstate = TrafficState.from_aviation(
+                [tgt["id"]],
+                [tgt["lat"]],
+                [tgt["lon"]],
+                [tgt["alt"] / units.FT],
+                [tgt["gs"] / units.KT],
+                [tgt["trk"]],
+                [tgt["vs"] / units.FPM],
+            )
             gs_i = _speed_tas(args[8], tgt["alt"] + (dh or 0.0) * units.FT, where) if len(args) > 8 else None
             try:
-                intr = creconf(tstate, math.radians(dpsi), dcpa * units.NM, tlosh, bluesky_pzr_nm * units.NM,
-                               intruder_gs=gs_i, dh_m=None if not dh else dh * units.FT, tlosv_s=tlosv,
-                               hpz_m=bluesky_pzh_ft * units.FT, ids=[args[0].upper()])
+                intr = creconf(
+                    tstate,
+                    math.radians(dpsi),
+                    dcpa * units.NM,
+                    tlosh,
+                    bluesky_pzr_nm * units.NM,
+                    intruder_gs=gs_i,
+                    dh_m=None if not dh else dh * units.FT,
+                    tlosv_s=tlosv,
+                    hpz_m=bluesky_pzh_ft * units.FT,
+                    ids=[args[0].upper()],
+                )
             except ValueError as exc:  # a geometry CRECONF cannot build (e.g. no relative velocity)
                 raise InputError(f"{where}: CRECONFS: {exc}") from None
-            ac[args[0].upper()] = {"id": args[0].upper(), "type": args[1].upper(), "lat": float(np.degrees(intr.lat[0])),
-                                   "lon": float(np.degrees(intr.lon[0])), "trk": float(np.degrees(intr.trk[0])),
-                                   "alt": float(intr.alt[0]), "gs": float(intr.gs[0]), "vs": float(intr.vs[0]),
-                                   "selalt": None, "selvs": None}
-            conflicts.append(IntendedConflict(tgt["id"], args[0].upper(), dpsi, dcpa, tlosh,
-                                              None if gs_i is None else gs_i / units.KT, dh or None, tlosv))
+            ac[args[0].upper()] = {
+                "id": args[0].upper(),
+                "type": args[1].upper(),
+                "lat": float(np.degrees(intr.lat[0])),
+                "lon": float(np.degrees(intr.lon[0])),
+                "trk": float(np.degrees(intr.trk[0])),
+                "alt": float(intr.alt[0]),
+                "gs": float(intr.gs[0]),
+                "vs": float(intr.vs[0]),
+                "selalt": None,
+                "selvs": None,
+            }
+            conflicts.append(
+                IntendedConflict(
+                    tgt["id"],
+                    args[0].upper(),
+                    dpsi,
+                    dcpa,
+                    tlosh,
+                    None if gs_i is None else gs_i / units.KT,
+                    dh or None,
+                    tlosv,
+                )
+            )
         elif cmd == "HDG":
             need(2)
             known(args[0])["trk"] = _float(args[1], where, "heading", -360, 360)
@@ -421,8 +515,11 @@ def from_scn(path: str | Path, scenario_id: str | None = None, bluesky_pzr_nm: f
         elif cmd in ("ZONER", "ZONEDH", "DTLOOK"):
             need(1)
             key = {"ZONER": "rpz_nm", "ZONEDH": "hpz_ft", "DTLOOK": "lookahead_s"}[cmd]
-            lo, hi = {"rpz_nm": MINIMA_KEYS["rpz_nm"], "hpz_ft": MINIMA_KEYS["hpz_ft"],
-                      "lookahead_s": MINIMA_KEYS["lookahead_s"]}[key]
+            lo, hi = {
+                "rpz_nm": MINIMA_KEYS["rpz_nm"],
+                "hpz_ft": MINIMA_KEYS["hpz_ft"],
+                "lookahead_s": MINIMA_KEYS["lookahead_s"],
+            }[key]
             minima[key] = _float(args[0], where, cmd, lo, hi)
         else:
             warnings.warn(f"{where}: unsupported command {cmd!r} ignored", stacklevel=2)
@@ -441,15 +538,24 @@ def from_scn(path: str | Path, scenario_id: str | None = None, bluesky_pzr_nm: f
         dpsi, dcpa, tlosh = (_float(args[k], where, w) for k, w in ((3, "dpsi"), (4, "dcpa"), (5, "tlosh")))
         dh = _float(args[6], where, "dH") if len(args) > 6 else None
         tlosv = _float(args[7], where, "tlosv") if len(args) > 7 else None
-        gs_i = (_speed_tas(args[8], ac[tgt_id]["alt"] + (dh or 0.0) * units.FT, where) / units.KT
-                if len(args) > 8 else None)
+        gs_i = (
+            _speed_tas(args[8], ac[tgt_id]["alt"] + (dh or 0.0) * units.FT, where) / units.KT if len(args) > 8 else None
+        )
         conflicts.append(IntendedConflict(tgt_id, fid, dpsi, dcpa, tlosh, gs_i, dh or None, tlosv))
     v = list(ac.values())
-    state = TrafficState.from_aviation([a["id"] for a in v], [a["lat"] for a in v], [a["lon"] for a in v],
-                                       [a["alt"] / units.FT for a in v], [a["gs"] / units.KT for a in v],
-                                       [a["trk"] for a in v], [a["vs"] / units.FPM for a in v], [a["type"] for a in v])
-    return Scenario(id=scenario_id or path.stem, state=state, conflicts=tuple(conflicts), generator="bluesky-scn",
-                    minima=minima)
+    state = TrafficState.from_aviation(
+        [a["id"] for a in v],
+        [a["lat"] for a in v],
+        [a["lon"] for a in v],
+        [a["alt"] / units.FT for a in v],
+        [a["gs"] / units.KT for a in v],
+        [a["trk"] for a in v],
+        [a["vs"] / units.FPM for a in v],
+        [a["type"] for a in v],
+    )
+    return Scenario(
+        id=scenario_id or path.stem, state=state, conflicts=tuple(conflicts), generator="bluesky-scn", minima=minima
+    )
 
 
 def load_scenario_set(scenarios, split: str = "all") -> tuple[list, str]:
@@ -466,8 +572,10 @@ def load_scenario_set(scenarios, split: str = "all") -> tuple[list, str]:
         try:
             ids = set(json.loads(man.read_text(encoding="utf-8"))["split"][split])
         except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise ValueError(f"{man}: split={split!r} needs the manifest.json of `skysep generate` beside "
-                             f"{path.name} ({type(exc).__name__}: {exc})") from None
+            raise ValueError(
+                f"{man}: split={split!r} needs the manifest.json of `skysep generate` beside "
+                f"{path.name} ({type(exc).__name__}: {exc})"
+            ) from None
         scen = [s for s in scen if s.id in ids]
         if not scen:
             raise ValueError(f"{path}: no scenario of the {split!r} split")

@@ -48,7 +48,13 @@ def random_box(
     width = max(len(str(n)), 5)
     ids = np.char.add("AC", np.char.zfill(np.arange(1, n + 1).astype(str), width))
     return TrafficState.from_aviation(
-        ids, np.degrees(lat), np.degrees(lon), alt_ft, rng.uniform(*gs_kt, n), rng.uniform(0.0, 360.0, n), vs,
+        ids,
+        np.degrees(lat),
+        np.degrees(lon),
+        alt_ft,
+        rng.uniform(*gs_kt, n),
+        rng.uniform(0.0, 360.0, n),
+        vs,
         aircraft_type,
     )
 
@@ -111,5 +117,13 @@ def crossing_routes(
     alt = np.clip(alt0[f] + vs[f] * dt, fl_range[0] * 100.0 * units.FT, fl_range[1] * 100.0 * units.FT)
     width = max(len(str(n)), 4)
     ids = np.char.add("SY", np.char.zfill(np.arange(1, n + 1).astype(str), width))
-    return pd.DataFrame({"flight_id": ids[f], "time": t, "lat": np.degrees(lat), "lon": np.degrees(lon),
-                         "alt_ft": alt / units.FT, "type": "A320"})
+    return pd.DataFrame(
+        {
+            "flight_id": ids[f],
+            "time": t,
+            "lat": np.degrees(lat),
+            "lon": np.degrees(lon),
+            "alt_ft": alt / units.FT,
+            "type": "A320",
+        }
+    )

@@ -69,8 +69,9 @@ class UavConfig:
             raise ValueError(f"UavConfig.cpa_side must be 'fixed' or 'random', got {self.cpa_side!r}")
 
 
-def generate_uav(count: int, config: UavConfig | None = None, seed: int | np.random.Generator | None = None,
-                 progress=None) -> list[Scenario]:
+def generate_uav(
+    count: int, config: UavConfig | None = None, seed: int | np.random.Generator | None = None, progress=None
+) -> list[Scenario]:
     """``count`` scenarios of ``config.agents`` UAVs in compound conflict (see module docstring).
 
     ``progress(n_done_agents)`` is called after each agent round when given.
@@ -106,18 +107,33 @@ def generate_uav(count: int, config: UavConfig | None = None, seed: int | np.ran
             severity = rng.uniform(cfg.severity_min, 1.0, m)
             dcpa = cfg.rpz_m - cfg.rpz_m * severity
             side = rng.choice(np.array([-1.0, 1.0]), m) if cfg.cpa_side == "random" else np.ones(m)
-            tgt = TrafficState(id=np.full(m, "T"), lat=lat[pending, chosen], lon=lon[pending, chosen],
-                               alt=alt[pending, chosen], gs=gs[pending, chosen], trk=trk[pending, chosen],
-                               vs=np.zeros(m), type=np.full(m, ""), active=np.ones(m, bool))
+            tgt = TrafficState(
+                id=np.full(m, "T"),
+                lat=lat[pending, chosen],
+                lon=lon[pending, chosen],
+                alt=alt[pending, chosen],
+                gs=gs[pending, chosen],
+                trk=trk[pending, chosen],
+                vs=np.zeros(m),
+                type=np.full(m, ""),
+                active=np.ones(m, bool),
+            )
             new = creconf(tgt, angle * DEG, dcpa, cfg.tlos_s, cfg.rpz_m, on_degenerate="nan", side=side)
             ok = np.isfinite(new.lat)
             # CONFLICT check: the proposed UAV against the created ones, look-ahead 8 s
             sub = pending[ok]
             cols = lambda a, v: np.concatenate([a[sub, :k], v[ok, None]], axis=1)  # noqa: E731
-            trial = TrafficState(id=np.broadcast_to(np.arange(k + 1).astype(str), (sub.size, k + 1)),
-                                 lat=cols(lat, new.lat), lon=cols(lon, new.lon), alt=cols(alt, new.alt),
-                                 gs=cols(gs, new.gs), trk=cols(trk, new.trk), vs=np.zeros((sub.size, k + 1)),
-                                 type=np.full((sub.size, k + 1), ""), active=np.ones((sub.size, k + 1), bool))
+            trial = TrafficState(
+                id=np.broadcast_to(np.arange(k + 1).astype(str), (sub.size, k + 1)),
+                lat=cols(lat, new.lat),
+                lon=cols(lon, new.lon),
+                alt=cols(alt, new.alt),
+                gs=cols(gs, new.gs),
+                trk=cols(trk, new.trk),
+                vs=np.zeros((sub.size, k + 1)),
+                type=np.full((sub.size, k + 1), ""),
+                active=np.ones((sub.size, k + 1), bool),
+            )
             c = detect(trial, minima, method="brute")
             bad = np.zeros(sub.size, bool)
             bad[c.batch[c.j == k]] = True
@@ -125,22 +141,29 @@ def generate_uav(count: int, config: UavConfig | None = None, seed: int | np.ran
             acc = pending[accept_local]
             lat[acc, k], lon[acc, k] = new.lat[accept_local], new.lon[accept_local]
             gs[acc, k], trk[acc, k] = new.gs[accept_local], new.trk[accept_local]
-            chosen_rec[acc, k], angle_rec[acc, k], dcpa_rec[acc, k] = chosen[accept_local], angle[accept_local], dcpa[accept_local]
+            chosen_rec[acc, k], angle_rec[acc, k], dcpa_rec[acc, k] = (
+                chosen[accept_local],
+                angle[accept_local],
+                dcpa[accept_local],
+            )
             side_rec[acc, k] = side[accept_local]
             keep = np.ones(m, bool)
             keep[accept_local] = False
             pending = pending[keep]
             idle = 0 if accept_local.size else idle + 1
             if idle >= cfg.patience_rounds:
-                raise ValueError(f"generate_uav: UAV {k + 1} of {n}: no proposal accepted in {idle} consecutive rounds "
-                                 f"({pending.size} of {B} scenarios still short); the conflict check (look-ahead "
-                                 f"{cfg.lookahead_s:g} s vs t_los {cfg.tlos_s:g} s) rejects them all -- fewer agents "
-                                 "or a shorter look-ahead")
+                raise ValueError(
+                    f"generate_uav: UAV {k + 1} of {n}: no proposal accepted in {idle} consecutive rounds "
+                    f"({pending.size} of {B} scenarios still short); the conflict check (look-ahead "
+                    f"{cfg.lookahead_s:g} s vs t_los {cfg.tlos_s:g} s) rejects them all -- fewer agents "
+                    "or a shorter look-ahead"
+                )
             if pending.size == 0:
                 break
         else:
-            raise RuntimeError(f"generate_uav: {pending.size} scenarios found no acceptable UAV {k + 1} "
-                               f"in {cfg.max_rounds} rounds")
+            raise RuntimeError(
+                f"generate_uav: {pending.size} scenarios found no acceptable UAV {k + 1} in {cfg.max_rounds} rounds"
+            )
         if progress is not None:
             progress(k)
     ids = np.char.add("UAV", (np.arange(n) + 1).astype(str))
@@ -149,15 +172,39 @@ def generate_uav(count: int, config: UavConfig | None = None, seed: int | np.ran
     width = len(str(B))
     out = []
     for b in range(B):  # packaging one record per scenario (the generation above is vectorised)
-        state = TrafficState(id=ids, lat=lat[b], lon=lon[b], alt=alt[b], gs=gs[b], trk=trk[b], vs=np.zeros(n),
-                             type=np.full(n, "M600"), active=np.ones(n, bool))
-        conf = tuple(IntendedConflict(target=str(ids[chosen_rec[b, k]]), intruder=str(ids[k]),
-                                      angle_deg=float(angle_rec[b, k]), dcpa_nm=float(dcpa_rec[b, k] / NM),
-                                      tlos_s=cfg.tlos_s,
-                                      side=int(side_rec[b, k]) if cfg.cpa_side == "random" else None)
-                     for k in range(1, n))
-        out.append(Scenario(id=f"uav-{b + 1:0{width}d}", state=state, conflicts=conf, generator="uav-algorithm2",
-                            params=params, seed=None if isinstance(seed, np.random.Generator) else seed, minima=mins))
+        state = TrafficState(
+            id=ids,
+            lat=lat[b],
+            lon=lon[b],
+            alt=alt[b],
+            gs=gs[b],
+            trk=trk[b],
+            vs=np.zeros(n),
+            type=np.full(n, "M600"),
+            active=np.ones(n, bool),
+        )
+        conf = tuple(
+            IntendedConflict(
+                target=str(ids[chosen_rec[b, k]]),
+                intruder=str(ids[k]),
+                angle_deg=float(angle_rec[b, k]),
+                dcpa_nm=float(dcpa_rec[b, k] / NM),
+                tlos_s=cfg.tlos_s,
+                side=int(side_rec[b, k]) if cfg.cpa_side == "random" else None,
+            )
+            for k in range(1, n)
+        )
+        out.append(
+            Scenario(
+                id=f"uav-{b + 1:0{width}d}",
+                state=state,
+                conflicts=conf,
+                generator="uav-algorithm2",
+                params=params,
+                seed=None if isinstance(seed, np.random.Generator) else seed,
+                minima=mins,
+            )
+        )
     return out
 
 
@@ -171,10 +218,15 @@ def only_intended_fraction(scenarios: list[Scenario], lookahead_s: float, rpz_m:
     n = batch.n
     found = c.batch * n * n + c.i * n + c.j
     # intended pairs as the same keys (ids -> slot index per scenario; one record per conflict)
-    rec = [(b, *sorted((int(np.flatnonzero(s.state.id == k.target)[0]), int(np.flatnonzero(s.state.id == k.intruder)[0]))))
-           for b, s in enumerate(scenarios) for k in s.conflicts]
+    rec = [
+        (b, *sorted((int(np.flatnonzero(s.state.id == k.target)[0]), int(np.flatnonzero(s.state.id == k.intruder)[0]))))
+        for b, s in enumerate(scenarios)
+        for k in s.conflicts
+    ]
     want = np.array([b * n * n + i * n + j for b, i, j in rec], dtype=np.int64)
     n_found = np.bincount(c.batch, minlength=len(scenarios))
     n_want = np.bincount(np.array([r[0] for r in rec], dtype=np.int64), minlength=len(scenarios))
-    missing = np.bincount(np.array([r[0] for r in rec], dtype=np.int64)[~np.isin(want, found)], minlength=len(scenarios))
+    missing = np.bincount(
+        np.array([r[0] for r in rec], dtype=np.int64)[~np.isin(want, found)], minlength=len(scenarios)
+    )
     return float(np.mean((n_found == n_want) & (missing == 0)))

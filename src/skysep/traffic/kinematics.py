@@ -22,6 +22,7 @@ level at constant speed where there is no command:
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,32 +76,64 @@ def turn_rate(gs, bank_angle_rad: float = 25.0 * DEG):
     return G0 * math.tan(bank_angle_rad) / np.maximum(gs, 1e-3)
 
 
-def _command(value, shape) -> np.ndarray:
-    """A command field as a contiguous float64 array of ``shape``, NaN where there is none."""
-    if value is None:
-        return np.full(int(np.prod(shape)), np.nan)
-    return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=np.float64), shape)).ravel()
+MOVING_FIELDS = ("lat", "lon", "alt", "gs", "trk", "vs")
+"""The state fields a step changes."""
+
+FlatTraffic = namedtuple("FlatTraffic", "lat lon alt gs trk vs active")
+"""A state's fields as flat contiguous arrays for the compiled kernels (float64; ``active`` bool):
+what :func:`flat_traffic` gives and the kernels move in place."""
+
+FlatCommands = namedtuple("FlatCommands", "trk gs alt vs")
+""":class:`Commands` as flat float64 arrays of the state's size, NaN where there is none."""
+
+StepLimits = namedtuple("StepLimits", "g_tan accel climb_rate vaccel vmin")
+"""The scalars :func:`step_one` takes from :class:`KinematicLimits`: g tan(bank) [m/s^2], accel
+[m/s^2], climb rate [m/s], vertical accel [m/s^2], min speed [m/s] (:func:`step_limits`)."""
 
 
-def step(state: TrafficState, commands: Commands | None = None, dt: float = 1.0,
-         limits: KinematicLimits | None = None) -> TrafficState:
+def flat_traffic(state: TrafficState) -> FlatTraffic:
+    """Copies of ``state``'s moving fields (and ``active``) as a :class:`FlatTraffic`."""
+    moving = (np.array(getattr(state, k), dtype=np.float64).ravel() for k in MOVING_FIELDS)
+    return FlatTraffic(*moving, np.ascontiguousarray(state.active).ravel())
+
+
+def flat_commands(commands: Commands, shape) -> FlatCommands:
+    """``commands`` as a :class:`FlatCommands` for a state of ``shape``."""
+
+    def field(value) -> np.ndarray:
+        if value is None:
+            return np.full(int(np.prod(shape)), np.nan)
+        return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=np.float64), shape)).ravel()
+
+    return FlatCommands(field(commands.trk), field(commands.gs), field(commands.alt), field(commands.vs))
+
+
+def unflat(state: TrafficState, flat: FlatTraffic) -> TrafficState:
+    """``state`` with the moving fields of ``flat`` (reshaped to the state's shape)."""
+    return state.replace(**{k: getattr(flat, k).reshape(state.lat.shape) for k in MOVING_FIELDS})
+
+
+def step(
+    state: TrafficState, commands: Commands | None = None, dt: float = 1.0, limits: KinematicLimits | None = None
+) -> TrafficState:
     """Advance ``state`` by ``dt`` seconds under ``commands`` (see module docstring). Pure."""
     if not dt > 0:
         raise ValueError(f"step: dt must be > 0 s, got {dt}")
     limits = limits or KinematicLimits()
-    cmd = commands or Commands()
-    shape = state.lat.shape
-    out = [np.array(getattr(state, k), dtype=np.float64).ravel() for k in ("lat", "lon", "alt", "gs", "trk", "vs")]
-    _step_all(*out, np.ascontiguousarray(state.active).ravel(),
-              *(_command(c, shape) for c in (cmd.trk, cmd.gs, cmd.alt, cmd.vs)), float(dt), *limit_args(limits))
-    lat, lon, alt, gs, trk, vs = (a.reshape(shape) for a in out)
-    return state.replace(lat=lat, lon=lon, alt=alt, gs=gs, trk=trk, vs=vs)
+    flat = flat_traffic(state)
+    _step_all(flat, flat_commands(commands or Commands(), state.lat.shape), float(dt), step_limits(limits))
+    return unflat(state, flat)
 
 
-def limit_args(limits: KinematicLimits) -> tuple[float, float, float, float, float]:
-    """The scalars :func:`step_one` takes from ``limits``: g tan(bank), accel, climb rate, vertical accel, min speed."""
-    return (G0 * math.tan(limits.bank_angle_rad), float(limits.accel_ms2), float(limits.climb_rate_ms),
-            float(limits.vertical_accel_ms2), float(limits.min_speed_ms))
+def step_limits(limits: KinematicLimits) -> StepLimits:
+    """The :class:`StepLimits` of ``limits``."""
+    return StepLimits(
+        G0 * math.tan(limits.bank_angle_rad),
+        float(limits.accel_ms2),
+        float(limits.climb_rate_ms),
+        float(limits.vertical_accel_ms2),
+        float(limits.min_speed_ms),
+    )
 
 
 @njit(nogil=True)
@@ -110,8 +143,10 @@ def _sin_cos(x):
     aircraft and step, a third of the step's cost."""
     if abs(x) < 1e-3:
         x2 = x * x
-        return (x * (1.0 - x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0 - x2 * (1.0 / 5040.0)))),
-                1.0 - x2 * (0.5 - x2 * (1.0 / 24.0 - x2 * (1.0 / 720.0))))
+        return (
+            x * (1.0 - x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0 - x2 * (1.0 / 5040.0)))),
+            1.0 - x2 * (0.5 - x2 * (1.0 / 24.0 - x2 * (1.0 / 720.0))),
+        )
     return math.sin(x), math.cos(x)
 
 
@@ -119,9 +154,10 @@ def _sin_cos(x):
 # temporaries), so that the batched environments' fused decision kernel (skysep.envs.core) moves
 # aircraft with this same code -- numpy cannot fuse it and numba's vectorize cannot return six values.
 @njit(nogil=True)
-def step_one(lat, lon, alt, gs0, trk0, vs0, ctrk, cgs, calt, cvs, dt, g_tan, accel, climb_rate, vaccel, vmin):
-    """One aircraft moved by ``dt`` (module docstring); a NaN command is no command. Returns
-    (lat, lon, alt, gs, trk, vs)."""
+def step_one(lat, lon, alt, gs0, trk0, vs0, ctrk, cgs, calt, cvs, dt, lim):
+    """One aircraft moved by ``dt`` within the :class:`StepLimits` ``lim`` (module docstring); a
+    NaN command is no command. Returns (lat, lon, alt, gs, trk, vs)."""
+    g_tan, accel, climb_rate, vaccel, vmin = lim.g_tan, lim.accel, lim.climb_rate, lim.vaccel, lim.vmin
     two_pi = 2.0 * math.pi
     # -- track: towards the target, shortest way round, at most omega*dt ------------------
     trk_t = trk0 if math.isnan(ctrk) else ctrk
@@ -176,10 +212,12 @@ def step_one(lat, lon, alt, gs0, trk0, vs0, ctrk, cgs, calt, cvs, dt, g_tan, acc
 
 
 @njit(nogil=True)
-def _step_all(lat, lon, alt, gs, trk, vs, active, ctrk, cgs, calt, cvs, dt, g_tan, accel, climb_rate, vaccel, vmin):
-    """:func:`step_one` over flat arrays, in place; padding slots (``active`` False) do not move."""
+def _step_all(st, cmd, dt, lim):
+    """:func:`step_one` over a :class:`FlatTraffic` ``st`` under :class:`FlatCommands` ``cmd``, in
+    place; padding slots (``active`` False) do not move."""
+    lat, lon, alt, gs, trk, vs = st.lat, st.lon, st.alt, st.gs, st.trk, st.vs
     for k in range(lat.size):
-        if active[k]:
+        if st.active[k]:
             lat[k], lon[k], alt[k], gs[k], trk[k], vs[k] = step_one(
-                lat[k], lon[k], alt[k], gs[k], trk[k], vs[k], ctrk[k], cgs[k], calt[k], cvs[k], dt, g_tan, accel,
-                climb_rate, vaccel, vmin)
+                lat[k], lon[k], alt[k], gs[k], trk[k], vs[k], cmd.trk[k], cmd.gs[k], cmd.alt[k], cmd.vs[k], dt, lim
+            )

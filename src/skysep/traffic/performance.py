@@ -41,7 +41,7 @@ class Envelope:
     cruise_mach_max: float
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def envelope(aircraft_type: str) -> Envelope:
     """The envelope of ``aircraft_type`` (ICAO designator) from OpenAP; ValueError if unknown."""
     import openap
@@ -53,8 +53,14 @@ def envelope(aircraft_type: str) -> Envelope:
         mach = openap.WRAP(t).cruise_mach()
     except Exception as exc:  # openap raises RuntimeError/KeyError/FileNotFoundError by version
         raise ValueError(f"aircraft type {aircraft_type!r}: not in OpenAP ({exc})") from None
-    return Envelope(t, float(a["ceiling"]), float(a["vmo"]) * units.KT, float(a["mmo"]),
-                    float(mach["minimum"]), float(mach["maximum"]))
+    return Envelope(
+        t,
+        float(a["ceiling"]),
+        float(a["vmo"]) * units.KT,
+        float(a["mmo"]),
+        float(mach["minimum"]),
+        float(mach["maximum"]),
+    )
 
 
 def cruise_tas_range(aircraft_type: str, alt_m) -> tuple[np.ndarray, np.ndarray]:
@@ -118,8 +124,9 @@ def fuel_table(types: np.ndarray, alt_m: np.ndarray, gs0_ms: np.ndarray, mass_fr
         sel = types == t
         tas = (gs0_ms[sel][:, None] * FUEL_GRID[None, :]) / units.KT
         alt = np.broadcast_to((alt_m[sel] / units.FT)[:, None], tas.shape)
-        out[sel] = np.asarray(ff.enroute(mass=np.full(tas.shape, mass_fraction * mtow), tas=tas, alt=alt, vs=0.0),
-                              dtype=np.float64).reshape(tas.shape)
+        out[sel] = np.asarray(
+            ff.enroute(mass=np.full(tas.shape, mass_fraction * mtow), tas=tas, alt=alt, vs=0.0), dtype=np.float64
+        ).reshape(tas.shape)
     return out
 
 

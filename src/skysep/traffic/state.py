@@ -25,8 +25,8 @@ States are immutable values: functions return new states (:meth:`replace`).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
-from typing import Sequence
 
 import numpy as np
 
@@ -36,8 +36,12 @@ _FLOAT_FIELDS = ("lat", "lon", "alt", "gs", "trk", "vs")
 
 
 PHYSICAL_LIMITS: dict[str, tuple[float, float]] = {
-    "lat": (-90.0, 90.0), "lon": (-180.0, 180.0), "alt_ft": (-2000.0, 100_000.0), "gs_kt": (0.0, 2000.0),
-    "trk_deg": (-360.0, 360.0), "vs_fpm": (-30_000.0, 30_000.0),
+    "lat": (-90.0, 90.0),
+    "lon": (-180.0, 180.0),
+    "alt_ft": (-2000.0, 100_000.0),
+    "gs_kt": (0.0, 2000.0),
+    "trk_deg": (-360.0, 360.0),
+    "vs_fpm": (-30_000.0, 30_000.0),
 }
 """Values an input may hold (aviation units), checked where tables, scenario files and BlueSky
 files are read: beyond them an input is an error, not traffic (a ground speed of 1e200 kt would
@@ -88,7 +92,7 @@ class TrafficState:
         vs_fpm=0.0,
         type: Sequence[str] | np.ndarray | str = "",
         active=True,
-    ) -> "TrafficState":
+    ) -> TrafficState:
         """Build a state from aviation units (deg, ft, kt, deg, ft/min); scalars broadcast."""
         lat = np.asarray(lat_deg, dtype=np.float64)
         shape = lat.shape
@@ -106,21 +110,21 @@ class TrafficState:
         )
 
     @classmethod
-    def concat(cls, states: Sequence["TrafficState"]) -> "TrafficState":
+    def concat(cls, states: Sequence[TrafficState]) -> TrafficState:
         """Join unbatched states along the aircraft axis (ids should stay unique)."""
         if not states or any(s.batched for s in states):
             raise ValueError("TrafficState.concat takes one or more unbatched (N,) states")
         return cls(**{f.name: np.concatenate([getattr(s, f.name) for s in states]) for f in fields(cls)})
 
     @classmethod
-    def concat_rows(cls, states: Sequence["TrafficState"]) -> "TrafficState":
+    def concat_rows(cls, states: Sequence[TrafficState]) -> TrafficState:
         """Join batched states of one width N along the batch axis."""
         if not states or not all(s.batched for s in states) or len({s.n for s in states}) != 1:
             raise ValueError("TrafficState.concat_rows takes batched (B, N) states of one N")
         return cls(**{f.name: np.concatenate([getattr(s, f.name) for s in states]) for f in fields(cls)})
 
     @classmethod
-    def stack(cls, states: Sequence["TrafficState"]) -> "TrafficState":
+    def stack(cls, states: Sequence[TrafficState]) -> TrafficState:
         """Stack unbatched states into one batched state (B, N_max), padding with inactive slots."""
         if not states:
             raise ValueError("TrafficState.stack needs at least one state")
@@ -163,15 +167,15 @@ class TrafficState:
         """North component of the ground velocity [m/s]."""
         return self.gs * np.cos(self.trk)
 
-    def replace(self, **changes) -> "TrafficState":
+    def replace(self, **changes) -> TrafficState:
         """A new state with some fields replaced."""
         return replace(self, **changes)
 
-    def select(self, index) -> "TrafficState":
+    def select(self, index) -> TrafficState:
         """Aircraft subset of an unbatched state (boolean mask or integer index); one scenario of a batch."""
         return TrafficState(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
 
-    def scenario(self, b: int) -> "TrafficState":
+    def scenario(self, b: int) -> TrafficState:
         """Scenario ``b`` of a batched state, padding removed."""
         if not self.batched:
             raise ValueError("scenario() needs a batched state")

@@ -75,7 +75,7 @@ def csv_record_line(path: str, record: int) -> int | None:
     return None
 
 
-def _where(source: str, df: pd.DataFrame, pos: int, column: str, csv: bool) -> str:
+def row_location(source: str, df: pd.DataFrame, pos: int, column: str, csv: bool) -> str:
     label = df.index[pos]
     record = int(label) if isinstance(label, (int, np.integer)) else pos
     row = record + 1
@@ -86,7 +86,7 @@ def _where(source: str, df: pd.DataFrame, pos: int, column: str, csv: bool) -> s
     return f"{source}: row {row}{at}, column {column!r}"
 
 
-def _numeric(df: pd.DataFrame, column: str, source: str, csv: bool) -> np.ndarray:
+def numeric_column(df: pd.DataFrame, column: str, source: str, csv: bool) -> np.ndarray:
     raw = df[column]
     if pd.api.types.is_bool_dtype(raw):
         raise InputError(f"{source}: column {column!r} is boolean; expected numbers")
@@ -95,23 +95,31 @@ def _numeric(df: pd.DataFrame, column: str, source: str, csv: bool) -> np.ndarra
     if bad.any():
         pos = int(np.flatnonzero(bad)[0])
         shown = raw.iloc[pos]
-        what = "an empty value" if (shown is None or (isinstance(shown, str) and not shown.strip()) or (isinstance(shown, float) and np.isnan(shown))) else f"{shown!r}"
-        raise InputError(f"{_where(source, df, pos, column, csv)}: {what} is not a finite number")
+        what = (
+            "an empty value"
+            if (
+                shown is None
+                or (isinstance(shown, str) and not shown.strip())
+                or (isinstance(shown, float) and np.isnan(shown))
+            )
+            else f"{shown!r}"
+        )
+        raise InputError(f"{row_location(source, df, pos, column, csv)}: {what} is not a finite number")
     return values
 
 
-def _times(df: pd.DataFrame, source: str, csv: bool) -> tuple[np.ndarray, str]:
+def time_column(df: pd.DataFrame, source: str, csv: bool) -> tuple[np.ndarray, str]:
     raw = df["time"]
     if pd.api.types.is_datetime64_any_dtype(raw):  # Parquet timestamps: not numbers of seconds
         ts = raw.dt.tz_localize("UTC") if raw.dt.tz is None else raw.dt.tz_convert("UTC")
         if ts.isna().any():
             pos = int(np.flatnonzero(ts.isna().to_numpy())[0])
-            raise InputError(f"{_where(source, df, pos, 'time', csv)}: missing time")
+            raise InputError(f"{row_location(source, df, pos, 'time', csv)}: missing time")
         return (ts - pd.Timestamp(0, tz="UTC")).dt.total_seconds().to_numpy(np.float64), "iso"
     if pd.api.types.is_timedelta64_dtype(raw):  # durations (Parquet timedelta): seconds, whatever the unit
         if raw.isna().any():
             pos = int(np.flatnonzero(raw.isna().to_numpy())[0])
-            raise InputError(f"{_where(source, df, pos, 'time', csv)}: missing time")
+            raise InputError(f"{row_location(source, df, pos, 'time', csv)}: missing time")
         return raw.dt.total_seconds().to_numpy(np.float64), "seconds"
     num = pd.to_numeric(raw, errors="coerce")
     if num.notna().all():
@@ -121,12 +129,16 @@ def _times(df: pd.DataFrame, source: str, csv: bool) -> tuple[np.ndarray, str]:
     neither = (parsed.isna() & num.isna()).to_numpy()
     if neither.any():
         pos = int(np.flatnonzero(neither)[0])
-        raise InputError(f"{_where(source, df, pos, 'time', csv)}: {raw.iloc[pos]!r} is neither seconds nor an ISO-8601 time")
+        raise InputError(
+            f"{row_location(source, df, pos, 'time', csv)}: {raw.iloc[pos]!r} is neither seconds nor an ISO-8601 time"
+        )
     bad = parsed.isna().to_numpy()
     if bad.any():
         pos = int(np.flatnonzero(bad)[0])
-        raise InputError(f"{_where(source, df, pos, 'time', csv)}: {raw.iloc[pos]!r} is seconds, but other times of "
-                         "the table are ISO-8601 (one kind per table)")
+        raise InputError(
+            f"{row_location(source, df, pos, 'time', csv)}: {raw.iloc[pos]!r} is seconds, but other times of "
+            "the table are ISO-8601 (one kind per table)"
+        )
     return (parsed - pd.Timestamp(0, tz="UTC")).dt.total_seconds().to_numpy(np.float64), "iso"
 
 
@@ -155,16 +167,21 @@ def parse_instant(value: str | float, kind: str) -> float:
             ts = ts.tz_localize("UTC")
         return (ts - pd.Timestamp(0, tz="UTC")).total_seconds()
     except (OverflowError, ValueError, pd.errors.OutOfBoundsDatetime):
-        raise InputError(f"--time {value!r}: outside the times a table can hold (1677-09-22 .. 2262-04-11 UTC)") from None
+        raise InputError(
+            f"--time {value!r}: outside the times a table can hold (1677-09-22 .. 2262-04-11 UTC)"
+        ) from None
 
 
-def frame_to_snapshot(df: pd.DataFrame, source: str = "<table>", time: str | float | None = None,
-                      csv: bool = False) -> Snapshot:
+def frame_to_snapshot(
+    df: pd.DataFrame, source: str = "<table>", time: str | float | None = None, csv: bool = False
+) -> Snapshot:
     """Validate a snapshot/trajectory DataFrame and build the state (see the module docstring)."""
     missing = [c for c in REQUIRED if c not in df.columns]
     if missing:
-        raise InputError(f"{source}: missing column(s) {', '.join(repr(c) for c in missing)}; "
-                         f"required: {', '.join(REQUIRED)} (optional: {', '.join(OPTIONAL)})")
+        raise InputError(
+            f"{source}: missing column(s) {', '.join(repr(c) for c in missing)}; "
+            f"required: {', '.join(REQUIRED)} (optional: {', '.join(OPTIONAL)})"
+        )
     df = df.reset_index(drop=True)
     n_rows = len(df)
     if n_rows == 0:
@@ -173,25 +190,29 @@ def frame_to_snapshot(df: pd.DataFrame, source: str = "<table>", time: str | flo
     empty = ids == ""
     if empty.any() or df["flight_id"].isna().any():
         pos = int(np.flatnonzero(empty | df["flight_id"].isna().to_numpy())[0])
-        raise InputError(f"{_where(source, df, pos, 'flight_id', csv)}: empty flight_id")
-    cols = {c: _numeric(df, c, source, csv) for c in NUMERIC if c in df.columns}
+        raise InputError(f"{row_location(source, df, pos, 'flight_id', csv)}: empty flight_id")
+    cols = {c: numeric_column(df, c, source, csv) for c in NUMERIC if c in df.columns}
     cols.setdefault("vs_fpm", np.zeros(n_rows))
     for c in cols:
         lo, hi = PHYSICAL_LIMITS[c]
         bad = (cols[c] < lo) | (cols[c] > hi)
         if bad.any():
             pos = int(np.flatnonzero(bad)[0])
-            raise InputError(f"{_where(source, df, pos, c, csv)}: {cols[c][pos]:.12g} is outside [{lo:g}, {hi:g}]")
+            raise InputError(
+                f"{row_location(source, df, pos, c, csv)}: {cols[c][pos]:.12g} is outside [{lo:g}, {hi:g}]"
+            )
     types = df["type"].astype(str).str.strip().to_numpy() if "type" in df.columns else np.full(n_rows, "")
 
     instant = None
     n_excluded = 0
     if "time" in df.columns:
-        t, kind = _times(df, source, csv)
+        t, kind = time_column(df, source, csv)
         distinct = np.unique(t)
         if time is None and distinct.size > 1:
-            raise InputError(f"{source}: a trajectory table with {distinct.size} instants "
-                             f"({format_instant(distinct[0], kind)} .. {format_instant(distinct[-1], kind)}); pick one with --time")
+            raise InputError(
+                f"{source}: a trajectory table with {distinct.size} instants "
+                f"({format_instant(distinct[0], kind)} .. {format_instant(distinct[-1], kind)}); pick one with --time"
+            )
         instant = float(distinct[0]) if time is None else parse_instant(time, kind)
         order = np.lexsort((t, ids))
         sid, st = ids[order], t[order]
@@ -199,7 +220,9 @@ def frame_to_snapshot(df: pd.DataFrame, source: str = "<table>", time: str | flo
         if dup.any():
             k = int(np.flatnonzero(dup)[0])
             a, b = sorted((order[k], order[k + 1]))
-            raise InputError(f"{source}: rows {a + 1} and {b + 1}: flight {sid[k]!r} has two samples at time {format_instant(st[k], kind)}")
+            raise InputError(
+                f"{source}: rows {a + 1} and {b + 1}: flight {sid[k]!r} has two samples at time {format_instant(st[k], kind)}"
+            )
         # segment k -> k+1 of the same flight brackets the instant; single exact samples count too
         same = np.r_[sid[1:] == sid[:-1], False]
         nxt = np.minimum(np.arange(n_rows) + 1, n_rows - 1)
@@ -215,8 +238,10 @@ def frame_to_snapshot(df: pd.DataFrame, source: str = "<table>", time: str | flo
         a_pos = chosen[chosen >= 0]
         n_excluded = int((chosen < 0).sum())
         if a_pos.size == 0:
-            raise InputError(f"{source}: no flight is airborne at time {format_instant(instant, kind)} "
-                             f"(the table spans {format_instant(st.min(), kind)} .. {format_instant(st.max(), kind)})")
+            raise InputError(
+                f"{source}: no flight is airborne at time {format_instant(instant, kind)} "
+                f"(the table spans {format_instant(st.min(), kind)} .. {format_instant(st.max(), kind)})"
+            )
         b_pos = np.where(same[a_pos] & (st[a_pos] < instant), nxt[a_pos], a_pos)
         ta, tb = st[a_pos], st[b_pos]
         w = np.where(tb > ta, (instant - ta) / np.where(tb > ta, tb - ta, 1.0), 0.0)
@@ -234,8 +259,9 @@ def frame_to_snapshot(df: pd.DataFrame, source: str = "<table>", time: str | flo
         if dup.size:
             a, b = sorted((srt[dup[0]], srt[dup[0] + 1]))
             raise InputError(f"{source}: rows {a + 1} and {b + 1}: duplicate flight_id {ids[a]!r}")
-    state = TrafficState.from_aviation(ids, cols["lat"], cols["lon"], cols["alt_ft"], cols["gs_kt"],
-                                       cols["trk_deg"], cols["vs_fpm"], types)
+    state = TrafficState.from_aviation(
+        ids, cols["lat"], cols["lon"], cols["alt_ft"], cols["gs_kt"], cols["trk_deg"], cols["vs_fpm"], types
+    )
     return Snapshot(state, source, instant, n_rows, n_excluded)
 
 

@@ -36,7 +36,7 @@ from skysep import geo, units
 from skysep.errors import InputError
 from skysep.files import read_table, table_format
 from skysep.traffic.state import TrafficState
-from skysep.traffic.tables import _numeric, _times, _where, format_instant
+from skysep.traffic.tables import format_instant, numeric_column, row_location, time_column
 
 REQUIRED = ("flight_id", "time", "lat", "lon", "alt_ft")
 OPTIONAL = ("gs_kt", "trk_deg", "vs_fpm", "type")
@@ -66,23 +66,31 @@ def samples_from_frame(df: pd.DataFrame, source: str = "<table>", csv: bool = Fa
     """Validate a trajectory DataFrame (see the module docstring); one InputError per problem."""
     missing = [c for c in REQUIRED if c not in df.columns]
     if missing:
-        raise InputError(f"{source}: missing column(s) {', '.join(repr(c) for c in missing)}; "
-                         f"required: {', '.join(REQUIRED)} (optional: {', '.join(OPTIONAL)})")
+        raise InputError(
+            f"{source}: missing column(s) {', '.join(repr(c) for c in missing)}; "
+            f"required: {', '.join(REQUIRED)} (optional: {', '.join(OPTIONAL)})"
+        )
     df = df.reset_index(drop=True)
     if len(df) == 0:
         raise InputError(f"{source}: the table has no rows")
     ids = df["flight_id"].astype(str).str.strip().to_numpy()
     if (ids == "").any() or df["flight_id"].isna().any():
         pos = int(np.flatnonzero((ids == "") | df["flight_id"].isna().to_numpy())[0])
-        raise InputError(f"{_where(source, df, pos, 'flight_id', csv)}: empty flight_id")
-    t, kind = _times(df, source, csv)
-    cols = {c: _numeric(df, c, source, csv) for c in ("lat", "lon", "alt_ft", "gs_kt", "trk_deg", "vs_fpm") if c in df.columns}
+        raise InputError(f"{row_location(source, df, pos, 'flight_id', csv)}: empty flight_id")
+    t, kind = time_column(df, source, csv)
+    cols = {
+        c: numeric_column(df, c, source, csv)
+        for c in ("lat", "lon", "alt_ft", "gs_kt", "trk_deg", "vs_fpm")
+        if c in df.columns
+    }
     for c, lo, hi in (("lat", -90.0, 90.0), ("lon", -180.0, 180.0), ("gs_kt", 0.0, np.inf)):
         if c in cols:
             bad = (cols[c] < lo) | (cols[c] > hi)
             if bad.any():
                 pos = int(np.flatnonzero(bad)[0])
-                raise InputError(f"{_where(source, df, pos, c, csv)}: {cols[c][pos]:.12g} is outside [{lo:g}, {hi:g}]")
+                raise InputError(
+                    f"{row_location(source, df, pos, c, csv)}: {cols[c][pos]:.12g} is outside [{lo:g}, {hi:g}]"
+                )
     flight_ids, flight = np.unique(ids, return_inverse=True)
     order = np.lexsort((t, flight))
     f, ts = flight[order], t[order]
@@ -90,13 +98,26 @@ def samples_from_frame(df: pd.DataFrame, source: str = "<table>", csv: bool = Fa
     if dup.any():
         k = int(np.flatnonzero(dup)[0])
         a, b = sorted((order[k], order[k + 1]))
-        raise InputError(f"{source}: rows {a + 1} and {b + 1}: flight {flight_ids[f[k]]!r} has two samples at time {format_instant(ts[k], kind)}")
+        raise InputError(
+            f"{source}: rows {a + 1} and {b + 1}: flight {flight_ids[f[k]]!r} has two samples at time {format_instant(ts[k], kind)}"
+        )
     types_col = df["type"].astype(str).str.strip().to_numpy() if "type" in df.columns else np.full(len(df), "")
     types = np.full(flight_ids.size, "", dtype=object)
     types[flight[::-1]] = types_col[::-1]  # first sample's type per flight
     get = lambda c, factor: cols[c][order] * factor if c in cols else None  # noqa: E731
-    return Samples(flight_ids, f, ts, cols["lat"][order], cols["lon"][order], cols["alt_ft"][order] * units.FT,
-                   get("gs_kt", units.KT), get("trk_deg", 1.0), get("vs_fpm", units.FPM), types.astype(str), kind)
+    return Samples(
+        flight_ids,
+        f,
+        ts,
+        cols["lat"][order],
+        cols["lon"][order],
+        cols["alt_ft"][order] * units.FT,
+        get("gs_kt", units.KT),
+        get("trk_deg", 1.0),
+        get("vs_fpm", units.FPM),
+        types.astype(str),
+        kind,
+    )
 
 
 def read_trajectories(path: str | Path) -> Samples:
@@ -115,7 +136,7 @@ class Sector:
     name: str = "sector"
 
     @classmethod
-    def from_geojson(cls, path: str | Path, floor_ft: float | None = None, ceiling_ft: float | None = None) -> "Sector":
+    def from_geojson(cls, path: str | Path, floor_ft: float | None = None, ceiling_ft: float | None = None) -> Sector:
         """Read a GeoJSON Polygon/MultiPolygon (a geometry, Feature or FeatureCollection: the union)."""
         import shapely
         from shapely.geometry import shape
@@ -142,8 +163,12 @@ class Sector:
             except Exception as exc:  # shapely raises several types for bad coordinates
                 raise InputError(f"{path}: feature {k}: invalid polygon ({exc})") from None
         poly = shapely.union_all(geoms)
-        return cls(poly, -math.inf if floor_ft is None else floor_ft * units.FT,
-                   math.inf if ceiling_ft is None else ceiling_ft * units.FT, path.stem)
+        return cls(
+            poly,
+            -math.inf if floor_ft is None else floor_ft * units.FT,
+            math.inf if ceiling_ft is None else ceiling_ft * units.FT,
+            path.stem,
+        )
 
     def contains(self, lat_rad, lon_rad, alt_m) -> np.ndarray:
         import shapely
@@ -201,9 +226,17 @@ class TrajectoryGrid:
         """The traffic at step k as a TrafficState."""
         a, b = self.offsets[k], self.offsets[k + 1]
         f = self.flight[a:b]
-        return TrafficState(id=self.flight_ids[f], lat=self.lat[a:b], lon=self.lon[a:b], alt=self.alt[a:b],
-                            gs=self.gs[a:b], trk=self.trk[a:b], vs=self.vs[a:b], type=self.types[f],
-                            active=np.ones(b - a, bool))
+        return TrafficState(
+            id=self.flight_ids[f],
+            lat=self.lat[a:b],
+            lon=self.lon[a:b],
+            alt=self.alt[a:b],
+            gs=self.gs[a:b],
+            trk=self.trk[a:b],
+            vs=self.vs[a:b],
+            type=self.types[f],
+            active=np.ones(b - a, bool),
+        )
 
 
 MAX_GRID_POINTS = 20_000_000
@@ -212,8 +245,9 @@ MAX_STEPS = 5_000_000
 """Largest number of time steps of one analysis (one sector-table row each; 1.6 years at 10 s)."""
 
 
-def resample(s: Samples, step_s: float = 10.0, filters: Filters | None = None,
-             max_gap_s: float | None = 600.0) -> TrajectoryGrid:
+def resample(
+    s: Samples, step_s: float = 10.0, filters: Filters | None = None, max_gap_s: float | None = 600.0
+) -> TrajectoryGrid:
     """Resample onto ``k * step_s`` inside each flight's own time span, then filter (module doc).
 
     No point is made inside a gap of more than ``max_gap_s`` between two samples (a receiver
@@ -233,9 +267,11 @@ def resample(s: Samples, step_s: float = 10.0, filters: Filters | None = None,
     n_steps = int(k1.max() - k0.min() + 1) if nf else 0
     if n_points > MAX_GRID_POINTS or n_steps > MAX_STEPS:
         t0, t1 = float(s.time.min()), float(s.time.max())
-        raise InputError(f"the trajectories: {n_points:,} resampled points over {n_steps:,} steps of {step_s:g} s "
-                         f"({t0:g} .. {t1:g} s) exceed the limits ({MAX_GRID_POINTS:,} points, {MAX_STEPS:,} steps); "
-                         "use a coarser --step-s, or a file with a shorter period or fewer flights")
+        raise InputError(
+            f"the trajectories: {n_points:,} resampled points over {n_steps:,} steps of {step_s:g} s "
+            f"({t0:g} .. {t1:g} s) exceed the limits ({MAX_GRID_POINTS:,} points, {MAX_STEPS:,} steps); "
+            "use a coarser --step-s, or a file with a shorter period or fewer flights"
+        )
     fl = np.repeat(np.arange(nf), count)
     k = np.repeat(k0, count) + (np.arange(fl.size) - np.repeat(np.cumsum(count) - count, count))
     tg = k * step_s
