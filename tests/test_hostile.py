@@ -17,7 +17,8 @@ from hypothesis import strategies as st
 from skysep.cli import main
 from skysep.conflicts.detection import detect
 from skysep.errors import InputError
-from skysep.scenarios.io import from_scn, read_scenarios, to_dict, to_scn, write_scenarios
+from skysep.scenarios.io import read_scenarios, to_dict, write_scenarios
+from skysep.scenarios.scn import from_scn, to_scn
 from skysep.scenarios.uav import UavConfig, generate_uav
 
 N_FUZZ = 60 * (20 if os.environ.get("SKYSEP_FUZZ_LONG") else 1)
@@ -546,18 +547,18 @@ def test_detect_refuses_unbounded_work_before_doing_it(method):
 def test_the_candidate_estimate_counts_the_sweep_windows(monkeypatch):
     """The pruned path's work estimate against a plain loop over the sweep's rule (own row: later
     aircraft within the half-width; next row: any within it), on traffic away from the antimeridian."""
-    import skysep.conflicts.detection as det
+    from skysep.conflicts import sweep
     from skysep.scenarios.synthetic import random_box
 
     seen = {}
-    real = det._candidate_estimate
+    real = sweep.candidate_estimate
 
     def spy(u, row, hw):
         seen["args"] = (u.copy(), row.copy(), hw.copy())
         seen["est"] = real(u, row, hw)
         return seen["est"]
 
-    monkeypatch.setattr(det, "_candidate_estimate", spy)
+    monkeypatch.setattr(sweep, "candidate_estimate", spy)
     for n, box, lon in ((400, 60, 5.0), (900, 300, -70.0), (2, 1, -3.0)):
         s = random_box(n, box, center_lon_deg=lon, seed=3)
         c = detect(s, method="pruned")

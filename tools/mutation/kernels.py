@@ -1,13 +1,13 @@
 """Mutation check of the numba kernels, which mutmut does not mutate.
 
 mutmut 3 leaves decorated functions alone (its trampoline cannot sit inside a numba kernel), so
-the pruned detection sweep (``@njit`` in ``conflicts/detection.py``) would go unchecked. This
+the pruned detection sweep (``@njit`` in ``conflicts/sweep.py``, ``conflicts/pairs.py``) would go unchecked. This
 script takes mutmut's own mutants of those functions -- its parser and operators, applied to
 the source with the decorators lifted and put back -- and runs each one the plain way: the
 mutated file in a scratch copy of the package, the kernel tests in a fresh process (numba
 compiles the mutant), a mutant killed when they fail or time out.
 
-    .venv/bin/python tools/mutation/kernels.py [--module conflicts/detection.py] [--workers 2] [--limit N]
+    .venv/bin/python tools/mutation/kernels.py [--module conflicts/sweep.py] [--workers 2] [--limit N]
                                              [--out .mutation/kernels-conflicts-detection.json] [--rerun]
 
 Verdicts are saved after each mutant, in ``.mutation/`` (a cache, ignored by git; the scores and
@@ -44,39 +44,41 @@ import libcst as cst
 from mutmut.mutation.file_mutation import create_mutations
 
 ROOT = Path(__file__).resolve().parents[2]
+DETECTION_TESTS = [  # the pruned-vs-brute comparisons kill most mutants within seconds
+    "tests/conflicts/test_detection.py::test_pruned_identical_to_brute_planar",
+    "tests/conflicts/test_detection.py::test_pruned_identical_to_brute_geodetic",
+    "tests/conflicts/test_detection.py",
+    "tests/test_boundaries.py",
+    "tests/test_hostile.py::test_the_candidate_estimate_counts_the_sweep_windows",
+    # _pair_scalar is also the environments' fused kernel's pair test, called there without the
+    # sweep's vertical pre-reject (a mutant of that reject is dead code for the sweep only)
+    "tests/envs/test_envs.py::test_fused_decision_kernel_equals_the_composed_public_functions",
+]
 KERNEL_TESTS = {  # module (under src/skysep) -> its kernels' tests, the fastest killers first
-    "conflicts/detection.py": [  # the pruned-vs-brute comparisons kill most mutants within seconds
-        "tests/test_detection.py::test_pruned_identical_to_brute_planar",
-        "tests/test_detection.py::test_pruned_identical_to_brute_geodetic",
-        "tests/test_detection.py",
-        "tests/test_boundaries.py",
-        "tests/test_hostile.py::test_the_candidate_estimate_counts_the_sweep_windows",
-        # _pair_scalar is also the environments' fused kernel's pair test, called there without the
-        # sweep's vertical pre-reject (a mutant of that reject is dead code for the sweep only)
-        "tests/test_envs.py::test_fused_decision_kernel_equals_the_composed_public_functions",
-    ],
+    "conflicts/sweep.py": DETECTION_TESTS,  # the pruned sweep
+    "conflicts/pairs.py": DETECTION_TESTS,  # the per-pair kernel the sweep and the env core share
     "envs/core.py": [
         "tests/test_boundaries.py::test_env_core_every_level_pair_on_the_vertical_thresholds",
         "tests/test_boundaries.py::test_env_core_the_edges_of_the_tolerance_band_in_the_sampled_los_and_nmac",
         "tests/test_boundaries.py::test_env_core_horizontal_thresholds_antimeridian_and_padding",
-        "tests/test_envs.py::test_fused_decision_kernel_equals_the_composed_public_functions",
-        "tests/test_envs.py",
-        "tests/test_enroute_env.py",
+        "tests/envs/test_envs.py::test_fused_decision_kernel_equals_the_composed_public_functions",
+        "tests/envs/test_envs.py",
+        "tests/envs/test_enroute_pair.py",
     ],
     "traffic/kinematics.py": [
-        "tests/test_state_kinematics.py",
-        "tests/test_enroute_env.py",
-        "tests/test_scenarios.py",
+        "tests/traffic/test_state_kinematics.py",
+        "tests/envs/test_enroute_pair.py",
+        "tests/scenarios/test_scenarios.py",
     ],
     # Outside mutmut's scope (the numeric core) but under the same standard (issue #13, point 3): the
     # report's reward terms and the learners' mechanics (the attention mask, the TD target, the
     # critic's joint input). No kernels: take them with --functions (methods by their name).
-    "envs/rewards.py": ["tests/test_envs.py", "tests/test_enroute_env.py"],
-    "agents/dgn.py": ["tests/test_agents.py"],
-    "agents/maddpg.py": ["tests/test_agents.py"],
+    "envs/rewards.py": ["tests/envs/test_envs.py", "tests/envs/test_enroute_pair.py"],
+    "agents/dgn.py": ["tests/agents/test_agents.py"],
+    "agents/maddpg.py": ["tests/agents/test_agents.py"],
 }
-MODULE = ROOT / "src" / "skysep" / "conflicts" / "detection.py"
-TESTS = KERNEL_TESTS["conflicts/detection.py"]
+MODULE = ROOT / "src" / "skysep" / "conflicts" / "sweep.py"
+TESTS = KERNEL_TESTS["conflicts/sweep.py"]
 DEPENDENTS: list[Path] = []
 TIMEOUT_S = 300
 
@@ -182,7 +184,7 @@ def _run_one(job):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--module", default="conflicts/detection.py", choices=sorted(KERNEL_TESTS))
+    ap.add_argument("--module", default="conflicts/sweep.py", choices=sorted(KERNEL_TESTS))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--limit", type=int, default=None, help="Only the first N mutants (a smoke run).")
     ap.add_argument("--start", type=int, default=0, help="Skip the first K mutants (continue a --limit run).")

@@ -1,6 +1,6 @@
 """How close do the pruned sweep's geodetic windows come to losing a conflict pair?
 
-The pruned detector (``conflicts/detection.py::_pruned``) indexes each aircraft by its look-ahead
+The pruned detector (``conflicts/sweep.py::index``) indexes each aircraft by its look-ahead
 midpoint and compares only pairs whose midpoints lie within a row height (latitude) and a
 longitude half-width of each other. Both are bounds with margins; this script searches (scipy's
 differential evolution) for the conflict pair -- decided by the detector's own brute pair
@@ -13,7 +13,7 @@ any input separates it from the real one.
 
 The window formulas are restated here (``_span`` and ``_halfwidth``) so that variants can be
 evaluated; ``test_window_formulas_match`` keeps them equal to the detector's for the unchanged
-variant (the pair sets of the detector itself are compared in tests/test_detection.py).
+variant (the pair sets of the detector itself are compared in tests/conflicts/test_detection.py).
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from scipy.optimize import differential_evolution
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "src"))
 
 from skysep.conflicts import detection as D  # noqa: E402
+from skysep.conflicts import sweep as S  # noqa: E402
 from skysep.conflicts.minima import SeparationMinima  # noqa: E402
 
 RE = D.EARTH_RADIUS_M
@@ -83,7 +84,7 @@ def _pair(x, m, v):
         return None
     lat = np.array([lat_i, lat_j])
     lon = np.array([0.0, d0[0] / (RE * math.cos(0.5 * (lat_i + lat_j)))])
-    p = D._prepare_geodetic(lat, lon, np.zeros(2), np.full(2, v), np.array([ti, tj]), np.zeros(2))
+    p = D.prepare_geodetic(lat, lon, np.zeros(2), np.full(2, v), np.array([ti, tj]), np.zeros(2))
     if not D._pairs_numpy(p, np.array([0]), np.array([1]), m)[0][0]:
         return None
     return lat, lon, p
@@ -93,7 +94,7 @@ def _pair_free(x, m, v):
     """A pair free in latitude and longitude (near the pole meridian convergence is large):
     latitudes x[0], x[1], longitude gap x[2], tracks x[3], x[4]; None unless in conflict."""
     lat = np.array([x[0], x[1]])
-    p = D._prepare_geodetic(lat, np.array([0.0, x[2]]), np.zeros(2), np.full(2, v), np.array([x[3], x[4]]), np.zeros(2))
+    p = D.prepare_geodetic(lat, np.array([0.0, x[2]]), np.zeros(2), np.full(2, v), np.array([x[3], x[4]]), np.zeros(2))
     if not D._pairs_numpy(p, np.array([0]), np.array([1]), m)[0][0]:
         return None
     return lat, np.array([0.0, x[2]]), p
@@ -150,7 +151,7 @@ def test_window_formulas_match():
     a change there must be made here too, or this search measures something else)."""
     import inspect
 
-    src = inspect.getsource(D._pruned)
+    src = inspect.getsource(S.index)
     for piece in (
         "span = R + vmax * T + 2.0 + vmax * T * (0.5 * dlon_max * math.sin(lat_abs)) * 1.5",
         "halfwidth = (span + mismatch) * 1.01 / (EARTH_RADIUS_M * c)",

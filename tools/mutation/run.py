@@ -25,7 +25,15 @@ def _bin(name: str) -> Path:
     return VENV / sub / (name + (".exe" if os.name == "nt" else ""))
 
 
-MUTATE_SCOPE = ("conflicts", "complexity", "scenarios/creconf.py", "scenarios/uav.py", "scenarios/io.py", "traffic")
+MUTATE_SCOPE = (
+    "conflicts",
+    "complexity",
+    "scenarios/creconf.py",
+    "scenarios/uav.py",
+    "scenarios/io.py",
+    "scenarios/scn.py",
+    "traffic",
+)
 """What ``dev.py mutate`` mutates by default (``[tool.mutmut] only_mutate`` says the same)."""
 
 
@@ -116,7 +124,7 @@ def mutation_scores() -> list[tuple[str, dict[str, int]]]:
     return rows
 
 
-KERNEL_MODULES = ("conflicts/detection.py", "traffic/kinematics.py")
+KERNEL_MODULES = ("conflicts/sweep.py", "conflicts/pairs.py", "traffic/kinematics.py")
 """Modules of the mutation scope with numba kernels (``tools/mutation/kernels.py`` also takes
 ``envs/core.py``, outside mutmut's scope)."""
 

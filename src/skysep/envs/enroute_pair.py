@@ -89,7 +89,7 @@ from skysep.complexity.graph import GraphThresholds, pair_weights
 from skysep.config import check_fields
 from skysep.conflicts.minima import SeparationMinima
 from skysep.conflicts.resolution import mvp_velocity
-from skysep.envs import rewards
+from skysep.envs import rewards, shield
 from skysep.envs.core import BatchedCore, CoreConfig, ScenarioPool, relative
 from skysep.envs.flyout import N_AGENTS, fly_straight, flyout_conflicts
 from skysep.envs.observations import NEIGHBOUR_FEATURES_3D, neighbour_features, pair_matrix
@@ -100,9 +100,20 @@ from skysep.traffic.performance import FUEL_GRID, envelope, fuel_table, interp_t
 from skysep.traffic.state import TrafficState
 from skysep.units import DEG, FT, KT, NM
 
+EPISODE_TOTALS = {
+    "episode_return": "sum",
+    "episode_los": "sum",
+    "episode_los_s": "sum",
+    "episode_nmac": "sum",
+    "episode_extra_fuel_kg": "sum",
+    "episode_new_conflicts": "sum",
+    "episode_min_dist_m": "min",
+    "episode_max_heading_dev_deg": "max",
+    "episode_los_pairs": "sum",
+    "episode_nmac_pairs": "sum",
+}
+"""The episode's totals in ``infos`` (per agent, ``_pairs`` per row) and how a decision adds to each."""
 ROUTE_FEATURES = ("cross_track", "track_change", "speed_change", "exit_bearing", "exit_distance")
-SHIELD_TURNS_DEG = (-45.0, -30.0, -15.0, 0.0, 15.0, 30.0, 45.0)
-"""Heading changes [deg] each agent may get from :meth:`EnroutePairVec.shield`."""
 REWARD_TERMS = (
     "conflicts",
     "severity",
@@ -322,18 +333,6 @@ class EnroutePairVec:
     """
 
     n_agents = N_AGENTS
-    _EPISODE_TOTALS = (
-        "ep_return",
-        "ep_los",
-        "ep_los_s",
-        "ep_nmac",
-        "ep_fuel",
-        "ep_new",
-        "ep_min_dist",
-        "ep_max_turn",
-        "ep_los_pairs",
-        "ep_nmac_pairs",
-    )
 
     def __init__(
         self,
@@ -368,8 +367,10 @@ class EnroutePairVec:
         z = np.zeros((self.num_envs, N_AGENTS))
         self.start_lat, self.start_lon, self.exit_lat, self.exit_lon = z.copy(), z.copy(), z.copy(), z.copy()
         self.fuel = np.zeros((self.num_envs, N_AGENTS, FUEL_GRID.size))
-        for name in self._EPISODE_TOTALS:  # (B, 2) per agent, or (B,) per row for the pair counts
-            setattr(self, name, np.zeros(self.num_envs if name.endswith("_pairs") else (self.num_envs, N_AGENTS)))
+        self.totals = {  # (B, 2) per agent, or (B,) per row for the pair counts
+            name: np.zeros(self.num_envs if name.endswith("_pairs") else (self.num_envs, N_AGENTS))
+            for name in EPISODE_TOTALS
+        }
 
     # -- per-episode route ------------------------------------------------------------------------
     def _start_rows(self, rows: np.ndarray) -> None:
@@ -381,9 +382,18 @@ class EnroutePairVec:
         self.start_lat, self.start_lon = np.where(r, lat, self.start_lat), np.where(r, lon, self.start_lon)
         self.exit_lat, self.exit_lon = np.where(r, elat, self.exit_lat), np.where(r, elon, self.exit_lon)
         self.fuel = np.where(r[..., None], self._fuel_pool[self.core.scenario], self.fuel)
-        for name in self._EPISODE_TOTALS:
-            a = getattr(self, name)
-            a[rows] = np.inf if name == "ep_min_dist" else 0.0
+        for name, how in EPISODE_TOTALS.items():
+            self.totals[name][rows] = np.inf if how == "min" else 0.0
+
+    def _accumulate(self, values: dict[str, np.ndarray]) -> None:
+        """Add one decision's ``values`` to the episode totals (minimum / maximum where so declared)."""
+        for name, how in EPISODE_TOTALS.items():
+            t = self.totals[name]
+            self.totals[name] = (
+                np.minimum(t, values[name])
+                if how == "min"
+                else (np.maximum(t, values[name]) if how == "max" else t + values[name])
+            )
 
     def _exit_distance(self, s: TrafficState) -> np.ndarray:
         return geo.distance(s.lat[:, :N_AGENTS], s.lon[:, :N_AGENTS], self.exit_lat, self.exit_lon)
@@ -444,7 +454,7 @@ class EnroutePairVec:
             raise ValueError("actions must be finite numbers in [-1, 1]")
         return self._commands(a, core.state, core.gs0)
 
-    def _turn_and_speed(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def turn_and_speed(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(heading change [rad], speed fraction) of (..., 3) actions (clipped into the box first)."""
         cfg = self.config
         a = np.clip(a, -1.0, 1.0)
@@ -453,7 +463,7 @@ class EnroutePairVec:
 
     def _commands(self, a: np.ndarray, s: TrafficState, gs0: np.ndarray) -> Commands:
         """Commands of (B', 2, 3) actions for the (B', N) traffic ``s`` with nominal speeds ``gs0``."""
-        turn, frac = self._turn_and_speed(a)
+        turn, frac = self.turn_and_speed(a)
         trk = np.full(s.shape, np.nan)
         gs = np.full(s.shape, np.nan)
         # no turn: no track command, so the aircraft keeps flying its great circle (holding the
@@ -490,35 +500,8 @@ class EnroutePairVec:
         return (soon & ~conf_nominal & surrounding).sum(axis=2).astype(np.float64)
 
     def shield(self, actions: np.ndarray) -> np.ndarray:
-        """A safety shield (minimal intervention): rows whose ``actions`` would induce a conflict
-        with surrounding traffic at the next decision (:meth:`predicted_induced`) get, of the
-        :data:`SHIELD_TURNS_DEG` x :data:`SHIELD_TURNS_DEG` joint heading changes (each agent's
-        speed as proposed), the one with the fewest new LoS pairs, then the fewest induced
-        conflicts, then the nearest to the proposal (sum of |heading change difference|); the
-        proposal stays when no candidate is better. Returns (B, 2, 3) actions."""
-        a = np.clip(np.asarray(actions, np.float64).reshape(self.num_envs, N_AGENTS, 3), -1.0, 1.0)
-        induced, los = self.predicted_induced(a)
-        bad = np.flatnonzero(induced.sum(axis=1) > 0)
-        if bad.size == 0:
-            return a
-        turns = np.radians(np.asarray(SHIELD_TURNS_DEG, np.float64))
-        pair_turns = np.stack(np.meshgrid(turns, turns, indexing="ij"), axis=-1).reshape(-1, N_AGENTS)  # (K, 2)
-        K, m = pair_turns.shape[0], bad.size
-        prop_turn, _ = self._turn_and_speed(a[bad])  # (m, 2)
-        cand = np.empty((m, K + 1, N_AGENTS, 3))
-        cand[:, 0] = a[bad]
-        cand[:, 1:, :, 0] = np.sin(pair_turns)[None]
-        cand[:, 1:, :, 1] = np.cos(pair_turns)[None]
-        cand[:, 1:, :, 2] = a[bad][:, None, :, 2]
-        c_ind, c_los = self.predicted_induced(cand.reshape(-1, N_AGENTS, 3), np.repeat(bad, K + 1))
-        turn_all, _ = self._turn_and_speed(cand)
-        dist = np.abs(turn_all - prop_turn[:, None, :]).sum(axis=2)  # (m, K + 1), < 2 pi
-        # lexicographic: new LoS pairs, then induced conflicts, then closeness (each < 10x the next's unit)
-        score = c_los.reshape(m, K + 1) * 1e4 + c_ind.sum(axis=1).reshape(m, K + 1) * 10.0 + dist
-        best = np.argmin(score, axis=1)  # ties: the earliest, so the proposal (column 0) when no better
-        out = a.copy()
-        out[bad] = cand[np.arange(m), best]
-        return out
+        """:func:`skysep.envs.shield.shield` of ``actions`` in this env: (B, 2, 3) actions."""
+        return shield.shield(self, actions)
 
     def actions_from_velocity(self, trk_target: np.ndarray, gs_target: np.ndarray) -> np.ndarray:
         """(B, 2, 3) actions that ask for a wanted track and speed of the agents (clipped by the env)."""
@@ -613,16 +596,20 @@ class EnroutePairVec:
             terminated[clear] = ~self._flyout(np.flatnonzero(clear))
         rew = rewards.total(terms)
         truncated = (core.t_decisions >= cfg.max_decisions) & ~terminated
-        self.ep_return += rew
-        self.ep_los_pairs += adv.los_pairs
-        self.ep_nmac_pairs += adv.nmac_pairs
-        self.ep_los += adv.los_events[:, :N_AGENTS]
-        self.ep_los_s += adv.los_s[:, :N_AGENTS]
-        self.ep_nmac += adv.nmac_events[:, :N_AGENTS]
-        self.ep_fuel += extra
-        self.ep_new += new_conf
-        self.ep_min_dist = np.minimum(self.ep_min_dist, adv.min_dist_m[:, :N_AGENTS])
-        self.ep_max_turn = np.maximum(self.ep_max_turn, dev)
+        self._accumulate(
+            {
+                "episode_return": rew,
+                "episode_los": adv.los_events[:, :N_AGENTS],
+                "episode_los_s": adv.los_s[:, :N_AGENTS],
+                "episode_nmac": adv.nmac_events[:, :N_AGENTS],
+                "episode_extra_fuel_kg": extra,
+                "episode_new_conflicts": new_conf,
+                "episode_min_dist_m": adv.min_dist_m[:, :N_AGENTS],
+                "episode_max_heading_dev_deg": dev,
+                "episode_los_pairs": adv.los_pairs,
+                "episode_nmac_pairs": adv.nmac_pairs,
+            }
+        )
         info = {
             "reward_terms": terms,
             "n_conflicts": n_conf,
@@ -640,19 +627,10 @@ class EnroutePairVec:
             "los_pair_events": adv.los_pairs,
             "nmac_pair_events": adv.nmac_pairs,
             "clear": clear,
-            "solved": terminated & (self.ep_los_pairs == 0),
+            "solved": terminated & (self.totals["episode_los_pairs"] == 0),
             "decisions": core.t_decisions.copy(),
             "scenario": core.scenario.copy(),
-            "episode_return": self.ep_return.copy(),
-            "episode_los": self.ep_los.copy(),
-            "episode_los_pairs": self.ep_los_pairs.copy(),
-            "episode_nmac_pairs": self.ep_nmac_pairs.copy(),
-            "episode_los_s": self.ep_los_s.copy(),
-            "episode_nmac": self.ep_nmac.copy(),
-            "episode_extra_fuel_kg": self.ep_fuel.copy(),
-            "episode_new_conflicts": self.ep_new.copy(),
-            "episode_min_dist_m": self.ep_min_dist.copy(),
-            "episode_max_heading_dev_deg": self.ep_max_turn.copy(),
+            **{name: total.copy() for name, total in self.totals.items()},
         }
         obs = self._observe()
         done = terminated | truncated

@@ -24,8 +24,9 @@ import pandas as pd
 
 from skysep.files import atomic_dir, write_table, write_text
 from skysep.scenarios.enroute import EnrouteConfig, augment, split, synthetic_bases
-from skysep.scenarios.io import write_scenarios, write_scn
+from skysep.scenarios.io import write_scenarios
 from skysep.scenarios.scenario import Scenario
+from skysep.scenarios.scn import write_scn
 from skysep.scenarios.uav import UavConfig, generate_uav, only_intended_fraction
 
 

@@ -15,7 +15,8 @@ from skysep.conflicts.compound import Intervals, compound_conflicts, conflict_in
 from skysep.errors import InputError
 from skysep.scenarios.creconf import creconf, random_conflict_pairs
 from skysep.scenarios.enroute import EnrouteConfig, augment, bases_from_snapshot, split, synthetic_bases
-from skysep.scenarios.io import from_dict, from_scn, read_scenarios, to_dict, write_scenarios, write_scn
+from skysep.scenarios.io import from_dict, read_scenarios, to_dict, write_scenarios
+from skysep.scenarios.scn import from_scn, write_scn
 from skysep.scenarios.synthetic import random_box
 from skysep.scenarios.uav import UavConfig, generate_uav
 from skysep.traffic.kinematics import step
@@ -386,8 +387,8 @@ def test_uav_conflicts_flown_reach_the_intended_cpa_and_time_to_los(cpa_side):
 
 def test_scn_writes_every_field_and_reads_alt_targets(tmp_path):
     # every field of the file is checked against its source value, and ALT is read as a climb
-    from skysep.scenarios.io import from_scn, to_scn
     from skysep.scenarios.scenario import Scenario
+    from skysep.scenarios.scn import from_scn, to_scn
     from skysep.traffic.state import TrafficState
 
     s = TrafficState.from_aviation(
@@ -1186,7 +1187,7 @@ def test_write_scenarios_formats_and_errors(tmp_path):
 
 
 def test_scn_export_lines_and_full_round_trip(tmp_path):
-    from skysep.scenarios.io import to_scn
+    from skysep.scenarios.scn import to_scn
 
     src = tmp_path / "src.scn"
     src.write_text(

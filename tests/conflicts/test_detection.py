@@ -657,15 +657,15 @@ def test_conflict_cap_is_more_than_max_conflicts(method, monkeypatch):
 
 def _spy_on_sweep(monkeypatch) -> list:
     """Record the arguments of every call of the pruned path's parallel sweep (still run)."""
-    import skysep.conflicts.detection as det
+    from skysep.conflicts import sweep
 
-    calls, sweep = [], det._sweep
+    calls, run = [], sweep.run
 
     def spy(*args):
         calls.append(args)
-        return sweep(*args)
+        return run(*args)
 
-    monkeypatch.setattr(det, "_sweep", spy)
+    monkeypatch.setattr(sweep, "run", spy)
     return calls
 
 
@@ -676,7 +676,7 @@ def test_sweep_range_writes_only_its_block_and_reports_an_overflow(monkeypatch, 
     found comes back when cap was too small (the caller then retries with that cap). Called on the
     sorted arrays of a real detection (60 aircraft at one point: 1,770 pairs), into buffers with
     guard cells either side, with cap the exact count, one less, and 5."""
-    import skysep.conflicts.detection as det
+    from skysep.conflicts import sweep
 
     captured = _spy_on_sweep(monkeypatch)
     n = 60
@@ -702,7 +702,7 @@ def test_sweep_range_writes_only_its_block_and_reports_an_overflow(monkeypatch, 
     for cap in (found, found - 1, 5):
         size = base + cap + guard
         oi, oj, ov = np.full(size, -7, np.int64), np.full(size, -7, np.int64), np.full((size, 6), -7.0)
-        got = det._sweep_range(0, n, *sweep_args, oi, oj, ov, base, cap)
+        got = sweep.sweep_range(0, n, *sweep_args, oi, oj, ov, base, cap)
         assert got == (found if cap >= found else -found)
         for a in (oi, oj, ov):
             assert (a[:base] == -7).all() and (a[base + cap :] == -7).all(), cap  # the guard cells

@@ -340,7 +340,7 @@ def test_the_shield_predicts_what_the_step_then_counts():
 
 
 def test_the_shield_turns_less_to_avoid_an_induced_conflict_and_leaves_safe_actions():
-    from skysep.envs.enroute_pair import SHIELD_TURNS_DEG
+    from skysep.envs.shield import SHIELD_TURNS_DEG
 
     cfg = EnroutePairConfig()
     vec = EnroutePairVec(1, cfg, scenarios=_induced_geometry(), auto_reset=False, sequential=True)
