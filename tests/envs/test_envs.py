@@ -404,3 +404,85 @@ def test_cpa_side_feature_is_the_side_each_intruder_was_placed_on():
             break
         if inf["uav_0"]["adjacency"][0, 1] == 0:
             assert o["uav_0"][4 + 7] == 0.0
+
+
+def _head_on(gap_m: float, kt: float = 15.0):
+    """Two UAVs head-on on the equator ``gap_m`` apart at ``kt`` each, level at 150 ft: LoS (240 m)
+    begins after (gap - 240 m) / (2 v)."""
+    from skysep.scenarios.scenario import Scenario
+    from skysep.traffic.state import TrafficState
+    from skysep.units import EARTH_RADIUS_M
+
+    dlon = math.degrees(gap_m / EARTH_RADIUS_M)
+    s = TrafficState.from_aviation(["A", "B"], [0.0, 0.0], [0.0, dlon], 150.0, kt, [90.0, 270.0])
+    return Scenario(id="head-on", state=s, generator="uav-algorithm2")
+
+
+def _play(scen, **cfg):
+    from skysep.evaluation.rollout import rollout_episodes
+
+    vec = UavCompoundVec(1, UavCompoundConfig(agents=2, **cfg), scenarios=[scen], auto_reset=False, sequential=True)
+    return rollout_episodes(vec, lambda obs, info: vec.baseline_actions("none"), seed=0)
+
+
+def test_an_episode_whose_uavs_still_converge_is_not_solved_and_its_flyout_los_counts():
+    """Head-on, LoS due at 30 s: no conflict is predicted within the 8 s look-ahead until 22 s, so
+    the report's rule (no fly-out) ends the episode after 5 clear decisions (15 s) as solved, with
+    the UAVs still converging. With the fly-out the episode goes on (they meet at 30 s: one LoS,
+    not solved); cut at 3 decisions (9 s), the fly-out's LoS still counts in that episode, once."""
+    v = 15.0 * 1852.0 / 3600.0
+    scen = _head_on(240.0 + 2 * v * 30.0)
+    old = _play(scen, flyout_s=0.0)
+    assert old["terminated"][0] and old["solved"][0] and old["los"][0] == 0 and old["decisions"][0] == 5
+    new = _play(scen)
+    assert not new["solved"][0] and new["los"][0] == 1 and new["decisions"][0] > 5
+    assert new["los_s"][0] > 2 * 20.0  # both UAVs, in LoS for ~31 s each
+    cut = _play(scen, max_decisions=3)
+    assert not cut["terminated"][0] and cut["decisions"][0] == 3 and cut["los"][0] == 1 and cut["nmac"][0] == 1
+    assert cut["los_s"][0] == pytest.approx(2 * 2 * 240.0 / (2 * v), abs=2 * 2.0)  # whole LoS of both, 1 s steps
+    assert _play(scen, max_decisions=3, flyout_s=0.0)["los"][0] == 0
+
+
+def test_a_flyout_that_stays_separated_terminates_the_episode():
+    """Diverging UAVs (tail to tail, 400 m apart): never a conflict; the fly-out is clean, so the
+    episode terminates after the 5 clear decisions, solved, with and without the fly-out."""
+    from skysep.scenarios.scenario import Scenario
+    from skysep.traffic.state import TrafficState
+
+    s = TrafficState.from_aviation(
+        ["A", "B"], [0.0, 0.0], [0.0, math.degrees(400.0 / 6371008.8)], 150.0, 10.0, [270.0, 90.0]
+    )
+    scen = Scenario(id="apart", state=s, generator="uav-algorithm2")
+    for fly in (0.0, 120.0):
+        ep = _play(scen, flyout_s=fly)
+        assert ep["terminated"][0] and ep["solved"][0] and ep["decisions"][0] == 5 and ep["los"][0] == 0
+
+
+def test_decisions_to_resolve_run_from_the_first_predicted_conflict_to_the_last():
+    """The metric that replaces the UAV "cleared in one decision" (issue 24), against the conflict
+    flags recorded by hand (those a policy sees before each decision, and the last step's): head-on
+    pairs with LoS due at 40 and 50 s, a 30 s look-ahead, resolved by turning right while in
+    conflict -- from the first predicted conflict (decision 4 and 7) to the last; the report's
+    ``decisions_to_clear`` says 1 for both."""
+    from skysep.conflicts.minima import SeparationMinima
+    from skysep.evaluation.rollout import rollout_episodes
+
+    v = 15.0 * 1852.0 / 3600.0
+    scen = [_head_on(240.0 + 2 * v * t_los) for t_los in (40.0, 50.0)]
+    scen[1] = type(scen[1])(id="head-on-2", state=scen[1].state, generator="uav-algorithm2")
+    cfg = UavCompoundConfig(agents=2, minima=SeparationMinima.uav(lookahead_s=30.0))
+    vec = UavCompoundVec(2, cfg, scenarios=scen, auto_reset=False, sequential=True)
+    flags = []
+
+    def act(obs, info):
+        flags.append(~info["clear"])
+        return np.where(info["clear"][:, None], 1, 2) * np.ones((2, 2), np.int64)
+
+    ep = rollout_episodes(vec, act, seed=0)
+    for b, first in ((0, 4), (1, 7)):
+        seq = [f[b] for f in flags[: int(ep["decisions"][b])]]
+        seq.append(not ep["final"]["clear"][b])
+        k = np.flatnonzero(seq)
+        assert ep["solved"][b] and k[0] == first
+        assert ep["decisions_to_resolve"][b] == k[-1] - k[0] + 1 >= 2
+        assert ep["decisions_to_clear"][b] == 1

@@ -33,8 +33,8 @@ def test_episode_table_and_summary_are_consistent(enroute_fresh):
     import pandas as pd
 
     s = summary(pd.concat(rows)).set_index("policy")
-    bins = [c for c in s.columns if c.startswith("solved_in_")]
-    assert len(bins) == 4
+    bins = [c for c in s.columns if c.startswith("solved_in_") and not c.endswith(("_lo", "_hi"))]
+    assert len(bins) == 5
     np.testing.assert_allclose(s[bins].sum(axis=1), s["solved_pct"])
     assert s.loc["none", "solved_pct"] == 0 and s.loc["none", "los_per_episode"] > 0.6
     assert s.loc["none", "episodes_with_new_conflicts_pct"] == 0  # no action creates no new conflict
@@ -69,13 +69,27 @@ def test_shipped_maddpg_resolves_fresh_enroute_pairs(enroute_fresh):
 
 
 def test_shipped_dgn_on_fresh_compound_conflicts_any_n():
+    """``dgn-uav`` on fresh sets of 3, 4 and 6 UAVs against no action: under the report's rule (an
+    episode ends after 5 clear decisions, no fly-out) within the bounds it was shipped with; judged
+    after the 120 s fly-out (issue 24) it loses separation more often (measured 0.18, 0.51 and 3.15
+    LoS per episode where the report's rule gives 0.09, 0.08, 0.25), still far below no action."""
+    from dataclasses import replace
+
     pol, meta = load_policy("dgn-uav")
-    for n, bound in ((3, 0.2), (4, 0.3), (6, 1.0)):
+    for n, bound, share in ((3, 0.2, 0.1), (4, 0.3, 0.15), (6, 1.0, 0.4)):
         scen = generate_uav(150, UavConfig(agents=n), seed=4242 + n)
-        s = summary(episode_table(policy_env(meta, scen), pol)).iloc[0]
-        none = summary(episode_table(ENVS["uav_compound"].make(scen), BaselinePolicy("none"))).iloc[0]
-        assert s["los_per_episode"] <= bound and s["los_per_episode"] < 0.2 * none["los_per_episode"], n
-        assert pol.attention is not None and pol.attention[-1].shape[-1] == n
+        for flyout_s in (0.0, 120.0):
+            learned = policy_env(meta, scen)
+            assert learned.config.flyout_s == 120.0  # a policy file without the field plays by the new rule
+            vec = ENVS["uav_compound"].make(scen, replace(learned.config, flyout_s=flyout_s))
+            s = summary(episode_table(vec, pol)).iloc[0]
+            plain = replace(ENVS["uav_compound"].scenario_config(scen), flyout_s=flyout_s)
+            none = summary(episode_table(ENVS["uav_compound"].make(scen, plain), BaselinePolicy("none"))).iloc[0]
+            if flyout_s == 0.0:
+                assert s["los_per_episode"] <= bound and s["los_per_episode"] < 0.2 * none["los_per_episode"], n
+            else:
+                assert s["los_per_episode"] < share * none["los_per_episode"], n
+            assert pol.attention is not None and pol.attention[-1].shape[-1] == n
 
 
 def test_cli_evaluate_and_replay(tmp_path):
@@ -123,12 +137,45 @@ def test_cli_evaluate_and_replay(tmp_path):
 def test_shipped_dgn_sides_resolves_intruders_on_either_side():
     """On sets whose intruders pass on either side no one-sided rule works: dgn-uav (trained on
     the report's one-sided sets, close to a constant right turn there) loses separation far more
-    often than dgn-uav-sides, which reads each neighbour's CPA side."""
+    often than dgn-uav-sides, which reads each neighbour's CPA side -- under the report's rule (no
+    fly-out), which it was trained for. Judged after the 120 s fly-out (issue 24) it is no longer
+    better: 1.65 / 2.11 LoS per episode at 3 / 4 agents (10.7 / 8.7 % solved) against dgn-uav's
+    1.02 / 2.06 and no action's 2.75 / 4.89 -- its resolutions come undone once it steers back."""
+    from dataclasses import replace
+
     pol, meta = load_policy("dgn-uav-sides")
     one_sided, m1 = load_policy("dgn-uav")
     assert meta["env"]["config"]["cpa_side_feature"] is True
     for n in (3, 4):
         scen = generate_uav(150, UavConfig(agents=n, cpa_side="random"), seed=777 + n)
-        s = summary(episode_table(policy_env(meta, scen), pol)).iloc[0]
-        r = summary(episode_table(policy_env(m1, scen), one_sided)).iloc[0]
+        report_rule = [
+            ENVS["uav_compound"].make(scen, replace(policy_env(m, scen).config, flyout_s=0.0)) for m in (meta, m1)
+        ]
+        s = summary(episode_table(report_rule[0], pol)).iloc[0]
+        r = summary(episode_table(report_rule[1], one_sided)).iloc[0]
         assert s["los_per_episode"] < 0.7 * r["los_per_episode"] and s["los_per_episode"] < 0.45, (n, s, r)
+
+
+@pytest.mark.parametrize("name, sign", [("turn-right", 1.0), ("turn-left", -1.0)])
+def test_the_constant_turn_baselines_turn_every_agent_every_decision(name, sign, enroute_fresh):
+    """``turn-right`` / ``turn-left`` as policies of ``skysep evaluate``: every UAV's track moves by
+    exactly 15 deg a decision (it turns at >= 34 deg/s at 15 kt or less, so each turn completes), every en-route
+    agent's by 10 deg at nominal speed, and the surrounding traffic holds its course."""
+    pol, meta = resolve_policy(name)
+    assert meta is None and pol.name == name
+    uav = ENVS["uav_compound"].make(generate_uav(4, UavConfig(agents=3), seed=2))
+    obs, info = uav.reset(0)
+    for _ in range(3):
+        trk0 = uav.core.state.trk.copy()
+        uav.step(pol.act(obs, info.get("adjacency"), env=uav))
+        turned = np.degrees(np.mod(uav.core.state.trk - trk0 + np.pi, 2 * np.pi) - np.pi)
+        np.testing.assert_allclose(turned, sign * 15.0, atol=1e-3)  # + the great circle's drift, ~3e-5 deg
+    er = ENVS["enroute_pair"].make(enroute_fresh[:8])
+    obs, info = er.reset(0)
+    trk0, gs0 = er.core.state.trk.copy(), er.core.state.gs.copy()
+    er.step(pol.act(obs, None, env=er))
+    turned = np.degrees(np.mod(er.core.state.trk - trk0 + np.pi, 2 * np.pi) - np.pi)
+    active = er.core.state.active
+    np.testing.assert_allclose(turned[:, :2], sign * 10.0, atol=0.05)  # + the great circle's own drift
+    assert np.abs(turned[:, 2:][active[:, 2:]]).max() < 0.05
+    np.testing.assert_allclose(er.core.state.gs[:, :2], gs0[:, :2], rtol=1e-12)

@@ -295,6 +295,21 @@ class BatchedCore:
         conf, adj, _, ev = self._run(state, commands, self.config.n_substeps, self.config.minima)
         return Advance(conf, adj, *ev)
 
+    def fly_on(self, rows: np.ndarray, commands: Commands, duration_s: float) -> Advance:
+        """The traffic of ``rows`` (indices) flown on for ``duration_s`` (whole sub-steps) under
+        ``commands`` -- the fly-out after an episode's last decision -- with the LoS and NMAC that
+        are under way carried in, so one that continues is not counted again; the core does not
+        change."""
+        n_sub = int(round(duration_s / self.config.substep_s))
+        conf, adj, _, ev = self._run(
+            self._state.select(rows),
+            commands,
+            n_sub,
+            self.config.minima,
+            prev=(self.los_prev[rows].copy(), self.nmac_prev[rows].copy()),
+        )
+        return Advance(conf, adj, *ev)
+
     def _run(
         self,
         state: TrafficState,
@@ -302,11 +317,13 @@ class BatchedCore:
         n_substeps: int,
         m: SeparationMinima,
         rows: np.ndarray | None = None,
+        prev: tuple[np.ndarray, np.ndarray] | None = None,
     ):
         """The fused decision kernel: ``n_substeps`` sub-steps of ``state``, then detection. With
         ``rows`` (bool (B,)) the state is the core's own: only those rows are run, the core's
         conflict buffers updated and its state replaced; without, ``state`` is any other (B, N)
-        state (fresh buffers, nothing of the core changes)."""
+        state (fresh buffers, nothing of the core changes; ``prev``: its LoS / NMAC flags of the
+        last sub-step, (B, N, N) each, else none)."""
         cfg = self.config
         B, n = state.shape
         if n != self.n:  # the kernel's pair template is the core's
@@ -320,7 +337,7 @@ class BatchedCore:
         else:
             rows = np.ones(B, bool)
             keep, vals, adj = np.zeros(B * P, bool), np.empty((B * P, 6)), np.zeros((B, n, n), bool)
-            los_prev, nmac_prev = np.zeros((B, n, n), bool), np.zeros((B, n, n), bool)
+            los_prev, nmac_prev = prev if prev is not None else (np.zeros((B, n, n), bool), np.zeros((B, n, n), bool))
         flat = flat_traffic(state)
         buf = DecisionBuffers(
             los_prev,

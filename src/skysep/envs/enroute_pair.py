@@ -113,6 +113,9 @@ EPISODE_TOTALS = {
     "episode_nmac_pairs": "sum",
 }
 """The episode's totals in ``infos`` (per agent, ``_pairs`` per row) and how a decision adds to each."""
+CONSTANT_TURN_DEG = 10.0
+"""Heading change per decision of the ``turn-right`` / ``turn-left`` baselines [deg] (a third of
+the pair's 45 deg limit: a sustained turn, ~0.67 deg/s)."""
 ROUTE_FEATURES = ("cross_track", "track_change", "speed_change", "exit_bearing", "exit_distance")
 REWARD_TERMS = (
     "conflicts",
@@ -513,11 +516,14 @@ class EnroutePairVec:
 
     def baseline_actions(self, name: str, rng: np.random.Generator | None = None) -> np.ndarray:
         """(B, 2, 3) actions of a classical baseline: ``none`` (keep track and nominal speed),
-        ``random`` (uniform in the box) or ``mvp`` (:func:`skysep.conflicts.resolution.mvp_velocity`
-        on the agents' current conflicts, as a track and speed)."""
+        ``random`` (uniform in the box), ``mvp`` (:func:`skysep.conflicts.resolution.mvp_velocity`
+        on the agents' current conflicts, as a track and speed), ``turn-right`` / ``turn-left`` (both
+        agents turn by :data:`CONSTANT_TURN_DEG` every decision at nominal speed)."""
         B = self.num_envs
-        if name == "none":
-            return np.broadcast_to(np.array([0.0, 1.0, self.config.a2_nominal]), (B, N_AGENTS, 3)).copy()
+        if name in ("none", "turn-right", "turn-left"):
+            turn = math.radians({"none": 0.0, "turn-right": CONSTANT_TURN_DEG, "turn-left": -CONSTANT_TURN_DEG}[name])
+            a = np.array([math.sin(turn), math.cos(turn), self.config.a2_nominal])
+            return np.broadcast_to(a, (B, N_AGENTS, 3)).copy()
         if name == "random":
             return (rng or np.random.default_rng()).uniform(-1.0, 1.0, (B, N_AGENTS, 3))
         if name == "mvp":
@@ -526,14 +532,15 @@ class EnroutePairVec:
             vx, vy = mvp_velocity(x, y, s.gs * np.sin(s.trk), s.gs * np.cos(s.trk), self._conf, self.config.rpz_nm * NM)
             vx, vy = vx[:, :N_AGENTS], vy[:, :N_AGENTS]
             return self.actions_from_velocity(np.arctan2(vx, vy), np.hypot(vx, vy))
-        raise ValueError(f"unknown baseline {name!r}; expected none, random or mvp")
+        raise ValueError(f"unknown baseline {name!r}; expected none, random, mvp, turn-right or turn-left")
 
     # -- API ------------------------------------------------------------------------------------------
     def reset(self, seed: int | None = None):
         self.core.reset(seed)
         self._start_rows(np.ones(self.num_envs, bool))
         self._conf = self.core.detect()
-        return self._observe(), {"scenario": self.core.scenario.copy()}
+        clear = ~self._agent_conflicts(self._conf, self.core.state.shape).any(axis=(1, 2))
+        return self._observe(), {"scenario": self.core.scenario.copy(), "clear": clear}
 
     def _strength(self, s: TrafficState) -> np.ndarray:
         """(B, 2) sum of each agent's interdependency weights with every other active aircraft."""

@@ -76,7 +76,13 @@ class UavCompoundConfig:
     max_decisions: int = 20
     """Truncation [decisions] (60 s)."""
     clear_decisions: int = 5
-    """Terminated after this many conflict-free decisions."""
+    """Terminated after this many conflict-free decisions, if the fly-out then loses no separation."""
+    flyout_s: float = 120.0
+    """Fly-out after an episode's last decision [s]: every UAV steers back to its reference
+    (episode-start) track at its turn rate and flies on. An episode terminates only when the
+    traffic, so flown on, loses no separation; the LoS, NMAC and LoS seconds of the fly-out of an
+    episode that ends (terminated or truncated) count in that episode's last step (0: none, the
+    report's rule)."""
     w_conflicts: float = 1.0
     """w1: per conflict of the agent."""
     w_heading: float = 0.5
@@ -105,7 +111,7 @@ class UavCompoundConfig:
             raise ValueError(f"UavCompoundConfig.cpa_side must be 'fixed' or 'random', got {self.cpa_side!r}")
         check_fields(
             self,
-            nonnegative=("w_conflicts", "w_heading", "w_severity", "heavy_penalty"),
+            nonnegative=("w_conflicts", "w_heading", "w_severity", "heavy_penalty", "flyout_s"),
             positive=("turn_deg", "speed_step_kt", "obs_range_m", "decision_s"),
             counts=("k_nearest", "max_decisions", "clear_decisions", "pool_size"),
         )
@@ -278,11 +284,26 @@ class UavCompoundVec:
         self.ep_los_s = np.zeros((self.num_envs, self.n_agents))
         self.ep_nmac = np.zeros((self.num_envs, self.n_agents))
         self.ep_return = np.zeros((self.num_envs, self.n_agents))
-        return self._observe(), {"adjacency": self.adjacency(), "scenario": self.core.scenario.copy()}
+        info = {
+            "adjacency": self.adjacency(),
+            "scenario": self.core.scenario.copy(),
+            "clear": ~self._adj.any(axis=(1, 2)),
+        }
+        return self._observe(), info
 
     def _refresh_conflicts(self):
         self._conf = self.core.detect()
         self._adj = self._conf.adjacency(self.n_agents, self.num_envs)
+
+    def _flyout(self, candidates: np.ndarray):
+        """(rows, :class:`~skysep.envs.core.Advance` of their fly-out) for the rows where
+        ``candidates`` (bool (B,)) -- every UAV back to its reference track, ``flyout_s`` on -- or
+        None when there are none or the fly-out is off."""
+        rows = np.flatnonzero(candidates)
+        if rows.size == 0 or self.config.flyout_s <= 0:
+            return None
+        core = self.core
+        return rows, core.fly_on(rows, Commands(trk=core.trk0[rows]), self.config.flyout_s)
 
     def decode(self, actions) -> Commands:
         """Discrete actions (B, N) -> target track (and speed) commands."""
@@ -306,11 +327,14 @@ class UavCompoundVec:
         )
 
     def baseline_actions(self, name: str, rng: np.random.Generator | None = None) -> np.ndarray:
-        """(B, N) actions of a classical baseline: ``none`` (unmitigated), ``random`` or ``mvp``
-        (:func:`skysep.conflicts.resolution.mvp_velocity` on the conflicts now, mapped to a turn)."""
+        """(B, N) actions of a classical baseline: ``none`` (unmitigated), ``random``, ``mvp``
+        (:func:`skysep.conflicts.resolution.mvp_velocity` on the conflicts now, mapped to a turn),
+        ``turn-right`` / ``turn-left`` (every UAV turns by ``turn_deg`` every decision, speed kept)."""
         B, n = self.num_envs, self.n_agents
-        if name == "none":
-            return np.full((B, n), 4 if self.config.speed_actions else 1, np.int64)
+        keep_speed = 3 if self.config.speed_actions else 0  # a // 3 == 1: no speed change
+        if name in ("none", "turn-right", "turn-left"):
+            turn = {"none": 1, "turn-right": 2, "turn-left": 0}[name]
+            return np.full((B, n), turn + keep_speed, np.int64)
         if name == "random":
             return (rng or np.random.default_rng()).integers(0, self.config.n_actions, (B, n))
         if name == "mvp":
@@ -320,7 +344,7 @@ class UavCompoundVec:
                 x, y, s.gs * np.sin(s.trk), s.gs * np.cos(s.trk), self._conf, self.config.minima.horizontal_m
             )
             return self.actions_from_track(np.arctan2(vx, vy))
-        raise ValueError(f"unknown baseline {name!r}; expected none, random or mvp")
+        raise ValueError(f"unknown baseline {name!r}; expected none, random, mvp, turn-right or turn-left")
 
     def step(self, actions):
         cfg, core = self.config, self.core
@@ -334,6 +358,16 @@ class UavCompoundVec:
         any_conf = adv.adjacency.any(axis=(1, 2))
         core.clear_streak = np.where(any_conf, 0, core.clear_streak + 1)
         terminated = core.clear_streak >= cfg.clear_decisions
+        flyout = self._flyout(terminated | (core.t_decisions >= cfg.max_decisions))
+        if flyout is not None:  # the episode ends only if the traffic, flown on, stays separated
+            rows, fly = flyout
+            terminated[rows] &= fly.los_s.sum(axis=1) == 0
+            ends = rows[terminated[rows] | (core.t_decisions[rows] >= cfg.max_decisions)]
+            keep = np.isin(rows, ends)
+            for name in ("los_events", "los_s", "nmac_events"):  # the fly-out's events count in the last step
+                getattr(adv, name)[rows[keep]] += getattr(fly, name)[keep]
+            adv.los_pairs[rows[keep]] += fly.los_pairs[keep]
+            adv.nmac_pairs[rows[keep]] += fly.nmac_pairs[keep]
         truncated = (core.t_decisions >= cfg.max_decisions) & ~terminated
         self.ep_los += adv.los_events
         self.ep_los_s += adv.los_s

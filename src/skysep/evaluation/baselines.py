@@ -10,11 +10,11 @@ import numpy as np
 from skysep.agents.policy import SHIPPED, load_policy
 from skysep.errors import InputError
 
-BASELINES = ("none", "random", "mvp")
+BASELINES = ("none", "random", "mvp", "turn-right", "turn-left")
 
 
 class BaselinePolicy:
-    """No action, random actions (seeded) or MVP, through the env's ``baseline_actions``."""
+    """No action, random actions (seeded), MVP or a constant turn, through the env's ``baseline_actions``."""
 
     kind = "baseline"
 

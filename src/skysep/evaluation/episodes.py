@@ -11,12 +11,14 @@ import numpy as np
 import pandas as pd
 
 from skysep.envs.registry import env_kind
+from skysep.evaluation.intervals import bootstrap_mean, wilson
 from skysep.evaluation.rollout import rollout_policy
 from skysep.scenarios.io import load_scenario_set
 from skysep.units import NM
 
-DECISION_BINS = ((1, 1), (2, 5), (6, 10), (11, 10**9))
-"""Decisions-to-solve histogram of the report's fig. 7: 1, 2-5, 6-10, > 10 decisions."""
+DECISION_BINS = ((0, 0), (1, 1), (2, 5), (6, 10), (11, 10**9))
+"""Decisions-to-resolve histogram (the report's fig. 7 bins, 1, 2-5, 6-10, > 10 decisions, and 0:
+solved without a conflict ever predicted), over ``decisions_to_resolve``."""
 
 
 def policy_env(meta: dict, scenarios, num_envs: int | None = None):
@@ -42,6 +44,7 @@ def episode_table(vec, policy, seed: int = 0) -> pd.DataFrame:
         "terminated": np.repeat(ep["terminated"], n),
         "decisions": np.repeat(ep["decisions"].astype(int), n),
         "decisions_to_clear": np.repeat(ep["decisions_to_clear"], n),
+        "decisions_to_resolve": np.repeat(ep["decisions_to_resolve"], n),
         "los": np.repeat(ep["los"], n),
         "nmac": np.repeat(ep["nmac"], n),
         "los_s": np.repeat(ep["los_s"], n),
@@ -76,40 +79,56 @@ ACTION_NAMES = {0: "left", 1: "keep", 2: "right"}
 """Names of the multi-UAV env's turn actions (``Discrete(3)``; with speed actions, 3..8 keep their index)."""
 
 
-def summary(table: pd.DataFrame) -> pd.DataFrame:
-    """The report's numbers per policy: % solved, decisions-to-solve histogram (decisions until the
-    conflicts were clear, of the solved episodes, as shares of all episodes), LoS and NMAC per
+def _pct_ci(row: dict, name: str, hits, n: int) -> None:
+    """``row[name]`` (a share in %) and its Wilson 95 % interval, ``name_ci95_lo`` / ``_hi``."""
+    lo, hi = wilson(float(np.sum(hits)), n)
+    row[name], row[name + "_ci95_lo"], row[name + "_ci95_hi"] = (
+        100 * float(np.sum(hits)) / n if n else float("nan"),
+        100 * lo,
+        100 * hi,
+    )
+
+
+def _mean_ci(row: dict, name: str, x, seed: int) -> None:
+    """``row[name]`` (a per-episode mean) and its bootstrap 95 % interval."""
+    row[name] = float(np.mean(x)) if len(x) else float("nan")
+    row[name + "_ci95_lo"], row[name + "_ci95_hi"] = bootstrap_mean(x, seed)
+
+
+def summary(table: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
+    """The report's numbers per policy: % solved, decisions-to-resolve histogram (decisions from the
+    first predicted conflict until the last was cleared for good, of the solved episodes, as shares
+    of all episodes; ``decisions_to_resolve``), LoS and NMAC per
     episode, new conflicts induced, distance from track at resolution (share within 0.5 / 1 NM),
-    heading and speed changes, the Pearson correlation of steps to solve vs distance from track."""
+    heading and speed changes, the Pearson correlation of steps to solve vs distance from track.
+    Shares carry Wilson 95 % intervals and per-episode means bootstrap ones (seeded with ``seed``;
+    :mod:`skysep.evaluation.intervals`), as ``<column>_ci95_lo`` / ``_ci95_hi``."""
     out = []
     for name, t in table.groupby("policy", sort=False):
         ep = t[t["agent"] == 0]
-        row = {
-            "policy": name,
-            "episodes": len(ep),
-            "solved_pct": 100 * ep["solved"].mean(),
-            "los_per_episode": ep["los"].mean(),
-            "nmac_per_episode": ep["nmac"].mean(),
-            "los_s_per_episode": ep["los_s"].mean(),
-            "return": ep["return"].mean(),
-        }
+        row = {"policy": name, "episodes": len(ep)}
+        _pct_ci(row, "solved_pct", ep["solved"], len(ep))
+        for col, key in (("los", "los_per_episode"), ("nmac", "nmac_per_episode"), ("los_s", "los_s_per_episode")):
+            _mean_ci(row, key, ep[col].to_numpy(float), seed)
+        row["return"] = ep["return"].mean()
         solved = ep[ep["solved"]]
         for lo, hi in DECISION_BINS:
             label = f"{lo}" if lo == hi else (f">{lo - 1}" if hi > 10**8 else f"{lo}-{hi}")
-            row[f"solved_in_{label}_pct"] = 100 * ((ep["solved"]) & ep["decisions_to_clear"].between(lo, hi)).mean()
+            row[f"solved_in_{label}_pct"] = 100 * ((ep["solved"]) & ep["decisions_to_resolve"].between(lo, hi)).mean()
         if "new_conflicts" in t:
-            row["episodes_with_new_conflicts_pct"] = 100 * (t.groupby("scenario")["new_conflicts"].sum() > 0).mean()
+            induced = t.groupby("scenario")["new_conflicts"].sum() > 0
+            _pct_ci(row, "episodes_with_new_conflicts_pct", induced, len(induced))
         if "cross_track_nm" in t:
             st = t[t["solved"]]
             d = st["cross_track_nm"].abs()
             row["track_dist_at_resolution_nm_mean"] = d.mean()
-            row["track_dist_within_0.5nm_pct"] = 100 * (d <= 0.5).mean()
-            row["track_dist_within_1nm_pct"] = 100 * (d <= 1.0).mean()
+            _pct_ci(row, "track_dist_within_0.5nm_pct", d <= 0.5, len(d))
+            _pct_ci(row, "track_dist_within_1nm_pct", d <= 1.0, len(d))
             row["max_heading_change_deg_mean"] = st["max_heading_change_deg"].mean()
             row["speed_change_pct_mean"] = 100 * st["speed_change"].mean()
             if len(solved) > 2:
                 per_ep = st.groupby("scenario").agg(
-                    dec=("decisions_to_clear", "first"), d=("cross_track_nm", lambda x: x.abs().mean())
+                    dec=("decisions_to_resolve", "first"), d=("cross_track_nm", lambda x: x.abs().mean())
                 )
                 row["corr_steps_vs_track_dist"] = (
                     float(per_ep["dec"].corr(per_ep["d"])) if per_ep["dec"].std() > 0 else float("nan")

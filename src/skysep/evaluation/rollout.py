@@ -14,7 +14,11 @@ def rollout_episodes(vec, act: Callable[[np.ndarray, dict], np.ndarray], seed: i
     ``los_s`` (seconds any agent spent in LoS, summed over agents), ``return`` (team reward),
     ``decisions`` and ``solved`` (terminated conflict-free before the time limit, without LoS),
     ``decisions_to_clear`` (the first decision after which no agent had a conflict: the report's
-    "steps to solve", fig. 7; NaN if never),
+    "steps to solve", fig. 7; NaN if never -- for UAVs an artefact: Algorithm 2's LoS lie beyond the
+    look-ahead at the start, so the graph is empty after decision 1 with no action at all),
+    ``decisions_to_resolve`` (of a solved episode, the decisions from the first predicted conflict
+    until the last one was cleared, for good: solved episodes stay separated through the fly-out;
+    0 when no conflict was ever predicted; NaN when not solved),
     ``terminated``, ``action_counts`` (B, N, A: discrete actions taken) or ``turn_deg_sum`` and
     ``manoeuvres`` (B, N: commanded |heading change| summed, decisions turning by more than 0.5
     deg), and ``final``: every per-row array of the env's ``info`` (numbers, counts,
@@ -29,6 +33,9 @@ def rollout_episodes(vec, act: Callable[[np.ndarray, dict], np.ndarray], seed: i
     done = np.zeros(B, bool)
     out = {k: np.zeros(B) for k in ("los", "nmac", "los_s", "return", "decisions")}
     out["decisions_to_clear"] = np.full(B, np.nan)
+    conflict_now = ~np.asarray(info["clear"], bool)
+    first_conflict = np.where(conflict_now, 0.0, np.nan)  # decision after which a conflict was predicted (0: reset)
+    last_conflict = first_conflict.copy()
     terminated = np.zeros(B, bool)
     final: dict[str, np.ndarray] = {}
     n = vec.n_agents
@@ -61,9 +68,14 @@ def rollout_episodes(vec, act: Callable[[np.ndarray, dict], np.ndarray], seed: i
         out["decisions"] += live
         first_clear = live & info["clear"] & np.isnan(out["decisions_to_clear"])
         out["decisions_to_clear"] = np.where(first_clear, out["decisions"], out["decisions_to_clear"])
+        conflict_now = live & ~info["clear"]
+        first_conflict = np.where(conflict_now & np.isnan(first_conflict), out["decisions"], first_conflict)
+        last_conflict = np.where(conflict_now, out["decisions"], last_conflict)
         terminated |= live & term
         done |= term | trunc
     out["solved"] = terminated & (out["los"] == 0)
+    resolve = np.where(np.isnan(first_conflict), 0.0, last_conflict - first_conflict + 1.0)
+    out["decisions_to_resolve"] = np.where(out["solved"], resolve, np.nan)
     out["terminated"] = terminated
     out["final"] = final
     if counts is not None:
