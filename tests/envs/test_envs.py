@@ -486,3 +486,49 @@ def test_decisions_to_resolve_run_from_the_first_predicted_conflict_to_the_last(
         assert ep["solved"][b] and k[0] == first
         assert ep["decisions_to_resolve"][b] == k[-1] - k[0] + 1 >= 2
         assert ep["decisions_to_clear"][b] == 1
+
+
+def test_search_finds_the_sustained_turn_that_a_late_manoeuvre_misses():
+    """Head-on at 15 kt, LoS due at 30 s, 8 s look-ahead: acting once the conflict is predicted
+    (MVP at 22 s) is too late to open 240 m at the UAVs' turn, and no action meets head-on; the
+    search over held macro-actions, judged with the fly-out, turns early and stays separated."""
+    v = 15.0 * 1852.0 / 3600.0
+    scen = _head_on(240.0 + 2 * v * 30.0)
+    got = {}
+    for name in ("none", "mvp", "search"):
+        from skysep.evaluation.rollout import rollout_episodes
+
+        vec = UavCompoundVec(1, UavCompoundConfig(agents=2), scenarios=[scen], auto_reset=False, sequential=True)
+        got[name] = rollout_episodes(vec, lambda obs, info: vec.baseline_actions(name), seed=0)
+    assert got["none"]["los"][0] == 1 and got["mvp"]["los"][0] == 1 and not got["mvp"]["solved"][0]
+    assert got["search"]["solved"][0] and got["search"]["los"][0] == 0 and got["search"]["los_s"][0] == 0
+
+
+def test_search_enumerates_joint_macros_and_prefers_going_straight():
+    """Two UAVs far apart, nothing to resolve: every joint macro-action is flown and the all-straight
+    one wins (fewest turning agents); the candidate set is all 3^N up to the cap, a small one beyond."""
+    from skysep.scenarios.scenario import Scenario
+    from skysep.traffic.state import TrafficState
+
+    s = TrafficState.from_aviation(["A", "B"], [0.0, 0.0], [0.0, 0.05], 150.0, 10.0, [270.0, 90.0])
+    vec = UavCompoundVec(
+        1,
+        UavCompoundConfig(agents=2),
+        scenarios=[Scenario(id="x", state=s, generator="uav-algorithm2")],
+        auto_reset=False,
+        sequential=True,
+    )
+    vec.reset(0)
+    calls = []
+    real = vec.core.simulate
+
+    def spy(state, commands, n_substeps, prev=None):
+        calls.append(state.shape[0])
+        return real(state, commands, n_substeps, prev)
+
+    vec.core.simulate = spy
+    assert vec.search_actions().tolist() == [[1, 1]]
+    assert calls == [9] * 6  # 3^2 candidates, 5 decisions and the fly-out
+    calls.clear()
+    vec.search_actions(max_joint=8)
+    assert calls[0] == 1 + 2 * 2 + 2  # straight, each agent's two turns alone, all left, all right

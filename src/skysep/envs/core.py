@@ -295,6 +295,19 @@ class BatchedCore:
         conf, adj, _, ev = self._run(state, commands, self.config.n_substeps, self.config.minima)
         return Advance(conf, adj, *ev)
 
+    def simulate(
+        self,
+        state: TrafficState,
+        commands: Commands,
+        n_substeps: int,
+        prev: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> tuple[Advance, TrafficState]:
+        """Any (B', N) ``state`` (copies of rows: a planner's candidates) flown ``n_substeps``
+        sub-steps under ``commands`` with the core's own code, LoS / NMAC flags ``prev`` carried in
+        (and updated in place); returns what happened and the state after. The core does not change."""
+        conf, adj, after, ev = self._run(state, commands, int(n_substeps), self.config.minima, prev=prev)
+        return Advance(conf, adj, *ev), after
+
     def fly_on(self, rows: np.ndarray, commands: Commands, duration_s: float) -> Advance:
         """The traffic of ``rows`` (indices) flown on for ``duration_s`` (whole sub-steps) under
         ``commands`` -- the fly-out after an episode's last decision -- with the LoS and NMAC that

@@ -175,6 +175,10 @@ def scenario_config(scenarios: list) -> UavCompoundConfig:
 
 
 SPEED_MIN_KT, SPEED_MAX_KT, SPEED_NORM_KT = 5.0, 15.0, 20.0
+SEARCH_HORIZON = 5
+"""Decisions a macro-action of the ``search`` baseline is held (15 s: a sustained turn of 75 deg)."""
+SEARCH_MAX_JOINT = 243
+"""Most joint macro-actions the ``search`` baseline enumerates (3^5: up to 5 UAVs in full)."""
 
 
 @functools.lru_cache(maxsize=16)
@@ -305,6 +309,45 @@ class UavCompoundVec:
         core = self.core
         return rows, core.fly_on(rows, Commands(trk=core.trk0[rows]), self.config.flyout_s)
 
+    def search_actions(self, horizon: int = SEARCH_HORIZON, max_joint: int = SEARCH_MAX_JOINT) -> np.ndarray:
+        """(B, N) turns of a receding-horizon search on the env's own simulation (the reference
+        for what the simulator allows). Each agent holds one macro-action -- left, straight or
+        right, a turn of ``turn_deg`` every decision -- for ``horizon`` decisions, then every UAV
+        flies the env's fly-out (back to its reference track, ``flyout_s`` on). Every joint
+        macro-action (3^N of them while at most ``max_joint``; beyond, straight, each agent's two
+        turns alone, and everyone left or right) is flown on copies of the rows with the core's own
+        code; the one with the fewest LoS pair events, then the fewest LoS seconds, then the fewest
+        turning agents, is chosen (ties: the earlier, all straight first), and its first decision
+        returned. Compute per decision: ``rows x candidates`` simulations of ``horizon`` decisions
+        and the fly-out."""
+        cfg, core = self.config, self.core
+        B, n = self.num_envs, self.n_agents
+        if 3**n <= max_joint:
+            grid = np.stack(np.meshgrid(*[np.array([1, 0, 2])] * n, indexing="ij"), axis=-1).reshape(-1, n)
+        else:
+            one = [np.where(np.arange(n) == k, m, 1) for k in range(n) for m in (0, 2)]
+            grid = np.array([np.ones(n, np.int64), *one, np.zeros(n, np.int64), np.full(n, 2)])
+        K = grid.shape[0]
+        rep = np.repeat(np.arange(B), K)
+        macro = np.tile(grid, (B, 1))  # (B K, N) in {0, 1, 2}
+        s = core.state.select(rep)
+        prev = (core.los_prev[rep].copy(), core.nmac_prev[rep].copy())
+        los = np.zeros(B * K)
+        los_s = np.zeros(B * K)
+        sub = cfg.decision_s / core.config.substep_s
+        for _ in range(horizon):
+            adv, s = core.simulate(s, Commands(trk=s.trk + (macro - 1) * cfg.turn_deg * DEG), sub, prev)
+            los += adv.los_pairs
+            los_s += adv.los_s.sum(axis=1)
+        if cfg.flyout_s > 0:
+            adv, _ = core.simulate(s, Commands(trk=core.trk0[rep]), cfg.flyout_s / core.config.substep_s, prev)
+            los += adv.los_pairs
+            los_s += adv.los_s.sum(axis=1)
+        turning = (macro != 1).sum(axis=1)
+        # lexicographic: LoS pair events, then LoS seconds (< 1e5 s), then turning agents (< 1e3)
+        score = (los * 1e6 + np.minimum(los_s, 9.9e4) * 10.0 + turning * 1e-3).reshape(B, K)
+        return grid[np.argmin(score, axis=1)].astype(np.int64)
+
     def decode(self, actions) -> Commands:
         """Discrete actions (B, N) -> target track (and speed) commands."""
         cfg = self.config
@@ -329,7 +372,8 @@ class UavCompoundVec:
     def baseline_actions(self, name: str, rng: np.random.Generator | None = None) -> np.ndarray:
         """(B, N) actions of a classical baseline: ``none`` (unmitigated), ``random``, ``mvp``
         (:func:`skysep.conflicts.resolution.mvp_velocity` on the conflicts now, mapped to a turn),
-        ``turn-right`` / ``turn-left`` (every UAV turns by ``turn_deg`` every decision, speed kept)."""
+        ``turn-right`` / ``turn-left`` (every UAV turns by ``turn_deg`` every decision, speed kept) or
+        ``search`` (:meth:`search_actions`)."""
         B, n = self.num_envs, self.n_agents
         keep_speed = 3 if self.config.speed_actions else 0  # a // 3 == 1: no speed change
         if name in ("none", "turn-right", "turn-left"):
@@ -337,6 +381,8 @@ class UavCompoundVec:
             return np.full((B, n), turn + keep_speed, np.int64)
         if name == "random":
             return (rng or np.random.default_rng()).integers(0, self.config.n_actions, (B, n))
+        if name == "search":
+            return self.search_actions() + keep_speed
         if name == "mvp":
             s = self.core.state
             x, y = self.core.local_xy()
@@ -344,7 +390,7 @@ class UavCompoundVec:
                 x, y, s.gs * np.sin(s.trk), s.gs * np.cos(s.trk), self._conf, self.config.minima.horizontal_m
             )
             return self.actions_from_track(np.arctan2(vx, vy))
-        raise ValueError(f"unknown baseline {name!r}; expected none, random, mvp, turn-right or turn-left")
+        raise ValueError(f"unknown baseline {name!r}; expected none, random, mvp, turn-right, turn-left or search")
 
     def step(self, actions):
         cfg, core = self.config, self.core
