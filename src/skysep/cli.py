@@ -457,6 +457,46 @@ def evaluate(policies, scenarios, out, seed, replays, force, engine, workers):
     click.echo(f"wrote {out}/index.html (and summary.csv, episodes.csv, figures, {len(r['replays'])} replay pages)")
 
 
+@main.command()
+@click.option(
+    "--suite", type=click.Choice(["default"]), default="default", show_default=True, help="Named set of families."
+)
+@click.option(
+    "--size",
+    type=click.Choice(["small", "default", "full"]),
+    default="default",
+    show_default=True,
+    help="Scenarios per family: 50, 150 (default; minutes on 2 cores) or 1000 (for papers).",
+)
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Output folder.")
+@click.option("--force", is_flag=True, help="Replace --out even if it is a non-empty folder skysep did not write.")
+@_fail_cleanly
+def benchmark(suite, size, out, force):
+    """The benchmark card: every scenario family x every baseline and shipped policy on fixed seeds,
+    judged after the fly-out; card.csv, one table per family (95 % intervals, compute per decision),
+    card.png, index.html."""
+    from rich.progress import Progress
+
+    from skysep.files import check_output
+    from skysep.jobs.benchmark import run_benchmark
+
+    check_output(out)
+    with Progress(transient=True) as bar:
+        task = bar.add_task("benchmark", total=None)
+        r = run_benchmark(
+            out,
+            suite,
+            size,
+            force,
+            progress=lambda k, n, what: bar.update(task, completed=k, total=n, description=what),
+        )
+    card = r["card"]
+    for fam, t in card.groupby("family", sort=False):
+        click.echo(f"\n{fam}")
+        _print_summary(t.drop(columns="family"))
+    click.echo(f"wrote {out}/index.html (and card.csv, one family-*.csv per family, card.png)")
+
+
 def _print_summary(summ) -> None:
     from rich.console import Console
     from rich.markup import escape
