@@ -23,6 +23,7 @@ import pandas as pd
 from skysep.envs.registry import ENVS
 from skysep.evaluation.baselines import resolve_policy
 from skysep.evaluation.episodes import episode_table, policy_env, summary
+from skysep.jobs.benchmark import CARD_COLUMNS
 
 pd.set_option("display.width", 250)
 pd.set_option("display.max_columns", 40)
@@ -40,18 +41,7 @@ def _table(kind, scen, specs, flyout_s=None):
     return summary(pd.concat(rows, ignore_index=True))
 
 
-COLUMNS = [
-    "policy",
-    "episodes",
-    "solved_pct",
-    "solved_pct_ci95_lo",
-    "solved_pct_ci95_hi",
-    "los_per_episode",
-    "los_per_episode_ci95_lo",
-    "los_per_episode_ci95_hi",
-    "nmac_per_episode",
-    "los_s_per_episode",
-]
+COLUMNS = [c for c in CARD_COLUMNS if c not in ("family", "ms_per_decision")]
 
 
 def main(maddpg="maddpg-enroute", dgn="dgn-uav", dgn_sides="dgn-uav-sides", only="", rule="flyout"):
