@@ -57,12 +57,16 @@ def test_mvp_beats_no_action_in_the_uav_env():
     from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec
     from skysep.evaluation.rollout import rollout_episodes
 
-    res = {}
-    for name in ("none", "mvp"):
-        vec = UavCompoundVec(64, UavCompoundConfig(pool_size=64), auto_reset=False, sequential=True)
-        res[name] = rollout_episodes(vec, lambda o, i: vec.baseline_actions(name), seed=3)
-    assert res["mvp"]["los"].mean() < 0.6 * res["none"]["los"].mean()
-    assert res["mvp"]["nmac"].sum() < res["none"]["nmac"].sum()
+    # under the report's rule (no fly-out: measured 1.11 vs 2.69 LoS per episode) and judged after
+    # the 120 s fly-out (1.64 vs 2.72: MVP's late turns leave some conflicts behind)
+    for flyout_s, share in ((0.0, 0.6), (120.0, 0.7)):
+        res = {}
+        for name in ("none", "mvp"):
+            cfg = UavCompoundConfig(pool_size=64, flyout_s=flyout_s)
+            vec = UavCompoundVec(64, cfg, auto_reset=False, sequential=True)
+            res[name] = rollout_episodes(vec, lambda o, i: vec.baseline_actions(name), seed=3)
+        assert res["mvp"]["los"].mean() < share * res["none"]["los"].mean(), flyout_s
+        assert res["mvp"]["nmac"].sum() < res["none"]["nmac"].sum()
 
 
 def _mvp_by_hand(x, y, vx, vy, conflicts, R, cooperative=True, factor=1.05, t_min=1.0):
