@@ -643,9 +643,11 @@ def test_generate_and_train_take_the_cpa_side_only_where_it_exists(tmp_path):
 
     assert skysep.cli.CPA_SIDES == CPA_SIDES
     r = CliRunner().invoke(
-        main, ["generate", "enroute", "--count", "10", "--cpa-side", "random", "--out", str(tmp_path / "e")]
+        main, ["generate", "enroute", "--count", "30", "--cpa-side", "random", "--out", str(tmp_path / "e")]
     )
-    assert r.exit_code == 2 and "--cpa-side random is for uav" in r.output and not (tmp_path / "e").exists()
+    assert r.exit_code == 0, r.output  # Algorithm 1 pairs on either side (issue 24)
+    scen = read_scenarios(tmp_path / "e" / "scenarios.jsonl")
+    assert {c.side for s in scen for c in s.conflicts} == {-1, 1} and scen[0].params["cpa_side"] == "random"
     r = CliRunner().invoke(
         main, ["generate", "uav", "--count", "40", "--cpa-side", "random", "--out", str(tmp_path / "u")]
     )

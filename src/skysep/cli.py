@@ -353,7 +353,7 @@ def _key_values(items, option: str) -> dict:
     type=click.Choice(CPA_SIDES),
     default="fixed",
     show_default=True,
-    help="uav: each intruder on CRECONF's side of its target (the report's) or either side at random.",
+    help="Each intruder on CRECONF's side of its target (the report's) or either side at random.",
 )
 @_fail_cleanly
 def generate(kind, count, agents, seed, test_fraction, scn, out, force, engine, workers, cpa_side):
@@ -377,8 +377,6 @@ def generate(kind, count, agents, seed, test_fraction, scn, out, force, engine, 
         )
     if not 0 <= test_fraction < 1:
         raise InputError(f"--test-fraction must be in [0, 1), got {test_fraction:g}")
-    if cpa_side != "fixed" and kind != "uav":
-        raise InputError("--cpa-side random is for uav scenarios (Algorithm 1 places its intruders with CRECONF)")
     with Progress(transient=True) as bar:
         task = bar.add_task(f"generating {kind}", total=count)
         manifest = generate_set(

@@ -1552,3 +1552,38 @@ def test_scn_speed_below_one_is_mach_and_one_is_a_cas(tmp_path):
     assert gs[0] == pytest.approx(oracle.isa_tas(h, mach=0.99), rel=1e-12)
     assert gs[1] == pytest.approx(oracle.isa_tas(h, cas=1 * kt), rel=1e-9)
     assert gs[2] == pytest.approx(oracle.isa_tas(h, cas=1.5 * kt), rel=1e-9)
+
+
+@pytest.mark.parametrize("cpa_side", ["fixed", "random"])
+def test_enroute_pairs_pass_on_the_recorded_side(cpa_side):
+    """Algorithm 1's intruders pass their target on CRECONF's side (+1) with ``fixed`` and on either
+    side with ``random``, as recorded: measured from the pair's geometry, the sign of z(v_r x r) at
+    the start (r = intruder - target, v_r = v_target - v_intruder; constant along straight
+    relative motion), over the intended crossing pairs with t_los <= 300 s (d_cpa 1-4 NM: never on
+    the line; within ~60 NM the start's flat-earth frame is the pair's, while 200 NM apart the great
+    circles' convergence moves the CPA by more than its distance). An overtake (0 deg) is left out:
+    its relative track, and with it the geometric side of creconf's ``side``, turns with which of
+    the two is faster."""
+    from skysep import geo
+    from skysep.scenarios.enroute import EnrouteConfig, augment, synthetic_bases
+
+    cfg = EnrouteConfig(count=80, n_base=8, cpa_side=cpa_side)
+    rng = np.random.default_rng(31)
+    scen = augment(synthetic_bases(cfg, seed=rng), cfg, seed=rng)
+    measured, recorded = [], []
+    for s in scen:
+        (c,) = s.conflicts
+        if c.angle_deg == 0.0 or c.tlos_s > 300.0:
+            continue
+        t, i = list(s.state.id).index(c.target), list(s.state.id).index(c.intruder)
+        st = s.state
+        e, n = geo.enu(st.lat[i], st.lon[i], st.lat[t], st.lon[t])
+        vx = st.gs[t] * np.sin(st.trk[t]) - st.gs[i] * np.sin(st.trk[i])
+        vy = st.gs[t] * np.cos(st.trk[t]) - st.gs[i] * np.cos(st.trk[i])
+        measured.append(np.sign(vx * n - vy * e))
+        recorded.append(1 if c.side is None else c.side)
+        assert (c.side is None) == (cpa_side == "fixed")
+    assert len(scen) == 80 and len(measured) >= 30 and measured == recorded
+    assert set(recorded) == ({1} if cpa_side == "fixed" else {-1, 1})
+    with pytest.raises(ValueError, match=r"^EnrouteConfig\.cpa_side must be 'fixed' or 'random', got 'left'$"):
+        EnrouteConfig(cpa_side="left")

@@ -70,7 +70,7 @@ def generate_chunk(kind: str, chunk: int, n: int, agents: int, seed: int, cpa_si
     """The ``n`` scenarios of chunk ``chunk`` of a set (ids numbered inside the chunk)."""
     rng = np.random.default_rng([seed, chunk])
     if kind == "enroute":
-        cfg = EnrouteConfig(count=n, n_base=-(-n // SCENARIOS_PER_BASE))
+        cfg = EnrouteConfig(count=n, n_base=-(-n // SCENARIOS_PER_BASE), cpa_side=cpa_side)
         bases = synthetic_bases(cfg, seed=rng, first=chunk * (CHUNK // SCENARIOS_PER_BASE))
         return augment(bases, cfg, seed=rng)
     return generate_uav(n, UavConfig(agents=agents, cpa_side=cpa_side), seed=rng)
@@ -92,13 +92,11 @@ def generate_set(
 ) -> dict:
     """Generate and write a scenario set (the folder replaced as one unit); returns the manifest.
     ``progress(n)`` gets the number of scenarios made so far; ``engine``: see :mod:`skysep.parallel`;
-    ``cpa_side`` (uav): :attr:`skysep.scenarios.uav.UavConfig.cpa_side`."""
+    ``cpa_side``: :attr:`skysep.scenarios.uav.UavConfig.cpa_side`, :attr:`skysep.scenarios.enroute.EnrouteConfig.cpa_side`."""
     from skysep.parallel import executor, map_ordered
 
     if kind not in ("enroute", "uav"):
         raise ValueError(f"generate: kind must be 'enroute' or 'uav', got {kind!r}")
-    if cpa_side != "fixed" and kind != "uav":
-        raise ValueError(f"generate: cpa_side {cpa_side!r} is for uav scenarios (Algorithm 1 uses CRECONF's side)")
     UavConfig(cpa_side=cpa_side)  # the value check, before any work
     out = Path(out)
     plan = chunk_plan(count)
@@ -116,7 +114,7 @@ def generate_set(
         for k, s in enumerate(s for part in parts for s in part)
     ]
     if kind == "enroute":
-        cfg = EnrouteConfig(count=count, test_fraction=test_fraction)
+        cfg = EnrouteConfig(count=count, test_fraction=test_fraction, cpa_side=cpa_side)
         n_base = len({s.base for s in scenarios})
         params = {
             **scenarios[0].params,

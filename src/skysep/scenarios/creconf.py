@@ -30,6 +30,11 @@ import numpy as np
 from skysep import geo
 from skysep.traffic.state import TrafficState
 
+CPA_SIDES = ("fixed", "random")
+"""Where a generator puts its intruders' closest point of approach: ``fixed`` on CRECONF's side of
+the target (``side=+1``, BlueSky's one side, the report's scenarios) or ``random`` (+1 or -1 with
+equal odds per intruder)."""
+
 
 def creconf(
     target: TrafficState,

@@ -33,7 +33,7 @@ import numpy as np
 
 from skysep.conflicts.detection import detect
 from skysep.conflicts.minima import SeparationMinima
-from skysep.scenarios.creconf import creconf
+from skysep.scenarios.creconf import CPA_SIDES, creconf
 from skysep.scenarios.scenario import IntendedConflict, Scenario
 from skysep.scenarios.synthetic import random_box
 from skysep.traffic import performance
@@ -69,6 +69,14 @@ class EnrouteConfig:
     """The intended pair must be the only conflict of the intruder over at least this horizon [s]
     (flying straight): the 20 min of an en-route episode plus 2 min, so an episode starts with
     exactly one conflict whatever its t_los (the env's look-ahead, :mod:`skysep.envs.enroute_pair`)."""
+    cpa_side: str = "fixed"
+    """``fixed``: every intruder's closest point of approach on CRECONF's side of its target
+    (Algorithm 1; a constant right turn of both aircraft resolves most pairs); ``random``: either
+    side with equal odds (creconf's ``side``; recorded in each conflict's ``side``)."""
+
+    def __post_init__(self) -> None:
+        if self.cpa_side not in CPA_SIDES:
+            raise ValueError(f"EnrouteConfig.cpa_side must be 'fixed' or 'random', got {self.cpa_side!r}")
 
 
 def _minima(cfg: EnrouteConfig, lookahead_s: float | None = None) -> SeparationMinima:
@@ -203,6 +211,7 @@ def augment(bases: list[Scenario], cfg: EnrouteConfig | None = None, seed=None, 
                     break
                 ang, cpa, tl = combos[ci]
                 side = rng.choice([-1.0, 1.0])
+                cpa_side = rng.choice([-1.0, 1.0]) if cfg.cpa_side == "random" else 1.0  # no draw when fixed
                 gs_i = None
                 if ang == 0.0:  # overtake: a speed difference inside the type's cruise envelope
                     lo, hi = performance.cruise_tas_range(str(target.type[0]), target.alt)
@@ -221,6 +230,7 @@ def augment(bases: list[Scenario], cfg: EnrouteConfig | None = None, seed=None, 
                     cfg.rpz_nm * NM,
                     intruder_gs=gs_i,
                     ids=[f"{keep_id}_X{made + 1}"],
+                    side=cpa_side,
                 )
                 scen_state = TrafficState.concat([target, intr, others])
                 c = detect(scen_state, _minima(cfg, max(cfg.lookahead_s, tl + 120.0, cfg.clean_horizon_s)))
@@ -239,6 +249,7 @@ def augment(bases: list[Scenario], cfg: EnrouteConfig | None = None, seed=None, 
                                 dcpa_nm=cpa,
                                 tlos_s=tl,
                                 intruder_gs_kt=None if gs_i is None else float(gs_i[0] / KT),
+                                side=int(cpa_side) if cfg.cpa_side == "random" else None,
                             ),
                         ),
                         generator="enroute-algorithm1",

@@ -18,13 +18,11 @@ import numpy as np
 
 from skysep.conflicts.detection import detect
 from skysep.conflicts.minima import SeparationMinima
-from skysep.scenarios.creconf import creconf
+from skysep.scenarios.creconf import CPA_SIDES, creconf
 from skysep.scenarios.scenario import IntendedConflict, Scenario
 from skysep.traffic.state import TrafficState
 from skysep.units import DEG, FT, KT, NM
 
-CPA_SIDES = ("fixed", "random")
-"""Values of :attr:`UavConfig.cpa_side`."""
 ANGLES_DEG = (0.0, 45.0, 90.0, 135.0, 180.0, -45.0, -135.0, -90.0)
 """Conflict angles of Algorithm 2 (the report's listing)."""
 
