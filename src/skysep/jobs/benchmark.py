@@ -5,10 +5,11 @@ published seeds -> one table per family with 95 % intervals and compute per deci
 Families (each drawn fresh from its own seed, never a training pool): the report's Algorithm 2
 compound conflicts with 3 and 4 UAVs (every intruder on CRECONF's side), the same with intruders
 on either side (``cpa_side="random"``, where no one-sided rule works), and Algorithm 1 en-route
-pairs among surrounding traffic. UAV episodes are judged after the env's 120 s fly-out, en-route
-ones after theirs (:mod:`skysep.envs.flyout`): an episode is solved only when the traffic, flown
-on, stays separated. Compute per decision is the wall time of a policy's whole rollout over its
-decisions (scenario-decisions), on this machine, one policy at a time.
+pairs among surrounding traffic, one-sided (the report's) and on either side. UAV episodes are
+judged after the env's 120 s fly-out, en-route ones after theirs (:mod:`skysep.envs.flyout`): an
+episode is solved only when the traffic, flown on, stays separated. Compute per decision is the
+wall time of a policy's whole rollout over its decisions (scenario-decisions), on this machine,
+one policy at a time.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ class Family:
     def scenarios(self, count: int) -> list:
         if self.kind == "uav_compound":
             return generate_uav(count, UavConfig(agents=self.agents, cpa_side=self.cpa_side), seed=self.seed)
-        cfg = EnrouteConfig(count=count, n_base=max(1, min(100, count // 10)))
+        cfg = EnrouteConfig(count=count, n_base=max(1, min(100, count // 10)), cpa_side=self.cpa_side)
         rng = np.random.default_rng(self.seed)
         return augment(synthetic_bases(cfg, seed=rng), cfg, seed=rng)
 
@@ -56,6 +57,7 @@ SUITES = {
         Family("uav-3-either-side", "uav_compound", 3, "random", 24_103),
         Family("uav-4-either-side", "uav_compound", 4, "random", 24_104),
         Family("enroute-pairs", "enroute_pair", 2, "fixed", 24_200),
+        Family("enroute-pairs-either-side", "enroute_pair", 2, "random", 24_201),
     ),
 }
 """Named suites of families (the seeds are the card's: published, fixed)."""
