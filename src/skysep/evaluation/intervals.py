@@ -14,10 +14,11 @@ replacement, seeded: the same seed, the same interval).
 
 from __future__ import annotations
 
-import numpy as np
-from scipy.stats import norm
+from statistics import NormalDist
 
-Z95 = float(norm.ppf(0.975))
+import numpy as np
+
+Z95 = NormalDist().inv_cdf(0.975)  # the standard library's: no scipy.stats import (0.3 s) for a constant
 """The normal quantile of a two-sided 95 % interval (1.959964...)."""
 
 
