@@ -144,3 +144,96 @@ def test_mvp_matches_the_formula_over_a_batch(cooperative):
     assert all(first[b].sum() == 1 for b in range(B))
     assert c.dcpa[first[3]][0] < 1e-6 and c.dcpa[first[2]][0] < 1e-6  # the head-on branch, fast and slow
     assert c.los[first[1]][0] and c.dcpa[first[0]][0] == pytest.approx(0.5, abs=1e-6)
+
+
+def _vo_one(x, y, vx, vy, trk_pref, reciprocal, horizon_s=300.0, offsets=tuple(range(-90, 91, 5)), **kw):
+    """vo_track for every aircraft of one row, each observing all others (the env's call shape)."""
+    from skysep.conflicts.resolution import vo_track
+
+    x, y, vx, vy = (np.asarray(a, float)[None] for a in (x, y, vx, vy))
+    n = x.shape[1]
+    dx, dy = x[:, None, :] - x[:, :, None], y[:, None, :] - y[:, :, None]
+    valid = ~np.eye(n, dtype=bool)[None]
+    gs, trk = np.hypot(vx, vy), np.arctan2(vx, vy)
+    return vo_track(
+        dx,
+        dy,
+        np.broadcast_to(vx[:, None, :], dx.shape),
+        np.broadcast_to(vy[:, None, :], dx.shape),
+        vx,
+        vy,
+        gs,
+        trk,
+        np.asarray(trk_pref, float)[None],
+        valid,
+        valid & np.asarray(reciprocal, bool),
+        M.horizontal_m,
+        horizon_s,
+        offsets,
+        **kw,
+    )[0]
+
+
+def _miss_by_hand(p, v, q, w, horizon_s):
+    """Smallest distance of two straight tracks within [0, horizon_s], in plain Python."""
+    dx, dy, ux, uy = q[0] - p[0], q[1] - p[1], w[0] - v[0], w[1] - v[1]
+    t = min(max(-(dx * ux + dy * uy) / (ux * ux + uy * uy), 0.0), horizon_s) if ux or uy else 0.0
+    return math.hypot(dx + ux * t, dy + uy * t)
+
+
+def test_vo_head_on_both_turn_right_just_enough():
+    """Head-on, 2 km apart at 10 m/s each, both running the reciprocal VO: each turns right (the
+    tie-break) by the smallest candidate that clears 1.05 R between them, flown as chosen."""
+    x, y, vx, vy = [0.0, 0.0], [0.0, 2000.0], [0.0, 0.0], [10.0, -10.0]
+    trk = _vo_one(x, y, vx, vy, [0.0, math.pi], [[False, True], [True, False]])
+    off = np.degrees(np.mod(trk - np.array([0.0, math.pi]) + math.pi, 2 * math.pi) - math.pi)
+    assert off[0] > 0 and off[1] > 0 and off[0] == pytest.approx(off[1])  # both to their right, symmetric
+    v = [(10 * math.sin(t), 10 * math.cos(t)) for t in trk]
+    miss = _miss_by_hand((0.0, 0.0), v[0], (0.0, 2000.0), v[1], 300.0)
+    assert miss >= 1.05 * M.horizontal_m
+    smaller = math.radians(off[0] - 5.0)  # the next candidate in: not enough
+    v_small = [(10 * math.sin(smaller), 10 * math.cos(smaller)), (-10 * math.sin(smaller), -10 * math.cos(smaller))]
+    assert _miss_by_hand((0.0, 0.0), v_small[0], (0.0, 2000.0), v_small[1], 300.0) < 1.05 * M.horizontal_m
+
+
+def test_vo_against_a_non_cooperative_intruder_takes_the_whole_manoeuvre():
+    """An intruder that does not manoeuvre: the observer alone must clear it (a larger turn than
+    half of the head-on's), and its preferred track wins as soon as it is free."""
+    x, y, vx, vy = [0.0, 0.0], [0.0, 2000.0], [0.0, 0.0], [10.0, -10.0]
+    coop = _vo_one(x, y, vx, vy, [0.0, math.pi], [[False, True], [True, False]])
+    alone = _vo_one(x, y, vx, vy, [0.0, math.pi], [[False, False], [False, False]])
+    assert alone[0] > coop[0] > 0
+    v = (10 * math.sin(alone[0]), 10 * math.cos(alone[0]))
+    assert _miss_by_hand((0.0, 0.0), v, (0.0, 2000.0), (0.0, -10.0), 300.0) >= 1.05 * M.horizontal_m
+    # far apart and diverging: the preferred track (here 30 deg off the current one) is free, chosen exactly
+    free = _vo_one(
+        [0.0, 5000.0], [0.0, 0.0], [0.0, 10.0], [10.0, 0.0], [math.radians(30), math.pi / 2], [[0, 0], [0, 0]]
+    )
+    assert free[0] == pytest.approx(math.radians(30))
+
+
+def test_vo_with_every_candidate_blocked_picks_the_least_penetration():
+    """Inside the zone and closing head-on, only a few candidates: the one that opens the most (the
+    widest turn) is chosen, not the preferred straight track."""
+    x, y, vx, vy = [0.0, 0.0], [0.0, 200.0], [0.0, 0.0], [10.0, -10.0]
+    trk = _vo_one(x, y, vx, vy, [0.0, math.pi], [[False, False], [False, False]], offsets=(-15.0, 0.0, 15.0))
+    assert abs(math.degrees(trk[0])) == pytest.approx(15.0)
+
+
+@pytest.mark.parametrize(
+    "alt_a_ft, alt_b_ft, vs_b_fpm, overlap",
+    [
+        (35000.0, 36000.0, 0.0, False),  # adjacent levels, exactly H apart: never
+        (35000.0, 35999.0, 0.0, True),
+        (35000.0, 37000.0, -1000.0, True),  # descends through A's level within the horizon (300 s)
+        (35000.0, 37000.0, 1000.0, False),
+        (34000.0, 37000.0, -300.0, False),  # 1,500 ft above A at the horizon's end: not yet
+        (34000.0, 37000.0, -500.0, True),  # 500 ft above at the end
+    ],
+)
+def test_vertical_overlap_compares_as_detection(alt_a_ft, alt_b_ft, vs_b_fpm, overlap):
+    from skysep.conflicts.resolution import vertical_overlap
+    from skysep.units import FPM, FT
+
+    dalt = np.array(alt_b_ft * FT - alt_a_ft * FT)
+    assert bool(vertical_overlap(dalt, np.array(vs_b_fpm * FPM), 1000.0 * FT, 300.0)) is overlap

@@ -402,3 +402,17 @@ def test_a_shielded_policy_induces_no_conflict_on_fresh_pairs():
     pol, _ = resolve_policy("none+shield")
     with pytest.raises(ValueError, match="en-route pair env"):
         pol.act(np.zeros((1, 3, 4)), None, env=UavCompoundVec(1))
+
+
+def test_vo_resolves_a_pair_among_traffic_without_inducing_a_conflict():
+    """The induced-conflict geometry: A meets B ahead, and S waits where a hard right turn of A
+    would go. The velocity obstacle (B reciprocal, S not) resolves the pair with no LoS, induces
+    no conflict, hands back to the route (solved) and costs less deviation than the 45 deg limit."""
+    from skysep.evaluation.rollout import rollout_episodes
+
+    vec = EnroutePairVec(1, EnroutePairConfig(), scenarios=_induced_geometry(), auto_reset=False, sequential=True)
+    ep = rollout_episodes(vec, lambda obs, info: vec.baseline_actions("vo"), seed=0)
+    f = ep["final"]
+    assert ep["solved"][0] and ep["los"][0] == 0
+    assert f["episode_new_conflicts"][0].sum() == 0
+    assert 0 < f["episode_max_heading_dev_deg"][0].max() < 45.0

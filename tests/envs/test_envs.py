@@ -532,3 +532,26 @@ def test_search_enumerates_joint_macros_and_prefers_going_straight():
     calls.clear()
     vec.search_actions(max_joint=8)
     assert calls[0] == 1 + 2 * 2 + 2  # straight, each agent's two turns alone, all left, all right
+
+
+def test_vo_turns_early_on_a_head_on_pair():
+    """The head-on of the search test (LoS due at 30 s, 8 s look-ahead, where MVP is too late): the
+    velocity obstacle over its 120 s horizon sees it from the start, both UAVs turn right, and the
+    pair stays separated through the fly-out, with a modest manoeuvre (30 deg)."""
+    from skysep.evaluation.rollout import rollout_episodes
+
+    v = 15.0 * 1852.0 / 3600.0
+    vec = UavCompoundVec(
+        1, UavCompoundConfig(agents=2), scenarios=[_head_on(240.0 + 2 * v * 30.0)], auto_reset=False, sequential=True
+    )
+    first = []
+
+    def act(obs, info):
+        a = vec.baseline_actions("vo")
+        first.append(a[0].tolist())
+        return a
+
+    ep = rollout_episodes(vec, act, seed=0)
+    assert first[0] == [2, 2]  # both right at once
+    assert ep["solved"][0] and ep["los"][0] == 0 and ep["los_s"][0] == 0
+    assert ep["final"]["heading_dev_deg"][0].max() == pytest.approx(30.0)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from skysep.conflicts.detection import Conflicts
+from skysep.conflicts.pairs import THRESHOLD_TOL_M
 
 RESO_FACTOR = 1.05
 """BlueSky's ``resofach``: resolve to 5 % beyond the protected radius."""
@@ -66,3 +67,88 @@ def mvp_velocity(
     np.add.at(dvx, b * n + j, k * mx)
     np.add.at(dvy, b * n + j, k * my)
     return vx + dvx.reshape(B, n), vy + dvy.reshape(B, n)
+
+
+def vo_track(
+    dx,
+    dy,
+    vx_j,
+    vy_j,
+    vx,
+    vy,
+    gs,
+    trk_now,
+    trk_pref,
+    intruders,
+    reciprocal,
+    rpz_m: float,
+    horizon_s: float,
+    offsets_deg,
+    factor: float = RESO_FACTOR,
+    preferred: bool = True,
+) -> np.ndarray:
+    r"""The track of a velocity-obstacle resolution (Fiorini & Shiller 1998; reciprocal: van den
+    Berg et al. 2008 -- the family of BlueSky's SSD resolver and of the UAV literature), for each
+    of K observers among N aircraft, as (B, K) tracks [rad].
+
+    Observer i keeps its speed ``gs`` and picks a track among ``trk_now`` + ``offsets_deg`` (and,
+    with ``preferred``, its preferred track ``trk_pref`` clipped into their span). A candidate
+    velocity v is blocked by intruder j when the relative motion
+    :math:`\mathbf d + \mathbf u t`, :math:`\mathbf u = \mathbf v_j - \mathbf v'`, enters the disc of
+    radius ``factor`` R within ``horizon_s`` (the truncated velocity obstacle; inside the disc now:
+    blocked while closing), with :math:`\mathbf v' = \mathbf v` against a non-cooperative intruder
+    and :math:`\mathbf v' = 2\mathbf v - \mathbf v_i` against a ``reciprocal`` one (the reciprocal
+    velocity obstacle: each of the two takes half of the avoidance). The chosen track is the
+    unblocked candidate nearest the preferred track (ties: to the right, the rules of the air); when
+    every candidate is blocked, the one that penetrates the zone least at its closest point within
+    the horizon (over all intruders), then the nearest. Exact for
+    straight flight; one vectorised pass over (B, K, candidates, N).
+
+    ``dx, dy`` (B, K, N): position of j relative to i [m] (east, north); ``vx_j, vy_j`` (B, K, N):
+    j's velocity; ``vx, vy``, ``gs``, ``trk_now``, ``trk_pref`` (B, K): i's velocity, speed, track
+    and preferred track; ``intruders`` (B, K, N) bool: the pairs that count (active, not i, within
+    the vertical minimum over the horizon); ``reciprocal`` (B, K, N) bool: intruders that resolve too.
+    """
+    offsets = np.radians(np.asarray(offsets_deg, np.float64))
+    cand = trk_now[..., None] + np.broadcast_to(offsets, trk_now.shape + offsets.shape)
+    if preferred:  # the preferred track itself, where it lies within the offsets' span
+        wrap = np.mod(trk_pref - trk_now + np.pi, 2 * np.pi) - np.pi
+        cand = np.concatenate([cand, (trk_now + np.clip(wrap, offsets.min(), offsets.max()))[..., None]], axis=-1)
+    cvx, cvy = gs[..., None] * np.sin(cand), gs[..., None] * np.cos(cand)
+    rec = np.asarray(reciprocal, bool)[..., None, :]  # (B, K, 1, N)
+    own_x = np.where(rec, 2 * cvx[..., None] - vx[..., None, None], cvx[..., None])
+    own_y = np.where(rec, 2 * cvy[..., None] - vy[..., None, None], cvy[..., None])
+    ux, uy = vx_j[..., None, :] - own_x, vy_j[..., None, :] - own_y  # (B, K, C, N)
+    px, py = dx[..., None, :], dy[..., None, :]
+    r = factor * rpz_m
+    a = ux * ux + uy * uy
+    b = px * ux + py * uy
+    c = px * px + py * py - r * r
+    disc = b * b - a * c
+    closing = b < 0
+    t_in = np.where(
+        c <= 0,
+        np.where(closing, 0.0, np.inf),
+        np.where(
+            closing & (disc > 0) & (a > 0), (-b - np.sqrt(np.maximum(disc, 0.0))) / np.where(a > 0, a, 1.0), np.inf
+        ),
+    )
+    counts = np.asarray(intruders, bool)[..., None, :]
+    blocked = (counts & (t_in <= horizon_s)).any(axis=-1)  # (B, K, C)
+    # blocked everywhere: the least penetration of the zone at the closest point within the horizon
+    t_cpa = np.clip(-b / np.where(a > 0, a, 1.0), 0.0, horizon_s)
+    miss = np.where(counts, np.hypot(px + ux * t_cpa, py + uy * t_cpa), np.inf).min(axis=-1)
+    dev = np.abs(np.mod(cand - trk_pref[..., None] + np.pi, 2 * np.pi) - np.pi)
+    left = (np.mod(cand - trk_now[..., None] + np.pi, 2 * np.pi) - np.pi) < 0
+    score = dev + 1e-6 * left + np.where(blocked, 10.0 + 1e3 * np.maximum(0.0, 1.0 - miss / r), 0.0)
+    pick = np.argmin(score, axis=-1)
+    return np.take_along_axis(cand, pick[..., None], axis=-1)[..., 0]
+
+
+def vertical_overlap(dalt, dvs, hpz_m: float, horizon_s: float) -> np.ndarray:
+    """True where an altitude difference ``dalt`` [m] changing at ``dvs`` [m/s] is within ±``hpz_m``
+    at some time in [0, ``horizon_s``] (straight-line vertical motion), compared as detection
+    compares: ``hpz_m - tol`` (adjacent flight levels, exactly H apart, never overlap)."""
+    h = hpz_m - THRESHOLD_TOL_M
+    end = dalt + dvs * horizon_s
+    return (np.abs(dalt) < h) | (np.abs(end) < h) | (np.sign(dalt) != np.sign(end))

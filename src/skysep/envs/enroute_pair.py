@@ -88,7 +88,7 @@ from skysep import geo
 from skysep.complexity.graph import GraphThresholds, pair_weights
 from skysep.config import check_fields
 from skysep.conflicts.minima import SeparationMinima
-from skysep.conflicts.resolution import mvp_velocity
+from skysep.conflicts.resolution import mvp_velocity, vertical_overlap, vo_track
 from skysep.envs import rewards, shield
 from skysep.envs.core import BatchedCore, CoreConfig, ScenarioPool, relative
 from skysep.envs.flyout import N_AGENTS, fly_straight, flyout_conflicts
@@ -116,6 +116,15 @@ EPISODE_TOTALS = {
 CONSTANT_TURN_DEG = 10.0
 """Heading change per decision of the ``turn-right`` / ``turn-left`` baselines [deg] (a third of
 the pair's 45 deg limit: a sustained turn, ~0.67 deg/s)."""
+VO_HORIZON_S = 1500.0
+"""Horizon of the ``vo`` baseline's velocity obstacles [s]: beyond the env's 1320 s look-ahead,
+whose window an episode must clear to end (horizons of 300-1320 s leave conflicts the env still
+sees: 64-75 % solved on a 150-pair tuning set, seed 7, against 70-81 % at 1500-1800 s)."""
+VO_STEP_DEG = 5.0
+"""Spacing of the ``vo`` baseline's candidate tracks [deg]."""
+VO_FACTOR = 1.2
+"""The ``vo`` baseline's zone: 20 % beyond R (a margin for the turn the aircraft still has to
+fly: 81 % solved against 70 % at BlueSky's 5 % on the tuning set)."""
 ROUTE_FEATURES = ("cross_track", "track_change", "speed_change", "exit_bearing", "exit_distance")
 REWARD_TERMS = (
     "conflicts",
@@ -518,7 +527,8 @@ class EnroutePairVec:
         """(B, 2, 3) actions of a classical baseline: ``none`` (keep track and nominal speed),
         ``random`` (uniform in the box), ``mvp`` (:func:`skysep.conflicts.resolution.mvp_velocity`
         on the agents' current conflicts, as a track and speed), ``turn-right`` / ``turn-left`` (both
-        agents turn by :data:`CONSTANT_TURN_DEG` every decision at nominal speed)."""
+        agents turn by :data:`CONSTANT_TURN_DEG` every decision at nominal speed), ``vo``
+        (:meth:`vo_tracks` at nominal speed)."""
         B = self.num_envs
         if name in ("none", "turn-right", "turn-left"):
             turn = math.radians({"none": 0.0, "turn-right": CONSTANT_TURN_DEG, "turn-left": -CONSTANT_TURN_DEG}[name])
@@ -532,7 +542,44 @@ class EnroutePairVec:
             vx, vy = mvp_velocity(x, y, s.gs * np.sin(s.trk), s.gs * np.cos(s.trk), self._conf, self.config.rpz_nm * NM)
             vx, vy = vx[:, :N_AGENTS], vy[:, :N_AGENTS]
             return self.actions_from_velocity(np.arctan2(vx, vy), np.hypot(vx, vy))
-        raise ValueError(f"unknown baseline {name!r}; expected none, random, mvp, turn-right or turn-left")
+        if name == "vo":
+            return self.actions_from_velocity(self.vo_tracks(), self.core.gs0[:, :N_AGENTS])
+        raise ValueError(f"unknown baseline {name!r}; expected none, random, mvp, turn-right, turn-left or vo")
+
+    def vo_tracks(self, horizon_s: float = VO_HORIZON_S) -> np.ndarray:
+        """(B, 2) tracks of the ``vo`` baseline: :func:`skysep.conflicts.resolution.vo_track` for
+        each agent at its nominal speed, every aircraft within the vertical minimum over the horizon
+        an intruder, the other agent a reciprocal one (the surrounding traffic does not manoeuvre),
+        candidates within the env's ±``max_turn_deg`` every :data:`VO_STEP_DEG`, the track direct
+        to the exit point preferred (the route the fly-out hands back to)."""
+        cfg, core = self.config, self.core
+        s = core.state
+        rel = relative(s, N_AGENTS)
+        vx, vy = s.gs * np.sin(s.trk), s.gs * np.cos(s.trk)
+        a = slice(0, N_AGENTS)
+        dvs = s.vs[:, None, :] - s.vs[:, a, None]
+        near = rel.valid & vertical_overlap(rel.dalt, dvs, cfg.hpz_ft * FT, horizon_s)
+        agents = np.arange(s.shape[1]) < N_AGENTS
+        lat, lon = s.lat[:, a], s.lon[:, a]
+        step = VO_STEP_DEG
+        offsets = step * np.arange(-int(cfg.max_turn_deg // step), int(cfg.max_turn_deg // step) + 1)
+        return vo_track(
+            rel.dx,
+            rel.dy,
+            rel.dvx + vx[:, a, None],
+            rel.dvy + vy[:, a, None],
+            vx[:, a],
+            vy[:, a],
+            core.gs0[:, a],
+            s.trk[:, a],
+            geo.bearing(lat, lon, self.exit_lat, self.exit_lon),
+            near,
+            near & agents[None, None, :],
+            cfg.rpz_nm * NM,
+            horizon_s,
+            offsets,
+            factor=VO_FACTOR,
+        )
 
     # -- API ------------------------------------------------------------------------------------------
     def reset(self, seed: int | None = None):

@@ -41,7 +41,7 @@ import numpy as np
 
 from skysep.config import check_fields
 from skysep.conflicts.minima import SeparationMinima
-from skysep.conflicts.resolution import mvp_velocity
+from skysep.conflicts.resolution import mvp_velocity, vertical_overlap, vo_track
 from skysep.envs import rewards
 from skysep.envs.core import BatchedCore, CoreConfig, ScenarioPool, relative
 from skysep.envs.observations import neighbour_features
@@ -179,6 +179,12 @@ SEARCH_HORIZON = 5
 """Decisions a macro-action of the ``search`` baseline is held (15 s: a sustained turn of 75 deg)."""
 SEARCH_MAX_JOINT = 243
 """Most joint macro-actions the ``search`` baseline enumerates (3^5: up to 5 UAVs in full)."""
+VO_HORIZON_S = 120.0
+"""Horizon of the ``vo`` baseline's velocity obstacles [s]: the fly-out's, far beyond the 8 s
+look-ahead (a UAV at 5-15 kt turns 15 deg per 3 s decision, so a resolution must start early and
+hold; 3 UAVs one side, 150 scenarios of seed 7: 1.4-1.6 LoS per episode at 8 s, 0.30 at 120 s)."""
+VO_FACTOR = 1.3
+"""The ``vo`` baseline's zone: 30 % beyond R, a margin for the 15 deg quantisation of its turns."""
 
 
 @functools.lru_cache(maxsize=16)
@@ -372,8 +378,8 @@ class UavCompoundVec:
     def baseline_actions(self, name: str, rng: np.random.Generator | None = None) -> np.ndarray:
         """(B, N) actions of a classical baseline: ``none`` (unmitigated), ``random``, ``mvp``
         (:func:`skysep.conflicts.resolution.mvp_velocity` on the conflicts now, mapped to a turn),
-        ``turn-right`` / ``turn-left`` (every UAV turns by ``turn_deg`` every decision, speed kept) or
-        ``search`` (:meth:`search_actions`)."""
+        ``turn-right`` / ``turn-left`` (every UAV turns by ``turn_deg`` every decision, speed kept),
+        ``vo`` (:meth:`vo_tracks`, mapped to a turn) or ``search`` (:meth:`search_actions`)."""
         B, n = self.num_envs, self.n_agents
         keep_speed = 3 if self.config.speed_actions else 0  # a // 3 == 1: no speed change
         if name in ("none", "turn-right", "turn-left"):
@@ -390,7 +396,38 @@ class UavCompoundVec:
                 x, y, s.gs * np.sin(s.trk), s.gs * np.cos(s.trk), self._conf, self.config.minima.horizontal_m
             )
             return self.actions_from_track(np.arctan2(vx, vy))
-        raise ValueError(f"unknown baseline {name!r}; expected none, random, mvp, turn-right, turn-left or search")
+        if name == "vo":
+            return self.actions_from_track(self.vo_tracks(), deadband_deg=0.5 * self.config.turn_deg)
+        raise ValueError(f"unknown baseline {name!r}; expected none, random, mvp, turn-right, turn-left, vo or search")
+
+    def vo_tracks(self, horizon_s: float = VO_HORIZON_S) -> np.ndarray:
+        """(B, N) tracks of the ``vo`` baseline: :func:`skysep.conflicts.resolution.vo_track` with
+        every other UAV within the vertical minimum as a reciprocal intruder (all UAVs run it) and
+        the reference (episode-start) track preferred, so a UAV steers back once clear."""
+        cfg, core = self.config, self.core
+        s, n = core.state, self.n_agents
+        rel = relative(s, n)
+        vx, vy = s.gs * np.sin(s.trk), s.gs * np.cos(s.trk)
+        dvs = s.vs[:, None, :] - s.vs[:, :, None]
+        near = rel.valid & vertical_overlap(rel.dalt, dvs, cfg.minima.vertical_m, horizon_s)
+        return vo_track(
+            rel.dx,
+            rel.dy,
+            rel.dvx + vx[:, :, None],
+            rel.dvy + vy[:, :, None],
+            vx,
+            vy,
+            s.gs,
+            s.trk,
+            core.trk0,
+            near,
+            near,
+            cfg.minima.horizontal_m,
+            horizon_s,
+            (-cfg.turn_deg, 0.0, cfg.turn_deg),
+            factor=VO_FACTOR,
+            preferred=False,
+        )
 
     def step(self, actions):
         cfg, core = self.config, self.core

@@ -10,7 +10,7 @@ import numpy as np
 from skysep.agents.policy import SHIPPED, load_policy
 from skysep.errors import InputError
 
-BASELINES = ("none", "random", "mvp", "turn-right", "turn-left", "search")
+BASELINES = ("none", "random", "mvp", "turn-right", "turn-left", "vo", "search")
 BASELINE_ENVS = {"search": ("uav_compound",)}
 """Baselines that only some envs have (the en-route search is not built yet); the others act in both."""
 
