@@ -331,10 +331,41 @@ def _key_values(items, option: str) -> dict:
     return out
 
 
+def _agent_range(text: str) -> tuple[int, int]:
+    """``N`` -> (N, 0); ``LO-HI`` -> (LO, HI) (a mixed-N set); anything else one clear error."""
+    lo, sep, hi = str(text).strip().partition("-")
+    try:
+        a, b = int(lo), (int(hi) if sep else 0)
+    except ValueError:
+        raise InputError(f"--agents must be a count N or a range LO-HI (e.g. 2-12), got {text!r}") from None
+    if sep and b < a:
+        raise InputError(f"--agents range {text!r}: HI must be >= LO")
+    return a, (b if b > a else 0)
+
+
 @main.command()
 @click.argument("kind", type=click.Choice(["enroute", "uav"]))
 @click.option("--count", type=int, default=1000, show_default=True, help="Scenarios to generate.")
-@click.option("--agents", type=int, default=3, show_default=True, help="UAVs per scenario (uav).")
+@click.option(
+    "--agents",
+    default="3",
+    show_default=True,
+    help="UAVs per scenario (uav): N, or LO-HI for a mixed-N set (each scenario's count drawn in it).",
+)
+@click.option(
+    "--clusters",
+    type=click.IntRange(1, 64),
+    default=1,
+    show_default=True,
+    help="Dense shared airspace (uav): compound conflicts of --agents UAVs per scenario, spread over one area.",
+)
+@click.option(
+    "--density",
+    type=FINITE,
+    default=4.0,
+    show_default=True,
+    help="UAVs per km^2 of the area the --clusters are spread over (uav).",
+)
 @click.option("--seed", type=SEED, default=0, show_default=True)
 @click.option("--test-fraction", type=FINITE, default=0.2, show_default=True, help="Held-out share (by base scenario).")
 @click.option("--scn", is_flag=True, help="Also write one BlueSky .scn file per scenario.")
@@ -356,7 +387,7 @@ def _key_values(items, option: str) -> dict:
     help="Each intruder on CRECONF's side of its target (the report's) or either side at random.",
 )
 @_fail_cleanly
-def generate(kind, count, agents, seed, test_fraction, scn, out, force, engine, workers, cpa_side):
+def generate(kind, count, agents, clusters, density, seed, test_fraction, scn, out, force, engine, workers, cpa_side):
     """Generate conflict scenarios: ``enroute`` (Algorithm 1, pairwise augmentation) or ``uav``
     (Algorithm 2, compound conflicts). Writes scenarios.jsonl, manifest.json, geometry.csv."""
     from rich.progress import Progress
@@ -370,11 +401,18 @@ def generate(kind, count, agents, seed, test_fraction, scn, out, force, engine, 
             f"--count must be in [1, {MAX_SCENARIOS:,}], got {count}; generate larger sets in parts "
             "with different --seed"
         )
-    if not 2 <= agents <= MAX_UAV_AGENTS:
+    agents, agents_max = _agent_range(agents)
+    if not (2 <= agents <= MAX_UAV_AGENTS and agents_max <= MAX_UAV_AGENTS):
         raise InputError(
-            f"--agents must be in [2, {MAX_UAV_AGENTS}], got {agents} (Algorithm 2's rejection sampling "
-            "grows steeply with the agent count)"
+            f"--agents must be in [2, {MAX_UAV_AGENTS}], got {agents if not agents_max else f'{agents}-{agents_max}'} "
+            "(Algorithm 2's rejection sampling grows steeply with the agent count)"
         )
+    if clusters > 1 and agents_max:
+        raise InputError("--clusters takes one --agents count, not a range")
+    if clusters * max(agents, agents_max) > 4 * MAX_UAV_AGENTS:
+        raise InputError(f"--clusters x --agents must be at most {4 * MAX_UAV_AGENTS} UAVs per scenario")
+    if not 0 < density <= 1e4:
+        raise InputError(f"--density must be in (0, 10000] UAVs per km^2, got {density:g}")
     if not 0 <= test_fraction < 1:
         raise InputError(f"--test-fraction must be in [0, 1), got {test_fraction:g}")
     with Progress(transient=True) as bar:
@@ -392,6 +430,9 @@ def generate(kind, count, agents, seed, test_fraction, scn, out, force, engine, 
             engine=engine,
             workers=workers,
             cpa_side=cpa_side,
+            agents_max=agents_max,
+            clusters=clusters,
+            density_per_km2=density,
         )
     n_test = len(manifest["split"]["test"])
     click.echo(

@@ -416,3 +416,28 @@ def test_vo_resolves_a_pair_among_traffic_without_inducing_a_conflict():
     assert ep["solved"][0] and ep["los"][0] == 0
     assert f["episode_new_conflicts"][0].sum() == 0
     assert 0 < f["episode_max_heading_dev_deg"][0].max() < 45.0
+
+
+def test_search_holds_a_vector_and_neither_loses_separation_nor_induces_a_conflict():
+    """The induced-conflict geometry again: A's hard right turn would meet S, going straight meets
+    B. The search over held track offsets (flown on copies with the env's own simulation, then
+    the fly-out) resolves the pair with no LoS and no induced conflict, and hands back to the
+    route (solved); the first decision of each agent is one of its macro-actions' offsets."""
+    from skysep.envs.enroute_pair import SEARCH_OFFSETS_DEG
+    from skysep.evaluation.rollout import rollout_episodes
+
+    vec = EnroutePairVec(1, EnroutePairConfig(), scenarios=_induced_geometry(), auto_reset=False, sequential=True)
+    vec.reset(0)
+    s = vec.core.state
+    direct = geo.bearing(s.lat[0, :2], s.lon[0, :2], vec.exit_lat[0], vec.exit_lon[0])
+    off = np.degrees(np.mod(vec.search_tracks()[0] - direct + math.pi, 2 * math.pi) - math.pi)
+    assert all(np.isclose(o, SEARCH_OFFSETS_DEG, atol=1e-9).any() for o in off) and np.abs(off).sum() > 0
+    ep = rollout_episodes(vec, lambda obs, info: vec.baseline_actions("search"), seed=0)
+    assert ep["solved"][0] and ep["los"][0] == 0
+    assert ep["final"]["episode_new_conflicts"][0].sum() == 0
+    nothing = rollout_episodes(
+        EnroutePairVec(1, EnroutePairConfig(), scenarios=_induced_geometry(), auto_reset=False, sequential=True),
+        lambda obs, info: np.broadcast_to([0.0, 1.0, EnroutePairConfig().a2_nominal], (1, 2, 3)),
+        seed=0,
+    )
+    assert nothing["los"][0] == 1 and not nothing["solved"][0]

@@ -179,14 +179,3 @@ def test_the_constant_turn_baselines_turn_every_agent_every_decision(name, sign,
     np.testing.assert_allclose(turned[:, :2], sign * 10.0, atol=0.05)  # + the great circle's own drift
     assert np.abs(turned[:, 2:][active[:, 2:]]).max() < 0.05
     np.testing.assert_allclose(er.core.state.gs[:, :2], gs0[:, :2], rtol=1e-12)
-
-
-def test_a_uav_only_baseline_on_enroute_scenarios_is_one_clear_error(tmp_path, enroute_fresh):
-    from skysep.errors import InputError
-    from skysep.jobs.evaluate import evaluate
-
-    with pytest.raises(
-        InputError, match=r"^policy 'search': a baseline of uav_compound scenarios only, these are enroute_pair$"
-    ):
-        evaluate(["none", "search"], enroute_fresh[:4], tmp_path / "out")
-    assert not (tmp_path / "out").exists()

@@ -21,12 +21,7 @@ def card_run(tmp_path_factory):
 
 def test_the_card_has_every_family_and_policy_with_intervals_and_compute(card_run):
     out, card = card_run
-    want = [
-        (f.name, p)
-        for f in bench.SUITES["default"]
-        for p in bench.POLICIES[f.kind]
-        if not (f.kind == "enroute_pair" and p == "search")
-    ]
+    want = [(f.name, p) for f in bench.SUITES["default"] for p in bench.POLICIES[f.kind]]
     assert list(zip(card["family"], card["policy"])) == want
     assert (card["episodes"] == 4).all() and (card["ms_per_decision"] > 0).all()
     for col in ("solved_pct", "los_per_episode", "nmac_per_episode"):
@@ -59,3 +54,19 @@ def test_the_same_card_twice_and_bad_options(tmp_path, card_run, monkeypatch):
         bench.run_benchmark(tmp_path / "c", size="huge")
     with pytest.raises(InputError, match="--suite must be one of"):
         bench.run_benchmark(tmp_path / "c", suite="nope")
+
+
+def test_the_mixed_and_dense_families_and_the_by_agents_table(card_run):
+    """The mixed-N family holds several agent counts in one set and its by-agents table splits the
+    same episodes (counts add up); the dense family's scenarios hold four compound conflicts."""
+    out, card = card_run
+    fams = {f.name: f for f in bench.SUITES["default"]}
+    mixed = fams["uav-mixed-2-12"].scenarios(40)
+    assert len({s.state.n for s in mixed}) >= 5 and min(s.state.n for s in mixed) >= 2
+    assert max(s.state.n for s in mixed) <= 12
+    dense = fams["uav-dense-4x3"].scenarios(3)
+    assert all(s.state.n == 12 and len(s.conflicts) == 8 for s in dense)
+    by = pd.read_csv(out / "family-uav-mixed-2-12-by-agents.csv")
+    total = card[card["family"] == "uav-mixed-2-12"].set_index("policy")["episodes"]
+    assert (by.groupby("policy")["episodes"].sum().reindex(total.index) == total).all()
+    assert "los_severity_mean" in card and card["los_severity_mean"].between(0, 1).all()

@@ -64,13 +64,18 @@ class ScenarioPool:
     n_agents: int
 
     @classmethod
-    def from_scenarios(cls, scenarios: list[Scenario], n_agents: int, where: str = "scenarios") -> ScenarioPool:
+    def from_scenarios(
+        cls, scenarios: list[Scenario], n_agents: int, where: str = "scenarios", padded: bool = False
+    ) -> ScenarioPool:
+        """The pool of ``scenarios`` whose first ``n_agents`` slots are the agents; ``padded``: a
+        scenario may have fewer aircraft (a mixed-N set), its missing agents inactive slots."""
         if not scenarios:
             raise ValueError(f"{where}: no scenarios")
         small = [s.id for s in scenarios if s.state.n < n_agents]
-        if small:
+        if small and not padded:
             raise ValueError(f"{where}: scenario {small[0]!r} has fewer than {n_agents} aircraft")
-        return cls(TrafficState.stack([s.state for s in scenarios]), tuple(s.id for s in scenarios), n_agents)
+        state = TrafficState.stack([s.state for s in scenarios], width=n_agents)
+        return cls(state, tuple(s.id for s in scenarios), n_agents)
 
     @property
     def size(self) -> int:

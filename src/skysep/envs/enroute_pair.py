@@ -67,7 +67,8 @@ each step), then looks for any conflict of the settled traffic within the look-a
 ``terminated`` when that fly-out is clean: the agents hand back to their route. Otherwise the
 agents keep control (the deviation must be held longer). ``truncated`` after 80 decisions.
 ``infos["solved"]`` = terminated with no LoS in the episode. ``infos`` also holds per agent
-the cross-track distance, heading and speed change, extra fuel, strength and its no-action
+the cross-track distance, heading and speed change, extra fuel, extra track (``extra_track_m``:
+the path flown plus the direct route on to the exit point, minus the nominal route), strength and its no-action
 value, LoS/NMAC counts and durations, the minimum separation, and the episode's totals; per row
 ``los_pair_events``/``nmac_pair_events`` (each pair once).
 
@@ -111,6 +112,7 @@ EPISODE_TOTALS = {
     "episode_max_heading_dev_deg": "max",
     "episode_los_pairs": "sum",
     "episode_nmac_pairs": "sum",
+    "episode_flown_m": "sum",
 }
 """The episode's totals in ``infos`` (per agent, ``_pairs`` per row) and how a decision adds to each."""
 CONSTANT_TURN_DEG = 10.0
@@ -125,6 +127,13 @@ VO_STEP_DEG = 5.0
 VO_FACTOR = 1.2
 """The ``vo`` baseline's zone: 20 % beyond R (a margin for the turn the aircraft still has to
 fly: 81 % solved against 70 % at BlueSky's 5 % on the tuning set)."""
+SEARCH_HOLDS = (8, 24)
+"""Decisions a macro-action of the ``search`` baseline is held (2 and 6 min: a vector off the route
+until past the intruder, as a controller gives one)."""
+SEARCH_OFFSETS_DEG = (-30.0, 0.0, 30.0)
+"""Track offsets from the direct route of the ``search`` baseline's macro-actions [deg] (on a
+150-pair tuning set, seed 7: 99.3 % solved, 0.007 LoS per episode; five offsets, ±15 deg added,
+cost 2.8x the compute per decision)."""
 ROUTE_FEATURES = ("cross_track", "track_change", "speed_change", "exit_bearing", "exit_distance")
 REWARD_TERMS = (
     "conflicts",
@@ -528,7 +537,7 @@ class EnroutePairVec:
         ``random`` (uniform in the box), ``mvp`` (:func:`skysep.conflicts.resolution.mvp_velocity`
         on the agents' current conflicts, as a track and speed), ``turn-right`` / ``turn-left`` (both
         agents turn by :data:`CONSTANT_TURN_DEG` every decision at nominal speed), ``vo``
-        (:meth:`vo_tracks` at nominal speed)."""
+        (:meth:`vo_tracks` at nominal speed) or ``search`` (:meth:`search_tracks`)."""
         B = self.num_envs
         if name in ("none", "turn-right", "turn-left"):
             turn = math.radians({"none": 0.0, "turn-right": CONSTANT_TURN_DEG, "turn-left": -CONSTANT_TURN_DEG}[name])
@@ -544,7 +553,50 @@ class EnroutePairVec:
             return self.actions_from_velocity(np.arctan2(vx, vy), np.hypot(vx, vy))
         if name == "vo":
             return self.actions_from_velocity(self.vo_tracks(), self.core.gs0[:, :N_AGENTS])
-        raise ValueError(f"unknown baseline {name!r}; expected none, random, mvp, turn-right, turn-left or vo")
+        if name == "search":
+            return self.actions_from_velocity(self.search_tracks(), self.core.gs0[:, :N_AGENTS])
+        raise ValueError(f"unknown baseline {name!r}; expected none, random, mvp, turn-right, turn-left, vo or search")
+
+    def search_tracks(self, holds=SEARCH_HOLDS, offsets_deg=SEARCH_OFFSETS_DEG) -> np.ndarray:
+        """(B, 2) tracks of a receding-horizon search on the env's own simulation (the reference for
+        what the simulator allows). Each agent holds one macro-action -- a fixed track
+        ``offsets_deg`` off its direct route to the exit point (as bearing now), at nominal speed --
+        for one of ``holds`` decisions (the same for both), then both fly the env's fly-out (direct
+        to the exit, :func:`~skysep.envs.flyout.flyout_conflicts`). Every joint macro-action
+        (3 x 3 offsets x 2 holds) is flown on copies of the rows with the core's own code (the
+        longer hold continues the shorter's copies); the one with the fewest LoS pair events, then
+        no conflict left after the fly-out, then the least offset x hold, is chosen (ties: the
+        shorter hold, all direct first) and its first decision returned. Compute per decision:
+        ``rows x 9`` simulations of ``max(holds)`` decisions and one fly-out per hold."""
+        cfg, core = self.config, self.core
+        B, a = self.num_envs, slice(0, N_AGENTS)
+        off = np.radians(np.asarray(offsets_deg, np.float64))
+        off = off[np.argsort(np.abs(off), kind="stable")]  # direct first, so ties keep the least deviation
+        grid = np.stack(np.meshgrid(off, off, indexing="ij"), axis=-1).reshape(-1, N_AGENTS)
+        K = grid.shape[0]
+        rep = np.repeat(np.arange(B), K)
+        s = core.state.select(rep)
+        elat, elon, gs0 = self.exit_lat[rep], self.exit_lon[rep], core.gs0[rep][:, a]
+        trk = np.full(s.shape, np.nan)
+        gs = np.full(s.shape, np.nan)
+        trk[:, a] = geo.bearing(s.lat[:, a], s.lon[:, a], elat, elon) + np.tile(grid, (B, 1))
+        gs[:, a] = gs0
+        commands = Commands(trk=trk, gs=gs)
+        prev = (core.los_prev[rep].copy(), core.nmac_prev[rep].copy())
+        los = np.zeros(B * K)
+        scores, done = [], 0
+        dev = np.degrees(np.abs(grid).sum(axis=1))
+        for hold in sorted(holds):
+            adv, s = core.simulate(s, commands, (hold - done) * core.config.n_substeps, prev)
+            done = hold
+            los = los + adv.los_pairs
+            left = flyout_conflicts(
+                s, elat, elon, gs0, cfg.minima, core.config.limits, cfg.decision_s, cfg.flyout_max_s
+            )
+            # lexicographic: LoS pair events, a conflict left, then offset x hold (< 1e5 deg decisions)
+            scores.append((los * 1e9 + left * 1e6 + np.tile(dev * hold, B)).reshape(B, K))
+        pick = np.argmin(np.concatenate(scores, axis=1), axis=1) % K
+        return trk[:, a].reshape(B, K, N_AGENTS)[np.arange(B), pick]
 
     def vo_tracks(self, horizon_s: float = VO_HORIZON_S) -> np.ndarray:
         """(B, 2) tracks of the ``vo`` baseline: :func:`skysep.conflicts.resolution.vo_track` for
@@ -606,7 +658,8 @@ class EnroutePairVec:
     def step(self, actions):
         cfg, core = self.config, self.core
         B = self.num_envs
-        dist_before = self._exit_distance(core.state)
+        before = core.state
+        dist_before = self._exit_distance(before)
         adv = core.advance(self.decode(actions))
         self._conf = c = adv.conflicts
         s = core.state
@@ -662,8 +715,12 @@ class EnroutePairVec:
                 "episode_max_heading_dev_deg": dev,
                 "episode_los_pairs": adv.los_pairs,
                 "episode_nmac_pairs": adv.nmac_pairs,
+                "episode_flown_m": geo.distance(before.lat[:, :N_AGENTS], before.lon[:, :N_AGENTS], lat, lon),
             }
         )
+        # extra track: the path flown plus the direct route from here to the exit point, minus the
+        # nominal route's length (the fly-out hands back direct to the exit)
+        extra_track = self.totals["episode_flown_m"] + self._exit_distance(s) - gs0 * cfg.horizon_s
         info = {
             "reward_terms": terms,
             "n_conflicts": n_conf,
@@ -672,6 +729,7 @@ class EnroutePairVec:
             "heading_dev_deg": dev,
             "speed_change": dv,
             "extra_fuel_kg": extra,
+            "extra_track_m": extra_track,
             "strength": strength,
             "strength_nominal": strength0,
             "los_events": adv.los_events[:, :N_AGENTS],

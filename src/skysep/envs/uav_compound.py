@@ -24,7 +24,8 @@ minima (R = 240 m, H = 100 ft, look-ahead 8 s; NMAC: 500 ft / 100 ft, inside R),
 * **Episode**: ``terminated`` after ``clear_decisions`` (5) consecutive decisions with no conflict
   of any agent; ``truncated`` at ``max_decisions`` (20 decisions, 60 s). LoS and NMAC events and
   LoS duration per agent are counted in ``infos`` (``los_events``, ``los_s``, ``nmac_events``:
-  this decision; ``episode_los``, ``episode_nmac``: the episode so far).
+  this decision; ``episode_los``, ``episode_nmac``: the episode so far; ``episode_min_dist_m``: the
+  closest any UAV within the vertical minimum came, fly-out included).
 
 :class:`UavCompoundVec` is the batched face (B scenarios at once, auto-reset);
 ``skysep.envs.uav_compound_v0.parallel_env()`` the PettingZoo ``ParallelEnv``, a B = 1 view of the
@@ -170,8 +171,9 @@ def config_from_dict(saved: dict, agents: int | None = None) -> UavCompoundConfi
 
 
 def scenario_config(scenarios: list) -> UavCompoundConfig:
-    """The default config that plays a scenario set: as many agents as its scenarios' UAVs."""
-    return UavCompoundConfig(agents=scenarios[0].state.n if scenarios else 3)
+    """The default config that plays a scenario set: as many agents as its largest scenario's UAVs
+    (a mixed-N set's smaller scenarios are padded with inactive agents)."""
+    return UavCompoundConfig(agents=max(s.state.n for s in scenarios) if scenarios else 3)
 
 
 SPEED_MIN_KT, SPEED_MAX_KT, SPEED_NORM_KT = 5.0, 15.0, 20.0
@@ -215,10 +217,13 @@ def uav_pool(config: UavCompoundConfig, scenarios=None) -> ScenarioPool:
             f"{where}: scenario {wrong[0]!r} is not a UAV scenario (generator "
             f"{next(s.generator for s in scenarios if s.id == wrong[0])!r}); expected uav-algorithm2"
         )
-    bad = [s.id for s in scenarios if s.state.n != config.agents]
+    bad = [s.id for s in scenarios if s.state.n > config.agents]
     if bad:
-        raise ValueError(f"{where}: scenario {bad[0]!r} has a different number of UAVs than agents={config.agents}")
-    return ScenarioPool.from_scenarios(list(scenarios), config.agents, where)
+        raise ValueError(
+            f"{where}: scenario {bad[0]!r} has more UAVs ({next(s.state.n for s in scenarios if s.id == bad[0])}) "
+            f"than agents={config.agents}"
+        )
+    return ScenarioPool.from_scenarios(list(scenarios), config.agents, where, padded=True)
 
 
 class UavCompoundVec:
@@ -267,7 +272,7 @@ class UavCompoundVec:
         own = np.stack(
             [0.5 + 0.5 * y / r, 0.5 + 0.5 * x / r, s.trk / (2 * math.pi), s.gs / (SPEED_NORM_KT * KT)], axis=-1
         )
-        own = np.clip(own, 0.0, 1.0)
+        own = np.clip(own, 0.0, 1.0) * s.active[..., None]  # padding (mixed-N sets): zeros
         if cfg.obs == "report":
             return own.astype(np.float32)
         nb = neighbour_features(
@@ -294,6 +299,7 @@ class UavCompoundVec:
         self.ep_los_s = np.zeros((self.num_envs, self.n_agents))
         self.ep_nmac = np.zeros((self.num_envs, self.n_agents))
         self.ep_return = np.zeros((self.num_envs, self.n_agents))
+        self.ep_min_dist = np.full((self.num_envs, self.n_agents), np.inf)
         info = {
             "adjacency": self.adjacency(),
             "scenario": self.core.scenario.copy(),
@@ -435,8 +441,9 @@ class UavCompoundVec:
         self._conf, self._adj = adv.conflicts, adv.adjacency
         s = core.state
         n_conf = rewards.conflict_count(adv.adjacency)
-        dev = rewards.heading_deviation_deg(s.trk, core.trk0)
+        dev = np.where(s.active, rewards.heading_deviation_deg(s.trk, core.trk0), 0.0)
         terms = rewards.uav_terms(cfg, n_conf, dev, rewards.most_severe_dcpa(adv.conflicts, s.shape))
+        terms = {k: np.where(s.active, v, 0.0) for k, v in terms.items()}  # padding agents: nothing
         rew = rewards.total(terms)
         any_conf = adv.adjacency.any(axis=(1, 2))
         core.clear_streak = np.where(any_conf, 0, core.clear_streak + 1)
@@ -451,11 +458,13 @@ class UavCompoundVec:
                 getattr(adv, name)[rows[keep]] += getattr(fly, name)[keep]
             adv.los_pairs[rows[keep]] += fly.los_pairs[keep]
             adv.nmac_pairs[rows[keep]] += fly.nmac_pairs[keep]
+            adv.min_dist_m[rows[keep]] = np.minimum(adv.min_dist_m[rows[keep]], fly.min_dist_m[keep])
         truncated = (core.t_decisions >= cfg.max_decisions) & ~terminated
         self.ep_los += adv.los_events
         self.ep_los_s += adv.los_s
         self.ep_nmac += adv.nmac_events
         self.ep_return += rew
+        self.ep_min_dist = np.minimum(self.ep_min_dist, adv.min_dist_m)
         info = {
             "reward_terms": terms,
             "heading_dev_deg": dev,
@@ -470,6 +479,7 @@ class UavCompoundVec:
             "episode_los_s": self.ep_los_s.copy(),
             "episode_nmac": self.ep_nmac.copy(),
             "episode_return": self.ep_return.copy(),
+            "episode_min_dist_m": self.ep_min_dist.copy(),
             "decisions": core.t_decisions.copy(),
             "scenario": core.scenario.copy(),
             "clear": ~any_conf,
@@ -483,6 +493,7 @@ class UavCompoundVec:
             self._refresh_conflicts()
             for a in (self.ep_los, self.ep_los_s, self.ep_nmac, self.ep_return):
                 a[done] = 0.0
+            self.ep_min_dist[done] = np.inf
             obs = self._observe()
         info["adjacency"] = self.adjacency()
         return obs, rew.astype(np.float32), terminated, truncated, info

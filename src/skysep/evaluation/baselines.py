@@ -11,12 +11,11 @@ from skysep.agents.policy import SHIPPED, load_policy
 from skysep.errors import InputError
 
 BASELINES = ("none", "random", "mvp", "turn-right", "turn-left", "vo", "search")
-BASELINE_ENVS = {"search": ("uav_compound",)}
-"""Baselines that only some envs have (the en-route search is not built yet); the others act in both."""
 
 
 class BaselinePolicy:
-    """No action, random actions (seeded), MVP or a constant turn, through the env's ``baseline_actions``."""
+    """No action, random actions (seeded), MVP, a constant turn, a velocity obstacle or a search on
+    the env's simulation, through the env's ``baseline_actions`` (every baseline acts in both envs)."""
 
     kind = "baseline"
 

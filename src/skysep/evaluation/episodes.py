@@ -26,13 +26,14 @@ def policy_env(meta: dict, scenarios, num_envs: int | None = None):
     ``scenarios`` once each; a UAV policy takes the scenarios' UAV count (DGN serves any N)."""
     kind = env_kind(meta["env"]["kind"])
     scen, _ = load_scenario_set(scenarios)
-    agents = scen[0].state.n if ("agents" in kind.options and scen) else None
+    agents = max(s.state.n for s in scen) if ("agents" in kind.options and scen) else None
     return kind.make(scen, kind.config_from_dict(meta["env"]["config"], agents), num_envs=num_envs)
 
 
 def episode_table(vec, policy, seed: int = 0) -> pd.DataFrame:
     """One row per (episode, agent): scenario, solved, decisions, LoS/NMAC (pair events of the
-    episode, each pair once), return, and the env's per-agent end-of-episode numbers."""
+    episode, each pair once), return, the env's per-agent end-of-episode numbers and ``agents``
+    (the episode's agent count: in a mixed-N set, the padding slots have no row)."""
     ep = rollout_policy(vec, policy, seed)
     B, n = vec.num_envs, vec.n_agents
     f = ep["final"]
@@ -61,6 +62,7 @@ def episode_table(vec, policy, seed: int = 0) -> pd.DataFrame:
         ("strength_nominal", "strength_nominal_end"),
         ("episode_los", "agent_los"),
         ("episode_nmac", "agent_nmac"),
+        ("extra_track_m", "extra_track_nm"),
     ):
         if key in f and f[key].ndim == 2:
             v = f[key].reshape(-1).astype(float)
@@ -72,7 +74,11 @@ def episode_table(vec, policy, seed: int = 0) -> pd.DataFrame:
     if "manoeuvres" in ep:
         rows["manoeuvres"] = ep["manoeuvres"].reshape(-1)
         rows["turn_deg_sum"] = ep["turn_deg_sum"].reshape(-1)
-    return pd.DataFrame(rows)
+    if "episode_min_dist_m" in f:  # severity: the episode's closest approach as a fraction of R
+        rows["min_sep_frac"] = np.repeat(f["episode_min_dist_m"].min(axis=1) / vec.config.minima.horizontal_m, n)
+    active = vec.core.pool.state.active[f["scenario"], :n]  # (B, n): a mixed-N set's padding is not an agent
+    rows["agents"] = np.repeat(active.sum(axis=1), n)
+    return pd.DataFrame(rows)[active.reshape(-1)].reset_index(drop=True)
 
 
 ACTION_NAMES = {0: "left", 1: "keep", 2: "right"}
@@ -100,7 +106,10 @@ def summary(table: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
     first predicted conflict until the last was cleared for good, of the solved episodes, as shares
     of all episodes; ``decisions_to_resolve``), LoS and NMAC per
     episode, new conflicts induced, distance from track at resolution (share within 0.5 / 1 NM),
-    heading and speed changes, the Pearson correlation of steps to solve vs distance from track.
+    heading and speed changes, the Pearson correlation of steps to solve vs distance from track;
+    severity (``los_severity_mean``: per episode 1 - closest approach / R, clipped to [0, 1]: 0 while
+    separated, 1 at a collision) and, en-route, the pair's extra track miles and fuel of the
+    solved episodes.
     Shares carry Wilson 95 % intervals and per-episode means bootstrap ones (seeded with ``seed``;
     :mod:`skysep.evaluation.intervals`), as ``<column>_ci95_lo`` / ``_ci95_hi``."""
     out = []
@@ -110,6 +119,8 @@ def summary(table: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
         _pct_ci(row, "solved_pct", ep["solved"], len(ep))
         for col, key in (("los", "los_per_episode"), ("nmac", "nmac_per_episode"), ("los_s", "los_s_per_episode")):
             _mean_ci(row, key, ep[col].to_numpy(float), seed)
+        if "min_sep_frac" in ep:  # 0 while separated, 1 at a collision: how deep the worst LoS went
+            _mean_ci(row, "los_severity_mean", np.clip(1.0 - ep["min_sep_frac"].to_numpy(float), 0.0, 1.0), seed)
         row["return"] = ep["return"].mean()
         solved = ep[ep["solved"]]
         for lo, hi in DECISION_BINS:
@@ -126,6 +137,9 @@ def summary(table: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
             _pct_ci(row, "track_dist_within_1nm_pct", d <= 1.0, len(d))
             row["max_heading_change_deg_mean"] = st["max_heading_change_deg"].mean()
             row["speed_change_pct_mean"] = 100 * st["speed_change"].mean()
+            per_solved = st.groupby("scenario")[["extra_track_nm", "extra_fuel_kg"]].sum()  # the pair's
+            _mean_ci(row, "extra_track_nm_per_episode", per_solved["extra_track_nm"].to_numpy(float), seed)
+            _mean_ci(row, "extra_fuel_kg_per_episode", per_solved["extra_fuel_kg"].to_numpy(float), seed)
             if len(solved) > 2:
                 per_ep = st.groupby("scenario").agg(
                     dec=("decisions_to_resolve", "first"), d=("cross_track_nm", lambda x: x.abs().mean())

@@ -1,11 +1,14 @@
 """``skysep benchmark``: every scenario family x every baseline and shipped policy, on fixed,
 published seeds -> one table per family with 95 % intervals and compute per decision, a card
-(``card.csv``: every family's rows), a figure and ``index.html``, written as one folder.
+(``card.csv``: every family's rows), a figure and ``index.html``, written as one folder; a
+mixed-N family also gets its table per agent-count group (``family-<name>-by-agents.csv``).
 
 Families (each drawn fresh from its own seed, never a training pool): the report's Algorithm 2
 compound conflicts with 3 and 4 UAVs (every intruder on CRECONF's side), the same with intruders
-on either side (``cpa_side="random"``, where no one-sided rule works), and Algorithm 1 en-route
-pairs among surrounding traffic, one-sided (the report's) and on either side. UAV episodes are
+on either side (``cpa_side="random"``, where no one-sided rule works), mixed N (2 to 12 UAVs in one
+set, either side), dense shared airspace (four overlapping 3-UAV compound conflicts per scenario
+at 4 UAVs per km^2, staggered up to 30 s, either side), and Algorithm 1 en-route pairs among
+surrounding traffic, one-sided (the report's) and on either side. UAV episodes are
 judged after the env's 120 s fly-out, en-route ones after theirs (:mod:`skysep.envs.flyout`): an
 episode is solved only when the traffic, flown on, stays separated. Compute per decision is the
 wall time of a policy's whole rollout over its decisions (scenario-decisions), on this machine,
@@ -24,7 +27,7 @@ import pandas as pd
 
 from skysep.envs.registry import ENVS
 from skysep.errors import InputError
-from skysep.evaluation.baselines import BASELINE_ENVS, resolve_policy
+from skysep.evaluation.baselines import resolve_policy
 from skysep.evaluation.episodes import episode_table, policy_env, summary
 from skysep.files import atomic_dir, write_table, write_text
 from skysep.report.benchmark import card_figure, write_card_page
@@ -41,10 +44,17 @@ class Family:
     agents: int = 2
     cpa_side: str = "fixed"
     seed: int = 0
+    agents_max: int = 0
+    """Mixed N: each scenario's UAV count drawn in [agents, agents_max]."""
+    clusters: int = 1
+    """Dense shared airspace: compound conflicts per scenario (4 UAVs per km^2)."""
 
     def scenarios(self, count: int) -> list:
         if self.kind == "uav_compound":
-            return generate_uav(count, UavConfig(agents=self.agents, cpa_side=self.cpa_side), seed=self.seed)
+            cfg = UavConfig(
+                agents=self.agents, cpa_side=self.cpa_side, agents_max=self.agents_max, clusters=self.clusters
+            )
+            return generate_uav(count, cfg, seed=self.seed)
         cfg = EnrouteConfig(count=count, n_base=max(1, min(100, count // 10)), cpa_side=self.cpa_side)
         rng = np.random.default_rng(self.seed)
         return augment(synthetic_bases(cfg, seed=rng), cfg, seed=rng)
@@ -56,6 +66,8 @@ SUITES = {
         Family("uav-4-one-side", "uav_compound", 4, "fixed", 24_004),
         Family("uav-3-either-side", "uav_compound", 3, "random", 24_103),
         Family("uav-4-either-side", "uav_compound", 4, "random", 24_104),
+        Family("uav-mixed-2-12", "uav_compound", 2, "random", 24_105, agents_max=12),
+        Family("uav-dense-4x3", "uav_compound", 3, "random", 24_106, clusters=4),
         Family("enroute-pairs", "enroute_pair", 2, "fixed", 24_200),
         Family("enroute-pairs-either-side", "enroute_pair", 2, "random", 24_201),
     ),
@@ -66,7 +78,17 @@ SIZES = {"small": 50, "default": 150, "full": 1000}
 """Scenarios per family."""
 
 POLICIES = {
-    "uav_compound": ("none", "random", "mvp", "turn-right", "turn-left", "search", "dgn-uav", "dgn-uav-sides"),
+    "uav_compound": (
+        "none",
+        "random",
+        "mvp",
+        "turn-right",
+        "turn-left",
+        "vo",
+        "search",
+        "dgn-uav",
+        "dgn-uav-sides",
+    ),
     "enroute_pair": (
         "none",
         "random",
@@ -74,6 +96,8 @@ POLICIES = {
         "mvp+shield",
         "turn-right",
         "turn-left",
+        "vo",
+        "search",
         "maddpg-enroute",
         "maddpg-enroute+shield",
     ),
@@ -94,9 +118,27 @@ CARD_COLUMNS = (
     "nmac_per_episode_ci95_lo",
     "nmac_per_episode_ci95_hi",
     "los_s_per_episode",
+    "los_severity_mean",
     "ms_per_decision",
 )
 """What ``card.csv`` and the page show (each family's own table has every summary column)."""
+
+
+AGENT_BINS = ((2, 3), (4, 6), (7, 12))
+"""Agent-count groups of a mixed-N family's ``-by-agents`` table."""
+
+
+def by_agents(episodes: pd.DataFrame, family: str) -> pd.DataFrame:
+    """A mixed-N family's summary per agent-count group (:data:`AGENT_BINS`; column ``agents``)."""
+    parts = []
+    for lo, hi in AGENT_BINS:
+        part = episodes[episodes["agents"].between(lo, hi)]
+        if len(part):
+            s = summary(part)
+            s.insert(0, "agents", f"{lo}-{hi}")
+            s.insert(0, "family", family)
+            parts.append(s)
+    return pd.concat(parts, ignore_index=True)
 
 
 def run_benchmark(
@@ -108,7 +150,7 @@ def run_benchmark(
     if size not in SIZES:
         raise InputError(f"benchmark: --size must be one of {', '.join(SIZES)}, got {size!r}")
     families = SUITES[suite]
-    work = [(f, p) for f in families for p in POLICIES[f.kind] if f.kind in BASELINE_ENVS.get(p, (f.kind,))]
+    work = [(f, p) for f in families for p in POLICIES[f.kind]]
     out = Path(out)
     tables, done = {}, 0
     with atomic_dir(out, "benchmark", force) as tmp:
@@ -129,11 +171,14 @@ def run_benchmark(
                 rows.append(t)
                 timing[spec] = 1e3 * wall / max(1, int(t.loc[t["agent"] == 0, "decisions"].sum()))
                 done += 1
-            s = summary(pd.concat(rows, ignore_index=True))
+            episodes = pd.concat(rows, ignore_index=True)
+            s = summary(episodes)
             s.insert(0, "family", fam.name)
             s["ms_per_decision"] = s["policy"].map(timing)
             tables[fam.name] = s
             write_table(s, tmp / f"family-{fam.name}.csv")
+            if fam.agents_max:  # mixed N: the same episodes by agent count
+                write_table(by_agents(episodes, fam.name), tmp / f"family-{fam.name}-by-agents.csv")
         card = pd.concat([t[list(CARD_COLUMNS)] for t in tables.values()], ignore_index=True)
         write_table(card, tmp / "card.csv")
         config = {

@@ -18,7 +18,7 @@ import pandas as pd
 
 from skysep.envs.registry import ENVS, scenario_kind
 from skysep.errors import InputError
-from skysep.evaluation.baselines import BASELINE_ENVS, BASELINES, resolve_policy
+from skysep.evaluation.baselines import BASELINES, resolve_policy
 from skysep.evaluation.episodes import episode_table, policy_env, summary
 from skysep.evaluation.replay import record_episode
 from skysep.files import atomic_dir, write_table, write_text
@@ -106,9 +106,6 @@ def evaluate(
     training = {}
     for spec in policies:  # validate every policy (and its env kind) before any work is sent out
         _, meta = resolve_policy(spec, seed=seed)
-        if kind not in BASELINE_ENVS.get(spec.removesuffix("+shield"), (kind,)):
-            only = BASELINE_ENVS[spec.removesuffix("+shield")]
-            raise InputError(f"policy {spec!r}: a baseline of {', '.join(only)} scenarios only, these are {kind}")
         if meta is not None:
             if meta["env"]["kind"] != kind:
                 raise InputError(f"policy {spec!r} was trained on {meta['env']['kind']} scenarios, these are {kind}")

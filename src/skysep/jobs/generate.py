@@ -66,14 +66,17 @@ def chunk_plan(count: int) -> list[tuple[int, int]]:
     return [(k, min(CHUNK, count - k * CHUNK)) for k in range((count + CHUNK - 1) // CHUNK)]
 
 
-def generate_chunk(kind: str, chunk: int, n: int, agents: int, seed: int, cpa_side: str = "fixed") -> list[Scenario]:
-    """The ``n`` scenarios of chunk ``chunk`` of a set (ids numbered inside the chunk)."""
+def generate_chunk(
+    kind: str, chunk: int, n: int, agents: int, seed: int, cpa_side: str = "fixed", family: dict | None = None
+) -> list[Scenario]:
+    """The ``n`` scenarios of chunk ``chunk`` of a set (ids numbered inside the chunk); ``family``:
+    the UAV config's mixed-N / dense fields."""
     rng = np.random.default_rng([seed, chunk])
     if kind == "enroute":
         cfg = EnrouteConfig(count=n, n_base=-(-n // SCENARIOS_PER_BASE), cpa_side=cpa_side)
         bases = synthetic_bases(cfg, seed=rng, first=chunk * (CHUNK // SCENARIOS_PER_BASE))
         return augment(bases, cfg, seed=rng)
-    return generate_uav(n, UavConfig(agents=agents, cpa_side=cpa_side), seed=rng)
+    return generate_uav(n, UavConfig(agents=agents, cpa_side=cpa_side, **(family or {})), seed=rng)
 
 
 def generate_set(
@@ -89,22 +92,28 @@ def generate_set(
     engine: str = "local",
     workers: int | None = None,
     cpa_side: str = "fixed",
+    agents_max: int = 0,
+    clusters: int = 1,
+    density_per_km2: float = 4.0,
 ) -> dict:
     """Generate and write a scenario set (the folder replaced as one unit); returns the manifest.
     ``progress(n)`` gets the number of scenarios made so far; ``engine``: see :mod:`skysep.parallel`;
-    ``cpa_side``: :attr:`skysep.scenarios.uav.UavConfig.cpa_side`, :attr:`skysep.scenarios.enroute.EnrouteConfig.cpa_side`."""
+    ``cpa_side``: :attr:`skysep.scenarios.uav.UavConfig.cpa_side`, :attr:`skysep.scenarios.enroute.EnrouteConfig.cpa_side`;
+    UAV ``agents_max`` (mixed N), ``clusters`` and ``density_per_km2`` (dense shared airspace):
+    :class:`~skysep.scenarios.uav.UavConfig`'s."""
     from skysep.parallel import executor, map_ordered
 
     if kind not in ("enroute", "uav"):
         raise ValueError(f"generate: kind must be 'enroute' or 'uav', got {kind!r}")
-    UavConfig(cpa_side=cpa_side)  # the value check, before any work
+    family = {"agents_max": agents_max, "clusters": clusters, "density_per_km2": density_per_km2}
+    UavConfig(agents=agents, cpa_side=cpa_side, **family)  # the value check, before any work
     out = Path(out)
     plan = chunk_plan(count)
     with executor(engine, workers) as ex:
         parts = map_ordered(
             ex,
             generate_chunk,
-            [(kind, k, n, agents, seed, cpa_side) for k, n in plan],
+            [(kind, k, n, agents, seed, cpa_side, family) for k, n in plan],
             progress=None if progress is None else (lambda done: progress(sum(n for _, n in plan[:done]))),
         )
     prefix = "enr" if kind == "enroute" else "uav"
@@ -127,7 +136,7 @@ def generate_set(
         stats = {}
         scenarios = [Scenario(**{**vars(s), "params": params}) for s in scenarios]  # the set's, not a chunk's
     else:
-        ucfg = UavConfig(agents=agents, cpa_side=cpa_side)
+        ucfg = UavConfig(agents=agents, cpa_side=cpa_side, **family)
         params = scenarios[0].params
         stats = {
             f"only_intended_conflicts_fraction_lookahead_{la}s": only_intended_fraction(scenarios, la, ucfg.rpz_m)

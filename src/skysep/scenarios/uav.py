@@ -8,20 +8,32 @@ conflict with any created UAV inside the 8 s look-ahead (the report's CONFLICT c
 otherwise sample again. ``cpa_side="random"`` (not the report's) puts each intruder on either
 side of its target with equal odds. All scenarios grow together: each round proposes one UAV for every
 scenario still short of one and re-samples only the rejected ones.
+
+Two families beyond the report's, for the benchmark (issue 24):
+
+* **mixed N** (``agents_max`` > ``agents``): each scenario's UAV count drawn uniformly in
+  [``agents``, ``agents_max``], so one set holds 2 to 12 UAVs (an env plays it with
+  ``agents_max`` slots, the smaller scenarios padded with inactive ones);
+* **dense shared airspace** (``clusters`` > 1): each scenario is ``clusters`` independent
+  Algorithm 2 compound conflicts of ``agents`` UAVs, each moved to a uniform point of a square
+  whose side gives ``density_per_km2`` UAVs per km^2 and flown back ``U(0, stagger_s)`` seconds (its
+  LoS due that much later), redrawn until no UAV of one cluster has a conflict with another's
+  within the look-ahead at the start: several overlapping compound conflicts, not isolated ones.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from skysep import geo
 from skysep.conflicts.detection import detect
 from skysep.conflicts.minima import SeparationMinima
 from skysep.scenarios.creconf import CPA_SIDES, creconf
 from skysep.scenarios.scenario import IntendedConflict, Scenario
 from skysep.traffic.state import TrafficState
-from skysep.units import DEG, FT, KT, NM
+from skysep.units import DEG, EARTH_RADIUS_M, FT, KT, NM
 
 ANGLES_DEG = (0.0, 45.0, 90.0, 135.0, 180.0, -45.0, -135.0, -90.0)
 """Conflict angles of Algorithm 2 (the report's listing)."""
@@ -62,9 +74,29 @@ class UavConfig:
     that always turns right resolves most of them); ``random``: each intruder's side drawn +-1
     with equal odds (creconf's ``side``), so no one-sided rule does."""
 
+    agents_max: int = 0
+    """Mixed N: when > ``agents``, each scenario's UAV count is drawn uniformly in [agents, agents_max]."""
+    clusters: int = 1
+    """Dense shared airspace: compound conflicts of ``agents`` UAVs per scenario (1: the report's)."""
+    density_per_km2: float = 4.0
+    """Dense: UAVs per km^2 of the square the clusters are spread over."""
+    stagger_s: float = 30.0
+    """Dense: each cluster flown back U(0, stagger_s) s, so its LoS come that much later [s]."""
+
     def __post_init__(self) -> None:
         if self.cpa_side not in CPA_SIDES:
             raise ValueError(f"UavConfig.cpa_side must be 'fixed' or 'random', got {self.cpa_side!r}")
+        if self.agents_max and self.agents_max < self.agents:
+            raise ValueError(f"UavConfig.agents_max must be 0 or >= agents ({self.agents}), got {self.agents_max}")
+        if self.clusters < 1 or (self.clusters > 1 and self.agents_max):
+            raise ValueError("UavConfig.clusters must be >= 1, and dense (clusters > 1) sets have one agent count")
+        if not (self.density_per_km2 > 0 and self.stagger_s >= 0):
+            raise ValueError("UavConfig.density_per_km2 must be > 0 and stagger_s >= 0")
+
+    @property
+    def max_uavs(self) -> int:
+        """UAV slots an env needs for this config's scenarios."""
+        return max(self.agents, self.agents_max) * self.clusters
 
 
 def generate_uav(
@@ -80,6 +112,10 @@ def generate_uav(
     if count < 1:
         raise ValueError(f"generate_uav: count must be >= 1, got {count}")
     rng = np.random.default_rng(seed)
+    if cfg.agents_max > cfg.agents:
+        return _mixed(count, cfg, rng, seed, progress)
+    if cfg.clusters > 1:
+        return _dense(count, cfg, rng, seed, progress)
     n, B = cfg.agents, count
     minima = SeparationMinima.uav(horizontal_m=cfg.rpz_m, lookahead_s=cfg.lookahead_s)
     lat = np.zeros((B, n))
@@ -204,6 +240,117 @@ def generate_uav(
             )
         )
     return out
+
+
+def _renumbered(scenarios: list[Scenario], cfg: UavConfig, seed) -> list[Scenario]:
+    width = len(str(len(scenarios)))
+    params = {**asdict(cfg), "angles_deg": list(ANGLES_DEG)}
+    return [
+        Scenario(
+            **{
+                **vars(s),
+                "id": f"uav-{b + 1:0{width}d}",
+                "params": params,
+                "seed": None if isinstance(seed, np.random.Generator) else seed,
+            }
+        )
+        for b, s in enumerate(scenarios)
+    ]
+
+
+def _mixed(count: int, cfg: UavConfig, rng: np.random.Generator, seed, progress) -> list[Scenario]:
+    """Mixed N: each scenario's UAV count drawn in [agents, agents_max], each count's scenarios made
+    together (Algorithm 2 as for a fixed N), then put back in the drawn order."""
+    n = rng.integers(cfg.agents, cfg.agents_max + 1, count)
+    out: list = [None] * count
+    for k in np.unique(n):
+        where = np.flatnonzero(n == k)
+        made = generate_uav(where.size, replace(cfg, agents=int(k), agents_max=0), seed=rng, progress=progress)
+        for b, sc in zip(where.tolist(), made):
+            out[b] = sc
+    return _renumbered(out, cfg, seed)
+
+
+def _dense(count: int, cfg: UavConfig, rng: np.random.Generator, seed, progress) -> list[Scenario]:
+    """Dense shared airspace (module docstring): ``clusters`` compound conflicts per scenario,
+    spread and staggered, redrawn (vectorised over the scenarios still failing) until no two
+    clusters have a conflict within the look-ahead at the start."""
+    K, n = cfg.clusters, cfg.agents
+    base = generate_uav(count * K, replace(cfg, clusters=1), seed=rng, progress=progress)
+    lat0 = np.array([[sc.state.lat for sc in base[b * K : (b + 1) * K]] for b in range(count)])  # (B, K, n)
+    lon0 = np.array([[sc.state.lon for sc in base[b * K : (b + 1) * K]] for b in range(count)])
+    trk = np.array([[sc.state.trk for sc in base[b * K : (b + 1) * K]] for b in range(count)])
+    gs = np.array([[sc.state.gs for sc in base[b * K : (b + 1) * K]] for b in range(count)])
+    side_m = 1000.0 * np.sqrt(K * n / cfg.density_per_km2)
+    minima = SeparationMinima.uav(horizontal_m=cfg.rpz_m, lookahead_s=cfg.lookahead_s)
+    cluster = np.repeat(np.arange(K), n)
+    lat = np.zeros((count, K, n))
+    lon = np.zeros((count, K, n))
+    tau = np.zeros((count, K))
+    pending = np.arange(count)
+    for _ in range(cfg.max_rounds):
+        m = pending.size
+        east, north = rng.uniform(-0.5, 0.5, (2, m, K)) * side_m
+        t = rng.uniform(0.0, cfg.stagger_s, (m, K))
+        # back along the track by t (the cluster's LoS t later), then moved by (east, north)
+        blat, blon = geo.destination(lat0[pending], lon0[pending], trk[pending] + np.pi, gs[pending] * t[..., None])
+        dlat = (north / EARTH_RADIUS_M)[..., None]
+        dlon = (east / (EARTH_RADIUS_M * np.cos(np.radians(cfg.lat_deg))))[..., None]
+        plat, plon = blat + dlat, blon + dlon
+        trial = TrafficState(
+            id=np.broadcast_to(np.arange(K * n).astype(str), (m, K * n)),
+            lat=plat.reshape(m, K * n),
+            lon=plon.reshape(m, K * n),
+            alt=np.full((m, K * n), cfg.alt_ft * FT),
+            gs=gs[pending].reshape(m, K * n),
+            trk=trk[pending].reshape(m, K * n),
+            vs=np.zeros((m, K * n)),
+            type=np.full((m, K * n), ""),
+            active=np.ones((m, K * n), bool),
+        )
+        c = detect(trial, minima, method="brute")
+        bad = np.zeros(m, bool)
+        bad[c.batch[cluster[c.i] != cluster[c.j]]] = True
+        ok = pending[~bad]
+        lat[ok], lon[ok], tau[ok] = plat[~bad], plon[~bad], t[~bad]
+        pending = pending[bad]
+        if pending.size == 0:
+            break
+    else:
+        raise ValueError(
+            f"generate_uav: {pending.size} dense scenarios found no placement of {K} clusters without a "
+            f"conflict between them in {cfg.max_rounds} rounds at {cfg.density_per_km2:g} UAVs/km^2 -- "
+            "a lower density or fewer clusters"
+        )
+    ids = np.char.add("UAV", (np.arange(K * n) + 1).astype(str))
+    out = []
+    for b in range(count):  # packaging one record per scenario (the placement above is vectorised)
+        state = TrafficState(
+            id=ids,
+            lat=lat[b].reshape(-1),
+            lon=lon[b].reshape(-1),
+            alt=np.full(K * n, cfg.alt_ft * FT),
+            gs=gs[b].reshape(-1),
+            trk=trk[b].reshape(-1),
+            vs=np.zeros(K * n),
+            type=np.full(K * n, "M600"),
+            active=np.ones(K * n, bool),
+        )
+        rename = lambda c, u: str(ids[c * n + int(u[3:]) - 1])  # noqa: E731  (UAVk of cluster c)
+        conf = tuple(
+            IntendedConflict(
+                target=rename(c, ic.target),
+                intruder=rename(c, ic.intruder),
+                angle_deg=ic.angle_deg,
+                dcpa_nm=ic.dcpa_nm,
+                tlos_s=float(ic.tlos_s + tau[b, c]),
+                side=ic.side,
+            )
+            for c in range(K)
+            for ic in base[b * K + c].conflicts
+        )
+        out.append(Scenario(id="", state=state, conflicts=conf, generator="uav-algorithm2", minima=base[b * K].minima))
+    return _renumbered(out, cfg, seed)
 
 
 def only_intended_fraction(scenarios: list[Scenario], lookahead_s: float, rpz_m: float = 240.0) -> float:

@@ -124,13 +124,14 @@ class TrafficState:
         return cls(**{f.name: np.concatenate([getattr(s, f.name) for s in states]) for f in fields(cls)})
 
     @classmethod
-    def stack(cls, states: Sequence[TrafficState]) -> TrafficState:
-        """Stack unbatched states into one batched state (B, N_max), padding with inactive slots."""
+    def stack(cls, states: Sequence[TrafficState], width: int = 0) -> TrafficState:
+        """Stack unbatched states into one batched state (B, max(N_max, ``width``)), padding with
+        inactive slots."""
         if not states:
             raise ValueError("TrafficState.stack needs at least one state")
         if any(s.batched for s in states):
             raise ValueError("TrafficState.stack takes unbatched (N,) states")
-        n_max = max(s.n for s in states)
+        n_max = max(width, *(s.n for s in states))
         out = {}
         for f in fields(cls):
             pad = False if f.name == "active" else ("" if f.name in ("id", "type") else 0.0)
