@@ -1,6 +1,9 @@
 """Episode tables and the report's metrics; shipped policies load by name and still resolve."""
 
+import json
+
 import numpy as np
+import pandas as pd
 import pytest
 
 from skysep.agents.policy import SHIPPED, Policy, load_policy, shipped_path
@@ -179,3 +182,33 @@ def test_the_constant_turn_baselines_turn_every_agent_every_decision(name, sign,
     np.testing.assert_allclose(turned[:, :2], sign * 10.0, atol=0.05)  # + the great circle's own drift
     assert np.abs(turned[:, 2:][active[:, 2:]]).max() < 0.05
     np.testing.assert_allclose(er.core.state.gs[:, :2], gs0[:, :2], rtol=1e-12)
+
+
+def test_a_mixed_n_set_from_the_cli_is_evaluated_without_its_padding(tmp_path):
+    """`generate uav --agents 2-5` makes one set of 2 to 5 UAVs; evaluating it (a baseline and the
+    shipped DGN, any N) plays every scenario with 5 slots but writes one row per real UAV, with the
+    episode's agent count; a bad range or a range with --clusters is one clear line."""
+    from click.testing import CliRunner
+
+    from skysep.cli import main
+    from skysep.jobs.evaluate import evaluate
+
+    run = lambda *a: CliRunner().invoke(main, ["generate", "uav", *a])  # noqa: E731
+    r = run("--count", "16", "--agents", "2-5", "--seed", "2", "--out", str(tmp_path / "mix"))
+    assert r.exit_code == 0, r.output
+    scen = [json.loads(line) for line in (tmp_path / "mix" / "scenarios.jsonl").read_text().splitlines()]
+    sizes = [len(s["aircraft"]) for s in scen]
+    assert len(set(sizes)) >= 3 and max(sizes) <= 5
+    res = evaluate(["vo", "dgn-uav"], tmp_path / "mix", tmp_path / "ev", replays=0)
+    ep = pd.read_csv(tmp_path / "ev" / "episodes.csv")
+    for name in ("vo", "dgn-uav"):
+        mine = ep[ep["policy"] == name]
+        assert len(mine) == sum(sizes)
+        assert (mine.groupby("scenario")["agents"].first().to_numpy() == np.array(sizes)).all()
+    assert set(res["summary"]["policy"]) == {"vo", "dgn-uav"}
+    for bad, msg in (
+        (("--agents", "5-2"), "HI must be >= LO"),
+        (("--agents", "2-4", "--clusters", "3"), "one --agents"),
+    ):
+        r = run("--count", "4", *bad, "--out", str(tmp_path / "bad"))
+        assert r.exit_code != 0 and msg in r.output and "Traceback" not in r.output

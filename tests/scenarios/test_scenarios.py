@@ -327,8 +327,8 @@ def test_enroute_traffic_inside_bluesky_envelopes():
     assert [f["type"] for f in fleet] == ["A320", "A333"] and fleet[0]["fl"] == [250.0, 350.0]
 
 
-@pytest.mark.parametrize("cpa_side", ["fixed", "random"])
-def test_uav_conflicts_flown_reach_the_intended_cpa_and_time_to_los(cpa_side):
+@pytest.mark.parametrize("cpa_side, clusters", [("fixed", 1), ("random", 1), ("random", 4)])
+def test_uav_conflicts_flown_reach_the_intended_cpa_and_time_to_los(cpa_side, clusters):
     # fly the generated UAVs straight and measure each intended pair's real closest approach and
     # first loss of separation: the outcome, not the generator's own draw. Near-parallel pairs close
     # at well under 1 m/s, so the closest approach can come minutes after the LoS: fly 30 min.
@@ -340,8 +340,10 @@ def test_uav_conflicts_flown_reach_the_intended_cpa_and_time_to_los(cpa_side):
     from skysep.traffic.kinematics import step
     from skysep.traffic.state import TrafficState
 
-    cfg = UavConfig(agents=3, cpa_side=cpa_side)
-    scen = generate_uav(40, cfg, seed=11)
+    # clusters=4: the dense family, four compound conflicts per scenario, each staggered: its LoS at
+    # the recorded (later) time
+    cfg = UavConfig(agents=3, cpa_side=cpa_side, clusters=clusters)
+    scen = generate_uav(40 // clusters, cfg, seed=11)
     batch = TrafficState.stack([s.state for s in scen])
     pairs = [
         (b, list(s.state.id).index(c.target), list(s.state.id).index(c.intruder), c.dcpa_nm * 1852.0)
@@ -378,7 +380,15 @@ def test_uav_conflicts_flown_reach_the_intended_cpa_and_time_to_los(cpa_side):
     reached = t_min < horizon - 1.0  # the closest approach happened within the flight (not still closing)
     assert reached.sum() >= 76
     np.testing.assert_allclose(dmin[reached], want[reached], atol=0.5)  # metres, at 240 m scale
-    np.testing.assert_allclose(t_los, cfg.tlos_s, atol=dt + 1e-6)  # every intended pair loses separation at 15 s
+    tlos = np.array([c.tlos_s for s in scen for c in s.conflicts])
+    assert (tlos == cfg.tlos_s).all() if clusters == 1 else (tlos.max() > cfg.tlos_s + 10)
+    if clusters == 1:
+        np.testing.assert_allclose(t_los, tlos, atol=dt + 1e-6)  # every intended pair loses separation at 15 s
+    else:  # moved and flown back: mm-level changes, which a pair closing at cm/s turns into a fraction of a second
+        fast = np.hypot(vr[0], vr[1]) > 0.5
+        np.testing.assert_allclose(t_los[fast], tlos[fast], atol=dt + 1e-6)
+        np.testing.assert_allclose(t_los, tlos, atol=1.0)
+        assert fast.sum() >= 60
     sure = reached & (want > 5.0)  # a head-on d_cpa of ~0 has no side
     assert np.array_equal(np.sign(side[sure]), recorded[sure]) and sure.sum() >= 70
     if cpa_side == "random":
@@ -1587,3 +1597,46 @@ def test_enroute_pairs_pass_on_the_recorded_side(cpa_side):
     assert set(recorded) == ({1} if cpa_side == "fixed" else {-1, 1})
     with pytest.raises(ValueError, match=r"^EnrouteConfig\.cpa_side must be 'fixed' or 'random', got 'left'$"):
         EnrouteConfig(cpa_side="left")
+
+
+def test_mixed_n_sets_draw_every_count_in_the_range_and_repeat_with_the_seed():
+    from skysep.scenarios.uav import UavConfig, generate_uav
+
+    cfg = UavConfig(agents=2, agents_max=6)
+    a = generate_uav(60, cfg, seed=4)
+    n = np.array([s.state.n for s in a])
+    assert set(n.tolist()) == {2, 3, 4, 5, 6} and [s.id for s in a] == [f"uav-{k:02d}" for k in range(1, 61)]
+    assert all(len(s.conflicts) == s.state.n - 1 for s in a)  # Algorithm 2: one intruder per added UAV
+    b = generate_uav(60, cfg, seed=4)
+    assert all(np.array_equal(x.state.lat, y.state.lat) for x, y in zip(a, b))
+    assert a[0].params["agents_max"] == 6
+    with pytest.raises(ValueError, match="agents_max"):
+        UavConfig(agents=4, agents_max=3)
+
+
+def test_dense_clusters_start_free_of_each_other_and_spread_at_the_density():
+    """No UAV of one cluster has a conflict with another cluster's within the 8 s look-ahead at the
+    start (straight-line CPA by hand), and the clusters' reference UAVs lie in the square of the
+    stated density (widened by how far a cluster is flown back)."""
+    from skysep import geo
+    from skysep.scenarios.uav import UavConfig, generate_uav
+
+    cfg = UavConfig(agents=3, clusters=4, density_per_km2=2.0)
+    scen = generate_uav(25, cfg, seed=8)
+    side = 1000.0 * math.sqrt(12 / 2.0)
+    for s in scen:
+        st = s.state
+        e, no = geo.enu(st.lat, st.lon, np.radians(cfg.lat_deg), np.radians(cfg.lon_deg))
+        vx, vy = st.gs * np.sin(st.trk), st.gs * np.cos(st.trk)
+        for i in range(12):
+            for j in range(i + 1, 12):
+                if i // 3 == j // 3:
+                    continue
+                dx, dy, ux, uy = e[j] - e[i], no[j] - no[i], vx[j] - vx[i], vy[j] - vy[i]
+                t = min(max(-(dx * ux + dy * uy) / (ux * ux + uy * uy), 0.0), cfg.lookahead_s)
+                assert math.hypot(dx + ux * t, dy + uy * t) >= cfg.rpz_m - 0.5  # projections differ by < 0.5 m
+        back = cfg.spd_max_kt * 1852 / 3600 * cfg.stagger_s
+        ref = np.arange(0, 12, 3)
+        assert (np.abs(e[ref]) <= side / 2 + back + 1.0).all() and (np.abs(no[ref]) <= side / 2 + back + 1.0).all()
+    spread = np.array([geo.enu(s.state.lat[0], s.state.lon[0], np.radians(41.4), np.radians(2.15)) for s in scen])
+    assert spread.std() > side / 5  # spread over the square, not stacked at the reference point

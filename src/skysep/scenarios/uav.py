@@ -33,7 +33,7 @@ from skysep.conflicts.minima import SeparationMinima
 from skysep.scenarios.creconf import CPA_SIDES, creconf
 from skysep.scenarios.scenario import IntendedConflict, Scenario
 from skysep.traffic.state import TrafficState
-from skysep.units import DEG, EARTH_RADIUS_M, FT, KT, NM
+from skysep.units import DEG, FT, KT, NM
 
 ANGLES_DEG = (0.0, 45.0, 90.0, 135.0, 180.0, -45.0, -135.0, -90.0)
 """Conflict angles of Algorithm 2 (the report's listing)."""
@@ -284,6 +284,7 @@ def _dense(count: int, cfg: UavConfig, rng: np.random.Generator, seed, progress)
     side_m = 1000.0 * np.sqrt(K * n / cfg.density_per_km2)
     minima = SeparationMinima.uav(horizontal_m=cfg.rpz_m, lookahead_s=cfg.lookahead_s)
     cluster = np.repeat(np.arange(K), n)
+    ref_lat, ref_lon = np.radians(cfg.lat_deg), np.radians(cfg.lon_deg)
     lat = np.zeros((count, K, n))
     lon = np.zeros((count, K, n))
     tau = np.zeros((count, K))
@@ -292,11 +293,15 @@ def _dense(count: int, cfg: UavConfig, rng: np.random.Generator, seed, progress)
         m = pending.size
         east, north = rng.uniform(-0.5, 0.5, (2, m, K)) * side_m
         t = rng.uniform(0.0, cfg.stagger_s, (m, K))
-        # back along the track by t (the cluster's LoS t later), then moved by (east, north)
-        blat, blon = geo.destination(lat0[pending], lon0[pending], trk[pending] + np.pi, gs[pending] * t[..., None])
-        dlat = (north / EARTH_RADIUS_M)[..., None]
-        dlon = (east / (EARTH_RADIUS_M * np.cos(np.radians(cfg.lat_deg))))[..., None]
-        plat, plon = blat + dlat, blon + dlon
+        # back along the track by t (the cluster's LoS t later), then moved by (east, north), on the
+        # reference's azimuthal-equidistant plane (distances kept to ~1e-7: a shift of the latitude
+        # alone would change the east-west scale by ~1e-4, enough to move the LoS of a slowly
+        # closing pair by seconds)
+        ex, ny = geo.enu(lat0[pending], lon0[pending], ref_lat, ref_lon)
+        back = gs[pending] * t[..., None]
+        ex = ex - back * np.sin(trk[pending]) + east[..., None]
+        ny = ny - back * np.cos(trk[pending]) + north[..., None]
+        plat, plon = geo.enu_inverse(ex, ny, ref_lat, ref_lon)
         trial = TrafficState(
             id=np.broadcast_to(np.arange(K * n).astype(str), (m, K * n)),
             lat=plat.reshape(m, K * n),
