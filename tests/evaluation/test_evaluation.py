@@ -119,6 +119,8 @@ def test_cli_evaluate_and_replay(tmp_path):
         "fig11_training_return.png",
     ):
         assert (out / name).is_file(), name
+    index = (out / "index.html").read_text(encoding="utf-8")
+    assert "solved_pct [95 % CI]" in index and "_ci95_lo</th>" not in index  # one cell per rate and interval
     r = CliRunner().invoke(main, ["replay", str(out), "--episode", "2", "--policy", "mvp"])
     assert r.exit_code == 0, r.output
     page = next(out.glob("replay-mvp-uav-03.html")).read_text()

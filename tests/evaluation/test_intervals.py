@@ -75,3 +75,23 @@ def test_the_summary_carries_the_intervals_of_its_rates():
     assert s.loc["a", "solved_pct_ci95_hi"] == pytest.approx(60.322, abs=5e-3)
     assert s.loc["b", "los_per_episode_ci95_lo"] == s.loc["b", "los_per_episode_ci95_hi"] == 0.0
     assert 0.0 < s.loc["a", "los_per_episode_ci95_lo"] < 0.7 < s.loc["a", "los_per_episode_ci95_hi"] <= 1.0
+
+
+def test_pages_fold_each_rate_and_its_interval_into_one_cell():
+    import pandas as pd
+
+    from skysep.report.evaluation import fold_intervals
+
+    f = pd.DataFrame(
+        {
+            "policy": ["a", "b"],
+            "solved_pct": [50.0, float("nan")],
+            "solved_pct_ci95_lo": [23.66, float("nan")],
+            "solved_pct_ci95_hi": [76.34, float("nan")],
+            "return": [-1.5, -2.0],
+        }
+    )
+    shown = fold_intervals(f, digits=3)
+    assert list(shown.columns) == ["policy", "solved_pct [95 % CI]", "return"]
+    assert shown["solved_pct [95 % CI]"].tolist() == ["50 [23.7, 76.3]", "–"]
+    assert shown["return"].tolist() == [-1.5, -2.0]

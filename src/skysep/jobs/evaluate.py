@@ -23,7 +23,7 @@ from skysep.evaluation.episodes import episode_table, policy_env, summary
 from skysep.evaluation.replay import record_episode
 from skysep.files import atomic_dir, write_table, write_text
 from skysep.parallel import executor, map_ordered
-from skysep.report.evaluation import figures, write_page
+from skysep.report.evaluation import figures, fold_intervals, write_page
 from skysep.report.replay import write_replay
 from skysep.scenarios.io import load_scenario_set, write_scenarios
 
@@ -156,7 +156,7 @@ def evaluate(
 
 
 def _display(summ: pd.DataFrame) -> pd.DataFrame:
-    return summ.dropna(axis=1, how="all")
+    return fold_intervals(summ.dropna(axis=1, how="all"))
 
 
 def _slug(s: str) -> str:

@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from skysep.files import atomic_path, write_text
+from skysep.report.evaluation import CI_SUFFIX, fold_intervals
 
 LABELS = {
     "family": "family",
@@ -20,6 +21,7 @@ LABELS = {
     "los_per_episode": "LoS / episode",
     "nmac_per_episode": "NMAC / episode",
     "los_s_per_episode": "LoS seconds / episode",
+    "los_severity_mean": "LoS severity",
     "ms_per_decision": "compute [ms / scenario-decision]",
 }
 """Plain names of the card's columns (intervals are shown in brackets beside their rate)."""
@@ -54,16 +56,12 @@ def card_figure(card: pd.DataFrame, path: Path) -> Path:
 
 
 def _with_intervals(card: pd.DataFrame) -> pd.DataFrame:
-    """The card as shown: each rate with its interval in brackets, plain column names."""
-    shown = pd.DataFrame({"family": card["family"], "policy": card["policy"], "episodes": card["episodes"]})
-    for col, fmt in (("solved_pct", "{:.1f}"), ("los_per_episode", "{:.3f}"), ("nmac_per_episode", "{:.3f}")):
-        lo, hi = card[col + "_ci95_lo"], card[col + "_ci95_hi"]
-        shown[LABELS[col] + " [95 % CI]"] = [
-            f"{fmt.format(v)} [{fmt.format(a)}, {fmt.format(b)}]" for v, a, b in zip(card[col], lo, hi)
-        ]
-    shown[LABELS["los_s_per_episode"]] = card["los_s_per_episode"].round(1)
-    shown[LABELS["ms_per_decision"]] = card["ms_per_decision"].round(3)
-    return shown
+    """The card as shown: each rate with its interval in brackets (:func:`fold_intervals`), plain
+    column names."""
+    card = card.assign(los_s_per_episode=card["los_s_per_episode"].round(1), ms_per_decision=card["ms_per_decision"])
+    shown = fold_intervals(card, digits=3)
+    names = {c: LABELS[c.removesuffix(CI_SUFFIX)] + (CI_SUFFIX if c.endswith(CI_SUFFIX) else "") for c in shown}
+    return shown.rename(columns=names)
 
 
 def write_card_page(out: Path, title: str, card: pd.DataFrame, image: Path, config: dict) -> Path:
@@ -80,7 +78,12 @@ pre{{background:#f6f6f6;padding:1em;font-size:12px;overflow:auto}}</style></head
 cleared and the traffic, flown on after the last decision (UAVs back to their reference track for 120 s;
 en-route aircraft back to their route), lost no separation; the fly-out's losses of separation count in the
 episode. Intervals: Wilson for the solved share, a seeded bootstrap of episodes for the per-episode means.
-Compute: wall time per scenario-decision on the machine that ran the card.</p>
+<b>LoS severity</b>: per episode, 1 - the closest approach / R, clipped to [0, 1] (0 while separated, 1 at a
+collision), averaged over episodes. Compute: wall time per scenario-decision on the machine that ran the
+card. Families: the report's Algorithm 2 compound conflicts (3 and 4 UAVs, one side or either side), mixed N
+(2 to 12 UAVs in one set; <code>family-uav-mixed-2-12-by-agents.csv</code> splits it by agent count), dense
+shared airspace (four 3-UAV compound conflicts overlapping at 4 UAVs per km², staggered up to 30 s), and
+Algorithm 1 en-route pairs among surrounding traffic (one side or either side).</p>
 <p>Tables: <a href="card.csv">card.csv</a> and one <code>family-*.csv</code> per family (every summary column).</p>
 {table}
 <figure><img src="data:image/png;base64,{data}" alt="LoS per episode per family and policy"></figure>

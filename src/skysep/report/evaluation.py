@@ -191,6 +191,28 @@ def _img(path: Path) -> str:
     )
 
 
+CI_SUFFIX = " [95 % CI]"
+
+
+def fold_intervals(frame: pd.DataFrame, digits: int = 4) -> pd.DataFrame:
+    """``frame`` as shown: each column ``c`` that has ``c_ci95_lo`` / ``c_ci95_hi`` becomes one
+    column ``c [95 % CI]`` of "value [lo, hi]" cells (``digits`` significant digits; "–" for none),
+    the bounds' own columns dropped; every other column as it was."""
+    out = {}
+    for col in frame.columns:
+        if col.endswith(("_ci95_lo", "_ci95_hi")):
+            continue
+        if f"{col}_ci95_lo" in frame and f"{col}_ci95_hi" in frame:
+            f = lambda v: "–" if pd.isna(v) else f"{v:.{digits}g}"  # noqa: E731
+            out[col + CI_SUFFIX] = [
+                f(v) if pd.isna(v) else f"{f(v)} [{f(a)}, {f(b)}]"
+                for v, a, b in zip(frame[col], frame[f"{col}_ci95_lo"], frame[f"{col}_ci95_hi"])
+            ]
+        else:
+            out[col] = frame[col].to_numpy()
+    return pd.DataFrame(out)
+
+
 def write_page(
     out: Path,
     title: str,
@@ -216,7 +238,9 @@ table.t th{{background:#f3f3f3}} pre{{background:#f6f6f6;padding:1em;font-size:1
 <p>Every policy played every scenario of the set once, on the same batched simulator (report §8). "Solved": the
 conflicts were cleared and stayed clear once the aircraft flew back to their route, with no loss of
 separation (LoS) in the episode. LoS and NMAC are counted per pair and episode. {notes}</p>
-<p>Tables: <a href="summary.csv">summary.csv</a>, <a href="episodes.csv">episodes.csv</a> (one row per episode and agent).</p>
+<p>Rates carry their 95 % confidence interval in brackets: Wilson for shares (%), a seeded bootstrap of the
+episodes for per-episode means. Tables: <a href="summary.csv">summary.csv</a> (the bounds as
+<code>_ci95_lo</code> / <code>_ci95_hi</code> columns), <a href="episodes.csv">episodes.csv</a> (one row per episode and agent).</p>
 {tables}
 <h2>Replays</h2><ul>{reps or "<li>none</li>"}</ul>
 {"".join(_img(p) for p in images)}
