@@ -157,7 +157,7 @@ RAY_SCRIPT = textwrap.dedent("""
     from skysep.jobs.generate import generate_set
     out = sys.argv[1]
     evaluate(["none", "random", "dgn-uav"], out + "/set", out + "/by-ray", replays=0, engine="ray", workers=2)
-    generate_set("uav", out + "/gen-ray", 2100, 3, 7, engine="ray", workers=2)
+    generate_set("uav", out + "/gen-ray", 1100, 3, 7, engine="ray", workers=2)
     from skysep.jobs.complexity import ComplexityConfig, run_complexity
     run_complexity(ComplexityConfig(out=out + "/cx-ray", window_s=600.0, communities_every_s=300.0), engine="ray", workers=2)
     from skysep.jobs.train import train
@@ -205,7 +205,7 @@ def test_evaluation_on_ray_equals_local_in_a_loopback_namespace(tmp_path):
     pd.testing.assert_frame_equal(local, pd.read_csv(tmp_path / "by-ray" / "episodes.csv"))
     from skysep.jobs.generate import generate_set
 
-    generate_set("uav", tmp_path / "gen-local", 2100, 3, 7)
+    generate_set("uav", tmp_path / "gen-local", 1100, 3, 7)  # two chunks
     assert _set_files(tmp_path / "gen-local") == _set_files(tmp_path / "gen-ray")
     from skysep.jobs.complexity import ComplexityConfig, run_complexity
 

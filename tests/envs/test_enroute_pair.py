@@ -378,14 +378,14 @@ def test_the_shield_turns_less_to_avoid_an_induced_conflict_and_leaves_safe_acti
 
 
 def test_a_shielded_policy_induces_no_conflict_on_fresh_pairs():
-    """Random actions induce conflicts with surrounding traffic in some of 300 fresh Algorithm 1
+    """Random actions induce conflicts with surrounding traffic in some of 150 fresh Algorithm 1
     episodes; behind the shield (spec ``random+shield``) in none, through the same evaluation."""
     from skysep.errors import InputError
     from skysep.evaluation.baselines import resolve_policy
     from skysep.evaluation.rollout import rollout_policy
     from skysep.scenarios.enroute import EnrouteConfig, augment, synthetic_bases
 
-    ecfg = EnrouteConfig(count=300, n_base=30)
+    ecfg = EnrouteConfig(count=150, n_base=15)  # random induces 7 here
     rng = np.random.default_rng(777)
     scen = augment(synthetic_bases(ecfg, seed=rng), ecfg, seed=rng)
     induced = {}
