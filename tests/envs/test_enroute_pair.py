@@ -441,3 +441,34 @@ def test_search_holds_a_vector_and_neither_loses_separation_nor_induces_a_confli
         seed=0,
     )
     assert nothing["los"][0] == 1 and not nothing["solved"][0]
+
+
+def test_a_truncated_episode_counts_the_los_its_flyout_meets_once():
+    """A meets B ahead and nobody acts. Cut off long before the LoS, the episode still counts it
+    (its fly-out, direct to the exit, meets B): one LoS, as when flown to the end; cut off while
+    the LoS is under way, it is not counted twice."""
+    from skysep.evaluation.rollout import rollout_episodes
+
+    keep = np.broadcast_to([0.0, 1.0, EnroutePairConfig().a2_nominal], (1, 2, 3))
+
+    def play(max_decisions):
+        cfg = EnroutePairConfig(max_decisions=max_decisions)
+        vec = EnroutePairVec(1, cfg, scenarios=_induced_geometry(), auto_reset=False, sequential=True)
+        return rollout_episodes(vec, lambda obs, info: keep, seed=0)
+
+    full = play(80)
+    assert full["los"][0] == 1 and not full["solved"][0]  # ends once the LoS has passed, not solved
+    # the decision at which the LoS begins: from the unmitigated episode's own per-step counts
+    vec = EnroutePairVec(1, EnroutePairConfig(), scenarios=_induced_geometry(), auto_reset=False, sequential=True)
+    vec.reset(0)
+    k_los = next(k for k in range(1, 81) if vec.step(keep)[4]["los_pair_events"][0] > 0)
+    assert k_los > 3
+    for cut in (2, k_los + 1):
+        ep = play(cut)
+        assert ep["decisions"][0] == cut and not ep["terminated"][0]
+        assert ep["los"][0] == 1, cut
+    zero = EnroutePairConfig(max_decisions=2)
+    vec = EnroutePairVec(1, zero, scenarios=_induced_geometry(), auto_reset=False, sequential=True)
+    vec.reset(0)
+    vec.step(keep)
+    assert vec.step(keep)[4]["los_pair_events"][0] == 1  # counted in the last step

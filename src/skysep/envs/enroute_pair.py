@@ -65,7 +65,11 @@ the traffic with both agents direct to their exit point (the nominal route's pos
 a step counts as a LoS when detection at its start predicts one before its end
 each step), then looks for any conflict of the settled traffic within the look-ahead.
 ``terminated`` when that fly-out is clean: the agents hand back to their route. Otherwise the
-agents keep control (the deviation must be held longer). ``truncated`` after 80 decisions.
+agents keep control (the deviation must be held longer). ``truncated`` after 80 decisions; the
+fly-out of a truncated episode is flown too (towards the route's point one more time limit on,
+the exit having been reached) and each agent pair that loses separation in it (or has a conflict
+left once settled) counts as a LoS of the episode's last step, so no policy gains by holding a
+conflict off until the time limit.
 ``infos["solved"]`` = terminated with no LoS in the episode. ``infos`` also holds per agent
 the cross-track distance, heading and speed change, extra fuel, extra track (``extra_track_m``:
 the path flown plus the direct route on to the exit point, minus the nominal route), strength and its no-action
@@ -703,6 +707,8 @@ class EnroutePairVec:
             terminated[clear] = ~self._flyout(np.flatnonzero(clear))
         rew = rewards.total(terms)
         truncated = (core.t_decisions >= cfg.max_decisions) & ~terminated
+        if truncated.any():  # cut off: the LoS its fly-out meets count in the episode, as for UAVs
+            self._count_flyout_los(np.flatnonzero(truncated), adv)
         self._accumulate(
             {
                 "episode_return": rew,
@@ -753,6 +759,32 @@ class EnroutePairVec:
             self._conf = core.detect()
             obs = self._observe()
         return obs, rew.astype(np.float32), terminated, truncated, info
+
+    def _count_flyout_los(self, rows: np.ndarray, adv) -> None:
+        """Add to ``adv`` (this step's :class:`~skysep.envs.core.Advance`) the LoS that the fly-out
+        of ``rows`` (truncated episodes) meets: each agent pair newly losing separation once (a LoS
+        under way is not counted again), its agents' ``los_events`` too. At the time limit the
+        nominal route has reached the exit point, so this fly-out heads for the route's point one
+        more time limit on (the same great circle, twice as far from the start)."""
+        cfg, core = self.config, self.core
+        a = slice(0, N_AGENTS)
+        elat, elon = geo.destination(
+            self.start_lat[rows], self.start_lon[rows], core.trk0[rows][:, a], core.gs0[rows][:, a] * 2 * cfg.horizon_s
+        )
+        lost = flyout_conflicts(
+            core.state.select(rows),
+            elat,
+            elon,
+            core.gs0[rows][:, :N_AGENTS],
+            cfg.minima,
+            core.config.limits,
+            cfg.decision_s,
+            cfg.flyout_max_s,
+            pairs=True,
+        )
+        new = lost & ~(core.los_prev[rows] | core.los_prev[rows].transpose(0, 2, 1))
+        adv.los_pairs[rows] += new.sum(axis=(1, 2))
+        adv.los_events[rows] += new.sum(axis=2) + new.sum(axis=1)
 
     def _flyout(self, rows: np.ndarray) -> np.ndarray:
         """:func:`skysep.envs.flyout.flyout_conflicts` of the ``rows`` that are clear: True where

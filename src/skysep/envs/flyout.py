@@ -27,13 +27,18 @@ def flyout_conflicts(
     limits: KinematicLimits,
     decision_s: float,
     flyout_max_s: float,
+    pairs: bool = False,
 ) -> np.ndarray:
     """For each row of the (B, N) ``state``: fly a copy with the agents direct to their exit point at
     nominal speed until turned back and at speed (at most ``flyout_max_s``), in steps of
     ``decision_s``; a step counts as a LoS when detection at its start predicts one before its
     end (t_in < step: continuous in time, exact for straight flight), then look for any conflict
     of the settled traffic within the look-ahead. True where one is found. Rows are sorted by
-    the time they need, so each step flies only the rows still turning."""
+    the time they need, so each step flies only the rows still turning.
+
+    ``pairs=True``: instead, (B, N, N) bool, the pairs (i < j) that lose separation in the fly-out
+    -- in a step, or predicted once settled (straight and level: a conflict within the look-ahead
+    is a LoS to come)."""
     s, elat, elon = state, exit_lat, exit_lon
     a = slice(0, N_AGENTS)
     brg = geo.bearing(s.lat[:, a], s.lon[:, a], elat, elon)
@@ -45,6 +50,8 @@ def flyout_conflicts(
     s, elat, elon, gs0, need = s.select(order), elat[order], elon[order], gs0[order], need[order].astype(np.int64)
     rows = np.arange(state.shape[0])
     hit = np.zeros(rows.size, bool)
+    n = state.shape[1]
+    lost = np.zeros((rows.size, n, n), bool)
     for k in range(int(need.max(initial=0))):  # sub-steps in time over the still-turning prefix of rows
         m = int(np.count_nonzero(need > k))
         p = s.select(slice(0, m))
@@ -53,11 +60,18 @@ def flyout_conflicts(
         trk[:, a] = geo.bearing(p.lat[:, a], p.lon[:, a], elat[:m], elon[:m])
         gs[:, a] = gs0[:m]
         c = detect_agents(p, minima)
-        hit[c.batch[c.t_in < dt]] = True
+        soon = c.t_in < dt
+        hit[c.batch[soon]] = True
+        lost[c.batch[soon], c.i[soon], c.j[soon]] = True
         p = step(p, Commands(trk=trk, gs=gs), dt, limits)
         s = TrafficState.concat_rows([p, s.select(slice(m, None))]) if m < rows.size else p
     c = detect_agents(s, minima)
     hit[c.batch] = True
+    lost[c.batch, c.i, c.j] = True
+    if pairs:
+        out = np.zeros_like(lost)
+        out[order] = lost
+        return out
     out = np.zeros(rows.size, bool)
     out[order] = hit
     return out
