@@ -125,7 +125,7 @@ def summary(table: pd.DataFrame, seed: int = 0) -> pd.DataFrame:
         solved = ep[ep["solved"]]
         for lo, hi in DECISION_BINS:
             label = f"{lo}" if lo == hi else (f">{lo - 1}" if hi > 10**8 else f"{lo}-{hi}")
-            row[f"solved_in_{label}_pct"] = 100 * ((ep["solved"]) & ep["decisions_to_resolve"].between(lo, hi)).mean()
+            _pct_ci(row, f"solved_in_{label}_pct", ep["solved"] & ep["decisions_to_resolve"].between(lo, hi), len(ep))
         if "new_conflicts" in t:
             induced = t.groupby("scenario")["new_conflicts"].sum() > 0
             _pct_ci(row, "episodes_with_new_conflicts_pct", induced, len(induced))

@@ -65,18 +65,22 @@ def figures(episodes: pd.DataFrame, summary: pd.DataFrame, training: dict[str, l
     colors = {p: plt.cm.tab10(k % 10) for k, p in enumerate(policies)}
     ep0 = episodes[episodes["agent"] == 0]
     # fig 7: decisions to solve
-    bins = [c for c in summary.columns if c.startswith("solved_in_")]
+    bins = [c for c in summary.columns if c.startswith("solved_in_") and c.endswith("_pct")]
     fig, ax = plt.subplots(figsize=(8, 3.6), dpi=110)
     w = 0.8 / max(1, len(policies))
     for k, p in enumerate(policies):
-        vals = summary.loc[summary["policy"] == p, bins].iloc[0].to_numpy(float)
-        ax.bar(np.arange(len(bins)) + k * w, vals, w, label=p, color=colors[p])
+        row = summary.loc[summary["policy"] == p].iloc[0]
+        vals = row[bins].to_numpy(float)
+        err = np.vstack(
+            [vals - row[[b + "_ci95_lo" for b in bins]].to_numpy(float), row[[b + "_ci95_hi" for b in bins]] - vals]
+        ).astype(float)
+        ax.bar(np.arange(len(bins)) + k * w, vals, w, yerr=err, capsize=2, label=p, color=colors[p])
     ax.set_xticks(np.arange(len(bins)) + w * (len(policies) - 1) / 2)
     ax.set_xticklabels([b[len("solved_in_") : -len("_pct")] + " decisions" for b in bins])
     ax.set_ylabel("episodes (%)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, axis="y")
-    ax.set_title("Decisions until clear (solved episodes, % of all)")
+    ax.set_title("Decisions until clear (solved episodes, % of all; Wilson 95 % CI)")
     fig.tight_layout()
     paths.append(_save(fig, out / "fig07_decisions_to_solve.png"))
     solved = episodes[episodes["solved"]]
