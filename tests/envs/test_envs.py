@@ -555,3 +555,28 @@ def test_vo_turns_early_on_a_head_on_pair():
     assert first[0] == [2, 2]  # both right at once
     assert ep["solved"][0] and ep["los"][0] == 0 and ep["los_s"][0] == 0
     assert ep["final"]["heading_dev_deg"][0].max() == pytest.approx(30.0)
+
+
+# PettingZoo's heuristic expects every possible agent to finish in every episode; here a 2-UAV
+# episode never has uav_2 and uav_3 (as in any env whose agents vary by episode)
+@pytest.mark.filterwarnings("ignore:No agents present but not all possible_agents")
+def test_pettingzoo_face_of_a_mixed_n_set_lists_each_episodes_own_uavs():
+    """A 2-4 UAV set in a 4-slot env: PettingZoo's conformance test passes, and each episode's
+    ``agents`` are its scenario's UAVs (a 2-UAV episode has uav_0 and uav_1 only)."""
+    from pettingzoo.test import parallel_api_test
+
+    from skysep.envs.uav_compound_v0 import parallel_env
+    from skysep.scenarios.uav import UavConfig, generate_uav
+
+    scen = generate_uav(12, UavConfig(agents=2, agents_max=4), seed=3)
+    parallel_api_test(parallel_env(scenarios=scen, agents=4), num_cycles=30)
+    env = parallel_env(scenarios=scen, agents=4)
+    sizes = {len(s.state.id) for s in scen}
+    seen = set()
+    for seed in range(30):
+        obs, _ = env.reset(seed=seed)
+        seen.add(len(env.agents))
+        assert env.agents == [f"uav_{k}" for k in range(len(env.agents))] and set(obs) == set(env.agents)
+        obs, rew, *_ = env.step({a: 2 for a in env.agents})
+        assert set(rew) == set(env.agents)
+    assert seen == sizes and len(sizes) == 3

@@ -21,6 +21,8 @@ class VecParallelEnv(ParallelEnv):
 
     ``reset(seed=None)`` draws a fresh seed (as gymnasium does) so unseeded resets vary; the same
     seed gives the same episode. All agents act every step and leave together when the episode ends.
+    In a mixed-N set an episode's agents are its scenario's (``agents`` is a subset of
+    ``possible_agents``; a missing agent's slot is padding and takes a no-op action).
     """
 
     metadata = {"name": "skysep", "render_modes": [], "is_parallelizable": True}
@@ -43,8 +45,10 @@ class VecParallelEnv(ParallelEnv):
 
     # -- what a subclass says --------------------------------------------------------------------
     def _actions_array(self, actions: dict) -> np.ndarray:
-        """The (1, N, ...) action array of the agents' dict (default: stacked in agent order)."""
-        return np.stack([np.asarray(actions[a]) for a in self.possible_agents])[None]
+        """The (1, N, ...) action array of the agents' dict (default: stacked in agent order; a
+        padding slot gets the first live agent's action, which it cannot act on)."""
+        fill = actions[self.agents[0]]
+        return np.stack([np.asarray(actions.get(a, fill)) for a in self.possible_agents])[None]
 
     def _agent_info(self, info: dict, k: int) -> dict:
         """Agent ``k``'s ``infos`` entry from the batched env's info (row 0)."""
@@ -59,11 +63,13 @@ class VecParallelEnv(ParallelEnv):
         if seed is None:
             seed = int(np.random.SeedSequence().entropy % (1 << 31))
         obs, info = self.vec.reset(seed)
-        self.agents = list(self.possible_agents)
+        live = self.vec.core.state.active[0, : len(self.possible_agents)]
+        self._slots = {a: k for k, a in enumerate(self.possible_agents) if live[k]}
+        self.agents = list(self._slots)
         self._obs, self._info = obs, info
         return (
-            {a: obs[0, k] for k, a in enumerate(self.agents)},
-            {a: self._agent_info(info, k) for k, a in enumerate(self.agents)},
+            {a: obs[0, k] for a, k in self._slots.items()},
+            {a: self._agent_info(info, k) for a, k in self._slots.items()},
         )
 
     def step(self, actions):
@@ -72,12 +78,12 @@ class VecParallelEnv(ParallelEnv):
             raise ValueError(f"step: no action for agent(s) {missing}; every live agent acts every step")
         obs, rew, term, trunc, info = self.vec.step(self._actions_array(actions))
         self._obs, self._info = obs, info
-        agents = self.agents
-        o = {a: obs[0, k] for k, a in enumerate(agents)}
-        r = {a: float(rew[0, k]) for k, a in enumerate(agents)}
-        te = {a: bool(term[0]) for a in agents}
-        tr = {a: bool(trunc[0]) for a in agents}
-        i = {a: self._agent_info(info, k) for k, a in enumerate(agents)}
+        slots = {a: self._slots[a] for a in self.agents}
+        o = {a: obs[0, k] for a, k in slots.items()}
+        r = {a: float(rew[0, k]) for a, k in slots.items()}
+        te = {a: bool(term[0]) for a in slots}
+        tr = {a: bool(trunc[0]) for a in slots}
+        i = {a: self._agent_info(info, k) for a, k in slots.items()}
         if term[0] or trunc[0]:
             self.agents = []
         return o, r, te, tr, i
