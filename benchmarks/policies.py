@@ -56,7 +56,7 @@ def main(maddpg="maddpg-enroute", dgn="dgn-uav", dgn_sides="dgn-uav-sides", only
         t = _table(
             "enroute_pair",
             er,
-            ["none", "random", "mvp", "mvp+shield", "turn-right", "turn-left", maddpg, maddpg + "+shield"],
+            ["none", "random", "mvp", "mvp+shield", "turn-right", "turn-left", "vo", maddpg, maddpg + "+shield"],
         )
         print(f"en-route pairs (Algorithm 1, {len(er)} fresh scenarios, seed 12345)")
         print(t.round(3).to_string(index=False))
@@ -65,7 +65,7 @@ def main(maddpg="maddpg-enroute", dgn="dgn-uav", dgn_sides="dgn-uav-sides", only
     for side in ("fixed", "random"):
         for n in (3, 4, 2, 5, 6, 8, 10):
             scen = generate_uav(1000 if n <= 4 else 500, UavConfig(agents=n, cpa_side=side), seed=12345 + n)
-            base = ["none", "random", "mvp", "search"] if n in (3, 4) else ["none", "mvp"]
+            base = ["none", "random", "mvp", "vo", "search"] if n in (3, 4) else ["none", "mvp", "vo"]
             t = _table("uav_compound", scen, base + ["turn-right", "turn-left", dgn, dgn_sides], flyout_s)
             print(
                 f"\nUAV compound conflicts, {n} agents, CPA side {side} ({len(scen)} fresh scenarios"
