@@ -3,6 +3,7 @@
 
     python3 dev.py demo [options]   # set up ./.venv if needed, then run `skysep demo`
     python3 dev.py test [pytest options]   # set up ./.venv with the test extras, then ruff and the tests
+                                    # (two xdist workers, single-threaded kernels; -p no:xdist: serial)
     python3 dev.py skysep ARGS...   # any skysep command inside the environment
     python3 dev.py mutate [MODULE ...] [--survivors|--rerun]   # the mutation check (not CI; hours):
                                     # tools/mutation/run.py in the venv, docs/mutation-scores.md
@@ -57,6 +58,28 @@ def ensure_env(extras: str) -> None:
     stamp.write_text(digest)
 
 
+def _serial(rest: list[str]) -> bool:
+    """True when the pytest options choose the process count themselves (or turn xdist off)."""
+    return any(a in ("-n", "--numprocesses", "no:xdist") or a.startswith(("-n", "--numprocesses=")) for a in rest)
+
+
+def _parallel(rest: list[str]) -> list[str]:
+    """The suite on two pytest-xdist workers unless told otherwise (measured on 2 cores: 7 min 22 s
+    against 10 min 47 s serial), each worker's numba and BLAS single-threaded (``_test_env``) so the
+    two share the cores instead of spinning against each other."""
+    if _serial(rest) or (os.cpu_count() or 1) < 2:
+        return rest
+    return ["-n", "2", *rest]
+
+
+def _test_env(rest: list[str]) -> dict:
+    env = dict(os.environ)
+    if not _serial(rest) and (os.cpu_count() or 1) >= 2:
+        for var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+            env.setdefault(var, "1")
+    return env
+
+
 def main(argv: list[str]) -> int:
     if not argv or argv[0] not in ("demo", "test", "skysep", "mutate"):
         print(__doc__)
@@ -78,7 +101,9 @@ def main(argv: list[str]) -> int:
                     flush=True,
                 )
                 return rc
-        return subprocess.run([str(_bin("python")), "-m", "pytest", *rest], cwd=ROOT).returncode
+        return subprocess.run(
+            [str(_bin("python")), "-m", "pytest", *_parallel(rest)], cwd=ROOT, env=_test_env(rest)
+        ).returncode
     ensure_env("")
     args = ["demo", *rest] if cmd == "demo" else rest
     return subprocess.run([str(_bin("skysep")), *args], cwd=ROOT).returncode
