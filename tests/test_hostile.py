@@ -673,3 +673,58 @@ def test_train_agent_options_are_checked_before_any_work(tmp_path, option, match
     r = CliRunner().invoke(main, ["train", "dgn", "--agent-option", option, "--out", str(tmp_path / "t")])
     assert r.exit_code == 2 and match in r.output, r.output
     assert not (tmp_path / "t").exists()
+
+
+@pytest.mark.parametrize(
+    "content, match",
+    [
+        ("[1, 2]", "not a skysep train run's config"),
+        ("null", "not a skysep train run's config"),
+        ('{"train": 5}', "not a skysep train run's config"),
+        ('{"train": {"algo": "dgn", "bogus": 1}}', "unknown option(s) ['bogus']"),
+        ('{"train": {"algo": "dgn", "steps": "many"}}', "cannot resume"),
+        ("{not json", "cannot resume (JSONDecodeError"),
+    ],
+)
+def test_resume_on_a_config_that_is_not_a_run_is_one_line(tmp_path, content, match):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.json").write_text(content)
+    (run / "checkpoint.pt").write_bytes(b"x")
+    r = CliRunner().invoke(main, ["train", "dgn", "--resume", "--out", str(run)])
+    assert r.exit_code == 2 and match in r.output and "Traceback" not in r.output, r.output
+
+
+def test_train_refuses_a_folder_of_someone_elses_files_without_force(tmp_path):
+    """A new run in a folder holding someone's config.json and metrics.csv: refused, the files kept;
+    with --force the folder is emptied first (checked before any training: a bad option still
+    refuses and leaves them)."""
+    out = tmp_path / "theirs"
+    out.mkdir()
+    (out / "config.json").write_text('{"mine": 1}')
+    (out / "metrics.csv").write_text("a,b\n1,2\n")
+    r = CliRunner().invoke(main, ["train", "dgn", "--steps", "48", "--out", str(out)])
+    assert r.exit_code == 2 and "holds no run" in r.output and "--force" in r.output, r.output
+    assert (out / "config.json").read_text() == '{"mine": 1}' and (out / "metrics.csv").is_file()
+    from skysep.jobs.train import _check_new_run_folder
+
+    _check_new_run_folder(out, resume=False, force=True)
+    assert not any(out.iterdir())
+
+
+def test_evaluate_never_writes_over_its_own_scenario_set(tmp_path):
+    """--out equal to --scenarios (or a folder above it) would replace the set, manifest and
+    geometry included: refused before any work, the set intact."""
+    from skysep.jobs.generate import generate_set
+
+    generate_set("uav", tmp_path / "set", count=4, agents=3, seed=1)
+    before = sorted(p.name for p in (tmp_path / "set").iterdir())
+    for out, why in (
+        (tmp_path / "set", "would replace it"),
+        (tmp_path, "would replace it"),
+        (tmp_path / "set" / "scenarios.jsonl", "is a file"),
+    ):
+        for src in (tmp_path / "set", tmp_path / "set" / "scenarios.jsonl"):
+            r = CliRunner().invoke(main, ["evaluate", "none", "--scenarios", str(src), "--out", str(out)])
+            assert r.exit_code == 2 and why in r.output, (out, r.output)
+    assert sorted(p.name for p in (tmp_path / "set").iterdir()) == before

@@ -710,6 +710,7 @@ def demo_detect(out, n, fly_s, seed, force):
     help="Start from another run's policy (curriculum: DGN on 3 agents, then 4).",
 )
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
+@click.option("--force", is_flag=True, help="Start in a non-empty --out that holds no run (its content is replaced).")
 @_fail_cleanly
 def train(
     algo,
@@ -733,9 +734,11 @@ def train(
     resume,
     init_from,
     no_progress,
+    force,
 ):
     """Train MADDPG on en-route pairs or DGN on multi-UAV compound conflicts; writes config.json,
     metrics.csv, checkpoint.pt, policy.pt and summary.json to --out."""
+    import dataclasses
     import json
 
     from skysep.jobs.train import train as run_train
@@ -763,10 +766,14 @@ def train(
     if agent_options:
         given["agent_overrides"] = _key_values(agent_options, "--agent-option")
     if resume:
+        where = f"{out}/config.json"
         try:
-            saved = json.loads((out / "config.json").read_text(encoding="utf-8"))["train"]
-        except (OSError, ValueError, KeyError) as exc:
-            raise InputError(f"{out}/config.json: cannot resume ({type(exc).__name__}: {exc})") from None
+            saved = json.loads((out / "config.json").read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise InputError(f"{where}: cannot resume ({type(exc).__name__}: {exc})") from None
+        saved = saved.get("train") if isinstance(saved, dict) else None
+        if not isinstance(saved, dict):
+            raise InputError(f"{where}: cannot resume: not a skysep train run's config (no 'train' object)")
         if saved.get("algo") != algo:
             raise InputError(f"{out}: holds a {saved.get('algo')!r} run, not {algo!r}")
         clash = {k: v for k, v in given.items() if saved.get(k) != v}
@@ -774,7 +781,14 @@ def train(
             raise InputError(
                 f"--resume continues with the run's own options; {sorted(clash)} differ from {out}/config.json"
             )
-        cfg = TrainConfig(**saved)
+        known = {f.name for f in dataclasses.fields(TrainConfig)}
+        unknown = sorted(set(saved) - known)
+        if unknown:
+            raise InputError(f"{where}: cannot resume: unknown option(s) {unknown} (written by another skysep?)")
+        try:
+            cfg = TrainConfig(**saved)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{where}: cannot resume: {exc}") from None
     else:
         cfg = TrainConfig(algo=algo, **given)
     from skysep.files import check_output
@@ -783,7 +797,14 @@ def train(
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder")
     summary = run_train(
-        cfg, out, resume=resume, init_from=init_from, progress=not no_progress, engine=engine, workers=workers
+        cfg,
+        out,
+        resume=resume,
+        init_from=init_from,
+        progress=not no_progress,
+        engine=engine,
+        workers=workers,
+        force=force,
     )
     ev = summary["final_eval"]
     click.echo(

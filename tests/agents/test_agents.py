@@ -413,3 +413,62 @@ def test_relation_kernel_is_the_documented_multi_head_attention_written_out():
         want = relu(conv.out.weight @ mixed.T + conv.out.bias[:, None]).T
     torch.testing.assert_close(out[0], want, rtol=1e-5, atol=1e-6)
     assert att[0].max() < 1.0  # the attention is not one-hot (the test would not see tau otherwise)
+
+
+def _payload(path):
+    return torch.load(path, map_location="cpu", weights_only=True)
+
+
+def test_a_changed_or_poisoned_policy_file_is_refused_with_one_line(tmp_path):
+    """The shipped DGN, copied and damaged as a hostile user or a bad disk would: flipped bytes in
+    its weights, a weight edited by hand, a NaN, a tensor replaced by a number, metadata of the
+    wrong type, a version of another type. Each is one ValueError naming the file; the intact copy
+    still loads and a version-1 file (no digest) still loads."""
+    from skysep.agents.policy import load_policy, shipped_path
+
+    src = shipped_path("dgn-uav")
+    good = _payload(src)
+    assert good["version"] == 2 and len(good["digest"]) == 64
+    cases = {}
+    data = bytearray(src.read_bytes())
+    # flip 64 bytes inside the largest tensor's storage (found by its bytes), not the zip directory
+    big = max(good["tensors"].values(), key=lambda t: t.numel())
+    at = bytes(data).find(big.contiguous().view(torch.uint8).numpy().tobytes()[:64])
+    assert at > 0
+    data[at : at + 64] = bytes(b ^ 0xFF for b in data[at : at + 64])
+    (tmp_path / "flipped.pt").write_bytes(bytes(data))
+    cases["flipped.pt"] = "corrupted"
+
+    def variant(name, change, why):
+        p = {**good, "tensors": dict(good["tensors"])}
+        change(p)
+        torch.save(p, tmp_path / name)
+        cases[name] = why
+
+    first = sorted(good["tensors"])[0]
+    variant("edited.pt", lambda p: p["tensors"].__setitem__(first, p["tensors"][first] + 1e-3), "corrupted")
+    variant("meta.pt", lambda p: p.__setitem__("meta", p["meta"].replace("dgn", "dgm", 1)), "corrupted")
+
+    def nan(p):
+        t = p["tensors"][first].clone()
+        t.view(-1)[0] = float("nan")
+        p["tensors"][first] = t
+        p["digest"] = checkpoint.digest(p["meta"], p["tensors"])  # a consistent file, written with NaN
+
+    variant("nan.pt", nan, "NaN or infinite")
+    variant("number.pt", lambda p: p["tensors"].__setitem__(first, 1.5), "is not a tensor")
+    variant(
+        "list.pt",
+        lambda p: (p.__setitem__("meta", "[1, 2]"), p.pop("digest"), p.__setitem__("version", 1)),
+        "JSON list",
+    )
+    variant("bool.pt", lambda p: p.__setitem__("version", True), "version True")
+    for name, why in cases.items():
+        with pytest.raises(ValueError) as err:
+            load_policy(tmp_path / name)
+        msg = str(err.value)
+        assert str(tmp_path / name) in msg and why in msg and "\n" not in msg, (name, msg)
+    old = {k: v for k, v in good.items() if k != "digest"}
+    torch.save({**old, "version": 1}, tmp_path / "v1.pt")
+    load_policy(tmp_path / "v1.pt")
+    load_policy(src)

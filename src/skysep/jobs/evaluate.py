@@ -95,6 +95,15 @@ def evaluate(
     scenario set; write the output folder; returns ``{"summary": DataFrame, "out": Path, ...}``.
     The work is cut into (policy, chunk of :data:`CHUNK` scenarios) items run on ``engine``
     (:mod:`skysep.parallel`: local, process or ray) with identical results."""
+    if isinstance(scenarios, (str, Path)):  # the output folder replaces --out as one unit: never the set
+        src = Path(scenarios)
+        folder = (src if src.is_dir() else src.parent).resolve()
+        target = Path(out).resolve()
+        if folder == target or target in folder.parents:
+            raise InputError(
+                f"--out {out}: is (or holds) the scenario set {scenarios}; the evaluation would replace it "
+                "-- choose another --out"
+            )
     scen, where = load_scenario_set(scenarios)
     if not scen:
         raise InputError(f"{where}: no scenarios")

@@ -44,10 +44,14 @@ def train(
     stop_after_segments: int | None = None,
     engine: str = "local",
     workers: int | None = None,
+    force: bool = False,
 ) -> dict:
     """Train (or continue) a run in ``out``; returns the summary. ``stop_after_segments`` stops
     early (tests of resumption). ``engine``: where the rollout workers live (with
-    ``rollout_workers`` >= 1; the run is the same on every engine)."""
+    ``rollout_workers`` >= 1; the run is the same on every engine). A new run refuses a non-empty
+    ``out`` (someone's files would be overwritten) unless ``force``, which empties it first; a
+    folder holding a run is continued with ``resume`` only."""
+    _check_new_run_folder(Path(out), resume, force)
     if engine != "local" and not cfg.rollout_workers:
         raise InputError(
             f"train: --engine {engine} needs rollout workers (--rollout-workers R): without them the "
@@ -59,16 +63,31 @@ def train(
     return _train(cfg, out, resume, init_from, progress, stop_after_segments, None)
 
 
+def _check_new_run_folder(out: Path, resume: bool, force: bool) -> None:
+    if resume or not out.is_dir() or not any(out.iterdir()):
+        return
+    if (out / "checkpoint.pt").exists():
+        raise InputError(
+            f"{out}: already holds a run (checkpoint.pt); continue it with --resume or choose another --out"
+        )
+    if not force:
+        names = sorted(p.name for p in out.iterdir())[:3]
+        raise InputError(
+            f"{out}: a non-empty folder ({', '.join(names)}{', ...' if len(list(out.iterdir())) > 3 else ''}) that "
+            "holds no run; choose another --out or pass --force (its content would be replaced)"
+        )
+    import shutil
+
+    for p in out.iterdir():
+        shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
+
+
 def _train(
     cfg: TrainConfig, out: str | Path, resume: bool, init_from, progress: bool, stop_after_segments, group
 ) -> dict:
     out = Path(out)
     torch.set_num_threads(cfg.threads)
     ck_path = out / "checkpoint.pt"
-    if ck_path.exists() and not resume:
-        raise InputError(
-            f"{out}: already holds a run (checkpoint.pt); continue it with --resume or choose another --out"
-        )
     if resume and not ck_path.exists():
         raise InputError(f"{out}: nothing to resume (no checkpoint.pt)")
     if resume:
