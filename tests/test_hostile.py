@@ -667,6 +667,9 @@ def test_generate_and_train_take_the_cpa_side_only_where_it_exists(tmp_path):
         ("lr=-1", "DgnConfig.lr must be a finite number > 0"),
         ("lr", "expected KEY=VALUE"),
         ("eps_start=0.001", "eps_end <= eps_start"),
+        ("encoder=[1.5]", "DgnConfig.encoder must be layer sizes"),
+        ("encoder=[1000000000]", "DgnConfig.encoder must be layer sizes"),
+        ("heads=100000000", "heads x head_dim must be at most 65,536"),
     ],
 )
 def test_train_agent_options_are_checked_before_any_work(tmp_path, option, match):
@@ -728,3 +731,60 @@ def test_evaluate_never_writes_over_its_own_scenario_set(tmp_path):
             r = CliRunner().invoke(main, ["evaluate", "none", "--scenarios", str(src), "--out", str(out)])
             assert r.exit_code == 2 and why in r.output, (out, r.output)
     assert sorted(p.name for p in (tmp_path / "set").iterdir()) == before
+
+
+@pytest.mark.parametrize(
+    "config, match",
+    [
+        ({"train": {"algo": "dgn"}}, "it looks like a train run"),
+        ([1, 2], "a JSON list"),
+        ({"scenarios": "scenarios.jsonl", "policies": [], "kind": "uav_compound"}, "non-empty list"),
+        ({"scenarios": "scenarios.jsonl", "policies": ["none"], "kind": "uav"}, "unknown env kind"),
+        ({"scenarios": "scenarios.jsonl", "policies": ["none"], "kind": "uav_compound", "seed": -1}, "'seed'"),
+        ({"scenarios": "../x.jsonl", "policies": ["none"], "kind": "uav_compound"}, "inside the run folder"),
+        ({"scenarios": 5, "policies": ["none"], "kind": "uav_compound"}, "no valid scenarios"),
+    ],
+)
+def test_replay_on_a_folder_that_is_not_an_evaluate_run_is_one_line(tmp_path, config, match):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.json").write_text(json.dumps(config))
+    r = CliRunner().invoke(main, ["replay", str(run), "--episode", "0"])
+    assert r.exit_code == 2 and match in r.output and "Traceback" not in r.output, r.output
+
+
+def test_policy_metadata_of_the_wrong_shape_is_one_line_before_any_allocation(tmp_path):
+    """A consistent (digest-checked) policy file whose metadata lies: no env, a network config that
+    is not an object, an unknown network option, a float layer size, an observation size of 10^10
+    (a 5 TB network), an env config with an unknown field. Each is one line naming the file (or the
+    policy's env config) -- never a KeyError, a TypeError or an attempted allocation."""
+    import torch
+
+    from skysep.agents import checkpoint
+    from skysep.agents.policy import load_policy, shipped_path
+    from skysep.evaluation.episodes import policy_env
+
+    tensors, meta = checkpoint.load(shipped_path("dgn-uav"))
+
+    def write(name, change):
+        m = json.loads(json.dumps(meta))
+        change(m)
+        checkpoint.save(tmp_path / name, tensors, m)
+        return tmp_path / name
+
+    cases = [
+        ("noenv.pt", lambda m: m.pop("env"), "no env kind and config"),
+        ("cfg.pt", lambda m: m.__setitem__("config", [1]), "no network config"),
+        ("bogus.pt", lambda m: m["config"].__setitem__("bogus", 1), "does not describe a dgn network"),
+        ("float.pt", lambda m: m["config"].__setitem__("encoder", [1.5]), "encoder must be layer sizes"),
+        ("huge.pt", lambda m: m.__setitem__("obs_dim", 10**10), "obs_dim must be an integer in [1, 100,000]"),
+    ]
+    for name, change, why in cases:
+        with pytest.raises(ValueError) as err:
+            load_policy(write(name, change))
+        assert str(tmp_path / name) in str(err.value) and why in str(err.value), (name, str(err.value))
+    pol, m = load_policy(write("envcfg.pt", lambda m: m["env"]["config"].__setitem__("bogus", 1)))
+    scen = generate_uav(2, UavConfig(agents=3), seed=1)
+    with pytest.raises(InputError, match="cannot be played"):
+        policy_env(m, scen)
+    assert torch.is_tensor(next(iter(tensors.values())))

@@ -26,3 +26,17 @@ def check_fields(cfg, positive=(), nonnegative=(), counts=()) -> None:
         v = getattr(cfg, name)
         if not (isinstance(v, int) and not isinstance(v, bool) and v >= 1):
             raise ValueError(f"{cls}.{name} must be an integer >= 1, got {v!r}")
+
+
+MAX_LAYER_UNITS = 65_536
+"""Largest hidden layer (and heads x head_dim) a network option may ask for: far beyond any useful
+size, far below an allocation that takes the machine down."""
+
+
+def check_layers(cls: str, name: str, sizes) -> None:
+    """ValueError unless ``sizes`` is a non-empty sequence of integers in [1, MAX_LAYER_UNITS]
+    (``1.5`` is not a layer size; neither is ``10**9``)."""
+    ok = isinstance(sizes, (tuple, list)) and len(sizes) > 0
+    ok = ok and all(isinstance(h, int) and not isinstance(h, bool) and 1 <= h <= MAX_LAYER_UNITS for h in sizes)
+    if not ok:
+        raise ValueError(f"{cls}.{name} must be layer sizes, integers in [1, {MAX_LAYER_UNITS:,}], got {sizes!r}")

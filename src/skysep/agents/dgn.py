@@ -48,7 +48,7 @@ from torch import nn
 
 from skysep.agents import checkpoint
 from skysep.agents.networks import mlp, soft_update
-from skysep.config import check_fields
+from skysep.config import MAX_LAYER_UNITS, check_fields, check_layers
 
 
 @dataclass(frozen=True)
@@ -101,8 +101,11 @@ class DgnConfig:
             raise ValueError(
                 f"DgnConfig: need 0 <= eps_end <= eps_start <= 1, got {self.eps_start!r}, {self.eps_end!r}"
             )
-        if not self.encoder or any(int(h) < 1 for h in self.encoder):
-            raise ValueError(f"DgnConfig.encoder must be positive layer sizes, got {self.encoder!r}")
+        check_layers("DgnConfig", "encoder", self.encoder)
+        if self.heads * self.head_dim > MAX_LAYER_UNITS:
+            raise ValueError(
+                f"DgnConfig: heads x head_dim must be at most {MAX_LAYER_UNITS:,}, got {self.heads} x {self.head_dim}"
+            )
 
 
 # -- networks --------------------------------------------------------------------------------------

@@ -34,7 +34,7 @@ from torch import nn
 
 from skysep.agents import checkpoint
 from skysep.agents.networks import mlp, soft_update
-from skysep.config import check_fields
+from skysep.config import check_fields, check_layers
 
 
 @dataclass(frozen=True)
@@ -79,8 +79,7 @@ class MaddpgConfig:
         )
         if not 0 <= self.gamma < 1:
             raise ValueError(f"MaddpgConfig.gamma must be in [0, 1), got {self.gamma!r}")
-        if not self.hidden or any(int(h) < 1 for h in self.hidden):
-            raise ValueError(f"MaddpgConfig.hidden must be positive layer sizes, got {self.hidden!r}")
+        check_layers("MaddpgConfig", "hidden", self.hidden)
 
 
 # -- networks --------------------------------------------------------------------------------------

@@ -51,4 +51,31 @@ def load_policy(spec: str | Path) -> tuple[Policy, dict]:
     kind = meta.get("kind")
     if kind not in ALGORITHMS:
         raise ValueError(f"{path}: unknown policy kind {kind!r}; expected one of {', '.join(map(repr, ALGORITHMS))}")
-    return ALGORITHMS[kind].policy.from_tensors(tensors, meta, str(path), name), meta
+    _check_meta(meta, path)
+    try:
+        return ALGORITHMS[kind].policy.from_tensors(tensors, meta, str(path), name), meta
+    except KeyError as exc:
+        raise ValueError(f"{path}: the policy's metadata has no {exc} (a damaged or hand-edited file)") from None
+    except (TypeError, AttributeError) as exc:  # e.g. an unknown network option in its config
+        raise ValueError(f"{path}: the policy's metadata does not describe a {kind} network ({exc})") from None
+    except ValueError as exc:  # a config value out of range (the weight checks name the file already)
+        raise (exc if str(path) in str(exc) else ValueError(f"{path}: {exc}")) from None
+
+
+MAX_SIZE = 100_000
+"""Largest observation, action or agent count a policy file may declare (a network is built from
+them before its weights are checked)."""
+
+
+def _check_meta(meta: dict, path: Path) -> None:
+    """The metadata a policy is built and played from: the env it was trained in, its network's
+    sizes as bounded integers -- checked before anything is allocated."""
+    env = meta.get("env")
+    if not (isinstance(env, dict) and isinstance(env.get("kind"), str) and isinstance(env.get("config"), dict)):
+        raise ValueError(f"{path}: the policy's metadata has no env kind and config it was trained in")
+    if not isinstance(meta.get("config"), dict):
+        raise ValueError(f"{path}: the policy's metadata has no network config")
+    for key in ("obs_dim", "n_actions", "act_dim", "n_agents"):
+        v = meta.get(key)
+        if key in meta and not (isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= MAX_SIZE):
+            raise ValueError(f"{path}: the policy's {key} must be an integer in [1, {MAX_SIZE:,}], got {v!r}")

@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from skysep.envs.registry import env_kind
+from skysep.errors import InputError
 from skysep.evaluation.intervals import bootstrap_mean, wilson
 from skysep.evaluation.rollout import rollout_policy
 from skysep.scenarios.io import load_scenario_set
@@ -27,7 +28,11 @@ def policy_env(meta: dict, scenarios, num_envs: int | None = None):
     kind = env_kind(meta["env"]["kind"])
     scen, _ = load_scenario_set(scenarios)
     agents = max(s.state.n for s in scen) if ("agents" in kind.options and scen) else None
-    return kind.make(scen, kind.config_from_dict(meta["env"]["config"], agents), num_envs=num_envs)
+    try:
+        cfg = kind.config_from_dict(meta["env"]["config"], agents)
+    except (TypeError, ValueError, KeyError) as exc:
+        raise InputError(f"the policy's env config ({meta['env']['kind']}) cannot be played: {exc}") from None
+    return kind.make(scen, cfg, num_envs=num_envs)
 
 
 def episode_table(vec, policy, seed: int = 0) -> pd.DataFrame:

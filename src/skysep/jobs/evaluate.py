@@ -172,6 +172,30 @@ def _slug(s: str) -> str:
     return "".join(c if c.isalnum() or c in "-_" else "_" for c in Path(str(s)).name)[:60]
 
 
+def _check_evaluate_config(cfg, run: Path) -> None:
+    """One line when ``run/config.json`` is JSON but not an evaluate run's (a train run, a tampered file)."""
+    where = f"{run}/config.json"
+    if not isinstance(cfg, dict):
+        raise InputError(f"{where}: not a `skysep evaluate` folder (a JSON {type(cfg).__name__}, expected an object)")
+    want = {"scenarios": str, "policies": list, "kind": str}
+    missing = [k for k, t in want.items() if not isinstance(cfg.get(k), t)]
+    if missing:
+        raise InputError(
+            f"{where}: not a `skysep evaluate` folder (no valid {', '.join(missing)}"
+            f"{'; it looks like a train run' if 'train' in cfg else ''})"
+        )
+    if not cfg["policies"] or not all(isinstance(p, str) for p in cfg["policies"]):
+        raise InputError(f"{where}: 'policies' must be a non-empty list of policy names")
+    if cfg["kind"] not in ("enroute_pair", "uav_compound"):
+        raise InputError(f"{where}: unknown env kind {cfg['kind']!r}")
+    seed = cfg.get("seed", 0)
+    if not (isinstance(seed, int) and not isinstance(seed, bool) and 0 <= seed < 2**32):
+        raise InputError(f"{where}: 'seed' must be an integer in [0, 2^32), got {seed!r}")
+    sub = Path(cfg["scenarios"])
+    if sub.is_absolute() or ".." in sub.parts:
+        raise InputError(f"{where}: 'scenarios' must name a file inside the run folder, got {cfg['scenarios']!r}")
+
+
 def replay_from_run(run: str | Path, episode: int, policy: str | None = None, out: str | Path | None = None) -> Path:
     """``skysep replay RUN --episode K``: re-simulate episode K (0-based, in the set's order) of an
     evaluation folder for one of its policies (default: the first) and write its replay page."""
@@ -180,6 +204,7 @@ def replay_from_run(run: str | Path, episode: int, policy: str | None = None, ou
         cfg = json.loads((run / "config.json").read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
         raise InputError(f"{run}/config.json: not a `skysep evaluate` folder ({type(exc).__name__}: {exc})") from None
+    _check_evaluate_config(cfg, run)
     scen, where = load_scenario_set(run / cfg["scenarios"])
     if not 0 <= episode < len(scen):
         raise InputError(f"--episode must be in [0, {len(scen) - 1}] for {where}, got {episode}")
