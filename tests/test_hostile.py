@@ -52,6 +52,7 @@ def _valid_record():
         (lambda d: d["conflicts"].append(3), "conflicts[2]"),
         (lambda d: d["conflicts"][1].update(side=0), r"conflicts[1].side: expected 1"),
         (lambda d: d["conflicts"][0].update(side=True), "side"),
+        (lambda d: d.update(version=True), "version"),  # True == 1 in Python: not a version
     ],
 )
 def test_bad_scenario_records_name_the_field(tmp_path, patch, field):
@@ -788,3 +789,29 @@ def test_policy_metadata_of_the_wrong_shape_is_one_line_before_any_allocation(tm
     with pytest.raises(InputError, match="cannot be played"):
         policy_env(m, scen)
     assert torch.is_tensor(next(iter(tensors.values())))
+
+
+def test_a_5000_digit_number_or_an_unreadable_scenario_file_is_one_line(tmp_path):
+    good = to_dict(generate_uav(1, UavConfig(agents=2), seed=1)[0])
+    line = json.dumps(good).replace('"alt_ft": 150.0', '"alt_ft": ' + "9" * 5000, 1)
+    assert "9" * 5000 in line
+    (tmp_path / "big.jsonl").write_text(line + "\n")
+    with pytest.raises(InputError, match=r"big.jsonl: line 1: not valid JSON \(Exceeds the limit"):
+        read_scenarios(tmp_path / "big.jsonl")
+    (tmp_path / "big.json").write_text(line)
+    with pytest.raises(InputError, match=r"big.json: not valid JSON"):
+        read_scenarios(tmp_path / "big.json")
+
+
+def test_an_unreadable_scenario_file_is_one_line(tmp_path, monkeypatch):
+    """What a file without read permission gives (simulated: the suite may run as root, who reads
+    anything)."""
+    locked = tmp_path / "locked.jsonl"
+    locked.write_text("{}\n")
+
+    def denied(self):
+        raise PermissionError(13, "Permission denied", str(self))
+
+    monkeypatch.setattr(Path, "read_bytes", denied)
+    with pytest.raises(InputError, match=r"locked.jsonl: cannot be read \(permission denied\)"):
+        read_scenarios(locked)

@@ -168,6 +168,8 @@ def read_text(path: str | os.PathLike) -> str:
         raise InputError(f"{path}: no such file") from None
     except IsADirectoryError:
         raise InputError(f"{path}: is a folder, expected a file") from None
+    except PermissionError:
+        raise InputError(f"{path}: cannot be read (permission denied)") from None
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:

@@ -112,7 +112,7 @@ def from_dict(d: dict, where: str = "<scenario>") -> Scenario:
         raise InputError(f"{where}: expected a JSON object")
     if d.get("schema") != SCHEMA:
         raise InputError(f"{where}.schema: expected {SCHEMA!r}, got {d.get('schema')!r}")
-    if d.get("version") != VERSION:
+    if d.get("version") != VERSION or isinstance(d.get("version"), bool):  # True == 1 in Python
         raise InputError(f"{where}.version: this skysep reads version {VERSION}, got {d.get('version')!r}")
     if not isinstance(d.get("id"), str) or not d["id"]:
         raise InputError(f"{where}.id: expected a non-empty string")
@@ -222,6 +222,8 @@ def read_scenarios(path: str | Path) -> list[Scenario]:
             return [from_dict(json.loads(text), str(path))]
         except json.JSONDecodeError as e:
             raise InputError(f"{path}: line {e.lineno}: not valid JSON ({e.msg})") from None
+        except ValueError as e:  # e.g. an integer of more digits than Python converts
+            raise InputError(f"{path}: not valid JSON ({str(e).splitlines()[0][:120]})") from None
         except RecursionError:
             raise InputError(f"{path}: JSON nested too deeply") from None
     out = []
@@ -233,6 +235,8 @@ def read_scenarios(path: str | Path) -> list[Scenario]:
             d = json.loads(line)
         except json.JSONDecodeError as e:
             raise InputError(f"{path}: line {n}: not valid JSON ({e.msg})") from None
+        except ValueError as e:  # e.g. an integer of more digits than Python converts
+            raise InputError(f"{path}: line {n}: not valid JSON ({str(e).splitlines()[0][:120]})") from None
         except RecursionError:
             raise InputError(f"{path}: line {n}: JSON nested too deeply") from None
         out.append(from_dict(d, f"{path}: line {n}"))
