@@ -219,13 +219,14 @@ def read_scenarios(path: str | Path) -> list[Scenario]:
     text = read_text(path)
     if path.suffix == ".json":
         try:
-            return [from_dict(json.loads(text), str(path))]
+            d = json.loads(text)
         except json.JSONDecodeError as e:
             raise InputError(f"{path}: line {e.lineno}: not valid JSON ({e.msg})") from None
         except ValueError as e:  # e.g. an integer of more digits than Python converts
             raise InputError(f"{path}: not valid JSON ({str(e).splitlines()[0][:120]})") from None
         except RecursionError:
             raise InputError(f"{path}: JSON nested too deeply") from None
+        return [from_dict(d, str(path))]
     out = []
     # JSON Lines are separated by \n only: U+2028 and other line breaks may sit inside strings
     for n, line in enumerate(text.split("\n"), 1):
