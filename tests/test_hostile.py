@@ -109,6 +109,7 @@ def test_non_utf8_bytes_are_one_error_with_the_line(tmp_path):
         ("CRE A,A320,52,4,90,FL330,450\nCRECONFS B,A320,A,45,1,-120", "tlosh"),
         ("CRE A,A320,52,4,90,FL330,450\nCRECONFS A,A320,A,45,1,120", "own intruder"),
         ("CRE A,A320,52,4,90,FL330,450\nCRECONFS B,A320,A,0,1,120", "CRECONFS"),
+        ("CRE A,A320,52,4,90,FL330,450\n" + "9" * 400 + ":00:00.00>ZONER 5", "time stamp"),  # was OverflowError
     ],
 )
 def test_bad_scn_lines_name_file_and_line(tmp_path, lines, match):
@@ -815,3 +816,14 @@ def test_an_unreadable_scenario_file_is_one_line(tmp_path, monkeypatch):
     monkeypatch.setattr(Path, "read_bytes", denied)
     with pytest.raises(InputError, match=r"locked.jsonl: cannot be read \(permission denied\)"):
         read_scenarios(locked)
+
+
+def test_a_scenario_stating_only_some_minima_exports_those_to_bluesky(tmp_path):
+    """A scenario file's minima keys are each optional: one with only the radius loads and its .scn
+    sets ZONER alone (BlueSky keeps its own ZONEDH and DTLOOK), instead of a KeyError."""
+    d = to_dict(generate_uav(1, UavConfig(agents=2), seed=1)[0])
+    d["minima"] = {"rpz_nm": 0.2}
+    (tmp_path / "s.json").write_text(json.dumps(d))
+    (s,) = read_scenarios(tmp_path / "s.json")
+    text = to_scn(s)
+    assert "ZONER 0.200000000" in text and "ZONEDH" not in text and "DTLOOK" not in text

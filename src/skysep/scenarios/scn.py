@@ -63,12 +63,11 @@ def to_scn(s: Scenario) -> str:
         "# and 0.1 NM for t_los <= 120 s, but up to ~30 s and ~1.4 NM off at t_los = 1200 s.",
         "00:00:00.00>ASAS ON",
     ]
-    if s.minima:
-        lines += [
-            f"00:00:00.00>ZONER {s.minima['rpz_nm']:.9f}",
-            f"00:00:00.00>ZONEDH {s.minima['hpz_ft']:.3f}",
-            f"00:00:00.00>DTLOOK {s.minima['lookahead_s']:g}",
-        ]
+    # each minimum the scenario states (every key of a scenario file's minima is optional): a
+    # missing one leaves BlueSky's own setting
+    for key, cmd, fmt in (("rpz_nm", "ZONER", ".9f"), ("hpz_ft", "ZONEDH", ".3f"), ("lookahead_s", "DTLOOK", "g")):
+        if key in (s.minima or {}):
+            lines.append(f"00:00:00.00>{cmd} {s.minima[key]:{fmt}}")
     made = {c.intruder: c for c in s.conflicts}
     for k in range(st.n):
         fid = str(a["flight_id"][k])
@@ -170,6 +169,8 @@ def from_scn(
         m = _TIME.match(line)
         t = 0.0
         if m:
+            if max(len(m.group(1)), len(m.group(2)), len(m.group(3))) > 12:  # int/float conversion limits
+                raise InputError(f"{where}: time stamp {line.split('>', 1)[0][:40]}...: out of range")
             t = int(m.group(1)) * 3600 + int(m.group(2)) * 60 + float(m.group(3))
             line = m.group(4)
         parts = [p for p in re.split(r"[,\s]+", line.strip()) if p]
