@@ -827,3 +827,15 @@ def test_a_scenario_stating_only_some_minima_exports_those_to_bluesky(tmp_path):
     (s,) = read_scenarios(tmp_path / "s.json")
     text = to_scn(s)
     assert "ZONER 0.200000000" in text and "ZONEDH" not in text and "DTLOOK" not in text
+
+
+@pytest.mark.parametrize("cell", ["inf", "-inf", "1e400"])
+def test_an_infinite_time_cell_is_one_error_not_a_dropped_flight(tmp_path, cell):
+    """'inf' parses as a number: complexity used to drop its flight with a numpy warning and report
+    NaN indicators; now the row is named."""
+    rows = ["flight_id,time,lat,lon,alt_ft", "A,0,52,4,33000", "A,10,52,4.01,33000", f"A,{cell},52,4.02,33000"]
+    rows += ["B,0,52.1,4,33000", "B,10,52.1,4.01,33000", "B,20,52.1,4.02,33000"]
+    (tmp_path / "t.csv").write_text("\n".join(rows) + "\n")
+    r = CliRunner().invoke(main, ["complexity", str(tmp_path / "t.csv"), "--out", str(tmp_path / "cx")])
+    assert r.exit_code == 2 and "row 3 (line 4), column 'time'" in r.output and "not a finite time" in r.output
+    assert not (tmp_path / "cx").exists()

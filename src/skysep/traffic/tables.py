@@ -123,7 +123,12 @@ def time_column(df: pd.DataFrame, source: str, csv: bool) -> tuple[np.ndarray, s
         return raw.dt.total_seconds().to_numpy(np.float64), "seconds"
     num = pd.to_numeric(raw, errors="coerce")
     if num.notna().all():
-        return num.to_numpy(np.float64), "seconds"
+        seconds = num.to_numpy(np.float64)
+        inf = ~np.isfinite(seconds)
+        if inf.any():  # "inf" parses as a number: a time it is not
+            pos = int(np.flatnonzero(inf)[0])
+            raise InputError(f"{row_location(source, df, pos, 'time', csv)}: {raw.iloc[pos]!r} is not a finite time")
+        return seconds, "seconds"
     parsed = pd.to_datetime(raw, errors="coerce", utc=True, format="ISO8601")
     # the first value that is neither kind; else the first seconds value among ISO times
     neither = (parsed.isna() & num.isna()).to_numpy()
