@@ -839,3 +839,13 @@ def test_an_infinite_time_cell_is_one_error_not_a_dropped_flight(tmp_path, cell)
     r = CliRunner().invoke(main, ["complexity", str(tmp_path / "t.csv"), "--out", str(tmp_path / "cx")])
     assert r.exit_code == 2 and "row 3 (line 4), column 'time'" in r.output and "not a finite time" in r.output
     assert not (tmp_path / "cx").exists()
+
+
+def test_a_pool_too_small_for_a_held_out_split_is_refused_before_training(tmp_path):
+    """Ten en-route pairs come from one base scenario: the split by base leaves nothing held out.
+    Refused before the first step (was: 'scenarios: no scenarios' from deep inside), no folder."""
+    r = CliRunner().invoke(
+        main, ["train", "maddpg", "--pool-size", "10", "--steps", "96", "--no-progress", "--out", str(tmp_path / "t")]
+    )
+    assert r.exit_code == 2 and "--pool-size 10: its 1 base scenario(s) leave no held-out scenarios" in r.output
+    assert not (tmp_path / "t").exists()

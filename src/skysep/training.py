@@ -169,6 +169,13 @@ class Trainer:
         self.env_config = env.training_config(cfg.obs, cfg.agents, cfg.cpa_side, cfg.env_overrides)
         scen = env.training_scenarios(self.env_config, cfg.pool_size, cfg.scenario_seed)
         self.train_scen, self.test_scen = _split_scenarios(scen, cfg.test_fraction, cfg.scenario_seed)
+        if not self.train_scen or not self.test_scen:
+            groups = len({s.base or s.id for s in scen})
+            raise InputError(
+                f"--pool-size {cfg.pool_size}: its {groups} base scenario(s) leave "
+                f"{'no training' if not self.train_scen else 'no held-out'} scenarios at the test fraction "
+                f"{cfg.test_fraction:g} (whole bases go to one side); use a larger --pool-size"
+            )
         self.test_scen = self.test_scen[: cfg.eval_scenarios]
         self.vec = env.vec(num_envs or cfg.num_envs, self.env_config, scenarios=self.train_scen)
         spaces = AgentSpaces(**env.spaces(self.env_config))
