@@ -149,6 +149,7 @@ def vertical_overlap(dalt, dvs, hpz_m: float, horizon_s: float) -> np.ndarray:
     """True where an altitude difference ``dalt`` [m] changing at ``dvs`` [m/s] is within ±``hpz_m``
     at some time in [0, ``horizon_s``] (straight-line vertical motion), compared as detection
     compares: ``hpz_m - tol`` (adjacent flight levels, exactly H apart, never overlap)."""
-    h = hpz_m - THRESHOLD_TOL_M
-    end = dalt + dvs * horizon_s
-    return (np.abs(dalt) < h) | (np.abs(end) < h) | (np.sign(dalt) != np.sign(end))
+    # the interval [dalt, dalt + dvs T] meets (-h, h): its centre within h plus its half width (the
+    # test of detection's scalar pre-reject, conflicts.pairs.vertical_reject, here exact and on arrays)
+    half = 0.5 * dvs * horizon_s
+    return np.abs(dalt + half) < (hpz_m - THRESHOLD_TOL_M) + np.abs(half)

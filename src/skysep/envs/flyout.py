@@ -51,7 +51,7 @@ def flyout_conflicts(
     rows = np.arange(state.shape[0])
     hit = np.zeros(rows.size, bool)
     n = state.shape[1]
-    lost = np.zeros((rows.size, n, n), bool)
+    lost = np.zeros((rows.size, n, n), bool) if pairs else None  # only when asked: (B, N, N) per call
     for k in range(int(need.max(initial=0))):  # sub-steps in time over the still-turning prefix of rows
         m = int(np.count_nonzero(need > k))
         p = s.select(slice(0, m))
@@ -62,13 +62,14 @@ def flyout_conflicts(
         c = detect_agents(p, minima)
         soon = c.t_in < dt
         hit[c.batch[soon]] = True
-        lost[c.batch[soon], c.i[soon], c.j[soon]] = True
+        if pairs:
+            lost[c.batch[soon], c.i[soon], c.j[soon]] = True
         p = step(p, Commands(trk=trk, gs=gs), dt, limits)
         s = TrafficState.concat_rows([p, s.select(slice(m, None))]) if m < rows.size else p
     c = detect_agents(s, minima)
     hit[c.batch] = True
-    lost[c.batch, c.i, c.j] = True
     if pairs:
+        lost[c.batch, c.i, c.j] = True
         out = np.zeros_like(lost)
         out[order] = lost
         return out

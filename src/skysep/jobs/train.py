@@ -70,15 +70,16 @@ def _check_new_run_folder(out: Path, resume: bool, force: bool) -> None:
         raise InputError(
             f"{out}: already holds a run (checkpoint.pt); continue it with --resume or choose another --out"
         )
+    present = sorted(out.iterdir())
     if not force:
-        names = sorted(p.name for p in out.iterdir())[:3]
+        names = ", ".join(p.name for p in present[:3]) + (", ..." if len(present) > 3 else "")
         raise InputError(
-            f"{out}: a non-empty folder ({', '.join(names)}{', ...' if len(list(out.iterdir())) > 3 else ''}) that "
-            "holds no run; choose another --out or pass --force (its content would be replaced)"
+            f"{out}: a non-empty folder ({names}) that holds no run; choose another --out or pass --force "
+            "(its content would be replaced)"
         )
     import shutil
 
-    for p in out.iterdir():
+    for p in present:
         shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
 
 

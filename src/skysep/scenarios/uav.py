@@ -277,10 +277,8 @@ def _dense(count: int, cfg: UavConfig, rng: np.random.Generator, seed, progress)
     clusters have a conflict within the look-ahead at the start."""
     K, n = cfg.clusters, cfg.agents
     base = generate_uav(count * K, replace(cfg, clusters=1), seed=rng, progress=progress)
-    lat0 = np.array([[sc.state.lat for sc in base[b * K : (b + 1) * K]] for b in range(count)])  # (B, K, n)
-    lon0 = np.array([[sc.state.lon for sc in base[b * K : (b + 1) * K]] for b in range(count)])
-    trk = np.array([[sc.state.trk for sc in base[b * K : (b + 1) * K]] for b in range(count)])
-    gs = np.array([[sc.state.gs for sc in base[b * K : (b + 1) * K]] for b in range(count)])
+    st = TrafficState.stack([sc.state for sc in base])  # (B K, n): scenario b's clusters are rows b K ..
+    lat0, lon0, trk, gs = (getattr(st, f).reshape(count, K, n) for f in ("lat", "lon", "trk", "gs"))
     side_m = 1000.0 * np.sqrt(K * n / cfg.density_per_km2)
     minima = SeparationMinima.uav(horizontal_m=cfg.rpz_m, lookahead_s=cfg.lookahead_s)
     cluster = np.repeat(np.arange(K), n)
