@@ -599,6 +599,81 @@ def test_environment_and_replay_memory_are_estimated_before_allocating(monkeypat
         ReplayBuffer(2_000_000, {"obs": ((4, 36), "float32")})
 
 
+
+def test_the_memory_budget_is_the_processes_limit_not_the_machines(tmp_path):
+    """Under ``ulimit -v`` (RLIMIT_AS) a train run whose replay would not fit is refused in seconds,
+    naming the limit, before the scenario pool is generated (it died in numpy after 2 min, at the
+    buffer, while the check compared the estimate with the 24 GiB of the machine)."""
+    import resource
+    import subprocess
+    import sys
+    import time
+
+    def limit():
+        used = 0
+        for line in open("/proc/self/status"):
+            if line.startswith("VmSize:"):
+                used = int(line.split()[1]) * 1024
+        resource.setrlimit(resource.RLIMIT_AS, (used + (3 << 30), resource.RLIM_INFINITY))
+
+    out = tmp_path / "run"
+    code = "import sys; from skysep.cli import main; sys.exit(main())"
+    args = ["train", "dgn", "--out", str(out), "--agents", "64", "--steps", "200", "--pool-size", "50", "--no-progress"]
+    t0 = time.monotonic()
+    r = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, preexec_fn=limit)
+    assert r.returncode == 2, r.stderr[-2000:]
+    assert time.monotonic() - t0 < 120
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr[-2000:]
+    assert "a replay buffer of 200,000 transitions" in lines[0]
+    assert "this process may still allocate under its address-space limit (ulimit -v)" in lines[0]
+    assert not out.exists()
+
+
+def test_a_memory_cgroup_bounds_the_budget(tmp_path):
+    """The tightest of a cgroup's and its ancestors' limits less their usage, v2 ("max": none) and
+    v1, and a namespaced mount where the process's cgroup is the mount's root."""
+    from skysep.resources import cgroup_headroom
+
+    proc, sysfs = tmp_path / "proc", tmp_path / "cg"
+    (proc / "self").mkdir(parents=True)
+
+    def write(folder, **files):
+        folder.mkdir(parents=True, exist_ok=True)
+        for k, v in files.items():
+            (folder / k.replace("_", ".", 1)).write_text(v)
+
+    # v2: the job's cgroup unlimited, its parent 8 GiB with 6 GiB used
+    (proc / "self" / "cgroup").write_text("0::/batch/job7\n")
+    write(sysfs, memory_max="max", memory_current="1")
+    write(sysfs / "batch", memory_max=str(8 << 30), memory_current=str(6 << 30))
+    write(sysfs / "batch" / "job7", memory_max="max", memory_current=str(1 << 30))
+    room, what = cgroup_headroom(proc, sysfs)
+    assert room == 2 << 30 and "batch/memory.max" in what
+    (sysfs / "batch" / "job7" / "memory.max").write_text(str(1 << 31))  # the job's own: 2 GiB - 1 GiB
+    assert cgroup_headroom(proc, sysfs)[0] == 1 << 30
+    # v1, namespaced: /proc/self/cgroup names a path the mount does not hold; its root is the limit
+    sysfs2 = tmp_path / "cg1"
+    (proc / "self" / "cgroup").write_text("5:cpu,cpuacct:/x\n4:memory:/process_api/abc\n0::/\n")
+    write(sysfs2 / "memory", memory_limit_in_bytes=str(3 << 30), memory_usage_in_bytes=str(1 << 30))
+    assert cgroup_headroom(proc, sysfs2)[0] == 2 << 30
+    (sysfs2 / "memory" / "memory.limit_in_bytes").write_text("9223372036854771712")  # v1's "no limit"
+    assert cgroup_headroom(proc, sysfs2) is None
+    (proc / "self" / "cgroup").write_text("garbage\n")
+    assert cgroup_headroom(proc, sysfs2) is None
+
+
+@pytest.mark.parametrize("n", ["100000000", "44722"])
+def test_demo_detect_refuses_more_aircraft_than_its_brute_check_takes_before_any_work(tmp_path, n):
+    """The demo compares the pruned path with the brute one: past detection's pair limit
+    (44,721 aircraft: 999,961,560 pairs; 44,722: 1,000,006,281) it is refused before the box is made
+    (10^8 aircraft ran 212 s, writing the snapshot, before detection refused)."""
+    out = tmp_path / "d"
+    r = CliRunner().invoke(main, ["demo", "detect", "--aircraft", n, "--out", str(out)])
+    assert r.exit_code == 2, r.output
+    assert f"--aircraft {int(n):,}: " in r.output and "(at most 44,721 aircraft)" in r.output
+    assert len(r.output.strip().splitlines()) == 1 and not out.exists()
+
 _MEASURE = """
 import sys, tracemalloc, numpy as np
 from skysep.envs.core import estimated_bytes

@@ -167,6 +167,15 @@ class Trainer:
         alg = ALGORITHMS[cfg.algo]
         self.env = env = ENVS[alg.env]
         self.env_config = env.training_config(cfg.obs, cfg.agents, cfg.cpa_side, cfg.env_overrides)
+        # the learner and its replay first: their memory is checked (resources.check_memory) before
+        # minutes go into generating the scenario pool
+        spaces = AgentSpaces(**env.spaces(self.env_config))
+        self.n_agents = spaces.n_agents
+        self.agent_config = alg.config(**_tuples(cfg.agent_overrides))
+        self.agent: Learner = alg.learner.from_spaces(spaces, self.agent_config, seed=cfg.seed)
+        spec = self.agent.transition_spec()
+        self.uses_graph = "adj" in spec
+        self.buffer = ReplayBuffer(self.agent_config.buffer_size, spec, seed=cfg.seed + 1) if buffer else None
         scen = env.training_scenarios(self.env_config, cfg.pool_size, cfg.scenario_seed)
         self.train_scen, self.test_scen = _split_scenarios(scen, cfg.test_fraction, cfg.scenario_seed)
         if not self.train_scen or not self.test_scen:
@@ -178,13 +187,6 @@ class Trainer:
             )
         self.test_scen = self.test_scen[: cfg.eval_scenarios]
         self.vec = env.vec(num_envs or cfg.num_envs, self.env_config, scenarios=self.train_scen)
-        spaces = AgentSpaces(**env.spaces(self.env_config))
-        self.n_agents = spaces.n_agents
-        self.agent_config = alg.config(**_tuples(cfg.agent_overrides))
-        self.agent: Learner = alg.learner.from_spaces(spaces, self.agent_config, seed=cfg.seed)
-        spec = self.agent.transition_spec()
-        self.uses_graph = "adj" in spec
-        self.buffer = ReplayBuffer(self.agent_config.buffer_size, spec, seed=cfg.seed + 1) if buffer else None
 
     def step(self, obs, info, agent_steps: int):
         """One batched step with exploration: (the replay transition, next obs, next info, the

@@ -12,6 +12,7 @@ Writes snapshot.csv, conflicts.csv, flight_check.csv, summary.json and config.js
 from __future__ import annotations
 
 import json
+import math
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -19,9 +20,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from skysep.conflicts.detection import detect, warm_up
+from skysep.conflicts.detection import MAX_PAIR_WORK, detect, warm_up
 from skysep.conflicts.minima import SeparationMinima
 from skysep.conflicts.table import conflicts_frame
+from skysep.errors import InputError
 from skysep.files import write_table, write_text
 from skysep.scenarios.synthetic import random_box
 from skysep.traffic.kinematics import step
@@ -63,6 +65,14 @@ def run_demo(cfg: DemoConfig, force: bool = False) -> dict:
     """Run the demo, print a summary, write its files (the folder replaced as one unit); returns the summary dict."""
     from skysep.files import atomic_dir
 
+    n = int(cfg.n_aircraft)
+    if n * (n - 1) // 2 > MAX_PAIR_WORK:  # before the box, its CSV and the straight flight are made
+        most = (1 + math.isqrt(1 + 8 * MAX_PAIR_WORK)) // 2
+        raise InputError(
+            f"--aircraft {n:,}: the demo checks the pruned path against the brute one, whose "
+            f"{n * (n - 1) // 2:,} pairs exceed detection's limit of {MAX_PAIR_WORK:,} per call "
+            f"(at most {most:,} aircraft); for larger traffic run `skysep detect` on a snapshot"
+        )
     with atomic_dir(cfg.out, "demo detect", force) as out:
         return _run_demo(cfg, out)
 
