@@ -599,7 +599,6 @@ def test_environment_and_replay_memory_are_estimated_before_allocating(monkeypat
         ReplayBuffer(2_000_000, {"obs": ((4, 36), "float32")})
 
 
-
 def test_the_memory_budget_is_the_processes_limit_not_the_machines(tmp_path):
     """Under ``ulimit -v`` (RLIMIT_AS) a train run whose replay would not fit is refused in seconds,
     naming the limit, before the scenario pool is generated (it died in numpy after 2 min, at the
@@ -673,6 +672,7 @@ def test_demo_detect_refuses_more_aircraft_than_its_brute_check_takes_before_any
     assert r.exit_code == 2, r.output
     assert f"--aircraft {int(n):,}: " in r.output and "(at most 44,721 aircraft)" in r.output
     assert len(r.output.strip().splitlines()) == 1 and not out.exists()
+
 
 _MEASURE = """
 import sys, tracemalloc, numpy as np
