@@ -1,0 +1,156 @@
+"""The learning loop's own logic against oracles written here (issue 30's classes of surviving
+mutants; ``tools/mutation/named.py`` writes each one out): DGN acts on the graph it is given, the
+epsilon-greedy rate, what a stored transition holds (C of time t, the finished episode's last
+observation, bootstrapping cut only by termination), the exploration schedule's step count in the
+learner's loop and in the rollout workers, and an episode's team return."""
+
+import numpy as np
+import pytest
+import torch
+
+from skysep.agents.dgn import DGN, DgnConfig, DgnPolicy
+from skysep.training import RolloutWorker, Trainer, TrainConfig, _episode_stats, run_segment
+
+SMALL_NET = {"encoder": [16, 16], "heads": 2, "head_dim": 4}
+
+
+def _dgn(obs_dim=6, n_actions=3, seed=0, **over):
+    return DGN(obs_dim, n_actions, DgnConfig(**{**SMALL_NET, **over}), seed=seed)
+
+
+def _graph(rng, b, n):
+    adj = (rng.random((b, n, n)) < 0.4).astype(np.float32)
+    adj = np.maximum(adj, adj.transpose(0, 2, 1))
+    adj[:, np.arange(n), np.arange(n)] = 0.0
+    return adj
+
+
+def test_dgn_acts_on_the_graph_it_is_given():
+    """The learner's and the policy's greedy actions are the argmax of Q on the given graph with
+    self-loops (written out with the network), and another graph changes them."""
+    rng = np.random.default_rng(0)
+    learner = _dgn()
+    obs = rng.normal(size=(256, 4, 6)).astype(np.float32)
+    adj = _graph(rng, 256, 4)
+    with torch.no_grad():
+        eye = torch.eye(4)
+        q_given, _ = learner.net(torch.as_tensor(obs), torch.clamp(torch.as_tensor(adj) + eye, max=1.0))
+        q_full, _ = learner.net(torch.as_tensor(obs), torch.ones(256, 4, 4))
+        q_self, _ = learner.net(torch.as_tensor(obs), eye.expand(256, 4, 4))
+    want = q_given.argmax(-1).numpy()
+    assert (want != q_full.argmax(-1).numpy()).any() and (want != q_self.argmax(-1).numpy()).any()
+    assert np.array_equal(learner.act(obs, adj), want)
+    policy = DgnPolicy(learner.net)
+    assert np.array_equal(policy.act(obs, adj), want)
+    att = policy.attention[-1]  # (B, heads, N, N): zero outside the given graph with self-loops
+    outside = (adj + np.eye(4)[None]) == 0
+    assert np.all(att[np.broadcast_to(outside[:, None], att.shape)] == 0)
+
+
+@pytest.mark.parametrize("epsilon", [0.1, 0.5, 1.0])
+def test_the_epsilon_greedy_rate(epsilon):
+    """With probability epsilon an action is uniform over the n actions: the share that differs from
+    the greedy one is epsilon (n - 1) / n (40,000 draws: within 4 standard errors)."""
+    rng = np.random.default_rng(1)
+    learner = _dgn(n_actions=4, seed=3)
+    obs = rng.normal(size=(10_000, 4, 6)).astype(np.float32)
+    adj = _graph(rng, 10_000, 4)
+    greedy = learner.act(obs, adj)
+    explored = learner.act(obs, adj, epsilon=epsilon)
+    p = epsilon * 3 / 4
+    share = float((explored != greedy).mean())
+    assert abs(share - p) < 4 * np.sqrt(p * (1 - p) / greedy.size) + 1e-9
+
+
+def _trainer(**over):
+    cfg = TrainConfig(
+        **{
+            "algo": "dgn",
+            "agents": 3,
+            "num_envs": 16,
+            "pool_size": 60,
+            "eval_scenarios": 8,
+            "log_every": 32,
+            "eval_every": 32,
+            "checkpoint_every": 32,
+            "env_overrides": {"max_decisions": 4, "clear_decisions": 2, "flyout_s": 9.0},
+            "agent_overrides": {**SMALL_NET, "learning_starts": 10**6},
+            **over,
+        }
+    )
+    return Trainer(cfg)
+
+
+def _recording_step(vec):
+    """Wrap ``vec.step`` so a test sees the terminated / truncated flags the trainer got."""
+    step, flags = vec.step, {}
+
+    def wrapped(actions):
+        out = step(actions)
+        flags["term"], flags["trunc"] = out[2].copy(), out[3].copy()
+        return out
+
+    vec.step = wrapped
+    return flags
+
+
+def test_a_stored_transition_holds_c_of_time_t_the_final_observation_and_cuts_bootstrap_at_termination():
+    """Over 12 batched steps with truncations and terminations: ``adj`` is the graph the action was
+    chosen on (C held over the two steps, not the next one), ``next_obs`` of a finished row is its
+    episode's last observation (not the next episode's first), ``done`` is terminated only
+    (a truncated episode is bootstrapped)."""
+    t = _trainer()
+    flags = _recording_step(t.vec)
+    obs, info = t.vec.reset(0)
+    seen = {"adj_changed": 0, "term": 0, "trunc": 0}
+    for k in range(12):
+        tr, obs2, info2, ep = t.step(obs, info, agent_steps=k * 48)
+        term, trunc = flags["term"], flags["trunc"]
+        done = term | trunc
+        assert np.array_equal(tr["obs"], obs) and np.array_equal(tr["adj"], info["adjacency"])
+        assert np.array_equal(tr["done"], term.astype(np.float32))
+        assert np.array_equal(tr["next_obs"][~done], obs2[~done])
+        if done.any():
+            assert np.array_equal(tr["next_obs"][done], info2["final_obs"][done])
+            assert not np.array_equal(tr["next_obs"][done], obs2[done])
+            assert len(ep["return"]) == int(done.sum())
+        seen["adj_changed"] += int((info["adjacency"] != info2["adjacency"]).any(axis=(1, 2)).sum())
+        seen["term"] += int(term.sum())
+        seen["trunc"] += int(trunc.sum())
+        obs, info = obs2, info2
+    assert min(seen.values()) > 0, seen
+
+
+def test_exploration_runs_on_agent_steps_in_the_loop_and_in_rollout_workers():
+    """The schedule's argument is the run's agent-steps: env-steps x agents, env-steps counting
+    every scenario of the run at each batched step -- in a rollout worker too, which steps only
+    its share of the scenarios."""
+    t = _trainer(num_envs=8)
+    got = []
+    explore = t.agent.explore
+    t.agent.explore = lambda obs, adj, e: (got.append(e), explore(obs, adj, e))[1]
+    run_segment(t, 0, 400, None)  # log_every 32 / num_envs 8: four batched steps from env-step 400
+    assert got == [t.agent.epsilon((400 + 8 * k) * 3) for k in range(4)]
+    assert len(set(got)) == 4
+    w = RolloutWorker(TrainConfig(**{**t.cfg.__dict__, "rollout_workers": 2}), index=1)
+    assert w.trainer.vec.num_envs == 4
+    got.clear()
+    explore_w = w.trainer.agent.explore
+    w.trainer.agent.explore = lambda obs, adj, e: (got.append(e), explore_w(obs, adj, e))[1]
+    w.start_segment(0)
+    w.collect(t.agent.policy_tensors(), 1000, 3)
+    assert got == [w.trainer.agent.epsilon((1000 + 8 * k) * 3) for k in range(3)]
+
+
+def test_an_episodes_return_is_the_teams():
+    """``return`` of a finished episode: the sum of its agents' returns (the team reward), per
+    finished row, in row order."""
+    info = {
+        "episode_return": np.array([[1.0, 2.0, 3.0], [10.0, 20.0, 30.0], [5.0, 5.0, 5.0]]),
+        "episode_los_pairs": np.array([0.0, 2.0, 0.0]),
+        "episode_nmac_pairs": np.array([0.0, 1.0, 0.0]),
+        "decisions": np.array([4, 9, 2]),
+    }
+    term, done = np.array([True, False, False]), np.array([True, True, False])
+    st = _episode_stats(info, term, done)
+    assert st == {"return": [6.0, 60.0], "los": [0.0, 2.0], "nmac": [0.0, 1.0], "solved": [1.0, 0.0], "decisions": [4, 9]}

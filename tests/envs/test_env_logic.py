@@ -1,0 +1,411 @@
+"""The environments' own logic against oracles written here: episode ends, auto-reset, observation
+values, reward scaling, the induced-conflict definition and the shield's choice rule (issue 30's
+classes of surviving mutants; ``tools/mutation/named.py`` writes each one out).
+
+The auto-reset oracle: a batched env that resets its rows itself must play every episode exactly
+as a fresh B = 1 env of that scenario does, step by step, under a policy that reads only the row's
+own observation -- whatever the previous episode of the row left behind."""
+
+import math
+
+import numpy as np
+import pytest
+
+from skysep import geo
+from skysep.envs.enroute_pair import EnroutePairConfig, EnroutePairVec
+from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec
+from skysep.scenarios.scenario import Scenario
+from skysep.scenarios.uav import UavConfig, generate_uav
+from skysep.traffic.state import TrafficState
+from skysep.units import EARTH_RADIUS_M, KT, NM
+
+R_EARTH = 6371008.8  # the same sphere, written out
+
+
+def _uav(ids, north_m, east_m, trk_deg, kt=10.0, lat0=0.0, lon0=0.0, alt_ft=150.0):
+    lat = lat0 + np.degrees(np.asarray(north_m, float) / R_EARTH)
+    lon = lon0 + np.degrees(np.asarray(east_m, float) / (R_EARTH * math.cos(math.radians(lat0))))
+    return TrafficState.from_aviation(ids, lat, lon, alt_ft, kt, trk_deg)
+
+
+def _formation(lat0=10.0, lon0=20.0):
+    """Two UAVs side by side 100 m apart on the same track: in LoS from the start, for ever."""
+    return Scenario(id=f"formation{lat0:g}", state=_uav(["F1", "F2"], [0, 0], [0, 100], [0, 0], lat0=lat0, lon0=lon0), generator="uav-algorithm2")
+
+
+def _apart():
+    """Two UAVs tail to tail 400 m apart, diverging: never a conflict."""
+    return Scenario(id="apart", state=_uav(["P1", "P2"], [0, 0], [0, 400], [270, 90], lat0=-5.0, lon0=7.0), generator="uav-algorithm2")
+
+
+def _converging(los_at_s=30.0, kt=15.0):
+    """Head-on, LoS (240 m) at ``los_at_s``: beyond the 8 s look-ahead until 22 s."""
+    v = kt * 1852.0 / 3600.0
+    return Scenario(id="converging", state=_uav(["C1", "C2"], [0, 0], [0, 240.0 + 2 * v * los_at_s], [90, 270], kt), generator="uav-algorithm2")
+
+
+def _obs_policy(obs):
+    """Actions from the row's own observation only (so rows are independent): a pseudo-random
+    turn per UAV from its track and position features."""
+    key = np.floor(obs[..., 2] * 7919.0) + np.floor(obs[..., 0] * 104729.0)
+    return (key.astype(np.int64) % 3).astype(np.int64)
+
+
+# -- auto-reset: every episode as a fresh env plays it ----------------------------------------------
+def _fresh_episode(scen, cfg, actions_fn):
+    vec = UavCompoundVec(1, cfg, scenarios=[scen], auto_reset=False, sequential=True)
+    obs, _ = vec.reset(0)
+    seen = [obs[0].copy()]
+    while True:
+        obs, rew, term, trunc, info = vec.step(actions_fn(obs))
+        seen.append(obs[0].copy())
+        if term[0] or trunc[0]:
+            return seen, rew, term[0], trunc[0], info
+
+
+def test_uav_auto_reset_plays_every_episode_as_a_fresh_env():
+    """Rows reset themselves after episodes of every kind (terminated, truncated, in LoS at the
+    start, elsewhere on the globe): each finished episode's observations, flags and ``episode_*``
+    totals, and the first observation of the next one, equal a fresh B = 1 env's."""
+    scen = generate_uav(6, UavConfig(agents=2), seed=3) + [_formation(), _apart(), _converging(), _formation(-30.0, 100.0)]
+    cfg = UavCompoundConfig(agents=2, obs="rich", max_decisions=7, clear_decisions=3, flyout_s=30.0)
+    vec = UavCompoundVec(4, cfg, scenarios=scen)
+    obs, info = vec.reset(5)
+    history = [[o.copy()] for o in obs]
+    checked = {"term": 0, "trunc": 0, "formation": 0}
+    for _ in range(60):
+        obs, rew, term, trunc, info = vec.step(_obs_policy(obs))
+        for b in np.flatnonzero(term | trunc):
+            s = scen[int(info["scenario"][b])]
+            seen, f_rew, f_term, f_trunc, f_info = _fresh_episode(s, cfg, _obs_policy)
+            steps = history[b] + [info["final_obs"][b]]
+            assert len(steps) == len(seen), s.id
+            assert all(np.array_equal(a, c) for a, c in zip(steps, seen)), s.id
+            assert (term[b], trunc[b]) == (f_term, f_trunc)
+            assert np.array_equal(rew[b], f_rew[0])
+            for k in ("episode_return", "episode_los", "episode_los_s", "episode_nmac", "episode_min_dist_m"):
+                assert np.array_equal(info[k][b], f_info[k][0]), (s.id, k)
+            # the next episode starts as a fresh env's reset
+            nxt = scen[int(vec.core.scenario[b])]
+            fresh = UavCompoundVec(1, cfg, scenarios=[nxt], auto_reset=False, sequential=True)
+            assert np.array_equal(obs[b], fresh.reset(0)[0][0]), nxt.id
+            checked["term" if term[b] else "trunc"] += 1
+            checked["formation"] += s.id.startswith("formation")
+            history[b] = [obs[b].copy()]
+        for b in np.flatnonzero(~(term | trunc)):
+            history[b].append(obs[b].copy())
+    assert min(checked.values()) >= 2, checked
+
+
+def _fresh_enroute(scen, cfg, policy):
+    vec = EnroutePairVec(1, cfg, scenarios=[scen], auto_reset=False, sequential=True)
+    obs, _ = vec.reset(0)
+    seen = [obs[0].copy()]
+    while True:
+        obs, rew, term, trunc, info = vec.step(policy(obs))
+        seen.append(obs[0].copy())
+        if term[0] or trunc[0]:
+            return seen, rew, term[0], trunc[0], info
+
+
+def _enroute_policy(obs):
+    """Continuous actions from the row's own observation: a turn from the route features."""
+    turn = np.tanh(40.0 * obs[..., 5] + 3.0 * obs[..., 2] - 1.5)  # (B, 2)
+    return np.stack([np.sin(0.7 * turn), np.cos(0.7 * turn), 0.5 * turn], axis=-1)
+
+
+def test_enroute_auto_reset_plays_every_episode_as_a_fresh_env():
+    """The same oracle for the en-route pair env: route start, exit point, fuel table and every
+    episode total (minimum distance included) are the new episode's own."""
+    from skysep.envs.enroute_pair import generated_scenarios
+
+    scen = list(generated_scenarios(24, 1))[:8]
+    cfg = EnroutePairConfig(max_decisions=6, pool_size=24)
+    vec = EnroutePairVec(3, cfg, scenarios=scen)
+    obs, info = vec.reset(2)
+    history = [[o.copy()] for o in obs]
+    ends = 0
+    for _ in range(20):
+        obs, rew, term, trunc, info = vec.step(_enroute_policy(obs))
+        for b in np.flatnonzero(term | trunc):
+            s = scen[int(info["scenario"][b])]
+            seen, f_rew, f_term, f_trunc, f_info = _fresh_enroute(s, cfg, _enroute_policy)
+            steps = history[b] + [info["final_obs"][b]]
+            assert len(steps) == len(seen) and all(np.array_equal(a, c) for a, c in zip(steps, seen)), s.id
+            assert (term[b], trunc[b]) == (f_term, f_trunc) and np.array_equal(rew[b], f_rew[0])
+            for k in [k for k in info if k.startswith("episode_")] + ["extra_track_m", "solved", "new_conflicts"]:
+                assert np.array_equal(info[k][b], f_info[k][0]), (s.id, k)
+            nxt = scen[int(vec.core.scenario[b])]
+            fresh = EnroutePairVec(1, cfg, scenarios=[nxt], auto_reset=False, sequential=True)
+            assert np.array_equal(obs[b], fresh.reset(0)[0][0])
+            ends += 1
+            history[b] = [obs[b].copy()]
+        for b in np.flatnonzero(~(term | trunc)):
+            history[b].append(obs[b].copy())
+    assert ends >= 6
+
+
+# -- episode ends -----------------------------------------------------------------------------------
+def _play_uav(scen, actions="none", **cfg):
+    vec = UavCompoundVec(1, UavCompoundConfig(agents=2, **cfg), scenarios=[scen], auto_reset=False, sequential=True)
+    obs, info = vec.reset(0)
+    flags = []
+    while True:
+        obs, rew, term, trunc, info = vec.step(vec.baseline_actions(actions))
+        flags.append((bool(info["clear"][0]), bool(term[0]), bool(trunc[0])))
+        if term[0] or trunc[0]:
+            return flags, info
+
+
+@pytest.mark.parametrize("clear_decisions", [1, 3, 5])
+def test_termination_is_exactly_the_clear_streak_and_never_with_truncation(clear_decisions):
+    """Never in conflict: terminated at exactly ``clear_decisions``; at the time limit on the same
+    decision it is terminated, not truncated (never both). Always in conflict: truncated at exactly
+    ``max_decisions``, never terminated."""
+    flags, _ = _play_uav(_apart(), clear_decisions=clear_decisions)
+    assert len(flags) == clear_decisions and flags[-1] == (True, True, False)
+    flags, _ = _play_uav(_apart(), clear_decisions=clear_decisions, max_decisions=clear_decisions)
+    assert len(flags) == clear_decisions and flags[-1] == (True, True, False)
+    flags, _ = _play_uav(_formation(), clear_decisions=clear_decisions, max_decisions=4)
+    assert len(flags) == 4 and flags[-1] == (False, False, True) and not any(f[1] for f in flags)
+
+
+def test_the_clear_streak_restarts_at_every_conflict():
+    """Against the streak recounted from the recorded clear flags, on generated compound conflicts
+    under pseudo-random turns (the fly-out off, so termination is the streak alone): terminated
+    exactly when the last ``clear_decisions`` decisions were all clear."""
+    cfg = UavCompoundConfig(agents=3, clear_decisions=3, max_decisions=20, flyout_s=0.0)
+    scen = generate_uav(48, UavConfig(agents=3), seed=11)
+    vec = UavCompoundVec(48, cfg, scenarios=scen, auto_reset=False, sequential=True)
+    obs, info = vec.reset(0)
+    clear_hist, live = [], np.ones(48, bool)
+    broken = np.zeros(48, bool)  # rows whose streak a conflict broke after a clear decision
+    while live.any():
+        obs, _, term, trunc, info = vec.step(_obs_policy(obs))
+        clear_hist.append(info["clear"].copy())
+        h = np.array(clear_hist)
+        streak_rule = h[-3:].all(axis=0) if len(h) >= 3 else np.zeros(48, bool)
+        assert np.array_equal(term[live], streak_rule[live])
+        if len(h) > 1:
+            broken |= live & h[-2] & ~h[-1]
+        live &= ~(term | trunc)
+    assert broken.sum() > 0  # some rows were clear, then in conflict again
+
+
+def test_every_episode_of_a_row_counts_its_own_los():
+    """A pool of one scenario in LoS from its start: every episode of every row, the first and
+    those after an auto-reset, counts one LoS per UAV (the LoS flags of the last episode do not
+    carry over to hide the new one)."""
+    vec = UavCompoundVec(2, UavCompoundConfig(agents=2, max_decisions=2), scenarios=[_formation()])
+    vec.reset(0)
+    ends = 0
+    for _ in range(8):
+        _, _, term, trunc, info = vec.step(np.ones((2, 2), np.int64))
+        for b in np.flatnonzero(term | trunc):
+            assert info["episode_los"][b].tolist() == [1.0, 1.0]
+            ends += 1
+    assert ends == 8
+
+
+def test_an_episode_ends_only_once_its_flyout_stays_separated():
+    """Converging head-on beyond the look-ahead: 5 clear decisions, but the fly-out meets the LoS,
+    so the episode is not terminated then (with the fly-out off it is: the report's rule)."""
+    flags, info = _play_uav(_converging())
+    assert not flags[4][1] and len(flags) > 5 and info["episode_los"][0].sum() > 0
+    flags, _ = _play_uav(_converging(), flyout_s=0.0)
+    assert len(flags) == 5 and flags[-1][1]
+
+
+def test_enroute_ends_are_exclusive_and_solved_needs_no_los():
+    """En-route: never both flags; ``solved`` is terminated without a LoS pair in the episode."""
+    vec = EnroutePairVec(64, EnroutePairConfig(max_decisions=12, pool_size=64), auto_reset=False, sequential=True)
+    obs, _ = vec.reset(0)
+    rng = np.random.default_rng(4)
+    live, seen = np.ones(64, bool), {"solved": 0, "unsolved_term": 0, "trunc": 0}
+    while live.any():
+        obs, _, term, trunc, info = vec.step(vec.baseline_actions("random", rng))
+        assert not (term & trunc).any()
+        assert np.array_equal(info["solved"], term & (info["episode_los_pairs"] == 0))
+        ending = live & (term | trunc)
+        seen["solved"] += int((ending & info["solved"]).sum())
+        seen["unsolved_term"] += int((ending & term & ~info["solved"]).sum())
+        seen["trunc"] += int((ending & trunc).sum())
+        live &= ~(term | trunc)
+    assert seen["solved"] > 0 and seen["trunc"] > 0, seen
+
+
+def test_an_enroute_pair_clear_now_but_meeting_again_on_the_route_is_not_terminated():
+    """A pair clear over the look-ahead after turning away, whose route back meets the intruder:
+    not terminated (the fly-out judges), and terminated where the route back is clear."""
+    vec = EnroutePairVec(32, EnroutePairConfig(pool_size=32), auto_reset=False, sequential=True)
+    obs, _ = vec.reset(0)
+    rejected = 0
+    for _ in range(30):
+        a = np.zeros((32, 2, 3))
+        a[..., 0], a[..., 1] = math.sin(math.radians(45)), math.cos(math.radians(45))  # hard right
+        obs, _, term, trunc, info = vec.step(a)
+        rejected += int((info["clear"] & ~term).sum())
+        assert not (term & ~info["clear"]).any()
+    assert rejected > 0
+
+
+# -- observations: values, not only ranges -----------------------------------------------------------
+def test_uav_observation_values_by_hand():
+    """A at the origin flying east at 10 kt; B 500 m north and 300 m east of it flying south at
+    10 kt: own features [north, east, track, speed] and A's view of B in A's frame (ahead = east,
+    right = south), written out from the geometry."""
+    scen = Scenario(id="x", state=_uav(["A", "B"], [0, 500], [0, 300], [90, 180]), generator="uav-algorithm2")
+    vec = UavCompoundVec(1, UavCompoundConfig(agents=2, obs="rich", k_nearest=1), scenarios=[scen], auto_reset=False)
+    obs, _ = vec.reset(0)
+    v = 10 * 1852.0 / 3600.0
+    assert obs[0, 0, :4] == pytest.approx([0.5, 0.5, 90 / 360, 10 / 20], abs=1e-6)
+    assert obs[0, 1, :4] == pytest.approx([0.5 + 0.5 * 500 / 1500, 0.5 + 0.5 * 300 / 1500, 180 / 360, 0.5], abs=1e-5)
+    # neighbour of A: right, ahead (/1500 m), v_right, v_ahead (/40 kt), in_conflict, tcpa, dcpa, mask
+    vb = np.array([0.0, -v]) - np.array([v, 0.0])  # B's velocity relative to A (east, north)
+    right, ahead = -500.0, 300.0
+    v_right, v_ahead = -vb[1], vb[0]
+    got = obs[0, 0, 4:]
+    assert got[:4] == pytest.approx([right / 1500, ahead / 1500, v_right / (40 * KT), v_ahead / (40 * KT)], abs=2e-4)
+    assert got[-1] == 1.0
+
+
+def test_enroute_observation_values_by_hand():
+    """Own features of the en-route layout and the route state: at the start every route feature
+    but the distance to the exit is 0; flying on with no action over 20 decisions the track and
+    cross-track stay on the route (a great circle: the true track changes, the route's too)."""
+    cfg = EnroutePairConfig(pool_size=8)
+    vec = EnroutePairVec(8, cfg, auto_reset=False, sequential=True)
+    obs, _ = vec.reset(0)
+    s, core = vec.core.state, vec.core
+    assert obs[..., 0] == pytest.approx(np.clip(0.5 + 0.5 * (s.lat - core.lat0[:, None])[:, :2] * EARTH_RADIUS_M / (cfg.obs_range_nm * NM), 0, 1), abs=1e-6)
+    dlon = (s.lon - core.lon0[:, None])[:, :2]
+    east = dlon * EARTH_RADIUS_M * np.cos(core.lat0)[:, None]
+    assert obs[..., 1] == pytest.approx(np.clip(0.5 + 0.5 * east / (cfg.obs_range_nm * NM), 0, 1), abs=1e-6)
+    assert obs[..., 3] == pytest.approx(s.gs[:, :2] / (cfg.speed_norm_kt * KT), abs=1e-6)
+    route = obs[..., 4:9]
+    assert np.abs(route[..., :4]).max() < 1e-6
+    dist = geo.distance(s.lat[:, :2], s.lon[:, :2], vec.exit_lat, vec.exit_lon)
+    assert route[..., 4] == pytest.approx(np.minimum(dist / (cfg.obs_range_nm * NM), 1.0), abs=1e-6)
+    for _ in range(20):
+        obs, *_ = vec.step(np.tile([0.0, 1.0, 0.0], (8, 2, 1)))
+        assert np.abs(obs[..., 4:6]).max() < 1e-4  # cross-track, track change from the route's course
+    turned = np.abs(np.mod(vec.core.state.trk[:, :2] - vec.core.trk0[:, :2] + math.pi, 2 * math.pi) - math.pi)
+    assert turned.max() / math.pi > 2e-3  # the great circles' true tracks did change (meridian convergence)
+
+
+# -- rewards: scaled by the decision interval --------------------------------------------------------
+def test_enroute_los_and_fuel_terms_are_per_decision_interval():
+    """An agent in LoS for the whole interval gets -w_los (not -w_los x sub-steps); a speed change
+    costs the interval's extra fuel over the interval's nominal fuel, by hand from the fuel table."""
+    from skysep.traffic.performance import interp_table
+
+    a = TrafficState.from_aviation(["A"], [50.0], [5.0], [35000.0], [450.0], [90.0], 0.0, "A320")
+    lat, lon = geo.destination(a.lat, a.lon, 0.0, 2 * NM)
+    b = TrafficState.from_aviation(["B"], np.degrees(lat), np.degrees(lon), [35000.0], [450.0], [90.0], 0.0, "A320")
+    scen = [Scenario(id="x", state=TrafficState.concat([a, b]), generator="enroute-algorithm1")]
+    cfg = EnroutePairConfig(decision_s=15.0, substep_s=5.0)
+    vec = EnroutePairVec(1, cfg, scenarios=scen, auto_reset=False)
+    vec.reset(0)
+    act = np.array([[[0.0, 1.0, 1.0], [0.0, 1.0, cfg.a2_nominal]]])  # A: +3 % speed, B: no action
+    before = vec.core.state
+    d0 = geo.distance(before.lat[:, :2], before.lon[:, :2], vec.exit_lat, vec.exit_lon)
+    _, rew, _, _, info = vec.step(act)
+    terms = info["reward_terms"]
+    assert info["los_s"][0] == pytest.approx([15.0, 15.0])
+    assert terms["los"][0] == pytest.approx([-cfg.w_los, -cfg.w_los])
+    s = vec.core.state
+    progress = (d0 - geo.distance(s.lat[:, :2], s.lon[:, :2], vec.exit_lat, vec.exit_lon))[0]
+    gs0 = vec.core.gs0[0, :2]
+    ff = interp_table(vec.fuel, (s.gs[:, :2] / vec.core.gs0[:, :2]))[0]
+    ff0 = interp_table(vec.fuel, np.ones((1, 2)))[0]
+    extra = np.maximum(ff * 15.0 - ff0 * progress / gs0, 0.0)  # kg over the 15 s interval
+    assert extra[0] > 0.01 and extra[1] == pytest.approx(0.0, abs=1e-6)
+    assert info["extra_fuel_kg"][0] == pytest.approx(extra, rel=1e-6, abs=1e-9)
+    assert terms["fuel"][0] == pytest.approx(-cfg.w_fuel * info["extra_fuel_kg"][0] / (ff0 * 15.0))
+    assert rew[0] == pytest.approx(sum(t[0] for t in terms.values()))
+
+
+# -- induced conflicts ---------------------------------------------------------------------------------
+def _enroute_scenario(*aircraft):
+    parts = [TrafficState.from_aviation([i], [la], [lo], [35000.0], [450.0], [t], 0.0, "A320") for i, la, lo, t in aircraft]
+    return [Scenario(id="x", state=TrafficState.concat(parts), generator="enroute-algorithm1")]
+
+
+def test_an_induced_conflict_is_with_surrounding_traffic_and_not_in_the_no_action_traffic():
+    """(1) A in conflict with surrounding S when both fly on: flying on induces nothing. (2) A and
+    B, 12 NM apart abeam, A turning 45 deg towards B: a conflict between the agents is not induced.
+    (3) A turning towards S, who would pass clear: induced, and the step counts what the shield's
+    prediction said."""
+    lat_s, lon_s = geo.destination(np.radians(50.0), np.radians(5.0), math.radians(90.0), 40 * NM)
+    # (1): S head-on with A, 40 NM ahead on A's track; B far away
+    scen = _enroute_scenario(("A", 50.0, 5.0, 90.0), ("B", 52.0, 5.0, 90.0), ("S", math.degrees(lat_s), math.degrees(lon_s), 270.0))
+    vec = EnroutePairVec(1, EnroutePairConfig(), scenarios=scen, auto_reset=False)
+    vec.reset(0)
+    _, _, _, _, info = vec.step(np.tile([0.0, 1.0, 0.0], (1, 2, 1)))
+    assert info["n_conflicts"][0, 0] >= 1 and info["new_conflicts"][0].tolist() == [0.0, 0.0]
+    # (2): B 12 NM north of A, same track; A turns 45 deg left towards it, nobody else around
+    lat_b, lon_b = geo.destination(np.radians(50.0), np.radians(5.0), 0.0, 12 * NM)
+    scen = _enroute_scenario(("A", 50.0, 5.0, 90.0), ("B", math.degrees(lat_b), math.degrees(lon_b), 90.0))
+    vec = EnroutePairVec(1, EnroutePairConfig(), scenarios=scen, auto_reset=False)
+    vec.reset(0)
+    left = [math.sin(math.radians(-45)), math.cos(math.radians(-45)), 0.0]
+    for _ in range(3):
+        _, _, _, _, info = vec.step(np.array([[left, [0.0, 1.0, 0.0]]]))
+    assert info["n_conflicts"][0].sum() >= 1 and info["new_conflicts"][0].tolist() == [0.0, 0.0]
+    # (3): S 25 NM south-east of A flying north-west passes clear of A flying on; A turns right
+    lat_s, lon_s = geo.destination(np.radians(50.0), np.radians(5.0), math.radians(135.0), 25 * NM)
+    scen = _enroute_scenario(("A", 50.0, 5.0, 90.0), ("B", 52.0, 5.0, 90.0), ("S", math.degrees(lat_s), math.degrees(lon_s), 315.0))
+    vec = EnroutePairVec(1, EnroutePairConfig(), scenarios=scen, auto_reset=False)
+    vec.reset(0)
+    right = np.array([[[math.sin(math.radians(45)), math.cos(math.radians(45)), 0.0], [0.0, 1.0, 0.0]]])
+    counted = 0
+    for _ in range(4):
+        predicted, _ = vec.predicted_induced(right)
+        _, _, _, _, info = vec.step(right)
+        assert np.array_equal(predicted, info["new_conflicts"])
+        counted += info["new_conflicts"][0, 0]
+    assert counted >= 1
+
+
+# -- the shield's choice rule ------------------------------------------------------------------------------
+class _FakeEnv:
+    """The shield's view of an env: ``predicted_induced`` answers from a table of designed
+    outcomes per joint heading change, ``turn_and_speed`` is the en-route env's own."""
+
+    def __init__(self, outcome, proposal_outcome):
+        self.num_envs, self.config = 1, EnroutePairConfig()
+        self.outcome, self.proposal_outcome = outcome, proposal_outcome
+
+    turn_and_speed = EnroutePairVec.turn_and_speed
+
+    def predicted_induced(self, actions, rows=None):
+        a = np.asarray(actions).reshape(-1, 2, 3)
+        turn, _ = self.turn_and_speed(a)
+        ind, los = np.zeros((len(a), 2)), np.zeros(len(a))
+        for k, t in enumerate(np.round(np.degrees(turn)).astype(int)):
+            i, l = self.outcome.get(tuple(t), self.proposal_outcome if k == 0 else (5, 5))
+            ind[k, 0], los[k] = i, l
+        return ind, los
+
+
+def _turn(deg):
+    return [math.sin(math.radians(deg)), math.cos(math.radians(deg)), 0.3]
+
+
+def test_the_shield_picks_fewest_los_then_fewest_induced_then_nearest_the_proposal():
+    from skysep.envs.shield import shield
+
+    proposal = np.array([[_turn(30), _turn(30)]])
+    # fewer new LoS beats fewer induced conflicts: (0, 0) has no LoS but two induced, (45, 45) one LoS
+    env = _FakeEnv({(0, 0): (2, 0), (45, 45): (0, 1), (30, 30): (1, 1)}, (1, 1))
+    got = np.degrees(env.turn_and_speed(shield(env, proposal))[0])
+    assert got[0] == pytest.approx([0.0, 0.0], abs=1e-9)
+    # equal on both: the candidate nearest the proposal (30, 15), not the one nearest straight (0, 0)
+    env = _FakeEnv({(0, 0): (0, 0), (30, 15): (0, 0), (30, 30): (1, 0)}, (1, 0))
+    got = shield(env, proposal)
+    assert np.degrees(env.turn_and_speed(got)[0])[0] == pytest.approx([30.0, 15.0], abs=1e-9)
+    assert got[0, :, 2] == pytest.approx([0.3, 0.3])  # the proposed speeds are kept
+    # nothing better than the proposal: it stays
+    env = _FakeEnv({}, (1, 0))
+    env.outcome = {(a, b): (1, 0) for a in range(-45, 46, 15) for b in range(-45, 46, 15)}
+    assert np.array_equal(shield(env, proposal), np.clip(proposal, -1, 1))
