@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from skysep.agents.dgn import DGN, DgnConfig, DgnPolicy
-from skysep.training import RolloutWorker, Trainer, TrainConfig, _episode_stats, run_segment
+from skysep.training import RolloutWorker, TrainConfig, Trainer, _episode_stats, run_segment
 
 SMALL_NET = {"encoder": [16, 16], "heads": 2, "head_dim": 4}
 
@@ -153,4 +153,10 @@ def test_an_episodes_return_is_the_teams():
     }
     term, done = np.array([True, False, False]), np.array([True, True, False])
     st = _episode_stats(info, term, done)
-    assert st == {"return": [6.0, 60.0], "los": [0.0, 2.0], "nmac": [0.0, 1.0], "solved": [1.0, 0.0], "decisions": [4, 9]}
+    assert st == {
+        "return": [6.0, 60.0],
+        "los": [0.0, 2.0],
+        "nmac": [0.0, 1.0],
+        "solved": [1.0, 0.0],
+        "decisions": [4, 9],
+    }

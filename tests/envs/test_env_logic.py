@@ -28,20 +28,28 @@ def _uav(ids, north_m, east_m, trk_deg, kt=10.0, lat0=0.0, lon0=0.0, alt_ft=150.
     return TrafficState.from_aviation(ids, lat, lon, alt_ft, kt, trk_deg)
 
 
+def _scenario(sid, state):
+    return Scenario(id=sid, state=state, generator="uav-algorithm2")
+
+
 def _formation(lat0=10.0, lon0=20.0):
     """Two UAVs side by side 100 m apart on the same track: in LoS from the start, for ever."""
-    return Scenario(id=f"formation{lat0:g}", state=_uav(["F1", "F2"], [0, 0], [0, 100], [0, 0], lat0=lat0, lon0=lon0), generator="uav-algorithm2")
+    return _scenario(f"formation{lat0:g}", _uav(["F1", "F2"], [0, 0], [0, 100], [0, 0], lat0=lat0, lon0=lon0))
 
 
 def _apart():
     """Two UAVs tail to tail 400 m apart, diverging: never a conflict."""
-    return Scenario(id="apart", state=_uav(["P1", "P2"], [0, 0], [0, 400], [270, 90], lat0=-5.0, lon0=7.0), generator="uav-algorithm2")
+    return Scenario(
+        id="apart",
+        state=_uav(["P1", "P2"], [0, 0], [0, 400], [270, 90], lat0=-5.0, lon0=7.0),
+        generator="uav-algorithm2",
+    )
 
 
 def _converging(los_at_s=30.0, kt=15.0):
     """Head-on, LoS (240 m) at ``los_at_s``: beyond the 8 s look-ahead until 22 s."""
     v = kt * 1852.0 / 3600.0
-    return Scenario(id="converging", state=_uav(["C1", "C2"], [0, 0], [0, 240.0 + 2 * v * los_at_s], [90, 270], kt), generator="uav-algorithm2")
+    return _scenario("converging", _uav(["C1", "C2"], [0, 0], [0, 240.0 + 2 * v * los_at_s], [90, 270], kt))
 
 
 def _obs_policy(obs):
@@ -67,7 +75,12 @@ def test_uav_auto_reset_plays_every_episode_as_a_fresh_env():
     """Rows reset themselves after episodes of every kind (terminated, truncated, in LoS at the
     start, elsewhere on the globe): each finished episode's observations, flags and ``episode_*``
     totals, and the first observation of the next one, equal a fresh B = 1 env's."""
-    scen = generate_uav(6, UavConfig(agents=2), seed=3) + [_formation(), _apart(), _converging(), _formation(-30.0, 100.0)]
+    scen = generate_uav(6, UavConfig(agents=2), seed=3) + [
+        _formation(),
+        _apart(),
+        _converging(),
+        _formation(-30.0, 100.0),
+    ]
     cfg = UavCompoundConfig(agents=2, obs="rich", max_decisions=7, clear_decisions=3, flyout_s=30.0)
     vec = UavCompoundVec(4, cfg, scenarios=scen)
     obs, info = vec.reset(5)
@@ -277,7 +290,8 @@ def test_enroute_observation_values_by_hand():
     vec = EnroutePairVec(8, cfg, auto_reset=False, sequential=True)
     obs, _ = vec.reset(0)
     s, core = vec.core.state, vec.core
-    assert obs[..., 0] == pytest.approx(np.clip(0.5 + 0.5 * (s.lat - core.lat0[:, None])[:, :2] * EARTH_RADIUS_M / (cfg.obs_range_nm * NM), 0, 1), abs=1e-6)
+    north = (s.lat - core.lat0[:, None])[:, :2] * EARTH_RADIUS_M
+    assert obs[..., 0] == pytest.approx(np.clip(0.5 + 0.5 * north / (cfg.obs_range_nm * NM), 0, 1), abs=1e-6)
     dlon = (s.lon - core.lon0[:, None])[:, :2]
     east = dlon * EARTH_RADIUS_M * np.cos(core.lat0)[:, None]
     assert obs[..., 1] == pytest.approx(np.clip(0.5 + 0.5 * east / (cfg.obs_range_nm * NM), 0, 1), abs=1e-6)
@@ -327,7 +341,9 @@ def test_enroute_los_and_fuel_terms_are_per_decision_interval():
 
 # -- induced conflicts ---------------------------------------------------------------------------------
 def _enroute_scenario(*aircraft):
-    parts = [TrafficState.from_aviation([i], [la], [lo], [35000.0], [450.0], [t], 0.0, "A320") for i, la, lo, t in aircraft]
+    parts = [
+        TrafficState.from_aviation([i], [la], [lo], [35000.0], [450.0], [t], 0.0, "A320") for i, la, lo, t in aircraft
+    ]
     return [Scenario(id="x", state=TrafficState.concat(parts), generator="enroute-algorithm1")]
 
 
@@ -338,7 +354,9 @@ def test_an_induced_conflict_is_with_surrounding_traffic_and_not_in_the_no_actio
     prediction said."""
     lat_s, lon_s = geo.destination(np.radians(50.0), np.radians(5.0), math.radians(90.0), 40 * NM)
     # (1): S head-on with A, 40 NM ahead on A's track; B far away
-    scen = _enroute_scenario(("A", 50.0, 5.0, 90.0), ("B", 52.0, 5.0, 90.0), ("S", math.degrees(lat_s), math.degrees(lon_s), 270.0))
+    scen = _enroute_scenario(
+        ("A", 50.0, 5.0, 90.0), ("B", 52.0, 5.0, 90.0), ("S", math.degrees(lat_s), math.degrees(lon_s), 270.0)
+    )
     vec = EnroutePairVec(1, EnroutePairConfig(), scenarios=scen, auto_reset=False)
     vec.reset(0)
     _, _, _, _, info = vec.step(np.tile([0.0, 1.0, 0.0], (1, 2, 1)))
@@ -354,7 +372,9 @@ def test_an_induced_conflict_is_with_surrounding_traffic_and_not_in_the_no_actio
     assert info["n_conflicts"][0].sum() >= 1 and info["new_conflicts"][0].tolist() == [0.0, 0.0]
     # (3): S 25 NM south-east of A flying north-west passes clear of A flying on; A turns right
     lat_s, lon_s = geo.destination(np.radians(50.0), np.radians(5.0), math.radians(135.0), 25 * NM)
-    scen = _enroute_scenario(("A", 50.0, 5.0, 90.0), ("B", 52.0, 5.0, 90.0), ("S", math.degrees(lat_s), math.degrees(lon_s), 315.0))
+    scen = _enroute_scenario(
+        ("A", 50.0, 5.0, 90.0), ("B", 52.0, 5.0, 90.0), ("S", math.degrees(lat_s), math.degrees(lon_s), 315.0)
+    )
     vec = EnroutePairVec(1, EnroutePairConfig(), scenarios=scen, auto_reset=False)
     vec.reset(0)
     right = np.array([[[math.sin(math.radians(45)), math.cos(math.radians(45)), 0.0], [0.0, 1.0, 0.0]]])
@@ -383,8 +403,7 @@ class _FakeEnv:
         turn, _ = self.turn_and_speed(a)
         ind, los = np.zeros((len(a), 2)), np.zeros(len(a))
         for k, t in enumerate(np.round(np.degrees(turn)).astype(int)):
-            i, l = self.outcome.get(tuple(t), self.proposal_outcome if k == 0 else (5, 5))
-            ind[k, 0], los[k] = i, l
+            ind[k, 0], los[k] = self.outcome.get(tuple(t), self.proposal_outcome if k == 0 else (5, 5))
         return ind, los
 
 

@@ -48,7 +48,8 @@ def test_a_finished_row_stops_counting_while_the_batch_plays_on():
 
 
 def _table(rows):
-    return pd.DataFrame(rows, columns=["policy", "scenario", "agent", "solved", "decisions_to_resolve", "los", "nmac", "los_s", "return", "new_conflicts"])
+    cols = "policy scenario agent solved decisions_to_resolve los nmac los_s return new_conflicts"
+    return pd.DataFrame(rows, columns=cols.split())
 
 
 def test_summaries_count_episodes_not_agent_rows():
