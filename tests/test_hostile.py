@@ -924,3 +924,181 @@ def test_a_pool_too_small_for_a_held_out_split_is_refused_before_training(tmp_pa
     )
     assert r.exit_code == 2 and "--pool-size 10: its 1 base scenario(s) leave no held-out scenarios" in r.output
     assert not (tmp_path / "t").exists()
+
+
+# -- a fuzz suite over the learning half's commands ----------------------------------------------------
+N_CLI_FUZZ = 25 * (20 if os.environ.get("SKYSEP_FUZZ_LONG") else 1)
+
+
+@pytest.fixture(scope="module")
+def learning_files(tmp_path_factory):
+    """What a hostile user hands the learning commands: a small UAV set, an evaluate run of it, a
+    tiny train run, a policy file and a corrupted copy, garbage, a folder, a path that is not there."""
+    import shutil
+
+    from skysep.agents.policy import shipped_path
+
+    d = tmp_path_factory.mktemp("learning")
+    write_scenarios(generate_uav(6, UavConfig(agents=3), seed=4), d / "set" / "scenarios.jsonl")
+    r = CliRunner().invoke(main, ["evaluate", "none", "dgn-uav", "--scenarios", str(d / "set"), "--out", str(d / "ev")])
+    assert r.exit_code == 0, r.output
+    policy = d / "p.pt"
+    shutil.copyfile(shipped_path("dgn-uav"), policy)
+    bad = d / "bad.pt"
+    data = bytearray(policy.read_bytes())
+    data[len(data) // 2 : len(data) // 2 + 64] = bytes(64)
+    bad.write_bytes(bytes(data))
+    (d / "garbage.txt").write_text("not a file of any kind\n")
+    (d / "empty").mkdir()
+    (d / "config.json").write_text('{"train": {"algo": "dgn"}}')
+    return {
+        "set": str(d / "set"),
+        "jsonl": str(d / "set" / "scenarios.jsonl"),
+        "ev": str(d / "ev"),
+        "policy": str(policy),
+        "bad": str(bad),
+        "garbage": str(d / "garbage.txt"),
+        "empty": str(d / "empty"),
+        "missing": str(d / "missing"),
+        "fakerun": str(d),
+    }
+
+
+_HOSTILE_INTS = st.sampled_from(["0", "1", "2", "-1", "7", "4294967296", "1e3", "nan", "x", "", "99999999999999999999"])
+
+
+def _cli_ok(r):
+    """Exit 0, or 2 with one error line (ours: ``error: ...``; click's usage errors: three lines
+    ending in ``Error: ...``) -- never a traceback."""
+    assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)
+    assert "Traceback" not in r.output
+    assert r.exit_code in (0, 2), r.output[-800:]
+    if r.exit_code == 2:
+        lines = [ln for ln in r.output.strip().splitlines() if ln.strip()]
+        assert lines and (lines[-1].startswith("Error:") or (len(lines) == 1 and lines[0].startswith("error:"))), lines
+
+
+@settings(max_examples=N_CLI_FUZZ, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_fuzz_evaluate_and_replay(learning_files, tmp_path_factory, data):
+    """evaluate and replay under hostile paths, policies and numbers: each a result or one line."""
+    f = learning_files
+    paths = st.sampled_from([f["set"], f["jsonl"], f["garbage"], f["empty"], f["missing"], f["policy"], f["ev"]])
+    out = str(tmp_path_factory.mktemp("out") / "o")
+    if data.draw(st.booleans(), "evaluate"):
+        pol = data.draw(
+            st.lists(
+                st.sampled_from(
+                    [
+                        "none",
+                        "random",
+                        "mvp",
+                        "turn-right",
+                        "vo",
+                        "dgn-uav",
+                        "maddpg-enroute",
+                        "bogus",
+                        "+shield",
+                        "dgn-uav+shield",
+                        "mvp+shield",
+                        f["policy"],
+                        f["bad"],
+                        f["garbage"],
+                        f["empty"],
+                        f["missing"],
+                        f["fakerun"],
+                        "",
+                    ]
+                ),
+                min_size=0,
+                max_size=3,
+            ),
+            "policies",
+        )
+        args = [
+            "evaluate",
+            *pol,
+            "--scenarios",
+            data.draw(paths, "scenarios"),
+            "--out",
+            data.draw(st.sampled_from([out, f["set"], f["garbage"]]), "out"),
+        ]
+        for opt in ("--seed", "--replays", "--workers"):
+            if data.draw(st.booleans(), opt):
+                args += [opt, data.draw(_HOSTILE_INTS, opt + " value")]
+        if data.draw(st.booleans(), "engine"):
+            args += ["--engine", data.draw(st.sampled_from(["local", "process", "bogus"]), "engine value")]
+    else:
+        args = [
+            "replay",
+            data.draw(paths, "run"),
+            "--out",
+            data.draw(st.sampled_from([out + ".html", f["empty"], f["missing"] + "/x/p.html"]), "out"),
+        ]
+        if data.draw(st.booleans(), "episode"):
+            args += ["--episode", data.draw(_HOSTILE_INTS, "episode value")]
+        if data.draw(st.booleans(), "policy"):
+            args += ["--policy", data.draw(st.sampled_from(["none", "dgn-uav", "bogus", "", "random"]), "policy value")]
+    _cli_ok(CliRunner().invoke(main, args))
+
+
+@settings(max_examples=N_CLI_FUZZ, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_fuzz_train_and_demo_detect(learning_files, tmp_path_factory, data):
+    """train (tiny: steps, pool and logging always bounded) and demo detect under hostile options."""
+    f = learning_files
+    out = str(tmp_path_factory.mktemp("run") / "r")
+    if data.draw(st.booleans(), "train"):
+        args = ["train", data.draw(st.sampled_from(["dgn", "maddpg", "ppo"]), "algo"), "--no-progress"]
+        args += ["--out", data.draw(st.sampled_from([out, f["garbage"], f["ev"], f["fakerun"]]), "out")]
+        args += ["--steps", data.draw(st.sampled_from(["4", "8", "0", "-3", "x", "1e2"]), "steps")]
+        args += ["--pool-size", data.draw(st.sampled_from(["10", "20", "9", "x"]), "pool")]
+        args += ["--log-every", data.draw(st.sampled_from(["4", "8", "0", "3"]), "log")]
+        args += ["--eval-every", data.draw(st.sampled_from(["8", "16", "5"]), "eval")]
+        args += ["--checkpoint-every", data.draw(st.sampled_from(["8", "16", "7"]), "ckpt")]
+        args += ["--num-envs", data.draw(st.sampled_from(["2", "4", "0", "3", "5000"]), "envs")]
+        for opt in ("--agents", "--seed", "--rollout-workers", "--threads"):
+            if data.draw(st.booleans(), opt):
+                args += [opt, data.draw(_HOSTILE_INTS, opt + " value")]
+        for _ in range(data.draw(st.integers(0, 2), "agent options")):
+            args += [
+                "--agent-option",
+                data.draw(
+                    st.sampled_from(
+                        [
+                            "lr=1e-3",
+                            "lr=nan",
+                            "lr=-1",
+                            "encoder=[8]",
+                            "encoder=[0]",
+                            "encoder=8",
+                            "heads=0",
+                            "bogus=1",
+                            "buffer_size=10",
+                            "batch_size=4",
+                            "lr",
+                            "=3",
+                            "gamma=1.5",
+                            "hidden=[1e9]",
+                        ]
+                    ),
+                    "agent option",
+                ),
+            ]
+        if data.draw(st.booleans(), "init"):
+            args += [
+                "--init-from",
+                data.draw(st.sampled_from([f["policy"], f["bad"], f["garbage"], f["missing"], f["ev"]]), "init"),
+            ]
+        if data.draw(st.booleans(), "resume"):
+            args += ["--resume"]
+        if data.draw(st.booleans(), "cpa"):
+            args += ["--cpa-side", data.draw(st.sampled_from(["random", "fixed", "left"]), "cpa value")]
+    else:
+        args = ["demo", "detect", "--out", data.draw(st.sampled_from([out, f["garbage"], f["set"]]), "out")]
+        args += ["--aircraft", data.draw(st.sampled_from(["2", "50", "1", "0", "-4", "44722", "x", "1e9"]), "aircraft")]
+        if data.draw(st.booleans(), "fly"):
+            args += ["--fly-s", data.draw(st.sampled_from(["5", "0", "-1", "nan", "inf", "1e400", "x"]), "fly value")]
+        if data.draw(st.booleans(), "seed"):
+            args += ["--seed", data.draw(_HOSTILE_INTS, "seed value")]
+    _cli_ok(CliRunner().invoke(main, args))

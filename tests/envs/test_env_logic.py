@@ -86,8 +86,12 @@ def test_uav_auto_reset_plays_every_episode_as_a_fresh_env():
     obs, info = vec.reset(5)
     history = [[o.copy()] for o in obs]
     checked = {"term": 0, "trunc": 0, "formation": 0}
+    ret, near = np.zeros((4, 2)), np.full((4, 2), np.inf)
     for _ in range(60):
         obs, rew, term, trunc, info = vec.step(_obs_policy(obs))
+        ret, near = ret + rew, np.minimum(near, info["min_dist_m"])
+        assert np.allclose(info["episode_return"], ret, rtol=1e-6) and np.array_equal(info["episode_min_dist_m"], near)
+        ret[term | trunc], near[term | trunc] = 0.0, np.inf
         for b in np.flatnonzero(term | trunc):
             s = scen[int(info["scenario"][b])]
             seen, f_rew, f_term, f_trunc, f_info = _fresh_episode(s, cfg, _obs_policy)
@@ -138,8 +142,14 @@ def test_enroute_auto_reset_plays_every_episode_as_a_fresh_env():
     obs, info = vec.reset(2)
     history = [[o.copy()] for o in obs]
     ends = 0
+    ret, los, near = np.zeros((3, 2)), np.zeros((3, 2)), np.full((3, 2), np.inf)
     for _ in range(20):
         obs, rew, term, trunc, info = vec.step(_enroute_policy(obs))
+        ret, los, near = ret + rew, los + info["los_events"], np.minimum(near, info["min_dist_m"])
+        assert np.allclose(info["episode_return"], ret, rtol=1e-6) and np.array_equal(info["episode_los"], los)
+        assert np.array_equal(info["episode_min_dist_m"], near) and np.isfinite(near).all()
+        d = term | trunc
+        ret[d], los[d], near[d] = 0.0, 0.0, np.inf
         for b in np.flatnonzero(term | trunc):
             s = scen[int(info["scenario"][b])]
             seen, f_rew, f_term, f_trunc, f_info = _fresh_enroute(s, cfg, _enroute_policy)
@@ -264,10 +274,10 @@ def test_an_enroute_pair_clear_now_but_meeting_again_on_the_route_is_not_termina
 
 # -- observations: values, not only ranges -----------------------------------------------------------
 def test_uav_observation_values_by_hand():
-    """A at the origin flying east at 10 kt; B 500 m north and 300 m east of it flying south at
+    """A at 45 N 10 E flying east at 10 kt; B 500 m north and 300 m east of it flying south at
     10 kt: own features [north, east, track, speed] and A's view of B in A's frame (ahead = east,
     right = south), written out from the geometry."""
-    scen = Scenario(id="x", state=_uav(["A", "B"], [0, 500], [0, 300], [90, 180]), generator="uav-algorithm2")
+    scen = _scenario("x", _uav(["A", "B"], [0, 500], [0, 300], [90, 180], lat0=45.0, lon0=10.0))
     vec = UavCompoundVec(1, UavCompoundConfig(agents=2, obs="rich", k_nearest=1), scenarios=[scen], auto_reset=False)
     obs, _ = vec.reset(0)
     v = 10 * 1852.0 / 3600.0
@@ -289,11 +299,12 @@ def test_enroute_observation_values_by_hand():
     cfg = EnroutePairConfig(pool_size=8)
     vec = EnroutePairVec(8, cfg, auto_reset=False, sequential=True)
     obs, _ = vec.reset(0)
-    s, core = vec.core.state, vec.core
-    north = (s.lat - core.lat0[:, None])[:, :2] * EARTH_RADIUS_M
+    s = vec.core.state
+    lat0, lon0 = s.lat[:, :1], s.lon[:, :1]  # the plane's origin: the first agent's start
+    assert obs[:, 0, :2] == pytest.approx(0.5)
+    north = (s.lat - lat0)[:, :2] * EARTH_RADIUS_M
     assert obs[..., 0] == pytest.approx(np.clip(0.5 + 0.5 * north / (cfg.obs_range_nm * NM), 0, 1), abs=1e-6)
-    dlon = (s.lon - core.lon0[:, None])[:, :2]
-    east = dlon * EARTH_RADIUS_M * np.cos(core.lat0)[:, None]
+    east = (s.lon - lon0)[:, :2] * EARTH_RADIUS_M * np.cos(lat0)
     assert obs[..., 1] == pytest.approx(np.clip(0.5 + 0.5 * east / (cfg.obs_range_nm * NM), 0, 1), abs=1e-6)
     assert obs[..., 3] == pytest.approx(s.gs[:, :2] / (cfg.speed_norm_kt * KT), abs=1e-6)
     route = obs[..., 4:9]
@@ -428,3 +439,27 @@ def test_the_shield_picks_fewest_los_then_fewest_induced_then_nearest_the_propos
     env = _FakeEnv({}, (1, 0))
     env.outcome = {(a, b): (1, 0) for a in range(-45, 46, 15) for b in range(-45, 46, 15)}
     assert np.array_equal(shield(env, proposal), np.clip(proposal, -1, 1))
+
+
+def test_the_induced_reference_is_the_no_action_traffic_at_the_end_of_the_decision():
+    """S crosses A's eastbound track flying north, inside A's zone and leaving it 14 s from now if
+    A flies on (relative speed 636 kt, CPA 3 NM): the no-action traffic is in conflict now but not at
+    the end of the 15 s decision. A left turn that keeps A with S is an induced conflict (the
+    reference is the no-action traffic at the end of the decision, not now), and the shield's
+    prediction says so for each of A's turns."""
+    along = 4.0 - 636.4 / 3600.0 * 14.0  # NM along the relative track before leaving the 5 NM circle
+    qe, qn = (3.0 - along) / math.sqrt(2), (3.0 + along) / math.sqrt(2)  # S relative to A [NM]
+    lat_s, lon_s = geo.destination(np.radians(50.0), np.radians(5.0), math.atan2(qe, qn), math.hypot(qe, qn) * NM)
+    s_north = ("S", math.degrees(lat_s), math.degrees(lon_s), 0.0)
+    scen = _enroute_scenario(("A", 50.0, 5.0, 90.0), ("B", 52.0, 5.0, 90.0), s_north)
+    induced = []
+    for deg in (-45, -30, -15, 0, 15, 30, 45):
+        vec = EnroutePairVec(1, EnroutePairConfig(), scenarios=scen, auto_reset=False)
+        vec.reset(0)
+        assert vec.core.detect().los.any()  # A and S in LoS now
+        a = np.array([[[math.sin(math.radians(deg)), math.cos(math.radians(deg)), 0.0], [0.0, 1.0, 0.0]]])
+        predicted, _ = vec.predicted_induced(a)
+        _, _, _, _, info = vec.step(a)
+        assert np.array_equal(predicted, info["new_conflicts"]), deg
+        induced.append(info["new_conflicts"][0, 0])
+    assert induced[3] == 0 and max(induced) >= 1, induced

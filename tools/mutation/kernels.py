@@ -77,6 +77,46 @@ KERNEL_TESTS = {  # module (under src/skysep) -> its kernels' tests, the fastest
     "agents/dgn.py": ["tests/agents/test_agents.py"],
     "agents/maddpg.py": ["tests/agents/test_agents.py"],
 }
+ENV_LOGIC = "tests/envs/test_env_logic.py"
+LEARNING_LOGIC = "tests/agents/test_learning_logic.py"
+EVALUATION_LOGIC = "tests/evaluation/test_evaluation_logic.py"
+FUNCTION_TESTS = {  # --functions: the learning half's plain functions against its focused tests (issue 30)
+    "envs/core.py": [ENV_LOGIC, "tests/envs/test_envs.py::test_episodes_do_not_depend_on_batch_size"],
+    "envs/uav_compound.py": [
+        ENV_LOGIC,
+        "tests/envs/test_envs.py::test_step_reward_matches_its_terms_and_the_formula",
+        "tests/envs/test_envs.py::test_turn_actions_turn_the_right_way",
+        "tests/envs/test_envs.py::test_observations_inside_their_space",
+        "tests/envs/test_envs.py::test_conflicts_after_auto_reset_are_those_of_the_new_episodes",
+    ],
+    "envs/enroute_pair.py": [
+        ENV_LOGIC,
+        "tests/envs/test_enroute_pair.py::test_heading_action_turns_at_the_bank_angle_rate_and_is_clipped",
+        "tests/envs/test_enroute_pair.py::test_no_action_costs_nothing_but_the_conflict",
+        "tests/envs/test_enroute_pair.py::test_cross_track_sign_and_size",
+        "tests/envs/test_enroute_pair.py::test_the_shield_predicts_what_the_step_then_counts",
+    ],
+    "envs/shield.py": [
+        ENV_LOGIC + "::test_the_shield_picks_fewest_los_then_fewest_induced_then_nearest_the_proposal",
+        "tests/envs/test_enroute_pair.py::test_the_shield_turns_less_to_avoid_an_induced_conflict_and_leaves_safe_actions",
+    ],
+    "envs/observations.py": [
+        ENV_LOGIC,
+        "tests/envs/test_envs.py::test_cpa_side_feature_is_the_side_each_intruder_was_placed_on",
+    ],
+    "training.py": [LEARNING_LOGIC],
+    "evaluation/rollout.py": [
+        EVALUATION_LOGIC,
+        "tests/envs/test_envs.py::test_decisions_to_resolve_run_from_the_first_predicted_conflict_to_the_last",
+    ],
+    "evaluation/episodes.py": [
+        EVALUATION_LOGIC,
+        "tests/evaluation/test_evaluation.py::test_episode_table_and_summary_are_consistent",
+    ],
+}
+"""``--functions`` tests of modules whose kernel tests (:data:`KERNEL_TESTS`) are not the right
+ones for their plain functions, or that have no kernels; ``--functions all``: every function."""
+
 MODULE = ROOT / "src" / "skysep" / "conflicts" / "sweep.py"
 TESTS = KERNEL_TESTS["conflicts/sweep.py"]
 DEPENDENTS: list[Path] = []
@@ -133,6 +173,19 @@ def kernel_mutants(
     return out
 
 
+def _plain_functions(path: Path) -> list[str]:
+    """Names of the functions and methods of ``path`` that are not ``@njit`` kernels."""
+    lift = _Lift()
+    lifted = cst.parse_module(path.read_text()).visit(lift)
+    _, mutations, _, _ = create_mutations(str(path), lifted.code)
+    names = {
+        m.contained_by_top_level_function.name.value
+        for m in mutations
+        if isinstance(m.contained_by_top_level_function, cst.FunctionDef)
+    }
+    return sorted(names - set(lift.decorators))
+
+
 def _sha(text: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -184,7 +237,7 @@ def _run_one(job):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--module", default="conflicts/sweep.py", choices=sorted(KERNEL_TESTS))
+    ap.add_argument("--module", default="conflicts/sweep.py", choices=sorted(set(KERNEL_TESTS) | set(FUNCTION_TESTS)))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--limit", type=int, default=None, help="Only the first N mutants (a smoke run).")
     ap.add_argument("--start", type=int, default=0, help="Skip the first K mutants (continue a --limit run).")
@@ -210,10 +263,13 @@ def main(argv=None) -> int:
     )
     args = ap.parse_args(argv)
     global MODULE, TESTS, DEPENDENTS
-    MODULE, TESTS = ROOT / "src" / "skysep" / args.module, KERNEL_TESTS[args.module]
+    functions = frozenset(f for f in args.functions.split(",") if f)
+    MODULE = ROOT / "src" / "skysep" / args.module
+    TESTS = FUNCTION_TESTS[args.module] if functions and args.module in FUNCTION_TESTS else KERNEL_TESTS[args.module]
     DEPENDENTS = _dependent_kernel_modules(MODULE)
     names = frozenset(n for n in args.names.split(",") if n)
-    functions = frozenset(f for f in args.functions.split(",") if f)
+    if functions == {"all"}:  # every top-level function and method that is not a numba kernel
+        functions = frozenset(_plain_functions(MODULE))
     if not functions and "@njit" not in MODULE.read_text():
         ap.error(f"{args.module} has no @njit kernels: name its functions with --functions")
     stem = args.module.replace("/", "-").removesuffix(".py")

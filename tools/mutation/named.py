@@ -254,13 +254,6 @@ MUTANTS = [
         "fuel_used = ff * cfg.decision_s",
         "fuel_used = ff * cfg.substep_s",
     ),
-    (
-        "uav-padding-rewarded",
-        "padding agents rewarded",
-        U,
-        "terms = {k: np.where(s.active, v, 0.0) for k, v in terms.items()}",
-        "pass",
-    ),
     # -- the shield and induced conflicts ---------------------------------------------------------
     (
         "shield-order",
@@ -385,13 +378,6 @@ MUTANTS = [
         'out["los"] += info["los_pair_events"]',
     ),
     (
-        "rollout-terminated-after-done",
-        "rollout accounting after a row finishes",
-        "evaluation/rollout.py",
-        "terminated |= live & term",
-        "terminated |= term",
-    ),
-    (
         "rollout-final-last",
         "the final numbers of the last decision, not each row's own",
         "evaluation/rollout.py",
@@ -427,15 +413,20 @@ MUTANTS = [
         "pol, meta = resolve_policy(spec, seed=_item_seed(seed, index))",
         "pol, meta = resolve_policy(spec, seed=seed)",
     ),
-    (
-        "replay-chunk-seed",
-        "a replay's baseline seed not its chunk's",
-        "jobs/evaluate.py",
-        "seed=_item_seed(seed, index // CHUNK)",
-        "seed=_item_seed(seed, index)",
-    ),
 ]
 """(id, class, module under src/skysep, the source text, its replacement)."""
+
+EQUIVALENT = {
+    "uav-padding-rewarded": "dropping the mask of padding slots' reward terms changes nothing: a padding "
+    "slot is never in a conflict (detection skips inactive slots), its heading deviation is already "
+    "masked to 0 and rho(0) = 0, and its d_cpa is inf (severity 0)",
+    "rollout-terminated-after-done": "``terminated |= term`` for rows already done: a row done by termination "
+    "is terminated already, and one done by truncation reached max_decisions, which every row of a "
+    "rollout reaches on the same decision (they start together), so the loop ends there",
+    "replay-chunk-seed": "a replay (B = 1) consumes the random baseline's stream differently from its "
+    "chunk's batched table anyway: which seed it takes is a convention no result depends on",
+}
+"""Bugs of these classes written out and found equivalent (so not in :data:`MUTANTS`), with why."""
 
 
 def _area(module: str) -> str:
@@ -513,7 +504,12 @@ def main(argv=None) -> int:
     def run(job):
         scratch = scratches.get()
         try:
-            tests = FOCUSED if args.tests == "focused" else AREAS[_area(job[2])]
+            own = {"envs": 0, "agents": 1, "training": 1}.get(_area(job[2]), 2)  # the area's file first
+            tests = (
+                [FOCUSED[own]] + [t for t in FOCUSED if t != FOCUSED[own]]
+                if args.tests == "focused"
+                else AREAS[_area(job[2])]
+            )
             tests = [t for t in tests if (ROOT / t).exists()]
             if args.tests == "suite":  # what the rest of the suite catches: the focused files left out
                 tests += [f"--ignore={t}" for t in FOCUSED]
