@@ -184,6 +184,18 @@ def score_table() -> str:
                 f"| {kfile.stem} ({what}) | {len(verdicts)} | {killed} | "
                 f"{verdicts.count('survived')} | 0 | {killed / len(verdicts):.1%} |"
             )
+    for nfile in sorted(RECORDS.glob("named-*.json")):  # named.py's written-out bugs
+        sys.path.insert(0, str(Path(__file__).parent))
+        import named
+
+        rec = json.loads(nfile.read_text())
+        verdicts = [rec[m[0]]["verdict"] for m in named.MUTANTS if m[0] in rec]
+        if verdicts:
+            killed = sum(v in ("killed", "timeout") for v in verdicts)
+            lines.append(
+                f"| {nfile.stem} (written-out bugs, {nfile.stem.split('-', 1)[1]} tests) | {len(verdicts)} | {killed} | "
+                f"{verdicts.count('survived')} | 0 | {killed / len(verdicts):.1%} |"
+            )
     text = "\n".join(lines)
     if len(lines) == 2:  # no verdicts in this checkout's cache: keep the document as it is
         return text
@@ -220,11 +232,58 @@ def _run_mutmut(modules: list[str], rerun: bool, survivors: bool) -> tuple[int, 
     return rc, tried
 
 
+LEARNING_SCOPE = (
+    "envs/shield.py",
+    "envs/observations.py",
+    "envs/core.py",
+    "envs/uav_compound.py",
+    "envs/enroute_pair.py",
+    "training.py",
+    "evaluation/rollout.py",
+    "evaluation/episodes.py",
+)
+"""The learning half (issue 30): mutmut's operators on every plain function of these modules,
+each mutant against the module's focused tests (``kernels.py --functions all``, its
+``FUNCTION_TESTS``), and ``named.py``'s written-out bugs; ``dev.py mutate learning`` runs them all,
+``dev.py mutate envs/shield.py`` one. Not part of the default (numeric core) run: hours."""
+
+
+def _learning(modules: list[str], extra: list[str]) -> int:
+    """``kernels.py --functions all`` on each learning module asked, then the named mutants."""
+    rc = 0
+    for module in modules:
+        cmd = [
+            str(_bin("python")),
+            str(Path(__file__).with_name("kernels.py")),
+            "--module",
+            module,
+            "--functions",
+            "all",
+        ]
+        rc = subprocess.run([*cmd, *extra], cwd=ROOT).returncode or rc
+    if "learning" in sys.argv or not modules:
+        rc = subprocess.run([str(_bin("python")), str(Path(__file__).with_name("named.py"))], cwd=ROOT).returncode or rc
+    return rc
+
+
 def mutate(modules: list[str]) -> int:
     """Run mutmut on ``modules`` (default: the numeric core), then print the score per module.
-    A crashed (signal) or timed-out mutant counts as killed: the tests did not pass with it."""
+    A crashed (signal) or timed-out mutant counts as killed: the tests did not pass with it.
+    ``learning`` or a module of :data:`LEARNING_SCOPE`: the learning half's check instead."""
     rerun, survivors = "--rerun" in modules, "--survivors" in modules
     modules = [m for m in modules if m not in ("--rerun", "--survivors")]
+    learning = [
+        m for m in modules if m == "learning" or m.removeprefix("src/").removeprefix("skysep/") in LEARNING_SCOPE
+    ]
+    if learning:
+        asked = (
+            LEARNING_SCOPE
+            if "learning" in learning
+            else [m.removeprefix("src/").removeprefix("skysep/") for m in learning]
+        )
+        rc = _learning(list(asked), ["--rerun"] if rerun else (["--survivors"] if survivors else []))
+        print(score_table())
+        return rc
     restored = restore_records()
     if restored:
         print(f"{restored} result files of mutmut put back from {RECORDS.relative_to(ROOT)}/", flush=True)
