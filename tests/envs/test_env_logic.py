@@ -401,20 +401,31 @@ def test_an_induced_conflict_is_with_surrounding_traffic_and_not_in_the_no_actio
 # -- the shield's choice rule ------------------------------------------------------------------------------
 class _FakeEnv:
     """The shield's view of an env: ``predicted_induced`` answers from a table of designed
-    outcomes per joint heading change, ``turn_and_speed`` is the en-route env's own."""
+    outcomes per joint heading change (one table per row), ``turn_and_speed`` is the en-route env's."""
 
-    def __init__(self, outcome, proposal_outcome):
-        self.num_envs, self.config = 1, EnroutePairConfig()
-        self.outcome, self.proposal_outcome = outcome, proposal_outcome
+    def __init__(self, outcome, proposal_outcome, *more_rows):
+        self.rows = [(outcome, proposal_outcome), *more_rows]
+        self.num_envs, self.config = len(self.rows), EnroutePairConfig()
+
+    @property
+    def outcome(self):
+        return self.rows[0][0]
+
+    @outcome.setter
+    def outcome(self, table):
+        self.rows[0] = (table, self.rows[0][1])
 
     turn_and_speed = EnroutePairVec.turn_and_speed
 
     def predicted_induced(self, actions, rows=None):
         a = np.asarray(actions).reshape(-1, 2, 3)
+        rows = np.arange(self.num_envs) if rows is None else np.asarray(rows)
+        first = np.r_[True, rows[1:] != rows[:-1]]  # a row's first candidate is its proposal
         turn, _ = self.turn_and_speed(a)
         ind, los = np.zeros((len(a), 2)), np.zeros(len(a))
         for k, t in enumerate(np.round(np.degrees(turn)).astype(int)):
-            ind[k, 0], los[k] = self.outcome.get(tuple(t), self.proposal_outcome if k == 0 else (5, 5))
+            table, proposal = self.rows[rows[k]]
+            ind[k, 0], los[k] = table.get(tuple(t), proposal if first[k] else (5, 5))
         return ind, los
 
 
@@ -435,10 +446,27 @@ def test_the_shield_picks_fewest_los_then_fewest_induced_then_nearest_the_propos
     got = shield(env, proposal)
     assert np.degrees(env.turn_and_speed(got)[0])[0] == pytest.approx([30.0, 15.0], abs=1e-9)
     assert got[0, :, 2] == pytest.approx([0.3, 0.3])  # the proposed speeds are kept
-    # nothing better than the proposal: it stays
+    # nothing better than the proposal: it stays, clipped into the box (a policy may overshoot it)
+    wild = np.array([[[0.5, 2.0, -3.0], [-2.0, 0.5, 4.0]]])
     env = _FakeEnv({}, (1, 0))
     env.outcome = {(a, b): (1, 0) for a in range(-45, 46, 15) for b in range(-45, 46, 15)}
-    assert np.array_equal(shield(env, proposal), np.clip(proposal, -1, 1))
+    assert np.array_equal(shield(env, wild), np.clip(wild, -1, 1))
+    env = _FakeEnv({}, (0, 0))  # nothing induced: the proposal, clipped
+    assert np.array_equal(shield(env, wild), np.clip(wild, -1, 1))
+    # rows apart: a row that induces nothing keeps its proposal, LoS or not, whatever the others do
+    keep = ({(0, 0): (0, 0)}, (0, 3))  # no induced conflict but 3 new LoS: not the shield's business
+    env = _FakeEnv(*keep, ({(0, 0): (0, 0)}, (1, 0)), keep)
+    got = shield(env, np.repeat(proposal, 3, axis=0))
+    assert np.array_equal(got[[0, 2]], np.repeat(proposal, 2, axis=0))
+    assert np.degrees(env.turn_and_speed(got)[0])[1] == pytest.approx([0.0, 0.0], abs=1e-9)
+    # integer actions (a rounded policy output): the replacement is a float heading vector
+    rounded = np.array([[[0, 1, 1], [1, 1, 0]]], np.int64)
+    env = _FakeEnv({(15, -15): (0, 0), (0, 45): (1, 0)}, (1, 0))
+    got = shield(env, rounded)
+    assert got.dtype == np.float64
+    r15 = math.radians(15)
+    want = np.array([[math.sin(r15), math.cos(r15)], [-math.sin(r15), math.cos(r15)]])
+    assert np.allclose(got[0, :, :2], want, rtol=0, atol=1e-12)
 
 
 def test_the_induced_reference_is_the_no_action_traffic_at_the_end_of_the_decision():
