@@ -453,6 +453,15 @@ def test_the_shield_picks_fewest_los_then_fewest_induced_then_nearest_the_propos
     assert np.array_equal(shield(env, wild), np.clip(wild, -1, 1))
     env = _FakeEnv({}, (0, 0))  # nothing induced: the proposal, clipped
     assert np.array_equal(shield(env, wild), np.clip(wild, -1, 1))
+    # equal candidates: the first agent's left-most turn, then the second's; a corner candidate
+    # keeps the proposed speeds too
+    straight = np.array([[_turn(0), _turn(0)]])
+    env = _FakeEnv({(15, 0): (0, 0), (0, 15): (0, 0)}, (1, 0))
+    assert np.degrees(env.turn_and_speed(shield(env, straight))[0])[0] == pytest.approx([0.0, 15.0], abs=1e-9)
+    env = _FakeEnv({(-45, -45): (0, 0)}, (1, 0))
+    got = shield(env, proposal)
+    assert np.degrees(env.turn_and_speed(got)[0])[0] == pytest.approx([-45.0, -45.0], abs=1e-9)
+    assert got[0, :, 2].tolist() == [0.3, 0.3]
     # rows apart: a row that induces nothing keeps its proposal, LoS or not, whatever the others do
     keep = ({(0, 0): (0, 0)}, (0, 3))  # no induced conflict but 3 new LoS: not the shield's business
     env = _FakeEnv(*keep, ({(0, 0): (0, 0)}, (1, 0)), keep)
