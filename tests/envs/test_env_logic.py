@@ -464,10 +464,11 @@ def test_the_shield_picks_fewest_los_then_fewest_induced_then_nearest_the_propos
     assert got[0, :, 2].tolist() == [0.3, 0.3]
     # rows apart: a row that induces nothing keeps its proposal, LoS or not, whatever the others do
     keep = ({(0, 0): (0, 0)}, (0, 3))  # no induced conflict but 3 new LoS: not the shield's business
-    env = _FakeEnv(*keep, ({(0, 0): (0, 0)}, (1, 0)), keep)
-    got = shield(env, np.repeat(proposal, 3, axis=0))
+    env = _FakeEnv(*keep, ({(0, 0): (0, 0)}, (1, 0)), keep, ({(15, -30): (0, 0)}, (2, 0)))
+    got = shield(env, np.repeat(proposal, 4, axis=0))
     assert np.array_equal(got[[0, 2]], np.repeat(proposal, 2, axis=0))
-    assert np.degrees(env.turn_and_speed(got)[0])[1] == pytest.approx([0.0, 0.0], abs=1e-9)
+    turned = np.degrees(env.turn_and_speed(got)[0])
+    assert turned[1] == pytest.approx([0.0, 0.0], abs=1e-9) and turned[3] == pytest.approx([15.0, -30.0], abs=1e-9)
     # integer actions (a rounded policy output): the replacement is a float heading vector
     rounded = np.array([[[0, 1, 1], [1, 1, 0]]], np.int64)
     env = _FakeEnv({(15, -15): (0, 0), (0, 45): (1, 0)}, (1, 0))
