@@ -275,14 +275,18 @@ def test_an_enroute_pair_clear_now_but_meeting_again_on_the_route_is_not_termina
 # -- observations: values, not only ranges -----------------------------------------------------------
 def test_uav_observation_values_by_hand():
     """A at 45 N 10 E flying east at 10 kt; B 500 m north and 300 m east of it flying south at
-    10 kt: own features [north, east, track, speed] and A's view of B in A's frame (ahead = east,
-    right = south), written out from the geometry."""
-    scen = _scenario("x", _uav(["A", "B"], [0, 500], [0, 300], [90, 180], lat0=45.0, lon0=10.0))
-    vec = UavCompoundVec(1, UavCompoundConfig(agents=2, obs="rich", k_nearest=1), scenarios=[scen], auto_reset=False)
+    10 kt; C 2 km south and 2.5 km east, outside the 1.5 km range: own features [north, east, track,
+    speed] (C's clipped into [0, 1]) and A's view of B in A's frame (ahead = east, right = south),
+    written out from the geometry; the ``report`` layout is the own features alone; a scenario with
+    fewer UAVs than the env's agents leaves its padding slots' observations all zero."""
+    scen = _scenario("x", _uav(["A", "B", "C"], [0, 500, -2000], [0, 300, 2500], [90, 180, 0], lat0=45.0, lon0=10.0))
+    cfg = UavCompoundConfig(agents=3, obs="rich", k_nearest=1)
+    vec = UavCompoundVec(1, cfg, scenarios=[scen], auto_reset=False)
     obs, _ = vec.reset(0)
     v = 10 * 1852.0 / 3600.0
     assert obs[0, 0, :4] == pytest.approx([0.5, 0.5, 90 / 360, 10 / 20], abs=1e-6)
     assert obs[0, 1, :4] == pytest.approx([0.5 + 0.5 * 500 / 1500, 0.5 + 0.5 * 300 / 1500, 180 / 360, 0.5], abs=1e-5)
+    assert obs[0, 2, :4] == pytest.approx([0.0, 1.0, 0.0, 0.5], abs=1e-6)
     # neighbour of A: right, ahead (/1500 m), v_right, v_ahead (/40 kt), in_conflict, tcpa, dcpa, mask
     vb = np.array([0.0, -v]) - np.array([v, 0.0])  # B's velocity relative to A (east, north)
     right, ahead = -500.0, 300.0
@@ -290,6 +294,12 @@ def test_uav_observation_values_by_hand():
     got = obs[0, 0, 4:]
     assert got[:4] == pytest.approx([right / 1500, ahead / 1500, v_right / (40 * KT), v_ahead / (40 * KT)], abs=2e-4)
     assert got[-1] == 1.0
+    report = UavCompoundVec(1, UavCompoundConfig(agents=3), scenarios=[scen], auto_reset=False)
+    assert np.array_equal(report.reset(0)[0], obs[..., :4])
+    two = _scenario("y", _uav(["A", "B"], [0, 500], [0, 300], [90, 180], lat0=45.0, lon0=10.0))
+    padded = UavCompoundVec(1, cfg, scenarios=[two], auto_reset=False)
+    o, _ = padded.reset(0)
+    assert np.isfinite(o).all() and not o[0, 2].any() and o[0, :2, :4] == pytest.approx(obs[0, :2, :4], abs=1e-6)
 
 
 def test_enroute_observation_values_by_hand():

@@ -83,7 +83,17 @@ EVALUATION_LOGIC = "tests/evaluation/test_evaluation_logic.py"
 FUNCTION_TESTS = {  # --functions: the learning half's plain functions against its focused tests (issue 30)
     "envs/core.py": [ENV_LOGIC, "tests/envs/test_envs.py::test_episodes_do_not_depend_on_batch_size"],
     "envs/uav_compound.py": [
-        ENV_LOGIC,
+        *(
+            f"{ENV_LOGIC}::{t}"
+            for t in (
+                "test_uav_auto_reset_plays_every_episode_as_a_fresh_env",
+                "test_termination_is_exactly_the_clear_streak_and_never_with_truncation",
+                "test_the_clear_streak_restarts_at_every_conflict",
+                "test_every_episode_of_a_row_counts_its_own_los",
+                "test_an_episode_ends_only_once_its_flyout_stays_separated",
+                "test_uav_observation_values_by_hand",
+            )
+        ),
         "tests/envs/test_envs.py::test_step_reward_matches_its_terms_and_the_formula",
         "tests/envs/test_envs.py::test_turn_actions_turn_the_right_way",
         "tests/envs/test_envs.py::test_observations_inside_their_space",
