@@ -295,7 +295,12 @@ def test_uav_observation_values_by_hand():
     assert got[:4] == pytest.approx([right / 1500, ahead / 1500, v_right / (40 * KT), v_ahead / (40 * KT)], abs=2e-4)
     assert got[-1] == 1.0
     report = UavCompoundVec(1, UavCompoundConfig(agents=3), scenarios=[scen], auto_reset=False)
-    assert np.array_equal(report.reset(0)[0], obs[..., :4])
+    own = report.reset(0)[0]
+    assert own.dtype == np.float32 and obs.dtype == np.float32 and np.array_equal(own, obs[..., :4])
+    sided = UavCompoundVec(1, UavCompoundConfig(agents=3, obs="rich", k_nearest=1, cpa_side_feature=True), [scen])
+    o = sided.reset(0)[0]  # the side (0: not in conflict) before the mask
+    assert o.shape[-1] == 4 + 9 and np.array_equal(o[..., :11], obs[..., :11]) and (o[..., 11] == 0).all()
+    assert np.array_equal(o[..., 12], obs[..., 11])
     two = _scenario("y", _uav(["A", "B"], [0, 500], [0, 300], [90, 180], lat0=45.0, lon0=10.0))
     padded = UavCompoundVec(1, cfg, scenarios=[two], auto_reset=False)
     o, _ = padded.reset(0)
