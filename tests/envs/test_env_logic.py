@@ -322,6 +322,7 @@ def test_enroute_observation_values_by_hand():
     east = (s.lon - lon0)[:, :2] * EARTH_RADIUS_M * np.cos(lat0)
     assert obs[..., 1] == pytest.approx(np.clip(0.5 + 0.5 * east / (cfg.obs_range_nm * NM), 0, 1), abs=1e-6)
     assert obs[..., 3] == pytest.approx(s.gs[:, :2] / (cfg.speed_norm_kt * KT), abs=1e-6)
+    assert obs.shape == (8, 2, cfg.obs_dim) and obs.dtype == np.float32
     route = obs[..., 4:9]
     assert np.abs(route[..., :4]).max() < 1e-6
     dist = geo.distance(s.lat[:, :2], s.lon[:, :2], vec.exit_lat, vec.exit_lon)
@@ -516,3 +517,19 @@ def test_the_induced_reference_is_the_no_action_traffic_at_the_end_of_the_decisi
         assert np.array_equal(predicted, info["new_conflicts"]), deg
         induced.append(info["new_conflicts"][0, 0])
     assert induced[3] == 0 and max(induced) >= 1, induced
+
+
+def test_reset_says_which_scenario_each_row_plays_and_whether_it_is_clear():
+    """``reset(seed)``'s info: the pool index each row plays (the seed's draw: another seed draws
+    others, None is seed 0) and whether the row starts without any conflict; the adjacency is
+    float32 with self-loops."""
+    scen = [_formation(), _apart(), _converging(), _formation(-30.0, 100.0)]
+    vec = UavCompoundVec(4, UavCompoundConfig(agents=2), scenarios=scen, auto_reset=False, sequential=True)
+    _, info = vec.reset(3)
+    assert info["scenario"].tolist() == [0, 1, 2, 3] and info["clear"].tolist() == [False, True, True, False]
+    assert info["adjacency"].dtype == np.float32 and (info["adjacency"][:, [0, 1], [0, 1]] == 1).all()
+    assert info["adjacency"][0, 0, 1] == 1 and info["adjacency"][1, 0, 1] == 0
+    hashed = UavCompoundVec(64, UavCompoundConfig(agents=2), scenarios=scen)
+    draws = {seed: hashed.reset(seed)[1]["scenario"].tolist() for seed in (None, 0, 5)}
+    assert draws[None] == draws[0] != draws[5]
+    assert draws[5] == hashed.core.pool.pick(5, np.arange(64), np.zeros(64, np.int64)).tolist()
