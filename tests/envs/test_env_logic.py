@@ -533,3 +533,53 @@ def test_reset_says_which_scenario_each_row_plays_and_whether_it_is_clear():
     draws = {seed: hashed.reset(seed)[1]["scenario"].tolist() for seed in (None, 0, 5)}
     assert draws[None] == draws[0] != draws[5]
     assert draws[5] == hashed.core.pool.pick(5, np.arange(64), np.zeros(64, np.int64)).tolist()
+
+
+def test_the_flyout_steers_back_to_the_reference_track_and_may_be_short():
+    """Head-on UAVs that turned right twice are clear of each other flying on, but not flown back
+    to their reference tracks (measured: 62 s of LoS against none): the episode's end follows the
+    fly-out back, at every decision after a clear streak. A 1 s fly-out is a fly-out: a LoS that
+    begins 0.5 s after the time limit counts in the truncated episode."""
+    from skysep.traffic.kinematics import Commands
+
+    cfg = UavCompoundConfig(agents=2, flyout_s=120.0, clear_decisions=5)
+    vec = UavCompoundVec(1, cfg, scenarios=[_converging()], auto_reset=False)
+    vec.reset(0)
+    clear, judged, differs = [], 0, False
+    for k in range(cfg.max_decisions):
+        _, _, term, trunc, info = vec.step(np.full((1, 2), 2 if k < 2 else 1))
+        clear.append(bool(info["clear"][0]))
+        if len(clear) >= 5 and all(clear[-5:]):
+            back = vec.core.fly_on(np.array([0]), Commands(trk=vec.core.trk0[[0]]), cfg.flyout_s)
+            straight = vec.core.fly_on(np.array([0]), Commands(), cfg.flyout_s)
+            assert term[0] == (back.los_s.sum() == 0)
+            judged += 1
+            differs |= (back.los_s.sum() == 0) != (straight.los_s.sum() == 0)
+        if term[0] or trunc[0]:
+            break
+    assert judged and differs
+    flags, info = _play_uav(_converging(los_at_s=6.5), max_decisions=2, flyout_s=1.0)
+    assert flags[-1][1:] == (False, True) and info["episode_los"][0].tolist() == [1.0, 1.0]
+
+
+def test_enroute_neighbour_blocks_are_the_other_agent_and_the_nearest_surrounding_aircraft():
+    """A flies east; the other agent B is 20 NM north, surrounding S 5 NM east: A's first
+    neighbour block is B (20 NM to its left: right = -20 NM), the next is S (5 NM ahead), whichever
+    is nearer; B's blocks are A (20 NM to its right) and then S."""
+    lat_b, lon_b = geo.destination(np.radians(50.0), np.radians(5.0), 0.0, 20 * NM)
+    lat_s, lon_s = geo.destination(np.radians(50.0), np.radians(5.0), math.radians(90.0), 5 * NM)
+    scen = _enroute_scenario(
+        ("A", 50.0, 5.0, 90.0),
+        ("B", math.degrees(lat_b), math.degrees(lon_b), 90.0),
+        ("S", math.degrees(lat_s), math.degrees(lon_s), 90.0),
+    )
+    cfg = EnroutePairConfig(k_nearest=2)
+    vec = EnroutePairVec(1, cfg, scenarios=scen, auto_reset=False)
+    obs, _ = vec.reset(0)
+    rng = cfg.neighbour_range_nm
+    other, near = obs[0, :, 9:19], obs[0, :, 19:].reshape(2, 2, 10)
+    assert other[0, :2] == pytest.approx(np.clip([-20 / rng, 0.0], -1, 1), abs=2e-3) and other[0, -1] == 1
+    assert other[1, :2] == pytest.approx(np.clip([20 / rng, 0.0], -1, 1), abs=2e-3) and other[1, -1] == 1
+    assert near[0, 0, :2] == pytest.approx([0.0, min(5 / rng, 1.0)], abs=2e-3) and near[0, 0, -1] == 1
+    assert not near[0, 1].any() and not near[1, 1].any()  # one surrounding aircraft: the rest is padding
+    assert near[1, 0, -1] == 1 and near[1, 0, 1] > 0  # S is ahead of B too (and to its right)

@@ -93,6 +93,7 @@ FUNCTION_TESTS = {  # --functions: the learning half's plain functions against i
                 "test_an_episode_ends_only_once_its_flyout_stays_separated",
                 "test_uav_observation_values_by_hand",
                 "test_reset_says_which_scenario_each_row_plays_and_whether_it_is_clear",
+                "test_the_flyout_steers_back_to_the_reference_track_and_may_be_short",
             )
         ),
         "tests/envs/test_envs.py::test_step_reward_matches_its_terms_and_the_formula",
