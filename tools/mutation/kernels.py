@@ -161,8 +161,8 @@ class _Restore(cst.CSTTransformer):
 
 def kernel_mutants(
     path: Path = MODULE, limit: int | None = None, functions: frozenset[str] = frozenset()
-) -> list[tuple[str, str]]:
-    """(name, mutated source) for every mutmut mutant inside an ``@njit`` function of ``path``
+) -> list[tuple[str, str, str]]:
+    """(name, mutated source, key) for every mutmut mutant inside an ``@njit`` function of ``path``
     -- or, given ``functions``, inside those top-level functions (plain ones too: mutmut checks
     those against every test that reaches them, minutes a survivor for the detector's entry points;
     here against the module's focused tests, a conservative verdict) -- the first ``limit``."""
@@ -181,7 +181,11 @@ def kernel_mutants(
         name = fn.name.value
         count[name] = count.get(name, 0) + 1
         mutated = module.deep_replace(m.original_node, m.mutated_node).visit(_Restore(lift.decorators))
-        out.append((f"{name}__kernel_{count[name]}", mutated.code))
+        # the verdict's key: the function's own source and its mutated form (mutmut's rule), so an
+        # edit elsewhere in the module keeps the verdicts of the functions it left alone
+        fn_code = module.code_for_node(fn)
+        key = _sha(fn_code + "\0" + module.code_for_node(fn.deep_replace(m.original_node, m.mutated_node)))
+        out.append((f"{name}__kernel_{count[name]}", mutated.code, key))
     return out
 
 
@@ -289,12 +293,26 @@ def main(argv=None) -> int:
     mutants = kernel_mutants(MODULE, None if args.limit is None else args.start + args.limit, functions)[args.start :]
     original = MODULE.read_text()
     record = json.loads(out.read_text()) if out.is_file() else {}
-    record = {} if record.get("source_sha") != _sha(original) or args.rerun else record
-    done = record.get("mutants", {})  # name -> {"sha": sha of the mutated source, "verdict", "diff"}
+    same_source = record.get("source_sha") == _sha(original)
+    done = {} if args.rerun else record.get("mutants", {})  # name -> {"key", "sha", "verdict", "diff"}
+
+    def recorded(n: str, c: str, k: str) -> bool:
+        r = done.get(n)
+        if not r:
+            return False
+        if "key" in r:  # unchanged function, same mutation
+            return r["key"] == k
+        return same_source and r.get("sha") == _sha(c)  # a record of the older format: the whole module
+
+    for n, c, k in mutants:  # keep what still holds, in the new format
+        if recorded(n, c, k):
+            done[n]["key"] = k
+    current = {n for n, _, _ in mutants}
+    done = {n: r for n, r in done.items() if n not in current or "key" in r}
     todo = [
-        (n, c)
-        for n, c in mutants
-        if done.get(n, {}).get("sha") != _sha(c) or (args.survivors and done[n]["verdict"] == "survived") or n in names
+        (n, c, k)
+        for n, c, k in mutants
+        if not recorded(n, c, k) or (args.survivors and done[n]["verdict"] == "survived") or n in names
     ]
     print(f"{len(mutants) - len(todo)} of {len(mutants)} already recorded in {out}", flush=True)
     mutants = todo
@@ -310,7 +328,8 @@ def main(argv=None) -> int:
         tmp.write_text(json.dumps({"module": args.module, "source_sha": _sha(original), "mutants": done}, indent=1))
         os.replace(tmp, out)
 
-    codes = dict(mutants)
+    codes = {n: c for n, c, _ in mutants}
+    keys = {n: k for n, _, k in mutants}
     _, verdict, dt = _run_one(("baseline", original, scratches[0]))  # the tests pass on the copy itself
     if verdict != "survived":
         raise SystemExit(f"the kernel tests do not pass on the unmutated copy ({verdict}): fix that first")
@@ -329,7 +348,7 @@ def main(argv=None) -> int:
     def run(name_code):
         scratch = free.get()
         try:
-            return _run_one((*name_code, scratch))
+            return _run_one((name_code[0], name_code[1], scratch))
         finally:
             free.put(scratch)
 
@@ -337,7 +356,7 @@ def main(argv=None) -> int:
         with cf.ThreadPoolExecutor(args.workers) as pool:  # threads only wait on pytest processes
             for n, v, dt in pool.map(run, mutants):
                 diff = "".join(difflib.unified_diff(original.splitlines(True), codes[n].splitlines(True), n=1))
-                done[n] = {"sha": _sha(codes[n]), "verdict": v, "diff": diff if v == "survived" else ""}
+                done[n] = {"key": keys[n], "sha": _sha(codes[n]), "verdict": v, "diff": diff if v == "survived" else ""}
                 save()
                 print(f"{v:9s} {n} ({dt:.0f} s)", flush=True)
     finally:

@@ -12,7 +12,8 @@ import numpy as np
 from skysep.envs.flyout import N_AGENTS
 
 SHIELD_TURNS_DEG = (-45.0, -30.0, -15.0, 0.0, 15.0, 30.0, 45.0)
-"""Heading changes [deg] each agent may get from :func:`shield`."""
+"""Heading changes [deg] each agent may get from :func:`shield`. Candidates are the joint changes in
+this order, the first agent's major (left-most first): among equally good candidates the first wins."""
 
 
 def shield(vec, actions: np.ndarray) -> np.ndarray:
