@@ -583,3 +583,26 @@ def test_enroute_neighbour_blocks_are_the_other_agent_and_the_nearest_surroundin
     assert near[0, 0, :2] == pytest.approx([0.0, min(5 / rng, 1.0)], abs=2e-3) and near[0, 0, -1] == 1
     assert not near[0, 1].any() and not near[1, 1].any()  # one surrounding aircraft: the rest is padding
     assert near[1, 0, -1] == 1 and near[1, 0, 1] > 0  # S is ahead of B too (and to its right)
+
+
+def test_uav_actions_decode_to_turns_and_speeds_and_bad_ones_are_refused():
+    """Discrete(3): 0 left, 1 keep, 2 right by ``turn_deg``; Discrete(9): turn ``a % 3`` and speed
+    ``a // 3`` (-2, 0, +2 kt); integral floats are actions, 1.5 and anything outside [0, n) are not."""
+    scen = [_apart()]
+    vec = UavCompoundVec(1, UavCompoundConfig(agents=2), scenarios=scen, auto_reset=False)
+    vec.reset(0)
+    trk = vec.core.state.trk[0]
+    c = vec.decode(np.array([[0, 2]]))
+    assert np.degrees(c.trk[0] - trk) == pytest.approx([-15.0, 15.0]) and c.gs is None
+    assert np.array_equal(vec.decode(np.array([[0.0, 2.0]])).trk, c.trk)
+    for bad in ([[-1, 0]], [[3, 0]], [[1.5, 0]]):
+        with pytest.raises(ValueError, match=r"actions must be integers in \[0, 3\)"):
+            vec.decode(np.array(bad))
+    fast = UavCompoundVec(1, UavCompoundConfig(agents=2, speed_actions=True), scenarios=scen, auto_reset=False)
+    fast.reset(0)
+    gs = fast.core.state.gs[0]
+    c = fast.decode(np.array([[0, 8]]))  # left at -2 kt, right at +2 kt
+    assert np.degrees(c.trk[0] - trk) == pytest.approx([-15.0, 15.0])
+    assert (c.gs[0] - gs) / KT == pytest.approx([-2.0, 2.0])
+    with pytest.raises(ValueError, match=r"\[0, 9\)"):
+        fast.decode(np.array([[9, 0]]))

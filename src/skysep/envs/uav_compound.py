@@ -363,7 +363,10 @@ class UavCompoundVec:
     def decode(self, actions) -> Commands:
         """Discrete actions (B, N) -> target track (and speed) commands."""
         cfg = self.config
-        a = np.asarray(actions).astype(np.int64).reshape(self.num_envs, self.n_agents)
+        raw = np.asarray(actions)
+        if raw.dtype.kind not in "iub" and not np.array_equal(raw, np.round(raw)):  # 1.5 is no action
+            raise ValueError(f"actions must be integers in [0, {cfg.n_actions}), got {raw.reshape(-1)[:4].tolist()}...")
+        a = raw.astype(np.int64).reshape(self.num_envs, self.n_agents)
         if ((a < 0) | (a >= cfg.n_actions)).any():
             raise ValueError(f"actions must be integers in [0, {cfg.n_actions}), got {a.min()}..{a.max()}")
         s = self.core.state
