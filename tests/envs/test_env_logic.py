@@ -606,3 +606,7 @@ def test_uav_actions_decode_to_turns_and_speeds_and_bad_ones_are_refused():
     assert (c.gs[0] - gs) / KT == pytest.approx([-2.0, 2.0])
     with pytest.raises(ValueError, match=r"\[0, 9\)"):
         fast.decode(np.array([[9, 0]]))
+    edge = _scenario("edge", _uav(["E1", "E2"], [0, 0], [0, 400], [270, 90], kt=[14.5, 5.5]))
+    fast = UavCompoundVec(1, UavCompoundConfig(agents=2, speed_actions=True), scenarios=[edge], auto_reset=False)
+    fast.reset(0)
+    assert fast.decode(np.array([[7, 1]])).gs[0] / KT == pytest.approx([15.0, 5.0])  # kept within 5-15 kt
