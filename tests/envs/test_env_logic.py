@@ -610,3 +610,19 @@ def test_uav_actions_decode_to_turns_and_speeds_and_bad_ones_are_refused():
     fast = UavCompoundVec(1, UavCompoundConfig(agents=2, speed_actions=True), scenarios=[edge], auto_reset=False)
     fast.reset(0)
     assert fast.decode(np.array([[7, 1]])).gs[0] / KT == pytest.approx([15.0, 5.0])  # kept within 5-15 kt
+
+
+def test_the_discrete_turn_nearest_a_wanted_track():
+    """``actions_from_track``: right / left beyond the dead band (short way round, across north too),
+    keep inside it, the speed-keeping offset with speed actions."""
+    scen = _scenario("w", _uav(["W1", "W2"], [0, 0], [0, 400], [350, 90]))
+    vec = UavCompoundVec(1, UavCompoundConfig(agents=2), scenarios=[scen], auto_reset=False)
+    vec.reset(0)
+    r = np.radians
+    assert vec.actions_from_track(r(np.array([[5.0, 80.0]]))).tolist() == [[2, 0]]  # 350 -> 5: right
+    assert vec.actions_from_track(r(np.array([[351.5, 97.5]])), deadband_deg=7.5).tolist() == [[1, 1]]
+    assert vec.actions_from_track(r(np.array([[347.0, 92.5]]))).tolist() == [[0, 2]]
+    assert vec.actions_from_track(r(np.array([[351.9, 88.1]]))).tolist() == [[1, 1]]  # within 2 deg
+    fast = UavCompoundVec(1, UavCompoundConfig(agents=2, speed_actions=True), scenarios=[scen], auto_reset=False)
+    fast.reset(0)
+    assert fast.actions_from_track(r(np.array([[5.0, 90.0]]))).tolist() == [[5, 4]]

@@ -95,6 +95,7 @@ FUNCTION_TESTS = {  # --functions: the learning half's plain functions against i
                 "test_reset_says_which_scenario_each_row_plays_and_whether_it_is_clear",
                 "test_the_flyout_steers_back_to_the_reference_track_and_may_be_short",
                 "test_uav_actions_decode_to_turns_and_speeds_and_bad_ones_are_refused",
+                "test_the_discrete_turn_nearest_a_wanted_track",
             )
         ),
         "tests/envs/test_envs.py::test_step_reward_matches_its_terms_and_the_formula",
