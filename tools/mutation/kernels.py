@@ -273,6 +273,7 @@ def main(argv=None) -> int:
         default="",
         help="Comma-separated mutant names to run again (with their verdicts recorded), e.g. _pair_scalar__kernel_13.",
     )
+    ap.add_argument("--only", action="store_true", help="Run only the --names mutants, nothing else unrecorded.")
     ap.add_argument(
         "--functions",
         default="",
@@ -316,6 +317,8 @@ def main(argv=None) -> int:
         for n, c, k in mutants
         if not recorded(n, c, k) or (args.survivors and done[n]["verdict"] == "survived") or n in names
     ]
+    if args.only:  # just these (a survivors' rerun in a module whose other mutants are not all run)
+        todo = [t for t in todo if t[0] in names]
     print(f"{len(mutants) - len(todo)} of {len(mutants)} already recorded in {out}", flush=True)
     mutants = todo
     scratches = []
