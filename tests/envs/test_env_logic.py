@@ -623,6 +623,11 @@ def test_the_discrete_turn_nearest_a_wanted_track():
     assert vec.actions_from_track(r(np.array([[351.5, 97.5]])), deadband_deg=7.5).tolist() == [[1, 1]]
     assert vec.actions_from_track(r(np.array([[347.0, 92.5]]))).tolist() == [[0, 2]]
     assert vec.actions_from_track(r(np.array([[351.9, 88.1]]))).tolist() == [[1, 1]]  # within 2 deg
+    assert vec.actions_from_track(r(np.array([[5.0, 80.0]]))).dtype == np.int64
+    north = _scenario("n", _uav(["N1", "N2"], [0, 0], [0, 400], [5, 90]))
+    vec = UavCompoundVec(1, UavCompoundConfig(agents=2), scenarios=[north], auto_reset=False)
+    vec.reset(0)
+    assert vec.actions_from_track(r(np.array([[350.0, 270.0 + 1e-3]]))).tolist()[0][0] == 0  # 5 -> 350: left
     fast = UavCompoundVec(1, UavCompoundConfig(agents=2, speed_actions=True), scenarios=[scen], auto_reset=False)
     fast.reset(0)
     assert fast.actions_from_track(r(np.array([[5.0, 90.0]]))).tolist() == [[5, 4]]
