@@ -60,8 +60,9 @@ def _obs_policy(obs):
 
 
 # -- auto-reset: every episode as a fresh env plays it ----------------------------------------------
-def _fresh_episode(scen, cfg, actions_fn):
-    vec = UavCompoundVec(1, cfg, scenarios=[scen], auto_reset=False, sequential=True)
+def _fresh_episode(scen, cfg, actions_fn, env=UavCompoundVec):
+    """One episode of ``scen`` in a fresh B = 1 env: (observations, last rewards, flags, info)."""
+    vec = env(1, cfg, scenarios=[scen], auto_reset=False, sequential=True)
     obs, _ = vec.reset(0)
     seen = [obs[0].copy()]
     while True:
@@ -114,17 +115,6 @@ def test_uav_auto_reset_plays_every_episode_as_a_fresh_env():
     assert min(checked.values()) >= 2, checked
 
 
-def _fresh_enroute(scen, cfg, policy):
-    vec = EnroutePairVec(1, cfg, scenarios=[scen], auto_reset=False, sequential=True)
-    obs, _ = vec.reset(0)
-    seen = [obs[0].copy()]
-    while True:
-        obs, rew, term, trunc, info = vec.step(policy(obs))
-        seen.append(obs[0].copy())
-        if term[0] or trunc[0]:
-            return seen, rew, term[0], trunc[0], info
-
-
 def _enroute_policy(obs):
     """Continuous actions from the row's own observation: a turn from the route features."""
     turn = np.tanh(40.0 * obs[..., 5] + 3.0 * obs[..., 2] - 1.5)  # (B, 2)
@@ -152,7 +142,7 @@ def test_enroute_auto_reset_plays_every_episode_as_a_fresh_env():
         ret[d], los[d], near[d] = 0.0, 0.0, np.inf
         for b in np.flatnonzero(term | trunc):
             s = scen[int(info["scenario"][b])]
-            seen, f_rew, f_term, f_trunc, f_info = _fresh_enroute(s, cfg, _enroute_policy)
+            seen, f_rew, f_term, f_trunc, f_info = _fresh_episode(s, cfg, _enroute_policy, EnroutePairVec)
             steps = history[b] + [info["final_obs"][b]]
             assert len(steps) == len(seen) and all(np.array_equal(a, c) for a, c in zip(steps, seen)), s.id
             assert (term[b], trunc[b]) == (f_term, f_trunc) and np.array_equal(rew[b], f_rew[0])
