@@ -33,15 +33,18 @@ import json
 import os
 import queue
 import shutil
-import subprocess
 import sys
-import tempfile
-import time
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
+from typing import NamedTuple
 
 import libcst as cst
+from libcst.metadata import MetadataWrapper, PositionProvider
 from mutmut.mutation.file_mutation import create_mutations
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from runner import ForkRunner, make_scratches, pytest_subprocess  # noqa: E402 -- the tools folder
 
 ROOT = Path(__file__).resolve().parents[2]
 DETECTION_TESTS = [  # the pruned-vs-brute comparisons kill most mutants within seconds
@@ -78,11 +81,23 @@ KERNEL_TESTS = {  # module (under src/skysep) -> its kernels' tests, the fastest
     "agents/maddpg.py": ["tests/agents/test_agents.py"],
 }
 ENV_LOGIC = "tests/envs/test_env_logic.py"
+ENV_CONFIGS = "tests/envs/test_env_configs.py"
+ENROUTE_SLOW = [  # minutes of a survivor's time for what the env-logic tests check faster
+    "--deselect=tests/envs/test_enroute_pair.py::test_a_shielded_policy_induces_no_conflict_on_fresh_pairs",
+]
 LEARNING_LOGIC = "tests/agents/test_learning_logic.py"
 EVALUATION_LOGIC = "tests/evaluation/test_evaluation_logic.py"
 FUNCTION_TESTS = {  # --functions: the learning half's plain functions against its focused tests (issue 30)
-    "envs/core.py": [ENV_LOGIC, "tests/envs/test_envs.py::test_episodes_do_not_depend_on_batch_size"],
+    "envs/core.py": [
+        ENV_CONFIGS,
+        ENV_LOGIC,
+        "tests/envs/test_envs.py::test_episodes_do_not_depend_on_batch_size",
+        "tests/envs/test_envs.py",
+        "tests/envs/test_enroute_pair.py",
+        *ENROUTE_SLOW,
+    ],
     "envs/uav_compound.py": [
+        ENV_CONFIGS,
         *(
             f"{ENV_LOGIC}::{t}"
             for t in (
@@ -104,6 +119,7 @@ FUNCTION_TESTS = {  # --functions: the learning half's plain functions against i
         "tests/envs/test_envs.py::test_conflicts_after_auto_reset_are_those_of_the_new_episodes",
     ],
     "envs/enroute_pair.py": [
+        ENV_CONFIGS,
         ENV_LOGIC,
         "tests/envs/test_enroute_pair.py::test_heading_action_turns_at_the_bank_angle_rate_and_is_clipped",
         "tests/envs/test_enroute_pair.py::test_no_action_costs_nothing_but_the_conflict",
@@ -118,7 +134,7 @@ FUNCTION_TESTS = {  # --functions: the learning half's plain functions against i
         ENV_LOGIC,
         "tests/envs/test_envs.py::test_cpa_side_feature_is_the_side_each_intruder_was_placed_on",
     ],
-    "training.py": [LEARNING_LOGIC],
+    "training.py": [LEARNING_LOGIC, "tests/test_training.py"],
     "evaluation/rollout.py": [
         EVALUATION_LOGIC,
         "tests/envs/test_envs.py::test_decisions_to_resolve_run_from_the_first_predicted_conflict_to_the_last",
@@ -127,7 +143,32 @@ FUNCTION_TESTS = {  # --functions: the learning half's plain functions against i
         EVALUATION_LOGIC,
         "tests/evaluation/test_evaluation.py::test_episode_table_and_summary_are_consistent",
     ],
+    # the rest of the learning half (issue 30's scope): the module's own test files, fastest first;
+    # the fork runner (runner.ForkRunner) makes whole files affordable per mutant
+    "envs/flyout.py": [ENV_LOGIC, "tests/envs/test_envs.py", "tests/envs/test_enroute_pair.py", *ENROUTE_SLOW],
+    "envs/pettingzoo.py": ["tests/envs/test_envs.py", "tests/envs/test_enroute_pair.py", *ENROUTE_SLOW],
+    "envs/registry.py": [EVALUATION_LOGIC, "tests/evaluation/test_evaluation.py", "tests/test_architecture.py"],
+    "agents/buffers.py": [LEARNING_LOGIC, "tests/agents/test_agents.py", "tests/test_hostile.py"],
+    "agents/checkpoint.py": [LEARNING_LOGIC, "tests/agents/test_agents.py", "tests/test_hostile.py"],
+    "agents/learner.py": [LEARNING_LOGIC, "tests/agents/test_agents.py"],
+    "agents/networks.py": [LEARNING_LOGIC, "tests/agents/test_agents.py", "tests/test_hostile.py"],
+    "agents/policy.py": [LEARNING_LOGIC, "tests/agents/test_agents.py", "tests/test_hostile.py"],
+    "evaluation/baselines.py": [
+        EVALUATION_LOGIC,
+        "tests/evaluation/test_evaluation.py",
+        "tests/envs/test_enroute_pair.py",
+    ],
+    "evaluation/intervals.py": ["tests/evaluation/test_intervals.py", EVALUATION_LOGIC, "tests/jobs/test_benchmark.py"],
+    "evaluation/replay.py": [
+        EVALUATION_LOGIC,
+        "tests/evaluation/test_evaluation.py",
+        "tests/test_hostile.py",
+        "tests/report/test_replay_browser.py",
+    ],
+    "parallel.py": ["tests/test_parallel.py", "tests/test_threads.py"],
 }
+for _m in ("envs/core.py", "envs/rewards.py", "agents/dgn.py", "agents/maddpg.py"):  # their functions: the same
+    FUNCTION_TESTS.setdefault(_m, [ENV_LOGIC if _m.startswith("envs") else LEARNING_LOGIC, *KERNEL_TESTS[_m]])
 """``--functions`` tests of modules whose kernel tests (:data:`KERNEL_TESTS`) are not the right
 ones for their plain functions, or that have no kernels; ``--functions all``: every function."""
 
@@ -161,16 +202,38 @@ class _Restore(cst.CSTTransformer):
         return updated
 
 
+class Mutant(NamedTuple):
+    name: str
+    code: str  # the whole mutated module
+    key: str  # the verdict's key: the function's own text in the file and its mutated form
+    legacy_key: Callable[[], str]  # the key of records before the in-file key (libcst's rendering; slow)
+
+
 def kernel_mutants(
     path: Path = MODULE, limit: int | None = None, functions: frozenset[str] = frozenset()
-) -> list[tuple[str, str, str]]:
-    """(name, mutated source, key) for every mutmut mutant inside an ``@njit`` function of ``path``
-    -- or, given ``functions``, inside those top-level functions (plain ones too: mutmut checks
-    those against every test that reaches them, minutes a survivor for the detector's entry points;
-    here against the module's focused tests, a conservative verdict) -- the first ``limit``."""
+) -> list[Mutant]:
+    """Every mutmut mutant inside an ``@njit`` function of ``path`` -- or, given ``functions``,
+    inside those top-level functions and methods (plain ones too: mutmut checks those against every
+    test that reaches them, minutes a survivor for the detector's entry points; here against the
+    module's focused tests, a conservative verdict) -- the first ``limit``.
+
+    A verdict's key is the function's text and its mutated form (mutmut's rule), so an edit
+    elsewhere in the module keeps the verdicts of the functions it left alone."""
     lift = _Lift()
-    lifted = cst.parse_module(path.read_text()).visit(lift)
-    module, mutations, _, _ = create_mutations(str(path), lifted.code)
+    source = path.read_text()
+    lifted = cst.parse_module(source).visit(lift)
+    # plain functions: mutmut's mutants of the source itself (mutmut skips the decorated kernels);
+    # kernels: of the source with their decorators lifted, put back per mutant
+    module, mutations, _, _ = create_mutations(str(path), source if functions else lifted.code)
+    code = module.code
+    positions = MetadataWrapper(module, unsafe_skip_copy=True).resolve(PositionProvider)
+    line_start = [0]
+    for line in code.splitlines(True):
+        line_start.append(line_start[-1] + len(line))
+
+    def offset(pos) -> int:
+        return line_start[pos.line - 1] + pos.column
+
     out, count = [], {}
     for m in mutations:
         fn = m.contained_by_top_level_function
@@ -182,12 +245,24 @@ def kernel_mutants(
             break
         name = fn.name.value
         count[name] = count.get(name, 0) + 1
-        mutated = module.deep_replace(m.original_node, m.mutated_node).visit(_Restore(lift.decorators))
-        # the verdict's key: the function's own source and its mutated form (mutmut's rule), so an
-        # edit elsewhere in the module keeps the verdicts of the functions it left alone
-        fn_code = module.code_for_node(fn)
-        key = _sha(fn_code + "\0" + module.code_for_node(fn.deep_replace(m.original_node, m.mutated_node)))
-        out.append((f"{name}__kernel_{count[name]}", mutated.code, key))
+        old, new = module.code_for_node(m.original_node), module.code_for_node(m.mutated_node)
+        at = offset(positions[m.original_node].start)  # the node's text may start a little before
+        at = code.rfind(old, max(0, at - 40), at + len(old))  # its position (parentheses, whitespace)
+        f0, f1 = offset(positions[fn].start), offset(positions[fn].end)
+        if at < f0 or at + len(old) > f1:  # not found where it should be: libcst's way, slow
+            spliced = module.deep_replace(m.original_node, m.mutated_node).code
+            at, old, new = 0, code, spliced
+        mutated = code[:at] + new + code[at + len(old) :]
+        key = _sha("in-file\0" + code[f0:f1] + "\0" + mutated[f0 : f1 + len(new) - len(old)])
+        if not functions:
+            mutated = cst.parse_module(mutated).visit(_Restore(lift.decorators)).code
+
+        def legacy(fn=fn, m=m) -> str:
+            return _sha(
+                module.code_for_node(fn) + "\0" + module.code_for_node(fn.deep_replace(m.original_node, m.mutated_node))
+            )
+
+        out.append(Mutant(f"{name}__kernel_{count[name]}", mutated, key, legacy))
     return out
 
 
@@ -233,24 +308,10 @@ def _drop_stale_caches(scratch: Path) -> None:
 
 def _run_one(job):
     name, code, scratch = job
-    target = Path(scratch) / "src" / "skysep" / MODULE.relative_to(ROOT / "src" / "skysep")
-    target.write_text(code)
-    _drop_stale_caches(Path(scratch))
-    env = {**os.environ, "PYTHONPATH": str(Path(scratch) / "src"), "NUMBA_CACHE_DIR": str(Path(scratch) / "numba")}
-    t0 = time.perf_counter()
-    try:
-        r = subprocess.run(
-            [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *TESTS],
-            cwd=ROOT,
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=TIMEOUT_S,
-        )
-        verdict = "survived" if r.returncode == 0 else ("killed" if r.returncode == 1 else f"error {r.returncode}")
-    except subprocess.TimeoutExpired:
-        verdict = "timeout"
-    return name, verdict, time.perf_counter() - t0
+    verdict, _killer, dt = pytest_subprocess(
+        Path(scratch), str(MODULE.relative_to(ROOT / "src" / "skysep")), code, TESTS, TIMEOUT_S, _drop_stale_caches
+    )
+    return name, verdict, dt
 
 
 def main(argv=None) -> int:
@@ -274,6 +335,11 @@ def main(argv=None) -> int:
         help="Comma-separated mutant names to run again (with their verdicts recorded), e.g. _pair_scalar__kernel_13.",
     )
     ap.add_argument("--only", action="store_true", help="Run only the --names mutants, nothing else unrecorded.")
+    ap.add_argument(
+        "--no-fork",
+        action="store_true",
+        help="With --functions: run every mutant in a fresh pytest process (the default forks a warmed one).",
+    )
     ap.add_argument(
         "--functions",
         default="",
@@ -299,33 +365,35 @@ def main(argv=None) -> int:
     same_source = record.get("source_sha") == _sha(original)
     done = {} if args.rerun else record.get("mutants", {})  # name -> {"key", "sha", "verdict", "diff"}
 
-    def recorded(n: str, c: str, k: str) -> bool:
-        r = done.get(n)
+    def recorded(mu: Mutant) -> bool:
+        r = done.get(mu.name)
         if not r:
             return False
-        if "key" in r:  # unchanged function, same mutation
-            return r["key"] == k
-        return same_source and r.get("sha") == _sha(c)  # a record of the older format: the whole module
+        if r.get("key") == mu.key:  # unchanged function, same mutation
+            return True
+        if r.get("key") and not r.get("in_file"):  # a record keyed by libcst's rendering
+            return r["key"] == mu.legacy_key()
+        return "key" not in r and same_source and r.get("sha") == _sha(mu.code)  # the whole module's sha
 
-    for n, c, k in mutants:  # keep what still holds, in the new format
-        if recorded(n, c, k):
-            done[n]["key"] = k
-    current = {n for n, _, _ in mutants}
-    done = {n: r for n, r in done.items() if n not in current or "key" in r}
+    for mu in mutants:  # keep what still holds, under the current key
+        if recorded(mu):
+            done[mu.name].update(key=mu.key, in_file=True)
+    current = {mu.name for mu in mutants}
+    done = {n: r for n, r in done.items() if n not in current or r.get("in_file")}
     todo = [
-        (n, c, k)
-        for n, c, k in mutants
-        if not recorded(n, c, k) or (args.survivors and done[n]["verdict"] == "survived") or n in names
+        mu
+        for mu in mutants
+        if not recorded(mu) or (args.survivors and done[mu.name]["verdict"] == "survived") or mu.name in names
     ]
     if args.only:  # just these (a survivors' rerun in a module whose other mutants are not all run)
-        todo = [t for t in todo if t[0] in names]
+        todo = [t for t in todo if t.name in names]
     print(f"{len(mutants) - len(todo)} of {len(mutants)} already recorded in {out}", flush=True)
     mutants = todo
-    scratches = []
-    for k in range(args.workers):
-        d = Path(tempfile.mkdtemp(prefix=f"skysep-kernels-{k}-"))
-        shutil.copytree(ROOT / "src" / "skysep", d / "src" / "skysep", ignore=shutil.ignore_patterns("__pycache__"))
-        scratches.append(str(d))
+    # plain functions: a warmed process forks a child per mutant (runner.ForkRunner), its survivors
+    # confirmed the plain way; kernels (recompiled from the mutated file): a fresh pytest each
+    fork = bool(functions) and not args.no_fork
+    runner = ForkRunner(TESTS, log_dir=ROOT / ".mutation" / "fork-logs") if fork and mutants else None
+    scratches = [str(d) for d in make_scratches(1 if fork else args.workers, "skysep-kernels")]
 
     def save():  # after every verdict, atomically: a killed run keeps what it checked
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -333,37 +401,84 @@ def main(argv=None) -> int:
         tmp.write_text(json.dumps({"module": args.module, "source_sha": _sha(original), "mutants": done}, indent=1))
         os.replace(tmp, out)
 
-    codes = {n: c for n, c, _ in mutants}
-    keys = {n: k for n, _, k in mutants}
-    _, verdict, dt = _run_one(("baseline", original, scratches[0]))  # the tests pass on the copy itself
-    if verdict != "survived":
-        raise SystemExit(f"the kernel tests do not pass on the unmutated copy ({verdict}): fix that first")
+    codes = {mu.name: mu.code for mu in mutants}
+    keys = {mu.name: mu.key for mu in mutants}
     global TIMEOUT_S
-    TIMEOUT_S = max(60.0, 4.0 * dt)  # a mutant that loops forever (a search bound moved) is killed by the clock
-    print(f"baseline passes in {dt:.0f} s; a mutant's tests get {TIMEOUT_S:.0f} s", flush=True)
-    print(
-        f"{len(mutants)} {'function' if functions else 'kernel'} mutants of {MODULE.relative_to(ROOT)} to run, "
-        f"{args.workers} workers",
-        flush=True,
-    )
-    free: queue.Queue = queue.Queue()  # each scratch copy serves one mutant at a time
-    for d in scratches:
-        free.put(d)
 
-    def run(name_code):
-        scratch = free.get()
-        try:
-            return _run_one((name_code[0], name_code[1], scratch))
-        finally:
-            free.put(scratch)
+    def record(n, v, dt, how=""):
+        diff = "".join(difflib.unified_diff(original.splitlines(True), codes[n].splitlines(True), n=1))
+        done[n] = {
+            "key": keys[n],
+            "in_file": True,
+            "sha": _sha(codes[n]),
+            "verdict": v,
+            "diff": diff if v == "survived" else "",
+        }
+        save()
+        print(f"{v:9s} {n} ({dt:.0f} s{how})", flush=True)
 
     try:
-        with cf.ThreadPoolExecutor(args.workers) as pool:  # threads only wait on pytest processes
-            for n, v, dt in pool.map(run, mutants):
-                diff = "".join(difflib.unified_diff(original.splitlines(True), codes[n].splitlines(True), n=1))
-                done[n] = {"key": keys[n], "sha": _sha(codes[n]), "verdict": v, "diff": diff if v == "survived" else ""}
-                save()
-                print(f"{v:9s} {n} ({dt:.0f} s)", flush=True)
+        if not mutants:
+            pass
+        elif runner is not None:
+            dt = runner.warm()
+            TIMEOUT_S = max(300.0, 30.0 * dt)  # the confirmations' (a fresh process: imports, cache loads)
+            dotted = "skysep." + ".".join(MODULE.relative_to(ROOT / "src" / "skysep").with_suffix("").parts)
+            print(
+                f"{len(mutants)} function mutants of {MODULE.relative_to(ROOT)}, forked, {args.workers} at once",
+                flush=True,
+            )
+            runner.timeout = max(60.0, 8.0 * dt)
+            jobs = [(mu.name, dotted, mu.code, mu.name.split("__kernel_")[0]) for mu in mutants]
+            unsure = []  # fork survivors (or mutants the fork could not apply): the plain way decides
+            for n, v, _killer, dt in runner.run(jobs, workers=args.workers):
+                if v in ("killed", "timeout"):
+                    record(n, v, dt, ", forked")
+                else:
+                    unsure.append(n)
+                    print(f"{'(' + v + ')':9s} {n} ({dt:.0f} s, forked; to confirm)", flush=True)
+            if unsure:
+                print(f"confirming {len(unsure)} fork survivors in fresh processes", flush=True)
+                scratches += [str(d) for d in make_scratches(args.workers - 1, "skysep-kernels")]
+                free: queue.Queue = queue.Queue()
+                for d in scratches:
+                    free.put(d)
+
+                def confirm(n):
+                    scratch = free.get()
+                    try:
+                        return _run_one((n, codes[n], scratch))
+                    finally:
+                        free.put(scratch)
+
+                with cf.ThreadPoolExecutor(args.workers) as pool:  # threads only wait on pytest processes
+                    for n, v, dt in pool.map(confirm, unsure):
+                        record(n, v, dt, ", confirmed in a fresh process")
+        else:
+            _, verdict, dt = _run_one(("baseline", original, scratches[0]))  # the tests pass on the copy itself
+            if verdict != "survived":
+                raise SystemExit(f"the kernel tests do not pass on the unmutated copy ({verdict}): fix that first")
+            TIMEOUT_S = max(60.0, 4.0 * dt)  # a mutant that loops forever (a search bound moved) is killed by the clock
+            print(f"baseline passes in {dt:.0f} s; a mutant's tests get {TIMEOUT_S:.0f} s", flush=True)
+            print(
+                f"{len(mutants)} {'function' if functions else 'kernel'} mutants of {MODULE.relative_to(ROOT)} to run, "
+                f"{args.workers} workers",
+                flush=True,
+            )
+            free: queue.Queue = queue.Queue()  # each scratch copy serves one mutant at a time
+            for d in scratches:
+                free.put(d)
+
+            def run(name_code):
+                scratch = free.get()
+                try:
+                    return _run_one((name_code[0], name_code[1], scratch))
+                finally:
+                    free.put(scratch)
+
+            with cf.ThreadPoolExecutor(args.workers) as pool:  # threads only wait on pytest processes
+                for n, v, dt in pool.map(run, [(mu.name, mu.code) for mu in mutants]):
+                    record(n, v, dt)
     finally:
         for d in scratches:
             shutil.rmtree(d, ignore_errors=True)

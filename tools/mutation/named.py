@@ -24,11 +24,11 @@ import json
 import os
 import queue
 import shutil
-import subprocess
 import sys
-import tempfile
-import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from runner import make_scratches, pytest_subprocess  # noqa: E402 -- the tools folder
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -447,33 +447,8 @@ def _patched(module: str, old: str, new: str) -> str:
 
 def _run(job, tests: list[str], timeout: float):
     (mid, _cls, module, _old, _new, code), scratch = job
-    target = Path(scratch) / "src" / "skysep" / module
-    original = (ROOT / "src" / "skysep" / module).read_text()
-    target.write_text(code)
-    env = {
-        **os.environ,
-        "PYTHONPATH": str(Path(scratch) / "src"),
-        "NUMBA_CACHE_DIR": str(Path(scratch) / "numba"),
-        "OMP_NUM_THREADS": "1",
-        "NUMBA_NUM_THREADS": "1",
-    }
-    t0 = time.perf_counter()
-    try:
-        r = subprocess.run(
-            [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-p", "no:xdist", *tests],
-            cwd=ROOT,
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=timeout,
-        )
-        verdict = "survived" if r.returncode == 0 else ("killed" if r.returncode == 1 else f"error {r.returncode}")
-        killer = next((ln.split(" ")[1] for ln in r.stdout.splitlines() if ln.startswith("FAILED ")), "")
-    except subprocess.TimeoutExpired:
-        verdict, killer = "timeout", ""
-    finally:
-        target.write_text(original)
-    return mid, verdict, killer, time.perf_counter() - t0
+    verdict, killer, dt = pytest_subprocess(Path(scratch), module, code, tests, timeout)
+    return mid, verdict, killer, dt
 
 
 def main(argv=None) -> int:
@@ -494,12 +469,9 @@ def main(argv=None) -> int:
         f"{len(jobs) - len(todo)} of {len(jobs)} named mutants already recorded in {out.relative_to(ROOT)}", flush=True
     )
     scratches: queue.Queue = queue.Queue()
-    made = []
-    for k in range(args.workers):
-        d = Path(tempfile.mkdtemp(prefix=f"skysep-named-{k}-"))
-        shutil.copytree(ROOT / "src" / "skysep", d / "src" / "skysep", ignore=shutil.ignore_patterns("__pycache__"))
+    made = make_scratches(args.workers, "skysep-named")
+    for d in made:
         scratches.put(str(d))
-        made.append(d)
 
     def run(job):
         scratch = scratches.get()
