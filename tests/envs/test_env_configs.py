@@ -213,3 +213,61 @@ def test_training_scenarios_follow_the_config_and_the_seed():
     assert any(
         (x.state.lat != y.state.lat).any() for x, y in zip(u, uav_compound.training_scenarios(ucfg, 5, 3), strict=True)
     )
+
+
+def test_the_generated_enroute_pool_is_algorithm1_under_the_configs_minima():
+    from skysep.envs.core import ScenarioPool
+    from skysep.envs.enroute_pair import enroute_pool, generated_scenarios
+
+    cfg = EnroutePairConfig(pool_size=20, pool_seed=5, hpz_ft=2000.0)
+    pool = enroute_pool(cfg)
+    ref = ScenarioPool.from_scenarios(list(generated_scenarios(20, 5, 5.0, 2000.0)), 2)
+    assert pool.ids == ref.ids and pool.n_agents == 2
+    for f in ("lat", "lon", "alt", "gs", "trk"):
+        assert (getattr(pool.state, f) == getattr(ref.state, f)).all(), f
+    # the vertical minimum shapes the surrounding traffic (cleaned of conflicts among itself)
+    thousand = ScenarioPool.from_scenarios(list(generated_scenarios(20, 5, 5.0, 1000.0)), 2)
+    assert pool.state.alt.shape != thousand.state.alt.shape or (pool.state.alt != thousand.state.alt).any()
+
+
+def test_the_enroute_pool_reads_a_set_by_split_and_names_what_it_refuses(tmp_path):
+    from skysep.envs.enroute_pair import enroute_pool
+    from skysep.jobs.generate import generate_set
+    from skysep.scenarios.io import read_scenarios, write_scenarios
+    from skysep.scenarios.uav import UavConfig, generate_uav
+
+    man = generate_set("enroute", tmp_path / "set", count=20, agents=2, seed=1, test_fraction=0.5)
+    train, test = man["split"]["train"], man["split"]["test"]
+    assert train and test
+    for split, ids in (("train", train), ("test", test), ("all", train + test)):
+        assert sorted(enroute_pool(EnroutePairConfig(split=split), tmp_path / "set").ids) == sorted(ids)
+    enroute = read_scenarios(tmp_path / "set" / "scenarios.jsonl")
+    uav = generate_uav(2, UavConfig(agents=2), seed=0)
+    mixed = write_scenarios(enroute[:3] + uav, tmp_path / "mixed.jsonl")
+    with pytest.raises(ValueError) as e:
+        enroute_pool(EnroutePairConfig(), mixed)
+    assert str(e.value) == (
+        f"{mixed}: scenario {uav[0].id!r} is not an en-route scenario (generator 'uav-algorithm2'); "
+        "expected enroute-algorithm1"
+    )
+    # a conflict aircraft whose type OpenAP does not know (the fuel term needs it), named
+    bad = enroute[4]
+    types = bad.state.type.copy()
+    types[1] = "ZZ99"
+    odd = write_scenarios(
+        [*enroute[:4], dataclasses.replace(bad, state=dataclasses.replace(bad.state, type=types))],
+        tmp_path / "odd.jsonl",
+    )
+    with pytest.raises(ValueError) as e:
+        enroute_pool(EnroutePairConfig(), odd)
+    assert str(e.value) == (
+        f"{odd}: scenario {bad.id!r}: aircraft type 'ZZ99' of a conflict aircraft is not in OpenAP "
+        "(needed for the fuel term)"
+    )
+    # surrounding traffic of an unknown type is fine (no fuel is computed for it)
+    types = bad.state.type.copy()
+    types[5] = "ZZ99"
+    fine = write_scenarios(
+        [dataclasses.replace(bad, state=dataclasses.replace(bad.state, type=types))], tmp_path / "f.jsonl"
+    )
+    assert enroute_pool(EnroutePairConfig(), fine).ids == (bad.id,)

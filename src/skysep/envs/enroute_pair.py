@@ -330,7 +330,7 @@ def enroute_pool(config: EnroutePairConfig, scenarios=None) -> ScenarioPool:
     if bad.size:
         b = bad[0] // N_AGENTS
         raise ValueError(
-            f"{where}: scenario {pool.ids[b]!r}: aircraft type {pool.state.type[b, bad[0] % N_AGENTS]!r} "
+            f"{where}: scenario {pool.ids[b]!r}: aircraft type {str(pool.state.type[b, bad[0] % N_AGENTS])!r} "
             "of a conflict aircraft is not in OpenAP (needed for the fuel term)"
         )
     return pool
