@@ -11,6 +11,7 @@ import dataclasses
 import math
 import re
 
+import numpy as np
 import pytest
 
 from skysep.conflicts.minima import SeparationMinima
@@ -271,3 +272,52 @@ def test_the_enroute_pool_reads_a_set_by_split_and_names_what_it_refuses(tmp_pat
         [dataclasses.replace(bad, state=dataclasses.replace(bad.state, type=types))], tmp_path / "f.jsonl"
     )
     assert enroute_pool(EnroutePairConfig(), fine).ids == (bad.id,)
+
+
+def test_the_enroute_env_is_built_as_its_config_says():
+    from skysep.envs.enroute_pair import EnroutePairVec, generated_scenarios
+
+    scen = list(generated_scenarios(12, 0))
+    env = EnroutePairVec(scenarios=scen)
+    assert env.num_envs == 1
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (1, 2, env.config.obs_dim) and info["scenario"].shape == (1,)
+    # the batched core runs the env's timing and minima, agent pairs only, terminated on 1 clear decision
+    cfg = EnroutePairConfig(decision_s=20.0, substep_s=4.0, max_decisions=3, rpz_nm=4.0, hpz_ft=900.0)
+    core = EnroutePairVec(num_envs=2, config=cfg, scenarios=scen).core.config
+    assert (core.decision_s, core.substep_s, core.n_substeps, core.max_decisions) == (20.0, 4.0, 5, 3)
+    assert (core.clear_decisions, core.agent_pairs_only) == (1, True)
+    assert core.minima == cfg.minima
+    # in order when sequential (evaluation), by the seeded hash otherwise
+    seq = EnroutePairVec(num_envs=4, scenarios=scen, sequential=True)
+    assert seq.reset(seed=5)[1]["scenario"].tolist() == [0, 1, 2, 3]
+    hashed = EnroutePairVec(num_envs=4, scenarios=scen)
+    picks = hashed.reset(seed=5)[1]["scenario"]
+    assert picks.tolist() == hashed.pool.pick(5, np.arange(4), np.zeros(4, np.int64)).tolist() != [0, 1, 2, 3]
+    # truncated at max_decisions under no action (the pairs stay in conflict that long)
+    env = EnroutePairVec(num_envs=2, config=EnroutePairConfig(max_decisions=3), scenarios=scen, sequential=True)
+    env.reset(seed=0)
+    keep = np.zeros((2, 2, 3))
+    keep[..., 2] = env.config.a2_nominal
+    ends = [env.step(keep)[3] for _ in range(3)]
+    assert [bool(t.any()) for t in ends[:2]] == [False, False] and ends[2].all()
+
+
+def test_the_enroute_pool_names_the_first_scenario_it_refuses():
+    from skysep.envs.enroute_pair import enroute_pool, generated_scenarios
+    from skysep.scenarios.uav import UavConfig, generate_uav
+
+    scen = list(generated_scenarios(3, 0))
+    uav = generate_uav(2, UavConfig(agents=2), seed=0)
+    given = [*scen, uav[0], dataclasses.replace(uav[1], generator="creconf")]
+    with pytest.raises(ValueError) as e:
+        enroute_pool(EnroutePairConfig(), given)
+    assert str(e.value) == (
+        f"scenarios: scenario {uav[0].id!r} is not an en-route scenario (generator 'uav-algorithm2'); "
+        "expected enroute-algorithm1"
+    )
+    lone = dataclasses.replace(
+        scen[1], state=type(scen[1].state)(**{f: getattr(scen[1].state, f)[:1] for f in vars(scen[1].state)})
+    )
+    with pytest.raises(ValueError, match=r"^scenarios: scenario 'enr-00002' has fewer than 2 aircraft$"):
+        enroute_pool(EnroutePairConfig(), [scen[0], lone])
