@@ -321,3 +321,24 @@ def test_the_enroute_pool_names_the_first_scenario_it_refuses():
     )
     with pytest.raises(ValueError, match=r"^scenarios: scenario 'enr-00002' has fewer than 2 aircraft$"):
         enroute_pool(EnroutePairConfig(), [scen[0], lone])
+
+
+def test_an_env_used_before_reset_says_so():
+    from skysep.envs.enroute_pair import EnroutePairVec, generated_scenarios
+    from skysep.envs.uav_compound import UavCompoundVec
+
+    e = EnroutePairVec(scenarios=list(generated_scenarios(3, 0)))
+    u = UavCompoundVec()
+    calls = [
+        lambda: e.step(np.zeros((1, 2, 3))),
+        lambda: e.baseline_actions("mvp"),
+        lambda: e.shield(np.zeros((1, 2, 3))),
+        lambda: e.vo_tracks(),
+        lambda: u.step(np.zeros((1, 3), int)),
+        lambda: u.baseline_actions("mvp"),
+        lambda: u.adjacency(),
+        lambda: u.vo_tracks(),
+    ]
+    for call in calls:
+        with pytest.raises(RuntimeError, match=r"^the environment has not been reset: call reset\(\) before step\(\)"):
+            call()

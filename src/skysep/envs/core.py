@@ -210,8 +210,12 @@ class BatchedCore:
         self.nmac_prev = np.zeros((self.num_envs, self.n, self.n), bool)
 
     @property
-    def state(self) -> TrafficState | None:
-        """The (B, N) traffic now."""
+    def state(self) -> TrafficState:
+        """The (B, N) traffic now (an error before the first ``reset``, not a None deep inside)."""
+        if self._state is None:
+            raise RuntimeError(
+                "the environment has not been reset: call reset() before step(), an action or a baseline"
+            )
         return self._state
 
     @state.setter
@@ -281,7 +285,7 @@ class BatchedCore:
         again."""
         if state is None and minima is None:
             return self._run(self._state, Commands(), 0, self.config.minima, self._stale)[0]
-        return self._run(self._state if state is None else state, Commands(), 0, minima or self.config.minima)[0]
+        return self._run(self.state if state is None else state, Commands(), 0, minima or self.config.minima)[0]
 
     # -- stepping ---------------------------------------------------------------------------
     def advance(self, commands: Commands) -> Advance:
