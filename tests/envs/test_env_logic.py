@@ -324,6 +324,47 @@ def test_enroute_observation_values_by_hand():
     assert turned.max() / math.pi > 2e-3  # the great circles' true tracks did change (meridian convergence)
 
 
+def _pair_scenario(sid: str, north_nm: float, east_nm: float) -> Scenario:
+    """A320 A at 50 N 5 E heading east at 450 kt, FL350; B ``north_nm`` / ``east_nm`` of it, 500 ft
+    above, heading west at 400 kt."""
+    a = TrafficState.from_aviation(["A"], [50.0], [5.0], [35000.0], [450.0], [90.0], 0.0, "A320")
+    lat = 50.0 + math.degrees(north_nm * NM / EARTH_RADIUS_M)  # on A's local plane (the env's)
+    lon = 5.0 + math.degrees(east_nm * NM / (EARTH_RADIUS_M * math.cos(math.radians(50.0))))
+    b = TrafficState.from_aviation(["B"], [lat], [lon], [35500.0], [400.0], [270.0], 0.0, "A320")
+    return Scenario(id=sid, state=TrafficState.concat([a, b]), generator="enroute-algorithm1")
+
+
+def test_enroute_neighbour_and_own_features_by_hand():
+    """The other agent's block in each agent's frame, from the geometry by hand: B 2 NM left of and
+    10 NM ahead of A, closing at 850 kt, 500 ft above (in conflict: d_cpa 2 NM at t_cpa = 10 NM /
+    850 kt, LoS from sqrt(5^2 - 2^2) NM out); the track feature, the report layout and the clipping
+    of positions beyond the observation range."""
+    cfg = EnroutePairConfig(k_nearest=1)
+    vec = EnroutePairVec(1, cfg, scenarios=[_pair_scenario("x", 2.0, 10.0)], auto_reset=False)
+    obs, _ = vec.reset(0)
+    closing = 850 * KT
+    t_cpa = 10 * NM / closing
+    t_in = (10 - math.sqrt(21.0)) * NM / closing
+    # right, ahead, v_right, v_ahead, dalt, in_conflict, tcpa, dcpa, t_in, mask
+    for k, dalt in ((0, 500.0), (1, -500.0)):
+        want = [-2 / 60, 10 / 60, 0.0, -closing / (1200 * KT), dalt / 3000, 1.0, t_cpa / 1320, 2 / 5, t_in / 1320, 1.0]
+        assert obs[0, k, 9:19] == pytest.approx(want, abs=1e-3), k
+    assert obs[0, :, 19:] == pytest.approx(0.0)  # no surrounding traffic: the k nearest are empty
+    assert obs[0, :, 2] == pytest.approx([0.25, 0.75])  # track / 2 pi: east, west
+    report = EnroutePairVec(1, EnroutePairConfig(obs="report"), scenarios=[_pair_scenario("x", 2.0, 10.0)])
+    robs, _ = report.reset(0)
+    assert robs.shape == (1, 2, 4) and robs.dtype == np.float32
+    assert robs == pytest.approx(obs[..., :4])
+    # positions beyond obs_range_nm clip to the range's edge, each way
+    near = EnroutePairConfig(obs_range_nm=1.0)
+    vec = EnroutePairVec(
+        2, near, scenarios=[_pair_scenario("ne", 1.5, 1.2), _pair_scenario("sw", -1.5, -1.2)], sequential=True
+    )
+    obs, _ = vec.reset(0)
+    assert obs[:, 0, :2] == pytest.approx(0.5)
+    assert obs[0, 1, :2].tolist() == [1.0, 1.0] and obs[1, 1, :2].tolist() == [0.0, 0.0]
+
+
 # -- rewards: scaled by the decision interval --------------------------------------------------------
 def test_enroute_los_and_fuel_terms_are_per_decision_interval():
     """An agent in LoS for the whole interval gets -w_los (not -w_los x sub-steps); a speed change
