@@ -365,6 +365,42 @@ def test_enroute_neighbour_and_own_features_by_hand():
     assert obs[0, 1, :2].tolist() == [1.0, 1.0] and obs[1, 1, :2].tolist() == [0.0, 0.0]
 
 
+def test_enroute_route_state_after_turns_across_north_by_hand():
+    """A heads 10 deg and turns left across north while slowing, B turns right: the track change
+    (wrapped to (-180, 180], not 343 deg), the speed change over the larger of the speed range's
+    sides, the exit's bearing off the track (wrapped: +17 deg, not -343), and cross-track values
+    beyond the scale clipped to -1 and +1."""
+
+    def wrap(x):
+        return (x + math.pi) % (2 * math.pi) - math.pi
+
+    state = TrafficState.from_aviation(
+        ["A", "B"], [50.0, 50.0], [5.0, 6.0], [35000.0] * 2, [450.0] * 2, [10.0] * 2, 0.0, "A320"
+    )
+    scen = [Scenario(id="r", state=state, generator="enroute-algorithm1")]
+    for norm in (10.0, 1e-4):
+        cfg = EnroutePairConfig(xtrack_norm_nm=norm)
+        vec = EnroutePairVec(1, cfg, scenarios=scen, auto_reset=False)
+        vec.reset(0)
+        trk0, gs0 = vec.core.state.trk[0, :2].copy(), vec.core.state.gs[0, :2].copy()
+        obs, *_ = vec.step(np.array([[[-1.0, 1.0, -1.0], [1.0, 1.0, cfg.a2_nominal]]]))
+        s = vec.core.state
+        trk, gs = s.trk[0, :2], s.gs[0, :2]
+        assert math.degrees(trk[0]) > 340.0  # A crossed north
+        route = obs[0, :, 4:9]
+        assert route[:, 1] == pytest.approx(wrap(trk - trk0) / math.pi, abs=1e-3)
+        assert route[0, 1] < -0.05 and route[1, 1] > 0.05
+        assert route[:, 2] == pytest.approx((gs / gs0 - 1.0) / 0.06, abs=1e-4)  # span: max(6 %, 3 %)
+        assert route[0, 2] < -0.05 and route[1, 2] == pytest.approx(0.0, abs=1e-6)
+        # the exit lies ~150 NM on along the start track: its bearing is ~10 deg from anywhere here
+        assert route[:, 3] == pytest.approx(wrap(math.radians(10.0) - trk) / math.pi, abs=1e-2)
+        if norm < 1.0:
+            assert route[:, 0].tolist() in ([-1.0, 1.0], [1.0, -1.0])
+        else:
+            assert 0.0 < np.abs(route[:, 0]).min() and np.abs(route[:, 0]).max() < 1.0
+            assert np.sign(route[0, 0]) == -np.sign(route[1, 0])
+
+
 # -- rewards: scaled by the decision interval --------------------------------------------------------
 def test_enroute_los_and_fuel_terms_are_per_decision_interval():
     """An agent in LoS for the whole interval gets -w_los (not -w_los x sub-steps); a speed change

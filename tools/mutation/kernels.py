@@ -369,6 +369,8 @@ def main(argv=None) -> int:
         r = done.get(mu.name)
         if not r:
             return False
+        if r.get("confirmed") is False:  # a fork survivor whose confirmation was cut short
+            return False
         if r.get("key") == mu.key:  # unchanged function, same mutation
             return True
         if r.get("key") and not r.get("in_file"):  # a record keyed by libcst's rendering
@@ -405,7 +407,7 @@ def main(argv=None) -> int:
     keys = {mu.name: mu.key for mu in mutants}
     global TIMEOUT_S
 
-    def record(n, v, dt, how=""):
+    def record(n, v, dt, how="", confirmed=True):
         diff = "".join(difflib.unified_diff(original.splitlines(True), codes[n].splitlines(True), n=1))
         done[n] = {
             "key": keys[n],
@@ -414,6 +416,8 @@ def main(argv=None) -> int:
             "verdict": v,
             "diff": diff if v == "survived" else "",
         }
+        if not confirmed:  # a fork survivor not yet run in a fresh process: a later run confirms it
+            done[n]["confirmed"] = False
         save()
         print(f"{v:9s} {n} ({dt:.0f} s{how})", flush=True)
 
@@ -436,7 +440,7 @@ def main(argv=None) -> int:
                     record(n, v, dt, ", forked")
                 else:
                     unsure.append(n)
-                    print(f"{'(' + v + ')':9s} {n} ({dt:.0f} s, forked; to confirm)", flush=True)
+                    record(n, "survived", dt, f", forked: {v}; to confirm", confirmed=False)
             if unsure:
                 print(f"confirming {len(unsure)} fork survivors in fresh processes", flush=True)
                 scratches += [str(d) for d in make_scratches(args.workers - 1, "skysep-kernels")]
