@@ -662,9 +662,13 @@ def test_uav_actions_decode_to_turns_and_speeds_and_bad_ones_are_refused():
     c = vec.decode(np.array([[0, 2]]))
     assert np.degrees(c.trk[0] - trk) == pytest.approx([-15.0, 15.0]) and c.gs is None
     assert np.array_equal(vec.decode(np.array([[0.0, 2.0]])).trk, c.trk)
-    for bad in ([[-1, 0]], [[3, 0]], [[1.5, 0]]):
-        with pytest.raises(ValueError, match=r"actions must be integers in \[0, 3\)"):
-            vec.decode(np.array(bad))
+    for bad in ([[-1, 0]], [[3, 0]], [[1.5, 0]], [[np.nan, 0]], [["a", "b"]], [[None, 1]], [[0], [1, 2]]):
+        with pytest.raises(ValueError, match=r"^actions must be integers in \[0, 3\), got"):
+            vec.decode(np.array(bad, dtype=object) if bad == [[0], [1, 2]] else bad)
+    for bad in ([[0, 1, 2]], [0], [[True]]):
+        with pytest.raises(ValueError, match=r"^actions must have shape \(1, 2\), got \("):
+            vec.decode(bad)
+    assert np.array_equal(vec.decode([[True, False]]).trk, vec.decode([[1, 0]]).trk)  # bools are 0 / 1
     fast = UavCompoundVec(1, UavCompoundConfig(agents=2, speed_actions=True), scenarios=scen, auto_reset=False)
     fast.reset(0)
     gs = fast.core.state.gs[0]
@@ -677,6 +681,23 @@ def test_uav_actions_decode_to_turns_and_speeds_and_bad_ones_are_refused():
     fast = UavCompoundVec(1, UavCompoundConfig(agents=2, speed_actions=True), scenarios=[edge], auto_reset=False)
     fast.reset(0)
     assert fast.decode(np.array([[7, 1]])).gs[0] / KT == pytest.approx([15.0, 5.0])  # kept within 5-15 kt
+
+
+def test_enroute_actions_that_are_not_a_numeric_box_are_refused_in_one_line():
+    scen = [_pair_scenario("x", 2.0, 10.0)]
+    vec = EnroutePairVec(1, EnroutePairConfig(), scenarios=scen, auto_reset=False)
+    vec.reset(0)
+    for bad in (np.zeros((1, 2, 2)), np.zeros((2, 2, 3)), [0.0]):
+        with pytest.raises(ValueError) as e:
+            vec.decode(bad)
+        assert str(e.value) == f"actions must have shape (1, 2, 3), got {np.shape(bad)}"
+    for bad in ([[[0.0, 1.0, np.inf], [0.0, 1.0, 0.0]]], [[["a", "b", "c"], ["d", "e", "f"]]], [[[None] * 3] * 2]):
+        with pytest.raises(ValueError) as e:
+            vec.decode(bad)
+        assert str(e.value) == "actions must be finite numbers in [-1, 1]"
+    ints = vec.decode(np.array([[[1, 1, 0], [0, 1, 1]]]))  # integers act as the same floats
+    floats = vec.decode(np.array([[[1.0, 1.0, 0.0], [0.0, 1.0, 1.0]]]))
+    assert np.array_equal(ints.trk, floats.trk, equal_nan=True) and np.array_equal(ints.gs, floats.gs)
 
 
 def test_the_discrete_turn_nearest_a_wanted_track():

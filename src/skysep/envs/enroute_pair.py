@@ -471,7 +471,10 @@ class EnroutePairVec:
     def decode(self, actions) -> Commands:
         """(B, 2, 3) actions in [-1, 1] -> target track and speed of the agents (others: straight)."""
         core = self.core
-        a = np.asarray(actions, dtype=np.float64)
+        try:
+            a = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError):  # text, None, ragged lists: not numbers
+            raise ValueError("actions must be finite numbers in [-1, 1]") from None
         if a.size != self.num_envs * N_AGENTS * 3:
             raise ValueError(f"actions must have shape ({self.num_envs}, {N_AGENTS}, 3), got {a.shape}")
         a = a.reshape(self.num_envs, N_AGENTS, 3)

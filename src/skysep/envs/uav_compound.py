@@ -365,9 +365,16 @@ class UavCompoundVec:
     def decode(self, actions) -> Commands:
         """Discrete actions (B, N) -> target track (and speed) commands."""
         cfg = self.config
-        raw = np.asarray(actions)
-        if raw.dtype.kind not in "iub" and not np.array_equal(raw, np.round(raw)):  # 1.5 is no action
+        try:
+            raw = np.asarray(actions)
+        except ValueError:  # ragged lists
+            raw = np.asarray(None)
+        if raw.dtype.kind not in "iubf":  # text, None, objects: not actions
+            raise ValueError(f"actions must be integers in [0, {cfg.n_actions}), got an array of {raw.dtype}")
+        if raw.dtype.kind == "f" and not np.array_equal(raw, np.round(raw)):  # 1.5 is no action (nor nan)
             raise ValueError(f"actions must be integers in [0, {cfg.n_actions}), got {raw.reshape(-1)[:4].tolist()}...")
+        if raw.size != self.num_envs * self.n_agents:
+            raise ValueError(f"actions must have shape ({self.num_envs}, {self.n_agents}), got {raw.shape}")
         a = raw.astype(np.int64).reshape(self.num_envs, self.n_agents)
         if ((a < 0) | (a >= cfg.n_actions)).any():
             raise ValueError(f"actions must be integers in [0, {cfg.n_actions}), got {a.min()}..{a.max()}")
