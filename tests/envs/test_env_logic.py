@@ -696,11 +696,13 @@ def test_enroute_actions_that_are_not_a_numeric_box_are_refused_in_one_line():
             vec.decode(bad)
         assert str(e.value) == "actions must be finite numbers in [-1, 1]"
     # actions outside the box act as the box's edge: each component clipped before the turn's angle
-    turn, frac = vec.turn_and_speed(np.array([[0.9, 3.0, 5.0], [-0.9, 1.0, -7.0], [0.3, 0.1, 1.0], [0.0, 1.0, -1.0]]))
-    assert np.degrees(turn) == pytest.approx(
-        [math.degrees(math.atan2(0.9, 1.0)), -math.degrees(math.atan2(0.9, 1.0)), 45.0, 0.0]
+    turn, frac = vec.turn_and_speed(
+        np.array([[0.9, 3.0, 5.0], [-0.9, 1.0, -7.0], [0.3, 0.1, 1.0], [0.0, 1.0, -1.0], [-1.0, 0.2, 0.0]])
     )
-    assert frac == pytest.approx([0.03, -0.06, 0.03, -0.06])
+    assert np.degrees(turn) == pytest.approx(
+        [math.degrees(math.atan2(0.9, 1.0)), -math.degrees(math.atan2(0.9, 1.0)), 45.0, 0.0, -45.0]
+    )
+    assert frac == pytest.approx([0.03, -0.06, 0.03, -0.06, -0.015])
     ints = vec.decode(np.array([[[1, 1, 0], [0, 1, 1]]]))  # integers act as the same floats
     floats = vec.decode(np.array([[[1.0, 1.0, 0.0], [0.0, 1.0, 1.0]]]))
     assert np.array_equal(ints.trk, floats.trk, equal_nan=True) and np.array_equal(ints.gs, floats.gs)
