@@ -473,8 +473,12 @@ def test_an_induced_conflict_is_with_surrounding_traffic_and_not_in_the_no_actio
     vec.reset(0)
     right = np.array([[[math.sin(math.radians(45)), math.cos(math.radians(45)), 0.0], [0.0, 1.0, 0.0]]])
     counted = 0
+    straight = np.array([[[0.0, 1.0, 0.0], [0.0, 1.0, 0.0]]])
     for _ in range(4):
         predicted, _ = vec.predicted_induced(right)
+        # candidates of one row, repeated (as the shield asks): each predicted on its own
+        many, _ = vec.predicted_induced(np.concatenate([right, straight, right]), rows=np.array([0, 0, 0]))
+        assert np.array_equal(many, np.concatenate([predicted, vec.predicted_induced(straight)[0], predicted]))
         _, _, _, _, info = vec.step(right)
         assert np.array_equal(predicted, info["new_conflicts"])
         counted += info["new_conflicts"][0, 0]
