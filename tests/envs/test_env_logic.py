@@ -483,6 +483,40 @@ def test_an_induced_conflict_is_with_surrounding_traffic_and_not_in_the_no_actio
         assert np.array_equal(predicted, info["new_conflicts"])
         counted += info["new_conflicts"][0, 0]
     assert counted >= 1
+    # the env's shield is the shield of this env, and it never adds an induced conflict
+    from skysep.envs.shield import shield
+
+    vec.reset(0)
+    for _ in range(4):
+        predicted, _ = vec.predicted_induced(right)
+        safe = vec.shield(right)
+        assert np.array_equal(safe, shield(vec, right))
+        assert vec.predicted_induced(safe)[0].sum() <= predicted.sum()
+        vec.step(right)
+
+
+def test_enroute_actions_from_a_wanted_velocity():
+    """The action that asks for a track (the short way round, across north too) and a speed (the
+    speed output's map inverted, clipped to the box)."""
+    scen = _enroute_scenario(("A", 50.0, 5.0, 350.0), ("B", 52.0, 5.0, 90.0))
+    cfg = EnroutePairConfig()
+    vec = EnroutePairVec(1, cfg, scenarios=scen, auto_reset=False)
+    vec.reset(0)
+    trk, gs0 = vec.core.state.trk[0, :2], vec.core.gs0[0, :2]
+    want = np.radians(np.array([[10.0, 60.0]]))  # A: +20 deg across north; B: -30 deg
+    a = vec.actions_from_velocity(want, np.array([gs0 * [1.03, 0.94]]))
+    d = np.radians([20.0, -30.0]) + (np.radians([350.0, 90.0]) - trk)  # from the true start tracks
+    assert a[0, :, 0] == pytest.approx(np.sin(d), abs=1e-9) and a[0, :, 1] == pytest.approx(np.cos(d), abs=1e-9)
+    assert a[0, :, 2] == pytest.approx([1.0, -1.0])
+    turn, frac = vec.turn_and_speed(a)
+    assert np.degrees(turn[0]) == pytest.approx(np.degrees(d)) and frac[0] == pytest.approx([0.03, -0.06])
+    keep = vec.actions_from_velocity(trk[None], gs0[None])
+    assert keep[0, :, :2].tolist() == [[0.0, 1.0], [0.0, 1.0]] and keep[0, :, 2] == pytest.approx(cfg.a2_nominal)
+    fast = vec.actions_from_velocity(trk[None], np.array([gs0 * [1.5, 0.5]]))
+    assert fast[0, :, 2].tolist() == [1.0, -1.0]
+    assert vec.actions_from_velocity(trk[None], np.array([gs0 * [1.015, 1.0]]))[0, 0, 2] == pytest.approx(
+        2.0 * (0.015 + 0.06) / 0.09 - 1.0
+    )
 
 
 # -- the shield's choice rule ------------------------------------------------------------------------------
