@@ -323,6 +323,22 @@ def test_the_enroute_pool_names_the_first_scenario_it_refuses():
         enroute_pool(EnroutePairConfig(), [scen[0], lone])
 
 
+def test_a_scenario_file_with_too_few_aircraft_is_named(tmp_path):
+    from skysep.envs.enroute_pair import enroute_pool, generated_scenarios
+    from skysep.scenarios.io import write_scenarios
+
+    scen = list(generated_scenarios(3, 0))
+    lone = dataclasses.replace(
+        scen[1],
+        state=type(scen[1].state)(**{f: getattr(scen[1].state, f)[:1] for f in vars(scen[1].state)}),
+        conflicts=(),
+    )
+    path = write_scenarios([scen[0], lone], tmp_path / "lone.jsonl")
+    with pytest.raises(ValueError) as e:
+        enroute_pool(EnroutePairConfig(), path)
+    assert str(e.value) == f"{path}: scenario 'enr-00002' has fewer than 2 aircraft"
+
+
 def test_an_env_used_before_reset_says_so():
     from skysep.envs.enroute_pair import EnroutePairVec, generated_scenarios
     from skysep.envs.uav_compound import UavCompoundVec

@@ -495,6 +495,30 @@ def test_an_induced_conflict_is_with_surrounding_traffic_and_not_in_the_no_actio
         vec.step(right)
 
 
+def test_enroute_episode_maximum_heading_deviation_is_a_maximum():
+    """Turn right twice, back left twice, then fly on: the episode's largest heading deviation is
+    the largest of the decisions' (by hand from the tracks), not their sum; the other totals sum."""
+    scen = _enroute_scenario(("A", 50.0, 5.0, 90.0), ("B", 53.0, 5.0, 90.0))
+    vec = EnroutePairVec(1, EnroutePairConfig(), scenarios=scen, auto_reset=False)
+    vec.reset(0)
+    trk0 = vec.core.state.trk[0, :2].copy()
+    right = [math.sin(math.radians(20)), math.cos(math.radians(20)), 0.0]
+    left = [-right[0], right[1], 0.0]
+    straight = [0.0, 1.0, 0.0]
+    devs, ret = [], 0.0
+    for act in (right, right, left, left, straight, straight):
+        _, rew, _, _, _ = vec.step(np.array([[act, straight]]))
+        trk = vec.core.state.trk[0, :2]
+        devs.append(np.degrees(np.abs(np.mod(trk - trk0 + math.pi, 2 * math.pi) - math.pi)))
+        ret = ret + rew[0]
+        t = vec.totals
+        # by hand against the start track; the env's against the great circle's course (0.1 deg apart here)
+        assert t["episode_max_heading_dev_deg"][0, 0] == pytest.approx(np.max(devs, axis=0)[0], abs=0.25)
+        assert t["episode_max_heading_dev_deg"][0, 1] < 0.01  # B flies its route
+        assert t["episode_return"][0] == pytest.approx(ret)
+    assert np.max(devs, axis=0)[0] > 20.0 and np.sum(devs, axis=0)[0] > 2 * np.max(devs, axis=0)[0]
+
+
 def test_enroute_actions_from_a_wanted_velocity():
     """The action that asks for a track (the short way round, across north too) and a speed (the
     speed output's map inverted, clipped to the box)."""
