@@ -519,6 +519,41 @@ def test_enroute_episode_maximum_heading_deviation_is_a_maximum():
     assert np.max(devs, axis=0)[0] > 20.0 and np.sum(devs, axis=0)[0] > 2 * np.max(devs, axis=0)[0]
 
 
+def test_enroute_baseline_actions():
+    """The rule baselines' actions: none, the constant turns (10 deg a decision, nominal speed), the
+    seeded random box, MVP pushing a nearly head-on pair apart (each turns right, away from the
+    other's side) and nothing for a pair with no conflict; an unknown name is one line."""
+    lat_b = 50.0 + math.degrees(0.5 * NM / EARTH_RADIUS_M)
+    lon_b = 5.0 + math.degrees(40 * NM / (EARTH_RADIUS_M * math.cos(math.radians(50.0))))
+    scen = _enroute_scenario(("A", 50.0, 5.0, 90.0), ("B", lat_b, lon_b, 270.0))
+    far = _enroute_scenario(("A", 50.0, 5.0, 90.0), ("B", 53.0, 5.0, 90.0))
+    cfg = EnroutePairConfig()
+    vec = EnroutePairVec(2, cfg, scenarios=[*scen, *far], sequential=True)
+    vec.reset(0)
+    n = cfg.a2_nominal
+    t = math.radians(10.0)
+    for name, want in (
+        ("none", [0.0, 1.0, n]),
+        ("turn-right", [math.sin(t), math.cos(t), n]),
+        ("turn-left", [-math.sin(t), math.cos(t), n]),
+    ):
+        a = vec.baseline_actions(name)
+        assert a.shape == (2, 2, 3) and a == pytest.approx(np.broadcast_to(want, (2, 2, 3))), name
+    r = vec.baseline_actions("random", np.random.default_rng(3))
+    assert np.array_equal(r, np.random.default_rng(3).uniform(-1.0, 1.0, (2, 2, 3)))
+    u = vec.baseline_actions("random")
+    assert u.shape == (2, 2, 3) and np.abs(u).max() <= 1.0 and not np.array_equal(u, r)
+    mvp = vec.baseline_actions("mvp")
+    turn, _ = vec.turn_and_speed(mvp)
+    assert (np.degrees(turn[0]) > 1.0).all()  # both right: A (east) south, B (west) north
+    assert np.degrees(np.abs(turn[1])).max() < 1e-6  # no conflict, no manoeuvre
+    with pytest.raises(ValueError) as e:
+        vec.baseline_actions("TURN-RIGHT")
+    assert (
+        str(e.value) == "unknown baseline 'TURN-RIGHT'; expected none, random, mvp, turn-right, turn-left, vo or search"
+    )
+
+
 def test_enroute_actions_from_a_wanted_velocity():
     """The action that asks for a track (the short way round, across north too) and a speed (the
     speed output's map inverted, clipped to the box)."""
