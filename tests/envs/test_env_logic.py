@@ -547,6 +547,11 @@ def test_enroute_baseline_actions():
     turn, _ = vec.turn_and_speed(mvp)
     assert (np.degrees(turn[0]) > 1.0).all()  # both right: A (east) south, B (west) north
     assert np.degrees(np.abs(turn[1])).max() < 1e-6  # no conflict, no manoeuvre
+    # vo and search: their tracks at nominal speed, through the wanted-velocity map
+    for name, tracks in (("vo", vec.vo_tracks), ("search", vec.search_tracks)):
+        want = vec.actions_from_velocity(tracks(), vec.core.gs0[:, :2])
+        assert np.array_equal(vec.baseline_actions(name), want), name
+        assert want[..., 2] == pytest.approx(n)
     with pytest.raises(ValueError) as e:
         vec.baseline_actions("TURN-RIGHT")
     assert (

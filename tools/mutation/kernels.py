@@ -125,6 +125,8 @@ FUNCTION_TESTS = {  # --functions: the learning half's plain functions against i
         "tests/envs/test_enroute_pair.py::test_no_action_costs_nothing_but_the_conflict",
         "tests/envs/test_enroute_pair.py::test_cross_track_sign_and_size",
         "tests/envs/test_enroute_pair.py::test_the_shield_predicts_what_the_step_then_counts",
+        "tests/envs/test_enroute_pair.py::test_search_holds_a_vector_and_neither_loses_separation_nor_induces_a_conflict",
+        "tests/envs/test_enroute_pair.py::test_vo_resolves_a_pair_among_traffic_without_inducing_a_conflict",
     ],
     "envs/shield.py": [
         ENV_LOGIC + "::test_the_shield_picks_fewest_los_then_fewest_induced_then_nearest_the_proposal",
