@@ -26,12 +26,10 @@ of CI (about 10 s a killed mutant, up to a minute a survivor).
 from __future__ import annotations
 
 import argparse
-import concurrent.futures as cf
 import difflib
 import hashlib
 import json
 import os
-import queue
 import shutil
 import sys
 from collections import Counter
@@ -44,7 +42,7 @@ from libcst.metadata import MetadataWrapper, PositionProvider
 from mutmut.mutation.file_mutation import create_mutations
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from runner import ForkRunner, make_scratches, pytest_subprocess  # noqa: E402 -- the tools folder
+from runner import ForkRunner, make_scratches, map_on_scratches, pytest_subprocess  # noqa: E402 -- the tools folder
 
 ROOT = Path(__file__).resolve().parents[2]
 DETECTION_TESTS = [  # the pruned-vs-brute comparisons kill most mutants within seconds
@@ -446,20 +444,9 @@ def main(argv=None) -> int:
             if unsure:
                 print(f"confirming {len(unsure)} fork survivors in fresh processes", flush=True)
                 scratches += [str(d) for d in make_scratches(args.workers - 1, "skysep-kernels")]
-                free: queue.Queue = queue.Queue()
-                for d in scratches:
-                    free.put(d)
-
-                def confirm(n):
-                    scratch = free.get()
-                    try:
-                        return _run_one((n, codes[n], scratch))
-                    finally:
-                        free.put(scratch)
-
-                with cf.ThreadPoolExecutor(args.workers) as pool:  # threads only wait on pytest processes
-                    for n, v, dt in pool.map(confirm, unsure):
-                        record(n, v, dt, ", confirmed in a fresh process")
+                confirm = lambda n, scratch: _run_one((n, codes[n], scratch))  # noqa: E731
+                for n, v, dt in map_on_scratches(confirm, unsure, scratches):
+                    record(n, v, dt, ", confirmed in a fresh process")
         else:
             _, verdict, dt = _run_one(("baseline", original, scratches[0]))  # the tests pass on the copy itself
             if verdict != "survived":
@@ -471,20 +458,9 @@ def main(argv=None) -> int:
                 f"{args.workers} workers",
                 flush=True,
             )
-            free: queue.Queue = queue.Queue()  # each scratch copy serves one mutant at a time
-            for d in scratches:
-                free.put(d)
-
-            def run(name_code):
-                scratch = free.get()
-                try:
-                    return _run_one((name_code[0], name_code[1], scratch))
-                finally:
-                    free.put(scratch)
-
-            with cf.ThreadPoolExecutor(args.workers) as pool:  # threads only wait on pytest processes
-                for n, v, dt in pool.map(run, [(mu.name, mu.code) for mu in mutants]):
-                    record(n, v, dt)
+            run = lambda mu, scratch: _run_one((mu.name, mu.code, scratch))  # noqa: E731
+            for n, v, dt in map_on_scratches(run, mutants, scratches):
+                record(n, v, dt)
     finally:
         for d in scratches:
             shutil.rmtree(d, ignore_errors=True)

@@ -18,17 +18,15 @@ whose patched source is unchanged is not run again) and are printed as a table. 
 from __future__ import annotations
 
 import argparse
-import concurrent.futures as cf
 import hashlib
 import json
 import os
-import queue
 import shutil
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from runner import make_scratches, pytest_subprocess  # noqa: E402 -- the tools folder
+from runner import make_scratches, map_on_scratches, pytest_subprocess  # noqa: E402 -- the tools folder
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -468,26 +466,19 @@ def main(argv=None) -> int:
     print(
         f"{len(jobs) - len(todo)} of {len(jobs)} named mutants already recorded in {out.relative_to(ROOT)}", flush=True
     )
-    scratches: queue.Queue = queue.Queue()
     made = make_scratches(args.workers, "skysep-named")
-    for d in made:
-        scratches.put(str(d))
 
-    def run(job):
-        scratch = scratches.get()
-        try:
-            own = {"envs": 0, "agents": 1, "training": 1}.get(_area(job[2]), 2)  # the area's file first
-            tests = (
-                [FOCUSED[own]] + [t for t in FOCUSED if t != FOCUSED[own]]
-                if args.tests == "focused"
-                else AREAS[_area(job[2])]
-            )
-            tests = [t for t in tests if (ROOT / t).exists()]
-            if args.tests == "suite":  # what the rest of the suite catches: the focused files left out
-                tests += [f"--ignore={t}" for t in FOCUSED]
-            return _run((job, scratch), tests, args.timeout)
-        finally:
-            scratches.put(scratch)
+    def run(job, scratch):
+        own = {"envs": 0, "agents": 1, "training": 1}.get(_area(job[2]), 2)  # the area's file first
+        tests = (
+            [FOCUSED[own]] + [t for t in FOCUSED if t != FOCUSED[own]]
+            if args.tests == "focused"
+            else AREAS[_area(job[2])]
+        )
+        tests = [t for t in tests if (ROOT / t).exists()]
+        if args.tests == "suite":  # what the rest of the suite catches: the focused files left out
+            tests += [f"--ignore={t}" for t in FOCUSED]
+        return _run((job, scratch), tests, args.timeout)
 
     def save():
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -497,11 +488,10 @@ def main(argv=None) -> int:
 
     shas = {j[0]: _sha(j[5]) for j in jobs}
     try:
-        with cf.ThreadPoolExecutor(args.workers) as pool:
-            for mid, verdict, killer, dt in pool.map(run, todo):
-                done[mid] = {"sha": shas[mid], "verdict": verdict, "killer": killer, "s": round(dt, 1)}
-                save()
-                print(f"{verdict:9s} {mid} ({dt:.0f} s) {killer}", flush=True)
+        for mid, verdict, killer, dt in map_on_scratches(run, todo, [str(d) for d in made]):
+            done[mid] = {"sha": shas[mid], "verdict": verdict, "killer": killer, "s": round(dt, 1)}
+            save()
+            print(f"{verdict:9s} {mid} ({dt:.0f} s) {killer}", flush=True)
     finally:
         for d in made:
             shutil.rmtree(d, ignore_errors=True)

@@ -23,10 +23,12 @@ Two ways:
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import importlib
 import inspect
 import json
 import os
+import queue
 import shutil
 import signal
 import subprocess
@@ -48,6 +50,24 @@ def make_scratches(n: int, prefix: str) -> list[Path]:
         shutil.copytree(ROOT / "src" / "skysep", d / "src" / "skysep", ignore=shutil.ignore_patterns("__pycache__"))
         out.append(d)
     return out
+
+
+def map_on_scratches(fn, items, scratches):
+    """``fn(item, scratch)`` for each item, in order, each scratch copy serving one item at a time
+    (as many at once as there are copies); threads only wait on pytest processes."""
+    free: queue.Queue = queue.Queue()
+    for d in scratches:
+        free.put(d)
+
+    def one(item):
+        scratch = free.get()
+        try:
+            return fn(item, scratch)
+        finally:
+            free.put(scratch)
+
+    with cf.ThreadPoolExecutor(len(scratches)) as pool:
+        yield from pool.map(one, items)
 
 
 def _verdict(returncode: int) -> str:

@@ -209,13 +209,17 @@ class BatchedCore:
         self.los_prev = np.zeros((self.num_envs, self.n, self.n), bool)
         self.nmac_prev = np.zeros((self.num_envs, self.n, self.n), bool)
 
-    @property
-    def state(self) -> TrafficState:
-        """The (B, N) traffic now (an error before the first ``reset``, not a None deep inside)."""
+    def require_reset(self) -> None:
+        """One clear error for a use before the first ``reset``, not a None deep inside."""
         if self._state is None:
             raise RuntimeError(
                 "the environment has not been reset: call reset() before step(), an action or a baseline"
             )
+
+    @property
+    def state(self) -> TrafficState:
+        """The (B, N) traffic now."""
+        self.require_reset()
         return self._state
 
     @state.setter

@@ -289,8 +289,7 @@ class UavCompoundVec:
 
     def adjacency(self) -> np.ndarray:
         """(B, N, N) conflict graph with self-loops, float32."""
-        if self._adj is None:
-            self.core.state  # noqa: B018 -- its "call reset() first" error
+        self.core.require_reset()
         return (self._adj | np.eye(self.n_agents, dtype=bool)[None]).astype(np.float32)
 
     # -- API ------------------------------------------------------------------------------------
