@@ -205,6 +205,8 @@ class _Restore(cst.CSTTransformer):
 class Mutant(NamedTuple):
     name: str
     code: str  # the whole mutated module
+    lines: range  # the mutated node's lines in the file
+    function_lines: range  # its function's
     key: str  # the verdict's key: the function's own text in the file and its mutated form
     legacy_key: Callable[[], str]  # the key of records before the in-file key (libcst's rendering; slow)
 
@@ -262,7 +264,9 @@ def kernel_mutants(
                 module.code_for_node(fn) + "\0" + module.code_for_node(fn.deep_replace(m.original_node, m.mutated_node))
             )
 
-        out.append(Mutant(f"{name}__kernel_{count[name]}", mutated, key, legacy))
+        node, whole = positions[m.original_node], positions[fn]
+        lines, function_lines = range(node.start.line, node.end.line + 1), range(whole.start.line, whole.end.line + 1)
+        out.append(Mutant(f"{name}__kernel_{count[name]}", mutated, lines, function_lines, key, legacy))
     return out
 
 
@@ -425,7 +429,7 @@ def main(argv=None) -> int:
         if not mutants:
             pass
         elif runner is not None:
-            dt = runner.warm()
+            dt = runner.warm(MODULE)
             TIMEOUT_S = max(300.0, 30.0 * dt)  # the confirmations' (a fresh process: imports, cache loads)
             dotted = "skysep." + ".".join(MODULE.relative_to(ROOT / "src" / "skysep").with_suffix("").parts)
             print(
@@ -433,7 +437,10 @@ def main(argv=None) -> int:
                 flush=True,
             )
             runner.timeout = max(60.0, 8.0 * dt)
-            jobs = [(mu.name, dotted, mu.code, mu.name.split("__kernel_")[0]) for mu in mutants]
+            jobs = [
+                (mu.name, dotted, mu.code, mu.name.split("__kernel_")[0], runner.select(mu.lines, mu.function_lines))
+                for mu in mutants
+            ]
             unsure = []  # fork survivors (or mutants the fork could not apply): the plain way decides
             for n, v, _killer, dt in runner.run(jobs, workers=args.workers):
                 if v in ("killed", "timeout"):

@@ -19,6 +19,13 @@ Two ways:
   with :func:`pytest_subprocess` (``kernels.py`` does), so the survivors are exactly those of the
   plain way and the kills are kills of live mutated code (the patch is checked to have changed a
   function, the unmutated child must pass first).
+
+  Given the mutated module's file, :meth:`ForkRunner.warm` runs the tests under ``coverage`` with
+  one dynamic context per test, and :meth:`ForkRunner.select` gives a mutant only the tests that
+  executed its lines (those of its function when no test executed the lines themselves: a default
+  value, a statement's continuation line) -- mutmut's and cosmic-ray's coverage rule. A test that
+  never runs the mutated code cannot kill it; what the warm-up cannot see (code run in a worker
+  process) can make a fork survivor, which the fresh-process confirmation over every test decides.
 """
 
 from __future__ import annotations
@@ -179,6 +186,21 @@ class _FirstFailure:
             self.nodeid = report.nodeid
 
 
+class _Contexts:
+    """A pytest plugin that gives every test its own coverage context (its node id)."""
+
+    def __init__(self, cov):
+        self.cov = cov
+        self.order: dict[str, int] = {}  # node id -> its place in the run
+
+    def pytest_runtest_setup(self, item):
+        self.order.setdefault(item.nodeid, len(self.order))
+        self.cov.switch_context(item.nodeid)
+
+    def pytest_runtest_teardown(self, item):
+        self.cov.switch_context("")
+
+
 class ForkRunner:
     """Run plain-function mutants of one module against ``tests`` by forking a warmed process.
 
@@ -188,29 +210,68 @@ class ForkRunner:
     def __init__(self, tests: list[str], timeout: float = 300.0, log_dir: Path | None = None):
         os.environ.update(SINGLE_THREAD)
         os.environ["NUMBA_THREADING_LAYER"] = "workqueue"
-        self.tests = ["-x", "-q", "-p", "no:cacheprovider", "-p", "no:xdist", *tests]
+        self.options = ["-x", "-q", "-p", "no:cacheprovider", "-p", "no:xdist"]
+        self.tests = [*self.options, *tests]
         self.timeout = timeout
         self.log_dir = Path(log_dir or tempfile.mkdtemp(prefix="skysep-fork-"))
         self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.by_line: dict[int, set[str]] = {}  # line of the module -> node ids of the tests that ran it
+        self.order: dict[str, int] = {}  # node id -> its place in the warm-up run
 
-    def warm(self) -> float:
+    def warm(self, module_file: Path | None = None) -> float:
+        """Run the tests in this process (under coverage of ``module_file`` when given, for
+        :meth:`select`), then in a child with no mutant; return the child's seconds."""
         import pytest
 
         src = str(ROOT / "src")
         if src not in sys.path:
             sys.path.insert(0, src)
         t0 = time.perf_counter()
-        code = pytest.main(self.tests)
+        cov = contexts = None
+        if module_file is not None:
+            import coverage  # mutmut's own dependency
+
+            cov = coverage.Coverage(data_file=None, include=[str(module_file)], config_file=False)
+            cov.start()
+            contexts = _Contexts(cov)
+        try:
+            code = pytest.main(self.tests, plugins=[contexts] if contexts else [])
+        finally:
+            if cov is not None:
+                cov.stop()
         if code != 0:
             raise SystemExit(f"the tests do not pass unmutated in the fork runner's parent (pytest exit {code})")
         warm = time.perf_counter() - t0
-        [(_, verdict, killer, dt)] = list(self.run([("unmutated", None, None, None)], workers=1))
+        if cov is not None:
+            data = cov.get_data()
+            for f in data.measured_files():
+                for line, ids in data.contexts_by_lineno(f).items():
+                    self.by_line.setdefault(line, set()).update(c for c in ids if c)
+            mapped = set().union(*self.by_line.values())
+            self.order = {n: k for n, k in contexts.order.items() if n in mapped}
+        everything = sorted(self.order, key=self.order.get) or None  # every node id resolves, and passes
+        [(_, verdict, killer, dt)] = list(self.run([("unmutated", None, None, None, everything)], workers=1))
         if verdict != "survived":
             raise SystemExit(f"the tests do not pass in a forked child without a mutant ({verdict} {killer})")
-        print(f"fork runner: warm-up {warm:.1f} s, an unmutated child {dt:.1f} s", flush=True)
+        print(
+            f"fork runner: warm-up {warm:.1f} s, an unmutated child {dt:.1f} s"
+            + (f", {len(self.order)} tests mapped to {len(self.by_line)} lines" if self.order else ""),
+            flush=True,
+        )
         return dt
 
-    def _child(self, slot: int, module_name, code, function) -> None:
+    def select(self, lines: range, function_lines: range) -> list[str] | None:
+        """The node ids of the tests that ran ``lines`` (else any line of ``function_lines``), in
+        the warm-up's order; None (every test) when nothing was mapped or none ran the function."""
+        if not self.order:
+            return None
+        for span in (lines, function_lines):
+            ids = set().union(*(self.by_line.get(n, ()) for n in span))
+            if ids:
+                return sorted(ids, key=self.order.get)
+        return None
+
+    def _child(self, slot: int, module_name, code, function, selected) -> None:
         import pytest
 
         log = os.open(self.log_dir / f"slot-{slot}.log", os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
@@ -228,7 +289,8 @@ class ForkRunner:
                 if changed <= 0:
                     raise SystemExit
             plugin = _FirstFailure()
-            rc = int(pytest.main(self.tests, plugins=[plugin]))
+            tests = self.tests if selected is None else [*self.options, *selected]
+            rc = int(pytest.main(tests, plugins=[plugin]))
             result = {"verdict": _verdict(rc), "killer": plugin.nodeid}
         except BaseException:  # noqa: BLE001 -- whatever happens, the parent gets a verdict file
             pass
@@ -238,18 +300,19 @@ class ForkRunner:
 
     def run(self, jobs, workers: int = 1):
         """Yield (name, verdict, first failing test, seconds) for each job (name, dotted module,
-        mutated source, function name), up to ``workers`` children at once, in completion order."""
+        mutated source, function name, the node ids to run or None for every test), up to
+        ``workers`` children at once, in completion order."""
         pending = list(jobs)[::-1]
         running: dict[int, tuple] = {}  # pid -> (slot, name, start)
         free = list(range(workers))
         while pending or running:
             while pending and free:
-                name, module_name, code, function = pending.pop()
+                name, module_name, code, function, selected = pending.pop()
                 slot = free.pop()
                 (self.log_dir / f"slot-{slot}.json").unlink(missing_ok=True)
                 pid = os.fork()
                 if pid == 0:
-                    self._child(slot, module_name, code, function)
+                    self._child(slot, module_name, code, function, selected)
                 running[pid] = (slot, name, time.perf_counter())
             time.sleep(0.05)
             for pid, (slot, name, t0) in list(running.items()):
