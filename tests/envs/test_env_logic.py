@@ -829,3 +829,182 @@ def test_the_discrete_turn_nearest_a_wanted_track():
     fast = UavCompoundVec(1, UavCompoundConfig(agents=2, speed_actions=True), scenarios=[scen], auto_reset=False)
     fast.reset(0)
     assert fast.actions_from_track(r(np.array([[5.0, 90.0]]))).tolist() == [[5, 4]]
+
+
+def test_enroute_search_picks_the_best_joint_macro_action_by_brute_force():
+    """The search's pick against every joint macro-action flown here one at a time, each hold from
+    the start (no batching, tiling or shared continuation): fewest LoS pair events, then no conflict
+    left after the fly-out, then the least offset x hold, ties to the shorter hold and then the
+    offsets' order by size (direct, then -30 before +30, the first agent's outer). Rows of generated
+    conflicts with surrounding traffic, flown one decision at off-nominal speed first (the search
+    commands nominal speed itself) and one row with its pair in LoS already."""
+    import itertools
+
+    from skysep.envs.enroute_pair import SEARCH_HOLDS, SEARCH_OFFSETS_DEG, generated_scenarios
+    from skysep.envs.flyout import flyout_conflicts
+    from skysep.traffic.kinematics import Commands
+
+    lat_b, lon_b = geo.destination(np.radians(50.0), np.radians(5.0), 0.0, 3 * NM)  # 3 NM abeam, converging
+    close = _enroute_scenario(("A", 50.0, 5.0, 90.0), ("B", math.degrees(lat_b), math.degrees(lon_b), 100.0))
+    lat_h, lon_h = geo.destination(np.radians(50.0), np.radians(5.0), math.radians(90.0), 40 * NM)
+    head_on = _enroute_scenario(("A", 50.0, 5.0, 90.0), ("B", math.degrees(lat_h), math.degrees(lon_h), 270.0))
+    cfg = EnroutePairConfig()
+    scen = [*generated_scenarios(4, 11), *close, *head_on]
+    vec = EnroutePairVec(6, cfg, scenarios=scen, auto_reset=False, sequential=True)
+    vec.reset(0)
+    a = np.tile([0.0, 1.0, 1.0], (6, 2, 1))  # on track, fastest
+    a[1] = [math.sin(0.5), math.cos(0.5), -1.0]  # row 1: turned and slowest
+    vec.step(a)
+    core = vec.core
+    assert core.los_prev[:, 0, 1].tolist() == [False] * 4 + [True, False]
+    got = vec.search_tracks()
+    offsets = sorted(SEARCH_OFFSETS_DEG, key=abs)
+    n_sub = core.config.n_substeps
+    picks, mirror_ties = [], 0
+    for b in range(6):
+        s0 = core.state.select(np.array([b]))
+        direct = geo.bearing(s0.lat[0, :2], s0.lon[0, :2], vec.exit_lat[b], vec.exit_lon[b])
+        gs0 = core.gs0[b, :2]
+        best, keys = None, {}
+        for h, hold in enumerate(sorted(SEARCH_HOLDS)):
+            for k, (o1, o2) in enumerate(itertools.product(offsets, offsets)):
+                trk = np.full(s0.shape, np.nan)
+                gs = np.full(s0.shape, np.nan)
+                trk[0, :2] = direct + np.radians([o1, o2])
+                gs[0, :2] = gs0
+                prev = (core.los_prev[[b]].copy(), core.nmac_prev[[b]].copy())
+                adv, s = core.simulate(s0, Commands(trk=trk, gs=gs), hold * n_sub, prev)
+                left = flyout_conflicts(
+                    s,
+                    vec.exit_lat[[b]],
+                    vec.exit_lon[[b]],
+                    gs0[None],
+                    cfg.minima,
+                    core.config.limits,
+                    cfg.decision_s,
+                    cfg.flyout_max_s,
+                )
+                key = (float(adv.los_pairs[0]), bool(left[0]), (abs(o1) + abs(o2)) * hold, h, k)
+                keys[h, o1, o2] = key[:4]
+                if best is None or key < best[0]:
+                    best = (key, trk[0, :2])
+        picks.append(best[0])
+        _, _, _, h, k = best[0]
+        o1, o2 = list(itertools.product(offsets, offsets))[k]
+        mirror_ties += (o1, o2) != (0.0, 0.0) and keys[h, -o1, -o2] == best[0][:4]
+        assert np.allclose(np.mod(got[b] - best[1] + math.pi, 2 * math.pi) - math.pi, 0.0, atol=1e-9), (b, best[0])
+    # the rows exercise the rule: some turn, some tie-break between mirrored turns decides
+    assert any(p[2] > 0 for p in picks) and mirror_ties, picks
+
+
+def _haversine_m(lat1, lon1, lat2, lon2):
+    """Great-circle distance on the test's own sphere, from degrees (no skysep helper)."""
+    p1, p2, dl = np.radians(lat1), np.radians(lat2), np.radians(lon2 - lon1)
+    h = np.sin((p2 - p1) / 2) ** 2 + np.cos(p1) * np.cos(p2) * np.sin(dl / 2) ** 2
+    return 2 * R_EARTH * np.arcsin(np.sqrt(h))
+
+
+def test_enroute_a_pair_that_never_meets_ends_solved_at_once_and_reset_says_who_is_clear():
+    """A pair 180 NM apart flying on ends after its first decision, terminated and solved (clear
+    now, and its fly-out, already on the route, stays clear), with nothing to pay and a float32
+    reward; a head-on pair 20 NM apart is not clear at reset and not terminated."""
+    lat_h, lon_h = geo.destination(np.radians(50.0), np.radians(5.0), math.radians(90.0), 20 * NM)
+    far = _enroute_scenario(("A", 50.0, 5.0, 90.0), ("B", 53.0, 5.0, 90.0))
+    head_on = _enroute_scenario(("A", 50.0, 5.0, 90.0), ("B", math.degrees(lat_h), math.degrees(lon_h), 270.0))
+    vec = EnroutePairVec(2, EnroutePairConfig(), scenarios=[*far, *head_on], auto_reset=False, sequential=True)
+    _, info0 = vec.reset(0)
+    assert info0["clear"].tolist() == [True, False]
+    keep = np.broadcast_to([0.0, 1.0, EnroutePairConfig().a2_nominal], (2, 2, 3))
+    _, rew, term, trunc, info = vec.step(keep)
+    assert term.tolist() == [True, False] and trunc.tolist() == [False, False]
+    assert info["solved"].tolist() == [True, False] and info["decisions"].tolist() == [1, 1]
+    assert rew.dtype == np.float32 and rew[0] == pytest.approx([0.0, 0.0], abs=1e-9) and (rew[1] < 0).all()
+    assert info["extra_track_m"][0] == pytest.approx([0.0, 0.0], abs=1.0)  # on the route: no extra track
+
+
+def test_enroute_step_info_by_hand():
+    """What a step reports, against the state it leaves: the decision count, the speed change
+    (gs / gs0 - 1), the heading deviation from the route's course, the extra track (path flown
+    plus the distance left to the exit point, minus the route's length) and, head-on at one level,
+    the NMAC each agent has once, after its LoS."""
+    lat_h, lon_h = geo.destination(np.radians(50.0), np.radians(5.0), math.radians(90.0), 20 * NM)
+    head_on = _enroute_scenario(("A", 50.0, 5.0, 90.0), ("B", math.degrees(lat_h), math.degrees(lon_h), 270.0))
+    far = _enroute_scenario(("A", 50.0, 5.0, 90.0), ("B", 53.0, 5.0, 90.0))
+    cfg = EnroutePairConfig()
+    vec = EnroutePairVec(2, cfg, scenarios=[*far, *head_on], auto_reset=False, sequential=True)
+    vec.reset(0)
+    s0 = vec.core.state
+    gs0 = s0.gs[:, :2].copy()
+    exit_lat, exit_lon = np.degrees(vec.exit_lat), np.degrees(vec.exit_lon)
+    t = math.radians(30.0)
+    a = np.tile([0.0, 1.0, cfg.a2_nominal], (2, 2, 1))  # flying on, but
+    a[0, 0] = [math.sin(t), math.cos(t), 1.0]  # A of the far pair: 30 deg right, fastest
+    path = np.zeros((2, 2))
+    prev = np.degrees(s0.lat[:, :2]), np.degrees(s0.lon[:, :2])
+    nmac_steps, los_first = [], None
+    for k in range(1, 9):
+        _, _, _, _, info = vec.step(a)
+        a[0, 0, :2] = [0.0, 1.0]  # then holds that track, fastest
+        s = vec.core.state
+        lat, lon = np.degrees(s.lat[:, :2]), np.degrees(s.lon[:, :2])
+        path += _haversine_m(prev[0], prev[1], lat, lon)
+        prev = lat, lon
+        assert info["decisions"].tolist() == [k, k]
+        assert info["speed_change"] == pytest.approx(s.gs[:, :2] / gs0 - 1.0, abs=1e-12)
+        want = path + _haversine_m(lat, lon, exit_lat, exit_lon) - gs0 * cfg.horizon_s
+        assert info["extra_track_m"] == pytest.approx(want, abs=0.5)
+        # the route's course where the nominal flight is now: the great circle east from the start
+        p1, d = np.radians([50.0, 53.0]), gs0[0] * k * cfg.decision_s / R_EARTH  # row 0: A and B, both east
+        p2 = np.arcsin(np.sin(p1) * np.cos(d) + np.cos(p1) * np.sin(d) * math.cos(math.pi / 2))
+        dl = np.arctan2(np.sin(d) * np.cos(p1), np.cos(d) - np.sin(p1) * np.sin(p2))
+        back = np.arctan2(np.sin(-dl) * np.cos(p1), np.cos(p2) * np.sin(p1) - np.sin(p2) * np.cos(p1) * np.cos(dl))
+        course = back + math.pi
+        dev = np.degrees(np.abs(np.mod(s.trk[0, :2] - course + math.pi, 2 * math.pi) - math.pi))
+        assert info["heading_dev_deg"][0] == pytest.approx(dev, abs=1e-6)
+        if info["los_events"][1].sum() and los_first is None:
+            los_first = k
+        if info["nmac_events"][1].any():
+            nmac_steps.append((k, info["nmac_events"][1].tolist()))
+        assert info["nmac_events"][0].tolist() == [0, 0]
+    assert info["speed_change"][0, 0] > 0.02 and info["extra_track_m"][0, 0] > 1000.0
+    assert info["heading_dev_deg"][0, 0] > 10.0 and info["heading_dev_deg"][0, 1] < 0.01
+    assert los_first is not None and len(nmac_steps) == 1 and nmac_steps[0][1] == [1, 1]
+    assert nmac_steps[0][0] >= los_first
+
+
+def test_enroute_interdependency_strength_by_hand():
+    """Each agent's strength is the sum of the report's edge weights (0.5 (w_h + w_v), an edge only
+    where both ramps are positive) with every other active aircraft: here B 20 NM east level, S
+    10 NM north 2,000 ft above, an inactive T on top of A, and far traffic with no edge."""
+    lat_b, lon_b = geo.destination(np.radians(50.0), np.radians(5.0), math.radians(90.0), 20 * NM)
+    lat_s, lon_s = geo.destination(np.radians(50.0), np.radians(5.0), 0.0, 10 * NM)
+    st = TrafficState.from_aviation(
+        ["A", "B", "S", "T", "F"],
+        [50.0, math.degrees(lat_b), math.degrees(lat_s), 50.0, 54.0],
+        [5.0, math.degrees(lon_b), math.degrees(lon_s), 5.0, 5.0],
+        [35000.0, 35000.0, 37000.0, 35000.0, 35000.0],
+        450.0,
+        [90.0, 90.0, 90.0, 90.0, 90.0],
+        0.0,
+        "A320",
+    )
+    from dataclasses import replace
+
+    st = replace(st, active=np.array([True, True, True, False, True]))
+    vec = EnroutePairVec(
+        1, EnroutePairConfig(), scenarios=[Scenario(id="w", state=st, generator="enroute-algorithm1")], auto_reset=False
+    )
+    vec.reset(0)
+    _, _, _, _, info = vec.step(np.broadcast_to([0.0, 1.0, EnroutePairConfig().a2_nominal], (1, 2, 3)))
+    s = vec.core.state
+    lat, lon, alt = np.degrees(s.lat[0]), np.degrees(s.lon[0]), s.alt[0] / 0.3048
+
+    def w(i, j):  # the report's ramps: 1 up to the minimum (5 NM, 1,000 ft), 0 from 30 NM, 3,000 ft
+        dh = _haversine_m(lat[i], lon[i], lat[j], lon[j]) / 1852.0
+        dv = abs(alt[i] - alt[j])
+        wh, wv = np.clip((30.0 - dh) / 25.0, 0, 1), np.clip((3000.0 - dv) / 2000.0, 0, 1)
+        return 0.5 * (wh + wv) if wh > 0 and wv > 0 else 0.0
+
+    want = [w(0, 1) + w(0, 2), w(1, 0) + w(1, 2)]
+    assert want[0] == pytest.approx(0.7 + 0.65, abs=0.01)  # the geometry is what the docstring says
+    assert info["strength"][0] == pytest.approx(want, abs=1e-6)

@@ -83,49 +83,21 @@ ENV_CONFIGS = "tests/envs/test_env_configs.py"
 ENROUTE_SLOW = [  # minutes of a survivor's time for what the env-logic tests check faster
     "--deselect=tests/envs/test_enroute_pair.py::test_a_shielded_policy_induces_no_conflict_on_fresh_pairs",
 ]
+ENV_TESTS = [
+    ENV_CONFIGS,
+    ENV_LOGIC,
+    "tests/envs/test_envs.py",
+    "tests/envs/test_enroute_pair.py",
+    "tests/evaluation/test_evaluation_logic.py",
+    *ENROUTE_SLOW,
+]
 LEARNING_LOGIC = "tests/agents/test_learning_logic.py"
 EVALUATION_LOGIC = "tests/evaluation/test_evaluation_logic.py"
 FUNCTION_TESTS = {  # --functions: the learning half's plain functions against its focused tests (issue 30)
-    "envs/core.py": [
-        ENV_CONFIGS,
-        ENV_LOGIC,
-        "tests/envs/test_envs.py::test_episodes_do_not_depend_on_batch_size",
-        "tests/envs/test_envs.py",
-        "tests/envs/test_enroute_pair.py",
-        *ENROUTE_SLOW,
-    ],
-    "envs/uav_compound.py": [
-        ENV_CONFIGS,
-        *(
-            f"{ENV_LOGIC}::{t}"
-            for t in (
-                "test_uav_auto_reset_plays_every_episode_as_a_fresh_env",
-                "test_termination_is_exactly_the_clear_streak_and_never_with_truncation",
-                "test_the_clear_streak_restarts_at_every_conflict",
-                "test_every_episode_of_a_row_counts_its_own_los",
-                "test_an_episode_ends_only_once_its_flyout_stays_separated",
-                "test_uav_observation_values_by_hand",
-                "test_reset_says_which_scenario_each_row_plays_and_whether_it_is_clear",
-                "test_the_flyout_steers_back_to_the_reference_track_and_may_be_short",
-                "test_uav_actions_decode_to_turns_and_speeds_and_bad_ones_are_refused",
-                "test_the_discrete_turn_nearest_a_wanted_track",
-            )
-        ),
-        "tests/envs/test_envs.py::test_step_reward_matches_its_terms_and_the_formula",
-        "tests/envs/test_envs.py::test_turn_actions_turn_the_right_way",
-        "tests/envs/test_envs.py::test_observations_inside_their_space",
-        "tests/envs/test_envs.py::test_conflicts_after_auto_reset_are_those_of_the_new_episodes",
-    ],
-    "envs/enroute_pair.py": [
-        ENV_CONFIGS,
-        ENV_LOGIC,
-        "tests/envs/test_enroute_pair.py::test_heading_action_turns_at_the_bank_angle_rate_and_is_clipped",
-        "tests/envs/test_enroute_pair.py::test_no_action_costs_nothing_but_the_conflict",
-        "tests/envs/test_enroute_pair.py::test_cross_track_sign_and_size",
-        "tests/envs/test_enroute_pair.py::test_the_shield_predicts_what_the_step_then_counts",
-        "tests/envs/test_enroute_pair.py::test_search_holds_a_vector_and_neither_loses_separation_nor_induces_a_conflict",
-        "tests/envs/test_enroute_pair.py::test_vo_resolves_a_pair_among_traffic_without_inducing_a_conflict",
-    ],
+    # the env modules against every env test: a forked mutant runs only those that execute its lines
+    "envs/core.py": ENV_TESTS,
+    "envs/uav_compound.py": ENV_TESTS,
+    "envs/enroute_pair.py": ENV_TESTS,
     "envs/shield.py": [
         ENV_LOGIC + "::test_the_shield_picks_fewest_los_then_fewest_induced_then_nearest_the_proposal",
         "tests/envs/test_enroute_pair.py::test_the_shield_turns_less_to_avoid_an_induced_conflict_and_leaves_safe_actions",
@@ -145,7 +117,7 @@ FUNCTION_TESTS = {  # --functions: the learning half's plain functions against i
     ],
     # the rest of the learning half (issue 30's scope): the module's own test files, fastest first;
     # the fork runner (runner.ForkRunner) makes whole files affordable per mutant
-    "envs/flyout.py": [ENV_LOGIC, "tests/envs/test_envs.py", "tests/envs/test_enroute_pair.py", *ENROUTE_SLOW],
+    "envs/flyout.py": ENV_TESTS,
     "envs/pettingzoo.py": ["tests/envs/test_envs.py", "tests/envs/test_enroute_pair.py", *ENROUTE_SLOW],
     "envs/registry.py": [EVALUATION_LOGIC, "tests/evaluation/test_evaluation.py", "tests/test_architecture.py"],
     "agents/buffers.py": [LEARNING_LOGIC, "tests/agents/test_agents.py", "tests/test_hostile.py"],
