@@ -371,7 +371,7 @@ def main(argv=None) -> int:
     # confirmed the plain way; kernels (recompiled from the mutated file): a fresh pytest each
     fork = bool(functions) and not args.no_fork
     runner = ForkRunner(TESTS, log_dir=ROOT / ".mutation" / "fork-logs") if fork and mutants else None
-    scratches = [str(d) for d in make_scratches(1 if fork else args.workers, "skysep-kernels")]
+    scratches = [str(d) for d in make_scratches(args.workers, "skysep-kernels")]  # the tests as they are now
 
     def save():  # after every verdict, atomically: a killed run keeps what it checked
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -422,7 +422,6 @@ def main(argv=None) -> int:
                     record(n, "survived", dt, f", forked: {v}; to confirm", confirmed=False)
             if unsure:
                 print(f"confirming {len(unsure)} fork survivors in fresh processes", flush=True)
-                scratches += [str(d) for d in make_scratches(args.workers - 1, "skysep-kernels")]
                 confirm = lambda n, scratch: _run_one((n, codes[n], scratch))  # noqa: E731
                 for n, v, dt in map_on_scratches(confirm, unsure, scratches):
                     record(n, v, dt, ", confirmed in a fresh process")

@@ -50,11 +50,20 @@ SINGLE_THREAD = {"OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1", "MKL_NUM_THRE
 
 
 def make_scratches(n: int, prefix: str) -> list[Path]:
-    """``n`` scratch copies of the package (``<dir>/src/skysep``), one per worker."""
+    """``n`` scratch copies of the package (``<dir>/src/skysep``) and of the tests as they are now
+    (``tests/``, ``pyproject.toml``), one per worker; the rest of the checkout linked. A run's
+    verdicts then hold for the tests it started with, whatever is edited meanwhile (a test being
+    written that fails would make false kills)."""
     out = []
+    skip = shutil.ignore_patterns("__pycache__", ".hypothesis")
     for k in range(n):
         d = Path(tempfile.mkdtemp(prefix=f"{prefix}-{k}-"))
-        shutil.copytree(ROOT / "src" / "skysep", d / "src" / "skysep", ignore=shutil.ignore_patterns("__pycache__"))
+        shutil.copytree(ROOT / "src" / "skysep", d / "src" / "skysep", ignore=skip)
+        shutil.copytree(ROOT / "tests", d / "tests", ignore=skip)
+        shutil.copy2(ROOT / "pyproject.toml", d / "pyproject.toml")
+        for entry in ROOT.iterdir():
+            if not (d / entry.name).exists() and entry.name not in (".git", ".mutation", ".pytest_cache"):
+                (d / entry.name).symlink_to(entry)
         out.append(d)
     return out
 
@@ -88,7 +97,7 @@ def pytest_subprocess(
     in a fresh pytest process and put the module back. (verdict, first failing test, seconds);
     ``before(scratch)`` runs after the write (``kernels.py`` drops stale numba caches there)."""
     target = Path(scratch) / "src" / "skysep" / module
-    original = (ROOT / "src" / "skysep" / module).read_text()
+    original = target.read_text()  # the scratch's own copy, put back after every mutant
     target.write_text(code)
     if before is not None:
         before(Path(scratch))
@@ -102,7 +111,7 @@ def pytest_subprocess(
     try:
         r = subprocess.run(
             [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-p", "no:xdist", *tests],
-            cwd=ROOT,
+            cwd=scratch,
             env=env,
             capture_output=True,
             text=True,
