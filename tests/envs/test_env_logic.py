@@ -1008,3 +1008,83 @@ def test_enroute_interdependency_strength_by_hand():
     want = [w(0, 1) + w(0, 2), w(1, 0) + w(1, 2)]
     assert want[0] == pytest.approx(0.7 + 0.65, abs=0.01)  # the geometry is what the docstring says
     assert info["strength"][0] == pytest.approx(want, abs=1e-6)
+
+
+def _vo_oracle(vec, horizon_s, factor, step_deg):
+    """The en-route ``vo`` tracks by brute force, written apart from the env and from
+    ``conflicts.resolution``: each agent tries its track now + every ``step_deg`` within the turn
+    limit and the exit bearing clipped into that span, at nominal speed; intruders are the active
+    aircraft within 1,000 ft at some time of the horizon (exactly 1,000 ft apart never); a candidate
+    is blocked by an intruder whose relative motion, straight, comes within ``factor`` x 5 NM in the
+    horizon (inside now: while closing), the other agent taking half (velocity 2v - v_now). Pick:
+    the unblocked candidate nearest the exit bearing, ties (1e-6 rad) to the right; all blocked,
+    the least penetration at the closest point, then the nearest."""
+    cfg, s = vec.config, vec.core.state
+    lat, lon, alt = s.lat, s.lon, s.alt
+    vx, vy = s.gs * np.sin(s.trk), s.gs * np.cos(s.trk)
+    r, h = factor * cfg.rpz_nm * 1852.0, cfg.hpz_ft * 0.3048
+    out = np.zeros((s.shape[0], 2))
+    for b in range(s.shape[0]):
+        for i in range(2):
+            pref = geo.bearing(lat[b, i], lon[b, i], vec.exit_lat[b, i], vec.exit_lon[b, i])
+            wrap = lambda x: (x + math.pi) % (2 * math.pi) - math.pi  # noqa: E731
+            k = int(cfg.max_turn_deg // step_deg)
+            offs = [math.radians(step_deg * m) for m in range(-k, k + 1)]
+            cands = [s.trk[b, i] + o for o in offs]
+            cands.append(s.trk[b, i] + min(max(wrap(pref - s.trk[b, i]), offs[0]), offs[-1]))
+            scored = []
+            for c in cands:
+                v = vec.core.gs0[b, i] * np.array([math.sin(c), math.cos(c)])
+                blocked, worst = False, 0.0  # the deepest penetration of the zone over the intruders
+                for j in range(s.shape[1]):
+                    if j == i or not s.active[b, j]:
+                        continue
+                    dz, dvz = alt[b, j] - alt[b, i], s.vs[b, j] - s.vs[b, i]
+                    z0, z1 = dz, dz + dvz * horizon_s
+                    zmin = 0.0 if z0 * z1 < 0 else min(abs(z0), abs(z1))
+                    if zmin >= h - 1e-6:
+                        continue
+                    mlat = 0.5 * (lat[b, i] + lat[b, j])
+                    p = np.array(
+                        [R_EARTH * wrap(lon[b, j] - lon[b, i]) * math.cos(mlat), R_EARTH * (lat[b, j] - lat[b, i])]
+                    )
+                    own = 2 * v - np.array([vx[b, i], vy[b, i]]) if j < 2 else v
+                    u = np.array([vx[b, j], vy[b, j]]) - own
+                    tc = min(max(-(p @ u) / max(u @ u, 1e-12), 0.0), horizon_s)
+                    d = math.sqrt((p + u * tc) @ (p + u * tc))
+                    blocked |= (p @ u < 0) if p @ p < r * r else d < r
+                    worst = max(worst, r - d)
+                # nearest the exit bearing, a right turn first within 1e-6 rad; blocked: 10 rad on, and
+                # 1e3 rad per zone radius of penetration (less penetration first, then the nearest)
+                key = abs(wrap(c - pref)) + 1e-6 * (wrap(c - s.trk[b, i]) < 0)
+                scored.append((key + (10.0 + 1e3 * max(worst, 0.0) / r if blocked else 0.0), c))
+            out[b, i] = min(scored)[1]
+    return out
+
+
+def test_enroute_vo_tracks_against_a_brute_force_velocity_obstacle():
+    """The env's ``vo`` tracks equal the brute force for generated conflicts with surrounding
+    traffic and for a pair whose third aircraft climbs into A's level (A descending): an intruder
+    only through the vertical rates' difference."""
+    from skysep.envs.enroute_pair import VO_FACTOR, VO_HORIZON_S, VO_STEP_DEG, generated_scenarios
+
+    lat_b, lon_b = geo.destination(np.radians(50.0), np.radians(5.0), math.radians(90.0), 70 * NM)
+    lat_s, lon_s = geo.destination(np.radians(50.0), np.radians(5.0), math.radians(100.0), 45 * NM)
+    parts = [
+        TrafficState.from_aviation(["A"], [50.0], [5.0], [35000.0], [450.0], [90.0], -300.0, "A320"),
+        TrafficState.from_aviation(
+            ["B"], [math.degrees(lat_b)], [math.degrees(lon_b)], [35000.0], [450.0], [270.0], 0.0, "A320"
+        ),
+        TrafficState.from_aviation(
+            ["S"], [math.degrees(lat_s)], [math.degrees(lon_s)], [32000.0], [450.0], [350.0], 600.0, "A320"
+        ),
+    ]
+    climbing = Scenario(id="climb", state=TrafficState.concat(parts), generator="enroute-algorithm1")
+    cfg = EnroutePairConfig()
+    vec = EnroutePairVec(6, cfg, scenarios=[*generated_scenarios(5, 7), climbing], auto_reset=False, sequential=True)
+    vec.reset(0)
+    for k in range(3):
+        want = _vo_oracle(vec, VO_HORIZON_S, VO_FACTOR, VO_STEP_DEG)
+        got = vec.vo_tracks()
+        assert np.allclose(np.mod(got - want + math.pi, 2 * math.pi) - math.pi, 0.0, atol=1e-9), (k, got, want)
+        vec.step(vec.actions_from_velocity(got, vec.core.gs0[:, :2]))
