@@ -370,7 +370,8 @@ def main(argv=None) -> int:
     # plain functions: a warmed process forks a child per mutant (runner.ForkRunner), its survivors
     # confirmed the plain way; kernels (recompiled from the mutated file): a fresh pytest each
     fork = bool(functions) and not args.no_fork
-    runner = ForkRunner(TESTS, log_dir=ROOT / ".mutation" / "fork-logs") if fork and mutants else None
+    logs = ROOT / ".mutation" / "fork-logs" / f"{stem}-{os.getpid()}"  # runs side by side keep apart
+    runner = ForkRunner(TESTS, log_dir=logs) if fork and mutants else None
     scratches = [str(d) for d in make_scratches(args.workers, "skysep-kernels")]  # the tests as they are now
 
     def save():  # after every verdict, atomically: a killed run keeps what it checked
@@ -442,6 +443,7 @@ def main(argv=None) -> int:
     finally:
         for d in scratches:
             shutil.rmtree(d, ignore_errors=True)
+        shutil.rmtree(logs, ignore_errors=True)
     save()
     print(json.dumps(Counter(r["verdict"] for r in done.values())), f"-> {out}")
     for name, r in done.items():
