@@ -836,8 +836,9 @@ def test_enroute_search_picks_the_best_joint_macro_action_by_brute_force():
     the start (no batching, tiling or shared continuation): fewest LoS pair events, then no conflict
     left after the fly-out, then the least offset x hold, ties to the shorter hold and then the
     offsets' order by size (direct, then -30 before +30, the first agent's outer). Rows of generated
-    conflicts with surrounding traffic, flown one decision at off-nominal speed first (the search
-    commands nominal speed itself) and one row with its pair in LoS already."""
+    conflicts with surrounding traffic, flown one decision at the slowest speed first (the search
+    commands nominal speed itself; rows picked where that, and each hold's own length, change the
+    pick), a pair in LoS already, and a symmetric head-on decided by the order of mirrored turns."""
     import itertools
 
     from skysep.envs.enroute_pair import SEARCH_HOLDS, SEARCH_OFFSETS_DEG, generated_scenarios
@@ -849,12 +850,11 @@ def test_enroute_search_picks_the_best_joint_macro_action_by_brute_force():
     lat_h, lon_h = geo.destination(np.radians(50.0), np.radians(5.0), math.radians(90.0), 40 * NM)
     head_on = _enroute_scenario(("A", 50.0, 5.0, 90.0), ("B", math.degrees(lat_h), math.degrees(lon_h), 270.0))
     cfg = EnroutePairConfig()
-    scen = [*generated_scenarios(4, 11), *close, *head_on]
+    pool = generated_scenarios(200, 11)  # rows where the speed commanded and each hold's length change the pick
+    scen = [pool[4], pool[15], pool[39], pool[44], *close, *head_on]
     vec = EnroutePairVec(6, cfg, scenarios=scen, auto_reset=False, sequential=True)
     vec.reset(0)
-    a = np.tile([0.0, 1.0, 1.0], (6, 2, 1))  # on track, fastest
-    a[1] = [math.sin(0.5), math.cos(0.5), -1.0]  # row 1: turned and slowest
-    vec.step(a)
+    vec.step(np.tile([0.0, 1.0, -1.0], (6, 2, 1)))  # on track, slowest
     core = vec.core
     assert core.los_prev[:, 0, 1].tolist() == [False] * 4 + [True, False]
     got = vec.search_tracks()
@@ -1068,23 +1068,82 @@ def test_enroute_vo_tracks_against_a_brute_force_velocity_obstacle():
     only through the vertical rates' difference."""
     from skysep.envs.enroute_pair import VO_FACTOR, VO_HORIZON_S, VO_STEP_DEG, generated_scenarios
 
-    lat_b, lon_b = geo.destination(np.radians(50.0), np.radians(5.0), math.radians(90.0), 70 * NM)
-    lat_s, lon_s = geo.destination(np.radians(50.0), np.radians(5.0), math.radians(100.0), 45 * NM)
-    parts = [
-        TrafficState.from_aviation(["A"], [50.0], [5.0], [35000.0], [450.0], [90.0], -300.0, "A320"),
-        TrafficState.from_aviation(
-            ["B"], [math.degrees(lat_b)], [math.degrees(lon_b)], [35000.0], [450.0], [270.0], 0.0, "A320"
-        ),
-        TrafficState.from_aviation(
-            ["S"], [math.degrees(lat_s)], [math.degrees(lon_s)], [32000.0], [450.0], [350.0], 600.0, "A320"
-        ),
-    ]
-    climbing = Scenario(id="climb", state=TrafficState.concat(parts), generator="enroute-algorithm1")
+    def pair(*aircraft):
+        parts = [
+            TrafficState.from_aviation([i], [la], [lo], [ft], [450.0], [t], fpm, "A320")
+            for i, la, lo, ft, t, fpm in aircraft
+        ]
+        return Scenario(id=aircraft[-1][0], state=TrafficState.concat(parts), generator="enroute-algorithm1")
+
+    def at(brg, nm):
+        la, lo = geo.destination(np.radians(50.0), np.radians(5.0), math.radians(brg), nm * NM)
+        return math.degrees(la), math.degrees(lo)
+
+    # S climbs from FL150 head-on to A, who descends at FL350: within 1,000 ft 22 min on (900 ft/min
+    # between them), never at the 300 ft/min of the rates' sum; L, level and converging with A, is
+    # surrounding traffic that does not manoeuvre (not reciprocal); B and F far away
+    climbing = pair(
+        ("A", 50.0, 5.0, 35000.0, 90.0, -300.0),
+        ("B", 52.0, 5.0, 35000.0, 90.0, 0.0),
+        ("S", *at(90, 100), 15000.0, 270.0, 600.0),
+    )
+    level = pair(
+        ("A", 50.0, 5.0, 35000.0, 90.0, 0.0),
+        ("B", 52.0, 5.0, 35000.0, 90.0, 0.0),
+        ("L", *at(92, 60), 35000.0, 275.0, 0.0),
+    )
+    far = pair(("A", 50.0, 5.0, 35000.0, 90.0, 0.0), ("F", 53.0, 5.0, 35000.0, 90.0, 0.0))
     cfg = EnroutePairConfig()
-    vec = EnroutePairVec(6, cfg, scenarios=[*generated_scenarios(5, 7), climbing], auto_reset=False, sequential=True)
+    scen = [*generated_scenarios(5, 7), climbing, level, far]
+    vec = EnroutePairVec(8, cfg, scenarios=scen, auto_reset=False, sequential=True)
     vec.reset(0)
+    left = np.tile([0.0, 1.0, cfg.a2_nominal], (8, 2, 1))
+    left[7, 0, :2] = [-1.0, 0.0]  # the far pair's A: hard left for 3 decisions, beyond the turn limit off its exit
+    for _ in range(3):
+        vec.step(left)
+    off = np.degrees(
+        np.mod(
+            geo.bearing(vec.core.state.lat[7, 0], vec.core.state.lon[7, 0], vec.exit_lat[7, 0], vec.exit_lon[7, 0])
+            - vec.core.state.trk[7, 0]
+            + math.pi,
+            2 * math.pi,
+        )
+        - math.pi
+    )
+    assert off > 50.0
     for k in range(3):
         want = _vo_oracle(vec, VO_HORIZON_S, VO_FACTOR, VO_STEP_DEG)
         got = vec.vo_tracks()
         assert np.allclose(np.mod(got - want + math.pi, 2 * math.pi) - math.pi, 0.0, atol=1e-9), (k, got, want)
+        if k == 0:  # the far pair's A turns back by the limit itself: nothing in the way
+            assert np.degrees(got[7, 0] - vec.core.state.trk[7, 0]) == pytest.approx(cfg.max_turn_deg)
+            assert (
+                np.degrees(np.abs(np.mod(got[5, 0] - vec.core.state.trk[5, 0] + math.pi, 2 * math.pi) - math.pi)) > 1.0
+            )
         vec.step(vec.actions_from_velocity(got, vec.core.gs0[:, :2]))
+
+
+def test_enroute_mvp_actions_by_hand():
+    """The ``mvp`` baseline for a pair closing at 60/240 deg with a 1 NM miss: each aircraft's
+    velocity moved by half the intrusion (1.05 x 5 NM minus the miss) over the time to the closest
+    point, along the miss vector and away from the other, as a track and speed (Eby's MVP, BlueSky's
+    resolver), written out here on the row's own flat plane."""
+    lat_b, lon_b = geo.destination(np.radians(50.0), np.radians(5.0), math.radians(60.0), 40 * NM)
+    lat_b, lon_b = geo.destination(lat_b, lon_b, math.radians(330.0), 1 * NM)
+    scen = _enroute_scenario(("A", 50.0, 5.0, 60.0), ("B", math.degrees(lat_b), math.degrees(lon_b), 240.0))
+    vec = EnroutePairVec(1, EnroutePairConfig(), scenarios=scen, auto_reset=False)
+    vec.reset(0)
+    s = vec.core.state
+    lat, lon, gs, trk = s.lat[0], s.lon[0], s.gs[0], s.trk[0]
+    x = R_EARTH * (lon - lon[0]) * math.cos(lat[0])
+    y = R_EARTH * (lat - lat[0])
+    v = np.stack([gs * np.sin(trk), gs * np.cos(trk)], axis=1)
+    d, u = np.array([x[1] - x[0], y[1] - y[0]]), v[1] - v[0]
+    tcpa = -(d @ u) / (u @ u)
+    m = d + u * tcpa
+    miss = math.hypot(*m)
+    assert 0.5 * NM < miss < 1.5 * NM and tcpa > 60.0
+    k = 0.5 * (1.05 * 5 * NM - miss) / max(tcpa, 1.0)
+    new = np.stack([v[0] - k * m / miss, v[1] + k * m / miss])
+    want = vec.actions_from_velocity(np.arctan2(new[:, 0], new[:, 1])[None], np.hypot(new[:, 0], new[:, 1])[None])
+    assert vec.baseline_actions("mvp") == pytest.approx(want, abs=1e-9)
