@@ -1147,3 +1147,28 @@ def test_enroute_mvp_actions_by_hand():
     new = np.stack([v[0] - k * m / miss, v[1] + k * m / miss])
     want = vec.actions_from_velocity(np.arctan2(new[:, 0], new[:, 1])[None], np.hypot(new[:, 0], new[:, 1])[None])
     assert vec.baseline_actions("mvp") == pytest.approx(want, abs=1e-9)
+
+
+def test_an_induced_conflict_counts_only_inside_its_open_horizon():
+    """A conflict whose LoS would start exactly ``new_conflict_horizon_s`` ahead is not induced
+    (the horizon is open: t_in < horizon), one a float later inside it is -- set from the t_in that
+    the env's own prediction gives for A's right turn towards S."""
+    lat_s, lon_s = geo.destination(np.radians(50.0), np.radians(5.0), math.radians(135.0), 25 * NM)
+    scen = _enroute_scenario(
+        ("A", 50.0, 5.0, 90.0), ("B", 52.0, 5.0, 90.0), ("S", math.degrees(lat_s), math.degrees(lon_s), 315.0)
+    )
+    right = np.array([[[math.sin(math.radians(45)), math.cos(math.radians(45)), 0.0], [0.0, 1.0, 0.0]]])
+    vec = EnroutePairVec(1, EnroutePairConfig(), scenarios=scen, auto_reset=False)
+    vec.reset(0)
+    vec.step(right)  # the second right turn meets S
+    c = vec.core.predict(vec.core.state, vec.decode(right)).conflicts
+    [t_in] = c.t_in[(c.i == 0) & (c.j == 2)]
+    assert 20.0 < t_in < 300.0
+    for horizon, want in ((t_in, 0.0), (np.nextafter(t_in, np.inf), 1.0), (np.nextafter(t_in, 0.0), 0.0)):
+        other = EnroutePairVec(
+            1, EnroutePairConfig(new_conflict_horizon_s=float(horizon)), scenarios=scen, auto_reset=False
+        )
+        other.reset(0)
+        other.step(right)
+        assert other.predicted_induced(right)[0][0, 0] == want, horizon
+        assert other.step(right)[4]["new_conflicts"][0, 0] == want, horizon
