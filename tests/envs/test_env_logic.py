@@ -1010,56 +1010,64 @@ def test_enroute_interdependency_strength_by_hand():
     assert info["strength"][0] == pytest.approx(want, abs=1e-6)
 
 
-def _vo_oracle(vec, horizon_s, factor, step_deg):
-    """The en-route ``vo`` tracks by brute force, written apart from the env and from
-    ``conflicts.resolution``: each agent tries its track now + every ``step_deg`` within the turn
-    limit and the exit bearing clipped into that span, at nominal speed; intruders are the active
-    aircraft within 1,000 ft at some time of the horizon (exactly 1,000 ft apart never); a candidate
-    is blocked by an intruder whose relative motion, straight, comes within ``factor`` x 5 NM in the
-    horizon (inside now: while closing), the other agent taking half (velocity 2v - v_now). Pick:
-    the unblocked candidate nearest the exit bearing, ties (1e-6 rad) to the right; all blocked,
-    the least penetration at the closest point, then the nearest."""
-    cfg, s = vec.config, vec.core.state
+def _wrap(x):
+    return (x + math.pi) % (2 * math.pi) - math.pi
+
+
+def _vo_brute(s, k, speed, pref, offsets, with_pref, reciprocal, r, h, horizon_s):
+    """Velocity-obstacle tracks by brute force, written apart from the envs and from
+    ``conflicts.resolution``, for observers ``0..k-1`` of the (B, N) state ``s``: observer i tries
+    its track now + each of ``offsets`` [rad] (and, ``with_pref``, ``pref`` clipped into their
+    span) at ``speed``; intruders are the active aircraft within ``h`` vertically at some time of
+    the horizon (exactly ``h`` apart never); a candidate is blocked by one whose relative motion,
+    straight, comes within ``r`` in the horizon (inside now: while closing), a ``reciprocal(j)``
+    one taking half (own velocity 2v - v_now). Pick: the unblocked candidate nearest ``pref``, a
+    right turn first within 1e-6 rad; all blocked, 10 rad on and 1e3 rad per radius of the deepest
+    penetration at the closest point (less penetration first, then the nearest)."""
     lat, lon, alt = s.lat, s.lon, s.alt
     vx, vy = s.gs * np.sin(s.trk), s.gs * np.cos(s.trk)
-    r, h = factor * cfg.rpz_nm * 1852.0, cfg.hpz_ft * 0.3048
-    out = np.zeros((s.shape[0], 2))
+    out = np.zeros((s.shape[0], k))
     for b in range(s.shape[0]):
-        for i in range(2):
-            pref = geo.bearing(lat[b, i], lon[b, i], vec.exit_lat[b, i], vec.exit_lon[b, i])
-            wrap = lambda x: (x + math.pi) % (2 * math.pi) - math.pi  # noqa: E731
-            k = int(cfg.max_turn_deg // step_deg)
-            offs = [math.radians(step_deg * m) for m in range(-k, k + 1)]
-            cands = [s.trk[b, i] + o for o in offs]
-            cands.append(s.trk[b, i] + min(max(wrap(pref - s.trk[b, i]), offs[0]), offs[-1]))
+        for i in range(k):
+            cands = [s.trk[b, i] + o for o in offsets]
+            if with_pref:
+                cands.append(s.trk[b, i] + min(max(_wrap(pref[b, i] - s.trk[b, i]), min(offsets)), max(offsets)))
             scored = []
             for c in cands:
-                v = vec.core.gs0[b, i] * np.array([math.sin(c), math.cos(c)])
-                blocked, worst = False, 0.0  # the deepest penetration of the zone over the intruders
+                v = speed[b, i] * np.array([math.sin(c), math.cos(c)])
+                blocked, worst = False, 0.0
                 for j in range(s.shape[1]):
                     if j == i or not s.active[b, j]:
                         continue
-                    dz, dvz = alt[b, j] - alt[b, i], s.vs[b, j] - s.vs[b, i]
-                    z0, z1 = dz, dz + dvz * horizon_s
-                    zmin = 0.0 if z0 * z1 < 0 else min(abs(z0), abs(z1))
-                    if zmin >= h - 1e-6:
+                    z0 = alt[b, j] - alt[b, i]
+                    z1 = z0 + (s.vs[b, j] - s.vs[b, i]) * horizon_s
+                    if (0.0 if z0 * z1 < 0 else min(abs(z0), abs(z1))) >= h - 1e-6:
                         continue
                     mlat = 0.5 * (lat[b, i] + lat[b, j])
                     p = np.array(
-                        [R_EARTH * wrap(lon[b, j] - lon[b, i]) * math.cos(mlat), R_EARTH * (lat[b, j] - lat[b, i])]
+                        [R_EARTH * _wrap(lon[b, j] - lon[b, i]) * math.cos(mlat), R_EARTH * (lat[b, j] - lat[b, i])]
                     )
-                    own = 2 * v - np.array([vx[b, i], vy[b, i]]) if j < 2 else v
+                    own = 2 * v - np.array([vx[b, i], vy[b, i]]) if reciprocal(j) else v
                     u = np.array([vx[b, j], vy[b, j]]) - own
                     tc = min(max(-(p @ u) / max(u @ u, 1e-12), 0.0), horizon_s)
                     d = math.sqrt((p + u * tc) @ (p + u * tc))
                     blocked |= (p @ u < 0) if p @ p < r * r else d < r
                     worst = max(worst, r - d)
-                # nearest the exit bearing, a right turn first within 1e-6 rad; blocked: 10 rad on, and
-                # 1e3 rad per zone radius of penetration (less penetration first, then the nearest)
-                key = abs(wrap(c - pref)) + 1e-6 * (wrap(c - s.trk[b, i]) < 0)
+                key = abs(_wrap(c - pref[b, i])) + 1e-6 * (_wrap(c - s.trk[b, i]) < 0)
                 scored.append((key + (10.0 + 1e3 * max(worst, 0.0) / r if blocked else 0.0), c))
             out[b, i] = min(scored)[1]
     return out
+
+
+def _vo_oracle(vec, horizon_s, factor, step_deg):
+    """The en-route ``vo`` tracks: :func:`_vo_brute` for both agents at nominal speed, every
+    ``step_deg`` within the turn limit and the exit bearing preferred, the other agent reciprocal."""
+    cfg, s = vec.config, vec.core.state
+    pref = geo.bearing(s.lat[:, :2], s.lon[:, :2], vec.exit_lat, vec.exit_lon)
+    m = int(cfg.max_turn_deg // step_deg)
+    offsets = [math.radians(step_deg * q) for q in range(-m, m + 1)]
+    r, h = factor * cfg.rpz_nm * 1852.0, cfg.hpz_ft * 0.3048
+    return _vo_brute(s, 2, vec.core.gs0, pref, offsets, True, lambda j: j < 2, r, h, horizon_s)
 
 
 def test_enroute_vo_tracks_against_a_brute_force_velocity_obstacle():
@@ -1172,3 +1180,85 @@ def test_an_induced_conflict_counts_only_inside_its_open_horizon():
         other.step(right)
         assert other.predicted_induced(right)[0][0, 0] == want, horizon
         assert other.step(right)[4]["new_conflicts"][0, 0] == want, horizon
+
+
+def test_uav_vo_tracks_against_a_brute_force_velocity_obstacle():
+    """The UAV ``vo`` tracks equal :func:`_vo_brute`: every UAV tries left, straight and right at
+    its speed now, its reference track preferred, every other UAV within the vertical minimum a
+    reciprocal intruder -- on generated compound conflicts at 2 to 4 UAVs, decision by decision."""
+    from skysep.envs.uav_compound import VO_FACTOR, VO_HORIZON_S
+
+    for agents, seed in ((2, 1), (3, 2), (4, 3)):
+        cfg = UavCompoundConfig(agents=agents)
+        vec = UavCompoundVec(6, cfg, scenarios=generate_uav(6, UavConfig(agents=agents), seed=seed), auto_reset=False)
+        vec.reset(0)
+        turn = math.radians(cfg.turn_deg)
+        m = cfg.minima
+        for k in range(4):
+            s = vec.core.state
+            want = _vo_brute(
+                s, agents, s.gs, vec.core.trk0, (-turn, 0.0, turn), False, lambda j: True,
+                VO_FACTOR * m.horizontal_m, m.vertical_m, VO_HORIZON_S,
+            )  # fmt: skip
+            got = vec.vo_tracks()
+            assert np.allclose(_wrap(got - want), 0.0, atol=1e-9), (agents, k)
+            vec.step(vec.baseline_actions("vo"))
+
+
+def _uav_search_brute(vec, horizon, max_joint):
+    """The UAV search's pick, every joint macro-action flown here one at a time on a copy of the
+    row: ``horizon`` decisions turning by ``turn_deg`` every decision (left, straight, right), then
+    the fly-out to the reference tracks, LoS carried in; fewest LoS pair events, then LoS seconds,
+    then turning UAVs, ties to the candidate listed first (all straight first, then each UAV's
+    straight / left / right with the first UAV outermost; beyond ``max_joint`` only straight, each
+    UAV's two turns alone, all left, all right)."""
+    import itertools
+
+    from skysep.traffic.kinematics import Commands
+
+    cfg, core, n = vec.config, vec.core, vec.n_agents
+    if 3**n <= max_joint:
+        cands = list(itertools.product((1, 0, 2), repeat=n))
+    else:
+        cands = [(1,) * n, *[tuple(m if q == k else 1 for q in range(n)) for k in range(n) for m in (0, 2)]]
+        cands += [(0,) * n, (2,) * n]
+    sub = cfg.decision_s / core.config.substep_s
+    picks = []
+    for b in range(vec.num_envs):
+        best = None
+        for order, macro in enumerate(cands):
+            s = core.state.select(np.array([b]))
+            prev = (core.los_prev[[b]].copy(), core.nmac_prev[[b]].copy())
+            los = los_s = 0.0
+            turn = (np.array(macro) - 1) * math.radians(cfg.turn_deg)
+            for _ in range(horizon):
+                adv, s = core.simulate(s, Commands(trk=s.trk + turn), sub, prev)
+                los, los_s = los + adv.los_pairs[0], los_s + adv.los_s.sum()
+            if cfg.flyout_s > 0:
+                adv, _ = core.simulate(s, Commands(trk=core.trk0[[b]]), cfg.flyout_s / core.config.substep_s, prev)
+                los, los_s = los + adv.los_pairs[0], los_s + adv.los_s.sum()
+            key = (los, los_s, sum(q != 1 for q in macro), order)
+            if best is None or key < best[0]:
+                best = (key, macro)
+        picks.append(best[1])
+    return np.array(picks)
+
+
+def test_uav_search_picks_the_best_joint_macro_action_by_brute_force():
+    """The UAV search against every joint macro-action flown apart (no batching or tiling), on
+    generated compound conflicts, over a few decisions of an episode, with every candidate and
+    with the capped candidate set."""
+    from skysep.envs.uav_compound import SEARCH_HORIZON
+
+    for agents, seed, max_joint in ((2, 4, 243), (3, 5, 243), (3, 6, 8)):
+        cfg = UavCompoundConfig(agents=agents)
+        vec = UavCompoundVec(3, cfg, scenarios=generate_uav(3, UavConfig(agents=agents), seed=seed), auto_reset=False)
+        vec.reset(0)
+        turned = 0
+        for _ in range(2):
+            want = _uav_search_brute(vec, SEARCH_HORIZON, max_joint)
+            got = vec.search_actions(max_joint=max_joint)
+            assert got.tolist() == want.tolist(), (agents, max_joint)
+            turned += int((got != 1).sum())
+            vec.step(got)
+        assert turned > 0  # the conflicts make the search turn
