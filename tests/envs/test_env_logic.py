@@ -1262,3 +1262,34 @@ def test_uav_search_picks_the_best_joint_macro_action_by_brute_force():
             turned += int((got != 1).sum())
             vec.step(got)
         assert turned > 0  # the conflicts make the search turn
+
+
+def test_uav_step_info_by_hand():
+    """What a UAV step reports, against the state it leaves: the decision count, each UAV's heading
+    deviation from its reference track (0 for a padded slot, whose reward terms are all 0 too),
+    float32 rewards, and for an exact head-on the NMAC each UAV has once, not before its LoS."""
+    head_on = _scenario("head-on", _uav(["H1", "H2"], [0, 0], [0, 400], [90, 270], kt=15.0))
+    trio = _scenario("trio", _uav(["T1", "T2", "T3"], [0, 0, 3000], [0, 3000, 0], [0, 90, 180], lat0=30.0))
+    cfg = UavCompoundConfig(agents=3)
+    vec = UavCompoundVec(2, cfg, scenarios=[head_on, trio], auto_reset=False, sequential=True)
+    vec.reset(0)
+    trk0 = vec.core.trk0.copy()
+    actions = np.array([[1, 1, 1], [2, 0, 1]])  # the head-on flies on; the trio: right, left, on
+    nmac, los_first = [], None
+    for k in range(1, 7):
+        _, rew, term, trunc, info = vec.step(actions)
+        s = vec.core.state
+        assert rew.dtype == np.float32 and info["decisions"].tolist() == [k, k]
+        dev = np.degrees(np.abs(_wrap(s.trk - trk0)))
+        assert info["heading_dev_deg"][1] == pytest.approx(dev[1], abs=1e-9)
+        assert info["heading_dev_deg"][0, :2] == pytest.approx(dev[0, :2], abs=1e-9)
+        assert info["heading_dev_deg"][0, 2] == 0.0 and rew[0, 2] == 0.0
+        assert all(t[0, 2] == 0.0 for t in info["reward_terms"].values())
+        if los_first is None and info["los_events"][0].sum():
+            los_first = k
+        if info["nmac_events"][0].any():
+            nmac.append((k, info["nmac_events"][0].tolist()))
+        if term[0] or trunc[0]:
+            break
+    assert info["heading_dev_deg"][1, 0] > 10.0 and info["heading_dev_deg"][1, 1] > 10.0
+    assert los_first is not None and len(nmac) == 1 and nmac[0][1] == [1, 1, 0] and nmac[0][0] >= los_first
