@@ -282,10 +282,20 @@ def _drop_stale_caches(scratch: Path) -> None:
             f.unlink(missing_ok=True)
 
 
-def _run_one(job):
+def _options(tests: list[str]) -> list[str]:
+    """The pytest options (``--deselect=...``) among ``tests``."""
+    return [t for t in tests if t.startswith("-")]
+
+
+def _run_one(job, tests: list[str] | None = None):
     name, code, scratch = job
     verdict, _killer, dt = pytest_subprocess(
-        Path(scratch), str(MODULE.relative_to(ROOT / "src" / "skysep")), code, TESTS, TIMEOUT_S, _drop_stale_caches
+        Path(scratch),
+        str(MODULE.relative_to(ROOT / "src" / "skysep")),
+        code,
+        TESTS if tests is None else tests,
+        TIMEOUT_S,
+        _drop_stale_caches,
     )
     return name, verdict, dt
 
@@ -315,6 +325,11 @@ def main(argv=None) -> int:
         "--no-fork",
         action="store_true",
         help="With --functions: run every mutant in a fresh pytest process (the default forks a warmed one).",
+    )
+    ap.add_argument(
+        "--confirm-all",
+        action="store_true",
+        help="Confirm fork survivors against every test (default: against the tests that executed the mutated lines).",
     )
     ap.add_argument(
         "--functions",
@@ -423,7 +438,15 @@ def main(argv=None) -> int:
                     record(n, "survived", dt, f", forked: {v}; to confirm", confirmed=False)
             if unsure:
                 print(f"confirming {len(unsure)} fork survivors in fresh processes", flush=True)
-                confirm = lambda n, scratch: _run_one((n, codes[n], scratch))  # noqa: E731
+                # in a fresh process, against the tests the fork ran (those that executed the mutated
+                # lines), or every test with --confirm-all (code run only in worker processes is
+                # invisible to the warm-up's coverage: a survivor there may be a false one)
+                chosen = {j[0]: j[4] for j in jobs}
+
+                def confirm(n, scratch):
+                    tests = None if args.confirm_all or chosen[n] is None else [*_options(TESTS), *chosen[n]]
+                    return _run_one((n, codes[n], scratch), tests)
+
                 for n, v, dt in map_on_scratches(confirm, unsure, scratches):
                     record(n, v, dt, ", confirmed in a fresh process")
         else:
