@@ -16,8 +16,8 @@ Two ways:
 
   A fork verdict of "survived" is not final: a function whose result the parent cached (an
   ``lru_cache``, a table built at import) would hide the mutant. Callers confirm every fork survivor
-  with :func:`pytest_subprocess` (``kernels.py`` does), so the survivors are exactly those of the
-  plain way and the kills are kills of live mutated code (the patch is checked to have changed a
+  with :func:`pytest_subprocess` (``kernels.py`` does), so the survivors are those of the plain way
+  over the same tests and the kills are kills of live mutated code (the patch is checked to have changed a
   function, the unmutated child must pass first).
 
   Given the mutated module's file, :meth:`ForkRunner.warm` runs the tests under ``coverage`` with
