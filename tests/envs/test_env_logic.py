@@ -1293,3 +1293,32 @@ def test_uav_step_info_by_hand():
             break
     assert info["heading_dev_deg"][1, 0] > 10.0 and info["heading_dev_deg"][1, 1] > 10.0
     assert los_first is not None and len(nmac) == 1 and nmac[0][1] == [1, 1, 0] and nmac[0][0] >= los_first
+
+
+def test_uav_mvp_actions_by_hand():
+    """The UAV ``mvp`` baseline: each UAV's velocity moved by half the intrusion (1.05 x the
+    horizontal minimum minus the miss) over the time to the closest point, along the miss vector
+    and away from the other (written out here on the row's flat plane), then the discrete turn
+    nearest that track (2 deg dead band) -- for a pair crossing at 90 deg, one heading north-east
+    (where a velocity component off by a factor would turn it the other way)."""
+    north, east = [0.0, -150.0], [0.0, 150.0]
+    scen = _scenario("cross", _uav(["M1", "M2"], north, east, [45.0, 315.0], kt=20.0, lat0=40.0))
+    cfg = UavCompoundConfig(agents=2)
+    vec = UavCompoundVec(1, cfg, scenarios=[scen], auto_reset=False)
+    vec.reset(0)
+    s = vec.core.state
+    lat, lon, gs, trk = s.lat[0], s.lon[0], s.gs[0], s.trk[0]
+    x = R_EARTH * _wrap(lon - lon[0]) * math.cos(lat[0])
+    y = R_EARTH * (lat - lat[0])
+    v = np.stack([gs * np.sin(trk), gs * np.cos(trk)], axis=1)
+    d, u = np.array([x[1] - x[0], y[1] - y[0]]), v[1] - v[0]
+    tcpa = -(d @ u) / (u @ u)
+    m = d + u * tcpa
+    miss = math.hypot(*m)
+    assert tcpa > 1.0 and miss < cfg.minima.horizontal_m
+    k = 0.5 * (1.05 * cfg.minima.horizontal_m - miss) / tcpa
+    new = np.stack([v[0] - k * m / miss, v[1] + k * m / miss])
+    turn = np.degrees(_wrap(np.arctan2(new[:, 0], new[:, 1]) - trk))
+    want = np.where(turn > 2.0, 2, np.where(turn < -2.0, 0, 1))
+    assert vec.baseline_actions("mvp")[0].tolist() == want.tolist()
+    assert turn.tolist() == pytest.approx([-14.2, -27.3], abs=0.1)  # both left, by more than the dead band
