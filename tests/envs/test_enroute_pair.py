@@ -463,10 +463,11 @@ def test_a_truncated_episode_counts_the_los_its_flyout_meets_once():
     vec.reset(0)
     k_los = next(k for k in range(1, 81) if vec.step(keep)[4]["los_pair_events"][0] > 0)
     assert k_los > 3
-    for cut in (2, k_los + 1):
+    for cut in (2, k_los, k_los + 1):  # before the LoS, as it begins, while it is under way
         ep = play(cut)
         assert ep["decisions"][0] == cut and not ep["terminated"][0]
         assert ep["los"][0] == 1, cut
+        assert ep["final"]["episode_los"][0].tolist() == [1, 1], cut  # once for each of its agents
     zero = EnroutePairConfig(max_decisions=2)
     vec = EnroutePairVec(1, zero, scenarios=_induced_geometry(), auto_reset=False, sequential=True)
     vec.reset(0)

@@ -1322,3 +1322,50 @@ def test_uav_mvp_actions_by_hand():
     want = np.where(turn > 2.0, 2, np.where(turn < -2.0, 0, 1))
     assert vec.baseline_actions("mvp")[0].tolist() == want.tolist()
     assert turn.tolist() == pytest.approx([-14.2, -27.3], abs=0.1)  # both left, by more than the dead band
+
+
+def test_a_truncated_enroute_flyout_heads_on_along_the_route():
+    """Cut off after two decisions, a head-on pair 150 NM apart (10 min to meet) has not met: its
+    fly-out heads for the route's point a time limit on -- ahead, straight on -- and the settled
+    traffic's conflict is a LoS to come, counted once for the pair and each agent. A fly-out aimed
+    anywhere behind (the exit point of a shorter limit, the start) would turn round and miss it."""
+    lat_h, lon_h = geo.destination(np.radians(50.0), np.radians(5.0), math.radians(90.0), 150 * NM)
+    scen = _enroute_scenario(("A", 50.0, 5.0, 90.0), ("B", math.degrees(lat_h), math.degrees(lon_h), 270.0))
+    cfg = EnroutePairConfig(max_decisions=2)
+    vec = EnroutePairVec(1, cfg, scenarios=scen, auto_reset=False)
+    vec.reset(0)
+    keep = np.broadcast_to([0.0, 1.0, cfg.a2_nominal], (1, 2, 3))
+    _, _, term, trunc, info = vec.step(keep)
+    assert not term[0] and not trunc[0] and info["los_pair_events"][0] == 0
+    _, _, term, trunc, info = vec.step(keep)
+    assert trunc[0] and not term[0]
+    assert info["episode_los_pairs"][0] == 1 and info["episode_los"][0].tolist() == [1, 1]
+    assert info["min_dist_m"][0].min() > 100 * NM  # nothing met within the episode itself
+
+
+def test_the_enroute_flyout_judges_with_the_configured_minima():
+    """A overtakes B, 7 NM north of its route, within the look-ahead. Under 8 NM minima, once A has
+    turned away far enough to be clear, flying back to the route meets B again: not terminated.
+    Under the default 5 NM the same pair is clear at once and ends there."""
+    lat_b, lon_b = geo.destination(np.radians(50.0), np.radians(5.0), math.radians(90.0), 10 * NM)
+    lat_b, lon_b = geo.destination(lat_b, lon_b, 0.0, 7 * NM)
+    parts = [
+        TrafficState.from_aviation(["A"], [50.0], [5.0], [35000.0], [450.0], [90.0], 0.0, "A320"),
+        TrafficState.from_aviation(
+            ["B"], [math.degrees(lat_b)], [math.degrees(lon_b)], [35000.0], [420.0], [90.0], 0.0, "A320"
+        ),
+    ]
+    scen = [Scenario(id="overtake", state=TrafficState.concat(parts), generator="enroute-algorithm1")]
+    keep = np.broadcast_to([0.0, 1.0, EnroutePairConfig().a2_nominal], (1, 2, 3))
+    five = EnroutePairVec(1, EnroutePairConfig(), scenarios=scen, auto_reset=False)
+    five.reset(0)
+    assert five.step(keep)[2][0]  # 7 NM abeam is clear of 5 NM: terminated at once
+    vec = EnroutePairVec(1, EnroutePairConfig(rpz_nm=8.0), scenarios=scen, auto_reset=False)
+    _, info = vec.reset(0)
+    assert not info["clear"][0]
+    right = np.array([[[math.sin(math.radians(45)), math.cos(math.radians(45)), 0.0], [0.0, 1.0, 0.0]]])
+    for _ in range(6):
+        _, _, term, trunc, info = vec.step(right)
+        if info["clear"][0]:
+            break
+    assert info["clear"][0] and not term[0] and not trunc[0]
