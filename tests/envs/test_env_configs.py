@@ -358,3 +358,61 @@ def test_an_env_used_before_reset_says_so():
     for call in calls:
         with pytest.raises(RuntimeError, match=r"^the environment has not been reset: call reset\(\) before step\(\)"):
             call()
+
+
+def test_the_uav_env_is_built_as_its_config_says():
+    """The batched core runs the UAV env's timing (1 s sub-steps), decision limit and clear
+    streak; a set's default config has as many agents as its largest scenario (3 for none)."""
+    from skysep.envs.uav_compound import UavCompoundVec, scenario_config
+    from skysep.scenarios.uav import UavConfig, generate_uav
+
+    cfg = UavCompoundConfig(agents=3, decision_s=4.0, max_decisions=7, clear_decisions=2)
+    core = UavCompoundVec(2, cfg).core.config
+    assert (core.decision_s, core.substep_s, core.n_substeps, core.max_decisions) == (4.0, 1.0, 4, 7)
+    assert core.clear_decisions == 2 and core.minima == cfg.minima
+    mixed = [*generate_uav(2, UavConfig(agents=2), seed=0), *generate_uav(1, UavConfig(agents=4), seed=1)]
+    assert scenario_config(mixed).agents == 4 and scenario_config([]).agents == 3
+
+
+def test_the_generated_uav_pool_follows_the_configs_cpa_side():
+    """The generated pool is Algorithm 2 under the config's CPA side: ``random`` places each
+    intruder on either side (scenarios unlike the one-sided default's)."""
+    from skysep.envs.uav_compound import uav_pool
+    from skysep.scenarios.uav import UavConfig, generate_uav
+
+    for side in ("fixed", "random"):
+        pool = uav_pool(UavCompoundConfig(agents=3, pool_size=12, pool_seed=4, cpa_side=side)).state
+        cfg = UavCompoundConfig(agents=3)
+        want = generate_uav(
+            12,
+            UavConfig(agents=3, rpz_m=cfg.minima.horizontal_m, lookahead_s=cfg.minima.lookahead_s, cpa_side=side),
+            seed=4,
+        )
+        assert np.array_equal(pool.lat, np.stack([s.state.lat for s in want])), side
+        assert np.array_equal(pool.trk, np.stack([s.state.trk for s in want])), side
+
+
+def test_the_uav_pool_names_the_first_scenario_it_refuses(tmp_path):
+    from skysep.envs.enroute_pair import generated_scenarios
+    from skysep.envs.uav_compound import uav_pool
+    from skysep.scenarios.uav import UavConfig, generate_uav
+
+    uav = generate_uav(2, UavConfig(agents=2), seed=0)
+    enr = list(generated_scenarios(2, 0))
+    other = dataclasses.replace(enr[1], generator="creconf")
+    with pytest.raises(ValueError) as e:
+        uav_pool(UavCompoundConfig(agents=2), [uav[0], enr[0], other])
+    assert str(e.value) == (
+        f"scenarios: scenario {enr[0].id!r} is not a UAV scenario (generator 'enroute-algorithm1'); "
+        "expected uav-algorithm2"
+    )
+    big = [*generate_uav(1, UavConfig(agents=4), seed=2), *generate_uav(1, UavConfig(agents=5), seed=3)]
+    big = [dataclasses.replace(s, id=f"big{k}") for k, s in enumerate(big)]
+    with pytest.raises(ValueError) as e:
+        uav_pool(UavCompoundConfig(agents=3), [uav[0], *big])
+    assert str(e.value) == "scenarios: scenario 'big0' has more UAVs (4) than agents=3"
+    empty = tmp_path / "empty.jsonl"
+    empty.write_text("")
+    with pytest.raises(ValueError) as e:
+        uav_pool(UavCompoundConfig(agents=2), empty)
+    assert str(e.value) == f"{empty}: no scenarios"
