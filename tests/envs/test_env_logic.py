@@ -1246,13 +1246,16 @@ def _uav_search_brute(vec, horizon, max_joint):
 
 def test_uav_search_picks_the_best_joint_macro_action_by_brute_force():
     """The UAV search against every joint macro-action flown apart (no batching or tiling), on
-    generated compound conflicts, over a few decisions of an episode, with every candidate and
-    with the capped candidate set."""
+    generated compound conflicts, over a few decisions of an episode, with every candidate (up to
+    the cap itself) and with the capped candidate set."""
     from skysep.envs.uav_compound import SEARCH_HORIZON
 
-    for agents, seed, max_joint in ((2, 4, 243), (3, 5, 243), (3, 6, 8)):
+    # rows of 40 generated sets where the candidates' order (2 UAVs), the capped set's turns (3 UAVs
+    # at 8) and the cap's edge (3^3 = 27: every candidate) change the pick
+    for agents, seed, max_joint, rows in ((2, 4, 243, [0, 1, 2]), (3, 6, 8, [1, 2, 4]), (3, 6, 27, [0, 1])):
         cfg = UavCompoundConfig(agents=agents)
-        vec = UavCompoundVec(3, cfg, scenarios=generate_uav(3, UavConfig(agents=agents), seed=seed), auto_reset=False)
+        pool = generate_uav(40, UavConfig(agents=agents), seed=seed)
+        vec = UavCompoundVec(len(rows), cfg, scenarios=[pool[i] for i in rows], auto_reset=False, sequential=True)
         vec.reset(0)
         turned = 0
         for _ in range(2):
