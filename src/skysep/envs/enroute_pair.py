@@ -591,7 +591,7 @@ class EnroutePairVec:
         commands = Commands(trk=trk, gs=gs)
         prev = (core.los_prev[rep].copy(), core.nmac_prev[rep].copy())
         los = np.zeros(B * K)
-        scores, done = [], 0
+        keys, done = [], 0  # per hold: (offset x hold, a conflict left, LoS pair events), (B, K) each
         dev = np.degrees(np.abs(grid).sum(axis=1))
         for hold in sorted(holds):
             adv, s = core.simulate(s, commands, (hold - done) * core.config.n_substeps, prev)
@@ -600,9 +600,10 @@ class EnroutePairVec:
             left = flyout_conflicts(
                 s, elat, elon, gs0, cfg.minima, core.config.limits, cfg.decision_s, cfg.flyout_max_s
             )
-            # lexicographic: LoS pair events, a conflict left, then offset x hold (< 1e5 deg decisions)
-            scores.append((los * 1e9 + left * 1e6 + np.tile(dev * hold, B)).reshape(B, K))
-        pick = np.argmin(np.concatenate(scores, axis=1), axis=1) % K
+            keys.append((np.tile(dev * hold, B).reshape(B, K), left.reshape(B, K), los.reshape(B, K)))
+        # lexicographic per row: LoS pair events, a conflict left, then offset x hold; a stable sort,
+        # so ties go to the shorter hold, then the candidate listed first
+        pick = np.lexsort([np.concatenate(k, axis=1) for k in zip(*keys)], axis=-1)[:, 0] % K
         return trk[:, a].reshape(B, K, N_AGENTS)[np.arange(B), pick]
 
     def vo_tracks(self, horizon_s: float = VO_HORIZON_S) -> np.ndarray:

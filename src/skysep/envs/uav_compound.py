@@ -357,9 +357,10 @@ class UavCompoundVec:
             los += adv.los_pairs
             los_s += adv.los_s.sum(axis=1)
         turning = (macro != 1).sum(axis=1)
-        # lexicographic: LoS pair events, then LoS seconds (< 1e5 s), then turning agents (< 1e3)
-        score = (los * 1e6 + np.minimum(los_s, 9.9e4) * 10.0 + turning * 1e-3).reshape(B, K)
-        return grid[np.argmin(score, axis=1)].astype(np.int64)
+        # lexicographic per row: LoS pair events, then LoS seconds, then turning agents; a stable
+        # sort, so ties go to the candidate listed first
+        keys = (turning.reshape(B, K), los_s.reshape(B, K), los.reshape(B, K))
+        return grid[np.lexsort(keys, axis=-1)[:, 0]].astype(np.int64)
 
     def decode(self, actions) -> Commands:
         """Discrete actions (B, N) -> target track (and speed) commands."""
