@@ -767,9 +767,17 @@ def test_uav_actions_decode_to_turns_and_speeds_and_bad_ones_are_refused():
     for bad in ([[-1, 0]], [[3, 0]], [[1.5, 0]], [[np.nan, 0]], [["a", "b"]], [[None, 1]], [[0], [1, 2]]):
         with pytest.raises(ValueError, match=r"^actions must be integers in \[0, 3\), got"):
             vec.decode(np.array(bad, dtype=object) if bad == [[0], [1, 2]] else bad)
+    with pytest.raises(ValueError) as e:  # a ragged list itself
+        vec.decode([[0], [1, 2]])
+    assert str(e.value) == "actions must be integers in [0, 3), got an array of object"
     for bad in ([[0, 1, 2]], [0], [[True]]):
         with pytest.raises(ValueError, match=r"^actions must have shape \(1, 2\), got \("):
             vec.decode(bad)
+    wide = UavCompoundVec(2, UavCompoundConfig(agents=3), auto_reset=False)
+    wide.reset(0)
+    with pytest.raises(ValueError) as e:  # the first four values named
+        wide.decode([[0.5, 1.0, 2.0], [1.5, 2.5, 0.0]])
+    assert str(e.value) == "actions must be integers in [0, 3), got [0.5, 1.0, 2.0, 1.5]..."
     assert np.array_equal(vec.decode([[True, False]]).trk, vec.decode([[1, 0]]).trk)  # bools are 0 / 1
     fast = UavCompoundVec(1, UavCompoundConfig(agents=2, speed_actions=True), scenarios=scen, auto_reset=False)
     fast.reset(0)
@@ -1372,3 +1380,41 @@ def test_the_enroute_flyout_judges_with_the_configured_minima():
         if info["clear"][0]:
             break
     assert info["clear"][0] and not term[0] and not trunc[0]
+
+
+def test_uav_baseline_actions():
+    """The UAV rule baselines: none, the constant turns, the seeded random draw over every action
+    (0 included), the search's turns -- each with "keep speed" added under speed actions -- and
+    an unknown name in one line."""
+    scen = generate_uav(2, UavConfig(agents=3), seed=1)
+    for speed in (False, True):
+        cfg = UavCompoundConfig(agents=3, speed_actions=speed)
+        vec = UavCompoundVec(2, cfg, scenarios=scen, auto_reset=False, sequential=True)
+        vec.reset(0)
+        keep = 3 if speed else 0
+        for name, turn in (("none", 1), ("turn-right", 2), ("turn-left", 0)):
+            a = vec.baseline_actions(name)
+            assert a.dtype == np.int64 and a.tolist() == [[turn + keep] * 3] * 2, (name, speed)
+        r = vec.baseline_actions("random", np.random.default_rng(5))
+        assert np.array_equal(r, np.random.default_rng(5).integers(0, cfg.n_actions, (2, 3)))
+        many = np.concatenate([vec.baseline_actions("random", np.random.default_rng(k)) for k in range(30)])
+        assert set(many.ravel().tolist()) == set(range(cfg.n_actions))
+        assert np.array_equal(vec.baseline_actions("search"), vec.search_actions() + keep)
+        with pytest.raises(ValueError) as e:
+            vec.baseline_actions("Turn-Right")
+        assert (
+            str(e.value)
+            == "unknown baseline 'Turn-Right'; expected none, random, mvp, turn-right, turn-left, vo or search"
+        )
+
+
+def test_the_discrete_turn_keeps_a_track_exactly_at_the_dead_band():
+    """A wanted track exactly ``deadband_deg`` off (90 deg from north, exact in floats) keeps the
+    track; beyond it, the turn towards it."""
+    scen = _scenario("north", _uav(["N1", "N2"], [0, 0], [0, 400], [0.0, 0.0]))
+    vec = UavCompoundVec(1, UavCompoundConfig(agents=2), scenarios=[scen], auto_reset=False)
+    vec.reset(0)
+    assert vec.core.state.trk[0].tolist() == [0.0, 0.0]
+    edge = np.array([[math.pi / 2, -math.pi / 2]])
+    assert vec.actions_from_track(edge, deadband_deg=90.0).tolist() == [[1, 1]]
+    assert vec.actions_from_track(edge, deadband_deg=np.nextafter(90.0, 0.0)).tolist() == [[2, 0]]
