@@ -1310,10 +1310,10 @@ def test_uav_mvp_actions_by_hand():
     """The UAV ``mvp`` baseline: each UAV's velocity moved by half the intrusion (1.05 x the
     horizontal minimum minus the miss) over the time to the closest point, along the miss vector
     and away from the other (written out here on the row's flat plane), then the discrete turn
-    nearest that track (2 deg dead band) -- for a pair crossing at 90 deg, one heading north-east
-    (where a velocity component off by a factor would turn it the other way)."""
+    nearest that track (2 deg dead band) -- for a pair crossing at 60 deg, one heading 030 (where
+    a velocity component off by a factor would turn it the other way)."""
     north, east = [0.0, -150.0], [0.0, 150.0]
-    scen = _scenario("cross", _uav(["M1", "M2"], north, east, [45.0, 315.0], kt=20.0, lat0=40.0))
+    scen = _scenario("cross", _uav(["M1", "M2"], north, east, [30.0, 330.0], kt=20.0, lat0=40.0))
     cfg = UavCompoundConfig(agents=2)
     vec = UavCompoundVec(1, cfg, scenarios=[scen], auto_reset=False)
     vec.reset(0)
@@ -1332,7 +1332,7 @@ def test_uav_mvp_actions_by_hand():
     turn = np.degrees(_wrap(np.arctan2(new[:, 0], new[:, 1]) - trk))
     want = np.where(turn > 2.0, 2, np.where(turn < -2.0, 0, 1))
     assert vec.baseline_actions("mvp")[0].tolist() == want.tolist()
-    assert turn.tolist() == pytest.approx([-14.2, -27.3], abs=0.1)  # both left, by more than the dead band
+    assert turn.tolist() == pytest.approx([-7.5, -13.5], abs=0.1)  # both left, by more than the dead band
 
 
 def test_a_truncated_enroute_flyout_heads_on_along_the_route():
