@@ -1211,6 +1211,21 @@ def test_uav_vo_tracks_against_a_brute_force_velocity_obstacle():
             got = vec.vo_tracks()
             assert np.allclose(_wrap(got - want), 0.0, atol=1e-9), (agents, k)
             vec.step(vec.baseline_actions("vo"))
+    # head-on 600 m apart and 200 ft apart, one descending and one climbing at 100 ft/min: within
+    # 100 ft inside the 120 s horizon only through the rates' difference -- intruders, so both turn
+    lat = np.degrees(np.array([0.0, 0.0]) / R_EARTH)
+    lon = np.degrees(np.array([0.0, 600.0]) / R_EARTH)
+    st = TrafficState.from_aviation(["V1", "V2"], lat, lon, [400.0, 200.0], 10.0, [90.0, 270.0], [-100.0, 100.0])
+    cfg = UavCompoundConfig(agents=2)
+    vec = UavCompoundVec(1, cfg, scenarios=[_scenario("vertical", st)], auto_reset=False)
+    vec.reset(0)
+    s, turn = vec.core.state, math.radians(cfg.turn_deg)
+    want = _vo_brute(
+        s, 2, s.gs, vec.core.trk0, (-turn, 0.0, turn), False, lambda j: True,
+        VO_FACTOR * cfg.minima.horizontal_m, cfg.minima.vertical_m, VO_HORIZON_S,
+    )  # fmt: skip
+    got = vec.vo_tracks()
+    assert np.allclose(_wrap(got - want), 0.0, atol=1e-9) and (np.abs(_wrap(got - s.trk)) > 0.1).all()
 
 
 def _uav_search_brute(vec, horizon, max_joint):
