@@ -1433,3 +1433,16 @@ def test_the_discrete_turn_keeps_a_track_exactly_at_the_dead_band():
     edge = np.array([[math.pi / 2, -math.pi / 2]])
     assert vec.actions_from_track(edge, deadband_deg=90.0).tolist() == [[1, 1]]
     assert vec.actions_from_track(edge, deadband_deg=np.nextafter(90.0, 0.0)).tolist() == [[2, 0]]
+
+
+def test_a_uav_episode_cut_off_in_conflict_is_truncated_even_when_its_flyout_is_clean():
+    """Two UAVs 320 m abeam turning towards each other: at the decision limit they are in conflict
+    (no clear streak), so the episode is truncated -- not terminated, although flying back to their
+    reference tracks keeps them apart (no LoS)."""
+    scen = _scenario("abeam", _uav(["P1", "P2"], [0, 0], [0, 320], [0, 0], kt=10.0))
+    vec = UavCompoundVec(1, UavCompoundConfig(agents=2, max_decisions=3), scenarios=[scen], auto_reset=False)
+    vec.reset(0)
+    for _ in range(3):
+        _, _, term, trunc, info = vec.step(np.array([[2, 0]]))
+    assert not info["clear"][0] and trunc[0] and not term[0]
+    assert info["episode_los"][0].tolist() == [0.0, 0.0]
