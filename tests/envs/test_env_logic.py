@@ -1302,10 +1302,18 @@ def test_uav_step_info_by_hand():
     trk0 = vec.core.trk0.copy()
     actions = np.array([[1, 1, 1], [2, 0, 1]])  # the head-on flies on; the trio: right, left, on
     nmac, los_first = [], None
+    los_s, nmac_sum = np.zeros((2, 3)), np.zeros((2, 3))
     for k in range(1, 7):
         _, rew, term, trunc, info = vec.step(actions)
         s = vec.core.state
         assert rew.dtype == np.float32 and info["decisions"].tolist() == [k, k]
+        los_s, nmac_sum = los_s + info["los_s"], nmac_sum + info["nmac_events"]
+        assert np.array_equal(info["episode_los_s"], los_s) and np.array_equal(info["episode_nmac"], nmac_sum)
+        c = vec.core.detect()  # the conflicts each UAV is in, from a detection of the state left
+        count = np.zeros((2, 3))
+        np.add.at(count, (c.batch, c.i), 1.0)
+        np.add.at(count, (c.batch, c.j), 1.0)
+        assert np.array_equal(info["n_conflicts"], count)
         dev = np.degrees(np.abs(_wrap(s.trk - trk0)))
         assert info["heading_dev_deg"][1] == pytest.approx(dev[1], abs=1e-9)
         assert info["heading_dev_deg"][0, :2] == pytest.approx(dev[0, :2], abs=1e-9)
@@ -1319,6 +1327,17 @@ def test_uav_step_info_by_hand():
             break
     assert info["heading_dev_deg"][1, 0] > 10.0 and info["heading_dev_deg"][1, 1] > 10.0
     assert los_first is not None and len(nmac) == 1 and nmac[0][1] == [1, 1, 0] and nmac[0][0] >= los_first
+    # cut off as the LoS begins, and as the NMAC does: the last step keeps its own events (the
+    # fly-out adds what it meets on top, nothing here: both are under way)
+    for cut, key in ((los_first, "los"), (nmac[0][0], "nmac")):
+        cut_vec = UavCompoundVec(
+            1, UavCompoundConfig(agents=2, max_decisions=cut), scenarios=[head_on], auto_reset=False
+        )
+        cut_vec.reset(0)
+        for _ in range(cut):
+            _, _, term, trunc, info = cut_vec.step(np.array([[1, 1]]))
+        assert trunc[0] and info[f"{key}_events"][0].tolist() == [1, 1] and info[f"{key}_pair_events"][0] == 1
+        assert info[f"episode_{key}"][0].tolist() == [1, 1], key
 
 
 def test_uav_mvp_actions_by_hand():
