@@ -1465,3 +1465,21 @@ def test_a_uav_episode_cut_off_in_conflict_is_truncated_even_when_its_flyout_is_
         _, _, term, trunc, info = vec.step(np.array([[2, 0]]))
     assert not info["clear"][0] and trunc[0] and not term[0]
     assert info["episode_los"][0].tolist() == [0.0, 0.0]
+
+
+def test_a_uav_row_that_resets_itself_reports_its_final_adjacency():
+    """At an episode's end an auto-reset row reports the finished episode's last adjacency (as a
+    B = 1 env without auto-reset returns it) in ``final_adjacency``, and the new episode's in
+    ``adjacency``."""
+    scen = [_formation()]
+    cfg = UavCompoundConfig(agents=2, max_decisions=4)
+    auto = UavCompoundVec(1, cfg, scenarios=scen, sequential=True)
+    plain = UavCompoundVec(1, cfg, scenarios=scen, auto_reset=False, sequential=True)
+    _, first = auto.reset(0)
+    plain.reset(0)
+    for _ in range(4):
+        _, _, term, trunc, info = auto.step(np.array([[1, 1]]))
+        _, _, _, _, last = plain.step(np.array([[1, 1]]))
+    assert trunc[0] and np.array_equal(info["final_adjacency"], last["adjacency"])
+    assert np.array_equal(info["adjacency"], first["adjacency"])  # the formation again, from its start
+    assert info["final_adjacency"][0].sum() == 4  # in LoS to the end: both self-loops and the pair
