@@ -1273,9 +1273,9 @@ def test_uav_search_picks_the_best_joint_macro_action_by_brute_force():
     the cap itself) and with the capped candidate set."""
     from skysep.envs.uav_compound import SEARCH_HORIZON
 
-    # rows of 40 generated sets where the candidates' order (2 UAVs), the capped set's turns (3 UAVs
-    # at 8) and the cap's edge (3^3 = 27: every candidate) change the pick
-    for agents, seed, max_joint, rows in ((2, 4, 243, [0, 1, 2]), (3, 6, 8, [1, 2, 4]), (3, 6, 27, [0, 1])):
+    # rows of 40 generated sets where the candidates' order (2 UAVs), the capped set's candidates
+    # (3 UAVs at 8), the LoS carried in and the cap's edge (3^3 = 27: every candidate) change the pick
+    for agents, seed, max_joint, rows in ((2, 4, 243, [0, 1, 2]), (3, 6, 8, [2, 8]), (3, 6, 27, [0, 1])):
         cfg = UavCompoundConfig(agents=agents)
         pool = generate_uav(40, UavConfig(agents=agents), seed=seed)
         vec = UavCompoundVec(len(rows), cfg, scenarios=[pool[i] for i in rows], auto_reset=False, sequential=True)
