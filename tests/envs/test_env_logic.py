@@ -1303,7 +1303,7 @@ def test_uav_step_info_by_hand():
     actions = np.array([[1, 1, 1], [2, 0, 1]])  # the head-on flies on; the trio: right, left, on
     nmac, los_first = [], None
     los_s, nmac_sum = np.zeros((2, 3)), np.zeros((2, 3))
-    for k in range(1, 7):
+    for k in range(1, 10):  # on past the NMAC: the episode totals keep it
         _, rew, term, trunc, info = vec.step(actions)
         s = vec.core.state
         assert rew.dtype == np.float32 and info["decisions"].tolist() == [k, k]
@@ -1327,6 +1327,7 @@ def test_uav_step_info_by_hand():
             break
     assert info["heading_dev_deg"][1, 0] > 10.0 and info["heading_dev_deg"][1, 1] > 10.0
     assert los_first is not None and len(nmac) == 1 and nmac[0][1] == [1, 1, 0] and nmac[0][0] >= los_first
+    assert k > nmac[0][0] and info["episode_nmac"][0].tolist() == [1, 1, 0]
     # cut off as the LoS begins, and as the NMAC does: the last step keeps its own events (the
     # fly-out adds what it meets on top, nothing here: both are under way)
     for cut, key in ((los_first, "los"), (nmac[0][0], "nmac")):
