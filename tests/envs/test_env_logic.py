@@ -1275,8 +1275,14 @@ def test_uav_search_picks_the_best_joint_macro_action_by_brute_force():
 
     # rows of 40 generated sets where the candidates' order (2 UAVs), the capped set's candidates
     # (3 UAVs at 8), the LoS carried in and the cap's edge (3^3 = 27: every candidate) change the pick
-    for agents, seed, max_joint, rows in ((2, 4, 243, [0, 1, 2]), (3, 6, 8, [2, 8]), (3, 6, 27, [0, 1])):
-        cfg = UavCompoundConfig(agents=agents)
+    cases = (
+        (2, 4, 243, [0, 1, 2], 120.0),
+        (3, 6, 8, [2, 8], 120.0),
+        (3, 6, 27, [0, 1], 120.0),
+        (2, 4, 243, [1, 2], 1.0),
+    )
+    for agents, seed, max_joint, rows, flyout_s in cases:  # the last: a fly-out of one sub-step
+        cfg = UavCompoundConfig(agents=agents, flyout_s=flyout_s)
         pool = generate_uav(40, UavConfig(agents=agents), seed=seed)
         vec = UavCompoundVec(len(rows), cfg, scenarios=[pool[i] for i in rows], auto_reset=False, sequential=True)
         vec.reset(0)
