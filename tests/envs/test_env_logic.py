@@ -1280,6 +1280,7 @@ def test_uav_search_picks_the_best_joint_macro_action_by_brute_force():
         (3, 6, 8, [2, 8], 120.0),
         (3, 6, 27, [0, 1], 120.0),
         (2, 4, 243, [0, 1], 1.0),
+        (3, 6, 243, [26, 36], 120.0),  # LoS seconds decide, in the holds and in the fly-out
     )
     for agents, seed, max_joint, rows, flyout_s in cases:  # the last: a fly-out of one sub-step
         cfg = UavCompoundConfig(agents=agents, flyout_s=flyout_s)
