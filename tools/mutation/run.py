@@ -179,7 +179,7 @@ def score_table() -> str:
         verdicts = [r["verdict"] for r in json.loads(kfile.read_text()).get("mutants", {}).values()]
         if verdicts:
             killed = sum(v in ("killed", "timeout") or v.startswith("error -") for v in verdicts)  # -N: a signal
-            what = "numba kernels" if kfile.stem.startswith("kernels-") else "functions, focused tests"
+            what = "numba kernels" if kfile.stem.startswith("kernels-") else "functions"
             lines.append(
                 f"| {kfile.stem} ({what}) | {len(verdicts)} | {killed} | "
                 f"{verdicts.count('survived')} | 0 | {killed / len(verdicts):.1%} |"
