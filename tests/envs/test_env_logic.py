@@ -1139,6 +1139,24 @@ def test_enroute_vo_tracks_against_a_brute_force_velocity_obstacle():
         vec.step(vec.actions_from_velocity(got, vec.core.gs0[:, :2]))
 
 
+def _mvp_by_hand(s, rpz_m):
+    """Eby's MVP (BlueSky's resolver) for the two aircraft of row 0 of ``s``, written out on the
+    row's flat plane (origin: the first aircraft): each velocity moved by half the intrusion
+    (1.05 ``rpz_m`` minus the miss) over the time to the closest point (at least 1 s), along the
+    miss vector and away from the other. Returns (new velocities (2, 2) east/north [m/s], tcpa [s],
+    miss [m])."""
+    lat, lon, gs, trk = s.lat[0], s.lon[0], s.gs[0], s.trk[0]
+    x = R_EARTH * _wrap(lon - lon[0]) * math.cos(lat[0])
+    y = R_EARTH * (lat - lat[0])
+    v = np.stack([gs * np.sin(trk), gs * np.cos(trk)], axis=1)
+    d, u = np.array([x[1] - x[0], y[1] - y[0]]), v[1] - v[0]
+    tcpa = -(d @ u) / (u @ u)
+    m = d + u * tcpa
+    miss = math.hypot(*m)
+    k = 0.5 * (1.05 * rpz_m - miss) / max(tcpa, 1.0)
+    return np.stack([v[0] - k * m / miss, v[1] + k * m / miss]), tcpa, miss
+
+
 def test_enroute_mvp_actions_by_hand():
     """The ``mvp`` baseline for a pair closing at 60/240 deg with a 1 NM miss: each aircraft's
     velocity moved by half the intrusion (1.05 x 5 NM minus the miss) over the time to the closest
@@ -1149,18 +1167,8 @@ def test_enroute_mvp_actions_by_hand():
     scen = _enroute_scenario(("A", 50.0, 5.0, 60.0), ("B", math.degrees(lat_b), math.degrees(lon_b), 240.0))
     vec = EnroutePairVec(1, EnroutePairConfig(), scenarios=scen, auto_reset=False)
     vec.reset(0)
-    s = vec.core.state
-    lat, lon, gs, trk = s.lat[0], s.lon[0], s.gs[0], s.trk[0]
-    x = R_EARTH * (lon - lon[0]) * math.cos(lat[0])
-    y = R_EARTH * (lat - lat[0])
-    v = np.stack([gs * np.sin(trk), gs * np.cos(trk)], axis=1)
-    d, u = np.array([x[1] - x[0], y[1] - y[0]]), v[1] - v[0]
-    tcpa = -(d @ u) / (u @ u)
-    m = d + u * tcpa
-    miss = math.hypot(*m)
+    new, tcpa, miss = _mvp_by_hand(vec.core.state, 5 * NM)
     assert 0.5 * NM < miss < 1.5 * NM and tcpa > 60.0
-    k = 0.5 * (1.05 * 5 * NM - miss) / max(tcpa, 1.0)
-    new = np.stack([v[0] - k * m / miss, v[1] + k * m / miss])
     want = vec.actions_from_velocity(np.arctan2(new[:, 0], new[:, 1])[None], np.hypot(new[:, 0], new[:, 1])[None])
     assert vec.baseline_actions("mvp") == pytest.approx(want, abs=1e-9)
 
@@ -1359,19 +1367,9 @@ def test_uav_mvp_actions_by_hand():
     cfg = UavCompoundConfig(agents=2)
     vec = UavCompoundVec(1, cfg, scenarios=[scen], auto_reset=False)
     vec.reset(0)
-    s = vec.core.state
-    lat, lon, gs, trk = s.lat[0], s.lon[0], s.gs[0], s.trk[0]
-    x = R_EARTH * _wrap(lon - lon[0]) * math.cos(lat[0])
-    y = R_EARTH * (lat - lat[0])
-    v = np.stack([gs * np.sin(trk), gs * np.cos(trk)], axis=1)
-    d, u = np.array([x[1] - x[0], y[1] - y[0]]), v[1] - v[0]
-    tcpa = -(d @ u) / (u @ u)
-    m = d + u * tcpa
-    miss = math.hypot(*m)
+    new, tcpa, miss = _mvp_by_hand(vec.core.state, cfg.minima.horizontal_m)
     assert tcpa > 1.0 and miss < cfg.minima.horizontal_m
-    k = 0.5 * (1.05 * cfg.minima.horizontal_m - miss) / tcpa
-    new = np.stack([v[0] - k * m / miss, v[1] + k * m / miss])
-    turn = np.degrees(_wrap(np.arctan2(new[:, 0], new[:, 1]) - trk))
+    turn = np.degrees(_wrap(np.arctan2(new[:, 0], new[:, 1]) - vec.core.state.trk[0]))
     want = np.where(turn > 2.0, 2, np.where(turn < -2.0, 0, 1))
     assert vec.baseline_actions("mvp")[0].tolist() == want.tolist()
     assert turn.tolist() == pytest.approx([-7.5, -13.5], abs=0.1)  # both left, by more than the dead band
