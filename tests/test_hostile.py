@@ -546,34 +546,47 @@ def test_detect_refuses_unbounded_work_before_doing_it(method):
     assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss < 6 * 1024 * 1024
 
 
-def test_the_candidate_estimate_counts_the_sweep_windows(monkeypatch):
-    """The pruned path's work estimate against a plain loop over the sweep's rule (own row: later
-    aircraft within the half-width; next row: any within it), on traffic away from the antimeridian."""
+def test_the_candidate_count_is_the_sweep_windows_antimeridian_included(monkeypatch):
+    """The pruned path's work count (checked against the limit before any pair is evaluated) against
+    a plain loop over the sweep's rule -- own row: later aircraft within the half-width; next row:
+    any within it; a longitude window also through its image across +-pi; a window of pi or more
+    the whole row -- on sorted traffic in mid-latitudes, across the antimeridian and at 89 N."""
     from skysep.conflicts import sweep
     from skysep.scenarios.synthetic import random_box
 
     seen = {}
-    real = sweep.candidate_estimate
+    real = sweep.candidate_count
 
-    def spy(u, row, hw):
-        seen["args"] = (u.copy(), row.copy(), hw.copy())
-        seen["est"] = real(u, row, hw)
-        return seen["est"]
+    def spy(grid):
+        seen["grid"] = grid
+        seen["count"] = real(grid)
+        return seen["count"]
 
-    monkeypatch.setattr(sweep, "candidate_estimate", spy)
-    for n, box, lon in ((400, 60, 5.0), (900, 300, -70.0), (2, 1, -3.0)):
-        s = random_box(n, box, center_lon_deg=lon, seed=3)
+    monkeypatch.setattr(sweep, "candidate_count", spy)
+    cases = ((400, 60, 48.0, 5.0), (900, 300, 48.0, -70.0), (2, 1, 48.0, -3.0), (600, 400, 10.0, 180.0))
+    cases += ((300, 200, 88.0, 180.0),)
+    wraps = 0
+    for n, box, lat, lon in cases:
+        s = random_box(n, box, center_lat_deg=lat, center_lon_deg=lon, seed=3)
         c = detect(s, method="pruned")
-        u, row, hw = seen["args"]
+        g = seen["grid"]
+        u, row, hw, start = g.key_u, g.row_of, g.row_u_halfwidth, g.row_start
+        assert np.all(np.diff(row) >= 0) and all(
+            np.all(np.diff(u[start[r] : start[r + 1]]) >= 0) for r in range(len(hw))
+        )
         expect = 0
         for k in range(n):  # test-only loop over aircraft pairs
+            w = hw[row[k]]
             for q in range(n):
-                if row[q] == row[k] and q > k and u[q] - u[k] <= hw[row[k]]:
+                if not ((row[q] == row[k] and q > k) or row[q] == row[k] + 1):
+                    continue
+                du = abs(u[q] - u[k])
+                if w >= np.pi or du <= w or (2 * np.pi - du <= w and (u[k] - w < -np.pi or u[k] + w >= np.pi)):
+                    wraps += du > w
                     expect += 1
-                elif row[q] == row[k] + 1 and abs(u[q] - u[k]) <= hw[row[k]]:
-                    expect += 1
-        assert seen["est"] == expect
+        assert seen["count"] == expect
         assert c.i.size <= expect <= n * (n - 1) // 2
+    assert wraps > 0  # the images across +-pi were reached
 
 
 def test_environment_and_replay_memory_are_estimated_before_allocating(monkeypatch):

@@ -4,11 +4,25 @@
 directory) when a function is decorated; in a read-only install used by another user with no
 writable home it finds none and raises at import. Then the function is compiled per process
 instead (slower first call, same results). numba has no such fallback of its own.
+
+Sharing a machine. numba's threading layer here is GNU OpenMP (TBB is not installed), whose
+threads spin between parallel regions by default: beside other busy processes (pytest-xdist, the
+process engine's or Ray's workers, a shared server) each launch then waits for spinning threads
+that the scheduler has descheduled -- a UAV env step took 204 ms instead of 2.2 ms (issue 27).
+``OMP_WAIT_POLICY=PASSIVE`` makes them sleep instead; idle, the step and detection are as fast
+(``benchmarks/envs.py --busy``). libgomp reads the variable once, when numba first loads it (the
+first parallel call), so it is set here, before any kernel can run -- the one environment write
+the package makes, and only where the user has not chosen a policy (or another threading layer:
+numba's own ``workqueue`` measured 15-60 % slower idle on small batches).
 """
 
 from __future__ import annotations
 
+import os
+
 import numba
+
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 
 def njit(**options):

@@ -50,7 +50,7 @@ DETECTION_TESTS = [  # the pruned-vs-brute comparisons kill most mutants within 
     "tests/conflicts/test_detection.py::test_pruned_identical_to_brute_geodetic",
     "tests/conflicts/test_detection.py",
     "tests/test_boundaries.py",
-    "tests/test_hostile.py::test_the_candidate_estimate_counts_the_sweep_windows",
+    "tests/test_hostile.py::test_the_candidate_count_is_the_sweep_windows_antimeridian_included",
     # _pair_scalar is also the environments' fused kernel's pair test, called there without the
     # sweep's vertical pre-reject (a mutant of that reject is dead code for the sweep only)
     "tests/envs/test_envs.py::test_fused_decision_kernel_equals_the_composed_public_functions",

@@ -54,6 +54,7 @@ from typing import Literal
 import numba
 import numpy as np
 
+from skysep._jit import njit
 from skysep.conflicts import sweep
 from skysep.conflicts.minima import SeparationMinima
 from skysep.conflicts.pairs import (
@@ -173,18 +174,22 @@ def _empty_conflicts() -> Conflicts:
 # ----------------------------------------------------------------------------------------
 def prepare_geodetic(lat, lon, alt, gs, trk, vs) -> PairTraffic:
     """The :class:`~skysep.conflicts.pairs.PairTraffic` of geodetic fields [rad, m, m/s] (contiguous float64)."""
-    half = 0.5 * lat
-    return PairTraffic(
-        True,
-        np.ascontiguousarray(lon, dtype=np.float64),
-        np.ascontiguousarray(lat, dtype=np.float64),
-        np.cos(half),
-        np.sin(half),
-        gs * np.sin(trk),
-        gs * np.cos(trk),
-        np.ascontiguousarray(alt, dtype=np.float64),
-        np.ascontiguousarray(vs, dtype=np.float64),
-    )
+    lat, lon, alt, gs, trk, vs = (np.ascontiguousarray(a, dtype=np.float64) for a in (lat, lon, alt, gs, trk, vs))
+    trig = np.empty((4, lat.shape[0]))  # numpy's allocation: huge pages for large arrays
+    _trig(lat, gs, trk, trig)
+    return PairTraffic(True, lon, lat, trig[0], trig[1], trig[2], trig[3], alt, vs)
+
+
+@njit(nogil=True, parallel=True)
+def _trig(lat, gs, trk, out):
+    """cos and sin of lat/2, and the east and north velocities, of every aircraft (in parallel:
+    numpy's four transcendental passes were a fifth of a 10^6-aircraft call, single-threaded)."""
+    for k in numba.prange(lat.shape[0]):
+        half = 0.5 * lat[k]
+        out[0, k] = math.cos(half)
+        out[1, k] = math.sin(half)
+        out[2, k] = gs[k] * math.sin(trk[k])
+        out[3, k] = gs[k] * math.cos(trk[k])
 
 
 def _check_finite(**arrays: np.ndarray) -> None:
@@ -352,7 +357,7 @@ def _pruned(p: PairTraffic, m: SeparationMinima) -> Conflicts:
     """The pruned path (:mod:`skysep.conflicts.sweep`) within the work and conflict limits."""
     n = p.px.shape[0]
     tr, grid = sweep.index(p, m)
-    _too_much_work(sweep.candidate_estimate(grid.key_u, grid.row_of, grid.row_u_halfwidth), "candidate pairs")
+    _too_much_work(sweep.candidate_count(grid), "candidate pairs")
     mn = pair_minima(m)
     n_chunks = 4 * numba.get_num_threads()
     cap = 8 * (n // n_chunks + 1) + 256  # pairs kept per chunk; doubled and retried if exceeded
@@ -366,8 +371,8 @@ def _pruned(p: PairTraffic, m: SeparationMinima) -> Conflicts:
                 "airspace: check the input's positions, or detect on parts of it)"
             )
         cap = int(np.abs(counts).max())  # exactly what the fullest chunk needs
-    keep = (np.arange(cap)[None, :] < counts[:, None]).ravel()
-    oi, oj, ov = oi[keep], oj[keep], ov[keep]
+    blocks = [slice(c * cap, c * cap + int(k)) for c, k in enumerate(counts)]  # each chunk's kept rows
+    oi, oj, ov = (np.concatenate([a[b] for b in blocks]) for a in (oi, oj, ov))
     if oi.size == 0:
         return _empty_conflicts()
     srt = np.argsort(oi * n + oj)  # (i, j) order; i, j < n so the key is unique

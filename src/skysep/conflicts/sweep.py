@@ -6,7 +6,7 @@ each aircraft is compared with the later aircraft of its own row and all of the 
 the row's u (longitude or x) half-width; each candidate goes through
 :func:`skysep.conflicts.pairs.pair_cpa`, the per-pair kernel every path shares, so the result is the
 brute path's bit for bit (tested). :func:`index` builds the sorted traffic and its grid,
-:func:`candidate_estimate` counts the work before any is done, :func:`run` sweeps.
+:func:`candidate_count` counts the work before any is done, :func:`run` sweeps.
 """
 
 from __future__ import annotations
@@ -42,6 +42,40 @@ def lower_bound(a, lo, hi, x):
 
 
 @njit(nogil=True)
+def upper_bound(a, lo, hi, x):
+    """First index k in [lo, hi) with a[k] > x (a sorted ascending on that range)."""
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if a[mid] <= x:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(nogil=True)
+def window(wi, ui, w, wrap):
+    """The u interval [lo, hi] scanned for an aircraft at u = ``ui`` with half-width ``w``: image
+    ``wi`` = 0 the window itself, 1 and 2 its images across -pi and +pi when u is a longitude
+    (``wrap``; disjoint from the window while w < pi, and a window of w >= pi is the whole row).
+    An image that is not scanned comes back empty (lo > hi). The sweep and the work estimate both
+    scan exactly these intervals."""
+    if wi == 0:
+        if wrap and w >= math.pi:
+            return -np.inf, np.inf
+        return ui - w, ui + w
+    if not wrap or w >= math.pi:
+        return 1.0, 0.0
+    if wi == 1:
+        if ui - w >= -math.pi:
+            return 1.0, 0.0
+        return ui - w + 2.0 * math.pi, np.inf
+    if ui + w < math.pi:
+        return 1.0, 0.0
+    return -np.inf, ui + w - 2.0 * math.pi
+
+
+@njit(nogil=True)
 def sweep_range(k0, k1, tr, grid, mn, oi, oj, ov, base, cap):
     """Candidate sweep for sorted aircraft k in [k0, k1), writing kept pairs to
     oi/oj/ov[base : base + cap]. Returns the number kept, or minus the number found when cap was too
@@ -61,7 +95,6 @@ def sweep_range(k0, k1, tr, grid, mn, oi, oj, ov, base, cap):
     n_rows = row_start.shape[0] - 1
     buf = np.empty(6, np.float64)
     count = 0
-    two_pi = 2.0 * math.pi
     for k in range(k0, k1):
         r = row_of[k]
         ui = key_u[k]
@@ -77,25 +110,9 @@ def sweep_range(k0, k1, tr, grid, mn, oi, oj, ov, base, cap):
             if s0 >= s1:
                 continue
             for wi in range(3):
-                if wi == 0:
-                    if wrap and w >= math.pi:
-                        lo = -np.inf
-                        hi = np.inf
-                    else:
-                        lo = ui - w
-                        hi = ui + w
-                elif not wrap or w >= math.pi:
-                    break
-                elif wi == 1:
-                    if ui - w >= -math.pi:
-                        continue
-                    lo = ui - w + two_pi
-                    hi = np.inf
-                else:
-                    if ui + w < math.pi:
-                        continue
-                    lo = -np.inf
-                    hi = ui + w - two_pi
+                lo, hi = window(wi, ui, w, wrap)
+                if lo > hi:
+                    continue
                 a = lower_bound(key_u, s0, s1, lo)
                 for q in range(a, s1):
                     if key_u[q] > hi:
@@ -123,84 +140,254 @@ def sweep_range(k0, k1, tr, grid, mn, oi, oj, ov, base, cap):
 
 
 @njit(nogil=True, parallel=True)
-def run(tr, grid, mn, n_chunks, cap):
-    """Parallel sweep over ``n_chunks`` chunks of aircraft, each with its own output block of
-    ``cap`` rows. Returns (oi, oj, ov, counts); counts[c] < 0 flags an overflowed chunk (-found)."""
+def _run_chunks(tr, grid, mn, cap, oi, oj, ov, counts):
     n = grid.orig.shape[0]
-    oi = np.empty(n_chunks * cap, np.int64)
-    oj = np.empty(n_chunks * cap, np.int64)
-    ov = np.empty((n_chunks * cap, 6), np.float64)
-    counts = np.zeros(n_chunks, np.int64)
+    n_chunks = counts.shape[0]
     for c in numba.prange(n_chunks):
         k0 = (n * c) // n_chunks
         k1 = (n * (c + 1)) // n_chunks
         counts[c] = sweep_range(k0, k1, tr, grid, mn, oi, oj, ov, c * cap, cap)
+
+
+def run(tr, grid, mn, n_chunks, cap):
+    """Parallel sweep over ``n_chunks`` chunks of aircraft, each with its own output block of
+    ``cap`` rows. Returns (oi, oj, ov, counts); counts[c] < 0 flags an overflowed chunk (-found).
+    The blocks are numpy's (huge pages where the system has them; see :func:`_sorted`)."""
+    oi = np.empty(n_chunks * cap, np.int64)
+    oj = np.empty(n_chunks * cap, np.int64)
+    ov = np.empty((n_chunks * cap, 6), np.float64)
+    counts = np.zeros(n_chunks, np.int64)
+    _run_chunks(tr, grid, mn, cap, oi, oj, ov, counts)
     return oi, oj, ov, counts
 
 
-def candidate_estimate(u: np.ndarray, row: np.ndarray, halfwidth: np.ndarray) -> int:
-    """Number of candidates the sweep will visit (aircraft in (row, u) order): for each aircraft,
-    the later ones of its row and all of the next row within the row's u half-width -- by binary
-    search on one composite key (row G + u, G wider than any window), without the sweep's
-    longitude wrap images (an estimate: exact away from the antimeridian)."""
-    n = u.size
-    if n < 2:
-        return 0
-    u = u - u.min()
-    span_u = float(u.max())
-    w = np.minimum(halfwidth[row], span_u)  # a window wider than the row's extent is the whole row
-    g = 3.0 * span_u + 1.0
-    key = row * g + u
-    own = np.searchsorted(key, key + w, side="right") - np.arange(1, n + 1)
-    nxt = key + g
-    nxt_count = np.searchsorted(key, nxt + w, side="right") - np.searchsorted(key, nxt - w, side="left")
-    return int(np.maximum(own, 0).sum() + nxt_count.sum())
+@njit(nogil=True, parallel=True)
+def candidate_count(grid):
+    """Number of candidates the sweep will visit, counted before any pair is evaluated: for each
+    aircraft, the later ones of its row and all of the next row within each scanned :func:`window`
+    -- exactly the sweep's candidates (before its vertical and row-height rejects), antimeridian
+    images included. Rows in parallel; within a row the aircraft are in u order, so each window's
+    ends only move forward: two pointers per neighbouring row instead of a binary search per
+    aircraft (the images across +-pi, near the antimeridian only, by binary search)."""
+    key_u, row_start, row_u_halfwidth, wrap = grid.key_u, grid.row_start, grid.row_u_halfwidth, grid.wrap
+    n_rows = row_start.shape[0] - 1
+    per_row = np.zeros(n_rows, np.int64)
+    for r in numba.prange(n_rows):
+        k0, k1 = row_start[r], row_start[r + 1]
+        w = row_u_halfwidth[r]
+        whole = wrap and w >= math.pi
+        found = 0
+        for rr in range(r, min(r + 2, n_rows)):
+            s0, s1 = row_start[rr], row_start[rr + 1]
+            a = s0  # first q with u_q >= u_k - w (next row), monotone in k
+            b = s0  # first q with u_q > u_k + w, monotone in k
+            for k in range(k0, k1):
+                lo_q = k + 1 if rr == r else s0  # own row: only the later aircraft
+                if lo_q >= s1:
+                    continue
+                if whole:
+                    found += s1 - lo_q
+                    continue
+                ui = key_u[k]
+                while b < s1 and key_u[b] <= ui + w:
+                    b += 1
+                if rr == r:
+                    found += max(b - lo_q, 0)  # u_q >= u_k >= u_k - w for every later q
+                else:
+                    while a < s1 and key_u[a] < ui - w:
+                        a += 1
+                    found += b - a
+                if wrap:
+                    for wi in range(1, 3):
+                        lo, hi = window(wi, ui, w, wrap)
+                        if lo > hi:
+                            continue
+                        a2 = lower_bound(key_u, lo_q, s1, lo)
+                        found += upper_bound(key_u, a2, s1, hi) - a2
+        per_row[r] = found
+    return int(per_row.sum())
+
+
+@njit(nogil=True, parallel=True)
+def _keys(px, py, vx, vy, geodetic, half_t, w_key, u_key, stats):
+    """Each aircraft's look-ahead midpoint into ``w_key`` (latitude or y) and ``u_key`` (longitude
+    in [-pi, pi) or x) and, per chunk (a row of ``stats``), the largest speed^2, |py| and the
+    smallest and largest w (one parallel pass)."""
+    n = px.shape[0]
+    n_chunks = stats.shape[0]
+    two_pi = 2.0 * math.pi
+    for c in numba.prange(n_chunks):
+        v2max, pymax, wmin, wmax = 0.0, 0.0, np.inf, -np.inf
+        for k in range((n * c) // n_chunks, (n * (c + 1)) // n_chunks):
+            if geodetic:
+                wk = py[k] + vy[k] * half_t / EARTH_RADIUS_M  # exact in the pair metric (dy = R_E dlat)
+                lon = px[k] + vx[k] * half_t / (EARTH_RADIUS_M * math.cos(py[k]))
+                u_key[k] = (lon + math.pi) % two_pi - math.pi
+            else:
+                wk = py[k] + vy[k] * half_t
+                u_key[k] = px[k] + vx[k] * half_t
+            w_key[k] = wk
+            v2max = max(v2max, vx[k] * vx[k] + vy[k] * vy[k])
+            pymax = max(pymax, abs(py[k]))
+            wmin = min(wmin, wk)
+            wmax = max(wmax, wk)
+        stats[c, 0] = v2max
+        stats[c, 1] = pymax
+        stats[c, 2] = wmin
+        stats[c, 3] = wmax
+
+
+@njit(nogil=True)
+def _argsort_u(u):
+    """The order of ``u`` ascending (ties in any order): a bucket sort, O(n) for spread values.
+
+    One bucket per value over [min, max]; the bucket index is monotone in u (halving, subtracting,
+    dividing, scaling and truncating all round monotonically), so sorting each bucket sorts the whole: insertion sort
+    for the few values a bucket usually holds, numba's argsort for a crowded one (traffic at one
+    point). A sweep row of ~500 aircraft sorts several times faster than by numba's argsort."""
+    m = u.shape[0]
+    out = np.empty(m, np.int64)
+    if m == 0:
+        return out
+    lo = u[0]
+    hi = u[0]
+    for q in range(1, m):
+        lo = min(lo, u[q])
+        hi = max(hi, u[q])
+    # position in [0, 1] from halves (finite even where hi - lo overflows), scaled to a bucket
+    span = 0.5 * hi - 0.5 * lo
+    start = np.zeros(m + 1, np.int64)
+    bucket = np.empty(m, np.int64)
+    for q in range(m):
+        x = (0.5 * u[q] - 0.5 * lo) / span * (m - 1) if span > 0.0 else 0.0
+        b = max(0, min(int(x), m - 1))
+        bucket[q] = b
+        start[b + 1] += 1
+    for b in range(m):
+        start[b + 1] += start[b]
+    fill = start[:-1].copy()
+    for q in range(m):
+        b = bucket[q]
+        out[fill[b]] = q
+        fill[b] += 1
+    for b in range(m):
+        b0, b1 = start[b], start[b + 1]
+        if b1 - b0 > 32:
+            seg = out[b0:b1].copy()
+            by = np.argsort(u[seg])
+            for q in range(b1 - b0):
+                out[b0 + q] = seg[by[q]]
+        else:
+            for q in range(b0 + 1, b1):  # insertion sort
+                x = out[q]
+                ux = u[x]
+                t = q - 1
+                while t >= b0 and u[out[t]] > ux:
+                    out[t + 1] = out[t]
+                    t -= 1
+                out[t + 1] = x
+    return out
+
+
+@njit(nogil=True, parallel=True)
+def _sorted(px, py, ch, sh, vx, vy, h, vz, u_key, w_key, w0, row_h, n_rows, n_chunks, row, rec, out, orig, row_sorted):
+    """The aircraft in (row, u) order, row = floor((w - w0) / row_h), written into ``orig`` (the
+    caller's index of each), ``out`` (the 10 per-aircraft arrays in that order) and ``row_sorted``
+    (the row of each); returns row_start. ``row`` and ``rec`` are work space.
+
+    A stable counting sort on the row moves whole records (the 10 fields and the caller's index),
+    chunks of aircraft in parallel, each writing into its own slots of every row: with one write
+    stream per row the scatter stays in cache, where gathering ten arrays through a random
+    permutation misses it ten times per aircraft. Each row, now a small contiguous block, is then
+    sorted on u (:func:`_argsort_u`) and unpacked into the sweep's contiguous arrays, rows in parallel. Deterministic:
+    the same order for any number of threads. The arrays come from numpy, whose large allocations
+    are backed by huge pages: numba's own would take a page fault per 4 kB of the random scatter."""
+    n = px.shape[0]
+    counts = np.zeros((n_chunks, n_rows), np.int64)
+    for c in numba.prange(n_chunks):
+        for k in range((n * c) // n_chunks, (n * (c + 1)) // n_chunks):
+            r = min(int(math.floor((w_key[k] - w0) / row_h)), n_rows - 1)
+            row[k] = r
+            counts[c, r] += 1
+    row_start = np.zeros(n_rows + 1, np.int64)
+    fill = np.empty((n_chunks, n_rows), np.int64)
+    for r in range(n_rows):  # chunk c's slots of row r follow those of chunks < c: stable
+        at = row_start[r]
+        for c in range(n_chunks):
+            fill[c, r] = at
+            at += counts[c, r]
+        row_start[r + 1] = at
+    for c in numba.prange(n_chunks):
+        for k in range((n * c) // n_chunks, (n * (c + 1)) // n_chunks):
+            r = row[k]
+            q = fill[c, r]
+            fill[c, r] = q + 1
+            rec[q, 0] = px[k]
+            rec[q, 1] = py[k]
+            rec[q, 2] = ch[k]
+            rec[q, 3] = sh[k]
+            rec[q, 4] = vx[k]
+            rec[q, 5] = vy[k]
+            rec[q, 6] = h[k]
+            rec[q, 7] = vz[k]
+            rec[q, 8] = u_key[k]
+            rec[q, 9] = w_key[k]
+            rec[q, 10] = k  # exact in float64 (n < 2^53)
+    for r in numba.prange(n_rows):
+        s0, s1 = row_start[r], row_start[r + 1]
+        by_u = _argsort_u(rec[s0:s1, 8])
+        for q in range(s1 - s0):
+            src = s0 + by_u[q]
+            for f in range(10):
+                out[f, s0 + q] = rec[src, f]
+            orig[s0 + q] = int(rec[src, 10])
+            row_sorted[s0 + q] = r
+    return row_start
 
 
 def index(p: PairTraffic, m: SeparationMinima) -> tuple[PairTraffic, SweepGrid]:
-    """The sweep's index of ``p`` under ``m``: (the traffic in (row, u) order, its :class:`SweepGrid`)."""
+    """The sweep's index of ``p`` under ``m``: (the traffic in (row, u) order, its :class:`SweepGrid`).
+
+    Compiled and parallel (:func:`_keys`, then :func:`_sorted`): at 10^6 aircraft the index cost
+    several times the sweep itself in numpy (two argsorts and eleven gathers through a random
+    permutation, single-threaded)."""
     n = p.px.shape[0]
     R, T = m.horizontal_m, m.lookahead_s
-    gs = np.hypot(p.vx, p.vy)
-    vmax = float(gs.max()) if n else 0.0
+    half_t = 0.5 * T
+    n_chunks = 4 * numba.get_num_threads()
+    w_key, u_key, stats = np.empty(n), np.empty(n), np.empty((n_chunks, 4))
+    _keys(p.px, p.py, p.vx, p.vy, bool(p.geodetic), half_t, w_key, u_key, stats)
+    vmax = math.sqrt(float(stats[:, 0].max())) if n else 0.0
     # S bounds the midpoint separation of any conflict pair: R + |v_r| T/2 <= R + vmax T (+1 m slack)
     span = R + vmax * T + 2.0
-    half_t = 0.5 * T
     if p.geodetic:
         # The pair frame rotates each velocity by g = dlon/2 sin(lat_m) (meridian convergence), which
         # moves a midpoint by up to (T/2) v |g| relative to the per-aircraft midpoints indexed here:
         # widen the span by that for the largest dlon a candidate can have (iterated once: dlon
         # itself depends on the span).
-        lat_abs = min(float(np.abs(p.py).max()) + (span + vmax * T) / EARTH_RADIUS_M, math.radians(89.0))
+        lat_abs = min(float(stats[:, 1].max()) + (span + vmax * T) / EARTH_RADIUS_M, math.radians(89.0))
         for _ in range(2):
             dlon_max = 2.0 * (span + vmax * T) / (EARTH_RADIUS_M * math.cos(lat_abs))
             span = R + vmax * T + 2.0 + vmax * T * (0.5 * dlon_max * math.sin(lat_abs)) * 1.5
-    if p.geodetic:
-        lat_m = p.py + p.vy * half_t / EARTH_RADIUS_M  # exact in the pair metric (dy = R_E dlat)
-        cos_lat = np.cos(p.py)
-        lon_m = p.px + p.vx * half_t / (EARTH_RADIUS_M * cos_lat)
-        lon_m = np.mod(lon_m + math.pi, 2.0 * math.pi) - math.pi
         row_h = span / EARTH_RADIUS_M
-        w_key, u_key = lat_m, lon_m
     else:
-        w_key, u_key = p.py + p.vy * half_t, p.px + p.vx * half_t
         row_h = span
-    row = np.floor((w_key - w_key.min()) / row_h).astype(np.int64)
-    n_rows = int(row.max()) + 1
-    # sort by (row, u): argsort on u, then a stable sort on the small row index (radix sort for
-    # int16), the same order as np.lexsort at a sixth of its cost
-    order_u = np.argsort(u_key)
-    row_dtype = np.int16 if n_rows < 2**15 else np.int64
-    order = order_u[np.argsort(row[order_u].astype(row_dtype), kind="stable")].astype(np.int64)
-    row_sorted = row[order]
-    row_start = np.searchsorted(row_sorted, np.arange(n_rows + 1)).astype(np.int64)
+    w0, w1 = float(stats[:, 2].min()), float(stats[:, 3].max())
+    n_rows = int(math.floor((w1 - w0) / row_h)) + 1
+    # per-chunk row counts cost n_chunks x n_rows: one chunk where rows outnumber the aircraft
+    sort_chunks = n_chunks if n_rows * n_chunks <= 4 * n + 4096 else 1
+    order, g, row_sorted = np.empty(n, np.int64), np.empty((10, n)), np.empty(n, np.int64)
+    row_start = _sorted(
+        *(p.px, p.py, p.ch, p.sh, p.vx, p.vy, p.h, p.vz, u_key, w_key),
+        *(w0, row_h, n_rows, sort_chunks),
+        *(np.empty(n, np.int64), np.empty((n, 11)), g, order, row_sorted),
+    )
     if p.geodetic:
         # Longitude half-width for rows r and r+1. The pair metric uses cos of the pair's mean
         # *current* latitude c_ij, the midpoint longitude used each aircraft's own cos(lat_i);
         # the mismatch moves x by at most (T/2)(g_i+g_j)|c_ij/cos(lat_i) - 1| <= vmax T tan(lat*) dlat,
         # with dlat the largest latitude gap of a candidate pair. Window: (span + that) / (R_E cos lat*).
         # lat*: the largest |current latitude| of an aircraft whose midpoint is in rows r..r+1.
-        w0 = w_key.min()
         dlat = (span + vmax * T) / EARTH_RADIUS_M
         r = np.arange(n_rows)
         lat_star = np.maximum(np.abs(w0 + r * row_h), np.abs(w0 + (r + 2) * row_h)) + vmax * half_t / EARTH_RADIUS_M
@@ -212,17 +399,6 @@ def index(p: PairTraffic, m: SeparationMinima) -> tuple[PairTraffic, SweepGrid]:
         halfwidth = np.where(c > 1e-9, halfwidth, 4.0 * math.pi)
     else:
         halfwidth = np.full(n_rows, span)
-    tr = PairTraffic(
-        p.geodetic, *(np.ascontiguousarray(a[order]) for a in (p.px, p.py, p.ch, p.sh, p.vx, p.vy, p.h, p.vz))
-    )
-    grid = SweepGrid(
-        order,
-        np.ascontiguousarray(u_key[order]),
-        np.ascontiguousarray(w_key[order]),
-        float(row_h),
-        row_sorted,
-        row_start,
-        halfwidth,
-        p.geodetic,
-    )
+    tr = PairTraffic(p.geodetic, *g[:8])
+    grid = SweepGrid(order, g[8], g[9], float(row_h), row_sorted, row_start, halfwidth, p.geodetic)
     return tr, grid
