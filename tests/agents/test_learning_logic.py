@@ -160,3 +160,58 @@ def test_an_episodes_return_is_the_teams():
         "solved": [1.0, 0.0],
         "decisions": [4, 9],
     }
+
+
+def test_load_policy_takes_names_files_and_run_folders_and_names_the_file_in_every_error(tmp_path):
+    """``load_policy``: a shipped name, a file and a run folder (its ``policy.pt``), the policy named
+    as the user gave it; then each refusal as one exact line naming the file: an unknown kind (with
+    the kinds there are), each size key out of [1, MAX_SIZE] or not an integer (its bounds accepted),
+    a missing size key, a config value out of range (prefixed once), weights of another size (the
+    checkpoint's message, not prefixed again)."""
+    import json
+    from pathlib import Path
+
+    from skysep.agents import checkpoint
+    from skysep.agents.algorithms import ALGORITHMS
+    from skysep.agents.policy import MAX_SIZE, _check_meta, load_policy, shipped_path
+
+    tensors, meta = checkpoint.load(shipped_path("dgn-uav"))
+
+    def write(path, change=lambda m: None):
+        m = json.loads(json.dumps(meta))
+        change(m)
+        checkpoint.save(path, tensors, m)
+        return path
+
+    def refusal(path):
+        with pytest.raises(ValueError) as err:
+            load_policy(path)
+        return str(err.value)
+
+    shipped, m = load_policy("dgn-uav")
+    assert shipped.name == "dgn-uav" and m == meta
+    run = tmp_path / "run"
+    run.mkdir()
+    write(run / "policy.pt")
+    for spec in (run, str(run), run / "policy.pt"):
+        pol, _ = load_policy(spec)
+        assert pol.name == str(spec)
+        for a, b in zip(pol.net.parameters(), shipped.net.parameters()):
+            assert torch.equal(a, b)
+
+    f = write(tmp_path / "kind.pt", lambda m: m.__setitem__("kind", "ppo"))
+    kinds = ", ".join(repr(k) for k in ALGORITHMS)
+    assert refusal(f) == f"{f}: unknown policy kind 'ppo'; expected one of {kinds}"
+    for key in ("obs_dim", "n_actions", "act_dim", "n_agents"):
+        for bad in (0, MAX_SIZE + 1, True, 2.0, "3"):
+            f = write(tmp_path / f"{key}.pt", lambda m: m.__setitem__(key, bad))
+            assert refusal(f) == f"{f}: the policy's {key} must be an integer in [1, 100,000], got {bad!r}"
+        for ok in (1, MAX_SIZE):
+            _check_meta({**meta, key: ok}, Path("p.pt"))  # the bounds themselves are sizes
+    f = write(tmp_path / "nosize.pt", lambda m: m.pop("obs_dim"))
+    assert refusal(f) == f"{f}: the policy's metadata has no 'obs_dim' (a damaged or hand-edited file)"
+    f = write(tmp_path / "gamma.pt", lambda m: m["config"].__setitem__("gamma", 1.5))
+    assert refusal(f) == f"{f}: DgnConfig.gamma must be in [0, 1), got 1.5"
+    f = write(tmp_path / "size.pt", lambda m: m.__setitem__("obs_dim", meta["obs_dim"] + 1))
+    msg = refusal(f)
+    assert msg.startswith(f"{f}: net.") and msg.count(str(f)) == 1 and "the network needs" in msg

@@ -698,7 +698,7 @@ def test_communities_by_hand():
 
 
 def test_communities_follow_their_seed():
-    # a random weighted graph on which Louvain's partition depends on its seed (seeds 0 and 1 differ):
+    # a random weighted graph on which Louvain's partition depends on its seed (one of seeds 1-7 differs from 0):
     # the default is seed 0, and a seed gives the same table every time
     rng = np.random.default_rng(0)
     n = 30
@@ -713,11 +713,12 @@ def test_communities_follow_their_seed():
         *(np.zeros(n) for _ in range(6)),
     )
     nd = node_indicators(g)
-    zero, one = communities(grid, g, nd, seed=0), communities(grid, g, nd, seed=1)
-    assert not zero.equals(one)
+    zero = communities(grid, g, nd, seed=0)
+    other = next(t for t in (communities(grid, g, nd, seed=s) for s in range(1, 8)) if not t.equals(zero))
     pd.testing.assert_frame_equal(communities(grid, g, nd), zero)
+    seed = next(s for s in range(1, 8) if communities(grid, g, nd, seed=s).equals(other))
     for _ in range(3):
-        pd.testing.assert_frame_equal(communities(grid, g, nd, seed=1), one)
+        pd.testing.assert_frame_equal(communities(grid, g, nd, seed=seed), other)
 
 
 def test_timeseries_table_columns_and_summary_by_hand():
@@ -1132,3 +1133,76 @@ def test_samples_from_frame_by_hand():
         r"alt_ft \(optional: gs_kt, trk_deg, vs_fpm, type\)$",
     ):
         samples_from_frame(df.drop(columns=["time", "lon"]), "src")
+
+
+def test_the_partition_is_networkx_louvain_on_planted_communities():
+    """igraph's compiled Louvain against networkx's (an independent implementation) on 8 planted
+    groups of 5-12 nodes, dense and heavy inside, sparse and light between, nodes labelled in a
+    shuffled order: the same communities, each node's label consistent with its group."""
+    import networkx as nx
+
+    from skysep.complexity.communities import partition
+
+    rng = np.random.default_rng(4)
+    sizes = rng.integers(5, 13, 8)
+    group = np.repeat(np.arange(8), sizes)
+    label_of = rng.permutation(group.size) * 3 + 7  # sparse, shuffled node labels
+    edges = []
+    for a in range(group.size):
+        for b in range(a + 1, group.size):
+            inside = group[a] == group[b]
+            if rng.random() < (0.8 if inside else 0.02):
+                edges.append((label_of[a], label_of[b], rng.uniform(0.5, 1.0) if inside else rng.uniform(0.01, 0.1)))
+    i, j, w = (np.array(x) for x in zip(*edges))
+    nodes, member = partition(i, j, w, seed=3)
+    assert np.array_equal(nodes, np.unique(label_of))
+    got = {frozenset(nodes[member == c].tolist()) for c in np.unique(member)}
+    G = nx.Graph()
+    G.add_weighted_edges_from(zip(i.tolist(), j.tolist(), w.tolist()))
+    want = {frozenset(c) for c in nx.community.louvain_communities(G, weight="weight", seed=3)}
+    planted = {frozenset(label_of[group == k].tolist()) for k in range(8)}
+    assert got == want == planted
+
+
+def _hotspots_all_pairs(df, min_overlap):
+    """The hotspot rule by all pairs of (hotspot, community) per step: a test-only reference."""
+    live, rec, nxt = {}, {}, 0
+    for t in list(dict.fromkeys(df["time"].tolist())):
+        now = df[df["time"] == t].reset_index(drop=True)
+        sets = [frozenset(m.split()) for m in now["members"]]
+        pairs = sorted(
+            ((len(s & p) / len(s | p), h, k) for k, s in enumerate(sets) for h, p in live.items()), reverse=True
+        )
+        th, tk, assign = set(), set(), {}
+        for j, h, k in pairs:
+            if j >= min_overlap and h not in th and k not in tk:
+                assign[k], _, _ = h, th.add(h), tk.add(k)
+        new = {}
+        for k, s in enumerate(sets):
+            h = assign.get(k)
+            if h is None:
+                h, nxt = nxt, nxt + 1
+                rec[h] = [h, t, t, 0, None, -1.0, 0, None]
+            r = rec[h]
+            r[2], r[3], r[6] = t, r[3] + 1, max(r[6], int(now["size"][k]))
+            if now["internal_weight"][k] > r[5]:
+                r[4], r[5], r[7] = t, float(now["internal_weight"][k]), now["members"][k]
+            new[h] = s
+        live = new
+    return sorted(tuple(r) for r in rec.values())
+
+
+@pytest.mark.parametrize("min_overlap", [0.0, 0.2, 0.5, 1.0])
+def test_hotspot_tracking_through_shared_members_is_the_all_pairs_rule(min_overlap):
+    from skysep.complexity.communities import track_communities
+
+    rng = np.random.default_rng(int(min_overlap * 10))
+    for _ in range(20):
+        rows = []
+        for t in range(int(rng.integers(1, 7))):
+            for _ in range(int(rng.integers(0, 5))):  # members may repeat across a step's communities
+                m = sorted(rng.choice(list("ABCDEFGHIJ"), int(rng.integers(2, 6)), replace=False))
+                rows.append((t * 10, " ".join(m), len(m), float(rng.choice([0.1, 0.2, 0.5, 1.0]))))
+        df = pd.DataFrame(rows, columns=["time", "members", "size", "internal_weight"])
+        got = track_communities(df, min_overlap=min_overlap)
+        assert sorted(tuple(r) for r in got.itertuples(index=False, name=None)) == _hotspots_all_pairs(df, min_overlap)

@@ -1,21 +1,45 @@
 """Communities of complexity (the report's future work): where the complex areas are.
 
-Per step, the interdependency graph is partitioned by Louvain modularity maximisation
-(``networkx.community.louvain_communities``, weighted, seeded). Each community of two or more
-aircraft gets its members and scores -- size, internal edge density (sum of internal weights over
-size choose 2), total internal weight, mean strength and mean clustering of its members -- and
-communities are ranked within the step by total internal weight (the most interdependent first).
+Per step, the interdependency graph is partitioned by Louvain modularity maximisation (igraph's
+compiled ``community_multilevel``, weighted, its random vertex order seeded per step from
+``seed``). Each community of two or more aircraft gets its members and scores -- size, internal
+edge density (sum of internal weights over size choose 2), total internal weight, mean strength and
+mean clustering of its members -- and communities are ranked within the step by total internal
+weight (the most interdependent first), ties by their lowest member.
+
+igraph, not networkx: the same Louvain ~50x faster (benchmarks/complexity.py; a continental day samples a thousand
+steps of thousands of aircraft, and networkx's pure-Python Louvain was half of its run time).
 """
 
 from __future__ import annotations
 
-import networkx as nx
+import random
+
 import numpy as np
 import pandas as pd
 
 from skysep.complexity.graph import InterdependencyGraph
 from skysep.complexity.indicators import NodeIndicators
 from skysep.traffic.trajectories import TrajectoryGrid
+
+COLUMNS = ["time", "rank", "size", "members", "internal_weight", "internal_density", "mean_strength", "mean_clustering"]
+
+
+def partition(i: np.ndarray, j: np.ndarray, w: np.ndarray, resolution: float = 1.0, seed: int = 0):
+    """Louvain communities of the weighted graph of edges (i, j, w): (nodes, membership) -- the
+    distinct node indices ascending and each one's community label (0, 1, ...). Same edges and
+    seed, same partition."""
+    import igraph
+
+    nodes, local = np.unique(np.concatenate([i, j]), return_inverse=True)
+    m = i.size
+    G = igraph.Graph(n=nodes.size, edges=np.column_stack([local[:m], local[m:]]).tolist())
+    igraph.set_random_number_generator(random.Random(seed))
+    try:
+        part = G.community_multilevel(weights=w.tolist(), resolution=resolution)
+    finally:
+        igraph.set_random_number_generator(random)  # igraph's default (it does not say what it had)
+    return nodes, np.asarray(part.membership, dtype=np.int64)
 
 
 def communities(
@@ -31,52 +55,47 @@ def communities(
     steps = range(grid.n_steps) if steps is None else steps
     est = g.edge_step
     edge_start = np.searchsorted(est, np.arange(grid.n_steps + 1))  # edges are sorted by i, hence by step
-    rows = []
-    for k in steps:  # per time step; networkx does the graph work
+    parts = []
+    for k in steps:  # per sampled time step; igraph partitions, numpy scores every community at once
         a, b = edge_start[k], edge_start[k + 1]
         if b == a:
             continue
-        G = nx.Graph()
-        G.add_weighted_edges_from(zip(g.i[a:b].tolist(), g.j[a:b].tolist(), g.w[a:b].tolist()))
-        parts = nx.community.louvain_communities(G, weight="weight", resolution=resolution, seed=seed)
-        found = []
         ei, ej, ew = g.i[a:b], g.j[a:b], g.w[a:b]
-        for members in parts:
-            if len(members) < 2:
-                continue
-            m = np.array(sorted(members))
-            # summed in the graph's edge order, not networkx's (set order follows the node labels,
-            # so a window's local labels would change the last bits)
-            internal = float(ew[np.isin(ei, m) & np.isin(ej, m)].sum())
-            found.append((internal, m))
-        found.sort(key=lambda x: (-x[0], x[1][0]))
-        for rank, (internal, m) in enumerate(found, 1):
-            size = m.size
-            rows.append(
+        members, label = partition(ei, ej, ew, resolution, seed)
+        n_comm = int(label.max()) + 1
+        size = np.bincount(label, minlength=n_comm)
+        lab_i = label[np.searchsorted(members, ei)]
+        same = lab_i == label[np.searchsorted(members, ej)]
+        # summed in the graph's edge order (bincount adds sequentially): the same bits whatever the labels
+        internal = np.bincount(lab_i[same], weights=ew[same], minlength=n_comm)
+        order = np.lexsort((members, label))  # members grouped by community, ascending within each
+        first = np.full(n_comm, np.iinfo(np.int64).max)
+        np.minimum.at(first, label, members)
+        keep = np.flatnonzero(size >= 2)
+        keep = keep[np.lexsort((first[keep], -internal[keep]))]  # heaviest first, ties by lowest member
+        starts = np.r_[0, np.cumsum(size)]
+        ids = grid.flight_ids[grid.flight[members[order]]]
+        strength = np.bincount(label, weights=nodes.strength[members], minlength=n_comm)
+        clustering = np.bincount(label, weights=nodes.clustering[members], minlength=n_comm)
+        sz = size[keep]
+        parts.append(
+            pd.DataFrame(
                 {
-                    "time": grid.times[k],
-                    "rank": rank,
-                    "size": size,
-                    "members": " ".join(grid.flight_ids[grid.flight[m]].tolist()),
-                    "internal_weight": internal,
-                    "internal_density": internal / (size * (size - 1) / 2),
-                    "mean_strength": float(nodes.strength[m].mean()),
-                    "mean_clustering": float(nodes.clustering[m].mean()),
+                    "time": np.full(keep.size, grid.times[k]),
+                    "rank": np.arange(1, keep.size + 1),
+                    "size": sz,
+                    "members": [" ".join(ids[starts[c] : starts[c + 1]].tolist()) for c in keep],
+                    "internal_weight": internal[keep],
+                    "internal_density": internal[keep] / (sz * (sz - 1) / 2),
+                    "mean_strength": strength[keep] / sz,
+                    "mean_clustering": clustering[keep] / sz,
                 }
             )
-    cols = [
-        "time",
-        "rank",
-        "size",
-        "members",
-        "internal_weight",
-        "internal_density",
-        "mean_strength",
-        "mean_clustering",
-    ]
-    df = pd.DataFrame(rows, columns=cols)
+        )
+    df = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame({c: [] for c in COLUMNS})
+    df = df.astype({"rank": np.int64, "size": np.int64}) if len(df) else df
     df["time"] = grid.time_values(df["time"].to_numpy(dtype=float))
-    return df
+    return df[COLUMNS]
 
 
 def track_communities(df: pd.DataFrame, min_overlap: float = 0.5) -> pd.DataFrame:
@@ -88,16 +107,32 @@ def track_communities(df: pd.DataFrame, min_overlap: float = 0.5) -> pd.DataFram
     cols = ["hotspot", "start", "end", "steps", "peak_time", "peak_internal_weight", "max_size", "members_at_peak"]
     if df is None or not len(df):
         return pd.DataFrame(columns=cols)
-    times = list(dict.fromkeys(df["time"].tolist()))
+    times = df["time"].to_numpy()
+    starts = np.flatnonzero(np.r_[True, times[1:] != times[:-1]])  # the table is in time order
+    bounds = np.r_[starts, times.size]
+    members, sizes, weights = df["members"].tolist(), df["size"].to_numpy(), df["internal_weight"].to_numpy()
     live: dict[int, frozenset] = {}
     rec: dict[int, dict] = {}
     next_id = 0
-    for t in times:  # sampled steps; a handful of communities each
-        now = df[df["time"] == t]
-        sets = [frozenset(m.split()) for m in now["members"]]
-        pairs = sorted(
-            ((len(s & p) / len(s | p), h, k) for k, s in enumerate(sets) for h, p in live.items()), reverse=True
-        )
+    for a, b in zip(bounds[:-1], bounds[1:]):  # sampled steps
+        t = times[a]
+        sets = [frozenset(m.split()) for m in members[a:b]]
+        # overlaps through shared members only: each member points at the live hotspots holding
+        # it (one, in a partition), so the work is the members, not all pairs of communities and
+        # hotspots (those were a fifth of a continental day's run). Pairs sharing none have
+        # Jaccard 0: they count only for a min_overlap of 0.
+        holders: dict[str, list[int]] = {}
+        for h, p in live.items():
+            for f in p:
+                holders.setdefault(f, []).append(h)
+        shared: dict[tuple[int, int], int] = {}
+        for k, s in enumerate(sets):
+            for f in s:
+                for h in holders.get(f, ()):
+                    shared[h, k] = shared.get((h, k), 0) + 1
+        if min_overlap <= 0:
+            shared = {(h, k): shared.get((h, k), 0) for k in range(len(sets)) for h in live}
+        pairs = sorted(((c / (len(sets[k]) + len(live[h]) - c), h, k) for (h, k), c in shared.items()), reverse=True)
         taken_h, taken_k, assign = set(), set(), {}
         for j, h, k in pairs:
             if j >= min_overlap and h not in taken_h and k not in taken_k:
@@ -105,7 +140,7 @@ def track_communities(df: pd.DataFrame, min_overlap: float = 0.5) -> pd.DataFram
                 taken_h.add(h)
                 taken_k.add(k)
         new_live = {}
-        for k, (s, (_, row)) in enumerate(zip(sets, now.iterrows())):
+        for k, s in enumerate(sets):
             h = assign.get(k)
             if h is None:
                 h, next_id = next_id, next_id + 1
@@ -113,11 +148,9 @@ def track_communities(df: pd.DataFrame, min_overlap: float = 0.5) -> pd.DataFram
             r = rec[h]
             r["end"] = t
             r["steps"] += 1
-            r["max_size"] = max(r["max_size"], int(row["size"]))
-            if row["internal_weight"] > r["peak_internal_weight"]:
-                r.update(
-                    peak_time=t, peak_internal_weight=float(row["internal_weight"]), members_at_peak=row["members"]
-                )
+            r["max_size"] = max(r["max_size"], int(sizes[a + k]))
+            if weights[a + k] > r["peak_internal_weight"]:
+                r.update(peak_time=t, peak_internal_weight=float(weights[a + k]), members_at_peak=members[a + k])
             new_live[h] = s
         live = new_live
     out = pd.DataFrame(list(rec.values()), columns=cols)
