@@ -215,3 +215,43 @@ def test_load_policy_takes_names_files_and_run_folders_and_names_the_file_in_eve
     f = write(tmp_path / "size.pt", lambda m: m.__setitem__("obs_dim", meta["obs_dim"] + 1))
     msg = refusal(f)
     assert msg.startswith(f"{f}: net.") and msg.count(str(f)) == 1 and "the network needs" in msg
+
+
+def test_agent_spaces_take_exactly_one_kind_of_action():
+    from skysep.agents.learner import AgentSpaces
+
+    assert AgentSpaces(2, 10, act_dim=1).n_actions == 0  # the smallest of each kind is a space
+    assert AgentSpaces(3, 10, n_actions=1).act_dim == 0
+    for act_dim, n_actions in ((0, 0), (1, 1), (2, 3), (0, -1), (-1, 0)):
+        with pytest.raises(ValueError) as err:
+            AgentSpaces(2, 10, act_dim=act_dim, n_actions=n_actions)
+        assert str(err.value) == (
+            "AgentSpaces: exactly one of act_dim and n_actions must be > 0, got "
+            f"AgentSpaces(n_agents=2, obs_dim=10, act_dim={act_dim}, n_actions={n_actions})"
+        )
+
+
+def test_replay_buffer_of_one_its_default_seed_and_its_refusals(monkeypatch):
+    """A buffer of capacity 1 is a ring of one (the newest transition); the default seed is 0 (the
+    same draws as seed=0, others differ); capacity 0 and a buffer larger than the machine are one
+    line each, the latter with the per-transition size of a field of shape () counted as 1 item."""
+    import skysep.resources as res
+    from skysep.agents.buffers import ReplayBuffer
+
+    one = ReplayBuffer(1, {"r": ((), "float32")})
+    one.add(r=np.array([1.0, 2.0, 3.0], np.float32))
+    assert len(one) == 1 and one.sample(4)["r"].tolist() == [3.0] * 4
+    spec = {"obs": ((3, 2), "float32"), "done": ((), "bool")}
+    draws = []
+    for kw in ({}, {"seed": 0}, {"seed": 1}):
+        b = ReplayBuffer(50, spec, **kw)
+        b.add(obs=np.arange(50 * 6, dtype=np.float32).reshape(50, 3, 2), done=np.zeros(50, bool))
+        draws.append(b.sample(20)["obs"][:, 0, 0].tolist())
+    assert draws[0] == draws[1] != draws[2]
+    with pytest.raises(ValueError, match=r"^ReplayBuffer: capacity must be >= 1, got 0$"):
+        ReplayBuffer(0, spec)
+    monkeypatch.setattr(res, "physical_memory_bytes", lambda: 1 << 30)
+    with pytest.raises(ValueError) as err:
+        ReplayBuffer(100_000_000, spec)  # 25 B each: 2.3 GiB
+    assert str(err.value).startswith("a replay buffer of 100,000,000 transitions (25 B each) needs about 2.3 GiB")
+    assert str(err.value).endswith(": a smaller buffer_size, or fewer agents")

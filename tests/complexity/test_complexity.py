@@ -1162,6 +1162,9 @@ def test_the_partition_is_networkx_louvain_on_planted_communities():
     want = {frozenset(c) for c in nx.community.louvain_communities(G, weight="weight", seed=3)}
     planted = {frozenset(label_of[group == k].tolist()) for k in range(8)}
     assert got == want == planted
+    # labels spread far apart (sorted, not masked): the same partition of the same nodes
+    far, far_member = partition(i * 1000, j * 1000, w, seed=3)
+    assert np.array_equal(far, nodes * 1000) and np.array_equal(far_member, member)
 
 
 def _hotspots_all_pairs(df, min_overlap):
@@ -1206,3 +1209,33 @@ def test_hotspot_tracking_through_shared_members_is_the_all_pairs_rule(min_overl
         df = pd.DataFrame(rows, columns=["time", "members", "size", "internal_weight"])
         got = track_communities(df, min_overlap=min_overlap)
         assert sorted(tuple(r) for r in got.itertuples(index=False, name=None)) == _hotspots_all_pairs(df, min_overlap)
+
+
+@pytest.mark.parametrize("lat_deg, lon_deg", [(0.0, 179.8), (-60.0, -179.9), (88.9, 30.0), (47.0, 8.0)])
+def test_the_sweep_graph_is_the_brute_graph_across_the_antimeridian_and_near_the_pole(lat_deg, lon_deg):
+    """Dense random traffic (3 steps of 400 aircraft in a 200 NM box, 500 ft levels): the compiled
+    sweep finds exactly the brute build's edges, where the longitude window wraps across +-180 and
+    where an arc of 30 NM spans every longitude (89 N)."""
+    rng = np.random.default_rng(int(abs(lat_deg) + abs(lon_deg)))
+    steps, n = 3, 400
+    east, north = rng.uniform(-100, 100, (2, steps * n)) * NM
+    lat = math.radians(lat_deg) + north / 6371008.8
+    lon = math.radians(lon_deg) + east / (6371008.8 * math.cos(math.radians(lat_deg)))
+    lon = np.mod(lon + math.pi, 2 * math.pi) - math.pi
+    grid = TrajectoryGrid(
+        np.arange(steps) * 10.0,
+        np.arange(steps + 1) * n,
+        np.tile(np.arange(n), steps),
+        np.array([f"F{k}" for k in range(n)]),
+        np.array(["A320"] * n),
+        np.clip(lat, -math.pi / 2, math.pi / 2),
+        lon,
+        rng.choice(np.arange(25, 41) * 500.0 * FT, steps * n),
+        np.full(steps * n, 230.0),
+        np.zeros(steps * n),
+        np.zeros(steps * n),
+    )
+    sparse, brute = build_graph(grid), build_graph(grid, method="brute")
+    assert sparse.w.size > 1000 and sparse == brute
+    crossing = np.abs(grid.lon[sparse.i] - grid.lon[sparse.j]) > math.pi
+    assert crossing.any() == (abs(lon_deg) > 179)  # edges across the antimeridian were found

@@ -31,8 +31,16 @@ def partition(i: np.ndarray, j: np.ndarray, w: np.ndarray, resolution: float = 1
     seed, same partition."""
     import igraph
 
-    nodes, local = np.unique(np.concatenate([i, j]), return_inverse=True)
+    ends = np.concatenate([i, j])
     m = i.size
+    lo, hi = int(ends.min()), int(ends.max())
+    if hi - lo < 4 * ends.size:  # a step's nodes are one run of rows: a mask beats sorting
+        present = np.zeros(hi - lo + 1, bool)
+        present[ends - lo] = True
+        nodes = np.flatnonzero(present) + lo
+        local = (np.cumsum(present) - 1)[ends - lo]
+    else:
+        nodes, local = np.unique(ends, return_inverse=True)
     G = igraph.Graph(n=nodes.size, edges=np.column_stack([local[:m], local[m:]]).tolist())
     igraph.set_random_number_generator(random.Random(seed))
     try:

@@ -10,21 +10,27 @@ Aircraft are nodes; for every pair at one instant, with horizontal (great-circle
 
 Defaults H = 5 NM, V = 1000 ft, th_h = 30 NM, th_v = 3000 ft. The graph of a whole trajectory
 grid is built at once and kept sparse: nodes are the rows of the grid (one per aircraft and
-step), edges only join nodes of the same step. Candidate pairs come from one KD-tree
-(scipy.spatial.cKDTree) over the nodes' Earth-centred coordinates with the step as a fourth
-coordinate spaced far apart, queried at the chord radius th_h (a chord never exceeds its arc,
-so no pair is missed); the exact haversine distance and the altitude filter decide. The
-``brute`` build evaluates every pair of every step densely and gives the identical graph.
+step), edges only join nodes of the same step. Candidate pairs come from a compiled sweep, steps
+in parallel (:func:`_step_candidates`): each step's aircraft in latitude rows of height th_h,
+sorted by longitude, each one compared with the later ones of its row and all of the next row
+within the longitude window that an arc of th_h can span at the rows' highest latitude (across
+the antimeridian too), then kept where their Earth-centred chord is within th_h (a chord never
+exceeds its arc, so no pair is missed) and the altitude filter passes; the exact haversine distance
+decides. The ``brute`` build evaluates every pair of every step densely and gives the identical
+graph. (The sweep replaced one scipy KD-tree over all nodes with the step as a fourth coordinate:
+a third of a continental day's run, single-threaded.)
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
-from scipy.spatial import cKDTree
 
 from skysep import geo, units
+from skysep._jit import njit
 from skysep.traffic.trajectories import TrajectoryGrid
 from skysep.units import EARTH_RADIUS_M, FT, NM
 
@@ -111,6 +117,113 @@ def _finish(grid: TrajectoryGrid, i, j, th: GraphThresholds) -> InterdependencyG
     return InterdependencyGraph(int(grid.lat.size), grid.step, i[order], j[order], w[order], dh[order], dv[order])
 
 
+@njit(nogil=True)
+def _rows_by_lon(lat, lon, a, b, dlat, order):
+    """Order nodes [a, b) by (latitude row, longitude) into order[a:b]; returns (the row of each in
+    that order, their longitudes in that order, row starts relative to a, the rows' lowest latitude)."""
+    m = b - a
+    lat0 = lat[a]
+    for k in range(a, b):
+        lat0 = min(lat0, lat[k])
+    row = np.empty(m, np.int64)
+    key = np.empty(m, np.float64)
+    for q in range(m):
+        row[q] = int(math.floor((lat[a + q] - lat0) / dlat))
+        key[q] = row[q] * 8.0 + (lon[a + q] + math.pi)  # lon + pi in [0, 2pi]: rows stay apart
+    n_rows = row.max() + 1
+    by = np.argsort(key, kind="mergesort")
+    rows = np.empty(m, np.int64)
+    slon = np.empty(m, np.float64)
+    start = np.zeros(n_rows + 1, np.int64)
+    for q in range(m):
+        order[a + q] = a + by[q]
+        rows[q] = row[by[q]]
+        slon[q] = lon[a + by[q]]
+        start[rows[q] + 1] += 1
+    for t in range(n_rows):
+        start[t + 1] += start[t]
+    return rows, slon, start, lat0
+
+
+@njit(nogil=True)
+def _lower(x, lo, hi, v):
+    """First index t in [lo, hi) with x[t] >= v (x ascending there)."""
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if x[mid] < v:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(nogil=True, parallel=True)
+def _step_candidates(lat, lon, alt, offsets, r, dlat, v_lim, order, at, out_i, out_j, fill):
+    """Candidate pairs of every step, steps in parallel: counted into ``at[k]`` (``fill`` False), or
+    written from ``at[k]`` on into out_i/out_j (``fill`` True; i < j). A candidate: the same step,
+    latitude rows r or r+1 (the later ones of its own row), within the longitude window that an arc
+    of ``r`` spans at the rows' highest latitude (and its image across +-pi), Earth-centred chord
+    <= r, and altitude difference < ``v_lim``."""
+    n_steps = offsets.shape[0] - 1
+    half = math.sin(0.5 * r / EARTH_RADIUS_M)
+    r2 = r * r
+    two_pi = 2.0 * math.pi
+    for k in numba.prange(n_steps):
+        a, b = offsets[k], offsets[k + 1]
+        if b - a < 2:
+            continue
+        rows, slon, start, lat0 = _rows_by_lon(lat, lon, a, b, dlat, order)
+        n_rows = start.shape[0] - 1
+        found = 0
+        pos = at[k]
+        for q in range(b - a):
+            p = order[a + q]
+            rq = rows[q]
+            lat_hi = min(max(abs(lat0 + rq * dlat), abs(lat0 + (rq + 2) * dlat)), 0.5 * math.pi)
+            c = math.cos(lat_hi)
+            # sin(dlon/2) <= sin(arc/2R) / cos(lat) for any arc at latitudes up to lat_hi (haversine)
+            w = 2.0 * math.asin(half / c) * 1.01 + 1e-12 if half < c else 4.0 * math.pi
+            cp = math.cos(lat[p])
+            xp, yp, zp = cp * math.cos(lon[p]), cp * math.sin(lon[p]), math.sin(lat[p])
+            lp = slon[q]
+            for rr in range(rq, min(rq + 2, n_rows)):
+                s0 = q + 1 if rr == rq else start[rr]
+                s1 = start[rr + 1]
+                for image in range(3):  # the window, then its images across -pi and +pi
+                    if w >= math.pi:
+                        if image > 0:
+                            break
+                        lo, hi = -np.inf, np.inf
+                    elif image == 0:
+                        lo, hi = lp - w, lp + w
+                    elif image == 1:
+                        if lp - w >= -math.pi:
+                            continue
+                        lo, hi = lp - w + two_pi, np.inf
+                    else:
+                        if lp + w < math.pi:
+                            continue
+                        lo, hi = -np.inf, lp + w - two_pi
+                    for t in range(_lower(slon, s0, s1, lo), s1):
+                        if slon[t] > hi:
+                            break
+                        o = order[a + t]
+                        if not abs(alt[o] - alt[p]) < v_lim:
+                            continue
+                        co = math.cos(lat[o])
+                        dx = EARTH_RADIUS_M * (co * math.cos(lon[o]) - xp)
+                        dy = EARTH_RADIUS_M * (co * math.sin(lon[o]) - yp)
+                        dz = EARTH_RADIUS_M * (math.sin(lat[o]) - zp)
+                        if dx * dx + dy * dy + dz * dz > r2:
+                            continue
+                        if fill:
+                            out_i[pos + found] = min(p, o)
+                            out_j[pos + found] = max(p, o)
+                        found += 1
+        if not fill:
+            at[k] = found
+
+
 def build_graph(
     grid: TrajectoryGrid, thresholds: GraphThresholds | None = None, method: str = "sparse"
 ) -> InterdependencyGraph:
@@ -121,17 +234,17 @@ def build_graph(
         z = np.zeros(0, np.int64)
         return InterdependencyGraph(int(n), grid.step, z, z, np.zeros(0), np.zeros(0), np.zeros(0))
     if method == "sparse":
-        clat = np.cos(grid.lat)
-        pts = np.empty((n, 4))
-        pts[:, 0] = EARTH_RADIUS_M * clat * np.cos(grid.lon)
-        pts[:, 1] = EARTH_RADIUS_M * clat * np.sin(grid.lon)
-        pts[:, 2] = EARTH_RADIUS_M * np.sin(grid.lat)
-        pts[:, 3] = grid.step * (10.0 * th.thresh_h_m)  # other steps are beyond reach
-        pairs = cKDTree(pts).query_pairs(th.thresh_h_m * (1 + 1e-9) + 1e-3, output_type="ndarray")
-        i = np.minimum(pairs[:, 0], pairs[:, 1]).astype(np.int64)
-        j = np.maximum(pairs[:, 0], pairs[:, 1]).astype(np.int64)
-        near_v = units.below(np.abs(grid.alt[j] - grid.alt[i]), th.thresh_v_m)
-        return _finish(grid, i[near_v], j[near_v], th)
+        r = th.thresh_h_m * (1 + 1e-9) + 1e-3  # chord radius: a chord never exceeds its arc
+        dlat = r / EARTH_RADIUS_M * (1.0 + 1e-6) + 1e-12  # row height: an arc of r spans at most this
+        v_lim = th.thresh_v_m - units.LENGTH_TOL_M  # units.below
+        args = (grid.lat, grid.lon, grid.alt, np.asarray(grid.offsets, np.int64), r, dlat, v_lim)
+        counts = np.zeros(grid.n_steps + 1, np.int64)
+        order = np.empty(n, np.int64)
+        _step_candidates(*args, order, counts[1:], np.zeros(0, np.int64), np.zeros(0, np.int64), False)
+        start = np.cumsum(counts)
+        i, j = np.empty(int(start[-1]), np.int64), np.empty(int(start[-1]), np.int64)
+        _step_candidates(*args, order, start[:-1].copy(), i, j, True)
+        return _finish(grid, i, j, th)
     if method == "brute":
         ii, jj = [], []
         for k in range(grid.n_steps):  # steps, each vectorised over all its pairs
