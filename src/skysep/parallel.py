@@ -115,6 +115,36 @@ def map_ordered(ex: cf.Executor, fn: Callable, items: Iterable, progress: Callab
     return out
 
 
+def imap_ordered(
+    ex: cf.Executor,
+    fn: Callable,
+    items: Iterable,
+    in_flight: int | None = None,
+    progress: Callable[[int], None] | None = None,
+):
+    """``fn(*item)`` for each item on ``ex``, yielded in item order, with at most ``in_flight``
+    submitted and not yet consumed (default: twice the CPU count): the items are made and the
+    results dropped as they go, so a long stream holds a few of each (memory), where
+    :func:`map_ordered` holds them all."""
+    import collections
+
+    limit = max(1, in_flight or 2 * (os.cpu_count() or 1))
+    pending: collections.deque = collections.deque()
+    done = 0
+    for item in items:
+        pending.append(ex.submit(fn, *item))
+        if len(pending) >= limit:
+            yield pending.popleft().result()
+            done += 1
+            if progress is not None:
+                progress(done)
+    while pending:
+        yield pending.popleft().result()
+        done += 1
+        if progress is not None:
+            progress(done)
+
+
 # -- stateful workers (actors): one object per worker, method calls return futures ----------------
 _ACTOR = None
 """The object a process-engine actor's worker process holds."""

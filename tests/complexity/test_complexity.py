@@ -1239,3 +1239,70 @@ def test_the_sweep_graph_is_the_brute_graph_across_the_antimeridian_and_near_the
     assert sparse.w.size > 1000 and sparse == brute
     crossing = np.abs(grid.lon[sparse.i] - grid.lon[sparse.j]) > math.pi
     assert crossing.any() == (abs(lon_deg) > 179)  # edges across the antimeridian were found
+
+
+@pytest.mark.parametrize("step_s, window", [(10.0, 37), (7.0, 100), (30.0, 1)])
+def test_windows_resample_from_their_own_samples_exactly_as_the_whole_period(step_s, window):
+    """A long period cut into windows of instants: each window resampled from only the samples it
+    needs (:func:`window_samples`) gives, step for step, the whole-period grid's points -- gaps, the
+    FL filter, derived speeds and tracks included -- and windows outside the traffic are empty."""
+    from skysep.traffic.trajectories import instant_span, window_samples
+
+    df = crossing_routes(duration_s=1800, sample_s=13.0, radius_nm=60, flights_per_hour=300, seed=8)
+    df = df[
+        ~((df.flight_id == df.flight_id.iloc[0]) & (df.time > df.time.min() + 300) & (df.time < df.time.min() + 1200))
+    ]
+    s = samples_from_frame(df.drop(columns=[c for c in ("gs_kt", "trk_deg", "vs_fpm") if c in df]))
+    filters = Filters(fl_min=300.0)
+    whole = resample(s, step_s, filters, max_gap_s=600.0)
+    k_first, k_end = instant_span(s, step_s)
+    k_whole0 = int(round(whole.times[0] / step_s))
+    seen = 0
+    for k_lo in range(k_first - 3, k_end + 3, window):
+        span = (k_lo, k_lo + window)
+        part = resample(window_samples(s, step_s, span), step_s, filters, 600.0, span=span)
+        assert np.array_equal(part.times, np.arange(*span) * step_s) and part.offsets.size == window + 1
+        for q in range(window):
+            k = k_lo + q - k_whole0
+            a, b = part.offsets[q], part.offsets[q + 1]
+            if not 0 <= k < whole.n_steps:
+                assert a == b
+                continue
+            wa, wb = whole.offsets[k], whole.offsets[k + 1]
+            assert np.array_equal(part.flight[a:b], whole.flight[wa:wb])
+            for name in ("lat", "lon", "alt", "gs", "trk", "vs"):
+                assert np.array_equal(getattr(part, name)[a:b], getattr(whole, name)[wa:wb]), name
+            seen += b - a
+    assert seen == whole.lat.size > 1000
+
+
+@pytest.mark.parametrize("window, every", [(25, 7), (1000, 3), (1, 0)])
+def test_the_streamed_analysis_is_the_whole_period_one(window, every):
+    """``stream_complexity`` (windows resampled one at a time from their own samples, the aircraft
+    table handed out window by window) against resampling the whole period and analysing it at once:
+    the same sector table (first to last instant with traffic), aircraft rows and communities."""
+    from skysep.complexity.timeseries import stream_complexity, windowed_complexity
+    from skysep.traffic.trajectories import instant_span
+
+    df = crossing_routes(duration_s=1500, sample_s=20.0, radius_nm=50, flights_per_hour=240, seed=21)
+    df = df[~((df.time < 300) & (df.alt_ft >= 33000))]  # nobody above FL330 in the first 5 minutes
+    s = samples_from_frame(df)
+    filters = Filters(fl_min=330.0)  # trims the period's start: the sector table must start at traffic
+    grid = resample(s, 10.0, filters, 600.0)
+    assert int(round(grid.times[0] / 10.0)) > instant_span(s, 10.0)[0]
+    k_shift = int(round(grid.times[0] / 10.0)) - instant_span(s, 10.0)[0]
+    # the stream counts community instants from the period's first instant; the whole run from its grid's
+    th = GraphThresholds()
+    whole, comm = windowed_complexity(grid, th, window_steps=10_000, community_every=every or 0)
+    parts = []
+    got = stream_complexity(s, 10.0, filters, 600.0, th, window, every, on_aircraft=parts.append)
+    pd.testing.assert_frame_equal(got.sector, whole.sector)
+    pd.testing.assert_frame_equal(pd.concat(parts, ignore_index=True), whole.aircraft)
+    assert (got.n_nodes, got.n_edges) == (grid.lat.size, whole.graph.w.size)
+    if not every:
+        assert got.communities is None
+        return
+    steps = [k for k in range(grid.n_steps) if (k + k_shift) % every == 0]
+    want = communities(grid, whole.graph, whole.nodes, steps)
+    pd.testing.assert_frame_equal(got.communities.reset_index(drop=True), want)
+    assert len(want) > 5

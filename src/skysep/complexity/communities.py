@@ -25,6 +25,11 @@ from skysep.traffic.trajectories import TrajectoryGrid
 COLUMNS = ["time", "rank", "size", "members", "internal_weight", "internal_density", "mean_strength", "mean_clustering"]
 
 
+def communities_table() -> pd.DataFrame:
+    """The communities table with no row (its columns)."""
+    return pd.DataFrame({c: [] for c in COLUMNS})
+
+
 def partition(i: np.ndarray, j: np.ndarray, w: np.ndarray, resolution: float = 1.0, seed: int = 0):
     """Louvain communities of the weighted graph of edges (i, j, w): (nodes, membership) -- the
     distinct node indices ascending and each one's community label (0, 1, ...). Same edges and
@@ -100,7 +105,7 @@ def communities(
                 }
             )
         )
-    df = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame({c: [] for c in COLUMNS})
+    df = pd.concat(parts, ignore_index=True) if parts else communities_table()
     df = df.astype({"rank": np.int64, "size": np.int64}) if len(df) else df
     df["time"] = grid.time_values(df["time"].to_numpy(dtype=float))
     return df[COLUMNS]

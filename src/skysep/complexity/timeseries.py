@@ -22,7 +22,7 @@ import pandas as pd
 from skysep.complexity.communities import communities
 from skysep.complexity.graph import GraphThresholds, InterdependencyGraph, build_graph
 from skysep.complexity.indicators import NodeIndicators, node_indicators, step_indicators
-from skysep.traffic.trajectories import TrajectoryGrid
+from skysep.traffic.trajectories import Filters, Samples, TrajectoryGrid, instant_span, resample, window_samples
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,6 +105,76 @@ def windowed_complexity(
     if community_every and comm is None:
         comm = communities(grid, g, nodes, [])  # the empty table with its columns
     return _tables(grid, g, nodes, per_step), comm
+
+
+@dataclass(frozen=True)
+class StreamTotals:
+    """What a streamed analysis (:func:`stream_complexity`) kept of the whole period."""
+
+    sector: pd.DataFrame
+    """The sector table, first to last instant with traffic."""
+    communities: pd.DataFrame | None
+    n_nodes: int
+    n_edges: int
+
+
+def _stream_window(samples: Samples, step_s, filters, max_gap_s, span, th, community_steps, seed):
+    grid = resample(samples, step_s, filters, max_gap_s, span=span)
+    g, nodes, per_step, comm = _window(grid, th, community_steps, seed)
+    res = _tables(grid, g, nodes, per_step)
+    return res.sector, res.aircraft, comm, int(grid.lat.size), int(g.w.size)
+
+
+def stream_complexity(
+    samples: Samples,
+    step_s: float,
+    filters: Filters | None = None,
+    max_gap_s: float | None = 600.0,
+    thresholds: GraphThresholds | None = None,
+    window_steps: int = 360,
+    community_every: int = 0,
+    seed: int = 0,
+    engine: str = "local",
+    workers: int | None = None,
+    on_aircraft=None,
+    progress=None,
+) -> StreamTotals:
+    """The analysis of a period too long to hold at once (a continental day): windows of
+    ``window_steps`` instants, each resampled from only the samples it needs, analysed (graph,
+    indicators, communities every ``community_every`` instants counted from the period's first) and
+    dropped, a few at a time on ``engine``; each window's aircraft table goes to
+    ``on_aircraft(frame)`` in time order (a file writer) and is not kept. Memory: a few windows, not
+    the day. The points, graphs and tables are the whole-period ones exactly (tested); the sector
+    table spans the first to the last instant with traffic, as :func:`resample`'s grid does."""
+    from skysep.parallel import executor, imap_ordered
+
+    if not (isinstance(window_steps, (int, np.integer)) and window_steps >= 1):
+        raise ValueError(f"stream_complexity: window_steps must be an integer >= 1, got {window_steps!r}")
+    k_first, k_end = instant_span(samples, step_s)
+    spans = [(k, min(k + int(window_steps), k_end)) for k in range(k_first, k_end, int(window_steps))]
+
+    def items():
+        for k0, k1 in spans:
+            local = [k - k0 for k in range(k0, k1) if community_every and (k - k_first) % community_every == 0]
+            sp = (k0, k1)
+            yield (window_samples(samples, step_s, sp), step_s, filters, max_gap_s, sp, thresholds, local, seed)
+
+    sectors, comms, n_nodes, n_edges = [], [], 0, 0
+    with executor(engine, workers) as ex:
+        in_flight = 1 if engine == "local" else None  # the local engine computes at submit
+        for sector, aircraft, comm, nn, ne in imap_ordered(ex, _stream_window, items(), in_flight, progress):
+            sectors.append(sector)
+            if comm is not None and len(comm):
+                comms.append(comm)
+            if on_aircraft is not None and len(aircraft):
+                on_aircraft(aircraft)
+            n_nodes, n_edges = n_nodes + nn, n_edges + ne
+    sector = pd.concat(sectors, ignore_index=True) if sectors else pd.DataFrame()
+    if len(sector):
+        busy = np.flatnonzero(sector["n_aircraft"].to_numpy() > 0)
+        sector = sector.iloc[busy[0] : busy[-1] + 1].reset_index(drop=True) if busy.size else sector.iloc[:0]
+    comm = pd.concat(comms, ignore_index=True) if comms else None
+    return StreamTotals(sector, comm, n_nodes, n_edges)
 
 
 def _tables(grid: TrajectoryGrid, g: InterdependencyGraph, nodes: NodeIndicators, per_step: dict) -> ComplexityResult:

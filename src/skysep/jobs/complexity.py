@@ -15,13 +15,13 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from skysep import units
-from skysep.complexity.communities import track_communities
+from skysep.complexity.communities import communities_table, track_communities
 from skysep.complexity.graph import GraphThresholds
-from skysep.complexity.timeseries import summarize, windowed_complexity
+from skysep.complexity.timeseries import stream_complexity, summarize
 from skysep.errors import InputError
 from skysep.files import atomic_dir, write_table, write_text
 from skysep.report.complexity import plot_indicators, write_page
-from skysep.traffic.trajectories import Filters, Sector, read_trajectories, resample, samples_from_frame
+from skysep.traffic.trajectories import Filters, Sector, read_trajectories, samples_from_frame
 
 
 @dataclass(frozen=True)
@@ -63,6 +63,31 @@ class ComplexityConfig:
     (any engine; the results do not depend on it)."""
 
 
+class _ParquetStream:
+    """A Parquet file written one table at a time (a row group each), opened at the first: the
+    aircraft table of a day (tens of millions of rows) never sits in memory whole. Inside the run's
+    atomic folder, so a killed run leaves no half file where the user looks."""
+
+    def __init__(self, path: Path):
+        self.path, self.writer = path, None
+
+    def write(self, df) -> None:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        table = pa.Table.from_pandas(df, preserve_index=False)
+        if self.writer is None:
+            self.writer = pq.ParquetWriter(self.path, table.schema)
+        self.writer.write_table(table.cast(self.writer.schema))
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.writer is not None:
+            self.writer.close()
+
+
 def _load(cfg: ComplexityConfig):
     if cfg.source == "synthetic":
         from skysep.scenarios.synthetic import crossing_routes
@@ -99,23 +124,27 @@ def _run_complexity(
     t0 = time.perf_counter()
     step("reading")
     samples, dropped = _load(cfg)
-    step("resampling")
-    grid = resample(samples, cfg.step_s, Filters(cfg.fl_min, cfg.fl_max, sector), cfg.max_gap_s)
-    if grid.n_steps == 0:
+    step("resampling, graph, indicators and communities, window by window")
+    t1 = time.perf_counter()
+    every = max(1, int(round(cfg.communities_every_s / cfg.step_s))) if cfg.communities_every_s > 0 else 0
+    window = max(1, int(cfg.window_s // cfg.step_s))
+    filters = Filters(cfg.fl_min, cfg.fl_max, sector)
+    with _ParquetStream(out / "aircraft.parquet") as aircraft:
+        res = stream_complexity(
+            samples, cfg.step_s, filters, cfg.max_gap_s, th, window, every, cfg.seed, engine, workers, aircraft.write
+        )
+    if not len(res.sector):
         raise InputError(
             f"{cfg.source}: no traffic left after the filters (FL{cfg.fl_min}-FL{cfg.fl_max}"
             f"{', sector ' + cfg.sector if cfg.sector else ''})"
         )
-    step("graph, indicators and communities")
-    t1 = time.perf_counter()
-    every = max(1, int(round(cfg.communities_every_s / cfg.step_s))) if cfg.communities_every_s > 0 else 0
-    window = max(1, int(cfg.window_s // cfg.step_s))
-    res, comm = windowed_complexity(grid, th, window, every, cfg.seed, engine, workers)
+    comm = res.communities
+    if every and comm is None:
+        comm = communities_table()
     t2 = time.perf_counter()
     step("writing")
     summary = summarize(res.sector)
     write_table(res.sector, out / "sector.csv")
-    write_table(res.aircraft, out / "aircraft.parquet")
     write_table(summary.reset_index(), out / "summary.csv")
     if comm is not None:
         write_table(comm, out / "communities.csv")
@@ -123,9 +152,9 @@ def _run_complexity(
         **asdict(cfg),
         "rows_dropped_for_missing_values": dropped,
         "n_flights": int(samples.flight_ids.size),
-        "n_steps": grid.n_steps,
-        "n_nodes": int(grid.lat.size),
-        "n_edges": int(res.graph.w.size),
+        "n_steps": len(res.sector),
+        "n_nodes": res.n_nodes,
+        "n_edges": res.n_edges,
     }
     write_text(json.dumps(config, indent=1, default=str) + "\n", out / "config.json")
     title = f"skysep complexity: {cfg.source}"
@@ -133,10 +162,10 @@ def _run_complexity(
     hotspots = track_communities(comm) if comm is not None and len(comm) else None
     write_page(out, title, summary, config, images, comm, hotspots)
     return {
-        "n_steps": grid.n_steps,
+        "n_steps": len(res.sector),
         "n_flights": int(samples.flight_ids.size),
         "max_aircraft": int(res.sector.n_aircraft.max()),
-        "n_edges": int(res.graph.w.size),
+        "n_edges": res.n_edges,
         "compute_s": t2 - t1,
         "total_s": time.perf_counter() - t0,
         "summary": summary,

@@ -189,6 +189,16 @@ class Filters:
     """Optional sector polygon with floor/ceiling."""
 
 
+def _empty_grid(s: Samples, step_s: float, span: tuple[int, int] | None) -> TrajectoryGrid:
+    """No kept point: no step at all, or the span's steps, every one empty."""
+    n = 0 if span is None else max(int(span[1]) - int(span[0]), 0)
+    times = np.arange(n) * float(step_s) + (0.0 if span is None else span[0] * float(step_s))
+    z = np.zeros(0)
+    return TrajectoryGrid(
+        times, np.zeros(n + 1, np.int64), np.zeros(0, np.int64), s.flight_ids, s.types, *(z,) * 6, s.time_kind
+    )
+
+
 @dataclass(frozen=True, eq=False)
 class TrajectoryGrid:
     """Traffic on a regular time grid, long format sorted by (step, flight): ``offsets[k]:offsets[k+1]``
@@ -245,22 +255,62 @@ MAX_STEPS = 5_000_000
 """Largest number of time steps of one analysis (one sector-table row each; 1.6 years at 10 s)."""
 
 
+def _flight_bounds(s: Samples, step_s: float):
+    """(first sample row, last sample row, first instant k0, last instant k1) of every flight."""
+    first = np.r_[0, np.flatnonzero(s.flight[1:] != s.flight[:-1]) + 1]
+    last = np.r_[first[1:] - 1, s.flight.size - 1]
+    k0 = np.ceil(s.time[first] / step_s - 1e-9).astype(np.int64)
+    k1 = np.floor(s.time[last] / step_s + 1e-9).astype(np.int64)
+    return first, last, k0, k1
+
+
+def instant_span(s: Samples, step_s: float) -> tuple[int, int]:
+    """(k_first, k_last + 1): the instants ``k * step_s`` inside some flight's time span -- what a
+    windowed analysis cuts into windows (:func:`resample` with ``span``)."""
+    _, _, k0, k1 = _flight_bounds(s, step_s)
+    return (int(k0.min()), int(k1.max()) + 1) if k0.size else (0, 0)
+
+
+def window_samples(s: Samples, step_s: float, span: tuple[int, int]) -> Samples:
+    """The samples that :func:`resample` reads for the instants of ``span`` (k_lo <= k < k_hi): each
+    flight's segments that overlap them, both ends (a window's work item carries these, not the day)."""
+    t_lo, t_hi = (span[0] - 1e-9) * step_s, (span[1] - 1 + 1e-9) * step_s
+    same = s.flight[1:] == s.flight[:-1]
+    seg = same & (s.time[:-1] <= t_hi) & (s.time[1:] >= t_lo)  # segment i -> i+1 overlaps the window
+    keep = (s.time >= t_lo) & (s.time <= t_hi)
+    keep[:-1] |= seg
+    keep[1:] |= seg
+    pick = lambda a: None if a is None else a[keep]  # noqa: E731
+    return Samples(
+        s.flight_ids, s.flight[keep], s.time[keep], s.lat[keep], s.lon[keep], s.alt[keep],
+        pick(s.gs), pick(s.trk), pick(s.vs), s.types, s.time_kind,
+    )  # fmt: skip
+
+
 def resample(
-    s: Samples, step_s: float = 10.0, filters: Filters | None = None, max_gap_s: float | None = 600.0
+    s: Samples,
+    step_s: float = 10.0,
+    filters: Filters | None = None,
+    max_gap_s: float | None = 600.0,
+    span: tuple[int, int] | None = None,
 ) -> TrajectoryGrid:
     """Resample onto ``k * step_s`` inside each flight's own time span, then filter (module doc).
 
     No point is made inside a gap of more than ``max_gap_s`` between two samples (a receiver
     outage or two flights under one id): the flight is absent there rather than invented.
+    ``span`` (k_lo, k_hi): only the instants k_lo <= k < k_hi, and the grid has exactly those steps
+    (empty ones included), so windows of a long period resample one at a time and line up; each
+    point is the one the whole-period grid has (tested).
     """
     if not step_s > 0:
         raise InputError(f"--step-s must be > 0, got {step_s:g}")
     filters = filters or Filters()
     nf = s.flight_ids.size
-    first = np.r_[0, np.flatnonzero(s.flight[1:] != s.flight[:-1]) + 1]
-    last = np.r_[first[1:] - 1, s.flight.size - 1]
-    k0 = np.ceil(s.time[first] / step_s - 1e-9).astype(np.int64)
-    k1 = np.floor(s.time[last] / step_s + 1e-9).astype(np.int64)
+    if s.flight.size == 0:  # a window no flight reaches
+        return _empty_grid(s, step_s, span)
+    first, last, k0, k1 = _flight_bounds(s, step_s)
+    if span is not None:
+        k0, k1 = np.maximum(k0, span[0]), np.minimum(k1, span[1] - 1)
     count = np.maximum(k1 - k0 + 1, 0)
     # the work, estimated before anything is allocated: refuse what would not fit
     n_points = int(count.sum())
@@ -272,15 +322,16 @@ def resample(
             f"({t0:g} .. {t1:g} s) exceed the limits ({MAX_GRID_POINTS:,} points, {MAX_STEPS:,} steps); "
             "use a coarser --step-s, or a file with a shorter period or fewer flights"
         )
-    fl = np.repeat(np.arange(nf), count)
+    run = np.repeat(np.arange(first.size), count)  # each point's flight, as its run of sample rows
+    fl = s.flight[first][run]
     k = np.repeat(k0, count) + (np.arange(fl.size) - np.repeat(np.cumsum(count) - count, count))
     tg = k * step_s
     # segment a -> a+1 of the same flight containing tg: search on (flight, time) made monotonic
-    span = float(s.time.max() - s.time.min()) + 10.0 * step_s + 1.0
-    key = (s.time - s.time.min()) + s.flight * span
-    a = np.searchsorted(key, (tg - s.time.min()) + fl * span, side="right") - 1
-    a = np.clip(a, first[fl], np.maximum(last[fl] - 1, first[fl]))
-    b = np.minimum(a + 1, last[fl])
+    t_span = float(s.time.max() - s.time.min()) + 10.0 * step_s + 1.0
+    key = (s.time - s.time.min()) + s.flight * t_span
+    a = np.searchsorted(key, (tg - s.time.min()) + fl * t_span, side="right") - 1
+    a = np.clip(a, first[run], np.maximum(last[run] - 1, first[run]))
+    b = np.minimum(a + 1, last[run])
     dt = s.time[b] - s.time[a]
     w = np.where(dt > 0, (tg - s.time[a]) / np.where(dt > 0, dt, 1.0), 0.0)
     lat1, lat2 = np.radians(s.lat[a]), np.radians(s.lat[b])
@@ -313,14 +364,11 @@ def resample(
     if filters.sector is not None:
         keep &= filters.sector.contains(lat, lon, alt)
     if not keep.any():
-        kk = np.zeros(0, np.int64)
-        times = np.zeros(0)
-        offsets = np.zeros(1, np.int64)
-        return TrajectoryGrid(times, offsets, kk, s.flight_ids, s.types, *(np.zeros(0),) * 6, s.time_kind)
+        return _empty_grid(s, step_s, span)
     fl, k = fl[keep], k[keep]
     cols = [c[keep] for c in (lat, lon, alt, gs, trk, vs)]
-    # the grid spans first to last kept instant; steps with nobody stay (occupancy 0)
-    kmin, kmax = int(k.min()), int(k.max())
+    # the grid spans first to last kept instant (or the span); steps with nobody stay (occupancy 0)
+    kmin, kmax = (int(k.min()), int(k.max())) if span is None else (int(span[0]), int(span[1]) - 1)
     order = np.lexsort((fl, k))
     k, fl = k[order], fl[order]
     cols = [c[order] for c in cols]
