@@ -255,3 +255,36 @@ def test_replay_buffer_of_one_its_default_seed_and_its_refusals(monkeypatch):
         ReplayBuffer(100_000_000, spec)  # 25 B each: 2.3 GiB
     assert str(err.value).startswith("a replay buffer of 100,000,000 transitions (25 B each) needs about 2.3 GiB")
     assert str(err.value).endswith(": a smaller buffer_size, or fewer agents")
+
+
+def test_replay_buffer_fields_positions_sampling_and_checkpoint_refusals():
+    """Fields keep their dtypes; an empty buffer starts at slot 0 with size 0; ``sample(n)`` draws n
+    rows uniformly over the filled part only (every filled slot, none beyond); a checkpoint of
+    another capacity or field shape is one exact line."""
+    from skysep.agents.buffers import ReplayBuffer
+
+    spec = {"obs": ((2,), "float32"), "act": ((), "int64"), "done": ((), "bool")}
+    b = ReplayBuffer(100, spec, seed=5)
+    assert {k: v.dtype for k, v in b.data.items()} == {"obs": np.float32, "act": np.int64, "done": np.bool_}
+    assert (len(b), b.pos) == (0, 0) and b.state_dict()[1]["size"] == 0
+    b.add(obs=np.array([[1.0, 2.0]], np.float32), act=np.array([7]), done=np.array([True]))
+    assert (len(b), b.pos) == (1, 1) and b.data["act"][0] == 7 and b.data["obs"][0].tolist() == [1.0, 2.0]
+    b.add(obs=np.array([[3.0, 4.0], [5.0, 6.0]], np.float32), act=np.array([8, 9]), done=np.array([False, True]))
+    draw = b.sample(3000)
+    assert draw["obs"].shape == (3000, 2) and draw["act"].shape == (3000,) and draw["done"].dtype == np.bool_
+    counts = np.bincount(draw["act"] - 7, minlength=3)
+    assert counts.size == 3 and counts.min() > 900  # slots 0, 1 and 2 alike, nothing from the empty 97
+    assert np.array_equal(draw["obs"][:, 0], 2.0 * (draw["act"] - 7) + 1.0)  # whole rows, not mixed
+    arrays, meta = b.state_dict()
+    with pytest.raises(ValueError) as err:
+        ReplayBuffer(50, spec).load_state_dict(arrays, meta)
+    assert str(err.value) == "replay buffer capacity 100 in the checkpoint, 50 configured"
+    bad = {**arrays, "obs": np.zeros((3, 5), np.float32)}
+    with pytest.raises(ValueError) as err:
+        ReplayBuffer(100, spec).load_state_dict(bad, meta)
+    assert str(err.value) == "replay field 'obs': shape (3, 5) in the checkpoint, expected (3, 2)"
+    again = ReplayBuffer(100, spec, seed=99)
+    again.load_state_dict(arrays, meta)
+    for k in spec:
+        assert again.data[k].dtype == b.data[k].dtype and np.array_equal(again.data[k], b.data[k])
+    assert np.array_equal(again.sample(10)["act"], b.sample(10)["act"])  # the generator's state came back

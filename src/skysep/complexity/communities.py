@@ -124,48 +124,59 @@ def track_communities(df: pd.DataFrame, min_overlap: float = 0.5) -> pd.DataFram
     starts = np.flatnonzero(np.r_[True, times[1:] != times[:-1]])  # the table is in time order
     bounds = np.r_[starts, times.size]
     members, sizes, weights = df["members"].tolist(), df["size"].to_numpy(), df["internal_weight"].to_numpy()
-    live: dict[int, frozenset] = {}
+    # Members as integer codes, so the overlaps of a step are one join on codes in numpy (a Python
+    # loop over every member of every community was a fifth of a continental day's run). A member
+    # may appear in several communities of a step (not in a partition, but the table allows it).
+    split = df["members"].astype(str).str.split()
+    lens = split.str.len().to_numpy()
+    codes, uniques = pd.factorize(split.explode().to_numpy())
+    n_codes = max(len(uniques), 1)
+    moff = np.r_[0, np.cumsum(lens)]
+    row_of = np.repeat(np.arange(len(df)), lens)
+    live_codes = live_h = np.zeros(0, np.int64)  # the live hotspots' members, sorted by code
+    size_of: dict[int, int] = {}  # distinct members of each live hotspot
     rec: dict[int, dict] = {}
     next_id = 0
     for a, b in zip(bounds[:-1], bounds[1:]):  # sampled steps
-        t = times[a]
-        sets = [frozenset(m.split()) for m in members[a:b]]
-        # overlaps through shared members only: each member points at the live hotspots holding
-        # it (one, in a partition), so the work is the members, not all pairs of communities and
-        # hotspots (those were a fifth of a continental day's run). Pairs sharing none have
-        # Jaccard 0: they count only for a min_overlap of 0.
-        holders: dict[str, list[int]] = {}
-        for h, p in live.items():
-            for f in p:
-                holders.setdefault(f, []).append(h)
-        shared: dict[tuple[int, int], int] = {}
-        for k, s in enumerate(sets):
-            for f in s:
-                for h in holders.get(f, ()):
-                    shared[h, k] = shared.get((h, k), 0) + 1
-        if min_overlap <= 0:
-            shared = {(h, k): shared.get((h, k), 0) for k in range(len(sets)) for h in live}
-        pairs = sorted(((c / (len(sets[k]) + len(live[h]) - c), h, k) for (h, k), c in shared.items()), reverse=True)
-        taken_h, taken_k, assign = set(), set(), {}
-        for j, h, k in pairs:
-            if j >= min_overlap and h not in taken_h and k not in taken_k:
+        t, m = times[a], b - a
+        key = np.unique((row_of[moff[a] : moff[b]] - a) * n_codes + codes[moff[a] : moff[b]])  # distinct per community
+        k_of, code = key // n_codes, key % n_codes
+        n_distinct = np.bincount(k_of, minlength=m)
+        lo = np.searchsorted(live_codes, code, "left")
+        cnt = np.searchsorted(live_codes, code, "right") - lo
+        at = np.repeat(lo, cnt) + (np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt))
+        pair = np.repeat(k_of, cnt) + m * live_h[at]  # (hotspot, community) of each shared member
+        pk, shared = np.unique(pair, return_counts=True)
+        ph, pc = pk // m, pk % m
+        if min_overlap <= 0:  # pairs sharing nobody (Jaccard 0) count too
+            hs = np.array(sorted(size_of), np.int64)
+            full = np.zeros((hs.size, m), np.int64)
+            full[np.searchsorted(hs, ph), pc] = shared
+            ph, pc, shared = np.repeat(hs, m), np.tile(np.arange(m), hs.size), full.ravel()
+        union = n_distinct[pc] + np.array([size_of[h] for h in ph.tolist()], np.int64) - shared
+        jac = shared / np.maximum(union, 1)
+        taken_h, assign = set(), {}
+        for q in np.lexsort((-pc, -ph, -jac)):  # best overlap first; ties: the later hotspot, community
+            h, k = int(ph[q]), int(pc[q])
+            if jac[q] >= min_overlap and h not in taken_h and k not in assign:
                 assign[k] = h
                 taken_h.add(h)
-                taken_k.add(k)
-        new_live = {}
-        for k, s in enumerate(sets):
+        hot = np.empty(m, np.int64)
+        for k in range(m):
             h = assign.get(k)
             if h is None:
                 h, next_id = next_id, next_id + 1
                 rec[h] = {"hotspot": h, "start": t, "steps": 0, "peak_internal_weight": -1.0, "max_size": 0}
+            hot[k] = h
             r = rec[h]
             r["end"] = t
             r["steps"] += 1
             r["max_size"] = max(r["max_size"], int(sizes[a + k]))
             if weights[a + k] > r["peak_internal_weight"]:
                 r.update(peak_time=t, peak_internal_weight=float(weights[a + k]), members_at_peak=members[a + k])
-            new_live[h] = s
-        live = new_live
+        by_code = np.argsort(code, kind="stable")
+        live_codes, live_h = code[by_code], hot[k_of][by_code]
+        size_of = dict(zip(hot.tolist(), n_distinct.tolist()))
     out = pd.DataFrame(list(rec.values()), columns=cols)
     # (hotspot ids are unique: the two keys leave no ties, whatever the sort kind)
     return out.sort_values(["peak_internal_weight", "hotspot"], ascending=[False, True]).reset_index(drop=True)

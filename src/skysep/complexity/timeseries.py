@@ -10,6 +10,10 @@ whole time steps and computes each on an executor (``local``, ``process``, ``ray
 of the graph joins two aircraft of one step, so a window edge cuts no edge: the merged result is
 the single-run one exactly (tested), whatever the window length or engine. Resampling happens
 before the cut, on the whole set, so interpolation at a window edge sees samples on both sides.
+:func:`stream_complexity` goes further for a period too long to hold at once: each window is
+resampled from only the samples it needs (the segments around its instants, so the points are the
+whole-period ones exactly) and its tables handed out as it is done -- what ``skysep complexity``
+runs.
 """
 
 from __future__ import annotations

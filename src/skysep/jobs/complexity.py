@@ -1,9 +1,11 @@
 """``skysep complexity``: trajectories in, indicator tables, figures and a page out.
 
 Reads a trajectory table (or a traffic-library sample, or makes synthetic sector traffic),
-resamples it (:mod:`skysep.traffic.trajectories`), builds the interdependency graph of every step
-and its indicators (:mod:`skysep.complexity`), finds communities of complexity every
-``communities_every_s``, and writes into the output folder: sector.csv, aircraft.parquet,
+and, window by window of ``window_s`` (:func:`skysep.complexity.timeseries.stream_complexity`: a
+continental day never sits in memory whole), resamples it (:mod:`skysep.traffic.trajectories`),
+builds the interdependency graph of every step and its indicators (:mod:`skysep.complexity`) and
+finds communities of complexity every ``communities_every_s`` (counted from the period's first
+instant); it writes into the output folder: sector.csv, aircraft.parquet (a row group per window),
 communities.csv, summary.csv, one PNG per indicator, index.html and config.json.
 """
 
