@@ -575,15 +575,15 @@ def test_the_candidate_count_is_the_sweep_windows_antimeridian_included(monkeypa
             np.all(np.diff(u[start[r] : start[r + 1]]) >= 0) for r in range(len(hw))
         )
         expect = 0
-        for k in range(n):  # test-only loop over aircraft pairs
+        q = np.arange(n)
+        for k in range(n):  # test-only loop over aircraft, each against all others at once
             w = hw[row[k]]
-            for q in range(n):
-                if not ((row[q] == row[k] and q > k) or row[q] == row[k] + 1):
-                    continue
-                du = abs(u[q] - u[k])
-                if w >= np.pi or du <= w or (2 * np.pi - du <= w and (u[k] - w < -np.pi or u[k] + w >= np.pi)):
-                    wraps += du > w
-                    expect += 1
+            pair = ((row == row[k]) & (q > k)) | (row == row[k] + 1)
+            du = np.abs(u - u[k])
+            image = (2 * np.pi - du <= w) & ((u[k] - w < -np.pi) | (u[k] + w >= np.pi))
+            hit = pair & ((w >= np.pi) | (du <= w) | image)
+            wraps += int((hit & (du > w)).sum())
+            expect += int(hit.sum())
         assert seen["count"] == expect
         assert c.i.size <= expect <= n * (n - 1) // 2
     assert wraps > 0  # the images across +-pi were reached
