@@ -1306,3 +1306,23 @@ def test_the_streamed_analysis_is_the_whole_period_one(window, every):
     want = communities(grid, whole.graph, whole.nodes, steps)
     pd.testing.assert_frame_equal(got.communities.reset_index(drop=True), want)
     assert len(want) > 5
+
+
+def test_a_period_beyond_one_grid_streams_and_only_unbounded_work_is_refused(monkeypatch):
+    """A grid of more points than one resampling may make (the limit made 3,000 here) is refused at
+    once, and streamed in windows under it; a period beyond the streamed limit is refused before
+    any window runs, naming the limits and --step-s."""
+    import skysep.traffic.trajectories as tr
+    from skysep.complexity.timeseries import stream_complexity
+
+    monkeypatch.setattr(tr, "MAX_GRID_POINTS", 3_000)
+    s = samples_from_frame(crossing_routes(duration_s=1800, radius_nm=40, flights_per_hour=200, seed=4))
+    with pytest.raises(InputError, match=r"exceed the limits \(3,000 points"):
+        resample(s, 10.0, Filters())
+    got = stream_complexity(s, 10.0, Filters(), window_steps=20)
+    assert got.n_nodes > 3_000 and len(got.sector) > 150
+    monkeypatch.setattr(tr, "MAX_PERIOD_POINTS", got.n_nodes // 2)
+    ran = []
+    with pytest.raises(InputError, match=r"exceed the limits .* steps\); use a coarser --step-s"):
+        stream_complexity(s, 10.0, Filters(), window_steps=20, on_aircraft=ran.append)
+    assert not ran

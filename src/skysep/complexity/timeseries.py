@@ -26,7 +26,15 @@ import pandas as pd
 from skysep.complexity.communities import communities
 from skysep.complexity.graph import GraphThresholds, InterdependencyGraph, build_graph
 from skysep.complexity.indicators import NodeIndicators, node_indicators, step_indicators
-from skysep.traffic.trajectories import Filters, Samples, TrajectoryGrid, instant_span, resample, window_samples
+from skysep.traffic.trajectories import (
+    Filters,
+    Samples,
+    TrajectoryGrid,
+    check_period,
+    instant_span,
+    resample,
+    window_samples,
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -154,6 +162,7 @@ def stream_complexity(
 
     if not (isinstance(window_steps, (int, np.integer)) and window_steps >= 1):
         raise ValueError(f"stream_complexity: window_steps must be an integer >= 1, got {window_steps!r}")
+    check_period(samples, step_s)
     k_first, k_end = instant_span(samples, step_s)
     spans = [(k, min(k + int(window_steps), k_end)) for k in range(k_first, k_end, int(window_steps))]
 

@@ -264,6 +264,33 @@ def _flight_bounds(s: Samples, step_s: float):
     return first, last, k0, k1
 
 
+MAX_PERIOD_POINTS = 200_000_000
+"""Largest number of resampled points of one streamed analysis (:func:`check_period`): a week of
+continental traffic at 10 s; the work, not the memory (a window at a time), is the bound."""
+
+
+def _check_work(s: Samples, step_s: float, count, k0, k1, max_points: int) -> None:
+    """One InputError when the points or steps to make exceed the limits."""
+    n_points = int(count.sum())
+    n_steps = int(k1.max() - k0.min() + 1) if k0.size else 0
+    if n_points > max_points or n_steps > MAX_STEPS:
+        t0, t1 = float(s.time.min()), float(s.time.max())
+        raise InputError(
+            f"the trajectories: {n_points:,} resampled points over {n_steps:,} steps of {step_s:g} s "
+            f"({t0:g} .. {t1:g} s) exceed the limits ({max_points:,} points, {MAX_STEPS:,} steps); "
+            "use a coarser --step-s, or a file with a shorter period or fewer flights"
+        )
+
+
+def check_period(s: Samples, step_s: float) -> None:
+    """Refuse, before any work, a streamed analysis of more than :data:`MAX_PERIOD_POINTS` points
+    or :data:`MAX_STEPS` steps (one far sample or a step far too fine)."""
+    if not step_s > 0:
+        raise InputError(f"--step-s must be > 0, got {step_s:g}")
+    _, _, k0, k1 = _flight_bounds(s, step_s)
+    _check_work(s, step_s, np.maximum(k1 - k0 + 1, 0), k0, k1, MAX_PERIOD_POINTS)
+
+
 def instant_span(s: Samples, step_s: float) -> tuple[int, int]:
     """(k_first, k_last + 1): the instants ``k * step_s`` inside some flight's time span -- what a
     windowed analysis cuts into windows (:func:`resample` with ``span``)."""
@@ -305,23 +332,13 @@ def resample(
     if not step_s > 0:
         raise InputError(f"--step-s must be > 0, got {step_s:g}")
     filters = filters or Filters()
-    nf = s.flight_ids.size
     if s.flight.size == 0:  # a window no flight reaches
         return _empty_grid(s, step_s, span)
     first, last, k0, k1 = _flight_bounds(s, step_s)
     if span is not None:
         k0, k1 = np.maximum(k0, span[0]), np.minimum(k1, span[1] - 1)
     count = np.maximum(k1 - k0 + 1, 0)
-    # the work, estimated before anything is allocated: refuse what would not fit
-    n_points = int(count.sum())
-    n_steps = int(k1.max() - k0.min() + 1) if nf else 0
-    if n_points > MAX_GRID_POINTS or n_steps > MAX_STEPS:
-        t0, t1 = float(s.time.min()), float(s.time.max())
-        raise InputError(
-            f"the trajectories: {n_points:,} resampled points over {n_steps:,} steps of {step_s:g} s "
-            f"({t0:g} .. {t1:g} s) exceed the limits ({MAX_GRID_POINTS:,} points, {MAX_STEPS:,} steps); "
-            "use a coarser --step-s, or a file with a shorter period or fewer flights"
-        )
+    _check_work(s, step_s, count, k0, k1, MAX_GRID_POINTS)  # before anything is allocated
     run = np.repeat(np.arange(first.size), count)  # each point's flight, as its run of sample rows
     fl = s.flight[first][run]
     k = np.repeat(k0, count) + (np.arange(fl.size) - np.repeat(np.cumsum(count) - count, count))
