@@ -10,7 +10,13 @@ descending, the rest level on flight levels), square boxes sized for three densi
 - en-route:     2.5 aircraft per 1000 NM^2
 
 Times are the best of ``--repeats`` calls of skysep.detect on the geodetic state (after one
-warm-up call), wall clock on this machine. The brute path is timed up to ``--brute-max``
+warm-up call), wall clock on this machine.
+
+    .venv/bin/python benchmarks/detect.py --drones 1000000,10000000
+
+Drones instead (issue 27): one per km² in a square of sqrt(N) km at 48 N, 0-400 ft, 20-60 kt,
+half of them climbing or descending at 100-500 ft/min, UAV minima; the pruned path only, with the
+process's peak RSS. The brute path is timed up to ``--brute-max``
 aircraft (it is O(N^2)); the two paths' results are compared for equality where both run.
 """
 
@@ -40,6 +46,27 @@ def best_ms(fn, repeats):
     return best, out
 
 
+def drones(sizes, repeats, seed) -> None:
+    import resource
+
+    from skysep import SeparationMinima
+
+    warm_up()
+    for n in sizes:
+        side_nm = math.sqrt(n) * 1000.0 / 1852.0
+        s = random_box(
+            n, side_nm, center_lat_deg=48.0, fl_min=0.0, fl_max=4.0, gs_kt=(20.0, 60.0),
+            climbing_fraction=0.5, vs_fpm=(100.0, 500.0), seed=seed,
+        )  # fmt: skip
+        m = SeparationMinima.uav()
+        detect(s, m)
+        ms, c = best_ms(lambda: detect(s, m), repeats)
+        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
+        print(
+            f"drones N={n:>10,}: {ms:9.1f} ms per call (best of {repeats}), {len(c):,} conflicts, peak RSS {rss:.2f} GiB"
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", default="1000,2000,5000,10000,50000,100000")
@@ -47,7 +74,11 @@ def main() -> None:
     ap.add_argument("--brute-max", type=int, default=10000)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--drones", default="", help="comma-separated drone counts (1 per km^2), instead of the table")
     args = ap.parse_args()
+    if args.drones:
+        drones([int(n) for n in args.drones.split(",")], args.repeats, args.seed)
+        return
     sizes = [int(s) for s in args.sizes.split(",")]
     print(
         f"# skysep detection benchmark: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
