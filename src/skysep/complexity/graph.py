@@ -31,6 +31,7 @@ import numpy as np
 
 from skysep import geo, units
 from skysep._jit import njit
+from skysep.conflicts.sweep import lower_bound
 from skysep.traffic.trajectories import TrajectoryGrid
 from skysep.units import EARTH_RADIUS_M, FT, NM
 
@@ -145,18 +146,6 @@ def _rows_by_lon(lat, lon, a, b, dlat, order):
     return rows, slon, start, lat0
 
 
-@njit(nogil=True)
-def _lower(x, lo, hi, v):
-    """First index t in [lo, hi) with x[t] >= v (x ascending there)."""
-    while lo < hi:
-        mid = (lo + hi) >> 1
-        if x[mid] < v:
-            lo = mid + 1
-        else:
-            hi = mid
-    return lo
-
-
 @njit(nogil=True, parallel=True)
 def _step_candidates(lat, lon, alt, offsets, r, dlat, v_lim, order, at, out_i, out_j, fill):
     """Candidate pairs of every step, steps in parallel: counted into ``at[k]`` (``fill`` False), or
@@ -204,7 +193,7 @@ def _step_candidates(lat, lon, alt, offsets, r, dlat, v_lim, order, at, out_i, o
                         if lp + w < math.pi:
                             continue
                         lo, hi = -np.inf, lp + w - two_pi
-                    for t in range(_lower(slon, s0, s1, lo), s1):
+                    for t in range(lower_bound(slon, s0, s1, lo), s1):
                         if slon[t] > hi:
                             break
                         o = order[a + t]

@@ -68,6 +68,11 @@ def window_grid(grid: TrajectoryGrid, k0: int, k1: int) -> TrajectoryGrid:
     )
 
 
+def _check_window_steps(who: str, window_steps) -> None:
+    if not (isinstance(window_steps, (int, np.integer)) and window_steps >= 1):
+        raise ValueError(f"{who}: window_steps must be an integer >= 1, got {window_steps!r}")
+
+
 def _window(grid: TrajectoryGrid, th: GraphThresholds | None, community_steps, seed: int):
     """One window: graph, node indicators, step indicators and communities at ``community_steps``
     (local step indices)."""
@@ -92,8 +97,7 @@ def windowed_complexity(
     and the communities table (None without communities)."""
     from skysep.parallel import executor, map_ordered
 
-    if not (isinstance(window_steps, (int, np.integer)) and window_steps >= 1):
-        raise ValueError(f"windowed_complexity: window_steps must be an integer >= 1, got {window_steps!r}")
+    _check_window_steps("windowed_complexity", window_steps)
     bounds = [(k0, min(k0 + int(window_steps), grid.n_steps)) for k0 in range(0, grid.n_steps, int(window_steps))]
     items = []
     for k0, k1 in bounds:
@@ -160,8 +164,7 @@ def stream_complexity(
     table spans the first to the last instant with traffic, as :func:`resample`'s grid does."""
     from skysep.parallel import executor, imap_ordered
 
-    if not (isinstance(window_steps, (int, np.integer)) and window_steps >= 1):
-        raise ValueError(f"stream_complexity: window_steps must be an integer >= 1, got {window_steps!r}")
+    _check_window_steps("stream_complexity", window_steps)
     check_period(samples, step_s)
     k_first, k_end = instant_span(samples, step_s)
     spans = [(k, min(k + int(window_steps), k_end)) for k in range(k_first, k_end, int(window_steps))]
