@@ -264,6 +264,19 @@ class BatchedCore:
         self.los_prev[rows] = False
         self.nmac_prev[rows] = False
 
+    def load_traffic(self, state: TrafficState, decisions: np.ndarray | int) -> None:
+        """Replace the traffic of every row by ``state`` (the rows' and slots' shape, the same
+        aircraft in the same slots), ``decisions`` (B,) into their episodes: traffic flown by
+        another simulator (BlueSky), observed as this core would observe its own. The episodes'
+        starts (nominal tracks, origins) stay; LoS under way stays as it was."""
+        self.require_reset()
+        if state.shape != self._state.shape:
+            raise ValueError(f"load_traffic: state has shape {state.shape}, the core's rows are {self._state.shape}")
+        if not np.array_equal(state.id, self._state.id):
+            raise ValueError("load_traffic: the state's aircraft ids are not the core's, slot for slot")
+        self.state = state
+        self.t_decisions = np.broadcast_to(np.asarray(decisions, np.int64), (self.num_envs,)).copy()
+
     # -- geometry ---------------------------------------------------------------------------
     def local_xy(self) -> tuple[np.ndarray, np.ndarray]:
         """(east, north) [m] of every aircraft on the flat plane of its row's origin (first agent's

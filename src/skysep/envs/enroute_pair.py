@@ -649,6 +649,17 @@ class EnroutePairVec:
         clear = ~self._agent_conflicts(self._conf, self.core.state.shape).any(axis=(1, 2))
         return self._observe(), {"scenario": self.core.scenario.copy(), "clear": clear}
 
+    def observe_traffic(self, state: TrafficState, decisions=0):
+        """(obs, info) of traffic flown elsewhere (:meth:`BatchedCore.load_traffic`): ``state``
+        (B, N) in the slots of the env's rows, ``decisions`` (B,) into each episode (the nominal
+        route's track is that many decision intervals on from the episode start); ``info["clear"]``:
+        no agent in conflict. Equal to what :meth:`step` returns when ``state`` is the env's own
+        state after that step (tested)."""
+        self.core.load_traffic(state, decisions)
+        self._conf = self.core.detect()
+        clear = ~self._agent_conflicts(self._conf, state.shape).any(axis=(1, 2))
+        return self._observe(), {"clear": clear}
+
     def _strength(self, s: TrafficState) -> np.ndarray:
         """(B, 2) sum of each agent's interdependency weights with every other active aircraft."""
         rel_d = geo.distance(s.lat[:, :N_AGENTS, None], s.lon[:, :N_AGENTS, None], s.lat[:, None, :], s.lon[:, None, :])

@@ -308,6 +308,15 @@ class UavCompoundVec:
         }
         return self._observe(), info
 
+    def observe_traffic(self, state, decisions=0):
+        """(obs, info) of traffic flown elsewhere (:meth:`BatchedCore.load_traffic`): ``state``
+        (B, N) in the slots of the env's rows, ``decisions`` (B,) into each episode; ``info`` holds
+        ``adjacency`` and ``clear`` as :meth:`reset` and :meth:`step` return them. Equal to what
+        :meth:`step` returns when ``state`` is the env's own state after that step (tested)."""
+        self.core.load_traffic(state, decisions)
+        self._refresh_conflicts()
+        return self._observe(), {"adjacency": self.adjacency(), "clear": ~self._adj.any(axis=(1, 2))}
+
     def _refresh_conflicts(self):
         self._conf = self.core.detect()
         self._adj = self._conf.adjacency(self.n_agents, self.num_envs)

@@ -1,0 +1,211 @@
+"""skysep inside BlueSky 1.1.1: skysep's exact detection as a BlueSky CD method and skysep's
+resolvers (the shipped policies, a ``policy.pt``, MVP, ``vo``, ...) as a CR method.
+
+Imported by the plugin file that ``skysep bluesky install`` puts in BlueSky's ``plugins`` folder
+(:mod:`skysep.interop.bluesky.plugin_file`); importing it registers, in BlueSky's own way
+(subclasses of its replaceable ``ConflictDetection`` / ``ConflictResolution``, stack commands):
+
+* ``CDMETHOD SKYSEP`` (``ASAS SKYSEP``): :func:`skysep.conflicts.detection.detect` on BlueSky's
+  traffic arrays each ASAS update, with BlueSky's zones and look-ahead (``ZONER``, ``ZONEDH``,
+  ``DTLOOK``, per aircraft where set per aircraft: a pair uses the larger zones of its two aircraft
+  and the ownship's look-ahead, as BlueSky's StateBased does). It fills BlueSky's conflict database
+  exactly as StateBased does (``confpairs`` both ways, ``lospairs``, ``qdr``, ``dist``, ``dcpa``,
+  ``tcpa``, ``tLOS``, ``inconf``, ``tcpamax``) -- but with exact great-circle CPA instead of flat
+  earth, and without the N x N matrices.
+* ``RESO SKYSEP``: :class:`skysep.interop.bluesky.controller.Controller` with the resolver named by
+  ``SKYSEPRESO name|path`` (default: ``dgn-uav-sides`` for zones below 1 NM, else
+  ``maddpg-enroute``). It decides every decision interval of the resolver's env (UAV 3 s, en-route
+  15 s) on BlueSky's conflicts (whatever CD method is selected), commands track and speed through
+  BlueSky's ASAS channels (``cr.trk``, ``cr.tas``, ``cr.active``; altitude and vertical speed stay
+  the autopilot's) and, when an aircraft leaves its episode, hands it back to its autopilot
+  (directing it to its active waypoint where it has a route, as BlueSky's own methods do).
+  ``RESOOFF`` aircraft are never commanded.
+
+Units at this edge: BlueSky's lat/lon [deg], alt [m], gs/tas [m/s], trk [deg], vs [m/s].
+"""
+
+# no ``from __future__ import annotations``: BlueSky's stack reads the command annotations
+# ("word") as argument types at run time
+import bluesky as bs
+import numpy as np
+from bluesky import stack
+from bluesky.traffic.asas import ConflictDetection, ConflictResolution
+
+from skysep.conflicts.detection import detect
+from skysep.conflicts.minima import SeparationMinima
+from skysep.geo import bearing, distance
+from skysep.interop.bluesky.controller import UAV_ZONE_MAX_M, Controller
+from skysep.traffic.state import TrafficState
+
+DEFAULT_UAV, DEFAULT_ENROUTE = "dgn-uav-sides", "maddpg-enroute"
+
+
+def say(text: str) -> None:
+    """A line in BlueSky's console (GUI) and on its standard output (headless, logs)."""
+    print(text, flush=True)
+    try:
+        stack.echo(text)
+    except Exception:  # noqa: BLE001 -- a console that is not there must not stop the simulation
+        pass
+
+
+def _state(traf) -> TrafficState:
+    """BlueSky's traffic arrays as a skysep state (SI, radians)."""
+    n = traf.ntraf
+    return TrafficState(
+        id=np.asarray(traf.id, dtype=str).reshape(n),
+        lat=np.radians(traf.lat),
+        lon=np.mod(np.radians(traf.lon) + np.pi, 2 * np.pi) - np.pi,
+        alt=np.asarray(traf.alt, np.float64),
+        gs=np.asarray(traf.gs, np.float64),
+        trk=np.mod(np.radians(traf.trk), 2 * np.pi),
+        vs=np.asarray(traf.vs, np.float64),
+        type=np.asarray(traf.type, dtype=str).reshape(n),
+        active=np.ones(n, bool),
+    )
+
+
+def detect_bluesky(state: TrafficState, rpz, hpz, dtlookahead):
+    """(i, j, conflicts-record) of every directed conflict pair under BlueSky's per-aircraft zones:
+    a pair (i, j) uses max(rpz_i, rpz_j), max(hpz_i, hpz_j) and i's look-ahead. One skysep
+    detection per distinct zone triple (one when the zones are global, BlueSky's default)."""
+    n = state.n
+    rpz, hpz, look = (np.broadcast_to(np.asarray(v, np.float64), (n,)) for v in (rpz, hpz, dtlookahead))
+    triples = np.unique(np.stack([rpz, hpz, look], axis=1), axis=0)
+    out = {k: [] for k in ("i", "j", "tcpa", "dcpa", "t_in", "los")}
+    for R, H, T in triples if n >= 2 else []:
+        c = detect(state, SeparationMinima(horizontal_m=R, vertical_m=H, lookahead_s=T))
+        for i, j in ((c.i, c.j), (c.j, c.i)):  # BlueSky records each conflict from both sides
+            keep = (np.maximum(rpz[i], rpz[j]) == R) & (np.maximum(hpz[i], hpz[j]) == H) & (look[i] == T)
+            for k, v in (("i", i), ("j", j), ("tcpa", c.tcpa), ("dcpa", c.dcpa), ("t_in", c.t_in), ("los", c.los)):
+                out[k].append(np.asarray(v)[keep])
+    cat = {k: (np.concatenate(v) if v else np.zeros(0)) for k, v in out.items()}
+    cat["i"], cat["j"], cat["los"] = cat["i"].astype(np.int64), cat["j"].astype(np.int64), cat["los"].astype(bool)
+    return cat
+
+
+class SKYSEP(ConflictDetection):
+    """CDMETHOD SKYSEP: skysep's exact state-based detection (see the module docstring)."""
+
+    def detect(self, ownship, intruder, rpz, hpz, dtlookahead):
+        n = ownship.ntraf
+        s = _state(ownship)
+        c = detect_bluesky(s, rpz, hpz, dtlookahead)
+        i, j = c["i"], c["j"]
+        ids = list(ownship.id)
+        confpairs = [(ids[a], ids[b]) for a, b in zip(i.tolist(), j.tolist())]
+        lospairs = [p for p, los in zip(confpairs, c["los"].tolist()) if los]
+        inconf = np.zeros(n, bool)
+        inconf[i] = True
+        tcpamax = np.zeros(n)
+        np.maximum.at(tcpamax, i, c["tcpa"])
+        qdr = np.degrees(bearing(s.lat[i], s.lon[i], s.lat[j], s.lon[j]))
+        qdr = np.where(qdr > 180.0, qdr - 360.0, qdr)  # BlueSky's qdr is in (-180, 180]
+        dist = distance(s.lat[i], s.lon[i], s.lat[j], s.lon[j])
+        return confpairs, lospairs, inconf, tcpamax, qdr, dist, c["dcpa"], c["tcpa"], c["t_in"]
+
+
+class SkysepResolution(ConflictResolution):
+    """RESO SKYSEP: skysep's resolvers through :class:`Controller` (see the module docstring)."""
+
+    spec = ""
+    """The resolver of ``SKYSEPRESO`` (class-wide, so it survives BlueSky's method selection)."""
+
+    def __init__(self):
+        super().__init__()
+        self.controller = None
+        self.next_t = -np.inf
+        self._key = None
+
+    def reset(self):
+        super().reset()
+        self.controller = None
+        self.next_t = -np.inf
+
+    def _controller(self, conf):
+        m = SeparationMinima(
+            horizontal_m=float(conf.rpz_def), vertical_m=float(conf.hpz_def), lookahead_s=float(conf.dtlookahead_def)
+        )
+        spec = SkysepResolution.spec or (DEFAULT_UAV if m.horizontal_m < UAV_ZONE_MAX_M else DEFAULT_ENROUTE)
+        key = (spec, m.horizontal_m, m.vertical_m, m.lookahead_s)
+        if self.controller is None or key != self._key:
+            self.controller, self._key = Controller(spec, m), key
+            say(
+                f"SKYSEP: resolving with {spec} ({self.controller.kind.name}, a decision every "
+                f"{self.controller.decision_s:g} s)"
+            )
+            if self.controller.zone_note:
+                say(f"SKYSEP: note: {self.controller.zone_note}")
+        return self.controller
+
+    def update(self, conf, ownship, intruder):
+        t = float(bs.sim.simt)
+        if ownship.ntraf == 0 or t + 1e-6 < self.next_t:
+            return  # between decisions the commands stand
+        try:
+            ctl = self._controller(conf)
+        except Exception as exc:  # noqa: BLE001 -- a bad policy must not stop BlueSky: say why, resolve nothing
+            say(f"SKYSEP: cannot resolve with {SkysepResolution.spec or 'the default policy'}: {exc}; RESO OFF")
+            ConflictResolution.select()
+            self.active[:] = False
+            return
+        if not conf.confpairs and not ctl.refs:
+            return
+        index = {a: k for k, a in enumerate(ownship.id)}
+        ci = np.array([index[a] for a, _ in conf.confpairs], np.int64)
+        cj = np.array([index[b] for _, b in conf.confpairs], np.int64)
+        d = ctl.decide(
+            t,
+            ownship.id,
+            ownship.lat,
+            ownship.lon,
+            ownship.alt,
+            ownship.gs,
+            ownship.trk,
+            ownship.vs,
+            ci,
+            cj,
+            np.asarray(conf.tLOS, np.float64),
+            ref_trk_deg=ownship.ap.trk,
+            ref_gs_ms=ownship.ap.tas,
+            types=ownship.type,
+            can_act=~np.asarray(self.resooffac, bool),
+        )
+        self.trk = np.where(d.controlled, d.trk_deg, ownship.ap.trk)
+        self.tas = np.where(d.controlled, d.gs_ms, ownship.ap.tas)
+        self.alt = np.asarray(ownship.ap.alt, np.float64).copy()
+        self.vs = np.asarray(ownship.ap.vs, np.float64).copy()
+        self.active = d.controlled.copy()
+        for k in np.flatnonzero(d.released):  # back to the route, as BlueSky's own methods do
+            route = ownship.ap.route[k]
+            iwp = route.findact(k)
+            if iwp != -1:
+                route.direct(k, route.wpname[iwp])
+        self.next_t = t + ctl.decision_s
+
+
+SkysepResolution.__name__ = "SKYSEP"  # BlueSky names a method by its class: RESO SKYSEP
+
+
+@stack.command(name="SKYSEPRESO")
+def skysepreso(spec: "word" = ""):  # noqa: F821 -- an argument type of BlueSky's stack, not a class
+    """Resolver of RESO SKYSEP: a shipped policy (dgn-uav-sides, dgn-uav, maddpg-enroute), a
+    policy.pt or run folder, or a baseline (mvp, vo, search, turn-right, none, ...)."""
+    if not spec:
+        return True, (
+            f"SKYSEPRESO: {SkysepResolution.spec or 'default'} (default: {DEFAULT_UAV} below 1 NM zones, "
+            f"else {DEFAULT_ENROUTE}); names: dgn-uav-sides, dgn-uav, maddpg-enroute, mvp, vo, search, "
+            "a policy.pt or run folder"
+        )
+    from skysep.evaluation.baselines import resolve_policy
+
+    try:
+        resolve_policy(spec)
+    except Exception as exc:  # noqa: BLE001 -- an unknown name is the user's typo: say so, change nothing
+        return False, f"SKYSEPRESO: {exc}"
+    SkysepResolution.spec = spec
+    return True, f"SKYSEPRESO: RESO SKYSEP resolves with {spec}"
+
+
+def register() -> None:
+    """Nothing more to do: importing this module registered the methods and the command."""

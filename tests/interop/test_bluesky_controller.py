@@ -1,0 +1,176 @@
+"""The BlueSky-free half of the plugin: :class:`skysep.interop.bluesky.controller.Controller`.
+
+The oracle is skysep's own env: traffic that starts in conflict is flown by the env under a
+policy, and at every decision the controller -- given only what a simulator gives it (ids, the
+state in aviation-ish units, the predicted conflict pairs) -- must command exactly the tracks and
+speeds that the env decodes from the same policy's actions. A wrong reference (episode start),
+row, slot order, decision count or unit conversion changes the commands."""
+
+import math
+
+import numpy as np
+import pytest
+
+from skysep.conflicts.minima import SeparationMinima
+from skysep.envs.enroute_pair import EnroutePairVec, generated_scenarios
+from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec
+from skysep.evaluation.baselines import resolve_policy
+from skysep.interop.bluesky.controller import Controller
+from skysep.scenarios.scenario import Scenario
+from skysep.scenarios.uav import UavConfig, generate_uav
+from skysep.units import NM
+
+
+def _feed(ctrl, t, s, conf, can_act=None):
+    """The controller's view of a (1, N) env state: degrees, metres, m/s, index pairs."""
+    s = s.select(0)
+    keep = conf.batch == 0
+    return ctrl.decide(
+        t,
+        s.id,
+        np.degrees(s.lat),
+        np.degrees(s.lon),
+        s.alt,
+        s.gs,
+        np.degrees(s.trk),
+        s.vs,
+        conf.i[keep],
+        conf.j[keep],
+        conf.t_in[keep],
+        types=s.type,
+        can_act=can_act,
+    )
+
+
+def _in_conflict_uav_scenario():
+    """A 3-UAV Algorithm 2 scenario flown on until all three are in one conflict component."""
+    for seed in range(20):
+        scen = generate_uav(1, UavConfig(agents=3), seed=seed)
+        env = UavCompoundVec(1, UavCompoundConfig(agents=3, obs="rich"), scenarios=scen, auto_reset=False)
+        env.reset(0)
+        for _ in range(3):  # 9 s: every LoS (at 15 s) is within the 8 s look-ahead
+            _, _, _, _, info = env.step(np.ones((1, 3), np.int64))
+        adj = info["adjacency"][0] > 0
+        reach = adj.copy()
+        for _ in range(3):
+            reach = reach | (reach.astype(int) @ adj.astype(int) > 0)
+        if reach.all():
+            return Scenario("now", env.core.state.select(0), generator="uav-algorithm2")
+    raise AssertionError("no connected compound conflict in 20 seeds")
+
+
+@pytest.mark.parametrize("spec", ["dgn-uav-sides", "vo", "mvp"])
+def test_uav_controller_commands_what_the_env_decodes(spec):
+    scen = _in_conflict_uav_scenario()
+    policy, meta = resolve_policy(spec)
+    cfg = UavCompoundConfig(agents=3, obs="rich", cpa_side_feature=spec == "dgn-uav-sides")
+    env = UavCompoundVec(1, cfg, scenarios=[scen], auto_reset=False)
+    ctrl = Controller(spec, SeparationMinima.uav())
+    assert ctrl.kind.name == "uav_compound" and ctrl.decision_s == 3.0
+    obs, info = env.reset(0)
+    compared = 0
+    for k in range(12):
+        actions = policy.act(obs, info["adjacency"], env=env)
+        cmd = env.decode(actions)
+        d = _feed(ctrl, 3.0 * k, env.core.state, env.core.detect())
+        if not d.controlled.all():
+            assert k > 0 and not d.controlled.any()  # released together, after their clear decisions
+            break
+        np.testing.assert_allclose(d.trk_deg, np.mod(np.degrees(cmd.trk[0]), 360.0), atol=1e-9)
+        compared += 1
+        obs, _, term, trunc, info = env.step(actions)
+    assert compared >= 3
+
+
+def test_enroute_controller_commands_what_maddpg_decodes():
+    # MADDPG's commands at every decision, on traffic that the env flies with no action (so the
+    # conflict stays and the pair stays controlled: the route state moves on with the decisions)
+    scen = list(generated_scenarios(3, 5))[:1]
+    policy, meta = resolve_policy("maddpg-enroute")
+    env = EnroutePairVec(1, scenarios=scen, auto_reset=False, sequential=True)
+    ctrl = Controller("maddpg-enroute", env.config.minima)
+    assert ctrl.kind.name == "enroute_pair" and ctrl.decision_s == 15.0
+    can_act = np.arange(env.core.n) < 2  # the surrounding traffic flies on
+    obs, info = env.reset(0)
+    keep = env.baseline_actions("none")
+    for k in range(6):
+        cmd = env.decode(policy.act(obs, None, env=env))
+        d = _feed(ctrl, 15.0 * k, env.core.state, env.core.detect(), can_act)
+        assert d.controlled[:2].all() and not d.controlled[2:].any()
+        want = np.mod(np.degrees(cmd.trk[0, :2]), 360.0)
+        assert np.isfinite(want).all()
+        np.testing.assert_allclose(d.trk_deg[:2], want, atol=1e-9)
+        np.testing.assert_allclose(d.gs_ms[:2], cmd.gs[0, :2], rtol=1e-12)
+        obs, _, _, _, info = env.step(keep)
+        assert not info["clear"][0]
+
+
+def test_enroute_pair_released_at_its_first_clear_decision():
+    scen = list(generated_scenarios(3, 5))[:1]
+    policy, _ = resolve_policy("maddpg-enroute")
+    env = EnroutePairVec(1, scenarios=scen, auto_reset=False, sequential=True)
+    ctrl = Controller("maddpg-enroute", env.config.minima)
+    can_act = np.arange(env.core.n) < 2
+    obs, info = env.reset(0)
+    for k in range(4):
+        actions = policy.act(obs, None, env=env)
+        d = _feed(ctrl, 15.0 * k, env.core.state, env.core.detect(), can_act)
+        assert d.released[:2].all() == bool(info["clear"][0]) and d.controlled[:2].all() != bool(info["clear"][0])
+        if info["clear"][0]:
+            assert ctrl.refs == {}
+            return
+        obs, _, _, _, info = env.step(actions)
+    raise AssertionError("MADDPG did not clear the pair in 3 decisions")
+
+
+def _head_on(gap_m=2000.0, third=False):
+    """UAVs 2 km apart head-on at 10 kt (a conflict within a 300 s look-ahead), plus a far one."""
+    lat0 = 48.0
+    dlon = math.degrees(gap_m / 2 / (6371000.0 * math.cos(math.radians(lat0))))
+    ids = ["A", "B"] + (["C"] if third else [])
+    lat = [lat0, lat0] + ([lat0 + 0.5] if third else [])
+    lon = [8.0 - dlon, 8.0 + dlon] + ([8.0] if third else [])
+    trk = [90.0, 270.0] + ([0.0] if third else [])
+    return ids, lat, lon, trk
+
+
+def test_controller_bookkeeping_resooff_deleted_and_release():
+    ctrl = Controller("turn-right", SeparationMinima.uav(lookahead_s=300.0))
+    ids, lat, lon, trk = _head_on(third=True)
+    n = len(ids)
+    z, gs = np.zeros(n), np.full(n, 10 * 1852 / 3600)
+    # B may not act (RESOOFF): A turns right, B is traffic
+    d = ctrl.decide(0.0, ids, lat, lon, z, gs, trk, z, [0], [1], [60.0], can_act=[True, False, True])
+    assert d.controlled.tolist() == [True, False, False]
+    assert d.trk_deg[0] == pytest.approx(105.0) and d.trk_deg[1] == 270.0
+    # the conflict is gone: A is released after clear_decisions (5) clear decisions, not before
+    for k in range(1, 6):
+        d = ctrl.decide(3.0 * k, ids, lat, lon, z, gs, trk, z, [], [], [])
+        assert d.released[0] == (k == 5) and d.controlled[0] == (k < 5)
+    assert ctrl.refs == {}
+    # an aircraft deleted mid-episode is forgotten
+    ctrl.decide(20.0, ids, lat, lon, z, gs, trk, z, [0], [1], [60.0])
+    assert set(ctrl.refs) == {"A", "B"}
+    ctrl.decide(23.0, ids[1:], lat[1:], lon[1:], z[1:], gs[1:], trk[1:], z[1:], [], [], [])
+    assert set(ctrl.refs) == {"B"}
+
+
+def test_enroute_pairs_by_urgency_and_a_third_aircraft_gets_its_own_row():
+    ctrl = Controller("mvp", SeparationMinima.enroute())
+    ids = ["A", "B", "C"]
+    lat, lon = [52.0, 52.0, 52.3], [4.0, 4.6, 4.3]
+    trk, gs, z = [90.0, 270.0, 180.0], np.full(3, 230.0), np.zeros(3)
+    alt = np.full(3, 10000.0)
+    # A-C is the more urgent conflict: A and C pair; B's partner (A) is taken, so B gets a row with A
+    d = ctrl.decide(0.0, ids, lat, lon, alt, gs, trk, z, [0, 0], [1, 2], [200.0, 100.0])
+    assert ctrl.refs["A"].partner == "C" and ctrl.refs["C"].partner == "A" and ctrl.refs["B"].partner == "A"
+    assert d.controlled.all() and d.rows == 2
+
+
+def test_zone_note_and_kind_by_zone():
+    assert Controller("mvp", SeparationMinima.uav()).kind.name == "uav_compound"
+    assert Controller("mvp", SeparationMinima.enroute()).kind.name == "enroute_pair"
+    assert Controller("dgn-uav-sides", SeparationMinima.uav()).zone_note == ""
+    note = Controller("dgn-uav-sides", SeparationMinima.uav(lookahead_s=300.0)).zone_note
+    assert "look-ahead 8 s" in note and "300 s" in note
+    assert Controller("maddpg-enroute", SeparationMinima.enroute(horizontal_m=3 * NM)).zone_note.count("NM") == 2
