@@ -580,6 +580,76 @@ def replay(run, episode, policy, out):
     click.echo(f"wrote {replay_from_run(run, episode, policy, out)}")
 
 
+@main.group()
+def bluesky():
+    """skysep inside the BlueSky simulator (1.1.1): its plugin, and scenario sets flown in BlueSky."""
+
+
+@bluesky.command("install")
+@click.option(
+    "--workdir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="BlueSky's working folder (the one holding its plugins/ and settings.cfg).  [default: ~/bluesky]",
+)
+@_fail_cleanly
+def bluesky_install(workdir):
+    """Put skysep's plugin file into BlueSky's plugins folder. In BlueSky (whose Python must have
+    skysep installed): PLUGIN LOAD SKYSEP, then CDMETHOD SKYSEP and RESO SKYSEP."""
+    from skysep.interop.bluesky import install_plugin
+
+    path = install_plugin(workdir)
+    click.echo(f"wrote {path}")
+    click.echo("in BlueSky: PLUGIN LOAD SKYSEP; CDMETHOD SKYSEP; RESO SKYSEP; SKYSEPRESO dgn-uav-sides")
+    click.echo("(or add 'skysep' to enabled_plugins in settings.cfg to load it at every start)")
+
+
+@bluesky.command("evaluate")
+@click.argument("methods", nargs=-1, required=True)
+@click.option(
+    "--scenarios", type=click.Path(exists=True, path_type=Path), required=True, help="A skysep scenario folder or file."
+)
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Output folder.")
+@click.option(
+    "--bluesky-python",
+    default=None,
+    help="The Python of BlueSky's environment (bluesky-simulator 1.1.1, numpy < 2.4, skysep).  [default: $SKYSEP_BLUESKY_PYTHON]",
+)
+@click.option("--dt", type=FINITE, default=None, help="BlueSky's simulation step [s].  [default: BlueSky's, 0.05]")
+@click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the random baseline and intervals.")
+@click.option("--force", is_flag=True, help="Replace --out even if it is a non-empty folder skysep did not write.")
+@_fail_cleanly
+def bluesky_evaluate(methods, scenarios, out, bluesky_python, dt, seed, force):
+    """Fly a scenario set in BlueSky and in skysep with each method (a skysep resolver: mvp, vo,
+    dgn-uav-sides, maddpg-enroute, a policy.pt ...; or BlueSky's own bluesky-mvp, bluesky-off) and
+    write episodes.csv and summary.csv side by side."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from skysep.files import check_output
+    from skysep.jobs.bluesky import run_bluesky_evaluate
+
+    check_output(out)
+    if dt is not None and not dt > 0:
+        raise InputError(f"--dt must be > 0, got {dt:g}")
+    summ = run_bluesky_evaluate(scenarios, list(methods), out, bluesky_python, seed, dt, force, progress=click.echo)
+    t = Table()
+    for label in ("method", "sim", "episodes", "solved %", "LoS/ep [95 %]", "NMAC/ep", "closest NM"):
+        t.add_column(label, justify="right")
+    for _, r in summ.iterrows():
+        t.add_row(
+            str(r["method"]),
+            str(r["sim"]),
+            f"{int(r['episodes'])}",
+            f"{r['solved_pct']:.1f}",
+            f"{r['los_per_episode']:.2f} [{r['los_per_episode_ci95_lo']:.2f}, {r['los_per_episode_ci95_hi']:.2f}]",
+            f"{r['nmac_per_episode']:.2f}",
+            f"{r['min_dist_nm_mean']:.3f}",
+        )
+    Console().print(t)
+    click.echo(f"wrote {out}/episodes.csv, summary.csv")
+
+
 @main.group(invoke_without_command=True)
 @click.option(
     "--out",

@@ -29,6 +29,7 @@ Units at this edge: BlueSky's lat/lon [deg], alt [m], gs/tas [m/s], trk [deg], v
 import bluesky as bs
 import numpy as np
 from bluesky import stack
+from bluesky.core.entity import getproxied
 from bluesky.traffic.asas import ConflictDetection, ConflictResolution
 
 from skysep.conflicts.detection import detect
@@ -84,8 +85,31 @@ def detect_bluesky(state: TrafficState, rpz, hpz, dtlookahead):
     return cat
 
 
+ZONE_SETTINGS = ("rpz_def", "hpz_def", "dtlookahead_def", "dtnolook_def")
+ZONE_FLAGS = ("global_rpz", "global_hpz", "global_dtlook", "global_dtnolook")
+ZONE_ARRAYS = ("rpz", "hpz", "dtlookahead", "dtnolook")
+
+
 class SKYSEP(ConflictDetection):
-    """CDMETHOD SKYSEP: skysep's exact state-based detection (see the module docstring)."""
+    """CDMETHOD SKYSEP: skysep's exact state-based detection (see the module docstring).
+
+    Selecting it keeps the zones in force (``ZONER``, ``ZONEDH``, ``DTLOOK``, ``DTNOLOOK``, global
+    and per aircraft): BlueSky's own methods each keep their own zones, so a scenario's ``ZONER``
+    followed by ``CDMETHOD CSTATEBASED`` silently falls back to 5 NM."""
+
+    @classmethod
+    def select(cls, instance=None):
+        prev = getproxied(bs.traf.cd) if getattr(bs, "traf", None) is not None else None
+        super().select(instance)
+        new = cls._instance
+        if prev is None or prev is new or not isinstance(prev, ConflictDetection):
+            return
+        for name in ZONE_SETTINGS + ZONE_FLAGS:
+            setattr(new, name, getattr(prev, name))
+        for name in ZONE_ARRAYS:
+            old, mine = getattr(prev, name), getattr(new, name)
+            if np.shape(old) == np.shape(mine):
+                mine[:] = old
 
     def detect(self, ownship, intruder, rpz, hpz, dtlookahead):
         n = ownship.ntraf
