@@ -7,6 +7,7 @@ speeds that the env decodes from the same policy's actions. A wrong reference (e
 row, slot order, decision count or unit conversion changes the commands."""
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -15,6 +16,7 @@ from skysep.conflicts.minima import SeparationMinima
 from skysep.envs.enroute_pair import EnroutePairVec, generated_scenarios
 from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec
 from skysep.evaluation.baselines import resolve_policy
+from skysep.interop.bluesky import PLUGIN_FILE, install_plugin
 from skysep.interop.bluesky.controller import Controller
 from skysep.scenarios.scenario import Scenario
 from skysep.scenarios.uav import UavConfig, generate_uav
@@ -174,3 +176,16 @@ def test_zone_note_and_kind_by_zone():
     note = Controller("dgn-uav-sides", SeparationMinima.uav(lookahead_s=300.0)).zone_note
     assert "look-ahead 8 s" in note and "300 s" in note
     assert Controller("maddpg-enroute", SeparationMinima.enroute(horizontal_m=3 * NM)).zone_note.count("NM") == 2
+
+
+def test_install_writes_the_plugin_file(tmp_path):
+    path = install_plugin(tmp_path / "bs")
+    assert path == tmp_path / "bs" / "plugins" / PLUGIN_FILE
+    assert "def init_plugin" in path.read_text() and "plugin_name" in path.read_text()
+    assert oct(path.stat().st_mode & 0o777) == oct(0o666 & ~_umask())
+
+
+def _umask() -> int:
+    m = os.umask(0)
+    os.umask(m)
+    return m

@@ -17,6 +17,7 @@ import math
 import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -69,10 +70,14 @@ def _check_methods(methods: list[str], kind: str) -> None:
             raise InputError(f"method {m!r} was trained on {meta['env']['kind']} scenarios, these are {kind}")
 
 
-def fly_in_bluesky(python: str, scenarios: Path, method: str, out: Path, dt: float | None = None) -> list[dict]:
-    """Rows of :mod:`skysep.interop.bluesky.fly` for ``method`` (a subprocess in BlueSky's Python)."""
+def fly_in_bluesky(
+    python: str, scenarios: Path, method: str, out: Path, dt: float | None = None, workdir: Path | None = None
+) -> list[dict]:
+    """Rows of :mod:`skysep.interop.bluesky.fly` for ``method`` (a subprocess in BlueSky's Python;
+    ``workdir``: BlueSky's working folder, shared so that its navigation cache is built once)."""
     cmd = [python, "-m", "skysep.interop.bluesky.fly", "--scenarios", str(scenarios), "--method", method]
     cmd += ["--out", str(out)] + (["--dt", str(dt)] if dt is not None else [])
+    cmd += ["--workdir", str(workdir)] if workdir is not None else []
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
         tail = "\n".join(r.stderr.strip().splitlines()[-3:])
@@ -145,12 +150,15 @@ def run_bluesky_evaluate(
     _check_methods(methods, kind)
     py = bluesky_python(python)
     rows = []
-    with atomic_dir(out, "skysep bluesky evaluate", force=force) as tmp:
+    with (
+        atomic_dir(out, "skysep bluesky evaluate", force=force) as tmp,
+        tempfile.TemporaryDirectory(prefix="skysep-bluesky-") as work,
+    ):
         tmp = Path(tmp)
         flown = write_scenarios(scen, tmp / "scenarios.jsonl")
         for k, m in enumerate(methods):
             t0 = time.perf_counter()
-            got = fly_in_bluesky(py, flown, m, tmp / f".bluesky-{k}.jsonl", dt)
+            got = fly_in_bluesky(py, flown, m, tmp / f".bluesky-{k}.jsonl", dt, Path(work))
             (tmp / f".bluesky-{k}.jsonl").unlink()
             rows += [{**r, "sim": "bluesky"} for r in got]
             progress(f"{m}: {len(got)} scenarios flown in BlueSky in {time.perf_counter() - t0:.0f} s")
