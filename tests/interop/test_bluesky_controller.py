@@ -189,3 +189,31 @@ def _umask() -> int:
     m = os.umask(0)
     os.umask(m)
     return m
+
+
+def test_cli_bluesky_install_and_evaluate_errors(tmp_path, monkeypatch):
+    import sys
+
+    from click.testing import CliRunner
+
+    from skysep.cli import main
+    from skysep.scenarios.io import write_scenarios
+
+    r = CliRunner().invoke(main, ["bluesky", "install", "--workdir", str(tmp_path / "bs")])
+    assert r.exit_code == 0 and "PLUGIN LOAD SKYSEP" in r.output
+    assert (tmp_path / "bs" / "plugins" / PLUGIN_FILE).is_file()
+    write_scenarios(generate_uav(2, UavConfig(agents=3), seed=0), tmp_path / "set" / "scenarios.jsonl")
+    base = ["bluesky", "evaluate", "--scenarios", str(tmp_path / "set"), "--out", str(tmp_path / "o")]
+    monkeypatch.delenv("SKYSEP_BLUESKY_PYTHON", raising=False)
+    cases = [
+        (["mvp"], "no BlueSky Python: pass --bluesky-python"),
+        (["mvp", "--bluesky-python", sys.executable], "cannot import BlueSky and skysep there"),
+        (["mvp", "--bluesky-python", str(tmp_path / "nope")], "cannot run it"),
+        (["no-such-method", "--bluesky-python", sys.executable], "no-such-method"),
+        (["maddpg-enroute", "--bluesky-python", sys.executable], "trained on enroute_pair scenarios, these are uav"),
+    ]
+    for args, msg in cases:
+        r = CliRunner().invoke(main, base + args)
+        assert r.exit_code == 2 and msg in r.output, (args, r.output)
+        assert r.output.count("\n") <= 2 and "Traceback" not in r.output
+    assert not (tmp_path / "o").exists()  # nothing written when refused

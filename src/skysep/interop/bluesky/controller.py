@@ -176,7 +176,7 @@ class Controller:
         in_conf = np.zeros(n, bool)
         in_conf[ci], in_conf[cj] = True, True
         for k in np.flatnonzero(in_conf & act):
-            a = ids[k]
+            a = str(ids[k])
             if a not in self.refs:
                 self._entries += 1
                 self.refs[a] = _Ref(
