@@ -217,3 +217,55 @@ def test_cli_bluesky_install_and_evaluate_errors(tmp_path, monkeypatch):
         assert r.exit_code == 2 and msg in r.output, (args, r.output)
         assert r.output.count("\n") <= 2 and "Traceback" not in r.output
     assert not (tmp_path / "o").exists()  # nothing written when refused
+
+
+def test_controller_with_no_or_one_aircraft_commands_nothing():
+    ctrl = Controller("dgn-uav-sides", SeparationMinima.uav())
+    e = np.zeros(0)
+    d = ctrl.decide(0.0, [], e, e, e, e, e, e, [], [], [])
+    assert d.controlled.size == 0 and d.rows == 0
+    one = np.ones(1)
+    d = ctrl.decide(3.0, ["A"], one * 48, one * 8, one * 45, one * 5, one * 90, 0 * one, [], [], [])
+    assert not d.controlled.any() and d.trk_deg[0] == 90.0 and ctrl.refs == {}
+
+
+def test_conflict_database_per_aircraft_zones_against_one_pair_at_a_time():
+    from skysep.conflicts.detection import detect
+    from skysep.interop.bluesky.database import bluesky_state, conflict_database
+
+    rng = np.random.default_rng(5)
+    n = 24
+    ids = [f"U{k}" for k in range(n)]
+    lat, lon = 48 + rng.uniform(-0.004, 0.004, n), 8 + rng.uniform(-0.006, 0.006, n)
+    alt = rng.choice([30.0, 45.0, 60.0], n)
+    gs, trk, vs = rng.uniform(3, 8, n), rng.uniform(0, 360, n), rng.choice([0.0, 0.0, 1.0, -1.0], n)
+    rpz, hpz, look = rng.choice([200.0, 240.0, 300.0], n), rng.choice([15.24, 30.48], n), rng.choice([8.0, 20.0], n)
+    conf, los, inconf, tcpamax, qdr, dist, dcpa, tcpa, tlos = conflict_database(
+        ids, lat, lon, alt, gs, trk, vs, rpz, hpz, look
+    )
+    s = bluesky_state(ids, lat, lon, alt, gs, trk, vs)
+    want = {}
+    for i in range(n):  # the oracle: each directed pair alone, with its own zones
+        for j in range(n):
+            if i != j:
+                m = SeparationMinima(
+                    horizontal_m=max(rpz[i], rpz[j]), vertical_m=max(hpz[i], hpz[j]), lookahead_s=look[i]
+                )
+                c = detect(s.select(np.array([i, j])), m)
+                if c.i.size:
+                    want[(ids[i], ids[j])] = (c.tcpa[0], c.dcpa[0], c.t_in[0], bool(c.los[0]))
+    got = {p: (tcpa[k], dcpa[k], tlos[k], p in set(los)) for k, p in enumerate(conf)}
+    assert len(want) >= 20 and set(got) == set(want)
+    for p, v in want.items():
+        np.testing.assert_allclose(got[p][:3], v[:3], rtol=1e-9, atol=1e-9)
+        assert got[p][3] == v[3]
+    assert len(conf) == len(set(conf))  # each directed pair once
+    assert inconf.tolist() == [any(a == x for a, _ in conf) for x in ids]
+    for k, x in enumerate(ids):
+        assert tcpamax[k] == max([v[0] for p, v in want.items() if p[0] == x] + [0.0])
+    assert ((qdr > -180) & (qdr <= 180)).all() and (dist > 0).all()
+    k = conf.index(next(iter(want)))
+    a, b = ids.index(conf[k][0]), ids.index(conf[k][1])
+    back = conf.index((conf[k][1], conf[k][0]))
+    assert abs((qdr[k] - qdr[back]) % 360 - 180) < 0.01  # i->j and j->i are opposite
+    assert dist[k] == pytest.approx(dist[back]) and (a, b) != (b, a)

@@ -32,11 +32,9 @@ from bluesky import stack
 from bluesky.core.entity import getproxied
 from bluesky.traffic.asas import ConflictDetection, ConflictResolution
 
-from skysep.conflicts.detection import detect
 from skysep.conflicts.minima import SeparationMinima
-from skysep.geo import bearing, distance
 from skysep.interop.bluesky.controller import UAV_ZONE_MAX_M, Controller
-from skysep.traffic.state import TrafficState
+from skysep.interop.bluesky.database import conflict_database
 
 DEFAULT_UAV, DEFAULT_ENROUTE = "dgn-uav-sides", "maddpg-enroute"
 
@@ -48,41 +46,6 @@ def say(text: str) -> None:
         stack.echo(text)
     except Exception:  # noqa: BLE001 -- a console that is not there must not stop the simulation
         pass
-
-
-def _state(traf) -> TrafficState:
-    """BlueSky's traffic arrays as a skysep state (SI, radians)."""
-    n = traf.ntraf
-    return TrafficState(
-        id=np.asarray(traf.id, dtype=str).reshape(n),
-        lat=np.radians(traf.lat),
-        lon=np.mod(np.radians(traf.lon) + np.pi, 2 * np.pi) - np.pi,
-        alt=np.asarray(traf.alt, np.float64),
-        gs=np.asarray(traf.gs, np.float64),
-        trk=np.mod(np.radians(traf.trk), 2 * np.pi),
-        vs=np.asarray(traf.vs, np.float64),
-        type=np.asarray(traf.type, dtype=str).reshape(n),
-        active=np.ones(n, bool),
-    )
-
-
-def detect_bluesky(state: TrafficState, rpz, hpz, dtlookahead):
-    """(i, j, conflicts-record) of every directed conflict pair under BlueSky's per-aircraft zones:
-    a pair (i, j) uses max(rpz_i, rpz_j), max(hpz_i, hpz_j) and i's look-ahead. One skysep
-    detection per distinct zone triple (one when the zones are global, BlueSky's default)."""
-    n = state.n
-    rpz, hpz, look = (np.broadcast_to(np.asarray(v, np.float64), (n,)) for v in (rpz, hpz, dtlookahead))
-    triples = np.unique(np.stack([rpz, hpz, look], axis=1), axis=0)
-    out = {k: [] for k in ("i", "j", "tcpa", "dcpa", "t_in", "los")}
-    for R, H, T in triples if n >= 2 else []:
-        c = detect(state, SeparationMinima(horizontal_m=R, vertical_m=H, lookahead_s=T))
-        for i, j in ((c.i, c.j), (c.j, c.i)):  # BlueSky records each conflict from both sides
-            keep = (np.maximum(rpz[i], rpz[j]) == R) & (np.maximum(hpz[i], hpz[j]) == H) & (look[i] == T)
-            for k, v in (("i", i), ("j", j), ("tcpa", c.tcpa), ("dcpa", c.dcpa), ("t_in", c.t_in), ("los", c.los)):
-                out[k].append(np.asarray(v)[keep])
-    cat = {k: (np.concatenate(v) if v else np.zeros(0)) for k, v in out.items()}
-    cat["i"], cat["j"], cat["los"] = cat["i"].astype(np.int64), cat["j"].astype(np.int64), cat["los"].astype(bool)
-    return cat
 
 
 ZONE_SETTINGS = ("rpz_def", "hpz_def", "dtlookahead_def", "dtnolook_def")
@@ -112,21 +75,18 @@ class SKYSEP(ConflictDetection):
                 mine[:] = old
 
     def detect(self, ownship, intruder, rpz, hpz, dtlookahead):
-        n = ownship.ntraf
-        s = _state(ownship)
-        c = detect_bluesky(s, rpz, hpz, dtlookahead)
-        i, j = c["i"], c["j"]
-        ids = list(ownship.id)
-        confpairs = [(ids[a], ids[b]) for a, b in zip(i.tolist(), j.tolist())]
-        lospairs = [p for p, los in zip(confpairs, c["los"].tolist()) if los]
-        inconf = np.zeros(n, bool)
-        inconf[i] = True
-        tcpamax = np.zeros(n)
-        np.maximum.at(tcpamax, i, c["tcpa"])
-        qdr = np.degrees(bearing(s.lat[i], s.lon[i], s.lat[j], s.lon[j]))
-        qdr = np.where(qdr > 180.0, qdr - 360.0, qdr)  # BlueSky's qdr is in (-180, 180]
-        dist = distance(s.lat[i], s.lon[i], s.lat[j], s.lon[j])
-        return confpairs, lospairs, inconf, tcpamax, qdr, dist, c["dcpa"], c["tcpa"], c["t_in"]
+        return conflict_database(
+            ownship.id,
+            ownship.lat,
+            ownship.lon,
+            ownship.alt,
+            ownship.gs,
+            ownship.trk,
+            ownship.vs,
+            rpz,
+            hpz,
+            dtlookahead,
+        )
 
 
 class SkysepResolution(ConflictResolution):
