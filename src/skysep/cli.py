@@ -616,10 +616,16 @@ def bluesky_install(workdir):
     help="The Python of BlueSky's environment (bluesky-simulator 1.1.1, numpy < 2.4, skysep).  [default: $SKYSEP_BLUESKY_PYTHON]",
 )
 @click.option("--dt", type=FINITE, default=None, help="BlueSky's simulation step [s].  [default: BlueSky's, 0.05]")
+@click.option(
+    "--lookahead-s",
+    type=FINITE,
+    default=None,
+    help="BlueSky's DTLOOK in the flights (when its detection engages the resolver).  [default: the scenario's]",
+)
 @click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the random baseline and intervals.")
 @click.option("--force", is_flag=True, help="Replace --out even if it is a non-empty folder skysep did not write.")
 @_fail_cleanly
-def bluesky_evaluate(methods, scenarios, out, bluesky_python, dt, seed, force):
+def bluesky_evaluate(methods, scenarios, out, bluesky_python, dt, lookahead_s, seed, force):
     """Fly a scenario set in BlueSky and in skysep with each method (a skysep resolver: mvp, vo,
     dgn-uav-sides, maddpg-enroute, a policy.pt ...; or BlueSky's own bluesky-mvp, bluesky-off) and
     write episodes.csv and summary.csv side by side."""
@@ -630,9 +636,12 @@ def bluesky_evaluate(methods, scenarios, out, bluesky_python, dt, seed, force):
     from skysep.jobs.bluesky import run_bluesky_evaluate
 
     check_output(out)
-    if dt is not None and not dt > 0:
-        raise InputError(f"--dt must be > 0, got {dt:g}")
-    summ = run_bluesky_evaluate(scenarios, list(methods), out, bluesky_python, seed, dt, force, progress=click.echo)
+    for name, v in (("--dt", dt), ("--lookahead-s", lookahead_s)):
+        if v is not None and not v > 0:
+            raise InputError(f"{name} must be > 0, got {v:g}")
+    summ = run_bluesky_evaluate(
+        scenarios, list(methods), out, bluesky_python, seed, dt, force, progress=click.echo, lookahead_s=lookahead_s
+    )
     t = Table()
     for label in ("method", "sim", "episodes", "solved %", "LoS/ep [95 %]", "NMAC/ep", "closest NM"):
         t.add_column(label, justify="right")

@@ -269,3 +269,23 @@ def test_conflict_database_per_aircraft_zones_against_one_pair_at_a_time():
     back = conf.index((conf[k][1], conf[k][0]))
     assert abs((qdr[k] - qdr[back]) % 360 - 180) < 0.01  # i->j and j->i are opposite
     assert dist[k] == pytest.approx(dist[back]) and (a, b) != (b, a)
+
+
+def test_surrounding_traffic_is_the_nearest_by_great_circle():
+    from skysep.geo import distance
+    from skysep.interop.bluesky.controller import _nearest
+    from skysep.traffic.state import TrafficState
+
+    rng = np.random.default_rng(2)
+    n = 120
+    s = TrafficState.from_aviation(
+        [f"A{k}" for k in range(n)], 52 + rng.uniform(-2, 2, n), rng.uniform(-2, 2, n), 3e4, 450, 0
+    )
+    pairs = np.array([[0, 1], [5, 3], [119, 7]])
+    got = _nearest(s, pairs, 30)
+    for row, (a, b) in zip(got, pairs):
+        d = distance(s.lat[a], s.lon[a], s.lat, s.lon)
+        d[[a, b]] = np.inf
+        assert row.tolist() == np.argsort(d, kind="stable")[:30].tolist()
+    few = _nearest(s.select(np.arange(10)), pairs[:1], 30)[0]
+    assert sorted(few[:8].tolist()) == list(range(2, 10)) and (few[8:] == -1).all()

@@ -309,7 +309,12 @@ def scenario_config(scenarios: list) -> EnroutePairConfig:
 
 
 def enroute_pool(config: EnroutePairConfig, scenarios=None) -> ScenarioPool:
-    """The scenario pool: Algorithm 1 scenarios from ``scenarios`` (list, file or folder), else generated."""
+    """The scenario pool: Algorithm 1 scenarios from ``scenarios`` (list, file or folder), or a
+    ready :class:`ScenarioPool` (its agents' types in OpenAP), else generated."""
+    if isinstance(scenarios, ScenarioPool):
+        if scenarios.n_agents != N_AGENTS:
+            raise ValueError(f"an en-route scenario pool has {N_AGENTS} agents, got {scenarios.n_agents}")
+        return scenarios
     if scenarios is None:
         return ScenarioPool.from_scenarios(
             list(generated_scenarios(config.pool_size, config.pool_seed, config.rpz_nm, config.hpz_ft)),

@@ -200,7 +200,12 @@ def _generated_pool(
 
 
 def uav_pool(config: UavCompoundConfig, scenarios=None) -> ScenarioPool:
-    """The scenario pool: ``scenarios`` (a list, a ``scenarios.jsonl`` path or its folder), else generated."""
+    """The scenario pool: ``scenarios`` (a list, a ``scenarios.jsonl`` path or its folder, or a
+    ready :class:`ScenarioPool` of at most ``agents`` UAVs per row), else generated."""
+    if isinstance(scenarios, ScenarioPool):
+        if scenarios.n_agents != config.agents or scenarios.state.shape[1] != config.agents:
+            raise ValueError(f"a UAV scenario pool must have {config.agents} agent slots, got {scenarios.state.shape}")
+        return scenarios
     if scenarios is None:
         return _generated_pool(
             config.agents,

@@ -71,13 +71,20 @@ def _check_methods(methods: list[str], kind: str) -> None:
 
 
 def fly_in_bluesky(
-    python: str, scenarios: Path, method: str, out: Path, dt: float | None = None, workdir: Path | None = None
+    python: str,
+    scenarios: Path,
+    method: str,
+    out: Path,
+    dt: float | None = None,
+    workdir: Path | None = None,
+    lookahead_s: float | None = None,
 ) -> list[dict]:
     """Rows of :mod:`skysep.interop.bluesky.fly` for ``method`` (a subprocess in BlueSky's Python;
     ``workdir``: BlueSky's working folder, shared so that its navigation cache is built once)."""
     cmd = [python, "-m", "skysep.interop.bluesky.fly", "--scenarios", str(scenarios), "--method", method]
     cmd += ["--out", str(out)] + (["--dt", str(dt)] if dt is not None else [])
     cmd += ["--workdir", str(workdir)] if workdir is not None else []
+    cmd += ["--lookahead-s", str(lookahead_s)] if lookahead_s is not None else []
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
         tail = "\n".join(r.stderr.strip().splitlines()[-3:])
@@ -141,6 +148,7 @@ def run_bluesky_evaluate(
     dt: float | None = None,
     force: bool = False,
     progress=print,
+    lookahead_s: float | None = None,
 ) -> pd.DataFrame:
     """Fly ``scenarios`` in BlueSky and in skysep with each method; write ``out``; return the summary."""
     scen, where = load_scenario_set(scenarios)
@@ -158,7 +166,7 @@ def run_bluesky_evaluate(
         flown = write_scenarios(scen, tmp / "scenarios.jsonl")
         for k, m in enumerate(methods):
             t0 = time.perf_counter()
-            got = fly_in_bluesky(py, flown, m, tmp / f".bluesky-{k}.jsonl", dt, Path(work))
+            got = fly_in_bluesky(py, flown, m, tmp / f".bluesky-{k}.jsonl", dt, Path(work), lookahead_s)
             (tmp / f".bluesky-{k}.jsonl").unlink()
             rows += [{**r, "sim": "bluesky"} for r in got]
             progress(f"{m}: {len(got)} scenarios flown in BlueSky in {time.perf_counter() - t0:.0f} s")
@@ -176,6 +184,7 @@ def run_bluesky_evaluate(
             "methods": methods,
             "bluesky_python": py,
             "dt": dt,
+            "bluesky_lookahead_s": lookahead_s,
             "seed": seed,
             "skysep_python": sys.executable,
         }

@@ -39,12 +39,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
-from skysep import geo
 from skysep.conflicts.minima import SeparationMinima
+from skysep.envs.core import ScenarioPool
 from skysep.envs.registry import env_kind
 from skysep.evaluation.baselines import resolve_policy
-from skysep.scenarios.scenario import Scenario
 from skysep.traffic.performance import envelope
 from skysep.traffic.state import TrafficState
 from skysep.units import DEG, FPM, FT, KT, NM
@@ -198,14 +198,18 @@ class Controller:
             released[index[a]] = True
             del self.refs[a]
         if rows:
-            for slots, acts, ok, tc, gc in zip(*self._play(rows, now, t_s)):
-                for k, a_k, t_k, g_k in zip(slots, acts, tc, gc):
-                    if a_k and ids[k] in self.refs:
-                        out_trk[k] = np.mod(np.degrees(t_k), 360.0) if np.isfinite(t_k) else trk[k]
-                        out_gs[k] = g_k if np.isfinite(g_k) else gs[k]
-                        controlled[k] = True
-                        r = self.refs[ids[k]]
-                        r.clear = r.clear + 1 if ok else 0
+            slots, acting, clear, tc, gc = self._play(rows, now, t_s, index)
+            b, w = np.nonzero(acting)
+            k = slots[b, w]
+            keep = np.isin(ids[k], list(self.refs))
+            b, w, k = b[keep], w[keep], k[keep]
+            t_k, g_k = tc[b, w], gc[b, w]
+            out_trk[k] = np.where(np.isfinite(t_k), np.mod(np.degrees(t_k), 360.0), trk[k])
+            out_gs[k] = np.where(np.isfinite(g_k), g_k, gs[k])
+            controlled[k] = True
+            for a, ok in zip(ids[k].tolist(), clear[b].tolist()):
+                r = self.refs[a]
+                r.clear = r.clear + 1 if ok else 0
         for k in np.flatnonzero(controlled):
             if self.refs[ids[k]].clear >= self.clear_decisions:
                 released[k], controlled[k] = True, False
@@ -269,48 +273,63 @@ class Controller:
         return rows
 
     # -- playing the rows in the policy's env ----------------------------------------------------------
-    def _play(self, rows, now: TrafficState, t_s: float):
-        """(slots, acting, clear, commanded track [rad], speed [m/s]) of each row: the rows' env
-        built from their episode starts (as scenarios), the traffic now loaded into it, the policy's
-        actions decoded by the env."""
-        rows = list(rows)
-        width = ENROUTE_SLOTS if self.enroute else max(2, *(s.size for s, _ in rows))  # the env has >= 2 agents
-        starts, current, acting, decisions = [], [], [], []
-        for b, (slots, acts) in enumerate(rows):
-            if self.enroute:
-                slots = np.concatenate([slots, _nearest(now, slots, width - 2)])
-            sel = now.select(slots)
-            refs = [self.refs.get(str(a)) for a in sel.id]
-            start = _start_state(sel, refs)
-            if self.enroute:
-                start = start.replace(type=_known(start.type[:2], start.type))
-                sel = sel.replace(type=start.type)
-            starts.append(Scenario(f"row-{b}", start, generator=f"{self.kind.generator}-external"))
-            current.append(sel)
-            acting.append(np.concatenate([acts, np.zeros(slots.size - acts.size, bool)]))
-            t0 = min(r.t0 for r in refs if r is not None)
-            decisions.append(int(round((t_s - t0) / self.decision_s)))
-            rows[b] = slots
+    def _play(self, rows, now: TrafficState, t_s: float, index: dict[str, int]):
+        """(slots, acting, clear, commanded track [rad], speed [m/s]) of each row: one env of all
+        rows, built from their episode starts, the traffic now loaded into it, the policy's actions
+        decoded by the env. Vectorised over rows and slots (a decision of 5,000 en-route aircraft
+        plays some 3,000 rows)."""
+        B = len(rows)
+        if self.enroute:
+            pairs = np.array([s for s, _ in rows], np.int64)  # (B, 2)
+            width = ENROUTE_SLOTS
+            slots = np.concatenate([pairs, _nearest(now, pairs, width - 2)], axis=1)
+        else:
+            width = max(2, *(s.size for s, _ in rows))  # the env has >= 2 agents
+            slots = np.full((B, width), -1, np.int64)
+            for b, (sl, _) in enumerate(rows):
+                slots[b, : sl.size] = sl
+        acting = np.zeros((B, width), bool)
+        for b, (_, acts) in enumerate(rows):
+            acting[b, : acts.size] = acts
+        # each aircraft's reference (episode start), where it is in an episode
+        n = now.n
+        has = np.zeros(n, bool)
+        ref = {k: np.zeros(n) for k in ("t0", "lat", "lon", "alt", "trk", "gs")}
+        for a, r in self.refs.items():
+            k = index[a]
+            has[k] = True
+            for name in ref:
+                ref[name][k] = getattr(r, name)
+        ok = slots >= 0
+        take = np.where(ok, slots, 0)
+        cur = {f: np.where(ok, getattr(now, f)[take], 0.0) for f in ("lat", "lon", "alt", "gs", "trk", "vs")}
+        types = np.where(ok, now.type[take], "").astype(object)  # room for a fallback type
+        if self.enroute:
+            types[:, :2] = _known(types[:, :2])
+        ids = np.where(ok, now.id[take], "")
+        current = TrafficState(id=ids, type=types, active=ok, **cur)
+        at = ok & has[take]  # slots whose aircraft is in an episode: its reference
+        start = current.replace(
+            lat=np.where(at, ref["lat"][take] * DEG, current.lat),
+            lon=np.where(at, ref["lon"][take] * DEG, current.lon),
+            alt=np.where(at, ref["alt"][take], current.alt),
+            trk=np.where(at, np.mod(ref["trk"][take] * DEG, 2 * math.pi), current.trk),
+            gs=np.where(at, ref["gs"][take], current.gs),
+            vs=np.where(at, 0.0, current.vs),
+        )
+        t0 = np.where(at, ref["t0"][take], np.inf).min(axis=1)
+        decisions = np.round((t_s - t0) / self.decision_s).astype(np.int64)
         cfg = self.config
         if not self.enroute:
             cfg = dataclasses.replace(cfg, agents=width)
-        env = self.kind.make(starts, cfg)
+        pool = ScenarioPool(start, tuple(f"row-{b}" for b in range(B)), 2 if self.enroute else width)
+        env = self.kind.vec(B, cfg, scenarios=pool, auto_reset=False, sequential=True)
         env.reset(0)
-        state = TrafficState.stack(current, width=env.core.n)
-        obs, info = env.observe_traffic(state, np.asarray(decisions))
-        actions = self.policy.act(obs, info.get("adjacency"), env=env)
-        cmd = env.decode(actions)
-        B, n = state.shape
-        trk = np.full((B, n), np.nan) if cmd.trk is None else np.broadcast_to(cmd.trk, (B, n))
-        gs = np.full((B, n), np.nan) if cmd.gs is None else np.broadcast_to(cmd.gs, (B, n))
-        k = [s.size for s in rows]
-        return (
-            rows,
-            [a[:m] for a, m in zip(acting, k)],
-            np.asarray(info["clear"], bool),
-            [t[:m] for t, m in zip(trk, k)],
-            [g[:m] for g, m in zip(gs, k)],
-        )
+        obs, info = env.observe_traffic(current, decisions)
+        cmd = env.decode(self.policy.act(obs, info.get("adjacency"), env=env))
+        trk = np.full((B, width), np.nan) if cmd.trk is None else np.broadcast_to(cmd.trk, (B, width))
+        gs = np.full((B, width), np.nan) if cmd.gs is None else np.broadcast_to(cmd.gs, (B, width))
+        return slots, acting & ok, np.asarray(info["clear"], bool), trk, gs
 
 
 def _minima(config) -> SeparationMinima:
@@ -331,37 +350,32 @@ def _with_minima(config, m: SeparationMinima):
     )
 
 
-def _start_state(sel: TrafficState, refs) -> TrafficState:
-    """The episode start of a row: each aircraft in an episode at its reference (position,
-    altitude, track and speed it resumes), the others as they are now."""
-    has = np.array([r is not None for r in refs])
-    pick = lambda name, now, scale=1.0: np.where(  # noqa: E731
-        has, [getattr(r, name) * scale if r is not None else 0.0 for r in refs], now
-    )
-    return sel.replace(
-        lat=pick("lat", sel.lat, DEG),
-        lon=pick("lon", sel.lon, DEG),
-        alt=pick("alt", sel.alt),
-        trk=np.mod(pick("trk", sel.trk, DEG), 2 * math.pi),
-        gs=pick("gs", sel.gs),
-        vs=np.where(has, 0.0, sel.vs),
-    )
+def _nearest(now: TrafficState, pairs: np.ndarray, k: int) -> np.ndarray:
+    """(B, k) indices of the ``k`` aircraft horizontally nearest to each pair's first aircraft
+    (the pair excluded; -1 where there are fewer), nearest first. A k-d tree on the unit sphere:
+    the chord orders aircraft exactly as the great-circle distance does."""
+    B, n = pairs.shape[0], now.n
+    out = np.full((B, k), -1, np.int64)
+    m = min(k, n - 2)
+    if m <= 0 or B == 0:
+        return out
+    cl = np.cos(now.lat)
+    xyz = np.stack([cl * np.cos(now.lon), cl * np.sin(now.lon), np.sin(now.lat)], axis=1)
+    q = min(n, m + 2)  # the pair itself may be among them
+    _, idx = cKDTree(xyz).query(xyz[pairs[:, 0]], k=q)
+    idx = np.asarray(idx).reshape(B, q)
+    own = (idx == pairs[:, :1]) | (idx == pairs[:, 1:2])
+    order = np.argsort(own, axis=1, kind="stable")[:, :m]  # the others, nearest first
+    out[:, :m] = np.take_along_axis(idx, order, axis=1)
+    return out
 
 
-def _nearest(now: TrafficState, pair: np.ndarray, k: int) -> np.ndarray:
-    """Indices of the ``k`` aircraft horizontally nearest to the pair's first aircraft (the pair excluded)."""
-    d = geo.distance(now.lat[pair[0]], now.lon[pair[0]], now.lat, now.lon)
-    d[pair] = np.inf
-    k = min(k, int(np.isfinite(d).sum()))
-    return np.argsort(d, kind="stable")[:k]
-
-
-def _known(agent_types: np.ndarray, types: np.ndarray) -> np.ndarray:
-    """Types with the agents' unknown ones (outside OpenAP) replaced by :data:`FALLBACK_TYPE`."""
+def _known(types: np.ndarray) -> np.ndarray:
+    """Types with those outside OpenAP replaced by :data:`FALLBACK_TYPE` (one lookup per type)."""
     out = np.asarray(types, dtype=object).copy()
-    for k, t in enumerate(agent_types):
+    for t in set(out.ravel().tolist()):
         try:
             envelope(str(t))
         except ValueError:
-            out[k] = FALLBACK_TYPE
-    return out.astype(str)
+            out[out == t] = FALLBACK_TYPE
+    return out

@@ -90,8 +90,17 @@ def measure(samples: TrafficState, controlled: np.ndarray, minima, agents: int |
     }
 
 
-def fly(scenarios, method: str, workdir: str | None = None, sample_s: float = 1.0, dt: float | None = None):
-    """One dict per scenario of the set, flown in BlueSky with ``method`` (yielded as each ends)."""
+def fly(
+    scenarios,
+    method: str,
+    workdir: str | None = None,
+    sample_s: float = 1.0,
+    dt: float | None = None,
+    lookahead_s: float | None = None,
+):
+    """One dict per scenario of the set, flown in BlueSky with ``method`` (yielded as each ends);
+    ``lookahead_s``: BlueSky's ``DTLOOK`` for the flight instead of the scenario's (the resolver
+    engages when BlueSky's detection first reports a conflict)."""
     scen, where = load_scenario_set(scenarios)
     kind = scenario_kind(scen, where)
     cfg = ENVS[kind].scenario_config(scen)
@@ -119,7 +128,7 @@ def fly(scenarios, method: str, workdir: str | None = None, sample_s: float = 1.
             bs.sim.step()
             if bs.traf.ntraf == s.state.n:
                 break
-        for cmd in method_commands(method):
+        for cmd in method_commands(method) + ((f"DTLOOK {lookahead_s:g}",) if lookahead_s is not None else ()):
             bs.stack.stack(cmd)
         bs.sim.step()
         t_start = float(bs.sim.simt)
@@ -163,10 +172,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", required=True, help="JSON lines, one per scenario")
     p.add_argument("--workdir", default=None, help="BlueSky's working folder (default: a new temporary one)")
     p.add_argument("--dt", type=float, default=None, help="BlueSky's simulation step [s] (default: its own, 0.05)")
+    p.add_argument("--lookahead-s", type=float, default=None, help="BlueSky's DTLOOK [s] (default: the scenario's)")
     a = p.parse_args(argv)
     out = Path(a.out).resolve()
     with open(out, "w", encoding="utf-8") as f:
-        for row in fly(Path(a.scenarios).resolve(), a.method, a.workdir, dt=a.dt):
+        for row in fly(Path(a.scenarios).resolve(), a.method, a.workdir, dt=a.dt, lookahead_s=a.lookahead_s):
             f.write(json.dumps(row) + "\n")
             f.flush()
     return 0
