@@ -24,8 +24,12 @@ from skysep.scenarios.io import write_scenarios
 FAMILIES = {
     "uav-3-one-side": ["none", "dgn-uav", "dgn-uav-sides", "mvp", "vo", "bluesky-mvp"],
     "uav-3-either-side": ["none", "dgn-uav", "dgn-uav-sides", "mvp", "vo", "bluesky-mvp"],
+    "uav-dense-4x3": ["none", "dgn-uav", "dgn-uav-sides", "mvp", "vo", "bluesky-mvp"],
     "enroute-pairs": ["none", "maddpg-enroute", "mvp", "vo", "bluesky-mvp"],
+    "enroute-pairs-either-side": ["none", "maddpg-enroute", "mvp", "vo", "bluesky-mvp"],
 }
+"""The card's families flown here (``--families``; the default: the first, second and fourth)."""
+DEFAULT = "uav-3-one-side,uav-3-either-side,enroute-pairs"
 
 
 def main() -> None:
@@ -34,7 +38,7 @@ def main() -> None:
     p.add_argument("--count", type=int, default=20)
     p.add_argument("--count-enroute", type=int, default=10)
     p.add_argument("--dt-enroute", type=float, default=0.5)
-    p.add_argument("--families", default=",".join(FAMILIES))
+    p.add_argument("--families", default=DEFAULT)
     p.add_argument("--out", type=Path, required=True)
     a = p.parse_args()
     fams = {f.name: f for f in SUITES["default"]}

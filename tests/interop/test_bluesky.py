@@ -263,7 +263,7 @@ def test_bluesky_evaluate_no_action_agrees_with_skysep_and_a_policy_acts(tmp_pat
     scen = generate_uav(3, UavConfig(agents=3), seed=1)
     write_scenarios(scen, tmp_path / "set" / "scenarios.jsonl")
     summ = run_bluesky_evaluate(
-        tmp_path / "set", ["none", "dgn-uav-sides"], tmp_path / "out", PY, progress=lambda s: None
+        tmp_path / "set", ["none", "dgn-uav-sides"], tmp_path / "out", PY, dt=0.1, progress=lambda s: None
     )
     e = pd.read_csv(tmp_path / "out" / "episodes.csv")
     assert set(zip(summ["method"], summ["sim"])) == {
@@ -276,5 +276,5 @@ def test_bluesky_evaluate_no_action_agrees_with_skysep_and_a_policy_acts(tmp_pat
     np.testing.assert_allclose(none["min_dist_nm"]["bluesky"] * 1852, none["min_dist_nm"]["skysep"] * 1852, atol=5.0)
     dgn = e[(e["method"] == "dgn-uav-sides") & (e["sim"] == "bluesky")]
     assert (dgn["controlled_s"] > 0).all() and (dgn["max_heading_change_deg"] >= 15).all()
-    assert (dgn["steps"] == 3600).all() and (dgn["flown_s"] == 180).all()  # 180 s at BlueSky's 0.05 s
+    assert (dgn["steps"] == 1800).all() and np.allclose(dgn["flown_s"], 180.0)  # 180 s at DT 0.1
     assert json.loads((tmp_path / "out" / "config.json").read_text())["kind"] == "uav_compound"

@@ -121,14 +121,13 @@ def fly(
         path.write_text(to_scn(s), encoding="utf-8")
         t0 = time.perf_counter()
         bs.sim.reset()
-        if dt is not None:
-            bs.stack.stack(f"DT {dt}")
         bs.stack.stack(f"IC {path}")
         for _ in range(10):  # IC loads the file, the next steps run its t = 0 commands (zones, aircraft)
             bs.sim.step()
             if bs.traf.ntraf == s.state.n:
                 break
-        for cmd in method_commands(method) + ((f"DTLOOK {lookahead_s:g}",) if lookahead_s is not None else ()):
+        extra = ((f"DTLOOK {lookahead_s:g}",) if lookahead_s is not None else ()) + ((f"DT {dt:g}",) if dt else ())
+        for cmd in method_commands(method) + extra:  # after IC, which resets DT and the methods
             bs.stack.stack(cmd)
         bs.sim.step()
         t_start = float(bs.sim.simt)
