@@ -644,14 +644,14 @@ def bluesky_evaluate(methods, scenarios, out, bluesky_python, dt, lookahead_s, s
     )
     t = Table()
     for label in ("method", "sim", "episodes", "solved %", "LoS/ep [95 %]", "NMAC/ep", "closest NM"):
-        t.add_column(label, justify="right")
+        t.add_column(label, justify="right", no_wrap=label == "method", overflow="fold")
     for _, r in summ.iterrows():
         t.add_row(
             str(r["method"]),
             str(r["sim"]),
             f"{int(r['episodes'])}",
             f"{r['solved_pct']:.1f}",
-            f"{r['los_per_episode']:.2f} [{r['los_per_episode_ci95_lo']:.2f}, {r['los_per_episode_ci95_hi']:.2f}]",
+            f"{r['los_per_episode']:.2f} [{r['los_per_episode_ci95_lo']:.2f}-{r['los_per_episode_ci95_hi']:.2f}]",
             f"{r['nmac_per_episode']:.2f}",
             f"{r['min_dist_nm_mean']:.3f}",
         )
