@@ -24,6 +24,9 @@ from skysep.scenarios.io import write_scenarios
 FAMILIES = {
     "uav-3-one-side": ["none", "dgn-uav", "dgn-uav-sides", "mvp", "vo", "bluesky-mvp"],
     "uav-3-either-side": ["none", "dgn-uav", "dgn-uav-sides", "mvp", "vo", "bluesky-mvp"],
+    "uav-4-one-side": ["none", "dgn-uav", "dgn-uav-sides", "mvp", "vo", "bluesky-mvp"],
+    "uav-4-either-side": ["none", "dgn-uav", "dgn-uav-sides", "mvp", "vo", "bluesky-mvp"],
+    "uav-mixed-2-12": ["none", "dgn-uav", "dgn-uav-sides", "mvp", "vo", "bluesky-mvp"],
     "uav-dense-4x3": ["none", "dgn-uav", "dgn-uav-sides", "mvp", "vo", "bluesky-mvp"],
     "enroute-pairs": ["none", "maddpg-enroute", "mvp", "vo", "bluesky-mvp"],
     "enroute-pairs-either-side": ["none", "maddpg-enroute", "mvp", "vo", "bluesky-mvp"],
