@@ -62,9 +62,8 @@ def conflict_database(ids, lat_deg, lon_deg, alt_m, gs_ms, trk_deg, vs_ms, rpz, 
     n = s.n
     c = directed_conflicts(s, rpz, hpz, dtlookahead)
     i, j = c["i"], c["j"]
-    names = s.id.tolist()
-    confpairs = [(names[a], names[b]) for a, b in zip(i.tolist(), j.tolist())]
-    lospairs = [p for p, los in zip(confpairs, c["los"].tolist()) if los]
+    confpairs = list(zip(s.id[i].tolist(), s.id[j].tolist()))  # BlueSky's format: a list of id tuples
+    lospairs = list(zip(s.id[i[c["los"]]].tolist(), s.id[j[c["los"]]].tolist()))
     inconf = np.zeros(n, bool)
     inconf[i] = True
     tcpamax = np.zeros(n)

@@ -48,6 +48,20 @@ def say(text: str) -> None:
         pass
 
 
+def _arrays(traf) -> tuple:
+    """BlueSky's traffic arrays in the order of the BlueSky-free functions: id, lat, lon, alt, gs, trk, vs."""
+    return traf.id, traf.lat, traf.lon, traf.alt, traf.gs, traf.trk, traf.vs
+
+
+def _pair_indices(ids, pairs) -> tuple[np.ndarray, np.ndarray]:
+    """Aircraft indices (i, j) of BlueSky's id pairs, by a sorted lookup (no loop over pairs)."""
+    ids = np.asarray(ids, dtype=str)
+    p = np.asarray(pairs, dtype=str).reshape(-1, 2)
+    order = np.argsort(ids, kind="stable")
+    at = lambda col: order[np.searchsorted(ids, col, sorter=order)].astype(np.int64)  # noqa: E731
+    return at(p[:, 0]), at(p[:, 1])
+
+
 ZONE_SETTINGS = ("rpz_def", "hpz_def", "dtlookahead_def", "dtnolook_def")
 ZONE_FLAGS = ("global_rpz", "global_hpz", "global_dtlook", "global_dtnolook")
 ZONE_ARRAYS = ("rpz", "hpz", "dtlookahead", "dtnolook")
@@ -76,13 +90,7 @@ class SKYSEP(ConflictDetection):
 
     def detect(self, ownship, intruder, rpz, hpz, dtlookahead):
         return conflict_database(
-            ownship.id,
-            ownship.lat,
-            ownship.lon,
-            ownship.alt,
-            ownship.gs,
-            ownship.trk,
-            ownship.vs,
+            *_arrays(ownship),
             rpz,
             hpz,
             dtlookahead,
@@ -135,18 +143,10 @@ class SkysepResolution(ConflictResolution):
             return
         if not conf.confpairs and not ctl.refs:
             return
-        index = {a: k for k, a in enumerate(ownship.id)}
-        ci = np.array([index[a] for a, _ in conf.confpairs], np.int64)
-        cj = np.array([index[b] for _, b in conf.confpairs], np.int64)
+        ci, cj = _pair_indices(ownship.id, conf.confpairs)
         d = ctl.decide(
             t,
-            ownship.id,
-            ownship.lat,
-            ownship.lon,
-            ownship.alt,
-            ownship.gs,
-            ownship.trk,
-            ownship.vs,
+            *_arrays(ownship),
             ci,
             cj,
             np.asarray(conf.tLOS, np.float64),
