@@ -201,3 +201,73 @@ def test_bad_train_config_names_the_field():
         TrainConfig(log_every=1000, checkpoint_every=1500)
     with pytest.raises(InputError, match="agents"):
         TrainConfig(agents=1)
+
+
+def _interrupt_after(monkeypatch, segments: int):
+    """Ctrl-C during the segment after ``segments`` complete ones (a KeyboardInterrupt where the user pressed it)."""
+    import skysep.jobs.train as job
+
+    real, calls = job.run_segment, []
+
+    def run_segment(*args, **kwargs):
+        calls.append(1)
+        if len(calls) > segments:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(job, "run_segment", run_segment)
+
+
+TINY_CLI = ["--steps", "160", "--num-envs", "8", "--pool-size", "40", "--log-every", "32", "--eval-every", "160"]
+
+
+def test_ctrl_c_says_where_the_last_checkpoint_is_and_how_to_resume(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    # checkpoints by env-steps only (--checkpoint-every-s 0) every 64: interrupted in segment 4, the last holds 64
+    _interrupt_after(monkeypatch, 3)
+    args = ["train", "dgn", *TINY_CLI, "--checkpoint-every", "64", "--checkpoint-every-s", "0", "--out", str(out)]
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 130, r.output
+    assert "interrupted after env-step 96; the last checkpoint" in r.output and "holds env-step 64" in r.output
+    assert f"skysep train dgn --out {out} --resume" in r.output and "Aborted" not in r.output
+    monkeypatch.undo()
+    r = CliRunner().invoke(main, ["train", "dgn", "--resume", "--out", str(out), "--no-progress"])
+    assert r.exit_code == 0, r.output
+    assert "trained dgn for 160 env-steps" in r.output and "96 of them in this session" in r.output
+
+
+def test_checkpoints_come_by_wall_time_too(tmp_path, monkeypatch):
+    """A checkpoint interval longer than the run loses the run to a Ctrl-C unless wall time also
+    triggers one; a checkpoint written early changes no number of the finished run."""
+    cfg = TrainConfig(**{**TINY_MADDPG, "steps": 256, "checkpoint_every": 256, "eval_every": 256})
+    _interrupt_after(monkeypatch, 2)
+    from skysep.jobs.train import Interrupted
+
+    with pytest.raises(Interrupted) as info:
+        train(cfg, tmp_path / "steps-only", progress=False, checkpoint_every_s=None)
+    assert info.value.checkpoint_steps is None and "nothing to resume" in str(info.value)
+    monkeypatch.undo()
+    _interrupt_after(monkeypatch, 2)
+    with pytest.raises(Interrupted) as info:
+        train(cfg, tmp_path / "timed", progress=False, checkpoint_every_s=0.0)
+    assert info.value.checkpoint_steps == 128  # every metrics row was due
+    monkeypatch.undo()
+    train(cfg, tmp_path / "timed", resume=True, progress=False)
+    train(cfg, tmp_path / "whole", progress=False)
+    pd.testing.assert_frame_equal(_metrics(tmp_path / "timed"), _metrics(tmp_path / "whole"))
+    _same_weights(_weights(tmp_path / "timed"), _weights(tmp_path / "whole"))
+
+
+def test_train_progress_says_what_it_does_before_the_first_step(tmp_path, monkeypatch):
+    import skysep.progress as progress
+
+    monkeypatch.setattr(progress, "PLAIN_EVERY_S", 0.0)
+    monkeypatch.setattr(progress, "PLAIN_QUIET_S", 0.0)
+    r = CliRunner().invoke(main, ["train", "dgn", "--steps", "64", *TINY_CLI[2:], "--out", str(tmp_path / "r")])
+    assert r.exit_code == 0, r.output
+    lines = r.output.splitlines()
+    prep = next(
+        k for k, ln in enumerate(lines) if ln.startswith("train dgn: generating 40 scenarios, building the env")
+    )
+    first_rate = next(k for k, ln in enumerate(lines) if "env-steps/s" in ln)
+    assert prep < first_rate and "train dgn: done in" in r.output, r.output

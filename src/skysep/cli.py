@@ -49,6 +49,11 @@ SEED = click.IntRange(0, 2**32 - 1)
 """Every --seed: a non-negative 32-bit integer (numpy's SeedSequence refuses negatives)."""
 
 
+def _count(n: int, noun: str) -> str:
+    """``1 conflict``, ``10,556 conflicts``: counts with thousands separators and the right number."""
+    return f"{n:,} {noun}{'' if n == 1 else 's'}"
+
+
 def _fail_cleanly(fn):
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -87,7 +92,7 @@ def _minima(preset: str, rpz_nm: float | None, hpz_ft: float | None, lookahead_s
 
 
 def _timed_detect(state, minima, method):
-    """Detection with the one-time JIT load kept out of the reported time."""
+    """Detection with the compiled kernels' load (from numba's cache) kept out of the reported time."""
     from skysep.conflicts.detection import detect, warm_up
 
     t0 = time.perf_counter()
@@ -121,7 +126,7 @@ def _print_conflicts(df, limit: int) -> None:
     console.print(table)
 
 
-@main.command()
+@main.command(short_help="Conflicts in a traffic snapshot (CSV/Parquet), exact and fast.")
 @click.argument("snapshot", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--time", "time_", default=None, help="Instant of a trajectory table (seconds or ISO-8601).")
 @click.option(
@@ -163,10 +168,10 @@ def detect(snapshot, time_, preset, rpz_nm, hpz_ft, lookahead_s, method, out, li
     conflicts, ms, jit_ms = _timed_detect(snap.state, minima, method)
     df = conflicts_frame(conflicts, snap.state)
     at = f" at t={snap.time:g}" if snap.time is not None else ""
-    excluded = f" ({snap.n_excluded} flights not airborne then)" if snap.n_excluded else ""
+    excluded = f" ({snap.n_excluded:,} flights not airborne then)" if snap.n_excluded else ""
     summary = (
-        f"{snap.state.n} aircraft{at}{excluded}: {len(df)} conflicts, {int(df['los'].sum())} in LoS, "
-        f"{int(df['nmac'].sum())} NMAC; detection {ms:.1f} ms (+{jit_ms:.0f} ms one-time JIT load)"
+        f"{snap.state.n:,} aircraft{at}{excluded}: {_count(len(df), 'conflict')}, {int(df['los'].sum()):,} in LoS, "
+        f"{int(df['nmac'].sum()):,} NMAC; detection {ms:.1f} ms (+{jit_ms:.0f} ms loading the compiled kernels)"
     )
     if out is not None:
         write_table(df, out)
@@ -177,7 +182,7 @@ def detect(snapshot, time_, preset, rpz_nm, hpz_ft, lookahead_s, method, out, li
             _print_conflicts(df, limit)
 
 
-@main.command()
+@main.command(short_help="Airspace complexity over time: graph indicators and occupancy.")
 @click.argument("trajectories", required=False, type=click.Path(dir_okay=False, path_type=Path))
 @click.option(
     "--out", type=click.Path(file_okay=False, path_type=Path), default=Path("skysep-complexity"), show_default=True
@@ -250,10 +255,9 @@ def complexity(
     the interdependency graph of every step and its indicators -- edge density, strength,
     clustering, nearest-neighbour degree -- beside occupancy. Writes tables, figures and
     index.html to --out. With no input: one hour of synthetic crossing-route sector traffic."""
-    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-
     from skysep.files import check_output
     from skysep.jobs.complexity import ComplexityConfig, run_complexity
+    from skysep.progress import Progress
 
     check_output(out)
     if trajectories is not None and sample is not None:
@@ -282,37 +286,27 @@ def complexity(
         seed=seed,
         window_s=window_s,
     )
-    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), transient=True) as bar:
-        task = bar.add_task("complexity", total=None)
+    with Progress("skysep complexity") as bar:
         res = run_complexity(
-            cfg, progress=lambda stage: bar.update(task, description=stage), force=force, engine=engine, workers=workers
+            cfg, progress=lambda stage: bar.update(description=stage), force=force, engine=engine, workers=workers
         )
     click.echo(
-        f"{res['n_flights']} flights, {res['n_steps']} steps of {step_s:g} s, up to {res['max_aircraft']} aircraft, "
-        f"{res['n_edges']} edges; graph + indicators {res['compute_s']:.2f} s, total {res['total_s']:.1f} s"
+        f"{res['n_flights']:,} flights, {res['n_steps']:,} steps of {step_s:g} s, up to {res['max_aircraft']:,} "
+        f"aircraft, {res['n_edges']:,} edges; graph + indicators {res['compute_s']:.2f} s, total {res['total_s']:.1f} s"
     )
+    from skysep.report.complexity import when
+    from skysep.report.labels import INDICATORS
+
     s = res["summary"]
-    for ind in ("edge_density", "strength", "clustering", "nnd"):
+    width = max(len(name) for name, _ in INDICATORS.values())
+    for ind, (name, _) in INDICATORS.items():
         r = s.loc[ind]
         click.echo(
-            f"  {ind:<13} mean {r['mean']:.4g}  max {r['max']:.4g} at {_when(r['time_of_max'])}  "
-            f"corr with occupancy {r['corr_with_occupancy']:+.2f}"
+            f"  {name:<{width}}  mean {r['mean']:.4g}, max {r['max']:.4g} at {when(r['time_of_max'], res['start'])}, "
+            f"correlation with occupancy {r['corr_with_occupancy']:+.2f}"
         )
     comm = ", communities.csv" if communities_every_s > 0 else ""
     click.echo(f"wrote {out}/index.html (and sector.csv, aircraft.parquet{comm}, figures, config.json)")
-
-
-def _when(t) -> str:
-    """A time of the analysis with its unit: seconds from the start, or a UTC timestamp."""
-    import pandas as pd
-
-    if t is None:
-        return "-"
-    if isinstance(t, (int, float)):
-        return f"t = {t:g} s"
-    ts = pd.Timestamp(t)
-    ts = ts.tz_convert("UTC") if ts.tzinfo is not None else ts
-    return ts.strftime("%Y-%m-%d %H:%M:%S UTC")
 
 
 def _key_values(items, option: str) -> dict:
@@ -343,7 +337,7 @@ def _agent_range(text: str) -> tuple[int, int]:
     return a, (b if b > a else 0)
 
 
-@main.command()
+@main.command(short_help="Conflict scenarios: Algorithm 1 (en-route) or 2 (multi-UAV).")
 @click.argument("kind", type=click.Choice(["enroute", "uav"]))
 @click.option("--count", type=int, default=1000, show_default=True, help="Scenarios to generate.")
 @click.option(
@@ -388,12 +382,11 @@ def _agent_range(text: str) -> tuple[int, int]:
 )
 @_fail_cleanly
 def generate(kind, count, agents, clusters, density, seed, test_fraction, scn, out, force, engine, workers, cpa_side):
-    """Generate conflict scenarios: ``enroute`` (Algorithm 1, pairwise augmentation) or ``uav``
+    """Generate conflict scenarios: enroute (Algorithm 1, pairwise augmentation) or uav
     (Algorithm 2, compound conflicts). Writes scenarios.jsonl, manifest.json, geometry.csv."""
-    from rich.progress import Progress
-
     from skysep.files import check_output
     from skysep.jobs.generate import generate_set
+    from skysep.progress import Progress
 
     check_output(out)
     if not 1 <= count <= MAX_SCENARIOS:
@@ -415,8 +408,7 @@ def generate(kind, count, agents, clusters, density, seed, test_fraction, scn, o
         raise InputError(f"--density must be in (0, 10000] UAVs per km^2, got {density:g}")
     if not 0 <= test_fraction < 1:
         raise InputError(f"--test-fraction must be in [0, 1), got {test_fraction:g}")
-    with Progress(transient=True) as bar:
-        task = bar.add_task(f"generating {kind}", total=count)
+    with Progress(f"skysep generate {kind}", total=count) as bar:
         manifest = generate_set(
             kind,
             out,
@@ -425,7 +417,7 @@ def generate(kind, count, agents, clusters, density, seed, test_fraction, scn, o
             seed,
             test_fraction,
             scn,
-            progress=lambda n: bar.update(task, completed=n),
+            progress=lambda n: bar.update(completed=n),
             force=force,
             engine=engine,
             workers=workers,
@@ -436,19 +428,26 @@ def generate(kind, count, agents, clusters, density, seed, test_fraction, scn, o
         )
     n_test = len(manifest["split"]["test"])
     click.echo(
-        f"wrote {manifest['count']} {kind} scenarios to {out} ({manifest['count'] - n_test} train, {n_test} test)"
+        f"wrote {manifest['count']:,} {kind} scenarios to {out} ({manifest['count'] - n_test:,} train, "
+        f"{n_test:,} test; manifest.json, geometry.csv, scenarios.jsonl)"
     )
-    for k, v in manifest["stats"].items():
-        click.echo(f"  {k}: {v:.3f}")
+    prefix = "only_intended_conflicts_fraction_lookahead_"
+    shares = [(k[len(prefix) : -1], v) for k, v in manifest["stats"].items() if k.startswith(prefix)]
+    if shares:
+        click.echo(
+            "scenarios whose only conflicts are the intended ones (each intruder with its target): "
+            + ", ".join(f"{100 * v:.1f} % with {la} s of look-ahead" for la, v in shares)
+            + " (longer look-ahead sees more incidental conflicts)"
+        )
 
 
-@main.command()
+@main.command(short_help="Policies and baselines side by side on one scenario set.")
 @click.argument("policies", nargs=-1, required=True)
 @click.option(
     "--scenarios",
     type=click.Path(path_type=Path),
     required=True,
-    help="A `skysep generate` folder or scenarios.jsonl (en-route or UAV).",
+    help="A skysep generate folder or scenarios.jsonl (en-route or UAV).",
 )
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Output folder.")
 @click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the random baseline and the episodes.")
@@ -470,33 +469,41 @@ def generate(kind, count, agents, clusters, density, seed, test_fraction, scn, o
 @click.option("--workers", type=click.IntRange(1, 4096), default=None, help="Workers of process/ray (default: cores).")
 @_fail_cleanly
 def evaluate(policies, scenarios, out, seed, replays, force, engine, workers):
-    """Evaluate POLICIES (none, random, mvp, maddpg-enroute, dgn-uav, dgn-uav-sides, a policy.pt or a run folder;
-    an en-route one with +shield appended runs behind the safety shield, e.g. maddpg-enroute+shield)
-    side by side on one scenario set: episodes.csv, summary.csv, figures, index.html, replays."""
-    from rich.progress import Progress
+    """Evaluate POLICIES side by side on one scenario set: episodes.csv, summary.csv, figures,
+    index.html, replay pages.
 
+    \b
+    POLICIES:
+      baselines   none, random, mvp, turn-right, turn-left, vo, search
+      shipped     maddpg-enroute, dgn-uav, dgn-uav-sides
+      your own    a policy.pt file or a skysep train run folder
+      NAME+shield an en-route policy behind the safety shield"""
     from skysep.files import check_output
     from skysep.jobs.evaluate import evaluate as run_evaluate
+    from skysep.progress import Progress
 
     check_output(out)
-    with Progress(transient=True) as bar:
-        task = bar.add_task("evaluating", total=None)
+    with Progress("skysep evaluate") as bar:
         r = run_evaluate(
             list(policies),
             scenarios,
             out,
             seed=seed,
             replays=replays,
-            progress=lambda k, n: bar.update(task, completed=k, total=n),
+            progress=lambda k, n: bar.update(completed=k, total=n),
             force=force,
             engine=engine,
             workers=workers,
         )
-    _print_summary(r["summary"])
-    click.echo(f"wrote {out}/index.html (and summary.csv, episodes.csv, figures, {len(r['replays'])} replay pages)")
+    from skysep.report.terminal import print_summary
+
+    print_summary(r["summary"])
+    click.echo(
+        f"wrote {out}/index.html (and summary.csv, episodes.csv, figures, {_count(len(r['replays']), 'replay page')})"
+    )
 
 
-@main.command()
+@main.command(short_help="The benchmark card: every family x every method, after fly-out.")
 @click.option(
     "--suite", type=click.Choice(["default"]), default="default", show_default=True, help="Named set of families."
 )
@@ -514,78 +521,61 @@ def benchmark(suite, size, out, force):
     """The benchmark card: every scenario family x every baseline and shipped policy on fixed seeds,
     judged after the fly-out; card.csv, one table per family (95 % intervals, compute per decision),
     card.png, index.html."""
-    from rich.progress import Progress
-
     from skysep.files import check_output
     from skysep.jobs.benchmark import run_benchmark
+    from skysep.progress import Progress
 
     check_output(out)
-    with Progress(transient=True) as bar:
-        task = bar.add_task("benchmark", total=None)
+    with Progress("skysep benchmark") as bar:
         r = run_benchmark(
             out,
             suite,
             size,
             force,
-            progress=lambda k, n, what: bar.update(task, completed=k, total=n, description=what),
+            progress=lambda k, n, what: bar.update(completed=k, total=n, description=what),
         )
-    card = r["card"]
-    for fam, t in card.groupby("family", sort=False):
-        click.echo(f"\n{fam}")
-        _print_summary(t.drop(columns="family"))
+    from skysep.report.terminal import print_summary
+
+    print_summary([(str(fam), t) for fam, t in r["card"].groupby("family", sort=False)])
     click.echo(f"wrote {out}/index.html (and card.csv, one family-*.csv per family, card.png)")
 
 
-def _print_summary(summ) -> None:
-    from rich.console import Console
-    from rich.markup import escape
-    from rich.table import Table
-
-    cols = [
-        ("policy", "policy", "{}"),
-        ("episodes", "episodes", "{:d}"),
-        ("solved_pct", "solved %", "{:.1f}"),
-        ("los_per_episode", "LoS/ep", "{:.3f}"),
-        ("nmac_per_episode", "NMAC/ep", "{:.3f}"),
-        ("episodes_with_new_conflicts_pct", "new confl. %", "{:.1f}"),
-        ("track_dist_within_1nm_pct", "≤1 NM from track %", "{:.1f}"),
-        ("return", "return", "{:.2f}"),
-    ]
-    t = Table()
-    present = [c for c in cols if c[0] in summ.columns]
-    for _, label, _ in present:
-        t.add_column(label, justify="right")
-    for _, row in summ.iterrows():
-        t.add_row(
-            *[
-                escape("–" if (isinstance(row[k], float) and row[k] != row[k]) else fmt.format(row[k]))
-                for k, _, fmt in present
-            ]
-        )
-    Console().print(t)
-
-
-@main.command()
+@main.command(short_help="The replay page of one episode of an evaluation.")
 @click.argument("run", type=click.Path(file_okay=False, path_type=Path))
 @click.option(
-    "--episode", type=click.IntRange(0, None), required=True, help="Episode (scenario index in the set, from 0)."
+    "--episode",
+    required=True,
+    help="The scenario id as in episodes.csv (uav-008), or K: the K-th scenario of the set, from 1 (as the ids).",
 )
 @click.option("--policy", default=None, help="Which of the run's policies (default: its first).")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Page to write.")
+@click.option(
+    "--gif",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Also write the episode as an animated GIF (for slides).",
+)
 @_fail_cleanly
-def replay(run, episode, policy, out):
-    """Write the replay page of one episode of a `skysep evaluate` folder (re-simulated exactly)."""
+def replay(run, episode, policy, out, gif):
+    """Write the replay page of one episode of a skysep evaluate folder (re-simulated exactly): a
+    radar view with basemap, data blocks, R/2 circles and a separation timeline."""
+    from skysep.files import check_output
     from skysep.jobs.evaluate import replay_from_run
 
-    click.echo(f"wrote {replay_from_run(run, episode, policy, out)}")
+    if gif is not None:
+        check_output(gif, "--gif")
+        if gif.suffix.lower() != ".gif":
+            raise InputError(f"--gif {gif}: expected a .gif file name")
+    page = replay_from_run(run, episode, policy, out, gif)
+    click.echo(f"wrote {page}" + (f" and {gif}" if gif is not None else ""))
 
 
-@main.group()
+@main.group(short_help="skysep inside BlueSky: its plugin, and sets flown in BlueSky.")
 def bluesky():
     """skysep inside the BlueSky simulator (1.1.1): its plugin, and scenario sets flown in BlueSky."""
 
 
-@bluesky.command("install")
+@bluesky.command("install", short_help="Put the skysep plugin into BlueSky's plugins folder.")
 @click.option(
     "--workdir",
     type=click.Path(file_okay=False, path_type=Path),
@@ -604,7 +594,7 @@ def bluesky_install(workdir):
     click.echo("(or add 'skysep' to enabled_plugins in settings.cfg to load it at every start)")
 
 
-@bluesky.command("evaluate")
+@bluesky.command("evaluate", short_help="Fly a scenario set in BlueSky and in skysep, side by side.")
 @click.argument("methods", nargs=-1, required=True)
 @click.option(
     "--scenarios", type=click.Path(exists=True, path_type=Path), required=True, help="A skysep scenario folder or file."
@@ -659,7 +649,7 @@ def bluesky_evaluate(methods, scenarios, out, bluesky_python, dt, lookahead_s, s
     click.echo(f"wrote {out}/episodes.csv, summary.csv")
 
 
-@main.group(invoke_without_command=True)
+@main.group(invoke_without_command=True, short_help="The whole system on a fresh machine, with a report.")
 @click.option(
     "--out",
     type=click.Path(file_okay=False, path_type=Path),
@@ -674,7 +664,7 @@ def bluesky_evaluate(methods, scenarios, out, bluesky_python, dt, lookahead_s, s
 def demo(ctx, out, seed, force):
     """The whole system on a fresh machine: complexity of a synthetic sector hour, fresh en-route and
     UAV test sets, the shipped MADDPG and DGN policies against MVP and no action, detection on 5,000
-    aircraft; a summary table here and an HTML report with replays in --out. `skysep demo detect`
+    aircraft; a summary table here and an HTML report with replays in --out. "skysep demo detect"
     runs the detection section alone."""
     if ctx.invoked_subcommand is not None:
         return
@@ -685,7 +675,7 @@ def demo(ctx, out, seed, force):
     run_full_demo(FullDemoConfig(out=out, seed=seed), force=force)
 
 
-@demo.command("detect")
+@demo.command("detect", short_help="Detection end to end on dense synthetic traffic.")
 @click.option(
     "--out",
     type=click.Path(file_okay=False, path_type=Path),
@@ -710,7 +700,7 @@ def demo_detect(out, n, fly_s, seed, force):
     run_demo(DemoConfig(out=out, n_aircraft=n, fly_s=fly_s, seed=seed), force=force)
 
 
-@main.command()
+@main.command(short_help="Train MADDPG (en-route pairs) or DGN (multi-UAV conflicts).")
 @click.argument("algo", type=click.Choice(["maddpg", "dgn"]))
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Run folder.")
 @click.option(
@@ -719,7 +709,7 @@ def demo_detect(out, n, fly_s, seed, force):
     default=None,
     help="Env-steps (scenario decisions) to train.  [default: maddpg 400000, dgn 100000]",
 )
-@click.option("--agents", type=click.IntRange(2, 64), default=None, help="UAVs per scenario (dgn).  [default: 3]")
+@click.option("--agents", type=click.IntRange(2, 64), default=None, help="dgn only: UAVs per scenario.  [default: 3]")
 @click.option("--seed", type=SEED, default=None, help="Seed of the networks, exploration and episodes.  [default: 0]")
 @click.option(
     "--num-envs", type=click.IntRange(1, 4096), default=None, help="Scenarios stepped at once.  [default: 32]"
@@ -744,6 +734,13 @@ def demo_detect(out, n, fly_s, seed, force):
     type=click.IntRange(1, 10**9),
     default=None,
     help="Env-steps between checkpoints.  [default: 20000]",
+)
+@click.option(
+    "--checkpoint-every-s",
+    type=FINITE,
+    default=120.0,
+    show_default=True,
+    help="Also checkpoint at the first metrics row after this many seconds without one (0: by env-steps only).",
 )
 @click.option("--threads", type=click.IntRange(1, 256), default=None, help="torch threads.  [default: 1]")
 @click.option(
@@ -803,6 +800,7 @@ def train(
     log_every,
     eval_every,
     checkpoint_every,
+    checkpoint_every_s,
     threads,
     rollout_workers,
     rollout_steps,
@@ -820,8 +818,14 @@ def train(
     import dataclasses
     import json
 
+    from skysep.jobs.train import Interrupted
     from skysep.jobs.train import train as run_train
     from skysep.training import TrainConfig
+
+    if algo == "maddpg" and agents is not None:
+        raise InputError("--agents is a dgn option (UAVs per scenario); maddpg trains on en-route pairs (2 agents)")
+    if checkpoint_every_s < 0:
+        raise InputError(f"--checkpoint-every-s must be >= 0, got {checkpoint_every_s:g}")
 
     given = {
         k: v
@@ -875,20 +879,27 @@ def train(
     check_output(out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder")
-    summary = run_train(
-        cfg,
-        out,
-        resume=resume,
-        init_from=init_from,
-        progress=not no_progress,
-        engine=engine,
-        workers=workers,
-        force=force,
-    )
+    try:
+        summary = run_train(
+            cfg,
+            out,
+            resume=resume,
+            init_from=init_from,
+            progress=not no_progress,
+            engine=engine,
+            workers=workers,
+            force=force,
+            checkpoint_every_s=checkpoint_every_s or None,
+        )
+    except Interrupted as stop:
+        click.echo(f"\n{stop.message()}", err=True)
+        sys.exit(130)
     ev = summary["final_eval"]
+    resumed = summary["env_steps_this_session"] != summary["env_steps"]
+    this = f"{summary['env_steps_this_session']:,} of them in this session, " if resumed else ""
     click.echo(
         f"trained {algo} for {summary['env_steps']:,} env-steps ({summary['episodes']:,} episodes, "
-        f"{summary['updates']:,} updates) in {summary['wall_s_this_session']:.0f} s; held-out: "
+        f"{summary['updates']:,} updates; {this}{summary['wall_s_this_session']:.0f} s); held-out: "
         f"LoS/episode {ev.get('eval_los', float('nan')):.3f}, NMAC/episode {ev.get('eval_nmac', float('nan')):.3f}, "
         f"solved {100 * ev.get('eval_solved', float('nan')):.1f} %"
     )

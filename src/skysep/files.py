@@ -76,6 +76,25 @@ def check_output(path: str | os.PathLike, what: str = "--out") -> Path:
     return path
 
 
+def _files_in(folder: Path) -> list[str]:
+    """Every file under ``folder``, as sorted POSIX paths relative to it."""
+    return sorted(
+        (Path(root) / f).relative_to(folder).as_posix() for root, _dirs, files in os.walk(folder) for f in files
+    )
+
+
+def _written(folder: Path) -> list[str]:
+    """The files the skysep run in ``folder`` wrote (its marker's list); a marker from before the
+    list existed, or one that cannot be read, counts every file present as skysep's."""
+    import json
+
+    try:
+        files = json.loads((folder / OUTPUT_MARKER).read_text(encoding="utf-8")).get("files")
+    except (OSError, ValueError, AttributeError):
+        files = None
+    return [f for f in files if isinstance(f, str)] if isinstance(files, list) else _files_in(folder)
+
+
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -122,12 +141,20 @@ def atomic_dir(path: str | os.PathLike, command: str = "skysep", force: bool = F
             f"{path}: a non-empty folder that skysep did not write; choose another --out or pass --force "
             "(its content would be replaced)"
         )
+    if path.is_dir() and not force and (path / OUTPUT_MARKER).is_file():
+        added = sorted(set(_files_in(path)) - set(_written(path)) - {OUTPUT_MARKER})
+        if added:
+            names = ", ".join(added[:3]) + (f" and {len(added) - 3} more" if len(added) > 3 else "")
+            raise InputError(
+                f"{path}: holds {len(added)} file(s) that skysep did not write ({names}); replacing the folder "
+                "would delete them: move them out, choose another --out, or pass --force"
+            )
     _clean_stale(path)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent))
     os.chmod(tmp, 0o777 & ~_umask())
     try:
         yield tmp
-        write_text(json.dumps({"command": command}) + "\n", tmp / OUTPUT_MARKER)
+        write_text(json.dumps({"command": command, "files": _files_in(tmp)}) + "\n", tmp / OUTPUT_MARKER)
         old = None
         if path.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=path.parent))
@@ -180,6 +207,50 @@ def read_text(path: str | os.PathLike) -> str:
 
 
 _NOT_UTF8 = object()
+_DELIMITERS = {";": "semicolon", "\t": "tab", "|": "vertical bar"}
+
+
+def _check_csv_fields(path: Path, df: pd.DataFrame | None = None) -> None:
+    """One InputError for a CSV whose rows do not match its header: another delimiter than the
+    comma (the header read as one column), or the first line with more or fewer fields than the
+    header has (pandas fills a short row with empty values, which later read as "not a number").
+    Without quotes in the file the fields are counted with numpy; with quotes, by the csv module."""
+    data = path.read_bytes()
+    head = data.split(b"\n", 1)[0].decode("utf-8", "replace").lstrip("\ufeff").strip()
+    if df is not None and len(df.columns) == 1:
+        for d, name in _DELIMITERS.items():
+            if d in head and "," not in head:
+                raise InputError(
+                    f"{path}: the header {head[:60]!r} is {name}-separated; skysep reads comma-separated CSV "
+                    f"(convert it, e.g. pandas.read_csv(f, sep={d!r}).to_csv(out, index=False), or use Parquet)"
+                )
+    if b'"' in data:  # quoted fields may hold commas and newlines: the csv module counts them
+        import csv
+        import io
+
+        rows = ((k + 1, len(r)) for k, r in enumerate(csv.reader(io.StringIO(data.decode("utf-8", "replace")))) if r)
+        lines = np.array([(line, n) for line, n in rows], dtype=np.int64).reshape(-1, 2)
+        line_no, counts = lines[:, 0], lines[:, 1]
+    else:
+        buf = np.frombuffer(data, np.uint8)
+        ends = np.flatnonzero(buf == ord("\n"))
+        starts = np.concatenate([[0], ends + 1])
+        stops = np.concatenate([ends, [buf.size]])
+        commas = np.flatnonzero(buf == ord(","))  # positions only: a few bytes per field, not per byte
+        length = stops - starts - (stops > starts) * (buf[np.maximum(stops - 1, 0)] == ord("\r"))
+        keep = length > 0  # pandas skips empty lines
+        line_no = np.arange(1, starts.size + 1)[keep]
+        counts = (np.searchsorted(commas, stops) - np.searchsorted(commas, starts) + 1)[keep]
+    if counts.size < 2:
+        return
+    bad = np.flatnonzero(counts[1:] != counts[0])
+    if bad.size:
+        k = bad[0] + 1
+        more = "more" if counts[k] > counts[0] else "fewer"
+        raise InputError(
+            f"{path}: line {line_no[k]} has {counts[k]} fields, {more} than the header's {counts[0]}"
+            + (" (a comma inside a value needs double quotes)" if more == "more" else " (a value is missing)")
+        )
 
 
 def _utf8(v):
@@ -200,7 +271,13 @@ def read_table(path: str | os.PathLike) -> pd.DataFrame:
     try:
         if fmt == "csv":
             # everything as text first: numeric validation happens per column with row numbers
-            return pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+            try:
+                df = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+            except pd.errors.ParserError:
+                _check_csv_fields(path)  # names the line; pandas' own text names its tokenizer
+                raise
+            _check_csv_fields(path, df)
+            return df
         df = pd.read_parquet(path)
         names = [n for n in df.index.names if n is not None and n not in df.columns]
         df = df.reset_index() if names else df  # a column saved as the index (df.set_index("flight_id"))

@@ -297,7 +297,7 @@ def run_segment(trainer: Trainer, segment: int, env_steps0: int, bar) -> dict:
         learn(trainer, losses)
         t_learn += time.perf_counter() - tb
         if bar is not None:
-            bar.advance(cfg.num_envs)
+            bar.update(advance=cfg.num_envs)
     return _segment_row(trainer, env_steps0, env_steps, stats, losses, t_env, t_learn, time.perf_counter() - t0)
 
 
@@ -356,7 +356,7 @@ def run_segment_rollouts(trainer: Trainer, group, segment: int, env_steps0: int,
                 trainer.buffer.add(**{k: v[t] for k, v in res["steps"].items()})
             learn(trainer, losses)
             if bar is not None:
-                bar.advance(cfg.num_envs)
+                bar.update(advance=cfg.num_envs)
         for res in results:
             for k, v in res["stats"].items():
                 stats[k].extend(v)

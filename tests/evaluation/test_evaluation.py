@@ -120,14 +120,18 @@ def test_cli_evaluate_and_replay(tmp_path):
     ):
         assert (out / name).is_file(), name
     index = (out / "index.html").read_text(encoding="utf-8")
-    assert "solved_pct [95 % CI]" in index and "_ci95_lo</th>" not in index  # one cell per rate and interval
-    r = CliRunner().invoke(main, ["replay", str(out), "--episode", "2", "--policy", "mvp"])
+    assert "Solved (%) [95 % CI]" in index and "_ci95_lo</th>" not in index  # one cell per rate and interval
+    r = CliRunner().invoke(main, ["replay", str(out), "--episode", "3", "--policy", "mvp"])
     assert r.exit_code == 0, r.output
-    page = next(out.glob("replay-mvp-uav-03.html")).read_text()
+    page = next(out.glob("replay-mvp-uav-03.html")).read_text()  # one numbering: episode 3 is uav-03
     data = page.split('type="application/json">')[1].split("</script>")[0]
     assert '"policy":"mvp"' in data and "</" not in data  # the embedded JSON cannot close its script tag
-    r = CliRunner().invoke(main, ["replay", str(out), "--episode", "99"])
-    assert r.exit_code == 2 and "--episode must be in [0, 11]" in r.output
+    assert '"scenario":"uav-03"' in data
+    r = CliRunner().invoke(main, ["replay", str(out), "--episode", "uav-12", "--policy", "mvp"])
+    assert r.exit_code == 0 and (out / "replay-mvp-uav-12.html").is_file(), r.output
+    for bad in ("99", "0", "uav-13", "-1"):
+        r = CliRunner().invoke(main, ["replay", str(out), "--episode", bad])
+        assert r.exit_code == 2 and "uav-01 .. uav-12" in r.output and "[1, 12]" in r.output, (bad, r.output)
     r = CliRunner().invoke(
         main, ["evaluate", "maddpg-enroute", "--scenarios", str(tmp_path / "u"), "--out", str(tmp_path / "x")]
     )

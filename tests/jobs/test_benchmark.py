@@ -35,7 +35,7 @@ def test_the_card_has_every_family_and_policy_with_intervals_and_compute(card_ru
     mine = card[card["family"] == "uav-3-either-side"].reset_index(drop=True)
     np.testing.assert_allclose(fam["los_per_episode"], mine["los_per_episode"])
     page = (out / "index.html").read_text(encoding="utf-8")
-    assert all(f.name in page for f in bench.SUITES["default"]) and "solved %" in page and "[95 % CI]" in page
+    assert all(f.name in page for f in bench.SUITES["default"]) and "Solved (%)" in page and "[95 % CI]" in page
     none = card[(card["family"] == "uav-3-one-side") & (card["policy"] == "none")].iloc[0]
     assert none["solved_pct"] == 0 and none["los_per_episode"] > 1  # Algorithm 2's conflicts, unmitigated
 

@@ -66,11 +66,25 @@ def test_replay_page_loads_draws_and_the_slider_moves_the_aircraft(browser, run,
     browser.get(page.as_uri())
     time.sleep(0.4)
     assert _errors(browser) == []
-    painted = browser.execute_script(
+    painted = browser.execute_script(  # pixels that are not the background colour #15202b
         "const c=document.getElementById('cv'), d=c.getContext('2d').getImageData(0,0,c.width,c.height).data;"
-        "let n=0; for (let i=0;i<d.length;i+=4) if (d[i]<200||d[i+1]<200||d[i+2]<200) n++; return n;"
+        "let n=0; for (let i=0;i<d.length;i+=4) if (Math.abs(d[i]-21)+Math.abs(d[i+1]-32)+Math.abs(d[i+2]-43)>30) n++;"
+        "return n;"
     )
-    assert painted > 500  # aircraft, zones, trails and the scale bar are drawn
+    assert painted > 500  # aircraft, zones, data blocks, trails, graticule and the scale bar are drawn
+    zone, scale, rpz = browser.execute_script(
+        "const c=document.getElementById('cv'); return [+c.dataset.zone, +c.dataset.scale, D.rpz_nm]"
+    )
+    assert zone == pytest.approx(rpz / 2 * scale, rel=1e-3)  # circles of R/2: touching at the minimum
+    timeline = browser.execute_script(
+        "const c=document.getElementById('tl'), d=c.getContext('2d').getImageData(0,0,c.width,c.height).data;"
+        "let n=0; for (let i=0;i<d.length;i+=4) if (d[i]>120||d[i+1]>120||d[i+2]>120) n++; return n;"
+    )
+    assert timeline > 300  # the separation timeline: a line per agent, the R line, the cursor, labels
+    meta = browser.find_element("id", "meta").text
+    assert "agents (in colour)" in meta and "minima: R =" in meta and "FL" not in meta
+    assert browser.execute_script("return document.getElementById('cv').toDataURL('image/png').length") > 5000
+    assert "attention" in browser.find_element("id", "legend").text  # a DGN page explains attention
     x0 = browser.execute_script(
         "return [document.getElementById('cv').dataset.x0, document.getElementById('cv').dataset.y0]"
     )
@@ -84,6 +98,7 @@ def test_replay_page_loads_draws_and_the_slider_moves_the_aircraft(browser, run,
     )
     assert x1 != x0
     assert "decision" in browser.find_element("id", "clock").text
+    assert "ft" in browser.find_element("id", "agents").text  # UAV levels in feet, not "FL 1.5"
     browser.save_screenshot(str(_shots(tmp_path) / "replay-end.png"))
     browser.find_element("id", "back").click()  # step back one decision
     t_back = float(browser.execute_script("return document.getElementById('cv').dataset.t"))
@@ -95,6 +110,19 @@ def test_replay_page_loads_draws_and_the_slider_moves_the_aircraft(browser, run,
     assert _errors(browser) == []
 
 
+def test_a_baseline_replay_does_not_explain_attention(browser, run, tmp_path):
+    page = sorted(run.glob("replay-none-*.html"))[0]
+    browser.get(page.as_uri())
+    time.sleep(0.3)
+    assert _errors(browser) == []
+    assert "attention" not in browser.find_element("id", "legend").text
+    browser.execute_script("document.getElementById('speed').value = '1'")
+    browser.find_element("id", "play").click()
+    time.sleep(1.0)
+    t = float(browser.execute_script("return document.getElementById('cv').dataset.t"))
+    assert 0.5 < t < 2.0  # "1x real time": a second of playback is a second of the episode
+
+
 def test_evaluation_report_shows_every_figure(browser, run, tmp_path):
     browser.get((run / "index.html").as_uri())
     time.sleep(0.3)
@@ -103,3 +131,16 @@ def test_evaluation_report_shows_every_figure(browser, run, tmp_path):
     assert len(imgs) >= 4 and all(w > 100 for _, w in imgs)  # embedded PNGs decoded
     assert "dgn-uav" in browser.find_element("tag name", "table").text
     browser.save_screenshot(str(_shots(tmp_path) / "report.png"))
+
+
+def test_complexity_page_shows_its_map_and_figures(browser, tmp_path):
+    from skysep.jobs.complexity import ComplexityConfig, run_complexity
+
+    run_complexity(ComplexityConfig(source="synthetic", out=str(tmp_path / "cx"), seed=1))
+    browser.get((tmp_path / "cx" / "index.html").as_uri())
+    time.sleep(0.4)
+    assert _errors(browser) == []
+    imgs = browser.execute_script("return Array.from(document.images).map(i => [i.src, i.naturalWidth])")
+    assert len(imgs) == 7 and all(w > 500 for _, w in imgs) and imgs[0][0].endswith("map.png")
+    assert "Nearest-neighbour degree" in browser.find_element("tag name", "table").text
+    browser.save_screenshot(str(_shots(tmp_path) / "complexity.png"))

@@ -147,7 +147,7 @@ def test_cli_detect_to_file_and_terminal(tmp_path):
     # two tracks are great circles that are not parallel in the pair's frame; 7e-6 relative)
     assert df.t_in_s[0] == pytest.approx((gap - 5 * NM) / (900 * KT), rel=1e-5) and df.dcpa_nm[0] < 1e-9
     r = CliRunner().invoke(main, ["detect", str(p)])
-    assert r.exit_code == 0 and "3 aircraft: 1 conflicts" in r.output and "A" in r.output
+    assert r.exit_code == 0 and "3 aircraft: 1 conflict," in r.output and "A" in r.output
     # smaller zone and look-ahead: no conflict within 50 s
     r = CliRunner().invoke(main, ["detect", str(p), "--lookahead-s", "50", "--out", str(tmp_path / "c.csv")])
     assert r.exit_code == 0 and len(pd.read_csv(tmp_path / "c.csv")) == 0

@@ -229,3 +229,41 @@ def summarize(sector: pd.DataFrame) -> pd.DataFrame:
             }
         )
     return pd.DataFrame(rows).set_index("indicator")
+
+
+def step_snapshot(
+    samples: Samples,
+    step_s: float,
+    k: int,
+    filters: Filters | None = None,
+    max_gap_s: float | None = 600.0,
+    thresholds: GraphThresholds | None = None,
+    seed: int = 0,
+) -> dict:
+    """The traffic and its interdependency graph at one instant ``k * step_s`` (what the page's
+    graph view draws): ``lat``, ``lon`` [deg], ``alt_ft``, ``flight_id`` per aircraft; the edges
+    ``i``, ``j`` (aircraft indices), ``w`` (weight); ``community`` per aircraft (Louvain on that
+    step, -1 for an aircraft with no edge); ``time`` as the tables give it. The same resampling
+    and graph as the analysis (one instant of :func:`stream_complexity`'s grid)."""
+    from skysep.complexity.communities import partition
+    from skysep.units import FT
+
+    grid = resample(window_samples(samples, step_s, (k, k + 1)), step_s, filters, max_gap_s, span=(k, k + 1))
+    g = build_graph(grid, thresholds)
+    n = int(grid.lat.size)
+    community = np.full(n, -1, np.int64)
+    if g.w.size:
+        nodes, membership = partition(g.i, g.j, g.w, seed=seed)
+        community[nodes] = membership
+    t = grid.time_values(grid.times)
+    return {
+        "time": t[0] if len(t) else None,
+        "flight_id": [str(x) for x in grid.flight_ids[grid.flight]],
+        "lat": np.degrees(grid.lat),
+        "lon": np.degrees(grid.lon),
+        "alt_ft": grid.alt / FT,
+        "i": g.i,
+        "j": g.j,
+        "w": g.w,
+        "community": community,
+    }

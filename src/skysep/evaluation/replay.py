@@ -11,20 +11,42 @@ import math
 
 import numpy as np
 
-from skysep.units import FT, KT, NM
+from skysep.units import EARTH_RADIUS_M, FPM, FT, KT, NM
 
 
-def _frame(vec, t_s: float) -> dict:
+def _frame(vec, t_s: float, n_agents: int) -> dict:
     s = vec.core.state
     act = s.active[0]
+    lat, lon, alt = s.lat[0][act], s.lon[0][act], s.alt[0][act]
     return {
         "t": t_s,
-        "lat": np.degrees(s.lat[0][act]).round(6).tolist(),
-        "lon": np.degrees(s.lon[0][act]).round(6).tolist(),
+        "lat": np.degrees(lat).round(6).tolist(),
+        "lon": np.degrees(lon).round(6).tolist(),
         "trk": np.degrees(s.trk[0][act]).round(2).tolist(),
         "gs_kt": (s.gs[0][act] / KT).round(2).tolist(),
-        "fl": (s.alt[0][act] / FT / 100.0).round(1).tolist(),
+        "fl": (alt / FT / 100.0).round(1).tolist(),
+        "alt_ft": (alt / FT).round(0).tolist(),
+        "vs_fpm": (s.vs[0][act] / FPM).round(0).tolist(),
+        "closest": _closest(lat, lon, alt, n_agents, vec.core.config.minima.vertical_m),
     }
+
+
+def _closest(lat, lon, alt, n_agents: int, vertical_m: float) -> list:
+    """Per agent: ``[j, horizontal NM]`` of the nearest other aircraft within the vertical minimum
+    (the ones that can cost separation), or ``None`` when no aircraft is that close vertically.
+    Great-circle distances (haversine), all pairs of the agents with everyone."""
+    if lat.size < 2:
+        return [None] * n_agents
+    a = slice(0, n_agents)
+    dlat = lat[None, :] - lat[a, None]
+    dlon = lon[None, :] - lon[a, None]
+    h = np.sin(dlat / 2) ** 2 + np.cos(lat[a, None]) * np.cos(lat[None, :]) * np.sin(dlon / 2) ** 2
+    d = 2 * EARTH_RADIUS_M * np.arcsin(np.sqrt(np.clip(h, 0.0, 1.0)))
+    d[np.abs(alt[None, :] - alt[a, None]) >= vertical_m] = np.inf
+    d[np.arange(n_agents), np.arange(n_agents)] = np.inf
+    j = d.argmin(axis=1)
+    best = d[np.arange(n_agents), j]
+    return [None if not np.isfinite(b) else [int(k), round(float(b) / NM, 4)] for k, b in zip(j, best)]
 
 
 def _conflicts(vec) -> list[dict]:
@@ -46,7 +68,10 @@ def record_episode(vec, policy, seed: int = 0) -> dict:
     act = s.active[0]
     ids = [str(x) for x in s.id[0][act]]
     m = core.config.minima
-    frames = [{**_frame(vec, 0.0), "conflicts": _conflicts(vec), "actions": None, "rewards": None, "attention": None}]
+    na = int(vec.n_agents)
+    frames = [
+        {**_frame(vec, 0.0, na), "conflicts": _conflicts(vec), "actions": None, "rewards": None, "attention": None}
+    ]
     done = False
     while not done:  # decisions of one episode
         a = policy.act(obs, info.get("adjacency"), env=vec)
@@ -55,7 +80,7 @@ def record_episode(vec, policy, seed: int = 0) -> dict:
         done = bool(term[0] or trunc[0])
         frames.append(
             {
-                **_frame(vec, float(core.elapsed_s[0])),
+                **_frame(vec, float(core.elapsed_s[0]), na),
                 "conflicts": _conflicts(vec),
                 "actions": _describe_actions(vec, np.asarray(a)[0]),
                 "rewards": np.asarray(rew[0]).round(4).tolist(),

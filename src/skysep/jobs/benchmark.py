@@ -141,6 +141,18 @@ def by_agents(episodes: pd.DataFrame, family: str) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True)
 
 
+def suite_config(suite: str, size: str) -> dict:
+    """What a card was measured on (its ``config.json``): the suite, the size, every family with its
+    seed and the methods of each env kind."""
+    return {
+        "suite": suite,
+        "size": size,
+        "scenarios_per_family": SIZES[size],
+        "families": [f.__dict__ for f in SUITES[suite]],
+        "policies": POLICIES,
+    }
+
+
 def run_benchmark(
     out: str | Path, suite: str = "default", size: str = "default", force: bool = False, progress=None
 ) -> dict:
@@ -181,13 +193,7 @@ def run_benchmark(
                 write_table(by_agents(episodes, fam.name), tmp / f"family-{fam.name}-by-agents.csv")
         card = pd.concat([t[list(CARD_COLUMNS)] for t in tables.values()], ignore_index=True)
         write_table(card, tmp / "card.csv")
-        config = {
-            "suite": suite,
-            "size": size,
-            "scenarios_per_family": SIZES[size],
-            "families": [f.__dict__ for f in families],
-            "policies": POLICIES,
-        }
+        config = suite_config(suite, size)
         write_text(json.dumps(config, indent=1) + "\n", tmp / "config.json")
         image = card_figure(card, tmp / "card.png")
         write_card_page(

@@ -12,6 +12,7 @@ communities.csv, summary.csv, one PNG per indicator, index.html and config.json.
 from __future__ import annotations
 
 import json
+import numbers
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -19,10 +20,10 @@ from pathlib import Path
 from skysep import units
 from skysep.complexity.communities import communities_table, track_communities
 from skysep.complexity.graph import GraphThresholds
-from skysep.complexity.timeseries import stream_complexity, summarize
+from skysep.complexity.timeseries import step_snapshot, stream_complexity, summarize
 from skysep.errors import InputError
 from skysep.files import atomic_dir, write_table, write_text
-from skysep.report.complexity import plot_indicators, write_page
+from skysep.report.complexity import plot_indicators, plot_map, when, write_page
 from skysep.traffic.trajectories import Filters, Sector, read_trajectories, samples_from_frame
 
 
@@ -115,6 +116,39 @@ def run_complexity(
     return {**res, "out": final}
 
 
+MAP_POINTS = 200_000
+"""Most track points drawn on the map (every k-th sample beyond it)."""
+
+
+def _tracks(samples) -> dict:
+    """The samples the map draws: every k-th, at most :data:`MAP_POINTS` (degrees, as read)."""
+    k = max(1, -(-samples.lat.size // MAP_POINTS))
+    return {"flight": samples.flight[::k], "lat": samples.lat[::k], "lon": samples.lon[::k]}
+
+
+def _rings(sector) -> list:
+    """The sector polygon's outer rings as lon/lat arrays (none without a sector)."""
+    if sector is None:
+        return []
+    import numpy as np
+
+    return [np.asarray(p.exterior.coords) for p in getattr(sector.polygon, "geoms", [sector.polygon])]
+
+
+def _busiest_step(samples, sector_table, cfg, filters, th):
+    """The traffic and graph of the step of highest edge density (``step_snapshot``), or None."""
+    import numpy as np
+    import pandas as pd
+
+    ed = sector_table["edge_density"].astype(float)
+    if not ed.notna().any():
+        return None
+    t = sector_table["time"].iloc[int(ed.fillna(-1).to_numpy().argmax())]
+    seconds = pd.Timestamp(t).timestamp() if not isinstance(t, (int, float, np.number)) else float(t)
+    k = int(round(seconds / cfg.step_s))
+    return step_snapshot(samples, cfg.step_s, k, filters, cfg.max_gap_s, th, cfg.seed)
+
+
 def _run_complexity(
     cfg: ComplexityConfig, out: Path, progress, engine: str = "local", workers: int | None = None
 ) -> dict:
@@ -160,9 +194,16 @@ def _run_complexity(
     }
     write_text(json.dumps(config, indent=1, default=str) + "\n", out / "config.json")
     title = f"skysep complexity: {cfg.source}"
-    images = plot_indicators(res.sector, out, title)
+    step("writing the figures and the page")
+    t_first = res.sector["time"].iloc[0]
+    start = float(t_first) if isinstance(t_first, numbers.Real) else None  # seconds input: times from the start
+    snap = _busiest_step(samples, res.sector, cfg, filters, th)
+    if snap is not None:
+        snap["when"] = when(snap["time"], start)
+    images = [plot_map(out, _tracks(samples), snap, _rings(sector), title)]
+    images += plot_indicators(res.sector, out, title)
     hotspots = track_communities(comm) if comm is not None and len(comm) else None
-    write_page(out, title, summary, config, images, comm, hotspots)
+    write_page(out, title, summary, config, images, comm, hotspots, t0=start)
     return {
         "n_steps": len(res.sector),
         "n_flights": int(samples.flight_ids.size),
@@ -171,5 +212,6 @@ def _run_complexity(
         "compute_s": t2 - t1,
         "total_s": time.perf_counter() - t0,
         "summary": summary,
+        "start": start,
         "out": out,
     }

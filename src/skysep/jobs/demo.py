@@ -214,6 +214,22 @@ class FullDemoConfig:
     """Aircraft of the detection section."""
 
 
+PLAN = (
+    ("enroute", "en-route pairs", "enroute", 2, "fixed", ("none", "mvp", "maddpg-enroute", "maddpg-enroute+shield")),
+    ("uav3", "UAV, 3 agents", "uav", 3, "fixed", ("none", "mvp", "turn-right", "dgn-uav", "dgn-uav-sides")),
+    ("uav4", "UAV, 4 agents", "uav", 4, "fixed", ("none", "mvp", "turn-right", "dgn-uav", "dgn-uav-sides")),
+    (
+        "uav4-sides",
+        "UAV, 4 agents, intruders on either side",
+        "uav",
+        4,
+        "random",
+        ("none", "mvp", "turn-right", "dgn-uav", "dgn-uav-sides"),
+    ),
+)
+"""The demo's test sets: (folder, label, kind, agents, cpa_side, policies)."""
+
+
 def run_full_demo(cfg: FullDemoConfig, force: bool = False) -> dict:
     """Complexity of a synthetic sector hour, fresh en-route and UAV test sets, the shipped MADDPG
     and DGN policies against MVP and no action, detection on 5,000 aircraft; a summary table on the
@@ -222,75 +238,55 @@ def run_full_demo(cfg: FullDemoConfig, force: bool = False) -> dict:
     import io
 
     from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-    from rich.table import Table
 
     from skysep.files import atomic_dir
     from skysep.jobs.complexity import ComplexityConfig, run_complexity
     from skysep.jobs.evaluate import evaluate
     from skysep.jobs.generate import generate_set
+    from skysep.progress import Progress
+    from skysep.report.landing import write_landing
+    from skysep.report.terminal import print_summary
 
     console = Console()
     console.rule("[bold]skysep demo: complexity, conflict scenarios, learned resolution, detection")
     t_start = time.perf_counter()
     sections = []
     results = {}
-    with (
-        atomic_dir(cfg.out, "demo", force) as tmp,
-        Progress(
-            TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=console, transient=True
-        ) as bar,
-    ):
-        task = bar.add_task("1/5 airspace complexity of a synthetic sector hour", total=5)
+    with atomic_dir(cfg.out, "demo", force) as tmp, Progress("skysep demo", total=len(PLAN) + 3) as bar:
+        bar.update(description="1/5 airspace complexity of a synthetic sector hour")
         comp = run_complexity(ComplexityConfig(source="synthetic", out=str(tmp / "complexity"), seed=cfg.seed))
-        bar.update(task, advance=1, description="2/5 fresh test sets (Algorithms 1 and 2)")
-        sets = {
-            "enroute": generate_set("enroute", tmp / "scenarios" / "enroute", cfg.enroute, 2, cfg.seed),
-            "uav3": generate_set("uav", tmp / "scenarios" / "uav3", cfg.uav, 3, cfg.seed),
-            "uav4": generate_set("uav", tmp / "scenarios" / "uav4", cfg.uav, 4, cfg.seed),
-        }
-        plan = (
-            ("enroute", "en-route pairs", ["none", "mvp", "maddpg-enroute"]),
-            ("uav3", "UAV, 3 agents", ["none", "mvp", "dgn-uav"]),
-            ("uav4", "UAV, 4 agents", ["none", "mvp", "dgn-uav"]),
-        )
-        for k, (name, label, policies) in enumerate(plan):
-            bar.update(task, advance=1 if k == 0 else 0, description=f"3/5 evaluating on {label}")
-            results[name] = evaluate(policies, tmp / "scenarios" / name, tmp / name, seed=cfg.seed)
+        bar.update(advance=1, description="2/5 fresh test sets (Algorithms 1 and 2)")
+        sets = {}
+        for name, _label, kind, agents, side, _policies in PLAN:
+            count = cfg.enroute if kind == "enroute" else cfg.uav
+            sets[name] = generate_set(kind, tmp / "scenarios" / name, count, agents, cfg.seed, cpa_side=side)
+        bar.update(advance=1)
+        for name, label, _kind, _agents, _side, policies in PLAN:
+            bar.update(description=f"3/5 evaluating on {label}")
+            results[name] = evaluate(
+                list(policies), tmp / "scenarios" / name, tmp / name, seed=cfg.seed, source=f"../scenarios/{name}"
+            )
             sections.append((name, label, results[name]))
-        bar.update(task, advance=1, description=f"4/5 detection on {cfg.detect_aircraft:,} aircraft")
+            bar.update(advance=1)
+        bar.update(description=f"4/5 detection on {cfg.detect_aircraft:,} aircraft")
         with contextlib.redirect_stdout(io.StringIO()):
             det = run_demo(DemoConfig(out=tmp / "detect", n_aircraft=cfg.detect_aircraft, seed=cfg.seed))
-        bar.update(task, advance=1, description="5/5 the report")
+        bar.update(advance=1, description="5/5 the report")
         wall = time.perf_counter() - t_start
-        _write_index(tmp, sections, comp, det, wall, sets)
+        write_landing(tmp, sections, sets, comp, det, wall, *shipped_card())
         write_text(
             json.dumps({k: str(v) if isinstance(v, Path) else v for k, v in asdict(cfg).items()}, indent=2) + "\n",
             tmp / "config.json",
         )
-        bar.update(task, advance=1)
-    table = Table(
-        title=f"skysep demo: fresh test sets (seed {cfg.seed}), every policy on the same scenarios", header_style="bold"
+    print_summary(
+        [(label, r["summary"]) for _name, label, r in sections],
+        title=f"skysep demo: fresh test sets (seed {cfg.seed}), every policy on the same scenarios, judged after the fly-out",
+        console=console,
     )
-    for col in ("scenarios", "policy", "episodes", "solved %", "LoS/ep", "NMAC/ep", "new confl. %"):
-        table.add_column(col, justify="right")
-    for _name, label, r in sections:
-        for _, row in r["summary"].iterrows():
-            nc = row.get("episodes_with_new_conflicts_pct", float("nan"))
-            table.add_row(
-                label,
-                row["policy"],
-                f"{row['episodes']:d}",
-                f"{row['solved_pct']:.1f}",
-                f"{row['los_per_episode']:.3f}",
-                f"{row['nmac_per_episode']:.3f}",
-                "–" if nc != nc else f"{nc:.1f}",
-            )
-    console.print(table)
     console.print(
-        f"complexity: {comp['n_flights']} flights, {comp['n_steps']} steps, {comp['n_edges']:,} edges in "
-        f"{comp['compute_s']:.2f} s;  detection: {det['n_aircraft']:,} aircraft, {det['n_conflicts']} conflicts, "
-        f"{det['pruned_ms']:.1f} ms (pruned) vs {det['brute_ms']:.0f} ms (brute), identical: {det['paths_identical']}"
+        f"complexity: {comp['n_flights']:,} flights, {comp['n_steps']:,} steps, {comp['n_edges']:,} edges in "
+        f"{comp['compute_s']:.2f} s;  detection: {det['n_aircraft']:,} aircraft, {det['n_conflicts']:,} conflicts, "
+        f"{det['pruned_ms']:.1f} ms (pruned) vs {det['brute_ms']:,.0f} ms (brute), identical: {det['paths_identical']}"
     )
     console.print(
         f"[bold]wrote {cfg.out}/index.html[/] (reports, replays, tables) in {time.perf_counter() - t_start:.0f} s"
@@ -303,41 +299,14 @@ def run_full_demo(cfg: FullDemoConfig, force: bool = False) -> dict:
     }
 
 
-def _write_index(out: Path, sections, comp, det, wall: float, sets) -> None:
-    import html
+def shipped_card() -> tuple[pd.DataFrame | None, dict | None]:
+    """The benchmark card shipped with the policies (``policies/card.csv`` and ``card.json``: how it
+    was measured), or (None, None) when this install has none."""
+    from importlib import resources
 
-    parts = []
-    for name, label, r in sections:
-        reps = "".join(f'<li><a href="{name}/{html.escape(p)}">{html.escape(p)}</a></li>' for p in r["replays"])
-        cols = [
-            c
-            for c in (
-                "policy",
-                "episodes",
-                "solved_pct",
-                "los_per_episode",
-                "nmac_per_episode",
-                "episodes_with_new_conflicts_pct",
-                "track_dist_within_1nm_pct",
-            )
-            if c in r["summary"]
-        ]
-        parts.append(
-            f'<h2>{html.escape(label)}</h2><p><a href="{name}/index.html">full report (figures 7-14)</a> · '
-            f"{sets[name]['count']} fresh scenarios</p>"
-            + r["summary"][cols].to_html(index=False, border=0, classes="t", float_format=lambda v: f"{v:.3g}")
-            + f"<ul>{reps}</ul>"
-        )
-    page = f"""<!doctype html><html lang="en"><head><meta charset="utf-8"><title>skysep demo</title>
-<style>body{{font-family:system-ui,sans-serif;margin:2em auto;max-width:1000px;padding:0 1em}}
-table.t{{border-collapse:collapse}} table.t td,table.t th{{padding:3px 8px;border-bottom:1px solid #ddd;text-align:right}}</style>
-</head><body><h1>skysep demo</h1>
-<p>Made in {wall:.0f} s on this machine. Conflict resolution by the shipped learned policies (MADDPG for en-route
-pairs, DGN for multi-UAV compound conflicts) against MVP and no action on freshly generated test sets.</p>
-{"".join(parts)}
-<h2>Airspace complexity</h2><p><a href="complexity/index.html">A synthetic sector hour</a>: {comp["n_flights"]} flights,
-{comp["n_steps"]} steps, {comp["n_edges"]:,} interdependency edges.</p>
-<h2>Conflict detection</h2><p>{det["n_aircraft"]:,} aircraft: {det["n_conflicts"]} conflicts; pruned path
-{det["pruned_ms"]:.1f} ms, brute force {det["brute_ms"]:.0f} ms, identical results: {det["paths_identical"]}
-(<a href="detect/summary.json">summary.json</a>).</p></body></html>"""
-    write_text(page, out / "index.html")
+    root = resources.files("skysep.policies")
+    if not root.joinpath("card.csv").is_file():
+        return None, None
+    with root.joinpath("card.csv").open("r", encoding="utf-8") as f:
+        card = pd.read_csv(f)
+    return card, json.loads(root.joinpath("card.json").read_text(encoding="utf-8"))

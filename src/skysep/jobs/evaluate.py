@@ -24,7 +24,7 @@ from skysep.evaluation.replay import record_episode
 from skysep.files import atomic_dir, write_table, write_text
 from skysep.parallel import executor, map_ordered
 from skysep.report.evaluation import figures, fold_intervals, write_page
-from skysep.report.replay import write_replay
+from skysep.report.replay import write_replay, write_replay_gif
 from skysep.scenarios.io import load_scenario_set, write_scenarios
 
 
@@ -52,15 +52,21 @@ def interesting(episodes: pd.DataFrame, policy: str) -> str:
     return str(mine.sort_values("los", ascending=False, kind="stable").index[0])
 
 
-def replay_page(kind: str, scen: list, spec: str, scenario_id: str, path: Path, seed: int = 0) -> Path:
-    """Re-simulate one episode of ``spec`` on ``scenario_id`` and write its replay page."""
+def replay_page(
+    kind: str, scen: list, spec: str, scenario_id: str, path: Path, seed: int = 0, gif: Path | None = None
+) -> Path:
+    """Re-simulate one episode of ``spec`` on ``scenario_id`` and write its replay page (and, with
+    ``gif``, the same episode as an animated GIF)."""
     one = [s for s in scen if s.id == scenario_id]
     if not one:
         raise InputError(f"no scenario {scenario_id!r} in the set")
     index = [s.id for s in scen].index(scenario_id)
     pol, meta = resolve_policy(spec, seed=_item_seed(seed, index // CHUNK))
     vec = _env(kind, one, meta, spec, num_envs=1)
-    return write_replay(record_episode(vec, pol, seed), path)
+    episode = {**record_episode(vec, pol, seed), "env": kind}
+    if gif is not None:
+        write_replay_gif(episode, gif)
+    return write_replay(episode, path)
 
 
 CHUNK = 256
@@ -90,9 +96,12 @@ def evaluate(
     force: bool = False,
     engine: str = "local",
     workers: int | None = None,
+    source: str | None = None,
 ) -> dict:
     """Evaluate ``policies`` (baseline names, shipped names, policy files or run folders) on a
     scenario set; write the output folder; returns ``{"summary": DataFrame, "out": Path, ...}``.
+    ``source``: how config.json and the page name the set (default: where it was read; the demo
+    names the set's final place, not the temporary folder it is built in).
     The work is cut into (policy, chunk of :data:`CHUNK` scenarios) items run on ``engine``
     (:mod:`skysep.parallel`: local, process or ray) with identical results."""
     if isinstance(scenarios, (str, Path)):  # the output folder replaces --out as one unit: never the set
@@ -118,7 +127,8 @@ def evaluate(
         if meta is not None:
             if meta["env"]["kind"] != kind:
                 raise InputError(f"policy {spec!r} was trained on {meta['env']['kind']} scenarios, these are {kind}")
-            training[spec] = [st.get("metrics", []) for st in meta.get("curriculum", [])] + [meta.get("metrics", [])]
+            stages = [*meta.get("curriculum", []), {"env": meta.get("env"), "metrics": meta.get("metrics", [])}]
+            training[spec] = [(_stage_label(st, k, len(stages)), st.get("metrics", [])) for k, st in enumerate(stages)]
     chunks = [scen[k : k + CHUNK] for k in range(0, len(scen), CHUNK)]
     items = [(kind, chunk, spec, seed, ci) for spec in policies for ci, chunk in enumerate(chunks)]
     ex = executor(engine, workers)
@@ -145,7 +155,7 @@ def evaluate(
         config = {
             "policies": policies,
             "scenarios": "scenarios.jsonl",
-            "source": str(where),
+            "source": source or str(where),
             "kind": kind,
             "seed": seed,
             "n_scenarios": len(scen),
@@ -162,6 +172,15 @@ def evaluate(
             config,
         )
     return {"summary": summ, "out": out, "episodes": episodes, "replays": [r[1] for r in reps], "kind": kind}
+
+
+def _stage_label(stage: dict, k: int, n: int) -> str:
+    """A training stage as the figures name it: "stage 2 of 2, 4 agents" (the agents where known)."""
+    env = stage.get("env") if isinstance(stage.get("env"), dict) else {}
+    cfg = env.get("config") if isinstance(env.get("config"), dict) else {}
+    agents = cfg.get("agents")
+    who = f", {agents} agents" if isinstance(agents, int) and not isinstance(agents, bool) else ""
+    return f"stage {k + 1} of {n}{who}" if n > 1 else (who[2:] or "")
 
 
 def _display(summ: pd.DataFrame) -> pd.DataFrame:
@@ -196,9 +215,17 @@ def _check_evaluate_config(cfg, run: Path) -> None:
         raise InputError(f"{where}: 'scenarios' must name a file inside the run folder, got {cfg['scenarios']!r}")
 
 
-def replay_from_run(run: str | Path, episode: int, policy: str | None = None, out: str | Path | None = None) -> Path:
-    """``skysep replay RUN --episode K``: re-simulate episode K (0-based, in the set's order) of an
-    evaluation folder for one of its policies (default: the first) and write its replay page."""
+def replay_from_run(
+    run: str | Path,
+    episode: int | str,
+    policy: str | None = None,
+    out: str | Path | None = None,
+    gif: str | Path | None = None,
+) -> Path:
+    """``skysep replay RUN --episode K``: re-simulate one episode of an evaluation folder for one
+    of its policies (default: the first) and write its replay page. ``episode`` is a scenario id as
+    in episodes.csv (``uav-008``) or a number K: the K-th scenario of the set, counted from 1 as
+    the generated ids are (``uav-008`` is 8), so a page's name and its episode agree."""
     run = Path(run)
     try:
         cfg = json.loads((run / "config.json").read_text(encoding="utf-8"))
@@ -206,11 +233,19 @@ def replay_from_run(run: str | Path, episode: int, policy: str | None = None, ou
         raise InputError(f"{run}/config.json: not a `skysep evaluate` folder ({type(exc).__name__}: {exc})") from None
     _check_evaluate_config(cfg, run)
     scen, where = load_scenario_set(run / cfg["scenarios"])
-    if not 0 <= episode < len(scen):
-        raise InputError(f"--episode must be in [0, {len(scen) - 1}] for {where}, got {episode}")
+    ids = [s.id for s in scen]
+    text = str(episode).strip()
+    if text in ids:
+        sid = text
+    elif text.isdigit() and 1 <= int(text) <= len(scen):
+        sid = ids[int(text) - 1]
+    else:
+        raise InputError(
+            f"--episode {text!r}: expected a scenario id of {where} ({ids[0]} .. {ids[-1]}) or a number in "
+            f"[1, {len(scen)}] (the K-th scenario, as in the ids)"
+        )
     spec = policy or cfg["policies"][0]
     if spec not in cfg["policies"]:
         raise InputError(f"--policy {spec!r} is not one of the run's policies {cfg['policies']}")
-    sid = scen[episode].id
     path = Path(out) if out is not None else run / f"replay-{_slug(spec)}-{_slug(sid)}.html"
-    return replay_page(cfg["kind"], scen, spec, sid, path, int(cfg.get("seed", 0)))
+    return replay_page(cfg["kind"], scen, spec, sid, path, int(cfg.get("seed", 0)), None if gif is None else Path(gif))

@@ -35,6 +35,29 @@ from skysep.training import (
 )
 
 
+class Interrupted(Exception):
+    """Training stopped by Ctrl-C; ``checkpoint_steps`` is the env-step of the last checkpoint on disk (None: none yet)."""
+
+    def __init__(self, out: Path, algo: str, env_steps: int, checkpoint_steps: int | None):
+        self.out, self.algo, self.env_steps, self.checkpoint_steps = out, algo, env_steps, checkpoint_steps
+        super().__init__(self.message())
+
+    def message(self) -> str:
+        if self.checkpoint_steps is None:
+            return (
+                f"interrupted after env-step {self.env_steps:,}, before the first checkpoint; nothing to resume "
+                f"in {self.out} (start again with --force)"
+            )
+        return (
+            f"interrupted after env-step {self.env_steps:,}; the last checkpoint ({self.out / 'checkpoint.pt'}) "
+            f"holds env-step {self.checkpoint_steps:,}. Resume with: skysep train {self.algo} --out {self.out} --resume"
+        )
+
+
+CHECKPOINT_EVERY_S = 120.0
+"""Default wall-time interval of checkpoints besides ``checkpoint_every`` env-steps [s]."""
+
+
 def train(
     cfg: TrainConfig,
     out: str | Path,
@@ -45,9 +68,13 @@ def train(
     engine: str = "local",
     workers: int | None = None,
     force: bool = False,
+    checkpoint_every_s: float | None = CHECKPOINT_EVERY_S,
 ) -> dict:
     """Train (or continue) a run in ``out``; returns the summary. ``stop_after_segments`` stops
-    early (tests of resumption). ``engine``: where the rollout workers live (with
+    early (tests of resumption). A checkpoint is written every ``cfg.checkpoint_every`` env-steps
+    and also at the first metrics row after ``checkpoint_every_s`` seconds of wall time without
+    one (None: by env-steps only), so an interrupt loses minutes, not the run; the checkpoints'
+    timing changes no number of the run. ``engine``: where the rollout workers live (with
     ``rollout_workers`` >= 1; the run is the same on every engine). A new run refuses a non-empty
     ``out`` (someone's files would be overwritten) unless ``force``, which empties it first; a
     folder holding a run is continued with ``resume`` only."""
@@ -59,8 +86,8 @@ def train(
         )
     if cfg.rollout_workers:
         with ActorGroup(engine, RolloutWorker, [(cfg, k) for k in range(cfg.rollout_workers)], workers) as group:
-            return _train(cfg, out, resume, init_from, progress, stop_after_segments, group)
-    return _train(cfg, out, resume, init_from, progress, stop_after_segments, None)
+            return _train(cfg, out, resume, init_from, progress, stop_after_segments, group, checkpoint_every_s)
+    return _train(cfg, out, resume, init_from, progress, stop_after_segments, None, checkpoint_every_s)
 
 
 def _check_new_run_folder(out: Path, resume: bool, force: bool) -> None:
@@ -84,9 +111,29 @@ def _check_new_run_folder(out: Path, resume: bool, force: bool) -> None:
 
 
 def _train(
-    cfg: TrainConfig, out: str | Path, resume: bool, init_from, progress: bool, stop_after_segments, group
+    cfg: TrainConfig,
+    out: str | Path,
+    resume: bool,
+    init_from,
+    progress: bool,
+    stop_after_segments,
+    group,
+    checkpoint_every_s: float | None = CHECKPOINT_EVERY_S,
 ) -> dict:
-    out = Path(out)
+    with _progress(progress, cfg) as bar:
+        return _train_run(cfg, Path(out), resume, init_from, bar, stop_after_segments, group, checkpoint_every_s)
+
+
+def _train_run(
+    cfg: TrainConfig,
+    out: Path,
+    resume: bool,
+    init_from,
+    bar,
+    stop_after_segments,
+    group,
+    checkpoint_every_s: float | None,
+) -> dict:
     torch.set_num_threads(cfg.threads)
     ck_path = out / "checkpoint.pt"
     if resume and not ck_path.exists():
@@ -97,6 +144,10 @@ def _train(
             raise InputError(
                 f"{out}/config.json: the run was started with another configuration; resume it with the same options"
             )
+    if bar is not None:
+        bar.update(
+            description=f"train {cfg.algo}: generating {cfg.pool_size:,} scenarios, building the env and networks"
+        )
     trainer = Trainer(cfg, num_envs=1 if group is not None else None)  # with workers, the scenarios are theirs
     rows: list[dict] = []
     segment, env_steps, episodes, updates = 0, 0, 0, 0
@@ -131,46 +182,50 @@ def _train(
     init_meta = _init_stages(out, init_from)
     writer = _tensorboard(out)
     n_segments = math.ceil(cfg.steps / cfg.log_every)
-    bar = _progress(progress, cfg, env_steps)
-    t_start = time.perf_counter()
-    done_segments = 0
-    while segment < n_segments:
-        seg = (
-            run_segment(trainer, segment, env_steps, bar)
-            if group is None
-            else run_segment_rollouts(trainer, group, segment, env_steps, bar)
-        )
-        env_steps += seg.pop("env_steps")
-        episodes += seg["episodes"]
-        updates = trainer.agent.updates
-        row = {
-            "segment": segment,
-            "env_steps": env_steps,
-            "agent_steps": env_steps * trainer.n_agents,
-            "episodes": episodes,
-            "updates": updates,
-            **seg,
-        }
-        segment += 1
-        if segment % (cfg.eval_every // cfg.log_every) == 0 or segment == n_segments:
-            row.update(evaluate_policy(trainer, trainer.agent.greedy(cfg.algo)))
-        rows.append(jsonable(row))
-        write_table(pd.DataFrame(rows), out / "metrics.csv")
-        if writer is not None:
-            for k, v in row.items():
-                if isinstance(v, (int, float)) and k not in ("segment",):
-                    writer.add_scalar(k, v, env_steps)
-        if segment % (cfg.checkpoint_every // cfg.log_every) == 0 or segment == n_segments:
-            _save_checkpoint(trainer, ck_path, segment, env_steps, episodes, rows)
-        if bar is not None:
-            bar.note(row)
-        done_segments += 1
-        if stop_after_segments is not None and done_segments >= stop_after_segments and segment < n_segments:
-            if bar is not None:
-                bar.close()
-            return {"stopped_at_segment": segment}
     if bar is not None:
-        bar.close()
+        bar.update(completed=env_steps, total=cfg.steps, description=f"train {cfg.algo}")
+    t_start = last_ck = time.perf_counter()
+    steps_start = env_steps
+    done_segments = 0
+    ck_steps = env_steps if resume else None
+    try:
+        while segment < n_segments:
+            seg = (
+                run_segment(trainer, segment, env_steps, bar)
+                if group is None
+                else run_segment_rollouts(trainer, group, segment, env_steps, bar)
+            )
+            env_steps += seg.pop("env_steps")
+            episodes += seg["episodes"]
+            updates = trainer.agent.updates
+            row = {
+                "segment": segment,
+                "env_steps": env_steps,
+                "agent_steps": env_steps * trainer.n_agents,
+                "episodes": episodes,
+                "updates": updates,
+                **seg,
+            }
+            segment += 1
+            if segment % (cfg.eval_every // cfg.log_every) == 0 or segment == n_segments:
+                row.update(evaluate_policy(trainer, trainer.agent.greedy(cfg.algo)))
+            rows.append(jsonable(row))
+            write_table(pd.DataFrame(rows), out / "metrics.csv")
+            if writer is not None:
+                for k, v in row.items():
+                    if isinstance(v, (int, float)) and k not in ("segment",):
+                        writer.add_scalar(k, v, env_steps)
+            due = checkpoint_every_s is not None and time.perf_counter() - last_ck >= checkpoint_every_s
+            if due or segment % (cfg.checkpoint_every // cfg.log_every) == 0 or segment == n_segments:
+                _save_checkpoint(trainer, ck_path, segment, env_steps, episodes, rows)
+                last_ck, ck_steps = time.perf_counter(), env_steps
+            if bar is not None:
+                bar.update(completed=env_steps, note=_note(row))
+            done_segments += 1
+            if stop_after_segments is not None and done_segments >= stop_after_segments and segment < n_segments:
+                return {"stopped_at_segment": segment}
+    except KeyboardInterrupt:
+        raise Interrupted(out, cfg.algo, env_steps, ck_steps) from None
     wall = time.perf_counter() - t_start
     policy_meta = trainer.policy_meta()
     last_eval = next((r for r in reversed(rows) if "eval_los" in r), {})
@@ -180,6 +235,7 @@ def _train(
         "agent_steps": env_steps * trainer.n_agents,
         "episodes": episodes,
         "updates": trainer.agent.updates,
+        "env_steps_this_session": env_steps - steps_start,
         "wall_s_this_session": round(wall, 1),
         "final_eval": {k: v for k, v in last_eval.items() if k.startswith("eval_")},
         "train_scenarios": len(trainer.train_scen),
@@ -251,35 +307,16 @@ def _tensorboard(out: Path):
     return SummaryWriter(str(out / "tensorboard"))
 
 
-class _Bar:
-    """A rich progress bar with the last segment's return, LoS per episode and env-steps/s."""
-
-    def __init__(self, total: int, done: int):
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
-        self.p = Progress(
-            TextColumn("train"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeRemainingColumn(),
-            TextColumn("{task.fields[note]}"),
-        )
-        self.p.start()
-        self.task = self.p.add_task("train", total=total, completed=done, note="")
-
-    def advance(self, n: int) -> None:
-        self.p.advance(self.task, n)
-
-    def note(self, row: dict) -> None:
-        ev = f" | eval LoS/ep {row['eval_los']:.2f} solved {100 * row['eval_solved']:.0f}%" if "eval_los" in row else ""
-        self.p.update(
-            self.task,
-            note=f"return {row['return']:.2f} LoS/ep {row['los']:.2f} {row['env_steps_per_s']:,.0f} env-steps/s{ev}",
-        )
-
-    def close(self) -> None:
-        self.p.stop()
+def _note(row: dict) -> str:
+    """The progress line's figures: the last segment's return, LoS per episode and env-steps/s."""
+    ev = f" | eval LoS/ep {row['eval_los']:.2f} solved {100 * row['eval_solved']:.0f}%" if "eval_los" in row else ""
+    return f"return {row['return']:.2f} LoS/ep {row['los']:.2f} {row['env_steps_per_s']:,.0f} env-steps/s{ev}"
 
 
-def _progress(enabled: bool, cfg: TrainConfig, done: int):
-    return _Bar(cfg.steps, done) if enabled else None
+def _progress(enabled: bool, cfg: TrainConfig):
+    """The run's progress (a bar on a terminal, plain lines elsewhere), or a context of None."""
+    import contextlib
+
+    from skysep.progress import Progress
+
+    return Progress(f"train {cfg.algo}", total=cfg.steps) if enabled else contextlib.nullcontext()

@@ -12,19 +12,44 @@ import pandas as pd
 
 from skysep.files import atomic_path, write_text
 from skysep.report.evaluation import CI_SUFFIX, fold_intervals
+from skysep.report.labels import plain
 
-LABELS = {
-    "family": "family",
-    "policy": "policy",
-    "episodes": "episodes",
-    "solved_pct": "solved %",
-    "los_per_episode": "LoS / episode",
-    "nmac_per_episode": "NMAC / episode",
-    "los_s_per_episode": "LoS seconds / episode",
-    "los_severity_mean": "LoS severity",
-    "ms_per_decision": "compute [ms / scenario-decision]",
+FAMILIES = {
+    "uav-3-one-side": "3 UAVs, intruders on one side",
+    "uav-4-one-side": "4 UAVs, one side",
+    "uav-3-either-side": "3 UAVs, either side",
+    "uav-4-either-side": "4 UAVs, either side",
+    "uav-mixed-2-12": "2-12 UAVs in one set",
+    "uav-dense-4x3": "dense: four 3-UAV conflicts",
+    "enroute-pairs": "en-route pairs, one side",
+    "enroute-pairs-either-side": "en-route pairs, either side",
 }
-"""Plain names of the card's columns (intervals are shown in brackets beside their rate)."""
+"""Plain names of the card's families."""
+
+
+def family_name(name: str) -> str:
+    return FAMILIES.get(name, name)
+
+
+def card_pivot(card: pd.DataFrame) -> pd.DataFrame:
+    """The card as one table: a row per policy, a column per family, each cell "LoS per episode
+    [95 % interval] (solved %)"; "–" where a policy does not play a family."""
+    fams = list(dict.fromkeys(card["family"]))
+    rows = []
+    for p in dict.fromkeys(card["policy"]):
+        row = {"Policy": p}
+        for f in fams:
+            r = card[(card["family"] == f) & (card["policy"] == p)]
+            if r.empty:
+                row[family_name(f)] = "–"
+            else:
+                r = r.iloc[0]
+                row[family_name(f)] = (
+                    f"{r.los_per_episode:.2f} [{r.los_per_episode_ci95_lo:.2f}, {r.los_per_episode_ci95_hi:.2f}]"
+                    f" ({r.solved_pct:.0f} %)"
+                )
+        rows.append(row)
+    return pd.DataFrame(rows)
 
 
 def card_figure(card: pd.DataFrame, path: Path) -> Path:
@@ -46,8 +71,8 @@ def card_figure(card: pd.DataFrame, path: Path) -> Path:
         ax.set_yticks(np.arange(len(t)))
         ax.set_yticklabels(t["policy"], fontsize=8)
         ax.invert_yaxis()
-        ax.set_title(fam, fontsize=10)
-        ax.set_xlabel("LoS per episode (95 % CI)")
+        ax.set_title(family_name(fam), fontsize=9)
+        ax.set_xlabel("LoS per episode (95 % interval)")
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=110)
@@ -57,10 +82,14 @@ def card_figure(card: pd.DataFrame, path: Path) -> Path:
 
 def _with_intervals(card: pd.DataFrame) -> pd.DataFrame:
     """The card as shown: each rate with its interval in brackets (:func:`fold_intervals`), plain
-    column names."""
-    card = card.assign(los_s_per_episode=card["los_s_per_episode"].round(1), ms_per_decision=card["ms_per_decision"])
+    column and family names."""
+    card = card.assign(
+        los_s_per_episode=card["los_s_per_episode"].round(1),
+        ms_per_decision=card["ms_per_decision"],
+        family=[family_name(f) for f in card["family"]],
+    )
     shown = fold_intervals(card, digits=3)
-    names = {c: LABELS[c.removesuffix(CI_SUFFIX)] + (CI_SUFFIX if c.endswith(CI_SUFFIX) else "") for c in shown}
+    names = {c: plain(c.removesuffix(CI_SUFFIX)) + (CI_SUFFIX if c.endswith(CI_SUFFIX) else "") for c in shown}
     return shown.rename(columns=names)
 
 
