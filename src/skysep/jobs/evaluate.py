@@ -24,6 +24,7 @@ from skysep.evaluation.replay import record_episode
 from skysep.files import atomic_dir, write_table, write_text
 from skysep.parallel import executor, map_ordered
 from skysep.report.evaluation import figures, fold_intervals, write_page
+from skysep.report.labels import ENV_NAMES
 from skysep.report.replay import write_replay, write_replay_gif
 from skysep.scenarios.io import load_scenario_set, write_scenarios
 
@@ -165,7 +166,7 @@ def evaluate(
         write_text(json.dumps(config, indent=1) + "\n", tmp / "config.json")
         write_page(
             tmp,
-            f"skysep evaluation — {kind.replace('_', ' ')}, {len(scen)} scenarios",
+            f"skysep evaluation — {ENV_NAMES.get(kind, kind)}, {len(scen):,} scenarios",
             [("Summary", _display(summ))],
             imgs,
             reps,

@@ -60,8 +60,12 @@ def card_figure(card: pd.DataFrame, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fams = list(dict.fromkeys(card["family"]))
-    fig, axes = plt.subplots(1, len(fams), figsize=(3.2 * len(fams), 4.2), squeeze=False, sharey=False)
-    for ax, fam in zip(axes[0], fams):
+    cols = min(4, len(fams))
+    rows = -(-len(fams) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 3.9 * rows), squeeze=False, sharey=False)
+    for ax in axes.flat[len(fams) :]:
+        ax.set_visible(False)
+    for ax, fam in zip(axes.flat, fams):
         t = card[card["family"] == fam]
         y = t["los_per_episode"].to_numpy(float)
         err = np.vstack(

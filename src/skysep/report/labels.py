@@ -13,6 +13,9 @@ INDICATORS = {
 }
 """Complexity indicator -> (name, unit or range), the report's §7 indicators."""
 
+ENV_NAMES = {"enroute_pair": "en-route pairs", "uav_compound": "multi-UAV compound conflicts"}
+"""Plain names of the env kinds."""
+
 SUMMARY = {
     "policy": "Policy",
     "method": "Method",
@@ -49,6 +52,8 @@ def plain(column: str) -> str:
         return SUMMARY[column]
     if column.startswith("solved_in_") and column.endswith("_pct"):
         bins = column[len("solved_in_") : -len("_pct")]
+        if bins == "1":
+            return "Solved in 1 decision (%)"
         return SUMMARY_UNITS["solved_in_"].format(f"more than {bins[1:]}" if bins.startswith(">") else bins)
     name, unit = column, ""
     for suffix, u in (("_pct", "%"), ("_nm", "NM"), ("_ft", "ft"), ("_deg", "°"), ("_kg", "kg"), ("_s", "s")):

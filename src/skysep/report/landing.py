@@ -67,7 +67,9 @@ def write_landing(
             f'<h2 id="{name}">{html.escape(label)}</h2><p>{sets[name]["count"]:,} fresh scenarios · '
             f'<a href="{name}/index.html">full report</a> (figures of how quickly, how far off track, which '
             f"manoeuvres) · replays:</p><ul>{reps}</ul>"
-            '<div class="wide">' + outcome.to_html(index=False, border=0, classes="t", na_rep="–") + "</div>"
+            '<div class="wide">'
+            + outcome.to_html(index=False, border=0, classes="t", na_rep="–", float_format=lambda v: f"{v:.4g}")
+            + "</div>"
         )
     map_png = Path(out) / "complexity" / "map.png"
     links = ([("card", "benchmark card")] if card is not None else []) + [(n, lab) for n, lab, _ in sections]

@@ -1,7 +1,8 @@
 """Summary tables on the terminal (rich), from the summary tables only.
 
 Policy names are never cut: at 80 columns ``maddpg-enroute`` and ``maddpg-enroute+shield`` both
-printed as ``maddpg…``. The name column keeps its width; the figures' headers wrap instead.
+printed as ``maddpg…``. No cell wraps; the headers break where they are written, and the columns
+shown are the ones that fit 80 columns (the pages and ``summary.csv`` have the rest).
 """
 
 from __future__ import annotations
@@ -10,15 +11,15 @@ import math
 
 COLUMNS = (
     ("policy", "policy", "{}"),
-    ("episodes", "episodes", "{:,d}"),
-    ("solved_pct", "solved %", "{:.1f}"),
-    ("los_per_episode", "LoS / episode", "{:.3f}"),
-    ("nmac_per_episode", "NMAC / episode", "{:.3f}"),
-    ("episodes_with_new_conflicts_pct", "induced conflicts %", "{:.1f}"),
-    ("track_dist_within_1nm_pct", "within 1 NM of track %", "{:.1f}"),
-    ("return", "return", "{:.2f}"),
+    ("episodes", "n", "{:,d}"),
+    ("solved_pct", "solved\n%", "{:.1f}"),
+    ("los_per_episode", "LoS /\nepisode", "{:.3f}"),
+    ("nmac_per_episode", "NMAC /\nepisode", "{:.3f}"),
+    ("episodes_with_new_conflicts_pct", "induced\nconfl. %", "{:.1f}"),
+    ("track_dist_within_1nm_pct", "≤ 1 NM\ntrack %", "{:.1f}"),
 )
-"""(summary column, header, format) of the figures shown, in order."""
+"""(summary column, header, format) of the figures shown, in order: what fits 80 columns with the
+longest policy name (``n``: episodes; the pages and summary.csv have every column)."""
 
 
 def _cell(value, fmt: str) -> str:
@@ -27,34 +28,37 @@ def _cell(value, fmt: str) -> str:
     return fmt.format(value)
 
 
-def summary_table(groups, title: str | None = None, columns=COLUMNS):
-    """A rich Table of one or more summary tables: ``groups`` is a list of (label, summary frame);
-    with more than one group the label heads each block (a section line between blocks)."""
+def summary_table(summary, title: str | None = None, columns=COLUMNS):
+    """A rich Table of one summary table: no cell wraps, headers break where written."""
+    from rich import box
     from rich.markup import escape
     from rich.table import Table
 
-    present = [c for c in columns if any(c[0] in g.columns for _, g in groups)]
-    t = Table(title=title, header_style="bold", title_justify="left")
+    present = [c for c in columns if c[0] in summary.columns]
+    t = Table(
+        title=title,
+        header_style="bold",
+        title_justify="left",
+        box=box.SIMPLE_HEAD,
+        pad_edge=False,
+        collapse_padding=True,
+    )
     for key, label, _ in present:
-        if key == "policy":
-            width = max([len(label)] + [len(str(p)) for _, g in groups for p in g["policy"]])
-            t.add_column(label, justify="left", no_wrap=True, min_width=width)
-        else:
-            t.add_column(label, justify="right", overflow="fold")
-    for k, (label, g) in enumerate(groups):
-        if len(groups) > 1:
-            if k:
-                t.add_section()
-            t.add_row(f"[bold]{escape(label)}[/]", *[""] * (len(present) - 1))
-        for _, row in g.iterrows():
-            t.add_row(*[escape(_cell(row.get(key), fmt)) for key, _, fmt in present])
+        t.add_column(label, justify="left" if key == "policy" else "right", no_wrap=True)
+    for _, row in summary.iterrows():
+        t.add_row(*[escape(_cell(row.get(key), fmt)) for key, _, fmt in present])
     return t
 
 
 def print_summary(groups, title: str | None = None, console=None) -> None:
-    """Print :func:`summary_table` (a single frame is one unlabelled group)."""
+    """Print one table per (label, summary frame) of ``groups`` (a single frame: one table,
+    titled ``title``), each headed by its label."""
     from rich.console import Console
 
+    console = console or Console()
     if not isinstance(groups, list):
-        groups = [("", groups)]
-    (console or Console()).print(summary_table(groups, title))
+        groups = [(title or "", groups)]
+    elif title:
+        console.print(title, style="bold")
+    for label, g in groups:
+        console.print(summary_table(g, title=label or None))
