@@ -157,10 +157,17 @@ def figures(episodes: pd.DataFrame, summary: pd.DataFrame, training: dict[str, l
         fig, ax = plt.subplots(figsize=(8, 3.6), dpi=110)
         for p, stages in training.items():
             off = 0
-            for label, rows in _stages(stages):
+            st = _stages(stages)
+            for k, (label, rows) in enumerate(st):
                 m = pd.DataFrame(rows)
                 if len(m) and "return" in m:
-                    ax.plot(off + m["env_steps"], m["return"], label=f"{p}, {label}" if label else p)
+                    ax.plot(
+                        off + m["env_steps"],
+                        m["return"],
+                        label=f"{p}, {label}" if label else p,
+                        color=colors.get(p),
+                        ls="-" if k == len(st) - 1 else "--",  # a policy keeps its colour; earlier stages dashed
+                    )
                     off += int(m["env_steps"].max())
         ax.set_xlabel("scenario decisions of training (env-steps; stages one after the other)")
         ax.set_ylabel("return per episode (team)")
@@ -171,11 +178,20 @@ def figures(episodes: pd.DataFrame, summary: pd.DataFrame, training: dict[str, l
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 3.6), dpi=110, gridspec_kw={"width_ratios": [3, 2]})
     for p, stages in (training or {}).items():
         off = 0
-        for label, rows in _stages(stages):
+        st = _stages(stages)
+        for k, (label, rows) in enumerate(st):
             m = pd.DataFrame(rows)
             if len(m) and "eval_los" in m:
                 e = m.dropna(subset=["eval_los"])
-                ax1.plot(off + e["env_steps"], e["eval_los"], marker="o", ms=3, label=f"{p}, {label}" if label else p)
+                ax1.plot(
+                    off + e["env_steps"],
+                    e["eval_los"],
+                    marker="o",
+                    ms=3,
+                    label=f"{p}, {label}" if label else p,
+                    color=colors.get(p),
+                    ls="-" if k == len(st) - 1 else "--",
+                )
                 off += int(m["env_steps"].max())
     none = ep0[ep0["policy"] == "none"]["los"]
     if len(none):
