@@ -121,7 +121,12 @@ FUNCTION_TESTS = {  # --functions: the learning half's plain functions against i
     "envs/pettingzoo.py": ["tests/envs/test_envs.py", "tests/envs/test_enroute_pair.py", *ENROUTE_SLOW],
     "envs/registry.py": [EVALUATION_LOGIC, "tests/evaluation/test_evaluation.py", "tests/test_architecture.py"],
     "agents/buffers.py": [LEARNING_LOGIC, "tests/agents/test_agents.py", "tests/test_hostile.py"],
-    "agents/checkpoint.py": [LEARNING_LOGIC, "tests/agents/test_agents.py", "tests/test_hostile.py"],
+    "agents/checkpoint.py": [
+        LEARNING_LOGIC,
+        "tests/agents/test_checkpoint.py",
+        "tests/agents/test_agents.py",
+        "tests/test_hostile.py",
+    ],
     "agents/learner.py": [LEARNING_LOGIC, "tests/agents/test_agents.py"],
     "agents/networks.py": [LEARNING_LOGIC, "tests/agents/test_agents.py", "tests/test_hostile.py"],
     "agents/policy.py": [LEARNING_LOGIC, "tests/agents/test_agents.py", "tests/test_hostile.py"],

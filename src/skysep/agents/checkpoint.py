@@ -25,11 +25,11 @@ READS = (1, 2)
 
 def digest(meta_text: str, tensors: dict[str, torch.Tensor]) -> str:
     """SHA-256 of the metadata text and every tensor's name, dtype, shape and bytes, in name order."""
-    h = hashlib.sha256(meta_text.encode("utf-8"))
+    h = hashlib.sha256(meta_text.encode())  # str.encode is UTF-8
     for k in sorted(tensors):
         t = tensors[k].detach().cpu().contiguous()
         h.update(f"\0{k}\0{t.dtype}\0{tuple(t.shape)}\0".encode())
-        h.update(t.reshape(-1).view(torch.uint8).numpy() if t.numel() else b"")
+        h.update(t.reshape(-1).view(torch.uint8).numpy())  # an empty tensor adds no bytes
     return h.hexdigest()
 
 
