@@ -95,3 +95,48 @@ def test_pages_fold_each_rate_and_its_interval_into_one_cell():
     assert list(shown.columns) == ["policy", "solved_pct [95 % CI]", "return"]
     assert shown["solved_pct [95 % CI]"].tolist() == ["50 [23.7, 76.3]", "–"]
     assert shown["return"].tolist() == [-1.5, -2.0]
+
+
+def test_wilson_is_exactly_one_at_n_successes_where_the_formula_rounds_below():
+    # at n = 13 the formula's upper end is 0.9999999999999999, at n = 9 1.0000000000000002
+    for n in (1, 9, 13, 15, 17, 19):
+        lo, hi = wilson(n, n)
+        assert hi == 1.0 and 0.0 < lo < 1.0, n
+        lo, hi = wilson(0, n)
+        assert lo == 0.0 and 0.0 < hi < 1.0, n
+
+
+def test_wilson_of_one_trial_and_of_one_success_by_hand():
+    z = 1.959963984540054
+    for k, n in ((1, 1), (0, 1), (1, 10), (1, 2), (2, 3)):
+        p = k / n
+        centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+        half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+        want_lo = 0.0 if k == 0 else centre - half
+        want_hi = 1.0 if k == n else centre + half
+        got = wilson(k, n)
+        assert got == pytest.approx((want_lo, want_hi), rel=1e-12, abs=1e-15), (k, n)
+        assert (got[0] > 0) == (k > 0) and (got[1] < 1) == (k < n)
+    assert all(math.isnan(v) for v in wilson(0, 0)) and all(math.isnan(v) for v in bootstrap_mean([]))
+
+
+def test_bootstrap_defaults_are_seed_0_and_2000_resamples_in_float64():
+    x = np.random.default_rng(3).exponential(0.7, 157)  # continuous: every resample count moves the percentiles
+    assert bootstrap_mean(x) == bootstrap_mean(x, seed=0, n_boot=2000)
+    assert bootstrap_mean(x) != bootstrap_mean(x, seed=1) and bootstrap_mean(x) != bootstrap_mean(x, n_boot=2001)
+    # float32 input is averaged in float64: the same interval as the float64 copy, to the bit
+    y = np.random.default_rng(4).random(301).astype(np.float32) * 1e4
+    assert bootstrap_mean(y) == bootstrap_mean(y.astype(np.float64))
+
+
+@pytest.mark.parametrize("n, n_boot", [(157, 2000), (100_003, 97)])  # one batch; three (39, 39, 19 rows)
+def test_bootstrap_equals_one_resampling_by_hand(n, n_boot):
+    """The chunks bound memory only: the interval is that of one (n_boot, n) draw of the seed's
+    generator, means per row, 2.5 and 97.5 percentiles (numpy's default interpolation)."""
+    x = np.random.default_rng(n).gamma(0.5, 2.0, n)
+    for seed in (0, 7):
+        idx = np.random.default_rng(seed).integers(0, n, (n_boot, n))
+        means = x[idx].mean(axis=1)
+        want = (float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5)))
+        bootstrap_mean(np.zeros(n) + 5.0, seed=seed, n_boot=n_boot)  # a call before: no stale memory helps
+        assert bootstrap_mean(x, seed=seed, n_boot=n_boot) == want

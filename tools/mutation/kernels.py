@@ -119,7 +119,12 @@ FUNCTION_TESTS = {  # --functions: the learning half's plain functions against i
     # the fork runner (runner.ForkRunner) makes whole files affordable per mutant
     "envs/flyout.py": ENV_TESTS,
     "envs/pettingzoo.py": ["tests/envs/test_envs.py", "tests/envs/test_enroute_pair.py", *ENROUTE_SLOW],
-    "envs/registry.py": [EVALUATION_LOGIC, "tests/evaluation/test_evaluation.py", "tests/test_architecture.py"],
+    "envs/registry.py": [
+        "tests/envs/test_registry.py",
+        EVALUATION_LOGIC,
+        "tests/evaluation/test_evaluation.py",
+        "tests/test_architecture.py",
+    ],
     "agents/buffers.py": [LEARNING_LOGIC, "tests/agents/test_agents.py", "tests/test_hostile.py"],
     "agents/checkpoint.py": [
         LEARNING_LOGIC,
@@ -138,6 +143,7 @@ FUNCTION_TESTS = {  # --functions: the learning half's plain functions against i
     "evaluation/intervals.py": ["tests/evaluation/test_intervals.py", EVALUATION_LOGIC, "tests/jobs/test_benchmark.py"],
     "evaluation/replay.py": [
         EVALUATION_LOGIC,
+        "tests/report/test_pages.py",
         "tests/evaluation/test_evaluation.py",
         "tests/test_hostile.py",
         "tests/report/test_replay_browser.py",

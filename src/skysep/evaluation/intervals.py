@@ -14,6 +14,7 @@ replacement, seeded: the same seed, the same interval).
 
 from __future__ import annotations
 
+import math
 from statistics import NormalDist
 
 import numpy as np
@@ -25,7 +26,7 @@ Z95 = NormalDist().inv_cdf(0.975)  # the standard library's: no scipy.stats impo
 def wilson(k: int | float, n: int, z: float = Z95) -> tuple[float, float]:
     """Wilson's score interval (lo, hi) of the share ``k / n``; (nan, nan) when n = 0."""
     if n <= 0:
-        return float("nan"), float("nan")
+        return math.nan, math.nan
     p = k / n
     z2n = z * z / n
     centre = (p + z2n / 2) / (1 + z2n)
@@ -39,7 +40,7 @@ def bootstrap_mean(x, seed: int = 0, n_boot: int = 2000) -> tuple[float, float]:
     """Percentile bootstrap interval (lo, hi) of the mean of ``x``; (nan, nan) when empty."""
     x = np.asarray(x, dtype=np.float64)
     if x.size == 0:
-        return float("nan"), float("nan")
+        return math.nan, math.nan
     rng = np.random.default_rng(seed)
     means = np.empty(n_boot)
     chunk = max(1, 4_000_000 // x.size)  # resamples at a time: bounded memory for large sets
