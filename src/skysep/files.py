@@ -7,6 +7,7 @@ sees a half-written file and an interrupted run leaves the previous file intact.
 from __future__ import annotations
 
 import contextlib
+import io
 import os
 import tempfile
 from pathlib import Path
@@ -210,12 +211,11 @@ _NOT_UTF8 = object()
 _DELIMITERS = {";": "semicolon", "\t": "tab", "|": "vertical bar"}
 
 
-def _check_csv_fields(path: Path, df: pd.DataFrame | None = None) -> None:
+def _check_csv_fields(path: Path, data: bytes, df: pd.DataFrame | None = None) -> None:
     """One InputError for a CSV whose rows do not match its header: another delimiter than the
     comma (the header read as one column), or the first line with more or fewer fields than the
     header has (pandas fills a short row with empty values, which later read as "not a number").
     Without quotes in the file the fields are counted with numpy; with quotes, by the csv module."""
-    data = path.read_bytes()
     head = data.split(b"\n", 1)[0].decode("utf-8", "replace").lstrip("\ufeff").strip()
     if df is not None and len(df.columns) == 1:
         for d, name in _DELIMITERS.items():
@@ -226,7 +226,6 @@ def _check_csv_fields(path: Path, df: pd.DataFrame | None = None) -> None:
                 )
     if b'"' in data:  # quoted fields may hold commas and newlines: the csv module counts them
         import csv
-        import io
 
         rows = ((k + 1, len(r)) for k, r in enumerate(csv.reader(io.StringIO(data.decode("utf-8", "replace")))) if r)
         lines = np.array([(line, n) for line, n in rows], dtype=np.int64).reshape(-1, 2)
@@ -271,12 +270,13 @@ def read_table(path: str | os.PathLike) -> pd.DataFrame:
     try:
         if fmt == "csv":
             # everything as text first: numeric validation happens per column with row numbers
+            data = path.read_bytes()  # read once: pandas parses it, the field check counts it
             try:
-                df = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+                df = pd.read_csv(io.BytesIO(data), dtype=str, keep_default_na=False, skipinitialspace=True)
             except pd.errors.ParserError:
-                _check_csv_fields(path)  # names the line; pandas' own text names its tokenizer
+                _check_csv_fields(path, data)  # names the line; pandas' own text names its tokenizer
                 raise
-            _check_csv_fields(path, df)
+            _check_csv_fields(path, data, df)
             return df
         df = pd.read_parquet(path)
         names = [n for n in df.index.names if n is not None and n not in df.columns]

@@ -135,18 +135,16 @@ def _rings(sector) -> list:
     return [np.asarray(p.exterior.coords) for p in getattr(sector.polygon, "geoms", [sector.polygon])]
 
 
-def _busiest_step(samples, sector_table, cfg, filters, th):
-    """The traffic and graph of the step of highest edge density (``step_snapshot``), or None."""
-    import numpy as np
+def _busiest_step(samples, summary, cfg, filters, th):
+    """The traffic and graph of the step of highest edge density (the summary's ``time_of_max``,
+    :func:`~skysep.complexity.timeseries.step_snapshot`), or None when it has none."""
     import pandas as pd
 
-    ed = sector_table["edge_density"].astype(float)
-    if not ed.notna().any():
+    t = summary.loc["edge_density", "time_of_max"]
+    if t is None:
         return None
-    t = sector_table["time"].iloc[int(ed.fillna(-1).to_numpy().argmax())]
-    seconds = pd.Timestamp(t).timestamp() if not isinstance(t, (int, float, np.number)) else float(t)
-    k = int(round(seconds / cfg.step_s))
-    return step_snapshot(samples, cfg.step_s, k, filters, cfg.max_gap_s, th, cfg.seed)
+    seconds = float(t) if isinstance(t, numbers.Real) else pd.Timestamp(t).timestamp()
+    return step_snapshot(samples, cfg.step_s, int(round(seconds / cfg.step_s)), filters, cfg.max_gap_s, th, cfg.seed)
 
 
 def _run_complexity(
@@ -197,7 +195,7 @@ def _run_complexity(
     step("writing the figures and the page")
     t_first = res.sector["time"].iloc[0]
     start = float(t_first) if isinstance(t_first, numbers.Real) else None  # seconds input: times from the start
-    snap = _busiest_step(samples, res.sector, cfg, filters, th)
+    snap = _busiest_step(samples, summary, cfg, filters, th)
     if snap is not None:
         snap["when"] = when(snap["time"], start)
     images = [plot_map(out, _tracks(samples), snap, _rings(sector), title)]

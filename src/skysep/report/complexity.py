@@ -34,14 +34,19 @@ def _x(sector: pd.DataFrame):
     return (t - t.iloc[0]) / 60.0, "minutes from start"
 
 
-def rolling_window(sector: pd.DataFrame, minutes: float = 5.0) -> int:
-    """Samples in a ``minutes`` rolling mean (at least 3) for the sector table's time step."""
+def _step_s(sector: pd.DataFrame) -> float | None:
+    """The sector table's time step [s] (None with fewer than two steps)."""
     t = sector["time"]
     if len(t) < 2:
-        return 1
+        return None
     dt = t.iloc[1] - t.iloc[0]
-    dt_s = dt.total_seconds() if hasattr(dt, "total_seconds") else float(dt)
-    return max(3, int(round(minutes * 60.0 / max(dt_s, 1e-9))))
+    return dt.total_seconds() if hasattr(dt, "total_seconds") else float(dt)
+
+
+def rolling_window(sector: pd.DataFrame, minutes: float = 5.0) -> int:
+    """Samples in a ``minutes`` rolling mean (at least 3) for the sector table's time step."""
+    dt_s = _step_s(sector)
+    return 1 if dt_s is None else max(3, int(round(minutes * 60.0 / max(dt_s, 1e-9))))
 
 
 def _time_axis(ax, x) -> None:
@@ -54,12 +59,9 @@ def _time_axis(ax, x) -> None:
 
 
 def _minutes(win: int, sector: pd.DataFrame) -> str:
-    t = sector["time"]
-    if len(t) < 2:
-        return f"{win}-step"
-    dt = t.iloc[1] - t.iloc[0]
-    dt_s = dt.total_seconds() if hasattr(dt, "total_seconds") else float(dt)
-    return f"{win * dt_s / 60:g}-min"
+    """The rolling window's length as the legend says it ("5-min")."""
+    dt_s = _step_s(sector)
+    return f"{win}-step" if dt_s is None else f"{win * dt_s / 60:g}-min"
 
 
 def plot_indicators(sector: pd.DataFrame, out: Path, title: str) -> list[Path]:

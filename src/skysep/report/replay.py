@@ -250,14 +250,22 @@ def map_box(episode: dict, margin_nm: float = 0.0) -> tuple[float, float, float,
     return min(lats) - dlat, max(lats) + dlat, min(lons) - 3 * dlat, max(lons) + 3 * dlat
 
 
+def with_map(episode: dict) -> dict:
+    """The episode with the basemap lines of its area (``"map"``; kept when it has them): the
+    aircraft's box grown by 10 R, at least 5 NM."""
+    if "map" in episode:
+        return episode
+    from skysep.report.basemap import lines
+
+    return {**episode, "map": lines(*map_box(episode, margin_nm=max(5.0, 10 * episode["rpz_nm"])))}
+
+
 def write_replay(episode: dict, path: str | Path, title: str | None = None, basemap: bool = True) -> Path:
     """Write the replay page of a recorded episode (:func:`skysep.evaluation.replay.record_episode`),
     with the basemap lines of the area (``basemap=False``: none)."""
     title = title or f"skysep replay — {episode['policy']} on {episode['scenario']}"
-    if basemap and "map" not in episode:
-        from skysep.report.basemap import lines
-
-        episode = {**episode, "map": lines(*map_box(episode, margin_nm=max(5.0, 10 * episode["rpz_nm"])))}
+    if basemap:
+        episode = with_map(episode)
     data = json.dumps(episode, separators=(",", ":")).replace("</", "<\\/")  # no </script> inside the JSON
     page = _TEMPLATE.replace("__TITLE__", html.escape(title)).replace("__DATA__", data)
     return write_text(page, path)
@@ -276,10 +284,7 @@ def write_replay_gif(episode: dict, path: str | Path, steps_per_decision: int = 
 
     from skysep.files import atomic_path
 
-    if "map" not in episode:
-        from skysep.report.basemap import lines
-
-        episode = {**episode, "map": lines(*map_box(episode, margin_nm=max(5.0, 10 * episode["rpz_nm"])))}
+    episode = with_map(episode)
     frames, na, r = episode["frames"], episode["n_agents"], episode["rpz_nm"]
     uav = episode.get("env") == "uav_compound"
     lat = np.array([f["lat"] for f in frames])
