@@ -141,7 +141,7 @@ def _busiest_step(samples, summary, cfg, filters, th):
     import pandas as pd
 
     t = summary.loc["edge_density", "time_of_max"]
-    if t is None:
+    if pd.isna(t):  # no step with two aircraft (the summary's None reads back as NaN in a float column)
         return None
     seconds = float(t) if isinstance(t, numbers.Real) else pd.Timestamp(t).timestamp()
     return step_snapshot(samples, cfg.step_s, int(round(seconds / cfg.step_s)), filters, cfg.max_gap_s, th, cfg.seed)
