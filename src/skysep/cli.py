@@ -337,6 +337,60 @@ def _agent_range(text: str) -> tuple[int, int]:
     return a, (b if b > a else 0)
 
 
+def _generate_from_traffic(
+    kind, traffic, sample, count, seed, test_fraction, scn, out, force, cpa_side,
+    snapshot_s, radius_nm, fl_min, fl_max, split_block_s,
+):  # fmt: skip
+    """``skysep generate enroute --traffic FILE | --sample NAME``."""
+    from skysep.jobs.generate import generate_from_traffic
+    from skysep.jobs.sources import load_samples
+    from skysep.progress import Progress
+    from skysep.traffic.trajectories import Filters
+
+    if kind != "enroute":
+        raise InputError("--traffic and --sample make en-route scenarios (Algorithm 1): use 'generate enroute'")
+    if traffic is not None and sample is not None:
+        raise InputError("give --traffic or --sample, not both")
+    if not 1 <= count <= MAX_SCENARIOS:
+        raise InputError(f"--count must be in [1, {MAX_SCENARIOS:,}], got {count}")
+    if not 0 <= test_fraction < 1:
+        raise InputError(f"--test-fraction must be in [0, 1), got {test_fraction:g}")
+    for name, v in (("--snapshot-s", snapshot_s), ("--radius-nm", radius_nm), ("--split-block-s", split_block_s)):
+        if not v > 0:
+            raise InputError(f"{name} must be > 0, got {v:g}")
+    source = str(traffic) if traffic is not None else f"sample:{sample}"
+    with Progress("skysep generate enroute (recorded traffic)", total=count) as bar:
+        bar.update(description="reading and finding conflict pairs")
+        samples = load_samples(source)
+        manifest = generate_from_traffic(
+            out,
+            samples,
+            source,
+            count,
+            seed,
+            test_fraction,
+            scn,
+            force,
+            snapshot_s=snapshot_s,
+            radius_nm=radius_nm,
+            filters=Filters(None if fl_min < 0 else fl_min, fl_max),
+            block_s=split_block_s,
+            cpa_side=cpa_side,
+            progress=lambda n: bar.update(completed=n, description="Algorithm 1"),
+        )
+    tr = manifest["traffic"]
+    n_test = len(manifest["split"]["test"])
+    click.echo(
+        f"{tr['flights']:,} flights: {tr['bases_found']:,} conflict pairs clear of other conflicts, "
+        f"{manifest['params']['n_base']:,} used as bases"
+    )
+    click.echo(
+        f"wrote {manifest['count']:,} en-route scenarios to {out} ({manifest['count'] - n_test:,} train, {n_test:,} test; "
+        f"test blocks of the day: {', '.join(str(b) for b in tr['test_blocks']) or 'none'}; "
+        "manifest.json, geometry.csv, scenarios.jsonl)"
+    )
+
+
 @main.command(short_help="Conflict scenarios: Algorithm 1 (en-route) or 2 (multi-UAV).")
 @click.argument("kind", type=click.Choice(["enroute", "uav"]))
 @click.option("--count", type=int, default=1000, show_default=True, help="Scenarios to generate.")
@@ -380,15 +434,50 @@ def _agent_range(text: str) -> tuple[int, int]:
     show_default=True,
     help="Each intruder on CRECONF's side of its target (the report's) or either side at random.",
 )
+@click.option(
+    "--traffic",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="enroute: base scenarios from this trajectory table (CSV/Parquet; skysep's or the traffic library's columns).",
+)
+@click.option(
+    "--sample",
+    type=click.Choice(["switzerland", "quickstart"]),
+    default=None,
+    help="enroute: base scenarios from a traffic-library sample (needs: pip install 'skysep[traffic]').",
+)
+@click.option("--snapshot-s", type=FINITE, default=60.0, show_default=True, help="--traffic: a snapshot every [s].")
+@click.option(
+    "--radius-nm", type=FINITE, default=100.0, show_default=True, help="--traffic: surrounding traffic within [NM]."
+)
+@click.option("--fl-min", type=FINITE, default=250.0, show_default=True, help="--traffic: lowest flight level kept.")
+@click.option("--fl-max", type=FINITE, default=None, help="--traffic: highest flight level kept.")
+@click.option(
+    "--split-block-s",
+    type=FINITE,
+    default=3600.0,
+    show_default=True,
+    help="--traffic: test and train conflicts never share a block of the time of day this long [s].",
+)
 @_fail_cleanly
-def generate(kind, count, agents, clusters, density, seed, test_fraction, scn, out, force, engine, workers, cpa_side):
+def generate(
+    kind, count, agents, clusters, density, seed, test_fraction, scn, out, force, engine, workers, cpa_side,
+    traffic, sample, snapshot_s, radius_nm, fl_min, fl_max, split_block_s,
+):  # fmt: skip
     """Generate conflict scenarios: enroute (Algorithm 1, pairwise augmentation) or uav
-    (Algorithm 2, compound conflicts). Writes scenarios.jsonl, manifest.json, geometry.csv."""
+    (Algorithm 2, compound conflicts). Writes scenarios.jsonl, manifest.json, geometry.csv.
+    En-route bases are synthetic, or found in recorded traffic with --traffic FILE or --sample NAME
+    (split by base and by time of day)."""
     from skysep.files import check_output
     from skysep.jobs.generate import generate_set
     from skysep.progress import Progress
 
     check_output(out)
+    if traffic is not None or sample is not None:
+        return _generate_from_traffic(
+            kind, traffic, sample, count, seed, test_fraction, scn, out, force, cpa_side,
+            snapshot_s, radius_nm, fl_min, fl_max, split_block_s,
+        )  # fmt: skip
     if not 1 <= count <= MAX_SCENARIOS:
         raise InputError(
             f"--count must be in [1, {MAX_SCENARIOS:,}], got {count}; generate larger sets in parts "
@@ -467,8 +556,15 @@ def generate(kind, count, agents, clusters, density, seed, test_fraction, scn, o
     help="Where the (policy, scenario chunk) items run; ray: RAY_ADDRESS or a local Ray.",
 )
 @click.option("--workers", type=click.IntRange(1, 4096), default=None, help="Workers of process/ray (default: cores).")
+@click.option(
+    "--split",
+    type=click.Choice(["all", "train", "test"]),
+    default="all",
+    show_default=True,
+    help="Which scenarios of a generate folder: its held-out 'test' split, 'train', or all.",
+)
 @_fail_cleanly
-def evaluate(policies, scenarios, out, seed, replays, force, engine, workers):
+def evaluate(policies, scenarios, out, seed, replays, force, engine, workers, split):
     """Evaluate POLICIES side by side on one scenario set: episodes.csv, summary.csv, figures,
     index.html, replay pages.
 
@@ -494,6 +590,7 @@ def evaluate(policies, scenarios, out, seed, replays, force, engine, workers):
             force=force,
             engine=engine,
             workers=workers,
+            split=split,
         )
     from skysep.report.terminal import print_summary
 

@@ -141,6 +141,28 @@ def test_cli_evaluate_and_replay(tmp_path):
         main, ["evaluate", "nosuch", "--scenarios", str(tmp_path / "u"), "--out", str(tmp_path / "x")]
     )
     assert r.exit_code == 2 and "not a baseline" in r.output
+    # the held-out split only: exactly the manifest's test ids, in the episode table and config
+    test_ids = json.loads((tmp_path / "u" / "manifest.json").read_text())["split"]["test"]
+    r = CliRunner().invoke(
+        main, ["evaluate", "none", "--split", "test", "--scenarios", str(tmp_path / "u"), "--out", str(tmp_path / "t")]
+    )
+    assert r.exit_code == 0, r.output
+    played = pd.read_csv(tmp_path / "t" / "episodes.csv")["scenario"]
+    assert sorted(played.unique()) == sorted(test_ids) and 0 < len(test_ids) < 12
+    assert json.loads((tmp_path / "t" / "config.json").read_text())["split"] == "test"
+    assert "(the test split)" in (tmp_path / "t" / "index.html").read_text(encoding="utf-8")
+    r = CliRunner().invoke(
+        main, ["evaluate", "none", "--split", "test", "--scenarios", str(tmp_path / "u" / "scenarios.jsonl"),
+               "--out", str(tmp_path / "t2")],
+    )  # fmt: skip
+    assert r.exit_code == 0, r.output  # the manifest beside the file
+    (tmp_path / "lone").mkdir()
+    (tmp_path / "lone" / "scenarios.jsonl").write_bytes((tmp_path / "u" / "scenarios.jsonl").read_bytes())
+    r = CliRunner().invoke(
+        main,
+        ["evaluate", "none", "--split", "test", "--scenarios", str(tmp_path / "lone"), "--out", str(tmp_path / "t3")],
+    )
+    assert r.exit_code == 2 and "needs the manifest.json" in r.output and "Traceback" not in r.output
 
 
 def test_shipped_dgn_sides_resolves_intruders_on_either_side():

@@ -101,7 +101,7 @@ from skysep.envs.observations import NEIGHBOUR_FEATURES_3D, neighbour_features, 
 from skysep.scenarios.enroute import EnrouteConfig, augment, synthetic_bases
 from skysep.scenarios.io import load_scenario_set
 from skysep.traffic.kinematics import Commands
-from skysep.traffic.performance import FUEL_GRID, envelope, fuel_table, interp_table
+from skysep.traffic.performance import FUEL_GRID, fuel_table, interp_table, known_type
 from skysep.traffic.state import TrafficState
 from skysep.units import DEG, FT, KT, NM
 
@@ -342,14 +342,7 @@ def enroute_pool(config: EnroutePairConfig, scenarios=None) -> ScenarioPool:
 
 
 def _known_types(types: tuple) -> list:
-    out = []
-    for t in types:
-        try:
-            envelope(str(t))
-            out.append(t)
-        except ValueError:
-            pass
-    return out
+    return [t for t in types if known_type(str(t))]
 
 
 # -- the batched env ------------------------------------------------------------------------------

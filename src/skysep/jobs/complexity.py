@@ -23,8 +23,9 @@ from skysep.complexity.graph import GraphThresholds
 from skysep.complexity.timeseries import step_snapshot, stream_complexity, summarize
 from skysep.errors import InputError
 from skysep.files import atomic_dir, write_table, write_text
+from skysep.jobs.sources import load_samples
 from skysep.report.complexity import plot_indicators, plot_map, when, write_page
-from skysep.traffic.trajectories import Filters, Sector, read_trajectories, samples_from_frame
+from skysep.traffic.trajectories import Filters, Sector
 
 
 @dataclass(frozen=True)
@@ -91,19 +92,6 @@ class _ParquetStream:
             self.writer.close()
 
 
-def _load(cfg: ComplexityConfig):
-    if cfg.source == "synthetic":
-        from skysep.scenarios.synthetic import crossing_routes
-
-        return samples_from_frame(crossing_routes(seed=cfg.seed), "synthetic crossing routes"), 0
-    if cfg.source.startswith("sample:"):
-        from skysep.interop.traffic import load_sample
-
-        df, dropped = load_sample(cfg.source.split(":", 1)[1])
-        return samples_from_frame(df, cfg.source), dropped
-    return read_trajectories(cfg.source), 0
-
-
 def run_complexity(
     cfg: ComplexityConfig, progress=None, force: bool = False, engine: str = "local", workers: int | None = None
 ) -> dict:
@@ -157,7 +145,7 @@ def _run_complexity(
     step = progress or (lambda stage: None)
     t0 = time.perf_counter()
     step("reading")
-    samples, dropped = _load(cfg)
+    samples = load_samples(cfg.source, cfg.seed)
     step("resampling, graph, indicators and communities, window by window")
     t1 = time.perf_counter()
     every = max(1, int(round(cfg.communities_every_s / cfg.step_s))) if cfg.communities_every_s > 0 else 0
@@ -184,7 +172,7 @@ def _run_complexity(
         write_table(comm, out / "communities.csv")
     config = {
         **asdict(cfg),
-        "rows_dropped_for_missing_values": dropped,
+        "rows_dropped_for_missing_values": samples.dropped,
         "n_flights": int(samples.flight_ids.size),
         "n_steps": len(res.sector),
         "n_nodes": res.n_nodes,

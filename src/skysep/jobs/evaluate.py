@@ -98,11 +98,13 @@ def evaluate(
     engine: str = "local",
     workers: int | None = None,
     source: str | None = None,
+    split: str = "all",
 ) -> dict:
     """Evaluate ``policies`` (baseline names, shipped names, policy files or run folders) on a
     scenario set; write the output folder; returns ``{"summary": DataFrame, "out": Path, ...}``.
     ``source``: how config.json and the page name the set (default: where it was read; the demo
-    names the set's final place, not the temporary folder it is built in).
+    names the set's final place, not the temporary folder it is built in). ``split``: the
+    ``train`` or ``test`` scenarios of a generate folder (its manifest's split), or ``all``.
     The work is cut into (policy, chunk of :data:`CHUNK` scenarios) items run on ``engine``
     (:mod:`skysep.parallel`: local, process or ray) with identical results."""
     if isinstance(scenarios, (str, Path)):  # the output folder replaces --out as one unit: never the set
@@ -114,7 +116,10 @@ def evaluate(
                 f"--out {out}: is (or holds) the scenario set {scenarios}; the evaluation would replace it "
                 "-- choose another --out"
             )
-    scen, where = load_scenario_set(scenarios)
+    try:
+        scen, where = load_scenario_set(scenarios, split)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
     if not scen:
         raise InputError(f"{where}: no scenarios")
     kind = scenario_kind(scen, where)
@@ -159,6 +164,7 @@ def evaluate(
             "source": source or str(where),
             "kind": kind,
             "seed": seed,
+            "split": split,
             "n_scenarios": len(scen),
             "engine": engine,
             "chunk": CHUNK,
@@ -166,7 +172,8 @@ def evaluate(
         write_text(json.dumps(config, indent=1) + "\n", tmp / "config.json")
         write_page(
             tmp,
-            f"skysep evaluation — {ENV_NAMES.get(kind, kind)}, {len(scen):,} scenarios",
+            f"skysep evaluation — {ENV_NAMES.get(kind, kind)}, {len(scen):,} scenarios"
+            + (f" (the {split} split)" if split != "all" else ""),
             [("Summary", _display(summ))],
             imgs,
             reps,

@@ -22,12 +22,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from skysep.errors import InputError
 from skysep.files import atomic_dir, write_table, write_text
-from skysep.scenarios.enroute import EnrouteConfig, augment, split, synthetic_bases
+from skysep.scenarios.enroute import EnrouteConfig, augment, bases_from_traffic, split, split_by_time, synthetic_bases
 from skysep.scenarios.io import write_scenarios
 from skysep.scenarios.scenario import Scenario
 from skysep.scenarios.scn import write_scn
 from skysep.scenarios.uav import UavConfig, generate_uav, only_intended_fraction
+from skysep.traffic import performance
 
 
 def geometry_frame(scenarios: list[Scenario], test_ids: set[str]) -> pd.DataFrame:
@@ -143,6 +145,25 @@ def generate_set(
             for la in (16, 20, 60)
         }
     train, test = split(scenarios, test_fraction, seed=np.random.default_rng([seed, SPLIT_STREAM]))
+    return write_set(out, kind, scenarios, params, stats, seed, test_fraction, train, test, scn, force)
+
+
+def write_set(
+    out: Path,
+    kind: str,
+    scenarios: list[Scenario],
+    params: dict,
+    stats: dict,
+    seed: int,
+    test_fraction: float,
+    train: list[str],
+    test: list[str],
+    scn: bool = False,
+    force: bool = False,
+    extra: dict | None = None,
+) -> dict:
+    """Write a scenario set's folder as one unit (scenarios.jsonl, geometry.csv, manifest.json and
+    optionally scn/); returns the manifest. ``extra``: more manifest fields (a source's own)."""
     geo = geometry_frame(scenarios, set(test))
     manifest = {
         "schema": "skysep.scenario-set",
@@ -165,6 +186,7 @@ def generate_set(
             "tlos_s": geo["tlos_s"].value_counts().sort_index().to_dict(),
         },
         "stats": stats,
+        **(extra or {}),
     }
     manifest = json.loads(json.dumps(manifest, default=float))  # numpy scalars -> JSON numbers, str keys
     with atomic_dir(out, "generate", force) as tmp:
@@ -175,3 +197,90 @@ def generate_set(
             for s in scenarios:
                 write_scn(s, tmp / "scn" / f"{s.id}.scn")
     return manifest
+
+
+def generate_from_traffic(
+    out: Path,
+    samples,
+    source: str,
+    count: int,
+    seed: int,
+    test_fraction: float = 0.2,
+    scn: bool = False,
+    force: bool = False,
+    snapshot_s: float = 60.0,
+    radius_nm: float = 100.0,
+    filters=None,
+    block_s: float = 3600.0,
+    cpa_side: str = "fixed",
+    progress=None,
+) -> dict:
+    """Algorithm 1 on recorded traffic: the base scenarios of ``samples``
+    (:func:`~skysep.scenarios.enroute.bases_from_traffic`), augmented to about ``count`` scenarios
+    (one random stream, ``seed``), split by base and by time of day
+    (:func:`~skysep.scenarios.enroute.split_by_time`, ``block_s`` blocks); written as
+    :func:`generate_set` writes. One InputError when the table has no usable conflict, or all of
+    them in one block."""
+    from skysep.traffic.trajectories import Filters
+
+    filters = filters or Filters()
+    cfg = EnrouteConfig(count=count, test_fraction=test_fraction, cpa_side=cpa_side)
+    bases = bases_from_traffic(samples, cfg, snapshot_s=snapshot_s, radius_nm=radius_nm, filters=filters)
+    levels = f"FL{filters.fl_min:g}" + (f"-FL{filters.fl_max:g}" if filters.fl_max is not None else " and up")
+    if not bases:
+        raise InputError(
+            f"{source}: no conflict pair in the traffic ({levels}, a snapshot every {snapshot_s:g} s; "
+            f"R {cfg.rpz_nm:g} NM, H {cfg.hpz_ft:g} ft, look-ahead {cfg.lookahead_s:g} s) whose two aircraft "
+            "are in no other conflict: Algorithm 1 needs one; a longer or busier table, or a lower --fl-min"
+        )
+    # in a seeded random order: when --count needs fewer bases than found, they come from the whole period
+    order = np.random.default_rng([seed, SPLIT_STREAM + 1]).permutation(len(bases))
+    made = augment([bases[k] for k in order], cfg, seed=np.random.default_rng([seed, 0]), progress=progress)
+    if not made:
+        raise InputError(f"{source}: Algorithm 1 placed no intruder clear of the surrounding traffic")
+    scenarios = [Scenario(**{**vars(s), "seed": seed}) for s in made]
+    times = {b.id: float(b.params["time_s"]) for b in bases}
+    try:
+        train, test, blocks = split_by_time(
+            scenarios, times, test_fraction, block_s, samples.time_kind, np.random.default_rng([seed, SPLIT_STREAM])
+        )
+    except ValueError as exc:
+        raise InputError(
+            f"{source}: {exc} of the day; a time-of-day split needs two: a longer table, a shorter "
+            "--split-block-s, or --test-fraction 0"
+        ) from None
+    used = {s.base for s in scenarios}
+    unknown = [t for t in np.unique(samples.types) if not performance.known_type(str(t))]
+    params = {
+        **scenarios[0].params,
+        "count": count,
+        "n_base": len(used),
+        "test_fraction": test_fraction,
+        "source": source,
+        "snapshot_s": snapshot_s,
+        "radius_nm": radius_nm,
+        "fl_min": filters.fl_min,
+        "fl_max": filters.fl_max,
+        "split_block_s": block_s,
+    }
+    scenarios = [Scenario(**{**vars(s), "params": params}) for s in scenarios]
+    base_rows = [
+        {"base": b.id, "time": b.params["time"], "time_s": b.params["time_s"], "pair": b.params["pair"],
+         "surrounding": b.state.n - 2}
+        for b in bases
+        if b.id in used
+    ]  # fmt: skip
+    extra = {
+        "traffic": {
+            "source": source,
+            "flights": int(samples.flight_ids.size),
+            "rows_dropped_for_missing_values": int(samples.dropped),
+            "flights_typed_by_level": int(np.isin(samples.types, unknown).sum()),
+            "bases_found": len(bases),
+            "bases": base_rows,
+            "split_by": f"whole blocks of {block_s:g} s of the "
+            + ("UTC time of day" if samples.time_kind == "iso" else "table's time"),
+            "test_blocks": blocks,
+        }
+    }
+    return write_set(out, "enroute", scenarios, params, {}, seed, test_fraction, train, test, scn, force, extra)

@@ -155,21 +155,25 @@ def synthetic_bases(cfg: EnrouteConfig, seed=None, first: int = 0) -> list[Scena
 def bases_from_snapshot(
     state: TrafficState, radius_nm: float = 100.0, cfg: EnrouteConfig | None = None, name: str = "snap"
 ) -> list[Scenario]:
-    """Base scenarios from real traffic: each conflict pair whose two aircraft are in no other
-    conflict, with the conflict-free aircraft within ``radius_nm`` of the pair's first aircraft."""
+    """Base scenarios from real traffic: each conflict pair (look-ahead ``cfg.lookahead_s``) whose
+    two aircraft are in no other conflict, with the aircraft within ``radius_nm`` of the pair's
+    first aircraft that are in conflict with nobody over the episode (``cfg.clean_horizon_s``,
+    flying straight): :func:`augment` can then place an intruder whose conflict is the only one."""
     from skysep import geo, units
 
     cfg = cfg or EnrouteConfig()
     c = detect(state, _minima(cfg))
-    busy = c.in_conflict(state.n)
     degree = np.bincount(np.r_[c.i, c.j], minlength=state.n)
     clean = np.flatnonzero((degree[c.i] == 1) & (degree[c.j] == 1))
+    if not clean.size:
+        return []
+    busy = detect(state, _minima(cfg, max(cfg.lookahead_s, cfg.clean_horizon_s))).in_conflict(state.n)
     out = []
     for k in clean:  # one base per clean conflict pair
         i, j = int(c.i[k]), int(c.j[k])
         near = units.at_most(geo.distance(state.lat[i], state.lon[i], state.lat, state.lon), radius_nm * NM)
         sur = np.flatnonzero(near & ~busy)
-        idx = np.r_[i, j, sur]
+        idx = np.r_[i, j, sur[(sur != i) & (sur != j)]]
         out.append(
             Scenario(
                 id=f"{name}-{state.id[i]}-{state.id[j]}",
@@ -180,6 +184,93 @@ def bases_from_snapshot(
             )
         )
     return out
+
+
+SNAPSHOT_WINDOW = 240
+"""Snapshots resampled at a time by :func:`bases_from_traffic` (a day of traffic never sits in memory whole)."""
+
+
+def bases_from_traffic(
+    samples,
+    cfg: EnrouteConfig | None = None,
+    snapshot_s: float = 60.0,
+    radius_nm: float = 100.0,
+    filters=None,
+    max_gap_s: float | None = 600.0,
+    name: str = "rt",
+) -> list[Scenario]:
+    """Base scenarios from recorded traffic (a :class:`~skysep.traffic.trajectories.Samples`): the
+    traffic every ``snapshot_s`` through the period (resampled, ``filters``: FL250 and up by
+    default), and in each snapshot the clean conflict pairs (:func:`bases_from_snapshot`). A pair is
+    taken once, at the first snapshot that finds it (the most warning, its surrounding traffic as
+    then). Types OpenAP does not know are flown as the fleet type of their level
+    (:func:`skysep.traffic.performance.enroute_types`). Each base's ``params`` hold the pair, the
+    snapshot's ``time_s`` (seconds, since the Unix epoch for ISO tables) and ``time`` as text."""
+    from skysep.traffic.tables import format_instant
+    from skysep.traffic.trajectories import Filters, check_period, instant_span, resample, window_samples
+
+    cfg = cfg or EnrouteConfig()
+    filters = filters or Filters()
+    check_period(samples, snapshot_s)
+    k_lo, k_hi = instant_span(samples, snapshot_s)
+    seen: set[tuple[str, str]] = set()
+    out: list[Scenario] = []
+    for a in range(k_lo, k_hi, SNAPSHOT_WINDOW):  # a window of snapshots at a time
+        span = (a, min(a + SNAPSHOT_WINDOW, k_hi))
+        grid = resample(window_samples(samples, snapshot_s, span), snapshot_s, filters, max_gap_s, span=span)
+        for k in range(grid.n_steps):  # one vectorised detection per snapshot
+            state = grid.state_at(k)
+            if state.n < 2:
+                continue
+            state = state.replace(type=performance.enroute_types(state.type, state.alt))
+            t = float(grid.times[k])
+            for base in bases_from_snapshot(state, radius_nm, cfg, name=f"{name}-{span[0] + k:07d}"):
+                key = tuple(sorted(base.params["pair"]))
+                if key in seen:
+                    continue
+                seen.add(key)
+                params = {**base.params, "time_s": t, "time": format_instant(t, samples.time_kind)}
+                out.append(Scenario(**{**vars(base), "params": params}))
+    return out
+
+
+def split_by_time(
+    scenarios: list[Scenario],
+    base_times: dict[str, float],
+    test_fraction: float = 0.2,
+    block_s: float = 3600.0,
+    time_kind: str = "iso",
+    seed=None,
+) -> tuple[list[str], list[str], list[int]]:
+    """(train ids, test ids, test blocks): a split of scenarios from recorded traffic by time of
+    day, so no test conflict shares a ``block_s`` block (an hour by default) with a training one.
+    A scenario's block is that of its base's snapshot (``base_times[scenario.base]``): the block of the
+    UTC time of day for ISO tables, of the time itself for tables in seconds. Whole blocks, in a
+    seeded random order, go to test until it holds ``test_fraction`` of the scenarios; at least
+    one block stays for training. ValueError when the scenarios fall in one block."""
+    if not 0.0 <= test_fraction < 1.0:
+        raise ValueError(f"split: test_fraction must be in [0, 1), got {test_fraction}")
+    if not block_s > 0:
+        raise ValueError(f"split: the time block must be > 0 s, got {block_s:g}")
+    t = np.array([float(base_times[s.base]) for s in scenarios])
+    if time_kind == "iso":
+        t = np.mod(t, 86400.0)
+    block = np.floor(t / block_s).astype(np.int64)
+    blocks, count = np.unique(block, return_counts=True)
+    if test_fraction == 0.0:
+        return [s.id for s in scenarios], [], []
+    if blocks.size < 2:
+        raise ValueError(f"all the conflicts fall in one time block of {block_s:g} s")
+    order = np.random.default_rng(seed).permutation(blocks.size)
+    test: list[int] = []
+    n = 0
+    for k in order[:-1]:  # the last block of the order always trains
+        if n >= test_fraction * len(scenarios):
+            break
+        test.append(int(blocks[k]))
+        n += int(count[k])
+    held = np.isin(block, test)
+    return [s.id for s, h in zip(scenarios, held) if not h], [s.id for s, h in zip(scenarios, held) if h], sorted(test)
 
 
 def augment(bases: list[Scenario], cfg: EnrouteConfig | None = None, seed=None, progress=None) -> list[Scenario]:

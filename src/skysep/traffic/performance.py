@@ -63,6 +63,29 @@ def envelope(aircraft_type: str) -> Envelope:
     )
 
 
+def known_type(aircraft_type: str) -> bool:
+    """True when OpenAP has ``aircraft_type`` (cached, as :func:`envelope`)."""
+    try:
+        envelope(str(aircraft_type))
+    except ValueError:
+        return False
+    return True
+
+
+def enroute_types(types, alt_m) -> np.ndarray:
+    """Each aircraft's type where OpenAP knows it, else the :data:`ENROUTE_FLEET` type of its level
+    (clamped to the fleet's levels): real traffic's missing or rare type codes (``""``, ``C56X``)
+    flown as the nearest fleet type, so performance and fuel models apply."""
+    types = np.asarray(types).astype(str)
+    out = types.astype(object)
+    lo, hi = ENROUTE_FLEET[0][1], ENROUTE_FLEET[-1][2]
+    fl = np.clip(np.round(np.asarray(alt_m, dtype=np.float64) / units.FL / 10.0) * 10.0, lo, hi)
+    unknown = ~np.isin(types, [t for t in np.unique(types) if known_type(t)])
+    if unknown.any():
+        out[unknown] = fleet_type(fl[unknown])
+    return out.astype(str)
+
+
 def cruise_tas_range(aircraft_type: str, alt_m) -> tuple[np.ndarray, np.ndarray]:
     """(lowest, highest) cruise true airspeed [m/s] at ``alt_m`` (see the module docstring)."""
     e = envelope(aircraft_type)

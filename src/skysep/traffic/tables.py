@@ -110,6 +110,8 @@ def numeric_column(df: pd.DataFrame, column: str, source: str, csv: bool) -> np.
 
 def time_column(df: pd.DataFrame, source: str, csv: bool) -> tuple[np.ndarray, str]:
     raw = df["time"]
+    if isinstance(raw.dtype, pd.ArrowDtype) and raw.dtype.kind in "Mm":  # pyarrow timestamps (the traffic library's)
+        raw = raw.astype(raw.dtype.numpy_dtype if raw.dtype.kind == "m" else pd.DatetimeTZDtype(tz="UTC"))
     if pd.api.types.is_datetime64_any_dtype(raw):  # Parquet timestamps: not numbers of seconds
         ts = raw.dt.tz_localize("UTC") if raw.dt.tz is None else raw.dt.tz_convert("UTC")
         if ts.isna().any():
