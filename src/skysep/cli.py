@@ -228,6 +228,22 @@ def detect(snapshot, time_, preset, rpz_nm, hpz_ft, lookahead_s, method, out, li
     help="Where the windows run (same results on every engine).",
 )
 @click.option("--workers", type=click.IntRange(1, 4096), default=None, help="Workers of process/ray (default: cores).")
+@click.option(
+    "--conflicts/--no-conflicts",
+    default=True,
+    show_default=True,
+    help="Detect conflicts at every step and correlate the indicators with them.",
+)
+@click.option("--rpz-nm", type=FINITE, default=5.0, show_default=True, help="Conflicts: protected radius [NM].")
+@click.option("--hpz-ft", type=FINITE, default=1000.0, show_default=True, help="Conflicts: protected half height [ft].")
+@click.option("--lookahead-s", type=FINITE, default=300.0, show_default=True, help="Conflicts: look-ahead [s].")
+@click.option(
+    "--correlation-window-s",
+    type=FINITE,
+    default=600.0,
+    show_default=True,
+    help="Per-window correlation of indicators and conflicts: window [s].",
+)
 @_fail_cleanly
 def complexity(
     trajectories,
@@ -250,6 +266,11 @@ def complexity(
     window_s,
     engine,
     workers,
+    conflicts,
+    rpz_nm,
+    hpz_ft,
+    lookahead_s,
+    correlation_window_s,
 ):
     """Airspace complexity of TRAJECTORIES (CSV/Parquet: flight_id, time, lat, lon, alt_ft, ...):
     the interdependency graph of every step and its indicators -- edge density, strength,
@@ -267,6 +288,11 @@ def complexity(
             raise InputError(f"{name} must be > 0, got {v:g}")
     if not (0 < h_nm < thresh_h_nm and 0 < v_ft < thresh_v_ft):
         raise InputError("need 0 < --h-nm < --thresh-h-nm and 0 < --v-ft < --thresh-v-ft")
+    for name, v in (("--rpz-nm", rpz_nm), ("--hpz-ft", hpz_ft), ("--lookahead-s", lookahead_s)):
+        if not v > 0:
+            raise InputError(f"{name} must be > 0, got {v:g}")
+    if not correlation_window_s >= step_s:
+        raise InputError(f"--correlation-window-s must be >= --step-s ({step_s:g}), got {correlation_window_s:g}")
     source = str(trajectories) if trajectories is not None else (f"sample:{sample}" if sample else "synthetic")
     cfg = ComplexityConfig(
         source=source,
@@ -285,6 +311,11 @@ def complexity(
         communities_every_s=communities_every_s,
         seed=seed,
         window_s=window_s,
+        conflicts=conflicts,
+        rpz_nm=rpz_nm,
+        hpz_ft=hpz_ft,
+        lookahead_s=lookahead_s,
+        correlation_window_s=correlation_window_s,
     )
     with Progress("skysep complexity") as bar:
         res = run_complexity(
@@ -305,7 +336,18 @@ def complexity(
             f"  {name:<{width}}  mean {r['mean']:.4g}, max {r['max']:.4g} at {when(r['time_of_max'], res['start'])}, "
             f"correlation with occupancy {r['corr_with_occupancy']:+.2f}"
         )
+    corr = res["correlation"]
+    if corr is not None:
+        minutes = correlation_window_s / 60.0
+        click.echo(
+            f"{res['conflicts']:,} conflicts began over the period; correlation with conflicts "
+            f"(Spearman, per step / per {minutes:g}-min window):"
+        )
+        names = {"n_aircraft": "Occupancy", **{k: name for k, (name, _) in INDICATORS.items()}}
+        for key, r in corr.iterrows():
+            click.echo(f"  {names[key]:<{width}}  {r['per_step_spearman']:+.2f} / {r['per_window_spearman']:+.2f}")
     comm = ", communities.csv" if communities_every_s > 0 else ""
+    comm += ", correlation.csv" if conflicts else ""
     click.echo(f"wrote {out}/index.html (and sector.csv, aircraft.parquet{comm}, figures, config.json)")
 
 

@@ -168,7 +168,8 @@ def test_plain_names():
 def test_complexity_page_maps_the_busiest_step_with_the_analysis_graph(tmp_path):
     from skysep.complexity.graph import GraphThresholds, build_graph
     from skysep.complexity.timeseries import step_snapshot
-    from skysep.jobs.complexity import ComplexityConfig, _load, run_complexity
+    from skysep.jobs.complexity import ComplexityConfig, run_complexity
+    from skysep.jobs.sources import load_samples
     from skysep.traffic.trajectories import Filters, resample
 
     cfg = ComplexityConfig(source="synthetic", out=str(tmp_path / "cx"), seed=3, communities_every_s=120)
@@ -181,7 +182,7 @@ def test_complexity_page_maps_the_busiest_step_with_the_analysis_graph(tmp_path)
     assert "<th>edge_density" not in page and "<th>nnd" not in page and "<th>time_of_max" not in page
     assert "Correlation with occupancy" in page and "rolling mean" not in page  # the window is in the figures
     # the map's step: the analysis' own grid and graph at that instant, edge for edge
-    samples, _ = _load(cfg)
+    samples = load_samples(cfg.source, cfg.seed)
     k = int(round(float(res["summary"].loc["edge_density", "time_of_max"]) / cfg.step_s))
     th = GraphThresholds()
     snap = step_snapshot(samples, cfg.step_s, k, Filters(cfg.fl_min, cfg.fl_max), cfg.max_gap_s, th, cfg.seed)

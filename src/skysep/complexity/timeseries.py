@@ -2,8 +2,13 @@
 
 Sector table: ``time, n_aircraft, n_edges, edge_density, strength, clustering, nnd, degree,
 n_isolated`` (one row per step; ``time`` in seconds, or an ISO-8601 UTC timestamp when the
-input's times were ISO). Aircraft table: ``time, flight_id, degree, strength, clustering, nnd``.
-See :mod:`skysep.complexity.indicators` for definitions.
+input's times were ISO), and with conflict ``minima`` the engine's state-based detection at each
+step: ``conflicts`` (pairs predicted to lose separation within the look-ahead, LoS included),
+``los_pairs`` and ``new_conflicts`` (pairs in conflict now that were not at the previous step: a
+conflict counted once, where it begins). Aircraft table: ``time, flight_id, degree, strength,
+clustering, nnd``. See :mod:`skysep.complexity.indicators` for definitions.
+:func:`conflict_correlation` answers the report's open question over a period: how each
+indicator, and occupancy, goes with the number of conflicts, per step and per window.
 
 :func:`windowed_complexity` cuts a long period (a day of continental traffic) into windows of
 whole time steps and computes each on an executor (``local``, ``process``, ``ray``). Every edge
@@ -26,6 +31,8 @@ import pandas as pd
 from skysep.complexity.communities import communities
 from skysep.complexity.graph import GraphThresholds, InterdependencyGraph, build_graph
 from skysep.complexity.indicators import NodeIndicators, node_indicators, step_indicators
+from skysep.conflicts.detection import detect
+from skysep.conflicts.minima import SeparationMinima
 from skysep.traffic.trajectories import (
     Filters,
     Samples,
@@ -47,11 +54,62 @@ class ComplexityResult:
     aircraft: pd.DataFrame
 
 
-def complexity_timeseries(grid: TrajectoryGrid, thresholds: GraphThresholds | None = None) -> ComplexityResult:
-    """Build the graph of every step and the sector/aircraft indicator tables."""
+def complexity_timeseries(
+    grid: TrajectoryGrid, thresholds: GraphThresholds | None = None, minima: SeparationMinima | None = None
+) -> ComplexityResult:
+    """Build the graph of every step and the sector/aircraft indicator tables (with ``minima``,
+    the conflict columns too)."""
     g = build_graph(grid, thresholds)
     nodes = node_indicators(g)
-    return _tables(grid, g, nodes, step_indicators(g, grid.n_steps, nodes))
+    per_step = step_indicators(g, grid.n_steps, nodes)
+    if minima is not None:
+        per_step.update(step_conflicts(grid, minima).columns())
+    return _tables(grid, g, nodes, per_step)
+
+
+@dataclass(frozen=True, eq=False)
+class StepConflicts:
+    """Conflicts of every step of a grid: the counts, and the pairs of its first and last step (as
+    flight-index keys), with which the windows of a period join exactly (:meth:`after`)."""
+
+    conflicts: np.ndarray
+    los_pairs: np.ndarray
+    new_conflicts: np.ndarray
+    first_keys: np.ndarray
+    last_keys: np.ndarray
+
+    def columns(self) -> dict:
+        return {"conflicts": self.conflicts, "los_pairs": self.los_pairs, "new_conflicts": self.new_conflicts}
+
+    def after(self, previous_last_keys: np.ndarray) -> np.ndarray:
+        """``new_conflicts`` with the first step's counted against the previous window's last step."""
+        new = self.new_conflicts.copy()
+        if new.size:
+            new[0] = int((~np.isin(self.first_keys, previous_last_keys)).sum())
+        return new
+
+
+def step_conflicts(grid: TrajectoryGrid, minima: SeparationMinima) -> StepConflicts:
+    """State-based detection (:func:`~skysep.conflicts.detection.detect`) of the traffic of every
+    step of ``grid``; a pair is keyed by its two flights, so ``new_conflicts`` counts the pairs
+    not in conflict at the step before (at the grid's first step: all of them)."""
+    n = grid.n_steps
+    n_conf, n_los, new = np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64)
+    n_flights = np.int64(max(grid.flight_ids.size, 1))
+    prev = first = np.zeros(0, np.int64)
+    for k in range(n):  # one vectorised detection per step (each its own traffic)
+        a, b = int(grid.offsets[k]), int(grid.offsets[k + 1])
+        keys = np.zeros(0, np.int64)
+        if b - a >= 2:
+            c = detect(grid.state_at(k), minima)
+            fi, fj = grid.flight[a + c.i], grid.flight[a + c.j]
+            keys = np.minimum(fi, fj) * n_flights + np.maximum(fi, fj)
+            n_conf[k], n_los[k] = len(c), int(c.los.sum())
+        new[k] = int((~np.isin(keys, prev)).sum())
+        if k == 0:
+            first = keys
+        prev = keys
+    return StepConflicts(n_conf, n_los, new, first, prev)
 
 
 def window_grid(grid: TrajectoryGrid, k0: int, k1: int) -> TrajectoryGrid:
@@ -73,13 +131,30 @@ def _check_window_steps(who: str, window_steps) -> None:
         raise ValueError(f"{who}: window_steps must be an integer >= 1, got {window_steps!r}")
 
 
-def _window(grid: TrajectoryGrid, th: GraphThresholds | None, community_steps, seed: int):
-    """One window: graph, node indicators, step indicators and communities at ``community_steps``
-    (local step indices)."""
+def _window(grid: TrajectoryGrid, th: GraphThresholds | None, community_steps, seed: int, minima=None):
+    """One window: graph, node indicators, step indicators (with ``minima``: and the step
+    conflicts, their keys under ``"_conflicts"``) and communities at ``community_steps`` (local
+    step indices)."""
     g = build_graph(grid, th)
     nodes = node_indicators(g)
     comm = communities(grid, g, nodes, community_steps, seed=seed) if len(community_steps) else None
-    return g, nodes, step_indicators(g, grid.n_steps, nodes), comm
+    per_step = step_indicators(g, grid.n_steps, nodes)
+    if minima is not None:
+        sc = step_conflicts(grid, minima)
+        per_step.update(sc.columns(), _conflicts=sc)
+    return g, nodes, per_step, comm
+
+
+def _join_conflicts(per_steps: list[dict]) -> None:
+    """Consecutive windows' ``new_conflicts``, their first steps counted against the window before."""
+    prev = None
+    for d in per_steps:
+        sc = d.pop("_conflicts", None)
+        if sc is None:
+            continue
+        if prev is not None:
+            d["new_conflicts"] = sc.after(prev)
+        prev = sc.last_keys
 
 
 def windowed_complexity(
@@ -91,6 +166,7 @@ def windowed_complexity(
     engine: str = "local",
     workers: int | None = None,
     progress=None,
+    minima: SeparationMinima | None = None,
 ) -> tuple[ComplexityResult, pd.DataFrame | None]:
     """:func:`complexity_timeseries` (and communities every ``community_every`` steps, counted from
     step 0; 0: none) over windows of ``window_steps`` steps run on ``engine``. Returns the result
@@ -102,9 +178,10 @@ def windowed_complexity(
     items = []
     for k0, k1 in bounds:
         local = [k - k0 for k in range(k0, k1) if community_every and k % community_every == 0]
-        items.append((window_grid(grid, k0, k1), thresholds, local, seed))
+        items.append((window_grid(grid, k0, k1), thresholds, local, seed, minima))
     with executor(engine, workers) as ex:
         parts = map_ordered(ex, _window, items, progress=progress)
+    _join_conflicts([p[2] for p in parts])
     row0 = [int(grid.offsets[k0]) for k0, _ in bounds]
     cat = lambda arrays, dtype=None: np.concatenate(arrays) if arrays else np.zeros(0, dtype)  # noqa: E731
     g = InterdependencyGraph(
@@ -134,11 +211,12 @@ class StreamTotals:
     n_edges: int
 
 
-def _stream_window(samples: Samples, step_s, filters, max_gap_s, span, th, community_steps, seed):
+def _stream_window(samples: Samples, step_s, filters, max_gap_s, span, th, community_steps, seed, minima=None):
     grid = resample(samples, step_s, filters, max_gap_s, span=span)
-    g, nodes, per_step, comm = _window(grid, th, community_steps, seed)
+    g, nodes, per_step, comm = _window(grid, th, community_steps, seed, minima)
+    sc = per_step.pop("_conflicts", None)
     res = _tables(grid, g, nodes, per_step)
-    return res.sector, res.aircraft, comm, int(grid.lat.size), int(g.w.size)
+    return res.sector, res.aircraft, comm, int(grid.lat.size), int(g.w.size), sc
 
 
 def stream_complexity(
@@ -154,6 +232,7 @@ def stream_complexity(
     workers: int | None = None,
     on_aircraft=None,
     progress=None,
+    minima: SeparationMinima | None = None,
 ) -> StreamTotals:
     """The analysis of a period too long to hold at once (a continental day): windows of
     ``window_steps`` instants, each resampled from only the samples it needs, analysed (graph,
@@ -173,12 +252,16 @@ def stream_complexity(
         for k0, k1 in spans:
             local = [k - k0 for k in range(k0, k1) if community_every and (k - k_first) % community_every == 0]
             sp = (k0, k1)
-            yield (window_samples(samples, step_s, sp), step_s, filters, max_gap_s, sp, thresholds, local, seed)
+            yield (window_samples(samples, step_s, sp), step_s, filters, max_gap_s, sp, thresholds, local, seed, minima)
 
-    sectors, comms, n_nodes, n_edges = [], [], 0, 0
+    sectors, comms, n_nodes, n_edges, prev_keys = [], [], 0, 0, None
     with executor(engine, workers) as ex:
         in_flight = 1 if engine == "local" else None  # the local engine computes at submit
-        for sector, aircraft, comm, nn, ne in imap_ordered(ex, _stream_window, items(), in_flight, progress):
+        for sector, aircraft, comm, nn, ne, sc in imap_ordered(ex, _stream_window, items(), in_flight, progress):
+            if sc is not None:  # the window's first step against the previous window's last
+                if prev_keys is not None and len(sector):
+                    sector["new_conflicts"] = sc.after(prev_keys)
+                prev_keys = sc.last_keys
             sectors.append(sector)
             if comm is not None and len(comm):
                 comms.append(comm)
@@ -229,6 +312,48 @@ def summarize(sector: pd.DataFrame) -> pd.DataFrame:
             }
         )
     return pd.DataFrame(rows).set_index("indicator")
+
+
+CORRELATED = ("n_aircraft", "edge_density", "strength", "clustering", "nnd")
+"""Occupancy and the four indicators, as :func:`conflict_correlation` correlates them."""
+
+
+def _corr(x: pd.Series, y: pd.Series, method: str) -> float:
+    ok = x.notna() & y.notna()
+    if ok.sum() < 3 or x[ok].nunique() < 2 or y[ok].nunique() < 2:
+        return float("nan")  # undefined: too few points, or a constant series
+    return float(x[ok].corr(y[ok], method=method))
+
+
+def conflict_correlation(sector: pd.DataFrame, step_s: float, window_s: float = 600.0) -> pd.DataFrame:
+    """The report's open question (§8): how each indicator, and occupancy, goes with conflicts.
+    Per step: Pearson and Spearman correlation of the indicator with ``conflicts`` (pairs in
+    conflict at the step). Per window of ``window_s`` (from the first step): of the indicator's
+    window mean with the conflicts that began in the window (the sum of ``new_conflicts``).
+    NaN where undefined (a constant series, fewer than 3 points). One row per indicator."""
+    if "conflicts" not in sector:
+        raise ValueError("conflict_correlation: the sector table has no conflict columns (run with minima)")
+    if not window_s >= step_s > 0:
+        raise ValueError(f"conflict_correlation: need window_s >= step_s > 0, got {window_s:g} and {step_s:g}")
+    conf = sector["conflicts"].astype(float)
+    window = np.arange(len(sector)) // max(1, int(round(window_s / step_s)))
+    per_window = sector[list(CORRELATED)].astype(float).groupby(window).mean()
+    began = sector["new_conflicts"].astype(float).groupby(window).sum()
+    rows = []
+    for col in CORRELATED:
+        v = sector[col].astype(float)
+        rows.append(
+            {
+                "indicator": col,
+                "per_step_pearson": _corr(v, conf, "pearson"),
+                "per_step_spearman": _corr(v, conf, "spearman"),
+                "per_window_pearson": _corr(per_window[col], began, "pearson"),
+                "per_window_spearman": _corr(per_window[col], began, "spearman"),
+            }
+        )
+    out = pd.DataFrame(rows).set_index("indicator")
+    out.attrs.update(n_steps=len(sector), n_windows=int(window.max()) + 1 if len(sector) else 0, window_s=window_s)
+    return out
 
 
 def step_snapshot(

@@ -20,7 +20,8 @@ from pathlib import Path
 from skysep import units
 from skysep.complexity.communities import communities_table, track_communities
 from skysep.complexity.graph import GraphThresholds
-from skysep.complexity.timeseries import step_snapshot, stream_complexity, summarize
+from skysep.complexity.timeseries import conflict_correlation, step_snapshot, stream_complexity, summarize
+from skysep.conflicts.minima import SeparationMinima
 from skysep.errors import InputError
 from skysep.files import atomic_dir, write_table, write_text
 from skysep.jobs.sources import load_samples
@@ -65,6 +66,16 @@ class ComplexityConfig:
     window_s: float = 3600.0
     """Work item of the graph, indicators and communities: this much of the period, in whole steps
     (any engine; the results do not depend on it)."""
+    conflicts: bool = True
+    """Detect conflicts at every step and correlate them with the indicators."""
+    rpz_nm: float = 5.0
+    """Conflict detection: protected radius [NM]."""
+    hpz_ft: float = 1000.0
+    """Conflict detection: protected half height [ft]."""
+    lookahead_s: float = 300.0
+    """Conflict detection: look-ahead [s]."""
+    correlation_window_s: float = 600.0
+    """Window of the per-window correlation of indicators with conflicts [s]."""
 
 
 class _ParquetStream:
@@ -151,10 +162,18 @@ def _run_complexity(
     every = max(1, int(round(cfg.communities_every_s / cfg.step_s))) if cfg.communities_every_s > 0 else 0
     window = max(1, int(cfg.window_s // cfg.step_s))
     filters = Filters(cfg.fl_min, cfg.fl_max, sector)
+    minima = (
+        SeparationMinima.enroute(
+            horizontal_m=cfg.rpz_nm * units.NM, vertical_m=cfg.hpz_ft * units.FT, lookahead_s=cfg.lookahead_s
+        )
+        if cfg.conflicts
+        else None
+    )
     with _ParquetStream(out / "aircraft.parquet") as aircraft:
         res = stream_complexity(
-            samples, cfg.step_s, filters, cfg.max_gap_s, th, window, every, cfg.seed, engine, workers, aircraft.write
-        )
+            samples, cfg.step_s, filters, cfg.max_gap_s, th, window, every, cfg.seed, engine, workers, aircraft.write,
+            minima=minima,
+        )  # fmt: skip
     if not len(res.sector):
         raise InputError(
             f"{cfg.source}: no traffic left after the filters (FL{cfg.fl_min}-FL{cfg.fl_max}"
@@ -168,6 +187,10 @@ def _run_complexity(
     summary = summarize(res.sector)
     write_table(res.sector, out / "sector.csv")
     write_table(summary.reset_index(), out / "summary.csv")
+    correlation = None
+    if cfg.conflicts:
+        correlation = conflict_correlation(res.sector, cfg.step_s, max(cfg.correlation_window_s, cfg.step_s))
+        write_table(correlation.reset_index(), out / "correlation.csv")
     if comm is not None:
         write_table(comm, out / "communities.csv")
     config = {
@@ -177,6 +200,7 @@ def _run_complexity(
         "n_steps": len(res.sector),
         "n_nodes": res.n_nodes,
         "n_edges": res.n_edges,
+        "n_conflicts": int(res.sector["new_conflicts"].sum()) if cfg.conflicts else None,
     }
     write_text(json.dumps(config, indent=1, default=str) + "\n", out / "config.json")
     title = f"skysep complexity: {cfg.source}"
@@ -189,7 +213,7 @@ def _run_complexity(
     images = [plot_map(out, _tracks(samples), snap, _rings(sector), title)]
     images += plot_indicators(res.sector, out, title)
     hotspots = track_communities(comm) if comm is not None and len(comm) else None
-    write_page(out, title, summary, config, images, comm, hotspots, t0=start)
+    write_page(out, title, summary, config, images, comm, hotspots, t0=start, correlation=correlation)
     return {
         "n_steps": len(res.sector),
         "n_flights": int(samples.flight_ids.size),
@@ -198,6 +222,8 @@ def _run_complexity(
         "compute_s": t2 - t1,
         "total_s": time.perf_counter() - t0,
         "summary": summary,
+        "correlation": correlation,
+        "conflicts": int(res.sector["new_conflicts"].sum()) if cfg.conflicts else None,
         "start": start,
         "out": out,
     }

@@ -233,6 +233,10 @@ _CONFIG = {
     "fl_max": "Highest flight level kept",
     "sector": "Sector (GeoJSON)",
     "communities_every_s": "Communities every (s)",
+    "rpz_nm": "Conflicts: protected radius (NM)",
+    "hpz_ft": "Conflicts: protected half height (ft)",
+    "lookahead_s": "Conflicts: look-ahead (s)",
+    "correlation_window_s": "Correlation window (s)",
     "seed": "Seed (communities)",
     "n_flights": "Flights",
     "n_steps": "Time steps",
@@ -257,6 +261,37 @@ def _cell(v) -> str:
     return "–" if v is None or (isinstance(v, float) and v != v) else f"{v:.4g}" if isinstance(v, float) else str(v)
 
 
+_CORRELATION_COLUMNS = {
+    "per_step_pearson": "Per step: Pearson",
+    "per_step_spearman": "Per step: Spearman",
+    "per_window_pearson": "Per window: Pearson",
+    "per_window_spearman": "Per window: Spearman",
+}
+
+
+def _correlation_section(correlation: pd.DataFrame, config: dict) -> str:
+    """The report's open question, answered for this traffic: each indicator against conflicts."""
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in ["Indicator", *_CORRELATION_COLUMNS.values()])
+    body = "".join(
+        f"<tr><th>{html.escape(ROWS.get(k, k))}</th>"
+        + "".join(f"<td>{_cell(row[c])}</td>" for c in _CORRELATION_COLUMNS)
+        + "</tr>"
+        for k, row in correlation.iterrows()
+    )
+    minutes = _cell(correlation.attrs.get("window_s", config.get("correlation_window_s", 600)) / 60.0)
+    return (
+        "<h2>Indicators and conflicts</h2>"
+        f"<p>Conflicts are the engine's state-based predictions at every step (R {_cell(config.get('rpz_nm'))} NM, "
+        f"H {_cell(config.get('hpz_ft'))} ft, look-ahead {_cell(config.get('lookahead_s'))} s, losses of separation "
+        f"included): {_cell(config.get('n_conflicts'))} conflicts began over the period. Per step: the indicator "
+        "against the number of pairs in conflict at that step. Per window: its mean over each "
+        f"{minutes}-minute window against the conflicts that began in the window. 1 and -1: the two move together "
+        "(or oppositely); 0: no linear (Pearson) or rank (Spearman) relation; – where undefined (a constant "
+        f'series). Table: <a href="correlation.csv">correlation.csv</a>; the counts per step are in sector.csv.</p>'
+        f'<div class="wide"><table class="t"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>'
+    )
+
+
 def write_page(
     out: Path,
     title: str,
@@ -266,10 +301,12 @@ def write_page(
     communities: pd.DataFrame | None = None,
     hotspots: pd.DataFrame | None = None,
     t0=None,
+    correlation: pd.DataFrame | None = None,
 ) -> Path:
     """index.html beside the images and tables; ``hotspots``: the communities followed over time
     (:func:`skysep.complexity.communities.track_communities`, computed by the job), the first 15
     shown; ``t0``: the first step's time (seconds input), from which times are counted."""
+    corr = _correlation_section(correlation, config) if correlation is not None else ""
     shown = summary.copy()
     if "time_of_max" in shown:
         shown["time_of_max"] = [when(t, t0) for t in shown["time_of_max"]]
@@ -325,6 +362,7 @@ linearly to zero at the thresholds. Four indicators of that graph are shown besi
 (a row per aircraft and step){comm_link}, <a href="summary.csv">summary.csv</a>, <a href="config.json">config.json</a>.</p>
 <h2>Summary over the period</h2><div class="wide">{rows}</div>
 <p>Correlation with occupancy (Pearson, over the steps): how much of an indicator occupancy alone already says.</p>
+{corr}
 {imgs}
 <div class="wide">{comm}</div>
 <h2>Configuration</h2><table class="t">{conf}</table>
