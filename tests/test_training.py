@@ -271,3 +271,46 @@ def test_train_progress_says_what_it_does_before_the_first_step(tmp_path, monkey
     )
     first_rate = next(k for k, ln in enumerate(lines) if "env-steps/s" in ln)
     assert prep < first_rate and "train dgn: done in" in r.output, r.output
+
+
+def test_a_training_mix_adds_each_sets_own_split(tmp_path):
+    """--scenarios: a set's train split trains beside the generated pool, its test split is held
+    out beside theirs (ids prefixed by the set); a set of the other env, or with no manifest, is
+    refused in one line naming it; the run records the sets and resumes with them."""
+    import json as _json
+
+    from skysep.errors import InputError
+    from skysep.jobs.generate import generate_set
+    from skysep.training import Trainer
+
+    generate_set("enroute", tmp_path / "real", count=40, agents=2, seed=4)
+    man = _json.loads((tmp_path / "real" / "manifest.json").read_text())
+    cfg = TrainConfig(**{**TINY_MADDPG, "scenarios": [str(tmp_path / "real")]})
+    plain = Trainer(TrainConfig(**TINY_MADDPG), num_envs=2, buffer=False)
+    mixed = Trainer(cfg, num_envs=2, buffer=False)
+    extra_train = [s.id for s in mixed.train_scen[len(plain.train_scen) :]]
+    extra_test = [s.id for s in mixed.test_scen[len(plain.test_scen) :]]
+    assert extra_train == [f"real/{i}" for i in man["split"]["train"]]
+    assert extra_test == [f"real/{i}" for i in man["split"]["test"]][: cfg.eval_scenarios]
+    assert [s.id for s in mixed.train_scen[: len(plain.train_scen)]] == [s.id for s in plain.train_scen]
+    generate_set("uav", tmp_path / "uav", count=10, agents=3, seed=1)
+    with pytest.raises(InputError, match=r"--scenarios .*uav: scenario 'uav-\d+' was made by 'uav-algorithm2'"):
+        Trainer(TrainConfig(**{**TINY_MADDPG, "scenarios": [str(tmp_path / "uav")]}), num_envs=2, buffer=False)
+    (tmp_path / "lone").mkdir()
+    (tmp_path / "lone" / "scenarios.jsonl").write_bytes((tmp_path / "real" / "scenarios.jsonl").read_bytes())
+    with pytest.raises(InputError, match=r"--scenarios .*lone: .*needs the manifest.json"):
+        Trainer(TrainConfig(**{**TINY_MADDPG, "scenarios": [str(tmp_path / "lone")]}), num_envs=2, buffer=False)
+    with pytest.raises(InputError, match="scenarios must be a list"):
+        TrainConfig(**{**TINY_MADDPG, "scenarios": "real"})
+    r = CliRunner().invoke(
+        main,
+        ["train", "maddpg", "--steps", "64", "--log-every", "64", "--eval-every", "64", "--checkpoint-every", "64",
+         "--pool-size", "40", "--num-envs", "8", "--scenarios", str(tmp_path / "real"), "--no-progress",
+         "--out", str(tmp_path / "run")],
+    )  # fmt: skip
+    assert r.exit_code == 0, r.output
+    saved = _json.loads((tmp_path / "run" / "config.json").read_text())["train"]
+    assert saved["scenarios"] == [str((tmp_path / "real").resolve())]
+    cli_cfg = TrainConfig(algo="maddpg", pool_size=40, scenarios=[str((tmp_path / "real").resolve())])
+    held_out = len(Trainer(cli_cfg, num_envs=2, buffer=False).test_scen)
+    assert _json.loads((tmp_path / "run" / "summary.json").read_text())["test_scenarios"] == held_out

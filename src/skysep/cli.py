@@ -926,6 +926,13 @@ def demo_detect(out, n, fly_s, seed, force):
 )
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 @click.option("--force", is_flag=True, help="Start in a non-empty --out that holds no run (its content is replaced).")
+@click.option(
+    "--scenarios",
+    "scenario_sets",
+    multiple=True,
+    type=click.Path(exists=True, path_type=Path),
+    help="A generate folder mixed into the pool (its train split trains, its test split is held out); repeatable.",
+)
 @_fail_cleanly
 def train(
     algo,
@@ -951,6 +958,7 @@ def train(
     init_from,
     no_progress,
     force,
+    scenario_sets,
 ):
     """Train MADDPG on en-route pairs or DGN on multi-UAV compound conflicts; writes config.json,
     metrics.csv, checkpoint.pt, policy.pt and summary.json to --out."""
@@ -987,6 +995,8 @@ def train(
     }
     if agent_options:
         given["agent_overrides"] = _key_values(agent_options, "--agent-option")
+    if scenario_sets:
+        given["scenarios"] = [str(p.resolve()) for p in scenario_sets]
     if resume:
         where = f"{out}/config.json"
         try:

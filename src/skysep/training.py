@@ -33,6 +33,7 @@ import json
 import math
 import time
 from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -92,6 +93,10 @@ class TrainConfig:
     rollout_steps: int = 25
     """Batched steps a rollout worker makes per round; its weights are one round old (it collects
     round r + 1 while the learner trains on round r)."""
+    scenarios: tuple = ()
+    """Scenario sets (``skysep generate`` folders) mixed into the pool: each one's train split
+    trains beside the generated scenarios, its test split is held out beside theirs (recorded
+    traffic's pairs, ``generate enroute --traffic``)."""
     env_overrides: dict = field(default_factory=dict)
     """Env config fields to override (e.g. reward weights)."""
     agent_overrides: dict = field(default_factory=dict)
@@ -137,6 +142,9 @@ class TrainConfig:
             )
         if not 0 < self.test_fraction < 1:
             raise InputError(f"train: test_fraction must be in (0, 1), got {self.test_fraction!r}")
+        if not (isinstance(self.scenarios, (tuple, list)) and all(isinstance(p, str) for p in self.scenarios)):
+            raise InputError(f"train: scenarios must be a list of scenario-set folders, got {self.scenarios!r}")
+        object.__setattr__(self, "scenarios", tuple(self.scenarios))
         known = {f.name for f in fields(alg.config)}
         unknown = sorted(set(self.agent_overrides) - known)
         if unknown:
@@ -154,6 +162,26 @@ def _split_scenarios(scen: list, test_fraction: float, seed: int) -> tuple[list,
     train_ids, test_ids = split(scen, test_fraction, seed=seed)
     tr, te = set(train_ids), set(test_ids)
     return [s for s in scen if s.id in tr], [s for s in scen if s.id in te]
+
+
+def _scenario_split(path: str, part: str, generator: str) -> list:
+    """The ``part`` split of the scenario set at ``path``, ids prefixed by the set's folder name."""
+    from dataclasses import replace
+
+    from skysep.scenarios.io import load_scenario_set
+
+    try:
+        scen, where = load_scenario_set(path, part)
+    except ValueError as exc:
+        raise InputError(f"--scenarios {path}: {exc}") from None
+    wrong = [s for s in scen if not s.generator.startswith(generator)]
+    if wrong:
+        raise InputError(
+            f"--scenarios {path}: scenario {wrong[0].id!r} was made by {wrong[0].generator!r}; this env plays "
+            f"{generator} scenarios"
+        )
+    name = Path(path).name if Path(path).is_dir() else Path(path).parent.name
+    return [replace(s, id=f"{name}/{s.id}") for s in scen]
 
 
 class Trainer:
@@ -186,6 +214,10 @@ class Trainer:
                 f"{cfg.test_fraction:g} (whole bases go to one side); use a larger --pool-size"
             )
         self.test_scen = self.test_scen[: cfg.eval_scenarios]
+        for path in cfg.scenarios:  # a training mix: each set's own split, its ids prefixed by the set
+            tr, te = (_scenario_split(path, part, env.generator) for part in ("train", "test"))
+            self.train_scen += tr
+            self.test_scen += te[: cfg.eval_scenarios]
         self.vec = env.vec(num_envs or cfg.num_envs, self.env_config, scenarios=self.train_scen)
 
     def step(self, obs, info, agent_steps: int):
