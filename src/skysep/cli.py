@@ -642,6 +642,90 @@ def evaluate(policies, scenarios, out, seed, replays, force, engine, workers, sp
     )
 
 
+@main.command(short_help="A recorded day flown again with a resolution policy: conflicts and complexity before/after.")
+@click.argument("trajectories", required=False, type=click.Path(dir_okay=False, path_type=Path))
+@click.option(
+    "--sample", type=click.Choice(["switzerland", "quickstart"]), default=None, help="A traffic-library sample."
+)
+@click.option(
+    "--policy",
+    default="maddpg-enroute+shield",
+    show_default=True,
+    help="Who resolves: an en-route policy (shipped name, policy.pt, run folder; +shield) or a baseline (mvp, vo, ...).",
+)
+@click.option("--period", nargs=2, default=None, metavar="START END", help="Only this part (seconds or ISO-8601).")
+@click.option("--rpz-nm", type=FINITE, default=5.0, show_default=True, help="Hand-over: protected radius [NM].")
+@click.option("--hpz-ft", type=FINITE, default=1000.0, show_default=True, help="Hand-over: protected half height [ft].")
+@click.option("--lookahead-s", type=FINITE, default=300.0, show_default=True, help="Hand-over: look-ahead [s].")
+@click.option(
+    "--radius-nm", type=FINITE, default=100.0, show_default=True, help="Episode: surrounding traffic within [NM]."
+)
+@click.option(
+    "--rejoin-s", type=FINITE, default=300.0, show_default=True, help="Rejoin the recorded route this far ahead [s]."
+)
+@click.option("--fl-min", type=FINITE, default=250.0, show_default=True, help="Lowest flight level kept (-1: none).")
+@click.option("--fl-max", type=FINITE, default=None, help="Highest flight level kept.")
+@click.option("--seed", type=SEED, default=0, show_default=True)
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
+@click.option("--force", is_flag=True, help="Replace --out even if it is a non-empty folder skysep did not write.")
+@_fail_cleanly
+def whatif(
+    trajectories, sample, policy, period, rpz_nm, hpz_ft, lookahead_s, radius_nm, rejoin_s, fl_min, fl_max, seed,
+    out, force,
+):  # fmt: skip
+    """Fly the recorded TRAJECTORIES again: whenever the engine predicts a conflict, the pair is
+    handed to --policy, steered until clear and sent back to its recorded route; everyone else
+    flies as recorded. Writes conflicts, LoS and NMAC before/after, each resolved aircraft's extra
+    track, delay and fuel, the four complexity indicators and occupancy before/after, and
+    index.html to --out."""
+    from skysep.evaluation.whatif import WhatIfConfig
+    from skysep.files import check_output
+    from skysep.jobs.whatif import run_whatif_job
+    from skysep.progress import Progress
+
+    check_output(out)
+    if (trajectories is None) == (sample is None):
+        raise InputError("give TRAJECTORIES or --sample (one of them)")
+    source = str(trajectories) if trajectories is not None else f"sample:{sample}"
+    cfg = WhatIfConfig(
+        policy=policy, rpz_nm=rpz_nm, hpz_ft=hpz_ft, lookahead_s=lookahead_s, radius_nm=radius_nm,
+        rejoin_s=rejoin_s, fl_min=None if fl_min < 0 else fl_min, fl_max=fl_max, seed=seed,
+    )  # fmt: skip
+    span = None
+    if period is not None:
+        from skysep.jobs.sources import load_samples
+        from skysep.traffic.tables import parse_instant
+
+        kind = load_samples(source, seed).time_kind
+        try:
+            span = tuple(parse_instant(v, kind) for v in period)
+        except InputError as exc:
+            raise InputError(str(exc).replace("--time", "--period")) from None
+        if not span[0] < span[1]:
+            raise InputError(f"--period {period[0]} {period[1]}: START must be before END")
+    with Progress("skysep whatif") as bar:
+        r = run_whatif_job(source, out, cfg, span, force=force, progress=lambda k, n: bar.update(completed=k, total=n))
+    comp, pl = r["comparison"], r["aircraft"]["value"]
+    click.echo(
+        f"{int(pl['resolved aircraft']):,} aircraft resolved by {policy} ({int(pl['pairs handed to the policy']):,} "
+        f"pairs; episodes solved {pl['episodes solved (%)']:.1f} %); per aircraft: extra track "
+        f"{pl['extra track per aircraft, mean (NM)']:.2f} NM, delay {pl['delay per aircraft, mean (s)']:.0f} s, "
+        f"fuel {pl['extra fuel per aircraft, mean (kg)']:.1f} kg"
+    )
+    for key, name in (("conflicts_began", "conflicts"), ("los", "losses of separation"), ("nmac", "NMAC")):
+        click.echo(
+            f"  {name}: {int(comp.loc[key, 'before']):,} as recorded -> {int(comp.loc[key, 'after']):,} resolved"
+        )
+    from skysep.report.labels import INDICATORS
+
+    for key, (name, _) in INDICATORS.items():
+        b, a = comp.loc[f"{key}_mean", "before"], comp.loc[f"{key}_mean", "after"]
+        click.echo(f"  {name}, mean: {b:.4g} -> {a:.4g} ({a - b:+.3g})")
+    click.echo(
+        f"wrote {out}/index.html (and comparison.csv, resolutions.csv, sector_*.csv, flown.parquet) in {r['total_s']:.0f} s"
+    )
+
+
 @main.command(short_help="The benchmark card: every family x every method, after fly-out.")
 @click.option(
     "--suite", type=click.Choice(["default"]), default="default", show_default=True, help="Named set of families."

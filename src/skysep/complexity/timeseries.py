@@ -4,8 +4,8 @@ Sector table: ``time, n_aircraft, n_edges, edge_density, strength, clustering, n
 n_isolated`` (one row per step; ``time`` in seconds, or an ISO-8601 UTC timestamp when the
 input's times were ISO), and with conflict ``minima`` the engine's state-based detection at each
 step: ``conflicts`` (pairs predicted to lose separation within the look-ahead, LoS included),
-``los_pairs`` and ``new_conflicts`` (pairs in conflict now that were not at the previous step: a
-conflict counted once, where it begins). Aircraft table: ``time, flight_id, degree, strength,
+``los_pairs``, ``nmac_pairs``, and ``new_conflicts``, ``new_los``, ``new_nmac`` (pairs in that
+state now that were not at the previous step: an event counted once, where it begins). Aircraft table: ``time, flight_id, degree, strength,
 clustering, nnd``. See :mod:`skysep.complexity.indicators` for definitions.
 :func:`conflict_correlation` answers the report's open question over a period: how each
 indicator, and occupancy, goes with the number of conflicts, per step and per window.
@@ -67,49 +67,83 @@ def complexity_timeseries(
     return _tables(grid, g, nodes, per_step)
 
 
+KINDS = ("conflicts", "los", "nmac")
+"""What :func:`step_conflicts` counts: predicted conflicts (LoS included), losses of separation, NMAC."""
+
+
 @dataclass(frozen=True, eq=False)
 class StepConflicts:
-    """Conflicts of every step of a grid: the counts, and the pairs of its first and last step (as
-    flight-index keys), with which the windows of a period join exactly (:meth:`after`)."""
+    """Conflicts of every step of a grid: per step, the pairs in conflict, in LoS and in NMAC, and
+    those that began there (not so at the step before); with the pairs of the first and last step
+    (flight-index keys per kind), with which the windows of a period join exactly (:meth:`after`)."""
 
-    conflicts: np.ndarray
-    los_pairs: np.ndarray
-    new_conflicts: np.ndarray
-    first_keys: np.ndarray
-    last_keys: np.ndarray
+    counts: dict
+    """kind -> (n_steps,) pairs of that kind at each step."""
+    new: dict
+    """kind -> (n_steps,) pairs of that kind at the step that were not at the step before."""
+    first_keys: dict
+    last_keys: dict
+
+    @property
+    def conflicts(self) -> np.ndarray:
+        return self.counts["conflicts"]
+
+    @property
+    def los_pairs(self) -> np.ndarray:
+        return self.counts["los"]
+
+    @property
+    def new_conflicts(self) -> np.ndarray:
+        return self.new["conflicts"]
 
     def columns(self) -> dict:
-        return {"conflicts": self.conflicts, "los_pairs": self.los_pairs, "new_conflicts": self.new_conflicts}
+        """The sector table's columns: ``conflicts, los_pairs, nmac_pairs, new_conflicts, new_los, new_nmac``."""
+        return {
+            "conflicts": self.counts["conflicts"],
+            "los_pairs": self.counts["los"],
+            "nmac_pairs": self.counts["nmac"],
+            "new_conflicts": self.new["conflicts"],
+            "new_los": self.new["los"],
+            "new_nmac": self.new["nmac"],
+        }
 
-    def after(self, previous_last_keys: np.ndarray) -> np.ndarray:
-        """``new_conflicts`` with the first step's counted against the previous window's last step."""
-        new = self.new_conflicts.copy()
-        if new.size:
-            new[0] = int((~np.isin(self.first_keys, previous_last_keys)).sum())
-        return new
+    def after(self, previous_last_keys: dict) -> dict:
+        """The ``new_*`` columns with the first step's counted against the previous window's last step."""
+        out = {}
+        for kind in KINDS:
+            new = self.new[kind].copy()
+            if new.size:
+                new[0] = int((~np.isin(self.first_keys[kind], previous_last_keys[kind])).sum())
+            out["new_conflicts" if kind == "conflicts" else f"new_{kind}"] = new
+        return out
 
 
 def step_conflicts(grid: TrajectoryGrid, minima: SeparationMinima) -> StepConflicts:
     """State-based detection (:func:`~skysep.conflicts.detection.detect`) of the traffic of every
-    step of ``grid``; a pair is keyed by its two flights, so ``new_conflicts`` counts the pairs
-    not in conflict at the step before (at the grid's first step: all of them)."""
+    step of ``grid``; a pair is keyed by its two flights, so the ``new`` counts are the pairs not
+    in that state at the step before (at the grid's first step: all of them)."""
     n = grid.n_steps
-    n_conf, n_los, new = np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64)
+    counts = {kind: np.zeros(n, np.int64) for kind in KINDS}
+    new = {kind: np.zeros(n, np.int64) for kind in KINDS}
     n_flights = np.int64(max(grid.flight_ids.size, 1))
-    prev = first = np.zeros(0, np.int64)
+    empty = np.zeros(0, np.int64)
+    prev = {kind: empty for kind in KINDS}
+    first = dict(prev)
     for k in range(n):  # one vectorised detection per step (each its own traffic)
         a, b = int(grid.offsets[k]), int(grid.offsets[k + 1])
-        keys = np.zeros(0, np.int64)
+        keys = dict.fromkeys(KINDS, empty)
         if b - a >= 2:
             c = detect(grid.state_at(k), minima)
             fi, fj = grid.flight[a + c.i], grid.flight[a + c.j]
-            keys = np.minimum(fi, fj) * n_flights + np.maximum(fi, fj)
-            n_conf[k], n_los[k] = len(c), int(c.los.sum())
-        new[k] = int((~np.isin(keys, prev)).sum())
+            key = np.minimum(fi, fj) * n_flights + np.maximum(fi, fj)
+            keys = {"conflicts": key, "los": key[c.los], "nmac": key[c.nmac]}
+        for kind in KINDS:
+            counts[kind][k] = keys[kind].size
+            new[kind][k] = int((~np.isin(keys[kind], prev[kind])).sum())
         if k == 0:
             first = keys
         prev = keys
-    return StepConflicts(n_conf, n_los, new, first, prev)
+    return StepConflicts(counts, new, first, prev)
 
 
 def window_grid(grid: TrajectoryGrid, k0: int, k1: int) -> TrajectoryGrid:
@@ -153,7 +187,7 @@ def _join_conflicts(per_steps: list[dict]) -> None:
         if sc is None:
             continue
         if prev is not None:
-            d["new_conflicts"] = sc.after(prev)
+            d.update(sc.after(prev))
         prev = sc.last_keys
 
 
@@ -260,7 +294,8 @@ def stream_complexity(
         for sector, aircraft, comm, nn, ne, sc in imap_ordered(ex, _stream_window, items(), in_flight, progress):
             if sc is not None:  # the window's first step against the previous window's last
                 if prev_keys is not None and len(sector):
-                    sector["new_conflicts"] = sc.after(prev_keys)
+                    for col, values in sc.after(prev_keys).items():
+                        sector[col] = values
                 prev_keys = sc.last_keys
             sectors.append(sector)
             if comm is not None and len(comm):

@@ -27,7 +27,7 @@ ROWS = {
 """Plain names of the summary table's rows."""
 
 
-def _x(sector: pd.DataFrame):
+def time_x(sector: pd.DataFrame):
     t = sector["time"]
     if pd.api.types.is_datetime64_any_dtype(t):
         return (t.dt.tz_convert("UTC").dt.tz_localize(None) if t.dt.tz is not None else t), "time (UTC)"
@@ -49,7 +49,7 @@ def rolling_window(sector: pd.DataFrame, minutes: float = 5.0) -> int:
     return 1 if dt_s is None else max(3, int(round(minutes * 60.0 / max(dt_s, 1e-9))))
 
 
-def _time_axis(ax, x) -> None:
+def time_axis(ax, x) -> None:
     from matplotlib import dates as mdates
 
     if pd.api.types.is_datetime64_any_dtype(x):  # the date once (at its first tick), then hours
@@ -74,7 +74,7 @@ def plot_indicators(sector: pd.DataFrame, out: Path, title: str) -> list[Path]:
     from matplotlib.ticker import MaxNLocator
 
     out.mkdir(parents=True, exist_ok=True)
-    x, xlabel = _x(sector)
+    x, xlabel = time_x(sector)
     win = rolling_window(sector)
     paths = []
     figs = (
@@ -100,7 +100,7 @@ def plot_indicators(sector: pd.DataFrame, out: Path, title: str) -> list[Path]:
             ax.yaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_xlabel(xlabel)
         ax.grid(alpha=0.3)
-        _time_axis(ax, x)
+        time_axis(ax, x)
         if twin:
             ax2 = ax.twinx()
             tw_label = "occupancy (aircraft)" if twin == "n_aircraft" else "isolated aircraft (no neighbour)"
@@ -257,7 +257,7 @@ def when(t, t0=None) -> str:
     return ts.strftime("%Y-%m-%d %H:%M:%S UTC")
 
 
-def _cell(v) -> str:
+def cell(v) -> str:
     return "–" if v is None or (isinstance(v, float) and v != v) else f"{v:.4g}" if isinstance(v, float) else str(v)
 
 
@@ -274,16 +274,16 @@ def _correlation_section(correlation: pd.DataFrame, config: dict) -> str:
     head = "".join(f"<th>{html.escape(c)}</th>" for c in ["Indicator", *_CORRELATION_COLUMNS.values()])
     body = "".join(
         f"<tr><th>{html.escape(ROWS.get(k, k))}</th>"
-        + "".join(f"<td>{_cell(row[c])}</td>" for c in _CORRELATION_COLUMNS)
+        + "".join(f"<td>{cell(row[c])}</td>" for c in _CORRELATION_COLUMNS)
         + "</tr>"
         for k, row in correlation.iterrows()
     )
-    minutes = _cell(correlation.attrs.get("window_s", config.get("correlation_window_s", 600)) / 60.0)
+    minutes = cell(correlation.attrs.get("window_s", config.get("correlation_window_s", 600)) / 60.0)
     return (
         "<h2>Indicators and conflicts</h2>"
-        f"<p>Conflicts are the engine's state-based predictions at every step (R {_cell(config.get('rpz_nm'))} NM, "
-        f"H {_cell(config.get('hpz_ft'))} ft, look-ahead {_cell(config.get('lookahead_s'))} s, losses of separation "
-        f"included): {_cell(config.get('n_conflicts'))} conflicts began over the period. Per step: the indicator "
+        f"<p>Conflicts are the engine's state-based predictions at every step (R {cell(config.get('rpz_nm'))} NM, "
+        f"H {cell(config.get('hpz_ft'))} ft, look-ahead {cell(config.get('lookahead_s'))} s, losses of separation "
+        f"included): {cell(config.get('n_conflicts'))} conflicts began over the period. Per step: the indicator "
         "against the number of pairs in conflict at that step. Per window: its mean over each "
         f"{minutes}-minute window against the conflicts that began in the window. 1 and -1: the two move together "
         "(or oppositely); 0: no linear (Pearson) or rank (Spearman) relation; – where undefined (a constant "
@@ -313,7 +313,7 @@ def write_page(
     shown = shown.rename(columns=_SUMMARY_COLUMNS)
     head = "".join(f"<th>{html.escape(c)}</th>" for c in ["Indicator", *shown.columns])
     body = "".join(
-        f"<tr><th>{html.escape(ROWS.get(k, k))}</th>" + "".join(f"<td>{_cell(v)}</td>" for v in row) + "</tr>"
+        f"<tr><th>{html.escape(ROWS.get(k, k))}</th>" + "".join(f"<td>{cell(v)}</td>" for v in row) + "</tr>"
         for k, row in zip(shown.index, shown.itertuples(index=False))
     )
     rows = f'<table class="t"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
@@ -343,7 +343,7 @@ def write_page(
         for p in images
     )
     conf = "".join(
-        f"<tr><th>{html.escape(label)}</th><td>{html.escape(_cell(config.get(key)))}</td></tr>"
+        f"<tr><th>{html.escape(label)}</th><td>{html.escape(cell(config.get(key)))}</td></tr>"
         for key, label in _CONFIG.items()
         if key in config and config.get(key) is not None
     )
@@ -354,8 +354,8 @@ table.t thead th{{background:#f3f3f3}} table.t tbody th{{text-align:left;font-we
 figcaption{{color:#444;font-size:14px}} span.m{{white-space:nowrap;margin-right:.4em}} .wide{{overflow-x:auto}}</style></head><body>
 <h1>{html.escape(title)}</h1>
 <p>Airspace complexity as the connectivity of the interdependency graph of each time step (Isufaj, §7): two
-aircraft interact when they are within {_cell(config.get("thresh_h_nm"))} NM and {_cell(config.get("thresh_v_ft"))} ft
-of each other, with full weight at or inside {_cell(config.get("h_nm"))} NM and {_cell(config.get("v_ft"))} ft, falling
+aircraft interact when they are within {cell(config.get("thresh_h_nm"))} NM and {cell(config.get("thresh_v_ft"))} ft
+of each other, with full weight at or inside {cell(config.get("h_nm"))} NM and {cell(config.get("v_ft"))} ft, falling
 linearly to zero at the thresholds. Four indicators of that graph are shown beside plain occupancy:</p>
 <ul>{units}</ul>
 <p>Tables: <a href="sector.csv">sector.csv</a> (a row per step), <a href="aircraft.parquet">aircraft.parquet</a>

@@ -137,6 +137,16 @@ def _fuel_flow(aircraft_type: str):
     return FuelFlow(aircraft_type), float(prop.aircraft(aircraft_type)["mtow"])
 
 
+def fuel_flow(aircraft_type: str, alt_m, tas_ms, mass_fraction: float = 0.8) -> np.ndarray:
+    """OpenAP ``FuelFlow.enroute`` [kg/s] of one type, level, at true airspeeds ``tas_ms`` and
+    altitudes ``alt_m`` (vectorised), mass ``mass_fraction`` MTOW."""
+    ff, mtow = _fuel_flow(str(aircraft_type))
+    tas = np.asarray(tas_ms, dtype=np.float64) / units.KT
+    alt = np.broadcast_to(np.asarray(alt_m, dtype=np.float64) / units.FT, tas.shape)
+    out = ff.enroute(mass=np.full(tas.shape, mass_fraction * mtow), tas=tas, alt=alt, vs=0.0)
+    return np.asarray(out, dtype=np.float64).reshape(tas.shape)
+
+
 def fuel_table(types: np.ndarray, alt_m: np.ndarray, gs0_ms: np.ndarray, mass_fraction: float) -> np.ndarray:
     """(..., G) OpenAP ``FuelFlow.enroute`` [kg/s] of each aircraft at v0 x :data:`FUEL_GRID`, level,
     TAS = ground speed, mass ``mass_fraction`` MTOW: one OpenAP call per type."""
