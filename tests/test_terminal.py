@@ -30,14 +30,27 @@ def test_help_lists_every_command_in_full_at_80_columns():
     )
     commands = res.stdout.split("Commands:")[1].strip().splitlines()
     names = [line.split()[0] for line in commands]
-    assert names == ["benchmark", "bluesky", "complexity", "demo", "detect", "evaluate", "generate", "replay", "train"]
+    assert names == [
+        "benchmark", "bluesky", "complexity", "demo", "detect", "evaluate", "generate", "replay", "train", "whatif"
+    ]  # fmt: skip
     assert not any(line.rstrip().endswith(("...", "…")) for line in commands), commands  # click's cut
     assert all(len(line) <= 80 for line in res.stdout.splitlines())
 
 
 @pytest.mark.parametrize(
     "command",
-    [[], ["detect"], ["complexity"], ["generate"], ["evaluate"], ["benchmark"], ["replay"], ["train"], ["demo"]],
+    [
+        [],
+        ["detect"],
+        ["complexity"],
+        ["generate"],
+        ["evaluate"],
+        ["benchmark"],
+        ["replay"],
+        ["train"],
+        ["demo"],
+        ["whatif"],
+    ],
 )
 def test_no_restructured_text_markup_in_any_help(command):
     out = _cli(*command, "--help").output
@@ -68,6 +81,18 @@ def test_policy_names_are_never_cut_at_80_columns():
     assert "1,000" in text and "–" in text and "nan" not in text  # thousands, and no NaN cells
     assert all(len(line) <= 80 for line in text.splitlines())
     assert "en-route pairs" in text and "again" in text
+    # a run folder's path as the policy: it folds, and no number is squeezed ("1,0…", "99…")
+    long = summ.assign(policy=["/home/me/runs/maddpg-real-mix-seed-0/policy.pt+shield", "mvp", "vo"])
+    buf = io.StringIO()
+    print_summary(long, console=Console(file=buf, width=80))
+    text = buf.getvalue()
+    assert "…" not in text and text.count("1,000") == 3 and "99.4" in text and "0.003" in text
+    lines = text.splitlines()
+    first = next(k for k, line in enumerate(lines) if line.lstrip().startswith("/home"))
+    last = next(k for k, line in enumerate(lines) if line.lstrip().startswith("mvp"))
+    name = "".join(line.strip().split("  ")[0] for line in lines[first:last])  # the policy column's pieces
+    assert name == "/home/me/runs/maddpg-real-mix-seed-0/policy.pt+shield"
+    assert all(len(line) <= 80 for line in text.splitlines())
 
 
 def test_counts_read_right():

@@ -642,7 +642,7 @@ def evaluate(policies, scenarios, out, seed, replays, force, engine, workers, sp
     )
 
 
-@main.command(short_help="A recorded day flown again with a resolution policy: conflicts and complexity before/after.")
+@main.command(short_help="Recorded traffic flown again with a resolver: before and after.")
 @click.argument("trajectories", required=False, type=click.Path(dir_okay=False, path_type=Path))
 @click.option(
     "--sample", type=click.Choice(["switzerland", "quickstart"]), default=None, help="A traffic-library sample."

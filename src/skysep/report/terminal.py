@@ -1,7 +1,8 @@
 """Summary tables on the terminal (rich), from the summary tables only.
 
 Policy names are never cut: at 80 columns ``maddpg-enroute`` and ``maddpg-enroute+shield`` both
-printed as ``maddpg…``. No cell wraps; the headers break where they are written, and the columns
+printed as ``maddpg…``; a name longer than the policy column (a run folder's path) folds onto more
+lines. No number wraps or is squeezed; the headers break where they are written, and the columns
 shown are the ones that fit 80 columns (the pages and ``summary.csv`` have the rest).
 """
 
@@ -20,6 +21,10 @@ COLUMNS = (
 )
 """(summary column, header, format) of the figures shown, in order: what fits 80 columns with the
 longest policy name (``n``: episodes; the pages and summary.csv have every column)."""
+
+
+POLICY_WIDTH = 24
+"""Widest policy column (``maddpg-enroute+shield`` fits); longer names fold onto more lines."""
 
 
 def _cell(value, fmt: str) -> str:
@@ -44,7 +49,10 @@ def summary_table(summary, title: str | None = None, columns=COLUMNS):
         collapse_padding=True,
     )
     for key, label, _ in present:
-        t.add_column(label, justify="left" if key == "policy" else "right", no_wrap=True)
+        if key == "policy":  # a long name (a run folder's path) folds onto more lines; it is never cut
+            t.add_column(label, justify="left", overflow="fold", max_width=POLICY_WIDTH)
+        else:  # a number is never squeezed: its column is as wide as its header's longest line
+            t.add_column(label, justify="right", no_wrap=True, min_width=max(map(len, label.split("\n"))))
     for _, row in summary.iterrows():
         t.add_row(*[escape(_cell(row.get(key), fmt)) for key, _, fmt in present])
     return t
