@@ -60,6 +60,25 @@ def test_step_conflicts_are_the_oracles_pairs_and_new_ones_are_counted_where_the
     assert sc.new_conflicts[0] == sc.conflicts[0]  # the first step: everything is new
 
 
+@pytest.mark.parametrize("max_n, cells", [(1, 1 << 21), (40, 1 << 21), (256, 5_000)])
+def test_batched_and_single_step_detection_agree(monkeypatch, max_n, cells):
+    """Steps detected one at a time (the pruned sweep), in padded batches, or a mix of both
+    (batches cut small): the same counts, onsets and edge keys."""
+    import skysep.complexity.timeseries as ts
+
+    grid = resample(_traffic(seed=8), 10.0, Filters())
+    minima = SeparationMinima.enroute()
+    want = step_conflicts(grid, minima)
+    monkeypatch.setattr(ts, "BATCH_MAX_N", max_n)
+    monkeypatch.setattr(ts, "BATCH_PAIR_CELLS", cells)
+    got = step_conflicts(grid, minima)
+    for kind in ("conflicts", "los", "nmac"):
+        assert np.array_equal(got.counts[kind], want.counts[kind]) and np.array_equal(got.new[kind], want.new[kind])
+        assert np.array_equal(got.first_keys[kind], want.first_keys[kind])
+        assert np.array_equal(got.last_keys[kind], want.last_keys[kind])
+    assert want.counts["conflicts"].sum() > 100 and np.diff(grid.offsets).max() > 40
+
+
 @pytest.mark.parametrize("window", [1, 7, 1000])
 def test_windows_join_their_conflicts_exactly(window):
     """Streamed or windowed, the conflict columns are the single run's: a conflict spanning a

@@ -33,6 +33,7 @@ from skysep.complexity.graph import GraphThresholds, InterdependencyGraph, build
 from skysep.complexity.indicators import NodeIndicators, node_indicators, step_indicators
 from skysep.conflicts.detection import detect
 from skysep.conflicts.minima import SeparationMinima
+from skysep.traffic.state import TrafficState
 from skysep.traffic.trajectories import (
     Filters,
     Samples,
@@ -118,32 +119,66 @@ class StepConflicts:
         return out
 
 
+BATCH_MAX_N = 256
+"""Steps of at most this many aircraft are detected many at once (a padded batch, numpy's all-pairs
+path); larger ones one at a time (the pruned sweep)."""
+BATCH_PAIR_CELLS = 1 << 21
+"""Most padded pair slots (steps x width^2) of one batched detection."""
+
+
+def _step_pairs(grid: TrajectoryGrid, minima: SeparationMinima):
+    """(step, flight_i, flight_j, los, nmac) of every conflict pair of every step of ``grid``."""
+    sizes = np.diff(grid.offsets)
+    parts = []
+    small = np.flatnonzero((sizes >= 2) & (sizes <= BATCH_MAX_N))
+    if small.size:  # batches of small steps: one call each (a per-step call costs more than its pairs)
+        per = max(1, BATCH_PAIR_CELLS // int(sizes[small].max()) ** 2)
+        for c0 in range(0, small.size, per):
+            steps = small[c0 : c0 + per]
+            n = sizes[steps]
+            width = int(n.max())
+            b = np.repeat(np.arange(steps.size), n)
+            slot = np.arange(b.size) - np.repeat(np.cumsum(n) - n, n)
+            src = np.repeat(grid.offsets[steps], n) + slot
+            cols = {}
+            for f in ("lat", "lon", "alt", "gs", "trk", "vs"):
+                cols[f] = np.zeros((steps.size, width))
+                cols[f][b, slot] = getattr(grid, f)[src]
+            active = np.zeros((steps.size, width), bool)
+            active[b, slot] = True
+            blank = np.full((steps.size, width), "")
+            c = detect(TrafficState(id=blank, type=blank, active=active, **cols), minima)
+            row0 = grid.offsets[steps][c.batch]
+            parts.append((steps[c.batch], grid.flight[row0 + c.i], grid.flight[row0 + c.j], c.los, c.nmac))
+    for k in np.flatnonzero(sizes > BATCH_MAX_N):  # one vectorised detection per large step
+        a = int(grid.offsets[k])
+        c = detect(grid.state_at(int(k)), minima)
+        parts.append((np.full(len(c), k), grid.flight[a + c.i], grid.flight[a + c.j], c.los, c.nmac))
+    if not parts:
+        z = np.zeros(0, np.int64)
+        return z, z, z, np.zeros(0, bool), np.zeros(0, bool)
+    return tuple(np.concatenate([p[q] for p in parts]) for q in range(5))
+
+
 def step_conflicts(grid: TrajectoryGrid, minima: SeparationMinima) -> StepConflicts:
     """State-based detection (:func:`~skysep.conflicts.detection.detect`) of the traffic of every
     step of ``grid``; a pair is keyed by its two flights, so the ``new`` counts are the pairs not
     in that state at the step before (at the grid's first step: all of them)."""
     n = grid.n_steps
-    counts = {kind: np.zeros(n, np.int64) for kind in KINDS}
-    new = {kind: np.zeros(n, np.int64) for kind in KINDS}
+    step, fi, fj, los, nmac = _step_pairs(grid, minima)
     n_flights = np.int64(max(grid.flight_ids.size, 1))
-    empty = np.zeros(0, np.int64)
-    prev = {kind: empty for kind in KINDS}
-    first = dict(prev)
-    for k in range(n):  # one vectorised detection per step (each its own traffic)
-        a, b = int(grid.offsets[k]), int(grid.offsets[k + 1])
-        keys = dict.fromkeys(KINDS, empty)
-        if b - a >= 2:
-            c = detect(grid.state_at(k), minima)
-            fi, fj = grid.flight[a + c.i], grid.flight[a + c.j]
-            key = np.minimum(fi, fj) * n_flights + np.maximum(fi, fj)
-            keys = {"conflicts": key, "los": key[c.los], "nmac": key[c.nmac]}
-        for kind in KINDS:
-            counts[kind][k] = keys[kind].size
-            new[kind][k] = int((~np.isin(keys[kind], prev[kind])).sum())
-        if k == 0:
-            first = keys
-        prev = keys
-    return StepConflicts(counts, new, first, prev)
+    key = np.minimum(fi, fj) * n_flights + np.maximum(fi, fj)
+    span = n_flights * n_flights
+    counts, new, first, last = {}, {}, {}, {}
+    for kind, sel in (("conflicts", np.ones(key.size, bool)), ("los", los), ("nmac", nmac)):
+        st, ky = step[sel], key[sel]
+        counts[kind] = np.bincount(st, minlength=n).astype(np.int64)
+        here = st * span + ky  # (step, pair) as one number
+        began = ~np.isin(here - span, here)  # not so at the step before
+        new[kind] = np.bincount(st[began], minlength=n).astype(np.int64)
+        first[kind] = np.sort(ky[st == 0])
+        last[kind] = np.sort(ky[st == n - 1])
+    return StepConflicts(counts, new, first, last)
 
 
 def window_grid(grid: TrajectoryGrid, k0: int, k1: int) -> TrajectoryGrid:
