@@ -125,11 +125,10 @@ def plot_indicators(sector: pd.DataFrame, out: Path, title: str) -> list[Path]:
     return paths
 
 
-def plot_map(out: Path, tracks: dict, snapshot: dict | None, sector_rings: list, title: str) -> Path:
-    """``map.png``: the flights' tracks (grey, ``tracks``: ``flight``, ``lat``, ``lon`` in degrees),
-    the sector outline (``sector_rings``: lon/lat rings), the coastlines and borders, and the
-    interdependency graph of one step (``snapshot``, :func:`skysep.complexity.timeseries.step_snapshot`):
-    its edges (darker for a larger weight) and aircraft coloured by community (grey: no neighbour)."""
+def track_map(tracks: dict):
+    """(figure, axes) of a map: the coastlines and borders (Natural Earth) and the flights' tracks
+    (grey; ``tracks``: ``flight``, ``lat``, ``lon`` in degrees), framed on them, equirectangular at
+    the mid latitude (shapes right), with its axes, grid and credit. The pages draw on it."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -143,7 +142,7 @@ def plot_map(out: Path, tracks: dict, snapshot: dict | None, sector_rings: list,
     la0, la1 = float(np.nanmin(lat)), float(np.nanmax(lat))
     lo0, lo1 = float(np.nanmin(lon)), float(np.nanmax(lon))
     pad_la, pad_lo = max(0.05, 0.05 * (la1 - la0)), max(0.05, 0.05 * (lo1 - lo0))
-    kx = float(np.cos(np.radians((la0 + la1) / 2)))  # equirectangular at the mid latitude: shapes right
+    kx = float(np.cos(np.radians((la0 + la1) / 2)))
     fig, ax = plt.subplots(figsize=(9, 7.2), dpi=110)
     base = basemap_lines(la0 - pad_la, la1 + pad_la, lo0 - pad_lo, lo1 + pad_lo, margin=0.0)
     for key, color, ls in (("border", "#9aa5b1", "--"), ("coast", "#4f7fa8", "-")):
@@ -152,6 +151,36 @@ def plot_map(out: Path, tracks: dict, snapshot: dict | None, sector_rings: list,
     cut = np.flatnonzero(np.diff(fl) != 0) + 1  # one polyline per flight
     segs = [np.column_stack([b, a]) for a, b in zip(np.split(lat, cut), np.split(lon, cut)) if a.size > 1]
     ax.add_collection(LineCollection(segs, colors="#b8bec6", linewidths=0.5, alpha=0.6, label="flights (tracks)"))
+    ax.set_xlim(lo0 - pad_lo, lo1 + pad_lo)
+    ax.set_ylim(la0 - pad_la, la1 + pad_la)
+    ax.set_aspect(1 / kx)
+    ax.set_xlabel("longitude (°E)")
+    ax.set_ylabel("latitude (°N)")
+    ax.grid(alpha=0.25)
+    fig.text(0.99, 0.01, "map: Natural Earth 1:10m", ha="right", fontsize=7, color="#777")
+    return fig, ax
+
+
+def save_figure(fig, path: Path) -> Path:
+    """Write ``fig`` as PNG atomically and close it."""
+    import matplotlib.pyplot as plt
+
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+    return path
+
+
+def plot_map(out: Path, tracks: dict, snapshot: dict | None, sector_rings: list, title: str) -> Path:
+    """``map.png``: the flights' tracks (grey, ``tracks``: ``flight``, ``lat``, ``lon`` in degrees),
+    the sector outline (``sector_rings``: lon/lat rings), the coastlines and borders, and the
+    interdependency graph of one step (``snapshot``, :func:`skysep.complexity.timeseries.step_snapshot`):
+    its edges (darker for a larger weight) and aircraft coloured by community (grey: no neighbour)."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from matplotlib.collections import LineCollection
+
+    fig, ax = track_map(tracks)
     for k, ring in enumerate(sector_rings):
         r = np.asarray(ring)
         ax.plot(r[:, 0], r[:, 1], color="#c0392b", lw=1.6, label="sector" if k == 0 else None)
@@ -175,20 +204,9 @@ def plot_map(out: Path, tracks: dict, snapshot: dict | None, sector_rings: list,
         )
     else:
         ax.set_title(title, fontsize=10)
-    ax.set_xlim(lo0 - pad_lo, lo1 + pad_lo)
-    ax.set_ylim(la0 - pad_la, la1 + pad_la)
-    ax.set_aspect(1 / kx)
-    ax.set_xlabel("longitude (°E)")
-    ax.set_ylabel("latitude (°N)")
-    ax.grid(alpha=0.25)
     ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=2, frameon=False)
-    fig.text(0.99, 0.01, "map: Natural Earth 1:10m", ha="right", fontsize=7, color="#777")
     fig.tight_layout()
-    path = out / "map.png"
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / "map.png")
 
 
 CAPTIONS = {

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from skysep.files import atomic_path, write_text
-from skysep.report.complexity import cell, rolling_window, time_axis, time_x, when
+from skysep.files import write_text
+from skysep.report.complexity import cell, rolling_window, save_figure, time_axis, time_x, track_map, when
 from skysep.report.labels import INDICATORS
 
 SERIES = {
@@ -52,57 +52,23 @@ def plot_series(before: pd.DataFrame, after: pd.DataFrame, out: Path, title: str
     time_axis(axes[-1], xb)
     axes[-1].set_xlabel(label)
     fig.tight_layout()
-    path = out / "series.png"
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / "series.png")
 
 
 def plot_map(out: Path, tracks: dict, resolutions: pd.DataFrame, title: str) -> Path:
     """``map.png``: the recorded tracks (grey), the coastlines and borders, and where each pair
     was handed to the policy (a dot per resolved aircraft: blue solved, red not)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-    from matplotlib.collections import LineCollection
-
-    from skysep.report.basemap import lines as basemap_lines
-
-    lat, lon, fl = np.asarray(tracks["lat"]), np.asarray(tracks["lon"]), np.asarray(tracks["flight"])
-    la0, la1 = float(np.nanmin(lat)), float(np.nanmax(lat))
-    lo0, lo1 = float(np.nanmin(lon)), float(np.nanmax(lon))
-    pad_la, pad_lo = max(0.05, 0.05 * (la1 - la0)), max(0.05, 0.05 * (lo1 - lo0))
-    kx = float(np.cos(np.radians((la0 + la1) / 2)))
-    fig, ax = plt.subplots(figsize=(9, 7.2), dpi=110)
-    base = basemap_lines(la0 - pad_la, la1 + pad_la, lo0 - pad_lo, lo1 + pad_lo, margin=0.0)
-    for key, color, ls in (("border", "#9aa5b1", "--"), ("coast", "#4f7fa8", "-")):
-        if base[key]:
-            ax.add_collection(LineCollection([np.asarray(p) for p in base[key]], colors=color, linewidths=0.9, ls=ls))
-    cut = np.flatnonzero(np.diff(fl) != 0) + 1
-    segs = [np.column_stack([b, a]) for a, b in zip(np.split(lat, cut), np.split(lon, cut)) if a.size > 1]
-    ax.add_collection(LineCollection(segs, colors="#c4c9cf", linewidths=0.5, alpha=0.6))
+    fig, ax = track_map(tracks)
     if len(resolutions):
         ok = resolutions["solved"].to_numpy(bool)
         ax.scatter(resolutions["lon"][ok], resolutions["lat"][ok], s=10, color="#1f6fb2", zorder=4,
                    label=f"handed to the policy, solved ({int(ok.sum())})")  # fmt: skip
         ax.scatter(resolutions["lon"][~ok], resolutions["lat"][~ok], s=14, color="#c0392b", zorder=5,
                    label=f"handed to the policy, not solved in the episode ({int((~ok).sum())})")  # fmt: skip
-        ax.legend(fontsize=8, loc="lower left")
-    ax.set_xlim(lo0 - pad_lo, lo1 + pad_lo)
-    ax.set_ylim(la0 - pad_la, la1 + pad_la)
-    ax.set_aspect(1.0 / kx)
-    ax.set_xlabel("longitude (deg)")
-    ax.set_ylabel("latitude (deg)")
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=2, frameon=False)
     ax.set_title(f"{title}\nwhere conflicts were handed to the policy", fontsize=10)
     fig.tight_layout()
-    path = out / "map.png"
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / "map.png")
 
 
 def _table(df: pd.DataFrame, names: dict) -> str:
@@ -133,8 +99,9 @@ table.t thead th{{background:#f3f3f3}} table.t tbody th{{text-align:left;font-we
 <h1>{html.escape(title)}</h1>
 <p>The recorded traffic ({html.escape(period)}) flown again: whenever the engine predicted a conflict (R {cell(config.get("rpz_nm"))} NM,
 H {cell(config.get("hpz_ft"))} ft, look-ahead {cell(config.get("lookahead_s"))} s), the pair was handed to
-<b>{html.escape(str(config.get("policy")))}</b>, steered until its conflict was clear, then sent direct to its recorded route
-{cell(config.get("rejoin_s"))} s ahead and flown on as recorded from there, late or early by what the detour cost. Everyone
+<b>{html.escape(str(config.get("policy")))}</b>, steered until its conflict was clear, held on those headings until the two had
+passed their closest point of approach, then sent direct to its recorded route {cell(config.get("rejoin_s"))} s ahead and
+flown on as recorded from there, late or early by what the detour cost. Everyone
 else flew as recorded. Both columns are measured on the traffic as flown, with the same detection and the same
 complexity graph.</p>
 <h2>Before and after</h2>{_table(shown, ROWS)}
