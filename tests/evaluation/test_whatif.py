@@ -122,3 +122,28 @@ def test_whatif_command_writes_its_folder_and_refuses_in_one_line(tmp_path):
         assert not (tmp_path / "bad").exists()
     with pytest.raises(InputError, match="radius_nm must be a finite number > 0"):
         WhatIfConfig(radius_nm=float("nan"))
+
+
+def test_hand_overs_in_small_batches_and_few_neighbours_fly_the_same(monkeypatch):
+    """Two pairs handed over at the same decision: played as one batch or one at a time (the
+    episodes padded to different lengths), the same resolutions and the same flown traffic."""
+    import skysep.evaluation.whatif as wi
+
+    two = head_on()
+    other = head_on()
+    other = other[other.flight_id != "FAR1"].assign(
+        flight_id=lambda d: d.flight_id.str.replace("1", "2"), lon=lambda d: d.lon + 3.0
+    )
+    s = samples_from_frame(pd.concat([two, other], ignore_index=True))
+    whole = run_whatif(s, WhatIfConfig(policy="mvp"))
+    assert sorted(whole.resolutions.flight_id) == ["NORTH1", "NORTH2", "SOUTH1", "SOUTH2"]
+    assert whole.resolutions.time.nunique() == 1  # both pairs at one decision: one batch
+    monkeypatch.setattr(wi, "BATCH_PAIRS", 1)
+    single = run_whatif(s, WhatIfConfig(policy="mvp"))
+    pd.testing.assert_frame_equal(single.resolutions, whole.resolutions)
+    assert np.array_equal(single.after.lat, whole.after.lat) and np.array_equal(
+        single.after.offsets, whole.after.offsets
+    )
+    monkeypatch.setattr(wi, "MAX_SURROUNDING", 0)  # the pair alone in its episode: still resolved
+    alone = run_whatif(s, WhatIfConfig(policy="mvp"))
+    assert step_conflicts(alone.after, WhatIfConfig().minima).new["los"].sum() == 0

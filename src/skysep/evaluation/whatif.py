@@ -6,7 +6,8 @@ traffic as it now is (:func:`~skysep.conflicts.detection.detect`; R, H and look-
 5 NM, 1000 ft, 300 s). Each conflict pair whose two aircraft are free (earliest loss of
 separation first, an aircraft in one pair at a time) is handed to the policy: an en-route pair
 episode (:class:`~skysep.envs.enroute_pair.EnroutePairVec`, the policy's own env configuration)
-starts from the traffic picture at hand-over -- the pair and the aircraft within ``radius_nm`` --
+starts from the traffic picture at hand-over -- the pair and the aircraft within ``radius_nm``
+(the nearest :data:`MAX_SURROUNDING`) --
 and the policy steers the pair until the env finds it clear (or its 20 min run out). The pair
 holds those headings until it has passed its closest point of approach (plus 30 s: turning back
 earlier would meet the other again), then flies direct to the point of its recorded route
@@ -42,6 +43,12 @@ from skysep.traffic.state import TrafficState
 from skysep.traffic.trajectories import Filters, Samples, TrajectoryGrid, instant_span, resample
 
 FIELDS = ("lat", "lon", "alt", "gs", "trk", "vs")
+MAX_SURROUNDING = 48
+"""Surrounding aircraft of a hand-over episode: the nearest ones within ``radius_nm``, at most this
+many (the policy observes the 4 nearest; dense traffic would pad every episode of a batch to its
+largest neighbourhood)."""
+BATCH_PAIRS = 64
+"""Hand-over episodes played as one batch at most (a busy step hands over more)."""
 
 
 @dataclass(frozen=True)
@@ -217,6 +224,11 @@ def _episodes(policy, env_cfg, scenarios: list[Scenario], seed: int):
     return stacked, n_dec, term_all & (los == 0), los
 
 
+def _pad(a: np.ndarray, n: int) -> np.ndarray:
+    """(B, d, 2) decisions padded to ``n`` with the last one (rows past their end are never read)."""
+    return a if a.shape[1] == n else np.concatenate([a, np.repeat(a[:, -1:], n - a.shape[1], axis=1)], axis=1)
+
+
 def _path_nm(lat, lon) -> float:
     return float(geo.distance(lat[:-1], lon[:-1], lat[1:], lon[1:]).sum() / units.NM) if lat.size > 1 else 0.0
 
@@ -266,12 +278,18 @@ def _hand_over(pairs, k, flights, state, policy, env_cfg, cfg, grid, record, wor
     dt = float(env_cfg.decision_s)
     radius = cfg.radius_nm * units.NM
     scen = []
-    for i, j in pairs:  # one scenario per pair: the pair first, then its surrounding traffic
+    for i, j in pairs:  # one scenario per pair: the pair first, then its nearest surrounding traffic
         d = geo.distance(state.lat[i], state.lon[i], state.lat, state.lon)
-        near = np.flatnonzero(units.at_most(d, radius))
-        idx = np.r_[i, j, near[(near != i) & (near != j)]]
-        scen.append(Scenario(id=f"h{k}-{i}-{j}", state=state.select(idx), generator="enroute-whatif"))
-    fr, n_dec, solved, los = _episodes(policy, env_cfg, scen, cfg.seed + k)
+        d[[i, j]] = np.inf
+        near = np.argsort(d, kind="stable")[:MAX_SURROUNDING]
+        near = near[units.at_most(d[near], radius)]
+        scen.append(Scenario(id=f"h{k}-{i}-{j}", state=state.select(np.r_[i, j, near]), generator="enroute-whatif"))
+    parts = [
+        _episodes(policy, env_cfg, scen[b : b + BATCH_PAIRS], cfg.seed + k + b)
+        for b in range(0, len(scen), BATCH_PAIRS)
+    ]
+    fr = {f: np.concatenate([_pad(p[0][f], max(q[0][f].shape[1] for q in parts)) for p in parts]) for f in FIELDS}
+    n_dec, solved, los = (np.concatenate([p[q] for p in parts]) for q in (1, 2, 3))
     hold = _hold_decisions(fr, n_dec, dt)
     t_h = float(grid.times[k])
     out = []
