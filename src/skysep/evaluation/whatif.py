@@ -145,15 +145,20 @@ class _World:
         self.busy_until = np.full(n, -1)  # last step of a flight's current episode
         self.rows = {k: np.zeros(0) for k in ("flight", "k", *FIELDS)}
 
-    def replace(self, f: int, k_from: int, rows: dict) -> None:
-        """Flight ``f`` flies ``rows`` (steps k_from ..) from step ``k_from`` on, none of the record."""
-        keep = ~((self.rows["flight"] == f) & (self.rows["k"] >= k_from))
+    def replace(self, flights: list[int], k_from: int, rows: list[dict]) -> None:
+        """Each of ``flights`` flies its ``rows`` (steps k_from ..) from step ``k_from`` on, none of
+        the record nor of its earlier rows there: one concatenation and one sort for a step's hand-overs."""
+        if not flights:
+            return
+        f = np.asarray(flights, dtype=np.int64)
+        keep = ~(np.isin(self.rows["flight"], f) & (self.rows["k"] >= k_from))
+        sizes = [r["k"].size for r in rows]
         for key in self.rows:
-            add = np.full(rows["k"].size, f) if key == "flight" else rows[key]
+            add = np.repeat(f, sizes) if key == "flight" else np.concatenate([r[key] for r in rows])
             self.rows[key] = np.concatenate([self.rows[key][keep], add])
         order = np.argsort(self.rows["k"], kind="stable")
         self.rows = {key: v[order] for key, v in self.rows.items()}
-        self.cover_lo[f] = min(self.cover_lo[f], k_from)
+        self.cover_lo[f] = np.minimum(self.cover_lo[f], k_from)
 
     def state(self, k: int) -> tuple[np.ndarray, TrafficState]:
         """(flight index per aircraft, the traffic at step k)."""
@@ -277,13 +282,15 @@ def _hand_over(pairs, k, flights, state, policy, env_cfg, cfg, grid, record, wor
     resolutions table."""
     dt = float(env_cfg.decision_s)
     radius = cfg.radius_nm * units.NM
-    scen = []
-    for i, j in pairs:  # one scenario per pair: the pair first, then its nearest surrounding traffic
-        d = geo.distance(state.lat[i], state.lon[i], state.lat, state.lon)
-        d[[i, j]] = np.inf
-        near = np.argsort(d, kind="stable")[:MAX_SURROUNDING]
-        near = near[units.at_most(d[near], radius)]
-        scen.append(Scenario(id=f"h{k}-{i}-{j}", state=state.select(np.r_[i, j, near]), generator="enroute-whatif"))
+    pi, pj = np.array(pairs, dtype=np.int64).T
+    d = geo.distance(state.lat[pi, None], state.lon[pi, None], state.lat[None, :], state.lon[None, :])  # (P, N)
+    d[np.arange(pi.size), pi] = d[np.arange(pi.size), pj] = np.inf
+    near = np.argsort(d, axis=1, kind="stable")[:, :MAX_SURROUNDING]
+    inside = units.at_most(np.take_along_axis(d, near, axis=1), radius)
+    scen = [  # one scenario per pair: the pair first, then its nearest surrounding traffic
+        Scenario(id=f"h{k}-{i}-{j}", state=state.select(np.r_[i, j, nb[ok]]), generator="enroute-whatif")
+        for i, j, nb, ok in zip(pi, pj, near, inside)
+    ]
     parts = [
         _episodes(policy, env_cfg, scen[b : b + BATCH_PAIRS], cfg.seed + k + b)
         for b in range(0, len(scen), BATCH_PAIRS)
@@ -292,7 +299,7 @@ def _hand_over(pairs, k, flights, state, policy, env_cfg, cfg, grid, record, wor
     n_dec, solved, los = (np.concatenate([p[q] for p in parts]) for q in (1, 2, 3))
     hold = _hold_decisions(fr, n_dec, dt)
     t_h = float(grid.times[k])
-    out = []
+    out, moved, moved_rows = [], [], []
     for b, (i, j) in enumerate(pairs):  # per resolved pair, then each of its two aircraft
         for slot, (me, other) in enumerate(((i, j), (j, i))):
             f = int(flights[me])
@@ -342,7 +349,8 @@ def _hand_over(pairs, k, flights, state, policy, env_cfg, cfg, grid, record, wor
                     typ, alt0, np.array([gs]), np.array([t_arrive - t_e])
                 )
                 fuel = flown - _fuel_kg(typ, alt0, rec["gs"][:-1], np.diff(rec_t))
-            world.replace(f, k + 1, rows)
+            moved.append(f)
+            moved_rows.append(rows)
             out.append(
                 {
                     "time": t_h,
@@ -359,6 +367,7 @@ def _hand_over(pairs, k, flights, state, policy, env_cfg, cfg, grid, record, wor
                     "rejoined": bool(rejoined),
                 }
             )
+    world.replace(moved, k + 1, moved_rows)
     return out
 
 

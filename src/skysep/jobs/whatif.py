@@ -20,7 +20,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from skysep import units
 from skysep.complexity.graph import GraphThresholds
 from skysep.complexity.timeseries import complexity_timeseries
 from skysep.evaluation.whatif import WhatIfConfig, run_whatif
@@ -28,6 +27,7 @@ from skysep.files import atomic_dir, write_table, write_text
 from skysep.jobs.sources import load_samples
 from skysep.report.labels import INDICATORS
 from skysep.report.whatif import plot_map, plot_series, write_page
+from skysep.traffic.state import TrafficState
 
 
 def comparison(before: pd.DataFrame, after: pd.DataFrame) -> pd.DataFrame:
@@ -69,19 +69,13 @@ def aircraft_summary(res: pd.DataFrame) -> pd.DataFrame:
 
 
 def _flown_table(grid) -> pd.DataFrame:
-    return pd.DataFrame(
-        {
-            "flight_id": grid.flight_ids[grid.flight],
-            "time": grid.time_values(grid.times[grid.step]),
-            "lat": np.degrees(grid.lat),
-            "lon": np.degrees(grid.lon),
-            "alt_ft": grid.alt / units.FT,
-            "gs_kt": grid.gs / units.KT,
-            "trk_deg": np.degrees(grid.trk),
-            "vs_fpm": grid.vs / units.FPM,
-            "type": grid.types[grid.flight],
-        }
-    )
+    """The flown traffic as a trajectory table (aviation units, :meth:`TrafficState.to_aviation`)."""
+    f = grid.flight
+    rows = TrafficState(
+        id=grid.flight_ids[f], type=grid.types[f], active=np.ones(f.size, bool),
+        **{c: getattr(grid, c) for c in ("lat", "lon", "alt", "gs", "trk", "vs")},
+    ).to_aviation()  # fmt: skip
+    return pd.DataFrame({"time": grid.time_values(grid.times[grid.step]), **rows})
 
 
 def run_whatif_job(source: str, out: Path, cfg: WhatIfConfig, period=None, force: bool = False, progress=None) -> dict:
