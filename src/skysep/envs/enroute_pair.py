@@ -647,6 +647,17 @@ class EnroutePairVec:
         clear = ~self._agent_conflicts(self._conf, self.core.state.shape).any(axis=(1, 2))
         return self._observe(), {"scenario": self.core.scenario.copy(), "clear": clear}
 
+    def reset_rows(self, rows: np.ndarray) -> np.ndarray:
+        """Start the next episode on the rows where ``rows`` (bool (B,)) is True: their nominal
+        routes and episode totals start afresh (what auto-reset does; a face that resets rows itself,
+        as TorchRL's partial resets do, calls it). Returns every row's observation."""
+        rows = np.asarray(rows, bool)
+        if rows.any():
+            self.core.reset_rows(rows)
+            self._start_rows(rows)
+            self._conf = self.core.detect()
+        return self._observe()
+
     def observe_traffic(self, state: TrafficState, decisions=0):
         """(obs, info) of traffic flown elsewhere (:meth:`BatchedCore.load_traffic`): ``state``
         (B, N) in the slots of the env's rows, ``decisions`` (B,) into each episode (the nominal
@@ -767,10 +778,7 @@ class EnroutePairVec:
         done = terminated | truncated
         if self.auto_reset and done.any():
             info["final_obs"] = obs
-            core.reset_rows(done)
-            self._start_rows(done)
-            self._conf = core.detect()
-            obs = self._observe()
+            obs = self.reset_rows(done)
         return obs, rew.astype(np.float32), terminated, truncated, info
 
     def _count_flyout_los(self, rows: np.ndarray, adv) -> None:

@@ -9,11 +9,13 @@ the global ``state()`` is.
 from __future__ import annotations
 
 import numpy as np
-from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from skysep.envs.enroute_pair import N_AGENTS, EnroutePairConfig, EnroutePairVec
+from skysep.envs.spaces import action_space, observation_space, state_space
 from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec
+
+RENDER_MODES = ["human", "rgb_array"]
 
 
 class VecParallelEnv(ParallelEnv):
@@ -25,9 +27,15 @@ class VecParallelEnv(ParallelEnv):
     ``possible_agents``; a missing agent's slot is padding and takes a no-op action).
     """
 
-    metadata = {"name": "skysep", "render_modes": [], "is_parallelizable": True}
+    metadata = {"name": "skysep", "render_modes": RENDER_MODES, "is_parallelizable": True, "render_fps": 4}
 
-    def __init__(self, vec, agent_names: list[str], observation_space, action_space, state_space):
+    def __init__(
+        self, vec, agent_names: list[str], observation_space, action_space, state_space, render_mode: str | None = None
+    ):
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, got {render_mode!r}")
+        self.render_mode = render_mode
+        self._renderer = None
         self.vec = vec
         self.config = vec.config
         self.possible_agents = list(agent_names)
@@ -59,6 +67,31 @@ class VecParallelEnv(ParallelEnv):
         return np.asarray(self._obs[0], np.float32).ravel()
 
     # -- the API -----------------------------------------------------------------------------------
+    def render(self):
+        """``rgb_array``: the current picture (H, W, 3) uint8; ``human``: draws it in a window
+        (also after every ``reset`` and ``step``); no render mode: a warning, nothing drawn (as
+        PettingZoo's own envs do)."""
+        if self.render_mode is None:
+            import warnings
+
+            warnings.warn("render() without a render_mode: pass render_mode='rgb_array' or 'human'", stacklevel=2)
+            return None
+        if self._renderer is None:
+            from skysep.envs.render import Renderer
+
+            self._renderer = Renderer(self.vec, self.render_mode)
+        return self._renderer.draw()
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self):  # a window or figure does not travel; the env does
+        state = dict(self.__dict__)
+        state["_renderer"] = None
+        return state
+
     def reset(self, seed=None, options=None):
         if seed is None:
             seed = int(np.random.SeedSequence().entropy % (1 << 31))
@@ -67,6 +100,8 @@ class VecParallelEnv(ParallelEnv):
         self._slots = {a: k for k, a in enumerate(self.possible_agents) if live[k]}
         self.agents = list(self._slots)
         self._obs, self._info = obs, info
+        if self.render_mode == "human":
+            self.render()
         return (
             {a: obs[0, k] for a, k in self._slots.items()},
             {a: self._agent_info(info, k) for a, k in self._slots.items()},
@@ -86,6 +121,8 @@ class VecParallelEnv(ParallelEnv):
         i = {a: self._agent_info(info, k) for a, k in slots.items()}
         if term[0] or trunc[0]:
             self.agents = []
+        if self.render_mode == "human":
+            self.render()
         return o, r, te, tr, i
 
 
@@ -93,7 +130,7 @@ class VecParallelEnv(ParallelEnv):
 class EnroutePairEnv(VecParallelEnv):
     """``enroute_pair_v0``: agents ``aircraft_0`` (the target) and ``aircraft_1`` (the intruder)."""
 
-    metadata = {"name": "enroute_pair_v0", "render_modes": [], "is_parallelizable": True}
+    metadata = {"name": "enroute_pair_v0", "render_modes": RENDER_MODES, "is_parallelizable": True, "render_fps": 4}
 
     def _actions_array(self, actions):
         return np.stack([np.asarray(actions[a], dtype=np.float64).reshape(3) for a in self.possible_agents])[None]
@@ -130,23 +167,21 @@ class EnroutePairEnv(VecParallelEnv):
         return out
 
 
-def enroute_pair_parallel_env(config: EnroutePairConfig | None = None, scenarios=None, **overrides):
+def enroute_pair_parallel_env(
+    config: EnroutePairConfig | None = None, scenarios=None, render_mode: str | None = None, **overrides
+):
     """``enroute_pair_v0`` as a PettingZoo ``ParallelEnv`` (``overrides``: EnroutePairConfig fields).
 
     Agents ``aircraft_0`` (the target) and ``aircraft_1`` (the intruder); ``state()`` is both
     observations concatenated (the input of MADDPG's centralised critic)."""
     cfg = config or EnroutePairConfig(**overrides)
-    lo = np.full(cfg.obs_dim, -1.0, np.float32)
-    lo[:4] = 0.0
-    obs_space = spaces.Box(lo, np.ones(cfg.obs_dim, np.float32), dtype=np.float32)
-    act_space = spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
-    state_space = spaces.Box(np.tile(lo, N_AGENTS), np.ones(N_AGENTS * cfg.obs_dim, np.float32), dtype=np.float32)
     return EnroutePairEnv(
         EnroutePairVec(1, cfg, scenarios, auto_reset=False),
         [f"aircraft_{k}" for k in range(N_AGENTS)],
-        obs_space,
-        act_space,
-        state_space,
+        observation_space(cfg),
+        action_space(cfg),
+        state_space(cfg),
+        render_mode,
     )
 
 
@@ -154,7 +189,7 @@ def enroute_pair_parallel_env(config: EnroutePairConfig | None = None, scenarios
 class UavCompoundEnv(VecParallelEnv):
     """``uav_compound_v0``: agents ``uav_0`` .. ``uav_{N-1}``."""
 
-    metadata = {"name": "uav_compound_v0", "render_modes": [], "is_parallelizable": True}
+    metadata = {"name": "uav_compound_v0", "render_modes": RENDER_MODES, "is_parallelizable": True, "render_fps": 4}
 
     def _agent_info(self, info, k):
         out = {"adjacency": info["adjacency"][0]}
@@ -172,25 +207,35 @@ class UavCompoundEnv(VecParallelEnv):
         return np.concatenate([self._obs[0].ravel(), self._info["adjacency"][0].ravel()]).astype(np.float32)
 
 
-def uav_compound_parallel_env(config: UavCompoundConfig | None = None, scenarios=None, **overrides):
+def uav_compound_parallel_env(
+    config: UavCompoundConfig | None = None, scenarios=None, render_mode: str | None = None, **overrides
+):
     """``uav_compound_v0`` as a PettingZoo ``ParallelEnv`` (``overrides``: UavCompoundConfig fields).
 
     Agents ``uav_0`` .. ``uav_{N-1}``; each agent's ``infos`` holds the adjacency C (N, N, with
     self-loops), its reward terms and LoS/NMAC counts; ``state()`` is every observation then C."""
     cfg = config or UavCompoundConfig(**overrides)
     n = cfg.agents
-    lo = np.zeros(cfg.obs_dim, np.float32)
-    lo[4:] = -1.0
-    obs_space = spaces.Box(lo, np.ones(cfg.obs_dim, np.float32), dtype=np.float32)
-    state_space = spaces.Box(
-        np.concatenate([np.tile(lo, n), np.zeros(n * n, np.float32)]),
-        np.ones(n * cfg.obs_dim + n * n, np.float32),
-        dtype=np.float32,
-    )
     return UavCompoundEnv(
         UavCompoundVec(1, cfg, scenarios, auto_reset=False),
         [f"uav_{k}" for k in range(n)],
-        obs_space,
-        spaces.Discrete(cfg.n_actions),
-        state_space,
+        observation_space(cfg),
+        action_space(cfg),
+        state_space(cfg),
+        render_mode,
     )
+
+
+def enroute_pair_aec_env(**kwargs):
+    """``enroute_pair_v0`` as a PettingZoo AEC env: the parallel env through PettingZoo's own
+    ``parallel_to_aec`` (agents act in turn; the batched step runs when the last one has acted)."""
+    from pettingzoo.utils.conversions import parallel_to_aec
+
+    return parallel_to_aec(enroute_pair_parallel_env(**kwargs))
+
+
+def uav_compound_aec_env(**kwargs):
+    """``uav_compound_v0`` as a PettingZoo AEC env (``parallel_to_aec`` of the parallel env)."""
+    from pettingzoo.utils.conversions import parallel_to_aec
+
+    return parallel_to_aec(uav_compound_parallel_env(**kwargs))

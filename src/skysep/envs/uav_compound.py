@@ -313,6 +313,19 @@ class UavCompoundVec:
         }
         return self._observe(), info
 
+    def reset_rows(self, rows: np.ndarray) -> np.ndarray:
+        """Start the next episode on the rows where ``rows`` (bool (B,)) is True, their episode
+        totals zeroed (what auto-reset does; a face that resets rows itself, as TorchRL's partial
+        resets do, calls it). Returns every row's observation; :meth:`adjacency` is updated."""
+        rows = np.asarray(rows, bool)
+        if rows.any():
+            self.core.reset_rows(rows)
+            self._refresh_conflicts()
+            for a in (self.ep_los, self.ep_los_s, self.ep_nmac, self.ep_return):
+                a[rows] = 0.0
+            self.ep_min_dist[rows] = np.inf
+        return self._observe()
+
     def observe_traffic(self, state, decisions=0):
         """(obs, info) of traffic flown elsewhere (:meth:`BatchedCore.load_traffic`): ``state``
         (B, N) in the slots of the env's rows, ``decisions`` (B,) into each episode; ``info`` holds
@@ -515,11 +528,6 @@ class UavCompoundVec:
         if self.auto_reset and done.any():
             info["final_obs"] = obs
             info["final_adjacency"] = self.adjacency()
-            core.reset_rows(done)
-            self._refresh_conflicts()
-            for a in (self.ep_los, self.ep_los_s, self.ep_nmac, self.ep_return):
-                a[done] = 0.0
-            self.ep_min_dist[done] = np.inf
-            obs = self._observe()
+            obs = self.reset_rows(done)
         info["adjacency"] = self.adjacency()
         return obs, rew.astype(np.float32), terminated, truncated, info

@@ -1,0 +1,104 @@
+"""A picture of one row of a batched env, for the faces' ``render()`` (``rgb_array`` and ``human``).
+
+Top view on the row's local plane (origin: the first agent's start), as a radar screen shows it:
+each agent a coloured marker with its velocity vector (one minute ahead) and its protected zone
+(radius R, dashed: another aircraft inside it is a loss of separation), surrounding traffic grey,
+each predicted conflict (within the look-ahead) a red line between the two. matplotlib is imported
+only when a frame is drawn; a frame costs a few milliseconds at the episode sizes of these envs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+NM = 1852.0
+AGENT_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf")
+
+
+class Renderer:
+    """Draws row ``row`` of ``vec`` (a batched env); ``human`` opens a window (pyplot), otherwise
+    frames are drawn off-screen and returned as (H, W, 3) uint8."""
+
+    def __init__(self, vec, mode: str, row: int = 0, size_px: int = 480):
+        if mode not in ("human", "rgb_array"):
+            raise ValueError(f"render_mode must be 'human' or 'rgb_array', got {mode!r}")
+        self.vec, self.mode, self.row, self.size_px = vec, mode, int(row), int(size_px)
+        self.fig = None
+
+    def _figure(self):
+        if self.fig is not None:
+            return self.fig
+        inches = self.size_px / 100
+        if self.mode == "human":
+            import matplotlib.pyplot as plt
+
+            self.fig = plt.figure(figsize=(inches, inches), dpi=100)
+            plt.ion()
+        else:
+            from matplotlib.backends.backend_agg import FigureCanvasAgg
+            from matplotlib.figure import Figure
+
+            self.fig = Figure(figsize=(inches, inches), dpi=100)
+            FigureCanvasAgg(self.fig)
+        return self.fig
+
+    def draw(self):
+        core, b = self.vec.core, self.row
+        s = core.state
+        x, y = (v[b] for v in core.local_xy())
+        active, n_agents = s.active[b], core.n_agents
+        scale = 1.0 / NM if self.vec.config.minima.horizontal_m > 2000 else 1.0
+        unit = "NM" if scale != 1.0 else "m"
+        x, y = x * scale, y * scale
+        r = self.vec.config.minima.horizontal_m * scale
+        vx, vy = (s.gs[b] * np.sin(s.trk[b]) * 60 * scale, s.gs[b] * np.cos(s.trk[b]) * 60 * scale)
+        conf = core.detect()
+        pairs = conf.batch == b
+
+        fig = self._figure()
+        fig.clear()
+        ax = fig.add_subplot(1, 1, 1)
+        ax.set_aspect("equal")
+        other = active.copy()
+        other[:n_agents] = False
+        ax.scatter(x[other], y[other], s=12, c="0.55", marker="^", label="surrounding")
+        for i, j in zip(conf.i[pairs], conf.j[pairs], strict=True):
+            ax.plot([x[i], x[j]], [y[i], y[j]], color="red", lw=1.5, zorder=1)
+        for k in np.flatnonzero(active[:n_agents]):
+            c = AGENT_COLOURS[k % len(AGENT_COLOURS)]
+            ax.scatter([x[k]], [y[k]], s=40, c=c, marker="^", zorder=3)
+            ax.arrow(x[k], y[k], vx[k], vy[k], color=c, width=0, head_width=r * 0.15, length_includes_head=True)
+            ax.add_patch(_circle(x[k], y[k], r, c))
+            ax.annotate(str(k), (x[k], y[k]), textcoords="offset points", xytext=(4, 4), fontsize=8, color=c)
+        live = np.flatnonzero(active[:n_agents])  # the frame holds the agents and where they head
+        pts_x, pts_y = np.concatenate([x[live], x[live] + vx[live]]), np.concatenate([y[live], y[live] + vy[live]])
+        cx, cy = (pts_x.min() + pts_x.max()) / 2, (pts_y.min() + pts_y.max()) / 2
+        half = max(pts_x.max() - pts_x.min(), pts_y.max() - pts_y.min()) / 2 + 2 * r
+        ax.set_xlim(cx - half, cx + half)
+        ax.set_ylim(cy - half, cy + half)
+        ax.set_xlabel(f"east [{unit}]")
+        ax.set_ylabel(f"north [{unit}]")
+        t = core.elapsed_s[b]
+        ax.set_title(f"scenario {int(core.scenario[b])}, t = {t:.0f} s, {int(pairs.sum())} conflict(s)", fontsize=9)
+        fig.tight_layout()
+        if self.mode == "human":
+            import matplotlib.pyplot as plt
+
+            fig.canvas.draw_idle()
+            plt.pause(0.001)
+            return None
+        fig.canvas.draw()
+        return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+
+    def close(self) -> None:
+        if self.fig is not None and self.mode == "human":
+            import matplotlib.pyplot as plt
+
+            plt.close(self.fig)
+        self.fig = None
+
+
+def _circle(x, y, r, colour):
+    from matplotlib.patches import Circle
+
+    return Circle((x, y), r, fill=False, ls="--", lw=0.8, ec=colour)
