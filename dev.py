@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """One entry point for a fresh machine with only Python (>= 3.11) and pip.
 
-    python3 dev.py demo [options]   # set up ./.venv if needed, then run `skysep demo`
+    python3 dev.py demo [options]   # set up ./.venv (skysep[all]) if needed, then run `skysep demo`
     python3 dev.py test [pytest options]   # set up ./.venv with the test extras, then ruff and the tests
                                     # (two xdist workers, single-threaded kernels; -p no:xdist: serial)
     python3 dev.py skysep ARGS...   # any skysep command inside the environment
@@ -104,7 +104,7 @@ def main(argv: list[str]) -> int:
         return subprocess.run(
             [str(_bin("python")), "-m", "pytest", *_parallel(rest)], cwd=ROOT, env=_test_env(rest)
         ).returncode
-    ensure_env("")
+    ensure_env("all")  # the core install is lighter; the demo and every command here use the extras
     args = ["demo", *rest] if cmd == "demo" else rest
     return subprocess.run([str(_bin("skysep")), *args], cwd=ROOT).returncode
 

@@ -30,7 +30,18 @@ LAYERS = [
 ]
 """Layers from the bottom up; a module imports only from its own layer or those before it."""
 
-INFRASTRUCTURE = {"parallel", "files", "resources", "config", "errors", "_jit", "progress", "policies", "__init__"}
+INFRASTRUCTURE = {
+    "parallel",
+    "files",
+    "resources",
+    "config",
+    "errors",
+    "extras",
+    "_jit",
+    "progress",
+    "policies",
+    "__init__",
+}
 """Used by every layer, importing none of them."""
 
 FORBIDDEN = {

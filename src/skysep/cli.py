@@ -64,6 +64,15 @@ def _fail_cleanly(fn):
                 raise
             click.echo(f"error: {exc}", err=True)
             sys.exit(2)
+        except ModuleNotFoundError as exc:  # the core install lacks an extra: say which, in one line
+            from skysep.extras import missing_extra_message
+
+            ctx = click.get_current_context(silent=True)
+            line = missing_extra_message(exc, f"skysep {ctx.command_path.split(' ', 1)[-1]}" if ctx else "skysep")
+            if line is None or os.environ.get("SKYSEP_DEBUG"):
+                raise
+            click.echo(f"error: {line}", err=True)
+            sys.exit(2)
 
     return wrapper
 
@@ -348,7 +357,10 @@ def complexity(
             click.echo(f"  {names[key]:<{width}}  {r['per_step_spearman']:+.2f} / {r['per_window_spearman']:+.2f}")
     comm = ", communities.csv" if communities_every_s > 0 else ""
     comm += ", correlation.csv" if conflicts else ""
-    click.echo(f"wrote {out}/index.html (and sector.csv, aircraft.parquet{comm}, figures, config.json)")
+    figures = ", figures" if res["figures"] else ""
+    click.echo(f"wrote {out}/index.html (and sector.csv, aircraft.parquet{comm}{figures}, config.json)")
+    if not res["figures"]:
+        click.echo("figures skipped: matplotlib is not installed (pip install 'skysep[report]')")
 
 
 def _key_values(items, option: str) -> dict:

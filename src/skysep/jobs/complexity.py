@@ -23,6 +23,7 @@ from skysep.complexity.graph import GraphThresholds
 from skysep.complexity.timeseries import conflict_correlation, step_snapshot, stream_complexity, summarize
 from skysep.conflicts.minima import SeparationMinima
 from skysep.errors import InputError
+from skysep.extras import available
 from skysep.files import atomic_dir, write_table, write_text
 from skysep.jobs.sources import load_samples
 from skysep.report.complexity import plot_indicators, plot_map, when, write_page
@@ -210,8 +211,9 @@ def _run_complexity(
     snap = _busiest_step(samples, summary, cfg, filters, th)
     if snap is not None:
         snap["when"] = when(snap["time"], start)
-    images = [plot_map(out, _tracks(samples), snap, _rings(sector), title)]
-    images += plot_indicators(res.sector, out, title)
+    figures = available("matplotlib")  # the core install has no matplotlib: tables and page, no figures
+    images = [plot_map(out, _tracks(samples), snap, _rings(sector), title)] if figures else []
+    images += plot_indicators(res.sector, out, title) if figures else []
     hotspots = track_communities(comm) if comm is not None and len(comm) else None
     write_page(out, title, summary, config, images, comm, hotspots, t0=start, correlation=correlation)
     return {
@@ -223,6 +225,7 @@ def _run_complexity(
         "total_s": time.perf_counter() - t0,
         "summary": summary,
         "correlation": correlation,
+        "figures": figures,
         "conflicts": int(res.sector["new_conflicts"].sum()) if cfg.conflicts else None,
         "start": start,
         "out": out,
