@@ -2,14 +2,11 @@
 loopback-only network namespace (it would otherwise bind the machine's own address)."""
 
 import json
-import os
-import shutil
-import subprocess
-import sys
 import textwrap
 
 import pandas as pd
 import pytest
+from loopback import require_loopback_namespace, run_in_loopback
 
 from skysep.errors import InputError
 from skysep.parallel import executor, map_ordered
@@ -169,37 +166,11 @@ RAY_SCRIPT = textwrap.dedent("""
 
 def test_evaluation_on_ray_equals_local_in_a_loopback_namespace(tmp_path):
     pytest.importorskip("ray")
-    if shutil.which("unshare") is None or subprocess.run(["unshare", "-n", "true"], capture_output=True).returncode:
-        pytest.skip("needs unshare -n (a loopback-only network namespace) for Ray")
+    require_loopback_namespace()
     local = _evaluate(tmp_path, "local", "a")
-    import tempfile
-
     home = tmp_path / "home"
     home.mkdir()
-    short = tempfile.mkdtemp(prefix="skr", dir="/tmp")  # Ray's unix sockets need a path under 108 bytes
-    env = {
-        **os.environ,
-        "HOME": str(home),
-        "TMPDIR": short,
-        "RAY_USAGE_STATS_ENABLED": "0",
-        "RAY_DISABLE_DOCKER_CPU_WARNING": "1",
-    }
-    env.pop("RAY_ADDRESS", None)
-    cmd = [
-        "unshare",
-        "-n",
-        "sh",
-        "-c",
-        'ip link set lo up && exec "$0" -c "$1" "$2" "$3"',
-        sys.executable,
-        RAY_SCRIPT,
-        str(tmp_path),
-        json.dumps(TINY_TRAIN),
-    ]
-    try:
-        r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
-    finally:
-        shutil.rmtree(short, ignore_errors=True)
+    r = run_in_loopback(RAY_SCRIPT, [str(tmp_path), json.dumps(TINY_TRAIN)], home)
     assert r.returncode == 0, r.stderr[-3000:]
     assert json.loads(r.stdout.strip().splitlines()[-1])["rows"] == len(local)
     pd.testing.assert_frame_equal(local, pd.read_csv(tmp_path / "by-ray" / "episodes.csv"))

@@ -18,6 +18,7 @@ EXTRAS = {
     "torchrl": "torchrl",
     "tensordict": "torchrl",
     "ray": "ray",
+    "tree": "rllib",
     "traffic": "traffic",
 }
 """Top-level package -> the extra that installs it."""

@@ -308,3 +308,76 @@ def test_render_human_draws_in_a_pyplot_window(monkeypatch):
     assert "t = 3 s" in fig.axes[0].get_title()
     env.close()
     assert not plt.fignum_exists(fig.number)
+
+
+# -- RLlib ------------------------------------------------------------------------------------------
+def test_rllib_env_passes_rllibs_check_and_plays_the_pettingzoo_episodes():
+    pytest.importorskip("ray.rllib")
+    from ray.rllib.utils.pre_checks.env import check_multiagent_environments
+
+    from skysep.envs.rllib import SkysepMultiAgentEnv
+    from skysep.envs.uav_compound_v0 import parallel_env
+
+    env = SkysepMultiAgentEnv({"env": "uav_compound", "agents": 4, **SMALL_UAV})
+    check_multiagent_environments(env)
+    ref = parallel_env(agents=4, **SMALL_UAV)
+    obs, _ = env.reset(seed=6)
+    robs, _ = ref.reset(seed=6)
+    assert env.agents == ref.agents == [f"uav_{k}" for k in range(4)]
+    for _ in range(40):
+        assert all(np.array_equal(obs[a], robs[a]) for a in robs)
+        act = {a: k % 3 for k, a in enumerate(env.agents)}
+        obs, rew, term, trunc, _ = env.step(act)
+        robs, rrew, rterm, rtrunc, _ = ref.step(act)
+        assert rew == rrew
+        ended = any(rterm.values()) or any(rtrunc.values())
+        assert term["__all__"] == any(rterm.values())
+        assert trunc["__all__"] == (ended and not term["__all__"])
+        if ended:
+            assert env.agents == [] and (term["__all__"] != trunc["__all__"])
+            break
+    else:
+        pytest.fail("no episode ended in 40 decisions")
+    with pytest.raises(InputError, match="env_config"):
+        SkysepMultiAgentEnv({"env": "atc"})
+
+
+RLLIB_SCRIPT = """
+import json, sys
+import ray
+from ray.rllib.algorithms.ppo import PPOConfig
+from skysep.envs.rllib import SkysepMultiAgentEnv
+
+ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+config = (
+    PPOConfig()
+    .environment(SkysepMultiAgentEnv, env_config={"env": "uav_compound", "pool_size": 64})
+    .multi_agent(policies={"shared"}, policy_mapping_fn=lambda agent_id, episode, **kw: "shared")
+    .env_runners(num_env_runners=0, rollout_fragment_length=100)
+    .training(train_batch_size_per_learner=200, minibatch_size=100, num_epochs=1)
+    .debugging(seed=0)
+)
+algo = config.build_algo()
+r = algo.train()
+er = r["env_runners"]
+print(json.dumps({"episodes": int(er["num_episodes"]), "steps": int(er["num_env_steps_sampled_lifetime"]),
+                  "agent_steps": int(er["num_agent_steps_sampled_lifetime"]["uav_0"])}))
+algo.stop()
+ray.shutdown()
+"""
+
+
+def test_rllib_ppo_trains_a_shared_policy_on_loopback(tmp_path):
+    pytest.importorskip("ray.rllib")
+    import json
+
+    from loopback import require_loopback_namespace, run_in_loopback
+
+    require_loopback_namespace()
+    home = tmp_path / "home"
+    home.mkdir()
+    r = run_in_loopback(RLLIB_SCRIPT, [], home)
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    # one PPO iteration: its batch of env-steps sampled, every UAV acting in each, episodes ended
+    assert out["steps"] >= 200 and out["agent_steps"] == out["steps"] and out["episodes"] >= 5
