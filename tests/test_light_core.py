@@ -60,7 +60,7 @@ def test_the_core_requires_no_optional_package_and_each_extra_provides_its_packa
         names = {_name(r) for r in extras[extra]}
         assert package in names or (extra, package) == ("rllib", "tree") and "ray" in names, (package, extra)
     # the README's commands (dev.py: `all` for the demo, `test` for the suite) install every extra but traffic
-    assert extras["all"] == ["skysep[rl,report,sb3,torchrl,ray,rllib]"] and "skysep[all]" in extras["test"]
+    assert extras["all"] == ["skysep[rl,report,sb3,torchrl,ray,rllib,tensorboard]"] and "skysep[all]" in extras["test"]
 
 
 def test_the_missing_extra_line_names_the_extra_and_leaves_unknown_modules_alone():

@@ -1029,6 +1029,22 @@ def demo_detect(out, n, fly_s, seed, force):
     type=click.Path(exists=True, path_type=Path),
     help="A generate folder mixed into the pool (its train split trains, its test split is held out); repeatable.",
 )
+@click.option(
+    "--config",
+    "config_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="A TOML file of the run's options (every option; [env], [agent], [run], [logging] tables; "
+    "docs/training.md). Options given here override it. The run folder keeps the resolved run.toml.",
+)
+@click.option(
+    "--log",
+    "log_backends",
+    multiple=True,
+    type=click.Choice(["tensorboard", "wandb", "mlflow"]),
+    help="Also send every metrics row to TensorBoard, Weights & Biases or MLflow; repeatable.",
+)
+@click.option("--log-project", default=None, help="W&B project / MLflow experiment.  [default: skysep]")
 @_fail_cleanly
 def train(
     algo,
@@ -1055,22 +1071,57 @@ def train(
     no_progress,
     force,
     scenario_sets,
+    config_file,
+    log_backends,
+    log_project,
 ):
     """Train MADDPG on en-route pairs or DGN on multi-UAV compound conflicts; writes config.json,
-    metrics.csv, checkpoint.pt, policy.pt and summary.json to --out."""
+    run.toml, metrics.csv, checkpoint.pt, policy.pt and summary.json to --out."""
     import dataclasses
     import json
 
+    from click.core import ParameterSource
+
+    from skysep.jobs.runfile import read_run_toml
+    from skysep.jobs.tracking import LoggingConfig
     from skysep.jobs.train import Interrupted
     from skysep.jobs.train import train as run_train
     from skysep.training import TrainConfig
+
+    ctx = click.get_current_context()
+    on_line = {n for n in ctx.params if ctx.get_parameter_source(n) == ParameterSource.COMMANDLINE}
+    file = read_run_toml(config_file) if config_file is not None else {"train": {}, "run": {}, "logging": {}}
+    if file["train"].get("algo", algo) != algo:
+        raise InputError(f"{config_file}: algo = {file['train']['algo']!r}, but the command trains {algo!r}")
+    run_opts = file["run"]
+    engine = engine if "engine" in on_line else run_opts.get("engine", engine)
+    workers = workers if workers is not None else run_opts.get("workers")
+    if "checkpoint_every_s" not in on_line and "checkpoint_every_s" in run_opts:
+        checkpoint_every_s = run_opts["checkpoint_every_s"]
+    if init_from is None and run_opts.get("init_from"):
+        init_from = Path(run_opts["init_from"])
+    if engine not in ("local", "process", "ray"):
+        raise InputError(f"{config_file} [run]: engine must be local, process or ray, got {engine!r}")
+    if not isinstance(checkpoint_every_s, (int, float)) or isinstance(checkpoint_every_s, bool):
+        raise InputError(f"{config_file} [run]: checkpoint_every_s must be a number, got {checkpoint_every_s!r}")
+    log_cfg = {**file["logging"]}
+    if log_backends:
+        log_cfg["backends"] = tuple(dict.fromkeys(log_backends))
+    if log_project is not None:
+        log_cfg["project"] = log_project
+    try:
+        logging = LoggingConfig(**log_cfg)
+    except (TypeError, InputError) as exc:
+        raise InputError(f"{config_file or 'train'} [logging]: {exc}") from None
 
     if algo == "maddpg" and agents is not None:
         raise InputError("--agents is a dgn option (UAVs per scenario); maddpg trains on en-route pairs (2 agents)")
     if checkpoint_every_s < 0:
         raise InputError(f"--checkpoint-every-s must be >= 0, got {checkpoint_every_s:g}")
 
-    given = {
+    given = {**file["train"]}
+    given.pop("algo", None)
+    given |= {
         k: v
         for k, v in dict(
             steps=steps,
@@ -1090,7 +1141,7 @@ def train(
         if v is not None
     }
     if agent_options:
-        given["agent_overrides"] = _key_values(agent_options, "--agent-option")
+        given["agent_overrides"] = {**given.get("agent_overrides", {}), **_key_values(agent_options, "--agent-option")}
     if scenario_sets:
         given["scenarios"] = [str(p.resolve()) for p in scenario_sets]
     if resume:
@@ -1118,7 +1169,12 @@ def train(
         except (TypeError, ValueError) as exc:
             raise InputError(f"{where}: cannot resume: {exc}") from None
     else:
-        cfg = TrainConfig(algo=algo, **given)
+        try:
+            cfg = TrainConfig(algo=algo, **given)
+        except (TypeError, InputError) as exc:  # a wrong value in the file: TrainConfig names the field
+            if config_file is None and isinstance(exc, InputError):
+                raise
+            raise InputError(f"{config_file or 'train'}: {exc}") from None
     from skysep.files import check_output
 
     check_output(out)
@@ -1135,6 +1191,7 @@ def train(
             workers=workers,
             force=force,
             checkpoint_every_s=checkpoint_every_s or None,
+            logging=logging,
         )
     except Interrupted as stop:
         click.echo(f"\n{stop.message()}", err=True)
@@ -1148,7 +1205,7 @@ def train(
         f"LoS/episode {ev.get('eval_los', float('nan')):.3f}, NMAC/episode {ev.get('eval_nmac', float('nan')):.3f}, "
         f"solved {100 * ev.get('eval_solved', float('nan')):.1f} %"
     )
-    click.echo(f"wrote {out}/policy.pt (and metrics.csv, checkpoint.pt, config.json, summary.json)")
+    click.echo(f"wrote {out}/policy.pt (and metrics.csv, checkpoint.pt, config.json, run.toml, summary.json)")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -19,6 +19,8 @@ EXTRAS = {
     "tensordict": "torchrl",
     "ray": "ray",
     "tree": "rllib",
+    "tensorboard": "tensorboard",
+    "tomli_w": "rl",
     "traffic": "traffic",
 }
 """Top-level package -> the extra that installs it."""

@@ -6,10 +6,12 @@ policy file) is :mod:`skysep.jobs.train`'s (``skysep train maddpg|dgn``).
 A run is a folder:
 
 * ``config.json``: the resolved configuration (algorithm, env, learner, schedule, seed);
+* ``run.toml``: the resolved options as a file ``skysep train ALGO --config run.toml`` takes
+  (:mod:`skysep.jobs.runfile`);
 * ``metrics.csv``: one row per ``log_every`` env-steps (training episodes' return, LoS and NMAC
   per episode, share solved, env-steps/s, updates/s, losses, ε or σ) and, every ``eval_every``,
-  the greedy policy on the held-out test split (``eval_*`` columns); TensorBoard scalars too
-  when ``tensorboard`` is installed;
+  the greedy policy on the held-out test split (``eval_*`` columns); with ``--log tensorboard``
+  (``wandb``, ``mlflow``) every row also goes there (:mod:`skysep.jobs.tracking`);
 * ``checkpoint.pt``: written atomically every ``checkpoint_every`` env-steps -- networks,
   targets, optimiser moments, the replay buffer, every generator state and the metrics so far --
   read back with ``torch.load(weights_only=True)``;

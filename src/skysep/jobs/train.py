@@ -23,6 +23,8 @@ import torch
 from skysep.agents import checkpoint
 from skysep.errors import InputError
 from skysep.files import write_table, write_text
+from skysep.jobs.runfile import write_run_toml
+from skysep.jobs.tracking import LoggingConfig, RunLogger, check_backends
 from skysep.parallel import ActorGroup
 from skysep.training import (
     RolloutWorker,
@@ -69,6 +71,7 @@ def train(
     workers: int | None = None,
     force: bool = False,
     checkpoint_every_s: float | None = CHECKPOINT_EVERY_S,
+    logging: LoggingConfig | None = None,
 ) -> dict:
     """Train (or continue) a run in ``out``; returns the summary. ``stop_after_segments`` stops
     early (tests of resumption). A checkpoint is written every ``cfg.checkpoint_every`` env-steps
@@ -77,8 +80,20 @@ def train(
     timing changes no number of the run. ``engine``: where the rollout workers live (with
     ``rollout_workers`` >= 1; the run is the same on every engine). A new run refuses a non-empty
     ``out`` (someone's files would be overwritten) unless ``force``, which empties it first; a
-    folder holding a run is continued with ``resume`` only."""
+    folder holding a run is continued with ``resume`` only. ``logging``: the backends (TensorBoard,
+    W&B, MLflow) that also get every metrics row (:mod:`skysep.jobs.tracking`)."""
+    logging = logging or LoggingConfig()
+    check_backends(logging)
     _check_new_run_folder(Path(out), resume, force)
+    if not resume:  # the resolved options, as a file `--config` takes
+        Path(out).mkdir(parents=True, exist_ok=True)
+        run = {
+            "engine": engine,
+            "workers": workers,
+            "checkpoint_every_s": checkpoint_every_s or 0.0,  # 0: by env-steps only
+            "init_from": None if init_from is None else str(Path(init_from).resolve()),
+        }
+        write_run_toml(Path(out) / "run.toml", cfg, run, logging)
     if engine != "local" and not cfg.rollout_workers:
         raise InputError(
             f"train: --engine {engine} needs rollout workers (--rollout-workers R): without them the "
@@ -86,8 +101,10 @@ def train(
         )
     if cfg.rollout_workers:
         with ActorGroup(engine, RolloutWorker, [(cfg, k) for k in range(cfg.rollout_workers)], workers) as group:
-            return _train(cfg, out, resume, init_from, progress, stop_after_segments, group, checkpoint_every_s)
-    return _train(cfg, out, resume, init_from, progress, stop_after_segments, None, checkpoint_every_s)
+            return _train(
+                cfg, out, resume, init_from, progress, stop_after_segments, group, checkpoint_every_s, logging
+            )
+    return _train(cfg, out, resume, init_from, progress, stop_after_segments, None, checkpoint_every_s, logging)
 
 
 def _check_new_run_folder(out: Path, resume: bool, force: bool) -> None:
@@ -119,9 +136,12 @@ def _train(
     stop_after_segments,
     group,
     checkpoint_every_s: float | None = CHECKPOINT_EVERY_S,
+    logging: LoggingConfig | None = None,
 ) -> dict:
     with _progress(progress, cfg) as bar:
-        return _train_run(cfg, Path(out), resume, init_from, bar, stop_after_segments, group, checkpoint_every_s)
+        return _train_run(
+            cfg, Path(out), resume, init_from, bar, stop_after_segments, group, checkpoint_every_s, logging
+        )
 
 
 def _train_run(
@@ -133,6 +153,7 @@ def _train_run(
     stop_after_segments,
     group,
     checkpoint_every_s: float | None,
+    logging: LoggingConfig | None = None,
 ) -> dict:
     torch.set_num_threads(cfg.threads)
     ck_path = out / "checkpoint.pt"
@@ -180,7 +201,8 @@ def _train_run(
             out / "config.json",
         )
     init_meta = _init_stages(out, init_from)
-    writer = _tensorboard(out)
+    logging = logging or LoggingConfig()
+    logger = RunLogger(out, logging, json.loads((out / "config.json").read_text(encoding="utf-8")))
     n_segments = math.ceil(cfg.steps / cfg.log_every)
     if bar is not None:
         bar.update(completed=env_steps, total=cfg.steps, description=f"train {cfg.algo}")
@@ -211,10 +233,7 @@ def _train_run(
                 row.update(evaluate_policy(trainer, trainer.agent.greedy(cfg.algo)))
             rows.append(jsonable(row))
             write_table(pd.DataFrame(rows), out / "metrics.csv")
-            if writer is not None:
-                for k, v in row.items():
-                    if isinstance(v, (int, float)) and k not in ("segment",):
-                        writer.add_scalar(k, v, env_steps)
+            logger.log(row)
             due = checkpoint_every_s is not None and time.perf_counter() - last_ck >= checkpoint_every_s
             if due or segment % (cfg.checkpoint_every // cfg.log_every) == 0 or segment == n_segments:
                 _save_checkpoint(trainer, ck_path, segment, env_steps, episodes, rows)
@@ -226,6 +245,8 @@ def _train_run(
                 return {"stopped_at_segment": segment}
     except KeyboardInterrupt:
         raise Interrupted(out, cfg.algo, env_steps, ck_steps) from None
+    finally:
+        logger.close()
     wall = time.perf_counter() - t_start
     policy_meta = trainer.policy_meta()
     last_eval = next((r for r in reversed(rows) if "eval_los" in r), {})
@@ -297,14 +318,6 @@ def _init_from(trainer: Trainer, run: Path) -> None:
     if meta.get("kind") != trainer.agent.kind:
         raise InputError(f"{path}: a {meta.get('kind')!r} policy cannot initialise a {trainer.agent.kind!r} run")
     trainer.agent.init_from(tensors, str(path))
-
-
-def _tensorboard(out: Path):
-    try:
-        from torch.utils.tensorboard import SummaryWriter  # needs the optional tensorboard package
-    except Exception:
-        return None
-    return SummaryWriter(str(out / "tensorboard"))
 
 
 def _note(row: dict) -> str:
