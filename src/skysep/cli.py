@@ -165,7 +165,7 @@ def detect(snapshot, time_, preset, rpz_nm, hpz_ft, lookahead_s, method, out, li
     """
     from skysep.conflicts.table import conflicts_frame
     from skysep.files import check_output, table_format, write_table
-    from skysep.traffic.tables import read_snapshot
+    from skysep.traffic.tables import format_instant, read_snapshot
 
     minima = _minima(preset, rpz_nm, hpz_ft, lookahead_s)
     if out is not None:
@@ -176,7 +176,7 @@ def detect(snapshot, time_, preset, rpz_nm, hpz_ft, lookahead_s, method, out, li
     snap = read_snapshot(snapshot, time_)
     conflicts, ms, jit_ms = _timed_detect(snap.state, minima, method)
     df = conflicts_frame(conflicts, snap.state)
-    at = f" at t={snap.time:g}" if snap.time is not None else ""
+    at = f" at t={format_instant(snap.time, snap.time_kind)}" if snap.time is not None else ""
     excluded = f" ({snap.n_excluded:,} flights not airborne then)" if snap.n_excluded else ""
     summary = (
         f"{snap.state.n:,} aircraft{at}{excluded}: {_count(len(df), 'conflict')}, {int(df['los'].sum()):,} in LoS, "

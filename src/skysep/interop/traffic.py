@@ -26,7 +26,7 @@ from __future__ import annotations
 import pandas as pd
 
 from skysep.errors import InputError
-from skysep.traffic.trajectories import from_traffic_columns
+from skysep.traffic.tables import from_traffic_columns
 
 SAMPLES = ("quickstart", "switzerland")
 

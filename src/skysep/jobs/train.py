@@ -85,15 +85,12 @@ def train(
     logging = logging or LoggingConfig()
     check_backends(logging)
     _check_new_run_folder(Path(out), resume, force)
-    if not resume:  # the resolved options, as a file `--config` takes
-        Path(out).mkdir(parents=True, exist_ok=True)
-        run = {
-            "engine": engine,
-            "workers": workers,
-            "checkpoint_every_s": checkpoint_every_s or 0.0,  # 0: by env-steps only
-            "init_from": None if init_from is None else str(Path(init_from).resolve()),
-        }
-        write_run_toml(Path(out) / "run.toml", cfg, run, logging)
+    run = {  # the [run] table of the folder's run.toml
+        "engine": engine,
+        "workers": workers,
+        "checkpoint_every_s": checkpoint_every_s or 0.0,  # 0: by env-steps only
+        "init_from": None if init_from is None else str(Path(init_from).resolve()),
+    }
     if engine != "local" and not cfg.rollout_workers:
         raise InputError(
             f"train: --engine {engine} needs rollout workers (--rollout-workers R): without them the "
@@ -102,9 +99,9 @@ def train(
     if cfg.rollout_workers:
         with ActorGroup(engine, RolloutWorker, [(cfg, k) for k in range(cfg.rollout_workers)], workers) as group:
             return _train(
-                cfg, out, resume, init_from, progress, stop_after_segments, group, checkpoint_every_s, logging
+                cfg, out, resume, init_from, progress, stop_after_segments, group, checkpoint_every_s, logging, run
             )
-    return _train(cfg, out, resume, init_from, progress, stop_after_segments, None, checkpoint_every_s, logging)
+    return _train(cfg, out, resume, init_from, progress, stop_after_segments, None, checkpoint_every_s, logging, run)
 
 
 def _check_new_run_folder(out: Path, resume: bool, force: bool) -> None:
@@ -137,10 +134,11 @@ def _train(
     group,
     checkpoint_every_s: float | None = CHECKPOINT_EVERY_S,
     logging: LoggingConfig | None = None,
+    run: dict | None = None,
 ) -> dict:
     with _progress(progress, cfg) as bar:
         return _train_run(
-            cfg, Path(out), resume, init_from, bar, stop_after_segments, group, checkpoint_every_s, logging
+            cfg, Path(out), resume, init_from, bar, stop_after_segments, group, checkpoint_every_s, logging, run
         )
 
 
@@ -154,6 +152,7 @@ def _train_run(
     group,
     checkpoint_every_s: float | None,
     logging: LoggingConfig | None = None,
+    run: dict | None = None,
 ) -> dict:
     torch.set_num_threads(cfg.threads)
     ck_path = out / "checkpoint.pt"
@@ -200,6 +199,7 @@ def _train_run(
             + "\n",
             out / "config.json",
         )
+        write_run_toml(out / "run.toml", cfg, run or {}, logging or LoggingConfig())  # what --config takes
     init_meta = _init_stages(out, init_from)
     logging = logging or LoggingConfig()
     logger = RunLogger(out, logging, json.loads((out / "config.json").read_text(encoding="utf-8")))

@@ -51,6 +51,71 @@ class Snapshot:
     """Rows in the file."""
     n_excluded: int
     """Flights of a trajectory table not airborne at ``time``."""
+    time_kind: str = "seconds"
+    """``seconds`` or ``iso`` (the table's time column; :func:`format_instant` shows it)."""
+
+
+TRAFFIC_COLUMNS = {
+    "timestamp": "time",
+    "latitude": "lat",
+    "longitude": "lon",
+    "altitude": "alt_ft",
+    "groundspeed": "gs_kt",
+    "track": "trk_deg",
+    "vertical_rate": "vs_fpm",
+    "typecode": "type",
+}
+"""The traffic library's column names (and units: ft, kt, deg, ft/min) -> skysep's."""
+
+
+def uses_traffic_columns(df: pd.DataFrame) -> bool:
+    """True when a table names its columns as the traffic library does, not as skysep does."""
+    return "lat" not in df.columns and {"latitude", "longitude"} <= set(df.columns)
+
+
+def from_traffic_columns(
+    df: pd.DataFrame, source: str = "traffic data", trajectories: bool = True
+) -> tuple[pd.DataFrame, int]:
+    """(skysep table, rows dropped for missing values) from a table in the traffic library's
+    names. Flights are told apart by ``flight_id``, else ``icao24`` (with ``callsign`` when both
+    are there), else ``callsign``. ``trajectories``: a time series (``timestamp`` required; rows
+    without time, position or altitude dropped, velocity columns with gaps left out whole, to be
+    derived from the positions); otherwise a snapshot, whose velocities are required as they are
+    (a gap is an error naming its row)."""
+    need = (
+        ("timestamp", "latitude", "longitude", "altitude")
+        if trajectories
+        else ("latitude", "longitude", "altitude", "groundspeed", "track")
+    )
+    missing = [c for c in need if c not in df.columns]
+    if missing:
+        raise InputError(f"{source}: missing column(s) {', '.join(missing)} (the traffic library's names)")
+    if "flight_id" in df.columns:
+        fid = df["flight_id"].astype(str)
+    elif "icao24" in df.columns and "callsign" in df.columns:
+        fid = df["icao24"].astype(str) + "-" + df["callsign"].astype(str).str.strip()
+    elif "icao24" in df.columns:
+        fid = df["icao24"].astype(str)
+    elif "callsign" in df.columns:
+        fid = df["callsign"].astype(str).str.strip()
+    else:
+        raise InputError(f"{source}: needs flight_id, icao24 or callsign to tell flights apart")
+    # the table's own row labels are kept, so an error still names the row of the file
+    out = pd.DataFrame({"flight_id": fid}, index=df.index)
+    for src, dst in TRAFFIC_COLUMNS.items():
+        if src in df.columns:
+            out[dst] = df[src]
+    if "type" in out.columns:
+        out["type"] = out["type"].astype(str)
+    n0 = len(out)
+    empty = lambda c: out[c].isna() | (out[c].astype(str).str.strip() == "")  # noqa: E731 -- a CSV's gaps are ""
+    if trajectories or "time" in out.columns:  # a time series: a sample without time or position is dropped
+        out = out[~(empty("time") | empty("lat") | empty("lon") | empty("alt_ft"))]
+    if trajectories:
+        out = out.drop_duplicates(subset=["flight_id", "time"])
+        # velocities with gaps are left out whole: skysep derives them from the positions instead
+        out = out.drop(columns=[c for c in ("gs_kt", "trk_deg", "vs_fpm") if c in out.columns and empty(c).any()])
+    return out, n0 - len(out)
 
 
 def csv_record_line(path: str, record: int) -> int | None:
@@ -182,14 +247,19 @@ def parse_instant(value: str | float, kind: str) -> float:
 def frame_to_snapshot(
     df: pd.DataFrame, source: str = "<table>", time: str | float | None = None, csv: bool = False
 ) -> Snapshot:
-    """Validate a snapshot/trajectory DataFrame and build the state (see the module docstring)."""
+    """Validate a snapshot/trajectory DataFrame and build the state (see the module docstring);
+    a table in the traffic library's names is mapped first (:func:`from_traffic_columns`)."""
+    mapped = uses_traffic_columns(df)
+    if mapped:  # its rows keep their labels: errors name the table's own rows
+        df, _ = from_traffic_columns(df, source, trajectories=False)
     missing = [c for c in REQUIRED if c not in df.columns]
     if missing:
         raise InputError(
             f"{source}: missing column(s) {', '.join(repr(c) for c in missing)}; "
             f"required: {', '.join(REQUIRED)} (optional: {', '.join(OPTIONAL)})"
         )
-    df = df.reset_index(drop=True)
+    if not mapped:
+        df = df.reset_index(drop=True)
     n_rows = len(df)
     if n_rows == 0:
         raise InputError(f"{source}: the table has no rows")
@@ -212,6 +282,7 @@ def frame_to_snapshot(
 
     instant = None
     n_excluded = 0
+    kind = "seconds"
     if "time" in df.columns:
         t, kind = time_column(df, source, csv)
         distinct = np.unique(t)
@@ -269,7 +340,7 @@ def frame_to_snapshot(
     state = TrafficState.from_aviation(
         ids, cols["lat"], cols["lon"], cols["alt_ft"], cols["gs_kt"], cols["trk_deg"], cols["vs_fpm"], types
     )
-    return Snapshot(state, source, instant, n_rows, n_excluded)
+    return Snapshot(state, source, instant, n_rows, n_excluded, kind)
 
 
 def read_snapshot(path: str | Path, time: str | float | None = None) -> Snapshot:

@@ -42,7 +42,14 @@ from skysep import geo, units
 from skysep.errors import InputError
 from skysep.files import read_table, table_format
 from skysep.traffic.state import TrafficState
-from skysep.traffic.tables import format_instant, numeric_column, row_location, time_column
+from skysep.traffic.tables import (
+    format_instant,
+    from_traffic_columns,
+    numeric_column,
+    row_location,
+    time_column,
+    uses_traffic_columns,
+)
 
 REQUIRED = ("flight_id", "time", "lat", "lon", "alt_ft")
 OPTIONAL = ("gs_kt", "trk_deg", "vs_fpm", "type")
@@ -68,55 +75,6 @@ class Samples:
     """'seconds' or 'iso' (seconds since the Unix epoch)."""
     dropped: int = 0
     """Rows of a traffic-library table dropped for a missing position, altitude or time."""
-
-
-TRAFFIC_COLUMNS = {
-    "timestamp": "time",
-    "latitude": "lat",
-    "longitude": "lon",
-    "altitude": "alt_ft",
-    "groundspeed": "gs_kt",
-    "track": "trk_deg",
-    "vertical_rate": "vs_fpm",
-    "typecode": "type",
-}
-"""The traffic library's column names (and units: ft, kt, deg, ft/min) -> skysep's."""
-
-
-def uses_traffic_columns(df: pd.DataFrame) -> bool:
-    """True when a table names its columns as the traffic library does, not as skysep does."""
-    return any(c not in df.columns for c in REQUIRED) and {"timestamp", "latitude", "longitude"} <= set(df.columns)
-
-
-def from_traffic_columns(df: pd.DataFrame, source: str = "traffic data") -> tuple[pd.DataFrame, int]:
-    """(skysep trajectory table, rows dropped for missing values) from a table in the traffic
-    library's names (see the module docstring)."""
-    need = ("timestamp", "latitude", "longitude", "altitude")
-    missing = [c for c in need if c not in df.columns]
-    if missing:
-        raise InputError(f"{source}: missing column(s) {', '.join(missing)} (the traffic library's names)")
-    if "flight_id" in df.columns:
-        fid = df["flight_id"].astype(str)
-    elif "icao24" in df.columns and "callsign" in df.columns:
-        fid = df["icao24"].astype(str) + "-" + df["callsign"].astype(str).str.strip()
-    elif "icao24" in df.columns:
-        fid = df["icao24"].astype(str)
-    else:
-        raise InputError(f"{source}: needs flight_id, or icao24 (and callsign), to tell flights apart")
-    # the table's own row labels are kept, so an error still names the row of the file
-    out = pd.DataFrame({"flight_id": fid}, index=df.index)
-    for src, dst in TRAFFIC_COLUMNS.items():
-        if src in df.columns:
-            out[dst] = df[src]
-    if "type" in out.columns:
-        out["type"] = out["type"].astype(str)
-    n0 = len(out)
-    empty = lambda c: out[c].isna() | (out[c].astype(str).str.strip() == "")  # noqa: E731 -- a CSV's gaps are ""
-    out = out[~(empty("time") | empty("lat") | empty("lon") | empty("alt_ft"))]
-    out = out.drop_duplicates(subset=["flight_id", "time"])
-    # velocities with gaps are left out whole: skysep derives them from the positions instead
-    out = out.drop(columns=[c for c in ("gs_kt", "trk_deg", "vs_fpm") if c in out.columns and empty(c).any()])
-    return out, n0 - len(out)
 
 
 def samples_from_frame(df: pd.DataFrame, source: str = "<table>", csv: bool = False) -> Samples:
