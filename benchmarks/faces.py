@@ -13,10 +13,14 @@ agent-steps/s and each face's ratio to the native env at the same B. Run it on a
 from __future__ import annotations
 
 import argparse
-import time
+import sys
+from pathlib import Path
 
 import numpy as np
 import torch
+
+sys.path.insert(0, str(Path(__file__).parent))
+from envs import timed  # noqa: E402  (the env benchmark's median-of-windows timer)
 
 from skysep.envs import enroute_pair_v0, uav_compound_v0
 from skysep.envs.enroute_pair import EnroutePairConfig, EnroutePairVec
@@ -24,19 +28,6 @@ from skysep.envs.gymnasium import agent_vector_env
 from skysep.envs.sb3 import SkysepVecEnv
 from skysep.envs.torchrl import SkysepTorchEnv
 from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec
-
-
-def timed(fn, windows=5, window_s=1.0):
-    """Median seconds per call over ``windows`` windows of ``window_s``."""
-    fn()
-    per = []
-    for _ in range(windows):
-        t0, k = time.perf_counter(), 0
-        while time.perf_counter() - t0 < window_s:
-            fn()
-            k += 1
-        per.append((time.perf_counter() - t0) / k)
-    return float(np.median(per))
 
 
 def actions(env, rng, rows, n, k=64):
