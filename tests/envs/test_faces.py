@@ -41,10 +41,12 @@ def test_registered_joint_env_passes_gymnasiums_checker(eid):
 
     import skysep.envs.gymnasium  # noqa: F401  (registers the ids)
 
-    env = gymnasium.make(eid, **(SMALL_UAV if "Uav" in eid else SMALL_ENR))
-    check_env(env.unwrapped, skip_render_check=True)
+    env = gymnasium.make(eid, render_mode="rgb_array", **(SMALL_UAV if "Uav" in eid else SMALL_ENR))
+    check_env(env.unwrapped)  # the render check included: rgb_array frames
     obs, _ = env.reset(seed=4)
     assert env.observation_space.contains(obs)
+    frame = env.render()
+    assert frame.shape == (480, 480, 3) and frame.dtype == np.uint8 and frame.std() > 0
     # the module-prefixed id imports the module itself, as gymnasium documents
     assert gymnasium.make(f"skysep.envs.gymnasium:{eid}").unwrapped.vec.n_agents == obs.shape[0]
 

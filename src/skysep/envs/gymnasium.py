@@ -67,9 +67,15 @@ class JointEnv(gymnasium.Env):
     ``scenarios``: a list, file or folder (default: the env's generated pool); other keyword
     arguments are the env's config fields (``agents=4``, ``obs="rich"``, ...)."""
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 4}
 
-    def __init__(self, env: str = "uav_compound", config=None, scenarios=None, **overrides):
+    def __init__(
+        self, env: str = "uav_compound", config=None, scenarios=None, render_mode: str | None = None, **overrides
+    ):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise InputError(f"render_mode must be 'human', 'rgb_array' or None, got {render_mode!r}")
+        self.render_mode = render_mode
+        self._renderer = None
         self.kind, self.config = resolve_config(env, config, overrides)
         self.vec = self.kind.vec(1, self.config, scenarios=scenarios, auto_reset=False)
         self.observation_space = _joint_observation_space(self.config)
@@ -82,6 +88,21 @@ class JointEnv(gymnasium.Env):
         self._done = False
         return obs[0], _row_info(info, 0)
 
+    def render(self):
+        """The top view of the scenario (:mod:`skysep.envs.render`): ``rgb_array`` returns it."""
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            from skysep.envs.render import Renderer
+
+            self._renderer = Renderer(self.vec, self.render_mode)
+        return self._renderer.draw()
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
     def step(self, action):
         if self._done:
             raise RuntimeError("step() after the episode ended: call reset()")
@@ -90,6 +111,8 @@ class JointEnv(gymnasium.Env):
         self._done = bool(term[0] or trunc[0])
         out = _row_info(info, 0)
         out["agent_rewards"] = rew[0].copy()
+        if self.render_mode == "human":
+            self.render()
         return obs[0], float(rew[0].sum()), bool(term[0]), bool(trunc[0]), out
 
 
