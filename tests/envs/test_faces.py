@@ -383,3 +383,29 @@ def test_rllib_ppo_trains_a_shared_policy_on_loopback(tmp_path):
     out = json.loads(r.stdout.strip().splitlines()[-1])
     # one PPO iteration: its batch of env-steps sampled, every UAV acting in each, episodes ended
     assert out["steps"] >= 200 and out["agent_steps"] == out["steps"] and out["episodes"] >= 5
+
+
+def test_torchrls_collector_gathers_batches_across_partial_resets():
+    pytest.importorskip("torchrl")
+    from torchrl.collectors import Collector
+
+    from skysep.envs.torchrl import SkysepTorchEnv
+
+    env = SkysepTorchEnv("uav_compound", rows=8, pool_size=64)
+    col = Collector(env, None, frames_per_batch=8 * 12, total_frames=8 * 36)
+    batches = list(col)
+    col.shutdown()
+    assert [b.batch_size for b in batches] == [(8, 12)] * 3
+    done = sum(int(b["next", "done"].sum()) for b in batches)
+    assert done >= 8  # 36 decisions: every row ended at least one episode (the time limit is 20)
+    # after a row's episode ends, the next step starts from the reset observation, not the last one
+    b = batches[1]
+    rows, t = torch_nonzero(b["next", "done"][..., 0])
+    for r, k in zip(rows, t):
+        if k + 1 < b.batch_size[1]:
+            assert not bool((b["agents", "observation"][r, k + 1] == b["next", "agents", "observation"][r, k]).all())
+
+
+def torch_nonzero(mask):
+    idx = mask.nonzero()
+    return idx[:, 0].tolist(), idx[:, 1].tolist()
