@@ -131,6 +131,10 @@ def test_make_vec_builds_the_batched_faces_and_registering_twice_changes_nothing
     assert o.shape == (5, 3, 4) and joint.single_action_space == gymnasium.spaces.MultiDiscrete([3, 3, 3])
     agents = gymnasium.make_vec("skysep/UavCompoundAgents-v0", num_envs=12, agents=4, **SMALL_UAV)
     assert agents.per_agent and agents.rows == 3 and agents.reset(seed=0)[0].shape == (12, 4)
+    with pytest.raises(ValueError, match=r"actions must have shape \(12,\) \(one per sub-env\), got \(11,\)"):
+        agents.step(np.ones(11, int))
+    with pytest.raises(ValueError, match=r"actions must be integers in \[0, 3\)"):
+        agents.step(np.full(12, 7))
     with pytest.raises(InputError, match="multiple of the 4 agents"):
         gymnasium.make_vec("skysep/UavCompoundAgents-v0", num_envs=10, agents=4, **SMALL_UAV)
     # unseeded resets follow the face's generator: reset(seed=s) then reset() repeats

@@ -166,7 +166,11 @@ class BatchedVectorEnv(VectorEnv):
         return self._obs(obs), self._info(info)
 
     def step(self, actions):
-        a = np.asarray(actions).reshape(self._act_shape)
+        a = np.asarray(actions)
+        if a.size != int(np.prod(self._act_shape)):
+            want = (self.num_envs, *self.single_action_space.shape)
+            raise ValueError(f"actions must have shape {want} (one per sub-env), got {a.shape}")
+        a = a.reshape(self._act_shape)
         obs, rew, term, trunc, info = self.vec.step(a)
         out = self._info({k: v for k, v in info.items() if k != "final_obs"})
         if self.per_agent:
