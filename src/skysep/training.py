@@ -157,6 +157,18 @@ class TrainConfig:
             alg.config(**_tuples(self.agent_overrides))
         except (TypeError, ValueError) as exc:
             raise InputError(f"train: {self.algo} options {self.agent_overrides}: {exc}") from None
+        if not isinstance(self.env_overrides, dict):
+            raise InputError(f"train: env_overrides must be a table of env options, got {self.env_overrides!r}")
+        env_known = {f.name for f in fields(env.config)}
+        unknown = sorted(set(self.env_overrides) - env_known)
+        if unknown:
+            raise InputError(
+                f"train: {unknown[0]!r} is not an option of the {env.name} env (options: {', '.join(sorted(env_known))})"
+            )
+        try:  # the values, checked by the env's own config
+            env.training_config(self.obs, self.agents, self.cpa_side, self.env_overrides)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"train: env options {self.env_overrides}: {exc}") from None
 
 
 # -- one run's env, learner and replay ----------------------------------------------------------

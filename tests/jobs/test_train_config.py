@@ -91,6 +91,9 @@ def test_a_run_folders_run_toml_runs_the_same_run_and_command_line_options_win(t
         ("[logging]\nbackends = ['neptune']\n", "unknown backend(s) ['neptune']"),
         ("[logging]\nbackends = ['wandb']\n", "--log wandb needs the wandb package"),
         ("scenarios = 'here'\n", "scenarios must be a list of folder paths"),
+        ("[env]\nw_headng = 0.2\n", "'w_headng' is not an option of the uav_compound env"),
+        ("[env]\nw_heading = 'x'\n", "env options {'w_heading': 'x'}: UavCompoundConfig.w_heading must be a finite"),
+        ("[agent]\nheads = 'many'\n", "DgnConfig.heads must be an integer >= 1, got 'many'"),
     ],
 )
 def test_a_wrong_run_file_is_one_line_naming_the_file(tmp_path, text, message, monkeypatch):
