@@ -147,28 +147,28 @@ class TrainConfig:
         if not (isinstance(self.scenarios, (tuple, list)) and all(isinstance(p, str) for p in self.scenarios)):
             raise InputError(f"train: scenarios must be a list of scenario-set folders, got {self.scenarios!r}")
         object.__setattr__(self, "scenarios", tuple(self.scenarios))
-        known = {f.name for f in fields(alg.config)}
-        unknown = sorted(set(self.agent_overrides) - known)
-        if unknown:
-            raise InputError(
-                f"train: {unknown[0]!r} is not an option of {self.algo} (options: {', '.join(sorted(known))})"
-            )
-        try:  # the values, checked by the learner's own config
-            alg.config(**_tuples(self.agent_overrides))
-        except (TypeError, ValueError) as exc:
-            raise InputError(f"train: {self.algo} options {self.agent_overrides}: {exc}") from None
-        if not isinstance(self.env_overrides, dict):
-            raise InputError(f"train: env_overrides must be a table of env options, got {self.env_overrides!r}")
-        env_known = {f.name for f in fields(env.config)}
-        unknown = sorted(set(self.env_overrides) - env_known)
-        if unknown:
-            raise InputError(
-                f"train: {unknown[0]!r} is not an option of the {env.name} env (options: {', '.join(sorted(env_known))})"
-            )
-        try:  # the values, checked by the env's own config
-            env.training_config(self.obs, self.agents, self.cpa_side, self.env_overrides)
-        except (TypeError, ValueError) as exc:
-            raise InputError(f"train: env options {self.env_overrides}: {exc}") from None
+        _check_overrides(self.agent_overrides, alg.config, self.algo, lambda o: alg.config(**_tuples(o)))
+        _check_overrides(
+            self.env_overrides,
+            env.config,
+            f"the {env.name} env",
+            lambda o: env.training_config(self.obs, self.agents, self.cpa_side, o),
+        )
+
+
+def _check_overrides(overrides, config_cls, owner: str, build) -> None:
+    """One clear error for ``overrides`` of ``config_cls`` (a learner's or an env's config): not a
+    table, a name it does not have, or a value its own checks refuse (``build(overrides)``)."""
+    if not isinstance(overrides, dict):
+        raise InputError(f"train: the options of {owner} must be a table, got {overrides!r}")
+    known = {f.name for f in fields(config_cls)}
+    unknown = sorted(set(overrides) - known)
+    if unknown:
+        raise InputError(f"train: {unknown[0]!r} is not an option of {owner} (options: {', '.join(sorted(known))})")
+    try:
+        build(overrides)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"train: {owner} options {overrides}: {exc}") from None
 
 
 # -- one run's env, learner and replay ----------------------------------------------------------

@@ -389,6 +389,7 @@ def test_rllib_ppo_trains_a_shared_policy_on_loopback(tmp_path):
     assert out["steps"] >= 200 and out["agent_steps"] == out["steps"] and out["episodes"] >= 5
 
 
+@pytest.mark.filterwarnings("ignore:Creating .*WeightUpdater:DeprecationWarning")  # torchrl's own, on import
 def test_torchrls_collector_gathers_batches_across_partial_resets():
     pytest.importorskip("torchrl")
     from torchrl.collectors import Collector

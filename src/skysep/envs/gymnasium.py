@@ -28,6 +28,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from skysep.envs.registry import env_kind
+from skysep.envs.render import RenderedFace
 from skysep.envs.spaces import action_space, n_agents, observation_space
 from skysep.errors import InputError
 
@@ -61,7 +62,7 @@ def _joint_observation_space(config) -> spaces.Box:
     return spaces.Box(np.tile(single.low, (n, 1)), np.tile(single.high, (n, 1)), dtype=np.float32)
 
 
-class JointEnv(gymnasium.Env):
+class JointEnv(RenderedFace, gymnasium.Env):
     """One scenario as a single-agent ``gymnasium.Env``: the joint observation ``(N, D)``, the joint
     action and the team reward (sum over agents). ``env``: ``"uav_compound"`` or ``"enroute_pair"``;
     ``scenarios``: a list, file or folder (default: the env's generated pool); other keyword
@@ -75,7 +76,6 @@ class JointEnv(gymnasium.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InputError(f"render_mode must be 'human', 'rgb_array' or None, got {render_mode!r}")
         self.render_mode = render_mode
-        self._renderer = None
         self.kind, self.config = resolve_config(env, config, overrides)
         self.vec = self.kind.vec(1, self.config, scenarios=scenarios, auto_reset=False)
         self.observation_space = _joint_observation_space(self.config)
@@ -87,21 +87,6 @@ class JointEnv(gymnasium.Env):
         obs, info = self.vec.reset(int(seed) if seed is not None else _episode_seed(self.np_random))
         self._done = False
         return obs[0], _row_info(info, 0)
-
-    def render(self):
-        """The top view of the scenario (:mod:`skysep.envs.render`): ``rgb_array`` returns it."""
-        if self.render_mode is None:
-            return None
-        if self._renderer is None:
-            from skysep.envs.render import Renderer
-
-            self._renderer = Renderer(self.vec, self.render_mode)
-        return self._renderer.draw()
-
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
 
     def step(self, action):
         if self._done:

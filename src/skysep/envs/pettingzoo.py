@@ -12,13 +12,14 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 from skysep.envs.enroute_pair import N_AGENTS, EnroutePairConfig, EnroutePairVec
+from skysep.envs.render import RenderedFace
 from skysep.envs.spaces import action_space, observation_space, state_space
 from skysep.envs.uav_compound import UavCompoundConfig, UavCompoundVec
 
 RENDER_MODES = ["human", "rgb_array"]
 
 
-class VecParallelEnv(ParallelEnv):
+class VecParallelEnv(RenderedFace, ParallelEnv):
     """``ParallelEnv`` over ``vec`` (a batched env built with ``num_envs=1, auto_reset=False``).
 
     ``reset(seed=None)`` draws a fresh seed (as gymnasium does) so unseeded resets vary; the same
@@ -35,7 +36,6 @@ class VecParallelEnv(ParallelEnv):
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, got {render_mode!r}")
         self.render_mode = render_mode
-        self._renderer = None
         self.vec = vec
         self.config = vec.config
         self.possible_agents = list(agent_names)
@@ -67,31 +67,6 @@ class VecParallelEnv(ParallelEnv):
         return np.asarray(self._obs[0], np.float32).ravel()
 
     # -- the API -----------------------------------------------------------------------------------
-    def render(self):
-        """``rgb_array``: the current picture (H, W, 3) uint8; ``human``: draws it in a window
-        (also after every ``reset`` and ``step``); no render mode: a warning, nothing drawn (as
-        PettingZoo's own envs do)."""
-        if self.render_mode is None:
-            import warnings
-
-            warnings.warn("render() without a render_mode: pass render_mode='rgb_array' or 'human'", stacklevel=2)
-            return None
-        if self._renderer is None:
-            from skysep.envs.render import Renderer
-
-            self._renderer = Renderer(self.vec, self.render_mode)
-        return self._renderer.draw()
-
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-    def __getstate__(self):  # a window or figure does not travel; the env does
-        state = dict(self.__dict__)
-        state["_renderer"] = None
-        return state
-
     def reset(self, seed=None, options=None):
         if seed is None:
             seed = int(np.random.SeedSequence().entropy % (1 << 31))

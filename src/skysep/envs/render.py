@@ -15,6 +15,34 @@ NM = 1852.0
 AGENT_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf")
 
 
+class RenderedFace:
+    """``render()`` and ``close()`` of a face that holds ``vec`` (its batched env) and
+    ``render_mode``: ``rgb_array`` returns the frame, ``human`` draws it in a window; without a
+    render mode a warning and nothing drawn, as Gymnasium's and PettingZoo's own envs do."""
+
+    _renderer = None
+
+    def render(self):
+        if self.render_mode is None:
+            import warnings
+
+            warnings.warn("render() without a render_mode: pass render_mode='rgb_array' or 'human'", stacklevel=2)
+            return None
+        if self._renderer is None:
+            self._renderer = Renderer(self.vec, self.render_mode)
+        return self._renderer.draw()
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self):  # a window or figure does not travel; the env does
+        state = dict(self.__dict__)
+        state["_renderer"] = None
+        return state
+
+
 class Renderer:
     """Draws row ``row`` of ``vec`` (a batched env); ``human`` opens a window (pyplot), otherwise
     frames are drawn off-screen and returned as (H, W, 3) uint8."""
