@@ -148,7 +148,11 @@ def test_per_agent_face_refuses_a_mixed_n_set_in_one_line():
     from skysep.scenarios.uav import UavConfig, generate_uav
 
     scen = generate_uav(12, UavConfig(agents=2, agents_max=4), seed=3)
-    with pytest.raises(InputError, match="mixes agent counts"):
+    with pytest.raises(
+        InputError,
+        match=r"^a per-agent vector env needs every scenario to have the same number of agents; "
+        r"this set mixes agent counts \(use the joint view, or one set per N\)$",
+    ):
         BatchedVectorEnv("uav_compound", rows=2, per_agent=True, scenarios=scen, agents=4)
     joint = BatchedVectorEnv("uav_compound", rows=2, scenarios=scen, agents=4)  # the joint view pads
     assert joint.reset(seed=0)[0].shape == (2, 4, 4)

@@ -118,7 +118,18 @@ FUNCTION_TESTS = {  # --functions: the learning half's plain functions against i
     # the rest of the learning half (issue 30's scope): the module's own test files, fastest first;
     # the fork runner (runner.ForkRunner) makes whole files affordable per mutant
     "envs/flyout.py": ENV_TESTS,
-    "envs/pettingzoo.py": ["tests/envs/test_envs.py", "tests/envs/test_enroute_pair.py", *ENROUTE_SLOW],
+    "envs/pettingzoo.py": [
+        "tests/envs/test_faces_logic.py",
+        "tests/envs/test_faces.py",
+        "tests/envs/test_envs.py",
+        "tests/envs/test_enroute_pair.py",
+        *ENROUTE_SLOW,
+    ],
+    # the RL libraries' faces (issue 28): their own tests compare each step with the batched env
+    **{
+        f"envs/{m}.py": ["tests/envs/test_faces_logic.py", "tests/envs/test_faces.py"]
+        for m in ("gymnasium", "sb3", "torchrl", "rllib", "render", "spaces")
+    },
     "envs/registry.py": [
         "tests/envs/test_registry.py",
         EVALUATION_LOGIC,
