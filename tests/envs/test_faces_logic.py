@@ -140,3 +140,61 @@ def test_the_batched_faces_sum_flatten_and_repeat_as_documented():
     kept = per._info({"note": "kept", "short": np.arange(2), "wide": np.arange(rows * 5).reshape(rows, 5)})
     assert kept["note"] == "kept" and kept["short"].tolist() == [0, 1]  # not a row array: as it is
     np.testing.assert_array_equal(kept["wide"], np.repeat(np.arange(rows * 5).reshape(rows, 5), 3, axis=0))
+
+
+def test_one_agents_spaces_and_the_state_space_are_exact():
+    from skysep.envs import spaces as sp
+
+    enr, uav = EnroutePairConfig(**SMALL), UavCompoundConfig(agents=3, obs="rich", **SMALL)
+    for cfg in (enr, uav):
+        lo, hi = sp.observation_bounds(cfg)
+        assert lo.dtype == hi.dtype == np.float32 and lo.shape == hi.shape == (cfg.obs_dim,)
+        np.testing.assert_array_equal(lo[:4], 0.0)
+        np.testing.assert_array_equal(lo[4:], -1.0)
+        np.testing.assert_array_equal(hi, 1.0)
+    a = sp.action_space(enr)
+    assert a.shape == (3,) and a.dtype == np.float32
+    np.testing.assert_array_equal(a.low, -1.0)
+    np.testing.assert_array_equal(a.high, 1.0)
+    assert sp.action_space(uav) == gymnasium.spaces.Discrete(3)
+    assert sp.action_space(UavCompoundConfig(speed_actions=True, **SMALL)) == gymnasium.spaces.Discrete(9)
+    assert sp.n_agents(enr) == 2 and sp.n_agents(uav) == 3
+    s = sp.state_space(uav)
+    d = uav.obs_dim
+    assert s.shape == (3 * d + 9,)
+    np.testing.assert_array_equal(s.low[: 3 * d], np.tile(sp.observation_bounds(uav)[0], 3))
+    np.testing.assert_array_equal(s.low[3 * d :], 0.0)
+    np.testing.assert_array_equal(s.high, 1.0)
+    se = sp.state_space(enr)
+    assert se.shape == (2 * enr.obs_dim,)
+    np.testing.assert_array_equal(se.low, np.tile(sp.observation_bounds(enr)[0], 2))
+
+
+def test_the_sb3_vecenv_answers_sb3s_own_calls():
+    pytest.importorskip("stable_baselines3")
+    from skysep.envs.sb3 import SkysepVecEnv
+
+    assert SkysepVecEnv(rows=2, **SMALL).venv.kind.name == "uav_compound"
+    venv = SkysepVecEnv("enroute_pair", rows=2, **SMALL)
+    assert venv.venv.kind.name == "enroute_pair" and venv.num_envs == 4
+    venv.reset()
+    assert venv.reset_infos == [{}, {}, {}, {}]
+    assert venv.get_attr("render_mode") == [None] * 4 and venv.get_attr("num_envs", indices=[1, 3]) == [4, 4]
+    assert venv.get_attr("num_envs", indices=2) == [4]
+    venv.set_attr("note", 7)
+    assert venv.note == 7
+    assert venv.env_is_wrapped(object) == [False] * 4 and venv.env_is_wrapped(object, indices=(0, 1)) == [False] * 2
+    with pytest.raises(AttributeError, match="^SkysepVecEnv has no per-env method 'render': its envs are rows"):
+        venv.env_method("render")
+    # an ended episode's LoS and NMAC counts reach SB3's infos as the batched env's totals
+    uav = SkysepVecEnv(rows=4, **SMALL)
+    uav.seed(3)
+    uav.reset()
+    seen = 0
+    for _ in range(25):
+        _, _, dones, infos = uav.step(np.ones(12, int))
+        for i in np.flatnonzero(dones):
+            assert isinstance(infos[i]["episode_los"], float) and infos[i]["episode_los"] >= 0
+            assert isinstance(infos[i]["episode_nmac"], float)
+            seen += infos[i]["episode_los"] > 0
+    assert seen > 0  # going straight, some UAVs lose separation: their counts are not zero
