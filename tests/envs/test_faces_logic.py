@@ -198,3 +198,55 @@ def test_the_sb3_vecenv_answers_sb3s_own_calls():
             assert isinstance(infos[i]["episode_nmac"], float)
             seen += infos[i]["episode_los"] > 0
     assert seen > 0  # going straight, some UAVs lose separation: their counts are not zero
+
+
+def test_torchrl_specs_seed_and_config_are_exact():
+    pytest.importorskip("torchrl")
+    import torch
+
+    from skysep.envs.enroute_pair import EnroutePairVec
+    from skysep.envs.spaces import observation_bounds
+    from skysep.envs.torchrl import SkysepTorchEnv
+    from skysep.envs.uav_compound import UavCompoundVec
+
+    cfg = UavCompoundConfig(agents=4, obs="rich", **SMALL)
+    e = SkysepTorchEnv(rows=1, config=cfg)  # one row is a batch
+    assert e.vec.config is cfg and e.vec.auto_reset is False
+    assert e.batch_size == torch.Size([1]) and e.device == torch.device("cpu")
+    obs = e.observation_spec["agents", "observation"]
+    lo, hi = observation_bounds(cfg)
+    assert obs.shape == (1, 4, cfg.obs_dim) and obs.dtype == torch.float32
+    np.testing.assert_array_equal(obs.space.low.numpy(), np.broadcast_to(lo, (1, 4, lo.size)))
+    np.testing.assert_array_equal(obs.space.high.numpy(), np.broadcast_to(hi, (1, 4, hi.size)))
+    adj = e.observation_spec["agents", "adjacency"]
+    assert adj.shape == (1, 4, 4) and adj.dtype == torch.float32
+    assert float(adj.space.low.min()) == 0.0 and float(adj.space.high.max()) == 1.0
+    act = e.action_spec["agents", "action"]
+    assert act.shape == (1, 4) and act.dtype == torch.int64 and act.space.n == 3
+    assert e.reward_spec["agents", "reward"].shape == (1, 4, 1) and e.reward_spec["agents"].shape == (1, 4)
+    for key in ("done", "terminated", "truncated"):
+        spec = e.full_done_spec[key]
+        assert spec.shape == (1, 1) and spec.dtype == torch.bool and spec.space.n == 2
+    enr = SkysepTorchEnv("enroute_pair", rows=2, pool_size=16)
+    a = enr.action_spec["agents", "action"]
+    assert a.shape == (2, 2, 3) and a.dtype == torch.float32
+    assert float(a.space.low.min()) == float(a.space.low.max()) == -1.0 and float(a.space.high.max()) == 1.0
+    # the seed: 0 by default and after set_seed(None), else the one given, as the batched env plays it
+    ref = UavCompoundVec(1, cfg, auto_reset=False)
+    np.testing.assert_array_equal(e.reset()["agents", "observation"].numpy(), ref.reset(0)[0])
+    e.set_seed(5)
+    np.testing.assert_array_equal(e.reset()["agents", "observation"].numpy(), ref.reset(5)[0])
+    e.set_seed(None)
+    np.testing.assert_array_equal(e.reset()["agents", "observation"].numpy(), ref.reset(0)[0])
+    td = enr.reset()
+    np.testing.assert_array_equal(
+        td["agents", "observation"].numpy(), EnroutePairVec(2, enr.config, auto_reset=False).reset(0)[0]
+    )
+    with pytest.raises(InputError, match="^rows must be at least 1, got 0$"):
+        SkysepTorchEnv(rows=0)
+    scen = generate_uav(12, UavConfig(agents=2, agents_max=4), seed=3)
+    with pytest.raises(
+        InputError,
+        match=r"^a TorchRL group has one shape: this scenario set mixes agent counts \(use one set per N\)$",
+    ):
+        SkysepTorchEnv(rows=2, scenarios=scen, agents=4)
