@@ -175,6 +175,7 @@ def test_the_sb3_vecenv_answers_sb3s_own_calls():
     from skysep.envs.sb3 import SkysepVecEnv
 
     assert SkysepVecEnv(rows=2, **SMALL).venv.kind.name == "uav_compound"
+    assert SkysepVecEnv(**SMALL).num_envs == 64 * 3  # 64 scenarios by default, each UAV an env
     venv = SkysepVecEnv("enroute_pair", rows=2, **SMALL)
     assert venv.venv.kind.name == "enroute_pair" and venv.num_envs == 4
     venv.reset()
