@@ -211,6 +211,7 @@ def test_torchrl_specs_seed_and_config_are_exact():
     from skysep.envs.uav_compound import UavCompoundVec
 
     cfg = UavCompoundConfig(agents=4, obs="rich", **SMALL)
+    assert SkysepTorchEnv(**SMALL).batch_size == torch.Size([64])  # 64 scenarios by default
     e = SkysepTorchEnv(rows=1, config=cfg)  # one row is a batch
     assert e.vec.config is cfg and e.vec.auto_reset is False
     assert e.batch_size == torch.Size([1]) and e.device == torch.device("cpu")

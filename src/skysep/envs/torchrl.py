@@ -81,7 +81,7 @@ class SkysepTorchEnv(EnvBase):
         self._seed = 0 if seed is None else int(seed)
         return self._seed
 
-    def _agents_td(self, obs: np.ndarray, info: dict, **extra) -> TensorDict:
+    def _agents_td(self, obs: np.ndarray, **extra) -> TensorDict:
         b, n = self.rows, self.n_agents
         fields = {"observation": torch.from_numpy(np.ascontiguousarray(obs, np.float32)), **extra}
         if self.discrete:
@@ -96,18 +96,17 @@ class SkysepTorchEnv(EnvBase):
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDict:
         mask = None if tensordict is None else tensordict.get("_reset", None)
         if mask is None:  # a reset of the env: every row's first episode of the seed
-            obs, info = self.vec.reset(self._seed)
+            obs, _ = self.vec.reset(self._seed)
         else:  # TorchRL's partial reset (all rows included): the rows it names start their next episode
             obs = self.vec.reset_rows(mask.reshape(self.rows).numpy())
-            info = {}
         z = np.zeros(self.rows, bool)
-        return TensorDict({"agents": self._agents_td(obs, info), **self._done_td(z, z)}, batch_size=self.batch_size)
+        return TensorDict({"agents": self._agents_td(obs), **self._done_td(z, z)}, batch_size=self.batch_size)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDict:
         a = tensordict.get(("agents", "action")).detach().cpu().numpy()
-        obs, rew, term, trunc, info = self.vec.step(a)
+        obs, rew, term, trunc, _ = self.vec.step(a)
         reward = torch.from_numpy(np.ascontiguousarray(rew, np.float32)).unsqueeze(-1)
         return TensorDict(
-            {"agents": self._agents_td(obs, info, reward=reward), **self._done_td(term, trunc)},
+            {"agents": self._agents_td(obs, reward=reward), **self._done_td(term, trunc)},
             batch_size=self.batch_size,
         )
