@@ -1,7 +1,7 @@
 """Print the diff of named mutants of a module (the survivors a run lists), to read them.
 
-    .venv/bin/python tools/mutation/show.py envs/gymnasium.py NAME [NAME ...]
-    .venv/bin/python tools/mutation/show.py envs/gymnasium.py --survivors   # every recorded survivor
+.venv/bin/python tools/mutation/show.py envs/gymnasium.py NAME [NAME ...]
+.venv/bin/python tools/mutation/show.py envs/gymnasium.py --survivors   # every recorded survivor
 """
 
 from __future__ import annotations
