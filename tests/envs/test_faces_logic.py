@@ -252,3 +252,20 @@ def test_torchrl_specs_seed_and_config_are_exact():
         match=r"^a TorchRL group has one shape: this scenario set mixes agent counts \(use one set per N\)$",
     ):
         SkysepTorchEnv(rows=2, scenarios=scen, agents=4)
+
+
+def test_the_rllib_env_reads_its_env_config():
+    pytest.importorskip("ray.rllib")
+    from skysep.envs.rllib import SkysepMultiAgentEnv
+
+    env = SkysepMultiAgentEnv({"pool_size": 16})  # no "env": the UAV env
+    assert env.par.metadata["name"] == "uav_compound_v0" and env.agents == []
+    assert set(env.observation_spaces) == set(env.action_spaces) == {"uav_0", "uav_1", "uav_2"}
+    assert env.observation_spaces["uav_1"] == env.par.observation_space("uav_1")
+    assert env.action_spaces["uav_2"] == gymnasium.spaces.Discrete(3)
+    scen = generate_uav(4, UavConfig(agents=3), seed=8)
+    played = SkysepMultiAgentEnv({"scenarios": scen})
+    assert list(played.par.vec.core.pool.ids) == [s.id for s in scen]
+    assert SkysepMultiAgentEnv({"env": "enroute_pair", "pool_size": 16}).possible_agents == ["aircraft_0", "aircraft_1"]
+    with pytest.raises(InputError, match=r"^env_config\['env'\] must be one of uav_compound, enroute_pair, got 'atc'$"):
+        SkysepMultiAgentEnv({"env": "atc"})
