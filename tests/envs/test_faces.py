@@ -292,12 +292,19 @@ def test_render_rgb_array_draws_the_agents_and_pickling_keeps_the_env(module):
     env.step({a: env.action_space(a).sample() for a in env.agents})
     assert not np.array_equal(env.render(), frame)  # the picture follows the traffic
     copy = pickle.loads(pickle.dumps(env))
+    assert copy._renderer is None and env._renderer is not None  # the copy draws its own figure
     o2, _ = copy.reset(seed=1)
     assert all(np.array_equal(obs[a], o2[a]) for a in obs)
     env.close()
+    env.close()  # closing twice is harmless
+    assert env._renderer is None
     render_test(lambda render_mode=None: m.env(render_mode=render_mode, **small))
     with pytest.raises(ValueError, match="render_mode"):
         m.parallel_env(render_mode="ansi", **small)
+    from skysep.envs.render import Renderer
+
+    with pytest.raises(ValueError, match="^render_mode must be 'human' or 'rgb_array', got 'ansi'$"):
+        Renderer(env.vec, "ansi")
     with pytest.warns(UserWarning, match="render_mode"):
         assert m.parallel_env(**small).render() is None
 
