@@ -200,16 +200,23 @@ def joint_vector_env(num_envs: int = 64, env: str = "uav_compound", **kw) -> Bat
     return BatchedVectorEnv(env, rows=num_envs, per_agent=False, **kw)
 
 
-def agent_vector_env(num_envs: int | None = None, env: str = "uav_compound", rows: int | None = None, **kw):
+def agent_vector_env(
+    num_envs: int | None = None,
+    env: str = "uav_compound",
+    rows: int | None = None,
+    config=None,
+    scenarios=None,
+    **overrides,
+) -> BatchedVectorEnv:
     """Every agent a sub-env: give ``rows`` (scenarios) or ``num_envs`` (sub-envs, a multiple of the
     agents per scenario). The ``vector_entry_point`` of ``skysep/<Name>Agents-v0``."""
-    _, cfg = resolve_config(env, kw.get("config"), {k: v for k, v in kw.items() if k not in ("config", "scenarios")})
+    _, cfg = resolve_config(env, config, overrides)
     n = n_agents(cfg)
     if rows is None:
         if num_envs is None or int(num_envs) % n or int(num_envs) < n:
             raise InputError(f"num_envs must be a positive multiple of the {n} agents per scenario, got {num_envs}")
         rows = int(num_envs) // n
-    return BatchedVectorEnv(env, rows=rows, per_agent=True, **kw)
+    return BatchedVectorEnv(env, rows=rows, per_agent=True, config=cfg, scenarios=scenarios)
 
 
 def register_envs() -> None:

@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 NM = 1852.0
+AHEAD_S = 60.0
+"""Length of the drawn velocity vectors [s of flight]."""
 AGENT_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf")
 
 
@@ -71,17 +73,23 @@ class Renderer:
         return self.fig
 
     def draw(self):
+        from matplotlib.collections import EllipseCollection, LineCollection
+
         core, b = self.vec.core, self.row
         s = core.state
         x, y = (v[b] for v in core.local_xy())
         active, n_agents = s.active[b], core.n_agents
-        scale = 1.0 / NM if self.vec.config.minima.horizontal_m > 2000 else 1.0
-        unit = "NM" if scale != 1.0 else "m"
-        x, y = x * scale, y * scale
-        r = self.vec.config.minima.horizontal_m * scale
-        vx, vy = (s.gs[b] * np.sin(s.trk[b]) * 60 * scale, s.gs[b] * np.cos(s.trk[b]) * 60 * scale)
+        per_m = 1.0 / NM if self.vec.config.minima.horizontal_m > 2000 else 1.0  # en-route in NM, UAVs in m
+        unit = "NM" if per_m != 1.0 else "m"
+        x, y = x * per_m, y * per_m
+        r = self.vec.config.minima.horizontal_m * per_m
+        ahead_x = s.gs[b] * np.sin(s.trk[b]) * AHEAD_S * per_m  # the velocity vector: where it is in AHEAD_S
+        ahead_y = s.gs[b] * np.cos(s.trk[b]) * AHEAD_S * per_m
         conf = core.detect()
         pairs = conf.batch == b
+        ci, cj = conf.i[pairs], conf.j[pairs]
+        live = np.flatnonzero(active[:n_agents])
+        colours = np.asarray(AGENT_COLOURS)[live % len(AGENT_COLOURS)]
 
         fig = self._figure()
         fig.clear()
@@ -90,16 +98,20 @@ class Renderer:
         other = active.copy()
         other[:n_agents] = False
         ax.scatter(x[other], y[other], s=12, c="0.55", marker="^", label="surrounding")
-        for i, j in zip(conf.i[pairs], conf.j[pairs], strict=True):
-            ax.plot([x[i], x[j]], [y[i], y[j]], color="red", lw=1.5, zorder=1)
-        for k in np.flatnonzero(active[:n_agents]):
-            c = AGENT_COLOURS[k % len(AGENT_COLOURS)]
-            ax.scatter([x[k]], [y[k]], s=40, c=c, marker="^", zorder=3)
-            ax.arrow(x[k], y[k], vx[k], vy[k], color=c, width=0, head_width=r * 0.15, length_includes_head=True)
-            ax.add_patch(_circle(x[k], y[k], r, c))
+        segments = np.stack([np.c_[x[ci], y[ci]], np.c_[x[cj], y[cj]]], axis=1)  # (conflicts, 2 ends, xy)
+        ax.add_collection(LineCollection(segments, colors="red", linewidths=1.5, zorder=1))
+        ax.scatter(x[live], y[live], s=40, c=colours, marker="^", zorder=3)
+        ax.quiver(x[live], y[live], ahead_x[live], ahead_y[live], color=colours,
+                  angles="xy", scale_units="xy", scale=1, width=0.004, zorder=2)  # fmt: skip
+        ax.add_collection(
+            EllipseCollection(2 * r, 2 * r, 0.0, units="xy", offsets=np.c_[x[live], y[live]],
+                              offset_transform=ax.transData, facecolors="none", edgecolors=colours,
+                              linestyles="--", linewidths=0.8)
+        )  # fmt: skip
+        for k, c in zip(live, colours, strict=True):  # matplotlib draws text one artist at a time
             ax.annotate(str(k), (x[k], y[k]), textcoords="offset points", xytext=(4, 4), fontsize=8, color=c)
-        live = np.flatnonzero(active[:n_agents])  # the frame holds the agents and where they head
-        pts_x, pts_y = np.concatenate([x[live], x[live] + vx[live]]), np.concatenate([y[live], y[live] + vy[live]])
+        pts_x = np.concatenate([x[live], x[live] + ahead_x[live]])  # the frame: the agents and where they head
+        pts_y = np.concatenate([y[live], y[live] + ahead_y[live]])
         cx, cy = (pts_x.min() + pts_x.max()) / 2, (pts_y.min() + pts_y.max()) / 2
         half = max(pts_x.max() - pts_x.min(), pts_y.max() - pts_y.min()) / 2 + 2 * r
         ax.set_xlim(cx - half, cx + half)
@@ -124,9 +136,3 @@ class Renderer:
 
             plt.close(self.fig)
         self.fig = None
-
-
-def _circle(x, y, r, colour):
-    from matplotlib.patches import Circle
-
-    return Circle((x, y), r, fill=False, ls="--", lw=0.8, ec=colour)
