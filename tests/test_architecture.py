@@ -22,7 +22,7 @@ LAYERS = [
     {"envs"},
     {"agents"},
     {"evaluation"},
-    {"training"},
+    {"training", "imitation"},
     {"report"},
     {"interop"},
     {"jobs"},

@@ -799,9 +799,9 @@ def test_train_refuses_a_folder_of_someone_elses_files_without_force(tmp_path):
     r = CliRunner().invoke(main, ["train", "dgn", "--steps", "48", "--out", str(out)])
     assert r.exit_code == 2 and "holds no run" in r.output and "--force" in r.output, r.output
     assert (out / "config.json").read_text() == '{"mine": 1}' and (out / "metrics.csv").is_file()
-    from skysep.jobs.train import _check_new_run_folder
+    from skysep.jobs.train import check_new_run_folder
 
-    _check_new_run_folder(out, resume=False, force=True)
+    check_new_run_folder(out, resume=False, force=True)
     assert not any(out.iterdir())
 
 

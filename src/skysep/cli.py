@@ -950,7 +950,10 @@ def demo_detect(out, n, fly_s, seed, force):
     "--num-envs", type=click.IntRange(1, 4096), default=None, help="Scenarios stepped at once.  [default: 32]"
 )
 @click.option(
-    "--obs", type=click.Choice(["report", "rich"]), default=None, help="Observation variant.  [default: rich]"
+    "--obs",
+    type=click.Choice(["report", "rich", "graph"]),
+    default=None,
+    help="Observation variant (graph: dgn only, what a UAV senses).  [default: rich]",
 )
 @click.option(
     "--pool-size",
@@ -1206,6 +1209,79 @@ def train(
         f"solved {100 * ev.get('eval_solved', float('nan')):.1f} %"
     )
     click.echo(f"wrote {out}/policy.pt (and metrics.csv, checkpoint.pt, config.json, run.toml, summary.json)")
+
+
+@main.command(short_help="DGN that imitates the search planner (DAgger), for any number of UAVs.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Run folder.")
+@click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the network, scenarios and batches.")
+@click.option("--iterations", type=click.IntRange(1, 1000), default=5, show_default=True, help="DAgger iterations.")
+@click.option(
+    "--states",
+    type=click.IntRange(1, 10**7),
+    default=8000,
+    show_default=True,
+    help="Scenario-decisions the teacher labels per iteration (over all groups).",
+)
+@click.option(
+    "--group",
+    "groups",
+    multiple=True,
+    help="A training group AGENTS:SIDE[:CLUSTERS], e.g. 4:random or 3:random:4 (repeat).  "
+    "[default: 2-12 UAVs either side, 3 and 4 one side, dense 4 x 3]",
+)
+@click.option("--epochs", type=click.IntRange(1, 10**4), default=6, show_default=True, help="Passes per iteration.")
+@click.option(
+    "--final-epochs", type=click.IntRange(1, 10**4), default=12, show_default=True, help="Passes after the last one."
+)
+@click.option("--resume", is_flag=True, help="Continue the run in --out from its last completed iteration.")
+@click.option("--force", is_flag=True, help="Start in a non-empty --out that holds no run (its content is replaced).")
+@_fail_cleanly
+def distil(out, seed, iterations, states, groups, epochs, final_epochs, resume, force):
+    """DAgger: a DGN network (one for any number of UAVs, seeing only what a UAV senses) imitates
+    the search planner on the states its own policy visits. Writes policy.pt (a dgn policy for
+    evaluate, benchmark and train --init-from), metrics.csv (per iteration: agreement with the
+    teacher and LoS per episode on fresh scenarios), checkpoint.pt, config.json, summary.json."""
+    from skysep.files import check_output
+    from skysep.imitation import DISTIL_GROUPS, DistilConfig
+    from skysep.jobs.distil import distil as run_distil
+    from skysep.jobs.train import Interrupted
+
+    check_output(out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    parsed = []
+    for g in groups:
+        parts = g.split(":")
+        try:
+            if len(parts) not in (2, 3):
+                raise ValueError
+            parsed.append((int(parts[0]), parts[1], int(parts[2]) if len(parts) == 3 else 1))
+        except ValueError:
+            raise InputError(f"--group {g!r}: expected AGENTS:SIDE[:CLUSTERS], e.g. 4:random or 3:random:4") from None
+    cfg = DistilConfig(
+        seed=seed,
+        iterations=iterations,
+        states=states,
+        groups=tuple(parsed) or DISTIL_GROUPS,
+        epochs=epochs,
+        final_epochs=final_epochs,
+    )
+
+    def note(i, n, row):
+        agree = "" if row["agreement"] != row["agreement"] else f", agreement {100 * row['agreement']:.1f} %"
+        click.echo(
+            f"iteration {i}/{n}: {row['states']:,.0f} states labelled{agree}, {row['rollout']} LoS/episode "
+            f"{row['rollout_los']:.3f}, data {row['data_states']:,} states, fit agreement "
+            f"{100 * row['fit_agreement']:.1f} % ({row['collect_s'] + row['fit_s']:.0f} s)"
+        )
+
+    try:
+        summary = run_distil(cfg, out, resume=resume, force=force, progress=note)
+    except Interrupted as stop:
+        click.echo(f"\n{stop.message()}", err=True)
+        sys.exit(130)
+    click.echo(f"distilled {summary['states']:,} states in {summary['wall_s']:.0f} s")
+    click.echo(f"wrote {out}/policy.pt (and metrics.csv, checkpoint.pt, config.json, summary.json)")
 
 
 if __name__ == "__main__":  # pragma: no cover

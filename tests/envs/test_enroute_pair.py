@@ -380,7 +380,6 @@ def test_the_shield_turns_less_to_avoid_an_induced_conflict_and_leaves_safe_acti
 def test_a_shielded_policy_induces_no_conflict_on_fresh_pairs():
     """Random actions induce conflicts with surrounding traffic in some of 150 fresh Algorithm 1
     episodes; behind the shield (spec ``random+shield``) in none, through the same evaluation."""
-    from skysep.errors import InputError
     from skysep.evaluation.baselines import resolve_policy
     from skysep.evaluation.rollout import rollout_policy
     from skysep.scenarios.enroute import EnrouteConfig, augment, synthetic_bases
@@ -395,13 +394,10 @@ def test_a_shielded_policy_induces_no_conflict_on_fresh_pairs():
         ep = rollout_policy(vec, pol, seed=0)
         induced[spec] = int((ep["final"]["episode_new_conflicts"].sum(axis=1) > 0).sum())
     assert induced["random"] > 0 and induced["random+shield"] == 0, induced
-    with pytest.raises(InputError, match="en-route pair policies"):
-        resolve_policy("dgn-uav+shield")
-    from skysep.envs.uav_compound import UavCompoundVec
-
+    assert resolve_policy("dgn-uav+shield")[0].name == "dgn-uav+shield"  # each env has its own shield
     pol, _ = resolve_policy("none+shield")
-    with pytest.raises(ValueError, match="en-route pair env"):
-        pol.act(np.zeros((1, 3, 4)), None, env=UavCompoundVec(1))
+    with pytest.raises(ValueError, match="pass env= an EnroutePairVec or UavCompoundVec"):
+        pol.act(np.zeros((1, 3, 4)), None, env=None)
 
 
 def test_vo_resolves_a_pair_among_traffic_without_inducing_a_conflict():

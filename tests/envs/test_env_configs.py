@@ -91,11 +91,13 @@ def test_every_numeric_field_is_checked_at_its_edge(cls, positive, nonnegative, 
 
 @pytest.mark.parametrize("cls", [EnroutePairConfig, UavCompoundConfig], ids=["enroute", "uav"])
 def test_the_observation_choice(cls):
-    for ok in ("report", "rich"):
+    choices = ("report", "rich", "graph") if cls is UavCompoundConfig else ("report", "rich")
+    for ok in choices:
         assert cls(obs=ok).obs == ok
-    for bad in ("REPORT", "Rich", "", "xxrichxx", None):
+    for bad in ("REPORT", "Rich", "", "xxrichxx", None, *(("graph",) if cls is not UavCompoundConfig else ())):
         text = refused(cls, "obs", obs=bad)
-        assert "'report' or 'rich'" in text and repr(bad) in text, text
+        want = "'report', 'rich' or 'graph'" if cls is UavCompoundConfig else "'report' or 'rich'"
+        assert want in text and repr(bad) in text, text
 
 
 def test_enroute_split_turn_and_speed_ranges():

@@ -602,16 +602,18 @@ class _FakeEnv:
 
     turn_and_speed = EnroutePairVec.turn_and_speed
 
-    def predicted_induced(self, actions, rows=None):
+    def predicted_induced(self, actions, rows=None, flyout=False):
         a = np.asarray(actions).reshape(-1, 2, 3)
         rows = np.arange(self.num_envs) if rows is None else np.asarray(rows)
         first = np.r_[True, rows[1:] != rows[:-1]]  # a row's first candidate is its proposal
         turn, _ = self.turn_and_speed(a)
-        ind, los = np.zeros((len(a), 2)), np.zeros(len(a))
+        ind, los, fly = np.zeros((len(a), 2)), np.zeros(len(a)), np.zeros(len(a))
         for k, t in enumerate(np.round(np.degrees(turn)).astype(int)):
             table, proposal = self.rows[rows[k]]
-            ind[k, 0], los[k] = table.get(tuple(t), proposal if first[k] else (5, 5))
-        return ind, los
+            got = table.get(tuple(t), proposal if first[k] else (5, 5))
+            ind[k, 0], los[k] = got[:2]
+            fly[k] = got[2] if len(got) > 2 else 0.0  # (induced, LoS, fly-out LoS); no third: none
+        return (ind, los, fly) if flyout else (ind, los)
 
 
 def _turn(deg):
@@ -631,6 +633,12 @@ def test_the_shield_picks_fewest_los_then_fewest_induced_then_nearest_the_propos
     got = shield(env, proposal)
     assert np.degrees(env.turn_and_speed(got)[0])[0] == pytest.approx([30.0, 15.0], abs=1e-9)
     assert got[0, :, 2] == pytest.approx([0.3, 0.3])  # the proposed speeds are kept
+    # as few LoS and induced conflicts: the fewer fly-out LoS wins over closeness (issue #25: a
+    # replacement must not trade an induced conflict now for a loss of separation later)
+    env = _FakeEnv({(30, 15): (0, 0, 1), (-45, -45): (0, 0, 0)}, (1, 0, 0))
+    assert np.degrees(env.turn_and_speed(shield(env, proposal))[0])[0] == pytest.approx([-45.0, -45.0], abs=1e-9)
+    env = _FakeEnv({(30, 15): (0, 0, 1), (-45, -45): (1, 0, 0)}, (1, 0, 2))  # induced still comes first
+    assert np.degrees(env.turn_and_speed(shield(env, proposal))[0])[0] == pytest.approx([30.0, 15.0], abs=1e-9)
     # nothing better than the proposal: it stays, clipped into the box (a policy may overshoot it)
     wild = np.array([[[0.5, 2.0, -3.0], [-2.0, 0.5, 4.0]]])
     env = _FakeEnv({}, (1, 0))

@@ -72,13 +72,14 @@ def test_shipped_maddpg_resolves_fresh_enroute_pairs(enroute_fresh):
 
 
 def test_shipped_dgn_on_fresh_compound_conflicts_any_n():
-    """``dgn-uav`` on fresh sets of 3, 4 and 6 UAVs against no action: under the report's rule (an
+    """``dgn-uav-v1`` (the report's reward; ``dgn-uav`` before issue #25) on fresh sets of 3, 4
+    and 6 UAVs against no action: under the report's rule (an
     episode ends after 5 clear decisions, no fly-out) within the bounds it was shipped with; judged
     after the 120 s fly-out (issue 24) it loses separation more often (measured 0.18, 0.51 and 3.15
     LoS per episode where the report's rule gives 0.09, 0.08, 0.25), still far below no action."""
     from dataclasses import replace
 
-    pol, meta = load_policy("dgn-uav")
+    pol, meta = load_policy("dgn-uav-v1")
     for n, bound, share in ((3, 0.2, 0.1), (4, 0.3, 0.15), (6, 1.0, 0.4)):
         scen = generate_uav(150, UavConfig(agents=n), seed=4242 + n)
         for flyout_s in (0.0, 120.0):
@@ -166,7 +167,7 @@ def test_cli_evaluate_and_replay(tmp_path):
 
 
 def test_shipped_dgn_sides_resolves_intruders_on_either_side():
-    """On sets whose intruders pass on either side no one-sided rule works: dgn-uav (trained on
+    """On sets whose intruders pass on either side no one-sided rule works: dgn-uav-v1 (trained on
     the report's one-sided sets, close to a constant right turn there) loses separation far more
     often than dgn-uav-sides, which reads each neighbour's CPA side -- under the report's rule (no
     fly-out), which it was trained for. Judged after the 120 s fly-out (issue 24) it is no longer
@@ -175,7 +176,7 @@ def test_shipped_dgn_sides_resolves_intruders_on_either_side():
     from dataclasses import replace
 
     pol, meta = load_policy("dgn-uav-sides")
-    one_sided, m1 = load_policy("dgn-uav")
+    one_sided, m1 = load_policy("dgn-uav-v1")
     assert meta["env"]["config"]["cpa_side_feature"] is True
     for n in (3, 4):
         scen = generate_uav(150, UavConfig(agents=n, cpa_side="random"), seed=777 + n)

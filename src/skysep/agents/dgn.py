@@ -265,6 +265,26 @@ class DGN:
         self.updates += 1
         return out
 
+    def clone_update(self, batch: dict[str, np.ndarray]) -> dict[str, float]:
+        """One behaviour-cloning step (DAgger, :mod:`skysep.imitation`): the Q network's outputs as
+        logits, cross-entropy with a teacher's actions ``act`` (S, N) on the agents where ``mask``
+        (S, N) is set (a mixed-N batch's padding is not an agent), with ``obs`` and the graph ``adj``
+        of the same step (a TD fine-tune from here, ``--init-from``, copies its target afresh)."""
+        o = torch.as_tensor(batch["obs"], dtype=torch.float32)
+        c = _with_self_loops(torch.as_tensor(batch["adj"], dtype=torch.float32))
+        a = torch.as_tensor(batch["act"], dtype=torch.int64)
+        m = torch.as_tensor(batch["mask"], dtype=torch.float32)
+        logits, _ = self.net(o, c)
+        ce = nn.functional.cross_entropy(logits.reshape(-1, self.n_actions), a.reshape(-1), reduction="none")
+        loss = (ce * m.reshape(-1)).sum() / m.sum().clamp_min(1.0)
+        self.opt.zero_grad()
+        loss.backward()
+        nn.utils.clip_grad_norm_(self.net.parameters(), self.config.grad_clip)
+        self.opt.step()
+        self.updates += 1
+        agree = ((logits.argmax(-1) == a).float() * m).sum() / m.sum().clamp_min(1.0)
+        return {"ce": loss.item(), "agreement": agree.item()}
+
     @torch.no_grad()
     def td_targets(
         self, next_obs: torch.Tensor, adj: torch.Tensor, rew: torch.Tensor, done: torch.Tensor

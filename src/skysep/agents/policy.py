@@ -20,7 +20,14 @@ import numpy as np
 from skysep.agents import checkpoint
 from skysep.agents.algorithms import ALGORITHMS
 
-SHIPPED = {"maddpg-enroute": "maddpg-enroute.pt", "dgn-uav": "dgn-uav.pt", "dgn-uav-sides": "dgn-uav-sides.pt"}
+SHIPPED = {
+    "maddpg-enroute": "maddpg-enroute.pt",
+    "dgn-uav": "dgn-uav.pt",
+    "dgn-uav-v1": "dgn-uav-v1.pt",
+    "dgn-uav-sides": "dgn-uav-sides.pt",
+}
+"""Shipped policies by name: ``dgn-uav`` is the best UAV policy (DAgger from the search, issue
+#25); ``dgn-uav-v1`` the DGN the report's reward trained (the ``dgn-uav`` of before)."""
 
 
 @runtime_checkable

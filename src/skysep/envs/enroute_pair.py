@@ -499,19 +499,30 @@ class EnroutePairVec:
         return Commands(trk=trk, gs=gs)
 
     # -- the safety shield ----------------------------------------------------------------------------
-    def predicted_induced(self, actions: np.ndarray, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def predicted_induced(
+        self, actions: np.ndarray, rows: np.ndarray | None = None, flyout: bool = False
+    ) -> tuple[np.ndarray, ...]:
         """What the next decision would count under ``actions`` (B', 2, 3) for ``rows`` (B' row
         indices, repeats allowed; default every row), without stepping: (induced conflicts (B', 2),
         as the ``new_conflicts`` term counts them; new LoS pairs (B',) of the interval, the other
-        agent included). Exact: it flies the same simulation the step flies."""
+        agent included). Exact: it flies the same simulation the step flies. ``flyout``: also
+        (B',) the pairs that lose separation in the fly-out after the interval (the agents handed
+        back to their route then, :func:`~skysep.envs.flyout.flyout_conflicts`): what the shield
+        compares after the interval's LoS and the induced conflicts."""
         core, cfg = self.core, self.config
         rows = np.arange(self.num_envs) if rows is None else np.asarray(rows, np.int64)
         s = core.state.select(rows)
-        adv = core.predict(s, self._commands(np.asarray(actions, np.float64), s, core.gs0[rows]))
+        adv, after = core.simulate(
+            s, self._commands(np.asarray(actions, np.float64), s, core.gs0[rows]), core.config.n_substeps
+        )
         once, back = np.unique(rows, return_inverse=True)  # the no-action traffic of each row, once
         nominal = fly_straight(core.state0.select(once), core.elapsed_s[once] + cfg.decision_s)
         conf_nominal = self._agent_conflicts(core.detect(nominal), nominal.shape)[back]
-        return self._induced(adv.conflicts, conf_nominal, s.shape), adv.los_pairs
+        induced = self._induced(adv.conflicts, conf_nominal, s.shape)
+        if flyout:
+            lost = self._flyout(rows, after, pairs=True)
+            return induced, adv.los_pairs, lost.sum(axis=(1, 2)).astype(np.float64)
+        return induced, adv.los_pairs
 
     def _induced(self, c, conf_nominal, shape) -> np.ndarray:
         """(B, 2) conflicts of each agent with surrounding aircraft whose LoS starts within the
@@ -807,12 +818,13 @@ class EnroutePairVec:
         adv.los_pairs[rows] += new.sum(axis=(1, 2))
         adv.los_events[rows] += new.sum(axis=2) + new.sum(axis=1)
 
-    def _flyout(self, rows: np.ndarray) -> np.ndarray:
-        """:func:`skysep.envs.flyout.flyout_conflicts` of the ``rows`` that are clear: True where
-        the traffic, flown back to the route, still meets a conflict."""
+    def _flyout(self, rows: np.ndarray, state: TrafficState | None = None, pairs: bool = False) -> np.ndarray:
+        """:func:`skysep.envs.flyout.flyout_conflicts` of the ``rows`` (their traffic now, or
+        ``state``: copies of them elsewhere): True where the traffic, flown back to the route,
+        still meets a conflict (``pairs``: the (B', N, N) pairs that lose separation)."""
         cfg, core = self.config, self.core
         return flyout_conflicts(
-            core.state.select(rows),
+            core.state.select(rows) if state is None else state,
             self.exit_lat[rows],
             self.exit_lon[rows],
             core.gs0[rows][:, :N_AGENTS],
@@ -820,4 +832,5 @@ class EnroutePairVec:
             core.config.limits,
             cfg.decision_s,
             cfg.flyout_max_s,
+            pairs=pairs,
         )

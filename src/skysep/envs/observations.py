@@ -75,3 +75,58 @@ def neighbour_features(
     out = np.zeros((B, K, k, len(cols)))
     out[:, :, :kk] = feats
     return out.reshape(B, K, k * len(cols))
+
+
+def sensed_neighbour_features(
+    rel: Relative,
+    conflicts: Conflicts,
+    offset: np.ndarray,
+    k: int,
+    sensing_m: float,
+    speed_ms: float,
+    horizon_s: float,
+) -> np.ndarray:
+    """(B, K, F k) features of each observer's ``k`` nearest other active aircraft within
+    ``sensing_m`` (horizontally), in [-1, 1]: what it could know from its own navigation and their
+    broadcast state and route, nothing of the scenario.
+
+    Per neighbour (nearest first; missing ones all zeros), in the order of
+    ``skysep.envs.uav_compound.GRAPH_NEIGHBOUR_FEATURES``: position right of and ahead of the
+    observer / ``sensing_m``; relative velocity in that frame / ``speed_ms``; the closest approach
+    under the present velocities within ``horizon_s`` -- time / ``horizon_s`` (0 when they already
+    diverge) and distance / ``sensing_m``; the look-ahead's conflict flag (``conflicts``); the side
+    it passes on (the sign of z of r x v_r, as :func:`neighbour_features`'s ``cpa_side``, here for
+    every sensed neighbour); the sine and cosine of its own track off its reference (``offset``
+    (B, N) [rad]: is it deviating, and which way will it come back); and a mask (1 = a neighbour).
+    """
+    B, K, n = rel.dx.shape
+    dist = np.hypot(rel.dx, rel.dy)
+    dist = np.where(rel.valid & (dist <= sensing_m), dist, np.inf)
+    kk = min(k, n - 1)
+    order = np.argsort(dist, axis=2, kind="stable")[:, :, :kk]
+    take = lambda a: np.take_along_axis(np.broadcast_to(a, (B, K, n)), order, axis=2)  # noqa: E731
+    ok = np.isfinite(take(dist))
+    s, c = np.sin(rel.trk)[:, :, None], np.cos(rel.trk)[:, :, None]
+    v2 = rel.dvx**2 + rel.dvy**2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(v2 > 0, -(rel.dx * rel.dvx + rel.dy * rel.dvy) / v2, 0.0)
+    t = np.clip(t, 0.0, horizon_s)
+    dcpa = np.hypot(rel.dx + rel.dvx * t, rel.dy + rel.dvy * t)
+    conf = pair_matrix(conflicts, (B, n), 1.0, 0.0)[:, :K]
+    cols = [
+        take(rel.dx * c - rel.dy * s) / sensing_m,
+        take(rel.dx * s + rel.dy * c) / sensing_m,
+        take(rel.dvx * c - rel.dvy * s) / speed_ms,
+        take(rel.dvx * s + rel.dvy * c) / speed_ms,
+        take(t) / horizon_s,
+        take(dcpa) / sensing_m,
+        take(conf),
+        take(np.sign(rel.dx * rel.dvy - rel.dy * rel.dvx)),
+        take(np.sin(offset)[:, None, :]),
+        take(np.cos(offset)[:, None, :]),
+        ok.astype(np.float64),
+    ]
+    feats = np.where(ok[..., None], np.clip(np.stack(cols, axis=-1), -1.0, 1.0), 0.0)
+    out = np.zeros((B, K, k, len(cols)))
+    out[:, :, :kk] = feats
+    return out.reshape(B, K, k * len(cols))

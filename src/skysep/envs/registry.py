@@ -10,7 +10,7 @@ one module with a config and a batched class plus one row of :data:`ENVS`.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from skysep.envs import enroute_pair, uav_compound
@@ -40,6 +40,15 @@ class EnvKind:
     """``(saved, agents=None) -> config`` from a policy file's ``env.config``."""
     scenario_config: Callable[..., Any]
     """``(scenarios) -> config``: the default config that plays a scenario set."""
+    judged: tuple[str, ...] = ()
+    """The config fields that decide how an episode is judged (timing, minima, when it ends, the
+    fly-out): every policy is evaluated with their defaults, whatever it was trained with."""
+
+    def judged_config(self, config):
+        """``config`` with the :attr:`judged` fields at their defaults: a policy trained with a
+        shorter fly-out, a later end or smaller minima is still judged by the card's rules."""
+        default = self.config()
+        return replace(config, **{f: getattr(default, f) for f in self.judged})
 
     def spaces(self, config) -> dict[str, int]:
         """What a learner sees: ``n_agents``, ``obs_dim`` and ``act_dim`` or ``n_actions``
@@ -73,6 +82,16 @@ ENVS: dict[str, EnvKind] = {
         training_scenarios=enroute_pair.training_scenarios,
         config_from_dict=enroute_pair.config_from_dict,
         scenario_config=enroute_pair.scenario_config,
+        judged=(
+            "decision_s",
+            "substep_s",
+            "max_decisions",
+            "rpz_nm",
+            "hpz_ft",
+            "lookahead_s",
+            "new_conflict_horizon_s",
+            "flyout_max_s",
+        ),
     ),
     "uav_compound": EnvKind(
         "uav_compound",
@@ -84,6 +103,7 @@ ENVS: dict[str, EnvKind] = {
         training_scenarios=uav_compound.training_scenarios,
         config_from_dict=uav_compound.config_from_dict,
         scenario_config=uav_compound.scenario_config,
+        judged=("decision_s", "max_decisions", "clear_decisions", "flyout_s", "minima"),
     ),
 }
 """Environments by kind."""

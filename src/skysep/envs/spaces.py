@@ -16,9 +16,11 @@ def n_agents(config) -> int:
 
 def observation_bounds(config) -> tuple[np.ndarray, np.ndarray]:
     """(low, high) float32 of one agent's observation vector: in both envs the first four entries
-    (the agent's own state) lie in [0, 1], the rest (route state, neighbours) in [-1, 1]."""
+    (the agent's own state) lie in [0, 1], the rest (route state, neighbours) in [-1, 1]; the UAV
+    env's ``obs="graph"`` lies in [-1, 1] throughout (its own state is an angle off the route)."""
     lo = np.full(config.obs_dim, -1.0, np.float32)
-    lo[:4] = 0.0
+    if getattr(config, "obs", "") != "graph":
+        lo[:4] = 0.0
     return lo, np.ones(config.obs_dim, np.float32)
 
 

@@ -36,9 +36,11 @@ SHIELD_SUFFIX = "+shield"
 
 
 class ShieldedPolicy:
-    """Any en-route policy behind the env's safety shield (:meth:`EnroutePairVec.shield`): its
-    actions, except where they would induce a conflict with surrounding traffic at the next
-    decision; spec ``POLICY+shield`` (e.g. ``maddpg-enroute+shield``, ``mvp+shield``)."""
+    """Any policy behind its env's safety shield, spec ``POLICY+shield`` (e.g.
+    ``maddpg-enroute+shield``, ``dgn-uav+shield``, ``mvp+shield``): en-route
+    (:meth:`EnroutePairVec.shield`), its actions except where they would induce a conflict with
+    surrounding traffic at the next decision; UAVs (:meth:`UavCompoundVec.shield`), its actions
+    except where, flown on and then out, they would lose separation and a search finds better."""
 
     def __init__(self, policy, name: str):
         self.policy, self.name = policy, name
@@ -48,8 +50,8 @@ class ShieldedPolicy:
     def act(self, obs: np.ndarray, adjacency: np.ndarray | None = None, env=None) -> np.ndarray:
         if env is None or not hasattr(env, "shield"):
             raise ValueError(
-                f"policy {self.name!r}: the shield acts through an en-route pair env (it predicts "
-                "with the env's own simulation); pass env= an EnroutePairVec"
+                f"policy {self.name!r}: the shield acts through the env (it predicts with the env's own "
+                "simulation); pass env= an EnroutePairVec or UavCompoundVec"
             )
         return env.shield(self.policy.act(obs, adjacency, env=env))
 
@@ -59,8 +61,6 @@ def resolve_policy(spec: str, seed: int = 0):
     any of them with ``+shield`` appended runs behind the en-route env's safety shield."""
     if spec.endswith(SHIELD_SUFFIX) and len(spec) > len(SHIELD_SUFFIX):
         policy, meta = resolve_policy(spec[: -len(SHIELD_SUFFIX)], seed)
-        if meta is not None and meta["env"]["kind"] != "enroute_pair":
-            raise InputError(f"policy {spec!r}: the shield is for en-route pair policies, not {meta['env']['kind']!r}")
         return ShieldedPolicy(policy, spec), meta
     if spec in BASELINES:
         return BaselinePolicy(spec, seed), None

@@ -23,13 +23,15 @@ solved without a conflict ever predicted), over ``decisions_to_resolve``."""
 
 
 def policy_env(meta: dict, scenarios, num_envs: int | None = None):
-    """The batched env a learned policy acts in (its training env's configuration) playing
-    ``scenarios`` once each; a UAV policy takes the scenarios' UAV count (DGN serves any N)."""
+    """The batched env a learned policy acts in (its training env's configuration: observation,
+    actions, graph) playing ``scenarios`` once each, judged by the default rules (timing, minima,
+    episode end and fly-out: :meth:`~skysep.envs.registry.EnvKind.judged_config`), as the
+    baselines are; a UAV policy takes the scenarios' UAV count (DGN serves any N)."""
     kind = env_kind(meta["env"]["kind"])
     scen, _ = load_scenario_set(scenarios)
     agents = max(s.state.n for s in scen) if ("agents" in kind.options and scen) else None
     try:
-        cfg = kind.config_from_dict(meta["env"]["config"], agents)
+        cfg = kind.judged_config(kind.config_from_dict(meta["env"]["config"], agents))
     except (TypeError, ValueError, KeyError) as exc:
         raise InputError(f"the policy's env config ({meta['env']['kind']}) cannot be played: {exc}") from None
     return kind.make(scen, cfg, num_envs=num_envs)

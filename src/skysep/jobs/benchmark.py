@@ -5,7 +5,8 @@ mixed-N family also gets its table per agent-count group (``family-<name>-by-age
 
 Families (each drawn fresh from its own seed, never a training pool): the report's Algorithm 2
 compound conflicts with 3 and 4 UAVs (every intruder on CRECONF's side), the same with intruders
-on either side (``cpa_side="random"``, where no one-sided rule works), mixed N (2 to 12 UAVs in one
+on either side (``cpa_side="random"``, where no one-sided rule works) and at 6, 10 and 20 UAVs
+(one compound conflict of that many: where "one network for any N" is put to the test), mixed N (2 to 12 UAVs in one
 set, either side), dense shared airspace (four overlapping 3-UAV compound conflicts per scenario
 at 4 UAVs per km^2, staggered up to 30 s, either side), and Algorithm 1 en-route pairs among
 surrounding traffic, one-sided (the report's) and on either side. UAV episodes are
@@ -68,6 +69,9 @@ SUITES = {
         Family("uav-4-either-side", "uav_compound", 4, "random", 24_104),
         Family("uav-mixed-2-12", "uav_compound", 2, "random", 24_105, agents_max=12),
         Family("uav-dense-4x3", "uav_compound", 3, "random", 24_106, clusters=4),
+        Family("uav-6-either-side", "uav_compound", 6, "random", 24_116),
+        Family("uav-10-either-side", "uav_compound", 10, "random", 24_120),
+        Family("uav-20-either-side", "uav_compound", 20, "random", 24_130),
         Family("enroute-pairs", "enroute_pair", 2, "fixed", 24_200),
         Family("enroute-pairs-either-side", "enroute_pair", 2, "random", 24_201),
     ),
@@ -87,6 +91,8 @@ POLICIES = {
         "vo",
         "search",
         "dgn-uav",
+        "dgn-uav+shield",
+        "dgn-uav-v1",
         "dgn-uav-sides",
     ),
     "enroute_pair": (

@@ -38,21 +38,24 @@ from skysep.training import (
 
 
 class Interrupted(Exception):
-    """Training stopped by Ctrl-C; ``checkpoint_steps`` is the env-step of the last checkpoint on disk (None: none yet)."""
+    """Training stopped by Ctrl-C; ``checkpoint_steps`` is the env-step (``unit``) of the last
+    checkpoint on disk (None: none yet). ``algo`` ``distil``: a DAgger run (``skysep distil``)."""
 
-    def __init__(self, out: Path, algo: str, env_steps: int, checkpoint_steps: int | None):
+    def __init__(self, out: Path, algo: str, env_steps: int, checkpoint_steps: int | None, unit: str = "env-step"):
         self.out, self.algo, self.env_steps, self.checkpoint_steps = out, algo, env_steps, checkpoint_steps
+        self.unit = unit
         super().__init__(self.message())
 
     def message(self) -> str:
+        command = "skysep distil" if self.algo == "distil" else f"skysep train {self.algo}"
         if self.checkpoint_steps is None:
             return (
-                f"interrupted after env-step {self.env_steps:,}, before the first checkpoint; nothing to resume "
+                f"interrupted after {self.unit} {self.env_steps:,}, before the first checkpoint; nothing to resume "
                 f"in {self.out} (start again with --force)"
             )
         return (
-            f"interrupted after env-step {self.env_steps:,}; the last checkpoint ({self.out / 'checkpoint.pt'}) "
-            f"holds env-step {self.checkpoint_steps:,}. Resume with: skysep train {self.algo} --out {self.out} --resume"
+            f"interrupted after {self.unit} {self.env_steps:,}; the last checkpoint ({self.out / 'checkpoint.pt'}) "
+            f"holds {self.unit} {self.checkpoint_steps:,}. Resume with: {command} --out {self.out} --resume"
         )
 
 
@@ -84,7 +87,7 @@ def train(
     W&B, MLflow) that also get every metrics row (:mod:`skysep.jobs.tracking`)."""
     logging = logging or LoggingConfig()
     check_backends(logging)
-    _check_new_run_folder(Path(out), resume, force)
+    check_new_run_folder(Path(out), resume, force)
     run = {  # the [run] table of the folder's run.toml
         "engine": engine,
         "workers": workers,
@@ -104,7 +107,9 @@ def train(
     return _train(cfg, out, resume, init_from, progress, stop_after_segments, None, checkpoint_every_s, logging, run)
 
 
-def _check_new_run_folder(out: Path, resume: bool, force: bool) -> None:
+def check_new_run_folder(out: Path, resume: bool, force: bool) -> None:
+    """A new run starts only in an empty or new folder (``force``: emptied first); one holding a
+    run (``checkpoint.pt``) only with ``resume``."""
     if resume or not out.is_dir() or not any(out.iterdir()):
         return
     if (out / "checkpoint.pt").exists():

@@ -21,6 +21,9 @@ FAMILIES = {
     "uav-4-either-side": "4 UAVs, either side",
     "uav-mixed-2-12": "2-12 UAVs in one set",
     "uav-dense-4x3": "dense: four 3-UAV conflicts",
+    "uav-6-either-side": "6 UAVs, either side",
+    "uav-10-either-side": "10 UAVs, either side",
+    "uav-20-either-side": "20 UAVs, either side",
     "enroute-pairs": "en-route pairs, one side",
     "enroute-pairs-either-side": "en-route pairs, either side",
 }
