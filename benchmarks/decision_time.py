@@ -3,12 +3,19 @@ network's forward pass alone, and with the observation and graph the env builds 
 the ``search`` baseline's, for one scenario at a time (B = 1, what a UAV or a ground station runs).
 
     .venv/bin/python benchmarks/decision_time.py [--policy dgn-uav] [--agents 3,4,6,10,20] [--reps 200]
+
+One core: torch on one thread and numba's kernels on one (``NUMBA_NUM_THREADS=1`` unless set; a
+single scenario gains nothing from a parallel region, and beside a busy process its barrier waits
+for the busy core).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # before numba loads: one core, as the issue asks
 
 import numpy as np
 import torch
@@ -37,7 +44,10 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(1)
     policy, meta = load_policy(args.policy)
-    print(f"{args.policy}, torch threads 1, B = 1 scenario, median of {args.reps} calls")
+    print(
+        f"{args.policy}, torch threads 1, numba threads {os.environ['NUMBA_NUM_THREADS']}, B = 1 scenario, "
+        f"median of {args.reps} calls"
+    )
     print("N | forward [ms] | per UAV [ms] | observe + graph + forward [ms] | search [ms]")
     for n in (int(x) for x in args.agents.split(",")):
         scen = generate_uav(1, UavConfig(agents=n, cpa_side="random"), seed=n)

@@ -31,7 +31,8 @@ def test_help_lists_every_command_in_full_at_80_columns():
     commands = res.stdout.split("Commands:")[1].strip().splitlines()
     names = [line.split()[0] for line in commands]
     assert names == [
-        "benchmark", "bluesky", "complexity", "demo", "detect", "evaluate", "generate", "replay", "train", "whatif"
+        "benchmark", "bluesky", "complexity", "demo", "detect", "distil", "evaluate", "generate", "replay", "train",
+        "whatif",
     ]  # fmt: skip
     assert not any(line.rstrip().endswith(("...", "…")) for line in commands), commands  # click's cut
     assert all(len(line) <= 80 for line in res.stdout.splitlines())
@@ -48,6 +49,7 @@ def test_help_lists_every_command_in_full_at_80_columns():
         ["benchmark"],
         ["replay"],
         ["train"],
+        ["distil"],
         ["demo"],
         ["whatif"],
     ],

@@ -1211,7 +1211,7 @@ def train(
     click.echo(f"wrote {out}/policy.pt (and metrics.csv, checkpoint.pt, config.json, run.toml, summary.json)")
 
 
-@main.command(short_help="DGN that imitates the search planner (DAgger), for any number of UAVs.")
+@main.command(short_help="A DGN for any number of UAVs, learned from the search (DAgger).")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Run folder.")
 @click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the network, scenarios and batches.")
 @click.option("--iterations", type=click.IntRange(1, 1000), default=5, show_default=True, help="DAgger iterations.")

@@ -57,9 +57,31 @@ def test_shipped_policy_files_are_package_data(name):
     path = shipped_path(name)
     assert path.is_file() and path.stat().st_size < 2_000_000
     pol, meta = load_policy(name)
+    if meta.get("teacher"):  # DAgger (skysep distil): its last iteration's fresh scenarios, 2-12 UAVs
+        final = meta["summary"]["final"]
+        assert final["agreement"] > 0.6 and final["rollout_los"] < 6.0, final
+        return
     # held-out LoS per episode at the end of training; dgn-uav-sides' held-out set has intruders on
     # either side (4 agents: MVP 2.5, a constant right turn 0.87)
     assert meta["summary"]["final_eval"]["eval_los"] < (0.4 if name == "dgn-uav-sides" else 0.3)
+
+
+def test_shipped_dgn_uav_beats_vo_on_fresh_sets_and_its_shield_never_adds_a_los():
+    """The DAgger ``dgn-uav`` on fresh either-side sets of 4 and 6 UAVs (seeds of no card family):
+    fewer LoS per episode than the velocity obstacle, with only what each UAV senses; behind the
+    UAV shield no more than alone (measured, 60 scenarios each: 1.12 / 4.17 alone, 0.87 / 3.52 behind
+    the shield, vo 1.98 / 5.60)."""
+    from skysep.evaluation.baselines import resolve_policy
+
+    pol, meta = load_policy("dgn-uav")
+    shielded, _ = resolve_policy("dgn-uav+shield")
+    for n in (4, 6):
+        scen = generate_uav(60, UavConfig(agents=n, cpa_side="random"), seed=9100 + n)
+        los = {}
+        for name, p in (("dgn", pol), ("shield", shielded), ("vo", BaselinePolicy("vo"))):
+            vec = ENVS["uav_compound"].make(scen) if name == "vo" else policy_env(meta, scen)
+            los[name] = summary(episode_table(vec, p)).iloc[0]["los_per_episode"]
+        assert los["dgn"] < 0.85 * los["vo"] and los["shield"] <= los["dgn"], (n, los)
 
 
 def test_shipped_maddpg_resolves_fresh_enroute_pairs(enroute_fresh):
