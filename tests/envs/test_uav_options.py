@@ -278,3 +278,28 @@ def _baseline_act(env, name: str, shield: bool):
     if shield:
         return lambda obs, info: env.shield(env.baseline_actions(name))
     return lambda obs, info: env.baseline_actions(name)
+
+
+def test_the_nearest_offset_is_the_nearest_on_the_circle_at_every_angle():
+    """Property: for any wanted angle off the route (the wrap at ±180 deg and the midpoints between
+    offsets included) the chosen offset is at the smallest angular distance; a tie goes to the
+    first listed."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    vec = UavCompoundVec(1, UavCompoundConfig(agents=2, actions="offset", **SMALL), auto_reset=False)
+    vec.reset(seed=0)
+    offsets = np.asarray(vec.config.offsets_deg)
+    edges = [float(x) for x in (-180.0, 180.0, 135.0, -135.0, 45.0, -45.0, 22.5, 7.5, -7.5)]
+
+    @settings(max_examples=300, deadline=None)
+    @given(st.one_of(st.sampled_from(edges), st.floats(-540.0, 540.0, allow_nan=False)))
+    def check(off_deg):
+        trk = vec.core.trk0[0] + math.radians(off_deg)
+        got = int(vec.actions_from_track(trk[None], rows=np.zeros(1, np.int64))[0, 0])
+        gap = np.abs(((off_deg - offsets) + 180.0) % 360.0 - 180.0)
+        assert gap[got] <= gap.min() + 1e-6
+
+    check()
+    ties = vec.actions_from_track(vec.core.trk0[0] + np.radians([[45.0], [-45.0]]), rows=np.zeros(2, np.int64))
+    assert ties[:, 0].tolist() == [6, 1]  # 45: 30 before 60; -45: -60 before -30 (the first listed)

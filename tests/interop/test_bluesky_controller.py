@@ -61,11 +61,18 @@ def _in_conflict_uav_scenario():
     raise AssertionError("no connected compound conflict in 20 seeds")
 
 
-@pytest.mark.parametrize("spec", ["dgn-uav-sides", "vo", "mvp"])
+@pytest.mark.parametrize("spec", ["dgn-uav-sides", "dgn-uav", "vo", "mvp"])
 def test_uav_controller_commands_what_the_env_decodes(spec):
+    """The controller (BlueSky's RESO SKYSEP) commands what the env decodes of the same policy's
+    actions, step by step; ``dgn-uav`` with its sensed observation and graph."""
     scen = _in_conflict_uav_scenario()
     policy, meta = resolve_policy(spec)
     cfg = UavCompoundConfig(agents=3, obs="rich", cpa_side_feature=spec == "dgn-uav-sides")
+    if spec == "dgn-uav":
+        from skysep.envs.uav_compound import config_from_dict
+
+        cfg = config_from_dict(meta["env"]["config"], agents=3)
+        assert cfg.obs == "graph" and cfg.graph == "sensing"
     env = UavCompoundVec(1, cfg, scenarios=[scen], auto_reset=False)
     ctrl = Controller(spec, SeparationMinima.uav())
     assert ctrl.kind.name == "uav_compound" and ctrl.decision_s == 3.0

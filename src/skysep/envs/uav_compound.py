@@ -20,7 +20,7 @@ minima (R = 240 m, H = 100 ft, look-ahead 8 s; NMAC: 500 ft / 100 ft, inside R),
   in-conflict flag, t_cpa / look-ahead and d_cpa / R of the pair when in conflict, and a mask;
   each in [-1, 1]. ``obs="graph"`` is what a UAV could know from its own navigation and its
   neighbours' broadcasts (no scenario geometry, no absolute position): own [sin, cos of the track
-  off the reference track, speed / 20 kt, offset / 180 deg], then for the ``k_nearest`` UAVs
+  off the reference track, that angle / 180 deg, speed / 20 kt], then for the ``k_nearest`` UAVs
   within ``sensing_m`` (nearest first; padded with zeros): position and velocity relative to the
   agent in its own frame (/ ``sensing_m``, / 40 kt), the pair's closest approach under the present
   velocities over ``cpa_horizon_s`` (time / horizon, distance / ``sensing_m``), the 8 s
