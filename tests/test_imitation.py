@@ -134,3 +134,33 @@ def test_the_distil_command_parses_groups_and_refuses_bad_ones_in_one_line(tmp_p
     assert r.exit_code == 0, r.output
     cfg = json.loads((tmp_path / "ok" / "config.json").read_text())["distil"]
     assert cfg["groups"] == [[2, "random", 1], [2, "fixed", 2]] and "iteration 1/1" in r.output
+
+
+def test_a_damaged_distil_checkpoint_is_one_line_naming_the_file(tmp_path):
+    """A truncated or hand-edited checkpoint.pt is refused on --resume with one line that names
+    it (the file's digest), never a traceback or a half-loaded run."""
+    from click.testing import CliRunner
+
+    from skysep.cli import main
+
+    run = tmp_path / "run"
+    args = ["distil", "--out", str(run), "--group", "2:random", "--states", "20", "--iterations", "2",
+            "--epochs", "1", "--final-epochs", "1"]  # fmt: skip
+    assert CliRunner().invoke(main, args).exit_code == 0
+    ck = run / "checkpoint.pt"
+    data = ck.read_bytes()
+    for damaged in (data[: len(data) // 2], data[:-40] + b"x" * 40):
+        ck.write_bytes(damaged)
+        r = CliRunner().invoke(main, [*args, "--resume"])
+        assert r.exit_code == 2 and "Traceback" not in r.output and str(ck) in r.output, r.output
+        assert r.output.count("\n") == 1, r.output
+
+
+def test_the_commands_defaults_are_the_configs():
+    """``skysep distil`` with no options runs ``DistilConfig()`` (the shipped dgn-uav's run)."""
+    from skysep.cli import main
+
+    params = {p.name: p.default for p in main.commands["distil"].params}
+    cfg = DistilConfig()
+    for name in ("seed", "iterations", "states", "epochs", "final_epochs"):
+        assert params[name] == getattr(cfg, name), name

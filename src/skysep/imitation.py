@@ -63,7 +63,7 @@ class DistilConfig:
 
     seed: int = 0
     """Seeds the network, the scenarios of every iteration and the minibatches."""
-    iterations: int = 4
+    iterations: int = 5
     """DAgger iterations (the first rolled out by the teacher)."""
     states: int = 8000
     """Scenario-decisions to label per iteration, over all groups (about: whole episodes are played)."""
