@@ -86,6 +86,7 @@ ENROUTE_SLOW = [  # minutes of a survivor's time for what the env-logic tests ch
 ENV_TESTS = [
     ENV_CONFIGS,
     ENV_LOGIC,
+    "tests/envs/test_uav_options.py",  # issue #25: the UAV env's learning options and its shield
     "tests/envs/test_envs.py",
     "tests/envs/test_enroute_pair.py",
     "tests/evaluation/test_evaluation_logic.py",
@@ -107,6 +108,7 @@ FUNCTION_TESTS = {  # --functions: the learning half's plain functions against i
         "tests/envs/test_envs.py::test_cpa_side_feature_is_the_side_each_intruder_was_placed_on",
     ],
     "training.py": [LEARNING_LOGIC, "tests/test_training.py"],
+    "imitation.py": ["tests/test_imitation.py"],  # issue #25: DAgger
     "evaluation/rollout.py": [
         EVALUATION_LOGIC,
         "tests/envs/test_envs.py::test_decisions_to_resolve_run_from_the_first_predicted_conflict_to_the_last",
