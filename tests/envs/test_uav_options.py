@@ -303,3 +303,46 @@ def test_the_nearest_offset_is_the_nearest_on_the_circle_at_every_angle():
     check()
     ties = vec.actions_from_track(vec.core.trk0[0] + np.radians([[45.0], [-45.0]]), rows=np.zeros(2, np.int64))
     assert ties[:, 0].tolist() == [6, 1]  # 45: 30 before 60; -45: -60 before -30 (the first listed)
+
+
+def _held_los(vec, turn: int) -> np.ndarray:
+    """(B,) LoS pair events of every row's copy flown 5 decisions turning ``turn`` (0, 1, 2) by
+    15 deg each decision, then 120 s back on its reference track: the core's simulation, called
+    here decision by decision (not the shield's own loop)."""
+    from skysep.traffic.kinematics import Commands
+
+    core, B = vec.core, vec.num_envs
+    s = core.state.select(np.arange(B))
+    prev = (core.los_prev.copy(), core.nmac_prev.copy())
+    los = np.zeros(B)
+    for _ in range(5):
+        adv, s = core.simulate(s, Commands(trk=s.trk + math.radians(15.0 * (turn - 1))), 3, prev)
+        los += adv.los_pairs
+    adv, _ = core.simulate(s, Commands(trk=core.trk0.copy()), 120, prev)
+    return los + adv.los_pairs
+
+
+def test_the_shield_keeps_what_stays_separated_and_else_takes_the_searchs_choice():
+    """On 3-UAV either-side conflicts, at the start and two decisions in: a proposal that, held and
+    flown out, stays separated passes unchanged; an all-straight proposal that does not gets
+    exactly the search's choice (the shield's tie-break, fewest agents changed, is then the search's,
+    fewest turning); a held right turn is judged as held (a turn every decision), not as one turn."""
+    scen = generate_uav(40, UavConfig(agents=3, cpa_side="random"), seed=21)
+    vec = UavCompoundVec(40, UavCompoundConfig(agents=3), scenarios=scen, auto_reset=False, sequential=True)
+    vec.reset(0)
+    seen = {"kept": 0, "replaced": 0}
+    for _ in range(2):
+        for turn in (1, 2, 0):
+            prop = np.full((40, 3), turn, np.int64)
+            out = vec.shield(prop)
+            held = _held_los(vec, turn)
+            np.testing.assert_array_equal(out[held == 0], prop[held == 0])  # separated: kept
+            seen["kept"] += int((held == 0).sum())
+            if turn == 1:
+                search = vec.search_actions()
+                changed = (out != prop).any(axis=1)
+                np.testing.assert_array_equal(out[changed], search[changed])
+                assert (changed <= (held > 0)).all()
+                seen["replaced"] += int(changed.sum())
+        vec.step(np.ones((40, 3), np.int64))
+    assert seen["kept"] >= 3 and seen["replaced"] > 20, seen  # measured 4 and 80
