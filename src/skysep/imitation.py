@@ -132,11 +132,11 @@ class Distiller:
         self.cfg = cfg
         torch.set_num_threads(cfg.threads)
         env = cfg.env_config(cfg.slots)
+        if env.n_actions != 3 or env.speed_actions:
+            raise InputError("distil: the search teacher turns left, straight or right (actions='turn', no speed)")
         self.student = DGN.from_spaces(
             AgentSpaces(cfg.slots, env.obs_dim, n_actions=env.n_actions), cfg.agent_config(), seed=cfg.seed
         )
-        if env.n_actions != 3 or env.speed_actions:
-            raise InputError("distil: the search teacher turns left, straight or right (actions='turn', no speed)")
         self.data: dict[str, list[np.ndarray]] = {"obs": [], "adj": [], "act": [], "mask": []}
         self.iteration = 0
 
@@ -159,9 +159,10 @@ class Distiller:
             while not done.all():  # decisions, each vectorised over the group's scenarios
                 label = vec.search_actions()
                 live = ~done
-                own = self.student.act(obs, info["adjacency"])
                 mask = vec.core.state.active
-                agree += float(((own == label) & mask)[live].sum())  # per UAV decision
+                own = None if it == 0 else self.student.act(obs, info["adjacency"])  # iteration 0: the teacher flies
+                if own is not None:
+                    agree += float(((own == label) & mask)[live].sum())  # per UAV decision
                 self._store(obs[live], info["adjacency"][live], label[live], mask[live])
                 states += float(live.sum())
                 uav_states += float(mask[live].sum())

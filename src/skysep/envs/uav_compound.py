@@ -328,10 +328,21 @@ class UavCompoundVec:
         self.auto_reset = auto_reset
         self._adj = None
         self._conf = None
+        self._rel_of = self._rel = None
 
     # -- observation --------------------------------------------------------------------------
+    def _relative(self):
+        """:func:`~skysep.envs.core.relative` of the traffic now, computed once per state (the
+        observation and the sensing graph of a step share it; states are replaced, never changed)."""
+        s = self.core.state
+        if self._rel_of is not s:
+            self._rel_of, self._rel = s, relative(s, self.n_agents)
+        return self._rel
+
     def _observe(self) -> np.ndarray:
         cfg, core = self.config, self.core
+        if cfg.obs == "graph":
+            return self._observe_graph()
         s = core.state
         x, y = core.local_xy()
         r = cfg.obs_range_m
@@ -339,12 +350,10 @@ class UavCompoundVec:
             [0.5 + 0.5 * y / r, 0.5 + 0.5 * x / r, s.trk / (2 * math.pi), s.gs / (SPEED_NORM_KT * KT)], axis=-1
         )
         own = np.clip(own, 0.0, 1.0) * s.active[..., None]  # padding (mixed-N sets): zeros
-        if cfg.obs == "graph":
-            return self._observe_graph()
         if cfg.obs == "report":
             return own.astype(np.float32)
         nb = neighbour_features(
-            relative(s, self.n_agents),
+            self._relative(),
             self._conf,
             cfg.k_nearest,
             r,
@@ -363,7 +372,7 @@ class UavCompoundVec:
         own = np.stack([np.sin(off), np.cos(off), off / np.pi, s.gs / (SPEED_NORM_KT * KT)], axis=-1)
         own = np.clip(own, -1.0, 1.0) * s.active[..., None]
         nb = sensed_neighbour_features(
-            relative(s, self.n_agents),
+            self._relative(),
             self._conf,
             off,
             cfg.k_nearest,
@@ -379,7 +388,7 @@ class UavCompoundVec:
         self.core.require_reset()
         eye = np.eye(self.n_agents, dtype=bool)[None]
         if self.config.graph == "sensing":
-            rel = relative(self.core.state, self.n_agents)
+            rel = self._relative()
             return ((rel.valid & (np.hypot(rel.dx, rel.dy) <= self.config.sensing_m)) | eye).astype(np.float32)
         return (self._adj | eye).astype(np.float32)
 
@@ -418,6 +427,7 @@ class UavCompoundVec:
         ``adjacency`` and ``clear`` as :meth:`reset` and :meth:`step` return them. Equal to what
         :meth:`step` returns when ``state`` is the env's own state after that step (tested)."""
         self.core.load_traffic(state, decisions)
+        self._rel_of = None  # a caller's state object may come back with new values
         self._refresh_conflicts()
         return self._observe(), {"adjacency": self.adjacency(), "clear": ~self._adj.any(axis=(1, 2))}
 
@@ -435,9 +445,7 @@ class UavCompoundVec:
         core = self.core
         return rows, core.fly_on(rows, Commands(trk=core.trk0[rows]), self.config.flyout_s)
 
-    def search_actions(
-        self, horizon: int = SEARCH_HORIZON, max_joint: int = SEARCH_MAX_JOINT, holds: tuple[int, ...] = ()
-    ) -> np.ndarray:
+    def search_actions(self, horizon: int = SEARCH_HORIZON, max_joint: int = SEARCH_MAX_JOINT) -> np.ndarray:
         """(B, N) turns of a receding-horizon search on the env's own simulation (the reference
         for what the simulator allows). Each agent holds one macro-action -- left, straight or
         right, a turn of ``turn_deg`` every decision -- for ``horizon`` decisions, then every UAV
@@ -447,22 +455,16 @@ class UavCompoundVec:
         code; the one with the fewest LoS pair events, then the fewest LoS seconds, then the fewest
         turning agents, is chosen (ties: the earlier, all straight first), and its first decision
         returned. Compute per decision: ``rows x candidates`` simulations of ``horizon`` decisions
-        and the fly-out. ``holds`` (decisions, each at most ``horizon``): also every macro turning
-        for only that many decisions and then flying straight on (gentler manoeuvres; a candidate
-        scores its best hold, shorter holds first on ties) -- the teacher of
-        :mod:`skysep.imitation`; the ``search`` baseline holds for the whole horizon."""
+        and the fly-out."""
         B = self.num_envs
         grid = self._macro_grid(max_joint)
         K = grid.shape[0]
-        hs = sorted({min(int(h), horizon) for h in holds} | {horizon})
-        H = len(hs)
-        hold = np.tile(np.repeat(np.asarray(hs), K), B)  # (B H K,): row, then hold, then macro
-        los, los_s = self._fly(np.repeat(np.arange(B), H * K), horizon, self._turning(np.tile(grid, (B * H, 1)), hold))
-        turning = np.tile((grid != 1).sum(axis=1), H)
+        los, los_s = self._fly(np.repeat(np.arange(B), K), horizon, self._turning(np.tile(grid, (B, 1))))
+        turning = (grid != 1).sum(axis=1)
         # lexicographic per row: LoS pair events, then LoS seconds, then turning agents; a stable
-        # sort, so ties go to the candidate listed first (the shorter hold)
-        keys = (np.broadcast_to(turning, (B, H * K)), los_s.reshape(B, H * K), los.reshape(B, H * K))
-        return grid[np.lexsort(keys, axis=-1)[:, 0] % K].astype(np.int64)
+        # sort, so ties go to the candidate listed first
+        keys = (np.broadcast_to(turning, (B, K)), los_s.reshape(B, K), los.reshape(B, K))
+        return grid[np.lexsort(keys, axis=-1)[:, 0]].astype(np.int64)
 
     def _macro_grid(self, max_joint: int = SEARCH_MAX_JOINT) -> np.ndarray:
         """(K, N) joint turn macro-actions of :meth:`search_actions` (0 left, 1 straight, 2 right)."""
@@ -472,13 +474,10 @@ class UavCompoundVec:
         one = [np.where(np.arange(n) == k, m, 1) for k in range(n) for m in (0, 2)]
         return np.array([np.ones(n, np.int64), *one, np.zeros(n, np.int64), np.full(n, 2)])
 
-    def _turning(self, macro: np.ndarray, hold: np.ndarray | None = None):
-        """The commands of turn macro-actions (M, N): a turn of ``turn_deg`` every decision (for
-        the first ``hold`` (M,) decisions, then straight on)."""
+    def _turning(self, macro: np.ndarray):
+        """The commands of turn macro-actions (M, N): a turn of ``turn_deg`` every decision."""
         step = (macro - 1) * self.config.turn_deg * DEG
-        if hold is None:
-            return lambda k, s: Commands(trk=s.trk + step)
-        return lambda k, s: Commands(trk=s.trk + step * (k < hold)[:, None])
+        return lambda k, s: Commands(trk=s.trk + step)
 
     def _fly(self, rep: np.ndarray, horizon: int, command) -> tuple[np.ndarray, np.ndarray]:
         """(LoS pair events, LoS seconds) of copies of rows ``rep`` (M,) flown ``horizon``
