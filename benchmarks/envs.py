@@ -8,8 +8,14 @@ Prints agent-steps/s with random actions for the multi-UAV env (N = 4) as a Pett
 clear row runs the fly-out check), then LoS and NMAC per episode of no action, random and MVP on
 freshly generated test sets (seed 12345, not the envs' pools): 1000 en-route pairs (Algorithm 1)
 and 1000 3- and 4-agent UAV scenarios (Algorithm 2).
+
+    .venv/bin/python benchmarks/envs.py --threads
+
+Instead: the UAV env step (N = 4, random actions) with its decision kernel forced onto one thread
+and onto every thread, at B = 1 ... 1024, for choosing ``skysep.envs.core.ONE_THREAD_WORK``.
 """
 
+import sys
 import time
 
 import numpy as np
@@ -35,7 +41,30 @@ def timed(fn, windows=5, window_s=1.0):
     return float(np.median(per))
 
 
+def threads():
+    from skysep.envs import core
+
+    default = core.ONE_THREAD_WORK
+    print(
+        f"{'B':>5} {'one thread ms':>14} {'all threads ms':>15} {'one/all':>8} {'default ms':>11}"
+        f"   (UAV env, N = 4, ms per step; default: ONE_THREAD_WORK = {default})"
+    )
+    rng = np.random.default_rng(0)
+    for B in (1, 2, 4, 8, 16, 32, 64, 128, 256, 1024):
+        ms = {}
+        for mode, limit in (("one", 1 << 62), ("all", 0), ("default", default)):
+            core.ONE_THREAD_WORK = limit
+            vec = UavCompoundVec(B, UavCompoundConfig(agents=4))
+            vec.reset(0)
+            ms[mode] = timed(lambda: vec.step(rng.integers(0, 3, (B, 4))), windows=3, window_s=0.5) * 1e3
+        print(f"{B:>5} {ms['one']:>14.3f} {ms['all']:>15.3f} {ms['one'] / ms['all']:>8.2f} {ms['default']:>11.3f}")
+    core.ONE_THREAD_WORK = default
+
+
 def main():
+    if "--threads" in sys.argv[1:]:
+        threads()
+        return
     rng = np.random.default_rng(0)
     env = parallel_env(agents=4)
     env.reset(seed=0)

@@ -37,3 +37,22 @@ def njit(**options):
             return numba.njit(cache=False, **options)(fn)
 
     return decorate
+
+
+def one_thread(kernel, work: int, limit: int, *args):
+    """``kernel(*args)`` -- a ``parallel=True`` kernel -- on the calling thread alone when ``work``
+    (the caller's measure of it) is below ``limit``: waking the thread team for a parallel region
+    costs 10-80 us here, more than a small batch's whole work (a UAV env step at B = 1 took 0.60 ms
+    on two threads and 0.25 ms on one; ``benchmarks/envs.py --threads``). numba's thread count is per
+    calling thread and restored afterwards; the results are the same either way (every row or
+    chunk is computed by the same code whichever thread runs it)."""
+    if work >= limit:
+        return kernel(*args)
+    prev = numba.get_num_threads()
+    if prev == 1:
+        return kernel(*args)
+    numba.set_num_threads(1)
+    try:
+        return kernel(*args)
+    finally:
+        numba.set_num_threads(prev)

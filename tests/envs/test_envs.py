@@ -522,9 +522,9 @@ def test_search_enumerates_joint_macros_and_prefers_going_straight():
     calls = []
     real = vec.core.simulate
 
-    def spy(state, commands, n_substeps, prev=None):
+    def spy(state, commands, n_substeps, prev=None, tail=False):
         calls.append(state.shape[0])
-        return real(state, commands, n_substeps, prev)
+        return real(state, commands, n_substeps, prev, tail)
 
     vec.core.simulate = spy
     assert vec.search_actions().tolist() == [[1, 1]]

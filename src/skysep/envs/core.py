@@ -27,7 +27,7 @@ from dataclasses import dataclass, field, fields
 import numba
 import numpy as np
 
-from skysep._jit import njit
+from skysep._jit import njit, one_thread
 from skysep.conflicts.detection import Conflicts
 from skysep.conflicts.minima import SeparationMinima
 from skysep.conflicts.pairs import PairTraffic, geodetic_offset, pair_cpa, pair_minima, pair_template
@@ -162,6 +162,11 @@ BYTES_PER_SLOT = 1_000
 ``tracemalloc`` over construction, reset and four steps: UAV env (B = 512, N = 4/16/24) 143 B per
 cell + 263 B per slot; en-route (B = 512, 32 slots, agent pairs only) 1,477 B per slot in all
 (``tests/test_hostile.py::test_the_environment_memory_estimate_bounds_what_a_step_uses``)."""
+
+
+ONE_THREAD_WORK = 6144
+"""Decision-kernel calls of fewer (row x (slots + pairs) x sub-steps) units than this run on the
+calling thread alone (:func:`skysep._jit.one_thread`; ``benchmarks/envs.py --threads``)."""
 
 
 def estimated_bytes(num_envs: int, n: int) -> int:
@@ -327,18 +332,21 @@ class BatchedCore:
         commands: Commands,
         n_substeps: int,
         prev: tuple[np.ndarray, np.ndarray] | None = None,
+        tail: bool = False,
     ) -> tuple[Advance, TrafficState]:
         """Any (B', N) ``state`` (copies of rows: a planner's candidates) flown ``n_substeps``
         sub-steps under ``commands`` with the core's own code, LoS / NMAC flags ``prev`` carried in
-        (and updated in place); returns what happened and the state after. The core does not change."""
-        conf, adj, after, ev = self._run(state, commands, int(n_substeps), self.config.minima, prev=prev)
+        (and updated in place); returns what happened and the state after. The core does not change.
+        ``tail``: a row's sub-steps after all its aircraft have settled are sampled on straight
+        relative motion (:func:`_decision_kernel`), for long fly-outs."""
+        conf, adj, after, ev = self._run(state, commands, int(n_substeps), self.config.minima, prev=prev, tail=tail)
         return Advance(conf, adj, *ev), after
 
-    def fly_on(self, rows: np.ndarray, commands: Commands, duration_s: float) -> Advance:
+    def fly_on(self, rows: np.ndarray, commands: Commands, duration_s: float, tail: bool = False) -> Advance:
         """The traffic of ``rows`` (indices) flown on for ``duration_s`` (whole sub-steps) under
         ``commands`` -- the fly-out after an episode's last decision -- with the LoS and NMAC that
         are under way carried in, so one that continues is not counted again; the core does not
-        change."""
+        change. ``tail``: as :meth:`simulate`'s."""
         n_sub = int(round(duration_s / self.config.substep_s))
         conf, adj, _, ev = self._run(
             self._state.select(rows),
@@ -346,6 +354,7 @@ class BatchedCore:
             n_sub,
             self.config.minima,
             prev=(self.los_prev[rows].copy(), self.nmac_prev[rows].copy()),
+            tail=tail,
         )
         return Advance(conf, adj, *ev)
 
@@ -357,6 +366,7 @@ class BatchedCore:
         m: SeparationMinima,
         rows: np.ndarray | None = None,
         prev: tuple[np.ndarray, np.ndarray] | None = None,
+        tail: bool = False,
     ):
         """The fused decision kernel: ``n_substeps`` sub-steps of ``state``, then detection. With
         ``rows`` (bool (B,)) the state is the core's own: only those rows are run, the core's
@@ -391,7 +401,10 @@ class BatchedCore:
             vals=vals,
             adj=adj,
         )
-        _decision_kernel(
+        one_thread(
+            _decision_kernel,
+            int(np.count_nonzero(rows)) * (n + P) * max(int(n_substeps), 1),
+            ONE_THREAD_WORK,
             rows,
             flat,
             flat_commands(commands, (B, n)),
@@ -403,6 +416,7 @@ class BatchedCore:
             n,
             pair_minima(m),
             buf,
+            bool(tail),
         )
         sel = np.flatnonzero(keep)
         p = sel % P
@@ -443,33 +457,73 @@ pair events, the (B * P) kept flags and (B * P, 6) values of the pair template's
 end (:data:`~skysep.conflicts.pairs.PAIR_VALUES`) and the (B, N, N) conflict graph."""
 
 
+SETTLED_TRACK_RAD = 1e-6
+"""An aircraft counts as settled (:func:`_decision_kernel`'s ``tail``) when its track is within this
+of its target (the step model's great-circle course drifts by about 1e-7 rad a second off it at
+UAV speeds, and is turned back every sub-step), its ground speed within 1e-9 m/s of its target and
+its vertical speed constant."""
+
+
+@njit(nogil=True)
+def _settled(k, lat, gs, trk, vs, alt, ctrk, cgs, calt, lim):
+    """Whether aircraft ``k`` flies on at constant velocity under its command: on its track (see
+    :data:`SETTLED_TRACK_RAD`), at its speed, and climbing at a constant rate (no altitude target,
+    or at it and level)."""
+    trk_t = trk[k] if math.isnan(ctrk[k]) else ctrk[k]
+    if abs((trk_t - trk[k] + math.pi) % (2.0 * math.pi) - math.pi) > SETTLED_TRACK_RAD:
+        return False
+    gs_t = max(gs[k] if math.isnan(cgs[k]) else cgs[k], lim.vmin)
+    if abs(gs_t - gs[k]) > 1e-9:
+        return False
+    return math.isnan(calt[k]) or (alt[k] == calt[k] and vs[k] == 0.0)
+
+
+@njit(nogil=True)
+def _sample_pair(b, a, c, i, j, d2, adh, mn, buf, in_los):
+    """One sub-step's LoS / NMAC sample of the pair (a, c) of row ``b`` (flat indices i, j) at
+    squared horizontal distance ``d2`` and altitude difference ``adh``: detection's LoS/NMAC rule
+    (skysep.conflicts.detection), new events counted once per pair, the nearest distance within the
+    vertical minimum kept."""
+    los = d2 < mn.Rd * mn.Rd and adh < mn.H
+    nm = d2 < mn.Rn * mn.Rn and adh < mn.Hn
+    if adh < mn.H:  # the nearest aircraft within the vertical minimum
+        d = math.sqrt(d2)
+        buf.min_dist[i] = min(buf.min_dist[i], d)
+        buf.min_dist[j] = min(buf.min_dist[j], d)
+    if los and not buf.los_prev[b, a, c]:
+        buf.los_events[i] += 1.0
+        buf.los_events[j] += 1.0
+        buf.los_pairs[b] += 1.0
+    if nm and not buf.nmac_prev[b, a, c]:
+        buf.nmac_events[i] += 1.0
+        buf.nmac_events[j] += 1.0
+        buf.nmac_pairs[b] += 1.0
+    buf.los_prev[b, a, c] = buf.los_prev[b, c, a] = los
+    buf.nmac_prev[b, a, c] = buf.nmac_prev[b, c, a] = nm
+    if los:
+        in_los[i] = in_los[j] = True
+
+
 @njit(nogil=True, parallel=True)
-def _decision_kernel(rows, st, cmd, n_sub, dt, lim, ti, tj, n, mn, buf):
+def _decision_kernel(rows, st, cmd, n_sub, dt, lim, ti, tj, n, mn, buf, tail):
     """``n_sub`` sub-steps of ``dt`` of the rows where ``rows``, then their conflicts: ``st`` the
     :class:`~skysep.traffic.kinematics.FlatTraffic` (moved in place) under ``cmd``
     (:class:`~skysep.traffic.kinematics.FlatCommands`) within ``lim``; the pairs ``(ti, tj)`` of
     each row of ``n`` slots under the :class:`~skysep.conflicts.pairs.PairMinima` ``mn``; results
-    in ``buf`` (:class:`DecisionBuffers`)."""
+    in ``buf`` (:class:`DecisionBuffers`).
+
+    ``tail``: once every aircraft of a row is settled (:func:`_settled`: constant velocity from
+    then on), its remaining sub-steps are sampled on each pair's straight relative motion in the
+    pair's local plane (detection's flat earth at the settling instant) instead of being flown one by
+    one, and its aircraft then make the rest of the interval in one step of the point-mass model
+    (a great circle on their track). Same samples, same rule; the positions differ from the
+    sub-stepped ones by the flat earth's curvature over the tail (about a centimetre per 100 m of
+    separation per km flown; ``tests/envs/test_env_logic.py``)."""
     lat, lon, alt, gs, trk, vs, active = st.lat, st.lon, st.alt, st.gs, st.trk, st.vs, st.active
     ctrk, cgs, calt, cvs = cmd.trk, cmd.gs, cmd.alt, cmd.vs
-    los_prev, nmac_prev, los_events, nmac_events, los_s = (
-        buf.los_prev,
-        buf.nmac_prev,
-        buf.los_events,
-        buf.nmac_events,
-        buf.los_s,
-    )
-    los_pairs, nmac_pairs, min_dist, keep, vals, adj = (
-        buf.los_pairs,
-        buf.nmac_pairs,
-        buf.min_dist,
-        buf.keep,
-        buf.vals,
-        buf.adj,
-    )
+    los_s, keep, vals, adj = buf.los_s, buf.keep, buf.vals, buf.adj
     B = lat.size // n
     P = ti.size
-    Rd, H, Rn, Hn = mn.Rd, mn.H, mn.Rn, mn.Hn  # decision thresholds, the tolerance applied
     ch = np.empty_like(lat)
     sh = np.empty_like(lat)
     vx = np.empty_like(lat)
@@ -480,7 +534,8 @@ def _decision_kernel(rows, st, cmd, n_sub, dt, lim, ti, tj, n, mn, buf):
         if not rows[b]:
             continue
         o = b * n
-        for _ in range(n_sub):
+        done = 0
+        while done < n_sub:
             for k in range(o, o + n):
                 if active[k]:
                     lat[k], lon[k], alt[k], gs[k], trk[k], vs[k] = step_one(
@@ -492,34 +547,59 @@ def _decision_kernel(rows, st, cmd, n_sub, dt, lim, ti, tj, n, mn, buf):
             for q in range(P):
                 a, c = ti[q], tj[q]
                 i, j = o + a, o + c
-                los = False
-                nm = False
                 if active[i] and active[j]:
                     # detection's LoS/NMAC rule on its local flat earth (skysep.conflicts.detection)
                     _, dx, dy = geodetic_offset(tr, i, j)
-                    d2 = dx * dx + dy * dy
-                    adh = abs(alt[j] - alt[i])
-                    los = d2 < Rd * Rd and adh < H
-                    nm = d2 < Rn * Rn and adh < Hn
-                    if adh < H:  # the nearest aircraft within the vertical minimum
-                        d = math.sqrt(d2)
-                        min_dist[i] = min(min_dist[i], d)
-                        min_dist[j] = min(min_dist[j], d)
-                if los and not los_prev[b, a, c]:
-                    los_events[i] += 1.0
-                    los_events[j] += 1.0
-                    los_pairs[b] += 1.0
-                if nm and not nmac_prev[b, a, c]:
-                    nmac_events[i] += 1.0
-                    nmac_events[j] += 1.0
-                    nmac_pairs[b] += 1.0
-                los_prev[b, a, c] = los_prev[b, c, a] = los
-                nmac_prev[b, a, c] = nmac_prev[b, c, a] = nm
-                if los:
-                    in_los[i] = in_los[j] = True
+                    _sample_pair(b, a, c, i, j, dx * dx + dy * dy, abs(alt[j] - alt[i]), mn, buf, in_los)
+                else:
+                    _sample_pair(b, a, c, i, j, np.inf, np.inf, mn, buf, in_los)
             for k in range(o, o + n):
                 if in_los[k]:
                     los_s[k] += dt
+            done += 1
+            if tail and done < n_sub:
+                settled = True
+                for k in range(o, o + n):
+                    if active[k] and not _settled(k, lat, gs, trk, vs, alt, ctrk, cgs, calt, lim):
+                        settled = False
+                        break
+                if settled:
+                    break
+        rest = n_sub - done
+        if rest > 0:  # the settled tail: straight relative motion of every pair, sampled as above
+            for k in range(o, o + n):
+                course = trk[k] if math.isnan(ctrk[k]) else ctrk[k]
+                vx[k] = gs[k] * math.sin(course) if active[k] else 0.0
+                vy[k] = gs[k] * math.cos(course) if active[k] else 0.0
+            p0 = np.empty((P, 6))
+            for q in range(P):
+                i, j = o + ti[q], o + tj[q]
+                _, dx, dy = geodetic_offset(tr, i, j)
+                p0[q, 0], p0[q, 1], p0[q, 2] = dx, dy, alt[j] - alt[i]
+                p0[q, 3], p0[q, 4], p0[q, 5] = vx[j] - vx[i], vy[j] - vy[i], vs[j] - vs[i]
+            for t in range(1, rest + 1):
+                tt = t * dt
+                for k in range(o, o + n):
+                    in_los[k] = False
+                for q in range(P):
+                    a, c = ti[q], tj[q]
+                    i, j = o + a, o + c
+                    if active[i] and active[j]:
+                        dx = p0[q, 0] + p0[q, 3] * tt
+                        dy = p0[q, 1] + p0[q, 4] * tt
+                        _sample_pair(b, a, c, i, j, dx * dx + dy * dy, abs(p0[q, 2] + p0[q, 5] * tt), mn, buf, in_los)
+                    else:
+                        _sample_pair(b, a, c, i, j, np.inf, np.inf, mn, buf, in_los)
+                for k in range(o, o + n):
+                    if in_los[k]:
+                        los_s[k] += dt
+            for k in range(o, o + n):
+                if active[k]:
+                    lat[k], lon[k], alt[k], gs[k], trk[k], vs[k] = step_one(
+                        lat[k], lon[k], alt[k], gs[k], trk[k], vs[k], ctrk[k], cgs[k], calt[k], cvs[k], rest * dt, lim
+                    )
+                ch[k] = math.cos(0.5 * lat[k])
+                sh[k] = math.sin(0.5 * lat[k])
         # the conflicts predicted at the end of the interval: detect's per-pair kernel
         for k in range(o, o + n):
             if n_sub == 0:  # else the last sub-step left them

@@ -443,7 +443,7 @@ class UavCompoundVec:
         if rows.size == 0 or self.config.flyout_s <= 0:
             return None
         core = self.core
-        return rows, core.fly_on(rows, Commands(trk=core.trk0[rows]), self.config.flyout_s)
+        return rows, core.fly_on(rows, Commands(trk=core.trk0[rows]), self.config.flyout_s, tail=True)
 
     def search_actions(self, horizon: int = SEARCH_HORIZON, max_joint: int = SEARCH_MAX_JOINT) -> np.ndarray:
         """(B, N) turns of a receding-horizon search on the env's own simulation (the reference
@@ -493,7 +493,9 @@ class UavCompoundVec:
             los += adv.los_pairs
             los_s += adv.los_s.sum(axis=1)
         if cfg.flyout_s > 0:
-            adv, _ = core.simulate(s, Commands(trk=core.trk0[rep]), cfg.flyout_s / core.config.substep_s, prev)
+            adv, _ = core.simulate(
+                s, Commands(trk=core.trk0[rep]), cfg.flyout_s / core.config.substep_s, prev, tail=True
+            )
             los += adv.los_pairs
             los_s += adv.los_s.sum(axis=1)
         return los, los_s
