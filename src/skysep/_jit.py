@@ -56,3 +56,24 @@ def one_thread(kernel, work: int, limit: int, *args):
         return kernel(*args)
     finally:
         numba.set_num_threads(prev)
+
+
+def map_threads(fn, items) -> list:
+    """``[fn(x) for x in items]`` on as many Python threads as numba has threads, each running its
+    kernels on one numba thread: for many independent calls each too small to use the team well
+    (the complexity job's per-step detections of a few thousand aircraft, 2-3 ms each). The kernels
+    release the GIL (``nogil=True``), so the threads overlap where the calls' work is; the results
+    are in the items' order and the same as the plain loop's (each call is independent)."""
+    items = list(items)
+    threads = numba.get_num_threads()
+    if threads == 1 or len(items) < 2:
+        return [fn(x) for x in items]
+    from concurrent.futures import ThreadPoolExecutor
+
+    def one(x):
+        if numba.get_num_threads() != 1:  # per calling thread: set once in each pool thread
+            numba.set_num_threads(1)
+        return fn(x)
+
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        return list(pool.map(one, items))

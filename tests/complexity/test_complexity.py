@@ -1326,3 +1326,35 @@ def test_a_period_beyond_one_grid_streams_and_only_unbounded_work_is_refused(mon
     with pytest.raises(InputError, match=r"exceed the limits .* steps\); use a coarser --step-s"):
         stream_complexity(s, 10.0, Filters(), window_steps=20, on_aircraft=ran.append)
     assert not ran
+
+
+def test_the_local_engine_overlaps_windows_on_threads_and_keeps_their_order(monkeypatch):
+    """Several windows: the local engine runs them on two threads (their work overlaps where it
+    releases the GIL), hands the aircraft tables on in time order, and gives the one-thread run's
+    tables and communities exactly (igraph's process-wide generator is taken under a lock)."""
+    import threading
+
+    import skysep.complexity.timeseries as ts
+
+    s = samples_from_frame(crossing_routes(duration_s=1800, radius_nm=40, flights_per_hour=240, seed=6))
+    runs, threads = {}, set()
+    real = ts._stream_window
+
+    def spy(*args):
+        threads.add(threading.get_ident())
+        return real(*args)
+
+    monkeypatch.setattr(ts, "_stream_window", spy)
+    for n in (1, 2):
+        monkeypatch.setattr(ts, "WINDOW_THREADS", n)
+        parts = []
+        threads.clear()
+        got = ts.stream_complexity(s, 10.0, Filters(), window_steps=15, community_every=3, on_aircraft=parts.append)
+        runs[n] = (got, pd.concat(parts, ignore_index=True), len(threads))
+    import os
+
+    assert runs[1][2] == 1 and runs[2][2] == min(2, os.cpu_count() or 1)
+    pd.testing.assert_frame_equal(runs[1][0].sector, runs[2][0].sector)
+    pd.testing.assert_frame_equal(runs[1][0].communities, runs[2][0].communities)
+    pd.testing.assert_frame_equal(runs[1][1], runs[2][1])
+    assert runs[2][1]["time"].is_monotonic_increasing and len(runs[2][0].communities) > 20

@@ -14,6 +14,7 @@ steps of thousands of aircraft, and networkx's pure-Python Louvain was half of i
 from __future__ import annotations
 
 import random
+import threading
 
 import numpy as np
 import pandas as pd
@@ -21,6 +22,10 @@ import pandas as pd
 from skysep.complexity.graph import InterdependencyGraph
 from skysep.complexity.indicators import NodeIndicators
 from skysep.traffic.trajectories import TrajectoryGrid
+
+_IGRAPH_RNG = threading.Lock()
+"""igraph's random number generator is one for the process: a partition sets it, runs, and puts it
+back under this lock, so windows analysed on threads (``stream_complexity``) partition as alone."""
 
 COLUMNS = ["time", "rank", "size", "members", "internal_weight", "internal_density", "mean_strength", "mean_clustering"]
 
@@ -47,11 +52,13 @@ def partition(i: np.ndarray, j: np.ndarray, w: np.ndarray, resolution: float = 1
     else:
         nodes, local = np.unique(ends, return_inverse=True)
     G = igraph.Graph(n=nodes.size, edges=np.column_stack([local[:m], local[m:]]).tolist())
-    igraph.set_random_number_generator(random.Random(seed))
-    try:
-        part = G.community_multilevel(weights=w.tolist(), resolution=resolution)
-    finally:
-        igraph.set_random_number_generator(random)  # igraph's default (it does not say what it had)
+    weights = w.tolist()
+    with _IGRAPH_RNG:
+        igraph.set_random_number_generator(random.Random(seed))
+        try:
+            part = G.community_multilevel(weights=weights, resolution=resolution)
+        finally:
+            igraph.set_random_number_generator(random)  # igraph's default (it does not say what it had)
     return nodes, np.asarray(part.membership, dtype=np.int64)
 
 

@@ -109,13 +109,13 @@ class InterdependencyGraph:
 
 
 def _finish(grid: TrajectoryGrid, i, j, th: GraphThresholds) -> InterdependencyGraph:
+    """The graph of the candidate pairs (i, j), sorted by (i, j): the exact distances, the weights,
+    the pairs with an edge."""
     dh = geo.distance(grid.lat[i], grid.lon[i], grid.lat[j], grid.lon[j])
     dv = np.abs(grid.alt[j] - grid.alt[i])
     _, _, w = pair_weights(dh, dv, th)
-    keep = w > 0
-    i, j, dh, dv, w = i[keep], j[keep], dh[keep], dv[keep], w[keep]
-    order = np.lexsort((j, i))
-    return InterdependencyGraph(int(grid.lat.size), grid.step, i[order], j[order], w[order], dh[order], dv[order])
+    keep = w > 0  # the candidates come sorted by (i, j), so the edges are
+    return InterdependencyGraph(int(grid.lat.size), grid.step, i[keep], j[keep], w[keep], dh[keep], dv[keep])
 
 
 @njit(nogil=True)
@@ -149,7 +149,9 @@ def _rows_by_lon(lat, lon, a, b, dlat, order):
 @njit(nogil=True, parallel=True)
 def _step_candidates(lat, lon, alt, offsets, r, dlat, v_lim, order, at, out_i, out_j, fill):
     """Candidate pairs of every step, steps in parallel: counted into ``at[k]`` (``fill`` False), or
-    written from ``at[k]`` on into out_i/out_j (``fill`` True; i < j). A candidate: the same step,
+    written from ``at[k]`` on into out_i/out_j (``fill`` True; i < j, each step's sorted by (i, j):
+    a per-step sort while the block is in cache, where a global lexsort of a 4-hour continental
+    window's 8 M candidates was a tenth of its graph's cost). A candidate: the same step,
     latitude rows r or r+1 (the later ones of its own row), within the longitude window that an arc
     of ``r`` spans at the rows' highest latitude (and its image across +-pi), Earth-centred chord
     <= r, and altitude difference < ``v_lim``."""
@@ -211,6 +213,15 @@ def _step_candidates(lat, lon, alt, offsets, r, dlat, v_lim, order, at, out_i, o
                         found += 1
         if not fill:
             at[k] = found
+        elif found > 1:
+            m = b - a
+            key = np.empty(found, np.int64)
+            for t in range(found):
+                key[t] = (out_i[pos + t] - a) * m + (out_j[pos + t] - a)  # unique within the step
+            srt = np.argsort(key)
+            si, sj = out_i[pos : pos + found][srt], out_j[pos : pos + found][srt]
+            out_i[pos : pos + found] = si
+            out_j[pos : pos + found] = sj
 
 
 def build_graph(

@@ -23,11 +23,13 @@ runs.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, fields
 
 import numpy as np
 import pandas as pd
 
+from skysep._jit import map_threads
 from skysep.complexity.communities import communities
 from skysep.complexity.graph import GraphThresholds, InterdependencyGraph, build_graph
 from skysep.complexity.indicators import NodeIndicators, node_indicators, step_indicators
@@ -150,10 +152,13 @@ def _step_pairs(grid: TrajectoryGrid, minima: SeparationMinima):
             c = detect(TrafficState(id=blank, type=blank, active=active, **cols), minima)
             row0 = grid.offsets[steps][c.batch]
             parts.append((steps[c.batch], grid.flight[row0 + c.i], grid.flight[row0 + c.j], c.los, c.nmac))
-    for k in np.flatnonzero(sizes > BATCH_MAX_N):  # one vectorised detection per large step
+
+    def large(k):  # one pruned detection per large step, steps on parallel threads
         a = int(grid.offsets[k])
         c = detect(grid.state_at(int(k)), minima)
-        parts.append((np.full(len(c), k), grid.flight[a + c.i], grid.flight[a + c.j], c.los, c.nmac))
+        return np.full(len(c), k), grid.flight[a + c.i], grid.flight[a + c.j], c.los, c.nmac
+
+    parts += map_threads(large, np.flatnonzero(sizes > BATCH_MAX_N))
     if not parts:
         z = np.zeros(0, np.int64)
         return z, z, z, np.zeros(0, bool), np.zeros(0, bool)
@@ -280,6 +285,13 @@ class StreamTotals:
     n_edges: int
 
 
+WINDOW_THREADS = 2
+"""The local engine of :func:`stream_complexity` analyses this many windows at once on threads (at
+most one per core): the compiled kernels and numpy's large operations release the GIL, so two
+windows overlap where one leaves a core idle (a 24-hour continental day: 86.6 s on one thread, 79 s
+on two, 2 cores; ``benchmarks/complexity.py --day``)."""
+
+
 def _stream_window(samples: Samples, step_s, filters, max_gap_s, span, th, community_steps, seed, minima=None):
     grid = resample(samples, step_s, filters, max_gap_s, span=span)
     g, nodes, per_step, comm = _window(grid, th, community_steps, seed, minima)
@@ -324,8 +336,15 @@ def stream_complexity(
             yield (window_samples(samples, step_s, sp), step_s, filters, max_gap_s, sp, thresholds, local, seed, minima)
 
     sectors, comms, n_nodes, n_edges, prev_keys = [], [], 0, 0, None
-    with executor(engine, workers) as ex:
+    local_threads = min(WINDOW_THREADS, os.cpu_count() or 1) if len(spans) > 1 else 1
+    if engine == "local" and local_threads > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        ex, in_flight = ThreadPoolExecutor(local_threads), local_threads
+    else:
+        ex = executor(engine, workers)
         in_flight = 1 if engine == "local" else None  # the local engine computes at submit
+    with ex:
         for sector, aircraft, comm, nn, ne, sc in imap_ordered(ex, _stream_window, items(), in_flight, progress):
             if sc is not None:  # the window's first step against the previous window's last
                 if prev_keys is not None and len(sector):
