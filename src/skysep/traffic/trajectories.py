@@ -35,10 +35,12 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import numba
 import numpy as np
 import pandas as pd
 
-from skysep import geo, units
+from skysep import units
+from skysep._jit import njit
 from skysep.errors import InputError
 from skysep.files import read_table, table_format
 from skysep.traffic.state import TrafficState
@@ -50,6 +52,7 @@ from skysep.traffic.tables import (
     time_column,
     uses_traffic_columns,
 )
+from skysep.units import EARTH_RADIUS_M
 
 REQUIRED = ("flight_id", "time", "lat", "lon", "alt_ft")
 OPTIONAL = ("gs_kt", "trk_deg", "vs_fpm", "type")
@@ -371,27 +374,10 @@ def resample(
     a = np.clip(a, first[run], np.maximum(last[run] - 1, first[run]))
     b = np.minimum(a + 1, last[run])
     dt = s.time[b] - s.time[a]
-    w = np.where(dt > 0, (tg - s.time[a]) / np.where(dt > 0, dt, 1.0), 0.0)
-    lat1, lat2 = np.radians(s.lat[a]), np.radians(s.lat[b])
-    dlon = np.mod(s.lon[b] - s.lon[a] + 180.0, 360.0) - 180.0
-    lat = lat1 + w * (lat2 - lat1)
-    lon = np.radians(np.mod(s.lon[a] + w * dlon + 180.0, 360.0) - 180.0)
-    alt = s.alt[a] + w * (s.alt[b] - s.alt[a])
-    lon1, lon2 = np.radians(s.lon[a]), np.radians(s.lon[b])
-    safe_dt = np.where(dt > 0, dt, 1.0)
-    if s.gs is not None:
-        gs = s.gs[a] + w * (s.gs[b] - s.gs[a])
-    else:
-        gs = np.where(dt > 0, geo.distance(lat1, lon1, lat2, lon2) / safe_dt, 0.0)
-    if s.trk is not None:
-        dtrk = np.mod(s.trk[b] - s.trk[a] + 180.0, 360.0) - 180.0
-        trk = np.radians(np.mod(s.trk[a] + w * dtrk, 360.0))
-    else:
-        trk = np.where(dt > 0, geo.bearing(lat1, lon1, lat2, lon2), 0.0)
-    if s.vs is not None:
-        vs = s.vs[a] + w * (s.vs[b] - s.vs[a])
-    else:
-        vs = np.where(dt > 0, (s.alt[b] - s.alt[a]) / safe_dt, 0.0)
+    none = np.zeros(0)
+    lat, lon, alt, gs, trk, vs = _interpolate(
+        s.time, s.lat, s.lon, s.alt, *(none if c is None else c for c in (s.gs, s.trk, s.vs)), a, b, tg
+    )
     keep = np.ones(fl.size, bool)
     if max_gap_s is not None:  # points on a sample itself are data, whatever the gap around them
         keep &= (dt <= max_gap_s) | (tg == s.time[a]) | (tg == s.time[b])
@@ -413,3 +399,55 @@ def resample(
     offsets = np.searchsorted(k, np.arange(kmin, kmax + 2)).astype(np.int64)
     times = np.arange(kmin, kmax + 1) * float(step_s)
     return TrajectoryGrid(times, offsets, fl, s.flight_ids, s.types, *cols, s.time_kind)
+
+
+# Compiled rather than numpy: the same formulas took ~40 array passes over every resampled point
+# (0.37 s for the million points of an hour of a continental day, a tenth of its analysis); here
+# each point is interpolated once, points in parallel. ``geo.distance`` and ``geo.bearing`` are
+# written out below as they are there (haversine; initial great-circle bearing).
+@njit(nogil=True, parallel=True)
+def _interpolate(time, lat_d, lon_d, alt_m, gs_s, trk_d, vs_s, a, b, tg):
+    """Point k between samples a[k] and b[k] at time tg[k]: (lat, lon [rad], alt, gs, trk [rad], vs):
+    latitude, longitude (the short way round) and altitude linear in time; gs, trk (the short way
+    round) and vs linear where the table has them, else from the segment (great-circle distance and
+    initial bearing, climb over time; 0 on a zero-length segment)."""
+    n = a.size
+    rad = math.pi / 180.0
+    lat, lon, alt = np.empty(n), np.empty(n), np.empty(n)
+    gs, trk, vs = np.empty(n), np.empty(n), np.empty(n)
+    has_gs, has_trk, has_vs = gs_s.size > 0, trk_d.size > 0, vs_s.size > 0
+    for k in numba.prange(n):
+        i, j = a[k], b[k]
+        dt = time[j] - time[i]
+        w = (tg[k] - time[i]) / dt if dt > 0 else 0.0
+        lat1, lat2 = lat_d[i] * rad, lat_d[j] * rad
+        dlon_d = (lon_d[j] - lon_d[i] + 180.0) % 360.0 - 180.0
+        lat[k] = lat1 + w * (lat2 - lat1)
+        lon[k] = ((lon_d[i] + w * dlon_d + 180.0) % 360.0 - 180.0) * rad
+        alt[k] = alt_m[i] + w * (alt_m[j] - alt_m[i])
+        lon1, lon2 = lon_d[i] * rad, lon_d[j] * rad
+        if has_gs:
+            gs[k] = gs_s[i] + w * (gs_s[j] - gs_s[i])
+        elif dt > 0:
+            h = (
+                math.sin((lat2 - lat1) / 2.0) ** 2
+                + math.cos(lat1) * math.cos(lat2) * math.sin((lon2 - lon1) / 2.0) ** 2
+            )
+            gs[k] = 2.0 * EARTH_RADIUS_M * math.asin(math.sqrt(min(max(h, 0.0), 1.0))) / dt
+        else:
+            gs[k] = 0.0
+        if has_trk:
+            dtrk = (trk_d[j] - trk_d[i] + 180.0) % 360.0 - 180.0
+            trk[k] = ((trk_d[i] + w * dtrk) % 360.0) * rad
+        elif dt > 0:
+            dl = lon2 - lon1
+            y = math.sin(dl) * math.cos(lat2)
+            x = math.cos(lat1) * math.sin(lat2) - math.sin(lat1) * math.cos(lat2) * math.cos(dl)
+            trk[k] = math.atan2(y, x) % (2.0 * math.pi)
+        else:
+            trk[k] = 0.0
+        if has_vs:
+            vs[k] = vs_s[i] + w * (vs_s[j] - vs_s[i])
+        else:
+            vs[k] = (alt_m[j] - alt_m[i]) / dt if dt > 0 else 0.0
+    return lat, lon, alt, gs, trk, vs
