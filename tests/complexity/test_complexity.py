@@ -102,11 +102,26 @@ def synthetic_grid(step_s=10.0, **kw):
     return resample(samples_from_frame(crossing_routes(**kw)), step_s, Filters())
 
 
-def test_sparse_graph_identical_to_brute():
+@pytest.mark.parametrize("room", [6, 0])
+def test_sparse_graph_identical_to_brute(monkeypatch, room):
+    """With room for every step's candidates in one pass (6 a node), and with too little (16 a step:
+    the dense steps overflow and everything runs again with the exact counts)."""
+    import skysep.complexity.graph as graph
+
+    monkeypatch.setattr(graph, "CANDIDATES_PER_NODE", room)
+    calls, real = [], graph._step_candidates
+
+    def spy(*args):
+        calls.append(1)
+        return real(*args)
+
+    monkeypatch.setattr(graph, "_step_candidates", spy)
     for kw in (dict(seed=1), dict(seed=2, radius_nm=40, flights_per_hour=200), dict(seed=3, center_lon_deg=179.9)):
         g = synthetic_grid(30.0, **kw)
+        calls.clear()
         sparse, brute = build_graph(g), build_graph(g, method="brute")
         assert sparse.w.size > 50 and sparse == brute
+        assert len(calls) == (1 if room else 2)
 
 
 def test_trajectory_resampling_and_derived_velocities():

@@ -147,11 +147,12 @@ def _rows_by_lon(lat, lon, a, b, dlat, order):
 
 
 @njit(nogil=True, parallel=True)
-def _step_candidates(lat, lon, alt, offsets, r, dlat, v_lim, order, at, out_i, out_j, fill):
-    """Candidate pairs of every step, steps in parallel: counted into ``at[k]`` (``fill`` False), or
-    written from ``at[k]`` on into out_i/out_j (``fill`` True; i < j, each step's sorted by (i, j):
-    a per-step sort while the block is in cache, where a global lexsort of a 4-hour continental
-    window's 8 M candidates was a tenth of its graph's cost). A candidate: the same step,
+def _step_candidates(lat, lon, alt, offsets, r, dlat, v_lim, order, at, cap, out_i, out_j, got):
+    """Candidate pairs of every step, steps in parallel: step k's first ``cap[k]``
+    written from ``at[k]`` on into out_i/out_j (i < j, sorted by (i, j): a per-step sort while the
+    block is in cache, where a global lexsort of a 4-hour continental window's 8 M candidates was a
+    tenth of its graph's cost) and all of them counted into ``got[k]`` (more than ``cap[k]``: the
+    block is incomplete, run the step again with room for them). A candidate: the same step,
     latitude rows r or r+1 (the later ones of its own row), within the longitude window that an arc
     of ``r`` spans at the rows' highest latitude (and its image across +-pi), Earth-centred chord
     <= r, and altitude difference < ``v_lim``."""
@@ -162,9 +163,16 @@ def _step_candidates(lat, lon, alt, offsets, r, dlat, v_lim, order, at, out_i, o
     for k in numba.prange(n_steps):
         a, b = offsets[k], offsets[k + 1]
         if b - a < 2:
+            got[k] = 0
             continue
         rows, slon, start, lat0 = _rows_by_lon(lat, lon, a, b, dlat, order)
         n_rows = start.shape[0] - 1
+        # each node's Earth-centred unit vector once (the same expressions as per candidate before:
+        # the same bits), not four transcendentals per candidate pair
+        ux, uy, uz = np.empty(b - a), np.empty(b - a), np.empty(b - a)
+        for q in range(b - a):
+            cq = math.cos(lat[a + q])
+            ux[q], uy[q], uz[q] = cq * math.cos(lon[a + q]), cq * math.sin(lon[a + q]), math.sin(lat[a + q])
         found = 0
         pos = at[k]
         for q in range(b - a):
@@ -174,8 +182,7 @@ def _step_candidates(lat, lon, alt, offsets, r, dlat, v_lim, order, at, out_i, o
             c = math.cos(lat_hi)
             # sin(dlon/2) <= sin(arc/2R) / cos(lat) for any arc at latitudes up to lat_hi (haversine)
             w = 2.0 * math.asin(half / c) * 1.01 + 1e-12 if half < c else 4.0 * math.pi
-            cp = math.cos(lat[p])
-            xp, yp, zp = cp * math.cos(lon[p]), cp * math.sin(lon[p]), math.sin(lat[p])
+            xp, yp, zp = ux[p - a], uy[p - a], uz[p - a]
             lp = slon[q]
             for rr in range(rq, min(rq + 2, n_rows)):
                 s0 = q + 1 if rr == rq else start[rr]
@@ -201,19 +208,17 @@ def _step_candidates(lat, lon, alt, offsets, r, dlat, v_lim, order, at, out_i, o
                         o = order[a + t]
                         if not abs(alt[o] - alt[p]) < v_lim:
                             continue
-                        co = math.cos(lat[o])
-                        dx = EARTH_RADIUS_M * (co * math.cos(lon[o]) - xp)
-                        dy = EARTH_RADIUS_M * (co * math.sin(lon[o]) - yp)
-                        dz = EARTH_RADIUS_M * (math.sin(lat[o]) - zp)
+                        dx = EARTH_RADIUS_M * (ux[o - a] - xp)
+                        dy = EARTH_RADIUS_M * (uy[o - a] - yp)
+                        dz = EARTH_RADIUS_M * (uz[o - a] - zp)
                         if dx * dx + dy * dy + dz * dz > r2:
                             continue
-                        if fill:
+                        if found < cap[k]:
                             out_i[pos + found] = min(p, o)
                             out_j[pos + found] = max(p, o)
                         found += 1
-        if not fill:
-            at[k] = found
-        elif found > 1:
+        got[k] = found
+        if 1 < found <= cap[k]:
             m = b - a
             key = np.empty(found, np.int64)
             for t in range(found):
@@ -222,6 +227,10 @@ def _step_candidates(lat, lon, alt, offsets, r, dlat, v_lim, order, at, out_i, o
             si, sj = out_i[pos : pos + found][srt], out_j[pos : pos + found][srt]
             out_i[pos : pos + found] = si
             out_j[pos : pos + found] = sj
+
+
+CANDIDATES_PER_NODE = 6
+"""Room for candidate pairs per node in :func:`build_graph`'s one pass (more: a second pass)."""
 
 
 def build_graph(
@@ -238,13 +247,20 @@ def build_graph(
         dlat = r / EARTH_RADIUS_M * (1.0 + 1e-6) + 1e-12  # row height: an arc of r spans at most this
         v_lim = th.thresh_v_m - units.LENGTH_TOL_M  # units.below
         args = (grid.lat, grid.lon, grid.alt, np.asarray(grid.offsets, np.int64), r, dlat, v_lim)
-        counts = np.zeros(grid.n_steps + 1, np.int64)
+        # One pass with room for CANDIDATES_PER_NODE candidates a node (a continental day has ~2);
+        # when a step needs more (a dense sector), every step runs again with exactly its count.
         order = np.empty(n, np.int64)
-        _step_candidates(*args, order, counts[1:], np.zeros(0, np.int64), np.zeros(0, np.int64), False)
-        start = np.cumsum(counts)
-        i, j = np.empty(int(start[-1]), np.int64), np.empty(int(start[-1]), np.int64)
-        _step_candidates(*args, order, start[:-1].copy(), i, j, True)
-        return _finish(grid, i, j, th)
+        cap = CANDIDATES_PER_NODE * np.diff(grid.offsets).astype(np.int64) + 16
+        got = np.zeros(grid.n_steps, np.int64)
+        for _ in range(2):
+            at = np.cumsum(cap) - cap
+            i, j = np.empty(int(cap.sum()), np.int64), np.empty(int(cap.sum()), np.int64)
+            _step_candidates(*args, order, at, cap, i, j, got)
+            if (got <= cap).all():
+                break
+            cap = got.copy()
+        idx = np.repeat(at - (np.cumsum(got) - got), got) + np.arange(int(got.sum()))  # the filled blocks
+        return _finish(grid, i[idx], j[idx], th)
     if method == "brute":
         ii, jj = [], []
         for k in range(grid.n_steps):  # steps, each vectorised over all its pairs
