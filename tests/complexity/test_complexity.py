@@ -1373,3 +1373,33 @@ def test_the_local_engine_overlaps_windows_on_threads_and_keeps_their_order(monk
     pd.testing.assert_frame_equal(runs[1][0].communities, runs[2][0].communities)
     pd.testing.assert_frame_equal(runs[1][1], runs[2][1])
     assert runs[2][1]["time"].is_monotonic_increasing and len(runs[2][0].communities) > 20
+
+
+def test_the_compiled_weights_and_distances_are_the_formulas():
+    """``pair_weights`` (one compiled ramp) against the ramp written here in numpy, on random
+    distances and on every threshold +-0.5 um (snapped onto it), +-2 um (not snapped), NaN-free; the
+    graph's edge distances against ``geo.distance`` (numpy's haversine) to 1e-12 relative."""
+    from skysep import geo
+    from skysep.complexity.graph import pair_weights
+
+    th = GraphThresholds()
+    rng = np.random.default_rng(5)
+    edges = [th.h_m, th.thresh_h_m, th.v_m, th.thresh_v_m]
+    dh = np.r_[rng.uniform(0, 70_000, 2000), [e + o for e in edges for o in (-2e-6, -5e-7, 0.0, 5e-7, 2e-6)]]
+    dv = np.r_[rng.uniform(-1500, 1500, 2000), [e + o for e in edges for o in (-2e-6, -5e-7, 0.0, 5e-7, 2e-6)]]
+
+    def oracle(d, full, zero):
+        d = np.where(np.abs(d - full) <= 1e-6, full, d)
+        d = np.where(np.abs(d - zero) <= 1e-6, zero, d)
+        return np.clip((zero - d) / (zero - full), 0.0, 1.0)
+
+    wh, wv, w = pair_weights(dh, dv, th)
+    np.testing.assert_array_equal(wh, oracle(dh, th.h_m, th.thresh_h_m))
+    np.testing.assert_array_equal(wv, oracle(np.abs(dv), th.v_m, th.thresh_v_m))
+    np.testing.assert_array_equal(w, np.where((wh > 0) & (wv > 0), 0.5 * (wh + wv), 0.0))
+    assert (wh[-20:-15] == [1.0, 1.0, 1.0, 1.0, wh[-16]]).all() and wh[-16] < 1.0  # H: -2 um .. +0.5 um on it
+    g = synthetic_grid(30.0, seed=4)
+    gr = build_graph(g)
+    ref = geo.distance(g.lat[gr.i], g.lon[gr.i], g.lat[gr.j], g.lon[gr.j])
+    np.testing.assert_allclose(gr.dh, ref, rtol=1e-12, atol=1e-9)
+    assert gr.w.size > 100

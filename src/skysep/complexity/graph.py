@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from skysep import geo, units
+from skysep import units
 from skysep._jit import njit
 from skysep.conflicts.sweep import lower_bound
 from skysep.traffic.trajectories import TrajectoryGrid
@@ -56,21 +56,55 @@ class GraphThresholds:
             raise ValueError("GraphThresholds: need 0 < H < thresh_h and 0 < V < thresh_v")
 
 
+@njit(nogil=True)
+def _ramp(d, full, zero):
+    """:func:`ramp` of one distance (the one implementation: :func:`ramp`, :func:`pair_weights` and
+    the graph's edges all come here)."""
+    if abs(d - full) <= units.LENGTH_TOL_M:
+        d = full
+    if abs(d - zero) <= units.LENGTH_TOL_M:
+        d = zero
+    return min(max((zero - d) / (zero - full), 0.0), 1.0)
+
+
+@njit(nogil=True)
+def _pair_weight(dh, dv, h, th_h, v, th_v):
+    """(wh, wv, w) of one pair (:func:`pair_weights`)."""
+    wh, wv = _ramp(dh, h, th_h), _ramp(abs(dv), v, th_v)
+    return wh, wv, (0.5 * (wh + wv) if (wh > 0.0 and wv > 0.0) else 0.0)
+
+
+@njit(nogil=True, parallel=True)
+def _weights(dh, dv, h, th_h, v, th_v, wh, wv, w):
+    for k in numba.prange(dh.size):
+        wh[k], wv[k], w[k] = _pair_weight(dh[k], dv[k], h, th_h, v, th_v)
+
+
+@njit(nogil=True, parallel=True)
+def _ramps(d, full, zero, out):
+    for k in numba.prange(d.size):
+        out[k] = _ramp(d[k], full, zero)
+
+
 def ramp(d, full, zero):
     """1 for d <= full, 0 for d >= zero, linear in between (vectorised). A distance within
     :data:`skysep.units.LENGTH_TOL_M` of ``full`` or ``zero`` counts as on it: two aircraft exactly
     3000 ft apart, whatever the rounding of their conversion to metres, have w_v = 0 exactly."""
-    d = units.snap(d, full, zero)
-    return np.clip((zero - d) / (zero - full), 0.0, 1.0)
+    d = np.asarray(d, dtype=np.float64)
+    out = np.empty(d.size)
+    _ramps(np.ascontiguousarray(d).ravel(), float(full), float(zero), out)
+    return out.reshape(d.shape)
 
 
 def pair_weights(dh, dv, th: GraphThresholds):
     """(wh, wv, w) of pairs with horizontal distance dh [m] and vertical distance dv [m];
     w is 0 where either ramp is 0 (no edge)."""
-    wh = ramp(dh, th.h_m, th.thresh_h_m)
-    wv = ramp(np.abs(dv), th.v_m, th.thresh_v_m)
-    w = np.where((wh > 0) & (wv > 0), 0.5 * (wh + wv), 0.0)
-    return wh, wv, w
+    dh, dv = np.broadcast_arrays(np.asarray(dh, dtype=np.float64), np.asarray(dv, dtype=np.float64))
+    shape = dh.shape
+    dh, dv = np.ascontiguousarray(dh).ravel(), np.ascontiguousarray(dv).ravel()
+    wh, wv, w = np.empty(dh.size), np.empty(dh.size), np.empty(dh.size)
+    _weights(dh, dv, th.h_m, th.thresh_h_m, th.v_m, th.thresh_v_m, wh, wv, w)
+    return wh.reshape(shape), wv.reshape(shape), w.reshape(shape)
 
 
 @dataclass(frozen=True, eq=False)
@@ -110,12 +144,27 @@ class InterdependencyGraph:
 
 def _finish(grid: TrajectoryGrid, i, j, th: GraphThresholds) -> InterdependencyGraph:
     """The graph of the candidate pairs (i, j), sorted by (i, j): the exact distances, the weights,
-    the pairs with an edge."""
-    dh = geo.distance(grid.lat[i], grid.lon[i], grid.lat[j], grid.lon[j])
-    dv = np.abs(grid.alt[j] - grid.alt[i])
-    _, _, w = pair_weights(dh, dv, th)
+    the pairs with an edge (one compiled pass, pairs in parallel: numpy's haversine and ramps were
+    twenty array passes over a day's 50 M candidates)."""
+    dh, dv, w = np.empty(i.size), np.empty(i.size), np.empty(i.size)
+    _edges(grid.lat, grid.lon, grid.alt, i, j, th.h_m, th.thresh_h_m, th.v_m, th.thresh_v_m, dh, dv, w)
     keep = w > 0  # the candidates come sorted by (i, j), so the edges are
     return InterdependencyGraph(int(grid.lat.size), grid.step, i[keep], j[keep], w[keep], dh[keep], dv[keep])
+
+
+@njit(nogil=True, parallel=True)
+def _edges(lat, lon, alt, i, j, h, th_h, v, th_v, dh, dv, w):
+    """Each pair's great-circle distance (:func:`skysep.geo.distance`'s haversine, written out),
+    altitude difference and weight (:func:`_ramp`)."""
+    for k in numba.prange(i.size):
+        a, b = i[k], j[k]
+        hav = (
+            math.sin((lat[b] - lat[a]) / 2.0) ** 2
+            + math.cos(lat[a]) * math.cos(lat[b]) * math.sin((lon[b] - lon[a]) / 2.0) ** 2
+        )
+        dh[k] = 2.0 * EARTH_RADIUS_M * math.asin(math.sqrt(min(max(hav, 0.0), 1.0)))
+        dv[k] = abs(alt[b] - alt[a])
+        _, _, w[k] = _pair_weight(dh[k], dv[k], h, th_h, v, th_v)
 
 
 @njit(nogil=True)
