@@ -75,46 +75,60 @@ def communities(
     steps = range(grid.n_steps) if steps is None else steps
     est = g.edge_step
     edge_start = np.searchsorted(est, np.arange(grid.n_steps + 1))  # edges are sorted by i, hence by step
-    parts = []
-    for k in steps:  # per sampled time step; igraph partitions, numpy scores every community at once
+    # Per sampled step igraph partitions; every community of every step is then scored at once,
+    # its global id the step's offset plus its label (each sum in the graph's order: the same bits
+    # as a step alone).
+    mem, gid, in_gid, in_w, c_step = [], [], [], [], []
+    n_all = 0
+    for k in steps:
         a, b = edge_start[k], edge_start[k + 1]
         if b == a:
             continue
         ei, ej, ew = g.i[a:b], g.j[a:b], g.w[a:b]
         members, label = partition(ei, ej, ew, resolution, seed)
         n_comm = int(label.max()) + 1
-        size = np.bincount(label, minlength=n_comm)
-        lab_i = label[np.searchsorted(members, ei)]
-        same = lab_i == label[np.searchsorted(members, ej)]
-        # summed in the graph's edge order (bincount adds sequentially): the same bits whatever the labels
-        internal = np.bincount(lab_i[same], weights=ew[same], minlength=n_comm)
-        order = np.lexsort((members, label))  # members grouped by community, ascending within each
-        first = np.full(n_comm, np.iinfo(np.int64).max)
-        np.minimum.at(first, label, members)
-        keep = np.flatnonzero(size >= 2)
-        keep = keep[np.lexsort((first[keep], -internal[keep]))]  # heaviest first, ties by lowest member
-        starts = np.r_[0, np.cumsum(size)]
-        ids = grid.flight_ids[grid.flight[members[order]]]
-        strength = np.bincount(label, weights=nodes.strength[members], minlength=n_comm)
-        clustering = np.bincount(label, weights=nodes.clustering[members], minlength=n_comm)
-        sz = size[keep]
-        parts.append(
-            pd.DataFrame(
-                {
-                    "time": np.full(keep.size, grid.times[k]),
-                    "rank": np.arange(1, keep.size + 1),
-                    "size": sz,
-                    "members": [" ".join(ids[starts[c] : starts[c + 1]].tolist()) for c in keep],
-                    "internal_weight": internal[keep],
-                    "internal_density": internal[keep] / (sz * (sz - 1) / 2),
-                    "mean_strength": strength[keep] / sz,
-                    "mean_clustering": clustering[keep] / sz,
-                }
-            )
-        )
-    df = pd.concat(parts, ignore_index=True) if parts else communities_table()
-    df = df.astype({"rank": np.int64, "size": np.int64}) if len(df) else df
-    df["time"] = grid.time_values(df["time"].to_numpy(dtype=float))
+        glab = label + n_all
+        lab_i, lab_j = glab[np.searchsorted(members, ei)], glab[np.searchsorted(members, ej)]
+        same = lab_i == lab_j
+        mem.append(members)
+        gid.append(glab)
+        in_gid.append(lab_i[same])
+        in_w.append(ew[same])
+        c_step.append(np.full(n_comm, k, np.int64))
+        n_all += n_comm
+    if not n_all:
+        df = communities_table()
+        df["time"] = grid.time_values(df["time"].to_numpy(dtype=float))
+        return df[COLUMNS]
+    members, label = np.concatenate(mem), np.concatenate(gid)
+    c_step = np.concatenate(c_step)
+    size = np.bincount(label, minlength=n_all)
+    internal = np.bincount(np.concatenate(in_gid), weights=np.concatenate(in_w), minlength=n_all)
+    first = np.full(n_all, np.iinfo(np.int64).max)
+    np.minimum.at(first, label, members)
+    keep = np.flatnonzero(size >= 2)
+    keep = keep[np.lexsort((first[keep], -internal[keep], c_step[keep]))]  # per step: heaviest first, ties by lowest member
+    step_of = c_step[keep]
+    new_step = np.r_[True, step_of[1:] != step_of[:-1]]
+    rank = np.arange(keep.size) - np.maximum.accumulate(np.where(new_step, np.arange(keep.size), 0)) + 1
+    order = np.lexsort((members, label))  # members grouped by community, ascending within each
+    starts = np.r_[0, np.cumsum(size)]
+    ids = grid.flight_ids[grid.flight[members[order]]].tolist()
+    strength = np.bincount(label, weights=nodes.strength[members], minlength=n_all)
+    clustering = np.bincount(label, weights=nodes.clustering[members], minlength=n_all)
+    sz = size[keep]
+    df = pd.DataFrame(
+        {
+            "time": grid.time_values(grid.times[step_of]),
+            "rank": rank.astype(np.int64),
+            "size": sz.astype(np.int64),
+            "members": [" ".join(ids[starts[c] : starts[c + 1]]) for c in keep.tolist()],
+            "internal_weight": internal[keep],
+            "internal_density": internal[keep] / (sz * (sz - 1) / 2),
+            "mean_strength": strength[keep] / sz,
+            "mean_clustering": clustering[keep] / sz,
+        }
+    )
     return df[COLUMNS]
 
 
