@@ -107,7 +107,8 @@ def communities(
     first = np.full(n_all, np.iinfo(np.int64).max)
     np.minimum.at(first, label, members)
     keep = np.flatnonzero(size >= 2)
-    keep = keep[np.lexsort((first[keep], -internal[keep], c_step[keep]))]  # per step: heaviest first, ties by lowest member
+    # per step: heaviest first, ties by lowest member
+    keep = keep[np.lexsort((first[keep], -internal[keep], c_step[keep]))]
     step_of = c_step[keep]
     new_step = np.r_[True, step_of[1:] != step_of[:-1]]
     rank = np.arange(keep.size) - np.maximum.accumulate(np.where(new_step, np.arange(keep.size), 0)) + 1
@@ -148,18 +149,19 @@ def track_communities(df: pd.DataFrame, min_overlap: float = 0.5) -> pd.DataFram
     # Members as integer codes, so the overlaps of a step are one join on codes in numpy (a Python
     # loop over every member of every community was a fifth of a continental day's run). A member
     # may appear in several communities of a step (not in a partition, but the table allows it).
-    split = df["members"].astype(str).str.split()
-    lens = split.str.len().to_numpy()
-    codes, uniques = pd.factorize(split.explode().to_numpy())
+    text = [str(x) for x in members]
+    lens = np.array([len(x.split()) for x in text], np.int64)
+    codes, uniques = pd.factorize(np.array(" ".join(text).split(), dtype=object))  # every member, row by row
     n_codes = max(len(uniques), 1)
     moff = np.r_[0, np.cumsum(lens)]
     row_of = np.repeat(np.arange(len(df)), lens)
     live_codes = live_h = np.zeros(0, np.int64)  # the live hotspots' members, sorted by code
-    size_of: dict[int, int] = {}  # distinct members of each live hotspot
-    rec: dict[int, dict] = {}
+    live = np.zeros(0, np.int64)  # the live hotspots (the previous sampled step's), ascending
+    size_of = np.zeros(len(df), np.int64)  # distinct members of each hotspot when last seen
+    row_hot = np.empty(len(df), np.int64)  # each row's hotspot
     next_id = 0
     for a, b in zip(bounds[:-1], bounds[1:]):  # sampled steps
-        t, m = times[a], b - a
+        m = b - a
         key = np.unique((row_of[moff[a] : moff[b]] - a) * n_codes + codes[moff[a] : moff[b]])  # distinct per community
         k_of, code = key // n_codes, key % n_codes
         n_distinct = np.bincount(k_of, minlength=m)
@@ -170,34 +172,52 @@ def track_communities(df: pd.DataFrame, min_overlap: float = 0.5) -> pd.DataFram
         pk, shared = np.unique(pair, return_counts=True)
         ph, pc = pk // m, pk % m
         if min_overlap <= 0:  # pairs sharing nobody (Jaccard 0) count too
-            hs = np.array(sorted(size_of), np.int64)
-            full = np.zeros((hs.size, m), np.int64)
-            full[np.searchsorted(hs, ph), pc] = shared
-            ph, pc, shared = np.repeat(hs, m), np.tile(np.arange(m), hs.size), full.ravel()
-        union = n_distinct[pc] + np.array([size_of[h] for h in ph.tolist()], np.int64) - shared
-        jac = shared / np.maximum(union, 1)
-        taken_h, assign = set(), {}
-        for q in np.lexsort((-pc, -ph, -jac)):  # best overlap first; ties: the later hotspot, community
+            full = np.zeros((live.size, m), np.int64)
+            full[np.searchsorted(live, ph), pc] = shared
+            ph, pc, shared = np.repeat(live, m), np.tile(np.arange(m), live.size), full.ravel()
+        jac = shared / np.maximum(n_distinct[pc] + size_of[ph] - shared, 1)
+        ok = np.flatnonzero(jac >= min_overlap)
+        hot = np.full(m, -1, np.int64)
+        taken = set()
+        # best overlap first; ties: the later hotspot, then the later community
+        for q in ok[np.lexsort((-pc[ok], -ph[ok], -jac[ok]))].tolist():
             h, k = int(ph[q]), int(pc[q])
-            if jac[q] >= min_overlap and h not in taken_h and k not in assign:
-                assign[k] = h
-                taken_h.add(h)
-        hot = np.empty(m, np.int64)
-        for k in range(m):
-            h = assign.get(k)
-            if h is None:
-                h, next_id = next_id, next_id + 1
-                rec[h] = {"hotspot": h, "start": t, "steps": 0, "peak_internal_weight": -1.0, "max_size": 0}
-            hot[k] = h
-            r = rec[h]
-            r["end"] = t
-            r["steps"] += 1
-            r["max_size"] = max(r["max_size"], int(sizes[a + k]))
-            if weights[a + k] > r["peak_internal_weight"]:
-                r.update(peak_time=t, peak_internal_weight=float(weights[a + k]), members_at_peak=members[a + k])
+            if h not in taken and hot[k] < 0:
+                hot[k] = h
+                taken.add(h)
+        fresh = np.flatnonzero(hot < 0)  # a new hotspot each, numbered in the table's order
+        hot[fresh] = next_id + np.arange(fresh.size)
+        next_id += fresh.size
+        row_hot[a:b] = hot
         by_code = np.argsort(code, kind="stable")
         live_codes, live_h = code[by_code], hot[k_of][by_code]
-        size_of = dict(zip(hot.tolist(), n_distinct.tolist()))
-    out = pd.DataFrame(list(rec.values()), columns=cols)
+        size_of[hot] = n_distinct
+        live = np.sort(hot)
+    # Each hotspot over its rows (in time order): first and last time, rows, largest size, and the
+    # row of its strongest internal weight (the first such row)
+    n_h = next_id
+    rows = np.arange(len(df))
+    steps = np.bincount(row_hot, minlength=n_h)
+    first = np.full(n_h, len(df))
+    np.minimum.at(first, row_hot, rows)
+    last = np.zeros(n_h, np.int64)
+    np.maximum.at(last, row_hot, rows)
+    max_size = np.zeros(n_h, np.int64)
+    np.maximum.at(max_size, row_hot, sizes.astype(np.int64))
+    by = np.lexsort((rows, -weights, row_hot))
+    peak = by[np.r_[0, np.flatnonzero(np.diff(row_hot[by])) + 1]]  # the first of each hotspot's group
+    out = pd.DataFrame(
+        {
+            "hotspot": np.arange(n_h),
+            "start": times[first],
+            "end": times[last],
+            "steps": steps,
+            "peak_time": times[peak],
+            "peak_internal_weight": weights[peak].astype(float),
+            "max_size": max_size,
+            "members_at_peak": [members[r] for r in peak.tolist()],
+        },
+        columns=cols,
+    )
     # (hotspot ids are unique: the two keys leave no ties, whatever the sort kind)
     return out.sort_values(["peak_internal_weight", "hotspot"], ascending=[False, True]).reset_index(drop=True)
