@@ -13,7 +13,9 @@ Prints seconds per stage; communities are not included (they are sampled, see sk
 A synthetic continental day (issue 27): ~30,000 flights over 24 h on 200 crossing routes in a
 circle of 1,000 km radius (a 2,000 x 2,000 km area), FL250-FL400, sampled every 60 s, written to a
 Parquet trajectory file; then the whole ``skysep complexity`` job on it at 10 s steps, communities
-every 60 s and the page included (``run_complexity``), with its wall time per stage and peak RSS.
+every 60 s, the conflicts at every step and the page included (``run_complexity``, as ``skysep
+complexity`` runs it; ``--no-conflicts`` as with that option), with its wall time per stage and
+peak RSS.
 """
 
 from __future__ import annotations
@@ -60,7 +62,7 @@ def continental_day(hours: float = 24.0, seed: int = 2):
     )
 
 
-def day(hours: float) -> None:
+def day(hours: float, conflicts: bool = True) -> None:
     from skysep.jobs.complexity import ComplexityConfig, run_complexity
 
     t0 = time.perf_counter()
@@ -73,7 +75,7 @@ def day(hours: float) -> None:
         print(f"# generated {n_flights:,} flights ({n_rows:,} samples) in {time.perf_counter() - t0:.1f} s", flush=True)
         t0 = time.perf_counter()
         marks = []
-        cfg = ComplexityConfig(source=str(src), out=str(Path(tmp) / "out"), fl_min=None)
+        cfg = ComplexityConfig(source=str(src), out=str(Path(tmp) / "out"), fl_min=None, conflicts=conflicts)
         r = run_complexity(cfg, progress=lambda stage: marks.append((time.perf_counter() - t0, stage)))
         total = time.perf_counter() - t0
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
@@ -89,9 +91,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--day", action="store_true", help="the continental day through the whole job")
     ap.add_argument("--hours", type=float, default=24.0, help="with --day: hours of the day")
+    ap.add_argument("--no-conflicts", action="store_true", help="with --day: as skysep complexity --no-conflicts")
     args = ap.parse_args()
     if args.day:
-        day(args.hours)
+        day(args.hours, conflicts=not args.no_conflicts)
         return
     gs_mean_ms = 450 * 1852 / 3600
     rate = 3000 * 3600 / (2 * 1000 * 1852 / gs_mean_ms)  # flights per hour for ~3,000 airborne
