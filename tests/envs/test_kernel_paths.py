@@ -133,3 +133,40 @@ def test_one_thread_and_all_threads_give_the_same_bits(monkeypatch):
         runs.append(out)
     for a, b in zip(*runs):
         np.testing.assert_array_equal(a, b)
+
+
+def test_a_settled_row_makes_the_rest_of_its_interval_in_one_step():
+    """Straight flight with no command is settled after the first sub-step: with the tail the
+    state after 60 sub-steps is exactly one 1 s step and then one 59 s step of the point-mass model
+    (the public ``kinematics.step``), not sixty 1 s steps -- which it is without the tail. A UAV
+    still turning settles later: one 1 s step per sub-step until its track is on target, then the rest
+    in one step."""
+    from skysep.traffic.kinematics import step
+
+    state = _pair(1500.0, 20.0)
+    core = _core(state)
+    lim = core.config.limits
+    _, after = core.simulate(state, Commands(), 60, tail=True)
+    want = step(step(state, Commands(), 1.0, lim), Commands(), 59.0, lim)
+    for f in ("lat", "lon", "alt", "gs", "trk", "vs"):
+        np.testing.assert_array_equal(getattr(after, f), getattr(want, f), err_msg=f)
+    _, full = core.simulate(state, Commands(), 60)
+    s = state
+    for _ in range(60):
+        s = step(s, Commands(), 1.0, lim)
+    np.testing.assert_array_equal(full.lat, s.lat)
+    assert not np.array_equal(full.lat, after.lat) or not np.array_equal(full.lon, after.lon)
+    # C2 turns 90 deg right at the UAV turn rate: one-second steps until on track, then one step
+    turn = Commands(trk=np.radians([[0.0, 270.0]]))
+    _, after = core.simulate(state, turn, 60, tail=True)
+    s, k = state, 0
+    while k < 60:  # settled: on track to 1e-6 rad plus twice a second's great-circle drift (written out)
+        s, k = step(s, turn, 1.0, lim), k + 1
+        off = abs((np.radians(270.0) - s.trk[0, 1] + math.pi) % (2 * math.pi) - math.pi)
+        drift = 2 * s.gs[0, 1] * 1.0 * abs(math.tan(s.lat[0, 1])) / R_EARTH
+        if off <= 1e-6 + drift:
+            break
+    assert 2 <= k < 10  # heading west at 48 N, 1.8e-6 rad off track once turned: settled all the same
+    want = step(s, turn, float(60 - k), lim)
+    for f in ("lat", "lon", "trk"):
+        np.testing.assert_array_equal(getattr(after, f), getattr(want, f), err_msg=f)

@@ -59,6 +59,7 @@ KERNEL_TESTS = {  # module (under src/skysep) -> its kernels' tests, the fastest
     "conflicts/sweep.py": DETECTION_TESTS,  # the pruned sweep
     "conflicts/pairs.py": DETECTION_TESTS,  # the per-pair kernel the sweep and the env core share
     "envs/core.py": [
+        "tests/envs/test_kernel_paths.py",  # issue #27: the settled tail and the one-thread path
         "tests/test_boundaries.py::test_env_core_every_level_pair_on_the_vertical_thresholds",
         "tests/test_boundaries.py::test_env_core_the_edges_of_the_tolerance_band_in_the_sampled_los_and_nmac",
         "tests/test_boundaries.py::test_env_core_horizontal_thresholds_antimeridian_and_padding",

@@ -459,18 +459,20 @@ end (:data:`~skysep.conflicts.pairs.PAIR_VALUES`) and the (B, N, N) conflict gra
 
 SETTLED_TRACK_RAD = 1e-6
 """An aircraft counts as settled (:func:`_decision_kernel`'s ``tail``) when its track is within this
-of its target (the step model's great-circle course drifts by about 1e-7 rad a second off it at
-UAV speeds, and is turned back every sub-step), its ground speed within 1e-9 m/s of its target and
-its vertical speed constant."""
+of its target, plus twice the drift of its great-circle course over one sub-step (``gs dt
+|tan(lat)| / R_E``: the step model flies a great circle each sub-step and turns back onto the
+target track at the next, so on track it sits that far off it -- 1.8e-6 rad at 20 kt heading west
+at 48 N), at its target speed (within 1e-9 m/s) and at a constant vertical speed."""
 
 
 @njit(nogil=True)
-def _settled(k, lat, gs, trk, vs, alt, ctrk, cgs, calt, lim):
+def _settled(k, lat, gs, trk, vs, alt, ctrk, cgs, calt, dt, lim):
     """Whether aircraft ``k`` flies on at constant velocity under its command: on its track (see
     :data:`SETTLED_TRACK_RAD`), at its speed, and climbing at a constant rate (no altitude target,
     or at it and level)."""
     trk_t = trk[k] if math.isnan(ctrk[k]) else ctrk[k]
-    if abs((trk_t - trk[k] + math.pi) % (2.0 * math.pi) - math.pi) > SETTLED_TRACK_RAD:
+    drift = 2.0 * gs[k] * dt * abs(math.tan(lat[k])) / EARTH_RADIUS_M
+    if abs((trk_t - trk[k] + math.pi) % (2.0 * math.pi) - math.pi) > SETTLED_TRACK_RAD + min(drift, 1e-4):
         return False
     gs_t = max(gs[k] if math.isnan(cgs[k]) else cgs[k], lim.vmin)
     if abs(gs_t - gs[k]) > 1e-9:
@@ -560,7 +562,7 @@ def _decision_kernel(rows, st, cmd, n_sub, dt, lim, ti, tj, n, mn, buf, tail):
             if tail and done < n_sub:
                 settled = True
                 for k in range(o, o + n):
-                    if active[k] and not _settled(k, lat, gs, trk, vs, alt, ctrk, cgs, calt, lim):
+                    if active[k] and not _settled(k, lat, gs, trk, vs, alt, ctrk, cgs, calt, dt, lim):
                         settled = False
                         break
                 if settled:
