@@ -288,8 +288,9 @@ class StreamTotals:
 WINDOW_THREADS = 2
 """The local engine of :func:`stream_complexity` analyses this many windows at once on threads (at
 most one per core): the compiled kernels and numpy's large operations release the GIL, so two
-windows overlap where one leaves a core idle (a 24-hour continental day: 86.6 s on one thread, 79 s
-on two, 2 cores; ``benchmarks/complexity.py --day``)."""
+windows overlap where one leaves a core idle (a 24-hour continental day at 98274eb: 85.9 s on one
+thread, 83.0 s on two, 2 cores; three were no faster than two later: 69.8 against 68.4 s;
+``benchmarks/complexity.py --day``)."""
 
 
 def _stream_window(samples: Samples, step_s, filters, max_gap_s, span, th, community_steps, seed, minima=None):
