@@ -548,45 +548,72 @@ def test_detect_refuses_unbounded_work_before_doing_it(method):
 
 def test_the_candidate_count_is_the_sweep_windows_antimeridian_included(monkeypatch):
     """The pruned path's work count (checked against the limit before any pair is evaluated) against
-    a plain loop over the sweep's rule -- own row: later aircraft within the half-width; next row:
-    any within it; a longitude window also through its image across +-pi; a window of pi or more
-    the whole row -- on sorted traffic in mid-latitudes, across the antimeridian and at 89 N."""
-    from skysep.conflicts import sweep
+    a plain loop over the sweep's rule -- own layer and row: later aircraft within the half-width;
+    own layer, next row: any within it; a level band's aircraft also any of the next band's rows
+    r-1..r+1, a climbing aircraft any of those rows of each band its look-ahead can reach, within
+    the half-width of the lower row; a longitude window also through its image across +-pi; a window
+    of pi or more the whole row -- on sorted traffic in mid-latitudes, across the antimeridian and at
+    89 N; and the chunks the sweep runs in split that work evenly."""
+    from skysep.conflicts import detection, sweep
     from skysep.scenarios.synthetic import random_box
 
     seen = {}
-    real = sweep.candidate_count
+    real, real_bounds = sweep.row_work, sweep.chunk_bounds
 
-    def spy(grid):
-        seen["grid"] = grid
-        seen["count"] = real(grid)
-        return seen["count"]
+    def spy(tr, grid):
+        seen["tr"], seen["grid"] = tr, grid
+        seen["count"] = int(real(tr, grid).sum())
+        return real(tr, grid)
 
-    monkeypatch.setattr(sweep, "candidate_count", spy)
+    def spy_bounds(grid, per_row, n_chunks):
+        seen["bounds"] = real_bounds(grid, per_row, n_chunks)
+        return seen["bounds"]
+
+    monkeypatch.setattr(sweep, "row_work", spy)
+    monkeypatch.setattr(sweep, "chunk_bounds", spy_bounds)
     cases = ((400, 60, 48.0, 5.0), (900, 300, 48.0, -70.0), (2, 1, 48.0, -3.0), (600, 400, 10.0, 180.0))
-    cases += ((300, 200, 88.0, 180.0),)
-    wraps = 0
+    cases += ((300, 200, 88.0, 180.0), (1500, 150, 52.0, 4.0))
+    wraps, crossed = 0, 0
     for n, box, lat, lon in cases:
         s = random_box(n, box, center_lat_deg=lat, center_lon_deg=lon, seed=3)
-        c = detect(s, method="pruned")
-        g = seen["grid"]
-        u, row, hw, start = g.key_u, g.row_of, g.row_u_halfwidth, g.row_start
-        assert np.all(np.diff(row) >= 0) and all(
-            np.all(np.diff(u[start[r] : start[r + 1]]) >= 0) for r in range(len(hw))
+        m = detection.SeparationMinima.enroute()
+        c = detect(s, m, method="pruned")
+        g, tr = seen["grid"], seen["tr"]
+        u, hw, start, nr, nb = g.key_u, g.row_u_halfwidth, g.row_start, g.n_rows, g.n_bands
+        layer, row = g.row_of // nr, g.row_of % nr
+        assert np.all(np.diff(g.row_of) >= 0) and all(
+            np.all(np.diff(u[start[r] : start[r + 1]]) >= 0) for r in range(len(start) - 1)
         )
+        half_t, H = 0.5 * m.lookahead_s, m.vertical_m
+        mid, ext = tr.h + tr.vz * half_t, np.abs(tr.vz) * half_t
         expect = 0
         q = np.arange(n)
         for k in range(n):  # test-only loop over aircraft, each against all others at once
-            w = hw[row[k]]
-            pair = ((row == row[k]) & (q > k)) | (row == row[k] + 1)
+            own = (layer == layer[k]) & (((row == row[k]) & (q > k)) | (row == row[k] + 1))
+            if layer[k] < nb:
+                reach = (layer == layer[k] + 1) & (layer < nb)  # the next band, not the climbing layer
+            else:  # the bands within H + both extents (+2 m) of its mid altitude, H/8 a level one's
+                lo = np.floor((mid[k] - ext[k] - (H + H / 8 + 2) - g.band_base) / g.band_h)
+                hi = np.floor((mid[k] + ext[k] + (H + H / 8 + 2) - g.band_base) / g.band_h)
+                reach = (layer < nb) & (layer >= min(max(lo, 0), nb - 1)) & (layer <= min(max(hi, 0), nb - 1))
+            cross = reach & (np.abs(row - row[k]) <= 1)
+            w = hw[np.minimum(row, row[k])]
             du = np.abs(u - u[k])
             image = (2 * np.pi - du <= w) & ((u[k] - w < -np.pi) | (u[k] + w >= np.pi))
-            hit = pair & ((w >= np.pi) | (du <= w) | image)
+            hit = (own | cross) & ((w >= np.pi) | (du <= w) | image)
             wraps += int((hit & (du > w)).sum())
+            crossed += int((hit & cross).sum())
             expect += int(hit.sum())
         assert seen["count"] == expect
         assert c.i.size <= expect <= n * (n - 1) // 2
-    assert wraps > 0  # the images across +-pi were reached
+        # chunks: contiguous, covering every aircraft, each within one heavy aircraft of an even share
+        b = seen["bounds"]
+        assert b[0] == 0 and b[-1] == n and np.all(np.diff(b) >= 0)
+        per_row = real(tr, g)
+        each = np.repeat(per_row / np.maximum(np.diff(start), 1), np.diff(start)) + 1.0
+        work = np.add.reduceat(np.r_[each, 0.0], b[:-1]) * (np.diff(b) > 0)
+        assert work.max() <= each.sum() / (len(b) - 1) + each.max() + 1e-6
+    assert wraps > 0 and crossed > 0  # the images across +-pi and the other layers were reached
 
 
 def test_environment_and_replay_memory_are_estimated_before_allocating(monkeypatch):

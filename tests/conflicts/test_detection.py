@@ -1,4 +1,5 @@
 import math
+from unittest import mock
 
 import numpy as np
 import oracle
@@ -7,6 +8,7 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from skysep import SeparationMinima, TrafficState, detect
+from skysep.conflicts import sweep
 from skysep.conflicts.detection import Conflicts, detect_enu
 from skysep.scenarios.synthetic import random_box
 from skysep.units import FPM, FT, KT, NM
@@ -232,6 +234,71 @@ def test_property_pruned_equals_brute(acs):
     x, y, alt, vx, vy, vs = map(np.array, zip(*acs))
     for minima in (EN, SeparationMinima.uav()):
         assert planar(x, y, alt, vx, vy, vs, "pruned", minima) == planar(x, y, alt, vx, vy, vs, "brute", minima)
+
+
+# The sweep's layers (conflicts/sweep.py): an aircraft is level while |vs| T/2 <= H/8 -- 50 ft/min at
+# 1000 ft and 300 s -- and level aircraft are banded by look-ahead mid altitude in bands of
+# H + 2 H/8 + 2 m (1256.56 ft) from the lowest one. Aircraft on those edges, in aviation units.
+BAND_FT = (1000.0 + 250.0) + 2.0 / FT
+layer_alt_ft = st.builds(
+    lambda base, j, off: base + j * BAND_FT + off,
+    st.sampled_from([33000.0, 33000.0 + 1000.0, 33000.0 - 250.0]),
+    st.integers(-1, 4),
+    st.sampled_from([0.0, 0.0, 1e-6, -1e-6, 0.01, -0.01, 125.0, -125.0, 1000.0, -1000.0]),
+) | st.floats(30000.0, 40000.0)
+layer_vs_fpm = st.sampled_from(
+    [0.0, 0.0, 0.0, 50.0, -50.0, 50.0 * (1 + 1e-12), -50.0 * (1 - 1e-12), 49.0, 51.0, 400.0, -1500.0, 3000.0]
+) | st.floats(-4000.0, 4000.0)
+layer_aircraft = st.tuples(
+    st.floats(-12.0, 12.0), st.floats(-12.0, 12.0), layer_alt_ft, st.floats(250.0, 500.0),
+    st.floats(0.0, 360.0), layer_vs_fpm,
+)  # fmt: skip
+
+
+@given(st.lists(layer_aircraft, min_size=2, max_size=40), st.booleans(), st.sampled_from([1.0, 1.0, 8.0]))
+def test_property_pruned_equals_brute_at_the_layer_edges(acs, north, spread):
+    """Level and climbing traffic close together (24 NM box, or 24 x 192 NM: several sweep rows) with
+    altitudes on and beside the band edges and vertical speeds on and beside the level limit: the
+    layered sweep keeps exactly the brute path's pairs, whichever of its bands, layers, rows and
+    ranges they fall in."""
+    e, nn, alt, gs, trk, vs = map(np.array, zip(*acs))
+    nn = nn * spread
+    lat = 52.0 + (nn if north else e) * NM / 111_195.0
+    lon = 4.0 + (e if north else nn) * NM / (111_195.0 * math.cos(math.radians(52.0)))
+    s = TrafficState.from_aviation([f"A{k}" for k in range(len(acs))], lat, lon, alt, gs, trk, vs)
+    with mock.patch.object(sweep, "LAYER_MIN_CANDIDATES", 0.0):  # layers for any number of aircraft
+        assert detect(s, method="pruned") == detect(s, method="brute")
+
+
+def test_pruned_finds_level_aircraft_whose_mid_altitudes_are_more_than_h_apart():
+    """Two level aircraft for the sweep (50 ft/min: |vs| T/2 = H/8) closing vertically at 100 ft/min,
+    1490 ft apart (mid altitudes 1240 ft), head-on 75 NM apart: they lose 1000 ft at 294 s, within
+    5 NM from 280 s -- a conflict. A third aircraft far away sets the lowest band 1006 ft below the
+    first one: bands of H + 2 m alone would put the pair two bands apart and never compare them."""
+    lat = np.array([52.0, 52.0, 50.0])
+    lon = np.array([4.0, 4.0 + 75.0 * NM / (111_195.0 * math.cos(math.radians(52.0))), 4.0])
+    alt = np.array([30881.0, 32371.0, 30000.0])
+    s = TrafficState.from_aviation(["A", "B", "C"], lat, lon, alt, 450.0, [90.0, 270.0, 0.0], [50.0, -50.0, 0.0])
+    b = detect(s, method="brute")
+    assert [(int(i), int(j)) for i, j in zip(b.i, b.j)] == [(0, 1)] and 293.0 < b.t_in[0] < 295.0
+    with mock.patch.object(sweep, "LAYER_MIN_CANDIDATES", 0.0):  # layers for three aircraft
+        assert detect(s, method="pruned") == b
+
+
+def test_pruned_finds_a_climber_and_a_level_aircraft_whose_extents_close_the_gap():
+    """A climber (1000 ft/min from FL300: mid altitude 32,500 ft, 2,500 ft each way) and a level
+    aircraft for the sweep descending at 50 ft/min from 36,187.5 ft (mid 36,062.5 ft): their mid
+    altitudes are H + 2,562.5 ft apart, yet they lose 1000 ft at 296 s, head-on 75 NM apart. A third
+    aircraft far away puts a band edge at 36,030 ft: the climber's bands must reach H plus both
+    extents above it, the level one's included."""
+    lat = np.array([52.0, 52.0, 50.0])
+    lon = np.array([4.0, 4.0 + 75.0 * NM / (111_195.0 * math.cos(math.radians(52.0))), 4.0])
+    alt = np.array([30000.0, 36187.5, 36030.0 - 5 * BAND_FT])
+    s = TrafficState.from_aviation(["C", "L", "F"], lat, lon, alt, 450.0, [90.0, 270.0, 0.0], [1000.0, -50.0, 0.0])
+    b = detect(s, method="brute")
+    assert [(int(i), int(j)) for i, j in zip(b.i, b.j)] == [(0, 1)] and 295.0 < b.t_in[0] < 297.0
+    with mock.patch.object(sweep, "LAYER_MIN_CANDIDATES", 0.0):  # layers for three aircraft
+        assert detect(s, method="pruned") == b
 
 
 # -- geometry properties -----------------------------------------------------------------------
@@ -695,9 +762,7 @@ def test_sweep_range_writes_only_its_block_and_reports_an_overflow(monkeypatch, 
         ref = detect_enu(z, z, z + 1e4, np.linspace(-200, 200, n), z, z, method="pruned")
     found = n * (n - 1) // 2
     assert len(ref) == found
-    sweep_args = captured[0][
-        :3
-    ]  # _sweep's (traffic, grid, minima) before (n_chunks, cap) are _sweep_range's after (k0, k1)
+    sweep_args = captured[0][:3]  # run's (traffic, grid, minima) before (bounds, cap): sweep_range's after (k0, k1)
     base, guard = 3, 4
     for cap in (found, found - 1, 5):
         size = base + cap + guard

@@ -68,13 +68,31 @@ def test_index_orders_by_row_then_u_and_gathers_every_field(n, box, lat, lon, ge
     np.testing.assert_allclose(g.key_w, w[order], rtol=0, atol=1e-9 * max(1.0, float(np.abs(w).max())))
     np.testing.assert_allclose(g.key_u, u[order], rtol=0, atol=1e-9 * max(1.0, float(np.abs(u).max())))
     row = np.floor((g.key_w - g.key_w.min()) / g.row_h).astype(np.int64)
-    assert np.array_equal(g.row_of, row)
-    assert np.all(np.diff(g.row_of) >= 0)  # rows ascending, u ascending within each row
+    # layers: a level aircraft (|vz| T/2 <= H/8) in the band of its look-ahead mid altitude, bands
+    # H + 2 H/8 + 2 m tall from the lowest level mid altitude; every other aircraft in the last layer
+    H = m.vertical_m
+    level = np.abs(tr.vz) * half_t <= H / 8
+    mid = tr.h + tr.vz * half_t
+    if g.n_bands > 1:
+        assert g.band_h == H + 2 * (H / 8) + 2.0 and g.band_base == mid[level].min()
+        band = np.clip(np.floor((mid - g.band_base) / g.band_h), 0, g.n_bands - 1)
+        layer = np.where(level, band, g.n_bands).astype(np.int64)
+        assert np.array_equal(np.unique(layer[level]), np.arange(g.n_bands))  # every band in use here
+        assert g.n_bands == int((mid[level].max() - mid[level].min()) // g.band_h) + 1
+    else:
+        layer = np.zeros(n, np.int64)
+    # layers where a sweep without them would visit >= 32 candidates per aircraft (uniform estimate)
+    flat = 1.5 * n / g.n_rows * min(1.0, 2 * g.row_u_halfwidth.mean() / (g.key_u.max() - g.key_u.min()))
+    assert (g.n_bands > 1) == (flat >= sweep.LAYER_MIN_CANDIDATES)
+    assert (g.n_bands > 1) == (n in (3000, 500))  # the dense cases only
+    assert np.array_equal(g.row_of, layer * g.n_rows + row)
+    assert np.all(np.diff(g.row_of) >= 0)  # layers and rows ascending, u ascending within each row
     for r in range(len(g.row_start) - 1):
         a, b = g.row_start[r], g.row_start[r + 1]
         assert np.all(g.row_of[a:b] == r)
         assert np.all(np.diff(g.key_u[a:b]) >= 0)
-    assert g.row_start[0] == 0 and g.row_start[-1] == n and len(g.row_u_halfwidth) == len(g.row_start) - 1
+    assert g.row_start[0] == 0 and g.row_start[-1] == n and len(g.row_u_halfwidth) == g.n_rows
+    assert len(g.row_start) - 1 == (g.n_bands + 1) * g.n_rows
 
 
 def test_index_with_more_rows_than_aircraft_sorts_in_one_chunk():

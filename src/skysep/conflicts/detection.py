@@ -357,12 +357,13 @@ def _pruned(p: PairTraffic, m: SeparationMinima) -> Conflicts:
     """The pruned path (:mod:`skysep.conflicts.sweep`) within the work and conflict limits."""
     n = p.px.shape[0]
     tr, grid = sweep.index(p, m)
-    _too_much_work(sweep.candidate_count(grid), "candidate pairs")
+    per_row = sweep.row_work(tr, grid)
+    _too_much_work(int(per_row.sum()), "candidate pairs")
     mn = pair_minima(m)
-    n_chunks = 4 * numba.get_num_threads()
-    cap = 8 * (n // n_chunks + 1) + 256  # pairs kept per chunk; doubled and retried if exceeded
+    bounds = sweep.chunk_bounds(grid, per_row, 4 * numba.get_num_threads())
+    cap = 8 * (int(np.diff(bounds).max()) + 1) + 256  # pairs kept per chunk; retried if exceeded
     while True:
-        oi, oj, ov, counts = sweep.run(tr, grid, mn, n_chunks, cap)
+        oi, oj, ov, counts = sweep.run(tr, grid, mn, bounds, cap)
         if (counts >= 0).all():
             break
         if int(np.abs(counts).sum()) > MAX_CONFLICTS:

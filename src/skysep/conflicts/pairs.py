@@ -142,6 +142,8 @@ def pair_cpa(tr, i, j, mn, out):
         tcpa = 0.0
         dcpa = math.sqrt(d2)
     hor = dcpa < Rd
+    if not (hor or los):  # neither a conflict (it needs hor) nor LoS: the rest cannot keep it
+        return False
     if hor:
         dth = math.sqrt(R * R - dcpa * dcpa) / vr
         dth_d = math.sqrt(Rd * Rd - dcpa * dcpa) / vr  # the decision's cylinder (R - tol)
