@@ -9,7 +9,10 @@ FL250-FL400, 250-300 kt CAS, random headings; 5 NM / 1000 ft / 300 s. For each m
 detection call alone (``cd.update``, best and median of ``--repeat``) and one simulated second
 (``--asas-dt`` 1 s: 20 steps of 0.05 s with one ASAS update, resolution off), after a warm-up
 (skysep compiles its kernels on first use: the first call is reported apart). Prints a table and
-the ratios to StateBased.
+the ratios to StateBased. Every method's ``cd.update`` is timed on the same traffic (the simulated
+seconds come after), and so is ``skysep.detect`` alone (row ``detect()``, BlueSky's zones): the
+detection without BlueSky's conflict database around it, with the ratio of each method's median
+to its median.
 """
 
 from __future__ import annotations
@@ -54,12 +57,12 @@ def main() -> int:
         bs.stack.stack("RESO OFF")
         for _ in range(3):
             bs.sim.step()
-        base = None
-        for m in a.methods.split(","):
+        from bluesky.traffic.asas import ConflictDetection
+
+        rows, medians = {}, {}
+        for m in a.methods.split(","):  # cd.update of each method on the same traffic (no stepping)
             bs.stack.stack(f"CDMETHOD {m}")
             bs.stack.process()
-            from bluesky.traffic.asas import ConflictDetection
-
             if ConflictDetection.selected().__name__.upper() != m:
                 print(f"{n:>6} {m:>12} not available in this BlueSky", flush=True)
                 continue
@@ -72,20 +75,49 @@ def main() -> int:
                 t0 = time.perf_counter()
                 cd.update(traf, traf)
                 times.append(time.perf_counter() - t0)
-            nconf = len(cd.confpairs) // 2
+            medians[m] = statistics.median(times)
+            rows[m] = (first, min(times), medians[m], len(cd.confpairs) // 2)
+        alone_row = alone(bs.traf, a.repeat)
+        base = medians[next(iter(medians))] if medians else None
+        for m, (first, best, med, nconf) in rows.items():  # then one simulated second each
+            bs.stack.stack(f"CDMETHOD {m}")
+            bs.stack.process()
             t0 = time.perf_counter()
-            for _ in range(20):  # one simulated second: one ASAS update
+            for _ in range(20):  # one ASAS update
                 bs.sim.step()
             sim_s = time.perf_counter() - t0
-            best, med = min(times), statistics.median(times)
-            base = base or med
             print(
                 f"{n:>6} {m:>12} {first:>12.2f} {1e3 * best:>11.1f} / {1e3 * med:>9.1f} {1e3 * sim_s:>11.1f} "
-                f"{nconf:>9}   x{base / med:.1f} vs {a.methods.split(',')[0]}",
+                f"{nconf:>9}   x{base / med:.1f} vs {next(iter(rows))}",
                 flush=True,
             )
+        best, med, nconf = alone_row
+        ratios = ", ".join(f"{k} / detect() {v / med:.0f}x" for k, v in medians.items())
+        print(
+            f"{n:>6} {'detect()':>12} {'':>12} {1e3 * best:>11.1f} / {1e3 * med:>9.1f} {'':>11} {nconf:>9}   {ratios}"
+        )
     print(f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20:.2f} GiB")
     return 0
+
+
+def alone(traf, repeat) -> tuple[float, float, int]:
+    """``skysep.detect`` alone on BlueSky's traffic arrays, with BlueSky's global zones: (best,
+    median) seconds of ``max(repeat, 5)`` calls and the conflicts."""
+    from skysep import SeparationMinima, detect
+    from skysep.interop.bluesky.database import bluesky_state
+
+    s = bluesky_state(traf.id, traf.lat, traf.lon, traf.alt, traf.gs, traf.trk, traf.vs)
+    cd = traf.cd
+    m = SeparationMinima(
+        horizontal_m=float(cd.rpz_def), vertical_m=float(cd.hpz_def), lookahead_s=float(cd.dtlookahead_def)
+    )
+    detect(s, m)
+    times = []
+    for _ in range(max(repeat, 5)):
+        t0 = time.perf_counter()
+        c = detect(s, m)
+        times.append(time.perf_counter() - t0)
+    return min(times), statistics.median(times), len(c)
 
 
 if __name__ == "__main__":

@@ -595,11 +595,21 @@ def test_empty_results_keep_their_dtypes_and_separation_skips_inactive():
     assert not ((sep.batch == 1) & ((sep.i == 4) | (sep.j == 4))).any()
 
 
-@pytest.mark.parametrize("method", ["brute", "pruned"])
-def test_head_on_at_the_edge_of_the_lookahead_is_found(method):
+def _path(method):
+    """("pruned-window": the pruned path with every window tested at once, sweep._maybe, as a
+    window of more than sweep.FEW_CANDIDATES candidates is) -> (method, context)."""
+    if method == "pruned-window":
+        return "pruned", mock.patch.object(sweep, "FEW_CANDIDATES", 0)
+    return method, mock.patch.object(sweep, "FEW_CANDIDATES", sweep.FEW_CANDIDATES)
+
+
+@pytest.mark.parametrize("path", ["brute", "pruned", "pruned-window"])
+def test_head_on_at_the_edge_of_the_lookahead_is_found(path):
     """The pruned sweep's window is R + v_max T around look-ahead midpoints; a head-on pair at the
     largest speed whose LoS starts just inside T sits right at that bound (a window 2 m too
-    small loses it)."""
+    small loses it), and at the per-pair bound R + |v_r| T/2 that every path rejects beyond."""
+    method, ctx = _path(path)
+    ctx.start()
     v = 250.0
     for eps_s in (0.001, 0.002, 0.01, 0.2):  # 0.002 s: the midpoints 1 m inside R + v_max T
         t_in = T - eps_s
@@ -618,15 +628,18 @@ def test_head_on_at_the_edge_of_the_lookahead_is_found(method):
         method,
     )
     assert len(c) == 0
+    ctx.stop()
 
 
-@pytest.mark.parametrize("method", ["brute", "pruned"])
-def test_geodetic_head_on_at_the_edge_of_the_lookahead_is_found(method):
+@pytest.mark.parametrize("path", ["brute", "pruned", "pruned-window"])
+def test_geodetic_head_on_at_the_edge_of_the_lookahead_is_found(path):
     """The same on the sphere: two UAVs head-on along the equator's meridian (UAV minima: R = 240 m,
     T = 8 s, where the meridian-convergence widening of the rows is a micrometre), LoS from
     T - 0.02 s: their midpoints are 1 m inside R + v_max T."""
     from skysep.units import EARTH_RADIUS_M
 
+    method, ctx = _path(path)
+    ctx.start()
     uav = SeparationMinima.uav()
     v_kt = 48.6
     for eps_s, found in ((0.02, True), (-0.02, False)):
@@ -638,6 +651,7 @@ def test_geodetic_head_on_at_the_edge_of_the_lookahead_is_found(method):
         assert len(c) == int(found), eps_s
         if found:
             assert c.t_in[0] == pytest.approx(uav.lookahead_s - eps_s, abs=1e-6)
+    ctx.stop()
 
 
 def test_pruned_window_is_widened_for_meridian_convergence_near_the_pole():

@@ -24,7 +24,7 @@ from skysep.units import EARTH_RADIUS_M
 
 SweepGrid = namedtuple(
     "SweepGrid",
-    "orig key_u key_w row_h row_of row_start row_u_halfwidth wrap n_rows n_bands band_base band_h band_reach half_t",
+    "orig key_u key_w row_h row_of row_start row_u_halfwidth wrap n_rows n_bands band_base band_h band_reach half_t few",
 )
 """The pruned sweep's index of the aircraft in (layer, row, u) order: ``orig`` (caller's index of
 each), ``key_u`` (midpoint longitude or x), ``key_w`` (midpoint latitude or y), ``row_h`` (row
@@ -35,7 +35,8 @@ of each row, and the end), ``row_u_halfwidth`` (the u window of rows r and r+1 o
 Layers (:data:`LEVEL_FRACTION`): layer b < ``n_bands`` holds the level aircraft whose look-ahead
 mid altitude is in band b (``band_base + b * band_h``, ``band_h`` at least H plus both level
 extents), layer ``n_bands`` the others; ``band_reach`` (H plus a level extent, plus slack) and
-``half_t`` (T/2) give the bands a climbing aircraft can meet (:func:`band_range`)."""
+``half_t`` (T/2) give the bands a climbing aircraft can meet (:func:`band_range`). ``few``:
+:data:`FEW_CANDIDATES` (a field, so that a test can set it: a compiled kernel freezes globals)."""
 
 LAYER_MIN_CANDIDATES = 32.0
 """The sweep uses layers only where a sweep without them would visit at least this many candidates
@@ -123,6 +124,63 @@ def targets(layer, n_bands):
     return 0, n_bands - 1
 
 
+FEW_CANDIDATES = 4
+"""A window of at most this many candidates is tested one candidate at a time, a larger one at once
+(:func:`_maybe`): for a window of one or two (10^6 drones over 10^6 km^2) the pass over the whole
+window cost 7 % more than the branches it saves."""
+
+
+@njit(nogil=True, inline="always")
+def _maybe(tr, k, a, e, wk, key_w, row_h, mn, keep):
+    """keep[q - a] for the candidates q in [a, e) of aircraft k: whether :func:`pair_cpa` can keep
+    the pair -- its own vertical pre-reject, the rows' height, and its horizontal pre-reject
+    |d + v_r T/2| <= R + |v_r| T/2 + 1 m with a relative slack of 1e-9 (a pair in LoS passes it:
+    |d| < R, so |d + v_r T/2| < R + |v_r| T/2) --
+    computed for the whole window at once without branches, so that the compiler vectorises it:
+    one scalar pass with a branch per test cost three times as much, most candidates being rejects
+    whose outcome the branch predictor cannot guess. pair_cpa then decides each kept one exactly
+    (the slack only lets more through)."""
+    px, py, ch, sh, vx, vy, h, vz = tr.px, tr.py, tr.ch, tr.sh, tr.vx, tr.vy, tr.h, tr.vz
+    R, H, T = mn.R, mn.H, mn.T
+    half = 0.5 * T
+    pxk, pyk, chk, shk, vxk, vyk, hk, vzk = px[k], py[k], ch[k], sh[k], vx[k], vy[k], h[k], vz[k]
+    two_pi = 2.0 * math.pi
+    if tr.geodetic:
+        for q in range(a, e):
+            dh = h[q] - hk
+            dvz = vz[q] - vzk
+            vert = abs(dh + dvz * half) <= H + abs(dvz) * half + 1.0
+            rows = abs(key_w[q] - wk) <= row_h
+            dlon = px[q] - pxk
+            dlon = dlon - two_pi * (dlon > math.pi) + two_pi * (dlon < -math.pi)
+            dx = EARTH_RADIUS_M * dlon * (chk * ch[q] - shk * sh[q])
+            dy = EARTH_RADIUS_M * (py[q] - pyk)
+            g = 0.5 * dlon * (shk * ch[q] + chk * sh[q])
+            g2 = g * g
+            sg = g * (1.0 - g2 * (1.0 / 6.0 - g2 * (1.0 / 120.0)))
+            cg = 1.0 - g2 * (0.5 - g2 * (1.0 / 24.0))
+            dvx = cg * (vx[q] - vxk) - sg * (vy[q] + vyk)
+            dvy = cg * (vy[q] - vyk) + sg * (vx[q] + vxk)
+            mx = dx + dvx * half
+            my = dy + dvy * half
+            bound = R + math.sqrt(dvx * dvx + dvy * dvy) * half + 1.0
+            keep[q - a] = vert & rows & (mx * mx + my * my <= bound * bound * (1.0 + 1e-9))
+    else:
+        for q in range(a, e):
+            dh = h[q] - hk
+            dvz = vz[q] - vzk
+            vert = abs(dh + dvz * half) <= H + abs(dvz) * half + 1.0
+            rows = abs(key_w[q] - wk) <= row_h
+            dx = px[q] - pxk
+            dy = py[q] - pyk
+            dvx = vx[q] - vxk
+            dvy = vy[q] - vyk
+            mx = dx + dvx * half
+            my = dy + dvy * half
+            bound = R + math.sqrt(dvx * dvx + dvy * dvy) * half + 1.0
+            keep[q - a] = vert & rows & (mx * mx + my * my <= bound * bound * (1.0 + 1e-9))
+
+
 @njit(nogil=True)
 def sweep_range(k0, k1, tr, grid, mn, oi, oj, ov, base, cap):
     """Candidate sweep for sorted aircraft k in [k0, k1), writing kept pairs to
@@ -151,6 +209,10 @@ def sweep_range(k0, k1, tr, grid, mn, oi, oj, ov, base, cap):
     scan_lo = np.empty(2 + 3 * n_bands, np.int64)
     scan_hi = np.empty(2 + 3 * n_bands, np.int64)
     scan_w = np.empty(2 + 3 * n_bands, np.float64)
+    widest = 0
+    for r in range(row_start.shape[0] - 1):
+        widest = max(widest, row_start[r + 1] - row_start[r])
+    keep = np.empty(widest, np.bool_)
     count = 0
     for k in range(k0, k1):
         layer = row_of[k] // n_rows
@@ -183,14 +245,19 @@ def sweep_range(k0, k1, tr, grid, mn, oi, oj, ov, base, cap):
                 if lo > hi:
                     continue
                 a = lower_bound(key_u, s0, s1, lo)
-                for q in range(a, s1):
-                    if key_u[q] > hi:
-                        break
-                    # the cheapest test inline: a call per candidate costs more than the test
-                    # (it is antisymmetric-exact, so the orientation does not matter here)
-                    if vertical_reject(h[q] - hk, vz[q] - vzk, H, T):
-                        continue
-                    if abs(key_w[q] - wk) > row_h:  # rows r-1..r+1 span 3 row heights; a pair needs 1
+                e = a  # the window's end: a linear walk, as short as the window (a search costs more in sparse rows)
+                while e < s1 and key_u[e] <= hi:
+                    e += 1
+                if e == a:
+                    continue
+                few = e - a <= grid.few
+                if not few:
+                    _maybe(tr, k, a, e, wk, key_w, row_h, mn, keep)
+                for q in range(a, e):
+                    if few:  # sparse traffic: the two cheapest rejects, one candidate at a time
+                        if vertical_reject(h[q] - hk, vz[q] - vzk, H, T) or abs(key_w[q] - wk) > row_h:
+                            continue
+                    elif not keep[q - a]:
                         continue
                     if orig[k] < orig[q]:
                         ii = k
@@ -581,6 +648,6 @@ def index(p: PairTraffic, m: SeparationMinima) -> tuple[PairTraffic, SweepGrid]:
     band_reach = m.vertical_m + level_e + 2.0
     grid = SweepGrid(
         *(order, g[8], g[9], float(row_h), row_sorted, row_start, halfwidth, p.geodetic),
-        *(n_rows, n_bands, m_lo, float(band_h), float(band_reach), half_t),
+        *(n_rows, n_bands, m_lo, float(band_h), float(band_reach), half_t, int(FEW_CANDIDATES)),
     )
     return tr, grid
