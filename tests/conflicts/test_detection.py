@@ -632,6 +632,31 @@ def test_head_on_at_the_edge_of_the_lookahead_is_found(path):
 
 
 @pytest.mark.parametrize("path", ["brute", "pruned", "pruned-window"])
+def test_a_pair_passing_a_millimetre_inside_the_zone_is_a_conflict_and_outside_none(path):
+    """Head-on, the closest approach 1 mm inside R - tol (a conflict, dcpa reported) and 1 mm
+    outside it (none), on every path: the windowed pre-reject's d_cpa test must not cut into the
+    zone."""
+    from skysep.conflicts.pairs import THRESHOLD_TOL_M
+
+    method, ctx = _path(path)
+    with ctx:
+        for off, found in ((-1e-3, True), (1e-3, False)):
+            x = np.array([0.0, R - THRESHOLD_TOL_M + off])
+            c = planar(
+                x,
+                np.array([0.0, 60_000.0]),
+                np.full(2, 10000.0),
+                np.zeros(2),
+                np.array([200.0, -200.0]),
+                np.zeros(2),
+                method,
+            )
+            assert len(c) == int(found), off
+            if found:
+                assert c.dcpa[0] == pytest.approx(R - THRESHOLD_TOL_M - 1e-3, abs=1e-9)
+
+
+@pytest.mark.parametrize("path", ["brute", "pruned", "pruned-window"])
 def test_geodetic_head_on_at_the_edge_of_the_lookahead_is_found(path):
     """The same on the sphere: two UAVs head-on along the equator's meridian (UAV minima: R = 240 m,
     T = 8 s, where the meridian-convergence widening of the rows is a micrometre), LoS from

@@ -134,14 +134,16 @@ window cost 7 % more than the branches it saves."""
 def _maybe(tr, k, a, e, wk, key_w, row_h, mn, keep):
     """keep[q - a] for the candidates q in [a, e) of aircraft k: whether :func:`pair_cpa` can keep
     the pair -- its own vertical pre-reject, the rows' height, and its horizontal pre-reject
-    |d + v_r T/2| <= R + |v_r| T/2 + 1 m with a relative slack of 1e-9 (a pair in LoS passes it:
-    |d| < R, so |d + v_r T/2| < R + |v_r| T/2) --
+    |d + v_r T/2| <= R + |v_r| T/2 + 1 m, and its closest approach within R - tol (d_cpa |v_r| =
+    |d x v_r|, squared: no root, no division), each with a relative slack of 1e-9 (a pair in LoS
+    passes both: |d| < R - tol, so |d + v_r T/2| < R + |v_r| T/2 and d_cpa <= |d|) --
     computed for the whole window at once without branches, so that the compiler vectorises it:
     one scalar pass with a branch per test cost three times as much, most candidates being rejects
     whose outcome the branch predictor cannot guess. pair_cpa then decides each kept one exactly
     (the slack only lets more through)."""
     px, py, ch, sh, vx, vy, h, vz = tr.px, tr.py, tr.ch, tr.sh, tr.vx, tr.vy, tr.h, tr.vz
     R, H, T = mn.R, mn.H, mn.T
+    Rd2 = mn.Rd * mn.Rd
     half = 0.5 * T
     pxk, pyk, chk, shk, vxk, vyk, hk, vzk = px[k], py[k], ch[k], sh[k], vx[k], vy[k], h[k], vz[k]
     two_pi = 2.0 * math.pi
@@ -163,8 +165,11 @@ def _maybe(tr, k, a, e, wk, key_w, row_h, mn, keep):
             dvy = cg * (vy[q] - vyk) + sg * (vx[q] + vxk)
             mx = dx + dvx * half
             my = dy + dvy * half
-            bound = R + math.sqrt(dvx * dvx + dvy * dvy) * half + 1.0
-            keep[q - a] = vert & rows & (mx * mx + my * my <= bound * bound * (1.0 + 1e-9))
+            vr2 = dvx * dvx + dvy * dvy
+            bound = R + math.sqrt(vr2) * half + 1.0
+            cross = dx * dvy - dy * dvx  # d_cpa |v_r|
+            near = (mx * mx + my * my <= bound * bound * (1.0 + 1e-9)) & (cross * cross <= Rd2 * vr2 * (1.0 + 1e-9))
+            keep[q - a] = vert & rows & near
     else:
         for q in range(a, e):
             dh = h[q] - hk
@@ -177,8 +182,11 @@ def _maybe(tr, k, a, e, wk, key_w, row_h, mn, keep):
             dvy = vy[q] - vyk
             mx = dx + dvx * half
             my = dy + dvy * half
-            bound = R + math.sqrt(dvx * dvx + dvy * dvy) * half + 1.0
-            keep[q - a] = vert & rows & (mx * mx + my * my <= bound * bound * (1.0 + 1e-9))
+            vr2 = dvx * dvx + dvy * dvy
+            bound = R + math.sqrt(vr2) * half + 1.0
+            cross = dx * dvy - dy * dvx  # d_cpa |v_r|
+            near = (mx * mx + my * my <= bound * bound * (1.0 + 1e-9)) & (cross * cross <= Rd2 * vr2 * (1.0 + 1e-9))
+            keep[q - a] = vert & rows & near
 
 
 @njit(nogil=True)
