@@ -92,7 +92,7 @@ def test_index_orders_by_row_then_u_and_gathers_every_field(n, box, lat, lon, ge
         assert np.all(g.row_of[a:b] == r)
         assert np.all(np.diff(g.key_u[a:b]) >= 0)
     assert g.row_start[0] == 0 and g.row_start[-1] == n and len(g.row_u_halfwidth) == g.n_rows
-    assert len(g.row_start) - 1 == (g.n_bands + 1) * g.n_rows
+    assert len(g.row_start) - 1 == (g.n_rows if g.n_bands == 1 else (g.n_bands + 1) * g.n_rows)  # no empty layer
 
 
 def test_index_with_more_rows_than_aircraft_sorts_in_one_chunk():

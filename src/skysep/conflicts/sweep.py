@@ -34,15 +34,18 @@ of each row, and the end), ``row_u_halfwidth`` (the u window of rows r and r+1 o
 
 Layers (:data:`LEVEL_FRACTION`): layer b < ``n_bands`` holds the level aircraft whose look-ahead
 mid altitude is in band b (``band_base + b * band_h``, ``band_h`` at least H plus both level
-extents), layer ``n_bands`` the others; ``band_reach`` (H plus a level extent, plus slack) and
-``half_t`` (T/2) give the bands a climbing aircraft can meet (:func:`band_range`). ``few``:
-:data:`FEW_CANDIDATES` (a field, so that a test can set it: a compiled kernel freezes globals)."""
+extents), layer ``n_bands`` the others (with one band, every aircraft is in layer 0: no other);
+``band_reach`` (H plus a level extent, plus slack) and ``half_t`` (T/2) give the bands a climbing
+aircraft can meet (:func:`band_range`). ``few``: :data:`FEW_CANDIDATES` (a field, so that a test
+can set it: a compiled kernel freezes globals)."""
 
-LAYER_MIN_CANDIDATES = 32.0
+LAYER_MIN_CANDIDATES = 200.0
 """The sweep uses layers only where a sweep without them would visit at least this many candidates
-per aircraft (estimated from the traffic's density): each layer scan is a row search per
-aircraft, which sparse traffic does not repay (10^6 drones over 10^6 km^2, under one candidate
-each: 0.47 s with layers, ...)."""
+per aircraft (estimated from the traffic's density as if uniform): each layer an aircraft scans is
+three more row searches, which only dense traffic repays. Measured (``random_box``, best of 15):
+5,000 aircraft in 230 NM (about 600 candidates each) 14.6 ms without layers, 9.1 with; 20,000 in
+1,414 NM (about 66) 10.4 ms without, 19.0 with; 10^6 drones over 10^6 km^2 (under one) 0.47 s
+with layers in an early version, 0.15 s without."""
 
 LEVEL_FRACTION = 0.125
 """An aircraft is level for the sweep when its altitude moves by at most this fraction of H over
@@ -341,35 +344,30 @@ def chunk_bounds(grid, per_row, n_chunks):
 
 
 @njit(nogil=True)
-def _count_rows(key_u, k0, k1, s0, s1, own, w, wrap, band, h, vz, bands):
-    """Candidates the sweep visits for the aircraft of row [k0, k1) in the row [s0, s1) with window
-    half-width ``w`` (``own``: the same row, later aircraft only; ``band`` >= 0: only aircraft whose
-    :func:`band_range` holds it). Both rows are in u order, so each window's ends only move forward:
-    two pointers instead of a binary search per aircraft (the images across +-pi, near the
-    antimeridian only, by binary search)."""
+def _count_own(key_u, k0, k1, s0, s1, same, w, wrap):
+    """Candidates the sweep visits for the aircraft of row [k0, k1) in their own layer's row
+    [s0, s1) with window half-width ``w`` (``same``: the same row, later aircraft only). Both rows
+    are in u order, so each window's ends only move forward: two pointers instead of a binary
+    search per aircraft (the images across +-pi, near the antimeridian only, by binary search)."""
     whole = wrap and w >= math.pi
     found = 0
-    a = s0  # first q with u_q >= u_k - w (another row), monotone in k
+    a = s0  # first q with u_q >= u_k - w (next row), monotone in k
     b = s0  # first q with u_q > u_k + w, monotone in k
     for k in range(k0, k1):
-        ui = key_u[k]
-        while b < s1 and key_u[b] <= ui + w:
-            b += 1
-        while not own and a < s1 and key_u[a] < ui - w:  # own row: u_q >= u_k for every later q
-            a += 1
-        if band >= 0:
-            lo, hi = band_range(h[k], vz[k], *bands)
-            if band < lo or band > hi:
-                continue
-        lo_q = k + 1 if own else s0
+        lo_q = k + 1 if same else s0  # own row: only the later aircraft
         if lo_q >= s1:
             continue
         if whole:
             found += s1 - lo_q
             continue
-        if own:
+        ui = key_u[k]
+        while b < s1 and key_u[b] <= ui + w:
+            b += 1
+        if same:
             found += max(b - lo_q, 0)  # u_q >= u_k >= u_k - w for every later q
         else:
+            while a < s1 and key_u[a] < ui - w:
+                a += 1
             found += b - a
         if wrap:
             for wi in range(1, 3):
@@ -377,6 +375,41 @@ def _count_rows(key_u, k0, k1, s0, s1, own, w, wrap, band, h, vz, bands):
                 if lo > hi:
                     continue
                 a2 = lower_bound(key_u, lo_q, s1, lo)
+                found += upper_bound(key_u, a2, s1, hi) - a2
+    return found
+
+
+@njit(nogil=True)
+def _count_rows(key_u, k0, k1, s0, s1, w, wrap, band, h, vz, bands):
+    """Candidates the sweep visits for the aircraft of row [k0, k1) in another layer's row [s0, s1)
+    with window half-width ``w`` (``band`` >= 0: only the aircraft whose :func:`band_range` holds
+    it). Two pointers as in :func:`_count_own`."""
+    if s0 >= s1:
+        return 0
+    whole = wrap and w >= math.pi
+    found = 0
+    a = s0  # first q with u_q >= u_k - w, monotone in k
+    b = s0  # first q with u_q > u_k + w, monotone in k
+    for k in range(k0, k1):
+        ui = key_u[k]
+        while b < s1 and key_u[b] <= ui + w:
+            b += 1
+        while a < s1 and key_u[a] < ui - w:
+            a += 1
+        if band >= 0:
+            lo, hi = band_range(h[k], vz[k], *bands)
+            if band < lo or band > hi:
+                continue
+        if whole:
+            found += s1 - s0
+            continue
+        found += b - a
+        if wrap:
+            for wi in range(1, 3):
+                lo, hi = window(wi, ui, w, wrap)
+                if lo > hi:
+                    continue
+                a2 = lower_bound(key_u, s0, s1, lo)
                 found += upper_bound(key_u, a2, s1, hi) - a2
     return found
 
@@ -406,7 +439,7 @@ def row_work(tr, grid):
         found = 0
         for rr in range(r, min(r + 2, n_rows)):
             s0, s1 = row_start[own + rr], row_start[own + rr + 1]
-            found += _count_rows(key_u, k0, k1, s0, s1, rr == r, halfwidth[r], wrap, -1, tr.h, tr.vz, bands)
+            found += _count_own(key_u, k0, k1, s0, s1, rr == r, halfwidth[r], wrap)
         b0, b1 = targets(layer, grid.n_bands)
         climbing = layer == grid.n_bands
         for b in range(b0, b1 + 1):
@@ -414,7 +447,7 @@ def row_work(tr, grid):
                 dst = b * n_rows + rr
                 s0, s1 = row_start[dst], row_start[dst + 1]
                 w = halfwidth[min(r, rr)]
-                found += _count_rows(key_u, k0, k1, s0, s1, False, w, wrap, b if climbing else -1, tr.h, tr.vz, bands)
+                found += _count_rows(key_u, k0, k1, s0, s1, w, wrap, b if climbing else -1, tr.h, tr.vz, bands)
         per_row[src] = found
     return per_row
 
@@ -531,16 +564,17 @@ def _sorted(
     are backed by huge pages: numba's own would take a page fault per 4 kB of the random scatter."""
     n = px.shape[0]
     half_t, level_e, band_base, band_h, n_bands = layers
-    n_all = (n_bands + 1) * n_rows
+    n_all = n_rows if n_bands == 1 else (n_bands + 1) * n_rows  # one layer: no climbing layer
     counts = np.zeros((n_chunks, n_all), np.int64)
     for c in numba.prange(n_chunks):
         for k in range((n * c) // n_chunks, (n * (c + 1)) // n_chunks):
             r = min(int(math.floor((w_key[k] - w0) / row_h)), n_rows - 1)
-            layer = n_bands
-            if abs(vz[k]) * half_t <= level_e:
-                b = math.floor((h[k] + vz[k] * half_t - band_base) / band_h)
-                layer = int(max(0.0, min(b, n_bands - 1)))
-            r += layer * n_rows
+            if n_bands > 1:
+                layer = n_bands
+                if abs(vz[k]) * half_t <= level_e:
+                    b = math.floor((h[k] + vz[k] * half_t - band_base) / band_h)
+                    layer = int(max(0.0, min(b, n_bands - 1)))
+                r += layer * n_rows
             row[k] = r
             counts[c, r] += 1
     row_start = np.zeros(n_all + 1, np.int64)
@@ -643,7 +677,7 @@ def index(p: PairTraffic, m: SeparationMinima) -> tuple[PairTraffic, SweepGrid]:
     flat = 1.5 * n / n_rows * min(1.0, 2.0 * float(halfwidth.mean()) / max(u_extent, 1e-300))
     if n_bands <= 1 or flat < LAYER_MIN_CANDIDATES:  # one layer: every aircraft, as a sweep without layers
         level_e, n_bands, m_lo = math.inf, 1, 0.0
-    n_all = (n_bands + 1) * n_rows
+    n_all = n_rows if n_bands == 1 else (n_bands + 1) * n_rows
     # per-chunk row counts cost n_chunks x rows: one chunk where rows outnumber the aircraft
     sort_chunks = n_chunks if n_all * n_chunks <= 4 * n + 4096 else 1
     order, g, row_sorted = np.empty(n, np.int64), np.empty((10, n)), np.empty(n, np.int64)
