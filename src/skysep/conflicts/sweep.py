@@ -464,10 +464,10 @@ def _keys(px, py, vx, vy, h, vz, geodetic, half_t, level_e, w_key, u_key, stats)
     for c in numba.prange(n_chunks):
         v2max, pymax, wmin, wmax, mmin, mmax, umin, umax = 0.0, 0.0, np.inf, -np.inf, np.inf, -np.inf, np.inf, -np.inf
         for k in range((n * c) // n_chunks, (n * (c + 1)) // n_chunks):
-            if abs(vz[k]) * half_t <= level_e:
-                mk = h[k] + vz[k] * half_t
-                mmin = min(mmin, mk)
-                mmax = max(mmax, mk)
+            level = abs(vz[k]) * half_t <= level_e  # selects, not a branch: half the traffic may climb
+            mk = h[k] + vz[k] * half_t
+            mmin = min(mmin, mk if level else np.inf)
+            mmax = max(mmax, mk if level else -np.inf)
             if geodetic:
                 wk = py[k] + vy[k] * half_t / EARTH_RADIUS_M  # exact in the pair metric (dy = R_E dlat)
                 lon = px[k] + vx[k] * half_t / (EARTH_RADIUS_M * math.cos(py[k]))
