@@ -6,6 +6,7 @@ import json
 import os
 import warnings
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 import pandas as pd
@@ -573,11 +574,14 @@ def test_the_candidate_count_is_the_sweep_windows_antimeridian_included(monkeypa
     monkeypatch.setattr(sweep, "chunk_bounds", spy_bounds)
     cases = ((400, 60, 48.0, 5.0), (900, 300, 48.0, -70.0), (2, 1, 48.0, -3.0), (600, 400, 10.0, 180.0))
     cases += ((300, 200, 88.0, 180.0), (1500, 150, 52.0, 4.0))
-    wraps, crossed = 0, 0
-    for n, box, lat, lon in cases:
+    wraps, crossed, whole_crossed, layered = 0, 0, 0, 0
+    # each case as the sweep picks its layers, then with layers forced (sparse traffic: rows and
+    # bands left empty, windows of the whole row near the pole)
+    for (n, box, lat, lon), force in [(case, force) for force in (False, True) for case in cases]:
         s = random_box(n, box, center_lat_deg=lat, center_lon_deg=lon, seed=3)
         m = detection.SeparationMinima.enroute()
-        c = detect(s, m, method="pruned")
+        with mock.patch.object(sweep, "LAYER_MIN_CANDIDATES", 0.0 if force else sweep.LAYER_MIN_CANDIDATES):
+            c = detect(s, m, method="pruned")
         g, tr = seen["grid"], seen["tr"]
         u, hw, start, nr, nb = g.key_u, g.row_u_halfwidth, g.row_start, g.n_rows, g.n_bands
         layer, row = g.row_of // nr, g.row_of % nr
@@ -603,7 +607,9 @@ def test_the_candidate_count_is_the_sweep_windows_antimeridian_included(monkeypa
             hit = (own | cross) & ((w >= np.pi) | (du <= w) | image)
             wraps += int((hit & (du > w)).sum())
             crossed += int((hit & cross).sum())
+            whole_crossed += int((hit & cross & (w >= np.pi)).sum())
             expect += int(hit.sum())
+        layered += nb > 1
         assert seen["count"] == expect
         assert c.i.size <= expect <= n * (n - 1) // 2
         # chunks: contiguous, covering every aircraft, each within one heavy aircraft of an even share
@@ -613,7 +619,8 @@ def test_the_candidate_count_is_the_sweep_windows_antimeridian_included(monkeypa
         each = np.repeat(per_row / np.maximum(np.diff(start), 1), np.diff(start)) + 1.0
         work = np.add.reduceat(np.r_[each, 0.0], b[:-1]) * (np.diff(b) > 0)
         assert work.max() <= each.sum() / (len(b) - 1) + each.max() + 1e-6
-    assert wraps > 0 and crossed > 0  # the images across +-pi and the other layers were reached
+    assert wraps > 0 and crossed > 0 and whole_crossed > 0  # images across +-pi, other layers, whole rows
+    assert layered >= len(cases) + 1  # forced: every case of more than two aircraft; and one dense case unforced
 
 
 def test_environment_and_replay_memory_are_estimated_before_allocating(monkeypatch):
