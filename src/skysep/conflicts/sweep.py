@@ -127,6 +127,19 @@ def targets(layer, n_bands):
     return 0, n_bands - 1
 
 
+@njit(nogil=True, inline="always")
+def _near(dx, dy, dvx, dvy, R, Rd2, half):
+    """:func:`_maybe`'s horizontal test of one pair (offset dx, dy; relative velocity dvx, dvy):
+    |d + v_r T/2| <= R + |v_r| T/2 + 1 m and d_cpa |v_r| = |d x v_r| <= (R - tol) |v_r|, squared,
+    each with a relative slack of 1e-9. Scalars only, so the window's loop still vectorises."""
+    mx = dx + dvx * half
+    my = dy + dvy * half
+    vr2 = dvx * dvx + dvy * dvy
+    bound = R + math.sqrt(vr2) * half + 1.0
+    cross = dx * dvy - dy * dvx
+    return (mx * mx + my * my <= bound * bound * (1.0 + 1e-9)) & (cross * cross <= Rd2 * vr2 * (1.0 + 1e-9))
+
+
 FEW_CANDIDATES = 4
 """A window of at most this many candidates is tested one candidate at a time, a larger one at once
 (:func:`_maybe`): for a window of one or two (10^6 drones over 10^6 km^2) the pass over the whole
@@ -152,9 +165,7 @@ def _maybe(tr, k, a, e, wk, key_w, row_h, mn, keep):
     two_pi = 2.0 * math.pi
     if tr.geodetic:
         for q in range(a, e):
-            dh = h[q] - hk
-            dvz = vz[q] - vzk
-            vert = abs(dh + dvz * half) <= H + abs(dvz) * half + 1.0
+            vert = not vertical_reject(h[q] - hk, vz[q] - vzk, H, T)
             rows = abs(key_w[q] - wk) <= row_h
             dlon = px[q] - pxk
             dlon = dlon - two_pi * (dlon > math.pi) + two_pi * (dlon < -math.pi)
@@ -166,30 +177,16 @@ def _maybe(tr, k, a, e, wk, key_w, row_h, mn, keep):
             cg = 1.0 - g2 * (0.5 - g2 * (1.0 / 24.0))
             dvx = cg * (vx[q] - vxk) - sg * (vy[q] + vyk)
             dvy = cg * (vy[q] - vyk) + sg * (vx[q] + vxk)
-            mx = dx + dvx * half
-            my = dy + dvy * half
-            vr2 = dvx * dvx + dvy * dvy
-            bound = R + math.sqrt(vr2) * half + 1.0
-            cross = dx * dvy - dy * dvx  # d_cpa |v_r|
-            near = (mx * mx + my * my <= bound * bound * (1.0 + 1e-9)) & (cross * cross <= Rd2 * vr2 * (1.0 + 1e-9))
-            keep[q - a] = vert & rows & near
+            keep[q - a] = vert & rows & _near(dx, dy, dvx, dvy, R, Rd2, half)
     else:
         for q in range(a, e):
-            dh = h[q] - hk
-            dvz = vz[q] - vzk
-            vert = abs(dh + dvz * half) <= H + abs(dvz) * half + 1.0
+            vert = not vertical_reject(h[q] - hk, vz[q] - vzk, H, T)
             rows = abs(key_w[q] - wk) <= row_h
             dx = px[q] - pxk
             dy = py[q] - pyk
             dvx = vx[q] - vxk
             dvy = vy[q] - vyk
-            mx = dx + dvx * half
-            my = dy + dvy * half
-            vr2 = dvx * dvx + dvy * dvy
-            bound = R + math.sqrt(vr2) * half + 1.0
-            cross = dx * dvy - dy * dvx  # d_cpa |v_r|
-            near = (mx * mx + my * my <= bound * bound * (1.0 + 1e-9)) & (cross * cross <= Rd2 * vr2 * (1.0 + 1e-9))
-            keep[q - a] = vert & rows & near
+            keep[q - a] = vert & rows & _near(dx, dy, dvx, dvy, R, Rd2, half)
 
 
 @njit(nogil=True)
